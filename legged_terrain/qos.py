@@ -1,0 +1,72 @@
+"""The one place where the graph's QoS profiles are defined.
+
+- ``SENSOR``: sensor streams (joint_states, joint_commands, <leg>/foot_wrench) as subscribed by
+  the estimators: best effort, keep last. The depth is larger than rclpy's
+  ``qos_profile_sensor_data`` (5) because the streams run at 0.5-2 kHz and a Python callback
+  that is late by a few milliseconds must not lose samples.
+- ``SENSOR_PUB``: how sources publish those streams: reliable, so that a reliable subscriber
+  (the recorder, a replay that waits for the graph) gets every sample; best-effort subscribers
+  are compatible with it.
+- ``EVENTS``: derived per-step messages (contact, impedance, step_features): reliable, small depth.
+- ``LATCHED``: state that late subscribers need at once (terrain/estimate, gait/parameters,
+  ground truth, model info): reliable + transient local + depth 1, like tf2's /tf_static.
+- ``CLOCK``: /clock as rosbag2 publishes it.
+"""
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+SENSOR_DEPTH = 200
+EVENTS_DEPTH = 50
+
+SENSOR = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=SENSOR_DEPTH,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+SENSOR_PUB = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=SENSOR_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+SENSOR_RELIABLE = SENSOR_PUB
+"""Reliable sensor subscription, for nodes that must not lose a sample (recorder, offline)."""
+
+EVENTS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=EVENTS_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+__all__ = ['CLOCK', 'DIAGNOSTICS', 'EVENTS', 'LATCHED', 'SENSOR', 'SENSOR_PUB',
+           'SENSOR_RELIABLE']

@@ -1,0 +1,66 @@
+"""ament_python package legged_terrain.
+
+Every module ``<package>/nodes/<name>.py`` that defines ``main()`` becomes the executable
+``<name>``, installed where ``ros2 run legged_terrain <name>`` looks it up
+(``<prefix>/lib/legged_terrain/<name>``).  The command line ``legged-terrain`` is installed there
+too, and into ``<prefix>/bin`` so that a sourced workspace has it on PATH.
+"""
+
+from glob import glob
+import os
+import re
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'legged_terrain'
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _version() -> str:
+    """Read the version from package.xml, the single source of truth."""
+    with open(os.path.join(HERE, 'package.xml'), encoding='utf-8') as stream:
+        match = re.search(r'<version>([^<]+)</version>', stream.read())
+    if match is None:
+        raise RuntimeError('package.xml has no <version> element')
+    return match.group(1).strip()
+
+
+def _node_entry_points() -> list[str]:
+    """List one console script per node module that defines main()."""
+    entries = []
+    for pkg in ('hade_impedance', 'frog_terrain', 'legged_terrain'):
+        for path in sorted(glob(os.path.join(HERE, pkg, 'nodes', '*.py'))):
+            name = os.path.splitext(os.path.basename(path))[0]
+            if name.startswith('_'):
+                continue
+            with open(path, encoding='utf-8') as stream:
+                if re.search(r'^def main\(', stream.read(), re.MULTILINE) is None:
+                    continue
+            entries.append(f'{name} = {pkg}.nodes.{name}:main')
+    return entries
+
+
+setup(
+    name=PACKAGE,
+    version=_version(),
+    packages=find_packages(include=['hade_impedance*', 'frog_terrain*', 'legged_terrain*']),
+    package_data={'hade_impedance': ['py.typed'], 'frog_terrain': ['py.typed', 'data/*'],
+                  'legged_terrain': ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+        ('bin', ['scripts/legged-terrain']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='legged_terrain maintainers',
+    maintainer_email='maintainers@legged-terrain.invalid',
+    description='Terrain sensing for legged robots as a graph of rclpy nodes.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': ['legged-terrain = legged_terrain.cli:main'] + _node_entry_points(),
+    },
+)

@@ -1,0 +1,67 @@
+"""Test-wide set-up: an isolated ROS 2 domain for this pytest run, and shared fixtures.
+
+Every pytest run takes a ROS_DOMAIN_ID of its own (locked with a file so that parallel runs on
+the machine never share one) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, before any test
+initialises rclpy; processes started by tests inherit both.
+"""
+
+import fcntl
+import os
+from pathlib import Path
+import tempfile
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_DATA = ROOT.parent / 'shared' / 'data'
+
+_DOMAIN_LOCK = None
+
+
+def _claim_domain_id() -> int:
+    """Lock and return a ROS domain id in 101..232 that no other test run on this machine holds."""
+    global _DOMAIN_LOCK
+    lock_dir = Path(tempfile.gettempdir())
+    start = os.getpid() % 132
+    for offset in range(132):
+        domain = 101 + (start + offset) % 132
+        handle = open(lock_dir / f'legged_terrain_ros_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _DOMAIN_LOCK = handle
+        return domain
+    raise RuntimeError('no free ROS domain id in 101..232 for this test run')
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    # Plots in tests never need a display.
+    os.environ.setdefault('MPLBACKEND', 'Agg')
+
+
+@pytest.fixture(scope='session')
+def shared_data() -> Path:
+    """Return ../shared/data, or skip the test when the folder is absent (a user's fresh clone)."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f'real bag files not available: {SHARED_DATA} is absent (only in the '
+                    'project workspace and CI)')
+    return SHARED_DATA
+
+
+@pytest.fixture()
+def rclpy_context():
+    """Yield an initialised rclpy context for in-process node tests, shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
