@@ -12,9 +12,9 @@ def _ament_package_version(package: str) -> tuple[str, str]:
     """Return (version, prefix) of an ament package from its package.xml, or ('not found', '')."""
     try:
         from ament_index_python.packages import (
+            PackageNotFoundError,
             get_package_prefix,
             get_package_share_directory,
-            PackageNotFoundError,
         )
     except ImportError:
         return 'not found (ament_index_python missing)', ''

@@ -49,7 +49,8 @@ class DropCounter:
         status.level = bytes([int(level)]) if isinstance(status.level, bytes) else int(level)
         status.message = message or (f'{new_drops} inputs dropped in the last period'
                                      if new_drops else 'ok')
-        values = [KeyValue(key=f'dropped.{k}', value=str(v)) for k, v in sorted(self._counts.items())]
+        values = [KeyValue(key=f'dropped.{k}', value=str(v))
+                  for k, v in sorted(self._counts.items())]
         values.append(KeyValue(key='dropped.total', value=str(sum(self._counts.values()))))
         values += [KeyValue(key=str(k), value=str(v)) for k, v in extra.items()]
         status.values = values

@@ -101,7 +101,7 @@ if [ "$MODE" = 'wheels' ]; then
     if [ ! -f "$PATCH_STAMP" ]; then
         rm -f "$VENV"/.patched-*
         say "patching hard-coded include paths in the wheels' CMake files"
-        grep -rlF -e '/opt/python/cp311-cp311' "$VENV/share" --include='*.cmake' 2>/dev/null \
+        { grep -rlF -e '/opt/python/cp311-cp311' "$VENV/share" --include='*.cmake' 2>/dev/null || true; } \
             | while read -r file; do
                 sed -i \
                     -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#${NP_INCLUDE}#g" \

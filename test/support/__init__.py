@@ -1,0 +1,1 @@
+"""Helpers shared by the tests (run as modules or imported)."""

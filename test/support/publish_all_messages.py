@@ -1,0 +1,36 @@
+"""Publish one filled sample of every custom message, latched, until interrupted.
+
+Run as ``python -m support.publish_all_messages`` from test/ (a separate process of the DDS test).
+"""
+
+import sys
+
+import legged_terrain_msgs.msg as msgs
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from legged_terrain import qos
+from support.message_samples import all_samples
+
+
+def main() -> int:
+    rclpy.init()
+    node = rclpy.create_node('lt_test_publisher')
+    publishers = []
+    for name, message in all_samples().items():
+        publisher = node.create_publisher(getattr(msgs, name), f'lt_test/{name}', qos.LATCHED)
+        publisher.publish(message)
+        publishers.append(publisher)
+    print('published', flush=True)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
