@@ -43,6 +43,15 @@ if [ "${ROS_DISTRO:-}" != 'jazzy' ]; then
     esac
     export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
     unset _lt_site _lt_libs _lt_dir
+else
+    # System ROS 2 Jazzy: nodes run by `ros2 run` start with the system interpreter, so the
+    # venv's packages (rosbags, mcap, ...) are put on its path.
+    _lt_site="$("$VIRTUAL_ENV/bin/python" -c 'import sys; print("%s/lib/python%d.%d/site-packages" % ((sys.prefix,) + sys.version_info[:2]))' 2>/dev/null)"
+    case ":${PYTHONPATH:-}:" in
+        *":$_lt_site:"*) ;;
+        *) export PYTHONPATH="${PYTHONPATH:+$PYTHONPATH:}$_lt_site" ;;
+    esac
+    unset _lt_site
 fi
 
 # The colcon workspace of this checkout: legged_terrain_msgs and legged_terrain.

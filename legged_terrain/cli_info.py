@@ -32,6 +32,15 @@ def _ament_package_version(package: str) -> tuple[str, str]:
     return (match.group(1).strip() if match else 'unknown'), prefix
 
 
+def _distribution_version(distribution: str) -> str:
+    """Return the installed version of a Python distribution, '' when not installed."""
+    import importlib.metadata
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return ''
+
+
 def collect() -> dict[str, str]:
     """Collect the versions and locations that ``info`` prints."""
     info: dict[str, str] = {'legged_terrain': __version__}
@@ -42,6 +51,9 @@ def collect() -> dict[str, str]:
         import rclpy  # noqa: F401
         from rclpy.utilities import get_rmw_implementation_identifier
         info['rclpy'] = version
+        wheel = _distribution_version('ros-rclpy')
+        if wheel:
+            info['rclpy'] += f' (wheel ros-rclpy {wheel})'
         info['rmw_implementation'] = get_rmw_implementation_identifier()
     except ImportError as error:
         info['rclpy'] = f'not importable: {error}'
