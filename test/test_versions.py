@@ -1,4 +1,4 @@
-"""One version for the package everywhere: package.xml, setup.py, the interfaces and __version__."""
+"""One version everywhere: package.xml, setup.py, the interfaces and __version__."""
 
 from pathlib import Path
 import re
