@@ -1,0 +1,462 @@
+"""Event-driven identification of the combined ground-robot impedance, one leg (Figs. 1-2).
+
+:class:`LegIdentifier` takes the control-loop stream (time s, raw foot force N, displacement d m
+from a :class:`~hade_impedance.displacement.DisplacementModel`, optionally the displacement rate)
+sample by sample, runs the :class:`~hade_impedance.contact.ContactDetector` on the same samples
+(sample-exact gating), and for each contact:
+
+1. **Reference** ("compute COM position", Fig. 2): ``delta = d - d(touchdown)``, the touchdown
+   being dated back to the last sample of zero force; the force offset learned in the air is
+   removed from the force.
+2. **Resampling** to the identification rate (Sec. 4.1, 200 Hz default) on a grid that starts
+   at the touchdown: ``'mean'`` averages the control samples of each bin (an anti-alias boxcar
+   that also averages the encoder quantization), ``'decimate'`` keeps the first sample of each
+   bin (plain down-sampling). When the input is slower than the identification rate, every
+   input sample is used.
+3. **Displacement rate**: unless given, estimated from consecutive resampled points as
+   ``delta_dot = (delta_k - delta_(k-1)) / (t_k - t_(k-1))`` and paired with the midpoint values
+   ``F = (F_k + F_(k-1))/2``, ``delta = (delta_k + delta_(k-1))/2``, so that the three signals
+   of a regression sample refer to the same instant (a backward difference paired with
+   ``delta_k`` would lag by half a sample and bias b).
+4. **RLS** (U-D by default, eqs. 2-4) on the chosen form of eqs. (9)-(11); reset at each
+   touchdown (idle state of Fig. 1) or, with ``warm_start``, keeping the previous contact's
+   estimate with a fresh covariance.
+5. **Lift-off**: a FINAL estimate (k, b, their standard deviations from ``sigma^2 P``, the
+   normalized error of eq. 18 over the a-priori residuals of the contact, the convergence time)
+   or REJECTED with a reason.
+
+Convergence: the stiffness estimate has converged once it enters a band of
+``+/- convergence_band`` around its final value and stays in it until lift-off (at least
+``convergence_min_points`` points); the convergence time is counted from the touchdown. During
+contact the provisional test uses the current value instead of the final one and requires the
+estimate to have stayed in the band for ``convergence_hold_s``.
+"""
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from hade_impedance import contact_model
+from hade_impedance.contact import (
+    EV_LIFTOFF,
+    EV_TOUCHDOWN,
+    ContactConfig,
+    ContactDetector,
+)
+from hade_impedance.errors import ConfigError
+from hade_impedance.rls import UPDATED, CovarianceRls, RlsConfig, UdRls
+
+FloatArray = npt.NDArray[np.float64]
+
+STATUS_IDENTIFYING = 0
+STATUS_FINAL = 1
+STATUS_REJECTED = 2
+STATUS_NAMES = {0: 'identifying', 1: 'final', 2: 'rejected'}
+
+
+@dataclass(frozen=True)
+class IdentificationConfig:
+    """Parameters of the identification of one leg.
+
+    Attributes:
+        rate_hz: identification rate, Hz (> 0; 200 in the paper).
+        forgetting_factor: RLS lambda in (0, 1] (0.996 in the paper).
+        model_form: regression form, one of contact_model.FORMS.
+        algorithm: 'ud' (Bierman, the paper's) or 'covariance'.
+        resample: 'mean' or 'decimate'.
+        warm_start: keep the previous contact's estimate at touchdown (reset P only).
+        initial_variance: diagonal of P0 (> 0).
+        convergence_band: relative half-width of the convergence band, in (0, 1).
+        convergence_hold_s: time in band for provisional convergence during contact, s (>= 0).
+        convergence_min_points: points in band needed at lift-off (>= 1).
+        min_samples: fewest regression samples for a FINAL estimate (>= 2).
+        min_contact_s: shortest contact for a FINAL estimate, s (>= 0).
+        max_points: longest contact kept, in identification samples (>= 10).
+        keep_trace: keep per-contact histories (time, theta, k, b, phi, y) in the results.
+        emit_provisional: produce an IDENTIFYING estimate at every identification sample.
+        contact: contact detector parameters.
+    """
+
+    rate_hz: float = 200.0
+    forgetting_factor: float = 0.996
+    model_form: str = contact_model.DEFAULT_FORM
+    algorithm: str = 'ud'
+    resample: str = 'mean'
+    warm_start: bool = False
+    initial_variance: float = 1e6
+    convergence_band: float = 0.05
+    convergence_hold_s: float = 0.05
+    convergence_min_points: int = 3
+    min_samples: int = 5
+    min_contact_s: float = 0.02
+    max_points: int = 100_000
+    keep_trace: bool = False
+    emit_provisional: bool = False
+    contact: ContactConfig = field(default_factory=ContactConfig)
+
+    def __post_init__(self) -> None:
+        """Validate the ranges."""
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0.0):
+            raise ConfigError(f'identification rate must be > 0 Hz, got {self.rate_hz}')
+        lam = self.forgetting_factor
+        if not (math.isfinite(lam) and 0.0 < lam <= 1.0):
+            raise ConfigError(f'forgetting factor must be in (0, 1], got {lam}')
+        contact_model.check_form(self.model_form)
+        if self.algorithm not in ('ud', 'covariance'):
+            raise ConfigError(f"algorithm must be 'ud' or 'covariance', got {self.algorithm!r}")
+        if self.resample not in ('mean', 'decimate'):
+            raise ConfigError(f"resample must be 'mean' or 'decimate', got {self.resample!r}")
+        if not (0.0 < self.convergence_band < 1.0):
+            raise ConfigError(f'convergence_band must be in (0, 1), got {self.convergence_band}')
+        if not self.convergence_hold_s >= 0.0:
+            raise ConfigError(f'convergence_hold_s must be >= 0, got {self.convergence_hold_s}')
+        if self.convergence_min_points < 1:
+            raise ConfigError('convergence_min_points must be >= 1')
+        if self.min_samples < 2:
+            raise ConfigError(f'min_samples must be >= 2, got {self.min_samples}')
+        if not self.min_contact_s >= 0.0:
+            raise ConfigError(f'min_contact_s must be >= 0, got {self.min_contact_s}')
+        if self.max_points < 10:
+            raise ConfigError(f'max_points must be >= 10, got {self.max_points}')
+        RlsConfig(forgetting_factor=lam, initial_variance=self.initial_variance)
+
+    def rls_config(self, theta0: tuple[float, ...] = ()) -> RlsConfig:
+        """Return the RLS configuration."""
+        return RlsConfig(n_params=2, forgetting_factor=self.forgetting_factor,
+                         initial_variance=self.initial_variance, initial_theta=theta0)
+
+
+@dataclass(frozen=True)
+class StepTrace:
+    """Histories of one contact at the identification rate (shapes (M,) or (M, 2))."""
+
+    t: FloatArray
+    theta: FloatArray
+    stiffness: FloatArray
+    damping: FloatArray
+    phi: FloatArray
+    y: FloatArray
+    force: FloatArray
+    delta: FloatArray
+    delta_dot: FloatArray
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Impedance estimate of one contact (provisional or final). SI units.
+
+    ``status`` is one of STATUS_IDENTIFYING, STATUS_FINAL, STATUS_REJECTED.
+    """
+
+    leg: str
+    step: int
+    status: int
+    reason: str
+    t_start: float
+    t_end: float
+    stiffness: float
+    damping: float
+    stiffness_std: float
+    damping_std: float
+    normalized_error: float
+    converged: bool
+    convergence_time: float
+    n_samples: int
+    model_form: str
+    theta: tuple[float, float]
+    trace: StepTrace | None = None
+
+    @property
+    def duration(self) -> float:
+        """Return the contact duration so far, s."""
+        return self.t_end - self.t_start
+
+    def as_record(self) -> dict[str, object]:
+        """Return a flat dict of the estimate (for CSV / JSON)."""
+        return {
+            'leg': self.leg, 'step': self.step, 'status': STATUS_NAMES[self.status],
+            'reason': self.reason, 't_start': self.t_start, 't_end': self.t_end,
+            'stiffness': self.stiffness, 'damping': self.damping,
+            'stiffness_std': self.stiffness_std, 'damping_std': self.damping_std,
+            'normalized_error': self.normalized_error, 'converged': self.converged,
+            'convergence_time': self.convergence_time, 'n_samples': self.n_samples,
+            'model_form': self.model_form,
+        }
+
+
+def convergence(t: list[float] | FloatArray, k: list[float] | FloatArray, k_ref: float,
+                band: float, t_start: float) -> tuple[int, float]:
+    """Return ``(points_in_final_run, time)`` of a k history against a band around ``k_ref``.
+
+    The run is the trailing run of points with ``|k - k_ref| <= band * |k_ref|``; ``time`` is
+    the time of its first point minus ``t_start`` (NaN when the run is empty).
+    """
+    if not math.isfinite(k_ref) or len(k) == 0:
+        return 0, math.nan
+    tol = band * abs(k_ref)
+    n = len(k)
+    i = n
+    while i > 0 and abs(k[i - 1] - k_ref) <= tol:
+        i -= 1
+    run = n - i
+    return run, (t[i] - t_start) if run else math.nan
+
+
+class LegIdentifier:
+    """Contact detection and per-contact RLS identification of one leg (module docstring).
+
+    Feed samples with :meth:`push`; finished estimates (FINAL / REJECTED) accumulate in
+    ``results`` and, with ``emit_provisional``, IDENTIFYING estimates in ``provisional`` (the
+    caller drains these lists). ``counts`` holds the dropped samples by reason.
+    """
+
+    def __init__(self, config: IdentificationConfig | None = None, leg: str = 'hade') -> None:
+        self.config = config or IdentificationConfig()
+        self.leg = leg
+        c = self.config
+        self.detector = ContactDetector(c.contact)
+        self._period = 1.0 / c.rate_hz
+        self._form = c.model_form
+        self._mean = c.resample == 'mean'
+        rls_type = UdRls if c.algorithm == 'ud' else CovarianceRls
+        self.rls = rls_type(c.rls_config())
+        self.results: list[Estimate] = []
+        self.provisional: list[Estimate] = []
+        self.counts: Counter[str] = Counter()
+        self.rls_counts: Counter[str] = Counter()
+        self._buffer: deque[tuple[float, float, float, float]] = deque(maxlen=2048)
+        self._pending: list[tuple[float, float, float, float]] = []
+        self._active = False
+        self._last_theta: list[float] | None = None
+
+    # -- contact pipeline --------------------------------------------------------------------
+    def _start_contact(self, samples: list[tuple[float, float, float, float]]) -> None:
+        c = self.config
+        if c.warm_start and self._last_theta is not None:
+            self.rls.reset(theta=list(self._last_theta))
+        else:
+            self.rls.reset()
+        self._active = True
+        self._t0 = samples[0][0]
+        self._d_ref = samples[0][2]
+        self._bin_end = self._t0 + self._period
+        self._bin = [0, 0.0, 0.0, 0.0, 0.0]   # n, sum t, sum F, sum delta, sum delta_dot
+        self._prev: tuple[float, float, float, float] | None = None
+        self._t: list[float] = []
+        self._k: list[float] = []
+        self._sum_e2 = 0.0
+        self._sum_y2 = 0.0
+        self._n_points = 0
+        self._t_last = self._t0
+        self._trace: dict[str, list] | None = (
+            {key: [] for key in ('t', 'theta', 'k', 'b', 'phi', 'y', 'f', 'd', 'v')}
+            if c.keep_trace else None)
+        for s in samples:
+            self._feed(s)
+
+    def _feed(self, s: tuple[float, float, float, float]) -> None:
+        """Add one control sample (t, raw force, d, delta_dot) of the current contact."""
+        t, f, d, v = s
+        self._t_last = t
+        f -= self.detector.offset_n
+        d -= self._d_ref
+        b = self._bin
+        if self._mean:
+            if t >= self._bin_end and b[0]:
+                n = b[0]
+                self._point(b[1] / n, b[2] / n, b[3] / n, b[4] / n)
+                b[0] = 0
+                b[1] = b[2] = b[3] = b[4] = 0.0
+            if t >= self._bin_end:
+                self._bin_end += self._period * (1 + math.floor((t - self._bin_end)
+                                                                / self._period))
+            b[0] += 1
+            b[1] += t
+            b[2] += f
+            b[3] += d
+            b[4] += v
+        else:
+            if b[0] == 0 or t >= self._bin_end:
+                if b[0]:
+                    self._bin_end += self._period * (1 + math.floor((t - self._bin_end)
+                                                                    / self._period))
+                b[0] = 1
+                self._point(t, f, d, v)
+
+    def _point(self, t: float, f: float, d: float, v: float) -> None:
+        """Process one resampled point: build the regression sample and update the RLS."""
+        prev = self._prev
+        self._prev = (t, f, d, v)
+        if math.isnan(v):
+            if prev is None:
+                return
+            dt = t - prev[0]
+            if dt <= 0.0:
+                return
+            v = (d - prev[2]) / dt             # midpoint difference (module docstring)
+            f = 0.5 * (f + prev[1])
+            d = 0.5 * (d + prev[2])
+            t = 0.5 * (t + prev[0])
+        if self._n_points >= self.config.max_points:
+            self.counts['contact_too_long'] += 1
+            return
+        p1, p2, y = contact_model.regression_row(self._form, f, d, v)
+        theta = self.rls.theta
+        e_prior = y - (p1 * theta[0] + p2 * theta[1])
+        outcome = self.rls.update([p1, p2], y)
+        self.rls_counts[outcome] += 1
+        if outcome != UPDATED:
+            return
+        self._n_points += 1
+        self._sum_e2 += e_prior * e_prior
+        self._sum_y2 += y * y
+        k, b = contact_model.theta_to_kb(self._form, self.rls.theta)
+        self._t.append(t)
+        self._k.append(k)
+        tr = self._trace
+        if tr is not None:
+            tr['t'].append(t)
+            tr['theta'].append(tuple(self.rls.theta))
+            tr['k'].append(k)
+            tr['b'].append(b)
+            tr['phi'].append((p1, p2))
+            tr['y'].append(y)
+            tr['f'].append(f)
+            tr['d'].append(d)
+            tr['v'].append(v)
+        if self.config.emit_provisional:
+            self.provisional.append(self._estimate(STATUS_IDENTIFYING, '', t))
+
+    def _estimate(self, status: int, reason: str, t_end: float) -> Estimate:
+        c = self.config
+        theta = (float(self.rls.theta[0]), float(self.rls.theta[1]))
+        k, b = contact_model.theta_to_kb(self._form, theta)
+        k_std, b_std = contact_model.kb_std(self._form, theta, self.rls.parameter_covariance())
+        err = self._sum_e2 / self._sum_y2 if self._sum_y2 > 0.0 else math.nan
+        if status == STATUS_IDENTIFYING:
+            run, tconv = convergence(self._t, self._k, k, c.convergence_band, self._t0)
+            converged = run >= 1 and (self._t[-1] - self._t[-run]) >= c.convergence_hold_s
+        else:
+            run, tconv = convergence(self._t, self._k, k, c.convergence_band, self._t0)
+            converged = run >= c.convergence_min_points and status == STATUS_FINAL
+        if not converged:
+            tconv = math.nan
+        trace = None
+        if self._trace is not None and status != STATUS_IDENTIFYING:
+            tr = self._trace
+            trace = StepTrace(
+                t=np.array(tr['t']), theta=np.array(tr['theta']).reshape(-1, 2),
+                stiffness=np.array(tr['k']), damping=np.array(tr['b']),
+                phi=np.array(tr['phi']).reshape(-1, 2), y=np.array(tr['y']),
+                force=np.array(tr['f']), delta=np.array(tr['d']), delta_dot=np.array(tr['v']))
+        return Estimate(
+            leg=self.leg, step=self.detector.step_index, status=status, reason=reason,
+            t_start=self._t0, t_end=t_end, stiffness=k, damping=b, stiffness_std=k_std,
+            damping_std=b_std, normalized_error=err, converged=converged,
+            convergence_time=tconv, n_samples=self._n_points, model_form=self._form,
+            theta=theta, trace=trace)
+
+    def _finish_contact(self, t_end: float, forced_reason: str = '') -> Estimate:
+        c = self.config
+        self._active = False
+        # The last (possibly partial) bin of the contact.
+        if self._mean and self._bin[0]:
+            n = self._bin[0]
+            b = self._bin
+            self._point(b[1] / n, b[2] / n, b[3] / n, b[4] / n)
+        k, _ = contact_model.theta_to_kb(self._form, self.rls.theta)
+        duration = t_end - self._t0
+        reason = forced_reason
+        if reason:
+            pass
+        elif duration < c.min_contact_s:
+            reason = f'contact too short ({duration:.4f} s < {c.min_contact_s} s)'
+        elif self._n_points < c.min_samples:
+            reason = (f'contact too short ({self._n_points} identification samples < '
+                      f'{c.min_samples})')
+        elif not (math.isfinite(k) and k > 0.0):
+            reason = f'non-physical stiffness estimate ({k} N/m)'
+        status = STATUS_REJECTED if reason else STATUS_FINAL
+        est = self._estimate(status, reason, t_end)
+        if status == STATUS_FINAL:
+            self._last_theta = list(self.rls.theta)
+        self.results.append(est)
+        return est
+
+    # -- public ------------------------------------------------------------------------------
+    @property
+    def in_contact(self) -> bool:
+        """Return whether a contact is being identified."""
+        return self._active
+
+    def push(self, t: float, force_n: float, d_m: float,
+             delta_dot_m_per_s: float = math.nan) -> int:
+        """Process one control-loop sample; return the detector's ``EV_*`` code.
+
+        Args:
+            t: message time, s (strictly increasing).
+            force_n: raw foot normal force, N (positive pressing into the ground).
+            d_m: displacement-model output d (or delta itself), m, positive into the ground.
+            delta_dot_m_per_s: displacement rate if measured, m/s; NaN to estimate it.
+        """
+        if not (math.isfinite(d_m) and (math.isnan(delta_dot_m_per_s)
+                                        or math.isfinite(delta_dot_m_per_s))):
+            self.counts['non_finite'] += 1
+            return -1
+        det = self.detector
+        ev = det.step(t, force_n)
+        if ev < 0:
+            self.counts['non_finite' if ev == -1 else 'stamp_not_increasing'] += 1
+            return ev
+        sample = (t, force_n, d_m, delta_dot_m_per_s)
+        self._buffer.append(sample)
+        if ev == EV_TOUCHDOWN:
+            back = min(det.touchdown_back, len(self._buffer) - 1)
+            self._pending = []
+            self._start_contact(list(self._buffer)[-1 - back:])
+        elif ev == EV_LIFTOFF:
+            self._pending = []
+            if self._active:
+                self._finish_contact(det.liftoff_t)
+        elif self._active:
+            if det.liftoff_pending:
+                self._pending.append(sample)
+            else:
+                if self._pending:
+                    for s in self._pending:
+                        self._feed(s)
+                    self._pending = []
+                self._feed(sample)
+        return ev
+
+    def push_arrays(self, t: FloatArray, force_n: FloatArray, d_m: FloatArray,
+                    delta_dot_m_per_s: FloatArray | None = None) -> list[Estimate]:
+        """Process whole arrays (shape (N,)); return the estimates finished meanwhile."""
+        n0 = len(self.results)
+        push = self.push
+        if delta_dot_m_per_s is None:
+            for ti, fi, di in zip(np.asarray(t, dtype=float).tolist(),
+                                  np.asarray(force_n, dtype=float).tolist(),
+                                  np.asarray(d_m, dtype=float).tolist(), strict=True):
+                push(ti, fi, di)
+        else:
+            for ti, fi, di, vi in zip(np.asarray(t, dtype=float).tolist(),
+                                      np.asarray(force_n, dtype=float).tolist(),
+                                      np.asarray(d_m, dtype=float).tolist(),
+                                      np.asarray(delta_dot_m_per_s, dtype=float).tolist(),
+                                      strict=True):
+                push(ti, fi, di, vi)
+        return self.results[n0:]
+
+    def finish(self) -> Estimate | None:
+        """End of data: reject a contact still open (no lift-off seen); return it or None."""
+        if not self._active:
+            return None
+        return self._finish_contact(self._t_last, 'data ended before lift-off')
+
+
+__all__ = ['STATUS_FINAL', 'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'Estimate',
+           'IdentificationConfig', 'LegIdentifier', 'StepTrace', 'convergence']
