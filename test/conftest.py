@@ -8,11 +8,19 @@ initialises rclpy; processes started by tests inherit both.
 import fcntl
 import os
 from pathlib import Path
+import sys
 import tempfile
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+TEST_DIR = Path(__file__).resolve().parent
+
+# Tests are imported with --import-mode=importlib (pytest.ini), so that test folders named like
+# the packages (test/legged_terrain/...) never shadow them; shared helpers are the `support`
+# package of this folder.
+if str(TEST_DIR) not in sys.path:
+    sys.path.append(str(TEST_DIR))
 SHARED_DATA = ROOT.parent / 'shared' / 'data'
 
 _DOMAIN_LOCK = None
