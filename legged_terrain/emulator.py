@@ -60,12 +60,13 @@ class ControllerEmulator:
     """Send the telemetry of ``layout`` to a driver listening on ``host``:``port``.
 
     ``rate_factor`` scales the pacing (1 = real time as stamped; 0 = as fast as possible).
-    Sequence numbers start at ``first_sequence`` and wrap at 2**32.
+    Sequence numbers start at ``first_sequence`` and wrap at 2**32. Frames leave from
+    ``source_host``:``bind_port`` (0 = any port), a loopback address too.
     """
 
     def __init__(self, layout: RobotLayout, port: int, host: str = '127.0.0.1',
                  rate_factor: float = 1.0, first_sequence: int = 0,
-                 bind_port: int = 0) -> None:
+                 source_host: str = '127.0.0.1', bind_port: int = 0) -> None:
         if not 0 < port < 65536:
             raise ValueError(f'port must be in 1..65535, got {port}')
         if rate_factor < 0 or not math.isfinite(rate_factor):
@@ -76,7 +77,7 @@ class ControllerEmulator:
         self.sequence = first_sequence
         family = socket.AF_INET6 if ':' in host else socket.AF_INET
         self._socket = socket.socket(family, socket.SOCK_DGRAM)
-        self._socket.bind((host, bind_port))
+        self._socket.bind((check_loopback(source_host), bind_port))
 
     @property
     def address(self) -> tuple[str, int]:

@@ -1,1 +1,1 @@
-"""ROS 2 nodes of legged_terrain: sources, recorder and the all-in-one graph."""
+"""ROS nodes of the shared plumbing: hardware_driver, bag_replay, recorder."""
