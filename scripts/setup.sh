@@ -151,8 +151,8 @@ fi
 
 STEP='check the environment'
 # shellcheck disable=SC1091
-if ! ( source "$ROOT/env.sh" >/dev/null && python -c 'import rclpy, legged_terrain_msgs.msg, hade_impedance, frog_terrain' ); then
-    fail "the built environment does not import rclpy and legged_terrain_msgs"
+if ! ( source "$ROOT/env.sh" >/dev/null && python -c 'import rclpy, legged_terrain_msgs.msg, legged_terrain.cli' ); then
+    fail "the built environment does not import rclpy, legged_terrain_msgs and legged_terrain"
 fi
 touch "$VENV/.ready"
 STEP='done'
