@@ -75,6 +75,8 @@ class IdentificationConfig:
         min_samples: fewest regression samples for a FINAL estimate (>= 2).
         min_contact_s: shortest contact for a FINAL estimate, s (>= 0).
         max_points: longest contact kept, in identification samples (>= 10).
+        rereference: measure delta from its value at touchdown (True: d is a displacement-model
+            output with an arbitrary zero, as on HADE); False: take the input as delta itself.
         keep_trace: keep per-contact histories (time, theta, k, b, phi, y) in the results.
         emit_provisional: produce an IDENTIFYING estimate at every identification sample.
         contact: contact detector parameters.
@@ -93,6 +95,7 @@ class IdentificationConfig:
     min_samples: int = 5
     min_contact_s: float = 0.02
     max_points: int = 100_000
+    rereference: bool = True
     keep_trace: bool = False
     emit_provisional: bool = False
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -241,7 +244,7 @@ class LegIdentifier:
             self.rls.reset()
         self._active = True
         self._t0 = samples[0][0]
-        self._d_ref = samples[0][2]
+        self._d_ref = samples[0][2] if c.rereference else 0.0
         self._bin_end = self._t0 + self._period
         self._bin = [0, 0.0, 0.0, 0.0, 0.0]   # n, sum t, sum F, sum delta, sum delta_dot
         self._prev: tuple[float, float, float, float] | None = None
@@ -344,6 +347,9 @@ class LegIdentifier:
             converged = run >= c.convergence_min_points and status == STATUS_FINAL
         if not converged:
             tconv = math.nan
+        if status == STATUS_REJECTED:
+            # Never hand out a number for a contact that was rejected.
+            k = b = k_std = b_std = math.nan
         trace = None
         if self._trace is not None and status != STATUS_IDENTIFYING:
             tr = self._trace
