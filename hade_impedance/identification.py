@@ -243,8 +243,12 @@ class LegIdentifier:
         else:
             self.rls.reset()
         self._active = True
-        self._t0 = samples[0][0]
+        # samples[0] is the last sample of zero force: the displacement reference; the contact
+        # (and its resampling grid) starts at the next sample.
         self._d_ref = samples[0][2] if c.rereference else 0.0
+        if len(samples) > 1:
+            samples = samples[1:]
+        self._t0 = samples[0][0]
         self._bin_end = self._t0 + self._period
         self._bin = [0, 0.0, 0.0, 0.0, 0.0]   # n, sum t, sum F, sum delta, sum delta_dot
         self._prev: tuple[float, float, float, float] | None = None

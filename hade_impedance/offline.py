@@ -1,0 +1,150 @@
+"""Offline identification of any robot's contact data from a CSV file (same core as the node).
+
+The CSV has a header row and at least the columns ``t`` (s), ``force`` (N, contact force,
+positive pressing into the ground) and ``delta`` (m, combined robot-ground displacement,
+positive into the ground), optionally ``delta_dot`` (m/s). Extra columns are ignored. Rows that
+cannot be parsed (wrong number of fields, non-numeric text) are skipped and counted; values that
+are NaN or infinite and times that do not increase are dropped by the core and counted; a file
+without the required columns, or without a single usable row, is an error.
+"""
+
+from collections import Counter
+import csv
+from dataclasses import dataclass
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from hade_impedance.errors import InputFormatError
+from hade_impedance.identification import (
+    STATUS_FINAL,
+    Estimate,
+    IdentificationConfig,
+    LegIdentifier,
+)
+
+FloatArray = npt.NDArray[np.float64]
+
+REQUIRED_COLUMNS = ('t', 'force', 'delta')
+RECORD_FIELDS = ('step', 'status', 't_start', 't_end', 'stiffness', 'damping', 'stiffness_std',
+                 'damping_std', 'normalized_error', 'converged', 'convergence_time',
+                 'n_samples', 'reason')
+
+
+@dataclass(frozen=True)
+class ContactData:
+    """Columns read from a CSV file (shape (N,) each; delta_dot None when absent)."""
+
+    t: FloatArray
+    force: FloatArray
+    delta: FloatArray
+    delta_dot: FloatArray | None
+    skipped_rows: int
+    total_rows: int
+
+
+@dataclass(frozen=True)
+class OfflineResult:
+    """Estimates of a whole recording and the counts of what was dropped."""
+
+    estimates: tuple[Estimate, ...]
+    dropped: dict[str, int]
+    samples: int
+
+    @property
+    def final(self) -> tuple[Estimate, ...]:
+        """Return the FINAL estimates only."""
+        return tuple(e for e in self.estimates if e.status == STATUS_FINAL)
+
+
+def read_contact_csv(source: str | Path | io.TextIOBase) -> ContactData:
+    """Read the t, force, delta (and delta_dot) columns of a CSV file or text stream."""
+    if isinstance(source, str | Path):
+        try:
+            stream: io.TextIOBase = open(source, newline='', encoding='utf-8')  # noqa: SIM115
+        except OSError as error:
+            raise InputFormatError(f'cannot read {source}: {error.strerror}') from error
+        with stream:
+            return _read(stream, str(source))
+    return _read(source, '<stream>')
+
+
+def _read(stream: io.TextIOBase, name: str) -> ContactData:
+    reader = csv.reader(stream)
+    try:
+        header = next(reader)
+    except StopIteration:
+        raise InputFormatError(f'{name}: empty file, expected a header row with '
+                               f'{", ".join(REQUIRED_COLUMNS)}') from None
+    except (csv.Error, UnicodeDecodeError) as error:
+        raise InputFormatError(f'{name}: not a CSV file ({error})') from error
+    columns = [h.strip().lower() for h in header]
+    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
+    if missing:
+        raise InputFormatError(
+            f'{name}: missing column(s) {", ".join(missing)}; the header must name at least '
+            f'{", ".join(REQUIRED_COLUMNS)} (optionally delta_dot), got {", ".join(columns)}')
+    idx = [columns.index(c) for c in REQUIRED_COLUMNS]
+    i_v = columns.index('delta_dot') if 'delta_dot' in columns else None
+    wanted = idx + ([i_v] if i_v is not None else [])
+    rows: list[list[float]] = []
+    skipped = 0
+    total = 0
+    try:
+        for row in reader:
+            if not row or all(not cell.strip() for cell in row):
+                continue
+            total += 1
+            try:
+                rows.append([float(row[i]) for i in wanted])
+            except (ValueError, IndexError):
+                skipped += 1
+    except (csv.Error, UnicodeDecodeError) as error:
+        raise InputFormatError(f'{name}: unreadable CSV after {total} rows ({error})') from error
+    if not rows:
+        raise InputFormatError(f'{name}: no numeric data rows ({skipped} unparsable rows)')
+    data = np.array(rows, dtype=np.float64)
+    return ContactData(t=data[:, 0], force=data[:, 1], delta=data[:, 2],
+                       delta_dot=data[:, 3] if i_v is not None else None,
+                       skipped_rows=skipped, total_rows=total)
+
+
+def identify(data: ContactData, config: IdentificationConfig, leg: str = 'leg') -> OfflineResult:
+    """Run contact detection and identification over a recording."""
+    ident = LegIdentifier(config, leg=leg)
+    ident.push_arrays(data.t, data.force, data.delta, data.delta_dot)
+    ident.finish()
+    dropped = Counter(ident.counts)
+    if data.skipped_rows:
+        dropped['unparsable_row'] += data.skipped_rows
+    return OfflineResult(estimates=tuple(ident.results), dropped=dict(dropped),
+                         samples=len(data.t))
+
+
+def _clean(value: object) -> object:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def format_records(estimates: tuple[Estimate, ...] | list[Estimate], fmt: str) -> str:
+    """Return the estimates as CSV (header + one row per contact) or as a JSON array."""
+    records = [{k: e.as_record()[k] for k in RECORD_FIELDS} for e in estimates]
+    if fmt == 'json':
+        return json.dumps([{k: _clean(v) for k, v in r.items()} for r in records], indent=2) + '\n'
+    if fmt != 'csv':
+        raise InputFormatError(f"format must be 'csv' or 'json', got {fmt!r}")
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator='\n')
+    writer.writerow(RECORD_FIELDS)
+    for r in records:
+        writer.writerow([repr(v) if isinstance(v, float) else v for v in r.values()])
+    return out.getvalue()
+
+
+__all__ = ['RECORD_FIELDS', 'REQUIRED_COLUMNS', 'ContactData', 'OfflineResult',
+           'format_records', 'identify', 'read_contact_csv']
