@@ -1,0 +1,164 @@
+"""Held-out evaluation of the multilevel weighted kNN: stratified cross-validation over k.
+
+"Accuracy" is the paper's average correct rate (Tab. 2): the mean over classes of the per-class
+correct rate (recall), so that the small PS4 class counts as much as the others. The plain share
+of correct rows is reported too.
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from frog_terrain.errors import FrogTerrainError
+from frog_terrain.knn import KnnConfig, WeightedKnn
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+K_RANGE: tuple[int, ...] = tuple(range(2, 11))
+"""The k of the paper's Tab. 2."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Accuracy for every k, and confusion matrices.
+
+    Attributes:
+        classes: class names (rows and columns of the confusion matrices).
+        ks: the k evaluated.
+        mean_recall: (len(ks),) mean per-class correct rate for each k.
+        accuracy: (len(ks),) share of correctly classified rows for each k.
+        confusion: (len(ks), classes, classes) counts, row = true class, column = predicted.
+        folds: number of folds (0 for train = test).
+        n_samples: rows evaluated.
+    """
+
+    classes: tuple[str, ...]
+    ks: tuple[int, ...]
+    mean_recall: FloatArray
+    accuracy: FloatArray
+    confusion: npt.NDArray[np.int64]
+    folds: int
+    n_samples: int
+
+    @property
+    def best_index(self) -> int:
+        """Return the index of the best k (highest mean recall; smallest k on ties)."""
+        return int(np.argmax(self.mean_recall))
+
+    @property
+    def best_k(self) -> int:
+        """Return the best k."""
+        return self.ks[self.best_index]
+
+    def recall_matrix(self, k: int) -> FloatArray:
+        """Return the confusion matrix at k as row shares (each true class sums to 1)."""
+        c = self.confusion[self.ks.index(k)].astype(np.float64)
+        return c / np.maximum(c.sum(axis=1, keepdims=True), 1.0)
+
+
+def check_classes(labels: Sequence[str], min_per_class: int = 2) -> dict[str, int]:
+    """Return the count of each class; raise if fewer than 2 classes or a class is too small."""
+    values, counts = np.unique(np.asarray(labels, dtype=str), return_counts=True)
+    if len(values) < 2:
+        raise FrogTerrainError(f'need at least 2 classes to classify, got {list(values)}')
+    small = [f'{v!r} ({c})' for v, c in zip(values, counts, strict=True) if c < min_per_class]
+    if small:
+        raise FrogTerrainError(
+            f'every class needs at least {min_per_class} samples; too few: {", ".join(small)}')
+    return {str(v): int(c) for v, c in zip(values, counts, strict=True)}
+
+
+def stratified_folds(labels: Sequence[str], n_folds: int, seed: int = 0) -> IntArray:
+    """Return a fold number (0..n_folds-1) per row, each class spread evenly over the folds."""
+    if n_folds < 2:
+        raise FrogTerrainError(f'cross-validation needs at least 2 folds, got {n_folds}')
+    y = np.asarray(labels, dtype=str)
+    counts = check_classes(y)
+    smallest = min(counts.values())
+    if smallest < n_folds:
+        raise FrogTerrainError(
+            f'{n_folds}-fold stratified cross-validation needs at least {n_folds} samples per '
+            f'class; the smallest class has {smallest} (use --cv {max(smallest, 2)} or fewer)')
+    rng = np.random.default_rng(seed)
+    fold = np.empty(len(y), dtype=np.int64)
+    offset = 0
+    for cls in sorted(counts):
+        rows = np.flatnonzero(y == cls)
+        rng.shuffle(rows)
+        # Continue the fold cycle across classes so that fold sizes stay balanced.
+        fold[rows] = (np.arange(len(rows)) + offset) % n_folds
+        offset += len(rows)
+    return fold
+
+
+def _tally(classes: tuple[str, ...], truth: Sequence[str], predicted: Sequence[str]) -> IntArray:
+    """Return the confusion counts of predictions (row true, column predicted)."""
+    index = {c: i for i, c in enumerate(classes)}
+    matrix = np.zeros((len(classes), len(classes)), dtype=np.int64)
+    for t, p in zip(truth, predicted, strict=True):
+        matrix[index[t], index[p]] += 1
+    return matrix
+
+
+def _summary(classes: tuple[str, ...], ks: tuple[int, ...], confusion: IntArray, folds: int,
+             n: int) -> Evaluation:
+    """Build an Evaluation from confusion counts per k."""
+    c = confusion.astype(np.float64)
+    support = c.sum(axis=2)
+    recall = np.diagonal(c, axis1=1, axis2=2) / np.maximum(support, 1.0)
+    present = support[0] > 0
+    mean_recall = recall[:, present].mean(axis=1)
+    accuracy = np.trace(c, axis1=1, axis2=2) / np.maximum(c.sum(axis=(1, 2)), 1.0)
+    return Evaluation(classes, ks, mean_recall, accuracy, confusion, folds, n)
+
+
+def cross_validate(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
+                   config: KnnConfig | None = None, ks: Sequence[int] = K_RANGE,
+                   n_folds: int = 5, seed: int = 0) -> Evaluation:
+    """Return stratified n-fold cross-validated results for every k.
+
+    Standardisation is fitted on each training fold only, so no test row leaks into the model.
+    """
+    config = config or KnnConfig()
+    x = np.asarray(features, dtype=np.float64)
+    y = np.asarray(labels, dtype=str)
+    ks = tuple(int(k) for k in ks)
+    fold = stratified_folds(y, n_folds, seed)
+    classes = tuple(sorted(set(y.tolist())))
+    confusion = np.zeros((len(ks), len(classes), len(classes)), dtype=np.int64)
+    k_max = max(ks)
+    for f in range(n_folds):
+        train = fold != f
+        test = ~train
+        model = WeightedKnn(names, x[train], y[train].tolist(), config)
+        if k_max > model.n_samples:
+            raise FrogTerrainError(f'k = {k_max} exceeds the {model.n_samples} training rows '
+                                   'of a fold')
+        _, idx = model.neighbours(x[test], k_max)
+        for i, k in enumerate(ks):
+            pred = model.vote(idx, k)
+            confusion[i] += _tally(classes, y[test].tolist(), pred.labels)
+    return _summary(classes, ks, confusion, n_folds, len(y))
+
+
+def train_equals_test(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
+                      config: KnnConfig | None = None,
+                      ks: Sequence[int] = K_RANGE) -> Evaluation:
+    """Return the results of training and testing on the same rows, as the paper did."""
+    config = config or KnnConfig()
+    y = np.asarray(labels, dtype=str)
+    ks = tuple(int(k) for k in ks)
+    model = WeightedKnn(names, features, y.tolist(), config)
+    classes = model.classes
+    _, idx = model.neighbours(features, max(ks))
+    confusion = np.zeros((len(ks), len(classes), len(classes)), dtype=np.int64)
+    for i, k in enumerate(ks):
+        confusion[i] = _tally(classes, y.tolist(), model.vote(idx, k).labels)
+    return _summary(classes, ks, confusion, 0, len(y))
+
+
+__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'stratified_folds',
+           'train_equals_test']

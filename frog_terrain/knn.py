@@ -1,0 +1,220 @@
+"""Multilevel weighted kNN of the FROG-I paper (Sec. 2.3, eq. 19), with a KD-tree search.
+
+Distance, eq. (19), per feature group g (force, error, current; any other group weight 1)::
+
+    d(u, v) = ( sum_g w_g * sum_{i in g} |u_i - v_i|^m )^(1/m)
+
+on features standardised with the training set's mean and standard deviation. Scaling each
+column of group g by ``w_g^(1/m)`` makes it the plain Minkowski p = m distance, so
+``scipy.spatial.cKDTree`` answers the neighbour queries exactly.
+
+Votes (the paper's eq. 20 is not printed; its text: "larger weights are assigned to smaller
+distances to solve the problem of uneven distribution of the samples"): the j-th nearest of the
+k neighbours (j = 1..k) votes with the rank weight ``w(j) = (k + 1 - j) / (k (k + 1) / 2)``
+for its class, so the nearest counts k times as much as the k-th and the weights sum to 1. A
+class's score is the sum of its neighbours' weights (its "occurrence frequency" C_k). Ties in
+score go to the class whose nearest neighbour ranks first; neighbours at equal distance are
+ordered by their training-row index, so every prediction is deterministic.
+"""
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from frog_terrain.errors import FrogTerrainError
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+DEFAULT_GROUP_WEIGHTS: dict[str, float] = {'force': 0.6, 'error': 0.4, 'current': 0.4}
+"""w1, w2, w3 of eq. (19) as chosen in the paper's Sec. 4.2."""
+
+
+def feature_group(name: str) -> str:
+    """Return the group of a feature name ``<group>_<rest>`` (the text before the first '_')."""
+    return name.split('_', 1)[0]
+
+
+def group_weight_vector(names: Sequence[str], group_weights: Mapping[str, float],
+                        default_weight: float = 1.0) -> FloatArray:
+    """Return one eq. (19) weight per feature from its group (``default_weight`` if unlisted)."""
+    return np.array([float(group_weights.get(feature_group(n), default_weight)) for n in names])
+
+
+def rank_weights(k: int) -> FloatArray:
+    """Return the vote weights of the 1st..k-th nearest neighbours: (k + 1 - j) / sum, j = 1..k."""
+    if k < 1:
+        raise FrogTerrainError(f'k must be >= 1, got {k}')
+    w = np.arange(k, 0, -1, dtype=np.float64)
+    return w / w.sum()
+
+
+def weighted_minkowski(u: npt.ArrayLike, v: npt.ArrayLike, weights: npt.ArrayLike,
+                       m: float) -> float:
+    """Return eq. (19) between two standardised vectors: (sum_i w_i |u_i - v_i|^m)^(1/m)."""
+    diff = np.abs(np.asarray(u, dtype=np.float64) - np.asarray(v, dtype=np.float64))
+    return float(np.sum(np.asarray(weights, dtype=np.float64) * diff ** m) ** (1.0 / m))
+
+
+@dataclass(frozen=True)
+class KnnConfig:
+    """Settings of the classifier.
+
+    Attributes:
+        k: number of neighbours (paper: best k = 3 of 2..10).
+        m: Minkowski exponent of eq. (19) (paper: 2), >= 1.
+        group_weights: eq. (19) weight per feature group.
+        default_weight: weight of a group not in ``group_weights``.
+    """
+
+    k: int = 3
+    m: float = 2.0
+    group_weights: Mapping[str, float] = field(
+        default_factory=lambda: dict(DEFAULT_GROUP_WEIGHTS))
+    default_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        """Check k, m and the weights."""
+        if isinstance(self.k, bool) or int(self.k) != self.k or self.k < 1:
+            raise FrogTerrainError(f'k must be an integer >= 1, got {self.k!r}')
+        if not np.isfinite(self.m) or self.m < 1.0:
+            raise FrogTerrainError(f'm (Minkowski exponent) must be >= 1, got {self.m}')
+        for group, w in list(self.group_weights.items()) + [('(default)', self.default_weight)]:
+            if not np.isfinite(w) or w <= 0.0:
+                raise FrogTerrainError(f'weight of group {group!r} must be > 0, got {w}')
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Classification of one or more feature vectors.
+
+    Attributes:
+        labels: (n,) predicted class names.
+        scores: (n, classes) rank-weighted vote shares, rows sum to 1.
+        confidence: (n,) share won by the predicted class.
+        classes: class names, the columns of ``scores``.
+    """
+
+    labels: tuple[str, ...]
+    scores: FloatArray
+    confidence: FloatArray
+    classes: tuple[str, ...]
+
+
+class WeightedKnn:
+    """Multilevel weighted kNN classifier (eq. 19 distance, rank-weighted votes)."""
+
+    def __init__(self, names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
+                 config: KnnConfig | None = None, mean: npt.ArrayLike | None = None,
+                 std: npt.ArrayLike | None = None) -> None:
+        """Store the training set and build the KD-tree.
+
+        Args:
+            names: feature names (``<group>_<name>``), one per column.
+            features: (n, d) training features, finite.
+            labels: (n,) class names.
+            config: k, m and weights.
+            mean, std: standardisation (default: from ``features``; a column with zero spread
+                gets std 1).
+        """
+        self.config = config or KnnConfig()
+        x = np.asarray(features, dtype=np.float64)
+        self.names = tuple(str(n) for n in names)
+        if x.ndim != 2 or x.shape[0] == 0:
+            raise FrogTerrainError(f'training features must be a non-empty 2-D array, got '
+                                   f'shape {x.shape}')
+        if x.shape[1] != len(self.names):
+            raise FrogTerrainError(
+                f'{x.shape[1]} feature columns but {len(self.names)} feature names')
+        if len(set(self.names)) != len(self.names):
+            raise FrogTerrainError('feature names must be unique')
+        if len(labels) != x.shape[0]:
+            raise FrogTerrainError(f'{len(labels)} labels for {x.shape[0]} training rows')
+        if not np.isfinite(x).all():
+            raise FrogTerrainError('training features must be finite (no NaN or inf)')
+        self.features = x
+        self.classes = tuple(sorted({str(label) for label in labels}))
+        index = {c: i for i, c in enumerate(self.classes)}
+        self.label_index = np.array([index[str(label)] for label in labels], dtype=np.int64)
+        if mean is None or std is None:
+            mean = x.mean(axis=0)
+            std = x.std(axis=0)
+            std = np.where(std > 1e-12 * np.maximum(np.abs(mean), 1.0), std, 1.0)
+        self.mean = np.asarray(mean, dtype=np.float64)
+        self.std = np.asarray(std, dtype=np.float64)
+        if self.mean.shape != (x.shape[1],) or self.std.shape != (x.shape[1],) or (
+                self.std <= 0.0).any() or not np.isfinite(self.std).all():
+            raise FrogTerrainError('standardisation mean/std must be finite, one per feature, '
+                                   'std > 0')
+        self.weights = group_weight_vector(self.names, self.config.group_weights,
+                                           self.config.default_weight)
+        # Column scale w_g^(1/m): plain Minkowski p = m on scaled columns equals eq. (19).
+        self._scale = self.weights ** (1.0 / self.config.m) / self.std
+        self._tree = cKDTree((x - self.mean) * self._scale)
+
+    @property
+    def n_samples(self) -> int:
+        """Return the number of training rows."""
+        return int(self.features.shape[0])
+
+    def transform(self, features: npt.ArrayLike) -> FloatArray:
+        """Return features standardised and scaled into the KD-tree's space."""
+        x = np.atleast_2d(np.asarray(features, dtype=np.float64))
+        if x.shape[1] != len(self.names):
+            raise FrogTerrainError(
+                f'feature vector has {x.shape[1]} values, the model expects {len(self.names)}')
+        return (x - self.mean) * self._scale
+
+    def neighbours(self, features: npt.ArrayLike, k: int) -> tuple[FloatArray, IntArray]:
+        """Return the distances (eq. 19) and training indices of the k nearest, (n, k) each.
+
+        Neighbours at equal distance are ordered by training index (deterministic).
+        """
+        if k < 1:
+            raise FrogTerrainError(f'k must be >= 1, got {k}')
+        if k > self.n_samples:
+            raise FrogTerrainError(f'k = {k} exceeds the {self.n_samples} training samples')
+        z = self.transform(features)
+        if not np.isfinite(z).all():
+            raise FrogTerrainError('feature vector has non-finite values (NaN or inf)')
+        extra = min(self.n_samples, 2 * k + 2)
+        dist, idx = self._tree.query(z, k=extra, p=self.config.m)
+        dist = np.asarray(dist, dtype=np.float64).reshape(z.shape[0], extra)
+        idx = np.asarray(idx, dtype=np.int64).reshape(z.shape[0], extra)
+        # Round the distance so that float noise does not break index order among equals.
+        key = np.round(dist, 12)
+        order = np.lexsort((idx, key), axis=1)
+        dist = np.take_along_axis(dist, order, axis=1)[:, :k]
+        idx = np.take_along_axis(idx, order, axis=1)[:, :k]
+        return dist, idx
+
+    def vote(self, idx: IntArray, k: int) -> Prediction:
+        """Return the rank-weighted vote of neighbour indices (n, >= k), nearest first."""
+        idx = np.asarray(idx)[:, :k]
+        n = idx.shape[0]
+        classes = self.label_index[idx]
+        w = rank_weights(k)
+        scores = np.zeros((n, len(self.classes)))
+        np.add.at(scores, (np.repeat(np.arange(n), k), classes.ravel()), np.tile(w, n))
+        # Ties: the class whose nearest neighbour has the smallest rank wins.
+        first_rank = np.full((n, len(self.classes)), k + 1, dtype=np.int64)
+        for j in range(k - 1, -1, -1):
+            first_rank[np.arange(n), classes[:, j]] = j
+        best = scores.max(axis=1, keepdims=True)
+        tied = np.isclose(scores, best, rtol=0.0, atol=1e-12)
+        winner = np.argmin(np.where(tied, first_rank, k + 2), axis=1)
+        labels = tuple(self.classes[i] for i in winner)
+        return Prediction(labels, scores, scores[np.arange(n), winner], self.classes)
+
+    def predict(self, features: npt.ArrayLike, k: int | None = None) -> Prediction:
+        """Classify feature vectors (n, d) or (d,) with k neighbours (default: config.k)."""
+        k = int(self.config.k if k is None else k)
+        _, idx = self.neighbours(features, k)
+        return self.vote(idx, k)
+
+
+__all__ = ['DEFAULT_GROUP_WEIGHTS', 'KnnConfig', 'Prediction', 'WeightedKnn', 'feature_group',
+           'group_weight_vector', 'rank_weights', 'weighted_minkowski']
