@@ -473,7 +473,7 @@ def check_terrain(obs: TerrainObservation, config: GaitConfig) -> tuple[str, str
         return 'unmapped', f'no softness known for substrate {obs.label!r}'
     if obs.class_names:
         _, share = softness_from_scores(obs.class_names, scores, config.class_softness)
-        if share < config.min_mapped_share:
+        if share <= 0.0 or share < config.min_mapped_share:
             return 'unmapped', (f'only {share:.2f} of the class scores on classes with a known '
                                 'softness')
     return '', ''
@@ -571,6 +571,14 @@ class GaitAdaptation:
             if kind:
                 self._terrain_reason = why
                 self._drop_label()
+        return self._finish()
+
+    def fail_safe(self, reason: str) -> GaitOutput:
+        """Forget every estimate and go to the safe default with ``reason``; keep message time.
+
+        For a caller that hit an unexpected error and can no longer trust the state.
+        """
+        self._reset(self._now_s, reason)
         return self._finish()
 
     # --- inputs ------------------------------------------------------------------------------

@@ -281,7 +281,25 @@ class GaitAdapter(Node):
         else:
             self._fallbacks[f'{topic}.{kind}'] += 1
 
+    def _internal_error(self, topic: str, error: Exception) -> None:
+        # Never leave the graph without a safe output: start over from the safe default.
+        self._drops.drop(f'{topic}: internal error')
+        self.get_logger().error(f'{topic}: internal error, back to the safe default: {error!r}')
+        self._emit(self._core.fail_safe(f'internal error on {topic}: {error!r}'))
+
     def _on_terrain(self, message: TerrainEstimate) -> None:
+        try:
+            self._take_terrain(message)
+        except Exception as error:  # the adapter must keep publishing
+            self._internal_error('terrain/estimate', error)
+
+    def _on_impedance(self, leg: str, message: ImpedanceEstimate) -> None:
+        try:
+            self._take_impedance(leg, message)
+        except Exception as error:  # the adapter must keep publishing
+            self._internal_error(f'{leg}/impedance', error)
+
+    def _take_terrain(self, message: TerrainEstimate) -> None:
         try:
             output = self._core.update_terrain(_terrain_observation(message))
         except (FrogTerrainError, ValueError) as error:
@@ -291,7 +309,7 @@ class GaitAdapter(Node):
         self._refused('terrain/estimate')
         self._emit(output)
 
-    def _on_impedance(self, leg: str, message: ImpedanceEstimate) -> None:
+    def _take_impedance(self, leg: str, message: ImpedanceEstimate) -> None:
         if message.leg and message.leg != leg:
             self._drops.drop(f'{leg}/impedance: leg mismatch')
             self.get_logger().warn(f'{leg}/impedance carries leg {message.leg!r}',
@@ -340,11 +358,10 @@ class GaitAdapter(Node):
     def _health(self) -> dict[str, Any]:
         output = self._core.output
         safe = output.mode == GaitMode.SAFE_DEFAULT
-        health: dict[str, Any] = {
-            '_level': 1 if safe else 0,
-            '_message': (f'safe default: {output.reason}' if safe
-                         else f'adapted to {output.substrate}'
-                         + (f' ({output.reason})' if output.reason else '')),
+        # In safe default: WARN with the reason; adapted: the drop counter decides (OK or WARN).
+        health: dict[str, Any] = {'_level': 1, '_message': f'safe default: {output.reason}'} \
+            if safe else {}
+        health |= {
             'mode': 'safe_default' if safe else 'adapted',
             'reason': output.reason,
             'substrate': output.substrate,

@@ -439,3 +439,23 @@ def test_reconfigure_rechecks_the_held_estimate():
     assert 'confidence 0.70 < 0.80' in output.reason
     with pytest.raises(FrogTerrainError):
         adaptation.reconfigure(GaitConfig(legs=('hade',)))
+
+
+def test_fail_safe_forgets_estimates_and_says_why():
+    adaptation = GaitAdaptation(GaitConfig(hysteresis_count=1))
+    adaptation.update_terrain(terrain(1.0, 'ESBR'))
+    output = adaptation.fail_safe('internal error on x')
+    assert output.mode == GaitMode.SAFE_DEFAULT
+    assert output.reason.startswith('internal error on x')
+    assert output.stamp_s == 1.0
+
+
+def test_zero_mapped_share_is_refused_even_without_a_minimum():
+    config = GaitConfig(min_mapped_share=0.0, class_softness={'ESBR': 0.0, 'PS4': 1.0})
+    obs = terrain(1.0, 'ESBR', names=('ESBR', 'gravel'), scores=[0.0, 1.0], confidence=0.0,
+                  status=TerrainStatus.OK)
+    # ESBR has score 0 here: contradictory first; a mapped label with no mapped share at all:
+    assert check_terrain(obs, config)[0] == 'contradictory'
+    obs = terrain(1.0, 'ESBR', names=('ESBR', 'gravel'), scores=[0.5, 0.5], confidence=0.5)
+    assert check_terrain(obs, GaitConfig(min_mapped_share=0.6, min_confidence=0.5,
+                                         class_softness={'ESBR': 0.0}))[0] == 'unmapped'
