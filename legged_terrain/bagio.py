@@ -470,6 +470,92 @@ class BagWriter:
         self.close()
 
 
+CONTRACT_TYPES = {
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'joint_commands': 'sensor_msgs/msg/JointState',
+    'foot_wrench': 'geometry_msgs/msg/WrenchStamped',
+    'ground_truth': 'legged_terrain_msgs/msg/TerrainGroundTruth',
+}
+
+
+def add_contract_topics(writer: BagWriter, legs: Sequence[str], namespace: str = '',
+                        ground_truth: bool = False) -> None:
+    """Add the source contract's topics for ``legs`` to ``writer`` (absolute names)."""
+    prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    sensor = [make_qos(reliable=True, depth=200)]
+    writer.add_topic(f'{prefix}/joint_states', CONTRACT_TYPES['joint_states'], sensor)
+    writer.add_topic(f'{prefix}/joint_commands', CONTRACT_TYPES['joint_commands'], sensor)
+    for leg in legs:
+        writer.add_topic(f'{prefix}/{leg}/foot_wrench', CONTRACT_TYPES['foot_wrench'], sensor)
+    if ground_truth:
+        writer.add_topic(f'{prefix}/ground_truth/terrain', CONTRACT_TYPES['ground_truth'],
+                         [make_qos(reliable=True, transient_local=True, depth=1)])
+
+
+def write_sample(writer: BagWriter, sample: Any, joints: Sequence[str], legs: Sequence[str],
+                 namespace: str = '') -> None:
+    """Write one ``telemetry.TelemetrySample`` as the contract's messages of one tick.
+
+    Every message carries the sample's stamp as header stamp and as bag timestamp.
+    """
+    store = writer.typestore
+    types = store.types
+    prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    stamp_ns = int(sample.stamp_ns)
+    stamp = types['builtin_interfaces/msg/Time'](sec=stamp_ns // 1_000_000_000,
+                                                 nanosec=stamp_ns % 1_000_000_000)
+    header = types['std_msgs/msg/Header'](stamp=stamp, frame_id='')
+    joint_state = types['sensor_msgs/msg/JointState']
+    names = list(joints)
+    import numpy as np
+
+    states = joint_state(header=header, name=names,
+                         position=np.asarray(sample.position, dtype=np.float64),
+                         velocity=np.asarray(sample.velocity, dtype=np.float64),
+                         effort=np.asarray(sample.current, dtype=np.float64))
+    writer.write(f'{prefix}/joint_states', stamp_ns,
+                 bytes(store.serialize_cdr(states, joint_state.__msgtype__)))
+    if getattr(sample, 'command_valid', True):
+        commands = joint_state(header=header, name=names,
+                               position=np.asarray(sample.command, dtype=np.float64),
+                               velocity=np.zeros(0), effort=np.zeros(0))
+        writer.write(f'{prefix}/joint_commands', stamp_ns,
+                     bytes(store.serialize_cdr(commands, joint_state.__msgtype__)))
+    vector = types['geometry_msgs/msg/Vector3']
+    wrench_type = types['geometry_msgs/msg/WrenchStamped']
+    force = np.asarray(sample.force, dtype=np.float64).reshape(-1, 3)
+    for index, leg in enumerate(legs):
+        wrench = wrench_type(
+            header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=f'{leg}_foot'),
+            wrench=types['geometry_msgs/msg/Wrench'](
+                force=vector(x=float(force[index, 0]), y=float(force[index, 1]),
+                             z=float(force[index, 2])),
+                torque=vector(x=0.0, y=0.0, z=0.0)))
+        writer.write(f'{prefix}/{leg}/foot_wrench', stamp_ns,
+                     bytes(store.serialize_cdr(wrench, wrench_type.__msgtype__)))
+
+
+def write_ground_truth(writer: BagWriter, stamp_ns: int, label: str, stiffness_n_per_m: float,
+                       damping_n_s_per_m: float, compliance_m_per_n: float = float('nan'),
+                       hunt_crossley_damping: float = float('nan'),
+                       mu_kinetic: float = float('nan'), mu_viscous: float = float('nan'),
+                       mu_static: float = float('nan'), namespace: str = '') -> None:
+    """Write one legged_terrain_msgs/TerrainGroundTruth on ground_truth/terrain."""
+    store = writer.typestore
+    types = store.types
+    prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    stamp = types['builtin_interfaces/msg/Time'](sec=stamp_ns // 1_000_000_000,
+                                                 nanosec=stamp_ns % 1_000_000_000)
+    message = types[CONTRACT_TYPES['ground_truth']](
+        header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=''), label=label,
+        stiffness_n_per_m=float(stiffness_n_per_m), damping_n_s_per_m=float(damping_n_s_per_m),
+        compliance_m_per_n=float(compliance_m_per_n),
+        hunt_crossley_damping=float(hunt_crossley_damping), mu_kinetic=float(mu_kinetic),
+        mu_viscous=float(mu_viscous), mu_static=float(mu_static))
+    writer.write(f'{prefix}/ground_truth/terrain', stamp_ns,
+                 bytes(store.serialize_cdr(message, CONTRACT_TYPES['ground_truth'])))
+
+
 def header_stamp_ns(data: bytes) -> int:
     """Return the header stamp (ns) of CDR ``data`` of a type whose first field is a Header.
 
@@ -494,7 +580,8 @@ def starts_with_header(typestore: Any, msgtype: str) -> bool:
 
 
 __all__ = [
-    'BAG_VERSION', 'BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagTopic', 'BagWriter',
+    'BAG_VERSION', 'CONTRACT_TYPES', 'add_contract_topics', 'write_ground_truth',
+    'write_sample', 'BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagTopic', 'BagWriter',
     'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'STORAGES', 'custom_type_definitions', 'header_stamp_ns',
     'inspect', 'is_latched', 'make_qos', 'make_typestore', 'msg_definition_dirs',
     'starts_with_header',

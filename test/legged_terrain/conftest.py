@@ -31,3 +31,22 @@ def free_udp_port() -> Callable[[], int]:
 @pytest.fixture()
 def spin_until():
     return _spin_until
+
+
+def _write_contract_bag(path, layout, samples, storage='mcap', ground_truth=None):
+    """Write samples as the source contract's topics (and optional ground truth) to a bag."""
+    from legged_terrain import bagio
+
+    with bagio.BagWriter(path, storage=storage) as writer:
+        bagio.add_contract_topics(writer, layout.legs, ground_truth=ground_truth is not None)
+        samples = list(samples)
+        if ground_truth is not None:
+            bagio.write_ground_truth(writer, samples[0].stamp_ns, **ground_truth)
+        for sample in samples:
+            bagio.write_sample(writer, sample, layout.joints, layout.legs)
+    return path
+
+
+@pytest.fixture()
+def write_contract_bag():
+    return _write_contract_bag

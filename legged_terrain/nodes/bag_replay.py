@@ -1,0 +1,418 @@
+"""bag_replay: replay a rosbag2 bag (MCAP or sqlite3, split bags included) as a source.
+
+Messages are published as recorded (the CDR bytes of the bag, so header stamps are unchanged),
+on the recorded timeline scaled by ``rate``, with /clock from that timeline
+(docs/source_contract.md). Latched topics (offered transient local in the bag's metadata, or
+terrain/estimate, gait/parameters, ground_truth/terrain) are republished latched
+(qos.LATCHED); every other topic reliable with qos.SENSOR_PUB, which best-effort and reliable
+subscribers both accept.
+
+Wait-for-graph mode (``wait_for_graph``): for exact offline reproduction nothing may be
+dropped. The replay first waits until each replayed sensor topic has ``wait_for_subscribers``
+subscribers, then publishes one control tick (every message of one bag timestamp) at a time and
+waits until every reliable subscriber acknowledged it (``Publisher.wait_for_all_acked``) before
+the next one; it never runs ahead of the recorded schedule scaled by ``rate``, and when late it
+does not hurry to catch up. An acknowledgement means the sample is in the subscriber's history:
+a reliable KEEP_ALL subscriber therefore never loses one (the replay waits while its history
+is full); a KEEP_LAST subscriber of depth N (qos.SENSOR_RELIABLE: 200) loses none as long as
+its callbacks stay within N samples, which a graph that keeps up live at ``rate`` <= 1 does.
+For a strict lockstep, ``sync_topic`` names a downstream topic with one stamped output per
+input tick: each tick then waits until that output for its stamp appeared, and the timing is
+the graph's alone. A best-effort subscriber is never waited for.
+
+Topics whose type rclpy cannot load, or whose first message does not deserialize with it, are
+skipped with one warning each. A bag that cannot be read at all is refused: the node raises
+ValueError saying why (the executable exits with status 1). Without a ``bag`` parameter the node
+starts idle and says so on /diagnostics.
+
+Parameters:
+    bag (str, read-only): bag directory, or a bare .mcap/.db3 file; '' = idle.
+    rate (float 0.01..100, default 1): playback speed factor (timed mode).
+    start_offset_s (float >= 0, default 0): skip this much of the bag's start, s.
+    loop (bool, default false): start again at the end (the clock jumps back).
+    topics (string[], default all): topics to replay, as named in the bag.
+    exclude_topics (string[], default /clock, /rosout, /parameter_events, /diagnostics).
+    remap (string[], 'from:=to' pairs): publish a bag topic under another name.
+    publish_clock (bool, default true): publish /clock from the recorded timeline.
+    wait_for_graph (bool, default false), wait_for_subscribers (int 0..100, default 1),
+    ack_timeout_s (float 0.01..60, default 5): see above.
+    busy_wait_s (float 0..0.01, default 0.0003): the last stretch before a message's due time
+        is waited for by spinning, for sub-millisecond timing.
+    exit_when_done (bool, default false): shut down when the bag has been played.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import importlib
+import threading
+import time
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+
+from legged_terrain import qos
+from legged_terrain.bagio import BagError, BagReader, header_stamp_ns, is_latched
+from legged_terrain.conversions.time import ns_to_stamp
+from legged_terrain.diagnostics import DropCounter
+from legged_terrain.node_main import run_node
+
+DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
+NS_PER_S = 1_000_000_000
+
+
+def _level(level: bytes | int) -> int:
+    return level[0] if isinstance(level, bytes) else int(level)
+
+
+def load_message_class(msgtype: str) -> type:
+    """Return the rclpy message class of 'pkg/msg/Type'; ValueError when it is not installed."""
+    parts = msgtype.split('/')
+    if len(parts) != 3:
+        raise ValueError(f'{msgtype!r} is not a ROS 2 type name (package/msg/Type)')
+    package, kind, name = parts
+    try:
+        module = importlib.import_module(f'{package}.{kind}')
+        return getattr(module, name)
+    except (ImportError, AttributeError):
+        raise ValueError(f'type {msgtype} is not available to rclpy (is the {package} '
+                         'interface package installed and sourced?)') from None
+
+
+def parse_remaps(entries: Sequence[str]) -> dict[str, str]:
+    """Parse 'from:=to' entries; ValueError on a malformed one."""
+    remaps: dict[str, str] = {}
+    for entry in entries:
+        source, sep, target = entry.partition(':=')
+        if not sep or not source.strip() or not target.strip():
+            raise ValueError(f"remap entry {entry!r} is not of the form 'from:=to'")
+        remaps[_norm(source.strip())] = target.strip()
+    return remaps
+
+
+def _norm(topic: str) -> str:
+    return '/' + topic.strip().lstrip('/')
+
+
+class BagReplay(Node):
+    """Replay a rosbag2 bag on its recorded timeline (see the module docstring)."""
+
+    def __init__(self, node_name: str = 'bag_replay', **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        d = self.declare_parameter
+        d('bag', '', ParameterDescriptor(
+            description="bag directory or .mcap/.db3 file to replay ('' = idle)",
+            read_only=True))
+        d('rate', 1.0, ParameterDescriptor(
+            description='playback speed factor', floating_point_range=[
+                FloatingPointRange(from_value=0.01, to_value=100.0, step=0.0)]))
+        d('start_offset_s', 0.0, ParameterDescriptor(
+            description='seconds of the bag start to skip, s', floating_point_range=[
+                FloatingPointRange(from_value=0.0, to_value=1e9, step=0.0)]))
+        d('loop', False, ParameterDescriptor(description='replay again at the end'))
+        d('topics', [''], ParameterDescriptor(
+            description='topics to replay as named in the bag (empty = all)'))
+        d('exclude_topics', DEFAULT_EXCLUDE, ParameterDescriptor(
+            description='topics never replayed'))
+        d('remap', [''], ParameterDescriptor(description="'from:=to' topic renames"))
+        d('publish_clock', True, ParameterDescriptor(
+            description='publish /clock from the recorded timeline'))
+        d('wait_for_graph', False, ParameterDescriptor(
+            description='publish a tick only after every reliable subscriber acknowledged '
+                        'the previous one (exact offline reproduction)'))
+        d('wait_for_subscribers', 1, ParameterDescriptor(
+            description='wait mode: subscribers each sensor topic needs before playback',
+            integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
+        d('sync_topic', '', ParameterDescriptor(
+            description='wait mode: a downstream topic with one stamped output per input tick; '
+                        'each tick waits for its output (lockstep)', read_only=True))
+        d('ack_timeout_s', 5.0, ParameterDescriptor(
+            description='wait mode: longest wait for acknowledgements of one tick, s',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0,
+                                                     step=0.0)]))
+        d('busy_wait_s', 0.0003, ParameterDescriptor(
+            description='last stretch before a due time waited by spinning, s',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.01,
+                                                     step=0.0)]))
+        d('exit_when_done', False, ParameterDescriptor(
+            description='shut down after playing the bag', read_only=True))
+        g = self.get_parameter
+        self.bag = g('bag').value
+        self.rate = float(g('rate').value)
+        self.start_offset_ns = round(float(g('start_offset_s').value) * NS_PER_S)
+        self.loop = bool(g('loop').value)
+        self.selected = {_norm(t) for t in g('topics').value if t.strip()}
+        self.excluded = {_norm(t) for t in g('exclude_topics').value if t.strip()}
+        self.remaps = parse_remaps([e for e in g('remap').value if e.strip()])
+        self.publish_clock = bool(g('publish_clock').value)
+        self.wait_for_graph = bool(g('wait_for_graph').value)
+        self.wait_for_subscribers = int(g('wait_for_subscribers').value)
+        self.ack_timeout = Duration(seconds=float(g('ack_timeout_s').value))
+        self.ack_timeout_s = float(g('ack_timeout_s').value)
+        self.sync_topic = g('sync_topic').value.strip()
+        self.busy_wait_s = float(g('busy_wait_s').value)
+        self.exit_when_done = bool(g('exit_when_done').value)
+        if self.rate <= 0:
+            raise ValueError(f'rate must be > 0, got {self.rate}')
+        # In wait mode with a lockstep topic the timing is the graph's: no schedule at all.
+        self.rate_free = self.wait_for_graph and bool(self.sync_topic)
+
+        self.state = 'idle'
+        self.published = 0
+        self.loops = 0
+        self.skipped: dict[str, str] = {}
+        self.lateness_ns: list[int] = []
+        """Publication time minus due time of each tick (timed mode), ns."""
+        self.ack_timeouts = 0
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self._outputs: dict[str, object] = {}
+        self._synced_ns = -1
+        self._sync_cond = threading.Condition()
+        self._sync_sub = None
+        self._verified: set[str] = set()
+        self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK)
+        self.drops = DropCounter(self, health=self._health)
+        self._reported_drops = 0
+        self._thread: threading.Thread | None = None
+        self.bag_topics: dict = {}
+        if not self.bag:
+            self.get_logger().info("no bag given (parameter 'bag'): idle")
+            return
+        self._prepare()
+        self._thread = threading.Thread(target=self._play, name='bag_replay', daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ set-up
+
+    def _prepare(self) -> None:
+        try:
+            with BagReader(self.bag) as reader:
+                info = reader.info()
+                topics = reader.topics
+        except BagError as error:
+            raise ValueError(f'bag refused: {error}') from None
+        self.info = info
+        self.bag_topics = topics
+        if info.message_count == 0:
+            self.get_logger().warn(f'bag {self.bag} contains no messages: nothing to replay')
+        if self.selected:
+            missing = sorted(t for t in self.selected if t not in {_norm(n) for n in topics})
+            if missing:
+                self.get_logger().warn(f'topics not in the bag: {", ".join(missing)}')
+        for name, topic in topics.items():
+            key = _norm(name)
+            if key in self.excluded or (self.selected and key not in self.selected):
+                continue
+            if topic.serialization_format != 'cdr':
+                self._skip(name, f'serialization format {topic.serialization_format!r}')
+                continue
+            try:
+                cls = load_message_class(topic.msgtype)
+            except ValueError as error:
+                self._skip(name, str(error))
+                continue
+            latched = is_latched(name, topic.qos)
+            profile = qos.LATCHED if latched else qos.SENSOR_PUB
+            target = self.remaps.get(key, name)
+            self._outputs[name] = (self.create_publisher(cls, target, profile), cls)
+        self.get_logger().info(
+            f'replaying {self.bag} ({info.storage}, {info.message_count} messages, '
+            f'{info.duration_s:.3f} s) on {len(self._outputs)} topics at rate {self.rate}'
+            + (' waiting for the graph' if self.wait_for_graph else ''))
+
+    def _skip(self, topic: str, reason: str) -> None:
+        if topic not in self.skipped:
+            self.skipped[topic] = reason
+            self.get_logger().warn(f'skipping topic {topic}: {reason}')
+
+    # ------------------------------------------------------------------ playback
+
+    def _subscribe_sync(self) -> bool:
+        while not self._stop.is_set():
+            types = dict(self.get_topic_names_and_types()).get(self._sync_name())
+            if types:
+                cls = load_message_class(types[0])
+                self._sync_sub = self.create_subscription(
+                    cls, self.sync_topic, self._on_sync, qos.SENSOR_RELIABLE, raw=True)
+                return True
+            time.sleep(0.02)
+        return False
+
+    def _sync_name(self) -> str:
+        return self.resolve_topic_name(self.sync_topic)
+
+    def _on_sync(self, data: bytes) -> None:
+        stamp = header_stamp_ns(data)
+        with self._sync_cond:
+            if stamp > self._synced_ns:
+                self._synced_ns = stamp
+                self._sync_cond.notify_all()
+
+    def _await_sync(self, stamp_ns: int) -> None:
+        with self._sync_cond:
+            if not self._sync_cond.wait_for(
+                    lambda: self._synced_ns >= stamp_ns or self._stop.is_set(),
+                    timeout=self.ack_timeout_s):
+                self.ack_timeouts += 1
+                self.drops.drop('sync_timeout')
+
+    def _wait_for_subscribers(self) -> bool:
+        needed = self.wait_for_subscribers
+        if needed <= 0:
+            return True
+        sensor = [pub for name, (pub, _) in self._outputs.items()
+                  if not is_latched(name, self.bag_topics[name].qos)]
+        while not self._stop.is_set():
+            if all(pub.get_subscription_count() >= needed for pub in sensor):
+                return True
+            time.sleep(0.01)
+        return False
+
+    def _play(self) -> None:
+        self.state = 'waiting' if self.wait_for_graph else 'playing'
+        try:
+            if self.wait_for_graph and not self._wait_for_subscribers():
+                return
+            if self.wait_for_graph and self.sync_topic and not self._subscribe_sync():
+                return
+            self.state = 'playing'
+            while not self._stop.is_set():
+                self._play_once()
+                if not self.loop or self._stop.is_set() or not self._outputs:
+                    break
+                self.loops += 1
+            self.state = 'finished'
+            self.get_logger().info(f'playback finished: {self.published} messages published')
+        except BagError as error:
+            self.state = 'error'
+            self.get_logger().error(f'playback stopped: {error}')
+        finally:
+            self.done.set()
+            if self.exit_when_done and self.context.ok():
+                self.context.try_shutdown()
+
+    def _play_once(self) -> None:
+        with BagReader(self.bag) as reader:
+            # The first message's timestamp, not metadata's starting time: split bags written
+            # by older rosbag2 versions carry a wrong one.
+            topics = list(self._outputs)
+            tick_ns: int | None = None
+            tick_pubs: list = []
+            first_ns: int | None = None
+            bag_start: int | None = None
+            start_wall = 0.0
+            for message in reader.messages(topics=topics):
+                if self._stop.is_set():
+                    return
+                if bag_start is None:
+                    bag_start = message.timestamp_ns
+                if message.timestamp_ns < bag_start + self.start_offset_ns:
+                    continue
+                entry = self._outputs.get(message.topic)
+                if entry is None:
+                    continue
+                publisher, cls = entry
+                if message.topic not in self._verified:
+                    try:
+                        deserialize_message(message.data, cls)
+                    except Exception as error:  # noqa: BLE001 - skip the topic, keep playing
+                        self._skip(message.topic, f'its messages do not deserialize as '
+                                                  f'{cls.__name__} ({error})')
+                        self._outputs.pop(message.topic, None)
+                        continue
+                    self._verified.add(message.topic)
+                stamp = message.timestamp_ns
+                if stamp != tick_ns:
+                    if self.wait_for_graph and tick_pubs:
+                        self._finish_tick(tick_pubs, tick_ns)
+                    tick_pubs = []
+                    tick_ns = stamp
+                    if first_ns is None:
+                        first_ns = stamp
+                        start_wall = time.perf_counter()
+                    if self.wait_for_graph and self.rate_free:
+                        pass
+                    else:
+                        due_ns = (stamp - first_ns) / self.rate
+                        if self.wait_for_graph:
+                            # Never run ahead of the recorded schedule; late ticks are not
+                            # hurried (the lead is not caught up) so the graph stays unloaded.
+                            now = time.perf_counter()
+                            if now - start_wall > due_ns / NS_PER_S:
+                                start_wall = now - due_ns / NS_PER_S
+                        self._sleep_until(start_wall + due_ns / NS_PER_S)
+                        self.lateness_ns.append(
+                            round((time.perf_counter() - start_wall) * NS_PER_S - due_ns))
+                    if self.publish_clock:
+                        self._clock_pub.publish(Clock(clock=ns_to_stamp(max(0, stamp))))
+                        if self.wait_for_graph:
+                            tick_pubs.append(self._clock_pub)
+                publisher.publish(message.data)
+                self.published += 1
+                if self.wait_for_graph:
+                    tick_pubs.append(publisher)
+            if self.wait_for_graph and tick_pubs:
+                self._finish_tick(tick_pubs, tick_ns)
+
+    def _finish_tick(self, publishers: list, stamp_ns: int) -> None:
+        self._await_acks(publishers)
+        if self._sync_sub is not None:
+            self._await_sync(stamp_ns)
+
+    def _await_acks(self, publishers: list) -> None:
+        for publisher in set(publishers):
+            if not publisher.wait_for_all_acked(self.ack_timeout):
+                self.ack_timeouts += 1
+                self.drops.drop('ack_timeout')
+
+    def _sleep_until(self, due: float) -> None:
+        while True:
+            remaining = due - time.perf_counter()
+            if remaining <= 0 or self._stop.is_set():
+                return
+            if remaining > self.busy_wait_s:
+                time.sleep(remaining - self.busy_wait_s)
+
+    # ------------------------------------------------------------------ reporting
+
+    def _health(self) -> dict[str, object]:
+        values: dict[str, object] = {
+            'state': self.state, 'bag': self.bag or '(none)', 'published': self.published,
+            'loops': self.loops, 'skipped_topics': ', '.join(sorted(self.skipped)) or 'none',
+            'ack_timeouts': self.ack_timeouts,
+        }
+        total = sum(self.drops.counts.values())
+        new, self._reported_drops = total - self._reported_drops, total
+        values['_level'] = 1 if new or self.skipped else 0
+        if not self.bag:
+            values['_message'] = "idle: no bag given (parameter 'bag')"
+        elif self.state == 'error':
+            values['_level'] = 2
+            values['_message'] = 'playback stopped on a bag error'
+        else:
+            values['_message'] = f'{self.state}: {self.published} messages published'
+        return values
+
+    def stop(self) -> None:
+        """Stop playback and wait for the playback thread."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def destroy_node(self) -> None:
+        """Stop playback before destroying the node."""
+        self.stop()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Run the bag_replay node."""
+    return run_node(lambda: BagReplay(), args)
+
+
+__all__ = ['BagReplay', 'DEFAULT_EXCLUDE', 'load_message_class', 'main', 'parse_remaps']

@@ -1,0 +1,45 @@
+"""The controller emulator core: loopback only, pacing-free bounded sends, bag samples."""
+
+import socket
+
+import numpy as np
+import pytest
+
+from legged_terrain import emulator
+from legged_terrain.telemetry import FROG_LAYOUT, HADE_LAYOUT, decode_frame
+
+
+def test_only_loopback_targets_are_accepted():
+    with pytest.raises(ValueError, match='not a loopback'):
+        emulator.ControllerEmulator(HADE_LAYOUT, 15000, host='192.168.1.10')
+    with pytest.raises(ValueError, match='numeric loopback'):
+        emulator.ControllerEmulator(HADE_LAYOUT, 15000, host='robot.local')
+
+
+def test_frames_arrive_in_sequence():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind(('127.0.0.1', 0))
+        sink.settimeout(2.0)
+        port = sink.getsockname()[1]
+        with emulator.ControllerEmulator(FROG_LAYOUT, port, rate_factor=0,
+                                         first_sequence=2**32 - 2) as source:
+            stats = source.run(emulator.pattern_samples(FROG_LAYOUT, 1.0), max_frames=5)
+        frames = [decode_frame(sink.recvfrom(2048)[0]) for _ in range(5)]
+    assert stats.frames == 5 and stats.bytes == 5 * FROG_LAYOUT.frame_size
+    assert [f.sequence for f in frames] == [2**32 - 2, 2**32 - 1, 0, 1, 2]
+
+
+def test_samples_from_a_contract_bag_round_trip(tmp_path, write_contract_bag):
+    samples = list(emulator.pattern_samples(HADE_LAYOUT, 0.01))
+    path = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, samples)
+    back = list(emulator.samples_from_bag(path, HADE_LAYOUT))
+    assert len(back) == len(samples)
+    for a, b in zip(samples, back, strict=True):
+        assert a.stamp_ns == b.stamp_ns
+        np.testing.assert_array_equal(a.force, b.force)
+        np.testing.assert_array_equal(a.command, b.command)
+
+
+def test_emulator_command_line_refuses_a_missing_bag(tmp_path, capsys):
+    assert emulator.main(['--source', str(tmp_path / 'absent'), '--port', '15999']) == 1
+    assert 'no such file' in capsys.readouterr().err
