@@ -206,6 +206,7 @@ class GaitAdapter(Node):
         self._frame_id = str(self.get_parameter('frame_id').value)
         self._fallbacks: Counter[str] = Counter()
         self._published = 0
+        self._dropped_reported = 0
         self._last_published: GaitOutput | None = None
 
         self._publisher = self.create_publisher(GaitParameters, 'gait/parameters', qos.LATCHED)
@@ -358,9 +359,16 @@ class GaitAdapter(Node):
     def _health(self) -> dict[str, Any]:
         output = self._core.output
         safe = output.mode == GaitMode.SAFE_DEFAULT
-        # In safe default: WARN with the reason; adapted: the drop counter decides (OK or WARN).
-        health: dict[str, Any] = {'_level': 1, '_message': f'safe default: {output.reason}'} \
-            if safe else {}
+        # WARN with the reason in safe default; adapted: WARN while inputs were dropped since the
+        # last report, OK otherwise. The level is always given (DropCounter's own default level
+        # is a bytes constant it cannot convert).
+        dropped = sum(self._drops.counts.values())
+        new_drops, self._dropped_reported = dropped - self._dropped_reported, dropped
+        health: dict[str, Any] = {'_level': 1 if safe or new_drops else 0}
+        if safe:
+            health['_message'] = f'safe default: {output.reason}'
+        elif not new_drops:
+            health['_message'] = f'adapted to {output.substrate}'
         health |= {
             'mode': 'safe_default' if safe else 'adapted',
             'reason': output.reason,

@@ -133,6 +133,7 @@ def level(status):
 
 
 WARN = level(DiagnosticStatus(level=DiagnosticStatus.WARN))
+OK = level(DiagnosticStatus(level=DiagnosticStatus.OK))
 
 
 def values(status):
@@ -178,6 +179,9 @@ def test_adapts_then_falls_back_on_stale_nan_unknown_and_contradictory(harness):
     assert math.degrees(adapted.hip_initial_angle_rad) == pytest.approx(15.0)
     assert math.degrees(adapted.knee_initial_angle_rad) == pytest.approx(28.0)
     assert adapted.header.stamp.sec == 11
+    status = harness.wait_diagnostic(lambda s: values(s).get('mode') == 'adapted')
+    assert level(status) == OK
+    assert status.message == 'adapted to ESBR'
 
     # Leg stiffness: k_c = 2000 with the leg at 3113 N/m -> ground, then the series set-point.
     ground = 1.0 / (1.0 / 2000.0 - 1.0 / 3113.0)
@@ -265,6 +269,23 @@ def test_adapter_restart_picks_up_the_latched_estimate(harness):
     restarted = harness.gait[count:]
     assert restarted[-1].substrate == 'PS3'
     assert restarted[-1].header.stamp.sec == 50
+
+
+def test_internal_error_still_publishes_a_safe_default(harness):
+    adapter = harness.start(hysteresis_count=1)
+    harness.wait_connected()
+    harness.send(harness.terrain, terrain_msg(5.0, 'PS1'),
+                 lambda g: g.mode == GaitParameters.MODE_ADAPTED)
+
+    def broken(observation):
+        raise ZeroDivisionError('simulated bug')
+
+    adapter._core.update_terrain = broken
+    output = harness.send(harness.terrain, terrain_msg(6.0, 'PS1'),
+                          lambda g: g.mode == GaitParameters.MODE_SAFE_DEFAULT)
+    assert output.reason.startswith('internal error on terrain/estimate')
+    harness.wait_diagnostic(
+        lambda s: values(s).get('dropped.terrain/estimate: internal error') == '1')
 
 
 def test_invalid_parameters_raise_value_error(rclpy_context):
