@@ -125,7 +125,7 @@ def test_every_malformed_frame_is_dropped_and_counted(rig, spin_until):
         stranger.send_raw(good[5])
     expected = {'short': 1, 'oversized': 2, 'wrong_version': 1, 'bad_checksum': 1,
                 'wrong_robot': 1, 'duplicate': 1, 'out_of_order': 1, 'unexpected_sender': 1}
-    assert spin_until(executor, lambda: driver.drops.counts == expected), repr(sorted(driver.drops.counts.items())[5:])
+    assert spin_until(executor, lambda: driver.drops.counts == expected), driver.drops.counts
     assert spin_until(executor, lambda: len(sink.states) == 4)
     assert driver.frames_published == 4
     seqs = [m.header.stamp.nanosec for m in sink.states]
