@@ -10,9 +10,11 @@ an offset (the pre-compression by the leg's weight). The detector therefore work
   or decided (``'auto'``: contact if ``f_init - initial_offset_n`` is above the threshold).
   A contact under way at the start is never identified: it has no touchdown.
 - **idle** (Fig. 2: reset, wait): right after a lift-off, for ``settle_s``, the spring is
-  left to settle; then the force offset and its noise are learned from the samples in the air
-  ("the threshold was computed when the leg left the ground", Sec. 4.1):
-  ``threshold_on = max(min_threshold_n, threshold_sigma * std)``, relative to the offset.
+  left to settle; then, as soon as the force is steady over ``steady_window_s``, the force
+  offset and its noise are learned from the samples in the air ("the threshold was computed
+  when the leg left the ground", Sec. 4.1):
+  ``threshold_on = max(min_threshold_n, threshold_sigma * std)``, relative to the offset, and
+  refined with every further sample in the air.
 - **compute COM position** (Fig. 2): in the air, offset learned, waiting for touchdown; the
   caller tracks the COM / displacement reference meanwhile.
 - **identify ground impedance** (Fig. 2): in contact.
@@ -30,7 +32,7 @@ STANCE; RECOVERING when the force falls below ``recover_fraction`` of the contac
 to STANCE above ``recover_fraction + 0.2``); SWING after lift-off.
 """
 
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 import math
 
@@ -74,6 +76,13 @@ class ContactConfig:
         hysteresis: lift-off threshold as a fraction of the touchdown threshold, in (0, 1].
         debounce_samples: consecutive samples needed to confirm a change (>= 1).
         settle_s: time after lift-off before the offset is learned (>= 0).
+        steady_window_s: window in which the in-air force must be steady before its mean is
+            taken as the offset (> 0): the means of its two halves differ by less than
+            ``max(steady_tol_n, 3 sigma sqrt(2 / half))``.
+        steady_tol_n: smallest tolerance of that test, N (> 0).
+        initial_liftoff_fraction: a contact under way at the start ends when the force falls
+            by more than this fraction of the initial load (in (0, 1)): robust to an
+            ``initial_load_n`` that is only approximately known.
         lookback_s: how far back the touchdown may be dated (>= 0).
         colliding_max_s: longest COLLIDING phase (> 0).
         collide_drop: fraction below the running peak that ends COLLIDING, in (0, 1).
@@ -88,7 +97,10 @@ class ContactConfig:
     min_threshold_n: float = 2.0
     hysteresis: float = 0.5
     debounce_samples: int = 3
-    settle_s: float = 0.05
+    settle_s: float = 0.02
+    steady_window_s: float = 0.05
+    steady_tol_n: float = 0.5
+    initial_liftoff_fraction: float = 0.5
     lookback_s: float = 0.05
     colliding_max_s: float = 0.15
     collide_drop: float = 0.05
@@ -109,6 +121,9 @@ class ContactConfig:
             ('debounce_samples', self.debounce_samples >= 1),
             ('settle_s', self.settle_s >= 0.0),
             ('lookback_s', self.lookback_s >= 0.0),
+            ('steady_window_s', self.steady_window_s > 0.0),
+            ('steady_tol_n', self.steady_tol_n > 0.0),
+            ('initial_liftoff_fraction', 0.0 < self.initial_liftoff_fraction < 1.0),
             ('colliding_max_s', self.colliding_max_s > 0.0),
             ('collide_drop', 0.0 < self.collide_drop < 1.0),
             ('recover_fraction', 0.0 < self.recover_fraction < 1.0),
@@ -120,6 +135,19 @@ class ContactConfig:
             raise ConfigError("initial_phase 'contact' needs initial_load_n (the static load on "
                               f'the foot at start) above min_threshold_n={self.min_threshold_n} N,'
                               f' got {self.initial_load_n} N')
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """A phase change of one leg (what ContactState.msg carries). Times in s, forces in N."""
+
+    leg: str
+    phase: int
+    step_index: int
+    t: float
+    touchdown_t: float
+    force_n: float
+    threshold_n: float
 
 
 class ContactDetector:
@@ -167,6 +195,15 @@ class ContactDetector:
         self._wn = 0
         self._wmean = 0.0
         self._wm2 = 0.0
+        self._win: deque[tuple[float, float]] = deque()
+        self._initial_contact = False
+        self._liftoff_level = math.nan
+
+    def event(self, leg: str) -> ContactEvent:
+        """Return the current phase as a :class:`ContactEvent` (after a phase change)."""
+        return ContactEvent(leg=leg, phase=self.phase, step_index=self.step_index,
+                            t=self.transition_t, touchdown_t=self.touchdown_t,
+                            force_n=self.transition_force_n, threshold_n=self.threshold_n)
 
     # -- helpers ---------------------------------------------------------------------------
     def _set_phase(self, phase: int, t: float, x: float) -> None:
@@ -182,6 +219,8 @@ class ContactDetector:
         self._wm2 = 0.0
         self._run = 0
         self._last_zero_i = self._i
+        self._win.clear()
+        self._initial_contact = False
 
     def _learned_threshold(self) -> float:
         std = math.sqrt(self._wm2 / (self._wn - 1)) if self._wn > 1 else 0.0
@@ -202,6 +241,9 @@ class ContactDetector:
         x = f_init - self.offset_n
         if contact:
             self.in_contact = True
+            self._initial_contact = True
+            load = c.initial_load_n if c.initial_phase == 'contact' else x
+            self._liftoff_level = x - c.initial_liftoff_fraction * load
             self.peak_n = x
             self._set_phase(PHASE_STANCE, t, x)
             # The leg rests in its initial position: stays in INITIALIZATION until lift-off.
@@ -246,7 +288,10 @@ class ContactDetector:
 
     def _step_contact(self, i: int, t: float, x: float) -> int:
         c = self.config
-        if x < c.hysteresis * self.threshold_n:
+        level = c.hysteresis * self.threshold_n
+        if self._initial_contact and self._liftoff_level > level:
+            level = self._liftoff_level
+        if x < level:
             if self._run == 0:
                 self._run_start_i = i
                 self._run_start_t = t
@@ -312,21 +357,40 @@ class ContactDetector:
         if x <= 0.0:
             self._last_zero_i = i
         # Learn the in-air offset and noise once the spring has settled (Sec. 4.1).
-        if t - self.liftoff_t >= c.settle_s or self.state == COMPUTE_COM:
+        if self.state == COMPUTE_COM:
             self._wn += 1
             delta = force_n - self._wmean
             self._wmean += delta / self._wn
             self._wm2 += delta * (force_n - self._wmean)
-            if self._wn >= max(5, self._deb):
-                self.offset_n = self._wmean
-                self.threshold_n = self._learned_threshold()
-                if not self.offset_learned or self.state == IDLE:
+            self.offset_n = self._wmean
+            self.threshold_n = self._learned_threshold()
+        elif t - self.liftoff_t >= c.settle_s:
+            win = self._win
+            win.append((t, force_n))
+            while win and t - win[0][0] > c.steady_window_s:
+                win.popleft()
+            n = len(win)
+            if n >= 6 and t - win[0][0] >= 0.9 * c.steady_window_s:
+                values = [v for _, v in win]
+                half = n // 2
+                m1 = sum(values[:half]) / half
+                m2 = sum(values[half:]) / (n - half)
+                mean = sum(values) / n
+                var = sum((v - mean) ** 2 for v in values) / (n - 1)
+                tol = max(c.steady_tol_n, 3.0 * math.sqrt(var * 2.0 / half))
+                if abs(m2 - m1) < tol:
+                    self._wn = n
+                    self._wmean = mean
+                    self._wm2 = var * (n - 1)
+                    self.offset_n = mean
+                    self.threshold_n = self._learned_threshold()
                     self.offset_learned = True
                     self.state = COMPUTE_COM
+                    win.clear()
         return EV_NONE
 
 
 __all__ = ['COMPUTE_COM', 'EV_LIFTOFF', 'EV_NONE', 'EV_NON_FINITE', 'EV_NOT_INCREASING',
            'EV_PHASE', 'EV_TOUCHDOWN', 'IDENTIFY', 'IDLE', 'INITIALIZATION', 'PHASE_COLLIDING',
            'PHASE_NAMES', 'PHASE_RECOVERING', 'PHASE_STANCE', 'PHASE_SWING', 'PHASE_UNKNOWN',
-           'ContactConfig', 'ContactDetector']
+           'ContactConfig', 'ContactDetector', 'ContactEvent']

@@ -75,6 +75,11 @@ class IdentificationConfig:
         min_samples: fewest regression samples for a FINAL estimate (>= 2).
         min_contact_s: shortest contact for a FINAL estimate, s (>= 0).
         max_points: longest contact kept, in identification samples (>= 10).
+        max_gap_factor: a step between input samples longer than this many nominal sample
+            periods is a gap (lost input) (> 1).
+        max_gap_share: a contact with a gap at its touchdown, or with more than this share of
+            its duration in gaps, is REJECTED ('input gap'): the touchdown reference or the
+            regression would be wrong, and a wrong estimate must never pass silently, [0, 1].
         rereference: measure delta from its value at touchdown (True: d is a displacement-model
             output with an arbitrary zero, as on HADE); False: take the input as delta itself.
         keep_trace: keep per-contact histories (time, theta, k, b, phi, y) in the results.
@@ -96,6 +101,8 @@ class IdentificationConfig:
     min_contact_s: float = 0.02
     max_points: int = 100_000
     rereference: bool = True
+    max_gap_factor: float = 4.0
+    max_gap_share: float = 0.1
     keep_trace: bool = False
     emit_provisional: bool = False
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -122,6 +129,8 @@ class IdentificationConfig:
             raise ConfigError(f'min_samples must be >= 2, got {self.min_samples}')
         if not self.min_contact_s >= 0.0:
             raise ConfigError(f'min_contact_s must be >= 0, got {self.min_contact_s}')
+        if not self.max_gap_factor > 1.0 or not 0.0 <= self.max_gap_share <= 1.0:
+            raise ConfigError('max_gap_factor must be > 1 and max_gap_share in [0, 1]')
         if self.max_points < 10:
             raise ConfigError(f'max_points must be >= 10, got {self.max_points}')
         RlsConfig(forgetting_factor=lam, initial_variance=self.initial_variance)
@@ -152,6 +161,8 @@ class Estimate:
     """Impedance estimate of one contact (provisional or final). SI units.
 
     ``status`` is one of STATUS_IDENTIFYING, STATUS_FINAL, STATUS_REJECTED.
+    ``normalized_error`` is eq. (18) over the a-priori (one-step prediction) residuals of the
+    contact, ``mean_square_error`` their mean square (in the output unit of the form, squared).
     """
 
     leg: str
@@ -170,6 +181,7 @@ class Estimate:
     n_samples: int
     model_form: str
     theta: tuple[float, float]
+    mean_square_error: float = math.nan
     trace: StepTrace | None = None
 
     @property
@@ -234,6 +246,8 @@ class LegIdentifier:
         self._pending: list[tuple[float, float, float, float]] = []
         self._active = False
         self._last_theta: list[float] | None = None
+        self._dt_nominal = math.nan
+        self._t_prev = math.nan
 
     # -- contact pipeline --------------------------------------------------------------------
     def _start_contact(self, samples: list[tuple[float, float, float, float]]) -> None:
@@ -246,6 +260,9 @@ class LegIdentifier:
         # samples[0] is the last sample of zero force: the displacement reference; the contact
         # (and its resampling grid) starts at the next sample.
         self._d_ref = samples[0][2] if c.rereference else 0.0
+        limit = c.max_gap_factor * self._dt_nominal
+        self._gap_at_touchdown = any(b[0] - a[0] > limit for a, b in zip(samples[:-1],
+                                                                           samples[1:]))
         if len(samples) > 1:
             samples = samples[1:]
         self._t0 = samples[0][0]
@@ -258,6 +275,7 @@ class LegIdentifier:
         self._sum_y2 = 0.0
         self._n_points = 0
         self._t_last = self._t0
+        self._gap_s = 0.0
         self._trace: dict[str, list] | None = (
             {key: [] for key in ('t', 'theta', 'k', 'b', 'phi', 'y', 'f', 'd', 'v')}
             if c.keep_trace else None)
@@ -267,6 +285,8 @@ class LegIdentifier:
     def _feed(self, s: tuple[float, float, float, float]) -> None:
         """Add one control sample (t, raw force, d, delta_dot) of the current contact."""
         t, f, d, v = s
+        if t - self._t_last > self.config.max_gap_factor * self._dt_nominal:
+            self._gap_s += t - self._t_last
         self._t_last = t
         f -= self.detector.offset_n
         d -= self._d_ref
@@ -335,7 +355,7 @@ class LegIdentifier:
             tr['d'].append(d)
             tr['v'].append(v)
         if self.config.emit_provisional:
-            self.provisional.append(self._estimate(STATUS_IDENTIFYING, '', t))
+            self.provisional.append(self._estimate(STATUS_IDENTIFYING, '', self._t_last))
 
     def _estimate(self, status: int, reason: str, t_end: float) -> Estimate:
         c = self.config
@@ -367,7 +387,8 @@ class LegIdentifier:
             t_start=self._t0, t_end=t_end, stiffness=k, damping=b, stiffness_std=k_std,
             damping_std=b_std, normalized_error=err, converged=converged,
             convergence_time=tconv, n_samples=self._n_points, model_form=self._form,
-            theta=theta, trace=trace)
+            theta=theta, trace=trace,
+            mean_square_error=self._sum_e2 / self._n_points if self._n_points else math.nan)
 
     def _finish_contact(self, t_end: float, forced_reason: str = '') -> Estimate:
         c = self.config
@@ -382,6 +403,10 @@ class LegIdentifier:
         reason = forced_reason
         if reason:
             pass
+        elif self._gap_at_touchdown:
+            reason = 'input gap at touchdown (lost samples): displacement reference unknown'
+        elif self._gap_s > c.max_gap_share * max(duration, 1e-12):
+            reason = f'input gaps: {self._gap_s:.3f} s of {duration:.3f} s of contact lost'
         elif duration < c.min_contact_s:
             reason = f'contact too short ({duration:.4f} s < {c.min_contact_s} s)'
         elif self._n_points < c.min_samples:
@@ -421,6 +446,17 @@ class LegIdentifier:
         if ev < 0:
             self.counts['non_finite' if ev == -1 else 'stamp_not_increasing'] += 1
             return ev
+        # Nominal sample period: a slow average of the periods that are not gaps.
+        dt = t - self._t_prev
+        self._t_prev = t
+        if dt > 0.0:
+            nominal = self._dt_nominal
+            if math.isnan(nominal):
+                self._dt_nominal = dt
+            elif dt < 2.0 * nominal:
+                self._dt_nominal = nominal + 0.01 * (dt - nominal)
+            elif dt > self.config.max_gap_factor * nominal:
+                self.counts['input_gap'] += 1
         sample = (t, force_n, d_m, delta_dot_m_per_s)
         self._buffer.append(sample)
         if ev == EV_TOUCHDOWN:

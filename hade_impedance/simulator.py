@@ -136,9 +136,9 @@ def _box_ground() -> Ground:
 GROUNDS: dict[str, Ground] = {
     'rigid': Ground('rigid', 'rigid'),
     'box': _box_ground(),
-    'sand': Ground('sand', 'hunt_crossley', stiffness=9.0e3, damping=60.0, exponent=1.5,
+    'sand': Ground('sand', 'hunt_crossley', stiffness=9.0e3, damping=2.0, exponent=1.5,
                    plastic_ratio=0.3, variability=0.2),
-    'rocks': Ground('rocks', 'hunt_crossley', stiffness=1.8e5, damping=30.0, exponent=1.5,
+    'rocks': Ground('rocks', 'hunt_crossley', stiffness=1.8e5, damping=1.0, exponent=1.5,
                     plastic_ratio=0.15, variability=0.3),
 }
 
@@ -241,7 +241,10 @@ class HadeLegSimulator:
         if ground.kind == 'kelvin_voigt':
             self.p = weight / ground.stiffness
         elif ground.kind == 'hunt_crossley':
-            self.p = (weight / self._k_g) ** (1.0 / ground.exponent)
+            # At rest after the first loading: the plastic share of the penetration stays.
+            pe = (weight / self._k_g) ** (1.0 / ground.exponent)
+            self.p = pe / (1.0 - ground.plastic_ratio)
+            self.p_plastic = self.p - pe
         self.force = weight
         self.z_ground = 0.0
         self.z = lg.extended_length_m - (weight / lg.ankle_stiffness + self.x_sea + self.p)
@@ -433,6 +436,107 @@ def leg_for_rate(leg: LegConfig, **changes: object) -> LegConfig:
     return replace(leg, **changes)
 
 
+
+@dataclass(frozen=True)
+class RigResult:
+    """Output of :func:`simulate_force_rig` at the control rate (shape (N,) each)."""
+
+    t: FloatArray
+    force: FloatArray
+    delta: FloatArray
+    command: FloatArray
+
+
+def force_rig_command(t: float, scale: float = 1.0) -> float:
+    """Return the force command of the identification experiments of [4] (Sec. 4.1), N.
+
+    60 N for 15 s; a square wave of +/-10 N around 60 N for 10 s; +/-40 N for 10 s; the same
+    at 1.5 Hz for 10 s; 0 N for the last 10 s. ``scale`` shortens every segment (quick runs).
+    The first square waves are taken at 0.5 Hz (the paper gives only the 1.5 Hz of the fourth).
+    """
+    s = t / scale
+    if s < 15.0:
+        return 60.0
+    if s < 25.0:
+        return 60.0 + (10.0 if math.sin(2 * math.pi * 0.5 * t) >= 0 else -10.0)
+    if s < 35.0:
+        return 60.0 + (40.0 if math.sin(2 * math.pi * 0.5 * t) >= 0 else -40.0)
+    if s < 45.0:
+        return 60.0 + (40.0 if math.sin(2 * math.pi * 1.5 * t) >= 0 else -40.0)
+    return 0.0
+
+
+def simulate_force_rig(ground: Ground | str = 'box', seed: int = 0, scale: float = 1.0,
+                       rate_hz: float = 2000.0, probe_mass_kg: float = 0.5,
+                       actuator_tau_s: float = 0.02, substeps: int = 4,
+                       leg: LegConfig | None = None) -> RigResult:
+    """Simulate the force-square-wave experiment of [4] on one ground (Sec. 4.1, Figs. 5-8).
+
+    A probe of ``probe_mass_kg`` is pressed onto the ground by a force-controlled actuator
+    (first-order lag ``actuator_tau_s``) following :func:`force_rig_command`; the contact force
+    and the probe position are measured with the encoder resolutions of the HADE leg (1.2 N,
+    50.8e-6 m) after sensor noise. The recording stops where the command drops to zero.
+    """
+    if isinstance(ground, str):
+        ground = GROUNDS[ground]
+    lg = leg or LegConfig()
+    rng = np.random.default_rng(seed)
+    if ground.variability > 0.0:
+        k_g = ground.stiffness * float(np.exp(rng.normal(0.0, ground.variability)))
+        b_g = ground.damping * float(np.exp(rng.normal(0.0, ground.variability)))
+    else:
+        k_g, b_g = ground.stiffness, ground.damping
+    if ground.kind == 'rigid':
+        raise ConfigError('the force rig needs a compliant ground')
+    h = 1.0 / (rate_hz * substeps)
+    n = int(45.0 * scale * rate_hz)
+    t_out = np.arange(n) / rate_hz
+    f_out = np.empty(n)
+    x_out = np.empty(n)
+    c_out = np.empty(n)
+    x = v = 0.0
+    f_act = 60.0
+    pp = 0.0
+    m = probe_mass_kg
+    nexp = ground.exponent
+    for i in range(n):
+        t = t_out[i]
+        cmd = force_rig_command(t, scale)
+        for _ in range(substeps):
+            f_act += h / actuator_tau_s * (cmd - f_act)
+            # Implicit in the ground force: m (v' - v)/h = f_act - F_g(x + h v', v').
+            if ground.kind == 'kelvin_voigt':
+                v = (m * v + h * (f_act - k_g * x)) / (m + h * b_g + h * h * k_g)
+                x += h * v
+                f_g = k_g * x + b_g * v
+            else:
+                pe = x - pp
+                if pe > 0.0:
+                    kt = nexp * k_g * pe ** (nexp - 1.0)
+                    f_g0 = k_g * pe ** nexp
+                    c_d = k_g * pe ** nexp * b_g
+                    v = (m * v + h * (f_act - f_g0)) / (m + h * c_d + h * h * kt)
+                    x += h * v
+                    pe = x - pp
+                    f_g = k_g * pe ** nexp * (1.0 + b_g * v) if pe > 0.0 else 0.0
+                    f_g = max(f_g, 0.0)
+                    pp = max(pp, ground.plastic_ratio * x)
+                else:
+                    v += h * f_act / m
+                    x += h * v
+                    f_g = 0.0
+        f_out[i] = f_g
+        x_out[i] = x
+        c_out[i] = cmd
+    f_meas = f_out + rng.normal(0.0, 0.3, n)
+    x_meas = x_out + rng.normal(0.0, lg.position_noise_m, n)
+    if lg.quantize:
+        f_meas = np.round(f_meas / lg.sea_force_resolution_n) * lg.sea_force_resolution_n
+        x_meas = np.round(x_meas / lg.position_resolution_m) * lg.position_resolution_m
+    return RigResult(t=t_out, force=f_meas, delta=x_meas, command=c_out)
+
+
 __all__ = ['ANKLE_STIFFNESS', 'GROUNDS', 'JOINTS', 'Ground', 'HadeLegSimulator', 'LegConfig',
+           'RigResult', 'force_rig_command', 'simulate_force_rig',
            'SimulationResult', 'leg_for_rate', 'secant_stiffness', 'simulate_experiment',
            'theoretical_impedance']

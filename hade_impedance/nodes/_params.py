@@ -1,0 +1,105 @@
+"""Parameter declarations shared by the hade_impedance nodes (descriptors, ranges, reading)."""
+
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.node import Node
+
+from hade_impedance.contact import ContactConfig
+from hade_impedance.errors import ConfigError
+
+# HADE defaults: the leg rests on the ground at start under its weight (simulator: 10 kg).
+HADE_INITIAL_LOAD_N = 10.0 * 9.81
+
+# name: (default, description, (min, max) or None)
+CONTACT_PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
+    'initial_phase': ('contact', "leg state at start: 'auto', 'contact' (resting on the ground "
+                                 "under initial_load_n, as HADE) or 'swing'", None),
+    'initial_load_n': (HADE_INITIAL_LOAD_N, 'static foot force at start when initial_phase is '
+                                            "'contact', N", (0.0, 1e6)),
+    'init_duration_s': (0.05, 'initialization window, s', (1e-4, 10.0)),
+    'threshold_sigma': (5.0, 'touchdown threshold in standard deviations of the in-air force',
+                        (0.1, 100.0)),
+    'min_threshold_n': (2.0, 'lower bound of the touchdown threshold, N', (1e-6, 1e5)),
+    'hysteresis': (0.5, 'lift-off threshold as a fraction of the touchdown threshold',
+                   (1e-3, 1.0)),
+    'debounce_samples': (3, 'consecutive samples that confirm touchdown or lift-off', (1, 1000)),
+    'settle_s': (0.02, 'wait after lift-off before learning the force offset, s', (0.0, 10.0)),
+    'steady_window_s': (0.05, 'window in which the in-air force must be steady, s',
+                        (1e-3, 10.0)),
+}
+
+
+def descriptor(description: str, value_range: tuple[float, float] | None, default: Any,
+               read_only: bool = False) -> ParameterDescriptor:
+    """Return a ParameterDescriptor with a numeric range matching the default's type."""
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if value_range is not None:
+        if isinstance(default, bool):
+            pass
+        elif isinstance(default, int):
+            d.integer_range = [IntegerRange(from_value=int(value_range[0]),
+                                            to_value=int(value_range[1]), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(value_range[0]),
+                                                         to_value=float(value_range[1]),
+                                                         step=0.0)]
+    return d
+
+
+def declare(node: Node, name: str, default: Any, description: str,
+            value_range: tuple[float, float] | None = None, read_only: bool = True) -> Any:
+    """Declare a parameter and return its value; out-of-range values raise ConfigError."""
+    try:
+        param = node.declare_parameter(name, default,
+                                       descriptor(description, value_range, default, read_only))
+    except Exception as error:  # rclpy raises several exception types for invalid values
+        raise ConfigError(f'parameter {name}: {error}') from error
+    return param.value
+
+
+def declare_contact(node: Node) -> ContactConfig:
+    """Declare the contact-detector parameters and return the ContactConfig."""
+    values = {name: declare(node, name, default, text, rng)
+              for name, (default, text, rng) in CONTACT_PARAMETERS.items()}
+    try:
+        return ContactConfig(**values)
+    except TypeError as error:
+        raise ConfigError(f'contact parameters: {error}') from error
+
+
+def declare_legs(node: Node) -> list[str]:
+    """Declare ``legs`` (read-only string array, default ['hade']) and validate it."""
+    legs = list(declare(node, 'legs', ['hade'], 'names of the legs handled by this node; '
+                        'topics are <leg>/foot_wrench etc.'))
+    if not legs or any(not leg or not leg.replace('_', '').isalnum() for leg in legs):
+        raise ConfigError(f'legs must be a non-empty list of names (letters, digits, _), '
+                          f'got {legs}')
+    if len(set(legs)) != len(legs):
+        raise ConfigError(f'legs must be distinct, got {legs}')
+    return legs
+
+
+__all__ = ['CONTACT_PARAMETERS', 'DropLevel', 'declare', 'declare_contact', 'declare_legs', 'descriptor']
+
+
+class DropLevel:
+    """Give DropCounter's health an int ``_level``: WARN (1) if drops grew since last report.
+
+    (DropCounter's own default level is a bytes constant that it cannot convert; passing the
+    level as an int from the health callback avoids that path.)
+    """
+
+    def __init__(self) -> None:
+        self._last = 0
+
+    def __call__(self, counts: dict[str, int]) -> int:
+        """Return 1 (WARN) when the total of ``counts`` grew since the last call, else 0."""
+        total = sum(counts.values())
+        level = 1 if total > self._last else 0
+        self._last = total
+        return level

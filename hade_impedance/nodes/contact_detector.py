@@ -1,0 +1,88 @@
+"""contact_detector: touchdown and lift-off of each leg from its foot force (HADE Fig. 2)."""
+
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+from legged_terrain_msgs.msg import ContactState
+from rclpy.node import Node
+
+from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
+from hade_impedance.nodes._params import DropLevel, declare_contact, declare_legs
+from legged_terrain import qos
+from legged_terrain.conversions.contact import contact_event_to_msg
+from legged_terrain.conversions.sensors import SampleError, wrench_normal_force
+from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
+from legged_terrain.diagnostics import DropCounter
+from legged_terrain.node_main import run_node
+
+
+class ContactDetectorNode(Node):
+    """Detect the contact phases of each leg from ``<leg>/foot_wrench``.
+
+    Subscribes ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z in N, qos.SENSOR).
+    Publishes ``<leg>/contact`` (legged_terrain_msgs/ContactState, qos.EVENTS) at every phase
+    change, stamped with the message time of the sample where the phase began, and
+    ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg).
+
+    Parameters (read-only): ``legs`` (string[], default ['hade']) and the contact parameters of
+    :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
+    initial phase, ...). Runs on header stamps only: stamps that repeat are dropped as
+    ``duplicate``, stamps that go backwards as ``stamp_backwards``, non-finite forces as
+    ``non_finite``.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('contact_detector', **kwargs)
+        self.legs = declare_legs(self)
+        config = declare_contact(self)
+        self.detectors = {leg: ContactDetector(config) for leg in self.legs}
+        self._last_ns = {leg: -1 for leg in self.legs}
+        self._level = DropLevel()
+        self.drops = DropCounter(self, health=self._health)
+        self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
+                      for leg in self.legs}
+        self._subs = [self.create_subscription(
+            WrenchStamped, f'{leg}/foot_wrench',
+            lambda msg, leg=leg: self._on_wrench(leg, msg), qos.SENSOR) for leg in self.legs]
+        self.get_logger().info(f'detecting contacts of legs {self.legs}')
+
+    def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
+        ns = stamp_to_ns(msg.header.stamp)
+        last = self._last_ns[leg]
+        if ns == last:
+            self.drops.drop('duplicate')
+            return
+        if ns < last:
+            self.drops.drop('stamp_backwards')
+            return
+        try:
+            force = wrench_normal_force(msg)
+        except SampleError as error:
+            self.drops.drop(error.reason)
+            return
+        self._last_ns[leg] = ns
+        det = self.detectors[leg]
+        ev = det.step(ns / NS_PER_S, force)
+        if ev < 0:
+            self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
+        elif ev != EV_NONE:
+            self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
+
+    def _health(self) -> dict[str, object]:
+        out: dict[str, object] = {'_level': self._level(self.drops.counts)}
+        for leg, det in self.detectors.items():
+            out[f'{leg}.phase'] = PHASE_NAMES[det.phase]
+            out[f'{leg}.state'] = det.state
+            out[f'{leg}.steps'] = det.step_index
+            out[f'{leg}.force_offset_n'] = f'{det.offset_n:.3f}'
+            out[f'{leg}.threshold_n'] = f'{det.threshold_n:.3f}'
+        return out
+
+
+def main(args=None):
+    """Run the contact_detector node."""
+    return run_node(lambda: ContactDetectorNode(), args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,260 @@
+"""impedance_estimator: per-contact RLS identification of the ground-robot impedance."""
+
+from collections import OrderedDict
+import heapq
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+from legged_terrain_msgs.msg import ImpedanceEstimate
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from hade_impedance import contact_model
+from hade_impedance.displacement import HADE_GAINS, DisplacementModel
+from hade_impedance.errors import ConfigError
+from hade_impedance.identification import IdentificationConfig, LegIdentifier
+from hade_impedance.nodes._params import DropLevel, declare, declare_contact, declare_legs
+from legged_terrain import qos
+from legged_terrain.conversions.impedance import estimate_to_msg
+from legged_terrain.conversions.sensors import (
+    SampleError,
+    check_joint_state,
+    joint_values,
+    wrench_normal_force,
+)
+from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
+from legged_terrain.diagnostics import DropCounter
+from legged_terrain.node_main import run_node
+
+
+class _LegJoin:
+    """Exact-stamp join of one leg's foot force and displacement, released in stamp order.
+
+    A sample is released once both parts have arrived and no older sample still waits for
+    its other part; a part whose partner does not arrive within ``window_ns`` of the newest
+    stamp is dropped. The released sequence is therefore the same whatever the arrival order
+    between the two topics.
+    """
+
+    def __init__(self, window_ns: int) -> None:
+        self.window_ns = window_ns
+        self.force: OrderedDict[int, float] = OrderedDict()
+        self.disp: OrderedDict[int, float] = OrderedDict()
+        self.ready: list[tuple[int, float, float]] = []
+        self.last_force_ns = -1
+        self.last_disp_ns = -1
+        self.released_ns = -1
+        self.newest_ns = -1
+
+    def add(self, kind: str, ns: int, value: float) -> str | None:
+        """Add one part; return a drop reason or None."""
+        last = self.last_force_ns if kind == 'force' else self.last_disp_ns
+        if ns == last:
+            return 'duplicate'
+        if ns < last or ns <= self.released_ns:
+            return 'stamp_backwards'
+        if kind == 'force':
+            self.last_force_ns = ns
+            mine, other = self.force, self.disp
+        else:
+            self.last_disp_ns = ns
+            mine, other = self.disp, self.force
+        self.newest_ns = max(self.newest_ns, ns)
+        if ns in other:
+            partner = other.pop(ns)
+            f, d = (value, partner) if kind == 'force' else (partner, value)
+            heapq.heappush(self.ready, (ns, f, d))
+        else:
+            mine[ns] = value
+        return None
+
+    def expire(self) -> dict[str, int]:
+        """Drop parts too old to be matched; return counts by reason."""
+        cutoff = self.newest_ns - self.window_ns
+        out = {}
+        for name, parts in (('unmatched_foot_wrench', self.force),
+                            ('unmatched_joint_states', self.disp)):
+            n = 0
+            while parts and next(iter(parts)) < cutoff:
+                parts.popitem(last=False)
+                n += 1
+            if n:
+                out[name] = n
+        return out
+
+    def release(self) -> list[tuple[int, float, float]]:
+        """Return the complete samples that can be processed, in stamp order."""
+        oldest_partial = min(next(iter(self.force), 1 << 62), next(iter(self.disp), 1 << 62))
+        out = []
+        while self.ready and self.ready[0][0] < oldest_partial:
+            sample = heapq.heappop(self.ready)
+            self.released_ns = sample[0]
+            out.append(sample)
+        return out
+
+
+class ImpedanceEstimatorNode(Node):
+    """Identify k and b of each contact of each leg (HADE paper, Sec. 3-4).
+
+    Subscribes ``joint_states`` (sensor_msgs/JointState) and ``<leg>/foot_wrench``
+    (geometry_msgs/WrenchStamped), both with qos.SENSOR. Publishes ``<leg>/impedance``
+    (legged_terrain_msgs/ImpedanceEstimate, qos.EVENTS): IDENTIFYING at the identification rate
+    during contact, one FINAL or REJECTED at lift-off; and ``/diagnostics``.
+
+    The foot force and the displacement d (from the leg's displacement model over
+    joint_states positions) are joined by exact header stamp (ns) and processed in stamp order,
+    and the contact detector core runs here on the same samples (sample-exact gating: the
+    estimator does not depend on when ``<leg>/contact`` messages arrive).
+
+    Parameters (read-only): ``legs``; ``identification_rate_hz`` (> 0, 200),
+    ``forgetting_factor`` ((0, 1], 0.996), ``model_form`` ('displacement', 'force',
+    'velocity'), ``algorithm`` ('ud', 'covariance'), ``resample`` ('mean', 'decimate'),
+    ``warm_start``, ``initial_variance``, ``convergence_band``, ``convergence_hold_s``,
+    ``min_samples``, ``min_contact_s``, ``join_window_s``, ``publish_provisional``; per leg
+    ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
+    ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5); and the contact parameters.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('impedance_estimator', **kwargs)
+        self.legs = declare_legs(self)
+        contact = declare_contact(self)
+        rate = declare(self, 'identification_rate_hz', 200.0,
+                       'identification rate, Hz (the paper: 200)', (1e-3, 1e6))
+        lam = declare(self, 'forgetting_factor', 0.996, 'RLS forgetting factor lambda, (0, 1]',
+                      (0.0, 1.0))
+        form = declare(self, 'model_form', contact_model.DEFAULT_FORM,
+                       "regression form: 'displacement' (eqs. 5-7), 'force' (eq. 9), "
+                       "'velocity' (eq. 11)")
+        algorithm = declare(self, 'algorithm', 'ud', "RLS form: 'ud' (Bierman) or 'covariance'")
+        resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'")
+        warm = declare(self, 'warm_start', False, "start each contact from the previous "
+                       "contact's estimate instead of a reset")
+        p0 = declare(self, 'initial_variance', 1e6, 'diagonal of the initial RLS covariance',
+                     (1e-12, 1e15))
+        band = declare(self, 'convergence_band', 0.05, 'relative half-width of the '
+                       'convergence band around the stiffness', (1e-6, 0.999))
+        hold = declare(self, 'convergence_hold_s', 0.05, 'time in band for provisional '
+                       'convergence, s', (0.0, 10.0))
+        min_samples = declare(self, 'min_samples', 5, 'fewest identification samples for a '
+                              'FINAL estimate', (2, 1_000_000))
+        min_contact = declare(self, 'min_contact_s', 0.02, 'shortest contact for a FINAL '
+                              'estimate, s', (0.0, 100.0))
+        window = declare(self, 'join_window_s', 0.1, 'how long a sample waits for its other '
+                         'topic (message time), s', (1e-4, 10.0))
+        self.publish_provisional = declare(self, 'publish_provisional', True,
+                                           'publish IDENTIFYING estimates during contact')
+        if not 0.0 < lam <= 1.0:
+            raise ConfigError(f'forgetting_factor must be in (0, 1], got {lam}')
+        config = IdentificationConfig(
+            rate_hz=rate, forgetting_factor=lam, model_form=form, algorithm=algorithm,
+            resample=resample, warm_start=warm, initial_variance=p0, convergence_band=band,
+            convergence_hold_s=hold, min_samples=min_samples, min_contact_s=min_contact,
+            emit_provisional=self.publish_provisional, contact=contact)
+        self.models: dict[str, DisplacementModel] = {}
+        for leg in self.legs:
+            default = DisplacementModel.for_leg(leg)
+            joints = declare(self, f'{leg}.displacement_joints', list(default.joints),
+                             f'joints whose positions give the displacement of leg {leg}')
+            gains = declare(self, f'{leg}.displacement_gains', list(HADE_GAINS),
+                            f'm of displacement per unit of each joint of leg {leg}')
+            self.models[leg] = DisplacementModel(joints=tuple(joints),
+                                                 gains=tuple(float(g) for g in gains))
+        self.identifiers = {leg: LegIdentifier(config, leg=leg) for leg in self.legs}
+        window_ns = int(window * NS_PER_S)
+        self.joins = {leg: _LegJoin(window_ns) for leg in self.legs}
+        self._last_js_ns = -1
+        self.samples = {leg: 0 for leg in self.legs}
+        self._level = DropLevel()
+        self.drops = DropCounter(self, health=self._health)
+        self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
+                                                 qos.EVENTS) for leg in self.legs}
+        self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
+                                               qos.SENSOR)]
+        self._subs += [self.create_subscription(
+            WrenchStamped, f'{leg}/foot_wrench',
+            lambda msg, leg=leg: self._on_wrench(leg, msg), qos.SENSOR) for leg in self.legs]
+        self.get_logger().info(
+            f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        ns = stamp_to_ns(msg.header.stamp)
+        if ns == self._last_js_ns:
+            self.drops.drop('duplicate')
+            return
+        if ns < self._last_js_ns:
+            self.drops.drop('stamp_backwards')
+            return
+        try:
+            check_joint_state(msg)
+        except SampleError as error:
+            self.drops.drop(error.reason)
+            return
+        self._last_js_ns = ns
+        for leg, model in self.models.items():
+            try:
+                d = model.evaluate(joint_values(msg, model.joints))
+            except SampleError as error:
+                self.drops.drop(error.reason)
+                continue
+            self._add(leg, 'disp', ns, d)
+
+    def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
+        try:
+            force = wrench_normal_force(msg)
+        except SampleError as error:
+            self.drops.drop(error.reason)
+            return
+        self._add(leg, 'force', stamp_to_ns(msg.header.stamp), force)
+
+    def _add(self, leg: str, kind: str, ns: int, value: float) -> None:
+        join = self.joins[leg]
+        reason = join.add(kind, ns, value)
+        if reason is not None:
+            self.drops.drop(reason)
+            return
+        for name, count in join.expire().items():
+            self.drops.drop(name, count)
+        ident = self.identifiers[leg]
+        pub = self._pubs[leg]
+        for sample_ns, force, d in join.release():
+            ev = ident.push(sample_ns / NS_PER_S, force, d)
+            self.samples[leg] += 1
+            if ev < 0:
+                self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
+            if ident.provisional:
+                if self.publish_provisional:
+                    for est in ident.provisional:
+                        pub.publish(estimate_to_msg(est))
+                ident.provisional.clear()
+            if ident.results:
+                for est in ident.results:
+                    pub.publish(estimate_to_msg(est))
+                    self.get_logger().info(
+                        f'{leg} step {est.step}: {est.as_record()["status"]} k = '
+                        f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
+                        + (f' ({est.reason})' if est.reason else ''))
+                ident.results.clear()
+
+    def _health(self) -> dict[str, object]:
+        out: dict[str, object] = {'_level': self._level(self.drops.counts)}
+        for leg, ident in self.identifiers.items():
+            det = ident.detector
+            out[f'{leg}.state'] = det.state
+            out[f'{leg}.steps'] = det.step_index
+            out[f'{leg}.samples'] = self.samples[leg]
+            out[f'{leg}.rls_updates'] = ident.rls_counts.get('updated', 0)
+            for key in ('unexcited', 'non_finite', 'pd_reset'):
+                out[f'{leg}.rls_{key}'] = ident.rls_counts.get(key, 0)
+            out[f'{leg}.waiting_join'] = len(self.joins[leg].force) + len(self.joins[leg].disp)
+        return out
+
+
+def main(args=None):
+    """Run the impedance_estimator node."""
+    return run_node(lambda: ImpedanceEstimatorNode(), args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

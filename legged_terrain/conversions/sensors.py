@@ -1,0 +1,69 @@
+"""Sensor messages -> core samples: sensor_msgs/JointState and geometry_msgs/WrenchStamped.
+
+Small independent functions; each raises :class:`SampleError` (a ``ValueError``) with a
+``reason`` usable as a drop-counter key when a message cannot give the requested values.
+"""
+
+from collections.abc import Sequence
+import math
+
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+
+
+class SampleError(ValueError):
+    """A sensor message cannot give the requested sample; ``reason`` names why."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+def check_joint_state(msg: JointState, fields: Sequence[str] = ('position',)) -> None:
+    """Raise SampleError('bad_array_length') unless each field has one value per name.
+
+    Empty ``velocity``/``effort`` arrays are allowed by the JointState convention; a field
+    listed in ``fields`` must have exactly ``len(msg.name)`` values.
+    """
+    n = len(msg.name)
+    for field in fields:
+        values = getattr(msg, field)
+        if len(values) != n:
+            raise SampleError('bad_array_length',
+                              f'JointState.{field} has {len(values)} values for {n} names')
+
+
+def joint_values(msg: JointState, joints: Sequence[str], field: str = 'position') -> list[float]:
+    """Return ``field`` (position, velocity or effort) of the named joints, in that order.
+
+    Raises:
+        SampleError: 'bad_array_length', 'missing_joint' or 'non_finite'.
+    """
+    check_joint_state(msg, (field,))
+    index = {name: i for i, name in enumerate(msg.name)}
+    values = getattr(msg, field)
+    out = []
+    for joint in joints:
+        i = index.get(joint)
+        if i is None:
+            raise SampleError('missing_joint', f'joint {joint!r} missing from JointState')
+        value = float(values[i])
+        if not math.isfinite(value):
+            raise SampleError('non_finite', f'joint {joint!r} {field} is {value}')
+        out.append(value)
+    return out
+
+
+def wrench_normal_force(msg: WrenchStamped) -> float:
+    """Return the normal contact force force.z, N (positive pressing into the ground).
+
+    Raises:
+        SampleError: 'non_finite'.
+    """
+    value = float(msg.wrench.force.z)
+    if not math.isfinite(value):
+        raise SampleError('non_finite', f'foot force.z is {value}')
+    return value
+
+
+__all__ = ['SampleError', 'check_joint_state', 'joint_values', 'wrench_normal_force']
