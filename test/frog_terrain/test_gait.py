@@ -459,3 +459,12 @@ def test_zero_mapped_share_is_refused_even_without_a_minimum():
     obs = terrain(1.0, 'ESBR', names=('ESBR', 'gravel'), scores=[0.5, 0.5], confidence=0.5)
     assert check_terrain(obs, GaitConfig(min_mapped_share=0.6, min_confidence=0.5,
                                          class_softness={'ESBR': 0.0}))[0] == 'unmapped'
+
+
+def test_label_only_estimate_uses_the_label_softness():
+    adaptation = GaitAdaptation(GaitConfig(hysteresis_count=1, max_softness_step=1.0))
+    obs = TerrainObservation(stamp_s=1.0, label='PS3', status=int(TerrainStatus.OK),
+                             confidence=0.9, class_names=(), class_scores=np.zeros(0))
+    output = adaptation.update_terrain(obs)
+    assert output.mode == GaitMode.ADAPTED
+    assert output.softness_index == pytest.approx(default_class_softness()['PS3'])
