@@ -10,8 +10,11 @@ column of group g by ``w_g^(1/m)`` makes it the plain Minkowski p = m distance, 
 
 Votes (the paper's eq. 20 is not printed; its text: "larger weights are assigned to smaller
 distances to solve the problem of uneven distribution of the samples"): the j-th nearest of the
-k neighbours (j = 1..k) votes with the rank weight ``w(j) = (k + 1 - j) / (k (k + 1) / 2)``
-for its class, so the nearest counts k times as much as the k-th and the weights sum to 1. A
+k neighbours (j = 1..k) votes for its class with the linear rank weight
+``w(j) = (2k + 1 - j) / sum_i (2k + 1 - i)``: it falls from 2k (nearest) to k + 1 (k-th), so the
+nearest counts about twice the farthest, and two farther neighbours of one class outvote the
+nearest (with ``k + 1 - j`` the nearest alone would tie the other two at k = 3, making k = 3 the
+same as 1-NN). The weights sum to 1. A
 class's score is the sum of its neighbours' weights (its "occurrence frequency" C_k). Ties in
 score go to the class whose nearest neighbour ranks first; neighbours at equal distance are
 ordered by their training-row index, so every prediction is deterministic.
@@ -45,10 +48,10 @@ def group_weight_vector(names: Sequence[str], group_weights: Mapping[str, float]
 
 
 def rank_weights(k: int) -> FloatArray:
-    """Return the vote weights of the 1st..k-th nearest neighbours: (k + 1 - j) / sum, j = 1..k."""
+    """Return the vote weights of the 1st..k-th nearest neighbours: (2k + 1 - j) / sum, j = 1..k."""
     if k < 1:
         raise FrogTerrainError(f'k must be >= 1, got {k}')
-    w = np.arange(k, 0, -1, dtype=np.float64)
+    w = 2.0 * k + 1.0 - np.arange(1, k + 1, dtype=np.float64)
     return w / w.sum()
 
 

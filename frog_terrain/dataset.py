@@ -1,0 +1,135 @@
+"""Feature tables as CSV: a header row, a ``label`` column and numeric ``<group>_<name>`` columns.
+
+Groups ``force``, ``error`` and ``current`` get the eq. (19) weights; any other group weight 1.
+Rows with a non-finite or empty feature are dropped and counted (``FeatureCsv.dropped``);
+anything else malformed raises ``FrogTerrainError`` with the line number.
+"""
+
+from collections.abc import Sequence
+import csv
+from dataclasses import dataclass
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from frog_terrain.errors import FrogTerrainError
+
+LABEL_COLUMN = 'label'
+
+
+@dataclass(frozen=True)
+class FeatureCsv:
+    """A feature table read from CSV.
+
+    Attributes:
+        names: feature column names, in file order.
+        features: (n, d) values of the kept rows.
+        labels: (n,) labels of the kept rows, or None when the file has no label column.
+        dropped: number of rows dropped for non-finite or empty features.
+        dropped_lines: their line numbers (1-based, the header is line 1).
+    """
+
+    names: tuple[str, ...]
+    features: npt.NDArray[np.float64]
+    labels: tuple[str, ...] | None
+    dropped: int
+    dropped_lines: tuple[int, ...]
+
+
+def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
+                     keep_nonfinite: bool = False) -> FeatureCsv:
+    """Read a feature table; with ``require_label`` a missing ``label`` column is an error.
+
+    Rows with a non-finite or empty feature are dropped and counted, or kept as NaN with
+    ``keep_nonfinite`` (their line numbers are reported in ``dropped_lines`` either way).
+    """
+    path = Path(path)
+    try:
+        stream = open(path, newline='', encoding='utf-8')
+    except OSError as error:
+        raise FrogTerrainError(f'cannot read {str(path)!r}: {error.strerror}') from None
+    with stream:
+        reader = csv.reader(stream)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise FrogTerrainError(f'{path}: empty file (expected a header row)') from None
+        except csv.Error as error:
+            raise FrogTerrainError(f'{path}: not a CSV file: {error}') from None
+        header = [h.strip() for h in header]
+        if len(set(header)) != len(header):
+            dup = sorted({h for h in header if header.count(h) > 1})
+            raise FrogTerrainError(f'{path}: duplicate column names {dup}')
+        if LABEL_COLUMN in header:
+            label_col = header.index(LABEL_COLUMN)
+        elif require_label:
+            raise FrogTerrainError(f'{path}: no {LABEL_COLUMN!r} column in the header (columns: '
+                                   f'{", ".join(header[:6])}{"..." if len(header) > 6 else ""})')
+        else:
+            label_col = -1
+        feature_cols = [i for i, h in enumerate(header) if i != label_col]
+        if not feature_cols:
+            raise FrogTerrainError(f'{path}: no feature columns besides {LABEL_COLUMN!r}')
+        if any(not header[i] for i in feature_cols):
+            raise FrogTerrainError(f'{path}: a feature column has an empty name')
+        rows: list[list[float]] = []
+        labels: list[str] = []
+        dropped: list[int] = []
+        try:
+            for line, record in enumerate(reader, start=2):
+                if not record or all(not c.strip() for c in record):
+                    continue
+                if len(record) != len(header):
+                    raise FrogTerrainError(f'{path}:{line}: {len(record)} fields, the header has '
+                                           f'{len(header)}')
+                values = []
+                bad = False
+                for i in feature_cols:
+                    text = record[i].strip()
+                    if text == '':
+                        bad = True
+                        values.append(math.nan)
+                        continue
+                    try:
+                        v = float(text)
+                    except ValueError:
+                        raise FrogTerrainError(
+                            f'{path}:{line}: column {header[i]!r} is not a number: '
+                            f'{text[:30]!r}') from None
+                    bad = bad or not math.isfinite(v)
+                    values.append(v)
+                if label_col >= 0:
+                    label = record[label_col].strip()
+                    if not label:
+                        raise FrogTerrainError(f'{path}:{line}: empty label')
+                else:
+                    label = ''
+                if bad:
+                    dropped.append(line)
+                    if not keep_nonfinite:
+                        continue
+                rows.append(values)
+                labels.append(label)
+        except csv.Error as error:
+            raise FrogTerrainError(f'{path}: malformed CSV: {error}') from None
+    names = tuple(header[i] for i in feature_cols)
+    x = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
+    return FeatureCsv(names, x, tuple(labels) if label_col >= 0 else None, len(dropped),
+                      tuple(dropped))
+
+
+def write_feature_csv(path: str | os.PathLike[str], names: Sequence[str],
+                      features: npt.ArrayLike, labels: Sequence[str]) -> None:
+    """Write a feature table with the ``label`` column first (floats with repr precision)."""
+    x = np.asarray(features, dtype=np.float64).reshape(len(labels), len(names))
+    with open(path, 'w', newline='', encoding='utf-8') as stream:
+        writer = csv.writer(stream)
+        writer.writerow([LABEL_COLUMN, *names])
+        for label, row in zip(labels, x, strict=True):
+            writer.writerow([label, *(repr(float(v)) for v in row)])
+
+
+__all__ = ['FeatureCsv', 'LABEL_COLUMN', 'read_feature_csv', 'write_feature_csv']

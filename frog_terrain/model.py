@@ -1,0 +1,159 @@
+"""The classifier's model file: a versioned .npz (no pickle) with a JSON header, checked on load.
+
+Layout (``numpy.savez`` with ``allow_pickle=False`` on load):
+
+- ``header``: UTF-8 JSON as uint8 bytes: ``format`` ('legged_terrain.frog_knn'), ``version`` (1),
+  ``feature_names``, ``groups`` (group of each feature), ``group_weights``, ``default_weight``,
+  ``m``, ``k``, ``classes``, ``n_samples``, ``content_sha256`` (hash of the arrays below);
+- ``features`` (n, d) float64 training rows; ``labels`` (n,) int64 class indices;
+- ``mean``, ``std`` (d,) float64 standardisation.
+
+Every way a file can be unusable (missing, truncated, not a zip, another format or version,
+inconsistent shapes, hash mismatch, non-finite values) raises ``FrogTerrainError`` saying which.
+"""
+
+from collections.abc import Sequence
+import hashlib
+import json
+import os
+from pathlib import Path
+import zipfile
+
+import numpy as np
+import numpy.typing as npt
+
+from frog_terrain.errors import FrogTerrainError
+from frog_terrain.knn import feature_group, KnnConfig, WeightedKnn
+
+FORMAT_NAME = 'legged_terrain.frog_knn'
+FORMAT_VERSION = 1
+_ARRAYS = ('features', 'labels', 'mean', 'std')
+
+
+def _content_hash(arrays: dict[str, npt.NDArray[np.generic]], header: dict) -> str:
+    """Return the SHA-256 of the arrays and of the header fields that define the model."""
+    digest = hashlib.sha256()
+    for key in _ARRAYS:
+        a = np.ascontiguousarray(arrays[key])
+        digest.update(key.encode())
+        digest.update(str(a.dtype).encode())
+        digest.update(str(a.shape).encode())
+        digest.update(a.tobytes())
+    defining = {k: header[k] for k in ('feature_names', 'group_weights', 'default_weight', 'm',
+                                       'k', 'classes')}
+    digest.update(json.dumps(defining, sort_keys=True).encode())
+    return digest.hexdigest()
+
+
+def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
+    """Write ``model`` to ``path`` (written to a temporary file, then renamed); return its id."""
+    arrays = {'features': model.features.astype(np.float64),
+              'labels': model.label_index.astype(np.int64),
+              'mean': model.mean.astype(np.float64), 'std': model.std.astype(np.float64)}
+    cfg = model.config
+    header = {
+        'format': FORMAT_NAME, 'version': FORMAT_VERSION,
+        'feature_names': list(model.names),
+        'groups': [feature_group(n) for n in model.names],
+        'group_weights': {str(k): float(v) for k, v in cfg.group_weights.items()},
+        'default_weight': float(cfg.default_weight), 'm': float(cfg.m), 'k': int(cfg.k),
+        'classes': list(model.classes), 'n_samples': model.n_samples,
+    }
+    header['content_sha256'] = _content_hash(arrays, header)
+    blob = np.frombuffer(json.dumps(header, sort_keys=True).encode('utf-8'), dtype=np.uint8)
+    path = Path(path)
+    tmp = path.with_name(path.name + '.tmp')
+    with open(tmp, 'wb') as stream:
+        np.savez(stream, header=blob, **arrays)
+    os.replace(tmp, path)
+    return header['content_sha256']
+
+
+def load_model(path: str | os.PathLike[str]) -> tuple[WeightedKnn, str]:
+    """Load and check a model file; return the classifier and its id (content hash)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FrogTerrainError(f'model file {str(path)!r} does not exist (train one with '
+                               '"legged-terrain classify fit FEATURES.csv --model MODEL")')
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in ('header',) + _ARRAYS if k not in data.files]
+            if missing:
+                raise FrogTerrainError(f'{path}: not a {FORMAT_NAME} model (missing '
+                                       f'{", ".join(missing)})')
+            blob = data['header']
+            arrays = {k: data[k] for k in _ARRAYS}
+    except FrogTerrainError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
+        raise FrogTerrainError(f'{path}: not a readable model file (truncated or not a '
+                               f'{FORMAT_NAME} .npz): {error}') from None
+    try:
+        header = json.loads(blob.astype(np.uint8).tobytes().decode('utf-8'))
+    except (ValueError, UnicodeDecodeError) as error:
+        raise FrogTerrainError(f'{path}: model header is not valid JSON: {error}') from None
+    if not isinstance(header, dict) or header.get('format') != FORMAT_NAME:
+        raise FrogTerrainError(f'{path}: not a {FORMAT_NAME} model (format '
+                               f'{header.get("format") if isinstance(header, dict) else None!r})')
+    if header.get('version') != FORMAT_VERSION:
+        raise FrogTerrainError(f'{path}: model format version {header.get("version")!r} is not '
+                               f'supported (this software reads version {FORMAT_VERSION}); '
+                               'retrain with "legged-terrain classify fit"')
+    try:
+        names = [str(n) for n in header['feature_names']]
+        classes = [str(c) for c in header['classes']]
+        config = KnnConfig(k=int(header['k']), m=float(header['m']),
+                           group_weights={str(k): float(v)
+                                          for k, v in header['group_weights'].items()},
+                           default_weight=float(header['default_weight']))
+        expected_hash = str(header['content_sha256'])
+    except (KeyError, TypeError, AttributeError, ValueError) as error:
+        raise FrogTerrainError(f'{path}: model header is incomplete or invalid: {error}') from None
+    x, labels, mean, std = (arrays[k] for k in _ARRAYS)
+    d = len(names)
+    if (x.ndim != 2 or x.shape[1] != d or labels.shape != (x.shape[0],) or mean.shape != (d,)
+            or std.shape != (d,) or x.dtype != np.float64 or labels.dtype.kind not in 'iu'):
+        raise FrogTerrainError(f'{path}: model arrays do not match its {d} feature names')
+    if header.get('groups') != [feature_group(n) for n in names]:
+        raise FrogTerrainError(f'{path}: model feature groups do not match its feature names')
+    if len(labels) and (labels.min() < 0 or labels.max() >= len(classes)):
+        raise FrogTerrainError(f'{path}: model labels refer to unknown classes')
+    if _content_hash(arrays, header) != expected_hash:
+        raise FrogTerrainError(f'{path}: model content does not match its hash (corrupted or '
+                               'edited file)')
+    if not (np.isfinite(x).all() and np.isfinite(mean).all() and np.isfinite(std).all()):
+        raise FrogTerrainError(f'{path}: model holds non-finite values')
+    if config.k > x.shape[0]:
+        raise FrogTerrainError(f'{path}: model k = {config.k} exceeds its {x.shape[0]} samples')
+    model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std)
+    if list(model.classes) != sorted(classes) or len(set(labels.tolist())) != len(classes):
+        raise FrogTerrainError(f'{path}: model classes are inconsistent with its labels')
+    return model, expected_hash
+
+
+def align_features(model_names: Sequence[str], names: Sequence[str],
+                   values: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Reorder ``values`` (n, len(names)) into the model's feature order, by name.
+
+    Raises:
+        FrogTerrainError: the names are not exactly the model's (length, missing or extra).
+    """
+    x = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    names = list(names)
+    if x.shape[1] != len(names):
+        raise FrogTerrainError(f'{x.shape[1]} values for {len(names)} feature names')
+    if list(model_names) == names:
+        return x
+    given = set(names)
+    missing = [n for n in model_names if n not in given]
+    extra = sorted(given - set(model_names))
+    if missing or extra or len(names) != len(model_names):
+        raise FrogTerrainError(
+            f'feature names differ from the model\'s ({len(names)} given, {len(model_names)} '
+            f'expected; missing {missing[:5]}{"..." if len(missing) > 5 else ""}, extra '
+            f'{extra[:5]}{"..." if len(extra) > 5 else ""})')
+    index = {n: i for i, n in enumerate(names)}
+    return x[:, [index[n] for n in model_names]]
+
+
+__all__ = ['FORMAT_NAME', 'FORMAT_VERSION', 'align_features', 'load_model', 'save_model']
