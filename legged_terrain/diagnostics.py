@@ -8,6 +8,13 @@ from rclpy.node import Node
 from legged_terrain import qos
 
 
+def _level_byte(level: object) -> bytes:
+    """Return a diagnostic level (int, or the 1-byte constants of DiagnosticStatus) as a byte."""
+    if isinstance(level, (bytes, bytearray)):
+        return bytes(level[:1])
+    return bytes([int(level)])
+
+
 class DropCounter:
     """Count dropped or refused input by reason, and report it on /diagnostics.
 
@@ -46,7 +53,7 @@ class DropCounter:
         message = extra.pop('_message', None)
         if level is None:
             level = DiagnosticStatus.WARN if new_drops else DiagnosticStatus.OK
-        status.level = bytes([int(level)]) if isinstance(status.level, bytes) else int(level)
+        status.level = _level_byte(level)
         status.message = message or (f'{new_drops} inputs dropped in the last period'
                                      if new_drops else 'ok')
         values = [KeyValue(key=f'dropped.{k}', value=str(v))
