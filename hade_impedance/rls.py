@@ -16,8 +16,8 @@ Both carry the same guards:
   skipped and counted (``'unexcited'``);
 - covariance windup: forgetting inflates ``P`` along directions the data do not excite (a leg
   held still in contact). Forgetting is applied only while ``trace(P)`` is below
-  ``max_covariance_trace`` (default: the trace of the initial covariance), so ``P`` can never
-  grow beyond its initial size;
+  ``max_covariance_trace`` (default: the trace of the initial covariance), so ``trace(P)``
+  never exceeds that bound by more than one forgetting step (a factor 1/lambda);
 - loss of positive definiteness (a non-positive or non-finite D element, or P that fails a
   Cholesky test in the covariance form): the covariance is reset to its initial value, the
   estimate kept, and the event counted (``'pd_reset'``).
@@ -209,6 +209,10 @@ class UdRls(_RlsBase):
             return NON_FINITE
         u = self._u[0][1]
         d1, d2 = self._d
+        if not (d1 > 0.0 and d2 > 0.0):
+            self.counts[PD_RESET] += 1
+            self.reset(theta=list(self.theta))
+            return PD_RESET
         f1 = p1
         f2 = p2 + u * p1            # f = U^T phi
         g1 = d1 * f1
@@ -251,6 +255,10 @@ class UdRls(_RlsBase):
             self.counts[NON_FINITE] += 1
             return NON_FINITE
         u, d = self._u, self._d
+        if not all(dj > 0.0 for dj in d):
+            self.counts[PD_RESET] += 1
+            self.reset(theta=list(self.theta))
+            return PD_RESET
         f = [phi[j] + sum(u[i][j] * phi[i] for i in range(j)) for j in range(n)]
         g = [d[j] * f[j] for j in range(n)]
         if sum(fj * gj for fj, gj in zip(f, g, strict=True)) <= self._min_exc:
@@ -321,6 +329,10 @@ class CovarianceRls(_RlsBase):
             self.counts[NON_FINITE] += 1
             return NON_FINITE
         p = self._p
+        if not np.all(np.diag(p) > 0.0):
+            self.counts[PD_RESET] += 1
+            self.reset(theta=list(self.theta))
+            return PD_RESET
         px = p @ x
         s = float(x @ px)
         if s <= self._min_exc:
