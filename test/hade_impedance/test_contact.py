@@ -1,0 +1,148 @@
+import math
+
+import numpy as np
+import pytest
+
+from hade_impedance.contact import (
+    COMPUTE_COM,
+    EV_LIFTOFF,
+    EV_NON_FINITE,
+    EV_NOT_INCREASING,
+    EV_TOUCHDOWN,
+    IDENTIFY,
+    IDLE,
+    INITIALIZATION,
+    PHASE_COLLIDING,
+    PHASE_RECOVERING,
+    PHASE_STANCE,
+    PHASE_SWING,
+    ContactConfig,
+    ContactDetector,
+)
+from hade_impedance.errors import ConfigError
+
+DT = 0.0005
+
+
+def _run(det, forces, t0=0.0):
+    events = []
+    for i, f in enumerate(forces):
+        ev = det.step(t0 + i * DT, f)
+        if ev in (EV_TOUCHDOWN, EV_LIFTOFF):
+            events.append((ev, i, det.touchdown_back if ev == EV_TOUCHDOWN else det.liftoff_back))
+    return events
+
+
+def _trace(offset=0.0, air=400, contact=600, peak=80.0, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    f = [0.0] * air
+    f += list(peak * np.sin(np.pi * np.arange(contact) / contact))
+    f += [0.0] * air
+    return np.array(f) + offset + noise * rng.normal(size=len(f))
+
+
+def test_touchdown_and_liftoff_from_swing_start():
+    det = ContactDetector(ContactConfig(initial_phase='swing'))
+    events = _run(det, _trace())
+    assert [e[0] for e in events] == [EV_TOUCHDOWN, EV_LIFTOFF]
+    (_, i_td, back), (_, i_lo, lo_back) = events
+    # The touchdown is dated back to the last zero-force sample (index 400: sin(0) = 0).
+    assert i_td - back == 400
+    assert det.touchdown_t == pytest.approx(400 * DT)
+    # Lift-off dated to the first sample of the confirming run (force < hysteresis*threshold).
+    assert det.liftoff_t == pytest.approx((i_lo - lo_back) * DT)
+    assert 950 < i_lo < 1005
+    assert det.step_index == 1
+    assert det.state == COMPUTE_COM and det.phase == PHASE_SWING   # offset learned again
+
+
+def test_phases_colliding_stance_recovering():
+    det = ContactDetector(ContactConfig(initial_phase='swing'))
+    phases = []
+    for i, f in enumerate(_trace()):
+        det.step(i * DT, f)
+        if not phases or phases[-1] != det.phase:
+            phases.append(det.phase)
+    assert phases[-4:] == [PHASE_COLLIDING, PHASE_STANCE, PHASE_RECOVERING, PHASE_SWING]
+
+
+def test_hysteresis_and_debounce_against_chatter():
+    # The force dithers around the touchdown threshold: single samples above it or short dips
+    # must not toggle the contact.
+    det = ContactDetector(ContactConfig(initial_phase='swing', min_threshold_n=2.0,
+                                        debounce_samples=3))
+    forces = [0.0] * 200 + [2.5, 0.0, 2.5, 0.0, 2.5, 2.5, 0.0] * 20   # never 3 in a row
+    assert _run(det, forces) == []
+    forces = [0.0] * 200 + [5.0] * 50 + [1.5, 0.5, 1.5, 0.5] * 20 + [5.0] * 20
+    det = ContactDetector(ContactConfig(initial_phase='swing', min_threshold_n=2.0,
+                                        debounce_samples=3))
+    events = _run(det, forces)
+    # 1.5 N is above the lift-off level 1 N (hysteresis 0.5), 0.5 N single dips: no lift-off.
+    assert [e[0] for e in events] == [EV_TOUCHDOWN]
+
+
+def test_threshold_learned_from_in_air_noise():
+    det = ContactDetector(ContactConfig(initial_phase='swing', threshold_sigma=5.0,
+                                        min_threshold_n=0.1))
+    _run(det, _trace(noise=1.0))
+    assert det.threshold_n == pytest.approx(5.0, rel=0.25)
+    assert det.step_index == 1
+
+
+def test_initial_contact_with_incremental_offset():
+    # HADE: the encoder is zeroed with the leg resting under 98 N; in the air it reads -98 N.
+    load = 98.1
+    forces = [0.0] * 300 + list(np.linspace(0, -load, 400)) + [-load] * 600
+    forces += list(-load + 80 * np.sin(np.pi * np.arange(600) / 600)) + [-load] * 400
+    det = ContactDetector(ContactConfig(initial_phase='contact', initial_load_n=load * 1.03))
+    assert det.state == INITIALIZATION
+    events = _run(det, np.array(forces) + 0.05 * np.random.default_rng(1).normal(
+        size=len(forces)))
+    kinds = [e[0] for e in events]
+    assert kinds == [EV_LIFTOFF, EV_TOUCHDOWN, EV_LIFTOFF]
+    assert det.offset_n == pytest.approx(-load, abs=0.1)
+    assert det.step_index == 1
+
+
+def test_auto_initial_phase():
+    det = ContactDetector(ContactConfig(initial_phase='auto'))
+    _run(det, [50.0] * 200)
+    assert det.in_contact
+    det = ContactDetector(ContactConfig(initial_phase='auto'))
+    _run(det, [0.0] * 300)
+    assert not det.in_contact and det.state == COMPUTE_COM
+
+
+def test_states_of_fig2():
+    det = ContactDetector(ContactConfig(initial_phase='swing'))
+    seen = []
+    for i, f in enumerate(_trace()):
+        det.step(i * DT, f)
+        if not seen or seen[-1] != det.state:
+            seen.append(det.state)
+    assert seen == [INITIALIZATION, COMPUTE_COM, IDENTIFY, IDLE, COMPUTE_COM]
+
+
+def test_foot_that_never_leaves_the_ground():
+    det = ContactDetector(ContactConfig(initial_phase='auto'))
+    assert _run(det, [60.0 + math.sin(i / 30) for i in range(4000)]) == []
+    assert det.step_index == 0 and det.in_contact
+
+
+def test_bad_samples_are_refused_and_counted():
+    det = ContactDetector()
+    assert det.step(0.0, 1.0) == 0
+    assert det.step(0.001, math.nan) == EV_NON_FINITE
+    assert det.step(math.inf, 1.0) == EV_NON_FINITE
+    assert det.step(0.0, 1.0) == EV_NOT_INCREASING      # duplicate stamp
+    assert det.step(-1.0, 1.0) == EV_NOT_INCREASING     # backwards
+    assert det.counts == {'non_finite': 2, 'not_increasing': 2}
+
+
+@pytest.mark.parametrize('kwargs', [
+    {'initial_phase': 'maybe'}, {'hysteresis': 0.0}, {'hysteresis': 1.5},
+    {'debounce_samples': 0}, {'min_threshold_n': 0.0}, {'init_duration_s': 0.0},
+    {'initial_phase': 'contact', 'initial_load_n': 0.0}, {'threshold_sigma': math.nan}])
+def test_invalid_contact_config(kwargs):
+    with pytest.raises(ConfigError):
+        ContactConfig(**kwargs)

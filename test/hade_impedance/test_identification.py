@@ -1,0 +1,183 @@
+import math
+
+import numpy as np
+import pytest
+
+from hade_impedance.contact import ContactConfig
+from hade_impedance.errors import ConfigError
+from hade_impedance.identification import (
+    STATUS_FINAL,
+    STATUS_IDENTIFYING,
+    STATUS_REJECTED,
+    IdentificationConfig,
+    LegIdentifier,
+    convergence,
+)
+from hade_impedance.rls import batch_least_squares
+
+
+def _identify(t, f, d, v=None, **kw):
+    kw.setdefault('contact', ContactConfig(initial_phase='auto'))
+    ident = LegIdentifier(IdentificationConfig(**kw))
+    ident.push_arrays(t, f, d, v)
+    ident.finish()
+    return ident
+
+
+@pytest.mark.parametrize('fs,rate', [(2000.0, 200.0), (1000.0, 200.0), (200.0, 200.0),
+                                     (100.0, 200.0), (2000.0, 50.0)])
+@pytest.mark.parametrize('resample', ['mean', 'decimate'])
+def test_known_spring_damper(recording, fs, rate, resample):
+    t, f, d, _ = recording(k=3000.0, b=20.0, fs=fs)
+    ident = _identify(t, f, d, rate_hz=rate, resample=resample)
+    finals = [e for e in ident.results if e.status == STATUS_FINAL]
+    assert len(finals) == 3
+    for e in finals:
+        assert e.stiffness == pytest.approx(3000.0, rel=0.01)
+        assert e.damping == pytest.approx(20.0, rel=0.1)
+        assert e.converged and 0.0 <= e.convergence_time < 0.1
+        assert e.stiffness_std < 30.0 and e.damping_std < 5.0
+        assert e.t_end > e.t_start and e.normalized_error < 0.01
+
+
+@pytest.mark.parametrize('form', ['displacement', 'force', 'velocity'])
+def test_every_form_identifies(recording, form):
+    t, f, d, v = recording(k=5000.0, b=50.0)
+    ident = _identify(t, f, d, v, model_form=form)
+    for e in ident.results:
+        assert e.status == STATUS_FINAL
+        assert e.stiffness == pytest.approx(5000.0, rel=0.01)
+        assert e.damping == pytest.approx(50.0, rel=0.02)
+
+
+def test_measured_delta_dot_and_air_delta(recording):
+    # delta as foot height below the surface in the air (negative), delta_dot given.
+    t, f, d, v = recording(k=8000.0, b=80.0, air_delta=-0.01)
+    d = np.where(f > 0.0, d, np.minimum(d, -0.01))
+    ident = _identify(t, f, d, v, rereference=False)
+    for e in ident.results:
+        assert e.stiffness == pytest.approx(8000.0, rel=0.01)
+        assert e.damping == pytest.approx(80.0, rel=0.03)
+
+
+def test_noisy_force(recording):
+    t, f, d, _ = recording(k=3000.0, b=20.0, noise_n=0.5)
+    ident = _identify(t, f, d)
+    for e in ident.results:
+        assert e.status == STATUS_FINAL
+        assert e.stiffness == pytest.approx(3000.0, rel=0.02)
+
+
+def test_rls_at_liftoff_equals_batch_least_squares(recording):
+    t, f, d, _ = recording(k=3000.0, b=20.0, noise_n=0.3)
+    for lam in (1.0, 0.996):
+        ident = _identify(t, f, d, forgetting_factor=lam, keep_trace=True)
+        for e in ident.results:
+            tr = e.trace
+            batch = batch_least_squares(tr.phi, tr.y, lam)
+            assert 1 / e.theta[1] == pytest.approx(1 / batch[1], rel=1e-3)
+            assert len(tr.t) == e.n_samples
+
+
+def test_ud_and_covariance_pipelines_agree(recording):
+    t, f, d, _ = recording(noise_n=0.3)
+    a = _identify(t, f, d, algorithm='ud').results
+    b = _identify(t, f, d, algorithm='covariance').results
+    for ea, eb in zip(a, b, strict=True):
+        assert ea.stiffness == pytest.approx(eb.stiffness, rel=1e-9)
+        assert ea.damping == pytest.approx(eb.damping, rel=1e-6)
+
+
+def test_warm_start_keeps_previous_estimate(recording):
+    t, f, d, _ = recording()
+    ident = _identify(t, f, d, warm_start=True, keep_trace=True)
+    first_k_of_second = ident.results[1].trace.stiffness[0]
+    assert first_k_of_second == pytest.approx(3000.0, rel=0.05)
+    reset = _identify(t, f, d, keep_trace=True)
+    assert abs(reset.results[1].trace.stiffness[0] - 3000.0) > abs(first_k_of_second - 3000.0)
+
+
+def test_provisional_estimates_at_identification_rate(recording):
+    t, f, d, _ = recording(steps=1)
+    ident = LegIdentifier(IdentificationConfig(emit_provisional=True,
+                                               contact=ContactConfig(initial_phase='auto')))
+    ident.push_arrays(t, f, d)
+    prov = ident.provisional
+    assert len(prov) == ident.results[0].n_samples
+    assert all(p.status == STATUS_IDENTIFYING for p in prov)
+    assert np.all(np.diff([p.t_end for p in prov])[:-1] == pytest.approx(0.005, abs=6e-4))
+    assert prov[-1].converged and math.isfinite(prov[-1].convergence_time)
+    assert not prov[0].converged
+
+
+def test_short_contact_is_rejected():
+    t = np.arange(2000) * 0.0005
+    f = np.zeros_like(t)
+    f[1000:1012] = 50.0     # 6 ms
+    d = np.where(f > 0, 0.01, 0.0)
+    ident = _identify(t, f, d)
+    assert len(ident.results) == 1
+    e = ident.results[0]
+    assert e.status == STATUS_REJECTED and 'too short' in e.reason
+    assert math.isnan(e.stiffness) and math.isnan(e.damping)
+
+
+def test_contact_open_at_end_is_rejected(recording):
+    t, f, d, _ = recording(steps=1)
+    cut = int(0.5 / (t[1] - t[0]))      # in the middle of the contact
+    ident = _identify(t[:cut], f[:cut], d[:cut])
+    assert ident.results[-1].status == STATUS_REJECTED
+    assert 'before lift-off' in ident.results[-1].reason
+
+
+def test_never_leaves_the_ground():
+    t = np.arange(6000) * 0.0005
+    f = 60.0 + 10 * np.sin(t * 6)
+    ident = _identify(t, f, f / 3000.0)
+    assert ident.results == []
+
+
+def test_bad_samples_are_dropped_not_crashing(recording):
+    t, f, d, _ = recording()
+    f = f.copy()
+    d = d.copy()
+    f[900] = np.nan
+    d[950] = np.inf
+    t2 = t.copy()
+    t2[1000] = t2[999]          # duplicate stamp
+    t2[1001] = t2[998]          # backwards
+    ident = _identify(t2, f, d)
+    assert ident.counts['non_finite'] == 2
+    assert ident.counts['stamp_not_increasing'] == 2
+    for e in ident.results:
+        assert e.status == STATUS_FINAL
+        assert e.stiffness == pytest.approx(3000.0, rel=0.01)
+
+
+def test_gap_at_touchdown_rejects_the_contact(recording):
+    t, f, d, _ = recording(steps=2)
+    keep = np.ones(len(t), bool)
+    keep[590:640] = False       # 25 ms lost around the touchdown at 0.3 s
+    ident = _identify(t[keep], f[keep], d[keep])
+    assert ident.results[0].status == STATUS_REJECTED
+    assert 'gap' in ident.results[0].reason
+    assert ident.results[1].status == STATUS_FINAL
+
+
+def test_convergence_helper():
+    t = np.arange(10) * 0.01
+    k = [0, 50, 90, 99, 101, 100, 100, 100, 100, 100]
+    run, tc = convergence(t, k, 100.0, 0.05, 0.0)
+    assert run == 7 and tc == pytest.approx(0.03)
+    assert convergence(t, [0.0] * 10, 100.0, 0.05, 0.0) == (0, pytest.approx(math.nan,
+                                                                          nan_ok=True))
+
+
+@pytest.mark.parametrize('kwargs', [
+    {'rate_hz': 0.0}, {'rate_hz': -5.0}, {'forgetting_factor': 0.0},
+    {'forgetting_factor': 1.01}, {'model_form': 'x'}, {'algorithm': 'qr'},
+    {'resample': 'spline'}, {'convergence_band': 0.0}, {'min_samples': 1},
+    {'initial_variance': 0.0}])
+def test_invalid_identification_config(kwargs):
+    with pytest.raises(ConfigError):
+        IdentificationConfig(**kwargs)
