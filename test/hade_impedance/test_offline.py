@@ -1,0 +1,147 @@
+import argparse
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hade_impedance import cli, offline
+from hade_impedance.errors import InputFormatError
+
+
+def _write_csv(path, t, f, d, v=None, extra_rows=()):
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write('t,force,delta' + (',delta_dot' if v is not None else '') + ',note\n')
+        for i in range(len(t)):
+            row = [f'{t[i]:.6f}', f'{f[i]:.6f}', f'{d[i]:.8f}']
+            if v is not None:
+                row.append(f'{v[i]:.8f}')
+            stream.write(','.join(row) + ',x\n')
+            if i == 10:
+                for extra in extra_rows:
+                    stream.write(extra + '\n')
+
+
+def _run_cli(argv, capsys):
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    args = parser.parse_args(argv)
+    status = args.func(args)
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+@pytest.mark.parametrize('fmt', ['csv', 'json'])
+def test_identify_command_on_known_spring_damper(tmp_path, recording, capsys, fmt):
+    t, f, d, _ = recording(k=4200.0, b=35.0, fs=1000.0, steps=4, noise_n=0.2)
+    path = tmp_path / 'contact.csv'
+    _write_csv(path, t, f, d)
+    status, out, err = _run_cli(['identify', str(path), '--format', fmt], capsys)
+    assert status == 0
+    if fmt == 'json':
+        records = json.loads(out)
+    else:
+        lines = out.strip().splitlines()
+        header = lines[0].split(',')
+        records = [dict(zip(header, line.split(','), strict=False)) for line in lines[1:]]
+    assert len(records) == 4
+    for r in records:
+        for key in ('step', 't_start', 't_end', 'stiffness', 'damping', 'converged',
+                    'convergence_time'):
+            assert key in r
+        assert float(r['stiffness']) == pytest.approx(4200.0, rel=0.02)
+        assert float(r['damping']) == pytest.approx(35.0, rel=0.1)
+        assert str(r['converged']) in ('True', 'true')
+        assert float(r['convergence_time']) < 0.1
+    assert '4 final' in err
+
+
+def test_identify_options_and_delta_dot(tmp_path, recording, capsys):
+    t, f, d, v = recording(k=2000.0, b=10.0, fs=2000.0)
+    path = tmp_path / 'c.csv'
+    _write_csv(path, t, f, d, v)
+    out_path = tmp_path / 'out.json'
+    status, _, _ = _run_cli(['identify', str(path), '--rate', '100', '--forgetting-factor',
+                             '0.99', '--format', 'json', '-o', str(out_path)], capsys)
+    assert status == 0
+    records = json.loads(out_path.read_text())
+    assert [r['step'] for r in records] == [1, 2, 3]
+    assert all(r['stiffness'] == pytest.approx(2000.0, rel=0.01) for r in records)
+
+
+def test_missing_column_is_a_clear_error(tmp_path, capsys):
+    path = tmp_path / 'bad.csv'
+    path.write_text('t,force\n0,1\n')
+    status, out, err = _run_cli(['identify', str(path)], capsys)
+    assert status == 2 and out == ''
+    assert 'missing column(s) delta' in err
+
+
+@pytest.mark.parametrize('content,message', [
+    ('', 'empty file'), ('t,force,delta\n', 'no numeric data rows'),
+    ('t,force,delta\na,b,c\n', 'no numeric data rows')])
+def test_empty_or_garbage_files(tmp_path, capsys, content, message):
+    path = tmp_path / 'bad.csv'
+    path.write_text(content)
+    status, _, err = _run_cli(['identify', str(path)], capsys)
+    assert status == 2 and message in err
+
+
+def test_garbage_rows_are_counted(tmp_path, recording, capsys):
+    t, f, d, _ = recording(fs=1000.0)
+    path = tmp_path / 'c.csv'
+    _write_csv(path, t, f, d, extra_rows=['garbage', '1,2', 'nan,1,2', ',,', '0.1,abc,0'])
+    status, out, err = _run_cli(['identify', str(path)], capsys)
+    assert status == 0
+    assert 'unparsable_row=3' in err        # 'garbage', '1,2' (too short), '0.1,abc,0'
+    assert 'non_finite=1' in err            # the nan time
+    assert len(out.strip().splitlines()) == 4
+
+
+def test_missing_file_and_invalid_parameters(tmp_path, capsys):
+    status, _, err = _run_cli(['identify', str(tmp_path / 'none.csv')], capsys)
+    assert status == 2 and 'cannot read' in err
+    path = tmp_path / 'c.csv'
+    path.write_text('t,force,delta\n0,0,0\n')
+    for bad in (['--rate', '0'], ['--forgetting-factor', '1.5'], ['--forgetting-factor', '0'],
+                ['--threshold', '-1'], ['--convergence-band', '2']):
+        status, _, err = _run_cli(['identify', str(path)] + bad, capsys)
+        assert status == 2 and 'error' in err
+
+
+def test_foot_never_leaves_the_ground(tmp_path, capsys):
+    t = np.arange(4000) / 1000.0
+    f = 80.0 + np.sin(t)
+    path = tmp_path / 'c.csv'
+    _write_csv(path, t, f, f / 5000.0)
+    status, out, err = _run_cli(['identify', str(path)], capsys)
+    assert status == 0
+    assert out.strip().splitlines() == [','.join(offline.RECORD_FIELDS)]
+    assert 'no contact detected' in err
+
+
+def test_read_from_stream_and_rejected_records_have_no_numbers():
+    text = 't,force,delta\n' + '\n'.join(
+        f'{i * 0.001},{50.0 if 200 <= i < 204 else 0.0},{0.01 if 200 <= i < 204 else 0.0}'
+        for i in range(400))
+    data = offline.read_contact_csv(io.StringIO(text))
+    from hade_impedance.contact import ContactConfig
+    from hade_impedance.identification import IdentificationConfig
+    result = offline.identify(data, IdentificationConfig(contact=ContactConfig(
+        initial_phase='auto')))
+    assert len(result.estimates) == 1 and result.final == ()
+    records = json.loads(offline.format_records(result.estimates, 'json'))
+    assert records[0]['status'] == 'rejected' and records[0]['stiffness'] is None
+    assert math.isnan(result.estimates[0].stiffness)
+    with pytest.raises(InputFormatError):
+        offline.format_records(result.estimates, 'xml')
+
+
+def test_main_command_line_has_identify(tmp_path, recording, capsys):
+    main_cli = pytest.importorskip('legged_terrain.cli')
+    t, f, d, _ = recording(fs=1000.0)
+    path = tmp_path / 'c.csv'
+    _write_csv(path, t, f, d)
+    assert main_cli.main(['identify', str(path), '--format', 'json']) == 0
+    assert len(json.loads(capsys.readouterr().out)) == 3
