@@ -1,0 +1,266 @@
+"""Node tests over real DDS (rclpy in-process, isolated domain from test/conftest.py)."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+pytest.importorskip('legged_terrain_msgs')
+
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from legged_terrain_msgs.msg import (  # noqa: E402
+    ContactState,
+    ImpedanceEstimate,
+    TerrainGroundTruth,
+)
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from hade_impedance.nodes.contact_detector import ContactDetectorNode  # noqa: E402
+from hade_impedance.nodes.hade_simulator import HadeSimulatorNode  # noqa: E402
+from hade_impedance.nodes.impedance_estimator import ImpedanceEstimatorNode  # noqa: E402
+from legged_terrain import qos  # noqa: E402
+from legged_terrain.conversions.time import ns_to_stamp  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))))
+
+
+def _spin_until(executor, predicate, timeout=15.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+        if predicate():
+            return True
+    return predicate()
+
+
+class _Harness:
+    def __init__(self, context, node):
+        self.node = node
+        self.test = rclpy.create_node('hade_test_driver', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(node)
+        self.executor.add_node(self.test)
+        self.received = []
+
+    def publishers(self):
+        js = self.test.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+        fw = self.test.create_publisher(WrenchStamped, 'hade/foot_wrench', qos.SENSOR_PUB)
+        return js, fw
+
+    def close(self):
+        self.executor.shutdown()
+        self.test.destroy_node()
+        self.node.destroy_node()
+
+
+def _js(ns, delta, names=('hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle')):
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(ns)
+    msg.name = list(names)
+    msg.position = [-delta, 0.0, 0.0, 0.0][:len(names)]
+    return msg
+
+
+def _fw(ns, force):
+    msg = WrenchStamped()
+    msg.header.stamp = ns_to_stamp(ns)
+    msg.header.frame_id = 'hade_foot'
+    msg.wrench.force.z = force
+    return msg
+
+
+def _samples(recording):
+    t, f, d, _ = recording(k=3000.0, b=20.0, fs=2000.0, steps=2, noise_n=0.1)
+    return [(int(round(1e9 * (1.0 + ti))), fi, di) for ti, fi, di in zip(t, f, d, strict=True)]
+
+
+def test_impedance_estimator_identifies_spring_damper(rclpy_context, recording):
+    node = ImpedanceEstimatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('initial_phase', Parameter.Type.STRING, 'swing')])
+    h = _Harness(rclpy_context, node)
+    try:
+        js, fw = h.publishers()
+        h.test.create_subscription(ImpedanceEstimate, 'hade/impedance', h.received.append,
+                                   qos.EVENTS)
+        assert _spin_until(h.executor, lambda: js.get_subscription_count() > 0
+                           and fw.get_subscription_count() > 0
+                           and node.count_subscribers('hade/impedance') > 0)
+        samples = _samples(recording)
+        for i in range(0, len(samples), 20):
+            for j, (ns, f, d) in enumerate(samples[i:i + 20]):
+                # Alternate the publishing order between the topics.
+                if (i // 20 + j) % 2:
+                    js.publish(_js(ns, d))
+                    fw.publish(_fw(ns, f))
+                else:
+                    fw.publish(_fw(ns, f))
+                    js.publish(_js(ns, d))
+            target = min(i + 20, len(samples))
+            _spin_until(h.executor, lambda target=target: node.samples['hade'] >= target - 1,
+                        timeout=5.0)
+        assert _spin_until(h.executor, lambda: sum(m.status == ImpedanceEstimate.STATUS_FINAL
+                                                   for m in h.received) >= 2)
+        finals = [m for m in h.received if m.status == ImpedanceEstimate.STATUS_FINAL]
+        assert [m.step_index for m in finals] == [1, 2]
+        for m in finals:
+            assert m.stiffness_n_per_m == pytest.approx(3000.0, rel=0.01)
+            assert m.damping_n_s_per_m == pytest.approx(20.0, rel=0.15)
+            assert m.converged and m.convergence_time_s < 0.1
+            assert m.header.frame_id == 'hade_foot' and m.leg == 'hade'
+            assert m.model_form == 'displacement'
+        provisional = [m for m in h.received if m.status == ImpedanceEstimate.STATUS_IDENTIFYING]
+        assert len(provisional) > 50
+        assert node.drops.counts.get('stamp_backwards', 0) == 0
+    finally:
+        h.close()
+
+
+def test_impedance_estimator_counts_bad_input(rclpy_context):
+    node = ImpedanceEstimatorNode(context=rclpy_context)
+    h = _Harness(rclpy_context, node)
+    try:
+        js, fw = h.publishers()
+        assert _spin_until(h.executor, lambda: js.get_subscription_count() > 0
+                           and fw.get_subscription_count() > 0)
+        base = 2_000_000_000
+        fw.publish(_fw(base, math.nan))                          # non-finite force
+        bad = _js(base + 1, 0.0)
+        bad.position = [0.0, 0.0]                                # wrong array length
+        js.publish(bad)
+        js.publish(_js(base + 2, 0.0, names=('hade_rail', 'hade_hip')))   # missing joint
+        js.publish(_js(base + 3, 0.0))
+        js.publish(_js(base + 3, 0.0))                           # duplicate
+        js.publish(_js(base + 2, 0.0))                           # backwards
+        nan_js = _js(base + 4, 0.0)
+        nan_js.position = [math.nan, 0.0, 0.0, 0.0]
+        js.publish(nan_js)                                       # non-finite joint
+        expected = {'non_finite': 2, 'bad_array_length': 1, 'missing_joint': 1,
+                    'duplicate': 1, 'stamp_backwards': 1}
+        assert _spin_until(h.executor, lambda: all(
+            node.drops.counts.get(k, 0) >= v for k, v in expected.items())), node.drops.counts
+        node.drops.publish()    # the /diagnostics report must not fail
+    finally:
+        h.close()
+
+
+def test_contact_detector_publishes_phase_changes(rclpy_context):
+    node = ContactDetectorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('initial_phase', Parameter.Type.STRING, 'swing')])
+    h = _Harness(rclpy_context, node)
+    try:
+        _, fw = h.publishers()
+        h.test.create_subscription(ContactState, 'hade/contact', h.received.append, qos.EVENTS)
+        assert _spin_until(h.executor, lambda: fw.get_subscription_count() > 0
+                           and node.count_subscribers('hade/contact') > 0)
+        forces = [0.0] * 400 + [30.0 * math.sin(math.pi * i / 600) for i in range(600)]
+        forces += [0.0] * 300
+        for i, f in enumerate(forces):
+            fw.publish(_fw(1_000_000_000 + i * 500_000, f))
+            if i % 20 == 19:
+                h.executor.spin_once(timeout_sec=0.0)
+        assert _spin_until(h.executor, lambda: any(
+            m.phase == ContactState.PHASE_SWING and m.step_index == 1 for m in h.received))
+        phases = [m.phase for m in h.received]
+        assert ContactState.PHASE_COLLIDING in phases
+        touchdown = next(m for m in h.received if m.phase == ContactState.PHASE_COLLIDING)
+        assert touchdown.step_index == 1 and touchdown.leg == 'hade'
+        assert touchdown.header.stamp.sec == 1 and touchdown.header.stamp.nanosec == 200_000_000
+        assert touchdown.threshold_n > 0.0
+        node.drops.publish()
+    finally:
+        h.close()
+
+
+@pytest.mark.parametrize('name,ptype,value', [
+    ('forgetting_factor', Parameter.Type.DOUBLE, 1.5),
+    ('forgetting_factor', Parameter.Type.DOUBLE, 0.0),
+    ('identification_rate_hz', Parameter.Type.DOUBLE, -1.0),
+    ('model_form', Parameter.Type.STRING, 'quadratic'),
+    ('legs', Parameter.Type.STRING_ARRAY, ['a', 'a']),
+    ('hysteresis', Parameter.Type.DOUBLE, 2.0),
+    ('hade.displacement_gains', Parameter.Type.DOUBLE_ARRAY, [1.0]),
+])
+def test_invalid_parameters_raise_value_error(rclpy_context, name, ptype, value):
+    with pytest.raises(ValueError):
+        ImpedanceEstimatorNode(context=rclpy_context,
+                               parameter_overrides=[Parameter(name, ptype, value)])
+
+
+def test_several_legs(rclpy_context):
+    node = ImpedanceEstimatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('legs', Parameter.Type.STRING_ARRAY, ['rf', 'lf'])])
+    try:
+        assert set(node.identifiers) == {'rf', 'lf'}
+        assert node.models['lf'].joints == ('lf_rail', 'lf_hip', 'lf_knee')
+        topics = {n for n, _ in node.get_publisher_names_and_types_by_node(
+            'impedance_estimator', '/')}
+        assert {'/rf/impedance', '/lf/impedance'} <= topics
+    finally:
+        node.destroy_node()
+
+
+def test_simulator_publishes_the_source_contract(rclpy_context):
+    node = HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('start_delay_s', Parameter.Type.DOUBLE, 0.5),
+        Parameter('duration_s', Parameter.Type.DOUBLE, 0.2),
+        Parameter('ground', Parameter.Type.STRING, 'box')])
+    h = _Harness(rclpy_context, node)
+    try:
+        joints, wrenches, truth = [], [], []
+        h.test.create_subscription(JointState, 'joint_states', joints.append, qos.SENSOR)
+        h.test.create_subscription(WrenchStamped, 'hade/foot_wrench', wrenches.append,
+                                   qos.SENSOR)
+        h.test.create_subscription(TerrainGroundTruth, 'ground_truth/terrain', truth.append,
+                                   qos.LATCHED)
+        assert _spin_until(h.executor, lambda: len(joints) >= 200 and len(wrenches) >= 200
+                           and truth, timeout=20.0)
+        assert joints[0].name == ['hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle']
+        stamps_j = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in joints}
+        stamps_w = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in wrenches}
+        assert len(stamps_j & stamps_w) >= 150        # the same stamps on both topics
+        assert wrenches[0].header.frame_id == 'hade_foot'
+        assert truth[0].label == 'box'
+        assert truth[0].stiffness_n_per_m == pytest.approx(2639.0)
+    finally:
+        h.close()
+
+
+def _node_process(module, *ros_args):
+    env = dict(os.environ)
+    return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *ros_args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env=env)
+
+
+@pytest.mark.parametrize('module', ['hade_impedance.nodes.contact_detector',
+                                    'hade_impedance.nodes.impedance_estimator',
+                                    'hade_impedance.nodes.hade_simulator'])
+def test_node_starts_with_defaults_and_exits_cleanly_on_sigint(module):
+    proc = _node_process(module)
+    try:
+        deadline = time.monotonic() + 15.0
+        time.sleep(3.0)
+        assert proc.poll() is None, proc.communicate()[1]
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+        assert proc.returncode == 0, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def test_invalid_parameter_exits_with_status_1():
+    proc = _node_process('hade_impedance.nodes.impedance_estimator', '-p',
+                         'forgetting_factor:=1.5')
+    out, err = proc.communicate(timeout=20.0)
+    assert proc.returncode == 1
+    assert 'forgetting_factor' in err
