@@ -1,0 +1,192 @@
+"""feature_extractor: one named feature vector per step of a moving leg (FROG-I eqs. 15-18)."""
+
+from geometry_msgs.msg import WrenchStamped
+from legged_terrain_msgs.msg import ContactState, StepFeatures
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from frog_terrain.errors import FrogTerrainError
+from frog_terrain.features import (
+    ExtractorConfig,
+    FeatureConfig,
+    StepWindowExtractor,
+    TOUCHDOWN_SOURCES,
+    TouchdownConfig,
+)
+from frog_terrain.fsr import FsrCalibration
+from frog_terrain.join import SampleJoiner
+from legged_terrain import qos
+from legged_terrain.conversions.features import step_features_to_msg
+from legged_terrain.conversions.frog_sensors import foot_force, joint_state_arrays
+from legged_terrain.conversions.time import stamp_to_ns
+from legged_terrain.diagnostics import DropCounter
+from legged_terrain.node_main import run_node
+
+
+def _range(low: float, high: float) -> list[FloatingPointRange]:
+    """Return a floating point range for a descriptor."""
+    return [FloatingPointRange(from_value=low, to_value=high)]
+
+
+class FeatureExtractorNode(Node):
+    """Extract the eq. (15)-(18) features of every step window, on message time.
+
+    Subscribes ``joint_states`` (positions rad, efforts = motor currents A) and
+    ``joint_commands`` (commanded positions rad) (sensor_msgs/JointState, qos.SENSOR),
+    ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z N, qos.SENSOR), and with
+    ``touchdown_source = 'contact'`` ``<leg>/contact`` (legged_terrain_msgs/ContactState,
+    qos.EVENTS; a COLLIDING message opens a window at its touchdown_stamp). Samples are joined
+    by exact header stamp; a window ``[touchdown, touchdown + window_s]`` closes when the first
+    complete sample past its end arrives, and its features are published at once on
+    ``step_features`` (legged_terrain_msgs/StepFeatures, qos.EVENTS). ``/diagnostics`` counts
+    drops by reason (missing_joint, incomplete_sample, window_incomplete, invalid_sample, ...).
+
+    Parameters (all read-only): ``legs`` (string[], default rf, lf, rh, lh), ``joints``
+    (string[], default hip, knee), ``window_s`` (s, default 2.2, the paper's window at
+    0.06 m/s), ``sample_rate_hz`` (Hz, 500), ``min_sample_fraction`` (0.9),
+    ``touchdown_source`` ('force' = detect from the foot force here, the default, as in
+    training; or 'contact'), ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15),
+    ``touchdown_min_air_s`` (s, 0.25), ``force_threshold_v`` (V, 3.0, eq. 16),
+    ``error_threshold_deg`` (deg, 1.0, eq. 17), ``fsr_supply_v`` (V, 5.0) and
+    ``fsr_half_force_n`` (N, 120) of the FSR calibration (``frog_terrain.fsr``).
+    """
+
+    def __init__(self, **kwargs) -> None:
+        """Declare and check the parameters, then subscribe."""
+        super().__init__('feature_extractor', **kwargs)
+        d = ExtractorConfig()
+        ro = {'read_only': True}
+        self.declare_parameter('legs', list(d.legs), ParameterDescriptor(
+            description='leg names (topics <leg>/foot_wrench, joints <leg>_<joint>)', **ro))
+        self.declare_parameter('joints', list(d.joints), ParameterDescriptor(
+            description='joint names of a leg', **ro))
+        self.declare_parameter('window_s', d.window_s, ParameterDescriptor(
+            description='window after touchdown, s', floating_point_range=_range(0.01, 60.0),
+            **ro))
+        self.declare_parameter('sample_rate_hz', d.sample_rate_hz, ParameterDescriptor(
+            description='nominal sample rate, Hz', floating_point_range=_range(1.0, 100000.0),
+            **ro))
+        self.declare_parameter('min_sample_fraction', d.min_sample_fraction, ParameterDescriptor(
+            description='a window with fewer samples than this share of window_s * rate is '
+                        'dropped', floating_point_range=_range(0.0, 1.0), **ro))
+        self.declare_parameter('touchdown_source', d.touchdown_source, ParameterDescriptor(
+            description=f'where touchdowns come from: {" or ".join(TOUCHDOWN_SOURCES)}', **ro))
+        self.declare_parameter('touchdown_on_n', d.touchdown.on_n, ParameterDescriptor(
+            description='touchdown force threshold, N', **ro))
+        self.declare_parameter('touchdown_off_n', d.touchdown.off_n, ParameterDescriptor(
+            description='foot in the air below this force, N', **ro))
+        self.declare_parameter('touchdown_min_air_s', d.touchdown.min_air_s, ParameterDescriptor(
+            description='minimum time in the air before a touchdown counts, s', **ro))
+        self.declare_parameter('force_threshold_v', d.features.force_threshold_v,
+                               ParameterDescriptor(description='FSR voltage threshold of k_f, '
+                                                   'V (eq. 16)', **ro))
+        self.declare_parameter('error_threshold_deg', d.features.error_threshold_deg,
+                               ParameterDescriptor(description='position error threshold of '
+                                                   'k_e1/k_e2, deg (eq. 17)', **ro))
+        self.declare_parameter('fsr_supply_v', d.features.fsr.supply_v, ParameterDescriptor(
+            description='FSR divider supply, V', **ro))
+        self.declare_parameter('fsr_half_force_n', d.features.fsr.half_force_n,
+                               ParameterDescriptor(description='FSR force at half supply, N',
+                                                   **ro))
+        p = {name: self.get_parameter(name).value for name in (
+            'legs', 'joints', 'window_s', 'sample_rate_hz', 'min_sample_fraction',
+            'touchdown_source', 'touchdown_on_n', 'touchdown_off_n', 'touchdown_min_air_s',
+            'force_threshold_v', 'error_threshold_deg', 'fsr_supply_v', 'fsr_half_force_n')}
+        try:
+            fsr = FsrCalibration(float(p['fsr_supply_v']), float(p['fsr_half_force_n']))
+            self.config = ExtractorConfig(
+                legs=tuple(str(x) for x in p['legs']), joints=tuple(str(x) for x in p['joints']),
+                window_s=float(p['window_s']), sample_rate_hz=float(p['sample_rate_hz']),
+                min_sample_fraction=float(p['min_sample_fraction']),
+                touchdown_source=str(p['touchdown_source']),
+                features=FeatureConfig(float(p['force_threshold_v']),
+                                       float(p['error_threshold_deg']), fsr),
+                touchdown=TouchdownConfig(float(p['touchdown_on_n']),
+                                          float(p['touchdown_off_n']),
+                                          float(p['touchdown_min_air_s'])))
+        except (TypeError, ValueError) as error:
+            raise FrogTerrainError(f'feature_extractor: invalid parameters: {error}') from None
+        self.extractor = StepWindowExtractor(self.config)
+        self.joiner = SampleJoiner(self.config.legs, self.config.joint_names)
+        self._reported: dict[str, int] = {}
+        self.published = 0
+        self.drops = DropCounter(self, health=self._health)
+        self._pub = self.create_publisher(StepFeatures, 'step_features', qos.EVENTS)
+        self._subs = [
+            self.create_subscription(JointState, 'joint_states', self._on_state, qos.SENSOR),
+            self.create_subscription(JointState, 'joint_commands', self._on_command,
+                                     qos.SENSOR)]
+        for leg in self.config.legs:
+            self._subs.append(self.create_subscription(
+                WrenchStamped, f'{leg}/foot_wrench',
+                lambda msg, leg=leg: self._on_wrench(leg, msg), qos.SENSOR))
+            if self.config.touchdown_source == 'contact':
+                self._subs.append(self.create_subscription(
+                    ContactState, f'{leg}/contact',
+                    lambda msg, leg=leg: self._on_contact(leg, msg), qos.EVENTS))
+        self.get_logger().info(
+            f'extracting {len(self.config.names)} features per step over {self.config.window_s}'
+            f' s windows (touchdowns from {self.config.touchdown_source})')
+
+    def _on_state(self, msg: JointState) -> None:
+        """Join a joint_states message."""
+        stamp, names, position, effort = joint_state_arrays(msg)
+        self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
+
+    def _on_command(self, msg: JointState) -> None:
+        """Join a joint_commands message."""
+        stamp, names, position, _ = joint_state_arrays(msg)
+        self._feed(self.joiner.add_joint_command(stamp, names, position))
+
+    def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
+        """Join a foot wrench."""
+        stamp, force = foot_force(msg)
+        self._feed(self.joiner.add_force(leg, stamp, force))
+
+    def _on_contact(self, leg: str, msg: ContactState) -> None:
+        """Open a window at a touchdown reported by the contact detector."""
+        if msg.phase != ContactState.PHASE_COLLIDING:
+            return
+        reason = self.extractor.add_touchdown(leg, int(msg.step_index),
+                                              stamp_to_ns(msg.touchdown_stamp))
+        if reason and reason != 'duplicate_touchdown':
+            self.drops.drop(reason)
+
+    def _feed(self, samples) -> None:
+        """Run complete samples through the extractor and publish closed windows."""
+        self._sync_joiner_drops()
+        for s in samples:
+            try:
+                results = self.extractor.add_sample(s.stamp_ns, s.force_n, s.position_rad,
+                                                    s.command_rad, s.current_a)
+            except FrogTerrainError:
+                self.drops.drop('invalid_sample')
+                continue
+            for r in results:
+                if r.values is None:
+                    self.drops.drop(r.drop_reason)
+                    continue
+                self._pub.publish(step_features_to_msg(r, self.config.names))
+                self.published += 1
+
+    def _sync_joiner_drops(self) -> None:
+        """Report the joiner's new drops on /diagnostics."""
+        for reason, count in self.joiner.drops.items():
+            new = count - self._reported.get(reason, 0)
+            if new > 0:
+                self.drops.drop(reason, new)
+                self._reported[reason] = count
+
+    def _health(self) -> dict[str, object]:
+        """Return the values reported on /diagnostics."""
+        return {'published_steps': self.published,
+                'last_sample_stamp_ns': self.extractor.last_stamp_ns or 0}
+
+
+def main(args=None):
+    """Run the feature_extractor node."""
+    return run_node(lambda: FeatureExtractorNode(), args)
+
+
+__all__ = ['FeatureExtractorNode', 'main']
