@@ -493,10 +493,11 @@ def add_contract_topics(writer: BagWriter, legs: Sequence[str], namespace: str =
 
 
 def write_sample(writer: BagWriter, sample: Any, joints: Sequence[str], legs: Sequence[str],
-                 namespace: str = '') -> None:
+                 namespace: str = '', commanded: Sequence[str] | None = None) -> None:
     """Write one ``telemetry.TelemetrySample`` as the contract's messages of one tick.
 
-    Every message carries the sample's stamp as header stamp and as bag timestamp.
+    Every message carries the sample's stamp as header stamp and as bag timestamp;
+    joint_commands holds the ``commanded`` joints (all when None).
     """
     store = writer.typestore
     types = store.types
@@ -516,8 +517,10 @@ def write_sample(writer: BagWriter, sample: Any, joints: Sequence[str], legs: Se
     writer.write(f'{prefix}/joint_states', stamp_ns,
                  bytes(store.serialize_cdr(states, joint_state.__msgtype__)))
     if getattr(sample, 'command_valid', True):
-        commands = joint_state(header=header, name=names,
-                               position=np.asarray(sample.command, dtype=np.float64),
+        chosen = list(commanded) if commanded else names
+        index = [names.index(j) for j in chosen]
+        commands = joint_state(header=header, name=chosen,
+                               position=np.asarray(sample.command, dtype=np.float64)[index],
                                velocity=np.zeros(0), effort=np.zeros(0))
         writer.write(f'{prefix}/joint_commands', stamp_ns,
                      bytes(store.serialize_cdr(commands, joint_state.__msgtype__)))

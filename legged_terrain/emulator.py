@@ -60,13 +60,16 @@ class ControllerEmulator:
     """Send the telemetry of ``layout`` to a driver listening on ``host``:``port``.
 
     ``rate_factor`` scales the pacing (1 = real time as stamped; 0 = as fast as possible).
+    With ``float64`` the frames carry float64 values (flag bit 1: lossless, for tests that
+    compare sources exactly); real controllers send float32.
     Sequence numbers start at ``first_sequence`` and wrap at 2**32. Frames leave from
     ``source_host``:``bind_port`` (0 = any port), a loopback address too.
     """
 
     def __init__(self, layout: RobotLayout, port: int, host: str = '127.0.0.1',
                  rate_factor: float = 1.0, first_sequence: int = 0,
-                 source_host: str = '127.0.0.1', bind_port: int = 0) -> None:
+                 source_host: str = '127.0.0.1', bind_port: int = 0,
+                 float64: bool = False) -> None:
         if not 0 < port < 65536:
             raise ValueError(f'port must be in 1..65535, got {port}')
         if rate_factor < 0 or not math.isfinite(rate_factor):
@@ -75,6 +78,7 @@ class ControllerEmulator:
         self.target = (check_loopback(host), port)
         self.rate_factor = rate_factor
         self.sequence = first_sequence
+        self.float64 = float64
         family = socket.AF_INET6 if ':' in host else socket.AF_INET
         self._socket = socket.socket(family, socket.SOCK_DGRAM)
         self._socket.bind((check_loopback(source_host), bind_port))
@@ -86,7 +90,7 @@ class ControllerEmulator:
 
     def frame(self, sample: TelemetrySample) -> bytes:
         """Encode ``sample`` with the next sequence number."""
-        data = encode_frame(self.layout.robot, self.sequence, sample)
+        data = encode_frame(self.layout.robot, self.sequence, sample, self.float64)
         self.sequence = (self.sequence + 1) % (1 << 32)
         return data
 
@@ -150,7 +154,9 @@ def pattern_samples(layout: RobotLayout, duration_s: float, start_ns: int = 1_00
         t = (stamp_ns - start_ns) / NS_PER_S
         position = 0.3 * np.sin(2 * math.pi * 2.0 * t + phases)
         velocity = 0.3 * 2 * math.pi * 2.0 * np.cos(2 * math.pi * 2.0 * t + phases)
-        command = 0.3 * np.sin(2 * math.pi * 2.0 * t + phases + 0.05)
+        command = np.full(joints, np.nan)
+        index = list(layout.commanded_index)
+        command[index] = 0.3 * np.sin(2 * math.pi * 2.0 * t + phases[index] + 0.05)
         current = 1.5 * np.sin(2 * math.pi * 2.0 * t + phases + 0.3)
         force = np.zeros((layout.foot_count, 3))
         for foot in range(layout.foot_count):
@@ -196,26 +202,71 @@ def _sample_from_tick(stamp_ns: int, tick: dict[str, object],
     order_s = {name: i for i, name in enumerate(states.name)}
     order_c = {name: i for i, name in enumerate(commands.name)}
     index_s = [order_s[j] for j in layout.joints]
-    index_c = [order_c[j] for j in layout.joints]
+    command = np.full(layout.joint_count, np.nan)
+    for j, name in enumerate(layout.joints):
+        if name in order_c:
+            command[j] = commands.position[order_c[name]]
     position = np.asarray(states.position, dtype=np.float64)[index_s]
     velocity = np.asarray(states.velocity, dtype=np.float64)[index_s]
     effort = np.asarray(states.effort, dtype=np.float64)
     current = effort[index_s] if effort.size else np.zeros(layout.joint_count)
-    command = np.asarray(commands.position, dtype=np.float64)[index_c]
     force = np.array([[w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]
                       for w in (tick[f'{leg}/foot_wrench'] for leg in layout.legs)])
     return TelemetrySample(stamp_ns, position, velocity, command, current, force)
 
 
-def samples_from_simulator(robot: str, duration_s: float, **options: object
-                           ) -> Iterator[TelemetrySample]:
-    """Yield samples from the robot's simulator core (hade_impedance / frog_terrain).
+SIM_START_NS = NS_PER_S
+"""Message time of a simulator's first tick (as the simulator nodes' default start_time_s)."""
+
+
+def samples_from_simulator(robot: str, duration_s: float, ground: str | None = None,
+                           seed: int = 0, start_ns: int = SIM_START_NS,
+                           chunk: int = 500) -> Iterator[TelemetrySample]:
+    """Yield ``duration_s`` of samples from the robot's simulator core, one per control tick.
+
+    ``robot`` 'hade' runs ``hade_impedance.simulator.HadeLegSimulator`` on ``ground`` (rigid,
+    box, sand, rocks; default rigid); 'frog' runs ``frog_terrain.simulator.FrogSimulator`` on
+    one substrate (ESBR, PS1..PS4; default ESBR). Stamps are ``start_ns`` + tick period.
 
     Raises:
-        ValueError: when the simulator core is not available in this installation.
+        ValueError: unknown robot or ground, or the simulator core is not installed.
     """
-    raise ValueError(f'the {robot} simulator core is not available in this installation; '
-                     'stream a sample bag instead (--source bags/<name>)')
+    layout = layout_for(robot)
+    period_ns = round(NS_PER_S / layout.rate_hz)
+    total = int(round(duration_s * layout.rate_hz))
+    try:
+        if robot == 'hade':
+            from hade_impedance.simulator import HadeLegSimulator
+
+            hade = HadeLegSimulator(ground or 'rigid', seed=seed)
+        else:
+            from frog_terrain.simulator import FrogSimulator
+
+            frog = FrogSimulator([ground or 'ESBR'], seed=seed)
+    except ImportError as error:
+        raise ValueError(f'the {robot} simulator core is not available: {error}') from None
+    tick = 0
+    while tick < total:
+        n = min(chunk, total - tick)
+        if robot == 'hade':
+            out = hade.run(n)
+            for i in range(n):
+                force = np.zeros((1, 3))
+                force[0, 2] = out.force[i]
+                yield TelemetrySample(start_ns + (tick + i) * period_ns, out.position[i].copy(),
+                                      out.velocity[i].copy(), out.command[i].copy(),
+                                      out.effort[i].copy(), force)
+        else:
+            out = frog.run(n)
+            for i in range(n):
+                force = np.zeros((4, 3))
+                force[:, 2] = out.force_n[i, 0]
+                yield TelemetrySample(start_ns + (tick + i) * period_ns,
+                                      out.position_rad[i, 0].copy(),
+                                      out.velocity_rad_s[i, 0].copy(),
+                                      out.command_rad[i, 0].copy(), out.current_a[i, 0].copy(),
+                                      force)
+        tick += n
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -227,15 +278,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--duration', type=float, default=10.0, help='seconds of telemetry')
     parser.add_argument('--rate-factor', type=float, default=1.0,
                         help='pacing factor (1 = real time, 0 = as fast as possible)')
-    parser.add_argument('--source', default='pattern',
-                        help="'pattern', 'simulator', or the path of a bag to stream")
+    parser.add_argument('--source', default='simulator',
+                        help="'simulator', 'pattern', or the path of a bag to stream")
+    parser.add_argument('--ground', default=None,
+                        help='simulator ground (HADE: rigid, box, sand, rocks; FROG-I: ESBR, '
+                             'PS1..PS4)')
+    parser.add_argument('--seed', type=int, default=0, help='simulator seed')
     args = parser.parse_args(argv)
     layout = layout_for(args.robot)
     try:
         if args.source == 'pattern':
             samples: Iterable[TelemetrySample] = pattern_samples(layout, args.duration)
         elif args.source == 'simulator':
-            samples = samples_from_simulator(args.robot, args.duration)
+            samples = samples_from_simulator(args.robot, args.duration, args.ground, args.seed)
         else:
             samples = samples_from_bag(args.source, layout)
         with ControllerEmulator(layout, args.port, rate_factor=args.rate_factor) as emulator:
@@ -249,7 +304,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-__all__ = ['ControllerEmulator', 'EmulatorStats', 'check_loopback', 'main', 'pattern_samples',
+__all__ = ['ControllerEmulator', 'EmulatorStats', 'SIM_START_NS', 'check_loopback', 'main',
+           'pattern_samples',
            'samples_from_bag', 'samples_from_simulator']
 
 if __name__ == '__main__':

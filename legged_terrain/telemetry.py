@@ -7,20 +7,22 @@ little-endian::
     0      2     magic b'LT'
     2      1     protocol version (PROTOCOL_VERSION)
     3      1     robot id (RobotId: 1 = HADE leg, 2 = FROG-I)
-    4      2     flags (bit 0: commanded positions valid)
+    4      2     flags (bit 0: commanded positions valid; bit 1: values are float64)
     6      1     joint count J
     7      1     foot count F
     8      4     sequence number, uint32, +1 per frame, wraps
     12     8     controller timestamp, uint64 nanoseconds of the controller's clock
     20     4*J   joint positions, float32 (m for prismatic joints, rad for revolute ones)
     ..     4*J   joint velocities, float32 (m/s, rad/s)
-    ..     4*J   commanded joint positions, float32
+    ..     4*J   commanded joint positions, float32 (NaN for a joint that is not commanded)
     ..     4*J   motor currents, float32, A
     ..     12*F  foot forces (x, y, z) in the foot frame, float32, N; z is the normal force,
                  positive pressing into the ground
     end-4  4     CRC-32 (zlib.crc32) of every byte before it
 
-HADE (4 joints, 1 foot) frames are 100 bytes, FROG-I (8 joints, 4 feet) frames 200 bytes.
+With flag bit 1 every value is a float64 (8 bytes) instead (lossless, for emulation and tests).
+HADE (4 joints, 1 foot) frames are 100 bytes, FROG-I (8 joints, 4 feet) frames 200 bytes
+(176 and 380 bytes with float64 values).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ CRC_SIZE = CRC.size
 MAX_DATAGRAM_BYTES = 1472
 """Largest frame accepted: one Ethernet MTU of UDP payload, never fragmented."""
 FLAG_COMMAND_VALID = 0x0001
+FLAG_FLOAT64 = 0x0002
 SEQUENCE_MODULO = 1 << 32
 
 FloatArray = npt.NDArray[np.float64]
@@ -71,6 +74,18 @@ class RobotLayout:
     legs: tuple[str, ...]
     joints: tuple[str, ...]
     rate_hz: float
+    commanded: tuple[str, ...] = ()
+    """Joints with a commanded position (published on joint_commands); all when empty."""
+
+    @property
+    def commanded_joints(self) -> tuple[str, ...]:
+        """Return the joints that appear in joint_commands."""
+        return self.commanded or self.joints
+
+    @property
+    def commanded_index(self) -> tuple[int, ...]:
+        """Return the indices of ``commanded_joints`` in ``joints``."""
+        return tuple(self.joints.index(j) for j in self.commanded_joints)
 
     @property
     def joint_count(self) -> int:
@@ -89,7 +104,8 @@ class RobotLayout:
 
 
 HADE_LAYOUT = RobotLayout(RobotId.HADE, 'hade', ('hade',),
-                          ('hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle'), 2000.0)
+                          ('hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle'), 2000.0,
+                          ('hade_hip', 'hade_knee'))
 FROG_LAYOUT = RobotLayout(
     RobotId.FROG, 'frog', ('rf', 'lf', 'rh', 'lh'),
     tuple(f'{leg}_{joint}' for leg in ('rf', 'lf', 'rh', 'lh') for joint in ('hip', 'knee')),
@@ -105,9 +121,9 @@ def layout_for(name: str) -> RobotLayout:
         raise ValueError(f'unknown robot {name!r}: expected one of {sorted(LAYOUTS)}') from None
 
 
-def frame_size(joint_count: int, foot_count: int) -> int:
+def frame_size(joint_count: int, foot_count: int, float64: bool = False) -> int:
     """Return the encoded size of a frame with ``joint_count`` joints and ``foot_count`` feet."""
-    return HEADER_SIZE + 4 * (4 * joint_count + 3 * foot_count) + CRC_SIZE
+    return HEADER_SIZE + (8 if float64 else 4) * (4 * joint_count + 3 * foot_count) + CRC_SIZE
 
 
 @dataclass(frozen=True)
@@ -139,20 +155,23 @@ class TelemetryFrame:
     flags: int = field(default=FLAG_COMMAND_VALID)
 
 
-def encode_frame(robot: int, sequence: int, sample: TelemetrySample) -> bytes:
-    """Encode one sample as a frame (values are rounded to float32)."""
-    position = np.asarray(sample.position, dtype='<f4').ravel()
+def encode_frame(robot: int, sequence: int, sample: TelemetrySample,
+                 float64: bool = False) -> bytes:
+    """Encode one sample as a frame (values rounded to float32 unless ``float64``)."""
+    dtype = '<f8' if float64 else '<f4'
+    position = np.asarray(sample.position, dtype=dtype).ravel()
     joints = position.size
-    force = np.asarray(sample.force, dtype='<f4').reshape(-1, 3)
+    force = np.asarray(sample.force, dtype=dtype).reshape(-1, 3)
     feet = force.shape[0]
-    arrays = [position, np.asarray(sample.velocity, dtype='<f4').ravel(),
-              np.asarray(sample.command, dtype='<f4').ravel(),
-              np.asarray(sample.current, dtype='<f4').ravel()]
+    arrays = [position, np.asarray(sample.velocity, dtype=dtype).ravel(),
+              np.asarray(sample.command, dtype=dtype).ravel(),
+              np.asarray(sample.current, dtype=dtype).ravel()]
     if any(a.size != joints for a in arrays):
         raise ValueError('position, velocity, command and current must have the same length')
     if joints > 255 or feet > 255:
         raise ValueError(f'at most 255 joints and feet, got {joints} and {feet}')
-    flags = FLAG_COMMAND_VALID if sample.command_valid else 0
+    flags = (FLAG_COMMAND_VALID if sample.command_valid else 0) | (
+        FLAG_FLOAT64 if float64 else 0)
     header = HEADER.pack(MAGIC, PROTOCOL_VERSION, int(robot), flags, joints, feet,
                          int(sequence) % SEQUENCE_MODULO, int(sample.stamp_ns))
     body = header + np.concatenate(arrays + [force.ravel()]).tobytes()
@@ -177,7 +196,8 @@ def decode_frame(data: bytes | bytearray | memoryview) -> TelemetryFrame:
     if version != PROTOCOL_VERSION:
         raise TelemetryError('wrong_version',
                              f'protocol version {version}, expected {PROTOCOL_VERSION}')
-    expected = frame_size(joints, feet)
+    wide = bool(flags & FLAG_FLOAT64)
+    expected = frame_size(joints, feet, wide)
     if size < expected:
         raise TelemetryError('short', f'frame of {size} bytes, header announces {expected}')
     if size > expected:
@@ -185,7 +205,7 @@ def decode_frame(data: bytes | bytearray | memoryview) -> TelemetryFrame:
     (crc,) = CRC.unpack_from(data, size - CRC_SIZE)
     if zlib.crc32(memoryview(data)[:size - CRC_SIZE]) != crc:
         raise TelemetryError('bad_checksum', 'CRC-32 mismatch')
-    values = np.frombuffer(data, dtype='<f4', count=4 * joints + 3 * feet,
+    values = np.frombuffer(data, dtype='<f8' if wide else '<f4', count=4 * joints + 3 * feet,
                            offset=HEADER_SIZE).astype(np.float64)
     j = joints
     sample = TelemetrySample(
@@ -252,7 +272,7 @@ class SequenceTracker:
 
 
 __all__ = [
-    'CRC_SIZE', 'FLAG_COMMAND_VALID', 'FROG_LAYOUT', 'HADE_LAYOUT', 'HEADER_SIZE', 'LAYOUTS',
+    'CRC_SIZE', 'FLAG_COMMAND_VALID', 'FLAG_FLOAT64', 'FROG_LAYOUT', 'HADE_LAYOUT', 'HEADER_SIZE', 'LAYOUTS',
     'MAGIC', 'MAX_DATAGRAM_BYTES', 'PROTOCOL_VERSION', 'RobotId', 'RobotLayout',
     'SequenceTracker', 'TelemetryError', 'TelemetryFrame', 'TelemetrySample', 'check_layout',
     'decode_frame', 'encode_frame', 'frame_size', 'layout_for',

@@ -34,7 +34,8 @@ def sample_to_messages(sample: TelemetrySample, layout: RobotLayout,
                        stamp_ns: int | None = None) -> TickMessages:
     """Convert one sample to the contract's messages, stamped ``stamp_ns`` (sample's default).
 
-    ``joint_commands`` is None when the sample's commanded positions are not valid.
+    ``joint_commands`` holds the layout's commanded joints only (HADE: hip and knee); it is
+    None when the sample's commanded positions are not valid.
     """
     stamp = ns_to_stamp(sample.stamp_ns if stamp_ns is None else stamp_ns)
     names = list(layout.joints)
@@ -48,8 +49,8 @@ def sample_to_messages(sample: TelemetrySample, layout: RobotLayout,
     if sample.command_valid:
         commands = JointState()
         commands.header = Header(stamp=stamp, frame_id='')
-        commands.name = names
-        commands.position = sample.command.tolist()
+        commands.name = list(layout.commanded_joints)
+        commands.position = sample.command[list(layout.commanded_index)].tolist()
     wrenches = []
     force = sample.force
     for index, leg in enumerate(layout.legs):

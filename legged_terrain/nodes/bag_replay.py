@@ -34,8 +34,12 @@ Parameters:
     exclude_topics (string[], default /clock, /rosout, /parameter_events, /diagnostics).
     remap (string[], 'from:=to' pairs): publish a bag topic under another name.
     publish_clock (bool, default true): publish /clock from the recorded timeline.
-    wait_for_graph (bool, default false), wait_for_subscribers (int 0..100, default 1),
-    ack_timeout_s (float 0.01..60, default 5): see above.
+    wait_for_graph (bool, default false): see above.
+    wait_for_subscribers (int 0..100, default 1): wait mode: subscribers each replayed sensor
+        topic needs before playback starts; subscriber_timeout_s (float 0..600, default 3):
+        start anyway after this long (with a warning naming the topics that lack them).
+    sync_topic (str, default ''): wait mode lockstep topic (see above).
+    ack_timeout_s (float 0.01..60, default 5): longest wait for one tick's acknowledgements.
     busy_wait_s (float 0..0.01, default 0.0003): the last stretch before a message's due time
         is waited for by spinning, for sub-millisecond timing.
     exit_when_done (bool, default false): shut down when the bag has been played.
@@ -126,6 +130,10 @@ class BagReplay(Node):
         d('wait_for_subscribers', 1, ParameterDescriptor(
             description='wait mode: subscribers each sensor topic needs before playback',
             integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
+        d('subscriber_timeout_s', 3.0, ParameterDescriptor(
+            description='wait mode: longest wait for subscribers before starting anyway, s',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0,
+                                                     step=0.0)]))
         d('sync_topic', '', ParameterDescriptor(
             description='wait mode: a downstream topic with one stamped output per input tick; '
                         'each tick waits for its output (lockstep)', read_only=True))
@@ -153,6 +161,7 @@ class BagReplay(Node):
         self.ack_timeout = Duration(seconds=float(g('ack_timeout_s').value))
         self.ack_timeout_s = float(g('ack_timeout_s').value)
         self.sync_topic = g('sync_topic').value.strip()
+        self.subscriber_timeout_s = float(g('subscriber_timeout_s').value)
         self.busy_wait_s = float(g('busy_wait_s').value)
         self.exit_when_done = bool(g('exit_when_done').value)
         if self.rate <= 0:
@@ -264,10 +273,17 @@ class BagReplay(Node):
         needed = self.wait_for_subscribers
         if needed <= 0:
             return True
-        sensor = [pub for name, (pub, _) in self._outputs.items()
-                  if not is_latched(name, self.bag_topics[name].qos)]
+        sensor = {name: pub for name, (pub, _) in self._outputs.items()
+                  if not is_latched(name, self.bag_topics[name].qos)}
+        deadline = time.monotonic() + self.subscriber_timeout_s
         while not self._stop.is_set():
-            if all(pub.get_subscription_count() >= needed for pub in sensor):
+            lacking = sorted(n for n, p in sensor.items() if p.get_subscription_count() < needed)
+            if not lacking:
+                return True
+            if time.monotonic() > deadline:
+                self.get_logger().warn(
+                    f'starting although these topics have fewer than {needed} subscribers '
+                    f'after {self.subscriber_timeout_s} s: {", ".join(lacking)}')
                 return True
             time.sleep(0.01)
         return False

@@ -43,7 +43,8 @@ def _write_contract_bag(path, layout, samples, storage='mcap', ground_truth=None
         if ground_truth is not None:
             bagio.write_ground_truth(writer, samples[0].stamp_ns, **ground_truth)
         for sample in samples:
-            bagio.write_sample(writer, sample, layout.joints, layout.legs)
+            bagio.write_sample(writer, sample, layout.joints, layout.legs,
+                                   commanded=layout.commanded_joints)
     return path
 
 

@@ -58,6 +58,7 @@ def _check_bag(path, count):
 
 def test_recorder_in_process_records_inputs_and_latched_topics(rclpy_context, tmp_path,
                                                                 spin_until):
+    from legged_terrain_msgs.msg import TerrainGroundTruth
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -65,7 +66,6 @@ def test_recorder_in_process_records_inputs_and_latched_topics(rclpy_context, tm
 
     from legged_terrain import qos
     from legged_terrain.nodes.recorder import Recorder
-    from legged_terrain_msgs.msg import TerrainGroundTruth
 
     source = Node('source', context=rclpy_context)
     states = source.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
@@ -135,12 +135,12 @@ def test_recorder_refuses_bad_parameters(rclpy_context, tmp_path):
 
 
 def test_recorder_process_closes_the_bag_on_sigint(rclpy_context, tmp_path, spin_until):
+    from legged_terrain_msgs.msg import TerrainGroundTruth
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
     from legged_terrain import qos
-    from legged_terrain_msgs.msg import TerrainGroundTruth
 
     bag = tmp_path / 'bag'
     command = [sys.executable, '-c', 'import sys; from legged_terrain.nodes.recorder import main;'

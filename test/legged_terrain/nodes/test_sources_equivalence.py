@@ -1,0 +1,132 @@
+"""The same downstream node behind each source, on the same data, gives the same output.
+
+The data: 3 s of the HADE leg simulator core (rigid ground) as per-tick samples. Sources:
+bag_replay of a bag of those samples (wait-for-graph mode, real-time rate), and
+hardware_driver fed with the same samples as UDP frames by the controller emulator (lossless
+float64 frames, controller clock as message time). Downstream: hade_impedance's real
+contact_detector. Its ContactState outputs must be identical, field by field.
+"""
+
+import threading
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+DURATION_S = 3.0
+
+
+def _contact_fields(message):
+    stamp = message.header.stamp
+    touchdown = message.touchdown_stamp
+    return (message.leg, int(message.phase), message.step_index,
+            stamp.sec * 10**9 + stamp.nanosec, touchdown.sec * 10**9 + touchdown.nanosec,
+            message.force_n, message.threshold_n, message.header.frame_id)
+
+
+@pytest.fixture(scope='module')
+def samples():
+    from legged_terrain.emulator import samples_from_simulator
+
+    pytest.importorskip('hade_impedance.simulator')
+    return list(samples_from_simulator('hade', DURATION_S, 'rigid', seed=1))
+
+
+def _downstream(context):
+    from legged_terrain_msgs.msg import ContactState
+    from rclpy.node import Node
+
+    from legged_terrain import qos
+
+    detector_module = pytest.importorskip('hade_impedance.nodes.contact_detector')
+    detector = detector_module.ContactDetectorNode(context=context)
+    collector = Node('collector', context=context)
+    outputs = []
+    collector.create_subscription(ContactState, 'hade/contact', outputs.append, qos.EVENTS)
+    return detector, collector, outputs
+
+
+def _settle(executor, outputs, done, spin_until):
+    assert spin_until(executor, done, guard_s=30)
+    # Let the last outputs arrive: stop after 0.5 s without a new one.
+    last, since = len(outputs), time.monotonic()
+    while time.monotonic() - since < 0.5:
+        executor.spin_once(timeout_sec=0.01)
+        if len(outputs) != last:
+            last, since = len(outputs), time.monotonic()
+
+
+def _run_replay(context, bag, spin_until):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from legged_terrain.nodes.bag_replay import BagReplay
+
+    detector, collector, outputs = _downstream(context)
+    executor = SingleThreadedExecutor(context=context)
+    for node in (detector, collector):
+        executor.add_node(node)
+    replay = BagReplay(context=context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('wait_for_graph', value=True),
+        Parameter('topics', value=['/hade/foot_wrench'])])
+    executor.add_node(replay)
+    try:
+        _settle(executor, outputs, replay.done.is_set, spin_until)
+        assert replay.published == int(DURATION_S * 2000)
+    finally:
+        replay.stop()
+        executor.shutdown()
+        for node in (replay, detector, collector):
+            node.destroy_node()
+    return [_contact_fields(m) for m in outputs], detector.drops.counts
+
+
+def _run_driver(context, samples, port, spin_until):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from legged_terrain.emulator import ControllerEmulator
+    from legged_terrain.nodes.hardware_driver import HardwareDriver
+    from legged_terrain.telemetry import HADE_LAYOUT
+
+    detector, collector, outputs = _downstream(context)
+    driver = HardwareDriver(context=context, parameter_overrides=[
+        Parameter('port', value=port), Parameter('stamp_source', value='controller'),
+        Parameter('link_timeout_s', value=2.0)])
+    executor = SingleThreadedExecutor(context=context)
+    for node in (driver, detector, collector):
+        executor.add_node(node)
+    finished = threading.Event()
+
+    def stream():
+        with ControllerEmulator(HADE_LAYOUT, port, rate_factor=1.0, float64=True) as emulator:
+            emulator.run(samples)
+        finished.set()
+
+    try:
+        assert spin_until(executor, lambda: driver._pub_wrenches[0].get_subscription_count()
+                          >= 1)
+        thread = threading.Thread(target=stream, daemon=True)
+        thread.start()
+        _settle(executor, outputs,
+                lambda: finished.is_set() and driver.frames_published == len(samples),
+                spin_until)
+        assert driver.drops.counts == {}
+    finally:
+        executor.shutdown()
+        for node in (driver, detector, collector):
+            node.destroy_node()
+    return [_contact_fields(m) for m in outputs], detector.drops.counts
+
+
+def test_contact_detector_output_is_identical_behind_replay_and_driver(
+        rclpy_context, tmp_path, samples, write_contract_bag, free_udp_port, spin_until):
+    from legged_terrain.telemetry import HADE_LAYOUT
+
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, samples)
+    replayed, replay_drops = _run_replay(rclpy_context, bag, spin_until)
+    driven, driver_drops = _run_driver(rclpy_context, samples, free_udp_port(), spin_until)
+    assert replay_drops == {} and driver_drops == {}
+    assert len(replayed) >= 2, 'the data should contain contact transitions'
+    assert driven == replayed
