@@ -6,7 +6,7 @@ import sys
 from hade_impedance import contact_model
 from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import HadeImpedanceError
-from hade_impedance.identification import STATUS_FINAL, IdentificationConfig
+from hade_impedance.identification import IdentificationConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

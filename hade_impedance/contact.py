@@ -130,7 +130,8 @@ class ContactConfig:
         ]
         for name, ok in checks:
             if not ok or not math.isfinite(float(getattr(self, name))):
-                raise ConfigError(f'contact parameter {name} out of range: {getattr(self, name)!r}')
+                raise ConfigError(
+                    f'contact parameter {name} out of range: {getattr(self, name)!r}')
         if self.initial_phase == 'contact' and self.initial_load_n <= self.min_threshold_n:
             raise ConfigError("initial_phase 'contact' needs initial_load_n (the static load on "
                               f'the foot at start) above min_threshold_n={self.min_threshold_n} N,'

@@ -1,5 +1,6 @@
-"""The spring-dashpot contact model ``F = k*delta + b*delta_dot`` (HADE paper, eq. 1) and its
-three regression forms (eqs. 9-11).
+"""The spring-dashpot contact model of eq. (1) and its three regression forms (eqs. 9-11).
+
+The model is ``F = k*delta + b*delta_dot`` (HADE paper, eq. 1).
 
 =============== ============ ======================== ==================== ==============
 form            equation     output y                 regressor phi        theta

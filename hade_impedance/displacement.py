@@ -60,7 +60,7 @@ class DisplacementModel:
 
     @classmethod
     def for_leg(cls, leg: str) -> 'DisplacementModel':
-        """Return the HADE-shaped default for a leg: ``<leg>_rail``, ``<leg>_hip``, ``<leg>_knee``."""
+        """Return the HADE-shaped default of a leg: joints ``<leg>_rail, _hip, _knee``."""
         return cls(joints=tuple(f'{leg}_{j}' for j in ('rail', 'hip', 'knee')), gains=HADE_GAINS)
 
     def evaluate(self, positions: Sequence[float] | FloatArray) -> float:

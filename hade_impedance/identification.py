@@ -261,8 +261,8 @@ class LegIdentifier:
         # (and its resampling grid) starts at the next sample.
         self._d_ref = samples[0][2] if c.rereference else 0.0
         limit = c.max_gap_factor * self._dt_nominal
-        self._gap_at_touchdown = any(b[0] - a[0] > limit for a, b in zip(samples[:-1],
-                                                                           samples[1:]))
+        self._gap_at_touchdown = any(b[0] - a[0] > limit
+                                     for a, b in zip(samples[:-1], samples[1:], strict=True))
         if len(samples) > 1:
             samples = samples[1:]
         self._t0 = samples[0][0]

@@ -202,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
              f'Command: `legged-terrain reproduce hade{" --quick" if quick else ""}` '
              f'({n_exp} experiment(s) per ground, two contacts each; {n_rep} square-wave '
              f'repetition(s); seed {args.seed}). Everything below is computed by '
-             '`hade_impedance.reproduce` from `hade_impedance.simulator`; the paper\'s numbers '
+             "`hade_impedance.reproduce` from `hade_impedance.simulator`; the paper's numbers "
              'are quoted next to ours.', '']
     per_ground: dict[str, dict] = {}
     for g in GROUNDS:
@@ -375,24 +375,24 @@ def _discussion(per_ground: dict[str, dict]) -> list[str]:
         '- **Smaller errors and spread on rigid ground and box.** The simulated leg is exactly '
         'a chain of springs and dampers with a massless foot; the real leg has transmission '
         'friction, a variable lever arm of the ankle spring (Sec. 4.1), manufacturer tolerances '
-        'of the springs (included in the paper\'s error) and unmodelled dynamics, which the '
+        "of the springs (included in the paper's error) and unmodelled dynamics, which the "
         'paper names as the cause of its 6-9 % error and 2 % spread. What remains here is the '
         'effect of quantization and noise, which the bin-mean resampling and the midpoint '
         'displacement rate keep small.',
-        '- **Damping.** The simulated leg\'s damping (450 N s/m in the SEA transmission) was '
-        'chosen so that the combined damping on rigid ground is about the paper\'s 1.75 N s/m. '
+        "- **Damping.** The simulated leg's damping (450 N s/m in the SEA transmission) was "
+        "chosen so that the combined damping on rigid ground is about the paper's 1.75 N s/m. "
         'On sand and rocks the Hunt-Crossley damping is modest, so the identified b stays far '
-        'below the paper\'s 528 and 281 N s/m, which must include dissipation of the real leg '
+        "below the paper's 528 and 281 N s/m, which must include dissipation of the real leg "
         'and material that the simulator does not have; b is poorly excited in a hold at '
         'equilibrium anyway (the paper also found it not discriminative).',
         '- **Sand and rocks.** Hunt-Crossley grounds with n = 1.5 are stiffer on their tangent '
         'than on their secant, and RLS with forgetting follows the tangent near the end of the '
         'contact: the identified k lies above the secant stiffness at the static load. The '
-        'ground parameters were chosen so that the secant stiffness matches the paper\'s means '
+        "ground parameters were chosen so that the secant stiffness matches the paper's means "
         '(sand 1,181, rocks 2,437 N/m); the step-to-step spread comes from the simulated '
         'variability (20 % and 30 %) and the plastic deformation.',
         '- **Convergence.** With P0 = 1e6 I the estimate settles within a few identification '
-        'samples of a touchdown, well under the paper\'s 0.15 s (rigid) and 0.3 s (sand): our '
+        "samples of a touchdown, well under the paper's 0.15 s (rigid) and 0.3 s (sand): our "
         'touchdown is dated back to the last zero-force sample, so the first samples already '
         'carry the rising force.',
         '- **Table 1 and Figs. 5-8** use a simulated version of the square-wave rig of [4] '

@@ -192,7 +192,7 @@ class UdRls(_RlsBase):
         return u @ np.diag(self._d) @ u.T
 
     def trace(self) -> float:
-        """Return trace(P)."""
+        """Return the trace of P."""
         n, u, d = self.n, self._u, self._d
         return sum(d[j] * sum(u[i][j] * u[i][j] for i in range(j + 1)) for j in range(n))
 
@@ -317,7 +317,7 @@ class CovarianceRls(_RlsBase):
         return self._p.copy()
 
     def trace(self) -> float:
-        """Return trace(P)."""
+        """Return the trace of P."""
         return float(np.trace(self._p))
 
     def update(self, phi: list[float], y: float) -> str:

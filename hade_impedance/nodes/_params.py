@@ -84,9 +84,6 @@ def declare_legs(node: Node) -> list[str]:
     return legs
 
 
-__all__ = ['CONTACT_PARAMETERS', 'DropLevel', 'declare', 'declare_contact', 'declare_legs', 'descriptor']
-
-
 class DropLevel:
     """Give DropCounter's health an int ``_level``: WARN (1) if drops grew since last report.
 
@@ -103,3 +100,7 @@ class DropLevel:
         level = 1 if total > self._last else 0
         self._last = total
         return level
+
+
+__all__ = ['CONTACT_PARAMETERS', 'DropLevel', 'declare', 'declare_contact', 'declare_legs',
+           'descriptor']

@@ -124,7 +124,8 @@ class HadeSimulatorNode(Node):
             self._clock_pub.publish(Clock(clock=last))
 
     def _health(self) -> dict[str, object]:
-        return {'_level': self._level(self.drops.counts), 'ticks': self._ticks, 'message_time_s': f'{self._ticks / 2000.0:.3f}',
+        return {'_level': self._level(self.drops.counts), 'ticks': self._ticks,
+                'message_time_s': f'{self._ticks / 2000.0:.3f}',
                 'ground': self.sim.ground.name}
 
 
