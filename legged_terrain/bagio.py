@@ -403,14 +403,14 @@ def inspect(path: str | os.PathLike[str]) -> BagInfo:
 class BagWriter:
     """Write a rosbag2 bag with the message definitions of every type inside.
 
-    ``storage`` is 'mcap' (default) or 'sqlite3'. Topics are added with ``add_topic`` (type and
+    ``storage`` is 'mcap' (default) or 'sqlite3'; ``compress`` enables zstd. Topics are added with ``add_topic`` (type and
     offered QoS, stored in metadata.yaml and in the MCAP channel) and written with ``write``
     (CDR bytes and a timestamp in ns). ``close`` writes metadata.yaml; a bag without it is not
     finished.
     """
 
     def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap',
-                 typestore: Any = None) -> None:
+                 typestore: Any = None, compress: bool = False) -> None:
         if storage not in STORAGES:
             raise BagError(f'unknown storage {storage!r}: expected one of {sorted(STORAGES)}')
         self.path = Path(path)
@@ -419,6 +419,13 @@ class BagWriter:
         self.storage = storage
         self.typestore = typestore if typestore is not None else make_typestore()
         self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+        if compress:
+            # zstd inside the storage (MCAP chunks / sqlite3 rows): readable by ros2 bag, rosbags
+            # and mcap (with the zstandard package).
+            from rosbags.rosbag2 import CompressionFormat, CompressionMode
+
+            mode = CompressionMode.STORAGE if storage == 'mcap' else CompressionMode.MESSAGE
+            self._writer.set_compression(mode, CompressionFormat.ZSTD)
         self._connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self._open = False

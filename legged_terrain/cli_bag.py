@@ -1,4 +1,4 @@
-"""``legged-terrain bag``: ``info`` (storage, duration, topics, types, counts), ``play``, ``record``.
+"""``legged-terrain bag``: ``info`` (storage, duration, topics, types, counts), play, record.
 
 ``info`` needs no ROS (rosbags only). ``play`` and ``record`` are front ends of the
 ``bag_replay`` and ``recorder`` nodes, for machines without the ``ros2`` command.

@@ -215,23 +215,26 @@ def _sample_from_tick(stamp_ns: int, tick: dict[str, object],
     return TelemetrySample(stamp_ns, position, velocity, command, current, force)
 
 
-SIM_START_NS = NS_PER_S
-"""Message time of a simulator's first tick (as the simulator nodes' default start_time_s)."""
+SIM_START_NS = {'hade': NS_PER_S, 'frog': 0}
+"""Message time of each simulator's first tick, ns, as its source node starts."""
 
 
 def samples_from_simulator(robot: str, duration_s: float, ground: str | None = None,
-                           seed: int = 0, start_ns: int = SIM_START_NS,
+                           seed: int = 0, start_ns: int | None = None,
                            chunk: int = 500) -> Iterator[TelemetrySample]:
     """Yield ``duration_s`` of samples from the robot's simulator core, one per control tick.
 
     ``robot`` 'hade' runs ``hade_impedance.simulator.HadeLegSimulator`` on ``ground`` (rigid,
     box, sand, rocks; default rigid); 'frog' runs ``frog_terrain.simulator.FrogSimulator`` on
-    one substrate (ESBR, PS1..PS4; default ESBR). Stamps are ``start_ns`` + tick period.
+    one substrate (ESBR, PS1..PS4; default ESBR). Stamps are ``start_ns`` (default
+    ``SIM_START_NS[robot]``, as the simulator node) + tick period.
 
     Raises:
         ValueError: unknown robot or ground, or the simulator core is not installed.
     """
     layout = layout_for(robot)
+    if start_ns is None:
+        start_ns = SIM_START_NS[robot]
     period_ns = round(NS_PER_S / layout.rate_hz)
     total = int(round(duration_s * layout.rate_hz))
     try:

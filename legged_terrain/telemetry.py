@@ -272,7 +272,8 @@ class SequenceTracker:
 
 
 __all__ = [
-    'CRC_SIZE', 'FLAG_COMMAND_VALID', 'FLAG_FLOAT64', 'FROG_LAYOUT', 'HADE_LAYOUT', 'HEADER_SIZE', 'LAYOUTS',
+    'CRC_SIZE', 'FLAG_COMMAND_VALID', 'FLAG_FLOAT64', 'FROG_LAYOUT', 'HADE_LAYOUT',
+    'HEADER_SIZE', 'LAYOUTS',
     'MAGIC', 'MAX_DATAGRAM_BYTES', 'PROTOCOL_VERSION', 'RobotId', 'RobotLayout',
     'SequenceTracker', 'TelemetryError', 'TelemetryFrame', 'TelemetrySample', 'check_layout',
     'decode_frame', 'encode_frame', 'frame_size', 'layout_for',

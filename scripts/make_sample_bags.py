@@ -1,0 +1,96 @@
+#!/usr/bin/env python3
+"""Regenerate the sample bags in bags/ from the simulators (see bags/README.md).
+
+Each bag holds one robot on one ground, as the source contract publishes it: joint_states,
+joint_commands, <leg>/foot_wrench (every message of one tick with the same stamp, which is
+also its bag timestamp) and the latched ground truth on ground_truth/terrain. MCAP storage with
+zstd-compressed chunks; deterministic (fixed seeds): the same command gives the same data.
+
+Usage: python scripts/make_sample_bags.py [--out bags] [--hade-s 4.5] [--frog-s 4.5] [--force]
+"""
+
+import argparse
+from pathlib import Path
+import shutil
+import sys
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+HADE_GROUNDS = ('rigid', 'box', 'sand', 'rocks')
+FROG_SUBSTRATES = ('ESBR', 'PS1', 'PS2', 'PS3', 'PS4')
+
+
+def _hade_truth(ground: str) -> dict:
+    from hade_impedance.simulator import GROUNDS, LegConfig, theoretical_impedance
+
+    model = GROUNDS[ground]
+    k, b = theoretical_impedance(LegConfig(), model)
+    hunt = (float(model.damping * model.stiffness) if model.kind == 'hunt_crossley'
+            else float('nan'))
+    return dict(label=model.name, stiffness_n_per_m=float(k), damping_n_s_per_m=float(b),
+                hunt_crossley_damping=hunt)
+
+
+def _frog_truth(substrate: str) -> dict:
+    from frog_terrain.substrates import get_substrate
+
+    s = get_substrate(substrate)
+    return dict(label=s.name, stiffness_n_per_m=float(s.stiffness_n_per_m),
+                damping_n_s_per_m=float('nan'), compliance_m_per_n=s.compliance_m_per_n,
+                hunt_crossley_damping=s.hunt_crossley_damping, mu_kinetic=s.mu_kinetic,
+                mu_viscous=s.mu_viscous, mu_static=s.mu_static)
+
+
+def make_bag(path: Path, robot: str, ground: str, duration_s: float, seed: int) -> int:
+    """Write one sample bag; return its size in bytes."""
+    from legged_terrain import bagio
+    from legged_terrain.emulator import samples_from_simulator
+    from legged_terrain.telemetry import layout_for
+
+    layout = layout_for(robot)
+    truth = _hade_truth(ground) if robot == 'hade' else _frog_truth(ground)
+    with bagio.BagWriter(path, compress=True) as writer:
+        bagio.add_contract_topics(writer, layout.legs, ground_truth=True)
+        first = True
+        for sample in samples_from_simulator(robot, duration_s, ground, seed=seed):
+            if first:
+                bagio.write_ground_truth(writer, sample.stamp_ns, **truth)
+                first = False
+            bagio.write_sample(writer, sample, layout.joints, layout.legs,
+                               commanded=layout.commanded_joints)
+    return sum(f.stat().st_size for f in path.iterdir())
+
+
+def main(argv=None) -> int:
+    """Write every sample bag; return the exit status."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser.add_argument('--out', type=Path, default=ROOT / 'bags')
+    parser.add_argument('--hade-s', type=float, default=4.5,
+                        help='seconds of HADE data per ground (one touchdown and lift-off)')
+    parser.add_argument('--frog-s', type=float, default=4.5,
+                        help='seconds of FROG-I data per substrate (standing, then steps)')
+    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--force', action='store_true', help='replace existing bags')
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [('hade', g, args.hade_s) for g in HADE_GROUNDS]
+    jobs += [('frog', s, args.frog_s) for s in FROG_SUBSTRATES]
+    total = 0
+    for robot, ground, duration in jobs:
+        path = args.out / f'{robot}_{ground.lower()}'
+        if path.exists():
+            if not args.force:
+                print(f'{path} exists (use --force to replace)', file=sys.stderr)
+                return 1
+            shutil.rmtree(path)
+        size = make_bag(path, robot, ground, duration, args.seed)
+        total += size
+        print(f'{path.relative_to(args.out.parent) if args.out.is_relative_to(ROOT) else path}'
+              f'  {duration:.1f} s  {size / 1e6:.2f} MB')
+    print(f'total {total / 1e6:.2f} MB')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
