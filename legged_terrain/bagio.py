@@ -403,9 +403,9 @@ def inspect(path: str | os.PathLike[str]) -> BagInfo:
 class BagWriter:
     """Write a rosbag2 bag with the message definitions of every type inside.
 
-    ``storage`` is 'mcap' (default) or 'sqlite3'; ``compress`` enables zstd. Topics are added with ``add_topic`` (type and
-    offered QoS, stored in metadata.yaml and in the MCAP channel) and written with ``write``
-    (CDR bytes and a timestamp in ns). ``close`` writes metadata.yaml; a bag without it is not
+    ``storage`` is 'mcap' (default) or 'sqlite3'; ``compress`` enables zstd. Topics are added
+    with ``add_topic`` (type and offered QoS, stored in metadata.yaml and in the MCAP channel)
+    and written with ``write`` (CDR bytes and a timestamp in ns). ``close`` writes metadata.yaml; a bag without it is not
     finished.
     """
 
