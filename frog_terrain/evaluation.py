@@ -64,7 +64,8 @@ def check_classes(labels: Sequence[str], min_per_class: int = 2) -> dict[str, in
     values, counts = np.unique(np.asarray(labels, dtype=str), return_counts=True)
     if len(values) < 2:
         raise FrogTerrainError(f'need at least 2 classes to classify, got {list(values)}')
-    small = [f'{v!r} ({c})' for v, c in zip(values, counts, strict=True) if c < min_per_class]
+    small = [f'{str(v)!r} ({c})' for v, c in zip(values, counts, strict=True)
+             if c < min_per_class]
     if small:
         raise FrogTerrainError(
             f'every class needs at least {min_per_class} samples; too few: {", ".join(small)}')

@@ -1,0 +1,120 @@
+"""Joining the contract's topics by stamp, and collecting labelled rows from a bag."""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+import pytest
+
+from frog_terrain.collect import collect_bags
+from frog_terrain.dataset_sim import simulate_feature_table
+from frog_terrain.errors import FrogTerrainError
+from frog_terrain.features import ExtractorConfig, NS_PER_S, StepWindowExtractor
+from frog_terrain.join import SampleJoiner
+from frog_terrain.simulator import FrogSimulator, JOINT_NAMES, LEGS
+
+
+def test_joiner_completes_in_any_arrival_order_and_counts_losses():
+    j = SampleJoiner(('rf', 'lf'), ('rf_hip', 'lf_hip'))
+    names = ['lf_hip', 'rf_hip', 'extra']
+    assert j.add_force('rf', 10, 1.0) == []
+    assert j.add_joint_command(10, names, [2.0, 1.0, 9.0]) == []
+    assert j.add_force('lf', 10, 2.0) == []
+    out = j.add_joint_state(10, names, [0.2, 0.1, 9.0], [20.0, 10.0, 9.0])
+    assert len(out) == 1
+    s = out[0]
+    assert s.stamp_ns == 10
+    np.testing.assert_array_equal(s.force_n, [1.0, 2.0])
+    np.testing.assert_array_equal(s.position_rad, [0.1, 0.2])  # reordered by name
+    np.testing.assert_array_equal(s.command_rad, [1.0, 2.0])
+    np.testing.assert_array_equal(s.current_a, [10.0, 20.0])
+    # Stamp 20 loses its lf force; stamp 30 completes: 20 is dropped and counted.
+    j.add_force('rf', 20, 1.0)
+    j.add_joint_state(20, names, [0, 0, 0], [0, 0, 0])
+    j.add_joint_command(20, names, [0, 0, 0])
+    for call in (lambda: j.add_force('rf', 30, 1.0), lambda: j.add_force('lf', 30, 1.0),
+                 lambda: j.add_joint_command(30, names, [0, 0, 0])):
+        assert call() == []
+    assert len(j.add_joint_state(30, names, [0, 0, 0], [0, 0, 0])) == 1
+    assert j.drops['incomplete_sample'] == 1
+    # Missing joints, unknown legs and late messages are counted drops.
+    assert j.add_joint_state(40, ['rf_hip'], [0.0], [0.0]) == []
+    assert j.drops['missing_joint'] == 1
+    assert j.add_force('xx', 40, 1.0) == []
+    assert j.drops['unknown_leg'] == 1
+    assert j.add_force('rf', 20, 1.0) == []
+    assert j.drops['late_message'] == 1
+
+
+@dataclass
+class _Sample:
+    stamp_ns: int
+    position: np.ndarray
+    velocity: np.ndarray
+    current: np.ndarray
+    command: np.ndarray
+    force: np.ndarray
+    command_valid: bool = True
+
+
+def _write_bag(path, substrate, seconds, seed=2):
+    from legged_terrain import bagio
+    sim = FrogSimulator([substrate], seed=seed)
+    s = sim.run(int(seconds * 500))
+    with bagio.BagWriter(path) as writer:
+        bagio.add_contract_topics(writer, LEGS, ground_truth=True)
+        bagio.write_ground_truth(writer, NS_PER_S, substrate, math.nan, math.nan)
+        for i in range(len(s.time_s)):
+            force = np.zeros((4, 3))
+            force[:, 2] = s.force_n[i, 0]
+            bagio.write_sample(writer, _Sample(
+                NS_PER_S + int(round(s.time_s[i] * NS_PER_S)), s.position_rad[i, 0],
+                s.velocity_rad_s[i, 0], s.current_a[i, 0], s.command_rad[i, 0], force),
+                JOINT_NAMES, LEGS)
+    return s
+
+
+def test_collect_from_bag_equals_the_core(tmp_path):
+    pytest.importorskip('rosbags')
+    bag = tmp_path / 'ps3'
+    s = _write_bag(bag, 'PS3', 7.0)
+    result = collect_bags([bag], label_topic='/ground_truth/terrain')
+    assert len(result.labels) >= 3
+    assert set(result.labels) == {'PS3'}
+    # Same rows as the extractor core fed directly with the samples.
+    ex = StepWindowExtractor(ExtractorConfig())
+    direct = []
+    for i in range(len(s.time_s)):
+        direct += [r for r in ex.add_sample(NS_PER_S + int(round(s.time_s[i] * NS_PER_S)),
+                                            s.force_n[i, 0], s.position_rad[i, 0],
+                                            s.command_rad[i, 0], s.current_a[i, 0])
+                   if r.values is not None]
+    assert len(direct) == len(result.labels)
+    np.testing.assert_allclose(result.features, np.array([r.values for r in direct]))
+    flagged = collect_bags([bag], label='mine')
+    assert set(flagged.labels) == {'mine'}
+    with pytest.raises(FrogTerrainError):
+        collect_bags([bag])
+    with pytest.raises(FrogTerrainError, match='no label topic'):
+        collect_bags([bag], label_topic='/nope')
+    with pytest.raises(FrogTerrainError):
+        collect_bags([tmp_path / 'missing'], label='x')
+
+
+def test_cli_collect(tmp_path, capsys):
+    pytest.importorskip('rosbags')
+    from legged_terrain.cli import main
+    bag = tmp_path / 'esbr'
+    _write_bag(bag, 'ESBR', 7.0)
+    out = tmp_path / 'rows.csv'
+    assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'ESBR']) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith('label,force_rf_mean')
+    assert len(lines) >= 4 and all(line.startswith('ESBR,') for line in lines[1:])
+    assert main(['classify', 'collect', str(bag), '--out', str(out)]) == 1
+
+
+def test_simulated_table_has_the_asked_counts():
+    t = simulate_feature_table({'ESBR': 5, 'PS4': 3}, seed=4, cycles_per_robot=1)
+    assert t.labels == ('ESBR',) * 5 + ('PS4',) * 3
+    assert t.features.shape == (8, 100) and np.isfinite(t.features).all()

@@ -1,0 +1,131 @@
+"""Multilevel weighted kNN: eq. (19) form, rank weights, ties, standardisation, errors."""
+
+import numpy as np
+import pytest
+
+from frog_terrain.errors import FrogTerrainError
+from frog_terrain.knn import (
+    feature_group,
+    group_weight_vector,
+    KnnConfig,
+    rank_weights,
+    weighted_minkowski,
+    WeightedKnn,
+)
+
+
+def test_eq19_form_is_weight_times_sum_of_powers_then_root():
+    # d = (w_f |df|^m + w_e |de|^m + w_c |dc|^m)^(1/m), the weight outside the power (eq. 19).
+    u = np.array([0.0, 0.0, 0.0])
+    v = np.array([3.0, 4.0, 1.0])
+    w = np.array([0.6, 0.4, 0.4])
+    expected = (0.6 * 9.0 + 0.4 * 16.0 + 0.4 * 1.0) ** 0.5
+    assert weighted_minkowski(u, v, w, 2.0) == pytest.approx(expected)
+    assert expected == pytest.approx(np.sqrt(12.2))
+    # Not (sum |w_i (u_i - v_i)|^m)^(1/m), the other common weighted form.
+    assert expected != pytest.approx(np.sqrt((0.6 * 3) ** 2 + (0.4 * 4) ** 2 + (0.4 * 1) ** 2))
+    # m = 1: weighted Manhattan.
+    assert weighted_minkowski(u, v, w, 1.0) == pytest.approx(0.6 * 3 + 0.4 * 4 + 0.4 * 1)
+
+
+def test_kdtree_distance_equals_eq19_on_standardised_features():
+    names = ['force_rf_mean', 'error_rf_hip_mean', 'current_rf_hip_mean', 'other_x']
+    # Training set with known mean and std per column.
+    x = np.array([[0.0, 0.0, 0.0, 0.0], [2.0, 4.0, 6.0, 8.0]])
+    model = WeightedKnn(names, x, ['a', 'b'], KnnConfig(k=1))
+    np.testing.assert_allclose(model.mean, [1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_allclose(model.std, [1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_allclose(model.weights, [0.6, 0.4, 0.4, 1.0])
+    query = np.array([[1.0, 2.0, 3.0, 4.0]])  # standardised: all zeros
+    dist, idx = model.neighbours(query, 2)
+    # Each training row is at standardised +-1 in every column: d^2 = 0.6 + 0.4 + 0.4 + 1.
+    np.testing.assert_allclose(dist[0], [np.sqrt(2.4), np.sqrt(2.4)])
+    assert idx[0].tolist() == [0, 1]  # equal distances ordered by training index
+    q = np.array([[3.0, 2.0, 3.0, 4.0]])  # +2 std in force only
+    dist, idx = model.neighbours(q, 2)
+    assert idx[0].tolist() == [1, 0]
+    np.testing.assert_allclose(dist[0], [np.sqrt(0.6 * 1 + 2.4 - 0.6), np.sqrt(0.6 * 9 + 1.8)])
+
+
+def test_rank_weights_decrease_linearly_and_sum_to_one():
+    w = rank_weights(3)
+    np.testing.assert_allclose(w, np.array([6.0, 5.0, 4.0]) / 15.0)
+    assert rank_weights(1).tolist() == [1.0]
+    np.testing.assert_allclose(rank_weights(10).sum(), 1.0)
+    assert np.all(np.diff(rank_weights(10)) < 0)
+    with pytest.raises(FrogTerrainError):
+        rank_weights(0)
+
+
+def _toy():
+    # One feature; class 'a' at 0, 1, 2; class 'b' at 10, 11 (uneven classes).
+    x = np.array([[0.0], [1.0], [2.0], [10.0], [11.0]])
+    return WeightedKnn(['force_x'], x, ['a', 'a', 'a', 'b', 'b'], KnnConfig(k=3))
+
+
+def test_votes_are_rank_weighted_and_scores_sum_to_one():
+    model = _toy()
+    # Query near b: neighbours 10 (b), 11 (b), 2 (a): b = (6 + 5) / 15, a = 4 / 15.
+    pred = model.predict([[9.0]])
+    assert pred.labels == ('b',)
+    np.testing.assert_allclose(pred.scores[0], [4 / 15, 11 / 15])
+    assert pred.confidence[0] == pytest.approx(11 / 15)
+    # Two farther neighbours of one class outvote the nearest: 5 + 4 > 6.
+    x = np.array([[0.0], [1.5], [1.6]])
+    m = WeightedKnn(['force_x'], x, ['a', 'b', 'b'], KnnConfig(k=3), mean=[0.0], std=[1.0])
+    assert m.predict([[0.4]]).labels == ('b',)
+
+
+def test_ties_go_to_the_class_of_the_nearest_neighbour():
+    x = np.array([[0.0], [1.0]])
+    m = WeightedKnn(['force_x'], x, ['b', 'a'], KnnConfig(k=2), mean=[0.0], std=[1.0])
+    # k = 2 weights 4/7, 3/7: never a tie, nearest wins.
+    assert m.predict([[0.2]]).labels == ('b',)
+    assert m.predict([[0.8]]).labels == ('a',)
+    # Equal distances: the lower training index is the nearer, deterministically.
+    assert m.predict([[0.5]]).labels == ('b',)
+    x4 = np.array([[0.0], [1.0], [3.0], [4.0]])
+    m4 = WeightedKnn(['force_x'], x4, ['a', 'b', 'a', 'b'], KnnConfig(k=4), mean=[0.0],
+                     std=[1.0])
+    # Ranks: 1.0 (b), 0.0 (a), 3.0 (a), 4.0 (b) -> b = 8 + 5, a = 7 + 6: tie, b ranks first.
+    pred = m4.predict([[1.2]])
+    assert pred.scores[0][0] == pytest.approx(pred.scores[0][1])
+    assert pred.labels == ('b',)
+
+
+def test_group_weights_and_default():
+    assert feature_group('force_rf_mean') == 'force'
+    assert feature_group('impedance') == 'impedance'
+    w = group_weight_vector(['force_a', 'error_b', 'current_c', 'impedance_k'],
+                            {'force': 0.6, 'error': 0.4, 'current': 0.4})
+    np.testing.assert_allclose(w, [0.6, 0.4, 0.4, 1.0])
+
+
+@pytest.mark.parametrize('kwargs', [dict(k=0), dict(k=2.5), dict(m=0.5), dict(m=float('nan')),
+                                    dict(group_weights={'force': -1.0}),
+                                    dict(default_weight=0.0)])
+def test_invalid_config(kwargs):
+    with pytest.raises(FrogTerrainError):
+        KnnConfig(**kwargs)
+
+
+def test_invalid_training_and_queries():
+    with pytest.raises(FrogTerrainError, match='finite'):
+        WeightedKnn(['force_a'], [[np.nan]], ['x'])
+    with pytest.raises(FrogTerrainError, match='names'):
+        WeightedKnn(['force_a', 'force_b'], [[1.0]], ['x'])
+    with pytest.raises(FrogTerrainError, match='unique'):
+        WeightedKnn(['force_a', 'force_a'], [[1.0, 2.0]], ['x'])
+    model = _toy()
+    with pytest.raises(FrogTerrainError, match='1'):
+        model.predict([[1.0, 2.0]])
+    with pytest.raises(FrogTerrainError, match='non-finite'):
+        model.predict([[np.nan]])
+    with pytest.raises(FrogTerrainError, match='exceeds'):
+        model.predict([[1.0]], k=6)
+
+
+def test_constant_column_gets_unit_std():
+    x = np.array([[1.0, 5.0], [2.0, 5.0], [3.0, 5.0]])
+    model = WeightedKnn(['force_a', 'force_b'], x, ['p', 'q', 'p'])
+    assert model.std[1] == 1.0
