@@ -365,6 +365,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _discussion(per_ground: dict[str, dict]) -> list[str]:
     """Return the report's section on where and why ours differ from the paper."""
+    pg = per_ground
+    rel_sand = 100 * pg['sand']['k_std'] / pg['sand']['k_mean']
+    rel_rocks = 100 * pg['rocks']['k_std'] / pg['rocks']['k_mean']
     return [
         '## Where and why these results differ from the paper', '',
         '- **Theory of the rigid ground.** The paper compares against K_s = 3,113 N/m, the ankle '
@@ -380,27 +383,48 @@ def _discussion(per_ground: dict[str, dict]) -> list[str]:
         'effect of quantization and noise, which the bin-mean resampling and the midpoint '
         'displacement rate keep small.',
         "- **Damping.** The simulated leg's damping (450 N s/m in the SEA transmission) was "
-        "chosen so that the combined damping on rigid ground is about the paper's 1.75 N s/m. "
-        'On sand and rocks the Hunt-Crossley damping is modest, so the identified b stays far '
-        "below the paper's 528 and 281 N s/m, which must include dissipation of the real leg "
-        'and material that the simulator does not have; b is poorly excited in a hold at '
-        'equilibrium anyway (the paper also found it not discriminative).',
-        '- **Sand and rocks.** Hunt-Crossley grounds with n = 1.5 are stiffer on their tangent '
-        'than on their secant, and RLS with forgetting follows the tangent near the end of the '
-        'contact: the identified k lies above the secant stiffness at the static load. The '
-        "ground parameters were chosen so that the secant stiffness matches the paper's means "
-        '(sand 1,181, rocks 2,437 N/m); the step-to-step spread comes from the simulated '
-        'variability (20 % and 30 %) and the plastic deformation.',
-        '- **Convergence.** With P0 = 1e6 I the estimate settles within a few identification '
-        "samples of a touchdown, well under the paper's 0.15 s (rigid) and 0.3 s (sand): our "
-        'touchdown is dated back to the last zero-force sample, so the first samples already '
-        'carry the rising force.',
+        "chosen so that the combined damping on rigid ground is about the paper's 1.75 N s/m; "
+        f'we identify {_fmt(pg["rigid"]["b_mean"], 2)} (theory {_fmt(pg["rigid"]["b_th"], 2)}) '
+        f'on rigid ground and {_fmt(pg["box"]["b_mean"], 2)} (theory '
+        f'{_fmt(pg["box"]["b_th"], 2)}) on the box: b is weakly excited (most of the contact '
+        'is a hold near equilibrium) and the quantization noise of the displacement rate, a '
+        'regressor, biases b/k towards zero (errors in variables). On sand and rocks the '
+        f'Hunt-Crossley damping is modest, so b ({_fmt(pg["sand"]["b_mean"], 1)} and '
+        f'{_fmt(pg["rocks"]["b_mean"], 1)} N s/m) stays far below the paper\'s 528 and 281 '
+        'N s/m, which must include dissipation of the real leg and material that the '
+        'simulator does not have (the paper also found b not discriminative).',
+        '- **Sand and rocks.** The ground parameters were chosen so that the secant stiffness '
+        "of leg and ground at the leg's weight matches the paper's means (sand "
+        f'{_fmt(pg["sand"]["k_secant"], 0)}, rocks {_fmt(pg["rocks"]["k_secant"], 0)} N/m); we '
+        f'identify {_fmt(pg["sand"]["k_mean"], 0)} and {_fmt(pg["rocks"]["k_mean"], 0)} N/m: '
+        'RLS with forgetting weights the end of the contact, where a Hunt-Crossley ground '
+        '(n = 1.5) is on its stiffer tangent, and plastic deformation and variability change '
+        f'the curve from step to step. The spread (std {_fmt(rel_sand, 0)} % and '
+        f"{_fmt(rel_rocks, 0)} % of the mean) is smaller than the paper's 23-31 % although the "
+        'simulated ground stiffness varies by 20 % and 30 % between steps: in series with the '
+        'leg (2,918 N/m) a change of a stiffer ground changes the total much less, and the '
+        "simulator has none of the real leg's unmodelled behaviour that the paper blames for "
+        'its spread.',
+        '- **Convergence.** With P0 = 1e6 I the estimate on rigid ground settles within a few '
+        f'identification samples ({_fmt(pg["rigid"]["conv_mean"], 3)} s on average) against '
+        "the paper's 0.15 s: the touchdown is dated back to the last zero-force sample, so the "
+        'first samples already carry the rising force, and the simulated leg has no unmodelled '
+        'dynamics that would keep the estimate moving. On sand, where the nonlinear ground '
+        'keeps the estimate moving during the contact, it takes '
+        f"{_fmt(pg['sand']['conv_mean'], 2)} s, like the paper's 0.3 s.",
         '- **Table 1 and Figs. 5-8** use a simulated version of the square-wave rig of [4] '
         '(probe of 0.5 kg, force-controlled actuator, encoder quantization); the first two '
         'square waves are taken at 0.5 Hz since the paper gives only the 1.5 Hz of the fourth '
-        'segment. The trends (error growing at high rates on the box from quantization, growing '
-        'as the rate drops on sand, displacement form lowest) are what to compare, not the '
-        'absolute values.',
+        "segment. Our normalized errors are much smaller than the paper's because the "
+        'simulated box is exactly the model; the ranking of Table 1 holds on the box '
+        '(displacement form lowest, velocity form far worst) while the displacement and force '
+        "forms tie on sand. Fig. 5 has the paper's shape (on the box the error falls from "
+        '2 kHz to a minimum near 333 Hz, then rises: at high rates the position quantization '
+        'dominates the displacement rate) and on sand the error grows as the rate drops '
+        '(Fig. 6). The lambda sweeps (Figs. 7-8) differ: the a-priori error keeps falling for '
+        'smaller lambda, since a shorter memory tracks the nonlinear sand and the simulated '
+        "noise is low; the paper's minima near 0.98-0.996 come from its noisier data, where a "
+        'longer memory averages more. lambda = 0.996 is kept, as in the paper.',
         '']
 
 
