@@ -343,11 +343,14 @@ def run(args: argparse.Namespace) -> int:
     for ax, g, fig_no in zip(axes, ('sand', 'rigid'), (12, 13), strict=True):
         ss = [s for s in steps if s['ground'] == g]
         grid, inv_k, b_k = _mean_trace(ss, 0.5)
-        ax.plot(grid, inv_k, '--', label='1/k (m/N)')
-        ax.plot(grid, b_k, '-', label='b/k (s)')
+        ax.plot(grid, inv_k, 'C0--', label='1/k (m/N), left axis')
+        ax.set_ylabel('1/k (m/N)')
+        right = ax.twinx()
+        right.plot(grid, b_k, 'C1-', label='b/k (s), right axis')
+        right.set_ylabel('b/k (s)')
         ax.set_xlabel('time since touchdown (s)')
-        ax.set_title(f'Fig. {fig_no}: {g}')
-        ax.legend()
+        ax.set_title(f'Fig. {fig_no}: {g}, mean over the steps')
+        ax.legend(handles=ax.get_lines() + right.get_lines(), loc='lower right')
         ax.grid(True, alpha=0.3)
         p = per_ground[g]
         lines += [f'Fig. {fig_no} ({g}): convergence (k within +/-5 % of its final value until '
