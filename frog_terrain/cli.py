@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.evaluation import check_classes, cross_validate, K_RANGE
+from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
 from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn
 
 
@@ -107,7 +107,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             'best_k': ev.best_k, 'best_accuracy': float(ev.mean_recall[best]),
             'overall_accuracy_by_k': {str(k): float(a) for k, a in zip(ev.ks, ev.accuracy,
                                                                           strict=True)},
-            'accuracy': 'mean per-class recall (the paper\'s average correct rate)',
+            'accuracy': "mean per-class recall (the paper's average correct rate)",
             'classes': list(ev.classes), 'class_counts': counts,
             'confusion_matrix': matrix.tolist(),
             'confusion_matrix_rows': 'true class; columns: predicted class',
@@ -216,10 +216,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common(fit)
     fit.set_defaults(func=_guard(_fit))
     predict = sub.add_parser('predict', help='print one label per row of a feature CSV')
-    predict.add_argument('features', help='CSV with the model\'s feature columns')
+    predict.add_argument('features', help="CSV with the model's feature columns")
     predict.add_argument('--model', required=True, help='model file (.npz)')
     predict.add_argument('--k', type=_positive_int, default=None,
-                         help='neighbours (default: the model\'s k)')
+                         help="neighbours (default: the model's k)")
     predict.set_defaults(func=_guard(_predict))
     evaluate = sub.add_parser('evaluate', help='stratified cross-validated accuracy, k = 2..10')
     evaluate.add_argument('features', help='labelled feature CSV')

@@ -1,4 +1,4 @@
-"""Labelled per-step feature tables simulated with the FROG-I simulator (for training/reproduction).
+"""Labelled per-step feature tables simulated with the FROG-I simulator (training, reproduction).
 
 Each substrate's steps come from several independent simulated robots (their own payload, centre of
 mass, FSR gains and noise), each walking a few gait cycles; every touchdown of every leg after the
@@ -14,8 +14,8 @@ import numpy as np
 import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.features import ExtractorConfig, NS_PER_S, StepWindowExtractor
-from frog_terrain.simulator import FrogConfig, FrogSimulator, LEGS
+from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
+from frog_terrain.simulator import LEGS, FrogConfig, FrogSimulator
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -34,8 +34,11 @@ TOUCHDOWN_SOURCES: tuple[str, ...] = ('force', 'contact')
 
 
 def feature_names(legs: Sequence[str], joints: Sequence[str]) -> tuple[str, ...]:
-    """Return the names of the eq. (15) vector: ``force_<leg>_<stat>``, ``error_<leg>_<joint>_
-    <stat>``, ``current_<leg>_<joint>_<stat>``, legs and joints in the given order."""
+    """Return the names of the eq. (15) vector, legs and joints in the given order.
+
+    Names: ``force_<leg>_<stat>``, ``error_<leg>_<joint>_<stat>`` and
+    ``current_<leg>_<joint>_<stat>``.
+    """
     if len(legs) == 0 or len(joints) == 0:
         raise FrogTerrainError('feature_names needs at least one leg and one joint')
     names = [f'force_{leg}_{stat}' for leg in legs for stat in FORCE_STATS]
@@ -299,8 +302,9 @@ class StepWindowExtractor:
         Args:
             stamp_ns: message time of the sample, ns; must increase strictly.
             force_n: (legs,) normal foot forces, N.
-            position_rad, command_rad, current_a: (joints,) measured and commanded positions,
-                rad, and motor currents, A, in ``joint_names`` order.
+            position_rad: (joints,) measured positions, rad, in ``joint_names`` order.
+            command_rad: (joints,) commanded positions, rad.
+            current_a: (joints,) motor currents, A.
 
         Raises:
             FrogTerrainError: a stamp not after the previous one, wrong lengths or non-finite

@@ -19,8 +19,10 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(frozen=True)
 class JoinedSample:
-    """All signals of one tick: stamp (ns), forces (legs,) N, positions, commands (joints,) rad,
-    currents (joints,) A."""
+    """All signals of one tick.
+
+    Stamp (ns), forces (legs,) N, positions and commands (joints,) rad, currents (joints,) A.
+    """
 
     stamp_ns: int
     force_n: FloatArray

@@ -48,7 +48,7 @@ def group_weight_vector(names: Sequence[str], group_weights: Mapping[str, float]
 
 
 def rank_weights(k: int) -> FloatArray:
-    """Return the vote weights of the 1st..k-th nearest neighbours: (2k + 1 - j) / sum, j = 1..k."""
+    """Return the vote weights of the 1st..k-th nearest: (2k + 1 - j) / sum, j = 1..k."""
     if k < 1:
         raise FrogTerrainError(f'k must be >= 1, got {k}')
     w = 2.0 * k + 1.0 - np.arange(1, k + 1, dtype=np.float64)
@@ -120,8 +120,9 @@ class WeightedKnn:
             features: (n, d) training features, finite.
             labels: (n,) class names.
             config: k, m and weights.
-            mean, std: standardisation (default: from ``features``; a column with zero spread
-                gets std 1).
+            mean: standardisation offsets (default: the mean of ``features``).
+            std: standardisation scales (default: the std of ``features``; a column with zero
+                spread gets 1).
         """
         self.config = config or KnnConfig()
         x = np.asarray(features, dtype=np.float64)

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.knn import feature_group, KnnConfig, WeightedKnn
+from frog_terrain.knn import KnnConfig, WeightedKnn, feature_group
 
 FORMAT_NAME = 'legged_terrain.frog_knn'
 FORMAT_VERSION = 1
@@ -149,7 +149,7 @@ def align_features(model_names: Sequence[str], names: Sequence[str],
     extra = sorted(given - set(model_names))
     if missing or extra or len(names) != len(model_names):
         raise FrogTerrainError(
-            f'feature names differ from the model\'s ({len(names)} given, {len(model_names)} '
+            f"feature names differ from the model's ({len(names)} given, {len(model_names)} "
             f'expected; missing {missing[:5]}{"..." if len(missing) > 5 else ""}, extra '
             f'{extra[:5]}{"..." if len(extra) > 5 else ""})')
     index = {n: i for i, n in enumerate(names)}

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from frog_terrain.dataset import write_feature_csv
 from frog_terrain.dataset_sim import simulate_feature_table
-from frog_terrain.evaluation import cross_validate, Evaluation, K_RANGE, train_equals_test
+from frog_terrain.evaluation import K_RANGE, Evaluation, cross_validate, train_equals_test
 from frog_terrain.knn import KnnConfig, WeightedKnn
 from frog_terrain.substrates import SUBSTRATE_NAMES, SUBSTRATES
 
@@ -173,9 +173,11 @@ def run(args: argparse.Namespace) -> int:
             'tt': train_equals_test(names, x, table.labels, config, K_RANGE),
         }
         best = results[variant]['cv']
+        same = results[variant]['tt']
         print(f'      {variant:10s}: held out best k = {best.best_k}, '
               f'{100 * best.mean_recall[best.best_index]:.2f} %; k = 3: '
-              f'{100 * best.mean_recall[1]:.2f} % (train = test {100 * results[variant]["tt"].mean_recall[1]:.2f} %)',
+              f'{100 * best.mean_recall[1]:.2f} % '
+              f'(train = test {100 * same.mean_recall[1]:.2f} %)',
               flush=True)
     print('[3/4] plotting', flush=True)
     plots = _plot(out, results)
@@ -217,8 +219,9 @@ def _report(out: Path, args: argparse.Namespace, counts: dict[str, int],
         '',
         '## Data',
         '',
-        'Steps simulated with `frog_terrain.simulator` (55 kg quadruped, pitch-pitch legs under PD '
-        'position control, compliant prismatic toes with an FSR, Hunt-Crossley contact eq. (4), '
+        'Steps simulated with `frog_terrain.simulator` (55 kg quadruped, pitch-pitch legs under '
+        'PD position control, compliant prismatic toes with an FSR, Hunt-Crossley contact '
+        'eq. (4), '
         'friction eqs. (11)-(14), crawl gait rf-lh-lf-rh at 0.06 m/s) on the Tab. 1 substrates:',
         '',
         '| substrate | c (m/N) | lambda (N s/m^2) | mu_c | mu_v | mu_s | steps |',
@@ -232,15 +235,15 @@ def _report(out: Path, args: argparse.Namespace, counts: dict[str, int],
         '',
         'One row per touchdown of any leg: a 2.2 s window over its colliding and stance phases, '
         'features of eqs. (15)-(18) (force thresholds 3 V through the FSR calibration, position '
-        'error thresholds +/-1 deg). Each substrate\'s steps come from several independent '
-        'simulated robots (own payload, centre of mass, FSR gains, noise), and the paper\'s '
+        "error thresholds +/-1 deg). Each substrate's steps come from several independent "
+        "simulated robots (own payload, centre of mass, FSR gains, noise), and the paper's "
         'class ratio 41:23 (PS4 smaller) is kept.',
         '',
         '## Tab. 2: mean per-class correct rate (%) by k',
         '',
         f'CV = stratified {args.cv}-fold cross-validation (standardisation fitted on the training '
         'folds only); train=test = trained and tested on the same rows, as the paper did; '
-        'paper = the paper\'s Tab. 2. Variants: ' + '; '.join(
+        "paper = the paper's Tab. 2. Variants: " + '; '.join(
             f'**{v}**: {d}' for v, d in VARIANTS.items()) + '.',
         '',
         *_table2(results),
@@ -272,14 +275,14 @@ def _report(out: Path, args: argparse.Namespace, counts: dict[str, int],
         '',
         '- **Train = test inflates accuracy.** With the test row inside the training set its '
         'own copy is the nearest neighbour at distance 0 and carries the largest rank weight, so '
-        'k = 2 gives 100 % by construction and small k stay near it; the paper\'s 93.17 % at '
+        "k = 2 gives 100 % by construction and small k stay near it; the paper's 93.17 % at "
         'k = 3 is such a figure. The held-out columns are the ones to trust.',
         '- **PS1 and PS2 are close** (c 2.000e-5 vs 2.174e-5 m/N, lambda 5000 vs 6000, mu within '
         '0.02-0.05): in our simulator, too, most confusions are among PS1, PS2 and PS3, the '
-        'paper\'s pattern (its Tab. 3 confuses PS1/PS2 at 7.3 %).',
+        "paper's pattern (its Tab. 3 confuses PS1/PS2 at 7.3 %).",
         '- **ESBR and PS4 are easy** for both: they sit at the ends of Tab. 1.',
         '- **The absolute level** depends on how much step-to-step variability and sensor noise '
-        'the simulator injects (its `FrogConfig`), which we chose, not measured; the paper\'s '
+        "the simulator injects (its `FrogConfig`), which we chose, not measured; the paper's "
         'variability is unknown. The shape (force < single leg < whole body, decline with k, '
         'PS1/PS2 confusion) is what this reproduction can claim.',
         '- **Eq. (20)** (the rank-weighted vote) is not printed in the paper; we use the linear '

@@ -1,4 +1,4 @@
-"""FROG-I simulator: a 55 kg quadruped with pitch-pitch legs walking a crawl gait on Tab. 1 grounds.
+"""FROG-I simulator: a 55 kg quadruped with pitch-pitch legs walking a crawl gait on Tab. 1 ground.
 
 Pure numpy, vectorised over a batch of independent robots so that hundreds of steps simulate in
 seconds. The model (see docs/frog_terrain.md for the derivation and every constant):
@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.fsr import FsrCalibration
-from frog_terrain.substrates import get_substrate, Substrate
+from frog_terrain.substrates import Substrate, get_substrate
 
 FloatArray = npt.NDArray[np.float64]
 

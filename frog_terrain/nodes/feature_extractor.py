@@ -8,14 +8,15 @@ from sensor_msgs.msg import JointState
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import (
+    TOUCHDOWN_SOURCES,
     ExtractorConfig,
     FeatureConfig,
     StepWindowExtractor,
-    TOUCHDOWN_SOURCES,
     TouchdownConfig,
 )
 from frog_terrain.fsr import FsrCalibration
 from frog_terrain.join import SampleJoiner
+from frog_terrain.nodes._params import declare
 from legged_terrain import qos
 from legged_terrain.conversions.features import step_features_to_msg
 from legged_terrain.conversions.frog_sensors import foot_force, joint_state_arrays
@@ -57,36 +58,36 @@ class FeatureExtractorNode(Node):
         super().__init__('feature_extractor', **kwargs)
         d = ExtractorConfig()
         ro = {'read_only': True}
-        self.declare_parameter('legs', list(d.legs), ParameterDescriptor(
+        declare(self, 'legs', list(d.legs), ParameterDescriptor(
             description='leg names (topics <leg>/foot_wrench, joints <leg>_<joint>)', **ro))
-        self.declare_parameter('joints', list(d.joints), ParameterDescriptor(
+        declare(self, 'joints', list(d.joints), ParameterDescriptor(
             description='joint names of a leg', **ro))
-        self.declare_parameter('window_s', d.window_s, ParameterDescriptor(
+        declare(self, 'window_s', d.window_s, ParameterDescriptor(
             description='window after touchdown, s', floating_point_range=_range(0.01, 60.0),
             **ro))
-        self.declare_parameter('sample_rate_hz', d.sample_rate_hz, ParameterDescriptor(
+        declare(self, 'sample_rate_hz', d.sample_rate_hz, ParameterDescriptor(
             description='nominal sample rate, Hz', floating_point_range=_range(1.0, 100000.0),
             **ro))
-        self.declare_parameter('min_sample_fraction', d.min_sample_fraction, ParameterDescriptor(
+        declare(self, 'min_sample_fraction', d.min_sample_fraction, ParameterDescriptor(
             description='a window with fewer samples than this share of window_s * rate is '
                         'dropped', floating_point_range=_range(0.0, 1.0), **ro))
-        self.declare_parameter('touchdown_source', d.touchdown_source, ParameterDescriptor(
+        declare(self, 'touchdown_source', d.touchdown_source, ParameterDescriptor(
             description=f'where touchdowns come from: {" or ".join(TOUCHDOWN_SOURCES)}', **ro))
-        self.declare_parameter('touchdown_on_n', d.touchdown.on_n, ParameterDescriptor(
+        declare(self, 'touchdown_on_n', d.touchdown.on_n, ParameterDescriptor(
             description='touchdown force threshold, N', **ro))
-        self.declare_parameter('touchdown_off_n', d.touchdown.off_n, ParameterDescriptor(
+        declare(self, 'touchdown_off_n', d.touchdown.off_n, ParameterDescriptor(
             description='foot in the air below this force, N', **ro))
-        self.declare_parameter('touchdown_min_air_s', d.touchdown.min_air_s, ParameterDescriptor(
+        declare(self, 'touchdown_min_air_s', d.touchdown.min_air_s, ParameterDescriptor(
             description='minimum time in the air before a touchdown counts, s', **ro))
-        self.declare_parameter('force_threshold_v', d.features.force_threshold_v,
+        declare(self, 'force_threshold_v', d.features.force_threshold_v,
                                ParameterDescriptor(description='FSR voltage threshold of k_f, '
                                                    'V (eq. 16)', **ro))
-        self.declare_parameter('error_threshold_deg', d.features.error_threshold_deg,
+        declare(self, 'error_threshold_deg', d.features.error_threshold_deg,
                                ParameterDescriptor(description='position error threshold of '
                                                    'k_e1/k_e2, deg (eq. 17)', **ro))
-        self.declare_parameter('fsr_supply_v', d.features.fsr.supply_v, ParameterDescriptor(
+        declare(self, 'fsr_supply_v', d.features.fsr.supply_v, ParameterDescriptor(
             description='FSR divider supply, V', **ro))
-        self.declare_parameter('fsr_half_force_n', d.features.fsr.half_force_n,
+        declare(self, 'fsr_half_force_n', d.features.fsr.half_force_n,
                                ParameterDescriptor(description='FSR force at half supply, N',
                                                    **ro))
         p = {name: self.get_parameter(name).value for name in (

@@ -17,11 +17,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.simulator import FrogSimulator, JOINT_NAMES, LEGS
-from frog_terrain.substrates import get_substrate, SUBSTRATE_NAMES
+from frog_terrain.nodes._params import declare
+from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
+from frog_terrain.substrates import SUBSTRATE_NAMES, get_substrate
 from legged_terrain import qos
 from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
-from legged_terrain.conversions.time import ns_to_stamp, NS_PER_S
+from legged_terrain.conversions.time import NS_PER_S, ns_to_stamp
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
@@ -48,17 +49,17 @@ class FrogSimulatorNode(Node):
         """Declare the parameters, build the simulator and start publishing."""
         super().__init__('frog_simulator', **kwargs)
         ro = {'read_only': True}
-        self.declare_parameter('substrate', 'ESBR', ParameterDescriptor(
+        declare(self, 'substrate', 'ESBR', ParameterDescriptor(
             description=f'ground substrate of Tab. 1, one of {", ".join(SUBSTRATE_NAMES)}'))
-        self.declare_parameter('seed', 0, ParameterDescriptor(
+        declare(self, 'seed', 0, ParameterDescriptor(
             description='random seed of variability and noise', **ro,
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)]))
-        self.declare_parameter('real_time_factor', 1.0, ParameterDescriptor(
+        declare(self, 'real_time_factor', 1.0, ParameterDescriptor(
             description='message time per wall time (1 = live)',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=100.0)]))
-        self.declare_parameter('publish_clock', True, ParameterDescriptor(
+        declare(self, 'publish_clock', True, ParameterDescriptor(
             description='publish /clock with the simulation time', **ro))
-        self.declare_parameter('publish_period_s', 0.01, ParameterDescriptor(
+        declare(self, 'publish_period_s', 0.01, ParameterDescriptor(
             description='wall-time period of the publishing timer, s', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.5)]))
         substrate = self.get_parameter('substrate').value

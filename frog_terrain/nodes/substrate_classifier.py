@@ -4,12 +4,14 @@ import math
 from pathlib import Path
 
 from legged_terrain_msgs.msg import ImpedanceEstimate, StepFeatures, TerrainEstimate
+import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 import frog_terrain
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.model import align_features, load_model
+from frog_terrain.nodes._params import declare
 from legged_terrain import qos
 from legged_terrain.conversions.features import step_features_from_msg
 from legged_terrain.conversions.terrain import (
@@ -48,19 +50,19 @@ class SubstrateClassifierNode(Node):
         """Load the model (or refuse to start), then subscribe and publish 'unknown'."""
         super().__init__('substrate_classifier', **kwargs)
         ro = {'read_only': True}
-        self.declare_parameter('model_path', '', ParameterDescriptor(
+        declare(self, 'model_path', '', ParameterDescriptor(
             description="classifier model file (.npz); '' = the shipped default model", **ro))
-        self.declare_parameter('k', 0, ParameterDescriptor(
+        declare(self, 'k', 0, ParameterDescriptor(
             description="neighbours; 0 = the model's k", **ro,
             integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)]))
-        self.declare_parameter('min_confidence', 0.5, ParameterDescriptor(
+        declare(self, 'min_confidence', 0.5, ParameterDescriptor(
             description='vote share under which the status is LOW_CONFIDENCE', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)]))
-        self.declare_parameter('stale_after_s', 10.0, ParameterDescriptor(
+        declare(self, 'stale_after_s', 10.0, ParameterDescriptor(
             description='node time without a step after which the estimate is STALE, s '
                         '(0 = never)', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
-        self.declare_parameter('legs', ['rf', 'lf', 'rh', 'lh'], ParameterDescriptor(
+        declare(self, 'legs', ['rf', 'lf', 'rh', 'lh'], ParameterDescriptor(
             description='legs whose <leg>/impedance gives stiffness and damping', **ro))
         path = str(self.get_parameter('model_path').value) or str(DEFAULT_MODEL)
         k = int(self.get_parameter('k').value)
@@ -106,9 +108,7 @@ class SubstrateClassifierNode(Node):
         values = list(self._impedance.values())
         k = sorted(v[0] for v in values)
         b = sorted(v[1] for v in values)
-        mid = len(k) // 2
-        median = (lambda s: s[mid] if len(s) % 2 else 0.5 * (s[mid - 1] + s[mid]))
-        return median(k), median(b)
+        return float(np.median(k)), float(np.median(b))
 
     def _on_impedance(self, leg: str, msg: ImpedanceEstimate) -> None:
         """Keep the latest FINAL impedance of a leg."""

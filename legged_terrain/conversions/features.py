@@ -1,4 +1,4 @@
-"""legged_terrain_msgs/StepFeatures <-> the feature extractor's core (``frog_terrain.features``)."""
+"""legged_terrain_msgs/StepFeatures <-> the feature extractor core (``frog_terrain.features``)."""
 
 from dataclasses import dataclass
 

@@ -1,5 +1,8 @@
-"""FROG-I source contract <-> arrays: JointState and WrenchStamped messages for the simulator
-and the feature extractor (joints ``<leg>_<joint>``, efforts = motor currents in A)."""
+"""FROG-I source contract <-> arrays: JointState and WrenchStamped messages.
+
+Used by the simulator and the feature extractor (joints ``<leg>_<joint>``, efforts = motor
+currents in A, foot force.z = normal force in N).
+"""
 
 from collections.abc import Sequence
 

@@ -6,12 +6,12 @@ import pytest
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import (
     ExtractorConfig,
-    feature_names,
     FeatureConfig,
-    step_features,
     StepWindowExtractor,
     TouchdownConfig,
     TouchdownDetector,
+    feature_names,
+    step_features,
 )
 from frog_terrain.fsr import FsrCalibration
 

@@ -9,9 +9,9 @@ import pytest
 from frog_terrain.collect import collect_bags
 from frog_terrain.dataset_sim import simulate_feature_table
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.features import ExtractorConfig, NS_PER_S, StepWindowExtractor
+from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
 from frog_terrain.join import SampleJoiner
-from frog_terrain.simulator import FrogSimulator, JOINT_NAMES, LEGS
+from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
 
 
 def test_joiner_completes_in_any_arrival_order_and_counts_losses():

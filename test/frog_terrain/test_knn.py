@@ -5,12 +5,12 @@ import pytest
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.knn import (
+    KnnConfig,
+    WeightedKnn,
     feature_group,
     group_weight_vector,
-    KnnConfig,
     rank_weights,
     weighted_minkowski,
-    WeightedKnn,
 )
 
 

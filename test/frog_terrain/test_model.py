@@ -8,7 +8,7 @@ import pytest
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.knn import KnnConfig, WeightedKnn
-from frog_terrain.model import align_features, FORMAT_NAME, load_model, save_model
+from frog_terrain.model import FORMAT_NAME, align_features, load_model, save_model
 
 NAMES = ['force_rf_mean', 'error_rf_hip_mean', 'current_rf_hip_max', 'impedance_rf_k']
 

@@ -5,13 +5,13 @@ import pytest
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.simulator import (
+    JOINT_NAMES,
     FrogConfig,
     FrogSimulator,
-    JOINT_NAMES,
     leg_inverse_kinematics,
     leg_kinematics,
 )
-from frog_terrain.substrates import get_substrate, SUBSTRATE_NAMES
+from frog_terrain.substrates import SUBSTRATE_NAMES, get_substrate
 
 
 def test_tab1_parameters():
