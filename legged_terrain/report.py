@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -72,6 +73,8 @@ PLOT_FILES = (OVER_TIME_PNG, DISTRIBUTIONS_PNG, CONFUSION_PNG, GAIT_PNG)
 _DPI = 110
 _LEG_MARKERS = ('o', 's', '^', 'v', 'D', 'P', 'X', '*', 'h', '<', '>')
 _NO_GROUND_COLOUR = '0.45'
+MAX_TRACES = 150
+"""Contacts above which the IDENTIFYING traces are not drawn (they would hide the points)."""
 
 
 # --------------------------------------------------------------------------- data
@@ -544,6 +547,13 @@ def _colours(grounds: Sequence[str]) -> dict[str, Any]:
     return colours
 
 
+def _colour_map(data: ReportData) -> dict[str, Any]:
+    # One colour per ground for every plot: the grounds in time order, then unused ones.
+    grounds = _ordered_grounds(data)
+    grounds += [g.label for g in data.ground_truth if g.label not in grounds]
+    return _colours(list(dict.fromkeys(grounds)))
+
+
 def _save(figure: Figure, path: Path) -> Path:
     FigureCanvasAgg(figure)
     figure.savefig(path, dpi=_DPI)
@@ -559,10 +569,22 @@ def _shade_grounds(ax: Any, data: ReportData, colours: dict[str, Any], end_s: fl
             ax.axvspan(start, stop, color=colours[segment.label], alpha=0.08, lw=0)
 
 
+def _limit_to_finals(ax: Any, values: Sequence[float]) -> None:
+    # The provisional estimates of a contact start far from its final value; keep the axis on
+    # the FINAL points (and the theoretical values) so that they stay readable.
+    v = np.array([x for x in values if math.isfinite(x)], dtype=np.float64)
+    if v.size == 0:
+        return
+    low, high = float(np.min(v)), float(np.max(v))
+    pad = 0.08 * (high - low) if high > low else max(abs(high) * 0.1, 1.0)
+    ax.set_ylim(low - pad, high + pad)
+
+
 def plot_over_time(data: ReportData, path: Path) -> Path:
     """Plot k and b of every FINAL step per leg against its touchdown time, by ground."""
-    grounds = _ordered_grounds(data)
-    colours = _colours(grounds)
+    colours = _colour_map(data)
+    shown = {s.ground for s in data.steps} | {g.label for g in data.ground_truth}
+    grounds = [g for g in _ordered_grounds(data) if g in shown]
     legs = sorted({s.leg for s in data.steps} | set(data.legs))
     markers = {leg: _LEG_MARKERS[i % len(_LEG_MARKERS)] for i, leg in enumerate(legs)}
     figure = Figure(figsize=(11, 7.5), layout='constrained')
@@ -572,10 +594,13 @@ def plot_over_time(data: ReportData, path: Path) -> Path:
     end_s = max(times) if times else 1.0
     for ax in (ax_k, ax_b):
         _shade_grounds(ax, data, colours, end_s)
-    for trace in data.traces:
-        t = [data.seconds(s) for s in trace.stamps_ns]
-        ax_k.plot(t, trace.stiffness_n_per_m, color='0.6', lw=0.7, alpha=0.6, zorder=1)
-        ax_b.plot(t, trace.damping_n_s_per_m, color='0.6', lw=0.7, alpha=0.6, zorder=1)
+    draw_traces = 0 < len(data.traces) <= MAX_TRACES
+    if draw_traces:
+        for ax, attribute in ((ax_k, 'stiffness_n_per_m'), (ax_b, 'damping_n_s_per_m')):
+            lines = [np.column_stack(([data.seconds(s) for s in trace.stamps_ns],
+                                      getattr(trace, attribute))) for trace in data.traces]
+            ax.add_collection(LineCollection(lines, colors='0.6', linewidths=0.7, alpha=0.6,
+                                             zorder=1))
     for ground in grounds:
         for leg in legs:
             chosen = [s for s in data.steps if s.ground == ground and s.leg == leg]
@@ -607,8 +632,16 @@ def plot_over_time(data: ReportData, path: Path) -> Path:
                        markeredgecolor='black', label=f'leg {leg}') for leg in legs]
     if any(math.isfinite(s.stiffness_n_per_m) for s in data.ground_truth):
         handles.append(Line2D([], [], color='black', ls='--', label='theoretical'))
-    if data.traces:
+    if draw_traces:
         handles.append(Line2D([], [], color='0.6', lw=0.7, label='during contact (IDENTIFYING)'))
+    elif data.traces:
+        handles.append(Line2D([], [], ls='', label=f'{len(data.traces)} contacts: traces '
+                              f'during contact not drawn (> {MAX_TRACES})'))
+    _limit_to_finals(ax_k, [s.stiffness_n_per_m for s in data.steps]
+                     + [g.stiffness_n_per_m for g in data.ground_truth])
+    _limit_to_finals(ax_b, [s.damping_n_s_per_m for s in data.steps]
+                     + [g.damping_n_s_per_m for g in data.ground_truth])
+    ax_k.set_xlim(-0.02 * end_s, end_s * 1.02 if end_s > 0 else 1.0)
     for ax in (ax_k, ax_b):
         ax.grid(True, alpha=0.3)
     ax_k.legend(handles=handles, loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize=8,
@@ -657,7 +690,7 @@ def plot_distributions(data: ReportData, path: Path) -> Path:
     logarithmic when the grounds' means are a decade or more apart.
     """
     grounds = [g for g in _ordered_grounds(data) if any(s.ground == g for s in data.steps)]
-    colours = _colours(_ordered_grounds(data))
+    colours = _colour_map(data)
     styles = ('-', '--', '-.', ':')
     figure = Figure(figsize=(12, 8), layout='constrained')
     axes = figure.subplots(2, 2, sharex='col')
@@ -841,8 +874,9 @@ def _contents_section(data: ReportData) -> list[str]:
     lines = ['## Bag contents', '',
              f'- bag: `{data.bag_path}` ({data.storage}), {data.message_count} messages',
              f'- legs: {", ".join(data.legs) if data.legs else "none found"}',
-             f'- time origin of the plots: t0 = {data.t0_ns / 1e9:.3f} s (message time, the '
-             'earliest header stamp of the derived topics)', '']
+             (f'- time origin of the plots: t0 = {data.t0_ns / 1e9:.3f} s (message time, the '
+              'earliest header stamp of the derived topics)' if data.end_ns else
+              '- no derived topic in the bag: only its contents are listed'), '']
     rows = [(f'`{t.name}`', f'`{t.msgtype}`', str(t.count), 'yes' if t.decoded else 'no',
              t.note) for t in sorted(data.topics, key=lambda t: t.name)]
     lines += _table(('topic', 'type', 'messages', 'read', 'note'), rows)
@@ -940,8 +974,14 @@ def _confusion_section(data: ReportData, confusion: Confusion | None,
     if not data.has_estimate_topic:
         return lines + _missing('classifier evaluation', '`/terrain/estimate`')
     if not data.has_ground_truth_topic:
-        return lines + _missing('confusion matrix', '`/ground_truth/terrain`',
-                                'The estimates cannot be compared with a true ground.')
+        lines += _missing('confusion matrix', '`/ground_truth/terrain`',
+                          'The estimates cannot be compared with a true ground; their labels:')
+        statuses = ('OK', 'UNKNOWN', 'LOW_CONFIDENCE', 'STALE')
+        labels = list(dict.fromkeys(e.label for e in data.estimates))
+        rows = [(label, str(sum(1 for e in data.estimates if e.label == label)),
+                 *(str(sum(1 for e in data.estimates if e.label == label and e.status == i))
+                   for i in range(len(statuses)))) for label in labels]
+        return lines + _table(('estimated label', 'estimates', *statuses), rows)
     if confusion is None or confusion.total == 0:
         return lines + ['_No terrain estimate is stamped while a ground truth is in force._', '']
     if plot:

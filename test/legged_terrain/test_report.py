@@ -254,7 +254,9 @@ def test_bag_without_ground_truth(tmp_path):
         assert _is_png(out / name)
     confusion = _section(text, '## Classifier: confusion matrix')
     assert 'no `/ground_truth/terrain` topic' in confusion
-    assert '| rigid |' not in confusion
+    assert '| rigid | 3 | 3 | 0 | 0 | 0 |' in confusion  # label counts only, by status
+    assert '| unknown | 1 | 0 | 1 | 0 | 0 |' in confusion
+    assert '### Counts' not in confusion and 'recall' not in confusion.lower()
     stiffness = _section(text, '### Stiffness k')
     assert '| no ground truth | 7 | 2900.0 |' in stiffness
 
