@@ -1,0 +1,310 @@
+"""FROG-I nodes over real DDS: extractor -> classifier, latched estimate, refusals, simulator."""
+
+import math
+import time
+
+from geometry_msgs.msg import WrenchStamped
+from legged_terrain_msgs.msg import StepFeatures, TerrainEstimate, TerrainGroundTruth
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from frog_terrain.errors import FrogTerrainError
+from frog_terrain.features import ExtractorConfig, StepWindowExtractor
+from frog_terrain.knn import KnnConfig, WeightedKnn
+from frog_terrain.model import save_model
+from frog_terrain.nodes.feature_extractor import FeatureExtractorNode
+from frog_terrain.nodes.frog_simulator import FrogSimulatorNode
+from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL, SubstrateClassifierNode
+from legged_terrain import qos
+from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
+
+pytestmark = pytest.mark.ros
+
+TIMEOUT_S = 15.0
+LEGS = ('rf', 'lf', 'rh', 'lh')
+JOINTS = tuple(f'{leg}_{j}' for leg in LEGS for j in ('hip', 'knee'))
+DT_NS = 2_000_000
+WINDOW_S = 0.2
+
+
+def _trace(n=400):
+    """Return hand-made samples: rf in the air for 0.3 s, touchdown at sample 200."""
+    rng = np.random.default_rng(1)
+    force = np.full((n, 4), 150.0)
+    force[50:200, 0] = 0.0
+    position = rng.normal(0.0, 0.01, (n, 8))
+    command = np.zeros((n, 8))
+    current = rng.normal(2.0, 0.2, (n, 8))
+    return force, position, command, current
+
+
+def _expected_features(params):
+    cfg = ExtractorConfig(window_s=WINDOW_S)
+    ex = StepWindowExtractor(cfg)
+    force, position, command, current = _trace()
+    out = []
+    for i in range(len(force)):
+        out += ex.add_sample(10**9 + i * DT_NS, force[i], position[i], command[i], current[i])
+    assert len(out) == 1
+    return cfg.names, out[0].values
+
+
+def _model(tmp_path, names, values):
+    """A model whose class PS2 sits on the expected features and ESBR far from them."""
+    rng = np.random.default_rng(2)
+    near = values + rng.normal(0.0, 0.01, (6, len(values))) * (np.abs(values) + 1.0)
+    far = values + 50.0 + rng.normal(0.0, 0.01, (6, len(values)))
+    model = WeightedKnn(names, np.vstack([near, far]), ['PS2'] * 6 + ['ESBR'] * 6,
+                        KnnConfig(k=3))
+    path = tmp_path / 'model.npz'
+    save_model(path, model)
+    return path
+
+
+class Harness:
+    """One executor with the nodes under test and a test node that publishes and records."""
+
+    def __init__(self, context):
+        self.context = context
+        self.executor = SingleThreadedExecutor(context=context)
+        self.node = rclpy.create_node('frog_nodes_test', context=context)
+        self.executor.add_node(self.node)
+        self.nodes = []
+        self.estimates = []
+        self.features = []
+        self.node.create_subscription(TerrainEstimate, 'terrain/estimate',
+                                      self.estimates.append, qos.LATCHED)
+        self.node.create_subscription(StepFeatures, 'step_features', self.features.append,
+                                      qos.EVENTS)
+        self.states = self.node.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+        self.commands = self.node.create_publisher(JointState, 'joint_commands', qos.SENSOR_PUB)
+        self.wrenches = {leg: self.node.create_publisher(WrenchStamped, f'{leg}/foot_wrench',
+                                                         qos.SENSOR_PUB) for leg in LEGS}
+        self.features_pub = self.node.create_publisher(StepFeatures, 'step_features',
+                                                       qos.EVENTS)
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, predicate, timeout=TIMEOUT_S):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    def wait_matched(self, publisher, count=1):
+        assert self.spin_until(lambda: publisher.get_subscription_count() >= count)
+
+    def publish_trace(self, extractor):
+        force, position, command, current = _trace()
+        for pub in [self.states, self.commands, *self.wrenches.values()]:
+            self.wait_matched(pub)
+        for i in range(len(force)):
+            stamp = 10**9 + i * DT_NS
+            self.states.publish(joint_state_msg(stamp, JOINTS, position[i], None, current[i]))
+            self.commands.publish(joint_state_msg(stamp, JOINTS, command[i]))
+            for j, leg in enumerate(LEGS):
+                self.wrenches[leg].publish(foot_wrench_msg(stamp, leg, force[i, j]))
+            # Let the extractor keep up (its subscriptions are best effort), without timing.
+            target = i + 1
+            self.spin_until(lambda t=target: extractor.extractor.last_stamp_ns is not None
+                            and extractor.extractor.last_stamp_ns >= 10**9 + (t - 1) * DT_NS,
+                            timeout=2.0)
+
+    def close(self):
+        for node in self.nodes:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.node.destroy_node()
+        self.executor.shutdown()
+
+
+@pytest.fixture()
+def harness(rclpy_context):
+    h = Harness(rclpy_context)
+    yield h
+    h.close()
+
+
+def test_extractor_and_classifier_over_dds_with_a_late_subscriber(harness, tmp_path,
+                                                                  rclpy_context):
+    names, values = _expected_features({})
+    model = _model(tmp_path, names, values)
+    extractor = harness.add(FeatureExtractorNode(
+        context=rclpy_context,
+        parameter_overrides=[Parameter('window_s', Parameter.Type.DOUBLE, WINDOW_S)]))
+    classifier = harness.add(SubstrateClassifierNode(
+        context=rclpy_context,
+        parameter_overrides=[Parameter('model_path', Parameter.Type.STRING, str(model))]))
+    # At start: 'unknown', latched.
+    assert harness.spin_until(lambda: len(harness.estimates) >= 1)
+    assert harness.estimates[0].label == 'unknown'
+    assert harness.estimates[0].status == TerrainEstimate.STATUS_UNKNOWN
+    harness.publish_trace(extractor)
+    assert harness.spin_until(lambda: len(harness.features) >= 1)
+    msg = harness.features[0]
+    assert msg.leg == 'rf' and msg.step_index == 1
+    assert list(msg.names) == list(names)
+    np.testing.assert_allclose(msg.values, values)  # same as the core on the same samples
+    assert msg.joint_sample_count == 101
+    assert harness.spin_until(lambda: any(e.label == 'PS2' for e in harness.estimates))
+    est = [e for e in harness.estimates if e.label == 'PS2'][-1]
+    assert est.status == TerrainEstimate.STATUS_OK and est.confidence == pytest.approx(1.0)
+    assert list(est.class_names) == ['ESBR', 'PS2']
+    assert est.leg == 'rf' and est.step_index == 1
+    assert math.isnan(est.stiffness_n_per_m)
+    assert len(est.model_id) == 64
+    # A late subscriber gets the latest estimate at once (latched).
+    late = []
+    harness.node.create_subscription(TerrainEstimate, 'terrain/estimate', late.append,
+                                     qos.LATCHED)
+    assert harness.spin_until(lambda: len(late) >= 1)
+    assert len(late) == 1 and late[0].label == 'PS2'
+    assert classifier.classified == 1
+
+
+def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_context):
+    names, values = _expected_features({})
+    model = _model(tmp_path, names, values)
+    classifier = harness.add(SubstrateClassifierNode(
+        context=rclpy_context,
+        parameter_overrides=[Parameter('model_path', Parameter.Type.STRING, str(model))]))
+    harness.wait_matched(harness.features_pub)
+    bad = StepFeatures()
+    bad.leg = 'rf'
+    bad.step_index = 4
+    bad.names = list(names[:-1])
+    bad.values = [float(v) for v in values[:-1]]
+    harness.features_pub.publish(bad)
+    assert harness.spin_until(lambda: classifier.drops.counts.get('feature_names_mismatch'))
+    nan = StepFeatures()
+    nan.leg = 'lf'
+    nan.step_index = 5
+    nan.names = list(names)
+    nan.values = [math.nan] + [float(v) for v in values[1:]]
+    harness.features_pub.publish(nan)
+    assert harness.spin_until(lambda: classifier.drops.counts.get('non_finite_features'))
+    assert harness.spin_until(lambda: any(e.step_index == 5 for e in harness.estimates))
+    last = harness.estimates[-1]
+    assert last.label == 'unknown' and last.status == TerrainEstimate.STATUS_UNKNOWN
+    assert last.confidence == 0.0
+    # Reordered names are classified (matched by name).
+    ok = StepFeatures()
+    ok.leg = 'rh'
+    ok.step_index = 6
+    ok.names = list(reversed(names))
+    ok.values = [float(v) for v in reversed(values)]
+    harness.features_pub.publish(ok)
+    assert harness.spin_until(lambda: any(e.step_index == 6 for e in harness.estimates))
+    assert harness.estimates[-1].label == 'PS2'
+
+
+def test_classifier_refuses_to_start_without_a_usable_model(rclpy_context, tmp_path):
+    with pytest.raises(ValueError, match='cannot start.*does not exist'):
+        SubstrateClassifierNode(context=rclpy_context, parameter_overrides=[
+            Parameter('model_path', Parameter.Type.STRING, str(tmp_path / 'none.npz'))])
+    junk = tmp_path / 'junk.npz'
+    junk.write_bytes(b'PK\x03\x04 not really')
+    with pytest.raises(FrogTerrainError, match='cannot start.*not a readable model'):
+        SubstrateClassifierNode(context=rclpy_context, parameter_overrides=[
+            Parameter('model_path', Parameter.Type.STRING, str(junk))])
+    with pytest.raises(ValueError, match='min_confidence'):
+        SubstrateClassifierNode(context=rclpy_context, parameter_overrides=[
+            Parameter('min_confidence', Parameter.Type.DOUBLE, 2.0)])
+
+
+def test_default_model_ships_and_classifier_starts_with_defaults(rclpy_context):
+    assert DEFAULT_MODEL.is_file() and DEFAULT_MODEL.stat().st_size < 1_000_000
+    node = SubstrateClassifierNode(context=rclpy_context)
+    try:
+        assert node.model.classes == ('ESBR', 'PS1', 'PS2', 'PS3', 'PS4')
+        assert len(node.model.names) == 100
+    finally:
+        node.destroy_node()
+
+
+def test_extractor_invalid_parameters(rclpy_context):
+    for name, kind, value in [('window_s', Parameter.Type.DOUBLE, -1.0),
+                              ('touchdown_source', Parameter.Type.STRING, 'vision'),
+                              ('force_threshold_v', Parameter.Type.DOUBLE, 9.0),
+                              ('legs', Parameter.Type.STRING_ARRAY, ['rf', 'rf'])]:
+        with pytest.raises(ValueError):
+            FeatureExtractorNode(context=rclpy_context,
+                                 parameter_overrides=[Parameter(name, kind, value)])
+
+
+def test_extractor_counts_missing_joints(harness, rclpy_context):
+    extractor = harness.add(FeatureExtractorNode(context=rclpy_context))
+    harness.wait_matched(harness.states)
+    harness.states.publish(joint_state_msg(10**9, JOINTS[:-1], np.zeros(7), None, np.zeros(7)))
+    assert harness.spin_until(lambda: extractor.drops.counts.get('missing_joint') == 1)
+
+
+def test_simulator_publishes_the_contract(harness, rclpy_context):
+    states, wrenches, truth = [], [], []
+    harness.node.create_subscription(JointState, 'joint_states', states.append, qos.SENSOR)
+    harness.node.create_subscription(WrenchStamped, 'lh/foot_wrench', wrenches.append,
+                                     qos.SENSOR)
+    harness.node.create_subscription(TerrainGroundTruth, 'ground_truth/terrain', truth.append,
+                                     qos.LATCHED)
+    sim = harness.add(FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('substrate', Parameter.Type.STRING, 'PS3')]))
+    assert harness.spin_until(lambda: len(states) >= 20 and len(wrenches) >= 20 and truth)
+    assert list(states[0].name) == list(JOINTS)
+    assert len(states[0].effort) == 8 and len(states[0].position) == 8
+    assert wrenches[0].header.frame_id == 'lh_foot'
+    assert truth[0].label == 'PS3' and truth[0].compliance_m_per_n == pytest.approx(3.333e-5)
+    # Same stamps on every topic of one tick; stamps step by 2 ms.
+    stamps = {s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states}
+    wstamps = {w.header.stamp.sec * 10**9 + w.header.stamp.nanosec for w in wrenches}
+    assert stamps & wstamps
+    assert all(s % DT_NS == 0 for s in stamps)
+    # Substrate changes at run time republish the ground truth; invalid names are refused.
+    result = sim.set_parameters([Parameter('substrate', Parameter.Type.STRING, 'PS1')])[0]
+    assert result.successful
+    assert harness.spin_until(lambda: truth[-1].label == 'PS1')
+    result = sim.set_parameters([Parameter('substrate', Parameter.Type.STRING, 'mud')])[0]
+    assert not result.successful and 'unknown substrate' in result.reason
+    with pytest.raises(ValueError, match='unknown substrate'):
+        FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('substrate', Parameter.Type.STRING, 'mud')])
+    with pytest.raises(ValueError):
+        FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('real_time_factor', Parameter.Type.DOUBLE, 0.0)])
+
+
+@pytest.mark.parametrize('module', ['frog_simulator', 'feature_extractor',
+                                    'substrate_classifier'])
+def test_executable_starts_with_defaults_and_exits_cleanly_on_sigint(module):
+    import os
+    import signal
+    import subprocess
+    import sys
+    code = (f'import sys; from frog_terrain.nodes.{module} import main; sys.exit(main())')
+    proc = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    lines = []
+    try:
+        end = time.monotonic() + TIMEOUT_S
+        while time.monotonic() < end:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if '[INFO]' in line:
+                break
+        assert any('[INFO]' in line for line in lines), ''.join(lines)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=TIMEOUT_S) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
