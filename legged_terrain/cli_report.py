@@ -1,8 +1,8 @@
 """``legged-terrain report OUT_BAG --out DIR``: plots and a markdown summary of a processed bag.
 
 The work is done by the pure module ``legged_terrain.report``; this front end parses the
-arguments, prints where the summary went, and turns a ``bagio.BagError`` into a message on
-stderr and exit status 1.
+arguments, prints where the summary went, and turns a ``bagio.BagError`` (or a folder that
+cannot be written) into a message on stderr and exit status 1.
 """
 
 import argparse
@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         summary = write_report(args.bag, args.out)
-    except BagError as error:
+    except (BagError, OSError) as error:
         print(f'legged-terrain report: error: {error}', file=sys.stderr)
         return 1
     print(f'report written: {summary}')

@@ -364,8 +364,13 @@ def _read_messages(reader: BagReader, wanted: dict[str, str], data: ReportData) 
     data.contacts = {leg: len(steps) for leg, steps in contact_steps.items()}
     timeline = GroundTruthTimeline(data.ground_truth)
     data.ground_truth = timeline.segments
+    seen: set[tuple[str, int, int]] = set()
     for leg, msg, stamp in finals:
         touchdown = _stamp_ns(msg.touchdown_stamp) or stamp
+        key = (leg, int(msg.step_index), touchdown)
+        if key in seen:  # the same contact recorded twice (e.g. a latched republication)
+            continue
+        seen.add(key)
         segment = timeline.at(touchdown)
         data.steps.append(StepEstimate(
             leg=leg, step_index=int(msg.step_index), touchdown_ns=touchdown,

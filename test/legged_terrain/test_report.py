@@ -281,6 +281,12 @@ def test_cli_writes_the_report(tmp_path, capsys):
     assert 'summary.md' in capsys.readouterr().out
     assert (tmp_path / 'r' / 'summary.md').is_file()
 
+    bare = next(bag.glob('*.mcap'))  # a bare storage file reads as well
+    args = parser.parse_args(['report', str(bare), '--out', str(tmp_path / 'bare')])
+    assert args.func(args) == 0
+    text = (tmp_path / 'bare' / 'summary.md').read_text(encoding='utf-8')
+    assert 'Mean recall: 70.8 %' in text
+
 
 def test_unreadable_path_exits_non_zero(tmp_path, capsys):
     parser = argparse.ArgumentParser()
