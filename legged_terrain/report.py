@@ -178,6 +178,8 @@ class ReportData:
     estimates: list[TerrainPoint] = field(default_factory=list)
     gait: list[GaitPoint] = field(default_factory=list)
     decode_errors: dict[str, int] = field(default_factory=dict)
+    estimate_repeats: int = 0
+    """terrain/estimate messages repeating an already counted (leg, step, stamp)."""
     has_ground_truth_topic: bool = False
     has_estimate_topic: bool = False
     has_gait_topic: bool = False
@@ -326,7 +328,8 @@ def _read_messages(reader: BagReader, wanted: dict[str, str], data: ReportData) 
 
     finals: list[tuple[str, Any, int]] = []
     estimates: list[tuple[int, str, int]] = []
-    traces: dict[tuple[str, int], list[tuple[int, float, float]]] = {}
+    traces: dict[tuple[str, int, int], list[tuple[int, float, float]]] = {}
+    estimate_keys: set[tuple[str, int, int]] = set()
     contact_steps: dict[str, set[int]] = {}
     stamps: list[int] = []
     for message in reader.messages(topics=list(wanted), decode=True):
@@ -342,7 +345,8 @@ def _read_messages(reader: BagReader, wanted: dict[str, str], data: ReportData) 
                 data.rejected.setdefault(leg, []).append(msg.reason or 'no reason given')
             else:
                 data.identifying_counts[leg] = data.identifying_counts.get(leg, 0) + 1
-                traces.setdefault((leg, int(msg.step_index)), []).append(
+                touchdown = _stamp_ns(msg.touchdown_stamp)
+                traces.setdefault((leg, int(msg.step_index), touchdown), []).append(
                     (stamp, float(msg.stiffness_n_per_m), float(msg.damping_n_s_per_m)))
         elif msgtype == CONTACT_TYPE:
             leg = msg.leg or leg_of_topic[message.topic]
@@ -353,6 +357,13 @@ def _read_messages(reader: BagReader, wanted: dict[str, str], data: ReportData) 
                 stamp, str(msg.label), float(msg.stiffness_n_per_m),
                 float(msg.damping_n_s_per_m)))
         elif msgtype == ESTIMATE_TYPE:
+            # One decision per classified step: a republication of the same evidence (e.g.
+            # on turning STALE) carries the same leg, step and stamp and is not counted again.
+            key = (str(msg.leg), int(msg.step_index), stamp)
+            if key in estimate_keys:
+                data.estimate_repeats += 1
+                continue
+            estimate_keys.add(key)
             estimates.append((stamp, str(msg.label) or UNKNOWN_LABEL, int(msg.status)))
         elif msgtype == GAIT_TYPE:
             data.gait.append(_gait_point(msg, stamp))
@@ -386,7 +397,7 @@ def _read_messages(reader: BagReader, wanted: dict[str, str], data: ReportData) 
     data.traces = [
         ImpedanceTrace(leg, index, tuple(p[0] for p in points), tuple(p[1] for p in points),
                        tuple(p[2] for p in points))
-        for (leg, index), points in sorted(traces.items())]
+        for (leg, index, _), points in sorted(traces.items())]
 
 
 def _gait_point(msg: Any, stamp: int) -> GaitPoint:
@@ -991,9 +1002,12 @@ def _confusion_section(data: ReportData, confusion: Confusion | None,
         return lines + ['_No terrain estimate is stamped while a ground truth is in force._', '']
     if plot:
         lines += [f'![confusion matrix]({plot})', '']
-    lines += [f"{confusion.total} estimates (every `terrain/estimate` message, 'unknown' "
-              'included) against the ground in force at their header stamps; rows: true '
-              'ground, columns: estimated label.', '']
+    lines += [f"{confusion.total} estimates (one per classified step, 'unknown' included) "
+              'against the ground in force at their header stamps; rows: true ground, '
+              'columns: estimated label.', '']
+    if data.estimate_repeats:
+        lines += [f'{data.estimate_repeats} republication(s) of an already counted estimate '
+                  '(same leg, step and stamp, e.g. on turning STALE) are not counted again.', '']
     if confusion.unlabelled:
         lines += [f'{confusion.unlabelled} estimate(s) stamped before the first ground-truth '
                   'message are left out.', '']

@@ -66,10 +66,11 @@ def _ground(types, stamp_ns, label, k, b):
         mu_static=nan)
 
 
-def _estimate(types, stamp_ns, label):
+def _estimate(types, stamp_ns, label, status=None):
     known = label != 'unknown'
+    status = (0 if known else 1) if status is None else status
     return types[MSG + 'TerrainEstimate'](
-        header=_header(types, stamp_ns), label=label, status=0 if known else 1,
+        header=_header(types, stamp_ns), label=label, status=status,
         confidence=0.8 if known else 0.0, class_names=['rigid', 'box'],
         class_scores=np.array([0.8, 0.2] if label == 'rigid' else [0.2, 0.8]),
         leg='rf', step_index=1, stiffness_n_per_m=3000.0, damping_n_s_per_m=2.0, model_id='m')
@@ -129,6 +130,9 @@ def write_bag(path, storage='mcap', ground_truth=True, derived=True, source=True
         for stamp_s, label in ESTIMATES:
             add(int(stamp_s * S) + 2 * S, 'terrain/estimate', MSG + 'TerrainEstimate',
                 _estimate(types, int(stamp_s * S), label))
+        # The estimate of 23 s republished on turning STALE (same evidence): counted once.
+        add(29 * S, 'terrain/estimate', MSG + 'TerrainEstimate',
+            _estimate(types, 23 * S, 'box', status=3))
         for stamp_s, *rest in GAIT:
             add(int(stamp_s * S) + S, '/gait/parameters', MSG + 'GaitParameters',
                 _gait(types, int(stamp_s * S), *rest))
@@ -193,6 +197,7 @@ def test_report_numbers_and_plots(tmp_path, storage):
     assert '| box | 3 | 2 | 66.7 |' in confusion
     assert 'Mean recall: 70.8 %' in confusion
     assert '1 estimate(s) stamped before the first ground-truth' in confusion
+    assert '1 republication(s) of an already counted estimate' in confusion
 
     steps = _section(text, '## Stiffness and damping per step')
     assert '| rf | 4 | 4 | 1 | 12 | 4 |' in steps  # contacts, FINAL, REJECTED, IDENTIFYING
