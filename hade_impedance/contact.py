@@ -7,7 +7,8 @@ an offset (the pre-compression by the leg's weight). The detector therefore work
 - **initialization** (Fig. 2): the first ``init_duration_s`` of data measure the initial force.
   The initial phase is given (``'contact'``: the leg rests on the ground under
   ``initial_load_n``, so ``offset = f_init - initial_load_n``; ``'swing'``: ``offset = f_init``)
-  or decided (``'auto'``: contact if ``f_init - initial_offset_n`` is above the threshold).
+  or decided (``'auto'``: contact if ``f_init - initial_offset_n`` is above the threshold,
+  else swing with ``offset = f_init``).
   A contact under way at the start is never identified: it has no touchdown.
 - **idle** (Fig. 2: reset, wait): right after a lift-off, for ``settle_s``, the spring is
   left to settle; then, as soon as the force is steady over ``steady_window_s``, the force
@@ -239,6 +240,10 @@ class ContactDetector:
             contact = False
         else:
             contact = f_init - self.offset_n > c.min_threshold_n
+            if not contact:
+                # In the air from the start: the initialization window gives the offset.
+                self.offset_n = f_init
+                self.offset_learned = True
         x = f_init - self.offset_n
         if contact:
             self.in_contact = True
@@ -378,7 +383,10 @@ class ContactDetector:
                 m2 = sum(values[half:]) / (n - half)
                 mean = sum(values) / n
                 var = sum((v - mean) ** 2 for v in values) / (n - 1)
-                tol = max(c.steady_tol_n, 3.0 * math.sqrt(var * 2.0 / half))
+                # Noise from successive differences: insensitive to a trend or a bounce.
+                noise_var = sum((b - a) ** 2 for a, b in zip(values[:-1], values[1:],
+                                                              strict=True)) / (2 * (n - 1))
+                tol = max(c.steady_tol_n, 3.0 * math.sqrt(noise_var * 2.0 / half))
                 if abs(m2 - m1) < tol:
                     self._wn = n
                     self._wmean = mean

@@ -265,6 +265,11 @@ class LegIdentifier:
                                      for a, b in zip(samples[:-1], samples[1:], strict=True))
         if len(samples) > 1:
             samples = samples[1:]
+        if not c.rereference:
+            # delta given as data: leading samples with delta <= 0 are still in the air (the
+            # force between zero and the threshold is noise there), whatever the force says.
+            first = next((i for i, s in enumerate(samples) if s[2] > 0.0), len(samples) - 1)
+            samples = samples[first:]
         self._t0 = samples[0][0]
         self._bin_end = self._t0 + self._period
         self._bin = [0, 0.0, 0.0, 0.0, 0.0]   # n, sum t, sum F, sum delta, sum delta_dot

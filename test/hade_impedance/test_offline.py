@@ -145,3 +145,38 @@ def test_main_command_line_has_identify(tmp_path, recording, capsys):
     _write_csv(path, t, f, d)
     assert main_cli.main(['identify', str(path), '--format', 'json']) == 0
     assert len(json.loads(capsys.readouterr().out)) == 3
+
+
+def _hopping_mass(k, b, fs, mass=3.0, noise=0.2, seconds=2.5, seed=0):
+    """A mass dropped from 5 cm onto a spring-damper ground every 0.8 s (physical contact)."""
+    rng = np.random.default_rng(seed)
+    h = 5e-5
+    x, v, t = 0.05, 0.0, 0.0
+    rows = []
+    for i in range(int(seconds * fs)):
+        while t < i / fs:
+            d, dd = -x, -v
+            force = max(k * d + b * dd, 0.0) if d > 0 else 0.0
+            v += h * (force / mass - 9.81)
+            x += h * v
+            t += h
+        d, dd = -x, -v
+        force = max(k * d + b * dd, 0.0) if d > 0 else 0.0
+        rows.append((i / fs, force + noise * rng.normal(), d))
+        if i and i % int(0.8 * fs) == 0:
+            x, v = 0.05, 0.0
+    return np.array(rows)
+
+
+@pytest.mark.parametrize('k,b,fs', [(3000.0, 60.0, 200.0), (10000.0, 100.0, 1000.0)])
+def test_hopping_mass_with_impacts(tmp_path, capsys, k, b, fs):
+    data = _hopping_mass(k, b, fs)
+    path = tmp_path / 'hop.csv'
+    _write_csv(path, data[:, 0], data[:, 1], data[:, 2])
+    status, out, _ = _run_cli(['identify', str(path), '--format', 'json'], capsys)
+    assert status == 0
+    finals = [r for r in json.loads(out) if r['status'] == 'final']
+    assert len(finals) >= 2
+    for r in finals:
+        assert r['stiffness'] == pytest.approx(k, rel=0.02)
+        assert r['damping'] == pytest.approx(b, rel=0.05)
