@@ -628,16 +628,14 @@ def plot_over_time(data: ReportData, path: Path) -> Path:
             ax_k.scatter(t, [s.stiffness_n_per_m for s in chosen], **style)
             ax_b.scatter(t, [s.damping_n_s_per_m for s in chosen], **style)
     for i, segment in enumerate(data.ground_truth):
-        if not math.isfinite(segment.stiffness_n_per_m):
-            continue
         start = data.seconds(segment.start_ns)
         stop = (data.seconds(data.ground_truth[i + 1].start_ns)
                 if i + 1 < len(data.ground_truth) else end_s)
-        ax_k.hlines(segment.stiffness_n_per_m, start, stop, colors=colours.get(
-            segment.label, 'black'), linestyles='--', lw=1.2, zorder=2)
-        if math.isfinite(segment.damping_n_s_per_m):
-            ax_b.hlines(segment.damping_n_s_per_m, start, stop, colors=colours.get(
-                segment.label, 'black'), linestyles='--', lw=1.2, zorder=2)
+        for ax, value in ((ax_k, segment.stiffness_n_per_m),
+                          (ax_b, segment.damping_n_s_per_m)):
+            if math.isfinite(value) and stop > start:
+                ax.hlines(value, start, stop, colors=colours.get(segment.label, 'black'),
+                          linestyles='--', lw=1.2, zorder=2)
     ax_k.set_ylabel('stiffness k (N/m)')
     ax_b.set_ylabel('damping b (N s/m)')
     ax_b.set_xlabel(f'touchdown time since the first message (s; t0 = {data.t0_ns / 1e9:.3f} s)')
@@ -646,7 +644,8 @@ def plot_over_time(data: ReportData, path: Path) -> Path:
     handles: list[Any] = [Patch(color=colours[g], label=g) for g in grounds]
     handles += [Line2D([], [], ls='', marker=markers[leg], color='white',
                        markeredgecolor='black', label=f'leg {leg}') for leg in legs]
-    if any(math.isfinite(s.stiffness_n_per_m) for s in data.ground_truth):
+    if any(math.isfinite(g.stiffness_n_per_m) or math.isfinite(g.damping_n_s_per_m)
+           for g in data.ground_truth):
         handles.append(Line2D([], [], color='black', ls='--', label='theoretical'))
     if draw_traces:
         handles.append(Line2D([], [], color='0.6', lw=0.7, label='during contact (IDENTIFYING)'))
