@@ -20,6 +20,8 @@ _SUBCOMMANDS = (
     'hade_impedance.cli',
     'frog_terrain.cli',
     'legged_terrain.cli_bag',
+    'legged_terrain.cli_process',
+    'legged_terrain.cli_report',
     'legged_terrain.cli_reproduce',
     'legged_terrain.cli_demo',
 )
