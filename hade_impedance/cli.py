@@ -33,8 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help='RLS implementation (default ud: Bierman U-D factorization)')
     p.add_argument('--resample', choices=('mean', 'decimate'), default='mean',
                    help='how the input is brought to the identification rate (default mean)')
-    p.add_argument('--threshold', type=float, default=2.0, metavar='N',
-                   help='lower bound of the touchdown force threshold, N (default 2)')
+    p.add_argument('--threshold', type=float, default=None, metavar='N',
+                   help='lower bound of the touchdown force threshold, N (default: 2 %% of '
+                        'the large forces of the file, at most 2 N)')
     p.add_argument('--debounce', type=int, default=3, metavar='SAMPLES',
                    help='samples needed to confirm touchdown or lift-off (default 3)')
     p.add_argument('--initial-phase', choices=('auto', 'contact', 'swing'), default='auto',
@@ -51,9 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_identify)
 
 
-def build_config(args: argparse.Namespace) -> IdentificationConfig:
+def build_config(args: argparse.Namespace, threshold_n: float = 2.0) -> IdentificationConfig:
     """Return the identification configuration of the parsed arguments."""
-    contact = ContactConfig(initial_phase=args.initial_phase, min_threshold_n=args.threshold,
+    threshold = args.threshold if args.threshold is not None else threshold_n
+    contact = ContactConfig(initial_phase=args.initial_phase, min_threshold_n=threshold,
                             debounce_samples=args.debounce)
     return IdentificationConfig(
         rate_hz=args.rate, forgetting_factor=args.forgetting_factor,
@@ -67,8 +69,9 @@ def run_identify(args: argparse.Namespace) -> int:
     from hade_impedance import offline
 
     try:
-        config = build_config(args)
+        build_config(args)     # invalid parameters are reported before reading the file
         data = offline.read_contact_csv(args.input)
+        config = build_config(args, offline.auto_threshold_n(data.force))
         result = offline.identify(data, config)
         text = offline.format_records(result.estimates, args.format)
     except HadeImpedanceError as error:

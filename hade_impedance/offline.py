@@ -113,6 +113,20 @@ def _read(stream: io.TextIOBase, name: str) -> ContactData:
                        skipped_rows=skipped, total_rows=total)
 
 
+def auto_threshold_n(force_n: FloatArray, ceiling_n: float = 2.0,
+                     fraction: float = 0.02) -> float:
+    """Return a touchdown-threshold floor for a recording: 2 % of its large forces, <= 2 N.
+
+    ``min(ceiling_n, fraction * percentile_99.5(|F|))`` so that a light robot (a peak of a few
+    newtons) still gets contacts detected; the learned noise threshold applies on top.
+    """
+    finite = np.abs(force_n[np.isfinite(force_n)])
+    if finite.size == 0:
+        return ceiling_n
+    level = float(np.percentile(finite, 99.5)) * fraction
+    return min(ceiling_n, level) if level > 0.0 else ceiling_n
+
+
 def identify(data: ContactData, config: IdentificationConfig, leg: str = 'leg') -> OfflineResult:
     """Run contact detection and identification over a recording."""
     ident = LegIdentifier(config, leg=leg)
@@ -147,4 +161,4 @@ def format_records(estimates: tuple[Estimate, ...] | list[Estimate], fmt: str) -
 
 
 __all__ = ['RECORD_FIELDS', 'REQUIRED_COLUMNS', 'ContactData', 'OfflineResult',
-           'format_records', 'identify', 'read_contact_csv']
+           'auto_threshold_n', 'format_records', 'identify', 'read_contact_csv']

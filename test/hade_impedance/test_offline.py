@@ -180,3 +180,15 @@ def test_hopping_mass_with_impacts(tmp_path, capsys, k, b, fs):
     for r in finals:
         assert r['stiffness'] == pytest.approx(k, rel=0.02)
         assert r['damping'] == pytest.approx(b, rel=0.05)
+
+
+def test_light_robot_gets_an_adaptive_threshold(tmp_path, capsys, recording):
+    # Peak force about 1.5 N: a fixed 2 N threshold would see no contact.
+    t, f, d, _ = recording(k=50.0, b=0.5, fs=1000.0, amplitude_m=0.03, noise_n=0.002)
+    assert offline.auto_threshold_n(f) < 0.05
+    path = tmp_path / 'light.csv'
+    _write_csv(path, t, f, d)
+    status, out, _ = _run_cli(['identify', str(path), '--format', 'json'], capsys)
+    records = json.loads(out)
+    assert status == 0 and len(records) == 3
+    assert all(r['stiffness'] == pytest.approx(50.0, rel=0.02) for r in records)
