@@ -1,9 +1,11 @@
 """Labelled per-step feature tables simulated with the FROG-I simulator (training, reproduction).
 
-Each substrate's steps come from several independent simulated robots (their own payload, centre of
-mass, FSR gains and noise), each walking a few gait cycles; every touchdown of every leg after the
-first half cycle gives one window, extracted by the same streaming ``StepWindowExtractor`` the
-feature_extractor node runs, so offline and online features are identical.
+Each substrate's steps come from many independent simulated robots (their own payload, centre of
+mass, FSR gains and noise), each walking ``cycles_per_robot`` gait cycles (default one, so that no
+two rows are the same leg of the same robot: a cross-validation fold then never holds a near twin
+of a test row); every touchdown of every leg after the first half cycle gives one window,
+extracted by the same streaming ``StepWindowExtractor`` the feature_extractor node runs, so
+offline and online features are identical.
 """
 
 from collections.abc import Callable, Mapping
@@ -40,7 +42,7 @@ class FeatureTable:
     legs: tuple[str, ...]
 
 
-def simulate_feature_table(counts: Mapping[str, int], seed: int = 0, cycles_per_robot: int = 2,
+def simulate_feature_table(counts: Mapping[str, int], seed: int = 0, cycles_per_robot: int = 1,
                            extractor: ExtractorConfig | None = None,
                            config: FrogConfig | None = None, max_batch: int = 64,
                            progress: Callable[[str], None] | None = None) -> FeatureTable:

@@ -64,7 +64,7 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
     path = Path(path)
     tmp = path.with_name(path.name + '.tmp')
     with open(tmp, 'wb') as stream:
-        np.savez(stream, header=blob, **arrays)
+        np.savez_compressed(stream, header=blob, **arrays)
     os.replace(tmp, path)
     return header['content_sha256']
 

@@ -81,16 +81,15 @@ class FrogConfig:
     tangential_stiffness_ratio: float = 0.5
     tangential_damping_n_s_per_m: float = 200.0
     stribeck_velocity_m_per_s: float = 0.01
-    stick_velocity_m_per_s: float = 1.0e-3
     # Variability (standard deviations) and sensor noise.
-    payload_std_kg: float = 1.0
-    com_offset_std_m: float = 0.01
-    ground_height_std_m: float = 0.001
-    substrate_variation: float = 0.03
-    stride_variation: float = 0.02
-    step_height_variation: float = 0.03
+    payload_std_kg: float = 0.5
+    com_offset_std_m: float = 0.003
+    ground_height_std_m: float = 0.0002
+    substrate_variation: float = 0.005
+    stride_variation: float = 0.005
+    step_height_variation: float = 0.005
     fsr_noise_v: float = 0.02
-    fsr_gain_variation: float = 0.03
+    fsr_gain_variation: float = 0.01
     encoder_counts_per_rev: int = 16384
     encoder_noise_rad: float = float(np.radians(0.05))
     current_noise_a: float = 0.15
@@ -370,28 +369,31 @@ class FrogSimulator:
         contact = pen > 0.0
         normal = np.where(contact, np.maximum(lam * pen * dpen + k * pen, 0.0), 0.0)
         # Friction, eqs. (11)-(14), at the tip (which moves horizontally with the shank end).
-        touch = contact & ~self.stuck & (normal > 0.0) & ~self._in_contact_prev
-        self.anchor = np.where(touch, xse, self.anchor)
-        self.stuck = np.where(touch, True, self.stuck)
+        # Elasto-plastic form of eq. (11): a stiff tangential "bristle" anchored where the foot
+        # landed holds it (friction = the external force f_e) while |f_e| stays under the
+        # limit; beyond it the friction is the sliding law and the anchor follows the foot.
+        # The limit is f_max = mu_s |F_N| at rest (eq. 24) and falls with the speed through the
+        # Stribeck term towards Coulomb + viscous (eqs. 12-14), so friction is continuous in
+        # the state and a tiny perturbation cannot flip a foot between sticking and slipping.
+        touch = contact & ~self._in_contact_prev
+        self.anchor = np.where(touch | ~contact, xse, self.anchor)
         kt = cfg.tangential_stiffness_ratio * k
-        f_ext = -kt * (xse - self.anchor) - cfg.tangential_damping_n_s_per_m * vxse
-        f_max = self._mu_s[:, None] * normal  # eq. (24)
-        slip_now = self.stuck & (np.abs(f_ext) > f_max)
+        bt = cfg.tangential_damping_n_s_per_m
         v = vxse
-        sgn = np.sign(v)
+        f_ext = -kt * (xse - self.anchor) - bt * v
+        f_max = self._mu_s[:, None] * normal  # eq. (24)
         coulomb = self._mu_c[:, None] * normal  # eq. (12)
         viscous = self._mu_v[:, None] * np.abs(v)  # eq. (13), delta_v = 1
         # eq. (14): the Stribeck term decays from f_max - f_c at rest as |v| grows (the printed
         # exponent's sign is taken so that it decays), delta_str = 2.
         stribeck = (f_max - coulomb) * np.exp(-(v / cfg.stribeck_velocity_m_per_s) ** 2)
-        f_slip = -sgn * (coulomb + viscous + stribeck)
-        stuck = self.stuck & ~slip_now
-        restick = (~stuck) & contact & (np.abs(v) < cfg.stick_velocity_m_per_s)
-        friction = np.where(stuck, f_ext, f_slip)
+        limit = coulomb + viscous + stribeck
+        sticking = np.abs(f_ext) <= limit
+        friction = np.where(sticking, f_ext, np.sign(f_ext) * limit)
         friction = np.where(contact, friction, 0.0)
-        self.anchor = np.where(stuck | restick, self.anchor, xse + friction / np.maximum(kt, 1.0))
-        self.anchor = np.where(restick, xse + friction / np.maximum(kt, 1.0), self.anchor)
-        self.stuck = (stuck | restick) & contact
+        self.anchor = np.where(contact & ~sticking,
+                               xse + (friction + bt * v) / np.maximum(kt, 1.0), self.anchor)
+        self.stuck = contact & sticking
         self._in_contact_prev = contact
         # Forces on the shank end (world): toe spring up, friction horizontal.
         fzw = spring
