@@ -405,8 +405,8 @@ class BagWriter:
 
     ``storage`` is 'mcap' (default) or 'sqlite3'; ``compress`` enables zstd. Topics are added
     with ``add_topic`` (type and offered QoS, stored in metadata.yaml and in the MCAP channel)
-    and written with ``write`` (CDR bytes and a timestamp in ns). ``close`` writes metadata.yaml; a bag without it is not
-    finished.
+    and written with ``write`` (CDR bytes and a timestamp in ns). ``close`` writes
+    metadata.yaml; a bag without it is not finished.
     """
 
     def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap',

@@ -49,6 +49,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 import importlib
+import queue
+import sys
 import threading
 import time
 
@@ -65,6 +67,10 @@ from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
 DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
+PREFETCH = 20_000
+SWITCH_INTERVAL_S = 0.0002
+"""Python's thread switch interval while playing in timed mode (default 5 ms): the playback
+thread must get the interpreter back within a fraction of a millisecond when a tick is due."""
 NS_PER_S = 1_000_000_000
 
 
@@ -290,6 +296,9 @@ class BagReplay(Node):
 
     def _play(self) -> None:
         self.state = 'waiting' if self.wait_for_graph else 'playing'
+        previous_switch = sys.getswitchinterval()
+        if not self.wait_for_graph:
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             if self.wait_for_graph and not self._wait_for_subscribers():
                 return
@@ -302,11 +311,13 @@ class BagReplay(Node):
                     break
                 self.loops += 1
             self.state = 'finished'
-            self.get_logger().info(f'playback finished: {self.published} messages published')
+            self.get_logger().info(f'playback finished: {self.published} messages published'
+                                   + self.timing_summary())
         except BagError as error:
             self.state = 'error'
             self.get_logger().error(f'playback stopped: {error}')
         finally:
+            sys.setswitchinterval(previous_switch)
             self.done.set()
             if self.exit_when_done and self.context.ok():
                 self.context.try_shutdown()
@@ -321,7 +332,7 @@ class BagReplay(Node):
             first_ns: int | None = None
             bag_start: int | None = None
             start_wall = 0.0
-            for message in reader.messages(topics=topics):
+            for message in self._prefetched(reader.messages(topics=topics)):
                 if self._stop.is_set():
                     return
                 if bag_start is None:
@@ -374,6 +385,52 @@ class BagReplay(Node):
             if self.wait_for_graph and tick_pubs:
                 self._finish_tick(tick_pubs, tick_ns)
 
+    def _prefetched(self, messages):
+        """Yield ``messages`` as read ahead by a reader thread.
+
+        Storage chunks are parsed in bulk; parsing them in the playback thread would delay the
+        ticks due meanwhile.
+        """
+        buffer: queue.Queue = queue.Queue(maxsize=PREFETCH)
+        end = object()
+        failure: list[BaseException] = []
+
+        def read() -> None:
+            try:
+                for message in messages:
+                    while not self._stop.is_set():
+                        try:
+                            buffer.put(message, timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
+                    if self._stop.is_set():
+                        return
+            except BaseException as error:  # noqa: BLE001 - handed to the playback thread
+                failure.append(error)
+            while not self._stop.is_set():
+                try:
+                    buffer.put(end, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+
+        reader = threading.Thread(target=read, name='bag_reader', daemon=True)
+        reader.start()
+        while True:
+            try:
+                item = buffer.get(timeout=0.1)
+            except queue.Empty:
+                if self._stop.is_set():
+                    return
+                continue
+            if item is end:
+                break
+            yield item
+        reader.join(timeout=1.0)
+        if failure:
+            raise failure[0]
+
     def _finish_tick(self, publishers: list, stamp_ns: int) -> None:
         self._await_acks(publishers)
         if self._sync_sub is not None:
@@ -394,6 +451,18 @@ class BagReplay(Node):
                 time.sleep(remaining - self.busy_wait_s)
 
     # ------------------------------------------------------------------ reporting
+
+    def timing_summary(self) -> str:
+        """Return '; schedule deviation p50 .. p99 .. max .. ms' of the timed ticks, or ''."""
+        late = sorted(abs(v) for v in self.lateness_ns[1:])
+        if not late:
+            return ''
+
+        def pick(q: float) -> float:
+            return late[min(len(late) - 1, int(q * len(late)))] / 1e6
+
+        return (f'; deviation from the recorded schedule p50 {pick(0.5):.3f} ms, '
+                f'p99 {pick(0.99):.3f} ms, max {late[-1] / 1e6:.3f} ms')
 
     def _health(self) -> dict[str, object]:
         values: dict[str, object] = {

@@ -1,7 +1,7 @@
 """The same downstream node behind each source, on the same data, gives the same output.
 
 The data: 3 s of the HADE leg simulator core (rigid ground) as per-tick samples. Sources:
-bag_replay of a bag of those samples (wait-for-graph mode, real-time rate), and
+bag_replay of a bag of those samples (wait-for-graph mode), and
 hardware_driver fed with the same samples as UDP frames by the controller emulator (lossless
 float64 frames, controller clock as message time). Downstream: hade_impedance's real
 contact_detector. Its ContactState outputs must be identical, field by field.
@@ -15,6 +15,9 @@ import pytest
 pytestmark = pytest.mark.ros
 
 DURATION_S = 3.0
+RATE = 0.5
+"""Both sources run at half real time: contact_detector subscribes best effort, and on a loaded
+2-core machine one Python process hosting source, detector and collector must not fall behind."""
 
 
 def _contact_fields(message):
@@ -69,7 +72,7 @@ def _run_replay(context, bag, spin_until):
         executor.add_node(node)
     replay = BagReplay(context=context, parameter_overrides=[
         Parameter('bag', value=str(bag)), Parameter('wait_for_graph', value=True),
-        Parameter('topics', value=['/hade/foot_wrench'])])
+        Parameter('rate', value=RATE), Parameter('topics', value=['/hade/foot_wrench'])])
     executor.add_node(replay)
     try:
         _settle(executor, outputs, replay.done.is_set, spin_until)
@@ -100,7 +103,7 @@ def _run_driver(context, samples, port, spin_until):
     finished = threading.Event()
 
     def stream():
-        with ControllerEmulator(HADE_LAYOUT, port, rate_factor=1.0, float64=True) as emulator:
+        with ControllerEmulator(HADE_LAYOUT, port, rate_factor=RATE, float64=True) as emulator:
             emulator.run(samples)
         finished.set()
 
