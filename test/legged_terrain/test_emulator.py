@@ -43,3 +43,26 @@ def test_samples_from_a_contract_bag_round_trip(tmp_path, write_contract_bag):
 def test_emulator_command_line_refuses_a_missing_bag(tmp_path, capsys):
     assert emulator.main(['--source', str(tmp_path / 'absent'), '--port', '15999']) == 1
     assert 'no such file' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('robot,ground,rate', [('hade', 'sand', 2000), ('frog', 'PS2', 500)])
+def test_samples_from_the_simulator_cores(robot, ground, rate):
+    pytest.importorskip('hade_impedance.simulator')
+    pytest.importorskip('frog_terrain.simulator')
+    from legged_terrain.telemetry import layout_for
+
+    layout = layout_for(robot)
+    samples = list(emulator.samples_from_simulator(robot, 0.1, ground, seed=2))
+    assert len(samples) == int(0.1 * rate)
+    assert samples[1].stamp_ns - samples[0].stamp_ns == round(1e9 / rate)
+    assert samples[0].stamp_ns == emulator.SIM_START_NS[robot]
+    assert samples[0].position.shape == (layout.joint_count,)
+    assert samples[0].force.shape == (layout.foot_count, 3)
+    again = list(emulator.samples_from_simulator(robot, 0.1, ground, seed=2))
+    np.testing.assert_array_equal(samples[-1].position, again[-1].position)
+
+
+def test_unknown_ground_is_a_clear_error():
+    pytest.importorskip('hade_impedance.simulator')
+    with pytest.raises(ValueError, match='ground'):
+        list(emulator.samples_from_simulator('hade', 0.01, 'lava'))

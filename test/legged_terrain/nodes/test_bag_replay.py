@@ -255,3 +255,29 @@ def test_rosbags_written_joint_state_and_wrench_replay(shared_data, replay_rig, 
     assert spin_until(executor, replay.done.is_set)
     assert spin_until(executor, lambda: len(got[topics[0]]) == 2 and len(got[topics[1]]) == 2)
     assert len(got[topics[0]][0].name) == len(got[topics[0]][0].position)
+
+
+def test_bag_being_written_and_truncated_bag_are_refused(rclpy_context, tmp_path,
+                                                        write_contract_bag):
+    from legged_terrain import bagio
+    from legged_terrain.emulator import pattern_samples
+    from legged_terrain.nodes.bag_replay import BagReplay
+    from legged_terrain.telemetry import HADE_LAYOUT
+    from rclpy.parameter import Parameter
+
+    writer = bagio.BagWriter(tmp_path / 'open')
+    writer.open()
+    bagio.add_contract_topics(writer, HADE_LAYOUT.legs)
+    try:
+        with pytest.raises(ValueError, match='still being written'):
+            BagReplay(context=rclpy_context, parameter_overrides=[
+                Parameter('bag', value=str(tmp_path / 'open'))])
+    finally:
+        writer.close()
+    bag = write_contract_bag(tmp_path / 'cut', HADE_LAYOUT,
+                             pattern_samples(HADE_LAYOUT, 0.2))
+    storage = next(bag.glob('*.mcap'))
+    storage.write_bytes(storage.read_bytes()[:5000])
+    with pytest.raises(ValueError, match='cannot read bag'):
+        BagReplay(context=rclpy_context, parameter_overrides=[
+            Parameter('bag', value=str(bag))])
