@@ -259,11 +259,12 @@ def test_rosbags_written_joint_state_and_wrench_replay(shared_data, replay_rig, 
 
 def test_bag_being_written_and_truncated_bag_are_refused(rclpy_context, tmp_path,
                                                         write_contract_bag):
+    from rclpy.parameter import Parameter
+
     from legged_terrain import bagio
     from legged_terrain.emulator import pattern_samples
     from legged_terrain.nodes.bag_replay import BagReplay
     from legged_terrain.telemetry import HADE_LAYOUT
-    from rclpy.parameter import Parameter
 
     writer = bagio.BagWriter(tmp_path / 'open')
     writer.open()
