@@ -7,7 +7,12 @@ from legged_terrain_msgs.msg import ContactState
 from rclpy.node import Node
 
 from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
-from hade_impedance.nodes._params import DropLevel, declare_contact, declare_legs
+from hade_impedance.nodes._params import (
+    DropLevel,
+    declare_contact,
+    declare_legs,
+    synchronous_shutdown_signals,
+)
 from legged_terrain import qos
 from legged_terrain.conversions.contact import contact_event_to_msg
 from legged_terrain.conversions.sensors import SampleError, wrench_normal_force
@@ -39,6 +44,7 @@ class ContactDetectorNode(Node):
         self._last_ns = {leg: -1 for leg in self.legs}
         self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
+        synchronous_shutdown_signals(self)
         self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
                       for leg in self.legs}
         self._subs = [self.create_subscription(

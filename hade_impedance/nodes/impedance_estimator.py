@@ -13,7 +13,13 @@ from hade_impedance import contact_model
 from hade_impedance.displacement import HADE_GAINS, DisplacementModel
 from hade_impedance.errors import ConfigError
 from hade_impedance.identification import IdentificationConfig, LegIdentifier
-from hade_impedance.nodes._params import DropLevel, declare, declare_contact, declare_legs
+from hade_impedance.nodes._params import (
+    DropLevel,
+    declare,
+    declare_contact,
+    declare_legs,
+    synchronous_shutdown_signals,
+)
 from legged_terrain import qos
 from legged_terrain.conversions.impedance import estimate_to_msg
 from legged_terrain.conversions.sensors import (
@@ -167,6 +173,7 @@ class ImpedanceEstimatorNode(Node):
         self.samples = {leg: 0 for leg in self.legs}
         self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
+        synchronous_shutdown_signals(self)
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
