@@ -28,7 +28,8 @@ starts idle and says so on /diagnostics.
 Parameters:
     bag (str, read-only): bag directory, or a bare .mcap/.db3 file; '' = idle.
     rate (float 0.01..100, default 1): playback speed factor (timed mode).
-    start_offset_s (float >= 0, default 0): skip this much of the bag's start, s.
+    start_offset_s (float >= 0, default 0): skip this much of the bag's start, s (the latest
+        message of each latched topic before it is still published first).
     loop (bool, default false): start again at the end (the clock jumps back).
     topics (string[], default all): topics to replay, as named in the bag.
     exclude_topics (string[], default /clock, /rosout, /parameter_events, /diagnostics).
@@ -189,6 +190,7 @@ class BagReplay(Node):
         self._sync_cond = threading.Condition()
         self._sync_sub = None
         self._verified: set[str] = set()
+        self._latched: set[str] = set()
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK)
         self.drops = DropCounter(self, health=self._health)
         self._reported_drops = 0
@@ -231,6 +233,8 @@ class BagReplay(Node):
                 self._skip(name, str(error))
                 continue
             latched = is_latched(name, topic.qos)
+            if latched:
+                self._latched.add(name)
             profile = qos.LATCHED if latched else qos.SENSOR_PUB
             target = self.remaps.get(key, name)
             self._outputs[name] = (self.create_publisher(cls, target, profile), cls)
@@ -331,6 +335,7 @@ class BagReplay(Node):
             tick_pubs: list = []
             first_ns: int | None = None
             bag_start: int | None = None
+            held: dict = {}
             start_wall = 0.0
             for message in self._prefetched(reader.messages(topics=topics)):
                 if self._stop.is_set():
@@ -338,7 +343,14 @@ class BagReplay(Node):
                 if bag_start is None:
                     bag_start = message.timestamp_ns
                 if message.timestamp_ns < bag_start + self.start_offset_ns:
+                    # Latched state from before the offset is still the state at the offset.
+                    if message.topic in self._latched:
+                        held[message.topic] = message
                     continue
+                if held:
+                    for kept in held.values():
+                        self._publish_held(kept)
+                    held.clear()
                 entry = self._outputs.get(message.topic)
                 if entry is None:
                     continue
@@ -430,6 +442,12 @@ class BagReplay(Node):
         reader.join(timeout=1.0)
         if failure:
             raise failure[0]
+
+    def _publish_held(self, message) -> None:
+        entry = self._outputs.get(message.topic)
+        if entry is not None:
+            entry[0].publish(message.data)
+            self.published += 1
 
     def _finish_tick(self, publishers: list, stamp_ns: int) -> None:
         self._await_acks(publishers)

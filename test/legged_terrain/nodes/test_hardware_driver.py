@@ -188,3 +188,23 @@ def test_frog_layout_publishes_four_feet(rig, spin_until):
     assert spin_until(executor, lambda: len(sink.wrenches) == len(samples))
     assert sink.wrenches[0].header.frame_id == 'rf_foot'
     assert list(sink.states[-1].name) == list(FROG_LAYOUT.joints)
+
+
+def test_aligned_stamps_keep_the_controller_spacing(rig, spin_until):
+    from legged_terrain.emulator import ControllerEmulator, pattern_samples
+    from legged_terrain.telemetry import HADE_LAYOUT
+
+    make, port = rig
+    executor, driver, sink = make(stamp_source='aligned')
+    driver.trigger_configure()
+    driver.trigger_activate()
+    _wait_matched(spin_until, executor, driver)
+    samples = list(pattern_samples(HADE_LAYOUT, 0.01))
+    before = driver.get_clock().now().nanoseconds
+    with ControllerEmulator(HADE_LAYOUT, port, rate_factor=0) as emulator:
+        emulator.run(samples)
+    assert spin_until(executor, lambda: len(sink.states) == len(samples))
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in sink.states]
+    offsets = {stamp - sample.stamp_ns for stamp, sample in zip(stamps, samples, strict=True)}
+    assert len(offsets) == 1
+    assert stamps[0] >= before

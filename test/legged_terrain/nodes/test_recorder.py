@@ -172,3 +172,43 @@ def test_recorder_process_closes_the_bag_on_sigint(rclpy_context, tmp_path, spin
     assert process.returncode == 0, output
     assert (bag / 'metadata.yaml').is_file(), output
     _check_bag(bag, 200)
+
+
+def test_replay_then_record_round_trip_is_lossless(rclpy_context, tmp_path, spin_until):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from legged_terrain.bagio import BagReader
+    from legged_terrain.nodes.bag_replay import BagReplay
+    from legged_terrain.nodes.recorder import Recorder
+
+    source = ROOT / 'bags' / 'frog_ps1'
+    out = tmp_path / 'again'
+    recorder = Recorder(context=rclpy_context, parameter_overrides=[
+        Parameter('output', value=str(out)), Parameter('discovery_period_s', value=0.05)])
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(recorder)
+    replay = BagReplay(context=rclpy_context, parameter_overrides=[
+        Parameter('bag', value=str(source)), Parameter('wait_for_graph', value=True),
+        Parameter('start_offset_s', value=3.5)])
+    executor.add_node(replay)
+    try:
+        assert spin_until(executor, replay.done.is_set, guard_s=20)
+        assert spin_until(executor, lambda: all(
+            recorder.counts.get(f'/{leg}/foot_wrench') == 500 for leg in ('rf', 'lf', 'rh', 'lh'))
+            and recorder.counts.get('/joint_states') == recorder.counts.get('/joint_commands')
+            == 500)
+        assert spin_until(executor, lambda: recorder.counts.get('/ground_truth/terrain') == 1)
+    finally:
+        replay.stop()
+        recorder.destroy_node()
+        replay.destroy_node()
+        executor.shutdown()
+    topics = ['/joint_states', '/joint_commands', '/rf/foot_wrench', '/lh/foot_wrench']
+    with BagReader(source) as a, BagReader(out) as b:
+        start = a.info().start_ns + 3_500_000_000
+        original = [(m.topic, m.timestamp_ns, m.data) for m in a.messages(topics=topics)
+                    if m.timestamp_ns >= start]
+        copy = [(m.topic, m.timestamp_ns, m.data) for m in b.messages(topics=topics)]
+        assert b.topics['/ground_truth/terrain'].latched
+    assert sorted(copy) == sorted(original)
