@@ -282,3 +282,35 @@ def test_bag_being_written_and_truncated_bag_are_refused(rclpy_context, tmp_path
     with pytest.raises(ValueError, match='cannot read bag'):
         BagReplay(context=rclpy_context, parameter_overrides=[
             Parameter('bag', value=str(bag))])
+
+
+def test_sync_topic_lockstep_waits_for_each_ticks_output(tmp_path, replay_rig, spin_until,
+                                                         write_contract_bag, rclpy_context):
+    from geometry_msgs.msg import WrenchStamped
+    from legged_terrain import qos
+    from legged_terrain.emulator import pattern_samples
+    from legged_terrain.telemetry import HADE_LAYOUT
+    from rclpy.node import Node
+
+    echo = Node('echo', context=rclpy_context)
+    seen = []
+    out = echo.create_publisher(WrenchStamped, 'echo', qos.SENSOR_PUB)
+
+    def relay(message):
+        seen.append(message.header.stamp.nanosec)
+        out.publish(message)
+
+    echo.create_subscription(WrenchStamped, 'hade/foot_wrench', relay, lossless())
+    samples = list(pattern_samples(HADE_LAYOUT, 0.05))
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, samples)
+    executor, replay, _ = replay_rig(bag, (), wait_for_graph=True, sync_topic='echo',
+                                     topics=['/hade/foot_wrench'])
+    executor.add_node(echo)
+    try:
+        assert spin_until(executor, replay.done.is_set)
+        assert len(seen) == len(samples)
+        assert replay.ack_timeouts == 0
+        assert replay.lateness_ns == []  # no schedule in lockstep: the graph's pace only
+    finally:
+        executor.remove_node(echo)
+        echo.destroy_node()
