@@ -28,7 +28,8 @@ displacement reference of the contact is taken where the force was still zero; t
 to the first sample of the confirming run.
 
 Contact phases (as in ContactState.msg): COLLIDING from touchdown until the force passes its
-first peak (falls ``collide_drop`` below its running maximum, or after ``colliding_max_s``);
+first peak (falls ``collide_drop`` and more than the threshold below its running maximum, or
+after ``colliding_max_s``);
 STANCE; RECOVERING when the force falls below ``recover_fraction`` of the contact's peak (back
 to STANCE above ``recover_fraction + 0.2``); SWING after lift-off.
 """
@@ -320,7 +321,8 @@ class ContactDetector:
         phase = self.phase
         new = phase
         if phase == PHASE_COLLIDING:
-            if (x < (1.0 - c.collide_drop) * self.peak_n
+            # Past the first peak: a drop that is both relative and larger than the noise.
+            if ((x < (1.0 - c.collide_drop) * self.peak_n and self.peak_n - x > self.threshold_n)
                     or t - self.touchdown_t >= c.colliding_max_s):
                 new = PHASE_STANCE
         elif phase == PHASE_STANCE:
