@@ -394,6 +394,8 @@ class BagReplay(Node):
                 self.published += 1
                 if self.wait_for_graph:
                     tick_pubs.append(publisher)
+            for kept in held.values():  # the offset lies beyond the last message
+                self._publish_held(kept)
             if self.wait_for_graph and tick_pubs:
                 self._finish_tick(tick_pubs, tick_ns)
 
