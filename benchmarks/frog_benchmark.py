@@ -1,0 +1,217 @@
+"""FROG-I benchmark: held-out accuracy by variant, and classification latency through DDS.
+
+Usage (with the environment sourced):
+
+    python benchmarks/frog_benchmark.py                  # simulate the table, then both parts
+    python benchmarks/frog_benchmark.py --features F.csv # accuracy on an existing table
+    python benchmarks/frog_benchmark.py --skip-latency   # accuracy only
+
+Targets (issue #4): whole body held out >= 97 % mean per-class accuracy, ordering force-only <
+single-leg < whole-body; a terrain estimate <= 5 ms after the sample that closes the step window
+was published (wall time, measured through DDS between processes).
+"""
+
+import argparse
+from collections import Counter
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+TARGET_ACCURACY = 0.97
+TARGET_LATENCY_S = 0.005
+
+_LISTENER = """
+import signal, sys, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from legged_terrain_msgs.msg import TerrainEstimate
+from legged_terrain import qos
+rclpy.init()
+node = rclpy.create_node('frog_latency_listener')
+rows = []
+def on_estimate(msg):
+    rows.append((time.monotonic_ns(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                 msg.label or '-', msg.status))
+node.create_subscription(TerrainEstimate, 'terrain/estimate', on_estimate, qos.LATCHED)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+for row in rows:
+    print(*row)
+sys.stdout.flush()
+"""
+
+
+def accuracy(args: argparse.Namespace) -> bool:
+    from frog_terrain.dataset import read_feature_csv
+    from frog_terrain.dataset_sim import PAPER_COUNTS, simulate_feature_table
+    from frog_terrain.evaluation import cross_validate
+    from frog_terrain.reproduce import VARIANTS, variant_columns
+
+    if args.features:
+        t = read_feature_csv(args.features)
+        names, x, y = t.names, t.features, list(t.labels)
+        print(f'table {args.features}: {len(y)} rows')
+    else:
+        counts = {k: v * 4 for k, v in PAPER_COUNTS.items()}
+        t0 = time.monotonic()
+        table = simulate_feature_table(counts, seed=args.seed)
+        names, x, y = table.names, table.features, list(table.labels)
+        print(f'simulated {len(y)} step windows {counts} in {time.monotonic() - t0:.1f} s '
+              f'(seed {args.seed})')
+    best = {}
+    print(f'held-out ({args.cv}-fold stratified CV) mean per-class accuracy, %:')
+    print('  variant       ' + ''.join(f'  k={k:<4d}' for k in range(2, 11)))
+    curves = {}
+    for variant in VARIANTS:
+        cols = variant_columns(tuple(names), variant)
+        ev = cross_validate([names[i] for i in cols], x[:, cols], y, n_folds=args.cv,
+                            seed=args.seed)
+        curves[variant] = ev.mean_recall
+        best[variant] = (ev.best_k, float(ev.mean_recall[ev.best_index]),
+                         float(ev.mean_recall[1]))
+        print(f'  {variant:12s}' + ''.join(f'  {100 * a:6.2f}' for a in ev.mean_recall))
+    for variant, (k, a, a3) in best.items():
+        print(f'  {variant:12s} best k = {k}: {100 * a:.2f} %   (k = 3: {100 * a3:.2f} %)')
+    ordering = bool(np.all((curves['force'] < curves['single_leg'])
+                           & (curves['single_leg'] < curves['whole_body'])))
+    ok = best['whole_body'][1] >= TARGET_ACCURACY
+    print(f'TARGET whole body held out >= {100 * TARGET_ACCURACY:.0f} %: '
+          f'{"PASS" if ok else "FAIL"} ({100 * best["whole_body"][1]:.2f} % at k = '
+          f'{best["whole_body"][0]}; {100 * best["whole_body"][2]:.2f} % at k = 3)')
+    print(f'TARGET ordering force < single leg < whole body at every k: '
+          f'{"PASS" if ordering else "FAIL"}')
+    return ok and ordering
+
+
+def core_cost() -> None:
+    from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
+    from frog_terrain.simulator import FrogSimulator
+    sim = FrogSimulator(['PS2'], seed=3)
+    s = sim.run(500 * 12)
+    ex = StepWindowExtractor(ExtractorConfig())
+    t0 = time.perf_counter()
+    windows = 0
+    for i in range(len(s.time_s)):
+        windows += len(ex.add_sample(int(round(s.time_s[i] * NS_PER_S)), s.force_n[i, 0],
+                                     s.position_rad[i, 0], s.command_rad[i, 0],
+                                     s.current_a[i, 0]))
+    per = (time.perf_counter() - t0) / len(s.time_s)
+    print(f'extractor core: {1e6 * per:.1f} us per 500 Hz sample ({windows} windows), '
+          f'{100 * per * 500:.1f} % of one core at 500 Hz')
+
+
+def latency(args: argparse.Namespace) -> bool:
+    from geometry_msgs.msg import WrenchStamped
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
+    from legged_terrain import qos
+    from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
+
+    env = dict(os.environ)
+    env.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 70))
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    procs = []
+    for module in ('feature_extractor', 'substrate_classifier'):
+        code = f'import sys; from frog_terrain.nodes.{module} import main; sys.exit(main())'
+        procs.append(subprocess.Popen([sys.executable, '-c', code], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    # The listener runs in its own process (no GIL shared with the publisher); both sides use
+    # CLOCK_MONOTONIC (time.monotonic_ns), which is system-wide on Linux.
+    listener = subprocess.Popen([sys.executable, '-c', _LISTENER], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    seconds = args.latency_s
+    sim = FrogSimulator(['PS2'], seed=11)
+    s = sim.run(int(seconds * 500))
+    rclpy.init()
+    node = rclpy.create_node('frog_latency_benchmark')
+    states = node.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+    commands = node.create_publisher(JointState, 'joint_commands', qos.SENSOR_PUB)
+    wrenches = [node.create_publisher(WrenchStamped, f'{leg}/foot_wrench', qos.SENSOR_PUB)
+                for leg in LEGS]
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and not (
+            states.get_subscription_count() and commands.get_subscription_count()
+            and all(w.get_subscription_count() for w in wrenches)
+            and node.count_subscribers('terrain/estimate')
+            and node.count_publishers('terrain/estimate')):
+        time.sleep(0.05)
+    time.sleep(1.0)
+    published = {}
+    start = time.perf_counter()
+    for i in range(len(s.time_s)):
+        target = start + i / 500.0
+        while time.perf_counter() < target:
+            time.sleep(0.0002)
+        stamp = 10**9 + i * 2_000_000
+        states.publish(joint_state_msg(stamp, JOINT_NAMES, s.position_rad[i, 0],
+                                       s.velocity_rad_s[i, 0], s.current_a[i, 0]))
+        commands.publish(joint_state_msg(stamp, JOINT_NAMES, s.command_rad[i, 0]))
+        for j, pub in enumerate(wrenches):
+            pub.publish(foot_wrench_msg(stamp, LEGS[j], s.force_n[i, 0, j]))
+        published[stamp] = time.monotonic_ns()
+    lag = time.perf_counter() - (start + len(s.time_s) / 500.0)
+    time.sleep(1.0)
+    for p in [*procs, listener]:
+        p.send_signal(signal.SIGINT)
+    out, _ = listener.communicate(timeout=15)
+    received = []
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4:
+            received.append((int(parts[0]), int(parts[1]), parts[2], int(parts[3])))
+    got = [r for r in received if r[1] in published]
+    lat = np.array([(t - published[stamp]) * 1e-9 for t, stamp, _, _ in got])
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    expected = 4 * int((seconds - 2.0 - 2.4) / 3.2)
+    labels = [label for _, _, label, _ in got]
+    print(f'published {len(s.time_s)} samples x 6 topics at 500 Hz in {seconds:.0f} s '
+          f'(publisher finished {1000 * lag:.1f} ms behind schedule)')
+    print(f'received {len(got)} estimates for step windows (about {expected} expected); '
+          f'labels {dict(Counter(labels))} (truth PS2)')
+    if len(lat) == 0:
+        print('TARGET latency <= 5 ms: FAIL (no estimate received)')
+        return False
+    print(f'latency from publishing the closing sample to receiving terrain/estimate: median '
+          f'{1000 * np.median(lat):.2f} ms, p95 {1000 * np.percentile(lat, 95):.2f} ms, max '
+          f'{1000 * lat.max():.2f} ms over {len(lat)} steps')
+    ok = float(np.percentile(lat, 95)) <= TARGET_LATENCY_S
+    print(f'TARGET latency <= 5 ms (p95): {"PASS" if ok else "FAIL"}')
+    return ok
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--features', help='evaluate this labelled CSV instead of simulating')
+    parser.add_argument('--cv', type=int, default=5)
+    parser.add_argument('--seed', type=int, default=7)
+    parser.add_argument('--latency-s', type=float, default=25.0,
+                        help='seconds of walking streamed for the latency test')
+    parser.add_argument('--skip-latency', action='store_true')
+    parser.add_argument('--skip-accuracy', action='store_true')
+    args = parser.parse_args()
+    ok = True
+    if not args.skip_accuracy:
+        ok &= accuracy(args)
+    core_cost()
+    if not args.skip_latency:
+        ok &= latency(args)
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
