@@ -283,13 +283,16 @@ def test_simulator_publishes_the_contract(harness, rclpy_context):
 
 @pytest.mark.parametrize('module', ['frog_simulator', 'feature_extractor',
                                     'substrate_classifier'])
-def test_executable_starts_with_defaults_and_exits_cleanly_on_sigint(module):
+def test_executable_starts_with_config_file_and_exits_cleanly_on_sigint(module):
     import os
     import signal
     import subprocess
     import sys
     code = (f'import sys; from frog_terrain.nodes.{module} import main; sys.exit(main())')
-    proc = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE,
+    from pathlib import Path
+    params = Path(__file__).resolve().parents[3] / 'config' / 'frog.yaml'
+    proc = subprocess.Popen([sys.executable, '-c', code, '--ros-args', '--params-file',
+                             str(params)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
     lines = []
     try:
