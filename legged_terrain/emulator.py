@@ -173,6 +173,10 @@ def samples_from_bag(path: str | Path, layout: RobotLayout) -> Iterator[Telemetr
 
     Joins joint_states, joint_commands and every <leg>/foot_wrench on equal header stamps
     (the contract gives every sample of one tick the same stamp); incomplete ticks are skipped.
+    A bag without joint_states or joint_commands gives zero joint values and NaN commands.
+
+    Raises:
+        ValueError: the bag cannot be read, or lacks a foot_wrench topic of the layout.
     """
     from legged_terrain.bagio import BagReader
 
@@ -181,13 +185,17 @@ def samples_from_bag(path: str | Path, layout: RobotLayout) -> Iterator[Telemetr
     pending: dict[int, dict[str, object]] = {}
     with BagReader(path) as reader:
         chosen = [t for t in reader.topics if t.lstrip('/') in wanted]
+        present = {t.lstrip('/') for t in chosen}
+        missing = [t for t in topics if t.endswith('foot_wrench') and t not in present]
+        if missing:
+            raise ValueError(f'bag {path} has no {", ".join(missing)} topic')
         for message in reader.messages(topics=chosen, decode=True):
             name = message.topic.lstrip('/')
             stamp = message.decoded.header.stamp
             stamp_ns = int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
             tick = pending.setdefault(stamp_ns, {})
             tick[name] = message.decoded
-            if len(tick) == len(topics):
+            if len(tick) == len(chosen):
                 del pending[stamp_ns]
                 yield _sample_from_tick(stamp_ns, tick, layout)
             # Ticks older than a few periods will never complete.
@@ -197,19 +205,24 @@ def samples_from_bag(path: str | Path, layout: RobotLayout) -> Iterator[Telemetr
 
 def _sample_from_tick(stamp_ns: int, tick: dict[str, object],
                       layout: RobotLayout) -> TelemetrySample:
-    states = tick['joint_states']
-    commands = tick['joint_commands']
-    order_s = {name: i for i, name in enumerate(states.name)}
-    order_c = {name: i for i, name in enumerate(commands.name)}
-    index_s = [order_s[j] for j in layout.joints]
     command = np.full(layout.joint_count, np.nan)
-    for j, name in enumerate(layout.joints):
-        if name in order_c:
-            command[j] = commands.position[order_c[name]]
-    position = np.asarray(states.position, dtype=np.float64)[index_s]
-    velocity = np.asarray(states.velocity, dtype=np.float64)[index_s]
-    effort = np.asarray(states.effort, dtype=np.float64)
-    current = effort[index_s] if effort.size else np.zeros(layout.joint_count)
+    commands = tick.get('joint_commands')
+    if commands is not None:
+        order_c = {name: i for i, name in enumerate(commands.name)}
+        for j, name in enumerate(layout.joints):
+            if name in order_c:
+                command[j] = commands.position[order_c[name]]
+    states = tick.get('joint_states')
+    zeros = np.zeros(layout.joint_count)
+    if states is None:
+        position, velocity, current = zeros, zeros.copy(), zeros.copy()
+    else:
+        order_s = {name: i for i, name in enumerate(states.name)}
+        index_s = [order_s[j] for j in layout.joints]
+        position = np.asarray(states.position, dtype=np.float64)[index_s]
+        velocity = np.asarray(states.velocity, dtype=np.float64)[index_s]
+        effort = np.asarray(states.effort, dtype=np.float64)
+        current = effort[index_s] if effort.size else zeros
     force = np.array([[w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]
                       for w in (tick[f'{leg}/foot_wrench'] for leg in layout.legs)])
     return TelemetrySample(stamp_ns, position, velocity, command, current, force)

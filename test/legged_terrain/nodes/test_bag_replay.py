@@ -287,10 +287,11 @@ def test_bag_being_written_and_truncated_bag_are_refused(rclpy_context, tmp_path
 def test_sync_topic_lockstep_waits_for_each_ticks_output(tmp_path, replay_rig, spin_until,
                                                          write_contract_bag, rclpy_context):
     from geometry_msgs.msg import WrenchStamped
+    from rclpy.node import Node
+
     from legged_terrain import qos
     from legged_terrain.emulator import pattern_samples
     from legged_terrain.telemetry import HADE_LAYOUT
-    from rclpy.node import Node
 
     echo = Node('echo', context=rclpy_context)
     seen = []

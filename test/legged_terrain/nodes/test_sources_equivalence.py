@@ -1,6 +1,10 @@
 """The same downstream node behind each source, on the same data, gives the same output.
 
-The data: 3 s of the HADE leg simulator core (rigid ground) as per-tick samples. Sources:
+Test 1: three sources. The live hade_simulator node is recorded (recorder) while
+contact_detector runs behind it; the recording then feeds bag_replay and, through the
+controller emulator, hardware_driver; contact_detector's outputs must be equal behind all three.
+
+Test 2: 3 s of the HADE leg simulator core (rigid ground) as per-tick samples. Sources:
 bag_replay of a bag of those samples (wait-for-graph mode), and
 hardware_driver fed with the same samples as UDP frames by the controller emulator (lossless
 float64 frames, controller clock as message time). Downstream: hade_impedance's real
@@ -60,7 +64,7 @@ def _settle(executor, outputs, done, spin_until):
             last, since = len(outputs), time.monotonic()
 
 
-def _run_replay(context, bag, spin_until):
+def _run_replay(context, bag, spin_until, ticks=int(DURATION_S * 2000)):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
@@ -76,7 +80,7 @@ def _run_replay(context, bag, spin_until):
     executor.add_node(replay)
     try:
         _settle(executor, outputs, replay.done.is_set, spin_until)
-        assert replay.published == int(DURATION_S * 2000)
+        assert replay.published == ticks
     finally:
         replay.stop()
         executor.shutdown()
@@ -133,3 +137,48 @@ def test_contact_detector_output_is_identical_behind_replay_and_driver(
     assert replay_drops == {} and driver_drops == {}
     assert len(replayed) >= 2, 'the data should contain contact transitions'
     assert driven == replayed
+
+
+def test_three_sources_simulator_replay_driver_give_the_same_contacts(
+        rclpy_context, tmp_path, free_udp_port, spin_until):
+    """Record the live hade_simulator (while contact_detector runs behind it), then feed the
+    recording to bag_replay and, through the emulator, to hardware_driver."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from legged_terrain.emulator import samples_from_bag
+    from legged_terrain.nodes.recorder import Recorder
+    from legged_terrain.telemetry import HADE_LAYOUT
+
+    simulator_module = pytest.importorskip('hade_impedance.nodes.hade_simulator')
+    duration_s = 2.3  # rest, lift-off, air: the detector learns its offset and threshold
+    detector, collector, outputs = _downstream(rclpy_context)
+    bag = tmp_path / 'live'
+    recorder = Recorder(context=rclpy_context, parameter_overrides=[
+        Parameter('output', value=str(bag)), Parameter('topics', value=['*/foot_wrench']),
+        Parameter('discovery_period_s', value=0.05)])
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    for node in (detector, collector, recorder):
+        executor.add_node(node)
+    simulator = simulator_module.HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('ground', value='rigid'), Parameter('seed', value=4),
+        Parameter('duration_s', value=duration_s), Parameter('real_time_factor', value=RATE),
+        Parameter('start_delay_s', value=0.5), Parameter('publish_clock', value=False)])
+    executor.add_node(simulator)
+    ticks = int(duration_s * 2000)
+    try:
+        _settle(executor, outputs,
+                lambda: recorder.counts.get('/hade/foot_wrench', 0) == ticks, spin_until)
+    finally:
+        executor.shutdown()
+        for node in (simulator, recorder, detector, collector):
+            node.destroy_node()
+    live = [_contact_fields(m) for m in outputs]
+    replayed, replay_drops = _run_replay(rclpy_context, bag, spin_until, ticks)
+    samples = list(samples_from_bag(bag, HADE_LAYOUT))
+    assert len(samples) == ticks
+    driven, driver_drops = _run_driver(rclpy_context, samples, free_udp_port(), spin_until)
+    assert replay_drops == {} and driver_drops == {}
+    assert len(live) >= 2, 'the data should contain contact transitions'
+    assert replayed == live
+    assert driven == live
