@@ -40,3 +40,32 @@ def test_bag_info_on_real_bags(shared_data, capsys, storage):
     assert main(['bag', 'info', str(shared_data / 'rosbag2-real' / storage /
                                     'wrong_rmw_test')]) == 1
     assert 'wrong_format' in capsys.readouterr().err
+
+
+@pytest.mark.ros
+def test_bag_play_front_end_plays_a_sample_bag_and_exits(tmp_path):
+    import os
+    from pathlib import Path
+    import subprocess
+    import sys
+
+    bag = Path(__file__).resolve().parents[2] / 'bags' / 'frog_esbr'
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli', 'bag', 'play', str(bag), '--rate', '20',
+         '--topics', '/joint_states'], cwd=tmp_path, env=dict(os.environ),
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'playback finished: 2250 messages published' in result.stderr + result.stdout
+
+
+@pytest.mark.ros
+def test_bag_play_front_end_refuses_an_unreadable_bag(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli', 'bag', 'play', str(tmp_path / 'absent')],
+        cwd=tmp_path, env=dict(os.environ), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert 'no such file' in result.stderr
