@@ -28,6 +28,7 @@ _LISTENER = """
 import signal, sys, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import TerrainEstimate
 from legged_terrain import qos
 rclpy.init()
@@ -37,12 +38,18 @@ def on_estimate(msg):
     rows.append((time.monotonic_ns(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
                  msg.label or '-', msg.status))
 node.create_subscription(TerrainEstimate, 'terrain/estimate', on_estimate, qos.LATCHED)
+hops = []
+def on_wrench(msg):
+    hops.append((time.monotonic_ns(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec))
+node.create_subscription(WrenchStamped, 'lh/foot_wrench', on_wrench, qos.SENSOR)
 try:
     rclpy.spin(node)
 except (KeyboardInterrupt, ExternalShutdownException):
     pass
 for row in rows:
     print(*row)
+for t, stamp in hops:
+    print('hop', t, stamp)
 sys.stdout.flush()
 """
 
@@ -164,10 +171,13 @@ def latency(args: argparse.Namespace) -> bool:
         p.send_signal(signal.SIGINT)
     out, _ = listener.communicate(timeout=15)
     received = []
+    hop = {}
     for line in out.splitlines():
         parts = line.split()
         if len(parts) == 4:
             received.append((int(parts[0]), int(parts[1]), parts[2], int(parts[3])))
+        elif len(parts) == 3 and parts[0] == 'hop':
+            hop[int(parts[2])] = int(parts[1])
     got = [r for r in received if r[1] in published]
     lat = np.array([(t - published[stamp]) * 1e-9 for t, stamp, _, _ in got])
     for p in procs:
@@ -189,6 +199,23 @@ def latency(args: argparse.Namespace) -> bool:
     print(f'latency from publishing the closing sample to receiving terrain/estimate: median '
           f'{1000 * np.median(lat):.2f} ms, p95 {1000 * np.percentile(lat, 95):.2f} ms, max '
           f'{1000 * lat.max():.2f} ms over {len(lat)} steps')
+    # One DDS hop of a sensor message (publisher -> another process), measured on the last
+    # message of every tick (lh/foot_wrench): the extractor receives the closing sample about
+    # this late, so "end to end minus the closing sample's hop" estimates the time from the
+    # window closing (in the extractor) to the estimate arriving.
+    hops = np.array([(hop[st] - published[st]) * 1e-9 for st in published if st in hop])
+    after_close = np.array([(t - hop[stamp]) * 1e-9 for t, stamp, _, _ in got if stamp in hop])
+    if len(hops):
+        print(f'one sensor hop (source -> listener process): median '
+              f'{1000 * np.median(hops):.2f} ms, p95 {1000 * np.percentile(hops, 95):.2f} ms '
+              f'over {len(hops)} samples')
+    if len(after_close):
+        print(f'from the closing sample reaching another process to the estimate: median '
+              f'{1000 * np.median(after_close):.2f} ms, p95 '
+              f'{1000 * np.percentile(after_close, 95):.2f} ms')
+    load = os.getloadavg()
+    print(f'machine load average (1, 5, 15 min): {load[0]:.2f}, {load[1]:.2f}, {load[2]:.2f} '
+          f'on {os.cpu_count()} cores')
     ok = float(np.percentile(lat, 95)) <= TARGET_LATENCY_S
     print(f'TARGET latency <= 5 ms (p95): {"PASS" if ok else "FAIL"}')
     return ok
