@@ -41,6 +41,15 @@ def _config(args: argparse.Namespace, k: int = 3) -> KnnConfig:
     return KnnConfig(k=k, m=args.m, group_weights=_weights(args.weight))
 
 
+def _usable(table) -> list[str]:
+    """Return the labels of a table's kept rows; raise when no row is usable."""
+    labels = list(table.labels or ())
+    if not labels:
+        raise FrogTerrainError(f'no usable row: {table.dropped} rows dropped for missing or '
+                               'non-finite features, none left')
+    return labels
+
+
 def _fit(args: argparse.Namespace) -> int:
     """Run ``classify fit``."""
     from frog_terrain.dataset import read_feature_csv
@@ -50,7 +59,7 @@ def _fit(args: argparse.Namespace) -> int:
         print(f'dropped {table.dropped} rows with missing or non-finite features (lines '
               f'{", ".join(map(str, table.dropped_lines[:10]))}'
               f'{"..." if table.dropped > 10 else ""})', file=sys.stderr)
-    counts = check_classes(table.labels or ())
+    counts = check_classes(_usable(table))
     if args.k > len(table.labels or ()):
         raise FrogTerrainError(f'--k {args.k} exceeds the {len(table.labels or ())} rows')
     model = WeightedKnn(table.names, table.features, list(table.labels or ()),
@@ -86,16 +95,20 @@ def _evaluate(args: argparse.Namespace) -> int:
     """Run ``classify evaluate``."""
     from frog_terrain.dataset import read_feature_csv
     table = read_feature_csv(args.features)
-    labels = list(table.labels or ())
+    labels = _usable(table)
     if table.dropped:
         print(f'dropped {table.dropped} rows with missing or non-finite features',
               file=sys.stderr)
     counts = check_classes(labels)
-    ks = tuple(k for k in K_RANGE)
+    # k = 2..10; a k larger than the smallest training fold cannot be evaluated: skip it.
     smallest_train = len(labels) - int(np.ceil(len(labels) / args.cv))
-    if max(ks) > smallest_train:
-        raise FrogTerrainError(f'too few rows ({len(labels)}) for k up to {max(ks)} with '
-                               f'{args.cv} folds')
+    ks = tuple(k for k in K_RANGE if k <= smallest_train)
+    skipped = [k for k in K_RANGE if k not in ks]
+    if not ks:
+        raise FrogTerrainError(f'too few rows ({len(labels)}) for k = 2 with {args.cv} folds')
+    if skipped:
+        print(f'k = {", ".join(map(str, skipped))} skipped: the training folds hold only '
+              f'{smallest_train} rows', file=sys.stderr)
     ev = cross_validate(table.names, table.features, labels, _config(args), ks, args.cv,
                         args.seed)
     best = ev.best_index
@@ -111,6 +124,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             'classes': list(ev.classes), 'class_counts': counts,
             'confusion_matrix': matrix.tolist(),
             'confusion_matrix_rows': 'true class; columns: predicted class',
+            'skipped_k': skipped,
             'folds': args.cv, 'seed': args.seed, 'n_samples': ev.n_samples,
             'n_features': len(table.names), 'dropped_rows': table.dropped,
             'm': args.m, 'group_weights': _weights(args.weight),

@@ -150,3 +150,28 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(['classify', 'fit', str(path), '--model', str(model), '--k', '0'])
     assert main(['classify', 'fit', str(path), '--model', str(model), '--weight', 'force']) == 1
+
+
+def test_cli_evaluate_small_table_skips_impossible_k_and_any_column_names(tmp_path, capsys):
+    rng = np.random.default_rng(5)
+    p = tmp_path / 'small.csv'
+    rows = ['sepal_length,petal_width,label']
+    for label, centre in (('setosa', 0.0), ('virginica', 3.0)):
+        for _ in range(4):
+            a, b = rng.normal(centre, 0.3, 2)
+            rows.append(f'{a},{b},{label}')
+    p.write_text('\n'.join(rows) + '\n')
+    assert main(['classify', 'evaluate', str(p), '--cv', '2', '--format', 'json']) == 0
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert set(result['accuracy_by_k']) == {'2', '3', '4'}
+    assert result['skipped_k'] == [5, 6, 7, 8, 9, 10]
+    assert result['best_accuracy'] == 1.0
+    assert 'skipped' in captured.err
+
+
+def test_cli_table_without_usable_rows(tmp_path, capsys):
+    p = tmp_path / 'nan.csv'
+    p.write_text('label,force_a\na,nan\nb,nan\n')
+    assert main(['classify', 'evaluate', str(p)]) == 1
+    assert 'no usable row' in capsys.readouterr().err
