@@ -171,9 +171,11 @@ def bench_replay_timing(bag: Path) -> None:
     rclpy.shutdown(context=context)
 
 
-RATE_WAIT = 0.5
-"""Wait mode rate of the determinism runs: the downstream nodes subscribe best effort (not
-waited for), and here they share one Python process with the replay and the collector."""
+RATE_WAIT = 0.25
+"""Wait mode rate of the determinism runs. contact_detector and impedance_estimator subscribe
+best effort (qos.SENSOR), which wait mode cannot wait for (no acknowledgements), and here they
+share one Python process with the replay and the collector on a shared 2-core machine: a
+sample lost in DDS would change the outputs without any drop being counted."""
 
 
 def canonical(message) -> tuple:
