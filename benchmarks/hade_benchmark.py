@@ -10,7 +10,8 @@
    forms), and the whole per-leg pipeline (contact detection, resampling, RLS) over a 2 kHz
    control-loop stream.
 4. The impedance_estimator node against the hade_simulator node at 2 kHz in real time (needs
-   the ROS environment: ``source env.sh``): samples processed, drops, CPU per sample.
+   the ROS environment: ``source env.sh``): samples processed, drops, CPU per sample, with
+   rclpy's SingleThreadedExecutor (as ``rclpy.spin``) and with its EventsExecutor.
 """
 
 import argparse
@@ -102,9 +103,44 @@ def throughput(stream) -> None:
               f'{len(ident.results)} contacts)')
 
 
-def node_benchmark(seconds: float) -> None:
+def _callback_cost(node) -> float:
+    """Return the cost of the estimator's own callbacks per joined sample, us (no DDS)."""
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from hade_impedance.identification import LegIdentifier as _Ident
+    from hade_impedance.simulator import HadeLegSimulator
+    from legged_terrain.conversions.time import ns_to_stamp
+
+    out = HadeLegSimulator('rigid').run(4000)
+    msgs = []
+    for i in range(4000):
+        stamp = ns_to_stamp(10_000_000_000 + i * 500_000)
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = ['hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle']
+        js.position = out.position[i].tolist()
+        w = WrenchStamped()
+        w.header.stamp = stamp
+        w.wrench.force.z = float(out.force[i])
+        msgs.append((js, w))
+    saved = node.identifiers['hade'], node.joins['hade'], node._last_js_ns
+    t0 = time.perf_counter()
+    for js, w in msgs:
+        node._on_joints(js)
+        node._on_wrench('hade', w)
+    dt = time.perf_counter() - t0
+    # Back to a fresh state for the real run.
+    node.identifiers['hade'] = _Ident(saved[0].config, leg='hade')
+    node.joins['hade'] = type(saved[1])(saved[1].window_ns)
+    node._last_js_ns = -1
+    node.samples['hade'] = 0
+    return 1e6 * dt / len(msgs)
+
+
+def node_benchmark(seconds: float, executor_kind: str) -> None:
     print(f'== 4. impedance_estimator node vs hade_simulator node, {seconds:.0f} s of message '
-          'time at 2 kHz, real time')
+          f'time at 2 kHz, real time, {executor_kind} executor')
     try:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
@@ -120,7 +156,13 @@ def node_benchmark(seconds: float) -> None:
         cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = ImpedanceEstimatorNode()
-    executor = SingleThreadedExecutor()
+    # The node itself: its callbacks without DDS or executor.
+    per_sample = _callback_cost(node)
+    if executor_kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    else:
+        executor = SingleThreadedExecutor()
     executor.add_node(node)
     finals = []
     node.create_subscription(
@@ -141,7 +183,8 @@ def node_benchmark(seconds: float) -> None:
           f' estimator CPU {cpu:.2f} s for {seconds:.0f} s of stream = '
           f'{1e6 * cpu / max(got, 1):.1f} us per joined sample (2 messages) -> keeps up to '
           f'about {max(got, 1) / max(cpu, 1e-9):,.0f} samples/s on this machine; '
-          f'FINAL estimates: {[round(m.stiffness_n_per_m, 1) for m in finals]}')
+          f"FINAL estimates: {[round(m.stiffness_n_per_m, 1) for m in finals]}; the node's own "
+          f'callbacks cost {per_sample:.1f} us per joined sample (the rest is rclpy and DDS)')
     executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown()
@@ -152,11 +195,16 @@ def main() -> int:
     parser.add_argument('--experiments', type=int, default=10)
     parser.add_argument('--skip-node', action='store_true')
     parser.add_argument('--node-seconds', type=float, default=10.0)
+    parser.add_argument('--executor', choices=('single', 'events', 'both'), default='both',
+                        help='rclpy executor of the node benchmark: SingleThreadedExecutor '
+                             '(what rclpy.spin and run_node use) and/or EventsExecutor')
     args = parser.parse_args()
     streams = accuracy(args.experiments)
     throughput(streams[0])
     if not args.skip_node:
-        node_benchmark(args.node_seconds)
+        kinds = ('single', 'events') if args.executor == 'both' else (args.executor,)
+        for kind in kinds:
+            node_benchmark(args.node_seconds, kind)
     return 0
 
 

@@ -90,5 +90,7 @@ def main(args=None):
     return run_node(lambda: ContactDetectorNode(), args)
 
 
+__all__ = ['ContactDetectorNode', 'main']
+
 if __name__ == '__main__':
     sys.exit(main())

@@ -139,5 +139,7 @@ def main(args=None):
     return run_node(lambda: HadeSimulatorNode(), args)
 
 
+__all__ = ['HadeSimulatorNode', 'main']
+
 if __name__ == '__main__':
     sys.exit(main())

@@ -263,5 +263,7 @@ def main(args=None):
     return run_node(lambda: ImpedanceEstimatorNode(), args)
 
 
+__all__ = ['ImpedanceEstimatorNode', 'main']
+
 if __name__ == '__main__':
     sys.exit(main())
