@@ -311,3 +311,32 @@ def test_executable_starts_with_config_file_and_exits_cleanly_on_sigint(module):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harness,
+                                                                          rclpy_context):
+    from legged_terrain_msgs.msg import ContactState
+
+    from legged_terrain.conversions.time import ns_to_stamp
+    extractor = harness.add(FeatureExtractorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('window_s', Parameter.Type.DOUBLE, WINDOW_S),
+        Parameter('touchdown_source', Parameter.Type.STRING, 'contact')]))
+    contact = harness.node.create_publisher(ContactState, 'lf/contact', qos.EVENTS)
+    harness.wait_matched(contact)
+    msg = ContactState()
+    msg.leg = 'lf'
+    msg.phase = ContactState.PHASE_COLLIDING
+    msg.step_index = 42
+    msg.touchdown_stamp = ns_to_stamp(10**9 + 100 * DT_NS)
+    msg.header.stamp = msg.touchdown_stamp
+    contact.publish(msg)
+    assert harness.spin_until(lambda: len(extractor.extractor._pending) == 1)
+    harness.publish_trace(extractor)
+    assert harness.spin_until(lambda: len(harness.features) >= 1)
+    got = harness.features[0]
+    assert (got.leg, got.step_index) == ('lf', 42)
+    assert got.window_start.sec * 10**9 + got.window_start.nanosec == 10**9 + 100 * DT_NS
+    assert got.joint_sample_count == 101
+    # Force-detected touchdowns are off in this mode: rf's touchdown opened no window.
+    assert harness.spin_until(lambda: False, timeout=0.3) is False
+    assert [f.leg for f in harness.features] == ['lf']
