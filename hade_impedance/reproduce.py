@@ -271,7 +271,7 @@ def run(args: argparse.Namespace) -> int:
              / abs(1.0 / s['batch_plain'][1]) for s in steps]
     lines += ['', 'RLS stiffness at lift-off against batch least squares on the same regression '
               f'samples, over {len(steps)} contacts: max relative difference '
-              f'{_fmt(100 * max(rel_w, default=math.nan), 4)} % against the exponentially '
+              f'{100 * max(rel_w, default=math.nan):.1e} % against the exponentially '
               'weighted batch solution (the problem RLS with lambda = 0.996 solves), '
               f'{_fmt(100 * max(rel_p, default=math.nan), 3)} % against unweighted batch '
               'least squares.', '']
