@@ -12,11 +12,13 @@
 
 import argparse
 from collections import Counter
+from collections.abc import Callable
 import json
 import sys
 
 import numpy as np
 
+from frog_terrain.dataset import FeatureCsv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
 from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn
@@ -41,7 +43,7 @@ def _config(args: argparse.Namespace, k: int = 3) -> KnnConfig:
     return KnnConfig(k=k, m=args.m, group_weights=_weights(args.weight))
 
 
-def _usable(table) -> list[str]:
+def _usable(table: FeatureCsv) -> list[str]:
     """Return the labels of a table's kept rows; raise when no row is usable."""
     labels = list(table.labels or ())
     if not labels:
@@ -167,7 +169,7 @@ def _collect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _guard(func):
+def _guard(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
     """Turn FrogTerrainError/OSError into a clear message and exit status 1."""
     def run(args: argparse.Namespace) -> int:
         try:
