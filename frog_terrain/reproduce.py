@@ -203,6 +203,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _top_confusions(ev: Evaluation, n: int = 3) -> str:
+    """Return the n largest off-diagonal shares of the k = 3 confusion matrix as text."""
+    m = 100 * ev.recall_matrix(3)
+    cells = [(m[i, j], ev.classes[i], ev.classes[j]) for i in range(len(ev.classes))
+             for j in range(len(ev.classes)) if i != j and m[i, j] > 0]
+    cells.sort(reverse=True)
+    if not cells:
+        return 'none'
+    return ', '.join(f'{t} -> {p} {v:.1f} %' for v, t, p in cells[:n])
+
+
 def _report(out: Path, args: argparse.Namespace, counts: dict[str, int],
             results: dict[str, dict[str, Evaluation]], plots: list[str],
             elapsed_s: float) -> None:
@@ -278,9 +289,10 @@ def _report(out: Path, args: argparse.Namespace, counts: dict[str, int],
         "k = 2 gives 100 % by construction and small k stay near it; the paper's 93.17 % at "
         'k = 3 is such a figure. The held-out columns are the ones to trust.',
         '- **PS1 and PS2 are close** (c 2.000e-5 vs 2.174e-5 m/N, lambda 5000 vs 6000, mu within '
-        '0.02-0.05): in our simulator, too, most confusions are among PS1, PS2 and PS3, the '
-        "paper's pattern (its Tab. 3 confuses PS1/PS2 at 7.3 %).",
-        '- **ESBR and PS4 are easy** for both: they sit at the ends of Tab. 1.',
+        "0.02-0.05); the paper's Tab. 3 confuses them at 7.3 %. Our largest held-out "
+        f'confusions at k = 3: {_top_confusions(wb_cv)}.',
+        '- **PS4 is easy** for both: it sits at the end of Tab. 1 (7.5 times the compliance of '
+        'PS3).',
         '- **The absolute level** depends on how much step-to-step variability and sensor noise '
         "the simulator injects (its `FrogConfig`), which we chose, not measured; the paper's "
         'variability is unknown. The shape (force < single leg < whole body, decline with k, '
