@@ -111,6 +111,9 @@ class FeatureExtractorNode(Node):
         self.extractor = StepWindowExtractor(self.config)
         self.joiner = SampleJoiner(self.config.legs, self.config.joint_names)
         self._reported: dict[str, int] = {}
+        topics = ['joint_states', 'joint_commands']
+        topics += [f'{leg}/foot_wrench' for leg in self.config.legs]
+        self.received: dict[str, int] = dict.fromkeys(topics, 0)
         self.published = 0
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(StepFeatures, 'step_features', qos.EVENTS)
@@ -132,16 +135,19 @@ class FeatureExtractorNode(Node):
 
     def _on_state(self, msg: JointState) -> None:
         """Join a joint_states message."""
+        self.received['joint_states'] += 1
         stamp, names, position, effort = joint_state_arrays(msg)
         self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
 
     def _on_command(self, msg: JointState) -> None:
         """Join a joint_commands message."""
+        self.received['joint_commands'] += 1
         stamp, names, position, _ = joint_state_arrays(msg)
         self._feed(self.joiner.add_joint_command(stamp, names, position))
 
     def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
         """Join a foot wrench."""
+        self.received[f'{leg}/foot_wrench'] += 1
         stamp, force = foot_force(msg)
         self._feed(self.joiner.add_force(leg, stamp, force))
 
@@ -181,8 +187,12 @@ class FeatureExtractorNode(Node):
 
     def _health(self) -> dict[str, object]:
         """Return the values reported on /diagnostics."""
-        return {'published_steps': self.published,
-                'last_sample_stamp_ns': self.extractor.last_stamp_ns or 0}
+        health: dict[str, object] = {'published_steps': self.published,
+                                     'last_sample_stamp_ns': self.extractor.last_stamp_ns or 0}
+        # Messages per input topic: a leg or stream that never arrives shows as 0 here (and every
+        # sample then ends as 'incomplete_sample').
+        health.update({f'received.{topic}': n for topic, n in self.received.items()})
+        return health
 
 
 def main(args=None):

@@ -118,3 +118,13 @@ def test_simulated_table_has_the_asked_counts():
     t = simulate_feature_table({'ESBR': 5, 'PS4': 3}, seed=4, cycles_per_robot=1)
     assert t.labels == ('ESBR',) * 5 + ('PS4',) * 3
     assert t.features.shape == (8, 100) and np.isfinite(t.features).all()
+
+
+def test_joiner_missing_leg_drops_every_sample_and_counts_it():
+    j = SampleJoiner(('rf', 'lf'), ('rf_hip', 'lf_hip'), max_pending=5)
+    names = ['rf_hip', 'lf_hip']
+    for t in range(20):
+        assert j.add_joint_state(t, names, [0.0, 0.0], [0.0, 0.0]) == []
+        assert j.add_joint_command(t, names, [0.0, 0.0]) == []
+        assert j.add_force('rf', t, 1.0) == []  # lf never arrives
+    assert j.drops['incomplete_sample'] == 15  # bounded buffer: older stamps evicted, counted
