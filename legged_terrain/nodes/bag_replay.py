@@ -68,7 +68,7 @@ from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
 DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
-PREFETCH = 20_000
+PREFETCH = 2_000
 SWITCH_INTERVAL_S = 0.0002
 """Python's thread switch interval while playing in timed mode (default 5 ms): the playback
 thread must get the interpreter back within a fraction of a millisecond when a tick is due."""
