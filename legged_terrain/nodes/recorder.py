@@ -20,6 +20,7 @@ Parameters:
     output (str, read-only): bag directory to create at the first recorded topic;
         '' = legged_terrain_<date>_<time> in the working directory.
     storage ('mcap' | 'sqlite3', read-only, default 'mcap').
+    compress (bool, read-only, default false): zstd compression.
     topics (string[], read-only): fnmatch patterns of topics to record.
     all_topics (bool, read-only, default false): record every topic but /rosout and
         /parameter_events.
@@ -69,6 +70,8 @@ class Recorder(Node):
             description=f'storage plugin, one of {sorted(STORAGES)}', read_only=True))
         d('topics', DEFAULT_TOPICS, ParameterDescriptor(
             description='fnmatch patterns of the topics to record', read_only=True))
+        d('compress', False, ParameterDescriptor(
+            description='zstd compression (MCAP chunks, sqlite3 messages)', read_only=True))
         d('all_topics', False, ParameterDescriptor(
             description='record every topic (but /rosout and /parameter_events)',
             read_only=True))
@@ -92,7 +95,8 @@ class Recorder(Node):
                          for p in g('topics').value if p.strip()]
         try:
             # Opened (the directory created) at the first recorded topic.
-            self.writer = BagWriter(output, storage=storage)
+            self.writer = BagWriter(output, storage=storage,
+                                    compress=bool(g('compress').value))
         except BagError as error:
             raise ValueError(str(error)) from None
         self._closed = False

@@ -90,7 +90,9 @@ def test_recorder_in_process_records_inputs_and_latched_topics(rclpy_context, tm
     _check_bag(bag, 50)
 
 
-def test_recorder_sqlite3_storage(rclpy_context, tmp_path, spin_until):
+@pytest.mark.parametrize('storage,compress', [('sqlite3', False), ('mcap', True)])
+def test_recorder_other_storage_and_compression(rclpy_context, tmp_path, spin_until, storage,
+                                                compress):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -103,8 +105,8 @@ def test_recorder_sqlite3_storage(rclpy_context, tmp_path, spin_until):
     source = Node('source', context=rclpy_context)
     states = source.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
     recorder = Recorder(context=rclpy_context, parameter_overrides=[
-        Parameter('output', value=str(tmp_path / 'bag')), Parameter('storage', value='sqlite3'),
-        Parameter('discovery_period_s', value=0.05)])
+        Parameter('output', value=str(tmp_path / 'bag')), Parameter('storage', value=storage),
+        Parameter('compress', value=compress), Parameter('discovery_period_s', value=0.05)])
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(source)
     executor.add_node(recorder)
@@ -118,7 +120,7 @@ def test_recorder_sqlite3_storage(rclpy_context, tmp_path, spin_until):
         source.destroy_node()
         executor.shutdown()
     with BagReader(tmp_path / 'bag') as reader:
-        assert reader.storage == 'sqlite3'
+        assert reader.storage == storage
         assert len(list(reader.messages(decode=True))) == 5
 
 
