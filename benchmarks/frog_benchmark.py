@@ -29,7 +29,7 @@ import signal, sys, time
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from geometry_msgs.msg import WrenchStamped
-from legged_terrain_msgs.msg import TerrainEstimate
+from legged_terrain_msgs.msg import StepFeatures, TerrainEstimate
 from legged_terrain import qos
 rclpy.init()
 node = rclpy.create_node('frog_latency_listener')
@@ -42,6 +42,10 @@ hops = []
 def on_wrench(msg):
     hops.append((time.monotonic_ns(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec))
 node.create_subscription(WrenchStamped, 'lh/foot_wrench', on_wrench, qos.SENSOR)
+steps = []
+def on_step(msg):
+    steps.append((time.monotonic_ns(), msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec))
+node.create_subscription(StepFeatures, 'step_features', on_step, qos.EVENTS)
 try:
     rclpy.spin(node)
 except (KeyboardInterrupt, ExternalShutdownException):
@@ -50,6 +54,8 @@ for row in rows:
     print(*row)
 for t, stamp in hops:
     print('hop', t, stamp)
+for t, stamp in steps:
+    print('step', t, stamp)
 sys.stdout.flush()
 """
 
@@ -172,12 +178,15 @@ def latency(args: argparse.Namespace) -> bool:
     out, _ = listener.communicate(timeout=15)
     received = []
     hop = {}
+    step_at = {}
     for line in out.splitlines():
         parts = line.split()
         if len(parts) == 4:
             received.append((int(parts[0]), int(parts[1]), parts[2], int(parts[3])))
         elif len(parts) == 3 and parts[0] == 'hop':
             hop[int(parts[2])] = int(parts[1])
+        elif len(parts) == 3 and parts[0] == 'step':
+            step_at[int(parts[2])] = int(parts[1])
     got = [r for r in received if r[1] in published]
     lat = np.array([(t - published[stamp]) * 1e-9 for t, stamp, _, _ in got])
     for p in procs:
@@ -213,6 +222,12 @@ def latency(args: argparse.Namespace) -> bool:
         print(f'from the closing sample reaching another process to the estimate: median '
               f'{1000 * np.median(after_close):.2f} ms, p95 '
               f'{1000 * np.percentile(after_close, 95):.2f} ms')
+    to_step = np.array([(step_at[st] - published[st]) * 1e-9 for st in step_at
+                        if st in published])
+    if len(to_step):
+        print(f'closing sample published -> step_features received: median '
+              f'{1000 * np.median(to_step):.2f} ms, p95 {1000 * np.percentile(to_step, 95):.2f} '
+              'ms (feature_extractor + one hop)')
     load = os.getloadavg()
     print(f'machine load average (1, 5, 15 min): {load[0]:.2f}, {load[1]:.2f}, {load[2]:.2f} '
           f'on {os.cpu_count()} cores')

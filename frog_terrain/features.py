@@ -100,15 +100,28 @@ def step_features(force_n: FloatArray, error_deg: FloatArray, current_a: FloatAr
             f'{force_n.shape[0]}, {error_deg.shape[0]}, {current_a.shape[0]}')
     if error_deg.shape[1] != current_a.shape[1]:
         raise FrogTerrainError('error and current must have the same joints')
-    volts = config.fsr.volts(force_n)
+    nl, nj = force_n.shape[1], error_deg.shape[1]
+    # One pass over all channels (volts | error | current): mean, std, min, max per column.
+    block = np.concatenate([config.fsr.volts(force_n), error_deg, current_a], axis=1)
+    mean = block.mean(axis=0)
+    std = np.sqrt(np.maximum((block * block).mean(axis=0) - mean * mean, 0.0))
+    lo = block.min(axis=0)
+    hi = block.max(axis=0)
     thr_e = config.error_threshold_deg
-    f = np.stack([volts.mean(0), volts.std(0), volts.min(0), volts.max(0),
-                  (volts > config.force_threshold_v).sum(0)], axis=1)
-    e = np.stack([error_deg.mean(0), error_deg.std(0), error_deg.min(0), error_deg.max(0),
-                  (error_deg > thr_e).sum(0), (error_deg < -thr_e).sum(0)], axis=1)
-    c = np.stack([current_a.mean(0), current_a.std(0), current_a.min(0), current_a.max(0)],
-                 axis=1)
-    return np.concatenate([f.ravel(), e.ravel(), c.ravel()]).astype(np.float64)
+    err = block[:, nl:nl + nj]
+    out = np.empty(5 * nl + 10 * nj)
+    f = out[:5 * nl].reshape(nl, 5)
+    f[:, 0], f[:, 1], f[:, 2], f[:, 3] = mean[:nl], std[:nl], lo[:nl], hi[:nl]
+    f[:, 4] = np.count_nonzero(block[:, :nl] > config.force_threshold_v, axis=0)
+    e = out[5 * nl:5 * nl + 6 * nj].reshape(nj, 6)
+    s = slice(nl, nl + nj)
+    e[:, 0], e[:, 1], e[:, 2], e[:, 3] = mean[s], std[s], lo[s], hi[s]
+    e[:, 4] = np.count_nonzero(err > thr_e, axis=0)
+    e[:, 5] = np.count_nonzero(err < -thr_e, axis=0)
+    c = out[5 * nl + 6 * nj:].reshape(nj, 4)
+    s = slice(nl + nj, None)
+    c[:, 0], c[:, 1], c[:, 2], c[:, 3] = mean[s], std[s], lo[s], hi[s]
+    return out
 
 
 @dataclass(frozen=True)

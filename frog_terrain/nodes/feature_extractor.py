@@ -1,5 +1,7 @@
 """feature_extractor: one named feature vector per step of a moving leg (FROG-I eqs. 15-18)."""
 
+import struct
+
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ContactState, StepFeatures
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -19,7 +21,7 @@ from frog_terrain.join import SampleJoiner
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
 from legged_terrain.conversions.features import step_features_to_msg
-from legged_terrain.conversions.frog_sensors import foot_force, joint_state_arrays
+from legged_terrain.conversions.frog_sensors import foot_force_from_cdr, joint_state_from_cdr
 from legged_terrain.conversions.time import stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
@@ -117,14 +119,18 @@ class FeatureExtractorNode(Node):
         self.published = 0
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(StepFeatures, 'step_features', qos.EVENTS)
+        # The 500 Hz streams are taken raw (CDR bytes) and read with the fast CDR readers of
+        # legged_terrain.conversions.frog_sensors: building rclpy message objects would be most
+        # of this node's CPU at 3000 messages per second.
         self._subs = [
-            self.create_subscription(JointState, 'joint_states', self._on_state, qos.SENSOR),
+            self.create_subscription(JointState, 'joint_states', self._on_state, qos.SENSOR,
+                                     raw=True),
             self.create_subscription(JointState, 'joint_commands', self._on_command,
-                                     qos.SENSOR)]
+                                     qos.SENSOR, raw=True)]
         for leg in self.config.legs:
             self._subs.append(self.create_subscription(
                 WrenchStamped, f'{leg}/foot_wrench',
-                lambda msg, leg=leg: self._on_wrench(leg, msg), qos.SENSOR))
+                lambda data, leg=leg: self._on_wrench(leg, data), qos.SENSOR, raw=True))
             if self.config.touchdown_source == 'contact':
                 self._subs.append(self.create_subscription(
                     ContactState, f'{leg}/contact',
@@ -133,22 +139,34 @@ class FeatureExtractorNode(Node):
             f'extracting {len(self.config.names)} features per step over {self.config.window_s}'
             f' s windows (touchdowns from {self.config.touchdown_source})')
 
-    def _on_state(self, msg: JointState) -> None:
-        """Join a joint_states message."""
+    def _on_state(self, data: bytes) -> None:
+        """Join a joint_states message (CDR bytes)."""
         self.received['joint_states'] += 1
-        stamp, names, position, effort = joint_state_arrays(msg)
+        try:
+            stamp, names, position, effort = joint_state_from_cdr(data)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            self.drops.drop('malformed_message')
+            return
         self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
 
-    def _on_command(self, msg: JointState) -> None:
-        """Join a joint_commands message."""
+    def _on_command(self, data: bytes) -> None:
+        """Join a joint_commands message (CDR bytes)."""
         self.received['joint_commands'] += 1
-        stamp, names, position, _ = joint_state_arrays(msg)
+        try:
+            stamp, names, position, _ = joint_state_from_cdr(data)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            self.drops.drop('malformed_message')
+            return
         self._feed(self.joiner.add_joint_command(stamp, names, position))
 
-    def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
-        """Join a foot wrench."""
+    def _on_wrench(self, leg: str, data: bytes) -> None:
+        """Join a foot wrench (CDR bytes)."""
         self.received[f'{leg}/foot_wrench'] += 1
-        stamp, force = foot_force(msg)
+        try:
+            stamp, force = foot_force_from_cdr(data)
+        except (ValueError, struct.error):
+            self.drops.drop('malformed_message')
+            return
         self._feed(self.joiner.add_force(leg, stamp, force))
 
     def _on_contact(self, leg: str, msg: ContactState) -> None:

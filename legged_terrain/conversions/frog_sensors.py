@@ -5,13 +5,14 @@ currents in A, foot force.z = normal force in N).
 """
 
 from collections.abc import Sequence
+import struct
 
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import numpy.typing as npt
 from sensor_msgs.msg import JointState
 
-from legged_terrain.conversions.time import ns_to_stamp, stamp_to_ns
+from legged_terrain.conversions.time import NS_PER_S, ns_to_stamp, stamp_to_ns
 
 
 def joint_state_msg(stamp_ns: int, names: Sequence[str], position: npt.ArrayLike,
@@ -47,4 +48,87 @@ def foot_force(msg: WrenchStamped) -> tuple[int, float]:
     return stamp_to_ns(msg.header.stamp), float(msg.wrench.force.z)
 
 
-__all__ = ['foot_force', 'foot_wrench_msg', 'joint_state_arrays', 'joint_state_msg']
+
+
+# -- Fast path: the CDR bytes of a raw subscription, without building Python message objects.
+# rclpy spends most of a 500 Hz stream's CPU building message objects (take_message); the
+# feature extractor subscribes raw and reads the few fields it needs straight from the CDR
+# (XCDR1: 4-byte encapsulation header, then fields aligned to their size relative to it).
+
+
+def _align(offset: int, size: int) -> int:
+    """Return ``offset`` aligned to ``size`` relative to the CDR payload (after 4 bytes)."""
+    rel = offset - 4
+    return 4 + ((rel + size - 1) // size) * size
+
+
+def _header(data: bytes) -> tuple[str, int, int]:
+    """Return (byte order, header stamp ns, offset after the header) of CDR ``data``."""
+    if len(data) < 16 or data[0] != 0:
+        raise ValueError('not a CDR message with a header')
+    order = '<' if data[1] & 1 else '>'
+    sec, nanosec = struct.unpack_from(order + 'iI', data, 4)
+    (length,) = struct.unpack_from(order + 'I', data, 12)
+    end = 16 + length
+    if end > len(data):
+        raise ValueError('truncated CDR header')
+    return order, sec * NS_PER_S + nanosec, end
+
+
+def _doubles(data: bytes, order: str, offset: int) -> tuple[npt.NDArray[np.float64], int]:
+    """Read a float64 sequence at ``offset``; return it and the offset after it."""
+    offset = _align(offset, 4)
+    (count,) = struct.unpack_from(order + 'I', data, offset)
+    offset += 4
+    if count:
+        offset = _align(offset, 8)
+    end = offset + 8 * count
+    if end > len(data):
+        raise ValueError('truncated CDR sequence')
+    values = np.frombuffer(data, dtype=np.dtype(np.float64).newbyteorder(order), count=count,
+                           offset=offset)
+    return values.astype(np.float64), end
+
+
+def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], npt.NDArray[np.float64],
+                                                npt.NDArray[np.float64]]:
+    """Return (stamp ns, names, positions rad, efforts A) of a serialized JointState.
+
+    Raises:
+        ValueError: bytes that are not a well-formed JointState.
+    """
+    order, stamp, offset = _header(data)
+    offset = _align(offset, 4)
+    (count,) = struct.unpack_from(order + 'I', data, offset)
+    offset += 4
+    names = []
+    for _ in range(count):
+        offset = _align(offset, 4)
+        (length,) = struct.unpack_from(order + 'I', data, offset)
+        offset += 4
+        if offset + length > len(data) or length == 0:
+            raise ValueError('truncated CDR string')
+        names.append(data[offset:offset + length - 1].decode('utf-8'))
+        offset += length
+    position, offset = _doubles(data, order, offset)
+    _, offset = _doubles(data, order, offset)  # velocity
+    effort, offset = _doubles(data, order, offset)
+    return stamp, names, position, effort
+
+
+def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
+    """Return (stamp ns, force.z N) of a serialized WrenchStamped.
+
+    Raises:
+        ValueError: bytes that are not a well-formed WrenchStamped.
+    """
+    order, stamp, offset = _header(data)
+    offset = _align(offset, 8)
+    if offset + 48 > len(data):
+        raise ValueError('truncated CDR wrench')
+    (fz,) = struct.unpack_from(order + 'd', data, offset + 16)
+    return stamp, float(fz)
+
+
+__all__ = ['foot_force', 'foot_force_from_cdr', 'foot_wrench_msg', 'joint_state_arrays',
+           'joint_state_from_cdr', 'joint_state_msg']
