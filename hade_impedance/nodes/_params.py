@@ -1,7 +1,5 @@
 """Parameter declarations shared by the hade_impedance nodes (descriptors, ranges, reading)."""
 
-import signal
-import threading
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -10,8 +8,6 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
 )
 from rclpy.node import Node
-import rclpy.signals
-from rclpy.utilities import get_default_context
 
 from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import ConfigError
@@ -89,11 +85,7 @@ def declare_legs(node: Node) -> list[str]:
 
 
 class DropLevel:
-    """Give DropCounter's health an int ``_level``: WARN (1) if drops grew since last report.
-
-    (DropCounter's own default level is a bytes constant that it cannot convert; passing the
-    level as an int from the health callback avoids that path.)
-    """
+    """Give DropCounter's health an int ``_level``: WARN (1) if drops grew since last report."""
 
     def __init__(self) -> None:
         self._last = 0
@@ -106,29 +98,5 @@ class DropLevel:
         return level
 
 
-def _raise_keyboard_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
-def synchronous_shutdown_signals(node: Node) -> None:
-    """Make SIGINT and SIGTERM raise KeyboardInterrupt in the spinning thread (standalone only).
-
-    rclpy's own handler shuts the context down from its signal thread while the executor may be
-    taking a message at 2 kHz, which sometimes ends the process with a RuntimeError from
-    ``take_message`` instead of a clean exit. A Python handler raises KeyboardInterrupt at a
-    bytecode boundary of the main thread instead, which ``run_node`` turns into a clean
-    shutdown (status 0); the diagnostics timer bounds the delay to about 1 s. Applied only for
-    a node on the default context built in the main thread (a process of its own), so tests and
-    other contexts keep rclpy's handlers.
-    """
-    if node.context is not get_default_context():
-        return
-    if threading.current_thread() is not threading.main_thread():
-        return
-    rclpy.signals.uninstall_signal_handlers()
-    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-
-
 __all__ = ['CONTACT_PARAMETERS', 'DropLevel', 'declare', 'declare_contact', 'declare_legs',
-           'descriptor', 'synchronous_shutdown_signals']
+           'descriptor']

@@ -11,7 +11,6 @@ from hade_impedance.nodes._params import (
     DropLevel,
     declare_contact,
     declare_legs,
-    synchronous_shutdown_signals,
 )
 from legged_terrain import qos
 from legged_terrain.conversions.contact import contact_event_to_msg
@@ -44,7 +43,6 @@ class ContactDetectorNode(Node):
         self._last_ns = {leg: -1 for leg in self.legs}
         self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
-        synchronous_shutdown_signals(self)
         self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
                       for leg in self.legs}
         self._subs = [self.create_subscription(

@@ -13,7 +13,6 @@ from hade_impedance.errors import ConfigError
 from hade_impedance.nodes._params import (
     DropLevel,
     declare,
-    synchronous_shutdown_signals,
 )
 from hade_impedance.simulator import GROUNDS, HadeLegSimulator, LegConfig
 from legged_terrain import qos
@@ -73,7 +72,6 @@ class HadeSimulatorNode(Node):
         self._created = time.monotonic()
         self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
-        synchronous_shutdown_signals(self)
         self._js = self.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
         self._cmd = self.create_publisher(JointState, 'joint_commands', qos.SENSOR_PUB)
         self._wrench = self.create_publisher(WrenchStamped, f'{self.leg}/foot_wrench',

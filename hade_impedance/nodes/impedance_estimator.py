@@ -18,7 +18,6 @@ from hade_impedance.nodes._params import (
     declare,
     declare_contact,
     declare_legs,
-    synchronous_shutdown_signals,
 )
 from legged_terrain import qos
 from legged_terrain.conversions.impedance import estimate_to_msg
@@ -173,7 +172,6 @@ class ImpedanceEstimatorNode(Node):
         self.samples = {leg: 0 for leg in self.legs}
         self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
-        synchronous_shutdown_signals(self)
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
