@@ -91,6 +91,20 @@ def accuracy(args: argparse.Namespace) -> bool:
         print(f'  {variant:12s}' + ''.join(f'  {100 * a:6.2f}' for a in ev.mean_recall))
     for variant, (k, a, a3) in best.items():
         print(f'  {variant:12s} best k = {k}: {100 * a:.2f} %   (k = 3: {100 * a3:.2f} %)')
+    if not args.features:
+        # The shipped model (trained on the reproduction's table, seed 1) on this table of
+        # independently simulated robots (seed 7): data it has never seen.
+        from frog_terrain.evaluation import score_predictions
+        from frog_terrain.model import align_features, load_model
+        from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL
+        model, _ = load_model(DEFAULT_MODEL)
+        pred = model.predict(align_features(model.names, names, x)).labels
+        classes = model.classes
+        ev = score_predictions(classes, y, pred, model.config.k)
+        print(f'shipped model (k = {model.config.k}) on this independent table: '
+              f'{100 * ev.mean_recall[0]:.2f} % mean per-class accuracy; per class '
+              + ', '.join(f'{c} {100 * r:.1f} %' for c, r in zip(
+                  classes, np.diag(ev.recall_matrix(model.config.k)), strict=True)))
     ordering = bool(np.all((curves['force'] < curves['single_leg'])
                            & (curves['single_leg'] < curves['whole_body'])))
     ok = best['whole_body'][1] >= TARGET_ACCURACY

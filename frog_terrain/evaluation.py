@@ -116,6 +116,16 @@ def _summary(classes: tuple[str, ...], ks: tuple[int, ...], confusion: IntArray,
     return Evaluation(classes, ks, mean_recall, accuracy, confusion, folds, n)
 
 
+def score_predictions(classes: Sequence[str], truth: Sequence[str], predicted: Sequence[str],
+                      k: int) -> Evaluation:
+    """Return the Evaluation of given predictions (one k, no folds), e.g. of a saved model."""
+    classes = tuple(classes)
+    unknown = sorted(set(truth) - set(classes))
+    if unknown:
+        raise FrogTerrainError(f'true labels {unknown} are not classes of the model {classes}')
+    return _summary(classes, (int(k),), _tally(classes, truth, predicted)[None], 0, len(truth))
+
+
 def cross_validate(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
                    config: KnnConfig | None = None, ks: Sequence[int] = K_RANGE,
                    n_folds: int = 5, seed: int = 0) -> Evaluation:
@@ -161,5 +171,5 @@ def train_equals_test(names: Sequence[str], features: npt.ArrayLike, labels: Seq
     return _summary(classes, ks, confusion, 0, len(y))
 
 
-__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'stratified_folds',
-           'train_equals_test']
+__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'score_predictions',
+           'stratified_folds', 'train_equals_test']

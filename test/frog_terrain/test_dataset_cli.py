@@ -175,3 +175,12 @@ def test_cli_table_without_usable_rows(tmp_path, capsys):
     p.write_text('label,force_a\na,nan\nb,nan\n')
     assert main(['classify', 'evaluate', str(p)]) == 1
     assert 'no usable row' in capsys.readouterr().err
+
+
+def test_score_predictions():
+    from frog_terrain.evaluation import score_predictions
+    ev = score_predictions(('a', 'b'), ['a', 'a', 'b', 'b'], ['a', 'b', 'b', 'b'], 3)
+    assert ev.mean_recall[0] == pytest.approx((0.5 + 1.0) / 2)
+    assert ev.accuracy[0] == pytest.approx(0.75)
+    with pytest.raises(FrogTerrainError):
+        score_predictions(('a',), ['c'], ['a'], 3)
