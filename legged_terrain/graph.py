@@ -91,7 +91,9 @@ def robot_graph(robot: str) -> RobotGraph:
 
 
 def node_name(robot: str, executable: str) -> str:
-    """Return the graph's name of a node: ``<robot>_<executable>``."""
+    """Return the graph's name of a node: ``<robot>_<executable>`` (simulators keep theirs)."""
+    if executable.startswith(f'{robot}_'):
+        return executable
     return f'{robot}_{executable}'
 
 

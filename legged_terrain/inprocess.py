@@ -56,13 +56,24 @@ class InProcessBus:
         self._subscriptions: dict[str, list] = defaultdict(list)
         self._queue: deque[tuple[str, object]] = deque()
         self._on_publish = on_publish
+        self._draining = False
         self.delivered = 0
         for node in nodes:
-            for subscription in node.subscriptions:
-                self._subscriptions[subscription.topic_name].append(subscription)
-            for publisher in node.publishers:
-                if publisher.topic_name not in _INFRASTRUCTURE:
-                    self._capture(node, publisher)
+            self.attach(node)
+
+    def attach(self, node: Node) -> None:
+        """Route ``node``'s subscriptions and capture its publishers from now on."""
+        for subscription in node.subscriptions:
+            self._subscriptions[subscription.topic_name].append(subscription)
+        for publisher in node.publishers:
+            if publisher.topic_name not in _INFRASTRUCTURE:
+                self._capture(node, publisher)
+
+    def detach(self, node: Node) -> None:
+        """Stop delivering to ``node`` (before destroying it); its publishers stay captured."""
+        handles = {id(subscription) for subscription in node.subscriptions}
+        for topic, subscriptions in self._subscriptions.items():
+            self._subscriptions[topic] = [s for s in subscriptions if id(s) not in handles]
 
     def _capture(self, node: Node, publisher) -> None:
         topic = publisher.topic_name
@@ -75,6 +86,7 @@ class InProcessBus:
             if self._on_publish is not None:
                 self._on_publish(Published(topic, copy, data, node_name))
             self._queue.append((topic, copy))
+            self._drain()
 
         # An instance attribute shadows Publisher.publish for this publisher only.
         publisher.publish = publish
@@ -86,11 +98,21 @@ class InProcessBus:
     def inject(self, topic: str, message: object) -> None:
         """Deliver ``message`` on ``topic`` and everything it causes, before returning."""
         self._queue.append((topic, message))
-        while self._queue:
-            current_topic, current = self._queue.popleft()
-            for subscription in self._subscriptions.get(current_topic, ()):
-                self.delivered += 1
-                subscription.callback(current)
+        self._drain()
+
+    def _drain(self) -> None:
+        """Run the subscribers of every queued message, breadth first; not re-entrant."""
+        if self._draining:
+            return  # a callback published: the running drain delivers it after the callback
+        self._draining = True
+        try:
+            while self._queue:
+                current_topic, current = self._queue.popleft()
+                for subscription in self._subscriptions.get(current_topic, ()):
+                    self.delivered += 1
+                    subscription.callback(current)
+        finally:
+            self._draining = False
 
 
 __all__ = ['InProcessBus', 'Published']

@@ -100,6 +100,19 @@ class HadeSimulatorNode(Node):
             self.drops.drop('behind_real_time', n - 400)
             self._t0_wall += (n - 400) / (self.rtf * self.leg_config.control_rate_hz)
             n = 400
+        self.publish_ticks(n)
+
+    def publish_ticks(self, n: int) -> int:
+        """Simulate and publish the next ``n`` control ticks now, whatever the wall clock.
+
+        The timer calls it to keep pace with the wall clock; ``legged-terrain demo`` calls it
+        directly to run the graph as fast as the machine allows. Honours ``duration_s``;
+        returns the number of ticks published.
+        """
+        if self.duration > 0.0:
+            n = min(n, int(self.duration * self.leg_config.control_rate_hz) - self._ticks)
+        if n <= 0:
+            return 0
         out = self.sim.run(n)
         last = None
         for i in range(n):
@@ -125,6 +138,13 @@ class HadeSimulatorNode(Node):
             last = stamp
         if self.publish_clock and last is not None:
             self._clock_pub.publish(Clock(clock=last))
+        return n
+
+    @property
+    def finished(self) -> bool:
+        """Return whether ``duration_s`` of message time has been published (never if 0)."""
+        return self.duration > 0.0 and \
+            self._ticks >= int(self.duration * self.leg_config.control_rate_hz)
 
     def _health(self) -> dict[str, object]:
         return {'_level': self._level(self.drops.counts), 'ticks': self._ticks,
