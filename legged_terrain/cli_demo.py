@@ -44,7 +44,8 @@ def _gait_text(gait: Any) -> str:
     if gait is None:
         return 'gait: none yet'
     mode = 'adapted' if gait.mode == gait.MODE_ADAPTED else 'SAFE DEFAULT'
-    legs = ', '.join(f'{leg} {k:.0f}' for leg, k in zip(gait.legs, gait.leg_stiffness_n_per_m))
+    legs = ', '.join(f'{leg} {k:.0f}' for leg, k in zip(gait.legs, gait.leg_stiffness_n_per_m,
+                                                          strict=True))
     return (f'gait ({mode}, {gait.substrate}): touchdown {_deg(gait.touchdown_angle_rad):.1f} '
             f'deg, hip {_deg(gait.hip_initial_angle_rad):.1f} deg, knee '
             f'{_deg(gait.knee_initial_angle_rad):.1f} deg, lift {gait.lift_height_m * 1000:.0f} '
@@ -56,10 +57,9 @@ def _stamp_s(stamp: Any) -> float:
 
 
 def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
+    from hade_impedance.simulator import LegConfig
     from legged_terrain import graph
     from legged_terrain.inprocess import InProcessBus
-
-    from hade_impedance.simulator import LegConfig
 
     state = {'ground': None, 'gait': None}
     duration_s = args.hade_experiments * LegConfig().protocol_duration_s
@@ -84,8 +84,10 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
             record.gait.append(message)
             state['gait'] = message
 
-    gait = graph.build_node('hade', 'gait_adapter', context=context)
-    bus = InProcessBus([gait], on_publish=on_publish)
+    bus = InProcessBus(on_publish=on_publish)
+    with bus.capturing():
+        gait = graph.build_node('hade', 'gait_adapter', context=context)
+    bus.attach(gait)
     start_s = 1.0
     for index, ground in enumerate(args.grounds):
         state['ground'] = ground
@@ -111,44 +113,76 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
 
 
 def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
-    from rclpy.parameter import Parameter
-
     from legged_terrain import graph
     from legged_terrain.inprocess import InProcessBus
 
-    state = {'substrate': None}
+    switches: list[tuple[float, str]] = []  # (message time s, substrate from then on)
+    window_s = 2.2
+
+    def truth_of(stamp_s: float) -> str | None:
+        """Return the substrate under the whole window ending at stamp_s, None if it changed."""
+        start = stamp_s - window_s
+        inside = [name for t, name in switches if start < t <= stamp_s]
+        before = [name for t, name in switches if t <= start]
+        if inside or not before:
+            return None
+        return before[-1]
 
     def on_publish(published) -> None:
         record.messages += 1
-        message = published.message
         if published.topic == '/terrain/estimate':
-            record.terrain.append((state['substrate'], message))
-            truth = state['substrate']
+            message = published.message
+            if message.status == message.STATUS_UNKNOWN and not message.class_scores:
+                return  # the classifier's initial 'unknown': no step classified yet
+            truth = truth_of(_stamp_s(message.header.stamp))
+            if truth is None:
+                print(f'  [frog] ----  step {message.step_index:>3} ({message.leg})  '
+                      f'estimate {message.label:<7} confidence {message.confidence:.2f}  '
+                      '(window spans a change of substrate: not scored)', file=out)
+                return
+            record.terrain.append((truth, message))
             mark = 'ok' if message.label == truth else f'MISSED (truth {truth})'
-            print(f'  [frog] {truth:<4} step {message.step_index:>3} ({message.leg})  '
+            print(f'  [frog] {truth:<4}  step {message.step_index:>3} ({message.leg})  '
                   f'estimate {message.label:<7} confidence {message.confidence:.2f}  {mark}',
                   file=out)
         elif published.topic == '/gait/parameters':
-            record.gait.append(message)
+            record.gait.append(published.message)
             if record.terrain:
-                print(f'         {_gait_text(message)}', file=out)
+                print(f'         {_gait_text(published.message)}', file=out)
 
-    nodes = graph.build_processing('frog', context=context)
-    simulator = graph.build_node('frog', 'frog_simulator', context=context,
-                                 overrides={'seed': args.seed, 'publish_clock': False,
-                                            'substrate': args.substrates[0]})
-    bus = InProcessBus(nodes + [simulator], on_publish=on_publish)
-    rate = simulator.sim.config.sample_rate_hz
-    ticks_per_substrate = int(round(args.frog_duration_s * rate))
-    for substrate in args.substrates:
-        state['substrate'] = substrate
-        simulator.set_parameters([Parameter('substrate', value=substrate)])
-        print(f'[frog] substrate {substrate}: {args.frog_duration_s:.0f} s of crawl gait',
-              file=out)
+    # As the paper's experiments, and the training data, each substrate is a new walk: a
+    # fresh simulated robot, contact detector and feature extractor; the classifier and the
+    # gait adapter live on across the substrates, and message time runs on.
+    bus = InProcessBus(on_publish=on_publish)
+    with bus.capturing():
+        lasting = graph.build_processing('frog', context=context,
+                                         only=('substrate_classifier', 'gait_adapter'))
+    for node in lasting:
+        bus.attach(node)
+    start_s = 0.0
+    for index, substrate in enumerate(args.substrates):
+        with bus.capturing():
+            walk = graph.build_processing('frog', context=context,
+                                          only=('contact_detector', 'feature_extractor'))
+            simulator = graph.build_node('frog', 'frog_simulator', context=context, overrides={
+                'seed': args.seed + index, 'publish_clock': False, 'substrate': substrate,
+                'start_time_s': start_s})
+        window_s = float(walk[1].get_parameter('window_s').value)
+        for node in walk + [simulator]:
+            bus.attach(node)
+        switches.append((start_s, substrate))
+        rate = simulator.sim.config.sample_rate_hz
+        ticks = int(round(args.frog_duration_s * rate))
+        print(f'[frog] substrate {substrate}: {args.frog_duration_s:.0f} s of crawl gait from '
+              f'{start_s:.1f} s', file=out)
         done = 0
-        while done < ticks_per_substrate:
-            done += simulator.publish_ticks(min(250, ticks_per_substrate - done))
-    graph.destroy(nodes + [simulator])
+        while done < ticks:
+            done += simulator.publish_ticks(min(250, ticks - done))
+        for node in walk + [simulator]:
+            bus.detach(node)
+        graph.destroy(walk + [simulator])
+        start_s += args.frog_duration_s + 1.0
+    graph.destroy(lasting)
 
 
 def _summary(args: argparse.Namespace, record: _Record, out) -> int:
@@ -200,8 +234,8 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
                   f'({100 * recall:5.1f} %)', file=out)
         finite = [r for r in recalls if math.isfinite(r)]
         if finite:
-            print(f'    mean accuracy over the substrates: {100 * sum(finite) / len(finite):.1f} %',
-                  file=out)
+            mean = 100 * sum(finite) / len(finite)
+            print(f'    mean accuracy over the substrates: {mean:.1f} %', file=out)
     if record.gait:
         last = record.gait[-1]
         print(f'  last gait parameters: {_gait_text(last)}', file=out)
@@ -254,8 +288,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--hade-experiments', type=int, default=1,
                         help='HADE experiments of Sec. 4 per ground (two contacts each; '
                              'default 1)')
-    parser.add_argument('--frog-duration-s', type=float, default=20.0,
-                        help='message time per FROG-I substrate, s (default 20)')
+    parser.add_argument('--frog-duration-s', type=float, default=12.0,
+                        help='message time per FROG-I substrate, s (default 12)')
     parser.add_argument('--seed', type=int, default=7, help='simulators seed (default 7)')
     parser.add_argument('--verbose', action='store_true', help="show the nodes' info logs")
     parser.set_defaults(func=_run)

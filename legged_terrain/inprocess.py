@@ -5,17 +5,17 @@ on the same bag. Rather than a second implementation of every node's glue, it bu
 node objects and moves messages between them through an :class:`InProcessBus`: each message is
 handed to the callbacks of the subscriptions on its topic, in order, and what a node publishes
 is captured and handed on in turn, breadth first (as a single-threaded executor would run the
-callbacks one after the other). Published messages are copied through CDR serialization, as DDS
-would copy them, so a node that reuses a message object after publishing cannot change what
-others received.
+callbacks one after the other). Published messages are serialized to CDR when published, as DDS
+does, so a node that reuses a message object after publishing cannot change what others
+received; the copy is deserialized once, on first use, and shared by its readers.
 
 Nothing is spun: timers never fire (the nodes compute on message time, so no estimate depends
 on them; their wall-time diagnostics are not needed offline).
 """
 
 from collections import defaultdict, deque
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
@@ -24,27 +24,46 @@ from rclpy.serialization import deserialize_message, serialize_message
 _INFRASTRUCTURE = frozenset({'/parameter_events', '/rosout'})
 
 
-@dataclass(frozen=True)
 class Published:
     """One message published by a node on the bus.
 
     Attributes:
         topic: fully qualified topic name, e.g. ``/hade/impedance``.
-        message: the message as subscribers received it (a deserialized copy).
         data: its CDR serialization (what a recorder would write).
-        publisher_node: fully qualified name of the node that published it.
+        message_type: the rclpy message class.
+        publisher_node: fully qualified name of the node that published it ('' when injected).
+        message: the message as subscribers receive it: a copy deserialized from ``data`` on
+            first use (shared by every reader of this publication; none of ours mutates input).
     """
 
-    topic: str
-    message: object
-    data: bytes
-    publisher_node: str
+    __slots__ = ('topic', 'data', 'message_type', 'publisher_node', '_message')
+
+    def __init__(self, topic: str, data: bytes | None, message_type: type,
+                 publisher_node: str = '', message: object | None = None) -> None:
+        self.topic = topic
+        self.data = data
+        self.message_type = message_type
+        self.publisher_node = publisher_node
+        self._message = message
+
+    @property
+    def message(self) -> object:
+        """Return the message, deserialized from ``data`` on first use."""
+        if self._message is None:
+            self._message = deserialize_message(self.data, self.message_type)
+        return self._message
+
+    def serialized(self) -> bytes:
+        """Return ``data``, serializing the message on first use when it was injected."""
+        if self.data is None:
+            self.data = serialize_message(self._message)
+        return self.data
 
 
 class InProcessBus:
     """Deliver messages between rclpy nodes synchronously and in order, without DDS."""
 
-    def __init__(self, nodes: Iterable[Node],
+    def __init__(self, nodes: Iterable[Node] = (),
                  on_publish: Callable[[Published], None] | None = None) -> None:
         """Attach to ``nodes``: route their subscriptions and capture their publishers.
 
@@ -54,9 +73,10 @@ class InProcessBus:
                 subscribers on its topic), e.g. to record it.
         """
         self._subscriptions: dict[str, list] = defaultdict(list)
-        self._queue: deque[tuple[str, object]] = deque()
+        self._queue: deque[Published] = deque()
         self._on_publish = on_publish
         self._draining = False
+        self._captured: set[int] = set()
         self.delivered = 0
         for node in nodes:
             self.attach(node)
@@ -75,17 +95,44 @@ class InProcessBus:
         for topic, subscriptions in self._subscriptions.items():
             self._subscriptions[topic] = [s for s in subscriptions if id(s) not in handles]
 
+    @contextmanager
+    def capturing(self) -> Iterator[None]:
+        """Capture the publishers of nodes constructed inside this block from their creation.
+
+        A node may publish in its constructor (a latched initial state, as the gait adapter's
+        safe default): built inside ``with bus.capturing():`` that message is captured too.
+        Attach the nodes afterwards to route their subscriptions.
+        """
+        original = Node.create_publisher
+        bus = self
+
+        def create_publisher(node, *args, **kwargs):
+            publisher = original(node, *args, **kwargs)
+            if publisher.topic_name not in _INFRASTRUCTURE:
+                bus._capture(node, publisher)
+            return publisher
+
+        Node.create_publisher = create_publisher
+        try:
+            yield
+        finally:
+            Node.create_publisher = original
+
     def _capture(self, node: Node, publisher) -> None:
+        if id(publisher) in self._captured:
+            return
+        self._captured.add(id(publisher))
         topic = publisher.topic_name
         message_type = publisher.msg_type
         node_name = node.get_fully_qualified_name()
 
         def publish(message) -> None:
-            data = serialize_message(message)
-            copy = deserialize_message(data, message_type)
+            # Serialized at once: what subscribers get cannot change if the node reuses the
+            # message object after publishing.
+            published = Published(topic, serialize_message(message), message_type, node_name)
             if self._on_publish is not None:
-                self._on_publish(Published(topic, copy, data, node_name))
-            self._queue.append((topic, copy))
+                self._on_publish(published)
+            self._queue.append(published)
             self._drain()
 
         # An instance attribute shadows Publisher.publish for this publisher only.
@@ -95,9 +142,13 @@ class InProcessBus:
         """Return the fully qualified topics some node of the bus subscribes to."""
         return set(self._subscriptions)
 
-    def inject(self, topic: str, message: object) -> None:
-        """Deliver ``message`` on ``topic`` and everything it causes, before returning."""
-        self._queue.append((topic, message))
+    def inject(self, topic: str, message: object, data: bytes | None = None) -> None:
+        """Deliver ``message`` on ``topic`` and everything it causes, before returning.
+
+        ``data``, the message's CDR bytes when known, goes to raw subscriptions (those created
+        with ``raw=True`` take serialized messages); it is serialized when needed otherwise.
+        """
+        self._queue.append(Published(topic, data, type(message), '', message))
         self._drain()
 
     def _drain(self) -> None:
@@ -107,10 +158,13 @@ class InProcessBus:
         self._draining = True
         try:
             while self._queue:
-                current_topic, current = self._queue.popleft()
-                for subscription in self._subscriptions.get(current_topic, ()):
+                published = self._queue.popleft()
+                for subscription in self._subscriptions.get(published.topic, ()):
                     self.delivered += 1
-                    subscription.callback(current)
+                    if subscription.raw:
+                        subscription.callback(published.serialized())
+                    else:
+                        subscription.callback(published.message)
         finally:
             self._draining = False
 

@@ -42,7 +42,8 @@ class FrogSimulatorNode(Node):
     time), ``seed`` (int, read-only), ``real_time_factor`` (double > 0, default 1.0: message
     time advances this many times faster than wall time), ``publish_clock`` (bool, read-only,
     default true), ``publish_period_s`` (double, read-only, wall period of the publishing timer,
-    default 0.01 s). Message time starts at 0 and is the simulation's own time.
+    default 0.01 s), ``start_time_s`` (double, read-only, message time of the first sample,
+    default 0). Message time is the simulation's own time.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -57,6 +58,9 @@ class FrogSimulatorNode(Node):
         declare(self, 'real_time_factor', 1.0, ParameterDescriptor(
             description='message time per wall time (1 = live)',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=100.0)]))
+        declare(self, 'start_time_s', 0.0, ParameterDescriptor(
+            description='message time of the first sample, s', **ro,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)]))
         declare(self, 'publish_clock', True, ParameterDescriptor(
             description='publish /clock with the simulation time', **ro))
         declare(self, 'publish_period_s', 0.01, ParameterDescriptor(
@@ -83,6 +87,7 @@ class FrogSimulatorNode(Node):
         self._truth = self.create_publisher(TerrainGroundTruth, 'ground_truth/terrain',
                                             qos.LATCHED)
         self._published = 0
+        self._start_ns = int(round(float(self.get_parameter('start_time_s').value) * NS_PER_S))
         self._wall0 = time.monotonic()
         self._sim0 = 0
         self._publish_truth(0)
@@ -116,7 +121,7 @@ class FrogSimulatorNode(Node):
 
     def _stamp_ns(self, tick: int) -> int:
         """Return the message time of a tick, ns."""
-        return int(round(tick * NS_PER_S / self._rate))
+        return self._start_ns + int(round(tick * NS_PER_S / self._rate))
 
     def _publish_truth(self, stamp_ns: int) -> None:
         """Publish the latched ground truth of the current substrate."""
@@ -144,6 +149,16 @@ class FrogSimulatorNode(Node):
             n = limit
         if n <= 0:
             return
+        self.publish_ticks(n)
+
+    def publish_ticks(self, n: int) -> int:
+        """Simulate and publish the next ``n`` samples now, whatever the wall clock.
+
+        The timer calls it to keep pace with the wall clock; ``legged-terrain demo`` calls it
+        directly to run the graph as fast as the machine allows. Returns ``n``.
+        """
+        if n <= 0:
+            return 0
         samples = self.sim.run(n)
         for i in range(n):
             stamp_ns = self._stamp_ns(self._published)
@@ -159,6 +174,12 @@ class FrogSimulatorNode(Node):
                 self._clock_pub.publish(Clock(clock=Time(sec=stamp_ns // NS_PER_S,
                                                      nanosec=stamp_ns % NS_PER_S)))
             self._published += 1
+        return n
+
+    @property
+    def published_ticks(self) -> int:
+        """Return the number of samples published so far (message time = ticks / rate)."""
+        return self._published
 
     def _health(self) -> dict[str, object]:
         """Return the values reported on /diagnostics."""

@@ -1,0 +1,196 @@
+"""``legged-terrain process BAG --out OUT_BAG``: run the graph over a recorded bag, offline.
+
+The graph's real processing nodes (``legged_terrain.graph``) are built in this process and fed
+the bag's source topics in recorded order on the in-process bus (``legged_terrain.inprocess``),
+as fast as the machine allows. Every message they publish is written to OUT_BAG (MCAP by
+default) stamped with its header stamp, with the bag's ground truth copied along, and with
+``--csv DIR`` also as one CSV file per topic. Since the nodes compute on message time, the
+output is the one the live graph gives when the same bag is replayed to it.
+"""
+
+import argparse
+import csv
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+COPIED_TOPICS = ('/ground_truth/terrain',)
+
+
+def _detect_robot(topics: set[str]) -> str:
+    """Return the robot whose source topics the bag holds, or raise ValueError."""
+    from legged_terrain import graph
+
+    found = [robot for robot, spec in graph.ROBOTS.items()
+             if all(f'/{leg}/foot_wrench' in topics for leg in spec.legs)]
+    if len(found) != 1:
+        raise ValueError('cannot tell which robot recorded the bag (found '
+                         f'{found or "no"} complete set of <leg>/foot_wrench topics); '
+                         'give --robot')
+    return found[0]
+
+
+def _msgtype(message: Any) -> str:
+    """Return the ROS type name of an rclpy message, e.g. legged_terrain_msgs/msg/ContactState."""
+    cls = type(message)
+    return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
+
+
+class _Progress:
+    """A progress bar on stderr, updated at most five times a second."""
+
+    def __init__(self, total: int, stream=sys.stderr) -> None:
+        self.total = max(total, 1)
+        self.stream = stream
+        self.last = 0.0
+        self.enabled = stream.isatty() or True
+
+    def update(self, done: int, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self.last < 0.2:
+            return
+        self.last = now
+        fraction = min(done / self.total, 1.0)
+        bar = '#' * int(fraction * 30)
+        self.stream.write(f'\r[{bar:<30}] {100 * fraction:5.1f} % {done}/{self.total} messages')
+        if force:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
+def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
+            storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
+            overrides: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """Process ``bag`` through the robot's graph into the bag ``out``; return statistics.
+
+    Raises:
+        legged_terrain.bagio.BagError: the input cannot be read or the output written.
+        ValueError: unknown robot, parameters file or invalid node parameters.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.serialization import deserialize_message
+
+    from legged_terrain import bagio, graph
+    from legged_terrain.conversions.generic import flatten, message_class
+    from legged_terrain.inprocess import InProcessBus
+
+    out_path = Path(out)
+    if out_path.exists():
+        raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
+    reader = bagio.BagReader(bag)
+    reader.open()
+    try:
+        topics = reader.topics
+        robot = robot or _detect_robot(set(topics))
+        graph.robot_graph(robot)
+        context = Context()
+        rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
+        nodes: list = []
+        writer = bagio.BagWriter(out_path, storage=storage)
+        stats: dict[str, Any] = {'robot': robot, 'in': 0, 'out': {}, 'copied': 0}
+        rows: dict[str, list[dict[str, Any]]] = {}
+        try:
+            writer.open()
+
+            def on_publish(published) -> None:
+                topic = published.topic
+                if not writer.has_topic(topic):
+                    writer.add_topic(topic, _msgtype(published.message))
+                stamp = published.message.header.stamp
+                writer.write(topic, stamp.sec * 1_000_000_000 + stamp.nanosec, published.data)
+                stats['out'][topic] = stats['out'].get(topic, 0) + 1
+                if csv_dir is not None:
+                    rows.setdefault(topic, []).append(flatten(published.message))
+
+            bus = InProcessBus(on_publish=on_publish)
+            with bus.capturing():
+                nodes = graph.build_processing(robot, context=context, params_file=params_file,
+                                               overrides=overrides)
+            for node in nodes:
+                bus.attach(node)
+            wanted = bus.subscribed_topics()
+            selected = [t for t in topics if t in wanted or t in COPIED_TOPICS]
+            classes = {t: message_class(topics[t].msgtype) for t in selected
+                       if topics[t].decodable}
+            total = sum(topics[t].count for t in classes)
+            bar = _Progress(total) if progress else None
+            started = time.monotonic()
+            first_ns = last_ns = None
+            for item in reader.messages(topics=list(classes)):
+                stats['in'] += 1
+                if item.topic in COPIED_TOPICS:
+                    if not writer.has_topic(item.topic):
+                        writer.add_topic(item.topic, topics[item.topic].msgtype,
+                                         topics[item.topic].qos)
+                    writer.write(item.topic, item.timestamp_ns, item.data)
+                    stats['copied'] += 1
+                    continue
+                first_ns = item.timestamp_ns if first_ns is None else first_ns
+                last_ns = item.timestamp_ns
+                bus.inject(item.topic, deserialize_message(item.data, classes[item.topic]), item.data)
+                if bar is not None:
+                    bar.update(stats['in'])
+            if bar is not None:
+                bar.update(stats['in'], force=True)
+            elapsed = time.monotonic() - started
+            span = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
+            stats['wall_s'] = elapsed
+            stats['bag_s'] = span
+            stats['real_time_factor'] = span / elapsed if elapsed > 0 else float('inf')
+            stats['skipped_topics'] = {t: topics[t].reason for t in topics
+                                       if not topics[t].decodable}
+        finally:
+            writer.close()
+            graph.destroy(nodes)
+            rclpy.try_shutdown(context=context)
+    finally:
+        reader.close()
+    if csv_dir is not None:
+        directory = Path(csv_dir)
+        directory.mkdir(parents=True, exist_ok=True)
+        for topic, topic_rows in rows.items():
+            columns = list(dict.fromkeys(key for row in topic_rows for key in row))
+            path = directory / (topic.strip('/').replace('/', '__') + '.csv')
+            with path.open('w', newline='', encoding='utf-8') as stream:
+                csv_writer = csv.DictWriter(stream, fieldnames=columns)
+                csv_writer.writeheader()
+                csv_writer.writerows(topic_rows)
+    return stats
+
+
+def _run(args: argparse.Namespace) -> int:
+    from legged_terrain.bagio import BagError
+
+    try:
+        stats = process(args.bag, args.out, robot=args.robot, params_file=args.params_file,
+                        storage=args.storage, csv_dir=args.csv, progress=not args.quiet)
+    except (BagError, ValueError, OSError) as error:
+        print(f'legged-terrain process: error: {error}', file=sys.stderr)
+        return 1
+    print(f'robot {stats["robot"]}: {stats["in"]} messages in, '
+          f'{sum(stats["out"].values())} derived messages written to {args.out}')
+    for topic, count in sorted(stats['out'].items()):
+        print(f'  {topic:<28} {count:>7}')
+    for topic, reason in stats['skipped_topics'].items():
+        print(f'  skipped {topic}: {reason}')
+    print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.2f} s: '
+          f'{stats["real_time_factor"]:.1f} x real time')
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``process`` subcommand."""
+    parser = subparsers.add_parser(
+        'process', help='run the graph over a recorded bag offline, into a new bag',
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('bag', help='input bag (directory, .mcap or .db3)')
+    parser.add_argument('--out', required=True, help='output bag directory (must not exist)')
+    parser.add_argument('--csv', metavar='DIR', help='also write one CSV per derived topic')
+    parser.add_argument('--robot', choices=('hade', 'frog'),
+                        help='robot of the bag (default: told from its topics)')
+    parser.add_argument('--params-file', help='ROS parameters file (default config/graph.yaml)')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.set_defaults(func=_run)
