@@ -129,7 +129,8 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                     continue
                 first_ns = item.timestamp_ns if first_ns is None else first_ns
                 last_ns = item.timestamp_ns
-                bus.inject(item.topic, deserialize_message(item.data, classes[item.topic]), item.data)
+                message = deserialize_message(item.data, classes[item.topic])
+                bus.inject(item.topic, message, item.data)
                 if bar is not None:
                     bar.update(stats['in'])
             if bar is not None:

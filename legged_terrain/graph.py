@@ -179,12 +179,50 @@ def build_processing(robot: str, *, context: Context | None = None,
     return nodes
 
 
+@dataclass(frozen=True)
+class PlannedProcess:
+    """One process of the graph as the launch file starts it."""
+
+    executable: str
+    name: str
+    parameters: dict[str, Any]
+
+    def ros_args(self, params_file: str | os.PathLike[str]) -> list[str]:
+        """Return the command-line ROS arguments that start this process like the launch file."""
+        args = ['--ros-args', '-r', f'__node:={self.name}', '--params-file', str(params_file)]
+        for key, value in self.parameters.items():
+            args += ['-p', f'{key}:={value}']
+        return args
+
+
+def launch_plan(robot: str, source: str, bag: str = '') -> list[PlannedProcess]:
+    """Return the processes of ``robot``'s graph fed by ``source``, source first.
+
+    The launch file starts exactly these, one process each, with the parameters file and the
+    extra parameters given here (the bag to replay, the robot of the hardware driver).
+    """
+    plan: list[PlannedProcess] = []
+    executable = source_executable(robot, source)
+    if executable is not None:
+        extra: dict[str, Any] = {}
+        if executable == 'bag_replay':
+            if not bag:
+                raise ValueError('source bag needs a bag path')
+            extra = {'bag': bag}
+        elif executable == 'hardware_driver':
+            extra = {'robot': robot}
+        plan.append(PlannedProcess(executable, node_name(robot, executable), extra))
+    for executable in robot_graph(robot).processing:
+        plan.append(PlannedProcess(executable, node_name(robot, executable), {}))
+    return plan
+
+
 def destroy(nodes: Sequence[Node]) -> None:
     """Destroy nodes, downstream first."""
     for node in reversed(nodes):
         node.destroy_node()
 
 
-__all__ = ['NODES', 'ROBOTS', 'SOURCES', 'NodeSpec', 'RobotGraph', 'build_node',
-           'build_processing', 'default_params_file', 'destroy', 'node_name', 'robot_graph',
-           'source_executable']
+__all__ = ['NODES', 'ROBOTS', 'SOURCES', 'NodeSpec', 'PlannedProcess', 'RobotGraph',
+           'build_node', 'build_processing', 'default_params_file', 'destroy', 'launch_plan',
+           'node_name', 'robot_graph', 'source_executable']

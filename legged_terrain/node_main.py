@@ -2,15 +2,17 @@
 
 Signals: rclpy's own SIGINT handler shuts the context down from its signal thread, which can
 race with an executor taking a message at 2 kHz and end the process with a RuntimeError from
-``take`` instead of a clean exit. ``run_node`` therefore initialises rclpy without its signal
-handlers and installs Python ones that raise ``KeyboardInterrupt`` in the main thread; the
-executor is spun in short slices so that the interrupt is seen within ``SPIN_SLICE_S`` even
-when no callback is due.
+``take`` instead of a clean exit; so can a Python handler that raises, since the exception may
+surface inside rclpy's C++ take. ``init`` therefore initialises rclpy without its signal
+handlers and installs Python ones that only record the request; ``spin`` runs the executor in
+short slices and returns within ``SPIN_SLICE_S`` of SIGINT or SIGTERM, and the caller shuts
+down cleanly.
 """
 
 from collections.abc import Callable, Sequence
 import signal
 import sys
+import threading
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -19,21 +21,29 @@ from rclpy.signals import SignalHandlerOptions
 
 SPIN_SLICE_S = 0.1
 
+_shutdown_requested = threading.Event()
 
-def _raise_keyboard_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
+
+def _request_shutdown(signum, frame) -> None:
+    _shutdown_requested.set()
+
+
+def shutdown_requested() -> bool:
+    """Return whether SIGINT or SIGTERM arrived since ``init``."""
+    return _shutdown_requested.is_set()
 
 
 def init(args: Sequence[str] | None = None) -> None:
-    """Initialise rclpy for a process of ours: SIGINT and SIGTERM raise KeyboardInterrupt."""
+    """Initialise rclpy for a process of ours: SIGINT and SIGTERM request a clean shutdown."""
+    _shutdown_requested.clear()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _raise_keyboard_interrupt)
-    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    signal.signal(signal.SIGINT, _request_shutdown)
+    signal.signal(signal.SIGTERM, _request_shutdown)
 
 
 def spin(executor: Executor) -> None:
-    """Spin ``executor`` until the context shuts down, in slices short enough for signals."""
-    while executor.context.ok():
+    """Spin ``executor`` until the context shuts down or a shutdown signal arrives."""
+    while executor.context.ok() and not _shutdown_requested.is_set():
         executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
 
@@ -69,4 +79,4 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     return status
 
 
-__all__ = ['SPIN_SLICE_S', 'init', 'run_node', 'spin']
+__all__ = ['SPIN_SLICE_S', 'init', 'run_node', 'shutdown_requested', 'spin']

@@ -124,6 +124,9 @@ if [ ! -f "$BUILD_STAMP" ] || [ ! -f "$REQ_STAMP" ]; then
     rm -f "$ROOT"/install/.built-* "$VENV/.ready"
     say "building legged_terrain_msgs and legged_terrain with colcon"
     mkdir -p "$ROOT/log"
+    # A symlink install keeps links to files that were removed since (a renamed config file):
+    # drop the dangling ones, or setuptools refuses to copy them.
+    [ -d "$ROOT/build/legged_terrain" ] && find "$ROOT/build/legged_terrain" "$ROOT/install/legged_terrain" -xtype l -delete 2>/dev/null || true
     (
         cd "$ROOT"
         if [ "$MODE" = 'wheels' ]; then

@@ -39,14 +39,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 
 from legged_terrain import qos
 from legged_terrain.conversions.telemetry import sample_to_messages
 from legged_terrain.diagnostics import DropCounter
+from legged_terrain.node_main import run_node
 from legged_terrain.telemetry import (
     LAYOUTS,
     SequenceTracker,
@@ -375,25 +374,8 @@ class HardwareDriver(LifecycleNode):
 
 
 def main(args=None) -> int:
-    """Run the hardware_driver lifecycle node (ros2/demos lifecycle_py main shape)."""
-    import sys
-
-    rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = HardwareDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError) as error:
-        print(f'[FATAL] {error}', file=sys.stderr)
-        status = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    """Run the hardware_driver lifecycle node (configured and activated at start by default)."""
+    return run_node(lambda: HardwareDriver(), args)
 
 
 __all__ = ['HardwareDriver', 'STAMP_SOURCES', 'main']

@@ -290,9 +290,10 @@ def test_executable_starts_with_config_file_and_exits_cleanly_on_sigint(module):
     import sys
     code = (f'import sys; from frog_terrain.nodes.{module} import main; sys.exit(main())')
     from pathlib import Path
-    params = Path(__file__).resolve().parents[3] / 'config' / 'frog.yaml'
-    proc = subprocess.Popen([sys.executable, '-c', code, '--ros-args', '--params-file',
-                             str(params)], stdout=subprocess.PIPE,
+    params = Path(__file__).resolve().parents[3] / 'config' / 'graph.yaml'
+    name = module if module.startswith('frog_') else f'frog_{module}'
+    proc = subprocess.Popen([sys.executable, '-c', code, '--ros-args', '-r', f'__node:={name}',
+                             '--params-file', str(params)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
     lines = []
     try:

@@ -1,0 +1,44 @@
+"""Launch the terrain graph of one robot, every node in its own process (ROS 2 Jazzy).
+
+    ros2 launch legged_terrain terrain_graph.launch.py robot:=frog source:=simulator
+    ros2 launch legged_terrain terrain_graph.launch.py robot:=hade source:=bag bag:=/path/bag
+    ros2 launch legged_terrain terrain_graph.launch.py robot:=hade source:=hardware
+
+Arguments: ``robot`` (hade, frog), ``source`` (simulator, bag, hardware, none), ``bag`` (with
+source:=bag), ``params_file`` (default: the installed config/graph.yaml). Which processes start
+is decided by ``legged_terrain.graph.launch_plan``, the same description of the graph that
+``terrain_graph`` and ``legged-terrain process`` use.
+"""
+
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from launch import LaunchDescription
+from legged_terrain import graph
+
+
+def _processes(context):
+    robot = LaunchConfiguration('robot').perform(context)
+    source = LaunchConfiguration('source').perform(context)
+    bag = LaunchConfiguration('bag').perform(context)
+    params_file = LaunchConfiguration('params_file').perform(context) or str(
+        graph.default_params_file())
+    return [Node(package='legged_terrain', executable=process.executable, name=process.name,
+                 parameters=[params_file, process.parameters], output='screen',
+                 emulate_tty=True)
+            for process in graph.launch_plan(robot, source, bag)]
+
+
+def generate_launch_description():
+    """Declare the arguments and start the processes of the chosen robot and source."""
+    return LaunchDescription([
+        DeclareLaunchArgument('robot', default_value='hade', choices=sorted(graph.ROBOTS),
+                              description='robot whose graph runs'),
+        DeclareLaunchArgument('source', default_value='simulator', choices=list(graph.SOURCES),
+                              description='what feeds the graph'),
+        DeclareLaunchArgument('bag', default_value='', description='bag for source:=bag'),
+        DeclareLaunchArgument('params_file', default_value='',
+                              description='ROS parameters file (default config/graph.yaml)'),
+        OpaqueFunction(function=_processes),
+    ])

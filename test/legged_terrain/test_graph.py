@@ -1,0 +1,140 @@
+"""The graph runs both ways: one process per node (as the launch file starts it) and all nodes
+in one process (terrain_graph), with one parameters file; both give impedance estimates over
+real DDS."""
+
+import ast
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+import pytest
+import yaml
+
+from legged_terrain import graph
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[2]
+PARAMS = ROOT / 'config' / 'graph.yaml'
+
+
+def _executable(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix('legged_terrain')) / 'lib' / 'legged_terrain' / name)
+
+
+@pytest.mark.parametrize('robot', sorted(graph.ROBOTS))
+@pytest.mark.parametrize('source', graph.SOURCES)
+def test_launch_plan_names_known_executables_with_parameter_sections(robot, source):
+    sections = yaml.safe_load(PARAMS.read_text())
+    plan = graph.launch_plan(robot, source, bag='/some/bag')
+    executables = [process.executable for process in plan]
+    assert executables[-len(graph.ROBOTS[robot].processing):] == list(
+        graph.ROBOTS[robot].processing)
+    for process in plan:
+        assert Path(_executable(process.executable)).is_file(), process.executable
+        if process.executable not in ('bag_replay', 'hardware_driver'):
+            assert process.name in sections, f'config/graph.yaml lacks {process.name}'
+    if source == 'bag':
+        assert plan[0].parameters == {'bag': '/some/bag'}
+    with pytest.raises(ValueError):
+        graph.launch_plan(robot, 'bag', bag='')
+
+
+def test_unknown_robot_and_source_are_refused():
+    with pytest.raises(ValueError, match='unknown robot'):
+        graph.launch_plan('spot', 'simulator')
+    with pytest.raises(ValueError, match='unknown source'):
+        graph.launch_plan('hade', 'camera')
+
+
+def test_launch_file_starts_the_plan():
+    """No launch system on this machine: check the file's structure instead of running it."""
+    source = (ROOT / 'launch' / 'terrain_graph.launch.py').read_text()
+    tree = ast.parse(source)
+    functions = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+    assert 'generate_launch_description' in functions
+    assert 'graph.launch_plan(robot, source, bag)' in source
+    for argument in ('robot', 'source', 'bag', 'params_file'):
+        assert f"DeclareLaunchArgument('{argument}'" in source
+
+
+def _wait_for_final_impedance(context, timeout_s: float) -> list:
+    from legged_terrain_msgs.msg import ImpedanceEstimate
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from legged_terrain import qos
+
+    node = rclpy.create_node('lt_graph_probe', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    finals = []
+    node.create_subscription(ImpedanceEstimate, 'hade/impedance',
+                             lambda m: finals.append(m) if m.status == m.STATUS_FINAL else None,
+                             qos.EVENTS)
+    deadline = time.monotonic() + timeout_s
+    while not finals and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    executor.shutdown()
+    node.destroy_node()
+    return finals
+
+
+def _stop(processes) -> list[tuple[str, int, str]]:
+    results = []
+    for _, process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for name, process in processes:
+        try:
+            _, stderr = process.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            _, stderr = process.communicate()
+        results.append((name, process.returncode, stderr))
+    return results
+
+
+def test_one_process_per_node_as_launched_identifies_the_box(rclpy_context):
+    processes = []
+    try:
+        for process in graph.launch_plan('hade', 'simulator'):
+            args = process.ros_args(PARAMS)
+            if process.executable == 'hade_simulator':
+                args += ['-p', 'ground:=box', '-p', 'start_delay_s:=3.0']
+            processes.append((process.name, subprocess.Popen(
+                [_executable(process.executable), *args], stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE, text=True, env=dict(os.environ))))
+        finals = _wait_for_final_impedance(rclpy_context, 60.0)
+    finally:
+        results = _stop(processes)
+    assert finals, 'no FINAL impedance estimate from the launched graph'
+    assert finals[0].stiffness_n_per_m == pytest.approx(2639.0, rel=0.03)
+    for name, code, stderr in results:
+        assert code == 0, f'{name} exited with {code}: {stderr}'
+
+
+def test_terrain_graph_runs_every_node_in_one_process(rclpy_context):
+    process = subprocess.Popen(
+        [_executable('terrain_graph'), '--robot', 'hade', '--source', 'simulator',
+         '--ros-args', '-p', 'hade_simulator:ground:=rigid', '-p',
+         'hade_simulator:start_delay_s:=3.0'],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        finals = _wait_for_final_impedance(rclpy_context, 60.0)
+    finally:
+        (_, code, stderr), = _stop([('terrain_graph', process)])
+    assert finals, f'no FINAL impedance estimate from terrain_graph: {stderr}'
+    assert finals[0].stiffness_n_per_m == pytest.approx(2918.4, rel=0.03)
+    assert code == 0, stderr
+
+
+def test_terrain_graph_refuses_bad_options():
+    result = subprocess.run([_executable('terrain_graph'), '--source', 'bag'],
+                            capture_output=True, text=True, timeout=60, check=False)
+    assert result.returncode == 2
+    assert '--source bag needs --bag' in result.stderr
