@@ -12,8 +12,9 @@
 #   4. build legged_terrain_msgs (msg_defs/) and legged_terrain with colcon into build/ and
 #      install/.
 # With ROS 2 Jazzy sourced (ROS_DISTRO=jazzy, e.g. `source /opt/ros/jazzy/setup.bash`), the
-# venv sees the system's site packages and only the non-ROS pins are installed in it; colcon and
-# the ROS libraries are the installation's own.
+# venv sees the system's site packages and only what apt does not package (rosbags, mcap, the
+# test tools) is installed in it, pinned by requirements.txt; colcon, the ROS libraries and
+# numpy/scipy/matplotlib are the installation's own.
 #
 # Each step records a stamp of its inputs; a step whose inputs did not change is skipped.
 # A failing step names itself, exits non-zero and leaves no stamp, so the next run redoes it.
@@ -78,15 +79,18 @@ REQ_STAMP="$VENV/.requirements-$MODE-$(hash_of "$REQ")"
 if [ ! -f "$REQ_STAMP" ]; then
     rm -f "$VENV"/.requirements-* "$VENV/.ready"
     if [ "$MODE" = 'system' ]; then
-        FILTERED="$VENV/requirements-system.txt"
-        grep -v -i -E '^(ros[-_]|colcon[-_])' "$REQ" > "$FILTERED"
-        REQ_USED="$FILTERED"
+        # The system's ROS was built against its own numpy, scipy and matplotlib (apt, rosdep):
+        # keep those, and install only what apt lacks, pinned by requirements.txt.
+        CONSTRAINTS="$VENV/constraints-system.txt"
+        grep -v -i -E '^(ros[-_]|colcon[-_]|numpy|scipy|matplotlib|pillow|contourpy|fonttools|kiwisolver|cycler|pyparsing|python_dateutil|packaging)' \
+            "$REQ" > "$CONSTRAINTS"
+        INSTALL=(-c "$CONSTRAINTS" rosbags mcap mcap_ros2_support pyyaml pytest pytest_timeout ruff)
     else
-        REQ_USED="$REQ"
+        INSTALL=(-r "$REQ")
     fi
     say "installing pinned dependencies from requirements.txt (about a minute the first time)"
     _ROS_WHEELS_BOOTSTRAP_COMPLETE=1 "$VPY" -m pip install --disable-pip-version-check \
-        --no-input -q -r "$REQ_USED" 2> >(grep -v -F 'is ignored: it is neither a file nor a directory' >&2) \
+        --no-input -q "${INSTALL[@]}" 2> >(grep -v -F 'is ignored: it is neither a file nor a directory' >&2) \
         || fail "pip could not install requirements.txt (is the package registry reachable?)"
     touch "$REQ_STAMP"
 fi
