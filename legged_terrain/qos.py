@@ -68,5 +68,23 @@ DIAGNOSTICS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+
+
+def sensor_subscription(node) -> QoSProfile:
+    """Declare ``reliable_sensors`` on ``node`` and return the profile for its sensor streams.
+
+    ``reliable_sensors`` (bool, read-only, default false): subscribe the sensor streams
+    reliably instead of best effort, so that ``bag_replay`` with ``wait_for_graph`` can wait
+    for this node and reproduce a bag exactly (a best-effort reader never acknowledges).
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    reliable = node.declare_parameter('reliable_sensors', False, ParameterDescriptor(
+        description='subscribe joint_states, joint_commands and <leg>/foot_wrench reliably '
+                    '(exact replay with bag_replay wait_for_graph) instead of best effort',
+        read_only=True)).value
+    return SENSOR_RELIABLE if reliable else SENSOR
+
+
 __all__ = ['CLOCK', 'DIAGNOSTICS', 'EVENTS', 'LATCHED', 'SENSOR', 'SENSOR_PUB',
-           'SENSOR_RELIABLE']
+           'SENSOR_RELIABLE', 'sensor_subscription']

@@ -58,6 +58,7 @@ class FeatureExtractorNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare and check the parameters, then subscribe."""
         super().__init__('feature_extractor', **kwargs)
+        self._sensor_qos = qos.sensor_subscription(self)
         d = ExtractorConfig()
         ro = {'read_only': True}
         declare(self, 'legs', list(d.legs), ParameterDescriptor(
@@ -123,14 +124,14 @@ class FeatureExtractorNode(Node):
         # legged_terrain.conversions.frog_sensors: building rclpy message objects would be most
         # of this node's CPU at 3000 messages per second.
         self._subs = [
-            self.create_subscription(JointState, 'joint_states', self._on_state, qos.SENSOR,
+            self.create_subscription(JointState, 'joint_states', self._on_state, self._sensor_qos,
                                      raw=True),
             self.create_subscription(JointState, 'joint_commands', self._on_command,
-                                     qos.SENSOR, raw=True)]
+                                     self._sensor_qos, raw=True)]
         for leg in self.config.legs:
             self._subs.append(self.create_subscription(
                 WrenchStamped, f'{leg}/foot_wrench',
-                lambda data, leg=leg: self._on_wrench(leg, data), qos.SENSOR, raw=True))
+                lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True))
             if self.config.touchdown_source == 'contact':
                 self._subs.append(self.create_subscription(
                     ContactState, f'{leg}/contact',

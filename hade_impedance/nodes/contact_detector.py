@@ -23,7 +23,8 @@ from legged_terrain.node_main import run_node
 class ContactDetectorNode(Node):
     """Detect the contact phases of each leg from ``<leg>/foot_wrench``.
 
-    Subscribes ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z in N, qos.SENSOR).
+    Subscribes ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z in N, qos.SENSOR,
+    or reliably with ``reliable_sensors``).
     Publishes ``<leg>/contact`` (legged_terrain_msgs/ContactState, qos.EVENTS) at every phase
     change, stamped with the message time of the sample where the phase began, and
     ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg).
@@ -37,6 +38,7 @@ class ContactDetectorNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('contact_detector', **kwargs)
+        self._sensor_qos = qos.sensor_subscription(self)
         self.legs = declare_legs(self)
         config = declare_contact(self)
         self.detectors = {leg: ContactDetector(config) for leg in self.legs}
@@ -47,7 +49,7 @@ class ContactDetectorNode(Node):
                       for leg in self.legs}
         self._subs = [self.create_subscription(
             WrenchStamped, f'{leg}/foot_wrench',
-            lambda msg, leg=leg: self._on_wrench(leg, msg), qos.SENSOR) for leg in self.legs]
+            lambda msg, leg=leg: self._on_wrench(leg, msg), self._sensor_qos) for leg in self.legs]
         self.get_logger().info(f'detecting contacts of legs {self.legs}')
 
     def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:

@@ -122,6 +122,7 @@ class ImpedanceEstimatorNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('impedance_estimator', **kwargs)
+        self._sensor_qos = qos.sensor_subscription(self)
         self.legs = declare_legs(self)
         contact = declare_contact(self)
         rate = declare(self, 'identification_rate_hz', 200.0,
@@ -175,10 +176,10 @@ class ImpedanceEstimatorNode(Node):
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                               qos.SENSOR)]
+                                               self._sensor_qos)]
         self._subs += [self.create_subscription(
             WrenchStamped, f'{leg}/foot_wrench',
-            lambda msg, leg=leg: self._on_wrench(leg, msg), qos.SENSOR) for leg in self.legs]
+            lambda msg, leg=leg: self._on_wrench(leg, msg), self._sensor_qos) for leg in self.legs]
         self.get_logger().info(
             f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
 

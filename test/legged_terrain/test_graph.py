@@ -118,11 +118,18 @@ def test_one_process_per_node_as_launched_identifies_the_box(rclpy_context):
         assert code == 0, f'{name} exited with {code}: {stderr}'
 
 
-def test_terrain_graph_runs_every_node_in_one_process(rclpy_context):
+def test_terrain_graph_runs_every_node_in_one_process(rclpy_context, tmp_path):
+    # One Python process cannot carry the 2 kHz stream through every node in real time on a
+    # loaded 2-core machine (lost samples are rejected, never estimated): run message time at
+    # 0.3 of wall time. Estimates do not depend on the rate.
+    sections = yaml.safe_load(PARAMS.read_text())
+    sections['hade_simulator']['ros__parameters'].update(
+        ground='rigid', start_delay_s=3.0, real_time_factor=0.3)
+    params = tmp_path / 'graph.yaml'
+    params.write_text(yaml.safe_dump(sections))
     process = subprocess.Popen(
         [_executable('terrain_graph'), '--robot', 'hade', '--source', 'simulator',
-         '--ros-args', '-p', 'hade_simulator:ground:=rigid', '-p',
-         'hade_simulator:start_delay_s:=3.0'],
+         '--params-file', str(params)],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         finals = _wait_for_final_impedance(rclpy_context, 60.0)
