@@ -360,8 +360,7 @@ class GaitAdapter(Node):
         output = self._core.output
         safe = output.mode == GaitMode.SAFE_DEFAULT
         # WARN with the reason in safe default; adapted: WARN while inputs were dropped since the
-        # last report, OK otherwise. The level is always given (DropCounter's own default level
-        # is a bytes constant it cannot convert).
+        # last report, OK otherwise.
         dropped = sum(self._drops.counts.values())
         new_drops, self._dropped_reported = dropped - self._dropped_reported, dropped
         health: dict[str, Any] = {'_level': 1 if safe or new_drops else 0}
