@@ -47,6 +47,28 @@ def spin(executor: Executor) -> None:
         executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
 
+EXECUTOR_ENV = 'LEGGED_TERRAIN_EXECUTOR'
+"""Environment variable choosing the executor of our processes: 'events' (default,
+rclpy.experimental.EventsExecutor: a C++ event queue with about twice the callback throughput of
+the single-threaded executor, which the 2 kHz streams and the 5 ms classification latency need
+on a 2-core computer; experimental in Jazzy) or 'single' (rclpy's SingleThreadedExecutor, the
+fallback should the events executor misbehave)."""
+
+
+def make_executor() -> Executor:
+    """Return the executor chosen by LEGGED_TERRAIN_EXECUTOR (see EXECUTOR_ENV)."""
+    import os
+
+    choice = os.environ.get(EXECUTOR_ENV, 'events').strip().lower() or 'events'
+    if choice == 'single':
+        return SingleThreadedExecutor()
+    if choice == 'events':
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    raise ValueError(f"{EXECUTOR_ENV} must be 'single' or 'events', got {choice!r}")
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Initialise rclpy, build the node with ``factory``, spin it and shut down cleanly.
 
@@ -61,7 +83,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     init(args)
     node = None
     status = 0
-    executor = SingleThreadedExecutor()
+    try:
+        executor = make_executor()
+    except ValueError as error:
+        print(f'[FATAL] {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
     try:
         node = factory()
         executor.add_node(node)
@@ -79,4 +106,5 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     return status
 
 
-__all__ = ['SPIN_SLICE_S', 'init', 'run_node', 'shutdown_requested', 'spin']
+__all__ = ['EXECUTOR_ENV', 'SPIN_SLICE_S', 'init', 'make_executor', 'run_node',
+           'shutdown_requested', 'spin']

@@ -36,7 +36,7 @@ Parameters:
     remap (string[], 'from:=to' pairs): publish a bag topic under another name.
     publish_clock (bool, default true): publish /clock from the recorded timeline.
     wait_for_graph (bool, default false): see above.
-    wait_for_subscribers (int 0..100, default 1): wait mode: subscribers each replayed sensor
+    wait_for_subscribers (int 0..100, default 1): subscribers each replayed sensor
         topic needs before playback starts; subscriber_timeout_s (float 0..600, default 3):
         start anyway after this long (with a warning naming the topics that lack them).
     sync_topic (str, default ''): wait mode lockstep topic (see above).
@@ -135,10 +135,10 @@ class BagReplay(Node):
             description='publish a tick only after every reliable subscriber acknowledged '
                         'the previous one (exact offline reproduction)'))
         d('wait_for_subscribers', 1, ParameterDescriptor(
-            description='wait mode: subscribers each sensor topic needs before playback',
+            description='subscribers each sensor topic needs before playback starts',
             integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
         d('subscriber_timeout_s', 3.0, ParameterDescriptor(
-            description='wait mode: longest wait for subscribers before starting anyway, s',
+            description='longest wait for subscribers before starting anyway, s',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0,
                                                      step=0.0)]))
         d('sync_topic', '', ParameterDescriptor(
@@ -304,7 +304,8 @@ class BagReplay(Node):
         if not self.wait_for_graph:
             sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
-            if self.wait_for_graph and not self._wait_for_subscribers():
+            # Both modes: samples published before a reader matched are lost to it.
+            if not self._wait_for_subscribers():
                 return
             if self.wait_for_graph and self.sync_topic and not self._subscribe_sync():
                 return

@@ -18,7 +18,7 @@ import argparse
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.utilities import remove_ros_args
 
 from legged_terrain import graph, node_main
@@ -62,7 +62,12 @@ def main(args=None) -> int:
     node_main.init(args)
     nodes = []
     status = 0
-    executor = SingleThreadedExecutor()
+    try:
+        executor = node_main.make_executor()
+    except ValueError as error:
+        print(f'[FATAL] {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
     try:
         nodes = build(options)
         for node in nodes:

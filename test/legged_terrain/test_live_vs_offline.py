@@ -59,9 +59,28 @@ def _derived(path: Path) -> dict[str, list[dict]]:
             for topic, items in out.items()}
 
 
+def _wait_for_graph(context, subscribers: dict[str, int], timeout_s: float = 60.0) -> None:
+    """Wait until each topic has the given number of subscribers (nodes and recorder are up)."""
+    import rclpy
+
+    node = rclpy.create_node('lt_live_probe', context=context)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(node.count_subscribers(topic) >= count
+                   for topic, count in subscribers.items()):
+                time.sleep(1.0)  # let the publishers' side of the matching settle too
+                return
+            time.sleep(0.1)
+        counts = {topic: node.count_subscribers(topic) for topic in subscribers}
+        raise AssertionError(f'the live graph did not come up: subscribers {counts}')
+    finally:
+        node.destroy_node()
+
+
 @pytest.mark.timeout(240)
 @pytest.mark.skipif(not BAG.is_dir(), reason='sample bag bags/hade_box is missing')
-def test_replay_through_live_graph_equals_offline_processing(tmp_path):
+def test_replay_through_live_graph_equals_offline_processing(tmp_path, rclpy_context):
     offline_bag = tmp_path / 'offline'
     process(str(BAG), str(offline_bag), progress=False)
     offline = _derived(offline_bag)
@@ -83,9 +102,13 @@ def test_replay_through_live_graph_equals_offline_processing(tmp_path):
                   planned.ros_args(PARAMS) + ['-p', 'reliable_sensors:=true'])
         start('recorder', ['--ros-args', '-p', f'output:={live_bag}', '-p',
                            f'topics:={list(COMPARED)}'])
-        time.sleep(3.0)  # discovery of the nodes and the recorder before the replay starts
+        _wait_for_graph(rclpy_context, {'/hade/foot_wrench': 2, '/joint_states': 1,
+                                        '/hade/contact': 1, '/hade/impedance': 1})
+        # The replay waits for both readers of <leg>/foot_wrench (contact detector, estimator);
+        # joint_states has one, so that wait ends on its time-out, when all have matched.
         start('bag_replay', ['--ros-args', '-p', f'bag:={BAG}', '-p', 'rate:=0.25',
-                             '-p', 'exit_when_done:=true', '-p', 'subscriber_timeout_s:=10.0'])
+                             '-p', 'exit_when_done:=true', '-p', 'wait_for_subscribers:=2',
+                             '-p', 'subscriber_timeout_s:=8.0'])
         processes[-1][1].wait(timeout=120)
         time.sleep(2.0)  # the last estimates reach the recorder
     finally:
