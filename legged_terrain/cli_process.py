@@ -44,7 +44,6 @@ class _Progress:
         self.total = max(total, 1)
         self.stream = stream
         self.last = 0.0
-        self.enabled = stream.isatty() or True
 
     def update(self, done: int, force: bool = False) -> None:
         now = time.monotonic()

@@ -1,0 +1,55 @@
+"""`legged-terrain process`: derived topics of a sample bag into a new bag and CSV; bad input."""
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from legged_terrain import bagio
+from legged_terrain.cli import main
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[2]
+BAG = ROOT / 'bags' / 'hade_box'
+
+
+@pytest.mark.skipif(not BAG.is_dir(), reason='sample bag bags/hade_box is missing')
+def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
+    out, csv_dir = tmp_path / 'out', tmp_path / 'csv'
+    assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir), '--quiet']) == 0
+    printed = capsys.readouterr().out
+    assert 'robot hade' in printed and 'x real time' in printed
+    with bagio.BagReader(out) as reader:
+        topics = reader.topics
+    assert {'/hade/contact', '/hade/impedance', '/gait/parameters',
+            '/ground_truth/terrain'} <= set(topics)
+    assert '/joint_states' not in topics  # inputs are not copied
+    with (csv_dir / 'hade__impedance.csv').open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == topics['/hade/impedance'].count
+    finals = [row for row in rows if row['status'] == '1']
+    assert len(finals) == 1
+    assert float(finals[0]['stiffness_n_per_m']) == pytest.approx(2639.0, rel=0.01)
+
+
+def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, capsys):
+    existing = tmp_path / 'exists'
+    existing.mkdir()
+    assert main(['process', str(BAG), '--out', str(existing), '--quiet']) == 1
+    assert 'exists' in capsys.readouterr().err
+    assert main(['process', str(tmp_path / 'missing'), '--out', str(tmp_path / 'o'),
+                 '--quiet']) == 1
+    assert 'error' in capsys.readouterr().err
+
+
+def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
+    bag = tmp_path / 'other'
+    typestore = bagio.make_typestore()
+    String = typestore.types['std_msgs/msg/String']
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        writer.write('/chatter', 1, typestore.serialize_cdr(String(data='hi'),
+                                                            'std_msgs/msg/String'))
+    assert main(['process', str(bag), '--out', str(tmp_path / 'o'), '--quiet']) == 1
+    assert 'cannot tell which robot' in capsys.readouterr().err
