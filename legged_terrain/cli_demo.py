@@ -12,6 +12,9 @@ gives live over DDS at real time (``terrain_graph``, the launch file).
 2. FROG-I (seed 001): the crawl gait on each of the five substrates; per step the classified
    substrate and the adapted gait.
 3. A summary against the simulators' ground truth.
+
+With both robots (the default) the FROG-I half runs in a second process at the same time, and
+its lines follow the HADE leg's.
 """
 
 import argparse
@@ -192,7 +195,9 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
     def hade_theoretical_stiffness(ground: str) -> float:
         return theoretical_impedance(LegConfig(), HADE_GROUNDS[ground])[0]
 
-    print('\nSummary against ground truth', file=out)
+    robots = ' and '.join(name for name, seen in (('HADE leg', record.impedance),
+                                                  ('FROG-I', record.terrain)) if seen)
+    print(f'\nSummary against ground truth ({robots or "no estimate"})', file=out)
     if record.impedance:
         print('  HADE leg: combined ground-robot stiffness per ground (FINAL estimates)',
               file=out)
@@ -245,6 +250,16 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
     return status
 
 
+def _frog_child(args: argparse.Namespace):
+    """Start the FROG-I half of the demo in a process of its own (the second core)."""
+    import subprocess
+
+    command = [sys.executable, '-m', 'legged_terrain.cli', 'demo', '--robot', 'frog',
+               '--substrates', *args.substrates, '--frog-duration-s', str(args.frog_duration_s),
+               '--seed', str(args.seed)] + (['--verbose'] if args.verbose else [])
+    return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+
+
 def _run(args: argparse.Namespace) -> int:
     if args.hade_experiments < 1 or args.frog_duration_s <= 0:
         print('legged-terrain demo: error: --hade-experiments must be >= 1 and '
@@ -255,6 +270,8 @@ def _run(args: argparse.Namespace) -> int:
 
     out = sys.stdout
     started = time.monotonic()
+    # Both robots: FROG-I runs in a second process meanwhile, and its lines follow HADE's.
+    child = _frog_child(args) if args.robot == 'both' else None
     context = Context()
     rclpy.init(context=context, args=['--ros-args', '--log-level',
                                       'info' if args.verbose else 'warn'])
@@ -262,16 +279,25 @@ def _run(args: argparse.Namespace) -> int:
     try:
         if args.robot in ('hade', 'both'):
             _run_hade(args, context, record, out)
-        if args.robot in ('frog', 'both'):
+        if args.robot == 'frog':
             _run_frog(args, context, record, out)
     except ValueError as error:
         print(f'legged-terrain demo: error: {error}', file=sys.stderr)
+        if child is not None:
+            child.kill()
         return 1
     finally:
         rclpy.try_shutdown(context=context)
     status = _summary(args, record, out)
     print(f'\n{record.messages} messages published by the graph in '
           f'{time.monotonic() - started:.1f} s of wall time', file=out)
+    if child is not None:
+        out.flush()
+        for line in child.stdout:
+            out.write(line)
+            out.flush()
+        child_status = child.wait()
+        status = status or child_status
     return status
 
 
@@ -289,7 +315,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help='HADE experiments of Sec. 4 per ground (two contacts each; '
                              'default 1)')
     parser.add_argument('--frog-duration-s', type=float, default=12.0,
-                        help='message time per FROG-I substrate, s (default 12)')
+                        help='message time per FROG-I substrate, s (default 12; the first '
+                             'windows of each walk are the hardest)')
     parser.add_argument('--seed', type=int, default=7, help='simulators seed (default 7)')
     parser.add_argument('--verbose', action='store_true', help="show the nodes' info logs")
     parser.set_defaults(func=_run)
