@@ -69,19 +69,21 @@ def make_executor() -> Executor:
     raise ValueError(f"{EXECUTOR_ENV} must be 'single' or 'events', got {choice!r}")
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Initialise rclpy, build the node with ``factory``, spin it and shut down cleanly.
+def run_node(factory: Callable[[], Node | Sequence[Node]],
+             args: Sequence[str] | None = None) -> int:
+    """Initialise rclpy, build the node (or nodes) with ``factory``, spin and shut down cleanly.
 
-    A node whose construction fails on invalid parameters or unusable input (``ValueError``,
-    ``OSError`` and the packages' own errors derive from those) is reported on stderr and the
-    process exits with status 1 instead of a traceback.
+    ``factory`` returns one node, or several that then share the one executor (a whole graph in
+    one process, as ``terrain_graph``). A node whose construction fails on invalid parameters or
+    unusable input (``ValueError``, ``OSError`` and the packages' own errors derive from those)
+    is reported on stderr and the process exits with status 1 instead of a traceback.
 
     Returns:
         The process exit status: 0 after a normal shutdown (Ctrl-C, SIGTERM, external
         shutdown), 1 when the node could not be built.
     """
     init(args)
-    node = None
+    nodes: list[Node] = []
     status = 0
     try:
         executor = make_executor()
@@ -90,8 +92,10 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         rclpy.try_shutdown()
         return 1
     try:
-        node = factory()
-        executor.add_node(node)
+        built = factory()
+        nodes = [built] if isinstance(built, Node) else list(built)
+        for node in nodes:
+            executor.add_node(node)
         spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -100,7 +104,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         status = 1
     finally:
         executor.shutdown()
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return status

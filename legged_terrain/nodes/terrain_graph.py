@@ -11,14 +11,12 @@ Options (before ``--ros-args``): ``--robot {hade,frog}`` (default hade), ``--sou
 ``--params-file FILE`` (default: the installed ``config/graph.yaml``). The nodes are those of
 :mod:`legged_terrain.graph`, named ``<robot>_<node>``, and talk over DDS as separate processes
 would (intra-process in rclpy is not used, so what this process publishes is seen by others).
-A hardware driver is configured and activated at start.
+A hardware driver configures and activates itself at start (its ``autostart`` parameter).
 """
 
 import argparse
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.utilities import remove_ros_args
 
 from legged_terrain import graph, node_main
@@ -59,35 +57,14 @@ def main(args=None) -> int:
     """Run the whole graph of one robot in this process until interrupted."""
     argv = remove_ros_args(args if args is not None else sys.argv)[1:]
     options = _parse(argv)
-    node_main.init(args)
-    nodes = []
-    status = 0
-    try:
-        executor = node_main.make_executor()
-    except ValueError as error:
-        print(f'[FATAL] {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    try:
+
+    def factory() -> list:
         nodes = build(options)
-        for node in nodes:
-            executor.add_node(node)
-            if hasattr(node, 'trigger_configure') and options.source == 'hardware':
-                node.trigger_configure()
-                node.trigger_activate()
         names = ', '.join(node.get_name() for node in nodes)
         nodes[-1].get_logger().info(f'graph of {options.robot} running: {names}')
-        node_main.spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError) as error:
-        print(f'[FATAL] {error}', file=sys.stderr)
-        status = 1
-    finally:
-        executor.shutdown()
-        graph.destroy(nodes)
-        rclpy.try_shutdown()
-    return status
+        return nodes
+
+    return node_main.run_node(factory, args)
 
 
 if __name__ == '__main__':
