@@ -119,6 +119,14 @@ class _RlsBase:
         self.sum_sq_residual = lam * self.sum_sq_residual + post * post
         self.effective_n = lam * self.effective_n + 1.0
 
+    def reset(self, theta: list[float] | None = None) -> None:  # pragma: no cover - overridden
+        """Reset P to P0 and the estimate to ``theta`` (default: the configured initial one)."""
+        raise NotImplementedError
+
+    def reset_covariance(self) -> None:
+        """Reset P to P0, keeping the estimate (warm start)."""
+        self.reset(theta=list(self.theta))
+
     def residual_variance(self) -> float:
         """Return the estimated output-noise variance (NaN with too few samples)."""
         dof = self.effective_n - self.n
@@ -181,10 +189,6 @@ class UdRls(_RlsBase):
         self.sum_sq_residual = 0.0
         self.effective_n = 0.0
         self.updates = 0
-
-    def reset_covariance(self) -> None:
-        """Reset P to P0, keeping the estimate (warm start)."""
-        self.reset(theta=list(self.theta))
 
     def covariance(self) -> FloatArray:
         """Return P = U D U^T (n x n)."""
@@ -307,10 +311,6 @@ class CovarianceRls(_RlsBase):
         self.sum_sq_residual = 0.0
         self.effective_n = 0.0
         self.updates = 0
-
-    def reset_covariance(self) -> None:
-        """Reset P to P0, keeping the estimate."""
-        self.reset(theta=list(self.theta))
 
     def covariance(self) -> FloatArray:
         """Return P (n x n)."""

@@ -84,19 +84,5 @@ def declare_legs(node: Node) -> list[str]:
     return legs
 
 
-class DropLevel:
-    """Give DropCounter's health an int ``_level``: WARN (1) if drops grew since last report."""
-
-    def __init__(self) -> None:
-        self._last = 0
-
-    def __call__(self, counts: dict[str, int]) -> int:
-        """Return 1 (WARN) when the total of ``counts`` grew since the last call, else 0."""
-        total = sum(counts.values())
-        level = 1 if total > self._last else 0
-        self._last = total
-        return level
-
-
-__all__ = ['CONTACT_PARAMETERS', 'DropLevel', 'declare', 'declare_contact', 'declare_legs',
+__all__ = ['CONTACT_PARAMETERS', 'declare', 'declare_contact', 'declare_legs',
            'descriptor']

@@ -8,7 +8,6 @@ from rclpy.node import Node
 
 from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
 from hade_impedance.nodes._params import (
-    DropLevel,
     declare_contact,
     declare_legs,
 )
@@ -43,7 +42,6 @@ class ContactDetectorNode(Node):
         config = declare_contact(self)
         self.detectors = {leg: ContactDetector(config) for leg in self.legs}
         self._last_ns = {leg: -1 for leg in self.legs}
-        self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
                       for leg in self.legs}
@@ -75,7 +73,7 @@ class ContactDetectorNode(Node):
             self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
 
     def _health(self) -> dict[str, object]:
-        out: dict[str, object] = {'_level': self._level(self.drops.counts)}
+        out: dict[str, object] = {}
         for leg, det in self.detectors.items():
             out[f'{leg}.phase'] = PHASE_NAMES[det.phase]
             out[f'{leg}.state'] = det.state

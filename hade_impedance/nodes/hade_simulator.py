@@ -11,7 +11,6 @@ from sensor_msgs.msg import JointState
 
 from hade_impedance.errors import ConfigError
 from hade_impedance.nodes._params import (
-    DropLevel,
     declare,
 )
 from hade_impedance.simulator import GROUNDS, HadeLegSimulator, LegConfig
@@ -70,7 +69,6 @@ class HadeSimulatorNode(Node):
         self._ticks = 0
         self._t0_wall: float | None = None
         self._created = time.monotonic()
-        self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
         self._js = self.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
         self._cmd = self.create_publisher(JointState, 'joint_commands', qos.SENSOR_PUB)
@@ -147,7 +145,7 @@ class HadeSimulatorNode(Node):
             self._ticks >= int(self.duration * self.leg_config.control_rate_hz)
 
     def _health(self) -> dict[str, object]:
-        return {'_level': self._level(self.drops.counts), 'ticks': self._ticks,
+        return {'ticks': self._ticks,
                 'message_time_s': f'{self._ticks / 2000.0:.3f}',
                 'ground': self.sim.ground.name}
 

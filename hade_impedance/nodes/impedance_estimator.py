@@ -14,7 +14,6 @@ from hade_impedance.displacement import HADE_GAINS, DisplacementModel
 from hade_impedance.errors import ConfigError
 from hade_impedance.identification import IdentificationConfig, LegIdentifier
 from hade_impedance.nodes._params import (
-    DropLevel,
     declare,
     declare_contact,
     declare_legs,
@@ -171,7 +170,6 @@ class ImpedanceEstimatorNode(Node):
         self.joins = {leg: _LegJoin(window_ns) for leg in self.legs}
         self._last_js_ns = -1
         self.samples = {leg: 0 for leg in self.legs}
-        self._level = DropLevel()
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
@@ -244,7 +242,7 @@ class ImpedanceEstimatorNode(Node):
                 ident.results.clear()
 
     def _health(self) -> dict[str, object]:
-        out: dict[str, object] = {'_level': self._level(self.drops.counts)}
+        out: dict[str, object] = {}
         for leg, ident in self.identifiers.items():
             det = ident.detector
             out[f'{leg}.state'] = det.state

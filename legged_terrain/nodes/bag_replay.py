@@ -75,9 +75,6 @@ thread must get the interpreter back within a fraction of a millisecond when a t
 NS_PER_S = 1_000_000_000
 
 
-def _level(level: bytes | int) -> int:
-    return level[0] if isinstance(level, bytes) else int(level)
-
 
 def load_message_class(msgtype: str) -> type:
     """Return the rclpy message class of 'pkg/msg/Type'; ValueError when it is not installed."""

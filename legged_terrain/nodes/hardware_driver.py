@@ -59,10 +59,6 @@ STAMP_SOURCES = ('aligned', 'controller', 'receive')
 RECV_BUFFER = 65536
 
 
-def _level(level: bytes | int) -> int:
-    """Return a DiagnosticStatus level constant (bytes in Jazzy) as int."""
-    return level[0] if isinstance(level, bytes) else int(level)
-
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
     return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
@@ -362,11 +358,11 @@ class HardwareDriver(LifecycleNode):
         # Levels as int: DropCounter's own default does int() on the bytes constants of Jazzy.
         total = sum(self.drops.counts.values())
         new_drops, self._reported_drops = total - self._reported_drops, total
-        values['_level'] = _level(DiagnosticStatus.WARN if new_drops else DiagnosticStatus.OK)
+        values['_level'] = DiagnosticStatus.WARN if new_drops else DiagnosticStatus.OK
         if new_drops:
             values['_message'] = f'{new_drops} frames dropped in the last period'
         if self._link == 'silent':
-            values['_level'] = _level(DiagnosticStatus.ERROR)
+            values['_level'] = DiagnosticStatus.ERROR
             values['_message'] = f'telemetry link silent (timeout {self.link_timeout_s} s)'
         elif self._link == 'waiting':
             values['_message'] = 'waiting for telemetry'
