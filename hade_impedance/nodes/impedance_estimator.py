@@ -1,7 +1,5 @@
 """impedance_estimator: per-contact RLS identification of the ground-robot impedance."""
 
-from collections import OrderedDict
-import heapq
 import sys
 
 from geometry_msgs.msg import WrenchStamped
@@ -13,6 +11,7 @@ from hade_impedance import contact_model
 from hade_impedance.displacement import HADE_GAINS, DisplacementModel
 from hade_impedance.errors import ConfigError
 from hade_impedance.identification import IdentificationConfig, LegIdentifier
+from hade_impedance.join import StampJoin
 from hade_impedance.nodes._params import (
     declare,
     declare_contact,
@@ -29,72 +28,6 @@ from legged_terrain.conversions.sensors import (
 from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-
-
-class _LegJoin:
-    """Exact-stamp join of one leg's foot force and displacement, released in stamp order.
-
-    A sample is released once both parts have arrived and no older sample still waits for
-    its other part; a part whose partner does not arrive within ``window_ns`` of the newest
-    stamp is dropped. The released sequence is therefore the same whatever the arrival order
-    between the two topics.
-    """
-
-    def __init__(self, window_ns: int) -> None:
-        self.window_ns = window_ns
-        self.force: OrderedDict[int, float] = OrderedDict()
-        self.disp: OrderedDict[int, float] = OrderedDict()
-        self.ready: list[tuple[int, float, float]] = []
-        self.last_force_ns = -1
-        self.last_disp_ns = -1
-        self.released_ns = -1
-        self.newest_ns = -1
-
-    def add(self, kind: str, ns: int, value: float) -> str | None:
-        """Add one part; return a drop reason or None."""
-        last = self.last_force_ns if kind == 'force' else self.last_disp_ns
-        if ns == last:
-            return 'duplicate'
-        if ns < last or ns <= self.released_ns:
-            return 'stamp_backwards'
-        if kind == 'force':
-            self.last_force_ns = ns
-            mine, other = self.force, self.disp
-        else:
-            self.last_disp_ns = ns
-            mine, other = self.disp, self.force
-        self.newest_ns = max(self.newest_ns, ns)
-        if ns in other:
-            partner = other.pop(ns)
-            f, d = (value, partner) if kind == 'force' else (partner, value)
-            heapq.heappush(self.ready, (ns, f, d))
-        else:
-            mine[ns] = value
-        return None
-
-    def expire(self) -> dict[str, int]:
-        """Drop parts too old to be matched; return counts by reason."""
-        cutoff = self.newest_ns - self.window_ns
-        out = {}
-        for name, parts in (('unmatched_foot_wrench', self.force),
-                            ('unmatched_joint_states', self.disp)):
-            n = 0
-            while parts and next(iter(parts)) < cutoff:
-                parts.popitem(last=False)
-                n += 1
-            if n:
-                out[name] = n
-        return out
-
-    def release(self) -> list[tuple[int, float, float]]:
-        """Return the complete samples that can be processed, in stamp order."""
-        oldest_partial = min(next(iter(self.force), 1 << 62), next(iter(self.disp), 1 << 62))
-        out = []
-        while self.ready and self.ready[0][0] < oldest_partial:
-            sample = heapq.heappop(self.ready)
-            self.released_ns = sample[0]
-            out.append(sample)
-        return out
 
 
 class ImpedanceEstimatorNode(Node):
@@ -167,7 +100,7 @@ class ImpedanceEstimatorNode(Node):
                                                  gains=tuple(float(g) for g in gains))
         self.identifiers = {leg: LegIdentifier(config, leg=leg) for leg in self.legs}
         window_ns = int(window * NS_PER_S)
-        self.joins = {leg: _LegJoin(window_ns) for leg in self.legs}
+        self.joins = {leg: StampJoin(window_ns) for leg in self.legs}
         self._last_js_ns = -1
         self.samples = {leg: 0 for leg in self.legs}
         self.drops = DropCounter(self, health=self._health)

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from hade_impedance.contact import ContactEvent  # noqa: E402
 from hade_impedance.identification import STATUS_FINAL, Estimate  # noqa: E402
-from hade_impedance.nodes.impedance_estimator import _LegJoin  # noqa: E402
+from hade_impedance.join import StampJoin  # noqa: E402
 from hade_impedance.simulator import GROUNDS, LegConfig  # noqa: E402
 from legged_terrain.conversions.contact import contact_event_to_msg  # noqa: E402
 from legged_terrain.conversions.ground_truth import hade_ground_to_msg  # noqa: E402
@@ -85,7 +85,7 @@ def test_join_is_independent_of_arrival_order():
     in_order = [p for pair in zip(forces, disps, strict=True) for p in pair]
     forces_first = forces[:25] + disps[:25] + forces[25:] + disps[25:]
     disp_late = forces + disps
-    results = [_release_all(_LegJoin(10_000), order)
+    results = [_release_all(StampJoin(10_000), order)
                for order in (in_order, forces_first, disp_late)]
     assert results[0] == results[1] == results[2]
     assert [r[0] for r in results[0]] == stamps
@@ -93,7 +93,7 @@ def test_join_is_independent_of_arrival_order():
 
 
 def test_join_drops_unmatched_and_refuses_old_stamps():
-    join = _LegJoin(window_ns=100)
+    join = StampJoin(window_ns=100)
     assert join.add('disp', 10, 0.0) is None            # its force never comes
     for ns in range(20, 400, 10):
         join.add('force', ns, 1.0)
