@@ -60,8 +60,20 @@ class _Progress:
 
 def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
-            overrides: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+            overrides: dict[str, dict[str, Any]] | None = None,
+            bulk: bool | None = None) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the bag ``out``; return statistics.
+
+    ``bulk`` chooses how the bag is read: None (default) in bulk when the bag allows it (one
+    indexed MCAP file, see ``legged_terrain.bulkbag``), else message by message with rosbags
+    and rclpy; False always message by message; True in bulk or raise ``BagError``. Both give
+    the same output. The statistics hold the counts, ``path`` ('bulk' or 'general', and
+    ``path_reason`` when not bulk), and the times in s: ``setup_s`` (opening the bag, building
+    the nodes), ``read_s`` (reading and decoding), ``nodes_s`` (the node callbacks and the
+    bus), ``write_s`` (writing the derived messages and closing the bag), ``wall_s`` (all of
+    the processing: the three before), ``total_s`` (the whole call), with
+    ``real_time_factor`` = bag time / ``wall_s`` and ``end_to_end_factor`` = bag time /
+    ``total_s``.
 
     Raises:
         legged_terrain.bagio.BagError: the input cannot be read or the output written.
@@ -71,10 +83,11 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     from rclpy.context import Context
     from rclpy.serialization import deserialize_message
 
-    from legged_terrain import bagio, graph
+    from legged_terrain import bagio, bulkbag, graph
     from legged_terrain.conversions.generic import flatten, message_class
     from legged_terrain.inprocess import InProcessBus
 
+    called = time.perf_counter()
     out_path = Path(out)
     if out_path.exists():
         raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
@@ -90,10 +103,13 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         writer = bagio.BagWriter(out_path, storage=storage)
         stats: dict[str, Any] = {'robot': robot, 'in': 0, 'out': {}, 'copied': 0}
         rows: dict[str, list[dict[str, Any]]] = {}
+        write_s = 0.0
         try:
             writer.open()
 
             def on_publish(published) -> None:
+                nonlocal write_s
+                began = time.perf_counter()
                 topic = published.topic
                 if not writer.has_topic(topic):
                     writer.add_topic(topic, _msgtype(published.message))
@@ -102,6 +118,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                 stats['out'][topic] = stats['out'].get(topic, 0) + 1
                 if csv_dir is not None:
                     rows.setdefault(topic, []).append(flatten(published.message))
+                write_s += time.perf_counter() - began
 
             bus = InProcessBus(on_publish=on_publish)
             with bus.capturing():
@@ -115,27 +132,31 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                        if topics[t].decodable}
             total = sum(topics[t].count for t in classes)
             bar = _Progress(total) if progress else None
-            started = time.monotonic()
-            first_ns = last_ns = None
-            for item in reader.messages(topics=list(classes)):
-                stats['in'] += 1
-                if item.topic in COPIED_TOPICS:
-                    if not writer.has_topic(item.topic):
-                        writer.add_topic(item.topic, topics[item.topic].msgtype,
-                                         topics[item.topic].qos)
-                    writer.write(item.topic, item.timestamp_ns, item.data)
-                    stats['copied'] += 1
-                    continue
-                first_ns = item.timestamp_ns if first_ns is None else first_ns
-                last_ns = item.timestamp_ns
-                message = deserialize_message(item.data, classes[item.topic])
-                bus.inject(item.topic, message, item.data)
-                if bar is not None:
-                    bar.update(stats['in'])
+            reason = bulkbag.unusable_reason(reader._storages, reader._compressed_messages)
+            if bulk is False:
+                reason = 'not asked'
+            elif bulk and reason:
+                raise bagio.BagError(f'cannot read {bag} in bulk: {reason}')
+            started = time.perf_counter()
+            stats['setup_s'] = started - called
+            copy = _Copier(writer, topics, stats)
+            if reason:
+                stats['path'], stats['path_reason'] = 'general', reason
+                span, read_s = _run_general(reader, classes, bus, copy, bar, stats,
+                                            deserialize_message)
+            else:
+                stats['path'] = 'bulk'
+                span, read_s = _run_bulk(reader, classes, topics, bus, copy, bar, stats,
+                                         deserialize_message, bulkbag)
             if bar is not None:
                 bar.update(stats['in'], force=True)
-            elapsed = time.monotonic() - started
-            span = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
+            looped = time.perf_counter()
+            writer.close()
+            closed = time.perf_counter()
+            stats['read_s'] = read_s
+            stats['write_s'] = write_s + (closed - looped)
+            stats['nodes_s'] = (looped - started) - read_s - write_s
+            elapsed = closed - started
             stats['wall_s'] = elapsed
             stats['bag_s'] = span
             stats['real_time_factor'] = span / elapsed if elapsed > 0 else float('inf')
@@ -157,7 +178,107 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                 csv_writer = csv.DictWriter(stream, fieldnames=columns)
                 csv_writer.writeheader()
                 csv_writer.writerows(topic_rows)
+    stats['total_s'] = time.perf_counter() - called
+    stats['end_to_end_factor'] = (stats['bag_s'] / stats['total_s'] if stats['total_s'] > 0
+                                  else float('inf'))
     return stats
+
+
+class _Copier:
+    """Copy the messages of COPIED_TOPICS (ground truth) into the output as they are."""
+
+    def __init__(self, writer, topics, stats) -> None:
+        self.writer, self.topics, self.stats = writer, topics, stats
+
+    def __call__(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        if not self.writer.has_topic(topic):
+            self.writer.add_topic(topic, self.topics[topic].msgtype, self.topics[topic].qos)
+        self.writer.write(topic, timestamp_ns, data)
+        self.stats['copied'] += 1
+
+
+def _run_general(reader, classes, bus, copy, bar, stats, deserialize_message):
+    """Read message by message (rosbags), decode each with rclpy; return (span s, read s)."""
+    first_ns = last_ns = None
+    read_s = 0.0
+    clock = time.perf_counter
+    items = reader.messages(topics=list(classes))
+    while True:
+        began = clock()
+        item = next(items, None)
+        if item is None:
+            read_s += clock() - began
+            break
+        stats['in'] += 1
+        if item.topic in COPIED_TOPICS:
+            read_s += clock() - began
+            copy(item.topic, item.timestamp_ns, item.data)
+            continue
+        first_ns = item.timestamp_ns if first_ns is None else first_ns
+        last_ns = item.timestamp_ns
+        message = deserialize_message(item.data, classes[item.topic])
+        read_s += clock() - began
+        bus.inject(item.topic, message, item.data)
+        if bar is not None:
+            bar.update(stats['in'])
+    span = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
+    return span, read_s
+
+
+def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
+    """Read and decode a chunk group at a time (bulkbag); return (span s, read s)."""
+    from legged_terrain.bagio import BagError
+
+    needs, decode = {}, {}
+    for topic in classes:
+        if topic in COPIED_TOPICS:
+            needs[topic] = bulkbag.TopicNeed(topics[topic].msgtype, objects=False, data=True)
+            continue
+        objects, raw = bus.readers(topic)
+        needs[topic] = bulkbag.TopicNeed(topics[topic].msgtype, objects=objects, data=raw)
+        decode[topic] = classes[topic] if objects else None
+    bulk = bulkbag.BulkMcap(reader._storages[0], needs)
+    stats['bulk'] = bulk
+    first_ns = last_ns = None
+    read_s = 0.0
+    clock = time.perf_counter
+    deliver = bus.deliver
+    batches = bulk.batches()
+    while True:
+        began = clock()
+        try:
+            batch = next(batches, None)
+        except BagError:
+            raise
+        except Exception as error:  # noqa: BLE001 - as BagReader.messages: one BagError
+            raise BagError(reader._explain(error)) from error
+        read_s += clock() - began
+        if batch is None:
+            break
+        done = stats['in']
+        for topic, timestamp_ns, message, data in zip(batch.topics, batch.timestamps,
+                                                      batch.messages, batch.datas,
+                                                      strict=True):
+            done += 1
+            if topic in COPIED_TOPICS:
+                copy(topic, timestamp_ns, data)
+                continue
+            if first_ns is None:
+                first_ns = timestamp_ns
+            last_ns = timestamp_ns
+            if message is None:
+                cls = decode[topic]
+                if cls is not None:
+                    began = clock()
+                    message = deserialize_message(data, cls)
+                    read_s += clock() - began
+            deliver(topic, message, data)
+            if bar is not None and not done & 1023:
+                stats['in'] = done
+                bar.update(done)
+        stats['in'] = done
+    span = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
+    return span, read_s
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -175,8 +296,10 @@ def _run(args: argparse.Namespace) -> int:
         print(f'  {topic:<28} {count:>7}')
     for topic, reason in stats['skipped_topics'].items():
         print(f'  skipped {topic}: {reason}')
-    print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.2f} s: '
-          f'{stats["real_time_factor"]:.1f} x real time')
+    print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.3f} s: '
+          f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
+          f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s; '
+          f'{stats["path"]} path); {stats["total_s"]:.2f} s in all with start-up')
     return 0
 
 

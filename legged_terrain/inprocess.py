@@ -73,6 +73,7 @@ class InProcessBus:
                 subscribers on its topic), e.g. to record it.
         """
         self._subscriptions: dict[str, list] = defaultdict(list)
+        self._routes: dict[str, tuple[tuple[Callable, bool], ...]] = {}
         self._queue: deque[Published] = deque()
         self._on_publish = on_publish
         self._draining = False
@@ -85,6 +86,7 @@ class InProcessBus:
         """Route ``node``'s subscriptions and capture its publishers from now on."""
         for subscription in node.subscriptions:
             self._subscriptions[subscription.topic_name].append(subscription)
+        self._route()
         for publisher in node.publishers:
             if publisher.topic_name not in _INFRASTRUCTURE:
                 self._capture(node, publisher)
@@ -94,6 +96,12 @@ class InProcessBus:
         handles = {id(subscription) for subscription in node.subscriptions}
         for topic, subscriptions in self._subscriptions.items():
             self._subscriptions[topic] = [s for s in subscriptions if id(s) not in handles]
+        self._route()
+
+    def _route(self) -> None:
+        # (callback, raw) of each topic's subscriptions, in order, looked up once per message.
+        self._routes = {topic: tuple((s.callback, bool(s.raw)) for s in subscriptions)
+                        for topic, subscriptions in self._subscriptions.items()}
 
     @contextmanager
     def capturing(self) -> Iterator[None]:
@@ -142,6 +150,11 @@ class InProcessBus:
         """Return the fully qualified topics some node of the bus subscribes to."""
         return set(self._subscriptions)
 
+    def readers(self, topic: str) -> tuple[bool, bool]:
+        """Return whether ``topic`` has (message readers, raw readers taking CDR bytes)."""
+        routes = self._routes.get(topic, ())
+        return any(not raw for _, raw in routes), any(raw for _, raw in routes)
+
     def inject(self, topic: str, message: object, data: bytes | None = None) -> None:
         """Deliver ``message`` on ``topic`` and everything it causes, before returning.
 
@@ -151,6 +164,36 @@ class InProcessBus:
         self._queue.append(Published(topic, data, type(message), '', message))
         self._drain()
 
+    def deliver(self, topic: str, message: object | None, data: bytes | None) -> None:
+        """Do what ``inject(topic, message, data)`` does, without queueing the message itself.
+
+        For the offline processor's loop: when the bus is idle, the injected message would be
+        the first taken from the queue, so its subscribers are called here directly, then what
+        they published is drained. ``message`` may be None when the topic has only raw readers
+        (see :meth:`readers`); ``data`` is serialized from ``message`` when a raw reader needs
+        it and it is None.
+        """
+        if self._draining or self._queue:
+            self.inject(topic, message, data)
+            return
+        routes = self._routes.get(topic)
+        if not routes:
+            return
+        self._draining = True
+        try:
+            for callback, raw in routes:
+                self.delivered += 1
+                if not raw:
+                    callback(message)
+                else:
+                    if data is None:
+                        data = serialize_message(message)
+                    callback(data)
+        finally:
+            self._draining = False
+        if self._queue:
+            self._drain()
+
     def _drain(self) -> None:
         """Run the subscribers of every queued message, breadth first; not re-entrant."""
         if self._draining:
@@ -159,12 +202,12 @@ class InProcessBus:
         try:
             while self._queue:
                 published = self._queue.popleft()
-                for subscription in self._subscriptions.get(published.topic, ()):
+                for callback, raw in self._routes.get(published.topic, ()):
                     self.delivered += 1
-                    if subscription.raw:
-                        subscription.callback(published.serialized())
+                    if raw:
+                        callback(published.serialized())
                     else:
-                        subscription.callback(published.message)
+                        callback(published.message)
         finally:
             self._draining = False
 

@@ -1,0 +1,399 @@
+"""Read an MCAP bag in bulk, for offline processing; pure Python and numpy, no rclpy.
+
+``legged-terrain process`` spends most of its time, message by message, in rosbags' reader
+(a Python loop over the records of each chunk) and in rclpy's ``deserialize_message``
+(building the ROS message objects). :class:`BulkMcap` does both a chunk at a time:
+
+- **Reading.** Each chunk is decompressed (with rosbags' own checks: size, CRC) and its message
+  records are located from the chunk's message indexes with numpy instead of a record walk. The
+  indexes are checked against the records they point to (opcode, channel, log time, lengths),
+  and the records must tile the chunk: every byte of it is an indexed message record or one of
+  the other records a chunk may hold. A chunk that does not pass is walked record by record
+  instead. The messages come out in exactly the order of ``bagio.BagReader.messages`` (rosbags:
+  by log time, then chunk offset, then position in the chunk), with rosbags' filters (a chunk
+  whose index counts none of the topics is skipped; a record outside its chunk's time range is
+  left out).
+- **Decoding.** Topics of the two source types of the contract, ``geometry_msgs/WrenchStamped``
+  and ``sensor_msgs/JointState``, are decoded column-wise when every message of the topic in a
+  group of chunks has one fixed layout: the same length and the same bytes everywhere but in the
+  stamp and the float64 fields (so the same frame_id, joint names and array lengths), little
+  endian. They come out as light immutable messages (:data:`LIGHT_TYPES`) with the attribute
+  names and value types of the rclpy messages (int stamps, str, list of str, float, and
+  ``array.array('d')`` for float64 sequences). Any other topic, or a group whose layout is not
+  fixed, is left to the caller's general decoder, message by message (``None`` in the batch).
+
+The node callbacks that receive these messages are the ones used live; they only read
+attributes of their input (a light message cannot be changed: a callback that tried would fail
+loudly, not differ silently). ``test/legged_terrain/test_bulkbag.py`` checks that both paths
+give the same output bags on every sample bag.
+"""
+
+from __future__ import annotations
+
+from array import array
+from collections import namedtuple
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from itertools import repeat
+import struct
+import sys
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import storage_mcap
+
+Time = namedtuple('Time', ['sec', 'nanosec'])
+Header = namedtuple('Header', ['stamp', 'frame_id'])
+Vector3 = namedtuple('Vector3', ['x', 'y', 'z'])
+Wrench = namedtuple('Wrench', ['force', 'torque'])
+WrenchStamped = namedtuple('WrenchStamped', ['header', 'wrench'])
+JointState = namedtuple('JointState', ['header', 'name', 'position', 'velocity', 'effort'])
+
+LIGHT_TYPES = {'geometry_msgs/msg/WrenchStamped': WrenchStamped,
+               'sensor_msgs/msg/JointState': JointState}
+"""The types decoded column-wise, and their light message classes."""
+
+_OP_MESSAGE = 0x05
+_MESSAGE_PREFIX = 1 + 8 + 22  # opcode, record length, channel, sequence, log and publish time
+_CDR_LITTLE = b'\x00\x01\x00\x00'
+_new = tuple.__new__
+
+
+@dataclass(frozen=True)
+class TopicNeed:
+    """What the caller needs of one topic's messages: message objects, CDR bytes, or both."""
+
+    msgtype: str
+    objects: bool
+    data: bool
+
+
+@dataclass
+class Batch:
+    """Messages of a group of chunks, in reading order (parallel lists).
+
+    ``messages[i]`` is the light message, or None when the topic's objects are not needed or
+    were not decoded in bulk (decode ``datas[i]`` then); ``datas[i]`` is the CDR bytes when they
+    are needed or the message was not decoded, else None.
+    """
+
+    topics: list[str]
+    timestamps: list[int]
+    messages: list[Any]
+    datas: list[bytes | None]
+
+
+def unusable_reason(storages: list[Any], compressed_messages: bool) -> str:
+    """Return why a bag cannot be read in bulk ('' when it can): one indexed MCAP file."""
+    if sys.byteorder != 'little':
+        return 'big-endian machine'
+    if compressed_messages:
+        return 'messages compressed one by one'
+    if len(storages) != 1:
+        return f'{len(storages)} storage files'
+    storage = storages[0]
+    if not isinstance(storage, storage_mcap.McapReader):
+        return 'not an MCAP storage'
+    if not storage.chunks:
+        return 'MCAP file without a chunk index'
+    return ''
+
+
+class BulkMcap:
+    """The messages of some topics of one MCAP storage file, a group of chunks at a time.
+
+    Args:
+        storage: the rosbags ``McapReader`` of an opened ``bagio.BagReader`` (its index is used;
+            the file is read through a handle of its own).
+        needs: what is needed of each wanted topic (topics of other types than the storage's
+            connection of that name are not read, as in ``BagReader.messages``).
+    """
+
+    def __init__(self, storage: Any, needs: Mapping[str, TopicNeed]) -> None:
+        self.storage = storage
+        self.channels: dict[int, str] = {}
+        self.needs: dict[int, TopicNeed] = {}
+        for connection in storage.connections:
+            need = needs.get(connection.topic)
+            if need is not None and need.msgtype == connection.msgtype:
+                self.channels[connection.id] = connection.topic
+                self.needs[connection.id] = need
+        self.walked_chunks = 0
+        """Chunks whose indexes could not be used (walked record by record)."""
+        self.general: dict[str, int] = {}
+        """Messages left to the general decoder although their objects are needed, by topic."""
+
+    # -- reading
+
+    def batches(self) -> Iterator[Batch]:
+        """Yield the messages in groups of chunks that overlap in time, in reading order."""
+        wanted = set(self.channels)
+        chunks = [c for c in self.storage.chunks
+                  if any(c.channel_count.get(cid, 0) for cid in wanted)]
+        chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
+        with open(self.storage.path, 'rb') as stream:
+            group: list[Any] = []
+            group_end = 0
+            for chunk in chunks:
+                if group and chunk.message_start_time > group_end:
+                    yield self._batch(stream, group)
+                    group = []
+                group_end = (max(group_end, chunk.message_end_time) if group
+                             else chunk.message_end_time)
+                group.append(chunk)
+            if group:
+                yield self._batch(stream, group)
+
+    def _batch(self, stream: Any, chunks: list[Any]) -> Batch:
+        buffers, parts = [], []
+        base = 0
+        for chunk in chunks:
+            data = self._chunk_data(stream, chunk)
+            channel, log_time, start, length = self._records(stream, chunk, data)
+            keep = np.isin(channel, list(self.channels))
+            keep &= (log_time >= chunk.message_start_time) & (log_time <= chunk.message_end_time)
+            order_chunk = np.full(int(keep.sum()), chunk.chunk_start_offset, dtype=np.int64)
+            parts.append((channel[keep], log_time[keep], order_chunk, start[keep] + base,
+                          length[keep]))
+            buffers.append(data)
+            base += len(data)
+        buffer = buffers[0] if len(buffers) == 1 else b''.join(buffers)
+        channel, log_time, order_chunk, start, length = (np.concatenate(column)
+                                                        for column in zip(*parts, strict=True))
+        # rosbags' order: log time, then chunk offset, then position in the chunk.
+        order = np.lexsort((start, order_chunk, log_time))
+        channel, log_time, start, length = (channel[order], log_time[order], start[order],
+                                            length[order])
+        count = len(channel)
+        messages: list[Any] = [None] * count
+        datas: list[bytes | None] = [None] * count
+        for cid in np.unique(channel).tolist():
+            need = self.needs[cid]
+            where = np.flatnonzero(channel == cid)
+            starts, lengths = start[where], length[where]
+            decoded = None
+            if need.objects and need.msgtype in LIGHT_TYPES:
+                decoded = _decode_fixed(need.msgtype, buffer, starts, lengths)
+            slices = None
+            if need.data or (need.objects and decoded is None):
+                ends = starts + lengths
+                slices = list(map(buffer.__getitem__, map(slice, starts.tolist(),
+                                                          ends.tolist())))
+            indexes = where.tolist()
+            if decoded is not None:
+                for index, message in zip(indexes, decoded, strict=True):
+                    messages[index] = message
+            elif need.objects:
+                topic = self.channels[cid]
+                self.general[topic] = self.general.get(topic, 0) + len(indexes)
+            if slices is not None:
+                for index, data in zip(indexes, slices, strict=True):
+                    datas[index] = data
+        topics_by_channel = self.channels
+        topics = [topics_by_channel[cid] for cid in channel.tolist()]
+        return Batch(topics, log_time.tolist(), messages, datas)
+
+    @staticmethod
+    def _chunk_data(stream: Any, chunk: Any) -> bytes:
+        """Return the uncompressed records of ``chunk`` (rosbags' checks: size and CRC)."""
+        stream.seek(chunk.chunk_start_offset + 9 + 24)
+        (crc,) = struct.unpack('<I', storage_mcap.read_exact(stream, 4))
+        stream.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+        compressed = storage_mcap.read_exact(stream, chunk.compressed_size)
+        return storage_mcap.decompress(compressed, chunk.compression, chunk.uncompressed_size,
+                                       crc)
+
+    def _records(self, stream: Any, chunk: Any, data: bytes):
+        """Return (channel, log time, data start, data length) of every message of ``chunk``."""
+        try:
+            records = self._indexed_records(stream, chunk, data)
+        except (ValueError, struct.error, IndexError):
+            records = None
+        if records is None:
+            self.walked_chunks += 1
+            records = _walk_records(data)
+        return records
+
+    @staticmethod
+    def _indexed_records(stream: Any, chunk: Any, data: bytes):
+        """Locate the message records from the chunk's message indexes; None if they disagree."""
+        stream.seek(chunk.chunk_start_offset + chunk.chunk_length)
+        index = storage_mcap.read_exact(stream, chunk.message_index_length)
+        channels, offsets = [], []
+        position = 0
+        while position < len(index):
+            opcode = index[position]
+            (size,) = struct.unpack_from('<Q', index, position + 1)
+            body = position + 9
+            position = body + size
+            if opcode != 0x07:
+                continue
+            channel_id, entries_size = struct.unpack_from('<HI', index, body)
+            entries = np.frombuffer(index, dtype='<u8', count=entries_size // 8,
+                                    offset=body + 6).reshape(-1, 2)
+            offsets.append(entries)
+            channels.append(np.full(len(entries), channel_id, dtype=np.int64))
+        if position != len(index):
+            return None
+        if not offsets:
+            return None if data else _empty_records()
+        entries = np.concatenate(offsets)
+        channel = np.concatenate(channels)
+        offset = entries[:, 1].astype(np.int64)
+        log_time = entries[:, 0].astype(np.int64)
+        order = np.argsort(offset, kind='stable')
+        offset, channel, log_time = offset[order], channel[order], log_time[order]
+        raw = np.frombuffer(data, dtype=np.uint8)
+        if len(offset) and (offset[0] < 0 or offset[-1] + _MESSAGE_PREFIX > len(raw)):
+            return None
+        head = raw[offset[:, None] + np.arange(_MESSAGE_PREFIX)]
+        if not (head[:, 0] == _OP_MESSAGE).all():
+            return None
+        size = head[:, 1:9].copy().view('<u8').ravel().astype(np.int64)
+        if not ((head[:, 9:11].copy().view('<u2').ravel() == channel).all()
+                and (head[:, 15:23].copy().view('<u8').ravel().astype(np.int64)
+                     == log_time).all() and (size >= 22).all()):
+            return None
+        end = offset + 9 + size
+        # The records must tile the chunk: between messages only records of other kinds.
+        gaps = [(0, int(offset[0]))] if len(offset) else [(0, len(data))]
+        following = np.flatnonzero(offset[1:] != end[:-1])
+        gaps += [(int(end[i]), int(offset[i + 1])) for i in following.tolist()]
+        gaps.append((int(end[-1]), len(data)))
+        for low, high in gaps:
+            if high < low or not _only_other_records(data, low, high):
+                return None
+        start = offset + _MESSAGE_PREFIX
+        return channel, log_time, start, size - 22
+
+
+def _empty_records():
+    empty = np.zeros(0, dtype=np.int64)
+    return empty, empty, empty, empty
+
+
+def _only_other_records(data: bytes, low: int, high: int) -> bool:
+    """Return True when ``data[low:high]`` is whole records, none of them a message."""
+    position = low
+    while position < high:
+        if data[position] == _OP_MESSAGE or position + 9 > high:
+            return False
+        (size,) = struct.unpack_from('<Q', data, position + 1)
+        position += 9 + size
+    return position == high
+
+
+def _walk_records(data: bytes):
+    """Return the message records of an uncompressed chunk, walked one by one (as rosbags)."""
+    channels, times, starts, lengths = [], [], [], []
+    position, end = 0, len(data)
+    while position < end:
+        opcode = data[position]
+        (size,) = struct.unpack_from('<Q', data, position + 1)
+        body = position + 9
+        if body + size > end:
+            raise storage_mcap.ReaderError(f'Truncated record at offset {position}.')
+        if opcode == _OP_MESSAGE:
+            channel_id, _, log_time, _ = struct.unpack_from('<HIQQ', data, body)
+            channels.append(channel_id)
+            times.append(log_time)
+            starts.append(body + 22)
+            lengths.append(size - 22)
+        position = body + size
+    return (np.asarray(channels, dtype=np.int64), np.asarray(times, dtype=np.int64),
+            np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64))
+
+
+# --------------------------------------------------------------------------- column decoding
+
+
+def _align(offset: int, size: int) -> int:
+    """Align ``offset`` to ``size`` relative to the CDR payload (after the 4-byte header)."""
+    return 4 + (offset - 4 + size - 1) // size * size
+
+
+def _string(data: bytes, offset: int) -> tuple[str, int]:
+    offset = _align(offset, 4)
+    (length,) = struct.unpack_from('<I', data, offset)
+    if length == 0 or offset + 4 + length > len(data) or data[offset + 3 + length] != 0:
+        raise ValueError('bad CDR string')
+    return data[offset + 4:offset + 3 + length].decode('utf-8'), offset + 4 + length
+
+
+def _doubles(data: bytes, offset: int) -> tuple[int, int, int]:
+    """Return (count, offset of the values, offset after them) of a float64 sequence."""
+    offset = _align(offset, 4)
+    (count,) = struct.unpack_from('<I', data, offset)
+    offset += 4
+    if count:
+        offset = _align(offset, 8)
+    return count, offset, offset + 8 * count
+
+
+def _layout(msgtype: str, first: bytes):
+    """Return (constant fields, float64 regions [(offset, count)]) of one message's layout."""
+    if first[:4] != _CDR_LITTLE:
+        raise ValueError('not little-endian CDR')
+    frame_id, offset = _string(first, 12)
+    if msgtype == 'geometry_msgs/msg/WrenchStamped':
+        offset = _align(offset, 8)
+        return (frame_id,), [(offset, 6)], offset + 48
+    (count,) = struct.unpack_from('<I', first, _align(offset, 4))
+    offset = _align(offset, 4) + 4
+    names = []
+    for _ in range(count):
+        name, offset = _string(first, offset)
+        names.append(name)
+    regions = []
+    for _ in range(3):
+        count, values, offset = _doubles(first, offset)
+        regions.append((values, count))
+    return (frame_id, names), regions, offset
+
+
+def _decode_fixed(msgtype: str, buffer: bytes, starts: np.ndarray,
+                  lengths: np.ndarray) -> list[Any] | None:
+    """Return the light messages of one topic's messages, or None if their layout varies."""
+    length = int(lengths[0])
+    if not (lengths == length).all():
+        return None
+    first_start = int(starts[0])
+    first = buffer[first_start:first_start + length]
+    try:
+        constants, regions, end = _layout(msgtype, first)
+    except (ValueError, struct.error, UnicodeDecodeError):
+        return None
+    if end != length:
+        return None
+    rows = np.frombuffer(buffer, dtype=np.uint8)[starts[:, None] + np.arange(length)]
+    constant = np.ones(length, dtype=bool)
+    constant[4:12] = False
+    for offset, count in regions:
+        constant[offset:offset + 8 * count] = False
+    if not (rows[:, constant] == rows[0, constant]).all():
+        return None
+    sec = rows[:, 4:8].copy().view('<i4').ravel().tolist()
+    nanosec = rows[:, 8:12].copy().view('<u4').ravel().tolist()
+    stamps = map(_new, repeat(Time), zip(sec, nanosec, strict=True))
+    frame_id = constants[0]
+    headers = map(_new, repeat(Header), zip(stamps, repeat(frame_id)))
+    if msgtype == 'geometry_msgs/msg/WrenchStamped':
+        offset = regions[0][0]
+        values = rows[:, offset:offset + 48].copy().view('<f8')
+        force = map(_new, repeat(Vector3), values[:, 0:3].tolist())
+        torque = map(_new, repeat(Vector3), values[:, 3:6].tolist())
+        wrenches = map(_new, repeat(Wrench), zip(force, torque, strict=True))
+        return list(map(_new, repeat(WrenchStamped), zip(headers, wrenches, strict=True)))
+    names = constants[1]
+    columns = []
+    for offset, count in regions:
+        block = rows[:, offset:offset + 8 * count]
+        columns.append(list(map(array, repeat('d'), map(bytes, block))))
+    # One list of names per message, as rclpy gives (never shared between messages).
+    return list(map(_new, repeat(JointState),
+                    zip(headers, map(list, repeat(names, len(rows))), *columns,
+                        strict=True)))
+
+
+__all__ = ['LIGHT_TYPES', 'Batch', 'BulkMcap', 'Header', 'JointState', 'Time', 'TopicNeed',
+           'Vector3', 'Wrench', 'WrenchStamped', 'unusable_reason']

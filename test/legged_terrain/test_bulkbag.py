@@ -1,0 +1,228 @@
+"""Offline processing in bulk (legged_terrain.bulkbag) gives what the general path gives.
+
+The general path reads message by message with rosbags and decodes each with rclpy, as the
+live graph's subscriptions do; the bulk path reads a chunk at a time and decodes the source
+topics column-wise. Both must give the same messages, in the same order, to the same node
+callbacks, hence the same output bags: checked on every sample bag, on bags with bad input
+(NaN, wrong lengths, stamps out of order, a frame_id that changes), with the chunk indexes not
+used, and with corrupt chunks.
+"""
+
+from array import array
+import math
+from pathlib import Path
+
+import pytest
+
+from legged_terrain import bagio, bulkbag
+from legged_terrain.cli_process import process
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLE_BAGS = sorted(p for p in (ROOT / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
+
+
+def canonical(value):
+    """Return a message as nested tuples: fields by name, floats exact (hex), types kept."""
+    if hasattr(value, 'get_fields_and_field_types'):
+        return tuple((name, canonical(getattr(value, name)))
+                     for name in value.get_fields_and_field_types())
+    if hasattr(value, '_fields'):  # a light message of bulkbag
+        return tuple((name, canonical(getattr(value, name))) for name in value._fields)
+    if isinstance(value, float):
+        return ('float', value.hex())
+    if isinstance(value, (list, tuple, array)):
+        return (type(value).__name__,) + tuple(canonical(item) for item in value)
+    return (type(value).__name__, value)
+
+
+def _output(path: Path) -> dict:
+    """Return an output bag as {topic: (type, QoS, [(timestamp, canonical message)])}.
+
+    /diagnostics is stamped with wall time (reporting only): its stamps are left out.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from legged_terrain.conversions.generic import message_class
+
+    out = {}
+    with bagio.BagReader(path) as reader:
+        topics = reader.topics
+        messages = {topic: [] for topic in topics}
+        for item in reader.messages():
+            message = deserialize_message(item.data, message_class(topics[item.topic].msgtype))
+            stamp = item.timestamp_ns
+            if item.topic == '/diagnostics':
+                message.header.stamp.sec = message.header.stamp.nanosec = stamp = 0
+            messages[item.topic].append((stamp, canonical(message)))
+        for topic, info in topics.items():
+            out[topic] = (info.msgtype, info.qos, messages[topic])
+    return out
+
+
+def _both(bag: Path, tmp_path: Path, **kwargs) -> tuple[dict, dict]:
+    general = process(str(bag), str(tmp_path / 'general'), progress=False, bulk=False, **kwargs)
+    bulk = process(str(bag), str(tmp_path / 'bulk'), progress=False, **kwargs)
+    assert general['path'] == 'general' and bulk['path'] == 'bulk'
+    for key in ('in', 'out', 'copied', 'bag_s'):
+        assert general[key] == bulk[key], key
+    assert _output(tmp_path / 'general') == _output(tmp_path / 'bulk')
+    return general, bulk
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('bag', SAMPLE_BAGS, ids=[p.name for p in SAMPLE_BAGS])
+def test_bulk_and_general_paths_give_the_same_output_bag(bag, tmp_path):
+    _, bulk = _both(bag, tmp_path)
+    assert sum(bulk['out'].values()) > 0
+    reader = bulk['bulk']
+    # The fast path was taken for every source message: indexes used, layouts fixed.
+    assert reader.walked_chunks == 0
+    assert reader.general == {}
+
+
+def _messages_in_bulk(path: Path) -> tuple[list, list, bulkbag.BulkMcap]:
+    with bagio.BagReader(path) as reader:
+        topics = {t: v for t, v in reader.topics.items() if v.decodable}
+        expected = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages(list(topics))]
+        needs = {t: bulkbag.TopicNeed(v.msgtype, objects=True, data=True)
+                 for t, v in topics.items()}
+        bulk = bulkbag.BulkMcap(reader._storages[0], needs)
+        got, light = [], []
+        for batch in bulk.batches():
+            for topic, stamp, message, data in zip(batch.topics, batch.timestamps,
+                                                   batch.messages, batch.datas, strict=True):
+                got.append((topic, stamp, data))
+                if message is not None:
+                    light.append((topics[topic].msgtype, data, message))
+    return expected, got, light, bulk
+
+
+@pytest.mark.parametrize('bag', SAMPLE_BAGS[::4], ids=[p.name for p in SAMPLE_BAGS[::4]])
+def test_bulk_reading_gives_the_messages_of_bag_reader_and_rclpy(bag):
+    from rclpy.serialization import deserialize_message
+
+    from legged_terrain.conversions.generic import message_class
+
+    expected, got, light, bulk = _messages_in_bulk(bag)
+    assert got == expected  # same topics, timestamps, bytes and order
+    assert len(light) == sum(1 for topic, _, _ in got if topic != '/ground_truth/terrain')
+    for msgtype, data, message in light:
+        reference = deserialize_message(data, message_class(msgtype))
+        assert canonical(message) == canonical(reference)
+    js = next(m for t, _, m in light if t == 'sensor_msgs/msg/JointState')
+    assert isinstance(js.position, array) and isinstance(js.name, list)
+    with pytest.raises(AttributeError):
+        js.header.stamp.sec = 0  # light messages cannot be changed by a callback
+
+
+def test_bulk_reading_without_the_chunk_indexes_walks_the_records(monkeypatch):
+    bag = SAMPLE_BAGS[-1]
+    monkeypatch.setattr(bulkbag.BulkMcap, '_indexed_records', staticmethod(lambda *a: None))
+    expected, got, _, bulk = _messages_in_bulk(bag)
+    assert got == expected
+    assert bulk.walked_chunks > 0
+
+
+def test_bulk_reading_of_real_rosbag2_mcap_files(shared_data):
+    for path in (shared_data / 'rosbag2-real' / 'mcap' / 'talker',
+                 shared_data / 'rosbags-written' / 'test_bag_mcap'):
+        expected, got, _, bulk = _messages_in_bulk(path)
+        assert got == expected and got
+        assert bulk.walked_chunks == 0
+
+
+def _rewrite(source: Path, target: Path, change) -> None:
+    """Copy ``source`` to ``target``, message by message, through ``change(topic, i, msg)``."""
+    with bagio.BagReader(source) as reader, bagio.BagWriter(target) as writer:
+        store = reader.typestore
+        for topic, info in reader.topics.items():
+            writer.add_topic(topic, info.msgtype, info.qos)
+        counts: dict[str, int] = {}
+        for item in reader.messages(decode=True):
+            index = counts[item.topic] = counts.get(item.topic, -1) + 1
+            message = change(item.topic, index, item.decoded)
+            writer.write(item.topic, item.timestamp_ns,
+                         bytes(store.serialize_cdr(message, item.msgtype)))
+
+
+def test_bad_input_gives_the_same_output_and_drops_in_both_paths(tmp_path):
+    import numpy as np
+
+    def change(topic, index, message):
+        if topic == '/hade/foot_wrench':
+            if index % 97 == 5:
+                message.wrench.force.z = math.nan
+            if index == 1200:
+                message.header.frame_id = 'another_frame'  # a layout that is not fixed
+            if index in (2000, 2001):  # a stamp that goes back
+                stamp = message.header.stamp
+                ns = stamp.sec * 1_000_000_000 + stamp.nanosec - 3_000_000
+                stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+        if topic == '/joint_states' and index % 500 == 7:
+            message.position = np.asarray(message.position[:3])  # wrong length
+        if topic == '/joint_states' and index == 3000:
+            message.position = np.asarray([math.nan] * len(message.name))
+        return message
+
+    bag = tmp_path / 'bad'
+    _rewrite(ROOT / 'bags' / 'hade_box', bag, change)
+    general, bulk = _both(bag, tmp_path)
+    reader = bulk['bulk']
+    assert reader.general.get('/hade/foot_wrench') and reader.general.get('/joint_states')
+    assert general['out']['/hade/impedance'] > 0
+
+
+def _corrupt(tmp_path: Path, name: str, offsets) -> Path:
+    source = ROOT / 'bags' / 'hade_box'
+    bag = tmp_path / name
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_bytes((source / 'metadata.yaml').read_bytes())
+    data = bytearray((source / 'hade_box.mcap').read_bytes())
+    for offset in offsets:
+        data[offset] ^= 0x5A
+    (bag / 'hade_box.mcap').write_bytes(bytes(data))
+    return bag
+
+
+def _outcome(bag: Path, out: Path, mode) -> tuple:
+    try:
+        stats = process(str(bag), str(out), progress=False, bulk=mode)
+    except bagio.BagError as error:
+        return 'error', str(error)
+    return 'done', stats['in'], stats['out'], _output(out)
+
+
+def test_corrupt_chunk_is_a_clear_error_in_both_paths(tmp_path):
+    # The first chunk's compressed data starts at 43 + 9 + 40 + len('zstd') = 96: a broken
+    # zstd frame header cannot be decompressed.
+    bag = _corrupt(tmp_path, 'corrupt', range(96, 100))
+    outcomes = [_outcome(bag, tmp_path / f'out_{mode}', mode) for mode in (False, None)]
+    assert outcomes[0][0] == 'error' and 'cannot read bag' in outcomes[0][1]
+    assert outcomes[0] == outcomes[1]
+
+
+def test_garbled_chunk_gives_the_same_outcome_in_both_paths(tmp_path):
+    # Garbled compressed bytes inside a chunk (no CRC in these bags): whatever rosbags makes of
+    # them, an error or garbled messages, the bulk path makes the same.
+    bag = _corrupt(tmp_path, 'garbled', range(2000, 2400))
+    outcomes = [_outcome(bag, tmp_path / f'out_{mode}', mode) for mode in (False, None)]
+    assert outcomes[0] == outcomes[1]
+
+
+def test_sqlite3_bag_takes_the_general_path(tmp_path):
+    bag = tmp_path / 'sqlite'
+    source = ROOT / 'bags' / 'hade_box'
+    with bagio.BagReader(source) as reader, bagio.BagWriter(bag, storage='sqlite3') as writer:
+        for topic, info in reader.topics.items():
+            writer.add_topic(topic, info.msgtype, info.qos)
+        for item in reader.messages():
+            writer.write(item.topic, item.timestamp_ns, item.data)
+    stats = process(str(bag), str(tmp_path / 'out'), progress=False)
+    assert stats['path'] == 'general' and 'MCAP' in stats['path_reason']
+    with pytest.raises(bagio.BagError, match='in bulk'):
+        process(str(bag), str(tmp_path / 'out2'), progress=False, bulk=True)
+    reference = process(str(source), str(tmp_path / 'ref'), progress=False)
+    assert reference['out'] == stats['out']
+    assert _output(tmp_path / 'out') == _output(tmp_path / 'ref')
