@@ -502,11 +502,11 @@ class LegIdentifier:
                 push(ti, fi, di, vi)
         return self.results[n0:]
 
-    def finish(self) -> Estimate | None:
+    def finish(self, reason: str = 'data ended before lift-off') -> Estimate | None:
         """End of data: reject a contact still open (no lift-off seen); return it or None."""
         if not self._active:
             return None
-        return self._finish_contact(self._t_last, 'data ended before lift-off')
+        return self._finish_contact(self._t_last, reason)
 
 
 __all__ = ['STATUS_FINAL', 'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'Estimate',

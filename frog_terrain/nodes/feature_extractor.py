@@ -25,6 +25,7 @@ from legged_terrain.conversions.frog_sensors import foot_force_from_cdr, joint_s
 from legged_terrain.conversions.time import stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
+from legged_terrain.stamps import MessageClock, restart_text
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -43,7 +44,8 @@ class FeatureExtractorNode(Node):
     by exact header stamp; a window ``[touchdown, touchdown + window_s]`` closes when the first
     complete sample past its end arrives, and its features are published at once on
     ``step_features`` (legged_terrain_msgs/StepFeatures, qos.EVENTS). ``/diagnostics`` counts
-    drops by reason (missing_joint, incomplete_sample, window_incomplete, invalid_sample, ...).
+    drops by reason (missing_joint, incomplete_sample, window_incomplete,
+    touchdown_in_input_gap, invalid_sample, ...).
 
     Parameters (all read-only): ``legs`` (string[], default rf, lf, rh, lh), ``joints``
     (string[], default hip, knee), ``window_s`` (s, default 2.2, the paper's window at
@@ -52,7 +54,10 @@ class FeatureExtractorNode(Node):
     training; or 'contact'), ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15),
     ``touchdown_min_air_s`` (s, 0.25), ``force_threshold_v`` (V, 3.0, eq. 16),
     ``error_threshold_deg`` (deg, 1.0, eq. 17), ``fsr_supply_v`` (V, 5.0) and
-    ``fsr_half_force_n`` (N, 120) of the FSR calibration (``frog_terrain.fsr``).
+    ``fsr_half_force_n`` (N, 120) of the FSR calibration (``frog_terrain.fsr``), and
+    ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one are a restarted source (a
+    bag replayed again): the open windows are abandoned, the node starts afresh and says so on
+    /diagnostics.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -111,9 +116,11 @@ class FeatureExtractorNode(Node):
                                           float(p['touchdown_min_air_s'])))
         except (TypeError, ValueError) as error:
             raise FrogTerrainError(f'feature_extractor: invalid parameters: {error}') from None
-        self.extractor = StepWindowExtractor(self.config)
-        self.joiner = SampleJoiner(self.config.legs, self.config.joint_names)
-        self._reported: dict[str, int] = {}
+        declare(self, 'clock_jump_back_s', 1.0, ParameterDescriptor(
+            description='stamps this far behind the newest one are a restarted source: the '
+                        'state is reset, s', floating_point_range=_range(1e-3, 1e6), **ro))
+        self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value))
+        self._reset()
         topics = ['joint_states', 'joint_commands']
         topics += [f'{leg}/foot_wrench' for leg in self.config.legs]
         self.received: dict[str, int] = dict.fromkeys(topics, 0)
@@ -140,6 +147,19 @@ class FeatureExtractorNode(Node):
             f'extracting {len(self.config.names)} features per step over {self.config.window_s}'
             f' s windows (touchdowns from {self.config.touchdown_source})')
 
+    def _reset(self) -> None:
+        """Start afresh: no open window, no pending sample."""
+        self.extractor = StepWindowExtractor(self.config)
+        self.joiner = SampleJoiner(self.config.legs, self.config.joint_names)
+        self._reported: dict[str, int] = {}
+
+    def _check_restart(self, stamp_ns: int, topic: str) -> None:
+        """Start afresh when ``stamp_ns`` shows a restarted source (windows open are lost)."""
+        if self.clock.observe(stamp_ns):
+            self._sync_joiner_drops()
+            self._reset()
+            self.drops.event('source_restart', restart_text(self.clock, topic))
+
     def _on_state(self, data: bytes) -> None:
         """Join a joint_states message (CDR bytes)."""
         self.received['joint_states'] += 1
@@ -148,6 +168,7 @@ class FeatureExtractorNode(Node):
         except (ValueError, struct.error, UnicodeDecodeError):
             self.drops.drop('malformed_message')
             return
+        self._check_restart(stamp, 'joint_states')
         self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
 
     def _on_command(self, data: bytes) -> None:
@@ -158,6 +179,7 @@ class FeatureExtractorNode(Node):
         except (ValueError, struct.error, UnicodeDecodeError):
             self.drops.drop('malformed_message')
             return
+        self._check_restart(stamp, 'joint_commands')
         self._feed(self.joiner.add_joint_command(stamp, names, position))
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
@@ -168,6 +190,7 @@ class FeatureExtractorNode(Node):
         except (ValueError, struct.error):
             self.drops.drop('malformed_message')
             return
+        self._check_restart(stamp, f'{leg}/foot_wrench')
         self._feed(self.joiner.add_force(leg, stamp, force))
 
     def _on_contact(self, leg: str, msg: ContactState) -> None:

@@ -11,6 +11,7 @@ from rclpy.node import Node
 
 from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import ConfigError
+from legged_terrain.stamps import MessageClock
 
 # HADE defaults: the leg rests on the ground at start under its weight (simulator: 10 kg).
 HADE_INITIAL_LOAD_N = 10.0 * 9.81
@@ -21,6 +22,10 @@ CONTACT_PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
                                  "under initial_load_n, as HADE) or 'swing'", None),
     'initial_load_n': (HADE_INITIAL_LOAD_N, 'static foot force at start when initial_phase is '
                                             "'contact', N", (0.0, 1e6)),
+    'initial_offset_n': (0.0, 'force reading in the air assumed before it is learned, N',
+                         (-1e6, 1e6)),
+    'offset_known': (False, 'the force reads initial_offset_n in the air (sole or FSR sensor): '
+                            'never learn the offset, detect touchdowns from the start', None),
     'init_duration_s': (0.05, 'initialization window, s', (1e-4, 10.0)),
     'threshold_sigma': (5.0, 'touchdown threshold in standard deviations of the in-air force',
                         (0.1, 100.0)),
@@ -72,6 +77,13 @@ def declare_contact(node: Node) -> ContactConfig:
         raise ConfigError(f'contact parameters: {error}') from error
 
 
+def declare_clock_jump(node: Node) -> MessageClock:
+    """Declare ``clock_jump_back_s`` and return the node's MessageClock."""
+    jump = declare(node, 'clock_jump_back_s', 1.0, 'stamps this far behind the newest one are '
+                   'a restarted source: the state is reset, s', (1e-3, 1e6))
+    return MessageClock(jump)
+
+
 def declare_legs(node: Node) -> list[str]:
     """Declare ``legs`` (read-only string array, default ['hade']) and validate it."""
     legs = list(declare(node, 'legs', ['hade'], 'names of the legs handled by this node; '
@@ -84,5 +96,5 @@ def declare_legs(node: Node) -> list[str]:
     return legs
 
 
-__all__ = ['CONTACT_PARAMETERS', 'declare', 'declare_contact', 'declare_legs',
-           'descriptor']
+__all__ = ['CONTACT_PARAMETERS', 'declare', 'declare_clock_jump', 'declare_contact',
+           'declare_legs', 'descriptor']

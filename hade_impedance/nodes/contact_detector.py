@@ -8,6 +8,7 @@ from rclpy.node import Node
 
 from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
 from hade_impedance.nodes._params import (
+    declare_clock_jump,
     declare_contact,
     declare_legs,
 )
@@ -17,6 +18,7 @@ from legged_terrain.conversions.sensors import SampleError, wrench_normal_force
 from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
+from legged_terrain.stamps import restart_text
 
 
 class ContactDetectorNode(Node):
@@ -30,18 +32,20 @@ class ContactDetectorNode(Node):
 
     Parameters (read-only): ``legs`` (string[], default ['hade']) and the contact parameters of
     :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
-    initial phase, ...). Runs on header stamps only: stamps that repeat are dropped as
-    ``duplicate``, stamps that go backwards as ``stamp_backwards``, non-finite forces as
-    ``non_finite``.
+    initial phase, ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only:
+    stamps that repeat are dropped as ``duplicate``, stamps that go backwards as
+    ``stamp_backwards``, non-finite forces as ``non_finite``. Stamps more than
+    ``clock_jump_back_s`` behind the newest are a restarted source (a bag replayed again): every
+    leg starts afresh (offset and threshold learned again) and /diagnostics says so.
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__('contact_detector', **kwargs)
         self._sensor_qos = qos.sensor_subscription(self)
         self.legs = declare_legs(self)
-        config = declare_contact(self)
-        self.detectors = {leg: ContactDetector(config) for leg in self.legs}
-        self._last_ns = {leg: -1 for leg in self.legs}
+        self._config = declare_contact(self)
+        self.clock = declare_clock_jump(self)
+        self._reset()
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
                       for leg in self.legs}
@@ -50,8 +54,15 @@ class ContactDetectorNode(Node):
             lambda msg, leg=leg: self._on_wrench(leg, msg), self._sensor_qos) for leg in self.legs]
         self.get_logger().info(f'detecting contacts of legs {self.legs}')
 
+    def _reset(self) -> None:
+        self.detectors = {leg: ContactDetector(self._config) for leg in self.legs}
+        self._last_ns = {leg: -1 for leg in self.legs}
+
     def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
         ns = stamp_to_ns(msg.header.stamp)
+        if self.clock.observe(ns):
+            self._reset()
+            self.drops.event('source_restart', restart_text(self.clock, f'{leg}/foot_wrench'))
         last = self._last_ns[leg]
         if ns == last:
             self.drops.drop('duplicate')

@@ -14,6 +14,7 @@ from hade_impedance.identification import IdentificationConfig, LegIdentifier
 from hade_impedance.join import StampJoin
 from hade_impedance.nodes._params import (
     declare,
+    declare_clock_jump,
     declare_contact,
     declare_legs,
 )
@@ -28,6 +29,7 @@ from legged_terrain.conversions.sensors import (
 from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
+from legged_terrain.stamps import restart_text
 
 
 class ImpedanceEstimatorNode(Node):
@@ -49,7 +51,10 @@ class ImpedanceEstimatorNode(Node):
     ``warm_start``, ``initial_variance``, ``convergence_band``, ``convergence_hold_s``,
     ``min_samples``, ``min_contact_s``, ``join_window_s``, ``publish_provisional``; per leg
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
-    ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5); and the contact parameters.
+    ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5); the contact parameters; and
+    ``clock_jump_back_s`` (s, default 1): input stamps this far behind the newest one are a
+    restarted source (a bag replayed again): a contact being identified is ended REJECTED,
+    every leg starts afresh, and /diagnostics says so.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -98,10 +103,10 @@ class ImpedanceEstimatorNode(Node):
                             f'm of displacement per unit of each joint of leg {leg}')
             self.models[leg] = DisplacementModel(joints=tuple(joints),
                                                  gains=tuple(float(g) for g in gains))
-        self.identifiers = {leg: LegIdentifier(config, leg=leg) for leg in self.legs}
-        window_ns = int(window * NS_PER_S)
-        self.joins = {leg: StampJoin(window_ns) for leg in self.legs}
-        self._last_js_ns = -1
+        self._config = config
+        self._window_ns = int(window * NS_PER_S)
+        self.clock = declare_clock_jump(self)
+        self._reset()
         self.samples = {leg: 0 for leg in self.legs}
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
@@ -114,9 +119,25 @@ class ImpedanceEstimatorNode(Node):
         self.get_logger().info(
             f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
 
+    def _reset(self) -> None:
+        self.identifiers = {leg: LegIdentifier(self._config, leg=leg) for leg in self.legs}
+        self.joins = {leg: StampJoin(self._window_ns) for leg in self.legs}
+        self._last_js_ns = -1
+
+    def _check_restart(self, ns: int, topic: str) -> None:
+        """Start afresh when ``ns`` shows a restarted source; end open contacts REJECTED."""
+        if not self.clock.observe(ns):
+            return
+        for leg, ident in self.identifiers.items():
+            if ident.finish('the source restarted during the contact') is not None:
+                self._publish_results(leg, ident)
+        self._reset()
+        self.drops.event('source_restart', restart_text(self.clock, topic))
+
     # -- callbacks ---------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
         ns = stamp_to_ns(msg.header.stamp)
+        self._check_restart(ns, 'joint_states')
         if ns == self._last_js_ns:
             self.drops.drop('duplicate')
             return
@@ -143,7 +164,9 @@ class ImpedanceEstimatorNode(Node):
         except SampleError as error:
             self.drops.drop(error.reason)
             return
-        self._add(leg, 'force', stamp_to_ns(msg.header.stamp), force)
+        ns = stamp_to_ns(msg.header.stamp)
+        self._check_restart(ns, f'{leg}/foot_wrench')
+        self._add(leg, 'force', ns, force)
 
     def _add(self, leg: str, kind: str, ns: int, value: float) -> None:
         join = self.joins[leg]
@@ -166,13 +189,16 @@ class ImpedanceEstimatorNode(Node):
                         pub.publish(estimate_to_msg(est))
                 ident.provisional.clear()
             if ident.results:
-                for est in ident.results:
-                    pub.publish(estimate_to_msg(est))
-                    self.get_logger().info(
-                        f'{leg} step {est.step}: {est.as_record()["status"]} k = '
-                        f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
-                        + (f' ({est.reason})' if est.reason else ''))
-                ident.results.clear()
+                self._publish_results(leg, ident)
+
+    def _publish_results(self, leg: str, ident: LegIdentifier) -> None:
+        for est in ident.results:
+            self._pubs[leg].publish(estimate_to_msg(est))
+            self.get_logger().info(
+                f'{leg} step {est.step}: {est.as_record()["status"]} k = '
+                f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
+                + (f' ({est.reason})' if est.reason else ''))
+        ident.results.clear()
 
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}
