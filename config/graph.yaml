@@ -108,6 +108,8 @@ frog_contact_detector:
   ros__parameters:
     legs: [rf, lf, rh, lh]
     initial_phase: auto           # FROG-I starts standing; the detector learns each foot
+    offset_known: true            # FSRs read 0 N in the air: no offset to learn
+    initial_offset_n: 0.0
     init_duration_s: 0.05
     threshold_sigma: 5.0
     min_threshold_n: 10.0

@@ -254,12 +254,19 @@ class StepResult:
     drop_reason: str = ''
 
 
+MAX_GAP_PERIODS = 5
+"""Input gap, in nominal sample periods, after which a touchdown seen cannot be dated."""
+
+
 class StepWindowExtractor:
     """Buffer joined samples and emit one feature vector per touchdown window (message time).
 
     Feed complete samples (all signals of one control tick, same stamp) in stamp order with
     ``add_sample``; with ``touchdown_source='contact'`` also feed ``add_touchdown``. A window is
     ``[touchdown, touchdown + window_s]`` and closes when the first sample past its end arrives.
+    A touchdown detected on the first sample after an input gap (more than
+    :data:`MAX_GAP_PERIODS` nominal periods without a sample) cannot be dated: it opens no window
+    and comes back as a dropped result ('touchdown_in_input_gap').
     """
 
     def __init__(self, config: ExtractorConfig) -> None:
@@ -279,6 +286,8 @@ class StepWindowExtractor:
         self._pending: list[tuple[str, int, int]] = []  # (leg, step_index, touchdown_ns)
         self._seen: set[tuple[str, int]] = set()
         self._step_counts = dict.fromkeys(config.legs, 0)
+        # A touchdown first seen after more than this silence is not dated: no window.
+        self._max_gap_ns = int(round(MAX_GAP_PERIODS * NS_PER_S / config.sample_rate_hz))
         self._detector = (TouchdownDetector(self._n_legs, config.touchdown)
                           if config.touchdown_source == 'force' else None)
 
@@ -341,12 +350,20 @@ class StepWindowExtractor:
                 f'joints): {error}') from None
         if not np.isfinite(row).all():
             raise FrogTerrainError('sample has non-finite values')
+        previous_ns = self._last_ns
         results = self._close_windows(stamp_ns)
         self._append(stamp_ns, row)
         if self._detector is not None:
+            after_gap = previous_ns is not None and stamp_ns - previous_ns > self._max_gap_ns
             for i in self._detector.update(stamp_ns, row[:nl]):
                 leg = self.config.legs[i]
                 self._step_counts[leg] += 1
+                if after_gap:
+                    # The foot landed while no sample came: the window would start late.
+                    results.append(StepResult(leg, self._step_counts[leg], stamp_ns, stamp_ns,
+                                              stamp_ns, stamp_ns, 0, None,
+                                              'touchdown_in_input_gap'))
+                    continue
                 self._pending.append((leg, self._step_counts[leg], stamp_ns))
         return results
 

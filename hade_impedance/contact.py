@@ -72,6 +72,10 @@ class ContactConfig:
         initial_load_n: static contact force at start when initial_phase is 'contact' (>= 0).
         initial_offset_n: force offset assumed before it is learned ('auto', 'contact' ignore it
             once learned).
+        offset_known: the force reads ``initial_offset_n`` in the air (a sole or FSR sensor, as
+            FROG-I's): the offset is never learned, only the in-air noise that sets the
+            threshold, and a touchdown is detected even before the leg was ever seen in the air.
+            False for HADE's ankle spring, whose incremental encoder has an unknown offset.
         init_duration_s: length of the initialization window (> 0).
         threshold_sigma: touchdown threshold in standard deviations of the in-air force (> 0).
         min_threshold_n: lower bound of the touchdown threshold (> 0).
@@ -94,6 +98,7 @@ class ContactConfig:
     initial_phase: str = 'auto'
     initial_load_n: float = 0.0
     initial_offset_n: float = 0.0
+    offset_known: bool = False
     init_duration_s: float = 0.05
     threshold_sigma: float = 5.0
     min_threshold_n: float = 2.0
@@ -173,7 +178,7 @@ class ContactDetector:
         self.in_contact = False
         self.offset_n = c.initial_offset_n
         self.threshold_n = c.min_threshold_n
-        self.offset_learned = False
+        self.offset_learned = c.offset_known
         self.step_index = 0
         self.touchdown_t = math.nan
         self.liftoff_t = math.nan
@@ -236,12 +241,13 @@ class ContactDetector:
             self.offset_n = f_init - c.initial_load_n
             contact = True
         elif c.initial_phase == 'swing':
-            self.offset_n = f_init
+            if not c.offset_known:
+                self.offset_n = f_init
             self.offset_learned = True
             contact = False
         else:
             contact = f_init - self.offset_n > c.min_threshold_n
-            if not contact:
+            if not contact and not c.offset_known:
                 # In the air from the start: the initialization window gives the offset.
                 self.offset_n = f_init
                 self.offset_learned = True
@@ -296,7 +302,8 @@ class ContactDetector:
     def _step_contact(self, i: int, t: float, x: float) -> int:
         c = self.config
         level = c.hysteresis * self.threshold_n
-        if self._initial_contact and self._liftoff_level > level:
+        if self._initial_contact and self._liftoff_level > level and not c.offset_known:
+            # The offset under the initial load is only estimated: a relative drop ends it.
             level = self._liftoff_level
         if x < level:
             if self._run == 0:
@@ -370,7 +377,8 @@ class ContactDetector:
             delta = force_n - self._wmean
             self._wmean += delta / self._wn
             self._wm2 += delta * (force_n - self._wmean)
-            self.offset_n = self._wmean
+            if not c.offset_known:
+                self.offset_n = self._wmean
             self.threshold_n = self._learned_threshold()
         elif t - self.liftoff_t >= c.settle_s:
             win = self._win
@@ -393,7 +401,8 @@ class ContactDetector:
                     self._wn = n
                     self._wmean = mean
                     self._wm2 = var * (n - 1)
-                    self.offset_n = mean
+                    if not c.offset_known:
+                        self.offset_n = mean
                     self.threshold_n = self._learned_threshold()
                     self.offset_learned = True
                     self.state = COMPUTE_COM

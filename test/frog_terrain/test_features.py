@@ -114,6 +114,30 @@ def test_streaming_window_opens_at_touchdown_and_closes_past_its_end():
     assert values['force_rf_mean'] == pytest.approx(float(FsrCalibration().volts(150.0)))
 
 
+def test_touchdown_first_seen_after_an_input_gap_opens_no_window():
+    cfg = ExtractorConfig(legs=('rf', 'lf'), joints=('hip', 'knee'), window_s=1.0)
+    ex = StepWindowExtractor(cfg)
+    # rf in the air from sample 50; samples 280-309 are lost and the foot is down at 310: the
+    # touchdown happened somewhere in the gap, so the window cannot start at it.
+    results = []
+    for i in range(1000):
+        if 280 <= i < 310:
+            continue
+        f = 0.0 if 50 <= i < 300 else 150.0
+        results += ex.add_sample(i * 2_000_000, [f, 150.0], [0.0] * 4, [0.0] * 4, [0.0] * 4)
+    assert [(r.leg, r.step_index, r.values, r.drop_reason) for r in results] == [
+        ('rf', 1, None, 'touchdown_in_input_gap')]
+    # A gap of a few periods is no gap: the touchdown after it is dated as usual.
+    ex = StepWindowExtractor(cfg)
+    results = []
+    for i in range(1000):
+        if 297 <= i < 300:
+            continue
+        f = 0.0 if 50 <= i < 300 else 150.0
+        results += ex.add_sample(i * 2_000_000, [f, 150.0], [0.0] * 4, [0.0] * 4, [0.0] * 4)
+    assert [(r.touchdown_ns, r.drop_reason) for r in results] == [(300 * 2_000_000, '')]
+
+
 def test_contact_source_windows_and_reasons():
     cfg = ExtractorConfig(legs=('rf', 'lf'), joints=('hip', 'knee'), window_s=0.5,
                           touchdown_source='contact')

@@ -146,3 +146,32 @@ def test_bad_samples_are_refused_and_counted():
 def test_invalid_contact_config(kwargs):
     with pytest.raises(ConfigError):
         ContactConfig(**kwargs)
+
+
+def _standing_then_steps():
+    """A hand-made FSR trace (reads 0 N in the air), 2 ms samples: standing at 130 N, a 30 ms
+    lift (too short to learn an in-air offset), back on the ground, then a 0.3 s swing and a
+    last touchdown."""
+    return np.array([130.0] * 250 + [0.0] * 15 + [130.0] * 250 + [0.0] * 150 + [130.0] * 250)
+
+
+@pytest.mark.parametrize('known, touchdowns', [(True, [264, 664]), (False, [])])
+def test_known_offset_detects_touchdowns_after_a_short_first_lift(known, touchdowns):
+    # FROG-I's FSRs read 0 N in the air: with offset_known the detector never needs to see the
+    # foot in the air long enough to learn an offset. Without it, the 30 ms lift is too short to
+    # learn one and the steady force on the ground is then taken as the offset: every later
+    # touchdown is missed. That is what the ankle spring of HADE needs and an FSR must not get.
+    config = ContactConfig(initial_phase='auto', offset_known=known, min_threshold_n=10.0,
+                           settle_s=0.05, steady_window_s=0.1)
+    det = ContactDetector(config)
+    events = []
+    for i, f in enumerate(_standing_then_steps()):
+        ev = det.step(i * 0.002, f)
+        if ev in (EV_TOUCHDOWN, EV_LIFTOFF):
+            t = det.touchdown_t if ev == EV_TOUCHDOWN else det.liftoff_t
+            events.append((ev, round(t / 0.002)))
+    # Touchdowns dated to the last sample of zero force, lift-offs to the first in the air.
+    assert [i for ev, i in events if ev == EV_TOUCHDOWN] == touchdowns
+    if known:
+        assert [i for ev, i in events if ev == EV_LIFTOFF] == [250, 515]
+        assert det.offset_n == 0.0
