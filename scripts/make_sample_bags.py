@@ -6,7 +6,7 @@ joint_commands, <leg>/foot_wrench (every message of one tick with the same stamp
 also its bag timestamp) and the latched ground truth on ground_truth/terrain. MCAP storage with
 zstd-compressed chunks; deterministic (fixed seeds): the same command gives the same data.
 
-Usage: python scripts/make_sample_bags.py [--out bags] [--hade-s 4.5] [--frog-s 4.5] [--force]
+Usage: python scripts/make_sample_bags.py [--out bags] [--hade-s 4.5] [--frog-s 6.5] [--force]
 """
 
 import argparse
@@ -68,8 +68,9 @@ def main(argv=None) -> int:
     parser.add_argument('--out', type=Path, default=ROOT / 'bags')
     parser.add_argument('--hade-s', type=float, default=4.5,
                         help='seconds of HADE data per ground (one touchdown and lift-off)')
-    parser.add_argument('--frog-s', type=float, default=4.5,
-                        help='seconds of FROG-I data per substrate (standing, then steps)')
+    parser.add_argument('--frog-s', type=float, default=6.5,
+                        help='seconds of FROG-I data per substrate (standing, then steps; '
+                             'the first step window closes at 4.7 s)')
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--force', action='store_true', help='replace existing bags')
     args = parser.parse_args(argv)

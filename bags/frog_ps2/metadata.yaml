@@ -3,15 +3,15 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 4498000000
+    nanoseconds: 6498000000
   files:
   - duration:
-      nanoseconds: 4498000000
-    message_count: 13501
+      nanoseconds: 6498000000
+    message_count: 19501
     path: frog_ps2.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 13501
+  message_count: 19501
   relative_file_paths:
   - frog_ps2.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2250
+  - message_count: 3250
     topic_metadata:
       name: /joint_states
       offered_qos_profiles:
@@ -42,7 +42,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 2250
+  - message_count: 3250
     topic_metadata:
       name: /joint_commands
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 2250
+  - message_count: 3250
     topic_metadata:
       name: /rf/foot_wrench
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/WrenchStamped
       type_description_hash: 
         RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-  - message_count: 2250
+  - message_count: 3250
     topic_metadata:
       name: /lf/foot_wrench
       offered_qos_profiles:
@@ -111,7 +111,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/WrenchStamped
       type_description_hash: 
         RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-  - message_count: 2250
+  - message_count: 3250
     topic_metadata:
       name: /rh/foot_wrench
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/WrenchStamped
       type_description_hash: 
         RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-  - message_count: 2250
+  - message_count: 3250
     topic_metadata:
       name: /lh/foot_wrench
       offered_qos_profiles:

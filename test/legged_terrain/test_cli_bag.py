@@ -55,7 +55,7 @@ def test_bag_play_front_end_plays_a_sample_bag_and_exits(tmp_path):
          '--topics', '/joint_states'], cwd=tmp_path, env=dict(os.environ),
         capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert 'playback finished: 2250 messages published' in result.stderr + result.stdout
+    assert 'playback finished: 3250 messages published' in result.stderr + result.stdout
 
 
 @pytest.mark.ros

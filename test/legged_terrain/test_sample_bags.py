@@ -12,6 +12,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / 'bags'
 HADE = ['rigid', 'box', 'sand', 'rocks']
 FROG = ['ESBR', 'PS1', 'PS2', 'PS3', 'PS4']
+DURATION_S = {'hade': 4.5, 'frog': 6.5}
 
 
 @pytest.mark.parametrize('robot,ground', [('hade', g) for g in HADE] + [('frog', s) for s in FROG])
@@ -22,7 +23,7 @@ def test_sample_bag_follows_the_contract(robot, ground):
         topics = reader.topics
         assert topics['/ground_truth/terrain'].latched
         ticks = topics['/joint_states'].count
-        assert ticks == int(4.5 * layout.rate_hz)
+        assert ticks == int(DURATION_S[robot] * layout.rate_hz)
         for leg in layout.legs:
             assert topics[f'/{leg}/foot_wrench'].count == ticks
         truth = [m.decoded for m in reader.messages(topics=['/ground_truth/terrain'],

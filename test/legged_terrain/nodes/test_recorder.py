@@ -192,7 +192,7 @@ def test_replay_then_record_round_trip_is_lossless(rclpy_context, tmp_path, spin
     executor.add_node(recorder)
     replay = BagReplay(context=rclpy_context, parameter_overrides=[
         Parameter('bag', value=str(source)), Parameter('wait_for_graph', value=True),
-        Parameter('start_offset_s', value=3.5)])
+        Parameter('start_offset_s', value=5.5)])
     executor.add_node(replay)
     try:
         assert spin_until(executor, replay.done.is_set, guard_s=20)
@@ -208,7 +208,7 @@ def test_replay_then_record_round_trip_is_lossless(rclpy_context, tmp_path, spin
         executor.shutdown()
     topics = ['/joint_states', '/joint_commands', '/rf/foot_wrench', '/lh/foot_wrench']
     with BagReader(source) as a, BagReader(out) as b:
-        start = a.info().start_ns + 3_500_000_000
+        start = a.info().start_ns + 5_500_000_000
         original = [(m.topic, m.timestamp_ns, m.data) for m in a.messages(topics=topics)
                     if m.timestamp_ns >= start]
         copy = [(m.topic, m.timestamp_ns, m.data) for m in b.messages(topics=topics)]
