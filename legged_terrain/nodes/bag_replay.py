@@ -20,6 +20,17 @@ For a strict lockstep, ``sync_topic`` names a downstream topic with one stamped 
 input tick: each tick then waits until that output for its stamp appeared, and the timing is
 the graph's alone. A best-effort subscriber is never waited for.
 
+Timed mode (the default) keeps the recorded schedule: the bag is read ahead into memory up to
+``read_ahead_mb`` before the timeline starts (a bag that fits is read once, also when it loops);
+the rest of a larger bag is read by a reader process and taken over in small batches only when
+the next tick has slack (legged_terrain/read_ahead.py), so that parsing never competes with
+the playback thread for the interpreter. Python's garbage collector is held off the due ticks
+(``QuietCollector``: automatic collection off during a pass, young collections run when there
+is slack, a full one at the end of each pass), the thread switch interval is shortened, and
+the last ``busy_wait_s`` before each due time is spun. ``realtime_priority`` runs the playback
+thread SCHED_FIFO where the system allows it (on a loaded machine the scheduler, not the
+replay, is then what remains of the jitter; see benchmarks/sources_benchmark.py).
+
 Topics whose type rclpy cannot load, or whose first message does not deserialize with it, are
 skipped with one warning each. A bag that cannot be read at all is refused: the node raises
 ValueError saying why (the executable exits with status 1). Without a ``bag`` parameter the node
@@ -43,14 +54,19 @@ Parameters:
     ack_timeout_s (float 0.01..60, default 5): longest wait for one tick's acknowledgements.
     busy_wait_s (float 0..0.01, default 0.0003): the last stretch before a message's due time
         is waited for by spinning, for sub-millisecond timing.
+    read_ahead_mb (float >= 0.001, default 256, read-only): memory for messages read ahead;
+        a larger bag is streamed through a reader process within this budget.
+    realtime_priority (int 0..99, default 0, read-only): timed mode, SCHED_FIFO priority of
+        the playback thread (needs CAP_SYS_NICE or an rtprio limit; refused = a warning).
     exit_when_done (bool, default false): shut down when the bag has been played.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+import gc
 import importlib
-import queue
+import os
 import sys
 import threading
 import time
@@ -66,13 +82,63 @@ from legged_terrain.bagio import BagError, BagReader, header_stamp_ns, is_latche
 from legged_terrain.conversions.time import ns_to_stamp
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
+from legged_terrain.read_ahead import ReadAhead
 
 DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
-PREFETCH = 2_000
+HOUSEKEEPING_SLACK_S = 0.00025
+"""Timed mode: a tick's housekeeping (one young garbage collection, or one batch from the bag
+reader process) runs only when the tick is due at least this far ahead, s."""
 SWITCH_INTERVAL_S = 0.0002
 """Python's thread switch interval while playing in timed mode (default 5 ms): the playback
 thread must get the interpreter back within a fraction of a millisecond when a tick is due."""
 NS_PER_S = 1_000_000_000
+
+
+class QuietCollector:
+    """Keep Python's garbage collector off the due ticks of a timed playback.
+
+    An automatic collection runs whenever enough objects were allocated, wherever that
+    happens, and one of the older generations takes milliseconds. ``pause()`` runs a full
+    collection and turns automatic collection off; ``collect_young()``, called by the playback
+    only when the next tick has slack, collects the youngest generation once it holds as many
+    new objects as the automatic threshold would allow, and every tenth time the middle
+    generation with it (as the automatic schedule does), so garbage does not pile up over a
+    long replay. Only what survives into the oldest generation waits for ``resume()``, at the
+    end of each pass, which collects fully and restores automatic collection.
+    """
+
+    MIDDLE_EVERY = 10
+
+    def __init__(self) -> None:
+        self._was_enabled = False
+        self._paused = False
+        self._young = 0
+        self.collections = 0
+
+    def pause(self) -> None:
+        if self._paused:
+            return
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        gc.disable()
+        self._paused = True
+
+    def collect_young(self) -> bool:
+        """Collect the young generation if due; return whether it did."""
+        if not self._paused or gc.get_count()[0] < gc.get_threshold()[0]:
+            return False
+        self._young += 1
+        gc.collect(1 if self._young % self.MIDDLE_EVERY == 0 else 0)
+        self.collections += 1
+        return True
+
+    def resume(self) -> None:
+        if not self._paused:
+            return
+        self._paused = False
+        if self._was_enabled:
+            gc.enable()
+        gc.collect()
 
 
 
@@ -149,6 +215,15 @@ class BagReplay(Node):
             description='last stretch before a due time waited by spinning, s',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.01,
                                                      step=0.0)]))
+        d('read_ahead_mb', 256.0, ParameterDescriptor(
+            description='memory for messages read ahead; a larger bag is streamed by a '
+                        'reader process, MB', floating_point_range=[
+                FloatingPointRange(from_value=0.001, to_value=1e6, step=0.0)],
+            read_only=True))
+        d('realtime_priority', 0, ParameterDescriptor(
+            description='timed mode: run the playback thread SCHED_FIFO at this priority '
+                        '(1..99; needs CAP_SYS_NICE or an rtprio limit), 0 = normal',
+            integer_range=[IntegerRange(from_value=0, to_value=99, step=1)], read_only=True))
         d('exit_when_done', False, ParameterDescriptor(
             description='shut down after playing the bag', read_only=True))
         g = self.get_parameter
@@ -168,6 +243,8 @@ class BagReplay(Node):
         self.subscriber_timeout_s = float(g('subscriber_timeout_s').value)
         self.busy_wait_s = float(g('busy_wait_s').value)
         self.exit_when_done = bool(g('exit_when_done').value)
+        self.realtime_priority = int(g('realtime_priority').value)
+        self.read_ahead_bytes = round(float(g('read_ahead_mb').value) * 1e6)
         if self.rate <= 0:
             raise ValueError(f'rate must be > 0, got {self.rate}')
         # In wait mode with a lockstep topic the timing is the graph's: no schedule at all.
@@ -192,6 +269,8 @@ class BagReplay(Node):
         self.drops = DropCounter(self, health=self._health)
         self._reported_drops = 0
         self._thread: threading.Thread | None = None
+        self._source: ReadAhead | None = None
+        self._gc = QuietCollector()
         self.bag_topics: dict = {}
         if not self.bag:
             self.get_logger().info("no bag given (parameter 'bag'): idle")
@@ -300,6 +379,8 @@ class BagReplay(Node):
         previous_switch = sys.getswitchinterval()
         if not self.wait_for_graph:
             sys.setswitchinterval(SWITCH_INTERVAL_S)
+            if self.realtime_priority:
+                self._set_realtime(self.realtime_priority)
         try:
             # Both modes: samples published before a reader matched are lost to it.
             if not self._wait_for_subscribers():
@@ -320,49 +401,66 @@ class BagReplay(Node):
             self.get_logger().error(f'playback stopped: {error}')
         finally:
             sys.setswitchinterval(previous_switch)
+            if self._source is not None:
+                self._source.close()
             self.done.set()
             if self.exit_when_done and self.context.ok():
                 self.context.try_shutdown()
 
+    def _set_realtime(self, priority: int) -> None:
+        """Make the calling (playback) thread SCHED_FIFO; warn and go on when refused."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (AttributeError, OSError) as error:
+            self.get_logger().warn(f'realtime_priority {priority} refused ({error}): the '
+                                   'playback thread keeps the normal scheduler')
+
     def _play_once(self) -> None:
-        with BagReader(self.bag) as reader:
-            # The first message's timestamp, not metadata's starting time: split bags written
-            # by older rosbag2 versions carry a wrong one.
-            topics = list(self._outputs)
-            tick_ns: int | None = None
-            tick_pubs: list = []
-            first_ns: int | None = None
-            bag_start: int | None = None
-            held: dict = {}
-            start_wall = 0.0
-            for message in self._prefetched(reader.messages(topics=topics)):
+        source = self._source
+        if source is None:
+            source = self._source = ReadAhead(self.bag, list(self._outputs),
+                                              self.read_ahead_bytes, self._stop.is_set)
+        timed = not (self.wait_for_graph and self.rate_free)
+        quiet_gc = timed and not self.wait_for_graph
+        # The first message's timestamp, not metadata's starting time: split bags written
+        # by older rosbag2 versions carry a wrong one.
+        tick_ns: int | None = None
+        tick_pubs: list = []
+        first_ns: int | None = None
+        bag_start: int | None = None
+        held: dict = {}
+        start_wall = 0.0
+        items = iter(source)
+        try:
+            for topic, stamp, data in items:
                 if self._stop.is_set():
                     return
                 if bag_start is None:
-                    bag_start = message.timestamp_ns
-                if message.timestamp_ns < bag_start + self.start_offset_ns:
+                    bag_start = stamp
+                    if quiet_gc:
+                        self._gc.pause()
+                if stamp < bag_start + self.start_offset_ns:
                     # Latched state from before the offset is still the state at the offset.
-                    if message.topic in self._latched:
-                        held[message.topic] = message
+                    if topic in self._latched:
+                        held[topic] = data
                     continue
                 if held:
-                    for kept in held.values():
-                        self._publish_held(kept)
+                    for kept_topic, kept in held.items():
+                        self._publish_held(kept_topic, kept)
                     held.clear()
-                entry = self._outputs.get(message.topic)
+                entry = self._outputs.get(topic)
                 if entry is None:
                     continue
                 publisher, cls = entry
-                if message.topic not in self._verified:
+                if topic not in self._verified:
                     try:
-                        deserialize_message(message.data, cls)
+                        deserialize_message(data, cls)
                     except Exception as error:  # noqa: BLE001 - skip the topic, keep playing
-                        self._skip(message.topic, f'its messages do not deserialize as '
-                                                  f'{cls.__name__} ({error})')
-                        self._outputs.pop(message.topic, None)
+                        self._skip(topic, f'its messages do not deserialize as '
+                                          f'{cls.__name__} ({error})')
+                        self._outputs.pop(topic, None)
                         continue
-                    self._verified.add(message.topic)
-                stamp = message.timestamp_ns
+                    self._verified.add(topic)
                 if stamp != tick_ns:
                     if self.wait_for_graph and tick_pubs:
                         self._finish_tick(tick_pubs, tick_ns)
@@ -371,9 +469,7 @@ class BagReplay(Node):
                     if first_ns is None:
                         first_ns = stamp
                         start_wall = time.perf_counter()
-                    if self.wait_for_graph and self.rate_free:
-                        pass
-                    else:
+                    if timed:
                         due_ns = (stamp - first_ns) / self.rate
                         if self.wait_for_graph:
                             # Never run ahead of the recorded schedule; late ticks are not
@@ -381,72 +477,32 @@ class BagReplay(Node):
                             now = time.perf_counter()
                             if now - start_wall > due_ns / NS_PER_S:
                                 start_wall = now - due_ns / NS_PER_S
-                        self._sleep_until(start_wall + due_ns / NS_PER_S)
+                        self._sleep_until(start_wall + due_ns / NS_PER_S, source)
                         self.lateness_ns.append(
                             round((time.perf_counter() - start_wall) * NS_PER_S - due_ns))
+                    else:
+                        source.refill()
                     if self.publish_clock:
                         self._clock_pub.publish(Clock(clock=ns_to_stamp(max(0, stamp))))
                         if self.wait_for_graph:
                             tick_pubs.append(self._clock_pub)
-                publisher.publish(message.data)
+                publisher.publish(data)
                 self.published += 1
                 if self.wait_for_graph:
                     tick_pubs.append(publisher)
-            for kept in held.values():  # the offset lies beyond the last message
-                self._publish_held(kept)
+            for kept_topic, kept in held.items():  # the offset lies beyond the last message
+                self._publish_held(kept_topic, kept)
             if self.wait_for_graph and tick_pubs:
                 self._finish_tick(tick_pubs, tick_ns)
+        finally:
+            items.close()
+            if quiet_gc:
+                self._gc.resume()
 
-    def _prefetched(self, messages):
-        """Yield ``messages`` as read ahead by a reader thread.
-
-        Storage chunks are parsed in bulk; parsing them in the playback thread would delay the
-        ticks due meanwhile.
-        """
-        buffer: queue.Queue = queue.Queue(maxsize=PREFETCH)
-        end = object()
-        failure: list[BaseException] = []
-
-        def read() -> None:
-            try:
-                for message in messages:
-                    while not self._stop.is_set():
-                        try:
-                            buffer.put(message, timeout=0.1)
-                            break
-                        except queue.Full:
-                            continue
-                    if self._stop.is_set():
-                        return
-            except BaseException as error:  # noqa: BLE001 - handed to the playback thread
-                failure.append(error)
-            while not self._stop.is_set():
-                try:
-                    buffer.put(end, timeout=0.1)
-                    break
-                except queue.Full:
-                    continue
-
-        reader = threading.Thread(target=read, name='bag_reader', daemon=True)
-        reader.start()
-        while True:
-            try:
-                item = buffer.get(timeout=0.1)
-            except queue.Empty:
-                if self._stop.is_set():
-                    return
-                continue
-            if item is end:
-                break
-            yield item
-        reader.join(timeout=1.0)
-        if failure:
-            raise failure[0]
-
-    def _publish_held(self, message) -> None:
-        entry = self._outputs.get(message.topic)
+    def _publish_held(self, topic: str, data: bytes) -> None:
+        entry = self._outputs.get(topic)
         if entry is not None:
-            entry[0].publish(message.data)
+            entry[0].publish(data)
             self.published += 1
 
     def _finish_tick(self, publishers: list, stamp_ns: int) -> None:
@@ -460,7 +516,11 @@ class BagReplay(Node):
                 self.ack_timeouts += 1
                 self.drops.drop('ack_timeout')
 
-    def _sleep_until(self, due: float) -> None:
+    def _sleep_until(self, due: float, source: ReadAhead) -> None:
+        # At most one bounded piece of housekeeping per tick, and only with slack before it.
+        if due - time.perf_counter() > HOUSEKEEPING_SLACK_S:
+            if not self._gc.collect_young():
+                source.refill()
         while True:
             remaining = due - time.perf_counter()
             if remaining <= 0 or self._stop.is_set():

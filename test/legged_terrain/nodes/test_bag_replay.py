@@ -315,3 +315,89 @@ def test_sync_topic_lockstep_waits_for_each_ticks_output(tmp_path, replay_rig, s
     finally:
         executor.remove_node(echo)
         echo.destroy_node()
+
+
+# ---------------------------------------------------------------- read-ahead
+
+
+def test_bag_larger_than_the_read_ahead_budget_plays_completely_and_in_order(
+        tmp_path, replay_rig, spin_until, write_contract_bag):
+    from sensor_msgs.msg import JointState
+
+    from legged_terrain.emulator import pattern_samples
+    from legged_terrain.telemetry import HADE_LAYOUT
+
+    samples = list(pattern_samples(HADE_LAYOUT, 0.5))
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, samples)
+    # 20 kB of read-ahead for a bag of about 3000 messages: most of it is streamed by the
+    # reader process, in many refills.
+    executor, replay, got = replay_rig(
+        bag, _contract_subscriptions(['hade']) + [('replayed', JointState, lossless())],
+        wait_for_graph=True, rate=10.0, read_ahead_mb=0.02,
+        remap=['/joint_commands:=replayed'])
+    expected = [s.stamp_ns for s in samples]
+    assert spin_until(executor, replay.done.is_set, guard_s=60)
+    assert spin_until(executor, lambda: len(got['replayed']) == len(expected))
+    assert replay._source is not None and replay._source.streamed
+    for topic in ('joint_states', 'replayed', 'hade/foot_wrench'):
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got[topic]]
+        assert stamps == expected, topic
+    assert replay.published == 3 * len(expected)
+    assert replay.state == 'finished'
+
+
+def test_read_ahead_streams_in_order_within_its_budget_and_reports_read_errors(
+        tmp_path, write_contract_bag):
+    from legged_terrain import bagio
+    from legged_terrain.emulator import pattern_samples
+    from legged_terrain.read_ahead import ReadAhead, item_size, stream
+    from legged_terrain.telemetry import HADE_LAYOUT
+
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, pattern_samples(HADE_LAYOUT, 0.2))
+    with bagio.BagReader(bag) as reader:
+        expected = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    topics = sorted({item[0] for item in expected})
+    budget = 10 * max(item_size(item) for item in expected)
+    with ReadAhead(bag, topics, budget) as source:
+        got = []
+        items = iter(source)
+        for item in items:
+            got.append(item)
+            source.refill()
+            assert source._stream is None or source._stream.held <= budget + 64 * 2000
+        assert source.streamed and got == expected
+        assert list(source) == expected  # a second pass (a loop) reads it again
+    with ReadAhead(bag, topics, 10**9) as source:  # fits: read once, kept in memory
+        assert list(source) == expected and not source.streamed
+        assert source.cached is not None
+    with pytest.raises(bagio.BagError, match='no such file'):
+        list(stream(tmp_path / 'absent', topics))
+
+
+def test_quiet_collector_collects_young_garbage_only_when_asked_and_restores_gc():
+    import gc
+    import weakref
+
+    from legged_terrain.nodes.bag_replay import QuietCollector
+
+    class Cycle:
+        pass
+
+    collector = QuietCollector()
+    was_enabled = gc.isenabled()
+    collector.pause()
+    try:
+        assert not gc.isenabled()
+        assert not collector.collect_young()  # nothing allocated yet: no collection
+        probes = []
+        for _ in range(gc.get_threshold()[0] + 10):
+            node = Cycle()
+            node.self = node  # garbage only a collection frees
+            probes.append(weakref.ref(node))
+            del node
+        assert any(p() is not None for p in probes)
+        assert collector.collect_young()
+        assert all(p() is None for p in probes)  # memory does not pile up while paused
+    finally:
+        collector.resume()
+    assert gc.isenabled() == was_enabled
