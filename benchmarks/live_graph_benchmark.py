@@ -1,0 +1,506 @@
+"""Live graph over DDS: throughput and latency per hop, against a bare rclpy hop in the same run.
+
+Per robot (HADE leg at 2 kHz, FROG-I's four legs and eight joints at 500 Hz):
+
+- every processing node of ``graph.launch_plan(robot, 'none')`` runs in its own process, started
+  like the launch file starts it (its executable's ``main()``, the plan's ROS arguments and
+  config/graph.yaml; use_sim_time as the source contract says: not needed, off unless
+  ``--use-sim-time``), wrapped only to count the inputs it takes and report its drop counters
+  when it stops;
+- a bare rclpy relay process (subscribes ``<leg>/foot_wrench`` with the nodes' QoS, republishes
+  each message at once on ``bench/relay``) and a listener process (every derived topic, the
+  relay's output, ``<leg>/foot_wrench`` directly, /diagnostics) run beside them;
+- this process is the source: it publishes the contract's topics (and /clock) tick by tick at
+  the recorded rate (rate 1), and records the CLOCK_MONOTONIC time of every publication.
+
+The stamp of a derived message is not that of the sample that caused it (a contact is stamped
+where its phase began, several samples before the debounce confirms it), so the cause of each
+derived message is found by running the same nodes over the same stream offline first
+(``legged_terrain/inprocess.py``: every computation is on message time, the outputs are the live
+graph's): each derived message is paired with the source message whose delivery made the node
+publish it. Latency = listener receive time - publish time of that source message.
+
+Per hop: the first node of a path is compared with the bare relay (source -> process ->
+listener, the same two DDS transfers and one Python callback); a later node with what a bare
+hop adds (relay receive minus direct receive of the same sample), its own figure being its
+receive time minus the receive time of the upstream message that caused it.
+
+Run: ``source env.sh && python benchmarks/live_graph_benchmark.py [--robot hade|frog|both]
+[--seconds S] [--quick] [--bag PATH]`` (about 1.5 min for both robots; ``--quick`` 45 s).
+Prints figures and PASS/FAIL lines; exits 0 even on FAIL (timings are not asserted anywhere).
+"""
+
+import argparse
+from collections import defaultdict
+import json
+import os
+from pathlib import Path
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_support as support  # noqa: E402
+
+LATENCY_RATIO_TARGET = 2.0
+
+_NODE = r"""
+import importlib, json, os, sys
+from rclpy.node import Node
+takes, nodes = {}, []
+original = Node.create_subscription
+def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+    if all(n is not self for n in nodes):
+        nodes.append(self)
+    cell = [None]
+    def counted(message, callback=callback, cell=cell):
+        takes[cell[0]] += 1
+        return callback(message)
+    subscription = original(self, msg_type, topic, counted, *args, **kwargs)
+    cell[0] = subscription.topic_name
+    takes.setdefault(cell[0], 0)
+    return subscription
+Node.create_subscription = create_subscription
+module = importlib.import_module(sys.argv[1])
+sys.argv = [sys.argv[2]] + sys.argv[3:]
+status = module.main()
+drops = {}
+for node in nodes:
+    counter = getattr(node, 'drops', None) or getattr(node, '_drops', None)
+    if counter is not None:
+        drops.update(counter.counts)
+with open(os.environ['LT_BENCH_OUT'], 'w') as out:
+    json.dump({'takes': takes, 'drops': drops, 'status': status}, out)
+sys.exit(status)
+"""
+
+_RELAY = r"""
+import json, sys, time
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from legged_terrain import qos
+from legged_terrain.node_main import run_node
+received = []
+class Relay(Node):
+    def __init__(self):
+        super().__init__('bench_relay')
+        publisher = self.create_publisher(WrenchStamped, 'bench/relay', qos.EVENTS)
+        publish, clock, append = publisher.publish, time.monotonic_ns, received.append
+        every = int(sys.argv[3])
+        def relay(message):
+            append((clock(), message.header.stamp.sec, message.header.stamp.nanosec))
+            if len(received) % every == 0:
+                publish(message)
+        self.subscription = self.create_subscription(WrenchStamped, sys.argv[1], relay,
+                                                     qos.SENSOR)
+status = run_node(Relay, [])
+with open(sys.argv[2], 'w') as out:
+    json.dump([(t, sec * 1000000000 + nanosec) for t, sec, nanosec in received], out)
+sys.exit(status)
+"""
+
+_LISTENER = r"""
+import importlib, json, struct, sys, time
+import rclpy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
+from legged_terrain import qos
+from legged_terrain.node_main import init, make_executor, spin
+spec = json.loads(sys.argv[1])
+init([])
+node = rclpy.create_node('bench_listener')
+deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
+                  reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+rows = []
+clock = time.monotonic_ns
+unpack = struct.unpack_from
+for index, (topic, type_name, kind) in enumerate(spec['topics']):
+    package, sub, name = type_name.split('/')
+    cls = getattr(importlib.import_module(package + '.' + sub), name)
+    def on_data(data, index=index):
+        now = clock()
+        sec, nanosec = unpack('<iI', data, 4)
+        rows.append((index, now, sec * 1000000000 + nanosec))
+    node.create_subscription(cls, topic, on_data, qos.SENSOR if kind == 'sensor' else deep,
+                             raw=True)
+diagnostics = {}
+def on_diagnostics(message):
+    for status in message.status:
+        level = status.level
+        diagnostics[status.name] = {'level': level[0] if isinstance(level, bytes) else level,
+                                    'message': status.message,
+                                    'values': {kv.key: kv.value for kv in status.values}}
+node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, qos.DIAGNOSTICS)
+executor = make_executor()
+executor.add_node(node)
+try:
+    spin(executor)
+finally:
+    with open(spec['out'], 'w') as out:
+        json.dump({'rows': rows, 'diagnostics': diagnostics}, out)
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
+
+
+def _derived_type(topic: str) -> str:
+    name = topic.rsplit('/', 1)[-1]
+    return {'contact': 'legged_terrain_msgs/msg/ContactState',
+            'impedance': 'legged_terrain_msgs/msg/ImpedanceEstimate',
+            'step_features': 'legged_terrain_msgs/msg/StepFeatures',
+            'estimate': 'legged_terrain_msgs/msg/TerrainEstimate',
+            'parameters': 'legged_terrain_msgs/msg/GaitParameters'}[name]
+
+
+def _ms(values) -> str:
+    return '/'.join(f'{v:.2f}' if np.isfinite(v) else '-' for v in values)
+
+
+class Run:
+    """One robot's live run: processes, publication, and the records it yields."""
+
+    def __init__(self, robot: str, stream: support.Stream, reference: support.Reference,
+                 args: argparse.Namespace, folder: Path) -> None:
+        self.robot, self.stream, self.reference, self.args = robot, stream, reference, args
+        self.folder = folder
+        self.legs = sorted({t.split('/')[1] for t in stream.topics if t.endswith('foot_wrench')},
+                           key=lambda leg: stream.topics.index(f'/{leg}/foot_wrench'))
+        self.relay_input = f'/{self.legs[0]}/foot_wrench'
+        self.derived = sorted(reference.publisher)
+        self.listened = [(t, _derived_type(t), 'events') for t in self.derived]
+        self.listened += [('/bench/relay', 'geometry_msgs/msg/WrenchStamped', 'events')]
+
+    def start(self, children: support.Children) -> dict[str, int]:
+        """Start the node, relay and listener processes; return name -> pid."""
+        from legged_terrain import graph
+
+        params = str(graph.default_params_file())
+        pids = {}
+        for planned in graph.launch_plan(self.robot, 'none'):
+            if self.args.only and planned.executable not in self.args.only:
+                continue
+            args = planned.ros_args(params)
+            if self.args.use_sim_time:
+                args += ['-p', 'use_sim_time:=true']
+            env = dict(os.environ, LT_BENCH_OUT=str(self.folder / f'{planned.name}.json'))
+            module = graph.NODES[planned.executable].module
+            process = children.start(planned.name, [sys.executable, '-c', _NODE, module,
+                                                    planned.executable, *args], env=env)
+            pids[planned.name] = process.pid
+        pids['bench_relay'] = children.start('bench_relay', [
+            sys.executable, '-c', _RELAY, self.relay_input, str(self.folder / 'relay.json'),
+            str(self.args.relay_every)]).pid
+        spec = {'topics': self.listened, 'out': str(self.folder / 'listener.json')}
+        pids['bench_listener'] = children.start(
+            'bench_listener', [sys.executable, '-c', _LISTENER, json.dumps(spec)]).pid
+        return pids
+
+    def expected_subscribers(self) -> dict[str, int]:
+        """Topic -> subscribers the source must see before publishing."""
+        expected: dict[str, int] = defaultdict(int)
+        for inputs in self.reference.subscriptions.values():
+            for topic, count in inputs.items():
+                expected[topic] += count
+        for topic, _, _ in self.listened:
+            expected[topic] += 1
+        expected[self.relay_input] += 1  # the relay
+        return expected
+
+    def create_publishers(self, node) -> None:
+        """Create the source's publishers (before discovery is awaited)."""
+        from rosgraph_msgs.msg import Clock
+
+        from legged_terrain import qos
+
+        self.publishers = [node.create_publisher(cls, topic, qos.SENSOR_PUB) for topic, cls
+                           in zip(self.stream.topics, self.stream.classes(), strict=True)]
+        self.clock_publisher = node.create_publisher(Clock, '/clock', qos.CLOCK)
+
+    def wait_ready(self, node, children: support.Children, timeout_s: float) -> None:
+        """Wait until every publisher and subscriber of the run is discovered."""
+        expected = self.expected_subscribers()
+        publishers = {t: 1 for t in self.derived} | {'/bench/relay': 1}
+        deadline = time.monotonic() + timeout_s
+        while True:
+            children.check_alive()
+            missing = [f'{t}: {node.count_subscribers(t)}/{n} subscribers'
+                       for t, n in expected.items() if node.count_subscribers(t) < n]
+            missing += [f'{p.topic_name}: matched {p.get_subscription_count()}/'
+                        f'{expected[p.topic_name]} readers' for p in self.publishers
+                        if p.get_subscription_count() < expected[p.topic_name]]
+            missing += [f'{t}: no publisher' for t, n in publishers.items()
+                        if node.count_publishers(t) < n]
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError('graph not discovered in time: ' + '; '.join(missing))
+            time.sleep(0.1)
+        time.sleep(self.args.settle_s)  # endpoint matching between the other processes
+
+    def publish(self, node) -> tuple[np.ndarray, np.ndarray]:
+        """Publish the stream at rate 1; return per tick and topic the publish times, ns,
+        and per tick the lateness against the schedule, ns."""
+        from rclpy.serialization import serialize_message
+        from rosgraph_msgs.msg import Clock
+
+        stream = self.stream
+        publishers, clock_pub = self.publishers, self.clock_publisher
+        clocks = []
+        for stamp in stream.stamps_ns if self.args.use_sim_time else ():
+            message = Clock()
+            message.clock.sec, message.clock.nanosec = divmod(stamp, 1_000_000_000)
+            clocks.append(serialize_message(message))
+        n_ticks, n_topics = len(stream.data), len(stream.topics)
+        sent = np.zeros((n_ticks, n_topics), dtype=np.int64)
+        late = np.zeros(n_ticks, dtype=np.int64)
+        first = stream.stamps_ns[0]
+        now = time.monotonic_ns
+        sleep = time.sleep
+        start = now() + 20_000_000
+        for tick, row in enumerate(stream.data):
+            target = start + (stream.stamps_ns[tick] - first)
+            while True:
+                t = now()
+                if t >= target:
+                    break
+                if target - t > 300_000:
+                    sleep((target - t - 200_000) * 1e-9)
+            late[tick] = t - target
+            if clocks:
+                clock_pub.publish(clocks[tick])
+            for index, data in enumerate(row):
+                if data is not None:
+                    sent[tick, index] = now()
+                    publishers[index].publish(data)
+        return sent, late
+
+
+def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay_rows: list,
+             nodes_out: dict[str, dict], cpu: dict[str, float], wall_s: float) -> list[bool]:
+    stream, reference = run.stream, run.reference
+    topics = [t for t, _, _ in run.listened]
+    relay_col = stream.topics.index(run.relay_input)
+    print(f'source (this process): {stream.messages()} messages'
+          f'{" + " + str(len(stream.data)) + " /clock" if run.args.use_sim_time else ""} on '
+          f'{len(stream.topics)} topics in {wall_s:.1f} s; tick start behind schedule p50/p99/max '
+          f'{_ms(np.percentile(late / 1e6, [50, 99, 100]))} ms')
+
+    # ---- throughput: inputs taken per node and topic, drops
+    sent_per_topic = {t: int(np.count_nonzero([row[i] is not None for row in stream.data]))
+                      for i, t in enumerate(stream.topics)}
+    keeps_up = True
+    print('inputs each node took / sent, drops (live; offline reference on the same stream):')
+    for name, inputs in reference.subscriptions.items():
+        out = nodes_out.get(name.strip('/'), {})
+        takes = out.get('takes', {})
+        parts = []
+        for topic in inputs:
+            if topic in sent_per_topic:
+                took = takes.get(topic, 0)
+                keeps_up &= took == sent_per_topic[topic]
+                parts.append(f'{topic} {took}/{sent_per_topic[topic]}')
+            else:
+                expected = sum(1 for d in reference.derived if d.topic == topic)
+                if expected:
+                    took = takes.get(topic, 0)
+                    keeps_up &= took >= expected
+                    parts.append(f'{topic} {took}/{expected}')
+        live = out.get('drops', None)
+        offline = reference.drops.get(name, {})
+        excess = {} if live is None else {k: v - offline.get(k, 0) for k, v in live.items()
+                                          if v != offline.get(k, 0)}
+        keeps_up &= live is not None and not excess
+        diag = listener['diagnostics'].get(name, {}).get('values', {})
+        print(f'  {name.strip("/"):<28} {", ".join(parts) or "-"}; drops '
+              f'{live if live is not None else "(no report)"} (offline {offline}); '
+              f'/diagnostics dropped.total {diag.get("dropped.total", "-")}; '
+              f'CPU {100 * cpu.get(name.strip("/"), 0) / wall_s:.0f} % of a core')
+    print(f'  bench_relay CPU {100 * cpu.get("bench_relay", 0) / wall_s:.0f} %, bench_listener '
+          f'{100 * cpu.get("bench_listener", 0) / wall_s:.0f} %, source '
+          f'{100 * cpu.get("source", 0) / wall_s:.0f} %; load average '
+          f'{", ".join(f"{x:.2f}" for x in os.getloadavg())} on {os.cpu_count()} cores')
+
+    # ---- listener rows by topic
+    by_topic: dict[str, list[tuple[int, int]]] = defaultdict(list)
+    for index, t_ns, stamp in listener['rows']:
+        by_topic[topics[index]].append((t_ns, stamp))
+    direct = {stamp: t for t, stamp in relay_rows}
+    relay = {stamp: t for t, stamp in by_topic['/bench/relay']}
+    n_relay = sent_per_topic[run.relay_input]
+    relayed = n_relay // run.args.relay_every
+    pub_relay = {stream.stamps_ns[i]: int(sent[i, relay_col]) for i in range(len(stream.data))}
+    floor0 = np.array([(t - pub_relay[s]) / 1e6 for s, t in direct.items() if s in pub_relay])
+    floor1 = np.array([(t - pub_relay[s]) / 1e6 for s, t in relay.items() if s in pub_relay])
+    floor_add = np.array([(t - direct[s]) / 1e6 for s, t in relay.items() if s in direct])
+    print(f'bare rclpy floor on {run.relay_input} ({n_relay} samples): the relay took '
+          f'{len(direct)} (one transfer, p50/p95/p99 {_ms(support.percentiles(floor0))} ms); '
+          f'relay hop (source -> relay -> listener, every {run.args.relay_every}th) '
+          f'{len(relay)}/{relayed} received, '
+          f'{_ms(support.percentiles(floor1))} ms; a bare hop adds '
+          f'{_ms(support.percentiles(floor_add))} ms (relay output received - relay input taken)')
+
+    # ---- derived messages: live receive time per offline message
+    offline_index = {(d.topic, d.stamp_ns, d.ordinal): i for i, d in enumerate(reference.derived)}
+    received = {}
+    unmatched: dict[str, int] = defaultdict(int)
+    for topic in run.derived:
+        counts: dict[int, int] = defaultdict(int)
+        for t_ns, stamp in by_topic[topic]:
+            key = (topic, stamp, counts[stamp])
+            counts[stamp] += 1
+            if key in offline_index:
+                received[offline_index[key]] = t_ns
+            else:
+                unmatched[topic] += 1
+    # upstream message of each derived message: the latest one with the same cause before it
+    upstream_of: dict[int, int] = {}
+    last_by_cause: dict[tuple[str, int, int], int] = {}
+    for i, d in enumerate(reference.derived):
+        up = reference.upstream.get(d.topic)
+        if up is not None and (up, d.tick, d.source) in last_by_cause:
+            upstream_of[i] = last_by_cause[(up, d.tick, d.source)]
+        last_by_cause[(d.topic, d.tick, d.source)] = i
+
+    def depth(topic: str) -> int:
+        up = reference.upstream.get(topic)
+        return 1 if up is None else 1 + depth(up)
+
+    print('derived topic (nodes on the path): received / offline, latency from the causing '
+          'source message p50/p95/p99 ms, per node')
+    ok_latency = True
+    hops: dict[str, list[float]] = defaultdict(list)
+    for topic in run.derived:
+        lat = []
+        expected = [i for i, d in enumerate(reference.derived) if d.topic == topic and d.tick >= 0]
+        for i in expected:
+            d = reference.derived[i]
+            if i in received:
+                lat.append((received[i] - int(sent[d.tick, d.source])) / 1e6)
+                if i in upstream_of and upstream_of[i] in received:
+                    hops[topic].append((received[i] - received[upstream_of[i]]) / 1e6)
+                elif reference.upstream.get(topic) is None:
+                    hops[topic].append(lat[-1])
+        n = depth(topic)
+        extra = f', {unmatched[topic]} not in the offline output' if unmatched[topic] else ''
+        p = support.percentiles(lat)
+        print(f'  {topic:<20} ({n}) {len(lat)}/{len(expected)}{extra}: {_ms(p)} ms; per node '
+              f'{_ms([x / n for x in p])} ms')
+        keeps_up &= len(lat) == len(expected)
+    floor_first = support.percentiles(floor1)
+    floor_next = support.percentiles(floor_add)
+    print('per hop (node: its own latency p50/p95/p99 ms vs the bare hop measured the same way, '
+          'ratio p50, p95; and the p50 of the callback that publishes, run offline):')
+    for topic in run.derived:
+        if not hops[topic]:
+            print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic}: no sample')
+            continue
+        first = reference.upstream.get(topic) is None
+        floor = floor_first if first else floor_next
+        mine = support.percentiles(hops[topic])
+        compute = support.percentiles(d.compute_s * 1e3 for d in reference.derived
+                                      if d.topic == topic and d.tick >= 0)
+        ratio = [m / f if f > 0 else float('inf') for m, f in zip(mine, floor, strict=True)]
+        ok_latency &= ratio[0] <= LATENCY_RATIO_TARGET
+        what = ('source -> node -> listener vs relay hop' if first else
+                f'{reference.upstream[topic]} received -> {topic} received vs what a hop adds')
+        print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic:<18} n={len(hops[topic])}:'
+              f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; callback '
+              f'{compute[0]:.2f} ms ({what})')
+    print(f'TARGET {run.robot}: keeps up at {stream.rate_hz:.0f} Hz with no dropped input: '
+          f'{"PASS" if keeps_up else "FAIL"}')
+    print(f'TARGET {run.robot}: latency added per hop <= {LATENCY_RATIO_TARGET:.0f}x the bare '
+          f'rclpy hop (p50): {"PASS" if ok_latency else "FAIL"}')
+    return [keeps_up, ok_latency]
+
+
+def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    seconds = args.seconds or {'hade': 20.0, 'frog': 30.0}[robot] * (0.4 if args.quick else 1)
+    started = time.monotonic()
+    stream = support.build_stream(robot, seconds, bag=args.bag if args.bag else None)
+    reference = support.offline_reference(robot, stream, only=args.only)
+    print(f'\n== {robot}: {stream.duration_s:.1f} s of '
+          f'{"bag " + args.bag if args.bag else "its simulator"} at {stream.rate_hz:.0f} Hz, '
+          f'{len(stream.topics)} source topics; {len(reference.subscriptions)} nodes, one process '
+          f'each; ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}; executor '
+          f'{os.environ.get("LEGGED_TERRAIN_EXECUTOR", "events")} '
+          f'(stream and offline reference prepared in {time.monotonic() - started:.1f} s)')
+    with tempfile.TemporaryDirectory() as folder, support.Children() as children:
+        run = Run(robot, stream, reference, args, Path(folder))
+        pids = run.start(children)
+        context = rclpy.Context()
+        rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            node = rclpy.create_node('bench_source', context=context)
+            run.create_publishers(node)
+            run.wait_ready(node, children, args.discovery_timeout_s)
+            cpu0 = {name: support.cpu_s(pid) for name, pid in pids.items()}
+            cpu0['source'] = support.cpu_s(os.getpid())
+            t0 = time.monotonic()
+            sent, late = run.publish(node)
+            wall = time.monotonic() - t0
+            cpu = {name: support.cpu_s(pid) - cpu0[name] for name, pid in pids.items()}
+            cpu['source'] = support.cpu_s(os.getpid()) - cpu0['source']
+            time.sleep(args.drain_s)
+            children.check_alive()
+            children.stop(['bench_listener'])
+            children.stop()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        listener = json.loads((Path(folder) / 'listener.json').read_text())
+        relay_rows = json.loads((Path(folder) / 'relay.json').read_text())
+        nodes_out = {}
+        for name in pids:
+            path = Path(folder) / f'{name}.json'
+            if path.is_file():
+                nodes_out[name] = json.loads(path.read_text())
+    return _analyse(run, sent, late, listener, relay_rows, nodes_out, cpu, wall)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser.add_argument('--robot', choices=('hade', 'frog', 'both'), default='both')
+    parser.add_argument('--seconds', type=float, default=0.0,
+                        help='message time streamed per robot (default HADE 20 s, FROG 30 s)')
+    parser.add_argument('--quick', action='store_true', help='0.4 of the default durations')
+    parser.add_argument('--bag', help='stream this bag instead of the simulator (one robot)')
+    parser.add_argument('--relay-every', type=int, default=10,
+                        help='the bare relay takes every sample and republishes every N-th '
+                             '(HADE: 200 Hz out, as the impedance estimates), default 10')
+    parser.add_argument('--only', type=lambda text: text.split(','),
+                        help='start only these nodes (comma-separated executables), to diagnose')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help='start the nodes with use_sim_time:=true (diagnostics on /clock)')
+    parser.add_argument('--settle-s', type=float, default=2.0,
+                        help='wait after discovery before publishing, s')
+    parser.add_argument('--drain-s', type=float, default=2.5,
+                        help='wait after the stream for the last outputs and diagnostics, s')
+    parser.add_argument('--discovery-timeout-s', type=float, default=60.0)
+    args = parser.parse_args(argv)
+    if args.bag and args.robot == 'both':
+        parser.error('--bag needs --robot hade or --robot frog')
+    support.claim_domain_id()
+    support.terminate_on_sigterm()
+    results = []
+    try:
+        for robot in (('hade', 'frog') if args.robot == 'both' else (args.robot,)):
+            results += run_robot(robot, args)
+    except KeyboardInterrupt:
+        print('interrupted: every child process stopped', file=sys.stderr)
+        return 130
+    except RuntimeError as error:
+        print(f'FAILED: {error}', file=sys.stderr)
+        return 1
+    print(f'\nall targets: {"PASS" if all(results) else "FAIL"} (timings vary with the load of '
+          'the machine: compare the ratios, not the milliseconds)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
