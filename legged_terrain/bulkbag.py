@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from itertools import repeat
 import struct
 import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -68,19 +69,84 @@ class TopicNeed:
     data: bool
 
 
-@dataclass
 class Batch:
-    """Messages of a group of chunks, in reading order (parallel lists).
+    """Messages of a group of chunks, in reading order: (topic, timestamp, message, data).
 
-    ``messages[i]`` is the light message, or None when the topic's objects are not needed or
-    were not decoded in bulk (decode ``datas[i]`` then); ``datas[i]`` is the CDR bytes when they
-    are needed or the message was not decoded, else None.
+    ``message`` is the light message, or None when the topic's objects are not needed or were
+    not decoded in bulk (decode ``data`` then); ``data`` is the CDR bytes when they are needed
+    or the message was not decoded in bulk, else None. The messages are made a slice at a time
+    as the iteration reaches them, so that few exist at once (less work for the garbage
+    collector, less memory).
     """
 
-    topics: list[str]
-    timestamps: list[int]
-    messages: list[Any]
-    datas: list[bytes | None]
+    SLICE = 512
+
+    def __init__(self, channel: np.ndarray, log_time: np.ndarray, topics: Mapping[int, str],
+                 sources: Mapping[int, _Source]) -> None:
+        self.channel = channel
+        self.log_time = log_time
+        self.topics = topics
+        self.sources = sources
+        self.decode_s = 0.0
+        """Time spent making the messages of the slices, s."""
+
+    def __len__(self) -> int:
+        return len(self.channel)
+
+    def __iter__(self) -> Iterator[tuple[str, int, Any, bytes | None]]:
+        for source in self.sources.values():
+            source.cursor = 0
+        topics = self.topics
+        clock = time.perf_counter
+        for low in range(0, len(self.channel), self.SLICE):
+            began = clock()
+            channel = self.channel[low:low + self.SLICE]
+            count = len(channel)
+            messages: list[Any] = [None] * count
+            datas: list[bytes | None] = [None] * count
+            for cid in np.unique(channel).tolist():
+                where = np.flatnonzero(channel == cid).tolist()
+                taken, data = self.sources[cid].take(len(where))
+                if taken is not None:
+                    for index, message in zip(where, taken, strict=True):
+                        messages[index] = message
+                if data is not None:
+                    for index, item in zip(where, data, strict=True):
+                        datas[index] = item
+            self.decode_s += clock() - began
+            yield from zip([topics[cid] for cid in channel.tolist()],
+                           self.log_time[low:low + count].tolist(), messages, datas,
+                           strict=True)
+
+
+class _Source:
+    """The messages of one topic in a batch, made ``take(count)`` at a time, in order."""
+
+    def __init__(self, msgtype: str, buffer: bytes, starts: np.ndarray, lengths: np.ndarray,
+                 objects: bool, data: bool) -> None:
+        self.msgtype = msgtype
+        self.buffer = buffer
+        self.starts = starts
+        self.ends = starts + lengths
+        self.fixed = (_fixed_rows(msgtype, buffer, starts, lengths)
+                      if objects and msgtype in LIGHT_TYPES else None)
+        self.objects = objects and self.fixed is not None
+        self.data = data or (objects and self.fixed is None)
+        self.cursor = 0
+
+    def take(self, count: int) -> tuple[list[Any] | None, list[bytes] | None]:
+        low, high = self.cursor, self.cursor + count
+        self.cursor = high
+        messages = None
+        if self.objects:
+            constants, rows, regions = self.fixed
+            messages = _materialize(self.msgtype, constants, rows[low:high], regions)
+        datas = None
+        if self.data:
+            datas = list(map(self.buffer.__getitem__,
+                             map(slice, self.starts[low:high].tolist(),
+                                 self.ends[low:high].tolist())))
+        return messages, datas
 
 
 def unusable_reason(storages: list[Any], compressed_messages: bool) -> str:
@@ -164,34 +230,17 @@ class BulkMcap:
         order = np.lexsort((start, order_chunk, log_time))
         channel, log_time, start, length = (channel[order], log_time[order], start[order],
                                             length[order])
-        count = len(channel)
-        messages: list[Any] = [None] * count
-        datas: list[bytes | None] = [None] * count
+        sources = {}
         for cid in np.unique(channel).tolist():
             need = self.needs[cid]
             where = np.flatnonzero(channel == cid)
-            starts, lengths = start[where], length[where]
-            decoded = None
-            if need.objects and need.msgtype in LIGHT_TYPES:
-                decoded = _decode_fixed(need.msgtype, buffer, starts, lengths)
-            slices = None
-            if need.data or (need.objects and decoded is None):
-                ends = starts + lengths
-                slices = list(map(buffer.__getitem__, map(slice, starts.tolist(),
-                                                          ends.tolist())))
-            indexes = where.tolist()
-            if decoded is not None:
-                for index, message in zip(indexes, decoded, strict=True):
-                    messages[index] = message
-            elif need.objects:
+            source = _Source(need.msgtype, buffer, start[where], length[where], need.objects,
+                             need.data)
+            if need.objects and not source.objects:
                 topic = self.channels[cid]
-                self.general[topic] = self.general.get(topic, 0) + len(indexes)
-            if slices is not None:
-                for index, data in zip(indexes, slices, strict=True):
-                    datas[index] = data
-        topics_by_channel = self.channels
-        topics = [topics_by_channel[cid] for cid in channel.tolist()]
-        return Batch(topics, log_time.tolist(), messages, datas)
+                self.general[topic] = self.general.get(topic, 0) + len(where)
+            sources[cid] = source
+        return Batch(channel, log_time, self.channels, sources)
 
     @staticmethod
     def _chunk_data(stream: Any, chunk: Any) -> bytes:
@@ -351,9 +400,8 @@ def _layout(msgtype: str, first: bytes):
     return (frame_id, names), regions, offset
 
 
-def _decode_fixed(msgtype: str, buffer: bytes, starts: np.ndarray,
-                  lengths: np.ndarray) -> list[Any] | None:
-    """Return the light messages of one topic's messages, or None if their layout varies."""
+def _fixed_rows(msgtype: str, buffer: bytes, starts: np.ndarray, lengths: np.ndarray):
+    """Return (constant fields, rows, float64 regions) of one layout, None if it varies."""
     length = int(lengths[0])
     if not (lengths == length).all():
         return None
@@ -372,6 +420,11 @@ def _decode_fixed(msgtype: str, buffer: bytes, starts: np.ndarray,
         constant[offset:offset + 8 * count] = False
     if not (rows[:, constant] == rows[0, constant]).all():
         return None
+    return constants, rows, regions
+
+
+def _materialize(msgtype: str, constants: tuple, rows: np.ndarray, regions) -> list[Any]:
+    """Return the light messages of ``rows`` (messages of one fixed layout)."""
     sec = rows[:, 4:8].copy().view('<i4').ravel().tolist()
     nanosec = rows[:, 8:12].copy().view('<u4').ravel().tolist()
     stamps = map(_new, repeat(Time), zip(sec, nanosec, strict=True))

@@ -256,9 +256,7 @@ def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_messag
         if batch is None:
             break
         done = stats['in']
-        for topic, timestamp_ns, message, data in zip(batch.topics, batch.timestamps,
-                                                      batch.messages, batch.datas,
-                                                      strict=True):
+        for topic, timestamp_ns, message, data in batch:
             done += 1
             if topic in COPIED_TOPICS:
                 copy(topic, timestamp_ns, data)
@@ -277,6 +275,7 @@ def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_messag
                 stats['in'] = done
                 bar.update(done)
         stats['in'] = done
+        read_s += batch.decode_s
     span = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
     return span, read_s
 

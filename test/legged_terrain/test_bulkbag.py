@@ -91,8 +91,7 @@ def _messages_in_bulk(path: Path) -> tuple[list, list, bulkbag.BulkMcap]:
         bulk = bulkbag.BulkMcap(reader._storages[0], needs)
         got, light = [], []
         for batch in bulk.batches():
-            for topic, stamp, message, data in zip(batch.topics, batch.timestamps,
-                                                   batch.messages, batch.datas, strict=True):
+            for topic, stamp, message, data in batch:
                 got.append((topic, stamp, data))
                 if message is not None:
                     light.append((topics[topic].msgtype, data, message))
