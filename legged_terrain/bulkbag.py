@@ -440,8 +440,14 @@ def _materialize(msgtype: str, constants: tuple, rows: np.ndarray, regions) -> l
     names = constants[1]
     columns = []
     for offset, count in regions:
-        block = rows[:, offset:offset + 8 * count]
-        columns.append(list(map(array, repeat('d'), map(bytes, block))))
+        if not count:
+            columns.append(list(map(array, repeat('d', len(rows)))))
+            continue
+        # One array of all the rows' values, cut into one array per message (C slicing).
+        values = array('d', rows[:, offset:offset + 8 * count].tobytes())
+        starts = range(0, len(rows) * count, count)
+        columns.append(list(map(values.__getitem__,
+                                map(slice, starts, range(count, len(values) + 1, count)))))
     # One list of names per message, as rclpy gives (never shared between messages).
     return list(map(_new, repeat(JointState),
                     zip(headers, map(list, repeat(names, len(rows))), *columns,

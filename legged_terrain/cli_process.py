@@ -31,9 +31,8 @@ def _detect_robot(topics: set[str]) -> str:
     return found[0]
 
 
-def _msgtype(message: Any) -> str:
-    """Return the ROS type name of an rclpy message, e.g. legged_terrain_msgs/msg/ContactState."""
-    cls = type(message)
+def _msgtype(cls: type) -> str:
+    """Return the ROS type name of an rclpy message class, e.g. legged_terrain_msgs/msg/Contact."""
     return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
 
 
@@ -112,9 +111,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                 began = time.perf_counter()
                 topic = published.topic
                 if not writer.has_topic(topic):
-                    writer.add_topic(topic, _msgtype(published.message))
-                stamp = published.message.header.stamp
-                writer.write(topic, stamp.sec * 1_000_000_000 + stamp.nanosec, published.data)
+                    writer.add_topic(topic, _msgtype(published.message_type))
+                # The header stamp read from the CDR bytes: no copy is decoded for writing.
+                writer.write(topic, bagio.header_stamp_ns(published.data), published.data)
                 stats['out'][topic] = stats['out'].get(topic, 0) + 1
                 if csv_dir is not None:
                     rows.setdefault(topic, []).append(flatten(published.message))
