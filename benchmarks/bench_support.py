@@ -167,6 +167,8 @@ class Derived:
     node: str
     compute_s: float = float('nan')
     """Duration of the node callback that published it (offline, this machine)."""
+    data: bytes | None = None
+    """Its CDR bytes, when the pass was asked to keep them."""
 
 
 @dataclass
@@ -192,7 +194,7 @@ def header_stamp_ns(data: bytes) -> int:
 
 def offline_reference(robot: str, stream: Stream, params_file: str | None = None,
                       overrides: dict | None = None,
-                      only: Iterable[str] | None = None) -> Reference:
+                      only: Iterable[str] | None = None, keep_data: bool = False) -> Reference:
     """Run ``robot``'s processing nodes (or those named in ``only``) on the in-process bus
     over ``stream``."""
     import rclpy
@@ -216,7 +218,8 @@ def offline_reference(robot: str, stream: Stream, params_file: str | None = None
         ordinal = seen.get((published.topic, stamp), 0)
         seen[(published.topic, stamp)] = ordinal + 1
         derived.append(Derived(published.topic, stamp, ordinal, current[0], current[1],
-                               published.publisher_node))
+                               published.publisher_node,
+                               data=bytes(published.data) if keep_data else None))
         in_callback.append(derived[-1])
 
     def timed(callback):
