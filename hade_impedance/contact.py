@@ -20,6 +20,15 @@ an offset (the pre-compression by the leg's weight). The detector therefore work
   caller tracks the COM / displacement reference meanwhile.
 - **identify ground impedance** (Fig. 2): in contact.
 
+A detector started while the robot runs (a node restarted mid-step) may be wrong about the
+initial phase, and so about the offset. Two checks recover (counted in ``counts``): started as
+in contact, a force that rose well above its lowest reading and is back there, steady, shows
+that the leg was in the air at start (``started_in_air``: the start reading is the offset, the
+contact it saw is not identified); and a force steady far below a learned offset (more than
+``max(min_threshold_n, initial_load_n / 4)`` and the threshold of that moment) shows that the
+offset was learned on the ground (``offset_relearned``). At most the first contact after the
+start is lost.
+
 Touchdown: ``force - offset > threshold_on`` for ``debounce_samples`` consecutive samples.
 Lift-off: ``force - offset < hysteresis * threshold_on`` for ``debounce_samples`` samples
 (hysteresis and debounce against chatter). The touchdown is dated back to the last sample
@@ -173,6 +182,11 @@ class ContactDetector:
         self.config = config or ContactConfig()
         c = self.config
         self._deb = c.debounce_samples
+        # A steady force this far below the offset shows that the offset is not the in-air one.
+        self._below_air_n = max(c.min_threshold_n, 0.25 * c.initial_load_n)
+        # The threshold when the offset was learned from a steady window (0 before).
+        self._learned_threshold_n = 0.0
+        self._below: deque[tuple[float, float]] = deque()   # steady run below the offset
         self.state = INITIALIZATION
         self.phase = PHASE_UNKNOWN
         self.in_contact = False
@@ -206,6 +220,9 @@ class ContactDetector:
         self._win: deque[tuple[float, float]] = deque()
         self._initial_contact = False
         self._liftoff_level = math.nan
+        self._initial_load_n = 0.0
+        self._min_force_n = math.inf
+        self._rose = False
 
     def event(self, leg: str) -> ContactEvent:
         """Return the current phase as a :class:`ContactEvent` (after a phase change)."""
@@ -257,6 +274,8 @@ class ContactDetector:
             self._initial_contact = True
             load = c.initial_load_n if c.initial_phase == 'contact' else x
             self._liftoff_level = x - c.initial_liftoff_fraction * load
+            self._initial_load_n = load
+            self._min_force_n = f_init
             self.peak_n = x
             self._set_phase(PHASE_STANCE, t, x)
             # The leg rests in its initial position: stays in INITIALIZATION until lift-off.
@@ -301,6 +320,20 @@ class ContactDetector:
 
     def _step_contact(self, i: int, t: float, x: float) -> int:
         c = self.config
+        if (self._initial_contact and not self.offset_learned
+                and self._initial_contact_was_air(t, x + self.offset_n)):
+            start_t = self._win[0][0]
+            self.counts['started_in_air'] += 1
+            self.liftoff_back = 0
+            self.liftoff_t = start_t
+            self.liftoff_pending = False
+            self._learn_offset()
+            self.in_contact = False
+            self._initial_contact = False
+            self._run = 0
+            self._last_zero_i = i
+            self._set_phase(PHASE_SWING, start_t, 0.0)
+            return EV_LIFTOFF
         level = c.hysteresis * self.threshold_n
         if self._initial_contact and self._liftoff_level > level and not c.offset_known:
             # The offset under the initial load is only estimated: a relative drop ends it.
@@ -371,6 +404,18 @@ class ContactDetector:
         self._run = 0
         if x <= 0.0:
             self._last_zero_i = i
+        if self._learned_threshold_n > 0.0 and not c.offset_known:
+            if x < -max(self._below_air_n, self._learned_threshold_n):
+                # Well below the in-air reading: the offset was learned with the foot on the
+                # ground (a node started mid-contact took a stance for a lift-off). Learn it
+                # again, here in the air, once the force has been steady there.
+                if self._steady(t, force_n, self._below):
+                    self.counts['offset_relearned'] += 1
+                    self._win = self._below
+                    self._below = deque()
+                    self._learn_offset()
+                return EV_NONE
+            self._below.clear()
         # Learn the in-air offset and noise once the spring has settled (Sec. 4.1).
         if self.state == COMPUTE_COM:
             self._wn += 1
@@ -380,34 +425,64 @@ class ContactDetector:
             if not c.offset_known:
                 self.offset_n = self._wmean
             self.threshold_n = self._learned_threshold()
-        elif t - self.liftoff_t >= c.settle_s:
-            win = self._win
-            win.append((t, force_n))
-            while win and t - win[0][0] > c.steady_window_s:
-                win.popleft()
-            n = len(win)
-            if n >= 6 and t - win[0][0] >= 0.9 * c.steady_window_s:
-                values = [v for _, v in win]
-                half = n // 2
-                m1 = sum(values[:half]) / half
-                m2 = sum(values[half:]) / (n - half)
-                mean = sum(values) / n
-                var = sum((v - mean) ** 2 for v in values) / (n - 1)
-                # Noise from successive differences: insensitive to a trend or a bounce.
-                noise_var = sum((b - a) ** 2 for a, b in zip(values[:-1], values[1:],
-                                                              strict=True)) / (2 * (n - 1))
-                tol = max(c.steady_tol_n, 3.0 * math.sqrt(noise_var * 2.0 / half))
-                if abs(m2 - m1) < tol:
-                    self._wn = n
-                    self._wmean = mean
-                    self._wm2 = var * (n - 1)
-                    if not c.offset_known:
-                        self.offset_n = mean
-                    self.threshold_n = self._learned_threshold()
-                    self.offset_learned = True
-                    self.state = COMPUTE_COM
-                    win.clear()
+        elif t - self.liftoff_t >= c.settle_s and self._steady(t, force_n):
+            self._learn_offset()
         return EV_NONE
+
+    def _steady(self, t: float, force_n: float, win: deque | None = None) -> bool:
+        """Add a raw sample to a window (default: the offset's); return whether it is steady."""
+        c = self.config
+        win = self._win if win is None else win
+        win.append((t, force_n))
+        while win and t - win[0][0] > c.steady_window_s:
+            win.popleft()
+        n = len(win)
+        if n < 6 or t - win[0][0] < 0.9 * c.steady_window_s:
+            return False
+        values = [v for _, v in win]
+        half = n // 2
+        m1 = sum(values[:half]) / half
+        m2 = sum(values[half:]) / (n - half)
+        # Noise from successive differences: insensitive to a trend or a bounce.
+        noise_var = sum((b - a) ** 2 for a, b in zip(values[:-1], values[1:],
+                                                      strict=True)) / (2 * (n - 1))
+        tol = max(c.steady_tol_n, 3.0 * math.sqrt(noise_var * 2.0 / half))
+        return abs(m2 - m1) < tol
+
+    def _learn_offset(self) -> None:
+        """Take the steady window as the foot in the air: its mean is the offset."""
+        values = [v for _, v in self._win]
+        n = len(values)
+        mean = sum(values) / n
+        self._wn = n
+        self._wmean = mean
+        self._wm2 = sum((v - mean) ** 2 for v in values)
+        if not self.config.offset_known:
+            self.offset_n = mean
+        self.threshold_n = self._learned_threshold()
+        self._learned_threshold_n = self.threshold_n
+        self.offset_learned = True
+        self.state = COMPUTE_COM
+        self._win.clear()
+
+    def _initial_contact_was_air(self, t: float, force_n: float) -> bool:
+        """Return whether the force shows that the leg was in the air at start.
+
+        A node started mid-step (not with the robot) may start in the air although told that
+        the leg rests on the ground; the offset it assumed is then wrong by the load and the
+        initial lift-off never comes. The force is lowest in the air: once it has risen well
+        above its lowest reading (a landing) and is back there, steady, the leg is in the air.
+        """
+        c = self.config
+        if force_n < self._min_force_n:
+            self._min_force_n = force_n
+        above = force_n - self._min_force_n
+        if above > c.initial_liftoff_fraction * self._initial_load_n:
+            self._rose = True
+        if not self._rose or above > max(c.min_threshold_n, c.steady_tol_n):
+            self._win.clear()
+            return False
+        return self._steady(t, force_n)
 
 
 __all__ = ['COMPUTE_COM', 'EV_LIFTOFF', 'EV_NONE', 'EV_NON_FINITE', 'EV_NOT_INCREASING',

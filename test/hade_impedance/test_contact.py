@@ -155,12 +155,13 @@ def _standing_then_steps():
     return np.array([130.0] * 250 + [0.0] * 15 + [130.0] * 250 + [0.0] * 150 + [130.0] * 250)
 
 
-@pytest.mark.parametrize('known, touchdowns', [(True, [264, 664]), (False, [])])
+@pytest.mark.parametrize('known, touchdowns', [(True, [264, 664]), (False, [664])])
 def test_known_offset_detects_touchdowns_after_a_short_first_lift(known, touchdowns):
     # FROG-I's FSRs read 0 N in the air: with offset_known the detector never needs to see the
     # foot in the air long enough to learn an offset. Without it, the 30 ms lift is too short to
-    # learn one and the steady force on the ground is then taken as the offset: every later
-    # touchdown is missed. That is what the ankle spring of HADE needs and an FSR must not get.
+    # learn one and the steady force on the ground is then taken as the offset: the next
+    # touchdown is missed, until a long swing shows a force far below that offset and the offset
+    # is learned again. HADE's ankle spring needs that; an FSR need not lose a step.
     config = ContactConfig(initial_phase='auto', offset_known=known, min_threshold_n=10.0,
                            settle_s=0.05, steady_window_s=0.1)
     det = ContactDetector(config)
@@ -175,3 +176,40 @@ def test_known_offset_detects_touchdowns_after_a_short_first_lift(known, touchdo
     if known:
         assert [i for ev, i in events if ev == EV_LIFTOFF] == [250, 515]
         assert det.offset_n == 0.0
+
+
+@pytest.fixture(scope='module')
+def box_experiment():
+    from hade_impedance.simulator import simulate_experiment
+
+    return simulate_experiment('box', seed=1)   # air 0.94-2.16 s and 3.94-5.16 s
+
+
+@pytest.mark.parametrize('start_s', [1.5, 2.5, 3.0, 3.5])
+def test_a_detector_started_mid_step_finds_the_offset_again(box_experiment, start_s):
+    # A node restarted while the robot runs is told that the leg rests on the ground (HADE's
+    # incremental encoder reads 0 there at power-up), but it may start in the air (1.5 s) or in
+    # a stance under a partial load (2.5-3.5 s). It must find the in-air offset again and
+    # detect the next contact at its true touchdown, not stay lost for ever.
+    r = box_experiment
+    config = ContactConfig(initial_phase='contact', initial_load_n=98.1, settle_s=0.02,
+                           steady_window_s=0.05)
+    det = ContactDetector(config)
+    first = int(start_s / DT)
+    touchdowns = []
+    for t, f in zip(r.t[first:], r.force[first:], strict=True):
+        if det.step(float(t), float(f)) == EV_TOUCHDOWN:
+            touchdowns.append(det.touchdown_t)
+    assert touchdowns and touchdowns[-1] == pytest.approx(5.16, abs=0.01)
+    in_air = r.force[int(4.5 / DT):int(5.0 / DT)]
+    assert det.offset_n == pytest.approx(float(np.mean(in_air)), abs=1.0)
+    if start_s == 1.5:
+        assert det.counts['started_in_air'] == 1
+
+
+def test_a_normal_start_needs_no_recovery(box_experiment):
+    r = box_experiment
+    det = ContactDetector(ContactConfig(initial_phase='contact', initial_load_n=98.1))
+    events = [det.step(float(t), float(f)) for t, f in zip(r.t, r.force, strict=True)]
+    assert events.count(EV_TOUCHDOWN) == 2
+    assert 'started_in_air' not in det.counts and 'offset_relearned' not in det.counts

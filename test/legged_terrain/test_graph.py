@@ -145,3 +145,62 @@ def test_terrain_graph_refuses_bad_options():
                             capture_output=True, text=True, timeout=60, check=False)
     assert result.returncode == 2
     assert '--source bag needs --bag' in result.stderr
+
+
+def test_a_node_restarted_while_the_others_run(rclpy_context):
+    # One process per node as launched; the impedance estimator is stopped after its first
+    # FINAL estimate and started again while the simulator, the contact detector and the gait
+    # adapter keep running. The new process identifies the next contacts as the first did,
+    # whatever phase of the step it started in; the others never notice.
+    from legged_terrain_msgs.msg import GaitParameters, ImpedanceEstimate
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from legged_terrain import qos
+
+    node = rclpy.create_node('lt_restart_probe', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    finals, gait = [], []
+    node.create_subscription(ImpedanceEstimate, 'hade/impedance',
+                             lambda m: finals.append(m) if m.status == m.STATUS_FINAL else None,
+                             qos.EVENTS)
+    node.create_subscription(GaitParameters, 'gait/parameters', gait.append, qos.LATCHED)
+
+    def spin_until(condition, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        while not condition() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        return condition()
+
+    def start(process):
+        args = process.ros_args(PARAMS)
+        if process.executable == 'hade_simulator':
+            args += ['-p', 'ground:=box', '-p', 'start_delay_s:=3.0']
+        return process.name, subprocess.Popen(
+            [_executable(process.executable), *args], stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+
+    plan = {p.name: p for p in graph.launch_plan('hade', 'simulator')}
+    processes = {name: start(p) for name, p in plan.items()}
+    stopped = []
+    try:
+        assert spin_until(lambda: finals, 60.0), 'no FINAL estimate before the restart'
+        name = 'hade_impedance_estimator'
+        stopped = _stop([processes[name]])
+        count = len(finals)
+        processes[name] = start(plan[name])
+        assert spin_until(lambda: len(finals) >= count + 2, 60.0), \
+            'the restarted estimator gave no FINAL estimates'
+        assert all(p.poll() is None for _, p in processes.values())
+    finally:
+        results = _stop(list(processes.values()))
+        executor.shutdown()
+        node.destroy_node()
+    for estimate in finals:
+        assert estimate.stiffness_n_per_m == pytest.approx(2639.0, rel=0.03)
+    # The gait adapter went on: its leg set-point is adapted to the box (the HADE graph has no
+    # classifier, so the trajectory part stays at its safe default).
+    assert gait and gait[-1].ground_stiffness_n_per_m[0] == pytest.approx(17_400, rel=0.1)
+    for name, code, stderr in stopped + results:
+        assert code == 0, f'{name} exited with {code}: {stderr}'
