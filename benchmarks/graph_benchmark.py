@@ -15,7 +15,9 @@ start-up (opening the bag, building the nodes), which does not grow with the bag
 speed with it. The last line is the issue's target, >= 500 x real time, PASS or FAIL.
 Usage (after `source env.sh`):
 
-    python benchmarks/graph_benchmark.py [--bags DIR] [--repeat N]
+    python benchmarks/graph_benchmark.py [--bags DIR] [--repeat N] [--per-node]
+
+``--per-node`` adds the time spent in each node's callbacks (one more timed run per bag).
 """
 
 import argparse
@@ -36,10 +38,41 @@ def _median(runs: list[dict], key: str) -> float:
     return statistics.median(run[key] for run in runs)
 
 
+def _per_node(bags: list[Path]) -> None:
+    """Print the time in each subscription's callbacks, summed over one bulk run per bag."""
+    robots: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for index, bag in enumerate(bags):
+            stats = process(str(bag), str(Path(tmp) / f'timed{index}'), progress=False,
+                            timed_callbacks=True)
+            tally = robots.setdefault(stats['robot'], {'nodes_s': 0.0, 'callbacks': {}})
+            tally['nodes_s'] += stats['nodes_s']
+            for key, (calls, seconds) in stats['callbacks'].items():
+                total = tally['callbacks'].setdefault(key, [0, 0.0])
+                total[0] += calls
+                total[1] += seconds
+    print()
+    print('node callbacks, one timed bulk run per bag (callback with its own publishing; '
+          'the timing itself adds two clock reads per call)')
+    print(f'{"robot":<6}{"node":<28}{"topic":<20}{"calls":>8}{"ms":>9}{"us/call":>9}')
+    for robot, tally in robots.items():
+        for (topic, node), (calls, seconds) in sorted(tally['callbacks'].items(),
+                                                       key=lambda item: -item[1][1]):
+            if calls:
+                print(f'{robot:<6}{node:<28}{topic:<20}{calls:>8}{1e3 * seconds:9.1f}'
+                      f'{1e6 * seconds / calls:9.2f}')
+        inside = sum(seconds for _, seconds in tally['callbacks'].values())
+        print(f'{robot:<6}in callbacks {1e3 * inside:.1f} ms of {1e3 * tally["nodes_s"]:.1f} ms '
+              'of node time; the rest is the bus, the loop and the readers of derived topics '
+              'decoding their copies')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--bags', default=str(ROOT / 'bags'))
     parser.add_argument('--repeat', type=int, default=3, help='runs per bag and path (median)')
+    parser.add_argument('--per-node', action='store_true',
+                        help='then one more timed run per bag: time in each node callback')
     args = parser.parse_args()
     bags = sorted(p for p in Path(args.bags).iterdir() if (p / 'metadata.yaml').is_file())
     if not bags:
@@ -92,6 +125,8 @@ def main() -> int:
     print(f'bulk against general: {general["wall_s"] / bulk["wall_s"]:.1f} x faster processing '
           f'(reading and decoding {general["read_s"] / bulk["read_s"]:.1f} x, node callbacks '
           f'and bus {general["nodes_s"] / bulk["nodes_s"]:.1f} x)')
+    if args.per_node:
+        _per_node(bags)
     verdict = 'PASS' if speed >= TARGET else 'FAIL'
     print(f'target >= {TARGET:.0f} x real time (issue 6): {verdict} at {speed:.1f} x '
           f'({speed / TARGET:.2f} of the target)')

@@ -60,7 +60,7 @@ class _Progress:
 def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
-            bulk: bool | None = None) -> dict[str, Any]:
+            bulk: bool | None = None, timed_callbacks: bool = False) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the bag ``out``; return statistics.
 
     ``bulk`` chooses how the bag is read: None (default) in bulk when the bag allows it (one
@@ -72,7 +72,8 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     bus), ``write_s`` (writing the derived messages and closing the bag), ``wall_s`` (all of
     the processing: the three before), ``total_s`` (the whole call), with
     ``real_time_factor`` = bag time / ``wall_s`` and ``end_to_end_factor`` = bag time /
-    ``total_s``.
+    ``total_s``. With ``timed_callbacks``, ``callbacks`` maps (topic, node name) to [calls,
+    seconds] of each subscription's callbacks (see ``InProcessBus(timed=True)``).
 
     Raises:
         legged_terrain.bagio.BagError: the input cannot be read or the output written.
@@ -119,7 +120,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                     rows.setdefault(topic, []).append(flatten(published.message))
                 write_s += time.perf_counter() - began
 
-            bus = InProcessBus(on_publish=on_publish)
+            bus = InProcessBus(on_publish=on_publish, timed=timed_callbacks)
             with bus.capturing():
                 nodes = graph.build_processing(robot, context=context, params_file=params_file,
                                                overrides=overrides)
@@ -161,6 +162,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             stats['real_time_factor'] = span / elapsed if elapsed > 0 else float('inf')
             stats['skipped_topics'] = {t: topics[t].reason for t in topics
                                        if not topics[t].decodable}
+            if timed_callbacks:
+                stats['callbacks'] = {key: list(value)
+                                      for key, value in bus.callback_times.items()}
         finally:
             writer.close()
             graph.destroy(nodes)

@@ -16,6 +16,7 @@ on them; their wall-time diagnostics are not needed offline).
 from collections import defaultdict, deque
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
+import time
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
@@ -64,15 +65,23 @@ class InProcessBus:
     """Deliver messages between rclpy nodes synchronously and in order, without DDS."""
 
     def __init__(self, nodes: Iterable[Node] = (),
-                 on_publish: Callable[[Published], None] | None = None) -> None:
+                 on_publish: Callable[[Published], None] | None = None,
+                 timed: bool = False) -> None:
         """Attach to ``nodes``: route their subscriptions and capture their publishers.
 
         Args:
             nodes: the nodes of the graph, constructed but not spinning.
             on_publish: called with every message a node publishes (besides delivery to the
                 subscribers on its topic), e.g. to record it.
+            timed: measure each subscription's callbacks (``callback_times``); for benchmarks,
+                it costs two clock reads per delivery.
         """
         self._subscriptions: dict[str, list] = defaultdict(list)
+        self._owners: dict[int, str] = {}
+        self.timed = timed
+        self.callback_times: dict[tuple[str, str], list[float]] = {}
+        """With ``timed``: (topic, node name) -> [calls, seconds in the callback and what it
+        published on the way (serializing, recording; not the readers of what it published)]."""
         self._routes: dict[str, tuple[tuple[Callable, bool], ...]] = {}
         self._queue: deque[Published] = deque()
         self._on_publish = on_publish
@@ -86,6 +95,7 @@ class InProcessBus:
         """Route ``node``'s subscriptions and capture its publishers from now on."""
         for subscription in node.subscriptions:
             self._subscriptions[subscription.topic_name].append(subscription)
+            self._owners[id(subscription)] = node.get_name()
         self._route()
         for publisher in node.publishers:
             if publisher.topic_name not in _INFRASTRUCTURE:
@@ -100,8 +110,26 @@ class InProcessBus:
 
     def _route(self) -> None:
         # (callback, raw) of each topic's subscriptions, in order, looked up once per message.
-        self._routes = {topic: tuple((s.callback, bool(s.raw)) for s in subscriptions)
+        self._routes = {topic: tuple((self._timer(topic, s), bool(s.raw)) for s in subscriptions)
                         for topic, subscriptions in self._subscriptions.items()}
+
+    def _timer(self, topic: str, subscription) -> Callable:
+        callback = subscription.callback
+        if not self.timed:
+            return callback
+        tally = self.callback_times.setdefault(
+            (topic, self._owners.get(id(subscription), '')), [0, 0.0])
+        clock = time.perf_counter
+
+        def timed(message) -> None:
+            began = clock()
+            try:
+                callback(message)
+            finally:
+                tally[0] += 1
+                tally[1] += clock() - began
+
+        return timed
 
     @contextmanager
     def capturing(self) -> Iterator[None]:
