@@ -45,3 +45,40 @@ def test_wrench_cdr_and_malformed_bytes():
     js = serialize_message(joint_state_msg(1, ['a', 'b'], [1.0, 2.0], [0.0, 0.0], [3.0, 4.0]))
     with pytest.raises(ValueError):
         joint_state_from_cdr(js[:-9])
+
+
+def test_joint_state_cdr_layouts_kept_by_length_never_mix():
+    """Messages of one length but another layout are read field by field, not misread."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    rng = np.random.default_rng(3)
+    messages = []
+    for names in (['ab', 'cd'], ['ef', 'gh'], ['abc', 'd']):  # same lengths, other names
+        messages.append(joint_state_msg(5, names, [1.0, 2.0], [3.0, 4.0], [5.0, 6.0]))
+    # Same total length, the doubles shared out otherwise between the three arrays.
+    messages.append(joint_state_msg(6, ['ab', 'cd'], [1.0, 2.0, 7.0], [3.0], [5.0, 6.0]))
+    messages.append(joint_state_msg(7, ['ab', 'cd'], [1.0, 2.0], [3.0, 4.0, 8.0], [5.0]))
+    messages.append(joint_state_msg(8, ['ab', 'cd'], [], [], [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]))
+    for _ in range(200):
+        n = int(rng.integers(0, 5))
+        names = [f'j{int(rng.integers(0, 99))}' for _ in range(n)]
+        msg = joint_state_msg(int(rng.integers(0, 10**12)), names, rng.normal(size=n),
+                              rng.normal(size=int(rng.integers(0, 3))) if n else [],
+                              rng.normal(size=n) if rng.random() < 0.7 else [])
+        msg.header.frame_id = 'x' * int(rng.integers(0, 4))
+        messages.append(msg)
+    for _ in range(2):  # the second time, every layout is known
+        for msg in messages:
+            data = serialize_message(msg)
+            reference = deserialize_message(data, JointState)
+            stamp, names, position, effort = joint_state_from_cdr(data)
+            assert stamp == reference.header.stamp.sec * 10**9 + reference.header.stamp.nanosec
+            assert names == list(reference.name)
+            np.testing.assert_array_equal(position, np.asarray(reference.position))
+            np.testing.assert_array_equal(effort, np.asarray(reference.effort))
+            assert position.flags.writeable and effort.flags.writeable
+    js = serialize_message(joint_state_msg(1, ['a', 'b'], [1.0, 2.0], [0.0, 0.0], [3.0, 4.0]))
+    joint_state_from_cdr(js)
+    with pytest.raises(ValueError):  # a known layout does not hide a truncated message
+        joint_state_from_cdr(js[:-9])
