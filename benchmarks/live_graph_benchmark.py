@@ -4,26 +4,33 @@ Per robot (HADE leg at 2 kHz, FROG-I's four legs and eight joints at 500 Hz):
 
 - every processing node of ``graph.launch_plan(robot, 'none')`` runs in its own process, started
   like the launch file starts it (its executable's ``main()``, the plan's ROS arguments and
-  config/graph.yaml; use_sim_time as the source contract says: not needed, off unless
-  ``--use-sim-time``), wrapped only to count the inputs it takes and report its drop counters
-  when it stops;
-- a bare rclpy relay process (subscribes ``<leg>/foot_wrench`` with the nodes' QoS, republishes
-  each message at once on ``bench/relay``) and a listener process (every derived topic, the
-  relay's output, ``<leg>/foot_wrench`` directly, /diagnostics) run beside them;
-- this process is the source: it publishes the contract's topics (and /clock) tick by tick at
-  the recorded rate (rate 1), and records the CLOCK_MONOTONIC time of every publication.
+  config/graph.yaml; use_sim_time as the source contract says: not needed, so off unless
+  ``--use-sim-time``, which also makes the source publish /clock), wrapped only to count the
+  inputs it takes, time its callbacks that publish, and report its drop counters when it stops;
+- two bare rclpy relay processes (the same executor and ``run_node`` as the nodes): one takes
+  ``<leg>/foot_wrench`` at the source rate with the nodes' sensor QoS and republishes every
+  ``--relay-every``-th sample on ``bench/relay``; one takes ``bench/event_in``, which the source
+  publishes every ``--event-period-s`` (the rate of steps and estimates, events QoS), and
+  republishes it on ``bench/event_relay``; each records when it took every sample;
+- a listener process takes every derived topic, both relays' outputs and /diagnostics;
+- this process is the source: it publishes the contract's topics tick by tick at the recorded
+  rate (rate 1) and records the CLOCK_MONOTONIC time (shared by all processes) of every
+  publication.
 
 The stamp of a derived message is not that of the sample that caused it (a contact is stamped
-where its phase began, several samples before the debounce confirms it), so the cause of each
-derived message is found by running the same nodes over the same stream offline first
-(``legged_terrain/inprocess.py``: every computation is on message time, the outputs are the live
-graph's): each derived message is paired with the source message whose delivery made the node
-publish it. Latency = listener receive time - publish time of that source message.
+where its phase began, up to tens of ms before the debounce confirms it; an impedance estimate
+and the HADE gait parameters up to 1.5 ms), so the cause of each derived message is found by
+running the same nodes over the same stream offline first (``legged_terrain/inprocess.py``:
+every computation is on message time, so the outputs are the live graph's): each derived
+message is paired with the source message whose delivery made the node publish it. Latency =
+listener receive time - publish time of that source message.
 
-Per hop: the first node of a path is compared with the bare relay (source -> process ->
-listener, the same two DDS transfers and one Python callback); a later node with what a bare
-hop adds (relay receive minus direct receive of the same sample), its own figure being its
-receive time minus the receive time of the upstream message that caused it.
+Per hop: the first node of a path (source -> node -> listener) is compared with the sensor-rate
+relay hop (source -> relay -> listener: the same two DDS transfers and one Python callback); a
+later node (upstream message received -> its message received) with what a bare hop adds
+(relay output received - relay input taken) at the rate nearest the node's input rate. The
+latency target is judged on the p50 ratio; the node's publishing callbacks, timed live and
+offline, show how much of a hop is the node's own work.
 
 Run: ``source env.sh && python benchmarks/live_graph_benchmark.py [--robot hade|frog|both]
 [--seconds S] [--quick] [--bag PATH]`` (about 1.5 min for both robots; ``--quick`` 45 s).
@@ -47,9 +54,10 @@ import bench_support as support  # noqa: E402
 LATENCY_RATIO_TARGET = 2.0
 
 _NODE = r"""
-import importlib, json, os, sys
+import importlib, json, os, sys, time
 from rclpy.node import Node
-takes, nodes = {}, []
+takes, nodes, spent, published = {}, [], {}, [False]
+perf = time.perf_counter
 original = Node.create_subscription
 def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
     if all(n is not self for n in nodes):
@@ -57,12 +65,27 @@ def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
     cell = [None]
     def counted(message, callback=callback, cell=cell):
         takes[cell[0]] += 1
-        return callback(message)
+        published[0] = False
+        start = perf()
+        result = callback(message)
+        if published[0]:
+            spent.setdefault(cell[0], []).append(perf() - start)
+        return result
     subscription = original(self, msg_type, topic, counted, *args, **kwargs)
     cell[0] = subscription.topic_name
     takes.setdefault(cell[0], 0)
     return subscription
+original_publisher = Node.create_publisher
+def create_publisher(self, *args, **kwargs):
+    publisher = original_publisher(self, *args, **kwargs)
+    if publisher.topic_name not in ('/rosout', '/parameter_events', '/diagnostics'):
+        def flagged(message, publish=publisher.publish):
+            published[0] = True
+            return publish(message)
+        publisher.publish = flagged
+    return publisher
 Node.create_subscription = create_subscription
+Node.create_publisher = create_publisher
 module = importlib.import_module(sys.argv[1])
 sys.argv = [sys.argv[2]] + sys.argv[3:]
 status = module.main()
@@ -72,7 +95,7 @@ for node in nodes:
     if counter is not None:
         drops.update(counter.counts)
 with open(os.environ['LT_BENCH_OUT'], 'w') as out:
-    json.dump({'takes': takes, 'drops': drops, 'status': status}, out)
+    json.dump({'takes': takes, 'drops': drops, 'status': status, 'spent': spent}, out)
 sys.exit(status)
 """
 
@@ -82,21 +105,22 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from legged_terrain import qos
 from legged_terrain.node_main import run_node
+source, target, path, every, kind = sys.argv[1:6]
+every = int(every)
 received = []
 class Relay(Node):
     def __init__(self):
-        super().__init__('bench_relay')
-        publisher = self.create_publisher(WrenchStamped, 'bench/relay', qos.EVENTS)
+        super().__init__('bench_relay_' + kind)
+        publisher = self.create_publisher(WrenchStamped, target, qos.EVENTS)
         publish, clock, append = publisher.publish, time.monotonic_ns, received.append
-        every = int(sys.argv[3])
         def relay(message):
             append((clock(), message.header.stamp.sec, message.header.stamp.nanosec))
             if len(received) % every == 0:
                 publish(message)
-        self.subscription = self.create_subscription(WrenchStamped, sys.argv[1], relay,
-                                                     qos.SENSOR)
+        self.subscription = self.create_subscription(
+            WrenchStamped, source, relay, qos.SENSOR if kind == 'sensor' else qos.EVENTS)
 status = run_node(Relay, [])
-with open(sys.argv[2], 'w') as out:
+with open(path, 'w') as out:
     json.dump([(t, sec * 1000000000 + nanosec) for t, sec, nanosec in received], out)
 sys.exit(status)
 """
@@ -171,7 +195,9 @@ class Run:
         self.relay_input = f'/{self.legs[0]}/foot_wrench'
         self.derived = sorted(reference.publisher)
         self.listened = [(t, _derived_type(t), 'events') for t in self.derived]
-        self.listened += [('/bench/relay', 'geometry_msgs/msg/WrenchStamped', 'events')]
+        self.listened += [('/bench/relay', 'geometry_msgs/msg/WrenchStamped', 'events'),
+                          ('/bench/event_relay', 'geometry_msgs/msg/WrenchStamped', 'events')]
+        self.event_every = max(1, round(args.event_period_s * stream.rate_hz))
 
     def start(self, children: support.Children) -> dict[str, int]:
         """Start the node, relay and listener processes; return name -> pid."""
@@ -191,8 +217,11 @@ class Run:
                                                     planned.executable, *args], env=env)
             pids[planned.name] = process.pid
         pids['bench_relay'] = children.start('bench_relay', [
-            sys.executable, '-c', _RELAY, self.relay_input, str(self.folder / 'relay.json'),
-            str(self.args.relay_every)]).pid
+            sys.executable, '-c', _RELAY, self.relay_input, '/bench/relay',
+            str(self.folder / 'relay.json'), str(self.args.relay_every), 'sensor']).pid
+        pids['bench_event_relay'] = children.start('bench_event_relay', [
+            sys.executable, '-c', _RELAY, '/bench/event_in', '/bench/event_relay',
+            str(self.folder / 'event_relay.json'), '1', 'events']).pid
         spec = {'topics': self.listened, 'out': str(self.folder / 'listener.json')}
         pids['bench_listener'] = children.start(
             'bench_listener', [sys.executable, '-c', _LISTENER, json.dumps(spec)]).pid
@@ -207,6 +236,7 @@ class Run:
         for topic, _, _ in self.listened:
             expected[topic] += 1
         expected[self.relay_input] += 1  # the relay
+        expected['/bench/event_in'] += 1  # the event relay
         return expected
 
     def create_publishers(self, node) -> None:
@@ -218,11 +248,16 @@ class Run:
         self.publishers = [node.create_publisher(cls, topic, qos.SENSOR_PUB) for topic, cls
                            in zip(self.stream.topics, self.stream.classes(), strict=True)]
         self.clock_publisher = node.create_publisher(Clock, '/clock', qos.CLOCK)
+        from geometry_msgs.msg import WrenchStamped
+
+        self.event_publisher = node.create_publisher(WrenchStamped, '/bench/event_in',
+                                                     qos.EVENTS)
+        self.publishers.append(self.event_publisher)
 
     def wait_ready(self, node, children: support.Children, timeout_s: float) -> None:
         """Wait until every publisher and subscriber of the run is discovered."""
         expected = self.expected_subscribers()
-        publishers = {t: 1 for t in self.derived} | {'/bench/relay': 1}
+        publishers = {t: 1 for t in self.derived} | {'/bench/relay': 1, '/bench/event_relay': 1}
         deadline = time.monotonic() + timeout_s
         while True:
             children.check_alive()
@@ -247,7 +282,10 @@ class Run:
         from rosgraph_msgs.msg import Clock
 
         stream = self.stream
-        publishers, clock_pub = self.publishers, self.clock_publisher
+        publishers, clock_pub = self.publishers[:len(stream.topics)], self.clock_publisher
+        relay_col = stream.topics.index(self.relay_input)
+        event_pub, every = self.event_publisher, self.event_every
+        event_sent = []
         clocks = []
         for stamp in stream.stamps_ns if self.args.use_sim_time else ():
             message = Clock()
@@ -275,11 +313,16 @@ class Run:
                 if data is not None:
                     sent[tick, index] = now()
                     publishers[index].publish(data)
+            if tick % every == every // 2 and row[relay_col] is not None:
+                event_sent.append((stream.stamps_ns[tick], now()))
+                event_pub.publish(row[relay_col])
+        self.event_sent = dict(event_sent)
         return sent, late
 
 
 def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay_rows: list,
-             nodes_out: dict[str, dict], cpu: dict[str, float], wall_s: float) -> list[bool]:
+             event_rows: list, nodes_out: dict[str, dict], cpu: dict[str, float],
+             wall_s: float) -> list[bool]:
     stream, reference = run.stream, run.reference
     topics = [t for t, _, _ in run.listened]
     relay_col = stream.topics.index(run.relay_input)
@@ -318,7 +361,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
               f'{live if live is not None else "(no report)"} (offline {offline}); '
               f'/diagnostics dropped.total {diag.get("dropped.total", "-")}; '
               f'CPU {100 * cpu.get(name.strip("/"), 0) / wall_s:.0f} % of a core')
-    print(f'  bench_relay CPU {100 * cpu.get("bench_relay", 0) / wall_s:.0f} %, bench_listener '
+    print(f'  bench_relay CPU {100 * cpu.get("bench_relay", 0) / wall_s:.0f} %, bench_event_relay '
+          f'{100 * cpu.get("bench_event_relay", 0) / wall_s:.0f} %, bench_listener '
           f'{100 * cpu.get("bench_listener", 0) / wall_s:.0f} %, source '
           f'{100 * cpu.get("source", 0) / wall_s:.0f} %; load average '
           f'{", ".join(f"{x:.2f}" for x in os.getloadavg())} on {os.cpu_count()} cores')
@@ -341,6 +385,16 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
           f'{len(relay)}/{relayed} received, '
           f'{_ms(support.percentiles(floor1))} ms; a bare hop adds '
           f'{_ms(support.percentiles(floor_add))} ms (relay output received - relay input taken)')
+    event_take = {stamp: t for t, stamp in event_rows}
+    event_recv = {stamp: t for t, stamp in by_topic['/bench/event_relay']}
+    event_hop = [(t - run.event_sent[s]) / 1e6 for s, t in event_recv.items()
+                 if s in run.event_sent]
+    event_add = [(t - event_take[s]) / 1e6 for s, t in event_recv.items() if s in event_take]
+    event_rate = run.stream.rate_hz / run.event_every
+    print(f'bare rclpy floor at event rate ({event_rate:.1f} Hz on /bench/event_in, events QoS): '
+          f'{len(event_recv)}/{len(run.event_sent)} relayed, hop '
+          f'{_ms(support.percentiles(event_hop))} ms; a bare hop adds '
+          f'{_ms(support.percentiles(event_add))} ms')
 
     # ---- derived messages: live receive time per offline message
     offline_index = {(d.topic, d.stamp_ns, d.ordinal): i for i, d in enumerate(reference.derived)}
@@ -390,25 +444,41 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
               f'{_ms([x / n for x in p])} ms')
         keeps_up &= len(lat) == len(expected)
     floor_first = support.percentiles(floor1)
-    floor_next = support.percentiles(floor_add)
+    floors_next = {stream.rate_hz: support.percentiles(floor_add),
+                   event_rate: support.percentiles(event_add)}
     print('per hop (node: its own latency p50/p95/p99 ms vs the bare hop measured the same way, '
-          'ratio p50, p95; and the p50 of the callback that publishes, run offline):')
+          'ratio p50, p95; the node callbacks that publish, live and offline):')
     for topic in run.derived:
         if not hops[topic]:
             print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic}: no sample')
             continue
         first = reference.upstream.get(topic) is None
-        floor = floor_first if first else floor_next
+        if first:
+            floor, rate_note = floor_first, f'{stream.rate_hz:.0f} Hz'
+        else:
+            rate = sum(1 for d in reference.derived
+                       if d.topic == reference.upstream[topic]) / stream.duration_s
+            nearest = min(floors_next, key=lambda r: abs(np.log(max(rate, 1e-3) / r)))
+            floor = floors_next[nearest]
+            rate_note = f'input {rate:.1f} Hz: floor at {nearest:g} Hz'
         mine = support.percentiles(hops[topic])
         compute = support.percentiles(d.compute_s * 1e3 for d in reference.derived
                                       if d.topic == topic and d.tick >= 0)
+        publisher = reference.publisher[topic].strip('/')
+        live_spent = [x * 1e3 for x in nodes_out.get(publisher, {}).get('spent', {}).get(
+            reference.upstream.get(topic) or '', [])]
+        if reference.upstream.get(topic) is None:  # callbacks of its source topics
+            live_spent = [x * 1e3 for t, xs in nodes_out.get(publisher, {}).get(
+                'spent', {}).items() if t in stream.topics for x in xs]
         ratio = [m / f if f > 0 else float('inf') for m, f in zip(mine, floor, strict=True)]
         ok_latency &= ratio[0] <= LATENCY_RATIO_TARGET
         what = ('source -> node -> listener vs relay hop' if first else
                 f'{reference.upstream[topic]} received -> {topic} received vs what a hop adds')
+        what += f'; {rate_note}'
         print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic:<18} n={len(hops[topic])}:'
-              f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; callback '
-              f'{compute[0]:.2f} ms ({what})')
+              f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; publishing '
+              f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live, '
+              f'{compute[0]:.2f} offline ({what})')
     print(f'TARGET {run.robot}: keeps up at {stream.rate_hz:.0f} Hz with no dropped input: '
           f'{"PASS" if keeps_up else "FAIL"}')
     print(f'TARGET {run.robot}: latency added per hop <= {LATENCY_RATIO_TARGET:.0f}x the bare '
@@ -455,12 +525,13 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
             rclpy.try_shutdown(context=context)
         listener = json.loads((Path(folder) / 'listener.json').read_text())
         relay_rows = json.loads((Path(folder) / 'relay.json').read_text())
+        event_rows = json.loads((Path(folder) / 'event_relay.json').read_text())
         nodes_out = {}
         for name in pids:
             path = Path(folder) / f'{name}.json'
             if path.is_file():
                 nodes_out[name] = json.loads(path.read_text())
-    return _analyse(run, sent, late, listener, relay_rows, nodes_out, cpu, wall)
+    return _analyse(run, sent, late, listener, relay_rows, event_rows, nodes_out, cpu, wall)
 
 
 def main(argv=None) -> int:
@@ -473,6 +544,9 @@ def main(argv=None) -> int:
     parser.add_argument('--relay-every', type=int, default=10,
                         help='the bare relay takes every sample and republishes every N-th '
                              '(HADE: 200 Hz out, as the impedance estimates), default 10')
+    parser.add_argument('--event-period-s', type=float, default=0.5,
+                        help='period of the event-rate bare relay (the rate of step features '
+                             'and terrain estimates), s')
     parser.add_argument('--only', type=lambda text: text.split(','),
                         help='start only these nodes (comma-separated executables), to diagnose')
     parser.add_argument('--use-sim-time', action='store_true',
