@@ -149,12 +149,17 @@ class _Source:
         return messages, datas
 
 
-def unusable_reason(storages: list[Any], compressed_messages: bool) -> str:
-    """Return why a bag cannot be read in bulk ('' when it can): one indexed MCAP file."""
+def unusable_reason(reader: Any) -> str:
+    """Return why an opened ``bagio.BagReader``'s bag cannot be read in bulk ('' when it can).
+
+    It can when it is one indexed MCAP file (chunks with message indexes), its messages not
+    compressed one by one, on a little-endian machine.
+    """
     if sys.byteorder != 'little':
         return 'big-endian machine'
-    if compressed_messages:
+    if reader._compressed_messages:
         return 'messages compressed one by one'
+    storages = reader._storages
     if len(storages) != 1:
         return f'{len(storages)} storage files'
     storage = storages[0]
@@ -169,14 +174,20 @@ class BulkMcap:
     """The messages of some topics of one MCAP storage file, a group of chunks at a time.
 
     Args:
-        storage: the rosbags ``McapReader`` of an opened ``bagio.BagReader`` (its index is used;
-            the file is read through a handle of its own).
+        reader: an opened ``bagio.BagReader`` whose bag can be read in bulk
+            (:func:`unusable_reason`); the index rosbags read is used, the file is read through
+            a handle of its own. A storage that fails while read raises ``bagio.BagError`` with
+            the reader's explanation, as ``BagReader.messages`` does.
         needs: what is needed of each wanted topic (topics of other types than the storage's
             connection of that name are not read, as in ``BagReader.messages``).
     """
 
-    def __init__(self, storage: Any, needs: Mapping[str, TopicNeed]) -> None:
-        self.storage = storage
+    def __init__(self, reader: Any, needs: Mapping[str, TopicNeed]) -> None:
+        reason = unusable_reason(reader)
+        if reason:
+            raise ValueError(f'{reader.path} cannot be read in bulk: {reason}')
+        self.reader = reader
+        self.storage = storage = reader._storages[0]
         self.channels: dict[int, str] = {}
         self.needs: dict[int, TopicNeed] = {}
         for connection in storage.connections:
@@ -193,6 +204,16 @@ class BulkMcap:
 
     def batches(self) -> Iterator[Batch]:
         """Yield the messages in groups of chunks that overlap in time, in reading order."""
+        from legged_terrain.bagio import BagError
+
+        try:
+            yield from self._batches()
+        except BagError:
+            raise
+        except Exception as error:  # noqa: BLE001 - as BagReader.messages: one BagError
+            raise BagError(self.reader._explain(error)) from error
+
+    def _batches(self) -> Iterator[Batch]:
         wanted = set(self.channels)
         chunks = [c for c in self.storage.chunks
                   if any(c.channel_count.get(cid, 0) for cid in wanted)]

@@ -9,7 +9,10 @@ output is the one the live graph gives when the same bag is replayed to it.
 """
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
 import csv
+import gc
 from pathlib import Path
 import sys
 import time
@@ -132,7 +135,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                        if topics[t].decodable}
             total = sum(topics[t].count for t in classes)
             bar = _Progress(total) if progress else None
-            reason = bulkbag.unusable_reason(reader._storages, reader._compressed_messages)
+            reason = bulkbag.unusable_reason(reader)
             if bulk is False:
                 reason = 'not asked'
             elif bulk and reason:
@@ -140,14 +143,15 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             started = time.perf_counter()
             stats['setup_s'] = started - called
             copy = _Copier(writer, topics, stats)
-            if reason:
-                stats['path'], stats['path_reason'] = 'general', reason
-                span, read_s = _run_general(reader, classes, bus, copy, bar, stats,
-                                            deserialize_message)
-            else:
-                stats['path'] = 'bulk'
-                span, read_s = _run_bulk(reader, classes, topics, bus, copy, bar, stats,
-                                         deserialize_message, bulkbag)
+            with _heap_frozen():
+                if reason:
+                    stats['path'], stats['path_reason'] = 'general', reason
+                    span, read_s = _run_general(reader, classes, bus, copy, bar, stats,
+                                                deserialize_message)
+                else:
+                    stats['path'] = 'bulk'
+                    span, read_s = _run_bulk(reader, classes, topics, bus, copy, bar, stats,
+                                             deserialize_message, bulkbag)
             if bar is not None:
                 bar.update(stats['in'], force=True)
             looped = time.perf_counter()
@@ -185,6 +189,30 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     stats['end_to_end_factor'] = (stats['bag_s'] / stats['total_s'] if stats['total_s'] > 0
                                   else float('inf'))
     return stats
+
+
+FREEZE_HEAP = True
+"""Keep the objects made before the loop out of the garbage collector's passes during it."""
+
+
+@contextmanager
+def _heap_frozen() -> Iterator[None]:
+    """Move the objects that exist now to the collector's permanent generation until the end.
+
+    The modules, the nodes and their parameters live as long as the run; a full collection
+    during the loop, triggered by the many small objects the messages make, would walk them all
+    again (one such pass took 26 to 40 ms of a 280 ms HADE bag). Frozen (``gc.freeze``), they
+    are skipped; reference counting frees objects as before, and the collector still runs for
+    the objects made during the loop. ``gc.unfreeze`` at the end puts them back.
+    """
+    if not FREEZE_HEAP:
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 class _Copier:
@@ -230,8 +258,6 @@ def _run_general(reader, classes, bus, copy, bar, stats, deserialize_message):
 
 def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
     """Read and decode a chunk group at a time (bulkbag); return (span s, read s)."""
-    from legged_terrain.bagio import BagError
-
     needs, decode = {}, {}
     for topic in classes:
         if topic in COPIED_TOPICS:
@@ -240,7 +266,7 @@ def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_messag
         objects, raw = bus.readers(topic)
         needs[topic] = bulkbag.TopicNeed(topics[topic].msgtype, objects=objects, data=raw)
         decode[topic] = classes[topic] if objects else None
-    bulk = bulkbag.BulkMcap(reader._storages[0], needs)
+    bulk = bulkbag.BulkMcap(reader, needs)
     stats['bulk'] = bulk
     first_ns = last_ns = None
     read_s = 0.0
@@ -249,12 +275,7 @@ def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_messag
     batches = bulk.batches()
     while True:
         began = clock()
-        try:
-            batch = next(batches, None)
-        except BagError:
-            raise
-        except Exception as error:  # noqa: BLE001 - as BagReader.messages: one BagError
-            raise BagError(reader._explain(error)) from error
+        batch = next(batches, None)
         read_s += clock() - began
         if batch is None:
             break

@@ -88,7 +88,7 @@ def _messages_in_bulk(path: Path) -> tuple[list, list, bulkbag.BulkMcap]:
         expected = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages(list(topics))]
         needs = {t: bulkbag.TopicNeed(v.msgtype, objects=True, data=True)
                  for t, v in topics.items()}
-        bulk = bulkbag.BulkMcap(reader._storages[0], needs)
+        bulk = bulkbag.BulkMcap(reader, needs)
         got, light = [], []
         for batch in bulk.batches():
             for topic, stamp, message, data in batch:

@@ -44,3 +44,48 @@ def test_bus_routes_captures_and_copies(rclpy_context):
     assert all(isinstance(p.data, bytes) and p.data for p in captured)
     relay.destroy_node()
     sink.destroy_node()
+
+
+def test_deliver_does_what_inject_does_and_callbacks_can_be_timed(rclpy_context):
+    from rclpy.node import Node
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from legged_terrain.inprocess import InProcessBus
+
+    class Relay(Node):
+        def __init__(self, name):
+            super().__init__(name, context=rclpy_context)
+            self.out = self.create_publisher(String, 'b', 10)
+            self.seen = []
+            self.create_subscription(String, 'a', self.on_a, 10)
+            self.create_subscription(String, 'b', lambda m: self.seen.append(m.data), 10)
+            self.create_subscription(String, 'a', lambda d: self.seen.append(('raw', d)), 10,
+                                     raw=True)
+
+        def on_a(self, message):
+            self.seen.append('a:' + message.data)
+            self.out.publish(String(data=message.data.upper()))
+
+    runs = []
+    for name, send in (('by_inject', 'inject'), ('by_deliver', 'deliver')):
+        relay = Relay(name)
+        captured = []
+        bus = InProcessBus([relay], on_publish=lambda p, c=captured: c.append(p.message.data),
+                           timed=send == 'deliver')
+        assert bus.readers('/a') == (True, True) and bus.readers('/b') == (True, False)
+        for text in ('x', 'y'):
+            message = String(data=text)
+            data = serialize_message(message) if text == 'x' else None  # serialized if needed
+            getattr(bus, send)('/a', message, data)
+        runs.append((relay.seen, captured, bus.delivered))
+        if send == 'deliver':
+            assert bus.callback_times[('/a', name)][0] == 4  # two subscriptions of /a, twice
+            assert bus.callback_times[('/b', name)][0] == 2
+            assert all(seconds >= 0.0 for _, seconds in bus.callback_times.values())
+        relay.destroy_node()
+    assert runs[0] == runs[1]
+    seen = runs[0][0]  # breadth first: both readers of /a, then what the relay published
+    assert [seen[0], seen[1][0], seen[2], seen[3], seen[4][0], seen[5]] == [
+        'a:x', 'raw', 'X', 'a:y', 'raw', 'Y']
+    assert isinstance(seen[1][1], bytes) and isinstance(seen[4][1], bytes)
