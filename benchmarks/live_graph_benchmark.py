@@ -150,8 +150,11 @@ for index, (topic, type_name, kind) in enumerate(spec['topics']):
     node.create_subscription(cls, topic, on_data, qos.SENSOR if kind == 'sensor' else deep,
                              raw=True)
 diagnostics = {}
+history = []
 def on_diagnostics(message):
     for status in message.status:
+        history.append((clock(), status.name, next((kv.value for kv in status.values
+                                                    if kv.key == 'dropped.total'), '0')))
         level = status.level
         diagnostics[status.name] = {'level': level[0] if isinstance(level, bytes) else level,
                                     'message': status.message,
@@ -163,7 +166,7 @@ try:
     spin(executor)
 finally:
     with open(spec['out'], 'w') as out:
-        json.dump({'rows': rows, 'diagnostics': diagnostics}, out)
+        json.dump({'rows': rows, 'diagnostics': diagnostics, 'history': history}, out)
     executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown()
@@ -361,6 +364,16 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
               f'{live if live is not None else "(no report)"} (offline {offline}); '
               f'/diagnostics dropped.total {diag.get("dropped.total", "-")}; '
               f'CPU {100 * cpu.get(name.strip("/"), 0) / wall_s:.0f} % of a core')
+    start_ns = int(sent[sent > 0].min())
+    for name in reference.subscriptions:
+        seen, when = 0, []
+        for t_ns, status, total in listener.get('history', []):
+            if status == name and int(total) > seen:
+                when.append(f'{int(total) - seen} by {(t_ns - start_ns) / 1e9:.1f} s')
+                seen = int(total)
+        if when:
+            print(f'  {name.strip("/")} drops reported on /diagnostics (stream time): '
+                  + ', '.join(when[:12]) + (' ...' if len(when) > 12 else ''))
     print(f'  bench_relay CPU {100 * cpu.get("bench_relay", 0) / wall_s:.0f} %, bench_event_relay '
           f'{100 * cpu.get("bench_event_relay", 0) / wall_s:.0f} %, bench_listener '
           f'{100 * cpu.get("bench_listener", 0) / wall_s:.0f} %, source '
