@@ -363,7 +363,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         print(f'  {name.strip("/"):<28} {", ".join(parts) or "-"}; drops '
               f'{live if live is not None else "(no report)"} (offline {offline}); '
               f'/diagnostics dropped.total {diag.get("dropped.total", "-")}; '
-              f'CPU {100 * cpu.get(name.strip("/"), 0) / wall_s:.0f} % of a core')
+              f'CPU {100 * cpu.get(name.strip("/"), 0) / wall_s:.0f} % of a core; RSS '
+              + '{:.1f} -> {:.1f} MB'.format(*run.rss.get(name.strip('/'), (0.0, 0.0))))
     start_ns = int(sent[sent > 0].min())
     for name in reference.subscriptions:
         seen, when = 0, []
@@ -523,11 +524,14 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
             run.create_publishers(node)
             run.wait_ready(node, children, args.discovery_timeout_s)
             cpu0 = {name: support.cpu_s(pid) for name, pid in pids.items()}
+            rss0 = {name: support.rss_kb(pid) for name, pid in pids.items()}
             cpu0['source'] = support.cpu_s(os.getpid())
             t0 = time.monotonic()
             sent, late = run.publish(node)
             wall = time.monotonic() - t0
             cpu = {name: support.cpu_s(pid) - cpu0[name] for name, pid in pids.items()}
+            rss = {name: (rss0[name] / 1024, support.rss_kb(pid) / 1024)
+                   for name, pid in pids.items()}
             cpu['source'] = support.cpu_s(os.getpid()) - cpu0['source']
             time.sleep(args.drain_s)
             children.check_alive()
@@ -544,6 +548,7 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
             path = Path(folder) / f'{name}.json'
             if path.is_file():
                 nodes_out[name] = json.loads(path.read_text())
+    run.rss = rss
     return _analyse(run, sent, late, listener, relay_rows, event_rows, nodes_out, cpu, wall)
 
 
