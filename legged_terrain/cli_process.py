@@ -6,6 +6,16 @@ as fast as the machine allows. Every message they publish is written to OUT_BAG 
 default) stamped with its header stamp, with the bag's ground truth copied along, and with
 ``--csv DIR`` also as one CSV file per topic. Since the nodes compute on message time, the
 output is the one the live graph gives when the same bag is replayed to it.
+
+Speed. A bag of one indexed MCAP file (what the recorder and ``ros2 bag record`` write) is read
+a chunk at a time and its WrenchStamped and JointState topics are decoded column-wise into light
+messages (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
+``deserialize_message`` message by message; other bags, and messages whose layout varies, take
+that general path, which gives the same output. On the sample bags of ``bags/`` (a 2-core
+machine shared with other jobs) processing runs at about 19 x real time, against about 6 x
+before; the node callbacks are now about 60 % of the time, reading and decoding 34 %, writing
+6 %, and starting (imports, opening the bag, building the nodes) adds about 0.15 s per bag.
+``python benchmarks/graph_benchmark.py`` measures it.
 """
 
 import argparse
@@ -309,7 +319,8 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         stats = process(args.bag, args.out, robot=args.robot, params_file=args.params_file,
-                        storage=args.storage, csv_dir=args.csv, progress=not args.quiet)
+                        storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
+                        bulk=False if args.no_bulk else None)
     except (BagError, ValueError, OSError) as error:
         print(f'legged-terrain process: error: {error}', file=sys.stderr)
         return 1
@@ -339,4 +350,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--params-file', help='ROS parameters file (default config/graph.yaml)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.add_argument('--no-bulk', action='store_true',
+                        help='read message by message with rosbags and rclpy (the general path; '
+                             'same output, slower)')
     parser.set_defaults(func=_run)
