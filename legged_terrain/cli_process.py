@@ -85,7 +85,8 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     bus), ``write_s`` (writing the derived messages and closing the bag), ``wall_s`` (all of
     the processing: the three before), ``total_s`` (the whole call), with
     ``real_time_factor`` = bag time / ``wall_s`` and ``end_to_end_factor`` = bag time /
-    ``total_s``. With ``timed_callbacks``, ``callbacks`` maps (topic, node name) to [calls,
+    ``total_s``; ``drops`` maps each node that dropped input to its counts by reason. With
+    ``timed_callbacks``, ``callbacks`` maps (topic, node name) to [calls,
     seconds] of each subscription's callbacks (see ``InProcessBus(timed=True)``).
 
     Raises:
@@ -179,6 +180,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             if timed_callbacks:
                 stats['callbacks'] = {key: list(value)
                                       for key, value in bus.callback_times.items()}
+            stats['drops'] = _drops(nodes)
         finally:
             writer.close()
             graph.destroy(nodes)
@@ -223,6 +225,18 @@ def _heap_frozen() -> Iterator[None]:
         yield
     finally:
         gc.unfreeze()
+
+
+def _drops(nodes) -> dict[str, dict[str, int]]:
+    """Return each node's input drop counts by reason (its DropCounter), nodes that dropped."""
+    from legged_terrain.diagnostics import DropCounter
+
+    out = {}
+    for node in nodes:
+        for value in vars(node).values():
+            if isinstance(value, DropCounter) and value.counts:
+                out[node.get_name()] = dict(sorted(value.counts.items()))
+    return out
 
 
 class _Copier:
@@ -330,6 +344,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f'  {topic:<28} {count:>7}')
     for topic, reason in stats['skipped_topics'].items():
         print(f'  skipped {topic}: {reason}')
+    for node, counts in stats['drops'].items():
+        print(f'  {node} dropped ' + ', '.join(f'{n} {r}' for r, n in counts.items()))
     print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.3f} s: '
           f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
           f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s; '

@@ -65,7 +65,7 @@ def _both(bag: Path, tmp_path: Path, **kwargs) -> tuple[dict, dict]:
     general = process(str(bag), str(tmp_path / 'general'), progress=False, bulk=False, **kwargs)
     bulk = process(str(bag), str(tmp_path / 'bulk'), progress=False, **kwargs)
     assert general['path'] == 'general' and bulk['path'] == 'bulk'
-    for key in ('in', 'out', 'copied', 'bag_s'):
+    for key in ('in', 'out', 'copied', 'bag_s', 'drops'):
         assert general[key] == bulk[key], key
     assert _output(tmp_path / 'general') == _output(tmp_path / 'bulk')
     return general, bulk
@@ -171,6 +171,12 @@ def test_bad_input_gives_the_same_output_and_drops_in_both_paths(tmp_path):
     reader = bulk['bulk']
     assert reader.general.get('/hade/foot_wrench') and reader.general.get('/joint_states')
     assert general['out']['/hade/impedance'] > 0
+    # Counted drops, the same in both paths (compared in _both).
+    drops = bulk['drops']
+    assert drops['hade_contact_detector']['non_finite'] > 0
+    assert drops['hade_contact_detector']['stamp_backwards'] > 0
+    assert drops['hade_impedance_estimator']['bad_array_length'] > 0
+    assert drops['hade_impedance_estimator']['non_finite'] > 0
 
 
 def _corrupt(tmp_path: Path, name: str, offsets) -> Path:
