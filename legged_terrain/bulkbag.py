@@ -220,13 +220,22 @@ class BulkMcap:
         chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
         with open(self.storage.path, 'rb') as stream:
             group: list[Any] = []
-            group_end = 0
+            group_end = group_offset = 0
             for chunk in chunks:
-                if group and chunk.message_start_time > group_end:
+                # A chunk that starts after the group ends, or at its last stamp but further in
+                # the file (rosbags orders equal stamps by chunk offset: the group's first),
+                # starts a new group; so a recorder's chunks, which share the stamp of the tick
+                # they split, are read one at a time however long the bag.
+                if group and (chunk.message_start_time > group_end
+                              or (chunk.message_start_time == group_end
+                                  and chunk.chunk_start_offset > group_offset)):
                     yield self._batch(stream, group)
                     group = []
-                group_end = (max(group_end, chunk.message_end_time) if group
-                             else chunk.message_end_time)
+                if group:
+                    group_end = max(group_end, chunk.message_end_time)
+                    group_offset = max(group_offset, chunk.chunk_start_offset)
+                else:
+                    group_end, group_offset = chunk.message_end_time, chunk.chunk_start_offset
                 group.append(chunk)
             if group:
                 yield self._batch(stream, group)

@@ -231,3 +231,38 @@ def test_sqlite3_bag_takes_the_general_path(tmp_path):
     reference = process(str(source), str(tmp_path / 'ref'), progress=False)
     assert reference['out'] == stats['out']
     assert _output(tmp_path / 'out') == _output(tmp_path / 'ref')
+
+
+def test_bulk_reading_merges_chunks_that_overlap_in_time(tmp_path):
+    """Chunks whose times overlap (a bag written out of time order) merge as rosbags does."""
+    store = bagio.make_typestore()
+    types = store.types
+    path = tmp_path / 'overlap'
+    with bagio.BagWriter(path, typestore=store) as writer:
+        writer.add_topic('/a/foot_wrench', 'geometry_msgs/msg/WrenchStamped')
+        writer.add_topic('/b/foot_wrench', 'geometry_msgs/msg/WrenchStamped')
+        for index in range(40_000):  # about 3 MB: several chunks, each spanning most times
+            stamp = (index * 7919) % 5000 * 1000  # times revisited, equal stamps in chunks
+            message = types['geometry_msgs/msg/WrenchStamped'](
+                header=types['std_msgs/msg/Header'](
+                    stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=stamp),
+                    frame_id='f'),
+                wrench=types['geometry_msgs/msg/Wrench'](
+                    force=types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=float(index)),
+                    torque=types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)))
+            writer.write('/a/foot_wrench' if index % 3 else '/b/foot_wrench', stamp,
+                         bytes(store.serialize_cdr(message, 'geometry_msgs/msg/WrenchStamped')))
+    expected, got, light, _ = _messages_in_bulk(path)
+    assert got == expected and len(light) == 40_000
+    with bagio.BagReader(path) as reader:
+        chunks = reader._storages[0].chunks
+        assert len(chunks) > 1
+        assert chunks[1].message_start_time < chunks[0].message_end_time  # they overlap
+
+
+def test_a_recorders_chunks_are_read_one_at_a_time():
+    """Chunks that only share the stamp of the tick they split are separate batches (memory)."""
+    with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
+        needs = {t: bulkbag.TopicNeed(v.msgtype, True, True) for t, v in reader.topics.items()}
+        bulk = bulkbag.BulkMcap(reader, needs)
+        assert len(list(bulk.batches())) == len(bulk.storage.chunks) > 1
