@@ -493,6 +493,11 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
               f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; publishing '
               f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live, '
               f'{compute[0]:.2f} offline ({what})')
+    lag_ms = float(np.max(late)) / 1e6
+    if lag_ms > 5.0 or len(direct) < n_relay:
+        print(f'NOTE: the machine was short of CPU during this run: the source fell up to '
+              f'{lag_ms:.0f} ms behind its schedule (then publishes the backlog at once) and the '
+              f'bare relay took {len(direct)}/{n_relay}; drops and tail latencies include that')
     print(f'TARGET {run.robot}: keeps up at {stream.rate_hz:.0f} Hz with no dropped input: '
           f'{"PASS" if keeps_up else "FAIL"}')
     print(f'TARGET {run.robot}: latency added per hop <= {LATENCY_RATIO_TARGET:.0f}x the bare '
