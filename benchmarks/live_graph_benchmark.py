@@ -33,7 +33,7 @@ latency target is judged on the p50 ratio; the node's publishing callbacks, time
 offline, show how much of a hop is the node's own work.
 
 Run: ``source env.sh && python benchmarks/live_graph_benchmark.py [--robot hade|frog|both]
-[--seconds S] [--quick] [--bag PATH]`` (about 1.5 min for both robots; ``--quick`` 45 s).
+[--seconds S] [--quick] [--bag PATH]`` (about 2 min for both robots; ``--quick`` about 1).
 Prints figures and PASS/FAIL lines; exits 0 even on FAIL (timings are not asserted anywhere).
 """
 

@@ -18,8 +18,9 @@ grew (slower). Usage (after ``source env.sh``):
 
     python benchmarks/memory_benchmark.py [--robot hade|frog|both] [--quick] [--jobs 2]
 
-The full run (one hour of message time per node, 7 nodes) takes about 10 minutes on this
-2-core machine with ``--jobs 1`` (the default); ``--quick`` (6 minutes of message time) about 2.
+The full run (one hour of message time per node, 7 nodes) takes about 20 minutes on this
+2-core machine with ``--jobs 1`` (the default; 18 min measured); ``--quick`` (6 minutes of
+message time) about 3.
 """
 
 import argparse
