@@ -12,10 +12,10 @@ a chunk at a time and its WrenchStamped and JointState topics are decoded column
 messages (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
 ``deserialize_message`` message by message; other bags, and messages whose layout varies, take
 that general path, which gives the same output. On the sample bags of ``bags/`` (a 2-core
-machine shared with other jobs) processing runs at 18 to 22 x real time, against 6 to 7 x
-before; the node callbacks are now 60 to 74 % of that time, reading and decoding 20 to 34 %,
-writing 6 to 7 %, and starting (opening the bag, building the nodes) adds 0.15 to 0.2 s per
-bag. ``python benchmarks/graph_benchmark.py`` measures it.
+machine shared with other jobs) processing runs at 15 to 22 x real time with the load, about
+3 x what it was; the node callbacks are now 60 to 74 % of that time, reading and decoding 20
+to 34 %, writing 6 to 7 %, and starting (opening the bag, building the nodes) adds 0.15 to
+0.2 s per bag. ``python benchmarks/graph_benchmark.py`` measures it.
 """
 
 import argparse
