@@ -20,6 +20,16 @@ For a strict lockstep, ``sync_topic`` names a downstream topic with one stamped 
 input tick: each tick then waits until that output for its stamp appeared, and the timing is
 the graph's alone. A best-effort subscriber is never waited for.
 
+``ack_window`` (default 1: every tick) lets a publisher have up to that many messages
+unacknowledged before the replay waits for its readers (a latched topic always waits at once);
+the limit of 100 is half the publishers' depth (qos.SENSOR_PUB, 200), so a writer never
+discards a sample that a reader has not acknowledged, and /clock gets a depth of twice the
+window in wait mode. Across processes the wait is bounded by Fast DDS's reliable protocol: a
+writer announces unacknowledged samples at its heartbeat period, 3 s by default, so one wait
+costs up to 3 s whatever the window (measured: 0.3 ticks/s with a window of 1, about 35 with
+100, every message delivered; benchmarks/sources_benchmark.py prints both). In one process
+(one participant) a wait ends at once.
+
 Timed mode (the default) keeps the recorded schedule: the bag is read ahead into memory up to
 ``read_ahead_mb`` before the timeline starts (a bag that fits is read once, also when it loops);
 the rest of a larger bag is read by a reader process and taken over in small batches only when
@@ -51,6 +61,8 @@ Parameters:
         topic needs before playback starts; subscriber_timeout_s (float 0..600, default 3):
         start anyway after this long (with a warning naming the topics that lack them).
     sync_topic (str, default ''): wait mode lockstep topic (see above).
+    ack_window (int 1..100, default 1, read-only): wait mode, messages per publisher that may
+        be unacknowledged before the replay waits (see above).
     ack_timeout_s (float 0.01..60, default 5): longest wait for one tick's acknowledgements.
     busy_wait_s (float 0..0.01, default 0.0003): the last stretch before a message's due time
         is waited for by spinning, for sub-millisecond timing.
@@ -74,6 +86,7 @@ import time
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -207,6 +220,11 @@ class BagReplay(Node):
         d('sync_topic', '', ParameterDescriptor(
             description='wait mode: a downstream topic with one stamped output per input tick; '
                         'each tick waits for its output (lockstep)', read_only=True))
+        d('ack_window', 1, ParameterDescriptor(
+            description='wait mode: messages a publisher may have unacknowledged before the '
+                        'replay waits for its readers (1 = every tick)', read_only=True,
+            integer_range=[IntegerRange(from_value=1, to_value=qos.SENSOR_DEPTH // 2,
+                                        step=1)]))
         d('ack_timeout_s', 5.0, ParameterDescriptor(
             description='wait mode: longest wait for acknowledgements of one tick, s',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0,
@@ -239,6 +257,7 @@ class BagReplay(Node):
         self.wait_for_subscribers = int(g('wait_for_subscribers').value)
         self.ack_timeout = Duration(seconds=float(g('ack_timeout_s').value))
         self.ack_timeout_s = float(g('ack_timeout_s').value)
+        self.ack_window = int(g('ack_window').value)
         self.sync_topic = g('sync_topic').value.strip()
         self.subscriber_timeout_s = float(g('subscriber_timeout_s').value)
         self.busy_wait_s = float(g('busy_wait_s').value)
@@ -265,7 +284,16 @@ class BagReplay(Node):
         self._sync_sub = None
         self._verified: set[str] = set()
         self._latched: set[str] = set()
-        self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK)
+        clock_qos = qos.CLOCK
+        if self.wait_for_graph:  # room for a whole window of unacknowledged clock samples
+            clock_qos = QoSProfile(
+                history=qos.CLOCK.history, reliability=qos.CLOCK.reliability,
+                durability=qos.CLOCK.durability, depth=max(qos.CLOCK.depth, 2 * self.ack_window))
+        self._clock_pub = self.create_publisher(Clock, '/clock', clock_qos)
+        self._unacked: dict = {}
+        self._ack_limits: dict = {}
+        self.ticks = 0
+        self.play_s = 0.0
         self.drops = DropCounter(self, health=self._health)
         self._reported_drops = 0
         self._thread: threading.Thread | None = None
@@ -313,7 +341,10 @@ class BagReplay(Node):
                 self._latched.add(name)
             profile = qos.LATCHED if latched else qos.SENSOR_PUB
             target = self.remaps.get(key, name)
-            self._outputs[name] = (self.create_publisher(cls, target, profile), cls)
+            publisher = self.create_publisher(cls, target, profile)
+            self._outputs[name] = (publisher, cls)
+            # A latched topic keeps one sample: wait for it to be acknowledged at once.
+            self._ack_limits[publisher] = 1 if latched else self.ack_window
         self.get_logger().info(
             f'replaying {self.bag} ({info.storage}, {info.message_count} messages, '
             f'{info.duration_s:.3f} s) on {len(self._outputs)} topics at rate {self.rate}'
@@ -388,14 +419,16 @@ class BagReplay(Node):
             if self.wait_for_graph and self.sync_topic and not self._subscribe_sync():
                 return
             self.state = 'playing'
+            started = time.perf_counter()
             while not self._stop.is_set():
                 self._play_once()
                 if not self.loop or self._stop.is_set() or not self._outputs:
                     break
                 self.loops += 1
+            self.play_s = time.perf_counter() - started
             self.state = 'finished'
             self.get_logger().info(f'playback finished: {self.published} messages published'
-                                   + self.timing_summary())
+                                   + self.timing_summary() + self.wait_summary())
         except BagError as error:
             self.state = 'error'
             self.get_logger().error(f'playback stopped: {error}')
@@ -494,6 +527,8 @@ class BagReplay(Node):
                 self._publish_held(kept_topic, kept)
             if self.wait_for_graph and tick_pubs:
                 self._finish_tick(tick_pubs, tick_ns)
+            if self.wait_for_graph:
+                self._flush_acks()
         finally:
             items.close()
             if quiet_gc:
@@ -506,15 +541,26 @@ class BagReplay(Node):
             self.published += 1
 
     def _finish_tick(self, publishers: list, stamp_ns: int) -> None:
-        self._await_acks(publishers)
+        """Wait mode, after a tick: wait for acknowledgements when a window is full."""
+        self.ticks += 1
+        unacked = self._unacked
+        full = self._sync_sub is not None
+        for publisher in publishers:
+            count = unacked.get(publisher, 0) + 1
+            unacked[publisher] = count
+            full = full or count >= self._ack_limits.get(publisher, self.ack_window)
+        if full:
+            self._flush_acks()
         if self._sync_sub is not None:
             self._await_sync(stamp_ns)
 
-    def _await_acks(self, publishers: list) -> None:
-        for publisher in set(publishers):
+    def _flush_acks(self) -> None:
+        """Wait until every reliable reader acknowledged all that was published."""
+        for publisher in self._unacked:
             if not publisher.wait_for_all_acked(self.ack_timeout):
                 self.ack_timeouts += 1
                 self.drops.drop('ack_timeout')
+        self._unacked.clear()
 
     def _sleep_until(self, due: float, source: ReadAhead) -> None:
         # At most one bounded piece of housekeeping per tick, and only with slack before it.
@@ -541,6 +587,14 @@ class BagReplay(Node):
 
         return (f'; deviation from the recorded schedule p50 {pick(0.5):.3f} ms, '
                 f'p99 {pick(0.99):.3f} ms, max {late[-1] / 1e6:.3f} ms')
+
+    def wait_summary(self) -> str:
+        """Return '; wait mode: N ticks in S s (R ticks/s), T ack timeouts', or ''."""
+        if not self.wait_for_graph or not self.ticks:
+            return ''
+        rate = self.ticks / self.play_s if self.play_s > 0 else float('inf')
+        return (f'; wait mode: {self.ticks} ticks in {self.play_s:.2f} s ({rate:.0f} ticks/s), '
+                f'{self.ack_timeouts} ack timeouts')
 
     def _health(self) -> dict[str, object]:
         values: dict[str, object] = {

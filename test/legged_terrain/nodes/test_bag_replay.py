@@ -63,18 +63,19 @@ def _contract_subscriptions(legs):
     return subs
 
 
-@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+@pytest.mark.parametrize('storage, ack_window', [('mcap', 1), ('sqlite3', 1), ('mcap', 40)])
 def test_replay_in_wait_mode_delivers_every_message_with_recorded_stamps(
-        tmp_path, replay_rig, spin_until, write_contract_bag, storage):
+        tmp_path, replay_rig, spin_until, write_contract_bag, storage, ack_window):
     from legged_terrain.emulator import pattern_samples
     from legged_terrain.telemetry import HADE_LAYOUT
 
     samples = list(pattern_samples(HADE_LAYOUT, 0.1))
     bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, samples, storage)
     executor, replay, got = replay_rig(bag, _contract_subscriptions(['hade']),
-                                       wait_for_graph=True)
+                                       wait_for_graph=True, ack_window=ack_window)
     assert spin_until(executor, replay.done.is_set)
     assert spin_until(executor, lambda: len(got['hade/foot_wrench']) == len(samples))
+    assert replay.ack_timeouts == 0 and replay.ticks == len(samples)
     assert len(got['joint_states']) == len(samples) == len(got['joint_commands'])
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got['joint_states']]
     assert stamps == [s.stamp_ns for s in samples]
