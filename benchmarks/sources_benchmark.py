@@ -2,11 +2,16 @@
 
 1. Telemetry decoding on one core: frames/s of decode + checks (+ message conversion).
 2. Driver end to end: the emulator streams HADE (2 kHz) and FROG-I (500 Hz) telemetry in real
-   time for a few seconds; frames published vs sent, drops.
+   time for a few seconds; frames published vs sent, drops, and what a reliable KEEP_ALL
+   reader in another process received (distinct stamps, order).
 3. Replay timing at rate 1 of a 2 kHz topic: lateness of each tick against the recorded schedule
-   (replay side) and receive-time jitter against the schedule (subscriber side): p50/p99/max.
-4. Wait-for-graph determinism: two replays of a sample bag into contact_detector and
-   impedance_estimator; the derived topics must be identical.
+   (replay side) and receive-time jitter against the schedule (subscriber side): p50/p99/max,
+   interleaved with a bare 2 kHz scheduler loop (the machine's noise floor at that moment),
+   the replay with realtime_priority and the replay streaming from its reader process.
+4. Wait-for-graph mode across processes: a bare acknowledgement probe (publish,
+   wait_for_all_acked, count what another process's callback got), then two wait-mode replays
+   at rate 1 of a sample bag into contact_detector and impedance_estimator, each node in its
+   own process with reliable sensors: ticks/s, completeness, identical derived topics.
 
 Run: ``source env.sh && python benchmarks/sources_benchmark.py [--quick]``.
 """
@@ -72,30 +77,66 @@ def bench_driver(duration_s: float) -> None:
         _driver_run(layout, port, duration_s)
 
 
+DRIVER_SINK = """
+import sys, threading
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+sys.path.insert(0, sys.argv[1])
+from legged_terrain.bagio import header_stamp_ns
+rclpy.init()
+node = Node('bench_driver_sink')
+stamps = []
+node.create_subscription(JointState, 'joint_states', lambda data: stamps.append(data),
+                         QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                                    reliability=ReliabilityPolicy.RELIABLE), raw=True)
+executor = EventsExecutor()
+executor.add_node(node)
+done = threading.Event()
+threading.Thread(target=lambda: (sys.stdin.read(), done.set()), daemon=True).start()
+while not done.is_set():
+    executor.spin_once(timeout_sec=0.05)
+for _ in range(20):
+    executor.spin_once(timeout_sec=0.01)
+values = [header_stamp_ns(d) for d in stamps]
+ordered = sum(1 for a, b in zip(values, values[1:]) if b > a)
+print(len(values), len(set(values)), ordered + 1 if values else 0)
+"""
+
+
 def _driver_run(layout, port: int, duration_s: float) -> None:
+    """The driver in this process; its joint_states counted by a sink in another process.
+
+    The sink is a reliable KEEP_ALL reader (it cannot overwrite a sample it was not yet
+    given) taking raw CDR on the events executor in a process of its own, so that what it
+    misses was not delivered by the driver, not lost by a consumer that could not keep up. (A
+    sink sharing this process and its interpreter with the driver's receiver thread and the
+    emulator, on the single-threaded executor, decoding every message in Python, with a
+    KEEP_LAST 200 history, fell behind by more than its depth under load and lost ~10 % of
+    what the driver had published: the benchmark's fault, not the driver's.)
+    """
+    import subprocess
+
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
 
-    from legged_terrain import qos
     from legged_terrain.emulator import ControllerEmulator, pattern_samples
     from legged_terrain.nodes.hardware_driver import HardwareDriver
 
+    sink = subprocess.Popen([sys.executable, '-c', DRIVER_SINK, str(ROOT)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     context = rclpy.Context()
     rclpy.init(context=context)
     driver = HardwareDriver(context=context, parameter_overrides=[
         Parameter('robot', value=layout.name), Parameter('port', value=port)])
-    sink = Node('bench_sink', context=context)
-    got = []
-    sink.create_subscription(JointState, 'joint_states', lambda m: got.append(1),
-                             qos.SENSOR_RELIABLE)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(driver)
-    executor.add_node(sink)
     samples = list(pattern_samples(layout, duration_s))
-    _spin_until(executor, lambda: driver._pub_states.get_subscription_count() > 0, 10)
+    _spin_until(executor, lambda: driver._pub_states.get_subscription_count() > 0, 20)
+    _spin_until(executor, lambda: False, 0.5)  # the sink's side of the match settles
     done = threading.Event()
 
     def stream():
@@ -104,46 +145,95 @@ def _driver_run(layout, port: int, duration_s: float) -> None:
         done.set()
 
     threading.Thread(target=stream, daemon=True).start()
-    _spin_until(executor, lambda: done.is_set() and len(got) >= len(samples),
-                duration_s + 10)
-    _spin_until(executor, lambda: False, 0.3)
+    _spin_until(executor, done.is_set, duration_s + 10)
+    _spin_until(executor, lambda: False, 0.5)
+    received, unique, in_order = (int(v) for v in sink.communicate(input='', timeout=30)[0]
+                                  .split())
     print(f'driver {layout.name:4s} at {layout.rate_hz:.0f} Hz for {duration_s:.0f} s: '
-          f'{len(samples)} frames sent, {driver.frames_published} published, '
-          f'{len(got)} joint_states received (reliable, same process), drops '
-          f'{driver.drops.counts}')
+          f'{len(samples)} frames sent, {driver.frames_published} published, drops '
+          f'{driver.drops.counts}; received by a reliable KEEP_ALL reader in another process: '
+          f'{received} ({unique} distinct stamps, {in_order} in order) '
+          f'(target: every frame published and received)')
     executor.shutdown()
     driver.destroy_node()
-    sink.destroy_node()
     rclpy.shutdown(context=context)
 
 
-def bench_replay_timing(bag: Path) -> None:
-    """Replay in its own process (as deployed); subscribe here and time the arrivals."""
+def _percentiles(values) -> str:
+    values = np.asarray(values, dtype=float)
+    return (f'p50 {np.percentile(values, 50):.3f} ms, p99 {np.percentile(values, 99):.3f} ms, '
+            f'max {np.max(values):.3f} ms')
+
+
+SCHEDULER_PROBE = """
+import sys, time
+period, busy, seconds = 0.0005, 0.0003, float(sys.argv[1])
+clock = time.perf_counter
+start = clock()
+late = []
+for i in range(int(seconds / period)):
+    due = start + i * period
+    remaining = due - clock()
+    if remaining > busy:
+        time.sleep(remaining - busy)
+    while clock() < due:
+        pass
+    late.append(clock() - due)
+late.sort()
+print(late[int(0.99 * len(late))] * 1e3, late[-1] * 1e3)
+"""
+
+
+def bench_scheduler_baseline(seconds: float) -> None:
+    """What the machine allows: the replay's wait (sleep, then spin) at 2 kHz, nothing else.
+
+    A bare Python process that only keeps a 2 kHz schedule; its lateness is the scheduler's
+    (other load, a VM's stolen time), the floor under any replay figure measured meanwhile.
+    """
+    import subprocess
+
+    out = subprocess.run([sys.executable, '-c', SCHEDULER_PROBE, str(seconds)],
+                         capture_output=True, text=True, check=True).stdout.split()
+    print(f'scheduler baseline (bare 2 kHz sleep+spin loop, no ROS, {seconds:.0f} s): '
+          f"lateness p99 {float(out[0]):.3f} ms, max {float(out[1]):.3f} ms (the machine's "
+          'noise floor at this moment)')
+
+
+def bench_replay_timing(bag: Path, extra_params: tuple[str, ...] = (), label: str = '') -> None:
+    """Replay in its own process (as deployed); subscribe here and time the arrivals.
+
+    Replay side: each tick's publication time against its due time (the node's own figure).
+    Subscriber side: receive times here, over DDS; the subscriber takes raw CDR on rclpy's
+    EventsExecutor (as the project's processes do) and only records two numbers per message,
+    so that it is not the bottleneck of what it measures.
+    """
     import re
     import subprocess
 
     from geometry_msgs.msg import WrenchStamped
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
     from legged_terrain import qos
+    from legged_terrain.bagio import header_stamp_ns
 
     context = rclpy.Context()
     rclpy.init(context=context)
     sink = Node('bench_sink', context=context)
     arrivals = []
+    clock = time.perf_counter
     sink.create_subscription(
         WrenchStamped, 'hade/foot_wrench',
-        lambda m: arrivals.append((time.perf_counter(),
-                                   m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
-        qos.SENSOR)
-    executor = SingleThreadedExecutor(context=context)
+        lambda data: arrivals.append((clock(), data)), qos.SENSOR, raw=True)
+    executor = EventsExecutor(context=context)
     executor.add_node(sink)
     command = [sys.executable, '-c', 'import sys; from legged_terrain.nodes.bag_replay import '
                'main; sys.exit(main())', '--ros-args', '-p', f'bag:={bag}',
                '-p', "topics:=['/hade/foot_wrench']", '-p', 'exit_when_done:=true',
                '-p', 'wait_for_graph:=false']
+    for param in extra_params:
+        command += ['-p', param]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                text=True)
     output: list[str] = []
@@ -154,28 +244,25 @@ def bench_replay_timing(bag: Path) -> None:
     reader.join(timeout=5)
     text = ''.join(output)
     match = re.search(r'deviation from the recorded schedule (.*)', text)
-    print(f'replay timing, one 2 kHz topic at rate 1, replay in its own process: replay-side '
-          f'{match.group(1) if match else "(not reported)"} (target p99 < 1 ms)')
+    verdict = ''
+    if match:
+        p99 = re.search(r'p99 ([0-9.]+) ms', match.group(1))
+        verdict = ' MET' if p99 and float(p99.group(1)) < 1.0 else ' NOT MET'
+    print(f'replay timing{label}, one 2 kHz topic at rate 1, replay in its own process:\n'
+          f'  replay side: deviation from the recorded schedule '
+          f'{match.group(1) if match else "(not reported)"} (target p99 < 1 ms:{verdict})')
     if len(arrivals) > 10:
         wall = np.array([a[0] for a in arrivals])
-        stamp = np.array([a[1] for a in arrivals], dtype=float) / 1e9
+        stamp = np.array([header_stamp_ns(a[1]) for a in arrivals], dtype=float) / 1e9
         intervals = np.abs(np.diff(wall) - np.diff(stamp)) * 1e3
         offset = wall - (stamp - stamp[0])
         lag = (offset - np.min(offset)) * 1e3
-        print(f'  subscriber side (this process, DDS between): {len(arrivals)} received; '
-              f'inter-message jitter vs recorded spacing p50 {np.percentile(intervals, 50):.3f}'
-              f' ms, p99 {np.percentile(intervals, 99):.3f} ms; arrival vs schedule p99 '
-              f'{np.percentile(lag, 99):.3f} ms')
+        print(f'  subscriber side (another process, DDS between): {len(arrivals)} received; '
+              f'inter-message jitter vs recorded spacing {_percentiles(intervals)}; arrival '
+              f'vs schedule (relative to the earliest) {_percentiles(lag)}')
     executor.shutdown()
     sink.destroy_node()
     rclpy.shutdown(context=context)
-
-
-RATE_WAIT = 0.25
-"""Wait mode rate of the determinism runs. contact_detector and impedance_estimator subscribe
-best effort (qos.SENSOR), which wait mode cannot wait for (no acknowledgements), and here they
-share one Python process with the replay and the collector on a shared 2-core machine: a
-sample lost in DDS would change the outputs without any drop being counted."""
 
 
 def canonical(message) -> tuple:
@@ -194,64 +281,194 @@ def canonical(message) -> tuple:
     return message
 
 
-def _derived_run(bag: Path) -> list:
+def wait_mode_run(bag: Path, rate: float | None = 1.0, ack_window: int | None = None,
+                  guard_s: float = 60.0) -> dict:
+    """Replay ``bag`` in wait-for-graph mode into contact_detector and impedance_estimator.
+
+    Every node in its own process over DDS, as deployed: the two nodes with
+    ``reliable_sensors:=true`` (reliable KEEP_ALL readers), the replay with ``wait_for_graph``,
+    and this process collecting ``hade/contact`` and ``hade/impedance`` (and counting
+    ``joint_states`` with a reliable KEEP_ALL reader). ``rate`` None: as fast as the graph
+    acknowledges (rate 100). A replay still running after ``guard_s`` is stopped (SIGINT) and
+    the run reported as it stands. Returns the derived messages, the replay's log line, its exit
+    status and the number of joint_states received.
+    """
+    import re
+    import subprocess
+
     from legged_terrain_msgs.msg import ContactState, ImpedanceEstimate
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
 
-    from hade_impedance.nodes.contact_detector import ContactDetectorNode
-    from hade_impedance.nodes.impedance_estimator import ImpedanceEstimatorNode
-    from legged_terrain import qos
-    from legged_terrain.nodes.bag_replay import BagReplay
+    from legged_terrain import graph, qos
 
+    keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                          reliability=ReliabilityPolicy.RELIABLE)
     context = rclpy.Context()
     rclpy.init(context=context)
-    nodes = [ContactDetectorNode(context=context), ImpedanceEstimatorNode(context=context)]
-    sink = Node('bench_sink', context=context)
-    out = []
+    sink = Node('bench_wait_sink', context=context)
+    out: list = []
+    states = []
     sink.create_subscription(ContactState, 'hade/contact',
-                             lambda m: out.append(('contact', canonical(m))),
-                             qos.EVENTS)
+                             lambda m: out.append(('contact', canonical(m))), qos.EVENTS)
     sink.create_subscription(ImpedanceEstimate, 'hade/impedance',
-                             lambda m: out.append(('impedance', canonical(m))),
-                             qos.EVENTS)
-    executor = SingleThreadedExecutor(context=context)
-    for node in nodes + [sink]:
-        executor.add_node(node)
-    replay = BagReplay(context=context, parameter_overrides=[
-        Parameter('bag', value=str(bag)), Parameter('wait_for_graph', value=True),
-        Parameter('rate', value=RATE_WAIT)])
-    executor.add_node(replay)
-    _spin_until(executor, replay.done.is_set, 120)
-    last, since = len(out), time.monotonic()
-    while time.monotonic() - since < 1.0:
-        executor.spin_once(timeout_sec=0.01)
-        if len(out) != last:
-            last, since = len(out), time.monotonic()
-    drops = [n.drops.counts for n in nodes]
-    replay.stop()
-    executor.shutdown()
-    for node in nodes + [replay, sink]:
-        node.destroy_node()
-    rclpy.shutdown(context=context)
-    return out, drops
+                             lambda m: out.append(('impedance', canonical(m))), qos.EVENTS)
+    sink.create_subscription(JointState, 'joint_states', lambda data: states.append(1),
+                             keep_all, raw=True)
+    executor = EventsExecutor(context=context)
+    executor.add_node(sink)
+    params = ROOT / 'config' / 'graph.yaml'
+    processes = []
 
+    def start(module: str, args: list[str]) -> subprocess.Popen:
+        process = subprocess.Popen(
+            [sys.executable, '-c', f'import sys; from {module} import main; sys.exit(main())',
+             *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        processes.append(process)
+        return process
 
-def bench_determinism(bag: Path) -> None:
     try:
-        first, drops1 = _derived_run(bag)
-        second, drops2 = _derived_run(bag)
+        for planned in graph.launch_plan('hade', 'none'):
+            if planned.executable in ('contact_detector', 'impedance_estimator'):
+                start(f'hade_impedance.nodes.{planned.executable}',
+                      planned.ros_args(params) + ['-p', 'reliable_sensors:=true'])
+        # The graph is up when foot_wrench has its two readers and every node its publisher.
+        _spin_until(executor, lambda: sink.count_subscribers('hade/foot_wrench') >= 2
+                    and sink.count_publishers('hade/contact') >= 1
+                    and sink.count_publishers('hade/impedance') >= 1, 60)
+        # foot_wrench: detector + estimator; joint_states: estimator + this sink.
+        args = ['--ros-args', '-p', f'bag:={bag}', '-p', 'wait_for_graph:=true',
+                '-p', 'exit_when_done:=true', '-p', 'wait_for_subscribers:=2',
+                '-p', "topics:=['/hade/foot_wrench', '/joint_states', "
+                      "'/ground_truth/terrain']",
+                '-p', f'rate:={100.0 if rate is None else rate}']
+        if ack_window is not None:
+            args += ['-p', f'ack_window:={ack_window}']
+        replay = start('legged_terrain.nodes.bag_replay', args)
+        _spin_until(executor, lambda: replay.poll() is not None, guard_s)
+        last, since = len(out), time.monotonic()
+        while time.monotonic() - since < 1.0:  # the last estimates arrive
+            executor.spin_once(timeout_sec=0.01)
+            if len(out) != last:
+                last, since = len(out), time.monotonic()
+        finished = replay.poll() is not None
+        if not finished:
+            replay.send_signal(2)
+        log = replay.communicate(timeout=20)[0]
+        if not finished:
+            log += f'\nplayback finished: NOT within {guard_s:.0f} s (stopped)'
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.send_signal(2)  # SIGINT: a clean shutdown
+        for process in processes:
+            try:
+                process.communicate(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.communicate()
+        executor.shutdown()
+        sink.destroy_node()
+        rclpy.shutdown(context=context)
+    match = re.search(r'playback finished: .*', log)
+    return {'out': out, 'log': match.group(0) if match else log[-500:],
+            'status': processes[-1].returncode if processes else None,
+            'joint_states': len(states)}
+
+
+ACK_PROBE_SUB = """
+import sys, threading, time
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import String
+sys.path.insert(0, sys.argv[2])
+from legged_terrain import qos
+rclpy.init()
+node = Node('ack_probe_sub')
+got = []
+node.create_subscription(String, 'ack_probe', lambda m: got.append(m.data), qos.SENSOR_RELIABLE)
+threading.Thread(target=rclpy.spin, args=(node,), daemon=True).start()
+time.sleep(float(sys.argv[1]))
+print(len(got))
+"""
+
+
+def bench_ack_probe(messages: int = 300, every: int = 1) -> None:
+    """What wait mode relies on, bare: publish, wait_for_all_acked, to another process.
+
+    The subscriber (another process, reliable KEEP_LAST 200, rclpy.spin) counts what its
+    callback got; the publisher counts what wait_for_all_acked confirmed.
+    """
+    import subprocess
+
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from legged_terrain import qos
+
+    listen_s = 25.0
+    sub = subprocess.Popen([sys.executable, '-c', ACK_PROBE_SUB, str(listen_s), str(ROOT)],
+                           stdout=subprocess.PIPE, text=True)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node('ack_probe_pub', context=context)
+    publisher = node.create_publisher(String, 'ack_probe', qos.SENSOR_PUB)
+    end = time.monotonic() + 20
+    while publisher.get_subscription_count() < 1 and time.monotonic() < end:
+        time.sleep(0.01)
+    time.sleep(1.0)
+    acked = timeouts = 0
+    start = time.perf_counter()
+    for index in range(messages):
+        publisher.publish(String(data=str(index)))
+        if index % every == every - 1 or index == messages - 1:
+            if publisher.wait_for_all_acked(Duration(seconds=5.0)):
+                acked = index + 1
+            else:
+                timeouts += 1
+        if time.perf_counter() - start > 15:
+            break
+    elapsed = time.perf_counter() - start
+    received = sub.communicate(timeout=listen_s + 20)[0].strip()
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+    print(f'ack probe (publish + wait_for_all_acked every {every}, subscriber in another '
+          f'process): {acked} acknowledged in {elapsed:.1f} s ({acked / elapsed:.1f}/s), '
+          f"{timeouts} time-outs; the subscriber's callback got {received}")
+
+
+def bench_determinism(bag: Path, guard_s: float, ack_window: int = 100) -> None:
+    """Two wait-for-graph replays at rate 1 into separate processes; identical outputs?"""
+    import re
+
+    try:
+        from legged_terrain_msgs.msg import ContactState  # noqa: F401
     except ImportError as error:
         print(f'determinism: skipped ({error})')
         return
-    contacts = sum(1 for kind, _ in first if kind == 'contact')
-    print(f'wait-for-graph determinism on {bag.name} at rate {RATE_WAIT}: run 1 {len(first)} '
-          f'derived messages ({contacts} contact, {len(first) - contacts} impedance), '
-          f'run 2 {len(second)}; '
-          f'identical: {first == second}; '
-          f'downstream drops {drops1} / {drops2}')
+    from legged_terrain.bagio import BagReader
+
+    with BagReader(bag) as reader:
+        expected_states = reader.topics['/joint_states'].count
+    runs = [wait_mode_run(bag, 1.0, ack_window=ack_window, guard_s=guard_s) for _ in range(2)]
+    for index, run in enumerate(runs, 1):
+        speed = re.search(r'wait mode: (.*)', run['log'])
+        contacts = sum(1 for kind, _ in run['out'] if kind == 'contact')
+        print(f'wait-for-graph on {bag.name} at rate 1, ack_window {ack_window}, nodes in '
+              f'separate processes with reliable_sensors, run {index}: '
+              f'{speed.group(1) if speed else run["log"].splitlines()[-1]}; '
+              f'{len(run["out"])} derived ({contacts} contact, '
+              f'{len(run["out"]) - contacts} impedance); joint_states received by a reliable '
+              f'reader {run["joint_states"]} of {expected_states}')
+    complete = all(run['joint_states'] == expected_states for run in runs)
+    same = runs[0]['out'] == runs[1]['out'] and bool(runs[0]['out'])
+    print(f'  derived topics of the two runs identical: {same}; both complete: {complete} '
+          f'(target: identical, at a useful speed)')
 
 
 def main(argv=None) -> int:
@@ -271,8 +488,17 @@ def main(argv=None) -> int:
             for sample in samples_from_simulator('hade', 3.0 if args.quick else 10.0):
                 bagio.write_sample(writer, sample, HADE_LAYOUT.joints, HADE_LAYOUT.legs,
                                    commanded=HADE_LAYOUT.commanded_joints)
-        bench_replay_timing(bag)
-    bench_determinism(ROOT / 'bags' / 'hade_rigid')
+        # Interleaved, so that the machine's varying load affects every variant alike.
+        for repetition in range(2 if args.quick else 3):
+            print(f'-- replay timing, repetition {repetition + 1}')
+            bench_scheduler_baseline(3.0 if args.quick else 10.0)
+            bench_replay_timing(bag)
+            bench_replay_timing(bag, ('realtime_priority:=10',), ' (realtime_priority 10)')
+            bench_replay_timing(bag, ('read_ahead_mb:=0.05',),
+                                ' (streamed by the reader process: read_ahead_mb 0.05)')
+    # What wait mode rests on, across processes: acknowledged = delivered, at what rate.
+    bench_ack_probe(2000, 100)
+    bench_determinism(ROOT / 'bags' / 'hade_rigid', 60.0 if args.quick else 400.0)
     return 0
 
 
