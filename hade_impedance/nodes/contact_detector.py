@@ -1,5 +1,6 @@
 """contact_detector: touchdown and lift-off of each leg from its foot force (HADE Fig. 2)."""
 
+import struct
 import sys
 
 from geometry_msgs.msg import WrenchStamped
@@ -14,8 +15,9 @@ from hade_impedance.nodes._params import (
 )
 from legged_terrain import qos
 from legged_terrain.conversions.contact import contact_event_to_msg
-from legged_terrain.conversions.sensors import SampleError, wrench_normal_force
-from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
+from legged_terrain.conversions.frog_sensors import foot_force_from_cdr
+from legged_terrain.conversions.sensors import SampleError, finite_force
+from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 from legged_terrain.stamps import restart_text
@@ -49,17 +51,23 @@ class ContactDetectorNode(Node):
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
                       for leg in self.legs}
+        # Taken raw (CDR bytes): an rclpy message object costs 20 times the force read here.
         self._subs = [self.create_subscription(
             WrenchStamped, f'{leg}/foot_wrench',
-            lambda msg, leg=leg: self._on_wrench(leg, msg), self._sensor_qos) for leg in self.legs]
+            lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True)
+            for leg in self.legs]
         self.get_logger().info(f'detecting contacts of legs {self.legs}')
 
     def _reset(self) -> None:
         self.detectors = {leg: ContactDetector(self._config) for leg in self.legs}
         self._last_ns = {leg: -1 for leg in self.legs}
 
-    def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
-        ns = stamp_to_ns(msg.header.stamp)
+    def _on_wrench(self, leg: str, data: bytes) -> None:
+        try:
+            ns, force = foot_force_from_cdr(data)
+        except (ValueError, struct.error):
+            self.drops.drop('malformed_message')
+            return
         if self.clock.observe(ns):
             self._reset()
             self.drops.event('source_restart', restart_text(self.clock, f'{leg}/foot_wrench'))
@@ -71,7 +79,7 @@ class ContactDetectorNode(Node):
             self.drops.drop('stamp_backwards')
             return
         try:
-            force = wrench_normal_force(msg)
+            force = finite_force(force)
         except SampleError as error:
             self.drops.drop(error.reason)
             return

@@ -1,5 +1,6 @@
 """impedance_estimator: per-contact RLS identification of the ground-robot impedance."""
 
+import struct
 import sys
 
 from geometry_msgs.msg import WrenchStamped
@@ -19,14 +20,10 @@ from hade_impedance.nodes._params import (
     declare_legs,
 )
 from legged_terrain import qos
+from legged_terrain.conversions.frog_sensors import foot_force_from_cdr, joint_state_from_cdr
 from legged_terrain.conversions.impedance import estimate_to_msg
-from legged_terrain.conversions.sensors import (
-    SampleError,
-    check_joint_state,
-    joint_values,
-    wrench_normal_force,
-)
-from legged_terrain.conversions.time import NS_PER_S, stamp_to_ns
+from legged_terrain.conversions.sensors import SampleError, finite_force, select_joints
+from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 from legged_terrain.stamps import restart_text
@@ -111,11 +108,14 @@ class ImpedanceEstimatorNode(Node):
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
+        # Both 2 kHz streams are taken raw (CDR bytes) and read with the fast CDR readers:
+        # building rclpy message objects cost about 30 us per message, most of this node's CPU.
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                               self._sensor_qos)]
+                                               self._sensor_qos, raw=True)]
         self._subs += [self.create_subscription(
             WrenchStamped, f'{leg}/foot_wrench',
-            lambda msg, leg=leg: self._on_wrench(leg, msg), self._sensor_qos) for leg in self.legs]
+            lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True)
+            for leg in self.legs]
         self.get_logger().info(
             f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
 
@@ -135,8 +135,12 @@ class ImpedanceEstimatorNode(Node):
         self.drops.event('source_restart', restart_text(self.clock, topic))
 
     # -- callbacks ---------------------------------------------------------------------------
-    def _on_joints(self, msg: JointState) -> None:
-        ns = stamp_to_ns(msg.header.stamp)
+    def _on_joints(self, data: bytes) -> None:
+        try:
+            ns, names, position, _ = joint_state_from_cdr(data)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            self.drops.drop('malformed_message')
+            return
         self._check_restart(ns, 'joint_states')
         if ns == self._last_js_ns:
             self.drops.drop('duplicate')
@@ -144,27 +148,29 @@ class ImpedanceEstimatorNode(Node):
         if ns < self._last_js_ns:
             self.drops.drop('stamp_backwards')
             return
-        try:
-            check_joint_state(msg)
-        except SampleError as error:
-            self.drops.drop(error.reason)
+        if len(position) != len(names):
+            self.drops.drop('bad_array_length')
             return
         self._last_js_ns = ns
         for leg, model in self.models.items():
             try:
-                d = model.evaluate(joint_values(msg, model.joints))
+                d = model.evaluate(select_joints(names, position, model.joints))
             except SampleError as error:
                 self.drops.drop(error.reason)
                 continue
             self._add(leg, 'disp', ns, d)
 
-    def _on_wrench(self, leg: str, msg: WrenchStamped) -> None:
+    def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
-            force = wrench_normal_force(msg)
+            ns, force = foot_force_from_cdr(data)
+        except (ValueError, struct.error):
+            self.drops.drop('malformed_message')
+            return
+        try:
+            force = finite_force(force)
         except SampleError as error:
             self.drops.drop(error.reason)
             return
-        ns = stamp_to_ns(msg.header.stamp)
         self._check_restart(ns, f'{leg}/foot_wrench')
         self._add(leg, 'force', ns, force)
 

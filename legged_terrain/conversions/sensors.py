@@ -40,14 +40,26 @@ def joint_values(msg: JointState, joints: Sequence[str], field: str = 'position'
         SampleError: 'bad_array_length', 'missing_joint' or 'non_finite'.
     """
     check_joint_state(msg, (field,))
-    index = {name: i for i, name in enumerate(msg.name)}
-    values = getattr(msg, field)
+    return select_joints(msg.name, getattr(msg, field), joints, field)
+
+
+def select_joints(names: Sequence[str], values: Sequence[float], joints: Sequence[str],
+                  field: str = 'position') -> list[float]:
+    """Return the ``values`` (one per name) of the named ``joints``, in that order.
+
+    Raises:
+        SampleError: 'bad_array_length', 'missing_joint' or 'non_finite'.
+    """
+    if len(values) != len(names):
+        raise SampleError('bad_array_length',
+                          f'JointState.{field} has {len(values)} values for {len(names)} names')
     out = []
     for joint in joints:
-        i = index.get(joint)
-        if i is None:
-            raise SampleError('missing_joint', f'joint {joint!r} missing from JointState')
-        value = float(values[i])
+        try:
+            value = float(values[names.index(joint)])
+        except ValueError:
+            raise SampleError('missing_joint',
+                              f'joint {joint!r} missing from JointState') from None
         if not math.isfinite(value):
             raise SampleError('non_finite', f'joint {joint!r} {field} is {value}')
         out.append(value)
@@ -60,10 +72,15 @@ def wrench_normal_force(msg: WrenchStamped) -> float:
     Raises:
         SampleError: 'non_finite'.
     """
-    value = float(msg.wrench.force.z)
+    return finite_force(float(msg.wrench.force.z))
+
+
+def finite_force(value: float) -> float:
+    """Return a normal foot force, N; SampleError('non_finite') when it is not finite."""
     if not math.isfinite(value):
         raise SampleError('non_finite', f'foot force.z is {value}')
     return value
 
 
-__all__ = ['SampleError', 'check_joint_state', 'joint_values', 'wrench_normal_force']
+__all__ = ['SampleError', 'check_joint_state', 'finite_force', 'joint_values', 'select_joints',
+           'wrench_normal_force']

@@ -168,8 +168,6 @@ def test_bad_input_gives_the_same_output_and_drops_in_both_paths(tmp_path):
     bag = tmp_path / 'bad'
     _rewrite(ROOT / 'bags' / 'hade_box', bag, change)
     general, bulk = _both(bag, tmp_path)
-    reader = bulk['bulk']
-    assert reader.general.get('/hade/foot_wrench') and reader.general.get('/joint_states')
     assert general['out']['/hade/impedance'] > 0
     # Counted drops, the same in both paths (compared in _both).
     drops = bulk['drops']
