@@ -142,8 +142,10 @@ def test_impedance_estimator_counts_bad_input(rclpy_context):
         nan_js = _js(base + 4, 0.0)
         nan_js.position = [math.nan, 0.0, 0.0, 0.0]
         js.publish(nan_js)                                       # non-finite joint
+        js.publish(b'\x00\x01\x00\x00not a joint state')        # malformed bytes (taken raw)
+        fw.publish(b'\x00\x01\x00\x00\x01')
         expected = {'non_finite': 2, 'bad_array_length': 1, 'missing_joint': 1,
-                    'duplicate': 1, 'stamp_backwards': 1}
+                    'duplicate': 1, 'stamp_backwards': 1, 'malformed_message': 2}
         assert _spin_until(h.executor, lambda: all(
             node.drops.counts.get(k, 0) >= v for k, v in expected.items())), node.drops.counts
         node.drops.publish()    # the /diagnostics report must not fail
