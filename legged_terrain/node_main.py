@@ -28,6 +28,11 @@ def _request_shutdown(signum, frame) -> None:
     _shutdown_requested.set()
 
 
+def request_shutdown() -> None:
+    """Ask ``spin`` to return, as SIGINT does (for a node that decides itself to end)."""
+    _shutdown_requested.set()
+
+
 def shutdown_requested() -> bool:
     """Return whether SIGINT or SIGTERM arrived since ``init``."""
     return _shutdown_requested.is_set()
@@ -110,5 +115,5 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     return status
 
 
-__all__ = ['EXECUTOR_ENV', 'SPIN_SLICE_S', 'init', 'make_executor', 'run_node',
-           'shutdown_requested', 'spin']
+__all__ = ['EXECUTOR_ENV', 'SPIN_SLICE_S', 'init', 'make_executor', 'request_shutdown',
+           'run_node', 'shutdown_requested', 'spin']

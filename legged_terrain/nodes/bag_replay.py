@@ -94,7 +94,7 @@ from legged_terrain import qos
 from legged_terrain.bagio import BagError, BagReader, header_stamp_ns, is_latched
 from legged_terrain.conversions.time import ns_to_stamp
 from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import run_node
+from legged_terrain.node_main import request_shutdown, run_node
 from legged_terrain.read_ahead import ReadAhead
 
 DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
@@ -187,8 +187,10 @@ def _norm(topic: str) -> str:
 class BagReplay(Node):
     """Replay a rosbag2 bag on its recorded timeline (see the module docstring)."""
 
-    def __init__(self, node_name: str = 'bag_replay', **kwargs) -> None:
+    def __init__(self, node_name: str = 'bag_replay', on_done=None, **kwargs) -> None:
+        """``on_done``: called instead of shutting the context down when ``exit_when_done``."""
         super().__init__(node_name, **kwargs)
+        self._on_done = on_done
         d = self.declare_parameter
         d('bag', '', ParameterDescriptor(
             description="bag directory or .mcap/.db3 file to replay ('' = idle)",
@@ -438,7 +440,12 @@ class BagReplay(Node):
                 self._source.close()
             self.done.set()
             if self.exit_when_done and self.context.ok():
-                self.context.try_shutdown()
+                # The executable's spin loop ends and shuts down in its own thread; shutting
+                # the context down from here could hit a timer callback publishing meanwhile.
+                if self._on_done is not None:
+                    self._on_done()
+                else:
+                    self.context.try_shutdown()
 
     def _set_realtime(self, priority: int) -> None:
         """Make the calling (playback) thread SCHED_FIFO; warn and go on when refused."""
@@ -629,7 +636,7 @@ class BagReplay(Node):
 
 def main(args=None) -> int:
     """Run the bag_replay node."""
-    return run_node(lambda: BagReplay(), args)
+    return run_node(lambda: BagReplay(on_done=request_shutdown), args)
 
 
 __all__ = ['BagReplay', 'DEFAULT_EXCLUDE', 'load_message_class', 'main', 'parse_remaps']
