@@ -399,8 +399,9 @@ print(len(got))
 def bench_ack_probe(messages: int = 300, every: int = 1) -> None:
     """What wait mode relies on, bare: publish, wait_for_all_acked, to another process.
 
-    The subscriber (another process, reliable KEEP_LAST 200, rclpy.spin) counts what its
-    callback got; the publisher counts what wait_for_all_acked confirmed.
+    The subscriber (another process, qos.SENSOR_RELIABLE: reliable keep-all, rclpy.spin) counts
+    what its callback got; the publisher (qos.REPLAY_WAIT_PUB, keep-all, as bag_replay in wait
+    mode) counts what wait_for_all_acked confirmed.
     """
     import subprocess
 
@@ -417,7 +418,7 @@ def bench_ack_probe(messages: int = 300, every: int = 1) -> None:
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node('ack_probe_pub', context=context)
-    publisher = node.create_publisher(String, 'ack_probe', qos.SENSOR_PUB)
+    publisher = node.create_publisher(String, 'ack_probe', qos.REPLAY_WAIT_PUB)
     end = time.monotonic() + 20
     while publisher.get_subscription_count() < 1 and time.monotonic() < end:
         time.sleep(0.01)
@@ -442,7 +443,7 @@ def bench_ack_probe(messages: int = 300, every: int = 1) -> None:
           f"{timeouts} time-outs; the subscriber's callback got {received}")
 
 
-def bench_determinism(bag: Path, guard_s: float, ack_window: int = 100) -> None:
+def bench_determinism(bag: Path, guard_s: float, ack_window: int | None = None) -> None:
     """Two wait-for-graph replays at rate 1 into separate processes; identical outputs?"""
     import re
 
@@ -459,16 +460,22 @@ def bench_determinism(bag: Path, guard_s: float, ack_window: int = 100) -> None:
     for index, run in enumerate(runs, 1):
         speed = re.search(r'wait mode: (.*)', run['log'])
         contacts = sum(1 for kind, _ in run['out'] if kind == 'contact')
-        print(f'wait-for-graph on {bag.name} at rate 1, ack_window {ack_window}, nodes in '
+        window = ack_window or 'default'
+        print(f'wait-for-graph on {bag.name} at rate 1, ack_window {window}, nodes in '
               f'separate processes with reliable_sensors, run {index}: '
               f'{speed.group(1) if speed else run["log"].splitlines()[-1]}; '
               f'{len(run["out"])} derived ({contacts} contact, '
               f'{len(run["out"]) - contacts} impedance); joint_states received by a reliable '
               f'reader {run["joint_states"]} of {expected_states}')
     complete = all(run['joint_states'] == expected_states for run in runs)
-    same = runs[0]['out'] == runs[1]['out'] and bool(runs[0]['out'])
+    # Per topic: one publisher each, so their order is kept; across topics (two processes) the
+    # arrival interleaving is not part of the result.
+    def by_topic(run):
+        return {kind: [m for k, m in run['out'] if k == kind] for kind in ('contact', 'impedance')}
+
+    same = by_topic(runs[0]) == by_topic(runs[1]) and bool(runs[0]['out'])
     print(f'  derived topics of the two runs identical: {same}; both complete: {complete} '
-          f'(target: identical, at a useful speed)')
+          f'(target: identical)')
 
 
 def main(argv=None) -> int:
@@ -497,8 +504,9 @@ def main(argv=None) -> int:
             bench_replay_timing(bag, ('read_ahead_mb:=0.05',),
                                 ' (streamed by the reader process: read_ahead_mb 0.05)')
     # What wait mode rests on, across processes: acknowledged = delivered, at what rate.
-    bench_ack_probe(2000, 100)
-    bench_determinism(ROOT / 'bags' / 'hade_rigid', 60.0 if args.quick else 400.0)
+    bench_ack_probe(600, 100)
+    bench_ack_probe(6000, 3000)
+    bench_determinism(ROOT / 'bags' / 'hade_rigid', 120.0)
     return 0
 
 

@@ -6,7 +6,8 @@
   that is late by a few milliseconds must not lose samples.
 - ``SENSOR_PUB``: how sources publish those streams: reliable, so that a reliable subscriber
   (the recorder, a replay that waits for the graph) gets every sample; best-effort subscribers
-  are compatible with it.
+  are compatible with it. ``SENSOR_RELIABLE`` (keep all) is the reliable subscription,
+  ``REPLAY_WAIT_PUB`` (keep all) how bag_replay publishes when it waits for the graph.
 - ``EVENTS``: derived per-step messages (contact, impedance, step_features): reliable, small depth.
 - ``LATCHED``: state that late subscribers need at once (terrain/estimate, gait/parameters,
   ground truth, model info): reliable + transient local + depth 1, like tf2's /tf_static.
@@ -37,8 +38,25 @@ SENSOR_PUB = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-SENSOR_RELIABLE = SENSOR_PUB
-"""Reliable sensor subscription, for nodes that must not lose a sample (recorder, offline)."""
+SENSOR_RELIABLE = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    depth=SENSOR_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""Reliable sensor subscription that keeps every sample delivered until its callback took it,
+for readers that must not lose one (the recorder, ``reliable_sensors``): an acknowledged sample
+is never overwritten in the reader's history, however far its callbacks lag."""
+
+REPLAY_WAIT_PUB = QoSProfile(
+    history=HistoryPolicy.KEEP_ALL,
+    depth=SENSOR_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+"""How ``bag_replay`` publishes in wait-for-graph mode: a writer that keeps every sample until
+each reliable reader acknowledged it, so that the replay can have a large window of samples in
+flight (Fast DDS acknowledges at its heartbeat, every 3 s) without losing one."""
 
 EVENTS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -86,5 +104,5 @@ def sensor_subscription(node) -> QoSProfile:
     return SENSOR_RELIABLE if reliable else SENSOR
 
 
-__all__ = ['CLOCK', 'DIAGNOSTICS', 'EVENTS', 'LATCHED', 'SENSOR', 'SENSOR_PUB',
-           'SENSOR_RELIABLE', 'sensor_subscription']
+__all__ = ['CLOCK', 'DIAGNOSTICS', 'EVENTS', 'LATCHED', 'REPLAY_WAIT_PUB', 'SENSOR',
+           'SENSOR_PUB', 'SENSOR_RELIABLE', 'sensor_subscription']

@@ -11,24 +11,26 @@ Wait-for-graph mode (``wait_for_graph``): for exact offline reproduction nothing
 dropped. The replay first waits until each replayed sensor topic has ``wait_for_subscribers``
 subscribers, then publishes one control tick (every message of one bag timestamp) at a time and
 waits until every reliable subscriber acknowledged it (``Publisher.wait_for_all_acked``) before
-the next one; it never runs ahead of the recorded schedule scaled by ``rate``, and when late it
-does not hurry to catch up. An acknowledgement means the sample is in the subscriber's history:
-a reliable KEEP_ALL subscriber therefore never loses one (the replay waits while its history
-is full); a KEEP_LAST subscriber of depth N (qos.SENSOR_RELIABLE: 200) loses none as long as
-its callbacks stay within N samples, which a graph that keeps up live at ``rate`` <= 1 does.
+the next one (or, with ``ack_window``, the next window of ticks); it never runs ahead of the
+recorded schedule scaled by ``rate``, and when late it does not hurry to catch up. An
+acknowledgement means the sample is in the subscriber's history: a reliable KEEP_ALL subscriber
+(qos.SENSOR_RELIABLE: the recorder, and the graph's nodes with ``reliable_sensors``) therefore
+never loses one; a KEEP_LAST subscriber of depth N loses none as long as ``ack_window`` <= N or
+its callbacks keep up.
 For a strict lockstep, ``sync_topic`` names a downstream topic with one stamped output per
 input tick: each tick then waits until that output for its stamp appeared, and the timing is
 the graph's alone. A best-effort subscriber is never waited for.
 
-``ack_window`` (default 1: every tick) lets a publisher have up to that many messages
-unacknowledged before the replay waits for its readers (a latched topic always waits at once);
-the limit of 100 is half the publishers' depth (qos.SENSOR_PUB, 200), so a writer never
-discards a sample that a reader has not acknowledged, and /clock gets a depth of twice the
-window in wait mode. Across processes the wait is bounded by Fast DDS's reliable protocol: a
-writer announces unacknowledged samples at its heartbeat period, 3 s by default, so one wait
-costs up to 3 s whatever the window (measured: 0.3 ticks/s with a window of 1, about 35 with
-100, every message delivered; benchmarks/sources_benchmark.py prints both). In one process
-(one participant) a wait ends at once.
+``ack_window`` (default 4000) lets a publisher have up to that many messages unacknowledged
+before the replay waits for its readers (a latched topic always waits at once). In wait mode
+the replay publishes keep-all (qos.REPLAY_WAIT_PUB, /clock too), so a writer never discards a
+sample a reader has not acknowledged, whatever the window. Across processes a wait is bounded by
+Fast DDS's reliable protocol: a writer announces unacknowledged samples at its heartbeat period,
+3 s by default, so one wait costs up to 3 s whatever the window, and the window sets the speed
+(measured: 0.3 ticks/s with a window of 1, about 35 with 100, about 1000 with 3000, every
+message delivered; benchmarks/sources_benchmark.py prints it). The memory in flight is the
+window times the message size per topic (4000 HADE ticks: about 2 MB). In one process (one
+participant) a wait ends at once.
 
 Timed mode (the default) keeps the recorded schedule: the bag is read ahead into memory up to
 ``read_ahead_mb`` before the timeline starts (a bag that fits is read once, also when it loops);
@@ -61,8 +63,8 @@ Parameters:
         topic needs before playback starts; subscriber_timeout_s (float 0..600, default 3):
         start anyway after this long (with a warning naming the topics that lack them).
     sync_topic (str, default ''): wait mode lockstep topic (see above).
-    ack_window (int 1..100, default 1, read-only): wait mode, messages per publisher that may
-        be unacknowledged before the replay waits (see above).
+    ack_window (int 1..1000000, default 4000, read-only): wait mode, messages per publisher
+        that may be unacknowledged before the replay waits (see above).
     ack_timeout_s (float 0.01..60, default 5): longest wait for one tick's acknowledgements.
     busy_wait_s (float 0..0.01, default 0.0003): the last stretch before a message's due time
         is waited for by spinning, for sub-millisecond timing.
@@ -86,7 +88,6 @@ import time
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -97,6 +98,10 @@ from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import request_shutdown, run_node
 from legged_terrain.read_ahead import ReadAhead
 
+DEFAULT_ACK_WINDOW = 4000
+"""Wait mode: messages per publisher in flight before the replay waits for acknowledgements.
+Fast DDS acknowledges at its 3 s heartbeat, so this sets the speed across processes (about
+1300 ticks/s); 2 s of a 2 kHz stream, a few MB in flight."""
 DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
 HOUSEKEEPING_SLACK_S = 0.00025
 """Timed mode: a tick's housekeeping (one young garbage collection, or one batch from the bag
@@ -222,11 +227,10 @@ class BagReplay(Node):
         d('sync_topic', '', ParameterDescriptor(
             description='wait mode: a downstream topic with one stamped output per input tick; '
                         'each tick waits for its output (lockstep)', read_only=True))
-        d('ack_window', 1, ParameterDescriptor(
+        d('ack_window', DEFAULT_ACK_WINDOW, ParameterDescriptor(
             description='wait mode: messages a publisher may have unacknowledged before the '
                         'replay waits for its readers (1 = every tick)', read_only=True,
-            integer_range=[IntegerRange(from_value=1, to_value=qos.SENSOR_DEPTH // 2,
-                                        step=1)]))
+            integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)]))
         d('ack_timeout_s', 5.0, ParameterDescriptor(
             description='wait mode: longest wait for acknowledgements of one tick, s',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0,
@@ -286,11 +290,8 @@ class BagReplay(Node):
         self._sync_sub = None
         self._verified: set[str] = set()
         self._latched: set[str] = set()
-        clock_qos = qos.CLOCK
-        if self.wait_for_graph:  # room for a whole window of unacknowledged clock samples
-            clock_qos = QoSProfile(
-                history=qos.CLOCK.history, reliability=qos.CLOCK.reliability,
-                durability=qos.CLOCK.durability, depth=max(qos.CLOCK.depth, 2 * self.ack_window))
+        # In wait mode every writer keeps a whole window of unacknowledged samples.
+        clock_qos = qos.REPLAY_WAIT_PUB if self.wait_for_graph else qos.CLOCK
         self._clock_pub = self.create_publisher(Clock, '/clock', clock_qos)
         self._unacked: dict = {}
         self._ack_limits: dict = {}
@@ -341,7 +342,8 @@ class BagReplay(Node):
             latched = is_latched(name, topic.qos)
             if latched:
                 self._latched.add(name)
-            profile = qos.LATCHED if latched else qos.SENSOR_PUB
+            profile = (qos.LATCHED if latched else
+                       qos.REPLAY_WAIT_PUB if self.wait_for_graph else qos.SENSOR_PUB)
             target = self.remaps.get(key, name)
             publisher = self.create_publisher(cls, target, profile)
             self._outputs[name] = (publisher, cls)
