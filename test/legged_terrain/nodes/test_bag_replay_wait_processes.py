@@ -76,7 +76,9 @@ def _run(bag: Path, context, spin_until) -> dict:
                           and sink.count_publishers('hade/contact') >= 1, guard_s=60)
         replay = subprocess.Popen(_node_command('legged_terrain.nodes.bag_replay', [
             '--ros-args', '-p', f'bag:={bag}', '-p', 'wait_for_graph:=true',
-            '-p', 'ack_window:=100', '-p', 'exit_when_done:=true',
+            # More in flight than a keep-last history of 200 holds: only keep-all writers and
+            # readers (qos.REPLAY_WAIT_PUB, qos.SENSOR_RELIABLE) deliver every message.
+            '-p', 'ack_window:=300', '-p', 'exit_when_done:=true',
             '-p', "topics:=['/hade/foot_wrench']", '-p', 'wait_for_subscribers:=2',
             '-p', 'subscriber_timeout_s:=30.0']),
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
