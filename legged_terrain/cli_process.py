@@ -11,11 +11,11 @@ Speed. A bag of one indexed MCAP file (what the recorder and ``ros2 bag record``
 a chunk at a time and its WrenchStamped and JointState topics are decoded column-wise into light
 messages (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
 ``deserialize_message`` message by message; other bags, and messages whose layout varies, take
-that general path, which gives the same output. On the sample bags of ``bags/`` (a 2-core
-machine shared with other jobs) processing runs at 15 to 22 x real time with the load, about
-3 x what it was; the node callbacks are now 60 to 74 % of that time, reading and decoding 20
-to 34 %, writing 6 to 7 %, and starting (opening the bag, building the nodes) adds 0.15 to
-0.2 s per bag. ``python benchmarks/graph_benchmark.py`` measures it.
+that general path, which gives the same output. On the sample bags of ``bags/`` (2-core
+machine) processing runs at 21 to 24 x real time, 3.3 x the general path; the node callbacks
+are 85 % of that time, reading and decoding 8 %, writing 7 %, and starting (opening the bag,
+building the nodes) adds 0.15 to 0.2 s per bag. ``python benchmarks/graph_benchmark.py``
+measures it.
 """
 
 import argparse
