@@ -1,7 +1,5 @@
 """Shared parts of the live-graph and memory benchmarks (not a benchmark itself).
 
-- :func:`claim_domain_id`: a ROS_DOMAIN_ID no other test run or benchmark on this machine holds
-  (the same lock files as test/conftest.py), with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
 - :func:`build_stream`: the source contract's messages of one robot, tick by tick, as CDR bytes
   (from the robot's simulator core, or from a bag).
 - :func:`offline_reference`: the graph's real nodes on the in-process bus over a stream: every
@@ -13,7 +11,6 @@
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-import fcntl
 import os
 from pathlib import Path
 import signal
@@ -25,34 +22,6 @@ import time
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
-
-_DOMAIN_LOCK = None
-
-
-def claim_domain_id() -> int:
-    """Lock a ROS domain id in 101..232 (as test/conftest.py) and export it; return it.
-
-    Also sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. Call before rclpy is initialised; child
-    processes inherit both. The lock is held until this process exits.
-    """
-    global _DOMAIN_LOCK
-    start = os.getpid() % 132
-    for offset in range(132):
-        domain = 101 + (start + offset) % 132
-        handle = open(Path(tempfile.gettempdir()) / f'legged_terrain_ros_domain_{domain}.lock',
-                      'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _DOMAIN_LOCK = handle
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
-        return domain
-    raise RuntimeError('no free ROS domain id in 101..232')
-
 
 # ------------------------------------------------------------------------------ the stream
 

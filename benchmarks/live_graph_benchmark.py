@@ -51,6 +51,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
 
+from legged_terrain.domain import claim_domain_id  # noqa: E402
+
 LATENCY_RATIO_TARGET = 2.0
 
 _NODE = r"""
@@ -582,7 +584,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.bag and args.robot == 'both':
         parser.error('--bag needs --robot hade or --robot frog')
-    support.claim_domain_id()
+    claim_domain_id()
     support.terminate_on_sigterm()
     results = []
     try:

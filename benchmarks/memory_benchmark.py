@@ -38,6 +38,8 @@ import time
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
 
+from legged_terrain.domain import claim_domain_id  # noqa: E402
+
 GROWTH_TARGET_MB = 5.0
 
 
@@ -296,7 +298,7 @@ def main(argv=None) -> int:
         args.hours, args.warmup_min, args.report_min = 0.1, 1.0, 0.5
     if args.child:
         return child(args)
-    support.claim_domain_id()
+    claim_domain_id()
     support.terminate_on_sigterm()
     robots = ('hade', 'frog') if args.robot == 'both' else (args.robot,)
     started = time.monotonic()

@@ -5,13 +5,13 @@ the machine never share one) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, before
 initialises rclpy; processes started by tests inherit both.
 """
 
-import fcntl
 import os
 from pathlib import Path
 import sys
-import tempfile
 
 import pytest
+
+from legged_terrain.domain import claim_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST_DIR = Path(__file__).resolve().parent
@@ -23,31 +23,8 @@ if str(TEST_DIR) not in sys.path:
     sys.path.append(str(TEST_DIR))
 SHARED_DATA = ROOT.parent / 'shared' / 'data'
 
-_DOMAIN_LOCK = None
-
-
-def _claim_domain_id() -> int:
-    """Lock and return a ROS domain id in 101..232 that no other test run on this machine holds."""
-    global _DOMAIN_LOCK
-    lock_dir = Path(tempfile.gettempdir())
-    start = os.getpid() % 132
-    for offset in range(132):
-        domain = 101 + (start + offset) % 132
-        handle = open(lock_dir / f'legged_terrain_ros_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _DOMAIN_LOCK = handle
-        return domain
-    raise RuntimeError('no free ROS domain id in 101..232 for this test run')
-
-
 def pytest_configure(config: pytest.Config) -> None:
-    os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    claim_domain_id()
     # Plots in tests never need a display.
     os.environ.setdefault('MPLBACKEND', 'Agg')
 
