@@ -1,6 +1,5 @@
 """contact_detector: touchdown and lift-off of each leg from its foot force (HADE Fig. 2)."""
 
-import struct
 import sys
 
 from geometry_msgs.msg import WrenchStamped
@@ -15,8 +14,7 @@ from hade_impedance.nodes._params import (
 )
 from legged_terrain import qos
 from legged_terrain.conversions.contact import contact_event_to_msg
-from legged_terrain.conversions.frog_sensors import foot_force_from_cdr
-from legged_terrain.conversions.sensors import SampleError, finite_force
+from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
@@ -64,9 +62,9 @@ class ContactDetectorNode(Node):
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
-            ns, force = foot_force_from_cdr(data)
-        except (ValueError, struct.error):
-            self.drops.drop('malformed_message')
+            ns, force = foot_force_from_raw(data)
+        except SampleError as error:
+            self.drops.drop(error.reason)
             return
         if self.clock.observe(ns):
             self._reset()
@@ -77,11 +75,6 @@ class ContactDetectorNode(Node):
             return
         if ns < last:
             self.drops.drop('stamp_backwards')
-            return
-        try:
-            force = finite_force(force)
-        except SampleError as error:
-            self.drops.drop(error.reason)
             return
         self._last_ns[leg] = ns
         det = self.detectors[leg]

@@ -20,9 +20,9 @@ from hade_impedance.nodes._params import (
     declare_legs,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.frog_sensors import foot_force_from_cdr, joint_state_from_cdr
+from legged_terrain.conversions.frog_sensors import joint_state_from_cdr
 from legged_terrain.conversions.impedance import estimate_to_msg
-from legged_terrain.conversions.sensors import SampleError, finite_force, select_joints
+from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw, select_joints
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
@@ -162,12 +162,7 @@ class ImpedanceEstimatorNode(Node):
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
-            ns, force = foot_force_from_cdr(data)
-        except (ValueError, struct.error):
-            self.drops.drop('malformed_message')
-            return
-        try:
-            force = finite_force(force)
+            ns, force = foot_force_from_raw(data)
         except SampleError as error:
             self.drops.drop(error.reason)
             return

@@ -6,9 +6,12 @@ Small independent functions; each raises :class:`SampleError` (a ``ValueError``)
 
 from collections.abc import Sequence
 import math
+import struct
 
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
+
+from legged_terrain.conversions.frog_sensors import foot_force_from_cdr
 
 
 class SampleError(ValueError):
@@ -75,6 +78,19 @@ def wrench_normal_force(msg: WrenchStamped) -> float:
     return finite_force(float(msg.wrench.force.z))
 
 
+def foot_force_from_raw(data: bytes) -> tuple[int, float]:
+    """Return (stamp ns, normal force N) of a serialized WrenchStamped (a raw subscription).
+
+    Raises:
+        SampleError: 'malformed_message' (bytes that are no WrenchStamped) or 'non_finite'.
+    """
+    try:
+        stamp_ns, force = foot_force_from_cdr(data)
+    except (ValueError, struct.error):
+        raise SampleError('malformed_message', 'not a well-formed WrenchStamped') from None
+    return stamp_ns, finite_force(force)
+
+
 def finite_force(value: float) -> float:
     """Return a normal foot force, N; SampleError('non_finite') when it is not finite."""
     if not math.isfinite(value):
@@ -82,5 +98,5 @@ def finite_force(value: float) -> float:
     return value
 
 
-__all__ = ['SampleError', 'check_joint_state', 'finite_force', 'joint_values', 'select_joints',
-           'wrench_normal_force']
+__all__ = ['SampleError', 'check_joint_state', 'finite_force', 'foot_force_from_raw',
+           'joint_values', 'select_joints', 'wrench_normal_force']
