@@ -292,6 +292,11 @@ class StepWindowExtractor:
                           if config.touchdown_source == 'force' else None)
 
     @property
+    def open_windows(self) -> tuple[tuple[str, int, int], ...]:
+        """Return the windows opened and not yet closed: (leg, step_index, touchdown_ns)."""
+        return tuple(self._pending)
+
+    @property
     def last_stamp_ns(self) -> int | None:
         """Return the stamp of the newest buffered sample, or None."""
         return self._last_ns

@@ -181,6 +181,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                 stats['callbacks'] = {key: list(value)
                                       for key, value in bus.callback_times.items()}
             stats['drops'] = _drops(nodes)
+            # What the data ended in the middle of (a contact, a step window): never reported.
+            stats['open_at_end'] = {node.get_name(): node.open_work() for node in nodes
+                                    if hasattr(node, 'open_work') and node.open_work()}
         finally:
             writer.close()
             graph.destroy(nodes)
@@ -346,6 +349,9 @@ def _run(args: argparse.Namespace) -> int:
         print(f'  skipped {topic}: {reason}')
     for node, counts in stats['drops'].items():
         print(f'  {node} dropped ' + ', '.join(f'{n} {r}' for r, n in counts.items()))
+    for node, notes in stats['open_at_end'].items():
+        for note in notes:
+            print(f'  the bag ended mid-step ({node}): {note}')
     print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.3f} s: '
           f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
           f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s; '

@@ -227,6 +227,14 @@ class FeatureExtractorNode(Node):
                 self.drops.drop(reason, new)
                 self._reported[reason] = count
 
+    def open_work(self) -> list[str]:
+        """Describe the step windows still open (for the end of a bag: never classified)."""
+        windows = self.extractor.open_windows
+        if not windows:
+            return []
+        steps = ', '.join(f'{leg} step {step}' for leg, step, _ in windows)
+        return [f'{len(windows)} step window(s) still open ({steps}): not classified']
+
     def _health(self) -> dict[str, object]:
         """Return the values reported on /diagnostics."""
         health: dict[str, object] = {'published_steps': self.published,

@@ -201,6 +201,11 @@ class ImpedanceEstimatorNode(Node):
                 + (f' ({est.reason})' if est.reason else ''))
         ident.results.clear()
 
+    def open_work(self) -> list[str]:
+        """Describe the contacts under way (for the end of a bag: never identified)."""
+        return [f'{leg}: the contact of step {ident.detector.step_index} was under way: not '
+                'identified' for leg, ident in self.identifiers.items() if ident.in_contact]
+
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}
         for leg, ident in self.identifiers.items():

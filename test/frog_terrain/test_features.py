@@ -114,6 +114,15 @@ def test_streaming_window_opens_at_touchdown_and_closes_past_its_end():
     assert values['force_rf_mean'] == pytest.approx(float(FsrCalibration().volts(150.0)))
 
 
+def test_open_windows_are_listed_until_they_close():
+    cfg = ExtractorConfig(legs=('rf', 'lf'), joints=('hip', 'knee'), window_s=1.0)
+    ex = StepWindowExtractor(cfg)
+    _feed(ex, 500, lambda i: 0.0 if 50 <= i < 300 else 150.0)   # touchdown at 0.6 s, then 0.4 s
+    assert ex.open_windows == (('rf', 1, 300 * 2_000_000),)
+    _feed(ex, 400, lambda i: 150.0, t0=500 * 2_000_000)
+    assert ex.open_windows == ()
+
+
 def test_touchdown_first_seen_after_an_input_gap_opens_no_window():
     cfg = ExtractorConfig(legs=('rf', 'lf'), joints=('hip', 'knee'), window_s=1.0)
     ex = StepWindowExtractor(cfg)

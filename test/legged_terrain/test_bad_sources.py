@@ -147,6 +147,9 @@ def test_a_bag_that_ends_mid_step(graphs, tmp_path):
                  [m for m in messages if m[1] < (touchdown + liftoff) // 2])
     stats = process(str(cut), str(tmp_path / 'out'), progress=False)
     assert stats['in'] > 0
+    # The processing says what the bag ended in the middle of.
+    assert stats['open_at_end'] == {
+        'hade_impedance_estimator': ['hade: the contact of step 1 was under way: not identified']}
     with bagio.BagReader(tmp_path / 'out') as reader:
         out = [(m.topic, m.decoded) for m in reader.messages(decode=True)]
     impedance = [m for t, m in out if t == '/hade/impedance']
