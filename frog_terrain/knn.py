@@ -216,8 +216,44 @@ class WeightedKnn:
     def predict(self, features: npt.ArrayLike, k: int | None = None) -> Prediction:
         """Classify feature vectors (n, d) or (d,) with k neighbours (default: config.k)."""
         k = int(self.config.k if k is None else k)
-        _, idx = self.neighbours(features, k)
+        x = np.asarray(features, dtype=np.float64)
+        if x.ndim == 1 or x.shape[0] == 1:
+            return self._predict_one(x.reshape(1, -1), k)
+        _, idx = self.neighbours(x, k)
         return self.vote(idx, k)
+
+    def _predict_one(self, features: FloatArray, k: int) -> Prediction:
+        """:meth:`predict` of one vector, with the same arithmetic as the batch path.
+
+        The node classifies one step at a time, where numpy's per-call overhead on (1, k)
+        arrays is most of the cost; this gives the identical result (the votes are added in
+        the same order from 0.0, ties broken by the same rules) in a third of the time.
+        """
+        if k < 1:
+            raise FrogTerrainError(f'k must be >= 1, got {k}')
+        if k > self.n_samples:
+            raise FrogTerrainError(f'k = {k} exceeds the {self.n_samples} training samples')
+        z = self.transform(features)
+        if not np.isfinite(z).all():
+            raise FrogTerrainError('feature vector has non-finite values (NaN or inf)')
+        extra = min(self.n_samples, 2 * k + 2)
+        dist, idx = self._tree.query(z[0], k=extra, p=self.config.m)
+        key = np.round(np.atleast_1d(dist), 12).tolist()
+        idx = np.atleast_1d(idx).tolist()
+        nearest = sorted(range(extra), key=lambda j: (key[j], idx[j]))[:k]
+        labels = self.label_index
+        classes = [int(labels[idx[j]]) for j in nearest]
+        weights = rank_weights(k).tolist()
+        scores = [0.0] * len(self.classes)
+        first_rank = [k + 1] * len(self.classes)
+        for rank, (cls, weight) in enumerate(zip(classes, weights, strict=True)):
+            scores[cls] += weight
+            first_rank[cls] = min(first_rank[cls], rank)
+        best = max(scores)
+        winner = min(range(len(scores)), key=lambda c: (
+            first_rank[c] if abs(scores[c] - best) <= 1e-12 else k + 2, c))
+        return Prediction((self.classes[winner],), np.array([scores]),
+                          np.array([scores[winner]]), self.classes)
 
 
 __all__ = ['DEFAULT_GROUP_WEIGHTS', 'KnnConfig', 'Prediction', 'WeightedKnn', 'feature_group',

@@ -129,7 +129,7 @@ class SubstrateClassifierNode(Node):
             self.drops.drop('feature_names_mismatch')
             self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
             return
-        if not all(math.isfinite(float(value)) for value in x[0]):
+        if not np.isfinite(x).all():
             self.drops.drop('non_finite_features')
             self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
             return

@@ -129,3 +129,26 @@ def test_constant_column_gets_unit_std():
     x = np.array([[1.0, 5.0], [2.0, 5.0], [3.0, 5.0]])
     model = WeightedKnn(['force_a', 'force_b'], x, ['p', 'q', 'p'])
     assert model.std[1] == 1.0
+
+
+def test_one_vector_gives_exactly_what_the_batch_gives():
+    # The node classifies one step at a time through a faster single-vector path: it must give
+    # the batch path's labels, scores and confidences bit for bit, ties included.
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(60, 4))
+    labels = [('a', 'b', 'c')[i % 3] for i in range(60)]
+    model = WeightedKnn(['force_a', 'force_b', 'error_c', 'current_d'], x, labels)
+    queries = np.vstack([x[:20],                                   # distance 0: ties among equals
+                         x[:20] + rng.normal(scale=0.3, size=(20, 4)),
+                         np.zeros((1, 4))])
+    x4 = np.array([[0.0], [1.0], [3.0], [4.0]])
+    tie = WeightedKnn(['force_x'], x4, ['a', 'b', 'a', 'b'], KnnConfig(k=4), mean=[0.0],
+                      std=[1.0])
+    for m, qs, ks in ((model, queries, (1, 2, 3, 5, 10)), (tie, np.array([[1.2], [2.0]]), (4,))):
+        for k in ks:
+            batch = m.vote(m.neighbours(qs, k)[1], k)
+            for i, q in enumerate(qs):
+                one = m.predict(q, k)
+                assert one.labels == (batch.labels[i],)
+                assert one.scores[0].tolist() == batch.scores[i].tolist()
+                assert one.confidence[0] == batch.confidence[i]
