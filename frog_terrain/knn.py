@@ -172,11 +172,8 @@ class WeightedKnn:
                 f'feature vector has {x.shape[1]} values, the model expects {len(self.names)}')
         return (x - self.mean) * self._scale
 
-    def neighbours(self, features: npt.ArrayLike, k: int) -> tuple[FloatArray, IntArray]:
-        """Return the distances (eq. 19) and training indices of the k nearest, (n, k) each.
-
-        Neighbours at equal distance are ordered by training index (deterministic).
-        """
+    def _query_points(self, features: npt.ArrayLike, k: int) -> FloatArray:
+        """Check k and the features; return them in the KD-tree's space."""
         if k < 1:
             raise FrogTerrainError(f'k must be >= 1, got {k}')
         if k > self.n_samples:
@@ -184,6 +181,14 @@ class WeightedKnn:
         z = self.transform(features)
         if not np.isfinite(z).all():
             raise FrogTerrainError('feature vector has non-finite values (NaN or inf)')
+        return z
+
+    def neighbours(self, features: npt.ArrayLike, k: int) -> tuple[FloatArray, IntArray]:
+        """Return the distances (eq. 19) and training indices of the k nearest, (n, k) each.
+
+        Neighbours at equal distance are ordered by training index (deterministic).
+        """
+        z = self._query_points(features, k)
         extra = min(self.n_samples, 2 * k + 2)
         dist, idx = self._tree.query(z, k=extra, p=self.config.m)
         dist = np.asarray(dist, dtype=np.float64).reshape(z.shape[0], extra)
@@ -229,13 +234,7 @@ class WeightedKnn:
         arrays is most of the cost; this gives the identical result (the votes are added in
         the same order from 0.0, ties broken by the same rules) in a third of the time.
         """
-        if k < 1:
-            raise FrogTerrainError(f'k must be >= 1, got {k}')
-        if k > self.n_samples:
-            raise FrogTerrainError(f'k = {k} exceeds the {self.n_samples} training samples')
-        z = self.transform(features)
-        if not np.isfinite(z).all():
-            raise FrogTerrainError('feature vector has non-finite values (NaN or inf)')
+        z = self._query_points(features, k)
         extra = min(self.n_samples, 2 * k + 2)
         dist, idx = self._tree.query(z[0], k=extra, p=self.config.m)
         key = np.round(np.atleast_1d(dist), 12).tolist()
