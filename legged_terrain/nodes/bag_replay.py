@@ -106,6 +106,8 @@ DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
 HOUSEKEEPING_SLACK_S = 0.00025
 """Timed mode: a tick's housekeeping (one young garbage collection, or one batch from the bag
 reader process) runs only when the tick is due at least this far ahead, s."""
+LATENESS_KEPT = 100_000
+"""Ticks whose schedule deviation is kept for the playback summary (50 s at 2 kHz)."""
 SWITCH_INTERVAL_S = 0.0002
 """Python's thread switch interval while playing in timed mode (default 5 ms): the playback
 thread must get the interpreter back within a fraction of a millisecond when a tick is due."""
@@ -280,7 +282,11 @@ class BagReplay(Node):
         self.loops = 0
         self.skipped: dict[str, str] = {}
         self.lateness_ns: list[int] = []
-        """Publication time minus due time of each tick (timed mode), ns."""
+        """Publication time minus due time of the recent ticks (timed mode), ns: the last
+        LATENESS_KEPT to 2 x LATENESS_KEPT of them, so that an hour-long replay stays small."""
+        self.max_lateness_ns = 0
+        self._lateness_trimmed = False
+        """Largest deviation from the schedule of any tick but the first (timed mode), ns."""
         self.ack_timeouts = 0
         self.done = threading.Event()
         self._stop = threading.Event()
@@ -520,7 +526,7 @@ class BagReplay(Node):
                             if now - start_wall > due_ns / NS_PER_S:
                                 start_wall = now - due_ns / NS_PER_S
                         self._sleep_until(start_wall + due_ns / NS_PER_S, source)
-                        self.lateness_ns.append(
+                        self._record_lateness(
                             round((time.perf_counter() - start_wall) * NS_PER_S - due_ns))
                     else:
                         source.refill()
@@ -585,9 +591,23 @@ class BagReplay(Node):
 
     # ------------------------------------------------------------------ reporting
 
+    def _record_lateness(self, lateness_ns: int) -> None:
+        record = self.lateness_ns
+        if record:  # the first tick defines the schedule: never late
+            self.max_lateness_ns = max(self.max_lateness_ns, abs(lateness_ns))
+        record.append(lateness_ns)
+        if len(record) >= 2 * LATENESS_KEPT:
+            del record[:LATENESS_KEPT]
+            self._lateness_trimmed = True
+
     def timing_summary(self) -> str:
-        """Return '; schedule deviation p50 .. p99 .. max .. ms' of the timed ticks, or ''."""
-        late = sorted(abs(v) for v in self.lateness_ns[1:])
+        """Return '; schedule deviation p50 .. p99 .. max .. ms' of the timed ticks, or ''.
+
+        p50 and p99 are over the ticks still recorded (all of a short replay, the latest
+        LATENESS_KEPT or more of a long one), the maximum over every tick.
+        """
+        recorded = self.lateness_ns if self._lateness_trimmed else self.lateness_ns[1:]
+        late = sorted(abs(v) for v in recorded)
         if not late:
             return ''
 
@@ -595,7 +615,7 @@ class BagReplay(Node):
             return late[min(len(late) - 1, int(q * len(late)))] / 1e6
 
         return (f'; deviation from the recorded schedule p50 {pick(0.5):.3f} ms, '
-                f'p99 {pick(0.99):.3f} ms, max {late[-1] / 1e6:.3f} ms')
+                f'p99 {pick(0.99):.3f} ms, max {self.max_lateness_ns / 1e6:.3f} ms')
 
     def wait_summary(self) -> str:
         """Return '; wait mode: N ticks in S s (R ticks/s), T ack timeouts', or ''."""

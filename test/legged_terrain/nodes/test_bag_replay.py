@@ -162,6 +162,24 @@ def test_without_a_bag_the_node_idles(replay_rig, spin_until, rclpy_context):
         replay.destroy_node()
 
 
+def test_schedule_record_stays_bounded_over_a_long_replay(rclpy_context, monkeypatch):
+    # An hour at 2 kHz is 7.2 million ticks: the replay keeps only the recent deviations for its
+    # p50/p99, and the maximum of all of them.
+    from legged_terrain.nodes import bag_replay
+
+    monkeypatch.setattr(bag_replay, 'LATENESS_KEPT', 1000)
+    replay = bag_replay.BagReplay(context=rclpy_context)
+    try:
+        replay._record_lateness(0)
+        replay._record_lateness(-9_000_000)   # one 9 ms late tick, early in the replay
+        for tick in range(100_000):
+            replay._record_lateness(tick % 100)
+        assert 1000 <= len(replay.lateness_ns) < 2000
+        assert replay.timing_summary().endswith('p99 0.000 ms, max 9.000 ms')
+    finally:
+        replay.destroy_node()
+
+
 def test_invalid_parameters(rclpy_context, tmp_path):
     from rclpy.parameter import Parameter
 
