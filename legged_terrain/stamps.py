@@ -48,10 +48,22 @@ class MessageClock:
         return False
 
 
+def order_problem(stamp_ns: int, last_ns: int) -> str:
+    """Return '' when ``stamp_ns`` follows ``last_ns`` on a stream, else why it is dropped.
+
+    'duplicate': the same stamp again; 'stamp_backwards': an older one.
+    """
+    if stamp_ns == last_ns:
+        return 'duplicate'
+    if stamp_ns < last_ns:
+        return 'stamp_backwards'
+    return ''
+
+
 def restart_text(clock: MessageClock, topic: str) -> str:
     """Return the diagnostic text of the restart ``clock`` just detected on ``topic``."""
     return (f'message time jumped back {clock.last_jump_ns / NS_PER_S:.3f} s on {topic} '
             f'(source restarted?): state reset (restart {clock.restarts})')
 
 
-__all__ = ['MessageClock', 'restart_text']
+__all__ = ['MessageClock', 'order_problem', 'restart_text']

@@ -18,7 +18,7 @@ from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-from legged_terrain.stamps import restart_text
+from legged_terrain.stamps import order_problem, restart_text
 
 
 class ContactDetectorNode(Node):
@@ -69,12 +69,9 @@ class ContactDetectorNode(Node):
         if self.clock.observe(ns):
             self._reset()
             self.drops.event('source_restart', restart_text(self.clock, f'{leg}/foot_wrench'))
-        last = self._last_ns[leg]
-        if ns == last:
-            self.drops.drop('duplicate')
-            return
-        if ns < last:
-            self.drops.drop('stamp_backwards')
+        problem = order_problem(ns, self._last_ns[leg])
+        if problem:
+            self.drops.drop(problem)
             return
         self._last_ns[leg] = ns
         det = self.detectors[leg]

@@ -26,7 +26,7 @@ from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw,
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-from legged_terrain.stamps import restart_text
+from legged_terrain.stamps import order_problem, restart_text
 
 
 class ImpedanceEstimatorNode(Node):
@@ -142,14 +142,10 @@ class ImpedanceEstimatorNode(Node):
             self.drops.drop('malformed_message')
             return
         self._check_restart(ns, 'joint_states')
-        if ns == self._last_js_ns:
-            self.drops.drop('duplicate')
-            return
-        if ns < self._last_js_ns:
-            self.drops.drop('stamp_backwards')
-            return
-        if len(position) != len(names):
-            self.drops.drop('bad_array_length')
+        problem = order_problem(ns, self._last_js_ns) or (
+            'bad_array_length' if len(position) != len(names) else '')
+        if problem:
+            self.drops.drop(problem)
             return
         self._last_js_ns = ns
         for leg, model in self.models.items():

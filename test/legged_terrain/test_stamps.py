@@ -2,7 +2,7 @@
 
 import pytest
 
-from legged_terrain.stamps import MessageClock, restart_text
+from legged_terrain.stamps import MessageClock, order_problem, restart_text
 
 S = 1_000_000_000
 
@@ -30,3 +30,10 @@ def test_a_jump_back_beyond_the_threshold_is_a_restart_and_time_starts_again():
 def test_invalid_threshold_is_refused(bad):
     with pytest.raises(ValueError, match='jump_back_s'):
         MessageClock(bad)
+
+
+def test_order_problem_names_duplicates_and_older_stamps():
+    assert order_problem(5, 4) == ''
+    assert order_problem(5, 5) == 'duplicate'
+    assert order_problem(4, 5) == 'stamp_backwards'
+    assert order_problem(0, -1) == ''   # the first stamp of a stream
