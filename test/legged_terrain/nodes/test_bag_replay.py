@@ -74,7 +74,9 @@ def test_replay_in_wait_mode_delivers_every_message_with_recorded_stamps(
     executor, replay, got = replay_rig(bag, _contract_subscriptions(['hade']),
                                        wait_for_graph=True, ack_window=ack_window)
     assert spin_until(executor, replay.done.is_set)
-    assert spin_until(executor, lambda: len(got['hade/foot_wrench']) == len(samples))
+    assert spin_until(executor, lambda: all(
+        len(got[t]) >= len(samples) for t in ('hade/foot_wrench', 'joint_states', 'joint_commands',
+                                              '/clock')))
     assert replay.ack_timeouts == 0 and replay.ticks == len(samples)
     assert len(got['joint_states']) == len(samples) == len(got['joint_commands'])
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got['joint_states']]
@@ -356,9 +358,11 @@ def test_bag_larger_than_the_read_ahead_budget_plays_completely_and_in_order(
         remap=['/joint_commands:=replayed'])
     expected = [s.stamp_ns for s in samples]
     assert spin_until(executor, replay.done.is_set, guard_s=60)
-    assert spin_until(executor, lambda: len(got['replayed']) == len(expected))
+    topics = ('joint_states', 'replayed', 'hade/foot_wrench')
+    # Each topic is its own DDS writer: the last sample of one may arrive after another's.
+    assert spin_until(executor, lambda: all(len(got[t]) >= len(expected) for t in topics))
     assert replay._source is not None and replay._source.streamed
-    for topic in ('joint_states', 'replayed', 'hade/foot_wrench'):
+    for topic in topics:
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got[topic]]
         assert stamps == expected, topic
     assert replay.published == 3 * len(expected)
