@@ -13,7 +13,7 @@ from frog_terrain.errors import FrogTerrainError
 from frog_terrain.model import align_features, load_model
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
-from legged_terrain.conversions.features import step_features_from_msg
+from legged_terrain.conversions.features import StepFeatureVector, step_features_from_cdr
 from legged_terrain.conversions.terrain import (
     TerrainClassification,
     terrain_to_msg,
@@ -88,8 +88,9 @@ class SubstrateClassifierNode(Node):
         self.classified = 0
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(TerrainEstimate, 'terrain/estimate', qos.LATCHED)
+        # Raw: decoding a StepFeatures message object (100 names) cost more than the kNN.
         self._subs = [self.create_subscription(StepFeatures, 'step_features', self._on_features,
-                                               qos.EVENTS)]
+                                               qos.EVENTS, raw=True)]
         for leg in legs:
             self._subs.append(self.create_subscription(
                 ImpedanceEstimate, f'{leg}/impedance',
@@ -119,9 +120,17 @@ class SubstrateClassifierNode(Node):
             return
         self._impedance[leg] = (float(msg.stiffness_n_per_m), float(msg.damping_n_s_per_m))
 
-    def _on_features(self, msg: StepFeatures) -> None:
-        """Classify one step and publish the estimate."""
-        v = step_features_from_msg(msg)
+    def _on_features(self, data: bytes) -> None:
+        """Classify one step (a serialized StepFeatures) and publish the estimate."""
+        try:
+            v = step_features_from_cdr(data)
+        except ValueError:
+            self.drops.drop('malformed_message')
+            return
+        self.classify(v)
+
+    def classify(self, v: StepFeatureVector) -> None:
+        """Classify one step and publish the estimate ('unknown' when it cannot be)."""
         stiffness, damping = self._impedance_fields()
         try:
             x = align_features(self.model.names, v.names, v.values)

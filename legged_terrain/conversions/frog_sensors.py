@@ -12,7 +12,8 @@ import numpy as np
 import numpy.typing as npt
 from sensor_msgs.msg import JointState
 
-from legged_terrain.conversions.time import NS_PER_S, ns_to_stamp, stamp_to_ns
+from legged_terrain.conversions import cdr
+from legged_terrain.conversions.time import ns_to_stamp, stamp_to_ns
 
 
 def joint_state_msg(stamp_ns: int, names: Sequence[str], position: npt.ArrayLike,
@@ -50,44 +51,7 @@ def foot_force(msg: WrenchStamped) -> tuple[int, float]:
 
 
 
-# -- Fast path: the CDR bytes of a raw subscription, without building Python message objects.
-# rclpy spends most of a 500 Hz stream's CPU building message objects (take_message); the
-# feature extractor subscribes raw and reads the few fields it needs straight from the CDR
-# (XCDR1: 4-byte encapsulation header, then fields aligned to their size relative to it).
-
-
-def _align(offset: int, size: int) -> int:
-    """Return ``offset`` aligned to ``size`` relative to the CDR payload (after 4 bytes)."""
-    rel = offset - 4
-    return 4 + ((rel + size - 1) // size) * size
-
-
-def _header(data: bytes) -> tuple[str, int, int]:
-    """Return (byte order, header stamp ns, offset after the header) of CDR ``data``."""
-    if len(data) < 16 or data[0] != 0:
-        raise ValueError('not a CDR message with a header')
-    order = '<' if data[1] & 1 else '>'
-    sec, nanosec = struct.unpack_from(order + 'iI', data, 4)
-    (length,) = struct.unpack_from(order + 'I', data, 12)
-    end = 16 + length
-    if end > len(data):
-        raise ValueError('truncated CDR header')
-    return order, sec * NS_PER_S + nanosec, end
-
-
-def _doubles(data: bytes, order: str, offset: int) -> tuple[npt.NDArray[np.float64], int]:
-    """Read a float64 sequence at ``offset``; return it and the offset after it."""
-    offset = _align(offset, 4)
-    (count,) = struct.unpack_from(order + 'I', data, offset)
-    offset += 4
-    if count:
-        offset = _align(offset, 8)
-    end = offset + 8 * count
-    if end > len(data):
-        raise ValueError('truncated CDR sequence')
-    values = np.frombuffer(data, dtype=np.dtype(np.float64).newbyteorder(order), count=count,
-                           offset=offset)
-    return values.astype(np.float64), end
+# -- Fast path: the CDR bytes of a raw subscription (legged_terrain.conversions.cdr).
 
 
 _LAYOUTS: dict[int, tuple] = {}
@@ -107,7 +71,7 @@ def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], npt.NDArray[np.fl
     Raises:
         ValueError: bytes that are not a well-formed JointState.
     """
-    order, stamp, offset = _header(data)
+    order, stamp, offset = cdr.header(data)
     layout = _LAYOUTS.get(len(data))
     if layout is not None:
         (known_order, prefix_end, prefix, names, position_at, positions, velocity_count_at,
@@ -119,29 +83,24 @@ def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], npt.NDArray[np.fl
             position = np.frombuffer(data, dtype=dtype, count=positions, offset=position_at)
             effort = np.frombuffer(data, dtype=dtype, count=efforts, offset=effort_at)
             return stamp, list(names), position.astype(np.float64), effort.astype(np.float64)
-    offset = _align(offset, 4)
+    offset = cdr.align(offset, 4)
     (count,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
     names = []
     for _ in range(count):
-        offset = _align(offset, 4)
-        (length,) = struct.unpack_from(order + 'I', data, offset)
-        offset += 4
-        if offset + length > len(data) or length == 0:
-            raise ValueError('truncated CDR string')
-        names.append(data[offset:offset + length - 1].decode('utf-8'))
-        offset += length
-    prefix_end = _align(offset, 4) + 4  # after the position count
-    position, offset = _doubles(data, order, offset)
-    velocity_count_at = _align(offset, 4)
-    velocity, offset = _doubles(data, order, offset)
-    effort_count_at = _align(offset, 4)
-    effort, offset = _doubles(data, order, offset)
+        name, offset = cdr.string(data, order, offset)
+        names.append(name)
+    prefix_end = cdr.align(offset, 4) + 4  # after the position count
+    position, offset = cdr.doubles(data, order, offset)
+    velocity_count_at = cdr.align(offset, 4)
+    velocity, offset = cdr.doubles(data, order, offset)
+    effort_count_at = cdr.align(offset, 4)
+    effort, offset = cdr.doubles(data, order, offset)
     if len(_LAYOUTS) >= _MAX_LAYOUTS:
         _LAYOUTS.clear()
     effort_at = offset - 8 * len(effort)
     _LAYOUTS[len(data)] = (order, prefix_end, data[12:prefix_end], tuple(names),
-                           prefix_end if not len(position) else _align(prefix_end, 8),
+                           prefix_end if not len(position) else cdr.align(prefix_end, 8),
                            len(position), velocity_count_at, len(velocity), effort_count_at,
                            effort_at, len(effort))
     return stamp, names, position, effort
@@ -153,8 +112,8 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
     Raises:
         ValueError: bytes that are not a well-formed WrenchStamped.
     """
-    order, stamp, offset = _header(data)
-    offset = _align(offset, 8)
+    order, stamp, offset = cdr.header(data)
+    offset = cdr.align(offset, 8)
     if offset + 48 > len(data):
         raise ValueError('truncated CDR wrench')
     (fz,) = struct.unpack_from(order + 'd', data, offset + 16)

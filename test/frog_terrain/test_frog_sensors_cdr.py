@@ -82,3 +82,65 @@ def test_joint_state_cdr_layouts_kept_by_length_never_mix():
     joint_state_from_cdr(js)
     with pytest.raises(ValueError):  # a known layout does not hide a truncated message
         joint_state_from_cdr(js[:-9])
+
+
+def _step_features(leg, names, values, frame_id=''):
+    from legged_terrain_msgs.msg import StepFeatures
+
+    msg = StepFeatures()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
+    msg.header.frame_id = frame_id
+    msg.leg = leg
+    msg.step_index = 4_000_000_000
+    msg.window_start.sec, msg.window_start.nanosec = 10, 7
+    msg.window_end.sec, msg.window_end.nanosec = 11, 999_999_999
+    msg.names = list(names)
+    msg.values = [float(v) for v in values]
+    msg.force_sample_count, msg.joint_sample_count = 1100, 1099
+    return msg
+
+
+def _same_vector(a, b):
+    assert (a.stamp_ns, a.leg, a.step_index, a.window_start_ns, a.window_end_ns, a.names,
+            a.force_sample_count, a.joint_sample_count) == (
+        b.stamp_ns, b.leg, b.step_index, b.window_start_ns, b.window_end_ns, b.names,
+        b.force_sample_count, b.joint_sample_count)
+    np.testing.assert_array_equal(a.values, b.values)
+
+
+def test_step_features_cdr_agrees_with_rclpy_across_layouts():
+    """Legs and frame ids of every length (each shifts the names and the values' alignment),
+    names that change between messages, and NaN and empty vectors, read as rclpy reads them."""
+    from legged_terrain.conversions.features import (
+        step_features_from_cdr,
+        step_features_from_msg,
+    )
+
+    names = [f'force_{i}_mean' * (1 + i % 3) for i in range(100)]
+    values = np.linspace(-3.0, 7.0, 100)
+    values[5] = np.nan
+    cases = [(leg, frame, names, values) for leg in ('', 'rf', 'lhx', 'rfxy', 'abcde')
+             for frame in ('', 'odd')]
+    cases += [('rf', '', names[:-1], values[:-1]), ('rf', '', names[::-1], values[::-1]),
+              ('rf', '', [], []), ('rf', '', names, values)]
+    for leg, frame, n, v in cases:
+        msg = _step_features(leg, n, v, frame)
+        for _ in range(2):  # read once, then with the names kept from the first read
+            _same_vector(step_features_from_cdr(serialize_message(msg)),
+                         step_features_from_msg(msg))
+
+
+def test_step_features_cdr_refuses_malformed_bytes():
+    from legged_terrain.conversions.features import step_features_from_cdr
+
+    data = serialize_message(_step_features('rf', ['a', 'bb', 'ccc'], [1.0, 2.0, 3.0]))
+    step_features_from_cdr(data)
+    for end in range(len(data)):  # every truncation, with and without the names kept
+        with pytest.raises(ValueError):
+            step_features_from_cdr(data[:end])
+    broken = bytearray(data)
+    broken[data.index(b'bb')] = 0xFF  # not UTF-8
+    with pytest.raises(ValueError):
+        step_features_from_cdr(bytes(broken))
+    with pytest.raises(ValueError):
+        step_features_from_cdr(b'\x00\x01\x00\x00not a StepFeatures message')

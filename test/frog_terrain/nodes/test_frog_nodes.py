@@ -185,6 +185,8 @@ def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_
     bad.values = [float(v) for v in values[:-1]]
     harness.features_pub.publish(bad)
     assert harness.spin_until(lambda: classifier.drops.counts.get('feature_names_mismatch'))
+    harness.features_pub.publish(b'\x00\x01\x00\x00not a StepFeatures')  # taken raw
+    assert harness.spin_until(lambda: classifier.drops.counts.get('malformed_message'))
     nan = StepFeatures()
     nan.leg = 'lf'
     nan.step_index = 5
