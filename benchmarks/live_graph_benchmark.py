@@ -27,8 +27,10 @@ listener receive time - publish time of that source message.
 
 Per hop: the first node of a path (source -> node -> listener) is compared with the sensor-rate
 relay hop (source -> relay -> listener: the same two DDS transfers and one Python callback); a
-later node (upstream message received -> its message received) with what a bare hop adds
-(relay output received - relay input taken) at the rate nearest the node's input rate. The
+later node (the listener's receipt of its input -> the listener's receipt of its output) with
+a bare hop timed the same way (the listener's receipt of a relay's input -> of the relay's
+output; the listener takes both relays' inputs for that) at the rate nearest the node's input
+rate. The time from the relay's own take is printed beside it. The
 latency target is judged on the p50 ratio; the node's publishing callbacks, timed live and
 offline, show how much of a hop is the node's own work.
 
@@ -58,7 +60,7 @@ LATENCY_RATIO_TARGET = 2.0
 _NODE = r"""
 import importlib, json, os, sys, time
 from rclpy.node import Node
-takes, nodes, spent, published = {}, [], {}, [False]
+takes, nodes, spent, before, published = {}, [], {}, {}, [False, 0.0]
 perf = time.perf_counter
 original = Node.create_subscription
 def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
@@ -72,6 +74,7 @@ def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         result = callback(message)
         if published[0]:
             spent.setdefault(cell[0], []).append(perf() - start)
+            before.setdefault(cell[0], []).append(published[1] - start)
         return result
     subscription = original(self, msg_type, topic, counted, *args, **kwargs)
     cell[0] = subscription.topic_name
@@ -82,6 +85,8 @@ def create_publisher(self, *args, **kwargs):
     publisher = original_publisher(self, *args, **kwargs)
     if publisher.topic_name not in ('/rosout', '/parameter_events', '/diagnostics'):
         def flagged(message, publish=publisher.publish):
+            if not published[0]:
+                published[1] = perf()
             published[0] = True
             return publish(message)
         publisher.publish = flagged
@@ -97,7 +102,8 @@ for node in nodes:
     if counter is not None:
         drops.update(counter.counts)
 with open(os.environ['LT_BENCH_OUT'], 'w') as out:
-    json.dump({'takes': takes, 'drops': drops, 'status': status, 'spent': spent}, out)
+    json.dump({'takes': takes, 'drops': drops, 'status': status, 'spent': spent,
+               'before': before}, out)
 sys.exit(status)
 """
 
@@ -200,8 +206,13 @@ class Run:
         self.relay_input = f'/{self.legs[0]}/foot_wrench'
         self.derived = sorted(reference.publisher)
         self.listened = [(t, _derived_type(t), 'events') for t in self.derived]
-        self.listened += [('/bench/relay', 'geometry_msgs/msg/WrenchStamped', 'events'),
-                          ('/bench/event_relay', 'geometry_msgs/msg/WrenchStamped', 'events')]
+        wrench = 'geometry_msgs/msg/WrenchStamped'
+        # The relays' inputs too: a bare hop is then timed as the nodes' later hops are, from
+        # the listener's receipt of the input to its receipt of the output.
+        self.listened += [('/bench/relay', wrench, 'events'),
+                          ('/bench/event_relay', wrench, 'events'),
+                          (self.relay_input, wrench, 'sensor'),
+                          ('/bench/event_in', wrench, 'events')]
         self.event_every = max(1, round(args.event_period_s * stream.rate_hz))
 
     def start(self, children: support.Children) -> dict[str, int]:
@@ -394,23 +405,29 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
     pub_relay = {stream.stamps_ns[i]: int(sent[i, relay_col]) for i in range(len(stream.data))}
     floor0 = np.array([(t - pub_relay[s]) / 1e6 for s, t in direct.items() if s in pub_relay])
     floor1 = np.array([(t - pub_relay[s]) / 1e6 for s, t in relay.items() if s in pub_relay])
-    floor_add = np.array([(t - direct[s]) / 1e6 for s, t in relay.items() if s in direct])
+    floor_take = np.array([(t - direct[s]) / 1e6 for s, t in relay.items() if s in direct])
+    heard = {stamp: t for t, stamp in by_topic[run.relay_input]}
+    floor_add = np.array([(t - heard[s]) / 1e6 for s, t in relay.items() if s in heard])
     print(f'bare rclpy floor on {run.relay_input} ({n_relay} samples): the relay took '
           f'{len(direct)} (one transfer, p50/p95/p99 {_ms(support.percentiles(floor0))} ms); '
           f'relay hop (source -> relay -> listener, every {run.args.relay_every}th) '
           f'{len(relay)}/{relayed} received, '
           f'{_ms(support.percentiles(floor1))} ms; a bare hop adds '
-          f'{_ms(support.percentiles(floor_add))} ms (relay output received - relay input taken)')
+          f'{_ms(support.percentiles(floor_add))} ms (listener: relay output received - relay '
+          f"input received; {_ms(support.percentiles(floor_take))} ms from the relay's take)")
     event_take = {stamp: t for t, stamp in event_rows}
     event_recv = {stamp: t for t, stamp in by_topic['/bench/event_relay']}
     event_hop = [(t - run.event_sent[s]) / 1e6 for s, t in event_recv.items()
                  if s in run.event_sent]
-    event_add = [(t - event_take[s]) / 1e6 for s, t in event_recv.items() if s in event_take]
+    event_take_add = [(t - event_take[s]) / 1e6 for s, t in event_recv.items() if s in event_take]
+    event_heard = {stamp: t for t, stamp in by_topic['/bench/event_in']}
+    event_add = [(t - event_heard[s]) / 1e6 for s, t in event_recv.items() if s in event_heard]
     event_rate = run.stream.rate_hz / run.event_every
     print(f'bare rclpy floor at event rate ({event_rate:.1f} Hz on /bench/event_in, events QoS): '
           f'{len(event_recv)}/{len(run.event_sent)} relayed, hop '
           f'{_ms(support.percentiles(event_hop))} ms; a bare hop adds '
-          f'{_ms(support.percentiles(event_add))} ms')
+          f'{_ms(support.percentiles(event_add))} ms (listener: output received - input received; '
+          f"{_ms(support.percentiles(event_take_add))} ms from the relay's take)")
 
     # ---- derived messages: live receive time per offline message
     offline_index = {(d.topic, d.stamp_ns, d.ordinal): i for i, d in enumerate(reference.derived)}
@@ -481,11 +498,10 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         compute = support.percentiles(d.compute_s * 1e3 for d in reference.derived
                                       if d.topic == topic and d.tick >= 0)
         publisher = reference.publisher[topic].strip('/')
-        live_spent = [x * 1e3 for x in nodes_out.get(publisher, {}).get('spent', {}).get(
-            reference.upstream.get(topic) or '', [])]
-        if reference.upstream.get(topic) is None:  # callbacks of its source topics
-            live_spent = [x * 1e3 for t, xs in nodes_out.get(publisher, {}).get(
-                'spent', {}).items() if t in stream.topics for x in xs]
+        live_spent = _callback_ms(nodes_out.get(publisher, {}), 'spent', reference, topic,
+                                  stream.topics)
+        live_before = _callback_ms(nodes_out.get(publisher, {}), 'before', reference, topic,
+                                   stream.topics)
         ratio = [m / f if f > 0 else float('inf') for m, f in zip(mine, floor, strict=True)]
         ok_latency &= ratio[0] <= LATENCY_RATIO_TARGET
         what = ('source -> node -> listener vs relay hop' if first else
@@ -493,7 +509,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         what += f'; {rate_note}'
         print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic:<18} n={len(hops[topic])}:'
               f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; publishing '
-              f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live, '
+              f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live '
+              f'({support.percentiles(live_before)[0]:.2f} of it before its publish), '
               f'{compute[0]:.2f} offline ({what})')
     lag_ms = float(np.max(late)) / 1e6
     if lag_ms > 5.0 or len(direct) < n_relay:
@@ -505,6 +522,19 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
     print(f'TARGET {run.robot}: latency added per hop <= {LATENCY_RATIO_TARGET:.0f}x the bare '
           f'rclpy hop (p50): {"PASS" if ok_latency else "FAIL"}')
     return [keeps_up, ok_latency]
+
+
+def _callback_ms(node_out: dict, key: str, reference, topic: str,
+                 source_topics) -> list[float]:
+    """Return a node's timed publishing callbacks for ``topic``'s input, ms.
+
+    ``key`` 'spent' is the whole callback, 'before' the part before its first publish.
+    """
+    timed = node_out.get(key, {})
+    upstream = reference.upstream.get(topic)
+    if upstream is None:  # callbacks of its source topics
+        return [x * 1e3 for t, xs in timed.items() if t in source_topics for x in xs]
+    return [x * 1e3 for x in timed.get(upstream, [])]
 
 
 def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
