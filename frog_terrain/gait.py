@@ -30,6 +30,7 @@ stamps jump back by more than ``clock_jump_back_s`` while also lying that far be
 restarted source (a bag replayed again, a simulator restarted): the state is reset.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 import enum
 import math
@@ -159,26 +160,46 @@ def default_class_softness(compliance_weight: float = 0.5) -> dict[str, float]:
             for name, sub in SUBSTRATES.items()}
 
 
-def softness_from_scores(class_names: tuple[str, ...], class_scores: npt.NDArray[np.float64],
+def _floats(values: Sequence[float]) -> list[float] | None:
+    """Return ``values`` (a flat sequence of numbers) as floats, None when it is not one."""
+    try:
+        return [float(v) for v in values]
+    except TypeError:  # not iterable, or items that are arrays themselves
+        return None
+
+
+def softness_from_scores(class_names: tuple[str, ...], class_scores: Sequence[float],
                          class_softness: dict[str, float]) -> tuple[float, float]:
     """Return the score-weighted softness and the share of the scores that has a softness.
 
-    ``class_scores`` (shape (n,), >= 0) are the classifier's vote shares of ``class_names``;
+    ``class_scores`` (one per name, >= 0) are the classifier's vote shares of ``class_names``;
     classes missing from ``class_softness`` are left out and the rest renormalised. Returns
     ``(nan, 0.0)`` when no scored class has a softness.
     """
-    scores = np.asarray(class_scores, dtype=np.float64)
-    if scores.shape != (len(class_names),):
-        raise FrogTerrainError(
-            f'{scores.shape[0] if scores.ndim else 0} class scores for {len(class_names)} names')
-    mapped = np.array([name in class_softness for name in class_names], dtype=bool)
-    total = float(scores.sum())
-    mapped_total = float(scores[mapped].sum())
+    # Plain floats: a handful of classes, where every numpy call costs more than the sum.
+    scores = _floats(class_scores)
+    if scores is None or len(scores) != len(class_names):
+        raise FrogTerrainError(f'{0 if scores is None else len(scores)} class scores for '
+                               f'{len(class_names)} names')
+    total = sum(scores)
+    mapped = [(score, class_softness[name])
+              for name, score in zip(class_names, scores, strict=True) if name in class_softness]
+    mapped_total = sum(score for score, _ in mapped)
     if mapped_total <= 0.0 or total <= 0.0:
         return math.nan, 0.0
-    values = np.array([class_softness[n] for n, m in zip(class_names, mapped, strict=True) if m])
-    softness = float(np.dot(scores[mapped], values) / mapped_total)
+    softness = sum(score * value for score, value in mapped) / mapped_total
     return softness, mapped_total / total
+
+
+def _median(values: Sequence[float]) -> float:
+    """Return the median of a few values, as numpy's (NaN when any is NaN)."""
+    if any(math.isnan(v) for v in values):
+        return math.nan
+    ordered = sorted(values)
+    middle = len(ordered) // 2
+    if len(ordered) % 2:
+        return float(ordered[middle])
+    return (ordered[middle - 1] + ordered[middle]) / 2.0
 
 
 def softness_from_ground_stiffness(ground_n_per_m: float, firm_n_per_m: float,
@@ -355,7 +376,7 @@ class GaitConfig:
 class TerrainObservation:
     """What the adapter reads from a terrain estimate (TerrainEstimate, terrain/estimate).
 
-    ``class_scores`` has shape (len(class_names),); stiffness and damping are NaN when unknown.
+    ``class_scores`` has one score per class name; stiffness and damping are NaN when unknown.
     """
 
     stamp_s: float
@@ -363,7 +384,7 @@ class TerrainObservation:
     status: int
     confidence: float
     class_names: tuple[str, ...]
-    class_scores: npt.NDArray[np.float64]
+    class_scores: Sequence[float]
     stiffness_n_per_m: float = math.nan
     leg: str = ''
     step_index: int = 0
@@ -417,9 +438,14 @@ class GaitOutput:
                 and self.softness_index == other.softness_index and self.profile == other.profile
                 and self.target_total_stiffness_n_per_m == other.target_total_stiffness_n_per_m
                 and self.legs == other.legs
-                and np.array_equal(self.leg_stiffness_n_per_m, other.leg_stiffness_n_per_m)
-                and np.array_equal(self.ground_stiffness_n_per_m, other.ground_stiffness_n_per_m,
-                                   equal_nan=True))
+                and _same_values(self.leg_stiffness_n_per_m, other.leg_stiffness_n_per_m)
+                and _same_values(self.ground_stiffness_n_per_m, other.ground_stiffness_n_per_m))
+
+
+def _same_values(a: Sequence[float], b: Sequence[float]) -> bool:
+    """Return whether two short vectors are equal, NaN equal to NaN."""
+    return len(a) == len(b) and all(x == y or (x != x and y != y)
+                                    for x, y in zip(a, b, strict=True))
 
 
 def check_terrain(obs: TerrainObservation, config: GaitConfig) -> tuple[str, str]:
@@ -448,21 +474,24 @@ def check_terrain(obs: TerrainObservation, config: GaitConfig) -> tuple[str, str
         return 'invalid', 'terrain estimate without label'
     if not (math.isnan(obs.stiffness_n_per_m) or obs.stiffness_n_per_m > 0.0):
         return 'invalid', f'terrain stiffness {obs.stiffness_n_per_m} N/m not > 0'
-    scores = np.asarray(obs.class_scores, dtype=np.float64)
-    if obs.class_names or scores.size:
-        if scores.shape != (len(obs.class_names),):
-            return 'invalid', f'{scores.size} class scores for {len(obs.class_names)} class names'
-        if not np.all(np.isfinite(scores)) or np.any(scores < 0.0):
+    scores = _floats(obs.class_scores)
+    if scores is None:
+        return 'invalid', 'class scores are not a flat vector'
+    if obs.class_names or scores:
+        if len(scores) != len(obs.class_names):
+            return 'invalid', f'{len(scores)} class scores for {len(obs.class_names)} class names'
+        if not all(math.isfinite(x) and x >= 0.0 for x in scores):
             return 'invalid', 'class scores NaN or negative'
-        if abs(float(scores.sum()) - 1.0) > tol:
-            return 'invalid', f'class scores sum to {float(scores.sum()):.3f}, expected 1'
+        if abs(sum(scores) - 1.0) > tol:
+            return 'invalid', f'class scores sum to {sum(scores):.3f}, expected 1'
         if obs.label not in obs.class_names:
             return 'contradictory', f'label {obs.label!r} not among the class names'
-        own = float(scores[obs.class_names.index(obs.label)])
-        if float(scores.max()) > own + tol:
-            best = obs.class_names[int(np.argmax(scores))]
+        own = scores[obs.class_names.index(obs.label)]
+        top = max(scores)
+        if top > own + tol:
+            best = obs.class_names[scores.index(top)]
             return 'contradictory', (f'label {obs.label!r} (score {own:.2f}) contradicts the '
-                                     f'scores ({best!r} {float(scores.max()):.2f})')
+                                     f'scores ({best!r} {top:.2f})')
         if abs(own - obs.confidence) > tol:
             return 'contradictory', (f'confidence {obs.confidence:.2f} contradicts the score '
                                      f'{own:.2f} of {obs.label!r}')
@@ -718,14 +747,14 @@ class GaitAdaptation:
     def _estimate_softness(self, obs: TerrainObservation) -> float:
         config = self._config
         if obs.class_names:
-            scores = np.asarray(obs.class_scores, dtype=np.float64)
-            softness, _ = softness_from_scores(obs.class_names, scores, config.class_softness)
+            softness, _ = softness_from_scores(obs.class_names, obs.class_scores,
+                                               config.class_softness)
         else:
             softness = config.class_softness[obs.label]
         grounds = [s.ground_n_per_m for s in self._legs.values() if self._leg_fresh(s)]
         if config.ground_stiffness_weight > 0.0 and grounds:
             from_ground = softness_from_ground_stiffness(
-                float(np.median(grounds)), config.firm_ground_n_per_m, config.soft_ground_n_per_m)
+                _median(grounds), config.firm_ground_n_per_m, config.soft_ground_n_per_m)
             w = config.ground_stiffness_weight
             softness = (1.0 - w) * softness + w * from_ground
         return softness
@@ -764,10 +793,10 @@ class GaitAdaptation:
                          f'({self._pending_count} of {self._pending})')
         mode = GaitMode.SAFE_DEFAULT if self._safe else GaitMode.ADAPTED
         # Leg part: each leg falls back to the default set-point on its own.
-        leg_k = np.empty(len(config.legs))
-        ground_k = np.empty(len(config.legs))
+        leg_k: list[float] = []
+        ground_k: list[float] = []
         leg_notes: dict[str, list[str]] = {}
-        for i, leg in enumerate(config.legs):
+        for leg in config.legs:
             state = self._legs[leg]
             if not self._leg_fresh(state):
                 if math.isfinite(state.ground_stamp_s):
@@ -778,8 +807,8 @@ class GaitAdaptation:
             if state.note:
                 fallback = '' if self._leg_fresh(state) else ', default leg set-point'
                 leg_notes.setdefault(state.note + fallback, []).append(leg)
-            leg_k[i] = state.setpoint_n_per_m
-            ground_k[i] = state.ground_n_per_m
+            leg_k.append(state.setpoint_n_per_m)
+            ground_k.append(state.ground_n_per_m)
         notes += [f'{", ".join(legs)}: {note}' for note, legs in leg_notes.items()]
         return GaitOutput(
             stamp_s=self._now_s if math.isfinite(self._now_s) else 0.0,
@@ -790,8 +819,8 @@ class GaitAdaptation:
             profile=interpolate_profile(config.firm_profile, config.soft_profile, self._softness),
             target_total_stiffness_n_per_m=config.target_total_stiffness_n_per_m,
             legs=config.legs,
-            leg_stiffness_n_per_m=leg_k,
-            ground_stiffness_n_per_m=ground_k,
+            leg_stiffness_n_per_m=np.array(leg_k),
+            ground_stiffness_n_per_m=np.array(ground_k),
             notes=tuple(notes),
         )
 

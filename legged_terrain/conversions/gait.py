@@ -35,7 +35,7 @@ def _terrain_observation(message: TerrainEstimate) -> TerrainObservation:
         status=int(message.status),
         confidence=float(message.confidence),
         class_names=tuple(str(name) for name in message.class_names),
-        class_scores=np.asarray(message.class_scores, dtype=np.float64).reshape(-1),
+        class_scores=tuple(message.class_scores),
         stiffness_n_per_m=float(message.stiffness_n_per_m),
         leg=str(message.leg),
         step_index=int(message.step_index),

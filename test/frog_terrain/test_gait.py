@@ -113,6 +113,11 @@ def test_softness_from_scores_is_the_weighted_mean_and_ignores_unmapped_classes(
     assert share == pytest.approx(0.5)
     s, share = softness_from_scores(('sand',), np.array([1.0]), softness)
     assert math.isnan(s) and share == 0.0
+    # Any flat sequence of numbers (a tuple from a message); anything else is refused.
+    assert softness_from_scores(('ESBR', 'PS4'), (0.25, 0.75), softness) == (0.75, 1.0)
+    for bad in ([0.5], np.ones((1, 2)), 0.5):
+        with pytest.raises(FrogTerrainError):
+            softness_from_scores(('ESBR', 'PS4'), bad, softness)
 
 
 def test_interpolation_anchors_are_the_paper_values():
@@ -286,6 +291,9 @@ def test_same_inputs_give_same_outputs():
     (terrain(1.0, 'PS1', confidence=math.nan), 'invalid'),
     (terrain(1.0, 'PS1', scores=[math.nan, 1.0, 0.0, 0.0, 0.0]), 'invalid'),
     (terrain(1.0, 'PS1', scores=[0.5, 0.5]), 'invalid'),
+    (terrain(1.0, 'PS1', scores=[[0.0, 1.0, 0.0, 0.0, 0.0]]), 'invalid'),  # not a flat vector
+    (terrain(1.0, 'PS1', scores=[-0.5, 1.5, 0.0, 0.0, 0.0]), 'invalid'),
+    (terrain(1.0, 'PS1', scores=[math.inf, 1.0, 0.0, 0.0, 0.0]), 'invalid'),
     (terrain(1.0, 'PS1', scores=[0.0, 0.5, 0.0, 0.0, 0.0], confidence=0.5), 'invalid'),
     (terrain(1.0, 'PS1', stiffness=-3.0), 'invalid'),
     (terrain(1.0, 'PS1', confidence=0.8, scores=[0.8, 0.2, 0.0, 0.0, 0.0]), 'contradictory'),
