@@ -220,6 +220,59 @@ def convergence(t: list[float] | FloatArray, k: list[float] | FloatArray, k_ref:
     return run, (t[i] - t_start) if run else math.nan
 
 
+class TrailingRun:
+    """:func:`convergence`'s trailing run, kept as a history grows: O(log n) per query.
+
+    The provisional estimates ask for the run against the newest k after every update; walking
+    the history back each time made a contact of n points cost O(n^2) (tens of microseconds per
+    estimate after a second of contact, more the longer the foot stands). Two monotonic stacks
+    keep the points that no later point exceeds (resp. undercuts); the last point outside the band
+    is on one of them, found by bisection with the very test :func:`convergence` uses, so the
+    answer is the same to the bit.
+    """
+
+    def __init__(self) -> None:
+        self._high: list[tuple[float, int]] = []  # values decreasing bottom -> top
+        self._low: list[tuple[float, int]] = []   # values increasing bottom -> top
+        self._n = 0
+        self._after_nan = 0  # a NaN point is outside every band: the run starts after it
+
+    def __len__(self) -> int:
+        return self._n
+
+    def append(self, k: float) -> None:
+        """Add the newest point of the history."""
+        i = self._n
+        self._n += 1
+        if math.isnan(k):
+            self._after_nan = i + 1
+            return
+        high, low = self._high, self._low
+        while high and high[-1][0] <= k:
+            high.pop()
+        high.append((k, i))
+        while low and low[-1][0] >= k:
+            low.pop()
+        low.append((k, i))
+
+    def start(self, k_ref: float, tol: float) -> int:
+        """Return the index of the run's first point (``len(self)`` when the run is empty)."""
+        start = self._after_nan
+        for stack, above in ((self._high, True), (self._low, False)):
+            # Outside the band on this side is monotonic along the stack: a bottom prefix.
+            lo, hi = 0, len(stack)
+            while lo < hi:
+                mid = (lo + hi) // 2
+                v = stack[mid][0]
+                if (v > k_ref if above else v < k_ref) and abs(v - k_ref) > tol:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo:
+                start = max(start, stack[lo - 1][1] + 1)
+        return start
+
+
 class LegIdentifier:
     """Contact detection and per-contact RLS identification of one leg (module docstring).
 
@@ -275,7 +328,7 @@ class LegIdentifier:
         self._bin = [0, 0.0, 0.0, 0.0, 0.0]   # n, sum t, sum F, sum delta, sum delta_dot
         self._prev: tuple[float, float, float, float] | None = None
         self._t: list[float] = []
-        self._k: list[float] = []
+        self._run = TrailingRun()  # of the k history, for the convergence test
         self._sum_e2 = 0.0
         self._sum_y2 = 0.0
         self._n_points = 0
@@ -347,7 +400,7 @@ class LegIdentifier:
         self._sum_y2 += y * y
         k, b = contact_model.theta_to_kb(self._form, self.rls.theta)
         self._t.append(t)
-        self._k.append(k)
+        self._run.append(k)
         tr = self._trace
         if tr is not None:
             tr['t'].append(t)
@@ -362,17 +415,24 @@ class LegIdentifier:
         if self.config.emit_provisional:
             self.provisional.append(self._estimate(STATUS_IDENTIFYING, '', self._t_last))
 
+    def _convergence(self, k: float) -> tuple[int, float]:
+        """Return :func:`convergence` of the contact's k history against ``k``."""
+        if not math.isfinite(k) or not len(self._run):
+            return 0, math.nan
+        i = self._run.start(k, self.config.convergence_band * abs(k))
+        run = len(self._run) - i
+        return run, (self._t[i] - self._t0) if run else math.nan
+
     def _estimate(self, status: int, reason: str, t_end: float) -> Estimate:
         c = self.config
         theta = (float(self.rls.theta[0]), float(self.rls.theta[1]))
         k, b = contact_model.theta_to_kb(self._form, theta)
         k_std, b_std = contact_model.kb_std(self._form, theta, self.rls.parameter_covariance())
         err = self._sum_e2 / self._sum_y2 if self._sum_y2 > 0.0 else math.nan
+        run, tconv = self._convergence(k)
         if status == STATUS_IDENTIFYING:
-            run, tconv = convergence(self._t, self._k, k, c.convergence_band, self._t0)
             converged = run >= 1 and (self._t[-1] - self._t[-run]) >= c.convergence_hold_s
         else:
-            run, tconv = convergence(self._t, self._k, k, c.convergence_band, self._t0)
             converged = run >= c.convergence_min_points and status == STATUS_FINAL
         if not converged:
             tconv = math.nan
@@ -510,4 +570,4 @@ class LegIdentifier:
 
 
 __all__ = ['STATUS_FINAL', 'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'Estimate',
-           'IdentificationConfig', 'LegIdentifier', 'StepTrace', 'convergence']
+           'IdentificationConfig', 'LegIdentifier', 'StepTrace', 'TrailingRun', 'convergence']

@@ -11,6 +11,7 @@ from hade_impedance.identification import (
     STATUS_REJECTED,
     IdentificationConfig,
     LegIdentifier,
+    TrailingRun,
     convergence,
 )
 from hade_impedance.rls import batch_least_squares
@@ -171,6 +172,32 @@ def test_convergence_helper():
     assert run == 7 and tc == pytest.approx(0.03)
     assert convergence(t, [0.0] * 10, 100.0, 0.05, 0.0) == (0, pytest.approx(math.nan,
                                                                           nan_ok=True))
+
+
+def test_trailing_run_is_the_convergence_walk_to_the_bit():
+    """After every point of random histories (steps, noise, values exactly on the band's edges,
+    repeats, NaN and inf), the run against a moving reference is the one the walk finds."""
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        n = int(rng.integers(1, 120))
+        level = float(rng.choice([1.0, 3000.0, 1e-3]))
+        k = level * (1.0 + rng.normal(0.0, float(rng.choice([1e-4, 1e-2, 0.1])), n))
+        k[rng.random(n) < 0.1] = level  # repeats
+        if trial % 5 == 0:
+            k[int(rng.integers(n))] = math.nan
+        if trial % 7 == 0:
+            k[int(rng.integers(n))] = math.inf
+        t = np.cumsum(rng.uniform(0.001, 0.01, n))
+        band = float(rng.choice([0.01, 0.05]))
+        run = TrailingRun()
+        for i in range(n):
+            run.append(float(k[i]))
+            refs = [float(k[i]), level, float(k[i]) * (1.0 + band), float(k[i]) * (1.0 - band)]
+            for ref in refs:
+                if not math.isfinite(ref):
+                    continue
+                expected = convergence(t[:i + 1], k[:i + 1].tolist(), ref, band, 0.0)[0]
+                assert len(run) - run.start(ref, band * abs(ref)) == expected, (trial, i, ref)
 
 
 @pytest.mark.parametrize('kwargs', [
