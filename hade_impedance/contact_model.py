@@ -111,17 +111,24 @@ def kb_std(form: str, theta: FloatArray | list[float],
     """
     t1, t2 = float(theta[0]), float(theta[1])
     cov = np.asarray(theta_cov, dtype=np.float64)
-    if cov.shape != (2, 2) or not np.all(np.isfinite(cov)):
+    if cov.shape != (2, 2):
         return math.nan, math.nan
-    with np.errstate(all='ignore'):
+    # Plain floats: called for every provisional estimate, where numpy's per-call cost on 2 x 2
+    # arrays was most of the time.
+    (c00, c01), (c10, c11) = cov.tolist()
+    if not all(math.isfinite(c) for c in (c00, c01, c10, c11)):
+        return math.nan, math.nan
+    try:
         if form == 'displacement':   # k = 1/t2, b = t1/t2
-            jac = np.array([[0.0, -1.0 / t2 ** 2], [1.0 / t2, -t1 / t2 ** 2]])
+            jac = ((0.0, -1.0 / t2 ** 2), (1.0 / t2, -t1 / t2 ** 2))
         elif form == 'force':
-            jac = np.eye(2)
+            jac = ((1.0, 0.0), (0.0, 1.0))
         else:                        # b = 1/t1, k = t2/t1
-            jac = np.array([[-t2 / t1 ** 2, 1.0 / t1], [-1.0 / t1 ** 2, 0.0]])
-        var = np.diag(jac @ cov @ jac.T)
-    return tuple(float(math.sqrt(v)) if v >= 0.0 and math.isfinite(v) else math.nan
+            jac = ((-t2 / t1 ** 2, 1.0 / t1), (-1.0 / t1 ** 2, 0.0))
+        var = [a * (a * c00 + b * c01) + b * (a * c10 + b * c11) for a, b in jac]
+    except (ZeroDivisionError, OverflowError):  # a zero or vanishing parameter
+        return math.nan, math.nan
+    return tuple(math.sqrt(v) if v >= 0.0 and math.isfinite(v) else math.nan
                  for v in var)  # type: ignore[return-value]
 
 

@@ -192,6 +192,10 @@ class UdRls(_RlsBase):
 
     def covariance(self) -> FloatArray:
         """Return P = U D U^T (n x n)."""
+        if self.n == 2:  # written out, as the update is
+            u = self._u[0][1]
+            d1, d2 = self._d
+            return np.array([[d1 + (u * d2) * u, u * d2], [u * d2, d2]])
         u = np.array(self._u)
         return u @ np.diag(self._d) @ u.T
 

@@ -52,6 +52,24 @@ def test_std_propagation_matches_monte_carlo():
     assert all(math.isnan(x) for x in cm.kb_std('displacement', theta, np.full((2, 2), np.nan)))
 
 
+@pytest.mark.parametrize('form', ['displacement', 'force', 'velocity'])
+def test_std_propagation_is_the_jacobian_product_and_nan_for_a_zero_parameter(form):
+    theta = [0.013, 1 / 2300.0]
+    cov = np.array([[2e-8, -3e-12], [-3e-12, 4e-14]])
+    t1, t2 = theta
+    jac = {'displacement': [[0.0, -1.0 / t2 ** 2], [1.0 / t2, -t1 / t2 ** 2]],
+           'force': np.eye(2),
+           'velocity': [[-t2 / t1 ** 2, 1.0 / t1], [-1.0 / t1 ** 2, 0.0]]}[form]
+    jac = np.asarray(jac)
+    expected = np.sqrt(np.diag(jac @ cov @ jac.T))
+    np.testing.assert_allclose(cm.kb_std(form, theta, cov), expected, rtol=1e-12)
+    zero = [0.0, 0.0]
+    if form != 'force':
+        assert all(math.isnan(x) for x in cm.kb_std(form, zero, cov))
+    assert all(math.isnan(x) for x in cm.kb_std(form, theta, np.eye(3)))
+    assert all(math.isnan(x) for x in cm.kb_std(form, theta, [[1.0, math.inf], [0.0, 1.0]]))
+
+
 def test_normalized_error_eq_18():
     assert cm.normalized_error(np.array([1.0, 1.0]), np.array([2.0, 0.0])) == 0.5
     assert math.isnan(cm.normalized_error(np.array([1.0]), np.array([0.0])))
