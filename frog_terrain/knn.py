@@ -158,6 +158,10 @@ class WeightedKnn:
         # Column scale w_g^(1/m): plain Minkowski p = m on scaled columns equals eq. (19).
         self._scale = self.weights ** (1.0 / self.config.m) / self.std
         self._tree = cKDTree((x - self.mean) * self._scale)
+        # For the single-vector path: Python values, so that one classification makes few
+        # numpy calls (each costs tens of microseconds when the caches are cold, once a step).
+        self._labels = self.label_index.tolist()
+        self._rank_weights: dict[int, list[float]] = {}
 
     @property
     def n_samples(self) -> int:
@@ -237,12 +241,16 @@ class WeightedKnn:
         z = self._query_points(features, k)
         extra = min(self.n_samples, 2 * k + 2)
         dist, idx = self._tree.query(z[0], k=extra, p=self.config.m)
-        key = np.round(np.atleast_1d(dist), 12).tolist()
-        idx = np.atleast_1d(idx).tolist()
+        if extra == 1:  # the tree gives scalars for k = 1
+            dist, idx = np.atleast_1d(dist), np.atleast_1d(idx)
+        key = np.round(dist, 12).tolist()
+        idx = idx.tolist()
         nearest = sorted(range(extra), key=lambda j: (key[j], idx[j]))[:k]
-        labels = self.label_index
-        classes = [int(labels[idx[j]]) for j in nearest]
-        weights = rank_weights(k).tolist()
+        labels = self._labels
+        classes = [labels[idx[j]] for j in nearest]
+        weights = self._rank_weights.get(k)
+        if weights is None:
+            weights = self._rank_weights[k] = rank_weights(k).tolist()
         scores = [0.0] * len(self.classes)
         first_rank = [k + 1] * len(self.classes)
         for rank, (cls, weight) in enumerate(zip(classes, weights, strict=True)):

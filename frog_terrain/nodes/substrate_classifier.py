@@ -83,6 +83,7 @@ class SubstrateClassifierNode(Node):
             raise FrogTerrainError(f'k = {k} is invalid for a model of {self.model.n_samples} '
                                    'samples')
         self._impedance: dict[str, tuple[float, float]] = {}
+        self._names_in_model_order: tuple[str, ...] | None = None
         self._last: TerrainClassification | None = None
         self._last_evidence_ns: int | None = None
         self.classified = 0
@@ -132,12 +133,17 @@ class SubstrateClassifierNode(Node):
     def classify(self, v: StepFeatureVector) -> None:
         """Classify one step and publish the estimate ('unknown' when it cannot be)."""
         stiffness, damping = self._impedance_fields()
-        try:
-            x = align_features(self.model.names, v.names, v.values)
-        except FrogTerrainError:
-            self.drops.drop('feature_names_mismatch')
-            self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
-            return
+        if v.names is self._names_in_model_order and len(v.values) == len(v.names):
+            x = v.values  # the names read last time (step_features_from_cdr keeps them)
+        else:
+            try:
+                x = align_features(self.model.names, v.names, v.values)
+            except FrogTerrainError:
+                self.drops.drop('feature_names_mismatch')
+                self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
+                return
+            if v.names == self.model.names:
+                self._names_in_model_order = v.names
         if not np.isfinite(x).all():
             self.drops.drop('non_finite_features')
             self._publish_unknown(v.stamp_ns, v.leg, v.step_index)

@@ -144,7 +144,9 @@ def test_one_vector_gives_exactly_what_the_batch_gives():
     x4 = np.array([[0.0], [1.0], [3.0], [4.0]])
     tie = WeightedKnn(['force_x'], x4, ['a', 'b', 'a', 'b'], KnnConfig(k=4), mean=[0.0],
                       std=[1.0])
-    for m, qs, ks in ((model, queries, (1, 2, 3, 5, 10)), (tie, np.array([[1.2], [2.0]]), (4,))):
+    alone = WeightedKnn(['force_x'], [[1.0]], ['a'], KnnConfig(k=1), mean=[0.0], std=[1.0])
+    for m, qs, ks in ((model, queries, (1, 2, 3, 5, 10)), (tie, np.array([[1.2], [2.0]]), (4,)),
+                      (alone, np.array([[0.5]]), (1,))):  # one sample: the tree gives scalars
         for k in ks:
             batch = m.vote(m.neighbours(qs, k)[1], k)
             for i, q in enumerate(qs):

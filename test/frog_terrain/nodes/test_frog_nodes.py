@@ -207,6 +207,15 @@ def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_
     harness.features_pub.publish(ok)
     assert harness.spin_until(lambda: any(e.step_index == 6 for e in harness.estimates))
     assert harness.estimates[-1].label == 'PS2'
+    # The model's names again (kept from the NaN message's), with one value too few.
+    short = StepFeatures()
+    short.leg, short.step_index = 'lh', 7
+    short.names = list(names)
+    short.values = [float(v) for v in values[:-1]]
+    harness.features_pub.publish(short)
+    assert harness.spin_until(lambda: any(e.step_index == 7 for e in harness.estimates))
+    assert harness.estimates[-1].label == 'unknown'
+    assert classifier.drops.counts['feature_names_mismatch'] == 2
 
 
 def test_classifier_refuses_to_start_without_a_usable_model(rclpy_context, tmp_path):
