@@ -164,8 +164,9 @@ class InProcessBus:
 
         def publish(message) -> None:
             # Serialized at once: what subscribers get cannot change if the node reuses the
-            # message object after publishing.
-            published = Published(topic, serialize_message(message), message_type, node_name)
+            # message object after publishing. A node may publish CDR bytes, as over DDS.
+            data = message if isinstance(message, bytes) else serialize_message(message)
+            published = Published(topic, data, message_type, node_name)
             if self._on_publish is not None:
                 self._on_publish(published)
             self._queue.append(published)

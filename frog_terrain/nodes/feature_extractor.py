@@ -20,7 +20,7 @@ from frog_terrain.fsr import FsrCalibration
 from frog_terrain.join import SampleJoiner
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
-from legged_terrain.conversions.features import step_features_to_msg
+from legged_terrain.conversions.features import step_features_to_cdr
 from legged_terrain.conversions.frog_sensors import foot_force_from_cdr, joint_state_from_cdr
 from legged_terrain.conversions.time import stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
@@ -216,7 +216,8 @@ class FeatureExtractorNode(Node):
                 if r.values is None:
                     self.drops.drop(r.drop_reason)
                     continue
-                self._pub.publish(step_features_to_msg(r, self.config.names))
+                # CDR bytes: building the message object was most of this callback's work.
+                self._pub.publish(step_features_to_cdr(r, self.config.names))
                 self.published += 1
 
     def _sync_joiner_drops(self) -> None:

@@ -65,6 +65,57 @@ def step_features_from_msg(msg: StepFeatures) -> StepFeatureVector:
         joint_sample_count=int(msg.joint_sample_count))
 
 
+_NAMES_WRITTEN: dict[tuple[str, ...], bytes] = {}
+"""The CDR of each names sequence written (one per extractor configuration)."""
+
+
+def _cdr_string(text: str, offset: int) -> bytes:
+    """Return the CDR bytes of ``text`` written at ``offset`` (its length aligned to 4)."""
+    encoded = text.encode('utf-8')
+    pad = b'\0' * (cdr.align(offset, 4) - offset)
+    return pad + struct.pack('<I', len(encoded) + 1) + encoded + b'\0'
+
+
+def step_features_to_cdr(result: StepResult, names: tuple[str, ...]) -> bytes:
+    """Return ``serialize_message(step_features_to_msg(result, names))``, byte for byte.
+
+    The feature extractor publishes these bytes: building the message object (100 names, each
+    checked by its setter) and serializing it was most of the work of the callback that closes
+    a window. The names sequence is encoded once per run (it starts 4-aligned, so its bytes do
+    not depend on where it lands).
+    """
+    if result.values is None:
+        raise ValueError(f'window of {result.leg} step {result.step_index} was dropped '
+                         f'({result.drop_reason}); it has no features to publish')
+    out = bytearray(b'\x00\x01\x00\x00')  # CDR, little endian
+    sec, nanosec = divmod(int(result.closed_ns), NS_PER_S)
+    out += struct.pack('<iI', sec, nanosec)
+    out += _cdr_string('', len(out))  # header.frame_id
+    out += _cdr_string(result.leg, len(out))
+    out += b'\0' * (cdr.align(len(out), 4) - len(out))
+    start_s, start_ns = divmod(int(result.start_ns), NS_PER_S)
+    end_s, end_ns = divmod(int(result.end_ns), NS_PER_S)
+    out += struct.pack('<IiIiI', int(result.step_index) & 0xFFFFFFFF, start_s, start_ns, end_s,
+                       end_ns)
+    block = _NAMES_WRITTEN.get(names)
+    if block is None:
+        block = bytearray(struct.pack('<I', len(names)))
+        for name in names:
+            block += _cdr_string(name, 4 + len(block))  # relative to a 4-aligned start
+        block = _NAMES_WRITTEN[names] = bytes(block)
+    out += block
+    values = np.asarray(result.values, dtype='<f8')
+    out += b'\0' * (cdr.align(len(out), 4) - len(out))
+    out += struct.pack('<I', len(values))
+    if len(values):
+        out += b'\0' * (cdr.align(len(out), 8) - len(out))
+        out += values.tobytes()
+    out += b'\0' * (cdr.align(len(out), 4) - len(out))
+    count = int(result.sample_count)
+    out += struct.pack('<II', count, count)
+    return bytes(out)
+
+
 _NAMES_SEEN: list[tuple[str, int, bytes, tuple[str, ...]]] = []
 """The names sequence last read from CDR: (byte order, its offset mod 8, its bytes, names)."""
 
@@ -111,4 +162,4 @@ def step_features_from_cdr(data: bytes) -> StepFeatureVector:
 
 
 __all__ = ['StepFeatureVector', 'step_features_from_cdr', 'step_features_from_msg',
-           'step_features_to_msg']
+           'step_features_to_cdr', 'step_features_to_msg']

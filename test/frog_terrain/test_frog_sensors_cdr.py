@@ -144,3 +144,40 @@ def test_step_features_cdr_refuses_malformed_bytes():
         step_features_from_cdr(bytes(broken))
     with pytest.raises(ValueError):
         step_features_from_cdr(b'\x00\x01\x00\x00not a StepFeatures message')
+
+
+def test_step_features_cdr_writer_is_what_rclpy_reads():
+    """The bytes the feature extractor publishes decode, with rclpy and with our reader, into
+    the message it would otherwise build; legs and names of every length shift the alignment."""
+    from legged_terrain_msgs.msg import StepFeatures
+    from rclpy.serialization import deserialize_message
+
+    from frog_terrain.features import StepResult
+    from legged_terrain.conversions.features import (
+        step_features_from_cdr,
+        step_features_from_msg,
+        step_features_to_cdr,
+        step_features_to_msg,
+    )
+
+    for leg in ('', 'r', 'rf', 'lhx', 'abcd', 'abcde'):
+        for names in ((), ('a',), ('ab', 'c', 'defgh'),
+                      tuple(f'f{i}_' * (i % 4) + 'x' for i in range(100))):
+            values = np.arange(len(names)) * 1.5 - 3.25
+            if len(values):
+                values[0] = np.nan
+            result = StepResult(leg, 4_000_000_000, 1_500_000_001, 1_600_000_002,
+                                3_700_000_003, 3_800_000_004, 1101, values)
+            data = step_features_to_cdr(result, names)
+            expected = step_features_to_msg(result, names)
+            got = deserialize_message(data, StepFeatures)
+            assert got.header == expected.header and got.names == expected.names
+            assert (got.leg, got.step_index, got.window_start, got.window_end,
+                    got.force_sample_count, got.joint_sample_count) == (
+                expected.leg, expected.step_index, expected.window_start, expected.window_end,
+                expected.force_sample_count, expected.joint_sample_count)
+            np.testing.assert_array_equal(got.values, expected.values)
+            _same_vector(step_features_from_cdr(data), step_features_from_msg(expected))
+    dropped = StepResult('rf', 1, 0, 0, 0, 0, 3, None, 'window_incomplete')
+    with pytest.raises(ValueError, match='dropped'):
+        step_features_to_cdr(dropped, ('a',))

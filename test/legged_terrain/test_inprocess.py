@@ -89,3 +89,26 @@ def test_deliver_does_what_inject_does_and_callbacks_can_be_timed(rclpy_context)
     assert [seen[0], seen[1][0], seen[2], seen[3], seen[4][0], seen[5]] == [
         'a:x', 'raw', 'X', 'a:y', 'raw', 'Y']
     assert isinstance(seen[1][1], bytes) and isinstance(seen[4][1], bytes)
+
+
+def test_a_node_may_publish_cdr_bytes(rclpy_context):
+    """As over DDS: message readers get the decoded message, raw readers the bytes."""
+    from rclpy.node import Node
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from legged_terrain.inprocess import InProcessBus
+
+    data = serialize_message(String(data='raw'))
+    node = Node('bytes_node', context=rclpy_context)
+    out = node.create_publisher(String, 'b', 10)
+    seen, raw = [], []
+    node.create_subscription(String, 'a', lambda _: out.publish(data), 10)
+    node.create_subscription(String, 'b', lambda m: seen.append(m.data), 10)
+    node.create_subscription(String, 'b', raw.append, 10, raw=True)
+    captured = []
+    bus = InProcessBus([node], on_publish=captured.append)
+    bus.inject('/a', String(data='go'))
+    assert seen == ['raw'] and raw == [data]
+    assert captured[0].data == data and captured[0].message.data == 'raw'
+    node.destroy_node()
