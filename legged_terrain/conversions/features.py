@@ -77,12 +77,14 @@ def _cdr_string(text: str, offset: int) -> bytes:
 
 
 def step_features_to_cdr(result: StepResult, names: tuple[str, ...]) -> bytes:
-    """Return ``serialize_message(step_features_to_msg(result, names))``, byte for byte.
+    """Return the CDR bytes of ``step_features_to_msg(result, names)`` (little endian).
 
-    The feature extractor publishes these bytes: building the message object (100 names, each
-    checked by its setter) and serializing it was most of the work of the callback that closes
-    a window. The names sequence is encoded once per run (it starts 4-aligned, so its bytes do
-    not depend on where it lands).
+    rclpy (and any CDR reader) decodes them into that message; they differ from rclpy's own
+    serialization only in the padding bytes, which rclpy leaves uninitialised. The feature
+    extractor publishes these bytes: building the message object (100 names, each checked by
+    its setter) and serializing it was most of the work of the callback that closes a window.
+    The names sequence is encoded once per run (it starts 4-aligned, so its bytes do not depend
+    on where it lands).
     """
     if result.values is None:
         raise ValueError(f'window of {result.leg} step {result.step_index} was dropped '
@@ -102,6 +104,8 @@ def step_features_to_cdr(result: StepResult, names: tuple[str, ...]) -> bytes:
         block = bytearray(struct.pack('<I', len(names)))
         for name in names:
             block += _cdr_string(name, 4 + len(block))  # relative to a 4-aligned start
+        if len(_NAMES_WRITTEN) >= 16:  # one per extractor configuration: never many
+            _NAMES_WRITTEN.clear()
         block = _NAMES_WRITTEN[names] = bytes(block)
     out += block
     values = np.asarray(result.values, dtype='<f8')
