@@ -12,7 +12,8 @@ Per robot (HADE leg at 2 kHz, FROG-I's four legs and eight joints at 500 Hz):
   ``--relay-every``-th sample on ``bench/relay``; one takes ``bench/event_in``, which the source
   publishes every ``--event-period-s`` (the rate of steps and estimates, events QoS), and
   republishes it on ``bench/event_relay``; each records when it took every sample;
-- a listener process takes every derived topic, both relays' outputs and /diagnostics;
+- a listener process takes every derived topic, both relays' inputs and outputs and
+  /diagnostics;
 - this process is the source: it publishes the contract's topics tick by tick at the recorded
   rate (rate 1) and records the CLOCK_MONOTONIC time (shared by all processes) of every
   publication.
