@@ -20,6 +20,10 @@ def align(offset: int, size: int) -> int:
     return 4 + ((rel + size - 1) // size) * size
 
 
+_HEADER = {'<': struct.Struct('<iII'), '>': struct.Struct('>iII')}
+"""stamp.sec, stamp.nanosec and the frame_id length, in one read (called for every message)."""
+
+
 def header(data: bytes) -> tuple[str, int, int]:
     """Return (byte order, header stamp ns, offset after the std_msgs/Header) of ``data``.
 
@@ -29,8 +33,7 @@ def header(data: bytes) -> tuple[str, int, int]:
     if len(data) < 16 or data[0] != 0:
         raise ValueError('not a CDR message with a header')
     order = '<' if data[1] & 1 else '>'
-    sec, nanosec = struct.unpack_from(order + 'iI', data, 4)
-    (length,) = struct.unpack_from(order + 'I', data, 12)
+    sec, nanosec, length = _HEADER[order].unpack_from(data, 4)
     end = 16 + length
     if end > len(data):
         raise ValueError('truncated CDR header')

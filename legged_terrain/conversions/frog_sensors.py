@@ -116,8 +116,11 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
     offset = cdr.align(offset, 8)
     if offset + 48 > len(data):
         raise ValueError('truncated CDR wrench')
-    (fz,) = struct.unpack_from(order + 'd', data, offset + 16)
-    return stamp, float(fz)
+    (fz,) = _DOUBLE[order].unpack_from(data, offset + 16)
+    return stamp, fz
+
+
+_DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
 
 
 __all__ = ['foot_force', 'foot_force_from_cdr', 'foot_wrench_msg', 'joint_state_arrays',
