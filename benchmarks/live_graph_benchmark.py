@@ -508,6 +508,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         what = ('source -> node -> listener vs relay hop' if first else
                 f'{reference.upstream[topic]} received -> {topic} received vs what a hop adds')
         what += f'; {rate_note}'
+        if len(hops[topic]) < 10:
+            what += '; few samples: the p50 is not a stable figure'
         print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic:<18} n={len(hops[topic])}:'
               f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; publishing '
               f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live '
