@@ -294,11 +294,11 @@ class Children:
                     pass
         deadline = time.monotonic() + timeout_s
         for _, process in chosen:
-            try:
-                process.wait(timeout=max(0.1, deadline - time.monotonic()))
+            try:  # communicate, not wait: a child writing to a pipe must not block its exit
+                process.communicate(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 process.kill()
-                process.wait(timeout=5)
+                process.communicate(timeout=5)
 
     def __enter__(self) -> 'Children':
         return self

@@ -28,6 +28,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_support as support  # noqa: E402
+
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(200 + os.getpid() % 30))
 
@@ -321,14 +324,13 @@ def wait_mode_run(bag: Path, rate: float | None = 1.0, ack_window: int | None = 
     executor = EventsExecutor(context=context)
     executor.add_node(sink)
     params = ROOT / 'config' / 'graph.yaml'
-    processes = []
+    children = support.Children()
 
     def start(module: str, args: list[str]) -> subprocess.Popen:
-        process = subprocess.Popen(
+        return children.start(
+            module.rsplit('.', 1)[-1],
             [sys.executable, '-c', f'import sys; from {module} import main; sys.exit(main())',
              *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        processes.append(process)
-        return process
 
     try:
         for planned in graph.launch_plan('hade', 'none'):
@@ -361,21 +363,13 @@ def wait_mode_run(bag: Path, rate: float | None = 1.0, ack_window: int | None = 
         if not finished:
             log += f'\nplayback finished: NOT within {guard_s:.0f} s (stopped)'
     finally:
-        for process in processes:
-            if process.poll() is None:
-                process.send_signal(2)  # SIGINT: a clean shutdown
-        for process in processes:
-            try:
-                process.communicate(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.communicate()
+        children.stop(timeout_s=20)
         executor.shutdown()
         sink.destroy_node()
         rclpy.shutdown(context=context)
     match = re.search(r'playback finished: .*', log)
     return {'out': out, 'log': match.group(0) if match else log[-500:],
-            'status': processes[-1].returncode if processes else None,
+            'status': children.processes[-1][1].returncode if children.processes else None,
             'joint_states': len(states)}
 
 

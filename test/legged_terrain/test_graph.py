@@ -5,11 +5,11 @@ real DDS."""
 import ast
 import os
 from pathlib import Path
-import signal
 import subprocess
 import time
 
 import pytest
+from support.processes import stop_processes
 import yaml
 
 from legged_terrain import graph
@@ -85,18 +85,9 @@ def _wait_for_final_impedance(context, timeout_s: float) -> list:
 
 
 def _stop(processes) -> list[tuple[str, int, str]]:
-    results = []
-    for _, process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for name, process in processes:
-        try:
-            _, stderr = process.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            _, stderr = process.communicate()
-        results.append((name, process.returncode, stderr))
-    return results
+    results = stop_processes([process for _, process in processes])
+    return [(name, code, stderr) for (name, _), (code, _, stderr)
+            in zip(processes, results, strict=True)]
 
 
 def test_one_process_per_node_as_launched_identifies_the_box(rclpy_context):

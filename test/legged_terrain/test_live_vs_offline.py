@@ -8,11 +8,11 @@ do not depend on the rate, since every node computes on header stamps.
 
 import os
 from pathlib import Path
-import signal
 import subprocess
 import time
 
 import pytest
+from support.processes import stop_processes
 
 from legged_terrain import bagio, graph
 from legged_terrain.cli_process import process
@@ -112,17 +112,9 @@ def test_replay_through_live_graph_equals_offline_processing(tmp_path, rclpy_con
         processes[-1][1].wait(timeout=120)
         time.sleep(2.0)  # the last estimates reach the recorder
     finally:
-        for _, proc in processes:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        errors = {}
-        for name, proc in processes:
-            try:
-                _, stderr = proc.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                _, stderr = proc.communicate()
-            errors[name] = (proc.returncode, stderr)
+        results = stop_processes([proc for _, proc in processes])
+        errors = {name: (code, stderr) for (name, _), (code, _, stderr)
+                  in zip(processes, results, strict=True)}
     for name, (code, stderr) in errors.items():
         assert code == 0, f'{name} exited with {code}: {stderr[-2000:]}'
     live = _derived(live_bag)

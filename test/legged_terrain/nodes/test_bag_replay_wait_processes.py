@@ -9,11 +9,11 @@ the test stays short at the mode's cross-process speed (see docs/source_contract
 
 import math
 from pathlib import Path
-import signal
 import subprocess
 import sys
 
 import pytest
+from support.processes import stop_processes
 
 pytestmark = pytest.mark.ros
 
@@ -87,15 +87,7 @@ def _run(bag: Path, context, spin_until) -> dict:
         spin_until(executor, lambda: False, guard_s=1.5)  # the last events arrive
         log = replay.communicate(timeout=10)[0]
     finally:
-        for process in processes:
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-        for process in processes:
-            try:
-                process.communicate(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.communicate()
+        stop_processes(processes, timeout_s=20)
         executor.shutdown()
         sink.destroy_node()
     return {'contacts': contacts, 'wrenches': len(wrenches), 'log': log,
