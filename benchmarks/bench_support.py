@@ -154,6 +154,16 @@ class Reference:
     drops: dict[str, dict[str, int]]
 
 
+def derived_type(topic: str) -> str:
+    """Return the message type name of a derived topic of the graph (by its last part)."""
+    name = topic.rsplit('/', 1)[-1]
+    return {'contact': 'legged_terrain_msgs/msg/ContactState',
+            'impedance': 'legged_terrain_msgs/msg/ImpedanceEstimate',
+            'step_features': 'legged_terrain_msgs/msg/StepFeatures',
+            'estimate': 'legged_terrain_msgs/msg/TerrainEstimate',
+            'parameters': 'legged_terrain_msgs/msg/GaitParameters'}[name]
+
+
 def header_stamp_ns(data: bytes) -> int:
     """Return the header stamp of CDR bytes of a message that starts with a std_msgs/Header."""
     from legged_terrain.bagio import header_stamp_ns as stamp

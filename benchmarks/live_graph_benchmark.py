@@ -182,15 +182,6 @@ finally:
 """
 
 
-def _derived_type(topic: str) -> str:
-    name = topic.rsplit('/', 1)[-1]
-    return {'contact': 'legged_terrain_msgs/msg/ContactState',
-            'impedance': 'legged_terrain_msgs/msg/ImpedanceEstimate',
-            'step_features': 'legged_terrain_msgs/msg/StepFeatures',
-            'estimate': 'legged_terrain_msgs/msg/TerrainEstimate',
-            'parameters': 'legged_terrain_msgs/msg/GaitParameters'}[name]
-
-
 def _ms(values) -> str:
     return '/'.join(f'{v:.2f}' if np.isfinite(v) else '-' for v in values)
 
@@ -206,7 +197,7 @@ class Run:
                            key=lambda leg: stream.topics.index(f'/{leg}/foot_wrench'))
         self.relay_input = f'/{self.legs[0]}/foot_wrench'
         self.derived = sorted(reference.publisher)
-        self.listened = [(t, _derived_type(t), 'events') for t in self.derived]
+        self.listened = [(t, support.derived_type(t), 'events') for t in self.derived]
         wrench = 'geometry_msgs/msg/WrenchStamped'
         # The relays' inputs too: a bare hop is then timed as the nodes' later hops are, from
         # the listener's receipt of the input to its receipt of the output.

@@ -54,7 +54,7 @@ def build_feeds(robot: str, window_s: float, folder: Path) -> list[tuple[str, st
     period_ns = stream.stamps_ns[-1] - stream.stamps_ns[0] + round(1e9 / stream.rate_hz)
     types = dict(zip(stream.topics, stream.types, strict=True))
     for d in reference.derived:
-        types.setdefault(d.topic, _type_of(d.topic))
+        types.setdefault(d.topic, support.derived_type(d.topic))
     after: dict[tuple[int, int], list] = {}
     for d in reference.derived:
         if d.tick >= 0:
@@ -79,15 +79,6 @@ def build_feeds(robot: str, window_s: float, folder: Path) -> list[tuple[str, st
                          'window_s': period_ns / 1e9, 'types': types, 'feed': feed}, out)
         feeds.append((executable, name, path))
     return feeds
-
-
-def _type_of(topic: str) -> str:
-    name = topic.rsplit('/', 1)[-1]
-    return {'contact': 'legged_terrain_msgs/msg/ContactState',
-            'impedance': 'legged_terrain_msgs/msg/ImpedanceEstimate',
-            'step_features': 'legged_terrain_msgs/msg/StepFeatures',
-            'estimate': 'legged_terrain_msgs/msg/TerrainEstimate',
-            'parameters': 'legged_terrain_msgs/msg/GaitParameters'}[name]
 
 
 class Job:
