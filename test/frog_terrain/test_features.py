@@ -123,27 +123,27 @@ def test_open_windows_are_listed_until_they_close():
     assert ex.open_windows == ()
 
 
-def test_touchdown_first_seen_after_an_input_gap_opens_no_window():
+def _walk_with_gap(lost: range) -> list:
+    """rf in the air for samples 50-299 of 1000 at 500 Hz, with the samples ``lost`` missing."""
     cfg = ExtractorConfig(legs=('rf', 'lf'), joints=('hip', 'knee'), window_s=1.0)
     ex = StepWindowExtractor(cfg)
-    # rf in the air from sample 50; samples 280-309 are lost and the foot is down at 310: the
-    # touchdown happened somewhere in the gap, so the window cannot start at it.
     results = []
     for i in range(1000):
-        if 280 <= i < 310:
+        if i in lost:
             continue
         f = 0.0 if 50 <= i < 300 else 150.0
         results += ex.add_sample(i * 2_000_000, [f, 150.0], [0.0] * 4, [0.0] * 4, [0.0] * 4)
+    return results
+
+
+def test_touchdown_first_seen_after_an_input_gap_opens_no_window():
+    # Samples 280-309 are lost and the foot is down at 310: the touchdown happened somewhere in
+    # the gap, so the window cannot start at it.
+    results = _walk_with_gap(range(280, 310))
     assert [(r.leg, r.step_index, r.values, r.drop_reason) for r in results] == [
         ('rf', 1, None, 'touchdown_in_input_gap')]
     # A gap of a few periods is no gap: the touchdown after it is dated as usual.
-    ex = StepWindowExtractor(cfg)
-    results = []
-    for i in range(1000):
-        if 297 <= i < 300:
-            continue
-        f = 0.0 if 50 <= i < 300 else 150.0
-        results += ex.add_sample(i * 2_000_000, [f, 150.0], [0.0] * 4, [0.0] * 4, [0.0] * 4)
+    results = _walk_with_gap(range(297, 300))
     assert [(r.touchdown_ns, r.drop_reason) for r in results] == [(300 * 2_000_000, '')]
 
 
