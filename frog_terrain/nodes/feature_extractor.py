@@ -20,8 +20,8 @@ from frog_terrain.fsr import FsrCalibration
 from frog_terrain.join import SampleJoiner
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
+from legged_terrain.conversions.cdr import foot_force_from_cdr, joint_state_from_cdr
 from legged_terrain.conversions.features import step_features_to_cdr
-from legged_terrain.conversions.frog_sensors import foot_force_from_cdr, joint_state_from_cdr
 from legged_terrain.conversions.time import stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node

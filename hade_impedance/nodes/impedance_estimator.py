@@ -20,7 +20,7 @@ from hade_impedance.nodes._params import (
     declare_legs,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.frog_sensors import joint_state_from_cdr
+from legged_terrain.conversions.cdr import joint_state_from_cdr
 from legged_terrain.conversions.impedance import estimate_to_msg
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw, select_joints
 from legged_terrain.conversions.time import NS_PER_S

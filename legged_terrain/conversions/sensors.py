@@ -11,7 +11,7 @@ import struct
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from legged_terrain.conversions.frog_sensors import foot_force_from_cdr
+from legged_terrain.conversions.cdr import foot_force_from_cdr
 
 
 class SampleError(ValueError):

@@ -4,12 +4,8 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from legged_terrain.conversions.frog_sensors import (
-    foot_force_from_cdr,
-    foot_wrench_msg,
-    joint_state_from_cdr,
-    joint_state_msg,
-)
+from legged_terrain.conversions.cdr import foot_force_from_cdr, joint_state_from_cdr
+from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
 
 pytestmark = pytest.mark.ros
 
