@@ -164,13 +164,6 @@ def derived_type(topic: str) -> str:
             'parameters': 'legged_terrain_msgs/msg/GaitParameters'}[name]
 
 
-def header_stamp_ns(data: bytes) -> int:
-    """Return the header stamp of CDR bytes of a message that starts with a std_msgs/Header."""
-    from legged_terrain.bagio import header_stamp_ns as stamp
-
-    return stamp(data)
-
-
 def offline_reference(robot: str, stream: Stream, params_file: str | None = None,
                       overrides: dict | None = None,
                       only: Iterable[str] | None = None, keep_data: bool = False) -> Reference:
@@ -180,7 +173,7 @@ def offline_reference(robot: str, stream: Stream, params_file: str | None = None
     from rclpy.context import Context
     from rclpy.serialization import deserialize_message
 
-    from legged_terrain import graph
+    from legged_terrain import bagio, graph
     from legged_terrain.inprocess import InProcessBus
 
     context = Context()
@@ -193,7 +186,7 @@ def offline_reference(robot: str, stream: Stream, params_file: str | None = None
     def on_publish(published) -> None:
         if published.topic == '/diagnostics':
             return
-        stamp = header_stamp_ns(published.data)
+        stamp = bagio.header_stamp_ns(published.data)
         ordinal = seen.get((published.topic, stamp), 0)
         seen[(published.topic, stamp)] = ordinal + 1
         derived.append(Derived(published.topic, stamp, ordinal, current[0], current[1],
