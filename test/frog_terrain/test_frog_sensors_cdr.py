@@ -134,6 +134,10 @@ def test_step_features_cdr_refuses_malformed_bytes():
     for end in range(len(data)):  # every truncation, with and without the names kept
         with pytest.raises(ValueError):
             step_features_from_cdr(data[:end])
+    unterminated = bytearray(data)
+    unterminated[data.index(b'rf') + 2] = ord('x')  # the leg string without its NUL
+    with pytest.raises(ValueError):
+        step_features_from_cdr(bytes(unterminated))
     broken = bytearray(data)
     broken[data.index(b'bb')] = 0xFF  # not UTF-8
     with pytest.raises(ValueError):
