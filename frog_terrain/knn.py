@@ -158,6 +158,13 @@ class WeightedKnn:
         # Column scale w_g^(1/m): plain Minkowski p = m on scaled columns equals eq. (19).
         self._scale = self.weights ** (1.0 / self.config.m) / self.std
         self._tree = cKDTree((x - self.mean) * self._scale)
+        # For the single-vector path with m = 2 (see _nearest_euclidean): the scaled rows, and
+        # [-2 r, |r|^2] per row r in float32, so that one matrix-vector product ranks every row.
+        if self.config.m == 2.0:
+            self._rows = np.ascontiguousarray(self._tree.data, dtype=np.float64)
+            norms = np.einsum('ij,ij->i', self._rows, self._rows)
+            self._ranker = np.hstack([-2.0 * self._rows, norms[:, None]]).astype(np.float32)
+            self._ranking_bound = 2.0 * float(norms.max()) + 1.0
         # For the single-vector path: Python values, so that one classification makes few
         # numpy calls (each costs tens of microseconds when the caches are cold, once a step).
         self._labels = self.label_index.tolist()
@@ -187,16 +194,30 @@ class WeightedKnn:
             raise FrogTerrainError('feature vector has non-finite values (NaN or inf)')
         return z
 
+    def _tree_query(self, z: FloatArray, k: int) -> tuple[FloatArray, IntArray]:
+        """Return (n, e) distances and indices of the e >= k nearest rows to each row of ``z``.
+
+        The tree returns any of the rows tied at a distance, so e grows (from 2k + 2) until the
+        farthest returned is farther than the k-th for every query, or every row is returned:
+        all rows tied with the k-th are then among them, and ordering by index is well defined.
+        """
+        extra = min(self.n_samples, 2 * k + 2)
+        while True:
+            dist, idx = self._tree.query(z, k=extra, p=self.config.m)
+            dist = np.asarray(dist, dtype=np.float64).reshape(z.shape[0], extra)
+            idx = np.asarray(idx, dtype=np.int64).reshape(z.shape[0], extra)
+            key = np.round(dist, 12)
+            if extra == self.n_samples or (key[:, -1] > key[:, k - 1]).all():
+                return dist, idx
+            extra = min(self.n_samples, 2 * extra)
+
     def neighbours(self, features: npt.ArrayLike, k: int) -> tuple[FloatArray, IntArray]:
         """Return the distances (eq. 19) and training indices of the k nearest, (n, k) each.
 
         Neighbours at equal distance are ordered by training index (deterministic).
         """
         z = self._query_points(features, k)
-        extra = min(self.n_samples, 2 * k + 2)
-        dist, idx = self._tree.query(z, k=extra, p=self.config.m)
-        dist = np.asarray(dist, dtype=np.float64).reshape(z.shape[0], extra)
-        idx = np.asarray(idx, dtype=np.int64).reshape(z.shape[0], extra)
+        dist, idx = self._tree_query(z, k)
         # Round the distance so that float noise does not break index order among equals.
         key = np.round(dist, 12)
         order = np.lexsort((idx, key), axis=1)
@@ -231,6 +252,33 @@ class WeightedKnn:
         _, idx = self.neighbours(x, k)
         return self.vote(idx, k)
 
+    def _nearest_euclidean(self, z: FloatArray, extra: int) -> tuple[FloatArray, IntArray]:
+        """Return distances and indices of at least the ``extra`` nearest rows to ``z`` (m = 2).
+
+        What the KD-tree answers, for one vector, with less memory traffic: once a step, the
+        tree walk with cold caches was half of the classifier's callback. ``|r|^2 - 2 r.z``
+        ranks every row r (it is the squared distance less ``|z|^2``), computed in float32
+        with one matrix-vector product over half the bytes of the rows. Its error is at most
+        about 101 float32 roundings of ``2 |r||z| + |r|^2 <= 2 max|r|^2 + |z|^2``, i.e. under
+        ``tol`` (a margin of 3 over that bound), so every row within ``2 tol`` of the
+        ``extra``-th is a candidate; the candidates' distances are then computed in float64
+        from the rows. Rows tied with the ``extra``-th are all kept, so the order by (distance,
+        index) is the batch path's, and the answer does not depend on the BLAS.
+        """
+        n = len(self._ranker)
+        if extra >= n:
+            idx = np.arange(n)
+        else:
+            query = np.empty(z.shape[0] + 1, dtype=np.float32)
+            query[:-1] = z
+            query[-1] = 1.0
+            ranking = self._ranker @ query
+            cut = np.partition(ranking, extra - 1)[extra - 1]
+            tol = 2e-5 * (self._ranking_bound + float(z @ z))
+            idx = np.flatnonzero(ranking <= cut + 2.0 * tol)
+        diff = self._rows[idx] - z
+        return np.sqrt(np.einsum('ij,ij->i', diff, diff)), idx
+
     def _predict_one(self, features: FloatArray, k: int) -> Prediction:
         """:meth:`predict` of one vector, with the same arithmetic as the batch path.
 
@@ -240,12 +288,14 @@ class WeightedKnn:
         """
         z = self._query_points(features, k)
         extra = min(self.n_samples, 2 * k + 2)
-        dist, idx = self._tree.query(z[0], k=extra, p=self.config.m)
-        if extra == 1:  # the tree gives scalars for k = 1
-            dist, idx = np.atleast_1d(dist), np.atleast_1d(idx)
+        if self.config.m == 2.0:
+            dist, idx = self._nearest_euclidean(z[0], extra)
+        else:
+            dist, idx = self._tree_query(z, k)
+            dist, idx = dist[0], idx[0]
         key = np.round(dist, 12).tolist()
         idx = idx.tolist()
-        nearest = sorted(range(extra), key=lambda j: (key[j], idx[j]))[:k]
+        nearest = sorted(range(len(idx)), key=lambda j: (key[j], idx[j]))[:k]
         labels = self._labels
         classes = [labels[idx[j]] for j in nearest]
         weights = self._rank_weights.get(k)
