@@ -2,6 +2,7 @@
 
 import math
 from pathlib import Path
+import statistics
 
 from legged_terrain_msgs.msg import ImpedanceEstimate, StepFeatures, TerrainEstimate
 import numpy as np
@@ -16,7 +17,7 @@ from legged_terrain import qos
 from legged_terrain.conversions.features import StepFeatureVector, step_features_from_cdr
 from legged_terrain.conversions.terrain import (
     TerrainClassification,
-    terrain_to_msg,
+    terrain_to_cdr,
     unknown_classification,
 )
 from legged_terrain.diagnostics import DropCounter
@@ -107,10 +108,9 @@ class SubstrateClassifierNode(Node):
         """Return the median stiffness and damping of the legs' latest FINAL estimates."""
         if not self._impedance:
             return math.nan, math.nan
-        values = list(self._impedance.values())
-        k = sorted(v[0] for v in values)
-        b = sorted(v[1] for v in values)
-        return float(np.median(k)), float(np.median(b))
+        values = self._impedance.values()
+        return (statistics.median(v[0] for v in values),
+                statistics.median(v[1] for v in values))
 
     def _on_impedance(self, leg: str, msg: ImpedanceEstimate) -> None:
         """Keep the latest FINAL impedance of a leg."""
@@ -168,9 +168,9 @@ class SubstrateClassifierNode(Node):
             step_index, stiffness, damping, self.model_id))
 
     def _publish(self, c: TerrainClassification) -> None:
-        """Publish an estimate and remember it."""
+        """Publish an estimate (its CDR, written without a message object) and remember it."""
         self._last = c
-        self._pub.publish(terrain_to_msg(c))
+        self._pub.publish(terrain_to_cdr(c))
 
     def _on_timer(self) -> None:
         """Mark the estimate STALE once no step arrived for stale_after_s of node time."""

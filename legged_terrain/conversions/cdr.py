@@ -1,7 +1,8 @@
-"""Reading messages straight from the CDR bytes of a raw subscription (no message objects).
+"""Reading and writing messages as CDR bytes, without rclpy message objects.
 
 rclpy spends much of a fast stream's CPU, and of an event's latency, building Python message
-objects; the nodes that subscribe raw read the few fields they need from the bytes instead.
+objects; the nodes that subscribe raw read the few fields they need from the bytes instead, and
+the nodes whose callback latency matters write their output's bytes themselves.
 XCDR1 as rmw_fastrtps writes it: a 4-byte encapsulation header (byte 1 bit 0: little endian),
 then the fields, each aligned to its own size relative to the end of that header.
 """
@@ -72,6 +73,74 @@ def doubles(data: bytes, order: str, offset: int) -> tuple[npt.NDArray[np.float6
     values = np.frombuffer(data, dtype=np.dtype(np.float64).newbyteorder(order), count=count,
                            offset=offset)
     return values.astype(np.float64), end
+
+
+# -- Writing: append fields to a bytearray that starts with the 4-byte encapsulation header.
+
+
+LITTLE_ENDIAN_HEADER = b'\x00\x01\x00\x00'
+"""The encapsulation header of little-endian CDR, what every writer here starts with."""
+
+
+def pad(out: bytearray, size: int) -> None:
+    """Append the zero bytes that align ``out``'s end to ``size`` (relative to the payload)."""
+    out += bytes(align(len(out), size) - len(out))
+
+
+def put_string(out: bytearray, text: str) -> None:
+    """Append a string: aligned length (with its NUL), UTF-8 bytes, NUL."""
+    encoded = text.encode('utf-8')
+    pad(out, 4)
+    out += _COUNT.pack(len(encoded) + 1)
+    out += encoded
+    out += b'\0'
+
+
+def put_stamped_header(out: bytearray, stamp_ns: int, frame_id: str = '') -> None:
+    """Append a std_msgs/Header of message time ``stamp_ns`` (ns, >= 0) to a new message."""
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    out += _STAMP.pack(sec, nanosec)
+    put_string(out, frame_id)
+
+
+def put_string_sequence(out: bytearray, texts: tuple[str, ...],
+                        cache: dict[tuple[str, ...], bytes] | None = None) -> None:
+    """Append a string sequence: aligned count, then the strings.
+
+    The sequence starts 4-aligned and its strings need no more, so its bytes do not depend on
+    where it lands: with ``cache`` (one dict per kind of sequence, e.g. a model's class names)
+    a sequence is encoded once and its bytes are copied after that.
+    """
+    pad(out, 4)
+    block = cache.get(texts) if cache is not None else None
+    if block is None:
+        encoded = bytearray(LITTLE_ENDIAN_HEADER)  # so that alignment is relative to a payload
+        encoded += _COUNT.pack(len(texts))
+        for text in texts:
+            put_string(encoded, text)
+        block = bytes(encoded[4:])
+        if cache is not None:
+            if len(cache) >= _CACHED_SEQUENCES:  # one per configuration: never many
+                cache.clear()
+            cache[texts] = block
+    out += block
+
+
+_CACHED_SEQUENCES = 16
+
+
+def put_doubles(out: bytearray, values: npt.ArrayLike) -> None:
+    """Append a float64 sequence: aligned count, then the values aligned to 8 (when any)."""
+    array = np.asarray(values, dtype='<f8')
+    pad(out, 4)
+    out += _COUNT.pack(len(array))
+    if len(array):
+        pad(out, 8)
+        out += array.tobytes()
+
+
+_COUNT = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
 
 
 # -- Whole sensor messages of the source contract.
@@ -146,4 +215,6 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
 _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
 
 
-__all__ = ['align', 'doubles', 'foot_force_from_cdr', 'header', 'joint_state_from_cdr', 'string']
+__all__ = ['LITTLE_ENDIAN_HEADER', 'align', 'doubles', 'foot_force_from_cdr', 'header',
+           'joint_state_from_cdr', 'pad', 'put_doubles', 'put_stamped_header', 'put_string',
+           'put_string_sequence', 'string']

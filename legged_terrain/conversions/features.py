@@ -69,13 +69,6 @@ _NAMES_WRITTEN: dict[tuple[str, ...], bytes] = {}
 """The CDR of each names sequence written (one per extractor configuration)."""
 
 
-def _cdr_string(text: str, offset: int) -> bytes:
-    """Return the CDR bytes of ``text`` written at ``offset`` (its length aligned to 4)."""
-    encoded = text.encode('utf-8')
-    pad = b'\0' * (cdr.align(offset, 4) - offset)
-    return pad + struct.pack('<I', len(encoded) + 1) + encoded + b'\0'
-
-
 def step_features_to_cdr(result: StepResult, names: tuple[str, ...]) -> bytes:
     """Return the CDR bytes of ``step_features_to_msg(result, names)`` (little endian).
 
@@ -83,38 +76,22 @@ def step_features_to_cdr(result: StepResult, names: tuple[str, ...]) -> bytes:
     serialization only in the padding bytes, which rclpy leaves uninitialised. The feature
     extractor publishes these bytes: building the message object (100 names, each checked by
     its setter) and serializing it was most of the work of the callback that closes a window.
-    The names sequence is encoded once per run (it starts 4-aligned, so its bytes do not depend
-    on where it lands).
+    The names sequence is encoded once per run (``cdr.put_string_sequence``).
     """
     if result.values is None:
         raise ValueError(f'window of {result.leg} step {result.step_index} was dropped '
                          f'({result.drop_reason}); it has no features to publish')
-    out = bytearray(b'\x00\x01\x00\x00')  # CDR, little endian
-    sec, nanosec = divmod(int(result.closed_ns), NS_PER_S)
-    out += struct.pack('<iI', sec, nanosec)
-    out += _cdr_string('', len(out))  # header.frame_id
-    out += _cdr_string(result.leg, len(out))
-    out += b'\0' * (cdr.align(len(out), 4) - len(out))
+    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
+    cdr.put_stamped_header(out, result.closed_ns)
+    cdr.put_string(out, result.leg)
+    cdr.pad(out, 4)
     start_s, start_ns = divmod(int(result.start_ns), NS_PER_S)
     end_s, end_ns = divmod(int(result.end_ns), NS_PER_S)
     out += struct.pack('<IiIiI', int(result.step_index) & 0xFFFFFFFF, start_s, start_ns, end_s,
                        end_ns)
-    block = _NAMES_WRITTEN.get(names)
-    if block is None:
-        block = bytearray(struct.pack('<I', len(names)))
-        for name in names:
-            block += _cdr_string(name, 4 + len(block))  # relative to a 4-aligned start
-        if len(_NAMES_WRITTEN) >= 16:  # one per extractor configuration: never many
-            _NAMES_WRITTEN.clear()
-        block = _NAMES_WRITTEN[names] = bytes(block)
-    out += block
-    values = np.asarray(result.values, dtype='<f8')
-    out += b'\0' * (cdr.align(len(out), 4) - len(out))
-    out += struct.pack('<I', len(values))
-    if len(values):
-        out += b'\0' * (cdr.align(len(out), 8) - len(out))
-        out += values.tobytes()
-    out += b'\0' * (cdr.align(len(out), 4) - len(out))
+    cdr.put_string_sequence(out, names, _NAMES_WRITTEN)
+    cdr.put_doubles(out, result.values)
+    cdr.pad(out, 4)
     count = int(result.sample_count)
     out += struct.pack('<II', count, count)
     return bytes(out)

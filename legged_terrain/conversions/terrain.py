@@ -3,9 +3,11 @@
 from collections.abc import Sequence
 from dataclasses import dataclass
 import math
+import struct
 
 from legged_terrain_msgs.msg import TerrainEstimate
 
+from legged_terrain.conversions import cdr
 from legged_terrain.conversions.time import ns_to_stamp, stamp_to_ns
 
 
@@ -64,6 +66,37 @@ def terrain_to_msg(c: TerrainClassification) -> TerrainEstimate:
     return msg
 
 
+_CLASS_NAMES_WRITTEN: dict[tuple[str, ...], bytes] = {}
+"""The CDR of each class-name sequence written (one per model)."""
+_DOUBLE = struct.Struct('<d')
+_UINT32 = struct.Struct('<I')
+
+
+def terrain_to_cdr(c: TerrainClassification) -> bytes:
+    """Return the CDR bytes of ``terrain_to_msg(c)`` (little endian).
+
+    rclpy decodes them into that message (they differ from its own serialization only in the
+    uninitialised padding). The classifier publishes these bytes: building the message object
+    and serializing it was a fifth of the callback that ends each step's hop to the planner.
+    """
+    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
+    cdr.put_stamped_header(out, max(int(c.stamp_ns), 0))
+    cdr.put_string(out, c.label)
+    out.append(int(c.status))
+    cdr.pad(out, 8)
+    out += _DOUBLE.pack(float(c.confidence))
+    cdr.put_string_sequence(out, tuple(c.class_names), _CLASS_NAMES_WRITTEN)
+    cdr.put_doubles(out, [float(s) for s in c.class_scores])
+    cdr.put_string(out, c.leg)
+    cdr.pad(out, 4)
+    out += _UINT32.pack(int(c.step_index) & 0xFFFFFFFF)
+    cdr.pad(out, 8)
+    out += _DOUBLE.pack(float(c.stiffness_n_per_m))
+    out += _DOUBLE.pack(float(c.damping_n_s_per_m))
+    cdr.put_string(out, c.model_id)
+    return bytes(out)
+
+
 def terrain_from_msg(msg: TerrainEstimate) -> TerrainClassification:
     """Return the core view of a TerrainEstimate message."""
     return TerrainClassification(
@@ -73,5 +106,5 @@ def terrain_from_msg(msg: TerrainEstimate) -> TerrainClassification:
         float(msg.damping_n_s_per_m), str(msg.model_id))
 
 
-__all__ = ['TerrainClassification', 'terrain_from_msg', 'terrain_to_msg',
+__all__ = ['TerrainClassification', 'terrain_from_msg', 'terrain_to_cdr', 'terrain_to_msg',
            'unknown_classification']
