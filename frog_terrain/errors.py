@@ -5,4 +5,8 @@ class FrogTerrainError(ValueError):
     """Invalid input, parameters or files in ``frog_terrain``; the message says what and why."""
 
 
-__all__ = ['FrogTerrainError']
+class NonFiniteFeaturesError(FrogTerrainError):
+    """A feature vector to classify holds NaN or inf."""
+
+
+__all__ = ['FrogTerrainError', 'NonFiniteFeaturesError']

@@ -22,12 +22,13 @@ ordered by their training-row index, so every prediction is deterministic.
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from frog_terrain.errors import FrogTerrainError
+from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -107,6 +108,9 @@ class Prediction:
     classes: tuple[str, ...]
 
 
+_NON_FINITE = 'feature vector has non-finite values (NaN or inf)'
+
+
 class WeightedKnn:
     """Multilevel weighted kNN classifier (eq. 19 distance, rank-weighted votes)."""
 
@@ -165,6 +169,7 @@ class WeightedKnn:
             norms = np.einsum('ij,ij->i', self._rows, self._rows)
             self._ranker = np.hstack([-2.0 * self._rows, norms[:, None]]).astype(np.float32)
             self._ranking_bound = 2.0 * float(norms.max()) + 1.0
+            self._query_template = np.ones(x.shape[1] + 1, dtype=np.float32)
         # For the single-vector path: Python values, so that one classification makes few
         # numpy calls (each costs tens of microseconds when the caches are cold, once a step).
         self._labels = self.label_index.tolist()
@@ -183,15 +188,19 @@ class WeightedKnn:
                 f'feature vector has {x.shape[1]} values, the model expects {len(self.names)}')
         return (x - self.mean) * self._scale
 
-    def _query_points(self, features: npt.ArrayLike, k: int) -> FloatArray:
-        """Check k and the features; return them in the KD-tree's space."""
+    def _check_k(self, k: int) -> None:
+        """Raise FrogTerrainError unless 1 <= k <= the training rows."""
         if k < 1:
             raise FrogTerrainError(f'k must be >= 1, got {k}')
         if k > self.n_samples:
             raise FrogTerrainError(f'k = {k} exceeds the {self.n_samples} training samples')
+
+    def _query_points(self, features: npt.ArrayLike, k: int) -> FloatArray:
+        """Check k and the features; return them in the KD-tree's space."""
+        self._check_k(k)
         z = self.transform(features)
         if not np.isfinite(z).all():
-            raise FrogTerrainError('feature vector has non-finite values (NaN or inf)')
+            raise NonFiniteFeaturesError(_NON_FINITE)
         return z
 
     def _tree_query(self, z: FloatArray, k: int) -> tuple[FloatArray, IntArray]:
@@ -248,7 +257,7 @@ class WeightedKnn:
         k = int(self.config.k if k is None else k)
         x = np.asarray(features, dtype=np.float64)
         if x.ndim == 1 or x.shape[0] == 1:
-            return self._predict_one(x.reshape(1, -1), k)
+            return self._predict_one(x, k)
         _, idx = self.neighbours(x, k)
         return self.vote(idx, k)
 
@@ -264,17 +273,22 @@ class WeightedKnn:
         ``extra``-th is a candidate; the candidates' distances are then computed in float64
         from the rows. Rows tied with the ``extra``-th are all kept, so the order by (distance,
         index) is the batch path's, and the answer does not depend on the BLAS.
+
+        Raises:
+            NonFiniteFeaturesError: ``z`` holds NaN or inf (|z|^2 tells, unless it only overflows).
         """
+        squared = float(z @ z)
+        if not math.isfinite(squared) and not np.isfinite(z).all():
+            raise NonFiniteFeaturesError(_NON_FINITE)
         n = len(self._ranker)
         if extra >= n:
             idx = np.arange(n)
         else:
-            query = np.empty(z.shape[0] + 1, dtype=np.float32)
+            query = self._query_template.copy()
             query[:-1] = z
-            query[-1] = 1.0
             ranking = self._ranker @ query
             cut = np.partition(ranking, extra - 1)[extra - 1]
-            tol = 2e-5 * (self._ranking_bound + float(z @ z))
+            tol = 2e-5 * (self._ranking_bound + squared)
             idx = np.flatnonzero(ranking <= cut + 2.0 * tol)
         diff = self._rows[idx] - z
         return np.sqrt(np.einsum('ij,ij->i', diff, diff)), idx
@@ -286,12 +300,19 @@ class WeightedKnn:
         arrays is most of the cost; this gives the identical result (the votes are added in
         the same order from 0.0, ties broken by the same rules) in a third of the time.
         """
-        z = self._query_points(features, k)
+        self._check_k(k)
+        x = features.reshape(-1)
+        if x.shape[0] != len(self.names):
+            raise FrogTerrainError(
+                f'feature vector has {x.shape[0]} values, the model expects {len(self.names)}')
+        z = (x - self.mean) * self._scale
         extra = min(self.n_samples, 2 * k + 2)
         if self.config.m == 2.0:
-            dist, idx = self._nearest_euclidean(z[0], extra)
+            dist, idx = self._nearest_euclidean(z, extra)
         else:
-            dist, idx = self._tree_query(z, k)
+            if not np.isfinite(z).all():
+                raise NonFiniteFeaturesError(_NON_FINITE)
+            dist, idx = self._tree_query(z[None, :], k)
             dist, idx = dist[0], idx[0]
         key = np.round(dist, 12).tolist()
         idx = idx.tolist()

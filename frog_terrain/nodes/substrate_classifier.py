@@ -5,12 +5,11 @@ from pathlib import Path
 import statistics
 
 from legged_terrain_msgs.msg import ImpedanceEstimate, StepFeatures, TerrainEstimate
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 import frog_terrain
-from frog_terrain.errors import FrogTerrainError
+from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 from frog_terrain.model import align_features, load_model
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
@@ -144,20 +143,22 @@ class SubstrateClassifierNode(Node):
                 return
             if v.names == self.model.names:
                 self._names_in_model_order = v.names
-        if not np.isfinite(x).all():
+        try:
+            pred = self.model.predict(x, self.k)
+        except NonFiniteFeaturesError:
             self.drops.drop('non_finite_features')
             self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
             return
-        pred = self.model.predict(x, self.k)
         confidence = float(pred.confidence[0])
         status = (TerrainEstimate.STATUS_OK if confidence >= self.min_confidence
                   else TerrainEstimate.STATUS_LOW_CONFIDENCE)
-        self._last_evidence_ns = self.get_clock().now().nanoseconds
         self.classified += 1
         self._publish(TerrainClassification(
             v.stamp_ns, pred.labels[0], status, confidence, pred.classes,
-            tuple(float(s) for s in pred.scores[0]), v.leg, v.step_index, stiffness, damping,
+            tuple(pred.scores[0].tolist()), v.leg, v.step_index, stiffness, damping,
             self.model_id))
+        # After the publish: the staleness clock needs no precision, the planner's hop does.
+        self._last_evidence_ns = self.get_clock().now().nanoseconds
 
     def _publish_unknown(self, stamp_ns: int, leg: str, step_index: int) -> None:
         """Publish 'unknown' for input that could not be classified."""
