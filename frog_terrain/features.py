@@ -101,12 +101,24 @@ def step_features(force_n: FloatArray, error_deg: FloatArray, current_a: FloatAr
     if error_deg.shape[1] != current_a.shape[1]:
         raise FrogTerrainError('error and current must have the same joints')
     nl, nj = force_n.shape[1], error_deg.shape[1]
-    # One block of all channels (volts | error | current), channel-major so that every
-    # statistic reduces contiguous rows (a third of the time of column reductions on (n, c)).
     block = np.empty((nl + 2 * nj, n))
     block[:nl] = config.fsr.volts(force_n.T)
     block[nl:nl + nj] = error_deg.T
     block[nl + nj:] = current_a.T
+    return channel_features(block, nl, nj, config)
+
+
+def channel_features(block: FloatArray, n_legs: int, n_joints: int,
+                     config: FeatureConfig) -> FloatArray:
+    """Return the eq. (15) feature vector of one window held channel-major.
+
+    ``block`` is (n_legs + 2 n_joints, samples): FSR volts, then position errors (deg), then
+    currents (A), one channel per row, each row contiguous (a view into a larger buffer is
+    fine). Channel-major, every statistic reduces contiguous rows: a third of the time of
+    column reductions on (samples, channels). :func:`step_features` gives the same values from
+    (samples, channels) arrays in newtons.
+    """
+    nl, nj = n_legs, n_joints
     mean = block.mean(axis=1)
     std = np.sqrt(np.maximum((block * block).mean(axis=1) - mean * mean, 0.0))
     lo = block.min(axis=1)
@@ -116,12 +128,12 @@ def step_features(force_n: FloatArray, error_deg: FloatArray, current_a: FloatAr
     out = np.empty(5 * nl + 10 * nj)
     f = out[:5 * nl].reshape(nl, 5)
     f[:, 0], f[:, 1], f[:, 2], f[:, 3] = mean[:nl], std[:nl], lo[:nl], hi[:nl]
-    f[:, 4] = np.count_nonzero(block[:nl] > config.force_threshold_v, axis=1)
+    f[:, 4] = (block[:nl] > config.force_threshold_v).sum(axis=1)
     e = out[5 * nl:5 * nl + 6 * nj].reshape(nj, 6)
     s = slice(nl, nl + nj)
     e[:, 0], e[:, 1], e[:, 2], e[:, 3] = mean[s], std[s], lo[s], hi[s]
-    e[:, 4] = np.count_nonzero(err > thr_e, axis=1)
-    e[:, 5] = np.count_nonzero(err < -thr_e, axis=1)
+    e[:, 4] = (err > thr_e).sum(axis=1)
+    e[:, 5] = (err < -thr_e).sum(axis=1)
     c = out[5 * nl + 6 * nj:].reshape(nj, 4)
     s = slice(nl + nj, None)
     c[:, 0], c[:, 1], c[:, 2], c[:, 3] = mean[s], std[s], lo[s], hi[s]
@@ -284,7 +296,9 @@ class StepWindowExtractor:
         self._expected = config.window_s * config.sample_rate_hz + 1.0
         self._capacity = int(2 * (config.window_s + 1.0) * config.sample_rate_hz) + 64
         self._stamps = np.zeros(self._capacity, dtype=np.int64)
-        self._data = np.zeros((self._capacity, self._width))
+        # Channel-major (see channel_features), forces stored as FSR volts: a closing window is
+        # a view, with nothing to transpose or convert in the callback that publishes it.
+        self._data = np.zeros((self._width, self._capacity))
         self._count = 0
         self._last_ns: int | None = None
         self._pending: list[tuple[str, int, int]] = []  # (leg, step_index, touchdown_ns)
@@ -386,10 +400,12 @@ class StepWindowExtractor:
             first = max(first, self._count // 4)
             rest = self._count - first
             self._stamps[:rest] = self._stamps[first:self._count]
-            self._data[:rest] = self._data[first:self._count]
+            self._data[:, :rest] = self._data[:, first:self._count]
             self._count = rest
+        nl = self._n_legs
         self._stamps[self._count] = stamp_ns
-        self._data[self._count] = row
+        self._data[:nl, self._count] = self.config.features.fsr.volts(row[:nl])
+        self._data[nl:, self._count] = row[nl:]
         self._count += 1
         self._last_ns = stamp_ns
 
@@ -418,14 +434,12 @@ class StepWindowExtractor:
             return StepResult(leg, index, td, int(stamps[lo]) if n else td,
                               int(stamps[hi - 1]) if n else td, closed, n, None,
                               'window_incomplete')
-        block = self._data[lo:hi]
-        nl, nj = self._n_legs, self._n_joints
-        values = step_features(block[:, :nl], block[:, nl:nl + nj], block[:, nl + nj:],
-                               self.config.features)
+        values = channel_features(self._data[:, lo:hi], self._n_legs, self._n_joints,
+                                  self.config.features)
         return StepResult(leg, index, td, int(stamps[lo]), int(stamps[hi - 1]), closed, n,
                           values)
 
 
 __all__ = ['CURRENT_STATS', 'ERROR_STATS', 'ExtractorConfig', 'FORCE_STATS', 'FeatureConfig',
            'StepResult', 'StepWindowExtractor', 'TOUCHDOWN_SOURCES', 'TouchdownConfig',
-           'TouchdownDetector', 'feature_names', 'step_features']
+           'TouchdownDetector', 'channel_features', 'feature_names', 'step_features']

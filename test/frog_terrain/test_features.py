@@ -206,3 +206,31 @@ def test_same_samples_same_features_whatever_the_chunking():
     assert len(a) == 2
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x.values, y.values)
+
+
+def test_streaming_windows_equal_step_features_of_their_samples_bit_for_bit():
+    # The extractor keeps its samples channel-major with forces already in volts, and compacts
+    # its buffer as it goes; each window must still equal step_features of its own samples.
+    cfg = ExtractorConfig(legs=('rf', 'lf'), joints=('hip', 'knee'), window_s=0.4,
+                          touchdown_source='contact')
+    rng = np.random.default_rng(5)
+    n, period = 4000, 2_000_000  # 8 s at 500 Hz: several compactions of a 2.8 s buffer
+    stamps = np.arange(n, dtype=np.int64) * period
+    force = rng.normal(60.0, 40.0, (n, 2))  # some negative: the FSR reads 0 V
+    position = rng.normal(0.0, 0.02, (n, 4))
+    command = rng.normal(0.0, 0.02, (n, 4))
+    current = rng.normal(1.0, 0.5, (n, 4))
+    ex = StepWindowExtractor(cfg)
+    touchdowns = {int(i): ('rf', 'lf')[k % 2] for k, i in enumerate(range(100, n - 300, 370))}
+    results = []
+    for i in range(n):
+        if i in touchdowns:
+            ex.add_touchdown(touchdowns[i], i, int(stamps[i]))
+        results += ex.add_sample(int(stamps[i]), force[i], position[i], command[i], current[i])
+    assert len(results) == len(touchdowns)
+    for r in results:
+        assert r.values is not None
+        rows = (stamps >= r.touchdown_ns) & (stamps <= r.touchdown_ns + 400_000_000)
+        expected = step_features(force[rows], np.degrees(command[rows] - position[rows]),
+                                 current[rows], cfg.features)
+        np.testing.assert_array_equal(r.values, expected)
