@@ -35,7 +35,7 @@ from legged_terrain import qos
 from legged_terrain.conversions.gait import (
     _impedance_observation,
     _terrain_observation,
-    gait_to_msg,
+    gait_to_cdr,
 )
 from legged_terrain.conversions.time import stamp_to_s
 from legged_terrain.diagnostics import DropCounter
@@ -352,7 +352,7 @@ class GaitAdapter(Node):
             self._drops.publish()
 
     def _publish(self, output: GaitOutput) -> None:
-        self._publisher.publish(gait_to_msg(output, self._frame_id))
+        self._publisher.publish(gait_to_cdr(output, self._frame_id))
         self._last_published = output
         self._published += 1
 

@@ -21,7 +21,7 @@ from hade_impedance.nodes._params import (
 )
 from legged_terrain import qos
 from legged_terrain.conversions.cdr import joint_state_from_cdr
-from legged_terrain.conversions.impedance import estimate_to_msg
+from legged_terrain.conversions.impedance import estimate_to_cdr
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw, select_joints
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
@@ -183,14 +183,14 @@ class ImpedanceEstimatorNode(Node):
             if ident.provisional:
                 if self.publish_provisional:
                     for est in ident.provisional:
-                        pub.publish(estimate_to_msg(est))
+                        pub.publish(estimate_to_cdr(est))
                 ident.provisional.clear()
             if ident.results:
                 self._publish_results(leg, ident)
 
     def _publish_results(self, leg: str, ident: LegIdentifier) -> None:
         for est in ident.results:
-            self._pubs[leg].publish(estimate_to_msg(est))
+            self._pubs[leg].publish(estimate_to_cdr(est))
             self.get_logger().info(
                 f'{leg} step {est.step}: {est.as_record()["status"]} k = '
                 f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'

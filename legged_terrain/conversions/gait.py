@@ -7,6 +7,7 @@ conversion modules (``conversions/terrain.py``, ``conversions/impedance.py``).
 """
 
 import math
+import struct
 
 from builtin_interfaces.msg import Time
 from legged_terrain_msgs.msg import GaitParameters, ImpedanceEstimate, TerrainEstimate
@@ -19,7 +20,8 @@ from frog_terrain.gait import (
     ImpedanceObservation,
     TerrainObservation,
 )
-from legged_terrain.conversions.time import s_to_stamp, stamp_to_ns, stamp_to_s
+from legged_terrain.conversions import cdr
+from legged_terrain.conversions.time import NS_PER_S, s_to_stamp, stamp_to_ns, stamp_to_s
 
 
 def _time_or_nan(stamp: Time) -> float:
@@ -83,6 +85,36 @@ def gait_to_msg(output: GaitOutput, frame_id: str = '') -> GaitParameters:
     return message
 
 
+_LEGS_WRITTEN: dict[tuple[str, ...], bytes] = {}
+"""The CDR of each legs sequence written (one per robot)."""
+_EIGHT_DOUBLES = struct.Struct('<8d')
+
+
+def gait_to_cdr(output: GaitOutput, frame_id: str = '') -> bytes:
+    """Return the CDR bytes of ``gait_to_msg(output, frame_id)`` (little endian).
+
+    rclpy decodes them into that message (they differ from its own serialization only in the
+    uninitialised padding). The gait adapter publishes these bytes: building the message
+    object and serializing it was most of the callback that ends the graph's last hop.
+    """
+    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
+    cdr.put_stamped_header(out, round(max(0.0, output.stamp_s) * NS_PER_S), frame_id)
+    out.append(int(output.mode))
+    cdr.put_string(out, output.reason)
+    cdr.put_string(out, output.substrate)
+    cdr.pad(out, 8)
+    profile = output.profile
+    out += _EIGHT_DOUBLES.pack(
+        float(output.softness_index), float(profile.touchdown_angle_rad),
+        float(profile.hip_initial_angle_rad), float(profile.knee_initial_angle_rad),
+        float(profile.lift_rate_m_per_s), float(profile.drop_rate_m_per_s),
+        float(profile.lift_height_m), float(output.target_total_stiffness_n_per_m))
+    cdr.put_string_sequence(out, tuple(output.legs), _LEGS_WRITTEN)
+    cdr.put_doubles(out, output.leg_stiffness_n_per_m)
+    cdr.put_doubles(out, output.ground_stiffness_n_per_m)
+    return bytes(out)
+
+
 def gait_from_msg(message: GaitParameters) -> GaitOutput:
     """Return the core output carried by a ``GaitParameters`` message (``notes`` from reason).
 
@@ -120,4 +152,4 @@ def gait_from_msg(message: GaitParameters) -> GaitOutput:
     )
 
 
-__all__ = ['gait_from_msg', 'gait_to_msg']
+__all__ = ['gait_from_msg', 'gait_to_cdr', 'gait_to_msg']

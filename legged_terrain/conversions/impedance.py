@@ -1,11 +1,13 @@
 """ImpedanceEstimate messages <-> the identification core (hade_impedance.identification)."""
 
 import math
+import struct
 
 from legged_terrain_msgs.msg import ImpedanceEstimate
 
 from hade_impedance.identification import Estimate
-from legged_terrain.conversions.time import s_to_stamp
+from legged_terrain.conversions import cdr
+from legged_terrain.conversions.time import NS_PER_S, s_to_stamp
 
 
 def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
@@ -32,4 +34,48 @@ def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
     return msg
 
 
-__all__ = ['estimate_to_msg']
+_STEP_STATUS = struct.Struct('<IB')
+_FIVE_DOUBLES = struct.Struct('<5d')
+_DOUBLE = struct.Struct('<d')
+_COUNT_AND_STAMP = struct.Struct('<IiI')
+
+
+def _ns(seconds: float) -> int:
+    """Return message time in float seconds as the stamp ``s_to_stamp`` gives, in ns."""
+    return round(max(seconds, 0.0) * NS_PER_S)
+
+
+def estimate_to_cdr(estimate: Estimate) -> bytes:
+    """Return the CDR bytes of ``estimate_to_msg(estimate)`` (little endian).
+
+    rclpy decodes them into that message (they differ from its own serialization only in the
+    uninitialised padding). The impedance estimator publishes these bytes: building the message
+    object and serializing it was most of its publishing callback, on every provisional
+    estimate of a contact.
+
+    Raises:
+        struct.error: a step index or sample count outside uint32.
+    """
+    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
+    cdr.put_stamped_header(out, _ns(estimate.t_end), f'{estimate.leg}_foot')
+    cdr.put_string(out, estimate.leg)
+    cdr.pad(out, 4)
+    out += _STEP_STATUS.pack(int(estimate.step), int(estimate.status))
+    cdr.put_string(out, estimate.reason)
+    cdr.pad(out, 8)
+    err = float(estimate.normalized_error)
+    out += _FIVE_DOUBLES.pack(float(estimate.stiffness), float(estimate.damping),
+                              float(estimate.stiffness_std), float(estimate.damping_std),
+                              err if math.isfinite(err) else math.nan)
+    out.append(1 if estimate.converged else 0)
+    cdr.pad(out, 8)
+    out += _DOUBLE.pack(float(estimate.convergence_time))
+    sec, nanosec = divmod(_ns(estimate.t_start), NS_PER_S)
+    out += _COUNT_AND_STAMP.pack(int(estimate.n_samples), sec, nanosec)
+    cdr.pad(out, 8)
+    out += _DOUBLE.pack(float(estimate.t_end - estimate.t_start))
+    cdr.put_string(out, estimate.model_form)
+    return bytes(out)
+
+
+__all__ = ['estimate_to_cdr', 'estimate_to_msg']
