@@ -7,12 +7,15 @@ Per robot (HADE leg at 2 kHz, FROG-I's four legs and eight joints at 500 Hz):
   config/graph.yaml; use_sim_time as the source contract says: not needed, so off unless
   ``--use-sim-time``, which also makes the source publish /clock), wrapped only to count the
   inputs it takes, time its callbacks that publish, and report its drop counters when it stops;
-- two bare rclpy relay processes (the same executor and ``run_node`` as the nodes): one takes
+- three bare rclpy relay processes (the same executor and ``run_node`` as the nodes): one takes
   ``<leg>/foot_wrench`` at the source rate with the nodes' sensor QoS and republishes every
   ``--relay-every``-th sample on ``bench/relay``; one takes ``bench/event_in``, which the source
   publishes every ``--event-period-s`` (the rate of steps and estimates, events QoS), and
-  republishes it on ``bench/event_relay``; each records when it took every sample;
-- a listener process takes every derived topic, both relays' inputs and outputs and
+  republishes it on ``bench/event_relay``; one takes ``bench/mid_in`` at ``--mid-rate-hz`` and
+  republishes every ``--mid-relay-every``-th on ``bench/mid_relay`` (a node that takes
+  estimates at 100 Hz and publishes per step, as the HADE gait adapter); each records when it
+  took every sample;
+- a listener process takes every derived topic, the relays' inputs and outputs and
   /diagnostics;
 - this process is the source: it publishes the contract's topics tick by tick at the recorded
   rate (rate 1) and records the CLOCK_MONOTONIC time (shared by all processes) of every
@@ -30,10 +33,12 @@ Per hop: the first node of a path (source -> node -> listener) is compared with 
 relay hop (source -> relay -> listener: the same two DDS transfers and one Python callback); a
 later node (the listener's receipt of its input -> the listener's receipt of its output) with
 a bare hop timed the same way (the listener's receipt of a relay's input -> of the relay's
-output; the listener takes both relays' inputs for that) at the rate nearest the node's input
-rate. The time from the relay's own take is printed beside it. The
-latency target is judged on the p50 ratio; the node's publishing callbacks, timed live and
-offline, show how much of a hop is the node's own work.
+output; the listener takes the relays' inputs for that) of the relay whose input and output
+rates are nearest the node's (log distance): how warm the take and the publish paths of a
+process are depends on how often they run, and it shows in the figures. The time from the
+relay's own take is printed beside it. The latency target is judged on the p50 ratio; the
+node's publishing callbacks, timed live and offline (how long before its publish, how long
+in that publish call), show how much of a hop is the node's own work.
 
 Run: ``source env.sh && python benchmarks/live_graph_benchmark.py [--robot hade|frog|both]
 [--seconds S] [--quick] [--bag PATH]`` (about 2 min for both robots; ``--quick`` about 1).
@@ -61,7 +66,7 @@ LATENCY_RATIO_TARGET = 2.0
 _NODE = r"""
 import importlib, json, os, sys, time
 from rclpy.node import Node
-takes, nodes, spent, before, published = {}, [], {}, {}, [False, 0.0]
+takes, nodes, spent, before, inside, published = {}, [], {}, {}, {}, [False, 0.0, 0.0]
 perf = time.perf_counter
 original = Node.create_subscription
 def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
@@ -76,6 +81,7 @@ def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         if published[0]:
             spent.setdefault(cell[0], []).append(perf() - start)
             before.setdefault(cell[0], []).append(published[1] - start)
+            inside.setdefault(cell[0], []).append(published[2])
         return result
     subscription = original(self, msg_type, topic, counted, *args, **kwargs)
     cell[0] = subscription.topic_name
@@ -86,10 +92,13 @@ def create_publisher(self, *args, **kwargs):
     publisher = original_publisher(self, *args, **kwargs)
     if publisher.topic_name not in ('/rosout', '/parameter_events', '/diagnostics'):
         def flagged(message, publish=publisher.publish):
-            if not published[0]:
-                published[1] = perf()
+            if published[0]:
+                return publish(message)
             published[0] = True
-            return publish(message)
+            published[1] = perf()
+            result = publish(message)
+            published[2] = perf() - published[1]
+            return result
         publisher.publish = flagged
     return publisher
 Node.create_subscription = create_subscription
@@ -104,7 +113,7 @@ for node in nodes:
         drops.update(counter.counts)
 with open(os.environ['LT_BENCH_OUT'], 'w') as out:
     json.dump({'takes': takes, 'drops': drops, 'status': status, 'spent': spent,
-               'before': before}, out)
+               'before': before, 'inside': inside}, out)
 sys.exit(status)
 """
 
@@ -114,12 +123,12 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from legged_terrain import qos
 from legged_terrain.node_main import run_node
-source, target, path, every, kind = sys.argv[1:6]
+source, target, path, every, kind, name = sys.argv[1:7]
 every = int(every)
 received = []
 class Relay(Node):
     def __init__(self):
-        super().__init__('bench_relay_' + kind)
+        super().__init__(name)
         publisher = self.create_publisher(WrenchStamped, target, qos.EVENTS)
         publish, clock, append = publisher.publish, time.monotonic_ns, received.append
         def relay(message):
@@ -203,9 +212,12 @@ class Run:
         # the listener's receipt of the input to its receipt of the output.
         self.listened += [('/bench/relay', wrench, 'events'),
                           ('/bench/event_relay', wrench, 'events'),
+                          ('/bench/mid_relay', wrench, 'events'),
                           (self.relay_input, wrench, 'sensor'),
-                          ('/bench/event_in', wrench, 'events')]
+                          ('/bench/event_in', wrench, 'events'),
+                          ('/bench/mid_in', wrench, 'events')]
         self.event_every = max(1, round(args.event_period_s * stream.rate_hz))
+        self.mid_every = max(1, round(stream.rate_hz / args.mid_rate_hz))
 
     def start(self, children: support.Children) -> dict[str, int]:
         """Start the node, relay and listener processes; return name -> pid."""
@@ -226,10 +238,15 @@ class Run:
             pids[planned.name] = process.pid
         pids['bench_relay'] = children.start('bench_relay', [
             sys.executable, '-c', _RELAY, self.relay_input, '/bench/relay',
-            str(self.folder / 'relay.json'), str(self.args.relay_every), 'sensor']).pid
+            str(self.folder / 'relay.json'), str(self.args.relay_every), 'sensor',
+            'bench_relay']).pid
         pids['bench_event_relay'] = children.start('bench_event_relay', [
             sys.executable, '-c', _RELAY, '/bench/event_in', '/bench/event_relay',
-            str(self.folder / 'event_relay.json'), '1', 'events']).pid
+            str(self.folder / 'event_relay.json'), '1', 'events', 'bench_event_relay']).pid
+        pids['bench_mid_relay'] = children.start('bench_mid_relay', [
+            sys.executable, '-c', _RELAY, '/bench/mid_in', '/bench/mid_relay',
+            str(self.folder / 'mid_relay.json'), str(self.args.mid_relay_every), 'events',
+            'bench_mid_relay']).pid
         spec = {'topics': self.listened, 'out': str(self.folder / 'listener.json')}
         pids['bench_listener'] = children.start(
             'bench_listener', [sys.executable, '-c', _LISTENER, json.dumps(spec)]).pid
@@ -245,6 +262,7 @@ class Run:
             expected[topic] += 1
         expected[self.relay_input] += 1  # the relay
         expected['/bench/event_in'] += 1  # the event relay
+        expected['/bench/mid_in'] += 1  # the mixed-rate relay
         return expected
 
     def create_publishers(self, node) -> None:
@@ -261,11 +279,14 @@ class Run:
         self.event_publisher = node.create_publisher(WrenchStamped, '/bench/event_in',
                                                      qos.EVENTS)
         self.publishers.append(self.event_publisher)
+        self.mid_publisher = node.create_publisher(WrenchStamped, '/bench/mid_in', qos.EVENTS)
+        self.publishers.append(self.mid_publisher)
 
     def wait_ready(self, node, children: support.Children, timeout_s: float) -> None:
         """Wait until every publisher and subscriber of the run is discovered."""
         expected = self.expected_subscribers()
-        publishers = {t: 1 for t in self.derived} | {'/bench/relay': 1, '/bench/event_relay': 1}
+        publishers = {t: 1 for t in self.derived} | {'/bench/relay': 1, '/bench/event_relay': 1,
+                                                      '/bench/mid_relay': 1}
         deadline = time.monotonic() + timeout_s
         while True:
             children.check_alive()
@@ -293,7 +314,8 @@ class Run:
         publishers, clock_pub = self.publishers[:len(stream.topics)], self.clock_publisher
         relay_col = stream.topics.index(self.relay_input)
         event_pub, every = self.event_publisher, self.event_every
-        event_sent = []
+        mid_pub, mid_every = self.mid_publisher, self.mid_every
+        event_sent, mid_sent = [], []
         clocks = []
         for stamp in stream.stamps_ns if self.args.use_sim_time else ():
             message = Clock()
@@ -324,13 +346,38 @@ class Run:
             if tick % every == every // 2 and row[relay_col] is not None:
                 event_sent.append((stream.stamps_ns[tick], now()))
                 event_pub.publish(row[relay_col])
+            if tick % mid_every == 0 and row[relay_col] is not None:
+                mid_sent.append((stream.stamps_ns[tick], now()))
+                mid_pub.publish(row[relay_col])
         self.event_sent = dict(event_sent)
+        self.mid_sent = dict(mid_sent)
         return sent, late
 
 
+def _relay_floor(what: str, name: str, every: int, by_topic: dict, take_rows: list,
+                 sent: dict[int, int]) -> list[float]:
+    """Print the bare hop of relay ``bench_<name>_relay`` (republishing every ``every``-th of
+    the inputs the source ``sent``: stamp -> publish time); return what it adds, ms.
+
+    What a hop adds is timed as the nodes' later hops are: the listener's receipt of the
+    relay's input to its receipt of the relay's output.
+    """
+    take = {stamp: t for t, stamp in take_rows}
+    recv = {stamp: t for t, stamp in by_topic[f'/bench/{name}_relay']}
+    heard = {stamp: t for t, stamp in by_topic[f'/bench/{name}_in']}
+    hop = [(t - sent[s]) / 1e6 for s, t in recv.items() if s in sent]
+    added = [(t - heard[s]) / 1e6 for s, t in recv.items() if s in heard]
+    take_added = [(t - take[s]) / 1e6 for s, t in recv.items() if s in take]
+    print(f'bare rclpy floor {what}: {len(recv)}/{len(sent) // every} relayed, hop '
+          f'{_ms(support.percentiles(hop))} ms; a bare hop adds '
+          f'{_ms(support.percentiles(added))} ms (listener: output received - input received; '
+          f"{_ms(support.percentiles(take_added))} ms from the relay's take)")
+    return added
+
+
 def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay_rows: list,
-             event_rows: list, nodes_out: dict[str, dict], cpu: dict[str, float],
-             wall_s: float) -> list[bool]:
+             event_rows: list, mid_rows: list, nodes_out: dict[str, dict],
+             cpu: dict[str, float], wall_s: float) -> list[bool]:
     stream, reference = run.stream, run.reference
     topics = [t for t, _, _ in run.listened]
     relay_col = stream.topics.index(run.relay_input)
@@ -381,7 +428,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
             print(f'  {name.strip("/")} drops reported on /diagnostics (stream time): '
                   + ', '.join(when[:12]) + (' ...' if len(when) > 12 else ''))
     print(f'  bench_relay CPU {100 * cpu.get("bench_relay", 0) / wall_s:.0f} %, bench_event_relay '
-          f'{100 * cpu.get("bench_event_relay", 0) / wall_s:.0f} %, bench_listener '
+          f'{100 * cpu.get("bench_event_relay", 0) / wall_s:.0f} %, bench_mid_relay '
+          f'{100 * cpu.get("bench_mid_relay", 0) / wall_s:.0f} %, bench_listener '
           f'{100 * cpu.get("bench_listener", 0) / wall_s:.0f} %, source '
           f'{100 * cpu.get("source", 0) / wall_s:.0f} %; load average '
           f'{", ".join(f"{x:.2f}" for x in os.getloadavg())} on {os.cpu_count()} cores')
@@ -407,19 +455,15 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
           f'{_ms(support.percentiles(floor1))} ms; a bare hop adds '
           f'{_ms(support.percentiles(floor_add))} ms (listener: relay output received - relay '
           f"input received; {_ms(support.percentiles(floor_take))} ms from the relay's take)")
-    event_take = {stamp: t for t, stamp in event_rows}
-    event_recv = {stamp: t for t, stamp in by_topic['/bench/event_relay']}
-    event_hop = [(t - run.event_sent[s]) / 1e6 for s, t in event_recv.items()
-                 if s in run.event_sent]
-    event_take_add = [(t - event_take[s]) / 1e6 for s, t in event_recv.items() if s in event_take]
-    event_heard = {stamp: t for t, stamp in by_topic['/bench/event_in']}
-    event_add = [(t - event_heard[s]) / 1e6 for s, t in event_recv.items() if s in event_heard]
     event_rate = run.stream.rate_hz / run.event_every
-    print(f'bare rclpy floor at event rate ({event_rate:.1f} Hz on /bench/event_in, events QoS): '
-          f'{len(event_recv)}/{len(run.event_sent)} relayed, hop '
-          f'{_ms(support.percentiles(event_hop))} ms; a bare hop adds '
-          f'{_ms(support.percentiles(event_add))} ms (listener: output received - input received; '
-          f"{_ms(support.percentiles(event_take_add))} ms from the relay's take)")
+    event_add = _relay_floor(f'at event rate ({event_rate:.1f} Hz on /bench/event_in, '
+                             'events QoS)', 'event', 1, by_topic, event_rows, run.event_sent)
+    mid_in_rate = run.stream.rate_hz / run.mid_every
+    mid_out_rate = mid_in_rate / run.args.mid_relay_every
+    mid_add = _relay_floor(f'at mixed rates ({mid_in_rate:.0f} Hz in on /bench/mid_in, every '
+                           f'{run.args.mid_relay_every}th out: {mid_out_rate:.1f} Hz, events '
+                           'QoS)', 'mid', run.args.mid_relay_every, by_topic, mid_rows,
+                           run.mid_sent)
 
     # ---- derived messages: live receive time per offline message
     offline_index = {(d.topic, d.stamp_ns, d.ordinal): i for i, d in enumerate(reference.derived)}
@@ -469,8 +513,12 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
               f'{_ms([x / n for x in p])} ms')
         keeps_up &= len(lat) == len(expected)
     floor_first = support.percentiles(floor1)
-    floors_next = {stream.rate_hz: support.percentiles(floor_add),
-                   event_rate: support.percentiles(event_add)}
+    # Later hops: the bare hop whose (input rate, output rate) is nearest the node's. How warm
+    # the take and the publish paths are depends on their rates, and it shows in the figures.
+    floors_next = {(stream.rate_hz, stream.rate_hz / run.args.relay_every):
+                   support.percentiles(floor_add),
+                   (event_rate, event_rate): support.percentiles(event_add),
+                   (mid_in_rate, mid_out_rate): support.percentiles(mid_add)}
     print('per hop (node: its own latency p50/p95/p99 ms vs the bare hop measured the same way, '
           'ratio p50, p95; the node callbacks that publish, live and offline):')
     for topic in run.derived:
@@ -483,9 +531,12 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         else:
             rate = sum(1 for d in reference.derived
                        if d.topic == reference.upstream[topic]) / stream.duration_s
-            nearest = min(floors_next, key=lambda r: abs(np.log(max(rate, 1e-3) / r)))
+            out_rate = sum(1 for d in reference.derived if d.topic == topic) / stream.duration_s
+            nearest = min(floors_next, key=lambda r: (
+                abs(np.log(max(rate, 1e-3) / r[0])) + abs(np.log(max(out_rate, 1e-3) / r[1]))))
             floor = floors_next[nearest]
-            rate_note = f'input {rate:.1f} Hz: floor at {nearest:g} Hz'
+            rate_note = (f'input {rate:.1f} Hz, output {out_rate:.1f} Hz: floor at '
+                         f'{nearest[0]:g} Hz in, {nearest[1]:g} Hz out')
         mine = support.percentiles(hops[topic])
         compute = support.percentiles(d.compute_s * 1e3 for d in reference.derived
                                       if d.topic == topic and d.tick >= 0)
@@ -493,6 +544,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         live_spent = _callback_ms(nodes_out.get(publisher, {}), 'spent', reference, topic,
                                   stream.topics)
         live_before = _callback_ms(nodes_out.get(publisher, {}), 'before', reference, topic,
+                                   stream.topics)
+        live_inside = _callback_ms(nodes_out.get(publisher, {}), 'inside', reference, topic,
                                    stream.topics)
         ratio = [m / f if f > 0 else float('inf') for m, f in zip(mine, floor, strict=True)]
         ok_latency &= ratio[0] <= LATENCY_RATIO_TARGET
@@ -504,7 +557,8 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic:<18} n={len(hops[topic])}:'
               f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; publishing '
               f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live '
-              f'({support.percentiles(live_before)[0]:.2f} of it before its publish), '
+              f'({support.percentiles(live_before)[0]:.2f} of it before its publish, '
+              f'{support.percentiles(live_inside)[0]:.2f} in that publish call), '
               f'{compute[0]:.2f} offline ({what})')
     lag_ms = float(np.max(late)) / 1e6
     if lag_ms > 5.0 or len(direct) < n_relay:
@@ -522,7 +576,8 @@ def _callback_ms(node_out: dict, key: str, reference, topic: str,
                  source_topics) -> list[float]:
     """Return a node's timed publishing callbacks for ``topic``'s input, ms.
 
-    ``key`` 'spent' is the whole callback, 'before' the part before its first publish.
+    ``key`` 'spent' is the whole callback, 'before' the part before its first publish,
+    'inside' that first publish call.
     """
     timed = node_out.get(key, {})
     upstream = reference.upstream.get(topic)
@@ -574,13 +629,15 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
         listener = json.loads((Path(folder) / 'listener.json').read_text())
         relay_rows = json.loads((Path(folder) / 'relay.json').read_text())
         event_rows = json.loads((Path(folder) / 'event_relay.json').read_text())
+        mid_rows = json.loads((Path(folder) / 'mid_relay.json').read_text())
         nodes_out = {}
         for name in pids:
             path = Path(folder) / f'{name}.json'
             if path.is_file():
                 nodes_out[name] = json.loads(path.read_text())
     run.rss = rss
-    return _analyse(run, sent, late, listener, relay_rows, event_rows, nodes_out, cpu, wall)
+    return _analyse(run, sent, late, listener, relay_rows, event_rows, mid_rows, nodes_out, cpu,
+                    wall)
 
 
 def main(argv=None) -> int:
@@ -596,6 +653,12 @@ def main(argv=None) -> int:
     parser.add_argument('--event-period-s', type=float, default=0.5,
                         help='period of the event-rate bare relay (the rate of step features '
                              'and terrain estimates), s')
+    parser.add_argument('--mid-rate-hz', type=float, default=100.0,
+                        help='input rate of the mixed-rate bare relay (HADE: the impedance '
+                             'estimates the gait adapter takes), Hz')
+    parser.add_argument('--mid-relay-every', type=int, default=50,
+                        help='the mixed-rate relay republishes every N-th (2 Hz out by default, '
+                             'as a gait adapter publishing per step)')
     parser.add_argument('--only', type=lambda text: text.split(','),
                         help='start only these nodes (comma-separated executables), to diagnose')
     parser.add_argument('--use-sim-time', action='store_true',
