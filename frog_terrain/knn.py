@@ -22,7 +22,6 @@ ordered by their training-row index, so every prediction is deterministic.
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-import math
 
 import numpy as np
 import numpy.typing as npt
@@ -109,6 +108,9 @@ class Prediction:
 
 
 _NON_FINITE = 'feature vector has non-finite values (NaN or inf)'
+_OVERFLOW = 'feature vector is too far from every training row: its distances overflow'
+_MAX_SQUARED_NORM = 1e300
+"""Above this |z|^2 (standardised, scaled) a squared distance to a training row can overflow."""
 
 
 class WeightedKnn:
@@ -215,6 +217,8 @@ class WeightedKnn:
             dist, idx = self._tree.query(z, k=extra, p=self.config.m)
             dist = np.asarray(dist, dtype=np.float64).reshape(z.shape[0], extra)
             idx = np.asarray(idx, dtype=np.int64).reshape(z.shape[0], extra)
+            if np.isinf(dist[:, k - 1]).any():  # the tree marks missing neighbours with inf
+                raise NonFiniteFeaturesError(_OVERFLOW)
             key = np.round(dist, 12)
             if extra == self.n_samples or (key[:, -1] > key[:, k - 1]).all():
                 return dist, idx
@@ -275,11 +279,12 @@ class WeightedKnn:
         index) is the batch path's, and the answer does not depend on the BLAS.
 
         Raises:
-            NonFiniteFeaturesError: ``z`` holds NaN or inf (|z|^2 tells, unless it only overflows).
+            NonFiniteFeaturesError: ``z`` holds NaN or inf, or values so large that distances
+                could overflow (one comparison of |z|^2 tells).
         """
         squared = float(z @ z)
-        if not math.isfinite(squared) and not np.isfinite(z).all():
-            raise NonFiniteFeaturesError(_NON_FINITE)
+        if not squared < _MAX_SQUARED_NORM:
+            raise NonFiniteFeaturesError(_NON_FINITE if not np.isfinite(z).all() else _OVERFLOW)
         n = len(self._ranker)
         if extra >= n:
             idx = np.arange(n)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from frog_terrain.errors import FrogTerrainError
+from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 from frog_terrain.knn import (
     KnnConfig,
     WeightedKnn,
@@ -197,3 +197,19 @@ def test_rows_tied_beyond_the_trees_first_answer_are_ordered_by_index():
         _, idx = model.neighbours(rows[:1], k)
         assert idx[0].tolist() == list(range(k))
         assert model.predict(rows[0], k).labels == ('a',)  # row 0 is 'a' and ranks first
+
+
+@pytest.mark.parametrize('m', [2.0, 3.0])
+def test_features_whose_distances_overflow_are_refused_like_non_finite_ones(m):
+    # Finite, but so large that a distance overflows: the tree would answer "no neighbour"
+    # (index n, distance inf) and the vote would index past the training set.
+    rng = np.random.default_rng(2)
+    model = WeightedKnn(['force_a', 'error_b'], rng.normal(size=(30, 2)), ['p', 'q'] * 15,
+                        KnnConfig(m=m))
+    for row in ([1e200, 0.0], [1e160, -1e160], [np.nan, 0.0], [0.0, -np.inf]):
+        # numpy warns of the overflow it meets on the way to the refusal: expected here.
+        with pytest.raises(NonFiniteFeaturesError), np.errstate(over='ignore'):
+            model.predict(row)  # the single-vector path
+        with pytest.raises(NonFiniteFeaturesError), np.errstate(over='ignore'):
+            model.predict([row, [0.0, 0.0]])  # the batch path
+    assert model.predict([1e10, 0.0]).labels[0] in ('p', 'q')  # far, but distances are finite
