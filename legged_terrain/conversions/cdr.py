@@ -97,7 +97,13 @@ def put_string(out: bytearray, text: str) -> None:
 
 
 def put_stamped_header(out: bytearray, stamp_ns: int, frame_id: str = '') -> None:
-    """Append a std_msgs/Header of message time ``stamp_ns`` (ns, >= 0) to a new message."""
+    """Append a std_msgs/Header of message time ``stamp_ns`` (ns) to a new message.
+
+    Raises:
+        ValueError: a stamp before 0 (as ``conversions.time.ns_to_stamp``).
+    """
+    if stamp_ns < 0:
+        raise ValueError(f'a stamp must be >= 0 ns, got {stamp_ns}')
     sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
     out += _STAMP.pack(sec, nanosec)
     put_string(out, frame_id)

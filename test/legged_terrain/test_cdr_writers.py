@@ -103,3 +103,13 @@ def test_gait_cdr_writer_is_what_rclpy_reads():
                                 np.array([math.nan, math.inf, 2918.4, 100.0][:n]))
             got = deserialize_message(gait_to_cdr(output, frame), GaitParameters)
             _same_message(got, gait_to_msg(output, frame))
+
+
+def test_a_stamp_before_zero_is_refused_as_by_the_message_conversions():
+    from legged_terrain.conversions import cdr
+    from legged_terrain.conversions.time import ns_to_stamp
+
+    with pytest.raises(ValueError, match='>= 0'):
+        ns_to_stamp(-1)
+    with pytest.raises(ValueError, match='>= 0'):
+        cdr.put_stamped_header(bytearray(cdr.LITTLE_ENDIAN_HEADER), -1)
