@@ -41,7 +41,9 @@ node's publishing callbacks, timed live and offline (how long before its publish
 in that publish call), show how much of a hop is the node's own work.
 
 Run: ``source env.sh && python benchmarks/live_graph_benchmark.py [--robot hade|frog|both]
-[--seconds S] [--quick] [--bag PATH]`` (about 2 min for both robots; ``--quick`` about 1).
+[--seconds S] [--quick] [--bag PATH]`` (about 4 min for both robots; ``--quick`` about 2).
+A hop with fewer than 10 samples (a gait adapter publishes once a step or less) is shown but
+not judged; the default durations give every hop at least that.
 Prints figures and PASS/FAIL lines; exits 0 even on FAIL (timings are not asserted anywhere).
 """
 
@@ -62,6 +64,8 @@ import bench_support as support  # noqa: E402
 from legged_terrain.domain import claim_domain_id  # noqa: E402
 
 LATENCY_RATIO_TARGET = 2.0
+MIN_HOP_SAMPLES = 10
+"""A hop with fewer samples is shown but not judged: its p50 is not a stable figure."""
 
 _NODE = r"""
 import importlib, json, os, sys, time
@@ -125,21 +129,25 @@ from legged_terrain import qos
 from legged_terrain.node_main import run_node
 source, target, path, every, kind, name = sys.argv[1:7]
 every = int(every)
-received = []
+received, inside = [], []
 class Relay(Node):
     def __init__(self):
         super().__init__(name)
         publisher = self.create_publisher(WrenchStamped, target, qos.EVENTS)
         publish, clock, append = publisher.publish, time.monotonic_ns, received.append
+        perf = time.perf_counter
         def relay(message):
             append((clock(), message.header.stamp.sec, message.header.stamp.nanosec))
             if len(received) % every == 0:
+                start = perf()
                 publish(message)
+                inside.append(perf() - start)
         self.subscription = self.create_subscription(
             WrenchStamped, source, relay, qos.SENSOR if kind == 'sensor' else qos.EVENTS)
 status = run_node(Relay, [])
 with open(path, 'w') as out:
-    json.dump([(t, sec * 1000000000 + nanosec) for t, sec, nanosec in received], out)
+    json.dump({'rows': [(t, sec * 1000000000 + nanosec) for t, sec, nanosec in received],
+               'publish_s': inside}, out)
 sys.exit(status)
 """
 
@@ -354,7 +362,7 @@ class Run:
         return sent, late
 
 
-def _relay_floor(what: str, name: str, every: int, by_topic: dict, take_rows: list,
+def _relay_floor(what: str, name: str, every: int, by_topic: dict, relay_out: dict,
                  sent: dict[int, int]) -> list[float]:
     """Print the bare hop of relay ``bench_<name>_relay`` (republishing every ``every``-th of
     the inputs the source ``sent``: stamp -> publish time); return what it adds, ms.
@@ -362,7 +370,7 @@ def _relay_floor(what: str, name: str, every: int, by_topic: dict, take_rows: li
     What a hop adds is timed as the nodes' later hops are: the listener's receipt of the
     relay's input to its receipt of the relay's output.
     """
-    take = {stamp: t for t, stamp in take_rows}
+    take = {stamp: t for t, stamp in relay_out['rows']}
     recv = {stamp: t for t, stamp in by_topic[f'/bench/{name}_relay']}
     heard = {stamp: t for t, stamp in by_topic[f'/bench/{name}_in']}
     hop = [(t - sent[s]) / 1e6 for s, t in recv.items() if s in sent]
@@ -371,12 +379,18 @@ def _relay_floor(what: str, name: str, every: int, by_topic: dict, take_rows: li
     print(f'bare rclpy floor {what}: {len(recv)}/{len(sent) // every} relayed, hop '
           f'{_ms(support.percentiles(hop))} ms; a bare hop adds '
           f'{_ms(support.percentiles(added))} ms (listener: output received - input received; '
-          f"{_ms(support.percentiles(take_added))} ms from the relay's take)")
+          f"{_ms(support.percentiles(take_added))} ms from the relay's take; its publish call "
+          f'p50 {_publish_ms(relay_out):.2f} ms)')
     return added
 
 
-def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay_rows: list,
-             event_rows: list, mid_rows: list, nodes_out: dict[str, dict],
+def _publish_ms(relay_out: dict) -> float:
+    """Return the p50 of a relay's publish calls, ms."""
+    return support.percentiles(x * 1e3 for x in relay_out['publish_s'])[0]
+
+
+def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay_out: dict,
+             event_out: dict, mid_out: dict, nodes_out: dict[str, dict],
              cpu: dict[str, float], wall_s: float) -> list[bool]:
     stream, reference = run.stream, run.reference
     topics = [t for t, _, _ in run.listened]
@@ -438,7 +452,7 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
     by_topic: dict[str, list[tuple[int, int]]] = defaultdict(list)
     for index, t_ns, stamp in listener['rows']:
         by_topic[topics[index]].append((t_ns, stamp))
-    direct = {stamp: t for t, stamp in relay_rows}
+    direct = {stamp: t for t, stamp in relay_out['rows']}
     relay = {stamp: t for t, stamp in by_topic['/bench/relay']}
     n_relay = sent_per_topic[run.relay_input]
     relayed = n_relay // run.args.relay_every
@@ -454,15 +468,16 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
           f'{len(relay)}/{relayed} received, '
           f'{_ms(support.percentiles(floor1))} ms; a bare hop adds '
           f'{_ms(support.percentiles(floor_add))} ms (listener: relay output received - relay '
-          f"input received; {_ms(support.percentiles(floor_take))} ms from the relay's take)")
+          f"input received; {_ms(support.percentiles(floor_take))} ms from the relay's take; "
+          f'its publish call p50 {_publish_ms(relay_out):.2f} ms)')
     event_rate = run.stream.rate_hz / run.event_every
     event_add = _relay_floor(f'at event rate ({event_rate:.1f} Hz on /bench/event_in, '
-                             'events QoS)', 'event', 1, by_topic, event_rows, run.event_sent)
+                             'events QoS)', 'event', 1, by_topic, event_out, run.event_sent)
     mid_in_rate = run.stream.rate_hz / run.mid_every
     mid_out_rate = mid_in_rate / run.args.mid_relay_every
     mid_add = _relay_floor(f'at mixed rates ({mid_in_rate:.0f} Hz in on /bench/mid_in, every '
                            f'{run.args.mid_relay_every}th out: {mid_out_rate:.1f} Hz, events '
-                           'QoS)', 'mid', run.args.mid_relay_every, by_topic, mid_rows,
+                           'QoS)', 'mid', run.args.mid_relay_every, by_topic, mid_out,
                            run.mid_sent)
 
     # ---- derived messages: live receive time per offline message
@@ -494,6 +509,7 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
     print('derived topic (nodes on the path): received / offline, latency from the causing '
           'source message p50/p95/p99 ms, per node')
     ok_latency = True
+    not_judged = []
     hops: dict[str, list[float]] = defaultdict(list)
     for topic in run.derived:
         lat = []
@@ -548,12 +564,15 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
         live_inside = _callback_ms(nodes_out.get(publisher, {}), 'inside', reference, topic,
                                    stream.topics)
         ratio = [m / f if f > 0 else float('inf') for m, f in zip(mine, floor, strict=True)]
-        ok_latency &= ratio[0] <= LATENCY_RATIO_TARGET
+        if len(hops[topic]) >= MIN_HOP_SAMPLES:
+            ok_latency &= ratio[0] <= LATENCY_RATIO_TARGET
+        else:
+            not_judged.append(f'{reference.publisher[topic].strip("/")} (n={len(hops[topic])})')
         what = ('source -> node -> listener vs relay hop' if first else
                 f'{reference.upstream[topic]} received -> {topic} received vs what a hop adds')
         what += f'; {rate_note}'
-        if len(hops[topic]) < 10:
-            what += '; few samples: the p50 is not a stable figure'
+        if len(hops[topic]) < MIN_HOP_SAMPLES:
+            what += '; few samples: the p50 is not a stable figure, not judged'
         print(f'  {reference.publisher[topic].strip("/"):<28} -> {topic:<18} n={len(hops[topic])}:'
               f' {_ms(mine)} vs {_ms(floor)} ms, ratio {ratio[0]:.2f}, {ratio[1]:.2f}; publishing '
               f'callback p50 {support.percentiles(live_spent)[0]:.2f} ms live '
@@ -567,8 +586,15 @@ def _analyse(run: Run, sent: np.ndarray, late: np.ndarray, listener: dict, relay
               f'bare relay took {len(direct)}/{n_relay}; drops and tail latencies include that')
     print(f'TARGET {run.robot}: keeps up at {stream.rate_hz:.0f} Hz with no dropped input: '
           f'{"PASS" if keeps_up else "FAIL"}')
+    judged = sum(1 for topic in run.derived if len(hops[topic]) >= MIN_HOP_SAMPLES)
+    verdict = 'PASS' if ok_latency else 'FAIL'
+    if not judged:
+        verdict, ok_latency = 'NOT JUDGED', False
+    if not_judged:
+        verdict += (f' over the {judged} hops with at least {MIN_HOP_SAMPLES} samples; not '
+                    f'judged: {", ".join(not_judged)} (run longer: --seconds)')
     print(f'TARGET {run.robot}: latency added per hop <= {LATENCY_RATIO_TARGET:.0f}x the bare '
-          f'rclpy hop (p50): {"PASS" if ok_latency else "FAIL"}')
+          f'rclpy hop (p50): {verdict}')
     return [keeps_up, ok_latency]
 
 
@@ -590,7 +616,8 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    seconds = args.seconds or {'hade': 20.0, 'frog': 30.0}[robot] * (0.4 if args.quick else 1)
+    # Long enough for 10 samples of the hops that publish once a step or less (gait adapters).
+    seconds = args.seconds or {'hade': 60.0, 'frog': 90.0}[robot] * (0.4 if args.quick else 1)
     started = time.monotonic()
     stream = support.build_stream(robot, seconds, bag=args.bag if args.bag else None)
     reference = support.offline_reference(robot, stream, only=args.only)
@@ -627,16 +654,16 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
         finally:
             rclpy.try_shutdown(context=context)
         listener = json.loads((Path(folder) / 'listener.json').read_text())
-        relay_rows = json.loads((Path(folder) / 'relay.json').read_text())
-        event_rows = json.loads((Path(folder) / 'event_relay.json').read_text())
-        mid_rows = json.loads((Path(folder) / 'mid_relay.json').read_text())
+        relay_out = json.loads((Path(folder) / 'relay.json').read_text())
+        event_out = json.loads((Path(folder) / 'event_relay.json').read_text())
+        mid_out = json.loads((Path(folder) / 'mid_relay.json').read_text())
         nodes_out = {}
         for name in pids:
             path = Path(folder) / f'{name}.json'
             if path.is_file():
                 nodes_out[name] = json.loads(path.read_text())
     run.rss = rss
-    return _analyse(run, sent, late, listener, relay_rows, event_rows, mid_rows, nodes_out, cpu,
+    return _analyse(run, sent, late, listener, relay_out, event_out, mid_out, nodes_out, cpu,
                     wall)
 
 
@@ -644,7 +671,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
     parser.add_argument('--robot', choices=('hade', 'frog', 'both'), default='both')
     parser.add_argument('--seconds', type=float, default=0.0,
-                        help='message time streamed per robot (default HADE 20 s, FROG 30 s)')
+                        help='message time streamed per robot (default HADE 60 s, FROG 90 s)')
     parser.add_argument('--quick', action='store_true', help='0.4 of the default durations')
     parser.add_argument('--bag', help='stream this bag instead of the simulator (one robot)')
     parser.add_argument('--relay-every', type=int, default=10,
