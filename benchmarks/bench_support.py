@@ -78,8 +78,10 @@ def _topic_rank(topic: str, legs: Sequence[str]) -> tuple[int, int]:
 
 
 def build_stream(robot: str, seconds: float = 0.0, bag: str | None = None,
-                 seed: int = 0) -> Stream:
+                 seed: int = 0, switches: Sequence[tuple[float, str]] = ()) -> Stream:
     """Return the source stream of ``robot``: ``seconds`` of its simulator core, or ``bag``.
+
+    ``switches`` (FROG-I): (time s, substrate) pairs the simulated robot walks onto.
 
     The simulator's samples go through ``legged_terrain.bagio.write_sample`` (the contract's
     messages, as the sample bags were recorded) into a temporary bag that is read back; a bag
@@ -97,7 +99,8 @@ def build_stream(robot: str, seconds: float = 0.0, bag: str | None = None,
             bag = str(Path(folder) / f'{robot}_stream')
             with bagio.BagWriter(bag) as writer:
                 bagio.add_contract_topics(writer, legs)
-                for sample in samples_from_simulator(robot, seconds, seed=seed):
+                for sample in samples_from_simulator(robot, seconds, seed=seed,
+                                                     switches=switches):
                     bagio.write_sample(writer, sample, layout.joints, legs,
                                        commanded=layout.commanded_joints)
         with bagio.BagReader(bag) as reader:

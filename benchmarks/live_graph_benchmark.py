@@ -41,9 +41,10 @@ node's publishing callbacks, timed live and offline (how long before its publish
 in that publish call), show how much of a hop is the node's own work.
 
 Run: ``source env.sh && python benchmarks/live_graph_benchmark.py [--robot hade|frog|both]
-[--seconds S] [--quick] [--bag PATH]`` (about 4 min for both robots; ``--quick`` about 2).
+[--seconds S] [--quick] [--bag PATH]`` (about 5 min for both robots; ``--quick`` about 2).
 A hop with fewer than 10 samples (a gait adapter publishes once a step or less) is shown but
-not judged; the default durations give every hop at least that.
+not judged; the default durations, and the simulated FROG-I crossing ESBR -> PS4 -> ESBR
+(``--frog-substrates``), give every hop at least that.
 Prints figures and PASS/FAIL lines; exits 0 even on FAIL (timings are not asserted anywhere).
 """
 
@@ -619,10 +620,16 @@ def run_robot(robot: str, args: argparse.Namespace) -> list[bool]:
     # Long enough for 10 samples of the hops that publish once a step or less (gait adapters).
     seconds = args.seconds or {'hade': 60.0, 'frog': 90.0}[robot] * (0.4 if args.quick else 1)
     started = time.monotonic()
-    stream = support.build_stream(robot, seconds, bag=args.bag if args.bag else None)
+    # FROG-I crosses substrates: its gait adapter publishes when the set-points change, so a
+    # walk on one substrate gives it too few samples to judge its hop.
+    names = args.frog_substrates.split(',') if robot == 'frog' and not args.bag else []
+    switches = [(seconds * i / len(names), name) for i, name in enumerate(names)][1:]
+    stream = support.build_stream(robot, seconds, bag=args.bag if args.bag else None,
+                                  switches=switches)
     reference = support.offline_reference(robot, stream, only=args.only)
-    print(f'\n== {robot}: {stream.duration_s:.1f} s of '
-          f'{"bag " + args.bag if args.bag else "its simulator"} at {stream.rate_hz:.0f} Hz, '
+    what = ('bag ' + args.bag if args.bag else 'its simulator'
+            + (f' on {" -> ".join(names)} in equal parts' if names else ''))
+    print(f'\n== {robot}: {stream.duration_s:.1f} s of {what} at {stream.rate_hz:.0f} Hz, '
           f'{len(stream.topics)} source topics; {len(reference.subscriptions)} nodes, one process '
           f'each; ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}; executor '
           f'{os.environ.get("LEGGED_TERRAIN_EXECUTOR", "events")} '
@@ -686,6 +693,9 @@ def main(argv=None) -> int:
     parser.add_argument('--mid-relay-every', type=int, default=50,
                         help='the mixed-rate relay republishes every N-th (2 Hz out by default, '
                              'as a gait adapter publishing per step)')
+    parser.add_argument('--frog-substrates', default='ESBR,PS4,ESBR',
+                        help='substrates the simulated FROG-I walks across, in equal parts of '
+                             'the run (comma-separated), default ESBR,PS4,ESBR')
     parser.add_argument('--only', type=lambda text: text.split(','),
                         help='start only these nodes (comma-separated executables), to diagnose')
     parser.add_argument('--use-sim-time', action='store_true',

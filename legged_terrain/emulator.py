@@ -234,22 +234,33 @@ SIM_START_NS = {'hade': NS_PER_S, 'frog': 0}
 
 def samples_from_simulator(robot: str, duration_s: float, ground: str | None = None,
                            seed: int = 0, start_ns: int | None = None,
-                           chunk: int = 500) -> Iterator[TelemetrySample]:
+                           chunk: int = 500,
+                           switches: Sequence[tuple[float, str]] = ()
+                           ) -> Iterator[TelemetrySample]:
     """Yield ``duration_s`` of samples from the robot's simulator core, one per control tick.
 
     ``robot`` 'hade' runs ``hade_impedance.simulator.HadeLegSimulator`` on ``ground`` (rigid,
     box, sand, rocks; default rigid); 'frog' runs ``frog_terrain.simulator.FrogSimulator`` on
-    one substrate (ESBR, PS1..PS4; default ESBR). Stamps are ``start_ns`` (default
-    ``SIM_START_NS[robot]``, as the simulator node) + tick period.
+    one substrate (ESBR, PS1..PS4; default ESBR), and with ``switches``, (time s, substrate)
+    pairs in increasing time, walks onto each substrate at its time (a robot crossing ground).
+    Stamps are ``start_ns`` (default ``SIM_START_NS[robot]``, as the simulator node) + tick
+    period.
 
     Raises:
-        ValueError: unknown robot or ground, or the simulator core is not installed.
+        ValueError: unknown robot, ground or substrate, switches for HADE or out of order, or
+            the simulator core is not installed.
     """
     layout = layout_for(robot)
     if start_ns is None:
         start_ns = SIM_START_NS[robot]
     period_ns = round(NS_PER_S / layout.rate_hz)
     total = int(round(duration_s * layout.rate_hz))
+    if switches and robot != 'frog':
+        raise ValueError('ground switches are for the FROG-I simulator only')
+    switch_ticks = [(int(round(t * layout.rate_hz)), name) for t, name in switches]
+    if any(b[0] <= a[0] for a, b in zip(switch_ticks, switch_ticks[1:])) or any(
+            t < 0 for t, _ in switch_ticks):
+        raise ValueError(f'switch times must be >= 0 and increasing, got {list(switches)}')
     try:
         if robot == 'hade':
             from hade_impedance.simulator import HadeLegSimulator
@@ -258,12 +269,20 @@ def samples_from_simulator(robot: str, duration_s: float, ground: str | None = N
         else:
             from frog_terrain.simulator import FrogSimulator
 
+            from frog_terrain.substrates import get_substrate
+
             frog = FrogSimulator([ground or 'ESBR'], seed=seed)
+            for _, name in switch_ticks:
+                get_substrate(name)  # an unknown name fails now, not halfway through
     except ImportError as error:
         raise ValueError(f'the {robot} simulator core is not available: {error}') from None
     tick = 0
     while tick < total:
         n = min(chunk, total - tick)
+        while switch_ticks and switch_ticks[0][0] <= tick:
+            frog.set_substrates([switch_ticks.pop(0)[1]])
+        if switch_ticks:
+            n = min(n, switch_ticks[0][0] - tick)
         if robot == 'hade':
             out = hade.run(n)
             for i in range(n):

@@ -66,3 +66,31 @@ def test_unknown_ground_is_a_clear_error():
     pytest.importorskip('hade_impedance.simulator')
     with pytest.raises(ValueError, match='ground'):
         list(emulator.samples_from_simulator('hade', 0.01, 'lava'))
+
+
+def test_frog_walks_onto_the_switched_substrate_at_its_time():
+    pytest.importorskip('frog_terrain.simulator')
+
+    def forces(switches):
+        samples = emulator.samples_from_simulator('frog', 3.0, 'ESBR', seed=4,
+                                                  switches=switches)
+        return np.array([s.force[:, 2] for s in samples])
+
+    plain = forces(())
+    # The same substrate again, at a time that splits a chunk: the very same walk.
+    np.testing.assert_array_equal(forces([(1.3, 'ESBR')]), plain)
+    softer = forces([(1.3, 'PS4')])
+    switch = int(1.3 * 500)
+    np.testing.assert_array_equal(softer[:switch], plain[:switch])
+    assert not np.array_equal(softer[switch:], plain[switch:])
+
+
+@pytest.mark.parametrize('robot, switches, match', [
+    ('hade', [(1.0, 'box')], 'FROG-I'),
+    ('frog', [(1.0, 'PS4'), (0.5, 'PS1')], 'increasing'),
+    ('frog', [(1.0, 'lava')], 'lava'),
+])
+def test_bad_switches_are_clear_errors(robot, switches, match):
+    pytest.importorskip('frog_terrain.simulator')
+    with pytest.raises(ValueError, match=match):
+        list(emulator.samples_from_simulator(robot, 0.01, switches=switches))
