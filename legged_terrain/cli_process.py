@@ -12,7 +12,7 @@ a chunk at a time and its WrenchStamped and JointState topics are decoded column
 messages (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
 ``deserialize_message`` message by message; other bags, and messages whose layout varies, take
 that general path, which gives the same output. On the sample bags of ``bags/`` (2-core
-machine) processing runs at 21 to 24 x real time, 3.3 x the general path; the node callbacks
+machine) processing runs at 28 to 30 x real time, 3.2 x the general path; the node callbacks
 are 85 % of that time, reading and decoding 8 %, writing 7 %, and starting (opening the bag,
 building the nodes) adds 0.15 to 0.2 s per bag. ``python benchmarks/graph_benchmark.py``
 measures it.

@@ -16,6 +16,7 @@ import argparse
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 import ipaddress
+import itertools
 import math
 from pathlib import Path
 import socket
@@ -258,7 +259,7 @@ def samples_from_simulator(robot: str, duration_s: float, ground: str | None = N
     if switches and robot != 'frog':
         raise ValueError('ground switches are for the FROG-I simulator only')
     switch_ticks = [(int(round(t * layout.rate_hz)), name) for t, name in switches]
-    if any(b[0] <= a[0] for a, b in zip(switch_ticks, switch_ticks[1:])) or any(
+    if any(b[0] <= a[0] for a, b in itertools.pairwise(switch_ticks)) or any(
             t < 0 for t, _ in switch_ticks):
         raise ValueError(f'switch times must be >= 0 and increasing, got {list(switches)}')
     try:
@@ -268,7 +269,6 @@ def samples_from_simulator(robot: str, duration_s: float, ground: str | None = N
             hade = HadeLegSimulator(ground or 'rigid', seed=seed)
         else:
             from frog_terrain.simulator import FrogSimulator
-
             from frog_terrain.substrates import get_substrate
 
             frog = FrogSimulator([ground or 'ESBR'], seed=seed)
