@@ -299,6 +299,7 @@ class StepWindowExtractor:
         # Channel-major (see channel_features), forces stored as FSR volts: a closing window is
         # a view, with nothing to transpose or convert in the callback that publishes it.
         self._data = np.zeros((self._width, self._capacity))
+        self._fsr = config.features.fsr
         self._count = 0
         self._last_ns: int | None = None
         self._pending: list[tuple[str, int, int]] = []  # (leg, step_index, touchdown_ns)
@@ -404,7 +405,7 @@ class StepWindowExtractor:
             self._count = rest
         nl = self._n_legs
         self._stamps[self._count] = stamp_ns
-        self._data[:nl, self._count] = self.config.features.fsr.volts(row[:nl])
+        self._data[:nl, self._count] = self._fsr.volts_list(row[:nl].tolist())
         self._data[nl:, self._count] = row[nl:]
         self._count += 1
         self._last_ns = stamp_ns

@@ -42,6 +42,16 @@ class FsrCalibration:
         force = np.maximum(np.asarray(force_n, dtype=np.float64), 0.0)
         return self.supply_v * force / (force + self.half_force_n)
 
+    def volts_list(self, force_n: list[float]) -> list[float]:
+        """Return :meth:`volts` of a few forces as Python floats, bit for bit the same.
+
+        The same operations in the same order (a force <= 0 reads 0 V, as ``np.maximum(f, 0)``
+        gives +0.0 for -0.0): for the streaming extractor, which converts one sample's four
+        forces at a time and where numpy's per-call overhead would be most of the work.
+        """
+        supply, half = self.supply_v, self.half_force_n
+        return [supply * f / (f + half) if f > 0.0 else 0.0 for f in force_n]
+
     def newtons(self, volts: npt.ArrayLike) -> FloatArray:
         """Return the force (N) for divider voltages (V), the inverse of ``volts``.
 
