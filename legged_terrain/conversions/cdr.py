@@ -99,11 +99,10 @@ def put_string(out: bytearray, text: str) -> None:
 def put_stamped_header(out: bytearray, stamp_ns: int, frame_id: str = '') -> None:
     """Append a std_msgs/Header of message time ``stamp_ns`` (ns) to a new message.
 
-    Raises:
-        ValueError: a stamp before 0 (as ``conversions.time.ns_to_stamp``).
+    A stamp before 0 is written as the Time it is (negative sec, nanosec in [0, 1e9)), so a
+    node fed such stamps keeps running; the writers whose message conversion clamps the stamp
+    at 0 clamp it before calling this.
     """
-    if stamp_ns < 0:
-        raise ValueError(f'a stamp must be >= 0 ns, got {stamp_ns}')
     sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
     out += _STAMP.pack(sec, nanosec)
     put_string(out, frame_id)

@@ -184,3 +184,30 @@ def test_a_source_that_stops_and_comes_back_later(graphs):
     extractor = g2.node('feature_extractor')
     assert extractor.drops.counts == {'window_incomplete': 1, 'touchdown_in_input_gap': 1}
     assert extractor.drops.events == {}  # a pause is no restart
+
+
+@pytest.mark.parametrize('robot, bag', [('hade', 'hade_rigid'), ('frog', 'frog_ps3')])
+def test_stamps_before_the_epoch_stop_no_node(graphs, robot, bag):
+    # A source whose clock runs before 1970 (negative header stamps): every node keeps running.
+    # The contact detectors (which need stamps from 0 on) count every sample as dropped; the
+    # FROG-I feature extractor detects touchdowns itself and publishes its windows, stamped
+    # before the epoch as their samples are, and the classifier classifies them.
+    import struct
+
+    g = graphs(robot)
+    topics, messages = _source_messages(BAGS / bag)
+    shift = messages[-1][1] + S
+    moved = []
+    for topic, stamp, data in messages:
+        data = bytearray(data)
+        if topic.endswith(('foot_wrench', 'joint_states', 'joint_commands')):
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            struct.pack_into('<iI', data, 4, *divmod(sec * S + nanosec - shift, S))
+        moved.append((topic, stamp, bytes(data)))
+    out = g.feed(topics, moved)
+    wrenches = sum(1 for topic, _, _ in messages if topic.endswith('foot_wrench'))
+    assert sum(g.node('contact_detector').drops.counts.values()) == wrenches
+    if robot == 'frog':
+        features = [m for topic, m in out if topic == '/step_features']
+        assert features and all(m['header.stamp'] < 0 for m in features)
+        assert any(topic == '/terrain/estimate' for topic, _ in out)

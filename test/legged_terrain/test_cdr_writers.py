@@ -105,11 +105,17 @@ def test_gait_cdr_writer_is_what_rclpy_reads():
             _same_message(got, gait_to_msg(output, frame))
 
 
-def test_a_stamp_before_zero_is_refused_as_by_the_message_conversions():
-    from legged_terrain.conversions import cdr
-    from legged_terrain.conversions.time import ns_to_stamp
+def test_a_stamp_before_zero_is_written_as_the_time_it_is():
+    # A source with stamps before 1970 must not stop the node that writes its output's CDR.
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
 
-    with pytest.raises(ValueError, match='>= 0'):
-        ns_to_stamp(-1)
-    with pytest.raises(ValueError, match='>= 0'):
-        cdr.put_stamped_header(bytearray(cdr.LITTLE_ENDIAN_HEADER), -1)
+    from legged_terrain.conversions import cdr
+
+    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
+    cdr.put_stamped_header(out, -1, 'ab')
+    got = deserialize_message(bytes(out), Header)
+    assert (got.stamp.sec, got.stamp.nanosec, got.frame_id) == (-1, 999_999_999, 'ab')
+    assert bytes(out) == serialize_message(Header(stamp=Time(sec=-1, nanosec=999_999_999),
+                                                  frame_id='ab'))
