@@ -26,6 +26,8 @@ class StampJoin:
     def add(self, kind: str, ns: int, value: float) -> str | None:
         """Add one part; return a drop reason or None."""
         last = self.last_force_ns if kind == 'force' else self.last_disp_ns
+        if ns < 0:
+            return 'negative_stamp'
         if ns == last:
             return 'duplicate'
         if ns < last or ns <= self.released_ns:

@@ -51,8 +51,11 @@ class MessageClock:
 def order_problem(stamp_ns: int, last_ns: int) -> str:
     """Return '' when ``stamp_ns`` follows ``last_ns`` on a stream, else why it is dropped.
 
-    'duplicate': the same stamp again; 'stamp_backwards': an older one.
+    'negative_stamp': a stamp before 1970 (message time starts at 0); 'duplicate': the same
+    stamp again; 'stamp_backwards': an older one.
     """
+    if stamp_ns < 0:
+        return 'negative_stamp'
     if stamp_ns == last_ns:
         return 'duplicate'
     if stamp_ns < last_ns:

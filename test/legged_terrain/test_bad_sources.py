@@ -189,8 +189,8 @@ def test_a_source_that_stops_and_comes_back_later(graphs):
 @pytest.mark.parametrize('robot, bag', [('hade', 'hade_rigid'), ('frog', 'frog_ps3')])
 def test_stamps_before_the_epoch_stop_no_node(graphs, robot, bag):
     # A source whose clock runs before 1970 (negative header stamps): every node keeps running.
-    # The contact detectors (which need stamps from 0 on) count every sample as dropped; the
-    # FROG-I feature extractor detects touchdowns itself and publishes its windows, stamped
+    # The contact detectors (which need stamps from 0 on) count every sample as negative_stamp;
+    # the FROG-I feature extractor detects touchdowns itself and publishes its windows, stamped
     # before the epoch as their samples are, and the classifier classifies them.
     import struct
 
@@ -206,7 +206,9 @@ def test_stamps_before_the_epoch_stop_no_node(graphs, robot, bag):
         moved.append((topic, stamp, bytes(data)))
     out = g.feed(topics, moved)
     wrenches = sum(1 for topic, _, _ in messages if topic.endswith('foot_wrench'))
-    assert sum(g.node('contact_detector').drops.counts.values()) == wrenches
+    assert g.node('contact_detector').drops.counts == {'negative_stamp': wrenches}
+    if robot == 'hade':  # both of its inputs
+        assert g.node('impedance_estimator').drops.counts == {'negative_stamp': 2 * wrenches}
     if robot == 'frog':
         features = [m for topic, m in out if topic == '/step_features']
         assert features and all(m['header.stamp'] < 0 for m in features)

@@ -37,3 +37,4 @@ def test_order_problem_names_duplicates_and_older_stamps():
     assert order_problem(5, 5) == 'duplicate'
     assert order_problem(4, 5) == 'stamp_backwards'
     assert order_problem(0, -1) == ''   # the first stamp of a stream
+    assert order_problem(-3, -1) == 'negative_stamp'  # a clock before 1970

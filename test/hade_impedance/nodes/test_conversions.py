@@ -104,3 +104,4 @@ def test_join_drops_unmatched_and_refuses_old_stamps():
     assert [r[0] for r in released] == list(range(20, 400, 10))
     assert join.add('force', 390, 1.0) == 'duplicate'
     assert join.add('force', 100, 1.0) == 'stamp_backwards'
+    assert join.add('disp', -5, 0.0) == 'negative_stamp'  # a clock before 1970
