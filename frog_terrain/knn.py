@@ -185,10 +185,14 @@ class WeightedKnn:
     def transform(self, features: npt.ArrayLike) -> FloatArray:
         """Return features standardised and scaled into the KD-tree's space."""
         x = np.atleast_2d(np.asarray(features, dtype=np.float64))
-        if x.shape[1] != len(self.names):
-            raise FrogTerrainError(
-                f'feature vector has {x.shape[1]} values, the model expects {len(self.names)}')
+        self._check_width(x.shape[1])
         return (x - self.mean) * self._scale
+
+    def _check_width(self, width: int) -> None:
+        """Raise FrogTerrainError unless a feature vector of ``width`` values fits the model."""
+        if width != len(self.names):
+            raise FrogTerrainError(
+                f'feature vector has {width} values, the model expects {len(self.names)}')
 
     def _check_k(self, k: int) -> None:
         """Raise FrogTerrainError unless 1 <= k <= the training rows."""
@@ -307,9 +311,7 @@ class WeightedKnn:
         """
         self._check_k(k)
         x = features.reshape(-1)
-        if x.shape[0] != len(self.names):
-            raise FrogTerrainError(
-                f'feature vector has {x.shape[0]} values, the model expects {len(self.names)}')
+        self._check_width(x.shape[0])
         z = (x - self.mean) * self._scale
         extra = min(self.n_samples, 2 * k + 2)
         if self.config.m == 2.0:

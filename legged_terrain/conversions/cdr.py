@@ -103,9 +103,14 @@ def put_stamped_header(out: bytearray, stamp_ns: int, frame_id: str = '') -> Non
     node fed such stamps keeps running; the writers whose message conversion clamps the stamp
     at 0 clamp it before calling this.
     """
-    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
-    out += _STAMP.pack(sec, nanosec)
+    put_time(out, stamp_ns)
     put_string(out, frame_id)
+
+
+def put_time(out: bytearray, stamp_ns: int) -> None:
+    """Append a builtin_interfaces/Time of ``stamp_ns`` (ns): aligned sec, then nanosec."""
+    pad(out, 4)
+    out += _STAMP.pack(*divmod(int(stamp_ns), NS_PER_S))
 
 
 def put_string_sequence(out: bytearray, texts: tuple[str, ...],
@@ -222,4 +227,4 @@ _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
 
 __all__ = ['LITTLE_ENDIAN_HEADER', 'align', 'doubles', 'foot_force_from_cdr', 'header',
            'joint_state_from_cdr', 'pad', 'put_doubles', 'put_stamped_header', 'put_string',
-           'put_string_sequence', 'string']
+           'put_string_sequence', 'put_time', 'string']

@@ -85,10 +85,9 @@ def step_features_to_cdr(result: StepResult, names: tuple[str, ...]) -> bytes:
     cdr.put_stamped_header(out, result.closed_ns)
     cdr.put_string(out, result.leg)
     cdr.pad(out, 4)
-    start_s, start_ns = divmod(int(result.start_ns), NS_PER_S)
-    end_s, end_ns = divmod(int(result.end_ns), NS_PER_S)
-    out += struct.pack('<IiIiI', int(result.step_index) & 0xFFFFFFFF, start_s, start_ns, end_s,
-                       end_ns)
+    out += struct.pack('<I', int(result.step_index) & 0xFFFFFFFF)
+    cdr.put_time(out, result.start_ns)
+    cdr.put_time(out, result.end_ns)
     cdr.put_string_sequence(out, names, _NAMES_WRITTEN)
     cdr.put_doubles(out, result.values)
     cdr.pad(out, 4)

@@ -21,7 +21,7 @@ from frog_terrain.gait import (
     TerrainObservation,
 )
 from legged_terrain.conversions import cdr
-from legged_terrain.conversions.time import NS_PER_S, s_to_stamp, stamp_to_ns, stamp_to_s
+from legged_terrain.conversions.time import s_to_ns, s_to_stamp, stamp_to_ns, stamp_to_s
 
 
 def _time_or_nan(stamp: Time) -> float:
@@ -98,7 +98,7 @@ def gait_to_cdr(output: GaitOutput, frame_id: str = '') -> bytes:
     object and serializing it was most of the callback that ends the graph's last hop.
     """
     out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
-    cdr.put_stamped_header(out, round(max(0.0, output.stamp_s) * NS_PER_S), frame_id)
+    cdr.put_stamped_header(out, s_to_ns(max(0.0, output.stamp_s)), frame_id)
     out.append(int(output.mode))
     cdr.put_string(out, output.reason)
     cdr.put_string(out, output.substrate)

@@ -7,7 +7,7 @@ from legged_terrain_msgs.msg import ImpedanceEstimate
 
 from hade_impedance.identification import Estimate
 from legged_terrain.conversions import cdr
-from legged_terrain.conversions.time import NS_PER_S, s_to_stamp
+from legged_terrain.conversions.time import s_to_ns, s_to_stamp
 
 
 def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
@@ -37,12 +37,7 @@ def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
 _STEP_STATUS = struct.Struct('<IB')
 _FIVE_DOUBLES = struct.Struct('<5d')
 _DOUBLE = struct.Struct('<d')
-_COUNT_AND_STAMP = struct.Struct('<IiI')
-
-
-def _ns(seconds: float) -> int:
-    """Return message time in float seconds as the stamp ``s_to_stamp`` gives, in ns."""
-    return round(max(seconds, 0.0) * NS_PER_S)
+_COUNT = struct.Struct('<I')
 
 
 def estimate_to_cdr(estimate: Estimate) -> bytes:
@@ -57,7 +52,7 @@ def estimate_to_cdr(estimate: Estimate) -> bytes:
         struct.error: a step index or sample count outside uint32.
     """
     out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
-    cdr.put_stamped_header(out, _ns(estimate.t_end), f'{estimate.leg}_foot')
+    cdr.put_stamped_header(out, s_to_ns(max(estimate.t_end, 0.0)), f'{estimate.leg}_foot')
     cdr.put_string(out, estimate.leg)
     cdr.pad(out, 4)
     out += _STEP_STATUS.pack(int(estimate.step), int(estimate.status))
@@ -70,8 +65,8 @@ def estimate_to_cdr(estimate: Estimate) -> bytes:
     out.append(1 if estimate.converged else 0)
     cdr.pad(out, 8)
     out += _DOUBLE.pack(float(estimate.convergence_time))
-    sec, nanosec = divmod(_ns(estimate.t_start), NS_PER_S)
-    out += _COUNT_AND_STAMP.pack(int(estimate.n_samples), sec, nanosec)
+    out += _COUNT.pack(int(estimate.n_samples))
+    cdr.put_time(out, s_to_ns(max(estimate.t_start, 0.0)))
     cdr.pad(out, 8)
     out += _DOUBLE.pack(float(estimate.t_end - estimate.t_start))
     cdr.put_string(out, estimate.model_form)

@@ -23,9 +23,14 @@ def ns_to_stamp(ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+def s_to_ns(seconds: float) -> int:
+    """Return float seconds as integer nanoseconds, rounded (as ``s_to_stamp`` rounds)."""
+    return round(seconds * NS_PER_S)
+
+
 def s_to_stamp(seconds: float) -> Time:
     """Return float seconds (>= 0) as a ``builtin_interfaces/Time``, rounded to the nanosecond."""
-    return ns_to_stamp(round(seconds * NS_PER_S))
+    return ns_to_stamp(s_to_ns(seconds))
 
 
-__all__ = ['NS_PER_S', 'ns_to_stamp', 's_to_stamp', 'stamp_to_ns', 'stamp_to_s']
+__all__ = ['NS_PER_S', 'ns_to_stamp', 's_to_ns', 's_to_stamp', 'stamp_to_ns', 'stamp_to_s']

@@ -285,7 +285,6 @@ class BagReplay(Node):
         """Publication time minus due time of the recent ticks (timed mode), ns: the last
         LATENESS_KEPT to 2 x LATENESS_KEPT of them, so that an hour-long replay stays small."""
         self.max_lateness_ns = 0
-        self._lateness_trimmed = False
         """Largest deviation from the schedule of any tick but the first (timed mode), ns."""
         self.ack_timeouts = 0
         self.done = threading.Event()
@@ -598,16 +597,15 @@ class BagReplay(Node):
         record.append(lateness_ns)
         if len(record) >= 2 * LATENESS_KEPT:
             del record[:LATENESS_KEPT]
-            self._lateness_trimmed = True
 
     def timing_summary(self) -> str:
         """Return '; schedule deviation p50 .. p99 .. max .. ms' of the timed ticks, or ''.
 
-        p50 and p99 are over the ticks still recorded (all of a short replay, the latest
-        LATENESS_KEPT or more of a long one), the maximum over every tick.
+        p50 and p99 are over the ticks still recorded but the oldest (all but the first of a
+        short replay, whose first tick defines the schedule; the latest LATENESS_KEPT or more of
+        a long one), the maximum over every tick.
         """
-        recorded = self.lateness_ns if self._lateness_trimmed else self.lateness_ns[1:]
-        late = sorted(abs(v) for v in recorded)
+        late = sorted(abs(v) for v in self.lateness_ns[1:])
         if not late:
             return ''
 
