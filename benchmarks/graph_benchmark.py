@@ -18,6 +18,13 @@ Usage (after `source env.sh`):
     python benchmarks/graph_benchmark.py [--bags DIR] [--repeat N] [--per-node]
 
 ``--per-node`` adds the time spent in each node's callbacks (one more timed run per bag).
+
+Then the bound that the Python cores set, whatever the reading, the bus and the writing: the
+per-sample cores of each bag (HADE: the contact detector and the identifier, with its own
+contact detector, resampling and RLS; FROG-I: the four contact detectors and the step window
+extractor) called directly on the bag's samples, decoded and joined beforehand, in a loop with
+nothing else; the bag's duration over that time is the most any faster reading, bus or writing
+could give.
 """
 
 import argparse
@@ -25,6 +32,7 @@ from pathlib import Path
 import statistics
 import sys
 import tempfile
+import time
 
 from legged_terrain.cli_process import process
 
@@ -65,6 +73,122 @@ def _per_node(bags: list[Path]) -> None:
         print(f'{robot:<6}in callbacks {1e3 * inside:.1f} ms of {1e3 * tally["nodes_s"]:.1f} ms '
               'of node time; the rest is the bus, the loop and the readers of derived topics '
               'decoding their copies')
+
+
+def _samples(bag: Path) -> tuple[str, float, list[tuple[str, int, object]]]:
+    """Return the bag's robot, duration (s) and source messages, decoded, in bag order."""
+    from legged_terrain import bagio, cli_process
+
+    with bagio.BagReader(bag) as reader:
+        topics = reader.topics
+        robot = cli_process.detect_robot(set(topics))
+        wanted = [t for t in topics if t.endswith('/foot_wrench') or t in (
+            '/joint_states', '/joint_commands')]
+        messages = [(m.topic, m.timestamp_ns, m.decoded)
+                    for m in reader.messages(topics=wanted, decode=True)]
+    span = (messages[-1][1] - messages[0][1]) / 1e9
+    return robot, span, messages
+
+
+def _ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def _hade_cores(nodes, messages) -> float:
+    """Time the HADE cores alone over the bag's joined samples; return seconds."""
+    from hade_impedance.contact import ContactDetector
+    from hade_impedance.identification import LegIdentifier
+    from legged_terrain.conversions.sensors import select_joints
+
+    contact = next(n for n in nodes if n.get_name().endswith('contact_detector'))
+    estimator = next(n for n in nodes if n.get_name().endswith('impedance_estimator'))
+    leg = estimator.legs[0]
+    model = estimator.models[leg]
+    displacement, force = {}, {}
+    for topic, _, msg in messages:
+        if topic == '/joint_states':
+            displacement[_ns(msg.header)] = model.evaluate(
+                select_joints(list(msg.name), list(msg.position), model.joints))
+        elif topic == f'/{leg}/foot_wrench':
+            force[_ns(msg.header)] = float(msg.wrench.force.z)
+    rows = [(ns / 1e9, force[ns], displacement[ns]) for ns in sorted(force) if ns in displacement]
+    detector = ContactDetector(contact.detectors[leg].config)
+    identifier = LegIdentifier(estimator.identifiers[leg].config, leg=leg)
+    began = time.perf_counter()
+    for t, f, d in rows:
+        detector.step(t, f)
+        identifier.push(t, f, d)
+        identifier.provisional.clear()
+    return time.perf_counter() - began
+
+
+def _frog_cores(nodes, messages) -> float:
+    """Time the FROG-I cores alone over the bag's joined samples; return seconds."""
+    from frog_terrain.features import StepWindowExtractor
+    from frog_terrain.join import SampleJoiner
+    from hade_impedance.contact import ContactDetector
+
+    contact = next(n for n in nodes if n.get_name().endswith('contact_detector'))
+    extractor_node = next(n for n in nodes if n.get_name().endswith('feature_extractor'))
+    config = extractor_node.config
+    joiner = SampleJoiner(config.legs, config.joint_names)
+    joined = []
+    for topic, _, msg in messages:
+        ns = _ns(msg.header)
+        if topic == '/joint_states':
+            joined += joiner.add_joint_state(ns, list(msg.name), list(msg.position),
+                                             list(msg.effort))
+        elif topic == '/joint_commands':
+            joined += joiner.add_joint_command(ns, list(msg.name), list(msg.position))
+        else:
+            joined += joiner.add_force(topic.split('/')[1], ns, float(msg.wrench.force.z))
+    detectors = [ContactDetector(contact.detectors[leg].config) for leg in config.legs]
+    extractor = StepWindowExtractor(config)
+    began = time.perf_counter()
+    for s in joined:
+        t = s.stamp_ns / 1e9
+        for detector, f in zip(detectors, s.force_n.tolist(), strict=True):
+            detector.step(t, f)
+        extractor.add_sample(s.stamp_ns, s.force_n, s.position_rad, s.command_rad, s.current_a)
+    return time.perf_counter() - began
+
+
+def _cores_bound(bags: list[Path], repeat: int) -> None:
+    """Print the time of the per-sample cores alone per bag, and the speed they bound."""
+    import rclpy
+    from rclpy.context import Context
+
+    from legged_terrain import graph
+    from legged_terrain.inprocess import InProcessBus
+
+    print()
+    print('the per-sample cores alone, called directly on the decoded, joined samples '
+          f'(median of {repeat}):')
+    print(f'{"bag":<11}{"samples":>8}{"bag s":>7}{"cores ms":>10}{"us/sample":>11}'
+          f'{"x real time at most":>21}')
+    total_bag = total_cores = 0.0
+    for bag in bags:
+        robot, span, messages = _samples(bag)
+        context = Context()
+        rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
+        nodes = []
+        try:
+            with InProcessBus().capturing():
+                nodes = graph.build_processing(robot, context=context)
+            timer = _hade_cores if robot == 'hade' else _frog_cores
+            seconds = statistics.median(timer(nodes, messages) for _ in range(max(1, repeat)))
+        finally:
+            graph.destroy(nodes)
+            rclpy.try_shutdown(context=context)
+        samples = sum(1 for topic, _, _ in messages if topic.endswith('foot_wrench'))
+        samples //= 1 if robot == 'hade' else 4
+        total_bag += span
+        total_cores += seconds
+        print(f'{bag.name:<11}{samples:>8}{span:7.2f}{1e3 * seconds:10.1f}'
+              f'{1e6 * seconds / samples:11.2f}{span / seconds:21.1f}')
+    print(f'all bags: the cores alone take {1e3 * total_cores:.0f} ms for {total_bag:.1f} s of '
+          f'data: {total_bag / total_cores:.0f} x real time at most with these cores, whatever '
+          'the reading, the bus and the writing')
 
 
 def main() -> int:
@@ -127,6 +251,7 @@ def main() -> int:
           f'and bus {general["nodes_s"] / bulk["nodes_s"]:.1f} x)')
     if args.per_node:
         _per_node(bags)
+    _cores_bound(bags, max(1, args.repeat))
     verdict = 'PASS' if speed >= TARGET else 'FAIL'
     print(f'target >= {TARGET:.0f} x real time (issue 6): {verdict} at {speed:.1f} x '
           f'({speed / TARGET:.2f} of the target)')

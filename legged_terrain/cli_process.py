@@ -31,7 +31,7 @@ from typing import Any
 COPIED_TOPICS = ('/ground_truth/terrain',)
 
 
-def _detect_robot(topics: set[str]) -> str:
+def detect_robot(topics: set[str]) -> str:
     """Return the robot whose source topics the bag holds, or raise ValueError."""
     from legged_terrain import graph
 
@@ -109,7 +109,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     reader.open()
     try:
         topics = reader.topics
-        robot = robot or _detect_robot(set(topics))
+        robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)
         context = Context()
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
