@@ -1,0 +1,497 @@
+"""Reference implementation of hade_impedance.contact (the pure-Python ContactDetector).
+
+The readable reference implementation the compiled kernel of ``hade_impedance.contact`` is
+checked against, bit for bit (test_contact_kernel.py); kept in the tests only. It is the module
+as it was before the numba port, unchanged but for this docstring. Its original docstring follows.
+
+Contact detection from the foot (ankle-spring) force, and the states of Fig. 2.
+
+The HADE leg has no sole sensor; contact is detected by monitoring the ankle spring (Sec. 4.1).
+Its incremental encoder starts at zero with the leg resting on the ground, so the raw force has
+an offset (the pre-compression by the leg's weight). The detector therefore works as follows:
+
+- **initialization** (Fig. 2): the first ``init_duration_s`` of data measure the initial force.
+  The initial phase is given (``'contact'``: the leg rests on the ground under
+  ``initial_load_n``, so ``offset = f_init - initial_load_n``; ``'swing'``: ``offset = f_init``)
+  or decided (``'auto'``: contact if ``f_init - initial_offset_n`` is above the threshold,
+  else swing with ``offset = f_init``).
+  A contact under way at the start is never identified: it has no touchdown.
+- **idle** (Fig. 2: reset, wait): right after a lift-off, for ``settle_s``, the spring is
+  left to settle; then, as soon as the force is steady over ``steady_window_s``, the force
+  offset and its noise are learned from the samples in the air ("the threshold was computed
+  when the leg left the ground", Sec. 4.1):
+  ``threshold_on = max(min_threshold_n, threshold_sigma * std)``, relative to the offset, and
+  refined with every further sample in the air.
+- **compute COM position** (Fig. 2): in the air, offset learned, waiting for touchdown; the
+  caller tracks the COM / displacement reference meanwhile.
+- **identify ground impedance** (Fig. 2): in contact.
+
+A detector started while the robot runs (a node restarted mid-step) may be wrong about the
+initial phase, and so about the offset. Two checks recover (counted in ``counts``): started as
+in contact, a force that rose well above its lowest reading and is back there, steady, shows
+that the leg was in the air at start (``started_in_air``: the start reading is the offset, the
+contact it saw is not identified); and a force steady far below a learned offset (more than
+``max(min_threshold_n, initial_load_n / 4)`` and the threshold of that moment) shows that the
+offset was learned on the ground (``offset_relearned``). At most the first contact after the
+start is lost.
+
+Touchdown: ``force - offset > threshold_on`` for ``debounce_samples`` consecutive samples.
+Lift-off: ``force - offset < hysteresis * threshold_on`` for ``debounce_samples`` samples
+(hysteresis and debounce against chatter). The touchdown is dated back to the last sample
+where ``force - offset <= 0`` before the crossing (at most ``lookback_s`` back), so that the
+displacement reference of the contact is taken where the force was still zero; the lift-off
+to the first sample of the confirming run.
+
+Contact phases (as in ContactState.msg): COLLIDING from touchdown until the force passes its
+first peak (falls ``collide_drop`` and more than the threshold below its running maximum, or
+after ``colliding_max_s``);
+STANCE; RECOVERING when the force falls below ``recover_fraction`` of the contact's peak (back
+to STANCE above ``recover_fraction + 0.2``); SWING after lift-off.
+"""
+
+from collections import Counter, deque
+from dataclasses import dataclass
+import math
+
+from hade_impedance.errors import ConfigError
+
+# Fig. 2 states.
+INITIALIZATION = 'initialization'
+IDLE = 'idle'
+COMPUTE_COM = 'compute_com_position'
+IDENTIFY = 'identify_ground_impedance'
+
+# Contact phases, same values as legged_terrain_msgs/ContactState.
+PHASE_UNKNOWN = 0
+PHASE_SWING = 1
+PHASE_COLLIDING = 2
+PHASE_STANCE = 3
+PHASE_RECOVERING = 4
+PHASE_NAMES = {0: 'unknown', 1: 'swing', 2: 'colliding', 3: 'stance', 4: 'recovering'}
+
+# Results of ContactDetector.step.
+EV_NONE = 0
+EV_PHASE = 1          # phase changed, contact unchanged
+EV_TOUCHDOWN = 2
+EV_LIFTOFF = 3
+EV_NON_FINITE = -1    # sample refused: force or time not finite
+EV_NOT_INCREASING = -2  # sample refused: time not after the previous sample's
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """Parameters of the contact detector (forces in N, times in s).
+
+    Attributes:
+        initial_phase: 'auto', 'contact' or 'swing' (see module docstring).
+        initial_load_n: static contact force at start when initial_phase is 'contact' (>= 0).
+        initial_offset_n: force offset assumed before it is learned ('auto', 'contact' ignore it
+            once learned).
+        offset_known: the force reads ``initial_offset_n`` in the air (a sole or FSR sensor, as
+            FROG-I's): the offset is never learned, only the in-air noise that sets the
+            threshold, and a touchdown is detected even before the leg was ever seen in the air.
+            False for HADE's ankle spring, whose incremental encoder has an unknown offset.
+        init_duration_s: length of the initialization window (> 0).
+        threshold_sigma: touchdown threshold in standard deviations of the in-air force (> 0).
+        min_threshold_n: lower bound of the touchdown threshold (> 0).
+        hysteresis: lift-off threshold as a fraction of the touchdown threshold, in (0, 1].
+        debounce_samples: consecutive samples needed to confirm a change (>= 1).
+        settle_s: time after lift-off before the offset is learned (>= 0).
+        steady_window_s: window in which the in-air force must be steady before its mean is
+            taken as the offset (> 0): the means of its two halves differ by less than
+            ``max(steady_tol_n, 3 sigma sqrt(2 / half))``.
+        steady_tol_n: smallest tolerance of that test, N (> 0).
+        initial_liftoff_fraction: a contact under way at the start ends when the force falls
+            by more than this fraction of the initial load (in (0, 1)): robust to an
+            ``initial_load_n`` that is only approximately known.
+        lookback_s: how far back the touchdown may be dated (>= 0).
+        colliding_max_s: longest COLLIDING phase (> 0).
+        collide_drop: fraction below the running peak that ends COLLIDING, in (0, 1).
+        recover_fraction: fraction of the contact's peak force that starts RECOVERING, (0, 1).
+    """
+
+    initial_phase: str = 'auto'
+    initial_load_n: float = 0.0
+    initial_offset_n: float = 0.0
+    offset_known: bool = False
+    init_duration_s: float = 0.05
+    threshold_sigma: float = 5.0
+    min_threshold_n: float = 2.0
+    hysteresis: float = 0.5
+    debounce_samples: int = 3
+    settle_s: float = 0.02
+    steady_window_s: float = 0.05
+    steady_tol_n: float = 0.5
+    initial_liftoff_fraction: float = 0.5
+    lookback_s: float = 0.05
+    colliding_max_s: float = 0.15
+    collide_drop: float = 0.05
+    recover_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        """Validate the ranges."""
+        if self.initial_phase not in ('auto', 'contact', 'swing'):
+            raise ConfigError("initial_phase must be 'auto', 'contact' or 'swing', got "
+                              f'{self.initial_phase!r}')
+        checks = [
+            ('initial_load_n', self.initial_load_n >= 0.0),
+            ('initial_offset_n', math.isfinite(self.initial_offset_n)),
+            ('init_duration_s', self.init_duration_s > 0.0),
+            ('threshold_sigma', self.threshold_sigma > 0.0),
+            ('min_threshold_n', self.min_threshold_n > 0.0),
+            ('hysteresis', 0.0 < self.hysteresis <= 1.0),
+            ('debounce_samples', self.debounce_samples >= 1),
+            ('settle_s', self.settle_s >= 0.0),
+            ('lookback_s', self.lookback_s >= 0.0),
+            ('steady_window_s', self.steady_window_s > 0.0),
+            ('steady_tol_n', self.steady_tol_n > 0.0),
+            ('initial_liftoff_fraction', 0.0 < self.initial_liftoff_fraction < 1.0),
+            ('colliding_max_s', self.colliding_max_s > 0.0),
+            ('collide_drop', 0.0 < self.collide_drop < 1.0),
+            ('recover_fraction', 0.0 < self.recover_fraction < 1.0),
+        ]
+        for name, ok in checks:
+            if not ok or not math.isfinite(float(getattr(self, name))):
+                raise ConfigError(
+                    f'contact parameter {name} out of range: {getattr(self, name)!r}')
+        if self.initial_phase == 'contact' and self.initial_load_n <= self.min_threshold_n:
+            raise ConfigError("initial_phase 'contact' needs initial_load_n (the static load on "
+                              f'the foot at start) above min_threshold_n={self.min_threshold_n} N,'
+                              f' got {self.initial_load_n} N')
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """A phase change of one leg (what ContactState.msg carries). Times in s, forces in N."""
+
+    leg: str
+    phase: int
+    step_index: int
+    t: float
+    touchdown_t: float
+    force_n: float
+    threshold_n: float
+
+
+class ContactDetector:
+    """Per-sample contact detector and Fig. 2 state machine for one leg (see module docstring).
+
+    Call :meth:`step` with every control-loop sample in time order. After an ``EV_TOUCHDOWN``,
+    ``touchdown_back`` is the number of samples back from the current one to the sample that
+    dates the touchdown; after an ``EV_LIFTOFF``, ``liftoff_back`` is the number of samples
+    back to the first sample of the confirming run. ``liftoff_pending`` is true while a lift-off
+    run is being confirmed (those samples must not be used for identification unless the run
+    breaks).
+    """
+
+    def __init__(self, config: ContactConfig | None = None) -> None:
+        self.config = config or ContactConfig()
+        c = self.config
+        self._deb = c.debounce_samples
+        # A steady force this far below the offset shows that the offset is not the in-air one.
+        self._below_air_n = max(c.min_threshold_n, 0.25 * c.initial_load_n)
+        # The threshold when the offset was learned from a steady window (0 before).
+        self._learned_threshold_n = 0.0
+        self._below: deque[tuple[float, float]] = deque()   # steady run below the offset
+        self.state = INITIALIZATION
+        self.phase = PHASE_UNKNOWN
+        self.in_contact = False
+        self.offset_n = c.initial_offset_n
+        self.threshold_n = c.min_threshold_n
+        self.offset_learned = c.offset_known
+        self.step_index = 0
+        self.touchdown_t = math.nan
+        self.liftoff_t = math.nan
+        self.touchdown_back = 0
+        self.liftoff_back = 0
+        self.liftoff_pending = False
+        self.peak_n = 0.0
+        self.last_force_n = math.nan   # offset removed
+        self.transition_t = math.nan
+        self.transition_force_n = math.nan
+        self.counts: Counter[str] = Counter()
+        self._i = -1
+        self._t_last = -math.inf
+        self._t0 = math.nan
+        self._init_sum = 0.0
+        self._init_n = 0
+        self._run = 0
+        self._run_start_i = 0
+        self._run_start_t = 0.0
+        self._last_zero_i = -1
+        self._hist_t: list[float] = []   # recent times for dating the touchdown
+        self._wn = 0
+        self._wmean = 0.0
+        self._wm2 = 0.0
+        self._win: deque[tuple[float, float]] = deque()
+        self._initial_contact = False
+        self._liftoff_level = math.nan
+        self._initial_load_n = 0.0
+        self._min_force_n = math.inf
+        self._rose = False
+
+    def event(self, leg: str) -> ContactEvent:
+        """Return the current phase as a :class:`ContactEvent` (after a phase change)."""
+        return ContactEvent(leg=leg, phase=self.phase, step_index=self.step_index,
+                            t=self.transition_t, touchdown_t=self.touchdown_t,
+                            force_n=self.transition_force_n, threshold_n=self.threshold_n)
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _set_phase(self, phase: int, t: float, x: float) -> None:
+        self.phase = phase
+        self.transition_t = t
+        self.transition_force_n = x
+
+    def _enter_swing(self, t: float) -> None:
+        self.in_contact = False
+        self.state = IDLE
+        self._wn = 0
+        self._wmean = 0.0
+        self._wm2 = 0.0
+        self._run = 0
+        self._last_zero_i = self._i
+        self._win.clear()
+        self._initial_contact = False
+
+    def _learned_threshold(self) -> float:
+        std = math.sqrt(self._wm2 / (self._wn - 1)) if self._wn > 1 else 0.0
+        return max(self.config.min_threshold_n, self.config.threshold_sigma * std)
+
+    def _finish_initialization(self, t: float) -> int:
+        c = self.config
+        f_init = self._init_sum / self._init_n
+        if c.initial_phase == 'contact':
+            self.offset_n = f_init - c.initial_load_n
+            contact = True
+        elif c.initial_phase == 'swing':
+            if not c.offset_known:
+                self.offset_n = f_init
+            self.offset_learned = True
+            contact = False
+        else:
+            contact = f_init - self.offset_n > c.min_threshold_n
+            if not contact and not c.offset_known:
+                # In the air from the start: the initialization window gives the offset.
+                self.offset_n = f_init
+                self.offset_learned = True
+        x = f_init - self.offset_n
+        if contact:
+            self.in_contact = True
+            self._initial_contact = True
+            load = c.initial_load_n if c.initial_phase == 'contact' else x
+            self._liftoff_level = x - c.initial_liftoff_fraction * load
+            self._initial_load_n = load
+            self._min_force_n = f_init
+            self.peak_n = x
+            self._set_phase(PHASE_STANCE, t, x)
+            # The leg rests in its initial position: stays in INITIALIZATION until lift-off.
+        else:
+            self._set_phase(PHASE_SWING, t, x)
+            self.state = COMPUTE_COM if self.offset_learned else IDLE
+            self.liftoff_t = t
+        return EV_PHASE
+
+    # -- the per-sample step ------------------------------------------------------------------
+    def step(self, t: float, force_n: float) -> int:
+        """Process one sample (time s, raw force N); return an ``EV_*`` code."""
+        if not (math.isfinite(t) and math.isfinite(force_n)):
+            self.counts['non_finite'] += 1
+            return EV_NON_FINITE
+        if t <= self._t_last:
+            self.counts['not_increasing'] += 1
+            return EV_NOT_INCREASING
+        self._t_last = t
+        self._i += 1
+        i = self._i
+        c = self.config
+        hist = self._hist_t
+        hist.append(t)
+        if len(hist) > 4096:
+            del hist[:2048]
+
+        if self.state == INITIALIZATION and self.phase == PHASE_UNKNOWN:
+            if self._init_n == 0:
+                self._t0 = t
+            self._init_sum += force_n
+            self._init_n += 1
+            if t - self._t0 >= c.init_duration_s:
+                return self._finish_initialization(t)
+            return EV_NONE
+
+        x = force_n - self.offset_n
+        self.last_force_n = x
+        if self.in_contact:
+            return self._step_contact(i, t, x)
+        return self._step_swing(i, t, force_n, x)
+
+    def _step_contact(self, i: int, t: float, x: float) -> int:
+        c = self.config
+        if (self._initial_contact and not self.offset_learned
+                and self._initial_contact_was_air(t, x + self.offset_n)):
+            start_t = self._win[0][0]
+            self.counts['started_in_air'] += 1
+            self.liftoff_back = 0
+            self.liftoff_t = start_t
+            self.liftoff_pending = False
+            self._learn_offset()
+            self.in_contact = False
+            self._initial_contact = False
+            self._run = 0
+            self._last_zero_i = i
+            self._set_phase(PHASE_SWING, start_t, 0.0)
+            return EV_LIFTOFF
+        level = c.hysteresis * self.threshold_n
+        if self._initial_contact and self._liftoff_level > level and not c.offset_known:
+            # The offset under the initial load is only estimated: a relative drop ends it.
+            level = self._liftoff_level
+        if x < level:
+            if self._run == 0:
+                self._run_start_i = i
+                self._run_start_t = t
+            self._run += 1
+            self.liftoff_pending = True
+            if self._run >= self._deb:
+                self.liftoff_back = i - self._run_start_i
+                self.liftoff_t = self._run_start_t
+                self.liftoff_pending = False
+                self._enter_swing(t)
+                self._set_phase(PHASE_SWING, self._run_start_t, x)
+                self._last_zero_i = i
+                self._run = 0
+                return EV_LIFTOFF
+            return EV_NONE
+        self._run = 0
+        self.liftoff_pending = False
+        if x > self.peak_n:
+            self.peak_n = x
+        phase = self.phase
+        new = phase
+        if phase == PHASE_COLLIDING:
+            # Past the first peak: a drop that is both relative and larger than the noise.
+            if ((x < (1.0 - c.collide_drop) * self.peak_n and self.peak_n - x > self.threshold_n)
+                    or t - self.touchdown_t >= c.colliding_max_s):
+                new = PHASE_STANCE
+        elif phase == PHASE_STANCE:
+            if x < c.recover_fraction * self.peak_n and self.state == IDENTIFY:
+                new = PHASE_RECOVERING
+        elif phase == PHASE_RECOVERING:
+            if x > (c.recover_fraction + 0.2) * self.peak_n:
+                new = PHASE_STANCE
+        if new != phase:
+            self._set_phase(new, t, x)
+            return EV_PHASE
+        return EV_NONE
+
+    def _step_swing(self, i: int, t: float, force_n: float, x: float) -> int:
+        c = self.config
+        if x > self.threshold_n and self.offset_learned:
+            if self._run == 0:
+                self._run_start_i = i
+            self._run += 1
+            if self._run >= self._deb:
+                start = self._run_start_i
+                ref = self._last_zero_i
+                hist = self._hist_t
+                back_limit = int(c.lookback_s / max((t - hist[-2]) if len(hist) > 1 else 1e-3,
+                                                    1e-9)) + 1
+                if ref < 0 or start - ref > back_limit or ref >= start:
+                    ref = start - 1
+                self.touchdown_back = i - ref
+                back_index = len(hist) - 1 - self.touchdown_back
+                self.touchdown_t = hist[back_index] if back_index >= 0 else t
+                self.in_contact = True
+                self.state = IDENTIFY
+                self.step_index += 1
+                self.peak_n = x
+                self._run = 0
+                self._set_phase(PHASE_COLLIDING, self.touchdown_t, x)
+                return EV_TOUCHDOWN
+            return EV_NONE
+        self._run = 0
+        if x <= 0.0:
+            self._last_zero_i = i
+        if self._learned_threshold_n > 0.0 and not c.offset_known:
+            if x < -max(self._below_air_n, self._learned_threshold_n):
+                # Well below the in-air reading: the offset was learned with the foot on the
+                # ground (a node started mid-contact took a stance for a lift-off). Learn it
+                # again, here in the air, once the force has been steady there.
+                if self._steady(t, force_n, self._below):
+                    self.counts['offset_relearned'] += 1
+                    self._win = self._below
+                    self._below = deque()
+                    self._learn_offset()
+                return EV_NONE
+            self._below.clear()
+        # Learn the in-air offset and noise once the spring has settled (Sec. 4.1).
+        if self.state == COMPUTE_COM:
+            self._wn += 1
+            delta = force_n - self._wmean
+            self._wmean += delta / self._wn
+            self._wm2 += delta * (force_n - self._wmean)
+            if not c.offset_known:
+                self.offset_n = self._wmean
+            self.threshold_n = self._learned_threshold()
+        elif t - self.liftoff_t >= c.settle_s and self._steady(t, force_n):
+            self._learn_offset()
+        return EV_NONE
+
+    def _steady(self, t: float, force_n: float, win: deque | None = None) -> bool:
+        """Add a raw sample to a window (default: the offset's); return whether it is steady."""
+        c = self.config
+        win = self._win if win is None else win
+        win.append((t, force_n))
+        while win and t - win[0][0] > c.steady_window_s:
+            win.popleft()
+        n = len(win)
+        if n < 6 or t - win[0][0] < 0.9 * c.steady_window_s:
+            return False
+        values = [v for _, v in win]
+        half = n // 2
+        m1 = sum(values[:half]) / half
+        m2 = sum(values[half:]) / (n - half)
+        # Noise from successive differences: insensitive to a trend or a bounce.
+        noise_var = sum((b - a) ** 2 for a, b in zip(values[:-1], values[1:],
+                                                      strict=True)) / (2 * (n - 1))
+        tol = max(c.steady_tol_n, 3.0 * math.sqrt(noise_var * 2.0 / half))
+        return abs(m2 - m1) < tol
+
+    def _learn_offset(self) -> None:
+        """Take the steady window as the foot in the air: its mean is the offset."""
+        values = [v for _, v in self._win]
+        n = len(values)
+        mean = sum(values) / n
+        self._wn = n
+        self._wmean = mean
+        self._wm2 = sum((v - mean) ** 2 for v in values)
+        if not self.config.offset_known:
+            self.offset_n = mean
+        self.threshold_n = self._learned_threshold()
+        self._learned_threshold_n = self.threshold_n
+        self.offset_learned = True
+        self.state = COMPUTE_COM
+        self._win.clear()
+
+    def _initial_contact_was_air(self, t: float, force_n: float) -> bool:
+        """Return whether the force shows that the leg was in the air at start.
+
+        A node started mid-step (not with the robot) may start in the air although told that
+        the leg rests on the ground; the offset it assumed is then wrong by the load and the
+        initial lift-off never comes. The force is lowest in the air: once it has risen well
+        above its lowest reading (a landing) and is back there, steady, the leg is in the air.
+        """
+        c = self.config
+        if force_n < self._min_force_n:
+            self._min_force_n = force_n
+        above = force_n - self._min_force_n
+        if above > c.initial_liftoff_fraction * self._initial_load_n:
+            self._rose = True
+        if not self._rose or above > max(c.min_threshold_n, c.steady_tol_n):
+            self._win.clear()
+            return False
+        return self._steady(t, force_n)
+
+
+__all__ = ['COMPUTE_COM', 'EV_LIFTOFF', 'EV_NONE', 'EV_NON_FINITE', 'EV_NOT_INCREASING',
+           'EV_PHASE', 'EV_TOUCHDOWN', 'IDENTIFY', 'IDLE', 'INITIALIZATION', 'PHASE_COLLIDING',
+           'PHASE_NAMES', 'PHASE_RECOVERING', 'PHASE_STANCE', 'PHASE_SWING', 'PHASE_UNKNOWN',
+           'ContactConfig', 'ContactDetector', 'ContactEvent']
