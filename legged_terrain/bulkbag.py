@@ -94,18 +94,23 @@ class Batch:
         return len(self.channel)
 
     def __iter__(self) -> Iterator[tuple[str, int, Any, bytes | None]]:
-        for source in self.sources.values():
-            source.cursor = 0
+        return self.messages(0, len(self.channel))
+
+    def messages(self, low: int, high: int) -> Iterator[tuple[str, int, Any, bytes | None]]:
+        """Yield the messages at positions ``low`` to ``high`` (excluded), as ``iter`` does."""
+        channel = self.channel
+        for cid, source in self.sources.items():
+            source.cursor = int(np.count_nonzero(channel[:low] == cid))
         topics = self.topics
         clock = time.perf_counter
-        for low in range(0, len(self.channel), self.SLICE):
+        for first in range(low, high, self.SLICE):
             began = clock()
-            channel = self.channel[low:low + self.SLICE]
-            count = len(channel)
+            part = channel[first:min(first + self.SLICE, high)]
+            count = len(part)
             messages: list[Any] = [None] * count
             datas: list[bytes | None] = [None] * count
-            for cid in np.unique(channel).tolist():
-                where = np.flatnonzero(channel == cid).tolist()
+            for cid in np.unique(part).tolist():
+                where = np.flatnonzero(part == cid).tolist()
                 taken, data = self.sources[cid].take(len(where))
                 if taken is not None:
                     for index, message in zip(where, taken, strict=True):
@@ -114,9 +119,50 @@ class Batch:
                     for index, item in zip(where, data, strict=True):
                         datas[index] = item
             self.decode_s += clock() - began
-            yield from zip([topics[cid] for cid in channel.tolist()],
-                           self.log_time[low:low + count].tolist(), messages, datas,
+            yield from zip([topics[cid] for cid in part.tolist()],
+                           self.log_time[first:first + count].tolist(), messages, datas,
                            strict=True)
+
+    def columns(self, topic: str) -> Columns | None:
+        """Return the messages of ``topic`` in this batch as columns, None when not possible.
+
+        Possible for the types of :data:`LIGHT_TYPES` when every message of the topic in the
+        batch has one fixed layout (see the module docstring); the topic must be in the batch.
+        """
+        began = time.perf_counter()
+        try:
+            cid = next((c for c, t in self.topics.items() if t == topic
+                        and c in self.sources), None)
+            if cid is None:
+                return None
+            return self.sources[cid].columns(np.flatnonzero(self.channel == cid))
+        finally:
+            self.decode_s += time.perf_counter() - began
+
+
+@dataclass(frozen=True)
+class Columns:
+    """The messages of one topic of a batch, one fixed layout, decoded column-wise.
+
+    Attributes:
+        position: int64 (n,), each message's position in the batch's reading order.
+        stamp_ns: int64 (n,), header stamps, ns.
+        frame_id: the header frame_id (the same in every message).
+        names: JointState names (the same in every message); () for a WrenchStamped.
+        values: float64 arrays (n, count): WrenchStamped (force x y z, torque x y z);
+            JointState (position, velocity, effort).
+    """
+
+    position: np.ndarray
+    stamp_ns: np.ndarray
+    frame_id: str
+    names: tuple[str, ...]
+    values: tuple[np.ndarray, ...]
+
+    def select(self, keep: np.ndarray | slice) -> Columns:
+        """Return the messages selected by ``keep`` (a boolean mask or a slice)."""
+        return Columns(self.position[keep], self.stamp_ns[keep], self.frame_id, self.names,
+                       tuple(v[keep] for v in self.values))
 
 
 class _Source:
@@ -130,6 +176,7 @@ class _Source:
         self.ends = starts + lengths
         self.fixed = (_fixed_rows(msgtype, buffer, starts, lengths)
                       if objects and msgtype in LIGHT_TYPES else None)
+        self._fixed_known = objects and msgtype in LIGHT_TYPES
         self.objects = objects and self.fixed is not None
         self.data = data or (objects and self.fixed is None)
         self.cursor = 0
@@ -147,6 +194,28 @@ class _Source:
                              map(slice, self.starts[low:high].tolist(),
                                  self.ends[low:high].tolist())))
         return messages, datas
+
+
+    def columns(self, position: np.ndarray) -> Columns | None:
+        """Return this topic's messages (at ``position`` in the batch) as Columns, or None."""
+        if self.msgtype not in LIGHT_TYPES:
+            return None
+        if not self._fixed_known:
+            self.fixed = _fixed_rows(self.msgtype, self.buffer, self.starts,
+                                     self.ends - self.starts)
+            self._fixed_known = True
+        if self.fixed is None:
+            return None
+        constants, rows, regions = self.fixed
+        sec = rows[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
+        nanosec = rows[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
+        values = []
+        for offset, count in regions:
+            values.append(rows[:, offset:offset + 8 * count].copy().view('<f8')
+                          .reshape(len(rows), count))
+        names = tuple(constants[1]) if len(constants) > 1 else ()
+        return Columns(position, sec * 1_000_000_000 + nanosec, constants[0], names,
+                       tuple(values))
 
 
 def unusable_reason(reader: Any) -> str:
@@ -484,5 +553,5 @@ def _materialize(msgtype: str, constants: tuple, rows: np.ndarray, regions) -> l
                         strict=True)))
 
 
-__all__ = ['LIGHT_TYPES', 'Batch', 'BulkMcap', 'Header', 'JointState', 'Time', 'TopicNeed',
-           'Vector3', 'Wrench', 'WrenchStamped', 'unusable_reason']
+__all__ = ['LIGHT_TYPES', 'Batch', 'BulkMcap', 'Columns', 'Header', 'JointState', 'Time',
+           'TopicNeed', 'Vector3', 'Wrench', 'WrenchStamped', 'unusable_reason']

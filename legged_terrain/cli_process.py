@@ -73,7 +73,8 @@ class _Progress:
 def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
-            bulk: bool | None = None, timed_callbacks: bool = False) -> dict[str, Any]:
+            bulk: bool | None = None, timed_callbacks: bool = False,
+            batches: bool | None = None) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the bag ``out``; return statistics.
 
     ``bulk`` chooses how the bag is read: None (default) in bulk when the bag allows it (one
@@ -161,8 +162,19 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                                                 deserialize_message)
                 else:
                     stats['path'] = 'bulk'
-                    span, read_s = _run_bulk(reader, classes, topics, bus, copy, bar, stats,
-                                             deserialize_message, bulkbag)
+                    takers, source_topics, why = batch_nodes(nodes)
+                    if batches is False:
+                        why = 'not asked'
+                    elif batches and why:
+                        raise ValueError(f'cannot process {bag} in batches: {why}')
+                    stats['batch_reason'] = why
+                    if why:
+                        span, read_s = _run_bulk(reader, classes, topics, bus, copy, bar,
+                                                 stats, deserialize_message, bulkbag)
+                    else:
+                        span, read_s = _run_batched(reader, classes, topics, bus, copy, bar,
+                                                    stats, deserialize_message, bulkbag,
+                                                    takers, source_topics)
             if bar is not None:
                 bar.update(stats['in'], force=True)
             looped = time.perf_counter()
@@ -283,8 +295,8 @@ def _run_general(reader, classes, bus, copy, bar, stats, deserialize_message):
     return span, read_s
 
 
-def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
-    """Read and decode a chunk group at a time (bulkbag); return (span s, read s)."""
+def _bulk_needs(classes, topics, bus, bulkbag):
+    """Return what bulkbag must give of each topic, and the classes to decode messages with."""
     needs, decode = {}, {}
     for topic in classes:
         if topic in COPIED_TOPICS:
@@ -293,12 +305,58 @@ def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_messag
         objects, raw = bus.readers(topic)
         needs[topic] = bulkbag.TopicNeed(topics[topic].msgtype, objects=objects, data=raw)
         decode[topic] = classes[topic] if objects else None
+    return needs, decode
+
+
+class _Feeder:
+    """Hand the messages of bulkbag batches, one by one, to the bus (or to the copier)."""
+
+    def __init__(self, bus, copy, bar, stats, decode, deserialize_message) -> None:
+        self.bus, self.copy, self.bar, self.stats = bus, copy, bar, stats
+        self.decode, self.deserialize = decode, deserialize_message
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        self.read_s = 0.0
+
+    def feed(self, items) -> None:
+        """Deliver ``items`` ((topic, timestamp ns, message or None, data), ...) in order."""
+        clock = time.perf_counter
+        deliver = self.bus.deliver
+        stats, bar = self.stats, self.bar
+        done = stats['in']
+        for topic, timestamp_ns, message, data in items:
+            done += 1
+            if topic in COPIED_TOPICS:
+                self.copy(topic, timestamp_ns, data)
+                continue
+            if self.first_ns is None:
+                self.first_ns = timestamp_ns
+            self.last_ns = timestamp_ns
+            if message is None:
+                cls = self.decode[topic]
+                if cls is not None:
+                    began = clock()
+                    message = self.deserialize(data, cls)
+                    self.read_s += clock() - began
+            deliver(topic, message, data)
+            if bar is not None and not done & 1023:
+                stats['in'] = done
+                bar.update(done)
+        stats['in'] = done
+
+    def span_s(self) -> float:
+        """Return the message time the fed messages spanned, s."""
+        return (self.last_ns - self.first_ns) / 1e9 if self.first_ns is not None else 0.0
+
+
+def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
+    """Read and decode a chunk group at a time (bulkbag); return (span s, read s)."""
+    needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
     bulk = bulkbag.BulkMcap(reader, needs)
     stats['bulk'] = bulk
-    first_ns = last_ns = None
+    feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
     read_s = 0.0
     clock = time.perf_counter
-    deliver = bus.deliver
     batches = bulk.batches()
     while True:
         began = clock()
@@ -306,29 +364,184 @@ def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_messag
         read_s += clock() - began
         if batch is None:
             break
-        done = stats['in']
-        for topic, timestamp_ns, message, data in batch:
-            done += 1
-            if topic in COPIED_TOPICS:
-                copy(topic, timestamp_ns, data)
-                continue
-            if first_ns is None:
-                first_ns = timestamp_ns
-            last_ns = timestamp_ns
-            if message is None:
-                cls = decode[topic]
-                if cls is not None:
-                    began = clock()
-                    message = deserialize_message(data, cls)
-                    read_s += clock() - began
-            deliver(topic, message, data)
-            if bar is not None and not done & 1023:
-                stats['in'] = done
-                bar.update(done)
-        stats['in'] = done
+        feeder.feed(batch)
         read_s += batch.decode_s
-    span = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
-    return span, read_s
+    return feeder.span_s(), read_s + feeder.read_s
+
+
+def batch_nodes(nodes) -> tuple[list, dict[str, list[int]], str]:
+    """Return the nodes that take whole batches offline, their topics, and '' or why not.
+
+    A node takes batches when it has ``offline_plan`` (see :func:`_run_batched`). Batches
+    are used only when every subscriber of those nodes' topics takes batches and none of the
+    topics is published by a node of the graph (they must be source topics, read from the bag).
+    The topics map to the ranks (positions in ``nodes``) of the nodes that take them.
+    """
+    takers = [i for i, node in enumerate(nodes) if hasattr(node, 'offline_plan')]
+    if not takers:
+        return [], {}, 'no node takes batches'
+    published = {p.topic_name for node in nodes for p in node.publishers}
+    topics: dict[str, list[int]] = {}
+    for i in takers:
+        for subscription in nodes[i].subscriptions:
+            topics.setdefault(subscription.topic_name, []).append(i)
+    for i, node in enumerate(nodes):
+        for subscription in node.subscriptions:
+            topic = subscription.topic_name
+            if topic in topics and i not in takers:
+                return [], {}, f'{node.get_name()} takes {topic} message by message'
+    derived = sorted(set(topics) & published)
+    if derived:
+        return [], {}, f'a node that takes batches subscribes to derived topics {derived}'
+    return [nodes[i] for i in takers], topics, ''
+
+
+def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag,
+                 nodes, source_topics):
+    """Run the sample nodes a chunk group at a time on columns; return (span s, read s).
+
+    The nodes that take batches (``offline_plan(columns) -> run or None``, given the columns of
+    their topics in a part of a batch) compute what their callbacks would have published for
+    each input message, for the whole part at once, with their compiled cores; the outputs are
+    then handed on in the order the message-by-message path (``_run_bulk``) would have
+    published them: by input message, then by the node's place on the bus, then in the node's
+    own order, each input's outputs drained breadth first (``InProcessBus.emit``). So the nodes
+    downstream (classifier, gait adapter), which take messages one by one, see the same
+    sequence as live.
+
+    A part goes message by message instead when a topic's layout varies, when a node cannot
+    guarantee the same result for it (its plan returns None: a stamp out of order, a restart,
+    a join with parts missing, a non-finite value...), and for the messages at either end of a
+    batch that belong to a tick split between two batches (a join across the boundary).
+    """
+    import numpy as np
+
+    needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
+    bulk = bulkbag.BulkMcap(reader, needs)
+    stats['bulk'] = bulk
+    stats['batched_messages'] = 0
+    feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
+    batch_ranks = {id(node): rank for rank, node in enumerate(nodes)}
+    read_s = 0.0
+    clock = time.perf_counter
+    previous_max = None
+    batches = bulk.batches()
+    began = clock()
+    batch = next(batches, None)
+    read_s += clock() - began
+    while batch is not None:
+        began = clock()
+        following = next(batches, None)
+        read_s += clock() - began
+        present = [t for t in source_topics if t in batch.topics.values()]
+        columns = {t: batch.columns(t) for t in present}
+        read_s += batch.decode_s
+        batch.decode_s = 0.0
+        part = _middle(batch, columns, previous_max, following is None, np)
+        if part is None:
+            feeder.feed(batch)
+        else:
+            low, high = part
+            feeder.feed(batch.messages(0, low))
+            if not _feed_batched(batch, columns, low, high, nodes, batch_ranks, feeder,
+                                 stats, np):
+                feeder.feed(batch.messages(low, high))
+            feeder.feed(batch.messages(high, len(batch)))
+        stamps = [c.stamp_ns.max() for c in columns.values() if c is not None and len(c.stamp_ns)]
+        if stamps:
+            top = int(max(stamps))
+            previous_max = top if previous_max is None else max(previous_max, top)
+        read_s += batch.decode_s
+        batch = following
+    return feeder.span_s(), read_s + feeder.read_s
+
+
+def _middle(batch, columns, previous_max, last: bool, np) -> tuple[int, int] | None:
+    """Return the positions [low, high) of ``batch`` that can go in one batch, or None.
+
+    Before ``low``: the messages whose stamps are not after the newest of earlier batches (they
+    complete ticks split with the batch before). From ``high``: the messages whose stamps are
+    after the oldest of the topics' newest stamps (ticks split with the batch after; none in
+    the last batch). Each must be a run at that end of the batch, else None.
+    """
+    if not columns or any(c is None for c in columns.values()):
+        return None
+    position = np.concatenate([c.position for c in columns.values()])
+    stamp = np.concatenate([c.stamp_ns for c in columns.values()])
+    order = np.argsort(position, kind='stable')
+    position, stamp = position[order], stamp[order]
+    size = len(batch)
+    low = 0
+    if previous_max is not None:
+        early = stamp <= previous_max
+        count = int(early.sum())
+        if not early[:count].all():
+            return None
+        low = int(position[count]) if count < len(position) else size
+    high = size
+    if not last:
+        cut = min(int(c.stamp_ns.max()) for c in columns.values() if len(c.stamp_ns))
+        late = stamp > cut
+        count = int(late.sum())
+        first = len(late) - count
+        if not late[first:].all():
+            return None
+        high = int(position[first]) if count else size
+    if high < low:
+        return None
+    return low, high
+
+
+def _feed_batched(batch, columns, low, high, nodes, batch_ranks, feeder, stats, np) -> bool:
+    """Run the positions [low, high) of ``batch`` through the batch nodes; False if it cannot.
+
+    Nothing is changed when it returns False.
+    """
+    if high <= low:
+        return True
+    part = {t: c.select((c.position >= low) & (c.position < high)) for t, c in columns.items()}
+    plans = []
+    # A node whose plan may change its state when it succeeds plans last (at most one).
+    ordered = sorted(nodes, key=lambda n: bool(getattr(n, 'offline_plan_changes_state', False)))
+    if sum(bool(getattr(n, 'offline_plan_changes_state', False)) for n in nodes) > 1:
+        return False
+    for node in ordered:
+        mine = {s.topic_name: part[s.topic_name] for s in node.subscriptions
+                if s.topic_name in part}
+        plan = node.offline_plan(mine)
+        if plan is None:
+            return False
+        plans.append((batch_ranks[id(node)], plan))
+    outputs = []
+    for rank, plan in plans:
+        outputs += [(position, rank, seq, publisher, message)
+                    for seq, (position, publisher, message) in enumerate(plan())]
+    outputs.sort(key=lambda item: item[:3])
+    channel = batch.channel[low:high]
+    source_cids = [cid for cid, topic in batch.topics.items() if topic in part]
+    others = (np.flatnonzero(~np.isin(channel, source_cids)) + low).tolist()
+    stats['batched_messages'] += (high - low) - len(others)
+    # Count the batched inputs and the message time they span, as feeding them would have.
+    stats['in'] += (high - low) - len(others)
+    copied = [cid for cid, topic in batch.topics.items() if topic in COPIED_TOPICS]
+    spanned = np.flatnonzero(~np.isin(channel, copied))
+    if len(spanned) and feeder.first_ns is None:
+        feeder.first_ns = int(batch.log_time[low + spanned[0]])
+    emit = feeder.bus.emit
+    k, count = 0, len(outputs)
+    for position in others + [high]:
+        while k < count and outputs[k][0] < position:
+            at = outputs[k][0]
+            group = []
+            while k < count and outputs[k][0] == at:
+                group.append(outputs[k][3:])
+                k += 1
+            emit(group)
+        if position < high:
+            feeder.feed(batch.messages(position, position + 1))
+    if len(spanned):
+        feeder.last_ns = int(batch.log_time[low + spanned[-1]])
+    return True
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -223,6 +223,25 @@ class InProcessBus:
         if self._queue:
             self._drain()
 
+    def emit(self, items: Iterable[tuple[object, object]]) -> None:
+        """Publish ``items`` ((publisher, message or CDR bytes), ...) as one callback would.
+
+        For the offline processor's batches: what the callbacks of one input message published,
+        computed for a whole batch at once, is handed on here, message by message, in the
+        order the callbacks would have published it; the publications are queued together and
+        then drained breadth first, as :meth:`deliver` does after an input's callbacks.
+        """
+        if self._draining or self._queue:
+            raise RuntimeError('emit() is called only when the bus is idle')
+        self._draining = True
+        try:
+            for publisher, message in items:
+                publisher.publish(message)
+        finally:
+            self._draining = False
+        if self._queue:
+            self._drain()
+
     def _drain(self) -> None:
         """Run the subscribers of every queued message, breadth first; not re-entrant."""
         if self._draining:

@@ -4,9 +4,10 @@ import sys
 
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ContactState
+import numpy as np
 from rclpy.node import Node
 
-from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
+from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector, ContactEvent
 from hade_impedance.nodes._params import (
     declare_clock_jump,
     declare_contact,
@@ -18,7 +19,12 @@ from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-from legged_terrain.stamps import order_problem, restart_text
+from legged_terrain.stamps import (
+    in_order_batch,
+    order_problem,
+    restart_text,
+    seconds_batch,
+)
 
 
 class ContactDetectorNode(Node):
@@ -80,6 +86,66 @@ class ContactDetectorNode(Node):
             self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
         elif ev != EV_NONE:
             self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
+
+    def offline_plan(self, columns):
+        """Plan a batch of ``<leg>/foot_wrench`` columns (offline processor); None if it cannot.
+
+        ``columns`` maps topic names to ``legged_terrain.bulkbag.Columns``. The plan, when
+        called, runs the detectors' batch step (``ContactDetector.step_many``) and returns
+        [(position, publisher, message), ...]: what ``_on_wrench`` would have published, in
+        order. None (nothing changed) where the callbacks would do more than detect: a stamp
+        out of order or a restarted source.
+        """
+        work = []
+        for leg, subscription in zip(self.legs, self._subs, strict=True):
+            col = columns.get(subscription.topic_name)
+            if col is None or not len(col.position):
+                continue
+            force = col.values[0][:, 2]
+            finite = np.isfinite(force)
+            if not finite.all():
+                col, force = col.select(finite), force[finite]
+            if not in_order_batch(col.stamp_ns, self._last_ns[leg]):
+                return None
+            work.append((leg, col, force, int((~finite).sum())))
+        if not work:
+            return lambda: []
+        position = np.concatenate([col.position for _, col, _, _ in work])
+        stamps = np.concatenate([col.stamp_ns for _, col, _, _ in work])
+        now = self.clock.observe_batch(stamps[np.argsort(position, kind='stable')])
+        if now is None and len(stamps):
+            return None
+
+        def run():
+            out = []
+            for leg, col, force, non_finite in work:
+                if non_finite:
+                    self.drops.drop('non_finite', non_finite)
+                det = self.detectors[leg]
+                batch = det.step_many(seconds_batch(col.stamp_ns), force)
+                refused = batch.codes < 0
+                if refused.any():
+                    bad = int((batch.codes == -1).sum())
+                    if bad:
+                        self.drops.drop('non_finite', bad)
+                    if int(refused.sum()) - bad:
+                        self.drops.drop('stamp_backwards', int(refused.sum()) - bad)
+                publisher = self._pubs[leg]
+                for k, index in enumerate(batch.index.tolist()):
+                    event = ContactEvent(leg=leg, phase=int(batch.phase[k]),
+                                         step_index=int(batch.step_index[k]),
+                                         t=float(batch.t[k]),
+                                         touchdown_t=float(batch.touchdown_t[k]),
+                                         force_n=float(batch.force_n[k]),
+                                         threshold_n=float(batch.threshold_n[k]))
+                    out.append((int(col.position[index]), publisher,
+                                contact_event_to_msg(event)))
+                self._last_ns[leg] = int(col.stamp_ns[-1])
+            self.clock.now_ns = now
+            out.sort(key=lambda item: item[0])
+            return out
+
+        return run
 
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}

@@ -5,6 +5,7 @@ import sys
 
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ImpedanceEstimate
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -26,7 +27,12 @@ from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw,
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-from legged_terrain.stamps import order_problem, restart_text
+from legged_terrain.stamps import (
+    in_order_batch,
+    order_problem,
+    restart_text,
+    seconds_batch,
+)
 
 
 class ImpedanceEstimatorNode(Node):
@@ -191,11 +197,88 @@ class ImpedanceEstimatorNode(Node):
     def _publish_results(self, leg: str, ident: LegIdentifier) -> None:
         for est in ident.results:
             self._pubs[leg].publish(estimate_to_cdr(est))
-            self.get_logger().info(
-                f'{leg} step {est.step}: {est.as_record()["status"]} k = '
-                f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
-                + (f' ({est.reason})' if est.reason else ''))
+            self._log_result(leg, est)
         ident.results.clear()
+
+    def _log_result(self, leg: str, est) -> None:
+        self.get_logger().info(
+            f'{leg} step {est.step}: {est.as_record()["status"]} k = '
+            f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
+            + (f' ({est.reason})' if est.reason else ''))
+
+    def offline_plan(self, columns):
+        """Plan a batch of joint_states and foot_wrench columns (offline); None if it cannot.
+
+        ``columns`` maps topic names to ``legged_terrain.bulkbag.Columns``. The plan, when
+        called, joins the batch, runs each leg's identifier on it at once
+        (``LegIdentifier.push_many``) and returns [(position, publisher, CDR bytes), ...]:
+        what the callbacks would have published, in order. None (nothing changed) unless the
+        batch is plain: both topics in order with the same stamps, every displacement joint
+        present and finite, finite forces, no restarted source, nothing waiting in a join.
+        """
+        joints = columns.get(self._subs[0].topic_name)
+        if joints is None:
+            return None
+        if not in_order_batch(joints.stamp_ns, self._last_js_ns):
+            return None
+        names = list(joints.names)
+        position = joints.values[0]
+        if position.shape[1] != len(names):
+            return None
+        legs = []
+        for (leg, model), subscription in zip(self.models.items(), self._subs[1:],
+                                              strict=True):
+            wrench = columns.get(subscription.topic_name)
+            if wrench is None or any(j not in names for j in model.joints):
+                return None
+            force = wrench.values[0][:, 2]
+            selected = [position[:, names.index(j)] for j in model.joints]
+            if not (np.isfinite(force).all() and all(np.isfinite(q).all() for q in selected)):
+                return None
+            trigger = self.joins[leg].plan_batch(wrench.position, wrench.stamp_ns,
+                                                 joints.position, joints.stamp_ns)
+            if trigger is None:
+                return None
+            # d as DisplacementModel.evaluate adds it up: offset + ((0 + g0 q0) + g1 q1) ...
+            total = np.zeros(len(force))
+            for gain, q in zip(model.gains, selected, strict=True):
+                total = total + gain * q
+            legs.append((leg, wrench, force, model.offset_m + total, trigger))
+        order = np.argsort(np.concatenate([joints.position] + [w.position for _, w, *_ in legs]),
+                           kind='stable')
+        stamps = np.concatenate([joints.stamp_ns] + [w.stamp_ns for _, w, *_ in legs])
+        now = self.clock.observe_batch(stamps[order])
+        if now is None and len(stamps):
+            return None
+
+        def run():
+            out = []
+            for rank, (leg, wrench, force, d, trigger) in enumerate(legs):
+                ident = self.identifiers[leg]
+                batch = ident.push_many(seconds_batch(wrench.stamp_ns), force, d)
+                self.joins[leg].commit_batch(wrench.stamp_ns)
+                self.samples[leg] += len(force)
+                refused = batch.codes < 0
+                if refused.any():
+                    bad = int((batch.codes == -1).sum())
+                    if bad:
+                        self.drops.drop('non_finite', bad)
+                    if int(refused.sum()) - bad:
+                        self.drops.drop('stamp_backwards', int(refused.sum()) - bad)
+                publisher = self._pubs[leg]
+                for seq, (index, est, is_result) in enumerate(batch.emissions):
+                    if is_result:
+                        self._log_result(leg, est)
+                    elif not self.publish_provisional:
+                        continue
+                    out.append((int(trigger[index]), rank, seq, publisher, estimate_to_cdr(est)))
+            if len(joints.stamp_ns):
+                self._last_js_ns = int(joints.stamp_ns[-1])
+            self.clock.now_ns = now
+            out.sort(key=lambda item: item[:3])
+            return [(position, publisher, data) for position, _, _, publisher, data in out]
+
+        return run
 
     def open_work(self) -> list[str]:
         """Describe the contacts under way (for the end of a bag: never identified)."""

@@ -62,13 +62,22 @@ def _output(path: Path) -> dict:
 
 
 def _both(bag: Path, tmp_path: Path, **kwargs) -> tuple[dict, dict]:
+    """Process ``bag`` by the general path, in bulk message by message, and in batches.
+
+    Return the general and the batched statistics, after checking that the three output bags
+    and their counts are the same.
+    """
     general = process(str(bag), str(tmp_path / 'general'), progress=False, bulk=False, **kwargs)
-    bulk = process(str(bag), str(tmp_path / 'bulk'), progress=False, **kwargs)
-    assert general['path'] == 'general' and bulk['path'] == 'bulk'
+    bulk = process(str(bag), str(tmp_path / 'bulk'), progress=False, batches=False, **kwargs)
+    batched = process(str(bag), str(tmp_path / 'batched'), progress=False, **kwargs)
+    assert general['path'] == 'general' and bulk['path'] == batched['path'] == 'bulk'
+    assert bulk['batch_reason'] == 'not asked' and batched['batch_reason'] == ''
     for key in ('in', 'out', 'copied', 'bag_s', 'drops'):
-        assert general[key] == bulk[key], key
-    assert _output(tmp_path / 'general') == _output(tmp_path / 'bulk')
-    return general, bulk
+        assert general[key] == bulk[key] == batched[key], key
+    reference = _output(tmp_path / 'general')
+    assert reference == _output(tmp_path / 'bulk')
+    assert reference == _output(tmp_path / 'batched')
+    return general, batched
 
 
 @pytest.mark.slow
@@ -76,6 +85,8 @@ def _both(bag: Path, tmp_path: Path, **kwargs) -> tuple[dict, dict]:
 def test_bulk_and_general_paths_give_the_same_output_bag(bag, tmp_path):
     _, bulk = _both(bag, tmp_path)
     assert sum(bulk['out'].values()) > 0
+    # Nearly every source message went in batches (the rest: ticks split between batches).
+    assert bulk['batched_messages'] > 0.95 * bulk['in']
     reader = bulk['bulk']
     # The fast path was taken for every source message: indexes used, layouts fixed.
     assert reader.walked_chunks == 0

@@ -105,3 +105,73 @@ def test_join_drops_unmatched_and_refuses_old_stamps():
     assert join.add('force', 390, 1.0) == 'duplicate'
     assert join.add('force', 100, 1.0) == 'stamp_backwards'
     assert join.add('disp', -5, 0.0) == 'negative_stamp'  # a clock before 1970
+
+
+def _one_by_one(join, parts):
+    """Add ``parts`` ((position, kind, ns, value), ...) in position order as the node does.
+
+    Return the released samples as (position, ns, force, d) and the drops by reason.
+    """
+    released, drops = [], {}
+    for position, kind, ns, value in sorted(parts):
+        reason = join.add(kind, ns, value)
+        if reason is not None:
+            drops[reason] = drops.get(reason, 0) + 1
+            continue
+        for name, count in join.expire().items():
+            drops[name] = drops.get(name, 0) + count
+        released += [(position, *sample) for sample in join.release()]
+    return released, drops
+
+
+def _state(join):
+    return (dict(join.force), dict(join.disp), list(join.ready), join.last_force_ns,
+            join.last_disp_ns, join.released_ns, join.newest_ns)
+
+
+@pytest.mark.parametrize('seed', range(40))
+def test_plan_batch_predicts_adding_the_parts_one_by_one(seed):
+    import copy
+
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 60))
+    stamps = np.cumsum(rng.integers(1, 4, n)) * 500_000 + 10**9
+    disp_stamps = stamps.copy()
+    kind = seed % 5
+    if kind == 1:        # one displacement lost: not the same stamps
+        disp_stamps = np.delete(disp_stamps, n // 2) if n > 1 else disp_stamps + 1
+    elif kind == 2 and n > 2:   # a stamp repeated
+        stamps[1] = disp_stamps[1] = stamps[0]
+    # Positions: the two topics interleaved, one lagging by up to `lag` messages.
+    lag = int(rng.integers(0, 6)) if kind != 3 else 400
+    order = []
+    for i in range(max(n, len(disp_stamps))):
+        if i < len(disp_stamps):
+            order.append((2 * i, 'disp', int(disp_stamps[i])))
+        if i < n:
+            order.append((2 * i + 1 + 2 * lag, 'force', int(stamps[i])))
+    order.sort()
+    force_pos = np.array([p for p, (_, k, _) in enumerate(order) if k == 'force'])
+    disp_pos = np.array([p for p, (_, k, _) in enumerate(order) if k == 'disp'])
+    join = StampJoin(window_ns=5_000_000 if kind == 3 else 100_000_000)
+    if kind == 4:
+        join.add('force', int(stamps[0]) - 10**6, 1.0)   # a part waiting already
+    twin = copy.deepcopy(join)
+    before = _state(join)
+    trigger = join.plan_batch(force_pos, stamps, disp_pos, disp_stamps)
+    assert _state(join) == before
+    parts = [(p, k, ns, float(ns % 97)) for p, (_, k, ns) in enumerate(order)]
+    released, drops = _one_by_one(twin, parts)
+    if kind in (1, 2, 4) and n > 2:
+        assert trigger is None   # parts missing or repeated, or a part waiting before
+    if kind == 0:
+        assert trigger is not None
+    if trigger is None:
+        return
+    assert drops == {}
+    assert [r[0] for r in released] == trigger.tolist()
+    assert [r[1] for r in released] == stamps.tolist()
+    join.commit_batch(stamps)
+    assert _state(join) == _state(twin)
