@@ -1,12 +1,15 @@
 """Offline processing speed of the graph (`legged-terrain process`), as a multiple of real time.
 
-Runs the graph's nodes over every sample bag in bags/ on the in-process bus, through both ways
-of reading a bag, interleaved in one run so that the shared machine's load weighs on both alike:
+Runs the graph's nodes over every sample bag in bags/ on the in-process bus, three ways,
+interleaved in one run so that the shared machine's load weighs on all alike:
 
-- ``bulk``: what ``process`` does by default, chunks read in bulk and source topics decoded
-  column-wise (``legged_terrain.bulkbag``);
+- ``batched``: what ``process`` does by default, chunks read in bulk and decoded column-wise
+  (``legged_terrain.bulkbag``), the sample nodes taking each chunk group's columns at once
+  with their compiled cores, the other nodes message by message;
+- ``bulk``: chunks read in bulk, every message through every node's callback
+  (``process(batches=False)``);
 - ``general``: message by message with rosbags and rclpy's ``deserialize_message`` (what
-  ``process`` did before, and still does for bags the bulk path cannot read).
+  ``process`` does for bags the bulk path cannot read).
 
 Per bag and path it prints the bag's duration, the processing time (reading and decoding, the
 node callbacks with the bus, writing and closing the output bag) and their ratio, the median
@@ -17,7 +20,8 @@ Usage (after `source env.sh`):
 
     python benchmarks/graph_benchmark.py [--bags DIR] [--repeat N] [--per-node]
 
-``--per-node`` adds the time spent in each node's callbacks (one more timed run per bag).
+``--per-node`` adds the time spent in each node's callbacks, message by message (one more
+timed run per bag, ``batches=False``).
 
 Then the bound that the Python cores set, whatever the reading, the bus and the writing: the
 per-sample cores of each bag (HADE: the contact detector and the identifier, with its own
@@ -38,7 +42,9 @@ from legged_terrain.cli_process import process
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = 500.0
-PATHS = ('bulk', 'general')
+PATHS = ('batched', 'bulk', 'general')
+OPTIONS = {'batched': {}, 'bulk': {'batches': False}, 'general': {'bulk': False}}
+TAKES = {'batched': 'bulk', 'bulk': 'bulk', 'general': 'general'}
 KEYS = ('wall_s', 'read_s', 'nodes_s', 'write_s', 'setup_s', 'total_s')
 
 
@@ -52,7 +58,7 @@ def _per_node(bags: list[Path]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for index, bag in enumerate(bags):
             stats = process(str(bag), str(Path(tmp) / f'timed{index}'), progress=False,
-                            timed_callbacks=True)
+                            timed_callbacks=True, batches=False)
             tally = robots.setdefault(stats['robot'], {'nodes_s': 0.0, 'callbacks': {}})
             tally['nodes_s'] += stats['nodes_s']
             for key, (calls, seconds) in stats['callbacks'].items():
@@ -60,8 +66,8 @@ def _per_node(bags: list[Path]) -> None:
                 total[0] += calls
                 total[1] += seconds
     print()
-    print('node callbacks, one timed bulk run per bag (callback with its own publishing; '
-          'the timing itself adds two clock reads per call)')
+    print('node callbacks, one timed bulk run per bag, message by message (batches=False; '
+          'callback with its own publishing; the timing itself adds two clock reads per call)')
     print(f'{"robot":<6}{"node":<28}{"topic":<20}{"calls":>8}{"ms":>9}{"us/call":>9}')
     for robot, tally in robots.items():
         for (topic, node), (calls, seconds) in sorted(tally['callbacks'].items(),
@@ -210,8 +216,12 @@ def main() -> int:
                 for path in PATHS:
                     count += 1
                     stats = process(str(bag), str(Path(tmp) / f'out{count}'), progress=False,
-                                    bulk=None if path == 'bulk' else False)
-                    if stats['path'] != path:
+                                    **OPTIONS[path])
+                    if path == 'batched' and stats['batch_reason']:
+                        print(f'{bag.name}: not in batches ({stats["batch_reason"]})',
+                              file=sys.stderr)
+                        return 1
+                    if stats['path'] != TAKES[path]:
                         print(f'{bag.name}: took the {stats["path"]} path '
                               f'({stats.get("path_reason", "")})', file=sys.stderr)
                         return 1
@@ -244,11 +254,13 @@ def main() -> int:
               f'{100 * total["nodes_s"] / wall:.0f} %, writing {100 * total["write_s"] / wall:.0f}'
               f' %; with the start-up ({total["setup_s"]:.2f} s) '
               f'{total["bag_s"] / total["total_s"]:.1f} x')
-    bulk, general = totals['bulk'], totals['general']
-    speed = bulk['bag_s'] / bulk['wall_s']
-    print(f'bulk against general: {general["wall_s"] / bulk["wall_s"]:.1f} x faster processing '
-          f'(reading and decoding {general["read_s"] / bulk["read_s"]:.1f} x, node callbacks '
-          f'and bus {general["nodes_s"] / bulk["nodes_s"]:.1f} x)')
+    batched = totals['batched']
+    speed = batched['bag_s'] / batched['wall_s']
+    for other in ('bulk', 'general'):
+        slow = totals[other]
+        print(f'batched against {other}: {slow["wall_s"] / batched["wall_s"]:.1f} x faster '
+              f'processing (reading and decoding {slow["read_s"] / batched["read_s"]:.1f} x, '
+              f'node callbacks and bus {slow["nodes_s"] / batched["nodes_s"]:.1f} x)')
     if args.per_node:
         _per_node(bags)
     _cores_bound(bags, max(1, args.repeat))

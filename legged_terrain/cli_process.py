@@ -116,7 +116,8 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
         nodes: list = []
         writer = bagio.BagWriter(out_path, storage=storage)
-        stats: dict[str, Any] = {'robot': robot, 'in': 0, 'out': {}, 'copied': 0}
+        stats: dict[str, Any] = {'robot': robot, 'in': 0, 'out': {}, 'copied': 0,
+                                 'batch_reason': '', 'batched_messages': 0}
         rows: dict[str, list[dict[str, Any]]] = {}
         write_s = 0.0
         try:
@@ -158,6 +159,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             with _heap_frozen():
                 if reason:
                     stats['path'], stats['path_reason'] = 'general', reason
+                    stats['batch_reason'] = 'not read in bulk'
                     span, read_s = _run_general(reader, classes, bus, copy, bar, stats,
                                                 deserialize_message)
                 else:
@@ -419,7 +421,6 @@ def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_mes
     needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
     bulk = bulkbag.BulkMcap(reader, needs)
     stats['bulk'] = bulk
-    stats['batched_messages'] = 0
     feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
     batch_ranks = {id(node): rank for rank, node in enumerate(nodes)}
     read_s = 0.0

@@ -188,6 +188,64 @@ def test_bad_input_gives_the_same_output_and_drops_in_both_paths(tmp_path):
     assert drops['hade_impedance_estimator']['non_finite'] > 0
 
 
+def _rewrite_dropping(source: Path, target: Path, change) -> None:
+    """As :func:`_rewrite`, leaving out the messages for which ``change`` returns None."""
+    with bagio.BagReader(source) as reader, bagio.BagWriter(target) as writer:
+        store = reader.typestore
+        for topic, info in reader.topics.items():
+            writer.add_topic(topic, info.msgtype, info.qos)
+        counts: dict[str, int] = {}
+        for item in reader.messages(decode=True):
+            index = counts[item.topic] = counts.get(item.topic, -1) + 1
+            message = change(item.topic, index, item.decoded)
+            if message is not None:
+                writer.write(item.topic, item.timestamp_ns,
+                             bytes(store.serialize_cdr(message, item.msgtype)))
+
+
+def test_bad_frog_input_gives_the_same_output_in_batches_and_one_by_one(tmp_path):
+    """FROG-I: NaN, wrong lengths, a lost message, a stamp back; every path the same."""
+    import numpy as np
+
+    def change(topic, index, message):
+        if topic == '/rf/foot_wrench' and index % 211 == 3:
+            message.wrench.force.z = math.nan
+        if topic == '/lh/foot_wrench' and index in (700, 2900):
+            return None                        # a lost message: that tick never completes
+        if topic == '/joint_commands' and index == 1500:
+            message.position = np.asarray(message.position[:5])   # wrong length
+        if topic == '/joint_states' and index == 2500:
+            stamp = message.header.stamp           # a stamp that goes back 10 ms
+            ns = stamp.sec * 1_000_000_000 + stamp.nanosec - 10_000_000
+            stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+        return message
+
+    bag = tmp_path / 'bad_frog'
+    _rewrite_dropping(ROOT / 'bags' / 'frog_ps2', bag, change)
+    general, batched = _both(bag, tmp_path)
+    assert general['out']['/step_features'] > 0
+    assert batched['batched_messages'] > 0   # the plain groups still went in batches
+    drops = batched['drops']['frog_feature_extractor']
+    assert drops['invalid_sample'] > 0 and drops['incomplete_sample'] > 0
+
+
+def test_a_graph_that_cannot_take_batches_gives_the_same_output(tmp_path):
+    """Touchdowns from the contact topic: the extractor subscribes to a derived topic."""
+    overrides = {'feature_extractor': {'touchdown_source': 'contact'}}
+    bag = ROOT / 'bags' / 'frog_ps2'
+    one_by_one = process(str(bag), str(tmp_path / 'one'), progress=False, batches=False,
+                         overrides=overrides)
+    default = process(str(bag), str(tmp_path / 'default'), progress=False,
+                      overrides=overrides)
+    assert 'derived topics' in default['batch_reason']
+    assert default['batched_messages'] == 0
+    assert one_by_one['out'] == default['out']
+    assert _output(tmp_path / 'one') == _output(tmp_path / 'default')
+    with pytest.raises(ValueError, match='in batches'):
+        process(str(bag), str(tmp_path / 'forced'), progress=False, batches=True,
+                overrides=overrides)
+
+
 def _corrupt(tmp_path: Path, name: str, offsets) -> Path:
     source = ROOT / 'bags' / 'hade_box'
     bag = tmp_path / name
