@@ -4,9 +4,8 @@ Two implementations of the same recursion:
 
 - :class:`UdRls`, the paper's choice (Sec. 2.1): the covariance ``P = U D U^T`` is propagated
   through Bierman's U-D factorization (Ljung and Soderstrom 1987), so that ``P`` stays symmetric
-  and positive definite in floating point. Written with plain Python floats because the
-  parameter vector is tiny (n = 2 in the paper): for n = 2 this is several times faster than
-  numpy calls.
+  and positive definite in floating point. Written out for n = 2 (the paper's), as a loop for
+  any n.
 - :class:`CovarianceRls`, the plain covariance form of eqs. (3)-(4), for comparison.
 
 Both carry the same guards:
@@ -24,12 +23,42 @@ Both carry the same guards:
 
 The residual variance is tracked with the same forgetting so that the parameter covariance
 ``sigma^2 P`` gives standard deviations of the estimates.
+
+Compiled kernels
+----------------
+The updates are numba kernels (``@njit(cache=True)``), the one implementation: the classes'
+``update`` calls one kernel per sample, ``update_many`` one kernel per batch, and other compiled
+code (the identifier's per-sample loop, :mod:`hade_impedance.identification`) calls them
+directly: :func:`ud2_update` (n = 2, written out), :func:`udn_update` (any n),
+:func:`cov_update` (covariance form) and :func:`rls_update2` (n = 2, either form, for
+compiled callers). A kernel works on three arrays that the object holds: ``cfg`` (float64, the
+``C_*`` slots), ``st`` (float64, the ``S_*`` slots: residual sums, theta, D and U, or P) and
+``ist`` (int64, the ``I_*`` slots: updates and the counts of each outcome with the order in
+which they first occurred, from which ``counts`` is built); the regressor of the general
+kernels is in ``work[:n]``. The attributes of the pure-Python version (``theta``,
+``sum_sq_residual``, ``effective_n``, ``updates``, ``counts``) are properties over these slots.
+
+Each kernel repeats the floating-point operations of the Python it replaced in the same order
+(Python's ``sum`` adds left to right from 0.0). The covariance form's matrix products were
+numpy's, that is BLAS (OpenBLAS's kernels fuse multiply-adds, in an order that depends on the
+processor); its kernel calls the same BLAS routines numpy calls, with the same arguments
+(``cblas_ddot`` for ``x @ y``, ``cblas_dgemv`` for ``P @ x``, LAPACK's ``dpotrf`` for the
+Cholesky test), bound from the library numpy has loaded, and numpy's pairwise summation for
+``np.trace``. ``test/hade_impedance/test_rls_kernel.py`` checks every kernel against the
+pure-Python reference (``test/hade_impedance/reference_rls.py``), bit for bit, on random,
+ill-conditioned and non-finite streams, for several n and configurations, per sample and in
+batches cut anywhere.
 """
 
 from collections import Counter
+import ctypes
 from dataclasses import dataclass
+import glob
 import math
+import os
 
+import llvmlite.binding as llvm
+from numba import cfunc, njit, types
 import numpy as np
 import numpy.typing as npt
 
@@ -42,6 +71,504 @@ UPDATED = 'updated'
 NON_FINITE = 'non_finite'
 UNEXCITED = 'unexcited'
 PD_RESET = 'pd_reset'
+
+#: The kernels' outcome codes, indexes into :data:`OUTCOMES`.
+R_UPDATED, R_NON_FINITE, R_UNEXCITED, R_PD_RESET = 0, 1, 2, 3
+OUTCOMES = (UPDATED, NON_FINITE, UNEXCITED, PD_RESET)
+
+#: Algorithm codes (``kind`` of :func:`rls_update2` and :func:`rls_reset`).
+KIND_UD, KIND_COVARIANCE = 0, 1
+
+# cfg slots (float64): lambda, windup trace limit, min excitation, initial variance, then the
+# initial theta (n values).
+C_LAM, C_TRACE_LIMIT, C_MIN_EXC, C_VAR0, C_THETA0 = 0, 1, 2, 3, 4
+# st slots (float64): the weighted residual sum of squares and sample count, theta (n values),
+# then D (n, U-D form), then U (U-D form) or P (covariance form), n x n row-major.
+S_SUM_SQ, S_EFF_N, S_THETA = 0, 1, 2
+# ist slots (int64): updates since the last reset, the count of each outcome, the rank of each
+# outcome's first occurrence (the insertion order of ``counts``), the next rank.
+I_UPDATES, I_COUNT, I_FIRST, I_SEQ, I_SIZE = 0, 1, 5, 9, 10
+
+
+def state_size(n: int) -> int:
+    """Return the length of the ``st`` array for n parameters."""
+    return S_THETA + 2 * n + n * n
+
+
+def work_size(n: int) -> int:
+    """Return the length of the ``work`` array for n parameters."""
+    return 5 * n + 3 * n * n
+
+
+# -- numpy's BLAS, for the covariance form ----------------------------------------------------
+# numpy computes ``P @ x``, ``x @ y`` and ``np.linalg.cholesky`` with the BLAS and LAPACK it
+# was built with; the kernel calls the very same routines (found in the process, where numpy
+# has loaded them) through symbols registered with LLVM under fixed names, so that the cached
+# machine code links in any process.
+_BLAS_NAMES = (
+    ('scipy_cblas_ddot64_', 'scipy_cblas_dgemv64_', 'scipy_dpotrf_64_'),   # numpy's wheels
+    ('cblas_ddot64_', 'cblas_dgemv64_', 'dpotrf_64_'),
+    ('cblas_ddot', 'cblas_dgemv', 'dpotrf_'),
+)
+_BLAS_ALIASES = ('hade_rls_ddot', 'hade_rls_dgemv', 'hade_rls_dpotrf')
+
+
+def _loaded_libraries() -> list[str]:
+    """Return the shared libraries mapped in this process, BLAS-like names first."""
+    paths: list[str] = []
+    try:
+        with open('/proc/self/maps', encoding='utf-8') as maps:
+            for line in maps:
+                path = line.split(maxsplit=5)[-1].strip()
+                if '.so' in os.path.basename(path) and path not in paths:
+                    paths.append(path)
+    except OSError:
+        pass
+    libs = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), 'numpy.libs')
+    paths += [p for p in sorted(glob.glob(os.path.join(libs, '*'))) if p not in paths]
+    return sorted(paths, key=lambda p: 'blas' not in os.path.basename(p).lower())
+
+
+def _find_blas() -> tuple[str, list[int]] | None:
+    """Return the library and addresses of numpy's ddot, dgemv and dpotrf, or None."""
+    paths = _loaded_libraries()
+    for names in _BLAS_NAMES:
+        for path in paths:
+            try:
+                lib = ctypes.CDLL(path)
+                functions = [getattr(lib, name) for name in names]
+            except (OSError, AttributeError):
+                continue
+            return path, [ctypes.cast(f, ctypes.c_void_p).value for f in functions]
+    return None
+
+
+def _fallback_blas() -> list[int]:
+    """Return plain-loop stand-ins (no BLAS found: results may then differ from numpy's)."""
+    i64, f64, ptr = types.int64, types.float64, types.CPointer(types.float64)
+
+    @cfunc(f64(i64, ptr, i64, ptr, i64))
+    def ddot(n, x, incx, y, incy):  # pragma: no cover - only without a BLAS
+        acc = 0.0
+        for i in range(n):
+            acc += y[i * incy] * x[i * incx]
+        return acc
+
+    @cfunc(types.void(i64, i64, i64, i64, f64, ptr, i64, ptr, i64, f64, ptr, i64))
+    def dgemv(order, trans, m, n, alpha, a, lda, x, incx, beta, y, incy):  # pragma: no cover
+        for j in range(n):      # column-major A^T x: y_j = sum_i a[i + j lda] x_i
+            acc = 0.0
+            for i in range(m):
+                acc += a[i + j * lda] * x[i * incx]
+            y[j * incy] = alpha * acc
+    iptr = types.CPointer(types.int64)
+
+    @cfunc(types.void(iptr, iptr, ptr, iptr, iptr))
+    def dpotrf(uplo, n_ptr, a, lda_ptr, info):  # pragma: no cover - only without a BLAS
+        n = n_ptr[0]
+        lda = lda_ptr[0]
+        info[0] = 0
+        for j in range(n):
+            ajj = a[j + j * lda]
+            for k in range(j):
+                ajj -= a[j + k * lda] * a[j + k * lda]
+            if ajj <= 0.0:
+                info[0] = j + 1
+                return
+            ajj = math.sqrt(ajj)
+            a[j + j * lda] = ajj
+            for i in range(j + 1, n):
+                s = a[i + j * lda]
+                for k in range(j):
+                    s -= a[i + k * lda] * a[j + k * lda]
+                a[i + j * lda] = s / ajj
+    return [ddot.address, dgemv.address, dpotrf.address]
+
+
+_FOUND = _find_blas()
+#: The library whose BLAS the covariance form calls (None: plain-loop stand-ins).
+BLAS_LIBRARY = _FOUND[0] if _FOUND else None
+for _alias, _address in zip(_BLAS_ALIASES, _FOUND[1] if _FOUND else _fallback_blas(),
+                            strict=True):
+    llvm.add_symbol(_alias, _address)
+
+# Pointers pass as integers; integer arguments as 64-bit (an LP64 BLAS reads their low half).
+_ddot = types.ExternalFunction(
+    'hade_rls_ddot', types.float64(types.int64, types.intp, types.int64, types.intp,
+                                   types.int64))
+_dgemv = types.ExternalFunction(
+    'hade_rls_dgemv', types.void(types.int64, types.int64, types.int64, types.int64,
+                                 types.float64, types.intp, types.int64, types.intp,
+                                 types.int64, types.float64, types.intp, types.int64))
+_dpotrf = types.ExternalFunction(
+    'hade_rls_dpotrf', types.void(types.intp, types.intp, types.intp, types.intp, types.intp))
+_COL_MAJOR, _TRANS, _LOWER = 102, 112, 76   # CblasColMajor, CblasTrans, ord('L')
+
+
+@njit(cache=True)
+def _np_dot(n, x_ptr, y_ptr):
+    """Return numpy's ``x @ y`` of two contiguous float64 vectors of length n."""
+    return 0.0 + _ddot(n, x_ptr, 1, y_ptr, 1)   # numpy adds the BLAS result to 0.0
+
+
+@njit(cache=True)
+def _pairwise_sum(a, start, n, stride):
+    """Return numpy's pairwise sum of ``a[start + i * stride]``, i < n (its add.reduce)."""
+    if n < 8:
+        res = -0.0
+        for i in range(n):
+            res += a[start + i * stride]
+        return res
+    if n <= 128:
+        r0 = a[start]
+        r1 = a[start + stride]
+        r2 = a[start + 2 * stride]
+        r3 = a[start + 3 * stride]
+        r4 = a[start + 4 * stride]
+        r5 = a[start + 5 * stride]
+        r6 = a[start + 6 * stride]
+        r7 = a[start + 7 * stride]
+        i = 8
+        while i < n - n % 8:
+            k = start + i * stride
+            r0 += a[k]
+            r1 += a[k + stride]
+            r2 += a[k + 2 * stride]
+            r3 += a[k + 3 * stride]
+            r4 += a[k + 4 * stride]
+            r5 += a[k + 5 * stride]
+            r6 += a[k + 6 * stride]
+            r7 += a[k + 7 * stride]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[start + i * stride]
+            i += 1
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return (_pairwise_sum(a, start, n2, stride)
+            + _pairwise_sum(a, start + n2 * stride, n - n2, stride))
+
+
+# -- kernels ----------------------------------------------------------------------------------
+@njit(cache=True)
+def _count(ist, code):
+    """Count one outcome, remembering the order of first occurrences."""
+    if ist[I_COUNT + code] == 0:
+        ist[I_FIRST + code] = ist[I_SEQ]
+        ist[I_SEQ] += 1
+    ist[I_COUNT + code] += 1
+
+
+@njit(cache=True)
+def rls_reset(kind, cfg, st, ist, n):
+    """Reset P to P0, theta to the configured initial one, the residual sums and updates."""
+    m = S_THETA + 2 * n
+    if kind == KIND_UD:
+        for j in range(n):
+            st[S_THETA + n + j] = cfg[C_VAR0]
+            for i in range(n):
+                st[m + i * n + j] = 1.0 if i == j else 0.0
+    else:
+        for i in range(n):
+            for j in range(n):   # np.eye(n) * initial_variance
+                st[m + i * n + j] = (1.0 if i == j else 0.0) * cfg[C_VAR0]
+    for j in range(n):
+        st[S_THETA + j] = cfg[C_THETA0 + j]
+    st[S_SUM_SQ] = 0.0
+    st[S_EFF_N] = 0.0
+    ist[I_UPDATES] = 0
+
+
+@njit(cache=True)
+def _reset_to(kind, cfg, st, ist, n, work, start):
+    """Reset P to P0 with the estimate ``work[start:start + n]``."""
+    rls_reset(kind, cfg, st, ist, n)
+    for j in range(n):
+        st[S_THETA + j] = work[start + j]
+
+
+@njit(cache=True)
+def _reset_keeping_theta(kind, cfg, st, ist, work, n):
+    """Reset P to P0, keeping the estimate (through work[5n:6n])."""
+    for j in range(n):
+        work[5 * n + j] = st[S_THETA + j]
+    _reset_to(kind, cfg, st, ist, n, work, 5 * n)
+
+
+@njit(cache=True)
+def _track_residual(cfg, st, post):
+    lam = cfg[C_LAM]   # the configured lambda, whatever the windup guard chose
+    st[S_SUM_SQ] = lam * st[S_SUM_SQ] + post * post
+    st[S_EFF_N] = lam * st[S_EFF_N] + 1.0
+
+
+@njit(cache=True)
+def ud2_update(cfg, st, ist, p1, p2, y):
+    """Bierman's update written out for n = 2 (U = [[1, u], [0, 1]], D = diag(d1, d2)).
+
+    Returns an ``R_*`` code. Slots: theta st[2:4], D st[4:6], U st[6:10] (u = st[7]).
+    """
+    if not (math.isfinite(p1) and math.isfinite(p2) and math.isfinite(y)):
+        _count(ist, R_NON_FINITE)
+        return R_NON_FINITE
+    u = st[7]
+    d1 = st[4]
+    d2 = st[5]
+    if not (d1 > 0.0 and d2 > 0.0):
+        _count(ist, R_PD_RESET)
+        t1 = st[2]
+        t2 = st[3]
+        rls_reset(KIND_UD, cfg, st, ist, 2)
+        st[2] = t1
+        st[3] = t2
+        return R_PD_RESET
+    f1 = p1
+    f2 = p2 + u * p1            # f = U^T phi
+    g1 = d1 * f1
+    g2 = d2 * f2                # g = D f
+    if f1 * g1 + f2 * g2 <= cfg[C_MIN_EXC]:   # phi^T P phi
+        _count(ist, R_UNEXCITED)
+        return R_UNEXCITED
+    # Windup guard: forget only while P is not larger than P0.
+    lam = cfg[C_LAM] if d1 + d2 * (1.0 + u * u) < cfg[C_TRACE_LIMIT] else 1.0
+    b1 = lam + f1 * g1
+    d1n = d1 / b1
+    b2 = b1 + f2 * g2
+    d2n = d2 * b1 / (b2 * lam)
+    un = u - g1 * f2 / b1
+    k1 = (g1 + u * g2) / b2     # gain L of eq. (3)
+    k2 = g2 / b2
+    t1 = st[2]
+    t2 = st[3]
+    e = y - (p1 * t1 + p2 * t2)  # a-priori error, eq. (8)
+    t1 += k1 * e
+    t2 += k2 * e
+    if not (d1n > 0.0 and d2n > 0.0 and math.isfinite(d1n + d2n + un + t1 + t2)):
+        _count(ist, R_PD_RESET)
+        rls_reset(KIND_UD, cfg, st, ist, 2)
+        if math.isfinite(t1 + t2):
+            st[2] = t1
+            st[3] = t2
+        return R_PD_RESET
+    st[7] = un
+    st[4] = d1n
+    st[5] = d2n
+    st[2] = t1
+    st[3] = t2
+    ist[I_UPDATES] += 1
+    _count(ist, R_UPDATED)
+    _track_residual(cfg, st, y - (p1 * t1 + p2 * t2))
+    return R_UPDATED
+
+
+@njit(cache=True)
+def ud_trace(st, n):
+    """Return the trace of P = U D U^T."""
+    d = S_THETA + n
+    m = d + n
+    acc = 0.0
+    for j in range(n):
+        inner = 0.0
+        for i in range(j + 1):
+            inner += st[m + i * n + j] * st[m + i * n + j]
+        acc += st[d + j] * inner
+    return acc
+
+
+@njit(cache=True)
+def udn_update(cfg, st, ist, work, n, y):
+    """Bierman's U-D measurement update with forgetting for any n (regressor in work[:n])."""
+    for j in range(n):
+        if not math.isfinite(work[j]):
+            _count(ist, R_NON_FINITE)
+            return R_NON_FINITE
+    if not math.isfinite(y):
+        _count(ist, R_NON_FINITE)
+        return R_NON_FINITE
+    d = S_THETA + n
+    m = d + n
+    for j in range(n):
+        if not st[d + j] > 0.0:
+            _count(ist, R_PD_RESET)
+            _reset_keeping_theta(KIND_UD, cfg, st, ist, work, n)
+            return R_PD_RESET
+    f = n        # work: phi [0, n), f [n, 2n), g [2n, 3n), v [3n, 4n), new d [4n, 5n),
+    g = 2 * n    # new theta [5n, 6n), new U [6n, 6n + n^2)
+    v = 3 * n
+    nd = 4 * n
+    nt = 5 * n
+    nu = 6 * n
+    for j in range(n):
+        acc = 0.0
+        for i in range(j):
+            acc += st[m + i * n + j] * work[i]
+        work[f + j] = work[j] + acc            # f = U^T phi
+        work[g + j] = st[d + j] * work[f + j]  # g = D f
+    acc = 0.0
+    for j in range(n):
+        acc += work[f + j] * work[g + j]
+    if acc <= cfg[C_MIN_EXC]:
+        _count(ist, R_UNEXCITED)
+        return R_UNEXCITED
+    lam = cfg[C_LAM] if ud_trace(st, n) < cfg[C_TRACE_LIMIT] else 1.0
+    for k in range(n * n):
+        work[nu + k] = st[m + k]
+    for j in range(n):
+        work[nd + j] = st[d + j]
+        work[v + j] = 0.0           # running unnormalised gain
+    beta = lam
+    for j in range(n):
+        beta_prev = beta
+        beta = beta_prev + work[f + j] * work[g + j]
+        work[nd + j] = st[d + j] * beta_prev / (beta * lam)
+        mu = -work[f + j] / beta_prev
+        for i in range(j):
+            work[nu + i * n + j] = st[m + i * n + j] + work[v + i] * mu
+            work[v + i] += st[m + i * n + j] * work[g + j]
+        work[v + j] = work[g + j]
+    acc = 0.0
+    for j in range(n):
+        acc += work[j] * st[S_THETA + j]
+    e = y - acc
+    for j in range(n):
+        work[nt + j] = st[S_THETA + j] + work[v + j] / beta * e
+    ok = True
+    theta_ok = True
+    for j in range(n):
+        dj = work[nd + j]
+        if not (dj > 0.0 and math.isfinite(dj)):
+            ok = False
+        if not math.isfinite(work[nt + j]):
+            theta_ok = False
+    for k in range(n * n):
+        if not math.isfinite(work[nu + k]):
+            ok = False
+    if not (ok and theta_ok):
+        _count(ist, R_PD_RESET)
+        if theta_ok:
+            _reset_to(KIND_UD, cfg, st, ist, n, work, nt)
+        else:
+            rls_reset(KIND_UD, cfg, st, ist, n)
+        return R_PD_RESET
+    for k in range(n * n):
+        st[m + k] = work[nu + k]
+    for j in range(n):
+        st[d + j] = work[nd + j]
+        st[S_THETA + j] = work[nt + j]
+    ist[I_UPDATES] += 1
+    _count(ist, R_UPDATED)
+    acc = 0.0
+    for j in range(n):
+        acc += work[j] * st[S_THETA + j]
+    _track_residual(cfg, st, y - acc)
+    return R_UPDATED
+
+
+@njit(cache=True)
+def cov_trace(st, n):
+    """Return ``np.trace(P)`` (numpy's pairwise sum of the diagonal, from 0.0)."""
+    return 0.0 + _pairwise_sum(st, S_THETA + 2 * n, n, n + 1)
+
+
+@njit(cache=True)
+def cov_update(cfg, st, ist, work, iw, n, y):
+    """Update the covariance form (eqs. 2-4) with the regressor in work[:n]; return a code.
+
+    ``iw`` is an int64 scratch array of 4 (the arguments of LAPACK's dpotrf).
+    """
+    for j in range(n):
+        if not math.isfinite(work[j]):
+            _count(ist, R_NON_FINITE)
+            return R_NON_FINITE
+    if not math.isfinite(y):
+        _count(ist, R_NON_FINITE)
+        return R_NON_FINITE
+    m = S_THETA + 2 * n
+    for j in range(n):
+        if not st[m + j * n + j] > 0.0:
+            _count(ist, R_PD_RESET)
+            _reset_keeping_theta(KIND_COVARIANCE, cfg, st, ist, work, n)
+            return R_PD_RESET
+    px = n          # work: phi [0, n), P phi [n, 2n), new theta [2n, 3n),
+    nt = 2 * n      # (P - ...) / lambda [3n, 3n + n^2), new P, its Cholesky copy
+    pn = 3 * n
+    q = pn + n * n
+    ch = q + n * n
+    wp = work.ctypes.data
+    sp = st.ctypes.data
+    _dgemv(_COL_MAJOR, _TRANS, n, n, 1.0, sp + 8 * m, n, wp, 1, 0.0, wp + 8 * px, 1)
+    s = _np_dot(n, wp, wp + 8 * px)
+    if s <= cfg[C_MIN_EXC]:
+        _count(ist, R_UNEXCITED)
+        return R_UNEXCITED
+    lam = cfg[C_LAM] if cov_trace(st, n) < cfg[C_TRACE_LIMIT] else 1.0
+    denom = lam + s
+    e = y - _np_dot(n, wp, sp + 8 * S_THETA)
+    for i in range(n):
+        work[nt + i] = st[S_THETA + i] + work[px + i] / denom * e   # eqs. (2)-(3)
+    for i in range(n):
+        for j in range(n):                                              # eq. (4)
+            work[pn + i * n + j] = (st[m + i * n + j]
+                                    - work[px + i] * work[px + j] / denom) / lam
+    for i in range(n):
+        for j in range(n):
+            work[q + i * n + j] = 0.5 * (work[pn + i * n + j] + work[pn + j * n + i])
+            work[ch + j * n + i] = work[q + i * n + j]   # numpy's column-major copy
+    iw[0] = _LOWER
+    iw[1] = n
+    iw[2] = n
+    iw[3] = 0
+    ip = iw.ctypes.data
+    _dpotrf(ip, ip + 8, wp + 8 * ch, ip + 16, ip + 24)
+    theta_ok = True
+    for i in range(n):
+        if not math.isfinite(work[nt + i]):
+            theta_ok = False
+    if iw[3] != 0 or not theta_ok:
+        _count(ist, R_PD_RESET)
+        if theta_ok:
+            _reset_to(KIND_COVARIANCE, cfg, st, ist, n, work, nt)
+        else:
+            rls_reset(KIND_COVARIANCE, cfg, st, ist, n)
+        return R_PD_RESET
+    for k in range(n * n):
+        st[m + k] = work[q + k]
+    for i in range(n):
+        st[S_THETA + i] = work[nt + i]
+    ist[I_UPDATES] += 1
+    _count(ist, R_UPDATED)
+    _track_residual(cfg, st, y - _np_dot(n, wp, sp + 8 * S_THETA))
+    return R_UPDATED
+
+
+@njit(cache=True)
+def rls_update2(kind, cfg, st, ist, work, iw, p1, p2, y):
+    """Update an n = 2 estimator of either form (``KIND_*``) with one sample; return a code."""
+    if kind == KIND_UD:
+        return ud2_update(cfg, st, ist, p1, p2, y)
+    work[0] = p1
+    work[1] = p2
+    return cov_update(cfg, st, ist, work, iw, 2, y)
+
+
+@njit(cache=True)
+def _run(kind, cfg, st, ist, work, iw, phi, y, out):
+    """Update with the rows of phi (N x n) and y (N,); write theta after each into out."""
+    n = phi.shape[1]
+    for k in range(y.shape[0]):
+        if kind == KIND_UD and n == 2:
+            ud2_update(cfg, st, ist, phi[k, 0], phi[k, 1], y[k])
+        else:
+            for j in range(n):
+                work[j] = phi[k, j]
+            if kind == KIND_UD:
+                udn_update(cfg, st, ist, work, n, y[k])
+            else:
+                cov_update(cfg, st, ist, work, iw, n, y[k])
+        for j in range(n):
+            out[k, j] = st[S_THETA + j]
 
 
 @dataclass(frozen=True)
@@ -100,28 +627,76 @@ class RlsConfig:
 
 
 class _RlsBase:
-    """State shared by both forms: estimate, residual statistics and counters."""
+    """State shared by both forms: estimate, residual statistics and counters, in slot arrays."""
+
+    _kind = KIND_UD
 
     def __init__(self, config: RlsConfig) -> None:
         self.config = config
-        self.n = config.n_params
+        n = self.n = config.n_params
         self._lam = config.forgetting_factor
         self._trace_limit = config.trace_limit
         self._min_exc = config.min_excitation
-        self.counts: Counter[str] = Counter()
-        self.theta: list[float] = config.theta0
-        self.sum_sq_residual = 0.0   # exponentially weighted sum of a-posteriori residuals^2
-        self.effective_n = 0.0       # exponentially weighted sample count
-        self.updates = 0
+        self._cfg = np.array([self._lam, self._trace_limit, self._min_exc,
+                              config.initial_variance, *config.theta0], dtype=np.float64)
+        self._st = np.zeros(state_size(n), dtype=np.float64)
+        self._ist = np.zeros(I_SIZE, dtype=np.int64)
+        self._work = np.zeros(work_size(n), dtype=np.float64)
+        self._iw = np.zeros(4, dtype=np.int64)
+        self._x = self._work[:n]                 # the regressor of the general kernels
+        self._theta = self._st[S_THETA:S_THETA + n]
+        self._matrix = self._st[S_THETA + 2 * n:].reshape(n, n)   # U or P
 
-    def _track_residual(self, post: float) -> None:
-        lam = self._lam
-        self.sum_sq_residual = lam * self.sum_sq_residual + post * post
-        self.effective_n = lam * self.effective_n + 1.0
+    # -- the attributes of the pure-Python version, over the slots ------------------------------
+    @property
+    def theta(self) -> list[float]:
+        """The current estimate (a new list of n floats)."""
+        return self._theta.tolist()
 
-    def reset(self, theta: list[float] | None = None) -> None:  # pragma: no cover - overridden
+    @theta.setter
+    def theta(self, value: list[float]) -> None:
+        self._theta[:] = value
+
+    @property
+    def sum_sq_residual(self) -> float:
+        """Exponentially weighted sum of the a-posteriori residuals squared."""
+        return float(self._st[S_SUM_SQ])
+
+    @sum_sq_residual.setter
+    def sum_sq_residual(self, value: float) -> None:
+        self._st[S_SUM_SQ] = value
+
+    @property
+    def effective_n(self) -> float:
+        """Exponentially weighted sample count."""
+        return float(self._st[S_EFF_N])
+
+    @effective_n.setter
+    def effective_n(self, value: float) -> None:
+        self._st[S_EFF_N] = value
+
+    @property
+    def updates(self) -> int:
+        """Updates since the last reset."""
+        return int(self._ist[I_UPDATES])
+
+    @updates.setter
+    def updates(self, value: int) -> None:
+        self._ist[I_UPDATES] = value
+
+    @property
+    def counts(self) -> Counter[str]:
+        """Outcomes of ``update`` by name (a new Counter, in the order they first occurred)."""
+        ist = self._ist.tolist()
+        seen = sorted((ist[I_FIRST + c], c) for c in range(len(OUTCOMES)) if ist[I_COUNT + c])
+        return Counter({OUTCOMES[c]: ist[I_COUNT + c] for _, c in seen})
+
+    # -- methods ----------------------------------------------------------------------------
+    def reset(self, theta: list[float] | None = None) -> None:
         """Reset P to P0 and the estimate to ``theta`` (default: the configured initial one)."""
-        raise NotImplementedError
+        rls_reset(self._kind, self._cfg, self._st, self._ist, self.n)
+        if theta is not None:
+            self._theta[:] = list(theta)
 
     def reset_covariance(self) -> None:
         """Reset P to P0, keeping the estimate (warm start)."""
@@ -149,6 +724,8 @@ class _RlsBase:
     def update_many(self, phi: FloatArray, y: FloatArray) -> FloatArray:
         """Run ``update`` over the rows of ``phi`` (N x n) and ``y`` (N,); return theta history.
 
+        One kernel call for the whole batch.
+
         Returns:
             Array (N x n) of the estimate after each sample (unchanged on skipped samples).
         """
@@ -157,11 +734,9 @@ class _RlsBase:
         if phi.ndim != 2 or phi.shape[1] != self.n or y.shape != (phi.shape[0],):
             raise ConfigError(f'phi must be (N, {self.n}) and y (N,), got {phi.shape} and '
                               f'{y.shape}')
-        out = np.empty_like(phi)
-        update = self.update
-        for i, (row, yi) in enumerate(zip(phi.tolist(), y.tolist(), strict=True)):
-            update(row, yi)
-            out[i] = self.theta
+        out = np.empty(phi.shape, dtype=np.float64)
+        _run(self._kind, self._cfg, self._st, self._ist, self._work, self._iw,
+             np.ascontiguousarray(phi), np.ascontiguousarray(y), out)
         return out
 
     def update(self, phi: list[float], y: float) -> str:  # pragma: no cover - overridden
@@ -176,193 +751,74 @@ class UdRls(_RlsBase):
     sample and returns one of ``'updated'``, ``'non_finite'``, ``'unexcited'``, ``'pd_reset'``.
     """
 
+    _kind = KIND_UD
+
     def __init__(self, config: RlsConfig | None = None) -> None:
         super().__init__(config or RlsConfig())
-        self.reset()
-
-    def reset(self, theta: list[float] | None = None) -> None:
-        """Reset P to P0 and the estimate to ``theta`` (default: the configured initial one)."""
         n = self.n
-        self._u = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
-        self._d = [self.config.initial_variance] * n
-        self.theta = list(theta) if theta is not None else self.config.theta0
-        self.sum_sq_residual = 0.0
-        self.effective_n = 0.0
-        self.updates = 0
+        self._d = self._st[S_THETA + n:S_THETA + 2 * n]   # views: writes reach the state
+        self._u = self._matrix
+        self.reset()
 
     def covariance(self) -> FloatArray:
         """Return P = U D U^T (n x n)."""
         if self.n == 2:  # written out, as the update is
-            u = self._u[0][1]
-            d1, d2 = self._d
+            u = float(self._u[0, 1])
+            d1, d2 = self._d.tolist()
             return np.array([[d1 + (u * d2) * u, u * d2], [u * d2, d2]])
         u = np.array(self._u)
         return u @ np.diag(self._d) @ u.T
 
     def trace(self) -> float:
         """Return the trace of P."""
-        n, u, d = self.n, self._u, self._d
-        return sum(d[j] * sum(u[i][j] * u[i][j] for i in range(j + 1)) for j in range(n))
+        return ud_trace(self._st, self.n)
 
     def update(self, phi: list[float], y: float) -> str:
         """Update the estimate with one sample (eqs. 2-4 in U-D form); return the outcome."""
         if self.n == 2:
-            return self._update2(phi[0], phi[1], y)
-        return self._update_n(list(phi), y)
-
-    def _update2(self, p1: float, p2: float, y: float) -> str:
-        """Bierman's update written out for n = 2 (U = [[1, u], [0, 1]], D = diag(d1, d2))."""
-        if not (math.isfinite(p1) and math.isfinite(p2) and math.isfinite(y)):
-            self.counts[NON_FINITE] += 1
-            return NON_FINITE
-        u = self._u[0][1]
-        d1, d2 = self._d
-        if not (d1 > 0.0 and d2 > 0.0):
-            self.counts[PD_RESET] += 1
-            self.reset(theta=list(self.theta))
-            return PD_RESET
-        f1 = p1
-        f2 = p2 + u * p1            # f = U^T phi
-        g1 = d1 * f1
-        g2 = d2 * f2                # g = D f
-        if f1 * g1 + f2 * g2 <= self._min_exc:   # phi^T P phi
-            self.counts[UNEXCITED] += 1
-            return UNEXCITED
-        # Windup guard: forget only while P is not larger than P0.
-        lam = self._lam if d1 + d2 * (1.0 + u * u) < self._trace_limit else 1.0
-        b1 = lam + f1 * g1
-        d1n = d1 / b1
-        b2 = b1 + f2 * g2
-        d2n = d2 * b1 / (b2 * lam)
-        un = u - g1 * f2 / b1
-        k1 = (g1 + u * g2) / b2     # gain L of eq. (3)
-        k2 = g2 / b2
-        t1, t2 = self.theta
-        e = y - (p1 * t1 + p2 * t2)  # a-priori error, eq. (8)
-        t1 += k1 * e
-        t2 += k2 * e
-        if not (d1n > 0.0 and d2n > 0.0 and math.isfinite(d1n + d2n + un + t1 + t2)):
-            self.counts[PD_RESET] += 1
-            self.reset(theta=[t1, t2] if math.isfinite(t1 + t2) else None)
-            return PD_RESET
-        self._u[0][1] = un
-        self._d[0] = d1n
-        self._d[1] = d2n
-        self.theta = [t1, t2]
-        self.updates += 1
-        self.counts[UPDATED] += 1
-        self._track_residual(y - (p1 * t1 + p2 * t2))
-        return UPDATED
-
-    def _update_n(self, phi: list[float], y: float) -> str:
-        """Bierman's U-D measurement update with forgetting for any n."""
-        n = self.n
-        if len(phi) != n:
-            raise ConfigError(f'phi must have {n} values, got {len(phi)}')
-        if not (all(math.isfinite(v) for v in phi) and math.isfinite(y)):
-            self.counts[NON_FINITE] += 1
-            return NON_FINITE
-        u, d = self._u, self._d
-        if not all(dj > 0.0 for dj in d):
-            self.counts[PD_RESET] += 1
-            self.reset(theta=list(self.theta))
-            return PD_RESET
-        f = [phi[j] + sum(u[i][j] * phi[i] for i in range(j)) for j in range(n)]
-        g = [d[j] * f[j] for j in range(n)]
-        if sum(fj * gj for fj, gj in zip(f, g, strict=True)) <= self._min_exc:
-            self.counts[UNEXCITED] += 1
-            return UNEXCITED
-        lam = self._lam if self.trace() < self._trace_limit else 1.0
-        new_u = [row[:] for row in u]
-        new_d = d[:]
-        v = [0.0] * n                # running unnormalised gain
-        beta = lam
-        for j in range(n):
-            beta_prev = beta
-            beta = beta_prev + f[j] * g[j]
-            new_d[j] = d[j] * beta_prev / (beta * lam)
-            mu = -f[j] / beta_prev
-            for i in range(j):
-                new_u[i][j] = u[i][j] + v[i] * mu
-                v[i] += u[i][j] * g[j]
-            v[j] = g[j]
-        e = y - sum(p * t for p, t in zip(phi, self.theta, strict=True))
-        theta = [t + vi / beta * e for t, vi in zip(self.theta, v, strict=True)]
-        if not (all(dj > 0.0 and math.isfinite(dj) for dj in new_d)
-                and all(math.isfinite(t) for t in theta)
-                and all(math.isfinite(x) for row in new_u for x in row)):
-            self.counts[PD_RESET] += 1
-            self.reset(theta=theta if all(math.isfinite(t) for t in theta) else None)
-            return PD_RESET
-        self._u, self._d, self.theta = new_u, new_d, theta
-        self.updates += 1
-        self.counts[UPDATED] += 1
-        self._track_residual(y - sum(p * t for p, t in zip(phi, theta, strict=True)))
-        return UPDATED
+            return OUTCOMES[ud2_update(self._cfg, self._st, self._ist, float(phi[0]),
+                                       float(phi[1]), float(y))]
+        if len(phi) != self.n:
+            raise ConfigError(f'phi must have {self.n} values, got {len(phi)}')
+        self._x[:] = phi
+        return OUTCOMES[udn_update(self._cfg, self._st, self._ist, self._work, self.n,
+                                   float(y))]
 
 
 class CovarianceRls(_RlsBase):
     """RLS with forgetting in the plain covariance form of eqs. (2)-(4), for comparison."""
 
+    _kind = KIND_COVARIANCE
+
     def __init__(self, config: RlsConfig | None = None) -> None:
         super().__init__(config or RlsConfig())
         self.reset()
 
-    def reset(self, theta: list[float] | None = None) -> None:
-        """Reset P to P0 and the estimate to ``theta`` (default: the configured initial one)."""
-        self._p = np.eye(self.n) * self.config.initial_variance
-        self.theta = list(theta) if theta is not None else self.config.theta0
-        self.sum_sq_residual = 0.0
-        self.effective_n = 0.0
-        self.updates = 0
+    @property
+    def _p(self) -> FloatArray:
+        """P, a view on the state (n x n)."""
+        return self._matrix
+
+    @_p.setter
+    def _p(self, value: FloatArray) -> None:
+        self._matrix[...] = value
 
     def covariance(self) -> FloatArray:
         """Return P (n x n)."""
-        return self._p.copy()
+        return self._matrix.copy()
 
     def trace(self) -> float:
         """Return the trace of P."""
-        return float(np.trace(self._p))
+        return cov_trace(self._st, self.n)
 
     def update(self, phi: list[float], y: float) -> str:
         """Update with one sample (eqs. 2-4); return the outcome."""
         x = np.asarray(phi, dtype=np.float64)
         if x.shape != (self.n,):
             raise ConfigError(f'phi must have {self.n} values, got shape {x.shape}')
-        if not (np.all(np.isfinite(x)) and math.isfinite(y)):
-            self.counts[NON_FINITE] += 1
-            return NON_FINITE
-        p = self._p
-        if not np.all(np.diag(p) > 0.0):
-            self.counts[PD_RESET] += 1
-            self.reset(theta=list(self.theta))
-            return PD_RESET
-        px = p @ x
-        s = float(x @ px)
-        if s <= self._min_exc:
-            self.counts[UNEXCITED] += 1
-            return UNEXCITED
-        lam = self._lam if self.trace() < self._trace_limit else 1.0
-        denom = lam + s
-        gain = px / denom                                   # eq. (3)
-        theta = np.array(self.theta) + gain * (y - float(x @ self.theta))   # eq. (2)
-        p_new = (p - np.outer(px, px) / denom) / lam        # eq. (4)
-        p_new = 0.5 * (p_new + p_new.T)
-        try:
-            np.linalg.cholesky(p_new)
-            ok = bool(np.all(np.isfinite(theta)))
-        except np.linalg.LinAlgError:
-            ok = False
-        if not ok:
-            self.counts[PD_RESET] += 1
-            self.reset(theta=theta.tolist() if np.all(np.isfinite(theta)) else None)
-            return PD_RESET
-        self._p = p_new
-        self.theta = theta.tolist()
-        self.updates += 1
-        self.counts[UPDATED] += 1
-        self._track_residual(y - float(x @ theta))
-        return UPDATED
+        self._x[:] = x
+        return OUTCOMES[cov_update(self._cfg, self._st, self._ist, self._work, self._iw,
+                                   self.n, float(y))]
 
 
 def batch_least_squares(phi: FloatArray, y: FloatArray,
@@ -391,5 +847,8 @@ def batch_least_squares(phi: FloatArray, y: FloatArray,
     return theta
 
 
-__all__ = ['NON_FINITE', 'PD_RESET', 'UNEXCITED', 'UPDATED', 'CovarianceRls', 'RlsConfig',
-           'UdRls', 'batch_least_squares']
+__all__ = ['BLAS_LIBRARY', 'KIND_COVARIANCE', 'KIND_UD', 'NON_FINITE', 'OUTCOMES', 'PD_RESET',
+           'R_NON_FINITE', 'R_PD_RESET', 'R_UNEXCITED', 'R_UPDATED', 'UNEXCITED', 'UPDATED',
+           'CovarianceRls', 'RlsConfig', 'UdRls', 'batch_least_squares', 'cov_trace',
+           'cov_update', 'rls_reset', 'rls_update2', 'state_size', 'ud2_update', 'ud_trace',
+           'udn_update', 'work_size']
