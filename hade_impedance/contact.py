@@ -52,17 +52,19 @@ call it per sample in its own loop (the identification of :mod:`hade_impedance.i
                  t: float64, force_n: float64) -> int64   # an EV_* code
 
 with ``(fs, ist, win) = detector.kernel_state()``, the very arrays the detector holds, so that
-the detector and the caller share one state. ``fs`` holds the float configuration (``C_*``
-slots), the float state (``F_*`` slots) and, from ``F_HIST``, the ring of the last ``HIST``
-sample times (the touchdown is dated from it); ``ist`` the integer configuration (``K_*``),
-the integer state (``I_*``: ``I_STATE`` holds an ``S_*`` code of ``STATE_NAMES``) and the
-counters (``I_N_*``); ``win`` the two steady windows (``win[w, 0]`` times, ``win[w, 1]`` raw
-forces, ``win[w, 2]`` the squared difference to the previous sample of the window) as rings
-whose head and length are ``ist[I_HEAD0 + 2 w]``, ``ist[I_LEN0 + 2 w]``; ``ist[I_WIN]`` says
-which of the two is the offset's window (the other one collects the samples far below it).
-A caller reads the outputs of a sample from the slots right after the call, e.g.
-``ist[I_PHASE]``, ``ist[I_TOUCHDOWN_BACK]``, ``fs[F_LIFTOFF_T]``, ``ist[I_LIFTOFF_PENDING]``,
-``fs[F_OFFSET]`` (the public attribute of the same name maps to each slot, see the class).
+the detector and the caller share one state. The first ContactDetector compiles it (or loads it
+from numba's cache) for that one signature (``CONTACT_STEP_SIGNATURE``), not the import. ``fs``
+holds the float configuration (``C_*`` slots), the float state (``F_*`` slots) and, from
+``F_HIST``, the ring of the last ``HIST`` sample times (the touchdown is dated from it);
+``ist`` the integer configuration (``K_*``), the integer state (``I_*``: ``I_STATE`` holds an
+``S_*`` code of ``STATE_NAMES``) and the counters (``I_N_*``); ``win`` the two steady windows
+(``win[w, 0]`` times, ``win[w, 1]`` raw forces, ``win[w, 2]`` the squared difference to the
+previous sample of the window) as rings whose head and length are ``ist[I_HEAD0 + 2 w]``,
+``ist[I_LEN0 + 2 w]``; ``ist[I_WIN]`` says which of the two is the offset's window (the other
+one collects the samples far below it). A caller reads the outputs of a sample from the slots
+right after the call, e.g. ``ist[I_PHASE]``, ``ist[I_TOUCHDOWN_BACK]``, ``fs[F_LIFTOFF_T]``,
+``ist[I_LIFTOFF_PENDING]``, ``fs[F_OFFSET]`` (the public attribute of the same name maps to
+each slot, see the class).
 
 The windows have a capacity (``win.shape[2]``, 1024 at first). When one is full,
 ``contact_step`` changes nothing and returns ``EV_WINDOW_FULL`` (-3): the caller must call
@@ -154,6 +156,8 @@ _F1 = types.float64[::1]
 _I1 = types.int64[::1]
 _W3 = types.float64[:, :, ::1]
 CONTACT_STEP_SIGNATURE = types.int64(_F1, _I1, _W3, types.float64, types.float64)
+_STEP_MANY_SIGNATURE = types.UniTuple(types.int64, 2)(
+    _F1, _I1, _W3, _F1, _F1, types.int64, _I1, _I1, _I1, _I1, _F1, _F1, _F1, _F1, types.int64)
 
 
 # -- the kernel --------------------------------------------------------------------------------
@@ -493,7 +497,7 @@ def _step_swing(fs, ist, win, i: int, t: float, force: float, x: float) -> int:
     return EV_NONE
 
 
-@njit(CONTACT_STEP_SIGNATURE, cache=True)
+@njit(cache=True)
 def contact_step(fs, ist, win, t, force_n):
     """Process one sample (time s, raw force N) on the state arrays; return an ``EV_*`` code.
 
@@ -534,8 +538,7 @@ def contact_step(fs, ist, win, t, force_n):
     return _step_swing(fs, ist, win, i, t, force_n, x)
 
 
-@njit(types.UniTuple(types.int64, 2)(_F1, _I1, _W3, _F1, _F1, types.int64, _I1, _I1, _I1, _I1,
-                                     _F1, _F1, _F1, _F1, types.int64), cache=True)
+@njit(cache=True)
 def _step_many(fs, ist, win, t, force_n, k, codes, index, phase, step_index, tt, touchdown_t,
                transition_force, threshold, m):
     """Run contact_step from sample k on; return (k, m) where it stopped (n or a full window)."""
@@ -556,6 +559,24 @@ def _step_many(fs, ist, win, t, force_n, k, codes, index, phase, step_index, tt,
             m += 1
         k += 1
     return k, m
+
+
+def _compile() -> None:
+    """Compile (or load from numba's cache) the two kernels for their one signature each.
+
+    Done by the first ContactDetector, not at import (the command line imports this module).
+    Afterwards the dispatchers take no other signature: a Python int or bool passed as t or
+    force_n is converted to float64, a str raises TypeError (as math.isfinite would).
+    """
+    global _compiled
+    for kernel, signature in ((contact_step, CONTACT_STEP_SIGNATURE),
+                              (_step_many, _STEP_MANY_SIGNATURE)):
+        kernel.compile(signature)
+        kernel.disable_compile()
+    _compiled = True
+
+
+_compiled = False
 
 
 @dataclass(frozen=True)
@@ -747,6 +768,8 @@ class ContactDetector:
                                      'force at the last phase change, offset removed, N')
 
     def __init__(self, config: ContactConfig | None = None) -> None:
+        if not _compiled:
+            _compile()
         self.config = config or ContactConfig()
         c = self.config
         fs = np.zeros(N_FLOAT_SLOTS)
