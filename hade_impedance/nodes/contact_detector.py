@@ -14,7 +14,7 @@ from hade_impedance.nodes._params import (
     declare_legs,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.contact import contact_event_to_msg
+from legged_terrain.conversions.contact import contact_event_to_cdr
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
@@ -85,7 +85,7 @@ class ContactDetectorNode(Node):
         if ev < 0:
             self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
         elif ev != EV_NONE:
-            self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
+            self._pubs[leg].publish(contact_event_to_cdr(det.event(leg)))
 
     def offline_plan(self, columns):
         """Plan a batch of ``<leg>/foot_wrench`` columns (offline processor); None if it cannot.
@@ -139,7 +139,7 @@ class ContactDetectorNode(Node):
                                          force_n=float(batch.force_n[k]),
                                          threshold_n=float(batch.threshold_n[k]))
                     out.append((int(col.position[index]), publisher,
-                                contact_event_to_msg(event)))
+                                contact_event_to_cdr(event)))
                 self._last_ns[leg] = int(col.stamp_ns[-1])
             self.clock.now_ns = now
             out.sort(key=lambda item: item[0])

@@ -119,3 +119,23 @@ def test_a_stamp_before_zero_is_written_as_the_time_it_is():
     assert (got.stamp.sec, got.stamp.nanosec, got.frame_id) == (-1, 999_999_999, 'ab')
     assert bytes(out) == serialize_message(Header(stamp=Time(sec=-1, nanosec=999_999_999),
                                                   frame_id='ab'))
+
+
+@pytest.mark.parametrize('leg', ['', 'h', 'rf', 'abc', 'hade', 'abcde', 'a' * 9])
+def test_contact_cdr_writer_is_what_rclpy_reads(leg):
+    from legged_terrain_msgs.msg import ContactState
+
+    from hade_impedance.contact import ContactEvent
+    from legged_terrain.conversions.contact import contact_event_to_cdr, contact_event_to_msg
+
+    for phase, step, t, touchdown, force in itertools.product(
+            range(5), (0, 7, 2**32 - 1), (0.0, 1.2345678915, 1_700_000_000.25, -3.0),
+            (math.nan, 0.0, 1.0005, -1.0, math.inf), (0.0, -2.5, math.nan, math.inf)):
+        # Times before 0 are clamped as the message does; a touchdown not finite is 0.
+        event = ContactEvent(leg, phase, step, t, touchdown, force, 2.0)
+        got = deserialize_message(contact_event_to_cdr(event), ContactState)
+        _same_message(got, contact_event_to_msg(event))
+    with pytest.raises(ValueError):
+        contact_event_to_cdr(ContactEvent(leg, 1, 1, math.nan, 0.0, 1.0, 2.0))
+    with pytest.raises(ValueError):
+        contact_event_to_msg(ContactEvent(leg, 1, 1, math.nan, 0.0, 1.0, 2.0))
