@@ -13,10 +13,23 @@ Touchdowns come either from the contact detector's messages or, so that the extr
 self-sufficient on FROG-I, from ``TouchdownDetector`` on the foot force (a threshold with a
 minimum air time). Everything runs on integer-nanosecond message stamps: the same samples give the
 same features whatever the arrival timing.
+
+Two ways in, one result. The live node calls ``StepWindowExtractor.add_sample`` once per joined
+sample (Python: about 7 us, mostly numpy's per-call overhead on one row). Offline processing
+calls ``add_samples`` once per batch of joined samples (``join.SampleJoiner.add_many``): the
+rows are checked, converted (errors in degrees, forces in FSR volts) and run through the
+touchdown detector (``TouchdownDetector.update_many``) vectorised, then written into the
+buffer a slice at a time between the rows where a window closes or the buffer compacts, so
+that the buffer, and every window's features (``channel_features`` on the same slice of it),
+are those of ``add_sample`` row by row. ``test/frog_terrain/test_features_kernel.py`` checks
+this bit for bit (results, refused rows, the whole state) against ``add_sample`` and against
+the reference copy of the per-sample code (``test/frog_terrain/reference_features.py``), on
+random and hand-made traces cut into batches at arbitrary points.
 """
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -25,6 +38,7 @@ from frog_terrain.errors import FrogTerrainError
 from frog_terrain.fsr import FsrCalibration
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 NS_PER_S = 1_000_000_000
 FORCE_STATS: tuple[str, ...] = ('mean', 'std', 'min', 'max', 'count_above')  # eq. (16)
@@ -190,6 +204,71 @@ class TouchdownDetector:
                     events.append(i)
         return events
 
+    def update_many(self, stamps_ns: IntArray,
+                    force_n: FloatArray) -> tuple[IntArray, IntArray]:
+        """Feed samples at once; return the touchdowns ``update`` would report, in its order.
+
+        The same thresholds and the same state as ``update`` called for every row in order,
+        vectorised: a foot's state after a sample is set by its last sample below ``off_n``
+        (air) or at or above ``on_n`` (ground), so only the samples where that state changes
+        matter; a landing is a touchdown when the lift before it (or, for the first landing,
+        the stored lift) is at least ``min_air_s`` older.
+
+        Args:
+            stamps_ns: (n,) int64 stamps, ns, whose differences fit in int64.
+            force_n: (n, legs) float64 forces, N (a transposed channel-major array is best).
+
+        Returns:
+            (rows, feet): int64 arrays of the touchdowns, by row then foot index.
+        """
+        n = len(stamps_ns)
+        n_legs = len(self._in_air)
+        if n == 0:
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty.copy()
+        cfg = self.config
+        # Per foot, its stored state (1 air, 2 ground) then each sample's (0: neither).
+        code = np.empty((n_legs, n + 1), dtype=np.int8)
+        code[:, 0] = np.where(self._in_air, 1, 2)
+        forces = force_n.T
+        code[:, 1:] = forces < cfg.off_n
+        code[:, 1:] += (forces >= cfg.on_n) * np.int8(2)
+        flat = code.ravel()
+        # The samples that start a run of one state: the stored state, and every change of
+        # code to air or ground (sparse: the code mostly repeats).
+        heads = np.arange(n_legs, dtype=np.int64) * (n + 1)
+        runs = np.flatnonzero(flat[1:] != flat[:-1]) + 1
+        decided = np.concatenate((heads, runs[flat[runs] != 0]))
+        decided.sort()
+        decided = decided[np.concatenate(([True], decided[1:] != decided[:-1]))]
+        state = flat[decided]
+        foot = decided // (n + 1)
+        change = np.flatnonzero(state[1:] != state[:-1]) + 1
+        change = change[foot[change] == foot[change - 1]]  # not across feet
+        kind = state[change]  # 1: lift, 2: landing
+        feet = foot[change]
+        rows = decided[change] % (n + 1) - 1
+        at = stamps_ns[rows]
+        # Changes alternate per foot: a landing's lift is the change before it, same foot.
+        lifted = np.array([0 if t is None else t for t in self._air_since_ns], dtype=np.int64)
+        since = lifted[feet]
+        same = np.zeros(len(change), dtype=bool)
+        same[1:] = feet[1:] == feet[:-1]
+        since[same] = at[np.flatnonzero(same) - 1]
+        touch = np.flatnonzero((kind == 2) & (at - since >= self._min_air_ns))
+        # The last change of each foot sets its state; its last lift, its air time start.
+        last = np.flatnonzero(np.append(feet[1:] != feet[:-1], True)) if len(feet) else feet
+        for i, k in zip(feet[last].tolist(), kind[last].tolist(), strict=True):
+            self._in_air[i] = k == 1
+        lifts = np.flatnonzero(kind == 1)
+        if len(lifts):
+            lift_feet = feet[lifts]
+            last = lifts[np.append(lift_feet[1:] != lift_feet[:-1], True)]
+            for i, t in zip(feet[last].tolist(), at[last].tolist(), strict=True):
+                self._air_since_ns[i] = t
+        order = np.lexsort((feet[touch], rows[touch]))
+        return rows[touch][order].astype(np.int64), feet[touch][order].astype(np.int64)
+
 
 @dataclass(frozen=True)
 class ExtractorConfig:
@@ -272,6 +351,11 @@ class StepResult:
 
 MAX_GAP_PERIODS = 5
 """Input gap, in nominal sample periods, after which a touchdown seen cannot be dated."""
+
+_INT64_MIN = int(np.iinfo(np.int64).min)
+_INT64_MAX = int(np.iinfo(np.int64).max)
+_STAMP_LIMIT = 2 ** 62  # stamps within +-2**62 ns: every difference fits in int64
+_RAD_TO_DEG = 180.0 / math.pi
 
 
 class StepWindowExtractor:
@@ -394,21 +478,208 @@ class StepWindowExtractor:
     def _append(self, stamp_ns: int, row: FloatArray) -> None:
         """Append a row, compacting the buffer when it is full."""
         if self._count == self._capacity:
-            keep_from = stamp_ns - self._window_ns - NS_PER_S
-            if self._pending:
-                keep_from = min(keep_from, min(p[2] for p in self._pending))
-            first = int(np.searchsorted(self._stamps[:self._count], keep_from, side='left'))
-            first = max(first, self._count // 4)
-            rest = self._count - first
-            self._stamps[:rest] = self._stamps[first:self._count]
-            self._data[:, :rest] = self._data[:, first:self._count]
-            self._count = rest
+            self._compact(stamp_ns)
         nl = self._n_legs
         self._stamps[self._count] = stamp_ns
         self._data[:nl, self._count] = self._fsr.volts_list(row[:nl].tolist())
         self._data[nl:, self._count] = row[nl:]
         self._count += 1
         self._last_ns = stamp_ns
+
+    def _compact(self, stamp_ns: int) -> None:
+        """Drop the oldest rows of the full buffer before the sample of ``stamp_ns`` comes in.
+
+        Kept: the last ``window_s + 1`` s and every open window, but at least a quarter goes.
+        """
+        keep_from = stamp_ns - self._window_ns - NS_PER_S
+        if self._pending:
+            keep_from = min(keep_from, min(p[2] for p in self._pending))
+        first = int(np.searchsorted(self._stamps[:self._count], keep_from, side='left'))
+        first = max(first, self._count // 4)
+        rest = self._count - first
+        self._stamps[:rest] = self._stamps[first:self._count]
+        self._data[:, :rest] = self._data[:, first:self._count]
+        self._count = rest
+
+    def add_samples(self, stamp_ns: npt.ArrayLike, force_n: npt.ArrayLike,
+                    position_rad: npt.ArrayLike, command_rad: npt.ArrayLike,
+                    current_a: npt.ArrayLike) -> tuple[list[tuple[int, StepResult]], IntArray]:
+        """Add samples at once: the same results and state as ``add_sample`` row by row.
+
+        Args:
+            stamp_ns: (n,) int64 stamps, ns.
+            force_n: (n, legs) forces, N.
+            position_rad: (n, joints) measured positions, rad.
+            command_rad: (n, joints) commanded positions, rad.
+            current_a: (n, joints) motor currents, A.
+
+        Returns:
+            ``(results, refused)``: ``(row, StepResult)`` for every result ``add_sample`` would
+            have returned, in order, and the int64 rows it would have refused with
+            :class:`FrogTerrainError` (a stamp not after the previous accepted one, the wrong
+            number of values, a non-finite value).
+
+        Rows with the expected shapes are checked, converted and touchdown-tested vectorised;
+        the buffer is then filled a slice at a time between the rows where a window closes or
+        the buffer compacts, exactly where ``add_sample`` would do it, so that every window's
+        features are computed from the same buffer slice as live. Any other input (other
+        widths, dtypes, stamps beyond +-2**62 ns) is fed to ``add_sample`` row by row.
+        """
+        stamps = np.asarray(stamp_ns)
+        n = len(stamps)
+        if any(len(x) != n for x in (force_n, position_rad, command_rad, current_a)):
+            raise FrogTerrainError('add_samples needs the same number of rows in every input')
+        batch = self._batch_rows(stamps, force_n, position_rad, command_rad, current_a)
+        if batch is None:
+            return self._add_samples_one_by_one(stamp_ns, force_n, position_rad, command_rad,
+                                                current_a)
+        rows, stamps, forces, block, refused = batch
+        k_rows = len(rows)
+        if k_rows == 0:
+            return [], refused
+        previous_ns = self._last_ns
+        results: list[tuple[int, StepResult]] = []
+        if self._detector is not None:
+            td_rows, td_legs = self._detector.update_many(stamps, forces)
+            td_rows, td_legs = td_rows.tolist(), td_legs.tolist()
+        else:
+            td_rows, td_legs = [], []
+        # Touchdowns after an input gap (the first accepted row compares with the last stamp).
+        gap = np.empty(k_rows, dtype=bool)
+        gap[1:] = np.diff(stamps) > self._max_gap_ns
+        gap[0] = previous_ns is not None and int(stamps[0]) - previous_ns > self._max_gap_ns
+        window_ns = self._window_ns
+        legs = self.config.legs
+        # Accepted row at which each open window closes: the first with a stamp past its end.
+        closes = [self._close_row(stamps, td + window_ns) for _, _, td in self._pending]
+        capacity = self._capacity
+        done = 0  # accepted rows already in the buffer
+        event = 0  # next touchdown to take in
+        while True:
+            k = min(min(closes, default=k_rows), done + capacity - self._count, k_rows)
+            # Touchdowns before row k open windows (which may close before k).
+            while event < len(td_rows) and td_rows[event] < k:
+                r = td_rows[event]
+                leg = legs[td_legs[event]]
+                event += 1
+                self._step_counts[leg] += 1
+                t = int(stamps[r])
+                if gap[r]:
+                    results.append((int(rows[r]), StepResult(
+                        leg, self._step_counts[leg], t, t, t, t, 0, None,
+                        'touchdown_in_input_gap')))
+                    continue
+                self._pending.append((leg, self._step_counts[leg], t))
+                closes.append(self._close_row(stamps, t + window_ns))
+                k = min(k, closes[-1])
+            if k >= k_rows:
+                break
+            self._write(stamps, block, done, k)
+            done = k
+            t = int(stamps[k])
+            if k in closes:
+                still, still_closes = [], []
+                for (leg, index, td), close in zip(self._pending, closes, strict=True):
+                    if close == k:
+                        results.append((int(rows[k]), self._window(leg, index, td,
+                                                                   td + window_ns, t)))
+                    else:
+                        still.append((leg, index, td))
+                        still_closes.append(close)
+                self._pending, closes = still, still_closes
+            if self._count == capacity:
+                self._compact(t)
+        self._write(stamps, block, done, k_rows)
+        self._last_ns = int(stamps[-1])
+        return results, refused
+
+    @staticmethod
+    def _close_row(stamps: IntArray, end_ns: int) -> int:
+        """Return the first row of ``stamps`` (increasing) past ``end_ns`` (len if none)."""
+        end_ns = min(max(end_ns, _INT64_MIN), _INT64_MAX)
+        return int(np.searchsorted(stamps, end_ns, side='right'))
+
+    def _write(self, stamps: IntArray, block: FloatArray, a: int, b: int) -> None:
+        """Append accepted rows ``a:b`` (stamps, channel-major values) to the buffer (fits)."""
+        if b <= a:
+            return
+        c = self._count
+        self._stamps[c:c + b - a] = stamps[a:b]
+        self._data[:, c:c + b - a] = block[:, a:b]
+        self._count = c + b - a
+
+    def _batch_rows(self, stamps: np.ndarray, force_n: npt.ArrayLike,
+                    position_rad: npt.ArrayLike, command_rad: npt.ArrayLike,
+                    current_a: npt.ArrayLike) -> tuple | None:
+        """Check and convert a batch; None when it must go row by row.
+
+        Returns:
+            (rows, stamps, forces, block, refused): the accepted rows, their stamps (int64),
+            forces (rows, legs) N, their buffer columns (channel-major, forces in FSR volts)
+            and the refused rows.
+        """
+        nl, nj = self._n_legs, self._n_joints
+        if stamps.ndim != 1 or stamps.dtype.kind not in 'iu':
+            return None
+        n = len(stamps)
+        arrays = []
+        for x, width in ((force_n, nl), (position_rad, nj), (command_rad, nj),
+                         (current_a, nj)):
+            x = np.asarray(x)
+            if x.shape != (n, width) or x.dtype.kind not in 'biuf':
+                return None
+            arrays.append(x)
+        if n and not (-_STAMP_LIMIT < stamps.min() and stamps.max() < _STAMP_LIMIT):
+            return None
+        if self._last_ns is not None and not -_STAMP_LIMIT < self._last_ns < _STAMP_LIMIT:
+            return None
+        stamps = stamps.astype(np.int64, copy=False)
+        force, position, command, current = arrays
+        # Channel-major as in the buffer: forces (N for now), errors (deg), currents.
+        block = np.empty((self._width, n))
+        block[:nl] = force.T
+        error = np.subtract(command, position, dtype=np.float64)
+        # numpy's degrees is x * (180 / pi) (npy_rad2deg): the same product, bit for bit.
+        error *= _RAD_TO_DEG
+        block[nl:nl + nj] = error.T
+        block[nl + nj:] = current.T
+        valid = None if np.isfinite(block).all() else np.isfinite(block).all(axis=0)
+        # A row is taken when valid and after the newest row taken before it, which is the
+        # newest valid row before it (a valid row not taken is older than a taken one).
+        last = _INT64_MIN if self._last_ns is None else self._last_ns
+        if valid is None and n and stamps[0] > last and bool((stamps[1:] > stamps[:-1]).all()):
+            rows = np.arange(n, dtype=np.int64)
+            refused = np.zeros(0, dtype=np.int64)
+        else:
+            newest = np.maximum.accumulate(
+                stamps if valid is None else np.where(valid, stamps, _INT64_MIN))
+            before = np.empty(n, dtype=np.int64)
+            before[:1] = last
+            np.maximum(newest[:-1], last, out=before[1:])
+            taken = stamps > before
+            if valid is not None:
+                taken &= valid
+            rows = np.flatnonzero(taken)
+            refused = np.flatnonzero(~taken)
+            stamps, block = stamps[rows], block[:, rows]
+        forces = block[:nl].copy()
+        self._fsr.volts(forces, out=block[:nl])
+        return rows, stamps, forces.T, block, refused
+
+    def _add_samples_one_by_one(self, stamp_ns, force_n, position_rad, command_rad,
+                                current_a) -> tuple[list[tuple[int, StepResult]], IntArray]:
+        """Feed ``add_sample`` row by row (inputs the vectorised path does not take)."""
+        results: list[tuple[int, StepResult]] = []
+        refused = []
+        for i in range(len(stamp_ns)):
+            try:
+                out = self.add_sample(stamp_ns[i], force_n[i], position_rad[i], command_rad[i],
+                                      current_a[i])
+            except FrogTerrainError:
+                refused.append(i)
+                continue
+            results += [(i, r) for r in out]
+        return results, np.array(refused, dtype=np.int64)
 
     def _close_windows(self, stamp_ns: int) -> list[StepResult]:
         """Close every pending window whose end precedes ``stamp_ns``."""

@@ -37,10 +37,18 @@ class FsrCalibration:
             if not np.isfinite(value) or value <= 0.0:
                 raise FrogTerrainError(f'FSR calibration {name} must be > 0, got {value}')
 
-    def volts(self, force_n: npt.ArrayLike) -> FloatArray:
-        """Return the divider voltage (V) for normal forces (N); negative forces read 0 V."""
+    def volts(self, force_n: npt.ArrayLike, out: FloatArray | None = None) -> FloatArray:
+        """Return the divider voltage (V) for normal forces (N); negative forces read 0 V.
+
+        With ``out`` (a float64 array of the forces' shape, not the forces themselves) the
+        voltages are written there, with the same operations: ``supply * f / (f + half)``.
+        """
         force = np.maximum(np.asarray(force_n, dtype=np.float64), 0.0)
-        return self.supply_v * force / (force + self.half_force_n)
+        if out is None:
+            return self.supply_v * force / (force + self.half_force_n)
+        np.multiply(self.supply_v, force, out=out)
+        force += self.half_force_n
+        return np.divide(out, force, out=out)
 
     def volts_list(self, force_n: list[float]) -> list[float]:
         """Return :meth:`volts` of a few forces as Python floats, bit for bit the same.
