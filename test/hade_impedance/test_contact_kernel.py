@@ -154,8 +154,16 @@ def _check_per_sample(kw, t, f, expected):
 def _check_batches(kw, t, f, expected, cuts):
     """step_many over the pieces between cuts == the reference per sample."""
     codes, snaps, events, rdet = expected
-    if any(isinstance(c, str) for c in codes):
-        return   # a trace that raises is checked per sample only
+    raising = [k for k, c in enumerate(codes) if isinstance(c, str)]
+    if raising:
+        # The batch raises at the first sample where the reference raised, in its state.
+        det = ContactDetector(ContactConfig(**kw))
+        k = raising[0]
+        with pytest.raises((OverflowError, ValueError)) as error:
+            det.step_many(t, f)
+        assert type(error.value).__name__ == codes[k]
+        assert _snapshot(det) == snaps[k]
+        return
     det = ContactDetector(ContactConfig(**kw))
     bounds = [0, *sorted(cuts), len(t)]
     all_codes, ev_rows, idx = [], [], []
@@ -253,7 +261,7 @@ def test_hops(config, seed):
 def test_random_walks(config):
     """Random forces that wander across every threshold, random steps of time."""
     kw = CONFIGS[config]
-    rng = np.random.default_rng(abs(hash(config)) % 1000)
+    rng = np.random.default_rng(sorted(CONFIGS).index(config))
     n = 3000
     level = np.repeat(rng.choice([0.0, 5.0, 30.0, 120.0, -20.0], size=n // 100), 100)
     f = level + np.cumsum(rng.normal(0.0, 0.5, n)) * 0.2 + rng.normal(0.0, 1.0, n)
@@ -466,6 +474,12 @@ def test_sample_bag(hade_bag):
         g = f + rng.normal(0.0, 2.0, len(f))
         g[:400] += 60.0
         _check(kw, t, g, seed=2)
+        _check(kw, t[2000:], f[2000:], seed=3)      # started in the air
+    # Long: the hop of the bag (in air, contact, in air) ten times over, with noise.
+    hop = f[1800:9000]
+    g = np.concatenate([f[:1800], np.tile(hop, 10)]) + rng.normal(0.0, 1.0, 1800 + 10 * len(hop))
+    codes = _check(PROJECT_HADE, 1.0 + np.arange(len(g)) * DT, g, seed=5)[0]
+    assert codes.count(contact.EV_TOUCHDOWN) >= 10
 
 
 def test_started_in_air_and_relearned_offset():
