@@ -810,6 +810,20 @@ class ContactDetector:
         self._iv = memoryview(ist)
         self._win = np.zeros((2, 3, _WINDOW_CAPACITY))
 
+    def __getstate__(self) -> dict:
+        """Return the state to pickle or copy (the arrays; not their memoryviews)."""
+        state = self.__dict__.copy()
+        del state['_fv'], state['_iv']
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled or copied detector."""
+        if not _compiled:
+            _compile()
+        self.__dict__.update(state)
+        self._fv = memoryview(self._fs)
+        self._iv = memoryview(self._ist)
+
     @property
     def counts(self) -> Counter[str]:
         """Refused samples and recoveries by reason (a new Counter, built from the slots)."""

@@ -7,10 +7,12 @@ that NaN compares too). Exceptions that the reference raises (overflowing square
 be raised by the kernel on the same sample, leaving the same state.
 """
 
+import copy
 from dataclasses import replace
 import importlib.util
 import math
 from pathlib import Path
+import pickle
 import sys
 
 import numpy as np
@@ -552,3 +554,17 @@ def test_public_api():
     batch = det.step_many([], [])
     assert batch.codes.shape == (0,) and batch.index.shape == (0,)
     assert replace(ContactConfig(), min_threshold_n=3.0).min_threshold_n == 3.0
+
+
+def test_copies_and_pickles_continue_alike():
+    t, f = _hops(load=98.1, hops=2, seed=9)
+    det = ContactDetector(ContactConfig(**PROJECT_HADE))
+    det.step_many(t[:900], f[:900])
+    twins = [copy.deepcopy(det), pickle.loads(pickle.dumps(det))]
+    assert twins[0].kernel_state()[0] is not det.kernel_state()[0]
+    want = det.step_many(t[900:], f[900:])
+    for twin in twins:
+        got = twin.step_many(t[900:], f[900:])
+        for a, b in zip(got, want, strict=True):
+            assert np.array_equal(a.view(np.int64), b.view(np.int64))
+        assert _snapshot(twin) == _snapshot(det)
