@@ -3,7 +3,9 @@
 The graph's real processing nodes (``legged_terrain.graph``) are built in this process and fed
 the bag's source topics in recorded order on the in-process bus (``legged_terrain.inprocess``),
 as fast as the machine allows. Every message they publish is written to OUT_BAG (MCAP by
-default) stamped with its header stamp, with the bag's ground truth copied along, and with
+default) stamped with its header stamp (``/diagnostics``, whose header carries the node's wall
+clock, at the newest message time written before it), with the bag's ground truth copied
+along, and with
 ``--csv DIR`` also as one CSV file per topic. Since the nodes compute on message time, the
 output is the one the live graph gives when the same bag is replayed to it.
 
@@ -29,6 +31,8 @@ import time
 from typing import Any
 
 COPIED_TOPICS = ('/ground_truth/terrain',)
+WALL_STAMPED_TOPICS = ('/diagnostics',)
+"""Derived topics whose header stamp is the node's clock, not message time."""
 
 
 def detect_robot(topics: set[str]) -> str:
@@ -123,14 +127,23 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         try:
             writer.open()
 
+            newest_ns = 0
+
             def on_publish(published) -> None:
-                nonlocal write_s
+                nonlocal write_s, newest_ns
                 began = time.perf_counter()
                 topic = published.topic
                 if not writer.has_topic(topic):
                     writer.add_topic(topic, _msgtype(published.message_type))
-                # The header stamp read from the CDR bytes: no copy is decoded for writing.
-                writer.write(topic, bagio.header_stamp_ns(published.data), published.data)
+                if topic in WALL_STAMPED_TOPICS:
+                    # Stamped by the node's clock, wall time offline (reporting only): in the
+                    # bag at the newest message time so far, so that the bag spans its data.
+                    stamp_ns = newest_ns
+                else:
+                    # The header stamp read from the CDR bytes: no copy is decoded for writing.
+                    stamp_ns = bagio.header_stamp_ns(published.data)
+                    newest_ns = max(newest_ns, stamp_ns)
+                writer.write(topic, stamp_ns, published.data)
                 stats['out'][topic] = stats['out'].get(topic, 0) + 1
                 if csv_dir is not None:
                     rows.setdefault(topic, []).append(flatten(published.message))

@@ -53,3 +53,18 @@ def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsy
                                                             'std_msgs/msg/String'))
     assert main(['process', str(bag), '--out', str(tmp_path / 'o'), '--quiet']) == 1
     assert 'cannot tell which robot' in capsys.readouterr().err
+
+
+def test_diagnostics_stamped_by_wall_clock_stay_within_the_bags_message_time(tmp_path):
+    """The FROG-I gait adapter reports on /diagnostics at once; its header is wall time."""
+    from legged_terrain.cli_process import process
+
+    bag = ROOT / 'bags' / 'frog_ps2'
+    stats = process(str(bag), str(tmp_path / 'out'), progress=False)
+    assert stats['out'].get('/diagnostics', 0) > 0
+    with bagio.BagReader(tmp_path / 'out') as reader:
+        times = [m.timestamp_ns for m in reader.messages()]
+        diagnostics = [m.timestamp_ns for m in reader.messages(topics=['/diagnostics'])]
+        duration = reader.info().duration_s
+    assert duration <= stats['bag_s'] + 1.0      # not the decades since 1970
+    assert all(min(times) <= t <= max(times) for t in diagnostics)
