@@ -207,12 +207,10 @@ class _Source:
         if self.fixed is None:
             return None
         constants, rows, regions = self.fixed
-        sec = rows[:, 4:8].copy().view('<i4').ravel().astype(np.int64)
-        nanosec = rows[:, 8:12].copy().view('<u4').ravel().astype(np.int64)
-        values = []
-        for offset, count in regions:
-            values.append(rows[:, offset:offset + 8 * count].copy().view('<f8')
-                          .reshape(len(rows), count))
+        sec = rows[:, 4:8].view('<i4')[:, 0].astype(np.int64)
+        nanosec = rows[:, 8:12].view('<u4')[:, 0].astype(np.int64)
+        # Views of the chunk's bytes (read-only, maybe unaligned): no copy of unused fields.
+        values = [rows[:, offset:offset + 8 * count].view('<f8') for offset, count in regions]
         names = tuple(constants[1]) if len(constants) > 1 else ()
         return Columns(position, sec * 1_000_000_000 + nanosec, constants[0], names,
                        tuple(values))
@@ -512,13 +510,21 @@ def _fixed_rows(msgtype: str, buffer: bytes, starts: np.ndarray, lengths: np.nda
         return None
     if end != length:
         return None
-    rows = np.frombuffer(buffer, dtype=np.uint8)[starts[:, None] + np.arange(length)]
-    constant = np.ones(length, dtype=bool)
-    constant[4:12] = False
-    for offset, count in regions:
-        constant[offset:offset + 8 * count] = False
-    if not (rows[:, constant] == rows[0, constant]).all():
-        return None
+    raw = np.frombuffer(buffer, dtype=np.uint8)
+    steps = np.diff(starts)
+    if len(steps) and (steps == steps[0]).all() and steps[0] >= length:
+        # Records at a fixed stride (one topic of a regular tick): a view, no copy.
+        rows = np.lib.stride_tricks.as_strided(raw[first_start:], shape=(len(starts), length),
+                                               strides=(int(steps[0]), 1), writeable=False)
+    else:
+        rows = raw[starts[:, None] + np.arange(length)]
+    # The bytes that must be the same in every message: all but the stamp and the values.
+    variable = sorted([(4, 12)] + [(offset, offset + 8 * count) for offset, count in regions])
+    low = 0
+    for start, end in variable + [(length, length)]:
+        if start > low and not (rows[:, low:start] == rows[0, low:start]).all():
+            return None
+        low = max(low, end)
     return constants, rows, regions
 
 

@@ -513,7 +513,9 @@ def _feed_batched(batch, columns, low, high, nodes, batch_ranks, feeder, stats, 
     """
     if high <= low:
         return True
-    part = {t: c.select((c.position >= low) & (c.position < high)) for t, c in columns.items()}
+    # Positions increase within a topic: the part is a slice of each (views, no copies).
+    part = {t: c.select(slice(*np.searchsorted(c.position, (low, high)).tolist()))
+            for t, c in columns.items()}
     plans = []
     # A node whose plan may change its state when it succeeds plans last (at most one).
     ordered = sorted(nodes, key=lambda n: bool(getattr(n, 'offline_plan_changes_state', False)))

@@ -127,6 +127,61 @@ def test_bulk_reading_gives_the_messages_of_bag_reader_and_rclpy(bag):
         js.header.stamp.sec = 0  # light messages cannot be changed by a callback
 
 
+def _columns_match_messages(path: Path) -> int:
+    """Check every topic's Columns in every batch against its messages; return topics seen."""
+    seen = 0
+    with bagio.BagReader(path) as reader:
+        topics = {t: v for t, v in reader.topics.items() if v.decodable}
+        needs = {t: bulkbag.TopicNeed(v.msgtype, objects=False, data=True)
+                 for t, v in topics.items()}
+        for batch in bulkbag.BulkMcap(reader, needs).batches():
+            items = list(batch)
+            for topic in set(batch.topics.values()):
+                columns = batch.columns(topic)
+                mine = [(i, item) for i, item in enumerate(items) if item[0] == topic]
+                if topics[topic].msgtype not in bulkbag.LIGHT_TYPES:
+                    assert columns is None
+                    continue
+                if columns is None:   # a layout that varies: the messages say so
+                    assert len({len(item[3]) for _, item in mine}) > 1 or len(
+                        {item[3][12:20] for _, item in mine}) > 1
+                    continue
+                seen += 1
+                assert columns.position.tolist() == [i for i, _ in mine]
+                for k, (_, item) in enumerate(mine):
+                    message = reader.deserialize(item[3], topics[topic].msgtype)
+                    stamp = message.header.stamp
+                    assert columns.stamp_ns[k] == stamp.sec * 1_000_000_000 + stamp.nanosec
+                    assert columns.frame_id == message.header.frame_id
+                    if hasattr(message, 'wrench'):
+                        w = message.wrench
+                        expected = [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y,
+                                    w.torque.z]
+                        assert columns.values[0][k].tolist() == expected
+                    else:
+                        assert list(columns.names) == list(message.name)
+                        for values, field in zip(columns.values,
+                                                 ('position', 'velocity', 'effort'),
+                                                 strict=True):
+                            assert values[k].tolist() == list(getattr(message, field))
+    return seen
+
+
+@pytest.mark.parametrize('bag', SAMPLE_BAGS[::4], ids=[p.name for p in SAMPLE_BAGS[::4]])
+def test_columns_are_the_decoded_messages(bag):
+    assert _columns_match_messages(bag) > 0
+
+
+def test_columns_of_records_at_irregular_strides(tmp_path):
+    """A lost message breaks the stride of a topic's records: the rows are gathered."""
+    def change(topic, index, message):
+        return None if topic == '/lf/foot_wrench' and index in (10, 11, 500) else message
+
+    bag = tmp_path / 'irregular'
+    _rewrite_dropping(ROOT / 'bags' / 'frog_ps1', bag, change)
+    assert _columns_match_messages(bag) > 0
+
+
 def test_bulk_reading_without_the_chunk_indexes_walks_the_records(monkeypatch):
     bag = SAMPLE_BAGS[-1]
     monkeypatch.setattr(bulkbag.BulkMcap, '_indexed_records', staticmethod(lambda *a: None))
