@@ -31,7 +31,7 @@ restarted source (a bag replayed again, a simulator restarted): the state is res
 """
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import enum
 import math
 
@@ -444,6 +444,9 @@ class GaitOutput:
 
 def _same_values(a: Sequence[float], b: Sequence[float]) -> bool:
     """Return whether two short vectors are equal, NaN equal to NaN."""
+    # As plain floats: iterating an array makes a numpy scalar of each value.
+    a = a.tolist() if isinstance(a, np.ndarray) and a.ndim == 1 else a
+    b = b.tolist() if isinstance(b, np.ndarray) and b.ndim == 1 else b
     return len(a) == len(b) and all(x == y or (x != x and y != y)
                                     for x, y in zip(a, b, strict=True))
 
@@ -458,54 +461,67 @@ def check_terrain(obs: TerrainObservation, config: GaitConfig) -> tuple[str, str
     ``'contradictory'`` (a label not among the classes, not the best score, or whose score is
     not the confidence) and ``'unmapped'`` (no softness known for the label or the scores).
     """
+    kind, why, _ = _check_terrain(obs, config)
+    return kind, why
+
+
+def _check_terrain(obs: TerrainObservation,
+                   config: GaitConfig) -> tuple[str, str, tuple[float, float] | None]:
+    """Return what :func:`check_terrain` returns and the ``softness_from_scores`` it computed.
+
+    The last is None unless the estimate can be used and has class names.
+    """
     tol = config.score_tolerance
     if obs.status == TerrainStatus.UNKNOWN or (obs.status == TerrainStatus.OK
                                                and obs.label == LABEL_UNKNOWN):
-        return 'unknown', 'classifier says unknown'
+        return 'unknown', 'classifier says unknown', None
     if obs.status == TerrainStatus.STALE:
-        return 'stale', 'classifier reports its estimate stale'
+        return 'stale', 'classifier reports its estimate stale', None
     if not math.isfinite(obs.confidence) or not 0.0 <= obs.confidence <= 1.0:
-        return 'invalid', f'terrain confidence {obs.confidence} not in [0, 1]'
+        return 'invalid', f'terrain confidence {obs.confidence} not in [0, 1]', None
     if obs.status == TerrainStatus.LOW_CONFIDENCE:
-        return 'low_confidence', f'classifier reports low confidence ({obs.confidence:.2f})'
+        return 'low_confidence', f'classifier reports low confidence ({obs.confidence:.2f})', None
     if obs.status != TerrainStatus.OK:
-        return 'invalid', f'terrain status {obs.status} not known'
+        return 'invalid', f'terrain status {obs.status} not known', None
     if not obs.label:
-        return 'invalid', 'terrain estimate without label'
+        return 'invalid', 'terrain estimate without label', None
     if not (math.isnan(obs.stiffness_n_per_m) or obs.stiffness_n_per_m > 0.0):
-        return 'invalid', f'terrain stiffness {obs.stiffness_n_per_m} N/m not > 0'
+        return 'invalid', f'terrain stiffness {obs.stiffness_n_per_m} N/m not > 0', None
     scores = _floats(obs.class_scores)
     if scores is None:
-        return 'invalid', 'class scores are not a flat vector'
+        return 'invalid', 'class scores are not a flat vector', None
     if obs.class_names or scores:
         if len(scores) != len(obs.class_names):
-            return 'invalid', f'{len(scores)} class scores for {len(obs.class_names)} class names'
+            return ('invalid', f'{len(scores)} class scores for {len(obs.class_names)} class '
+                    'names', None)
         if not all(math.isfinite(x) and x >= 0.0 for x in scores):
-            return 'invalid', 'class scores NaN or negative'
+            return 'invalid', 'class scores NaN or negative', None
         if abs(sum(scores) - 1.0) > tol:
-            return 'invalid', f'class scores sum to {sum(scores):.3f}, expected 1'
+            return 'invalid', f'class scores sum to {sum(scores):.3f}, expected 1', None
         if obs.label not in obs.class_names:
-            return 'contradictory', f'label {obs.label!r} not among the class names'
+            return 'contradictory', f'label {obs.label!r} not among the class names', None
         own = scores[obs.class_names.index(obs.label)]
         top = max(scores)
         if top > own + tol:
             best = obs.class_names[scores.index(top)]
             return 'contradictory', (f'label {obs.label!r} (score {own:.2f}) contradicts the '
-                                     f'scores ({best!r} {top:.2f})')
+                                     f'scores ({best!r} {top:.2f})'), None
         if abs(own - obs.confidence) > tol:
             return 'contradictory', (f'confidence {obs.confidence:.2f} contradicts the score '
-                                     f'{own:.2f} of {obs.label!r}')
+                                     f'{own:.2f} of {obs.label!r}'), None
     if obs.confidence < config.min_confidence:
         return 'low_confidence', (f'terrain confidence {obs.confidence:.2f} < '
-                                  f'{config.min_confidence:.2f}')
+                                  f'{config.min_confidence:.2f}'), None
     if obs.label not in config.class_softness:
-        return 'unmapped', f'no softness known for substrate {obs.label!r}'
+        return 'unmapped', f'no softness known for substrate {obs.label!r}', None
+    from_scores = None
     if obs.class_names:
-        _, share = softness_from_scores(obs.class_names, scores, config.class_softness)
+        from_scores = softness_from_scores(obs.class_names, scores, config.class_softness)
+        share = from_scores[1]
         if share <= 0.0 or share < config.min_mapped_share:
             return 'unmapped', (f'only {share:.2f} of the class scores on classes with a known '
-                                'softness')
-    return '', ''
+                                'softness'), None
+    return '', '', from_scores
 
 
 def check_impedance(obs: ImpedanceObservation, config: GaitConfig) -> tuple[str, str]:
@@ -543,18 +559,35 @@ class _LegState:
     history: list[tuple[float, float]] = field(default_factory=list)
 
 
+_NO_REFUSAL = ('', '')
+_IDENTIFYING = int(ImpedanceStatus.IDENTIFYING)
+
+
 class GaitAdaptation:
     """Stateful gait adaptation: feed it estimates in arrival order, read its output.
 
     Same inputs in the same order give the same outputs: the only clock is the newest stamp
     seen. Every ``update_*`` method returns the current :class:`GaitOutput`;
-    :attr:`last_refusal` tells whether and why the last input was not used.
+    :attr:`last_refusal` tells whether and why the last input was not used. The ``take_*``
+    methods take the same inputs as plain values and return nothing: a node's per-message path,
+    which reads :attr:`revision` and, when it changed, :attr:`output`.
+
+    Most inputs (the provisional estimates of a contact, 200 per second, and any mere stamp)
+    only move message time on. When the state was evaluated after its last change, the
+    stream's clock does not jump back and nothing held turns stale at the new time, evaluating
+    again would give the last output with a new stamp: then "now" just moves (a few comparisons)
+    and the output is rebuilt with its new stamp only when read.
     """
 
     def __init__(self, config: GaitConfig | None = None) -> None:
         self._config = config if config is not None else GaitConfig()
         self._last_stream_stamp: dict[str, float] = {}
-        self.last_refusal: tuple[str, str] = ('', '')
+        self._streams = {leg: f'impedance/{leg}' for leg in self._config.legs}
+        self.last_refusal: tuple[str, str] = _NO_REFUSAL
+        self._revision = 0
+        self._clean = False  # True while the state is the one the last evaluation saw
+        self._stamp_moved = False  # "now" moved since that evaluation: output's stamp is old
+        self._profile_memo: tuple[GaitProfile, GaitProfile, float, GaitProfile] | None = None
         self._reset(math.nan, 'no terrain estimate yet')
         self._output = self._finish()
 
@@ -579,7 +612,25 @@ class GaitAdaptation:
     @property
     def output(self) -> GaitOutput:
         """Return the current output."""
+        if self._stamp_moved:
+            # The last evaluation's content at the newest stamp (its own arrays, as each
+            # evaluation gives).
+            last = self._output
+            self._output = replace(
+                last, stamp_s=self._now_s if math.isfinite(self._now_s) else 0.0,
+                leg_stiffness_n_per_m=last.leg_stiffness_n_per_m.copy(),
+                ground_stiffness_n_per_m=last.ground_stiffness_n_per_m.copy())
+            self._stamp_moved = False
         return self._output
+
+    @property
+    def revision(self) -> int:
+        """Return the number of evaluations so far.
+
+        While it stays the same, :attr:`output` differs from what it was at most in its stamp
+        (an input that only moved message time on); when it changes, the content may have.
+        """
+        return self._revision
 
     @property
     def now_s(self) -> float:
@@ -591,6 +642,7 @@ class GaitAdaptation:
         if config.legs != self._config.legs:
             raise FrogTerrainError(f'legs cannot change at run time ({list(self._config.legs)} '
                                    f'-> {list(config.legs)})')
+        self._clean = False
         self._config = config
         if self._safe:
             self._softness = self._softness_target = config.safe_softness
@@ -607,6 +659,7 @@ class GaitAdaptation:
 
         For a caller that hit an unexpected error and can no longer trust the state.
         """
+        self._clean = False
         self._reset(self._now_s, reason)
         return self._finish()
 
@@ -628,11 +681,52 @@ class GaitAdaptation:
         if not math.isfinite(self._now_s) or stamp_s > self._now_s:
             self._now_s = stamp_s
 
+    def _advance_quietly(self, stream: str, stamp_s: float) -> bool:
+        """Advance "now" to ``stamp_s`` when that changes nothing but the output's stamp.
+
+        Returns False, with nothing changed, when the input needs :meth:`_advance` and an
+        evaluation: the state changed since the last evaluation, the stamp or "now" is not
+        finite, the stream's clock jumped back, or an estimate held turns stale at the new
+        "now" (the comparisons :meth:`_evaluate` makes).
+        """
+        now = self._now_s
+        if not (self._clean and math.isfinite(stamp_s) and math.isfinite(now)):
+            return False
+        config = self._config
+        last = self._last_stream_stamp.get(stream)
+        jump = config.clock_jump_back_s
+        if last is not None and stamp_s < last - jump and stamp_s < now - jump:
+            return False
+        later = stamp_s if stamp_s > now else now
+        terrain = self._terrain
+        if (terrain is not None and not self._terrain_reason
+                and later - terrain.stamp_s > config.terrain_stale_after_s):
+            return False
+        stale_after = config.impedance_stale_after_s
+        for state in self._legs.values():
+            # Every leg with a ground stamp was fresh at the last evaluation.
+            ground_s = state.ground_stamp_s
+            if math.isfinite(ground_s) and not later - ground_s <= stale_after:
+                return False
+        self._last_stream_stamp[stream] = stamp_s
+        if later != now:
+            self._now_s = later
+            self._stamp_moved = True
+        return True
+
     def observe_time(self, stamp_s: float, stream: str = 'clock') -> GaitOutput:
         """Advance message time from any other input (e.g. joint_states stamps)."""
-        self.last_refusal = ('', '')
+        self.take_time(stamp_s, stream)
+        return self.output
+
+    def take_time(self, stamp_s: float, stream: str = 'clock') -> None:
+        """Do what :meth:`observe_time` does, without building the output."""
+        self.last_refusal = _NO_REFUSAL
+        if self._advance_quietly(stream, stamp_s):
+            return
+        self._clean = False
         self._advance(stream, stamp_s)
-        return self._finish()
+        self._finish()
 
     def update_terrain(self, obs: TerrainObservation) -> GaitOutput:
         """Take a terrain estimate (about one per step).
@@ -641,11 +735,12 @@ class GaitAdaptation:
         ignored, so it never counts twice for the hysteresis; an older one is refused
         (``last_refusal`` kind ``'out_of_order'``).
         """
-        self.last_refusal = ('', '')
+        self.last_refusal = _NO_REFUSAL
         held = self._terrain
         if held is not None and obs.stamp_s == held.stamp_s:
             self.last_refusal = ('duplicate', 'terrain estimate received again')
-            return self._output
+            return self.output
+        self._clean = False
         self._advance('terrain', obs.stamp_s)
         held = self._terrain
         if held is not None and obs.stamp_s < held.stamp_s:
@@ -654,7 +749,7 @@ class GaitAdaptation:
             return self._finish()
         config = self._config
         self._terrain = obs
-        kind, why = check_terrain(obs, config)
+        kind, why, from_scores = _check_terrain(obs, config)
         self.last_refusal = (kind, why)
         self._terrain_reason = why
         if kind:
@@ -672,7 +767,7 @@ class GaitAdaptation:
             self._committed = obs.label
             self._pending, self._pending_count = LABEL_UNKNOWN, 0
         if self._committed == obs.label:
-            target = self._estimate_softness(obs)
+            target = self._estimate_softness(obs, from_scores)
             # Deadband against small flapping of the scores; always taken out of safe default.
             if self._safe or abs(target - self._softness_target) > config.softness_deadband:
                 self._softness_target = target
@@ -688,26 +783,44 @@ class GaitAdaptation:
 
         An estimate of a leg not configured is refused (``last_refusal`` kind ``'unknown_leg'``).
         """
-        self.last_refusal = ('', '')
-        if obs.leg not in self._legs:
+        self.take_impedance(obs.leg, obs.stamp_s, obs.status, obs.stiffness_n_per_m,
+                            obs.stiffness_std_n_per_m, obs.converged, obs.touchdown_stamp_s,
+                            obs.reason)
+        return self.output
+
+    def take_impedance(self, leg: str, stamp_s: float, status: int, stiffness_n_per_m: float,
+                       stiffness_std_n_per_m: float = math.nan, converged: bool = True,
+                       touchdown_stamp_s: float = math.nan, reason: str = '') -> None:
+        """Do what :meth:`update_impedance` does, without building the output.
+
+        The arguments are the fields of :class:`ImpedanceObservation` (its step_index aside).
+        """
+        self.last_refusal = _NO_REFUSAL
+        stream = self._streams.get(leg)
+        if stream is None:
             self.last_refusal = ('unknown_leg',
-                                 f'impedance of leg {obs.leg!r} not among {list(self._legs)}')
-            return self._output
-        self._advance(f'impedance/{obs.leg}', obs.stamp_s)
-        state = self._legs[obs.leg]
-        config = self._config
-        if obs.status == ImpedanceStatus.REJECTED:
-            state.note = f'last contact rejected ({obs.reason or "no reason given"})'
-        elif obs.status == ImpedanceStatus.FINAL:
-            kind, why = check_impedance(obs, config)
+                                 f'impedance of leg {leg!r} not among {list(self._legs)}')
+            return
+        if status == _IDENTIFYING and self._advance_quietly(stream, stamp_s):
+            return
+        self._clean = False
+        self._advance(stream, stamp_s)
+        state = self._legs[leg]
+        if status == ImpedanceStatus.REJECTED:
+            state.note = f'last contact rejected ({reason or "no reason given"})'
+        elif status == ImpedanceStatus.FINAL:
+            obs = ImpedanceObservation(stamp_s, leg, status, stiffness_n_per_m,
+                                       stiffness_std_n_per_m, converged, touchdown_stamp_s,
+                                       reason=reason)
+            kind, why = check_impedance(obs, self._config)
             self.last_refusal = (kind, why)
             if kind:
-                state.note = why.removeprefix(f'{obs.leg}: ')
+                state.note = why.removeprefix(f'{leg}: ')
             else:
                 self._take_ground(state, obs)
-        elif obs.status != ImpedanceStatus.IDENTIFYING:
-            self.last_refusal = ('invalid', f'{obs.leg}: impedance status {obs.status} not known')
-        return self._finish()
+        elif status != ImpedanceStatus.IDENTIFYING:
+            self.last_refusal = ('invalid', f'{leg}: impedance status {status} not known')
+        self._finish()
 
     def _take_ground(self, state: _LegState, obs: ImpedanceObservation) -> None:
         config = self._config
@@ -744,9 +857,12 @@ class GaitAdaptation:
         self._safe = True
         self._softness = self._softness_target = self._config.safe_softness
 
-    def _estimate_softness(self, obs: TerrainObservation) -> float:
+    def _estimate_softness(self, obs: TerrainObservation,
+                           from_scores: tuple[float, float] | None) -> float:
         config = self._config
-        if obs.class_names:
+        if obs.class_names and from_scores is not None:
+            softness = from_scores[0]  # softness_from_scores, as the check computed it
+        elif obs.class_names:
             softness, _ = softness_from_scores(obs.class_names, obs.class_scores,
                                                config.class_softness)
         else:
@@ -775,12 +891,24 @@ class GaitAdaptation:
         return (math.isfinite(state.ground_stamp_s)
                 and self._now_s - state.ground_stamp_s <= self._config.impedance_stale_after_s)
 
+    def _profile(self, softness: float) -> GaitProfile:
+        """Return ``interpolate_profile`` of the anchors at ``softness``, the last one kept."""
+        config = self._config
+        memo = self._profile_memo
+        if (memo is not None and memo[0] is config.firm_profile
+                and memo[1] is config.soft_profile and memo[2] == softness):
+            return memo[3]  # the same clamped index: the same profile
+        profile = interpolate_profile(config.firm_profile, config.soft_profile, softness)
+        self._profile_memo = (config.firm_profile, config.soft_profile, softness, profile)
+        return profile
+
     def _evaluate(self) -> GaitOutput:
         config = self._config
+        now = self._now_s
         notes: list[str] = [self._reset_note] if self._reset_note else []
         # Terrain part: staleness in message time, against the newest stamp seen.
         if self._terrain is not None and not self._terrain_reason:
-            age = self._now_s - self._terrain.stamp_s
+            age = now - self._terrain.stamp_s
             if age > config.terrain_stale_after_s:
                 self._terrain_reason = f'terrain estimate stale ({age:.1f} s)'
                 self._drop_label()
@@ -793,30 +921,34 @@ class GaitAdaptation:
                          f'({self._pending_count} of {self._pending})')
         mode = GaitMode.SAFE_DEFAULT if self._safe else GaitMode.ADAPTED
         # Leg part: each leg falls back to the default set-point on its own.
+        default = config.default_leg_stiffness_n_per_m
+        stale_after = config.impedance_stale_after_s
         leg_k: list[float] = []
         ground_k: list[float] = []
         leg_notes: dict[str, list[str]] = {}
         for leg in config.legs:
             state = self._legs[leg]
-            if not self._leg_fresh(state):
-                if math.isfinite(state.ground_stamp_s):
-                    age = self._now_s - state.ground_stamp_s
+            ground_s = state.ground_stamp_s
+            fresh = math.isfinite(ground_s) and now - ground_s <= stale_after  # _leg_fresh
+            if not fresh:
+                if math.isfinite(ground_s):
+                    age = now - ground_s
                     state.note = f'ground stiffness stale ({age:.1f} s)'
                     state.ground_n_per_m = state.ground_stamp_s = math.nan
-                state.setpoint_n_per_m = config.default_leg_stiffness_n_per_m
+                state.setpoint_n_per_m = default
             if state.note:
-                fallback = '' if self._leg_fresh(state) else ', default leg set-point'
+                fallback = '' if fresh else ', default leg set-point'
                 leg_notes.setdefault(state.note + fallback, []).append(leg)
             leg_k.append(state.setpoint_n_per_m)
             ground_k.append(state.ground_n_per_m)
         notes += [f'{", ".join(legs)}: {note}' for note, legs in leg_notes.items()]
         return GaitOutput(
-            stamp_s=self._now_s if math.isfinite(self._now_s) else 0.0,
+            stamp_s=now if math.isfinite(now) else 0.0,
             mode=mode,
             reason='; '.join(notes),
             substrate=LABEL_UNKNOWN if self._safe else self._committed,
             softness_index=self._softness,
-            profile=interpolate_profile(config.firm_profile, config.soft_profile, self._softness),
+            profile=self._profile(self._softness),
             target_total_stiffness_n_per_m=config.target_total_stiffness_n_per_m,
             legs=config.legs,
             leg_stiffness_n_per_m=np.array(leg_k),
@@ -827,11 +959,14 @@ class GaitAdaptation:
     def _finish(self) -> GaitOutput:
         output = self._evaluate()
         self._output = output
-        for leg, value in zip(output.legs, output.leg_stiffness_n_per_m, strict=True):
+        self._stamp_moved = False
+        for leg, value in zip(output.legs, output.leg_stiffness_n_per_m.tolist(), strict=True):
             history = self._legs[leg].history
             if not history or history[-1][1] != value:
-                history.append((output.stamp_s, float(value)))
+                history.append((output.stamp_s, value))
                 del history[:-64]
+        self._revision += 1
+        self._clean = True
         return output
 
 

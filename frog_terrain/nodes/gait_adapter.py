@@ -29,15 +29,13 @@ from frog_terrain.gait import (
     GaitMode,
     GaitOutput,
     GaitProfile,
+    TerrainObservation,
     default_class_softness,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.gait import (
-    _impedance_observation,
-    _terrain_observation,
-    gait_to_cdr,
-)
-from legged_terrain.conversions.time import stamp_to_s
+from legged_terrain.conversions.gait import _terrain_observation_from_cdr, gait_to_cdr
+from legged_terrain.conversions.impedance import estimate_from_cdr
+from legged_terrain.conversions.time import NS_PER_S, stamp_to_s
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
@@ -178,8 +176,9 @@ class GaitAdapter(Node):
     Subscribes:
         ``terrain/estimate`` (legged_terrain_msgs/TerrainEstimate, latched: qos.LATCHED),
         ``<leg>/impedance`` per leg of ``legs`` (legged_terrain_msgs/ImpedanceEstimate,
-        qos.EVENTS), and ``joint_states`` (sensor_msgs/JointState, qos.SENSOR) only when
-        ``joint_states_clock`` is true, for its stamps.
+        qos.EVENTS), both raw (read from the CDR bytes; bytes that do not decode are dropped
+        as ``<topic>: malformed_message``), and ``joint_states`` (sensor_msgs/JointState,
+        qos.SENSOR) only when ``joint_states_clock`` is true, for its stamps.
 
     Publishes:
         ``gait/parameters`` (legged_terrain_msgs/GaitParameters, latched: qos.LATCHED) at start
@@ -208,17 +207,19 @@ class GaitAdapter(Node):
         self._published = 0
         self._dropped_reported = 0
         self._last_published: GaitOutput | None = None
+        self._emitted_revision = -1  # the core's revision at the last _emit
 
         self._publisher = self.create_publisher(GaitParameters, 'gait/parameters', qos.LATCHED)
         self._drops = DropCounter(self, float(self.get_parameter('diagnostics_period_s').value),
                                   health=self._health)
+        # Raw: building the message objects cost more than the rest of these callbacks.
         try:
             self.create_subscription(TerrainEstimate, 'terrain/estimate', self._on_terrain,
-                                     qos.LATCHED)
+                                     qos.LATCHED, raw=True)
             for leg in self._legs:
                 self.create_subscription(ImpedanceEstimate, f'{leg}/impedance',
-                                         lambda msg, leg=leg: self._on_impedance(leg, msg),
-                                         qos.EVENTS)
+                                         lambda data, leg=leg: self._on_impedance(leg, data),
+                                         qos.EVENTS, raw=True)
         except NameValidationException as error:
             raise ValueError(f'gait_adapter: legs {self._legs} give an invalid topic name: '
                              f'{error}') from None
@@ -288,21 +289,51 @@ class GaitAdapter(Node):
         self.get_logger().error(f'{topic}: internal error, back to the safe default: {error!r}')
         self._emit(self._core.fail_safe(f'internal error on {topic}: {error!r}'))
 
-    def _on_terrain(self, message: TerrainEstimate) -> None:
+    def _on_terrain(self, data: bytes) -> None:
         try:
-            self._take_terrain(message)
+            observation = _terrain_observation_from_cdr(data)
+        except ValueError:
+            self._drops.drop('terrain/estimate: malformed_message')
+            return
+        try:
+            self._take_terrain(observation)
         except Exception as error:  # the adapter must keep publishing
             self._internal_error('terrain/estimate', error)
 
-    def _on_impedance(self, leg: str, message: ImpedanceEstimate) -> None:
+    def _on_impedance(self, leg: str, data: bytes) -> None:
+        # The 200 Hz path: most estimates only move message time on (see GaitAdaptation).
         try:
-            self._take_impedance(leg, message)
+            (_, _, carried, _, status, reason, stiffness, _, stiffness_std, _, _, converged, _, _,
+             touchdown_ns, _, _) = fields = estimate_from_cdr(data)
+        except ValueError:
+            self._drops.drop(f'{leg}/impedance: malformed_message')
+            return
+        try:
+            if carried and carried != leg:
+                self._drops.drop(f'{leg}/impedance: leg mismatch')
+                self.get_logger().warn(f'{leg}/impedance carries leg {carried!r}',
+                                       throttle_duration_sec=5.0)
+                return
+            core = self._core
+            try:
+                core.take_impedance(leg, fields[0] / NS_PER_S, status, stiffness, stiffness_std,
+                                    converged,
+                                    math.nan if touchdown_ns == 0 else touchdown_ns / NS_PER_S,
+                                    reason)
+            except (FrogTerrainError, ValueError) as error:
+                self._drops.drop(f'{leg}/impedance: unreadable')
+                self.get_logger().warn(f'{leg}/impedance: {error}', throttle_duration_sec=5.0)
+                return
+            if core.last_refusal[0]:
+                self._refused(f'{leg}/impedance')
+            if core.revision != self._emitted_revision:  # else only the stamp moved
+                self._emit(core.output)
         except Exception as error:  # the adapter must keep publishing
             self._internal_error(f'{leg}/impedance', error)
 
-    def _take_terrain(self, message: TerrainEstimate) -> None:
+    def _take_terrain(self, observation: TerrainObservation) -> None:
         try:
-            output = self._core.update_terrain(_terrain_observation(message))
+            output = self._core.update_terrain(observation)
         except (FrogTerrainError, ValueError) as error:
             self._drops.drop('terrain/estimate: unreadable')
             self.get_logger().warn(f'terrain/estimate: {error}', throttle_duration_sec=5.0)
@@ -310,34 +341,19 @@ class GaitAdapter(Node):
         self._refused('terrain/estimate')
         self._emit(output)
 
-    def _take_impedance(self, leg: str, message: ImpedanceEstimate) -> None:
-        if message.leg and message.leg != leg:
-            self._drops.drop(f'{leg}/impedance: leg mismatch')
-            self.get_logger().warn(f'{leg}/impedance carries leg {message.leg!r}',
-                                   throttle_duration_sec=5.0)
-            return
-        if not message.leg:
-            message.leg = leg
-        try:
-            output = self._core.update_impedance(_impedance_observation(message))
-        except (FrogTerrainError, ValueError) as error:
-            self._drops.drop(f'{leg}/impedance: unreadable')
-            self.get_logger().warn(f'{leg}/impedance: {error}', throttle_duration_sec=5.0)
-            return
-        self._refused(f'{leg}/impedance')
-        self._emit(output)
-
     def _on_joint_states(self, message: JointState) -> None:
         try:
-            output = self._core.observe_time(stamp_to_s(message.header.stamp), 'joint_states')
+            self._core.take_time(stamp_to_s(message.header.stamp), 'joint_states')
         except FrogTerrainError:
             self._drops.drop('joint_states: bad stamp')
             return
-        self._emit(output)
+        if self._core.revision != self._emitted_revision:  # else only the stamp moved
+            self._emit(self._core.output)
 
     # --- outputs -----------------------------------------------------------------------------
 
     def _emit(self, output: GaitOutput) -> None:
+        self._emitted_revision = self._core.revision
         if output.same_setpoints(self._last_published):
             return
         mode_changed = (self._last_published is None

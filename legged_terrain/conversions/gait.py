@@ -1,9 +1,12 @@
 """GaitParameters <-> ``frog_terrain.gait`` core, and the core's view of the gait adapter's inputs.
 
 ``TerrainEstimate`` and ``ImpedanceEstimate`` are read here field by field into the core's
-``TerrainObservation`` and ``ImpedanceObservation`` by two private helpers used by the gait
-adapter only: the full message <-> core mapping of those messages belongs to their own
-conversion modules (``conversions/terrain.py``, ``conversions/impedance.py``).
+``TerrainObservation`` and ``ImpedanceObservation`` by private helpers used by the gait adapter
+only: the full message <-> core mapping of those messages belongs to their own conversion
+modules (``conversions/terrain.py``, ``conversions/impedance.py``), whose CDR readers the gait
+adapter's raw subscriptions use (``_terrain_observation_from_cdr``; the impedance fields go to
+``GaitAdaptation.take_impedance`` as ``estimate_from_cdr`` reads them, as
+``_impedance_observation`` would give them).
 """
 
 import math
@@ -21,7 +24,8 @@ from frog_terrain.gait import (
     TerrainObservation,
 )
 from legged_terrain.conversions import cdr
-from legged_terrain.conversions.time import s_to_ns, s_to_stamp, stamp_to_ns, stamp_to_s
+from legged_terrain.conversions.terrain import terrain_from_cdr
+from legged_terrain.conversions.time import NS_PER_S, s_to_ns, s_to_stamp, stamp_to_ns, stamp_to_s
 
 
 def _time_or_nan(stamp: Time) -> float:
@@ -41,6 +45,26 @@ def _terrain_observation(message: TerrainEstimate) -> TerrainObservation:
         stiffness_n_per_m=float(message.stiffness_n_per_m),
         leg=str(message.leg),
         step_index=int(message.step_index),
+    )
+
+
+def _terrain_observation_from_cdr(data: bytes) -> TerrainObservation:
+    """Return ``_terrain_observation`` of a serialized ``TerrainEstimate``.
+
+    Raises:
+        ValueError: bytes that are not a well-formed TerrainEstimate.
+    """
+    c = terrain_from_cdr(data)
+    return TerrainObservation(
+        stamp_s=c.stamp_ns / NS_PER_S,
+        label=c.label,
+        status=c.status,
+        confidence=c.confidence,
+        class_names=c.class_names,
+        class_scores=c.class_scores,
+        stiffness_n_per_m=c.stiffness_n_per_m,
+        leg=c.leg,
+        step_index=c.step_index,
     )
 
 

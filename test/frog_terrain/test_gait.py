@@ -476,3 +476,122 @@ def test_label_only_estimate_uses_the_label_softness():
     output = adaptation.update_terrain(obs)
     assert output.mode == GaitMode.ADAPTED
     assert output.softness_index == pytest.approx(default_class_softness()['PS3'])
+
+
+# --- the quiet path: inputs that only move message time on ------------------------------------
+
+class _AlwaysEvaluated(GaitAdaptation):
+    """The adaptation with every input evaluated in full (no quiet path)."""
+
+    def _advance_quietly(self, stream, stamp_s):
+        return False
+
+
+def _same_output(a, b):
+    """Assert two outputs equal, every float bit for bit."""
+    def bits(x):
+        return np.asarray(x, dtype=np.float64).view(np.int64).tolist()
+
+    assert (a.mode, a.reason, a.substrate, a.legs, a.notes) == (
+        b.mode, b.reason, b.substrate, b.legs, b.notes)
+    assert a.profile == b.profile
+    assert bits(a.stamp_s) == bits(b.stamp_s)
+    assert bits(a.softness_index) == bits(b.softness_index)
+    assert bits(a.target_total_stiffness_n_per_m) == bits(b.target_total_stiffness_n_per_m)
+    assert bits(a.leg_stiffness_n_per_m) == bits(b.leg_stiffness_n_per_m)
+    assert bits(a.ground_stiffness_n_per_m) == bits(b.ground_stiffness_n_per_m)
+
+
+def _random_inputs(rng, legs, count):
+    """Yield (method name, args) of a random input stream: mostly provisional estimates."""
+    t = 1.0
+    for _ in range(count):
+        r = rng.random()
+        t += (rng.choice([-30.0, -2.0, -0.5]) if r < 0.004 else
+              rng.choice([2.5, 12.0, 25.0]) if r < 0.01 else
+              rng.choice([0.005, 0.005, 0.0, 0.05, -0.001, 0.5]))
+        kind = rng.random()
+        if kind < 0.04:
+            label = rng.choice(NAMES[:3]) if rng.random() < 0.9 else rng.choice(NAMES)
+            status = rng.choice([TerrainStatus.OK] * 6 + [TerrainStatus.LOW_CONFIDENCE,
+                                                          TerrainStatus.STALE])
+            yield 'update_terrain', (terrain(t, label, status=status),)
+        elif kind < 0.05:
+            yield 'observe_time', (t if rng.random() < 0.95 else math.nan, 'joint_states')
+        elif kind < 0.052:
+            yield 'reconfigure', (leg_config(legs=legs, impedance_stale_after_s=rng.choice(
+                [0.3, 2.0, 20.0]), terrain_stale_after_s=rng.choice([1.0, 10.0])),)
+        else:
+            leg = rng.choice(legs) if rng.random() < 0.99 else 'xx'
+            status = rng.choice([ImpedanceStatus.IDENTIFYING] * 25 + [
+                ImpedanceStatus.FINAL, ImpedanceStatus.FINAL, ImpedanceStatus.REJECTED, 7])
+            k = rng.choice([rng.uniform(300.0, 20000.0)] * 5 + [math.nan])
+            yield 'update_impedance', (impedance(t, leg, k, status, std=rng.uniform(0.0, 600.0),
+                                                 converged=rng.random() < 0.9),)
+
+
+@pytest.mark.parametrize('seed', range(8))
+def test_quiet_inputs_give_what_a_full_evaluation_gives(seed):
+    # Provisional estimates and stamps that only move "now" skip the evaluation; the outputs,
+    # refusals and message time are those of evaluating every input, through staleness,
+    # clock jumps, reconfiguration and bad input.
+    import random
+
+    rng = random.Random(seed)
+    legs = ('hade',) if seed % 2 else ('rf', 'lf', 'rh', 'lh')
+    config = leg_config(legs=legs, impedance_stale_after_s=3.0, terrain_stale_after_s=4.0,
+                        use_setpoint_history=seed % 3 == 0, hysteresis_count=1 + seed % 2)
+    quiet, full = GaitAdaptation(config), _AlwaysEvaluated(config)
+    skipped = 0
+    for name, args in _random_inputs(rng, legs, 4000):
+        revision = quiet.revision
+        results = []
+        for adaptation in (quiet, full):
+            try:
+                results.append(getattr(adaptation, name)(*args))
+            except FrogTerrainError as error:
+                results.append(str(error))
+        if isinstance(results[1], str):
+            assert results[0] == results[1]
+        else:
+            _same_output(*results)
+        assert quiet.last_refusal == full.last_refusal
+        assert quiet.now_s == full.now_s or math.isnan(quiet.now_s) and math.isnan(full.now_s)
+        if quiet.revision == revision:
+            skipped += 1
+            assert quiet.output.same_setpoints(full.output)
+    assert skipped > 2500  # most inputs took the quiet path
+
+
+def test_take_methods_are_the_update_methods_without_the_output():
+    config = leg_config(legs=('rf',))
+    a, b = GaitAdaptation(config), GaitAdaptation(config)
+    for stamp, status, k in ((1.0, 0, 900.0), (1.005, 0, 950.0), (1.2, 1, 1000.0),
+                             (1.3, 2, math.nan), (1.4, 9, 1.0), (1.5, 0, 1.0)):
+        obs = impedance(stamp, 'rf', k, status, std=20.0, touchdown=stamp - 0.4)
+        a.take_impedance('rf', stamp, status, k, 20.0, True, stamp - 0.4, '')
+        _same_output(a.output, b.update_impedance(obs))
+        assert a.last_refusal == b.last_refusal
+    a.take_impedance('lh', 2.0, 0, 1.0)
+    b.update_impedance(impedance(2.0, 'lh'))
+    assert a.last_refusal[0] == 'unknown_leg' and a.last_refusal == b.last_refusal
+    a.take_time(3.0, 'joint_states')
+    _same_output(a.output, b.observe_time(3.0, 'joint_states'))
+    with pytest.raises(FrogTerrainError, match='not finite'):
+        a.take_time(math.inf)
+
+
+def test_revision_changes_only_when_the_output_may_change():
+    adaptation = GaitAdaptation(leg_config(legs=('rf',), impedance_stale_after_s=1.0))
+    adaptation.update_impedance(impedance(1.0, 'rf', 1000.0))
+    revision, first = adaptation.revision, adaptation.output
+    for i in range(1, 50):  # provisional estimates within the staleness limit: quiet
+        adaptation.take_impedance('rf', 1.0 + 0.01 * i, int(ImpedanceStatus.IDENTIFYING), 1.0)
+    assert adaptation.revision == revision
+    later = adaptation.output
+    assert later.stamp_s == 1.49 and later.same_setpoints(first)
+    assert later.leg_stiffness_n_per_m is not first.leg_stiffness_n_per_m
+    # The ground estimate turns stale: evaluated, and the set-point falls back.
+    adaptation.take_impedance('rf', 2.5, int(ImpedanceStatus.IDENTIFYING), 1.0)
+    assert adaptation.revision == revision + 1
+    assert 'ground stiffness stale' in adaptation.output.reason

@@ -254,6 +254,33 @@ def test_nan_impedance_and_source_restart(harness):
     assert again.substrate == 'PS2'
 
 
+def test_malformed_bytes_are_dropped_and_provisional_estimates_move_time_on(harness):
+    # Both estimate topics are taken raw: bytes that are not the message are counted as
+    # drops, and the adapter goes on with the next good message.
+    adapter = harness.start(hysteresis_count=1, max_softness_step=1.0, terrain_stale_after_s=2.0)
+    harness.wait_connected()
+    harness.impedance['rf'].publish(b'\x00\x01\x00\x00not an ImpedanceEstimate')
+    harness.terrain.publish(b'\x00\x01\x00\x00not a TerrainEstimate')
+    status = harness.wait_diagnostic(
+        lambda s: values(s).get('dropped.rf/impedance: malformed_message') == '1'
+        and values(s).get('dropped.terrain/estimate: malformed_message') == '1')
+    assert level(status) == WARN
+    harness.send(harness.terrain, terrain_msg(30.0, 'PS1'),
+                 lambda g: g.mode == GaitParameters.MODE_ADAPTED)
+    # Provisional estimates change no set-point, but their stamps are message time: the
+    # terrain estimate turns stale when they have gone on more than 2 s past it.
+    count = len(harness.gait)
+    for i in range(1, 22):
+        harness.impedance['rf'].publish(impedance_msg(30.0 + 0.1 * i, k=2000.0,
+                                                      status=ImpedanceEstimate.STATUS_IDENTIFYING))
+    assert harness.spin_until(lambda: harness.gait[-1].mode == GaitParameters.MODE_SAFE_DEFAULT)
+    assert len(harness.gait) == count + 1  # nothing in between: only the stamp moved
+    stale = harness.gait[-1]
+    assert 'terrain estimate stale (2.1 s)' in stale.reason
+    assert stale.header.stamp.sec == 32 and stale.header.stamp.nanosec == 100_000_000
+    assert adapter._core.now_s == 32.1
+
+
 def test_adapter_restart_picks_up_the_latched_estimate(harness):
     harness.start(hysteresis_count=1, max_softness_step=1.0)
     harness.wait_connected()
