@@ -34,10 +34,39 @@ def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
     return msg
 
 
-_STEP_STATUS = struct.Struct('<IB')
-_FIVE_DOUBLES = struct.Struct('<5d')
-_DOUBLE = struct.Struct('<d')
-_COUNT = struct.Struct('<I')
+_LAYOUTS: dict[tuple[str, str, str], struct.Struct] = {}
+_MAX_LAYOUTS = 64
+
+
+def _layout(frame_id: bytes, leg: bytes, reason: bytes, form: bytes) -> struct.Struct:
+    """Return the struct of an ImpedanceEstimate's CDR bytes for these strings (UTF-8)."""
+    fmt, length = ['<4s'], 4
+
+    def field(code: str, size: int, align_to: int) -> None:
+        nonlocal length
+        padded = cdr.align(length, align_to)
+        if padded > length:
+            fmt.append(f'{padded - length}x')
+        fmt.append(code)
+        length = padded + size
+
+    def string(text: bytes) -> None:
+        field('I', 4, 4)
+        field(f'{len(text) + 1}s', len(text) + 1, 1)   # 's' pads the NUL
+
+    field('iI', 8, 4)            # header.stamp
+    string(frame_id)
+    string(leg)
+    field('IB', 5, 4)            # step_index, status
+    string(reason)
+    field('5d', 40, 8)           # stiffness, damping, their stds, normalized error
+    field('B', 1, 1)             # converged
+    field('d', 8, 8)             # convergence_time_s
+    field('I', 4, 4)             # sample_count
+    field('iI', 8, 4)            # touchdown_stamp
+    field('d', 8, 8)             # contact_duration_s
+    string(form)
+    return struct.Struct(''.join(fmt))
 
 
 def estimate_to_cdr(estimate: Estimate) -> bytes:
@@ -51,26 +80,25 @@ def estimate_to_cdr(estimate: Estimate) -> bytes:
     Raises:
         struct.error: a step index or sample count outside uint32.
     """
-    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
-    cdr.put_stamped_header(out, s_to_ns(max(estimate.t_end, 0.0)), f'{estimate.leg}_foot')
-    cdr.put_string(out, estimate.leg)
-    cdr.pad(out, 4)
-    out += _STEP_STATUS.pack(int(estimate.step), int(estimate.status))
-    cdr.put_string(out, estimate.reason)
-    cdr.pad(out, 8)
+    leg, reason, form = estimate.leg, estimate.reason, estimate.model_form
+    key = (leg, reason, form)
+    layout = _LAYOUTS.get(key)
+    strings = (f'{leg}_foot'.encode(), leg.encode(), reason.encode(), form.encode())
+    if layout is None:
+        if len(_LAYOUTS) >= _MAX_LAYOUTS:   # one per leg and outcome: never many
+            _LAYOUTS.clear()
+        layout = _LAYOUTS[key] = _layout(*strings)
+    frame_b, leg_b, reason_b, form_b = strings
     err = float(estimate.normalized_error)
-    out += _FIVE_DOUBLES.pack(float(estimate.stiffness), float(estimate.damping),
-                              float(estimate.stiffness_std), float(estimate.damping_std),
-                              err if math.isfinite(err) else math.nan)
-    out.append(1 if estimate.converged else 0)
-    cdr.pad(out, 8)
-    out += _DOUBLE.pack(float(estimate.convergence_time))
-    out += _COUNT.pack(int(estimate.n_samples))
-    cdr.put_time(out, s_to_ns(max(estimate.t_start, 0.0)))
-    cdr.pad(out, 8)
-    out += _DOUBLE.pack(float(estimate.t_end - estimate.t_start))
-    cdr.put_string(out, estimate.model_form)
-    return bytes(out)
+    return layout.pack(
+        cdr.LITTLE_ENDIAN_HEADER, *divmod(s_to_ns(max(estimate.t_end, 0.0)), NS_PER_S),
+        len(frame_b) + 1, frame_b, len(leg_b) + 1, leg_b,
+        int(estimate.step), int(estimate.status), len(reason_b) + 1, reason_b,
+        float(estimate.stiffness), float(estimate.damping), float(estimate.stiffness_std),
+        float(estimate.damping_std), err if math.isfinite(err) else math.nan,
+        1 if estimate.converged else 0, float(estimate.convergence_time),
+        int(estimate.n_samples), *divmod(s_to_ns(max(estimate.t_start, 0.0)), NS_PER_S),
+        float(estimate.t_end - estimate.t_start), len(form_b) + 1, form_b)
 
 
 EstimateFields = tuple[int, str, str, int, int, str, float, float, float, float, float, bool,
