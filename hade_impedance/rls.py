@@ -100,6 +100,11 @@ def work_size(n: int) -> int:
     return 5 * n + 3 * n * n
 
 
+# The kernels never allocate: numba's reference counting of the caller-held arrays (an atomic
+# increment and decrement per array argument of every inner call) is left out (``_nrt=False``).
+_KERNEL = {'cache': True, '_nrt': False}
+
+
 # -- numpy's BLAS, for the covariance form ----------------------------------------------------
 # numpy computes ``P @ x``, ``x @ y`` and ``np.linalg.cholesky`` with the BLAS and LAPACK it
 # was built with; the kernel calls the very same routines (found in the process, where numpy
@@ -205,13 +210,13 @@ _dpotrf = types.ExternalFunction(
 _COL_MAJOR, _TRANS, _LOWER = 102, 112, 76   # CblasColMajor, CblasTrans, ord('L')
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def _np_dot(n, x_ptr, y_ptr):
     """Return numpy's ``x @ y`` of two contiguous float64 vectors of length n."""
     return 0.0 + _ddot(n, x_ptr, 1, y_ptr, 1)   # numpy adds the BLAS result to 0.0
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def _pairwise_sum(a, start, n, stride):
     """Return numpy's pairwise sum of ``a[start + i * stride]``, i < n (its add.reduce)."""
     if n < 8:
@@ -252,7 +257,7 @@ def _pairwise_sum(a, start, n, stride):
 
 
 # -- kernels ----------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(**_KERNEL)
 def _count(ist, code):
     """Count one outcome, remembering the order of first occurrences."""
     if ist[I_COUNT + code] == 0:
@@ -261,7 +266,7 @@ def _count(ist, code):
     ist[I_COUNT + code] += 1
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def rls_reset(kind, cfg, st, ist, n):
     """Reset P to P0, theta to the configured initial one, the residual sums and updates."""
     m = S_THETA + 2 * n
@@ -281,7 +286,7 @@ def rls_reset(kind, cfg, st, ist, n):
     ist[I_UPDATES] = 0
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def _reset_to(kind, cfg, st, ist, n, work, start):
     """Reset P to P0 with the estimate ``work[start:start + n]``."""
     rls_reset(kind, cfg, st, ist, n)
@@ -289,7 +294,7 @@ def _reset_to(kind, cfg, st, ist, n, work, start):
         st[S_THETA + j] = work[start + j]
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def _reset_keeping_theta(kind, cfg, st, ist, work, n):
     """Reset P to P0, keeping the estimate (through work[5n:6n])."""
     for j in range(n):
@@ -297,14 +302,14 @@ def _reset_keeping_theta(kind, cfg, st, ist, work, n):
     _reset_to(kind, cfg, st, ist, n, work, 5 * n)
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def _track_residual(cfg, st, post):
     lam = cfg[C_LAM]   # the configured lambda, whatever the windup guard chose
     st[S_SUM_SQ] = lam * st[S_SUM_SQ] + post * post
     st[S_EFF_N] = lam * st[S_EFF_N] + 1.0
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def ud2_update(cfg, st, ist, p1, p2, y):
     """Bierman's update written out for n = 2 (U = [[1, u], [0, 1]], D = diag(d1, d2)).
 
@@ -363,7 +368,7 @@ def ud2_update(cfg, st, ist, p1, p2, y):
     return R_UPDATED
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def ud_trace(st, n):
     """Return the trace of P = U D U^T."""
     d = S_THETA + n
@@ -377,7 +382,7 @@ def ud_trace(st, n):
     return acc
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def udn_update(cfg, st, ist, work, n, y):
     """Bierman's U-D measurement update with forgetting for any n (regressor in work[:n])."""
     for j in range(n):
@@ -466,13 +471,13 @@ def udn_update(cfg, st, ist, work, n, y):
     return R_UPDATED
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def cov_trace(st, n):
     """Return ``np.trace(P)`` (numpy's pairwise sum of the diagonal, from 0.0)."""
     return 0.0 + _pairwise_sum(st, S_THETA + 2 * n, n, n + 1)
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def cov_update(cfg, st, ist, work, iw, n, y):
     """Update the covariance form (eqs. 2-4) with the regressor in work[:n]; return a code.
 
@@ -543,7 +548,7 @@ def cov_update(cfg, st, ist, work, iw, n, y):
     return R_UPDATED
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def rls_update2(kind, cfg, st, ist, work, iw, p1, p2, y):
     """Update an n = 2 estimator of either form (``KIND_*``) with one sample; return a code."""
     if kind == KIND_UD:
@@ -553,7 +558,7 @@ def rls_update2(kind, cfg, st, ist, work, iw, p1, p2, y):
     return cov_update(cfg, st, ist, work, iw, 2, y)
 
 
-@njit(cache=True)
+@njit(**_KERNEL)
 def _run(kind, cfg, st, ist, work, iw, phi, y, out):
     """Update with the rows of phi (N x n) and y (N,); write theta after each into out."""
     n = phi.shape[1]
@@ -643,9 +648,24 @@ class _RlsBase:
         self._ist = np.zeros(I_SIZE, dtype=np.int64)
         self._work = np.zeros(work_size(n), dtype=np.float64)
         self._iw = np.zeros(4, dtype=np.int64)
+        self._views()
+
+    def _views(self) -> None:
+        """Make the views on the slot arrays."""
+        n = self.n
         self._x = self._work[:n]                 # the regressor of the general kernels
         self._theta = self._st[S_THETA:S_THETA + n]
         self._matrix = self._st[S_THETA + 2 * n:].reshape(n, n)   # U or P
+
+    def __getstate__(self) -> dict:
+        """Return the state to pickle or copy: the slot arrays, not their views."""
+        views = ('_x', '_theta', '_matrix', '_d', '_u')
+        return {k: v for k, v in self.__dict__.items() if k not in views}
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled or copied estimator."""
+        self.__dict__.update(state)
+        self._views()
 
     # -- the attributes of the pure-Python version, over the slots ------------------------------
     @property
@@ -755,10 +775,13 @@ class UdRls(_RlsBase):
 
     def __init__(self, config: RlsConfig | None = None) -> None:
         super().__init__(config or RlsConfig())
+        self.reset()
+
+    def _views(self) -> None:
+        super()._views()
         n = self.n
         self._d = self._st[S_THETA + n:S_THETA + 2 * n]   # views: writes reach the state
         self._u = self._matrix
-        self.reset()
 
     def covariance(self) -> FloatArray:
         """Return P = U D U^T (n x n)."""

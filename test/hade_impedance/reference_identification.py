@@ -1,0 +1,600 @@
+"""Reference implementation of hade_impedance.identification (the pure-Python LegIdentifier).
+
+The readable reference implementation the compiled kernel of ``hade_impedance.identification``
+is checked against, bit for bit (test_identification_kernel.py); kept in the tests only. It is
+the module as it was before the numba port, but for this docstring and its imports: it runs on
+the reference contact detector and the reference RLS (reference_contact.py, reference_rls.py
+beside it), so that it shares no compiled code with the module under test. Its original
+docstring follows.
+
+Event-driven identification of the combined ground-robot impedance, one leg (Figs. 1-2).
+
+:class:`LegIdentifier` takes the control-loop stream (time s, raw foot force N, displacement d m
+from a :class:`~hade_impedance.displacement.DisplacementModel`, optionally the displacement rate)
+sample by sample, runs the :class:`~hade_impedance.contact.ContactDetector` on the same samples
+(sample-exact gating), and for each contact:
+
+1. **Reference** ("compute COM position", Fig. 2): ``delta = d - d(touchdown)``, the touchdown
+   being dated back to the last sample of zero force; the force offset learned in the air is
+   removed from the force.
+2. **Resampling** to the identification rate (Sec. 4.1, 200 Hz default) on a grid that starts
+   at the touchdown: ``'mean'`` averages the control samples of each bin (an anti-alias boxcar
+   that also averages the encoder quantization), ``'decimate'`` keeps the first sample of each
+   bin (plain down-sampling). When the input is slower than the identification rate, every
+   input sample is used.
+3. **Displacement rate**: unless given, estimated from consecutive resampled points as
+   ``delta_dot = (delta_k - delta_(k-1)) / (t_k - t_(k-1))`` and paired with the midpoint values
+   ``F = (F_k + F_(k-1))/2``, ``delta = (delta_k + delta_(k-1))/2``, so that the three signals
+   of a regression sample refer to the same instant (a backward difference paired with
+   ``delta_k`` would lag by half a sample and bias b).
+4. **RLS** (U-D by default, eqs. 2-4) on the chosen form of eqs. (9)-(11); reset at each
+   touchdown (idle state of Fig. 1) or, with ``warm_start``, keeping the previous contact's
+   estimate with a fresh covariance.
+5. **Lift-off**: a FINAL estimate (k, b, their standard deviations from ``sigma^2 P``, the
+   normalized error of eq. 18 over the a-priori residuals of the contact, the convergence time)
+   or REJECTED with a reason.
+
+Convergence: the stiffness estimate has converged once it enters a band of
+``+/- convergence_band`` around its final value and stays in it until lift-off (at least
+``convergence_min_points`` points); the convergence time is counted from the touchdown. During
+contact the provisional test uses the current value instead of the final one and requires the
+estimate to have stayed in the band for ``convergence_hold_s``.
+"""
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+import importlib.util
+import math
+from pathlib import Path
+import sys
+
+import numpy as np
+import numpy.typing as npt
+
+from hade_impedance import contact_model
+from hade_impedance.errors import ConfigError
+
+
+def _sibling(name: str):
+    """Import the reference module ``name`` beside this file (the tests are no package)."""
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f'{name}.py'))
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+_contact = _sibling('reference_contact')
+_rls = _sibling('reference_rls')
+EV_LIFTOFF = _contact.EV_LIFTOFF
+EV_TOUCHDOWN = _contact.EV_TOUCHDOWN
+ContactConfig = _contact.ContactConfig
+ContactDetector = _contact.ContactDetector
+UPDATED = _rls.UPDATED
+CovarianceRls = _rls.CovarianceRls
+RlsConfig = _rls.RlsConfig
+UdRls = _rls.UdRls
+
+FloatArray = npt.NDArray[np.float64]
+
+STATUS_IDENTIFYING = 0
+STATUS_FINAL = 1
+STATUS_REJECTED = 2
+STATUS_NAMES = {0: 'identifying', 1: 'final', 2: 'rejected'}
+
+
+@dataclass(frozen=True)
+class IdentificationConfig:
+    """Parameters of the identification of one leg.
+
+    Attributes:
+        rate_hz: identification rate, Hz (> 0; 200 in the paper).
+        forgetting_factor: RLS lambda in (0, 1] (0.996 in the paper).
+        model_form: regression form, one of contact_model.FORMS.
+        algorithm: 'ud' (Bierman, the paper's) or 'covariance'.
+        resample: 'mean' or 'decimate'.
+        warm_start: keep the previous contact's estimate at touchdown (reset P only).
+        initial_variance: diagonal of P0 (> 0).
+        convergence_band: relative half-width of the convergence band, in (0, 1).
+        convergence_hold_s: time in band for provisional convergence during contact, s (>= 0).
+        convergence_min_points: points in band needed at lift-off (>= 1).
+        min_samples: fewest regression samples for a FINAL estimate (>= 2).
+        min_contact_s: shortest contact for a FINAL estimate, s (>= 0).
+        max_points: longest contact kept, in identification samples (>= 10).
+        max_gap_factor: a step between input samples longer than this many nominal sample
+            periods is a gap (lost input) (> 1).
+        max_gap_share: a contact with a gap at its touchdown, or with more than this share of
+            its duration in gaps, is REJECTED ('input gap'): the touchdown reference or the
+            regression would be wrong, and a wrong estimate must never pass silently, [0, 1].
+        rereference: measure delta from its value at touchdown (True: d is a displacement-model
+            output with an arbitrary zero, as on HADE); False: take the input as delta itself.
+        keep_trace: keep per-contact histories (time, theta, k, b, phi, y) in the results.
+        emit_provisional: produce an IDENTIFYING estimate at every identification sample.
+        contact: contact detector parameters.
+    """
+
+    rate_hz: float = 200.0
+    forgetting_factor: float = 0.996
+    model_form: str = contact_model.DEFAULT_FORM
+    algorithm: str = 'ud'
+    resample: str = 'mean'
+    warm_start: bool = False
+    initial_variance: float = 1e6
+    convergence_band: float = 0.05
+    convergence_hold_s: float = 0.05
+    convergence_min_points: int = 3
+    min_samples: int = 5
+    min_contact_s: float = 0.02
+    max_points: int = 100_000
+    rereference: bool = True
+    max_gap_factor: float = 4.0
+    max_gap_share: float = 0.1
+    keep_trace: bool = False
+    emit_provisional: bool = False
+    contact: ContactConfig = field(default_factory=ContactConfig)
+
+    def __post_init__(self) -> None:
+        """Validate the ranges."""
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0.0):
+            raise ConfigError(f'identification rate must be > 0 Hz, got {self.rate_hz}')
+        lam = self.forgetting_factor
+        if not (math.isfinite(lam) and 0.0 < lam <= 1.0):
+            raise ConfigError(f'forgetting factor must be in (0, 1], got {lam}')
+        contact_model.check_form(self.model_form)
+        if self.algorithm not in ('ud', 'covariance'):
+            raise ConfigError(f"algorithm must be 'ud' or 'covariance', got {self.algorithm!r}")
+        if self.resample not in ('mean', 'decimate'):
+            raise ConfigError(f"resample must be 'mean' or 'decimate', got {self.resample!r}")
+        if not (0.0 < self.convergence_band < 1.0):
+            raise ConfigError(f'convergence_band must be in (0, 1), got {self.convergence_band}')
+        if not self.convergence_hold_s >= 0.0:
+            raise ConfigError(f'convergence_hold_s must be >= 0, got {self.convergence_hold_s}')
+        if self.convergence_min_points < 1:
+            raise ConfigError('convergence_min_points must be >= 1')
+        if self.min_samples < 2:
+            raise ConfigError(f'min_samples must be >= 2, got {self.min_samples}')
+        if not self.min_contact_s >= 0.0:
+            raise ConfigError(f'min_contact_s must be >= 0, got {self.min_contact_s}')
+        if not self.max_gap_factor > 1.0 or not 0.0 <= self.max_gap_share <= 1.0:
+            raise ConfigError('max_gap_factor must be > 1 and max_gap_share in [0, 1]')
+        if self.max_points < 10:
+            raise ConfigError(f'max_points must be >= 10, got {self.max_points}')
+        RlsConfig(forgetting_factor=lam, initial_variance=self.initial_variance)
+
+    def rls_config(self, theta0: tuple[float, ...] = ()) -> RlsConfig:
+        """Return the RLS configuration."""
+        return RlsConfig(n_params=2, forgetting_factor=self.forgetting_factor,
+                         initial_variance=self.initial_variance, initial_theta=theta0)
+
+
+@dataclass(frozen=True)
+class StepTrace:
+    """Histories of one contact at the identification rate (shapes (M,) or (M, 2))."""
+
+    t: FloatArray
+    theta: FloatArray
+    stiffness: FloatArray
+    damping: FloatArray
+    phi: FloatArray
+    y: FloatArray
+    force: FloatArray
+    delta: FloatArray
+    delta_dot: FloatArray
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Impedance estimate of one contact (provisional or final). SI units.
+
+    ``status`` is one of STATUS_IDENTIFYING, STATUS_FINAL, STATUS_REJECTED.
+    ``normalized_error`` is eq. (18) over the a-priori (one-step prediction) residuals of the
+    contact, ``mean_square_error`` their mean square (in the output unit of the form, squared).
+    """
+
+    leg: str
+    step: int
+    status: int
+    reason: str
+    t_start: float
+    t_end: float
+    stiffness: float
+    damping: float
+    stiffness_std: float
+    damping_std: float
+    normalized_error: float
+    converged: bool
+    convergence_time: float
+    n_samples: int
+    model_form: str
+    theta: tuple[float, float]
+    mean_square_error: float = math.nan
+    trace: StepTrace | None = None
+
+    @property
+    def duration(self) -> float:
+        """Return the contact duration so far, s."""
+        return self.t_end - self.t_start
+
+    def as_record(self) -> dict[str, object]:
+        """Return a flat dict of the estimate (for CSV / JSON)."""
+        return {
+            'leg': self.leg, 'step': self.step, 'status': STATUS_NAMES[self.status],
+            'reason': self.reason, 't_start': self.t_start, 't_end': self.t_end,
+            'stiffness': self.stiffness, 'damping': self.damping,
+            'stiffness_std': self.stiffness_std, 'damping_std': self.damping_std,
+            'normalized_error': self.normalized_error, 'converged': self.converged,
+            'convergence_time': self.convergence_time, 'n_samples': self.n_samples,
+            'model_form': self.model_form,
+        }
+
+
+def convergence(t: list[float] | FloatArray, k: list[float] | FloatArray, k_ref: float,
+                band: float, t_start: float) -> tuple[int, float]:
+    """Return ``(points_in_final_run, time)`` of a k history against a band around ``k_ref``.
+
+    The run is the trailing run of points with ``|k - k_ref| <= band * |k_ref|``; ``time`` is
+    the time of its first point minus ``t_start`` (NaN when the run is empty).
+    """
+    if not math.isfinite(k_ref) or len(k) == 0:
+        return 0, math.nan
+    tol = band * abs(k_ref)
+    n = len(k)
+    i = n
+    while i > 0 and abs(k[i - 1] - k_ref) <= tol:
+        i -= 1
+    run = n - i
+    return run, (t[i] - t_start) if run else math.nan
+
+
+class TrailingRun:
+    """:func:`convergence`'s trailing run, kept as a history grows: O(log n) per query.
+
+    The provisional estimates ask for the run against the newest k after every update; walking
+    the history back each time made a contact of n points cost O(n^2) (tens of microseconds per
+    estimate after a second of contact, more the longer the foot stands). Two monotonic stacks
+    keep the points that no later point exceeds (resp. undercuts); the last point outside the band
+    is on one of them, found by bisection with the very test :func:`convergence` uses, so the
+    answer is the same to the bit.
+    """
+
+    def __init__(self) -> None:
+        self._high: list[tuple[float, int]] = []  # values decreasing bottom -> top
+        self._low: list[tuple[float, int]] = []   # values increasing bottom -> top
+        self._n = 0
+        self._after_nan = 0  # a NaN point is outside every band: the run starts after it
+
+    def __len__(self) -> int:
+        return self._n
+
+    def append(self, k: float) -> None:
+        """Add the newest point of the history."""
+        i = self._n
+        self._n += 1
+        if math.isnan(k):
+            self._after_nan = i + 1
+            return
+        high, low = self._high, self._low
+        while high and high[-1][0] <= k:
+            high.pop()
+        high.append((k, i))
+        while low and low[-1][0] >= k:
+            low.pop()
+        low.append((k, i))
+
+    def start(self, k_ref: float, tol: float) -> int:
+        """Return the index of the run's first point (``len(self)`` when the run is empty)."""
+        start = self._after_nan
+        for stack, above in ((self._high, True), (self._low, False)):
+            # Outside the band on this side is monotonic along the stack: a bottom prefix.
+            lo, hi = 0, len(stack)
+            while lo < hi:
+                mid = (lo + hi) // 2
+                v = stack[mid][0]
+                if (v > k_ref if above else v < k_ref) and abs(v - k_ref) > tol:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo:
+                start = max(start, stack[lo - 1][1] + 1)
+        return start
+
+
+class LegIdentifier:
+    """Contact detection and per-contact RLS identification of one leg (module docstring).
+
+    Feed samples with :meth:`push`; finished estimates (FINAL / REJECTED) accumulate in
+    ``results`` and, with ``emit_provisional``, IDENTIFYING estimates in ``provisional`` (the
+    caller drains these lists). ``counts`` holds the dropped samples by reason.
+    """
+
+    def __init__(self, config: IdentificationConfig | None = None, leg: str = 'hade') -> None:
+        self.config = config or IdentificationConfig()
+        self.leg = leg
+        c = self.config
+        self.detector = ContactDetector(c.contact)
+        self._period = 1.0 / c.rate_hz
+        self._form = c.model_form
+        self._mean = c.resample == 'mean'
+        rls_type = UdRls if c.algorithm == 'ud' else CovarianceRls
+        self.rls = rls_type(c.rls_config())
+        self.results: list[Estimate] = []
+        self.provisional: list[Estimate] = []
+        self.counts: Counter[str] = Counter()
+        self.rls_counts: Counter[str] = Counter()
+        self._buffer: deque[tuple[float, float, float, float]] = deque(maxlen=2048)
+        self._pending: list[tuple[float, float, float, float]] = []
+        self._active = False
+        self._last_theta: list[float] | None = None
+        self._dt_nominal = math.nan
+        self._t_prev = math.nan
+
+    # -- contact pipeline --------------------------------------------------------------------
+    def _start_contact(self, samples: list[tuple[float, float, float, float]]) -> None:
+        c = self.config
+        if c.warm_start and self._last_theta is not None:
+            self.rls.reset(theta=list(self._last_theta))
+        else:
+            self.rls.reset()
+        self._active = True
+        # samples[0] is the last sample of zero force: the displacement reference; the contact
+        # (and its resampling grid) starts at the next sample.
+        self._d_ref = samples[0][2] if c.rereference else 0.0
+        limit = c.max_gap_factor * self._dt_nominal
+        self._gap_at_touchdown = any(b[0] - a[0] > limit
+                                     for a, b in zip(samples[:-1], samples[1:], strict=True))
+        if len(samples) > 1:
+            samples = samples[1:]
+        if not c.rereference:
+            # delta given as data: leading samples with delta <= 0 are still in the air (the
+            # force between zero and the threshold is noise there), whatever the force says.
+            first = next((i for i, s in enumerate(samples) if s[2] > 0.0), len(samples) - 1)
+            samples = samples[first:]
+        self._t0 = samples[0][0]
+        self._bin_end = self._t0 + self._period
+        self._bin = [0, 0.0, 0.0, 0.0, 0.0]   # n, sum t, sum F, sum delta, sum delta_dot
+        self._prev: tuple[float, float, float, float] | None = None
+        self._t: list[float] = []
+        self._run = TrailingRun()  # of the k history, for the convergence test
+        self._sum_e2 = 0.0
+        self._sum_y2 = 0.0
+        self._n_points = 0
+        self._t_last = self._t0
+        self._gap_s = 0.0
+        self._trace: dict[str, list] | None = (
+            {key: [] for key in ('t', 'theta', 'k', 'b', 'phi', 'y', 'f', 'd', 'v')}
+            if c.keep_trace else None)
+        for s in samples:
+            self._feed(s)
+
+    def _feed(self, s: tuple[float, float, float, float]) -> None:
+        """Add one control sample (t, raw force, d, delta_dot) of the current contact."""
+        t, f, d, v = s
+        if t - self._t_last > self.config.max_gap_factor * self._dt_nominal:
+            self._gap_s += t - self._t_last
+        self._t_last = t
+        f -= self.detector.offset_n
+        d -= self._d_ref
+        b = self._bin
+        if self._mean:
+            if t >= self._bin_end and b[0]:
+                n = b[0]
+                self._point(b[1] / n, b[2] / n, b[3] / n, b[4] / n)
+                b[0] = 0
+                b[1] = b[2] = b[3] = b[4] = 0.0
+            if t >= self._bin_end:
+                self._bin_end += self._period * (1 + math.floor((t - self._bin_end)
+                                                                / self._period))
+            b[0] += 1
+            b[1] += t
+            b[2] += f
+            b[3] += d
+            b[4] += v
+        else:
+            if b[0] == 0 or t >= self._bin_end:
+                if b[0]:
+                    self._bin_end += self._period * (1 + math.floor((t - self._bin_end)
+                                                                    / self._period))
+                b[0] = 1
+                self._point(t, f, d, v)
+
+    def _point(self, t: float, f: float, d: float, v: float) -> None:
+        """Process one resampled point: build the regression sample and update the RLS."""
+        prev = self._prev
+        self._prev = (t, f, d, v)
+        if math.isnan(v):
+            if prev is None:
+                return
+            dt = t - prev[0]
+            if dt <= 0.0:
+                return
+            v = (d - prev[2]) / dt             # midpoint difference (module docstring)
+            f = 0.5 * (f + prev[1])
+            d = 0.5 * (d + prev[2])
+            t = 0.5 * (t + prev[0])
+        if self._n_points >= self.config.max_points:
+            self.counts['contact_too_long'] += 1
+            return
+        p1, p2, y = contact_model.regression_row(self._form, f, d, v)
+        theta = self.rls.theta
+        e_prior = y - (p1 * theta[0] + p2 * theta[1])
+        outcome = self.rls.update([p1, p2], y)
+        self.rls_counts[outcome] += 1
+        if outcome != UPDATED:
+            return
+        self._n_points += 1
+        self._sum_e2 += e_prior * e_prior
+        self._sum_y2 += y * y
+        k, b = contact_model.theta_to_kb(self._form, self.rls.theta)
+        self._t.append(t)
+        self._run.append(k)
+        tr = self._trace
+        if tr is not None:
+            tr['t'].append(t)
+            tr['theta'].append(tuple(self.rls.theta))
+            tr['k'].append(k)
+            tr['b'].append(b)
+            tr['phi'].append((p1, p2))
+            tr['y'].append(y)
+            tr['f'].append(f)
+            tr['d'].append(d)
+            tr['v'].append(v)
+        if self.config.emit_provisional:
+            self.provisional.append(self._estimate(STATUS_IDENTIFYING, '', self._t_last))
+
+    def _convergence(self, k: float) -> tuple[int, float]:
+        """Return :func:`convergence` of the contact's k history against ``k``."""
+        if not math.isfinite(k) or not len(self._run):
+            return 0, math.nan
+        i = self._run.start(k, self.config.convergence_band * abs(k))
+        run = len(self._run) - i
+        return run, (self._t[i] - self._t0) if run else math.nan
+
+    def _estimate(self, status: int, reason: str, t_end: float) -> Estimate:
+        c = self.config
+        theta = (float(self.rls.theta[0]), float(self.rls.theta[1]))
+        k, b = contact_model.theta_to_kb(self._form, theta)
+        k_std, b_std = contact_model.kb_std(self._form, theta, self.rls.parameter_covariance())
+        err = self._sum_e2 / self._sum_y2 if self._sum_y2 > 0.0 else math.nan
+        run, tconv = self._convergence(k)
+        if status == STATUS_IDENTIFYING:
+            converged = run >= 1 and (self._t[-1] - self._t[-run]) >= c.convergence_hold_s
+        else:
+            converged = run >= c.convergence_min_points and status == STATUS_FINAL
+        if not converged:
+            tconv = math.nan
+        if status == STATUS_REJECTED:
+            # Never hand out a number for a contact that was rejected.
+            k = b = k_std = b_std = math.nan
+        trace = None
+        if self._trace is not None and status != STATUS_IDENTIFYING:
+            tr = self._trace
+            trace = StepTrace(
+                t=np.array(tr['t']), theta=np.array(tr['theta']).reshape(-1, 2),
+                stiffness=np.array(tr['k']), damping=np.array(tr['b']),
+                phi=np.array(tr['phi']).reshape(-1, 2), y=np.array(tr['y']),
+                force=np.array(tr['f']), delta=np.array(tr['d']), delta_dot=np.array(tr['v']))
+        return Estimate(
+            leg=self.leg, step=self.detector.step_index, status=status, reason=reason,
+            t_start=self._t0, t_end=t_end, stiffness=k, damping=b, stiffness_std=k_std,
+            damping_std=b_std, normalized_error=err, converged=converged,
+            convergence_time=tconv, n_samples=self._n_points, model_form=self._form,
+            theta=theta, trace=trace,
+            mean_square_error=self._sum_e2 / self._n_points if self._n_points else math.nan)
+
+    def _finish_contact(self, t_end: float, forced_reason: str = '') -> Estimate:
+        c = self.config
+        self._active = False
+        # The last (possibly partial) bin of the contact.
+        if self._mean and self._bin[0]:
+            n = self._bin[0]
+            b = self._bin
+            self._point(b[1] / n, b[2] / n, b[3] / n, b[4] / n)
+        k, _ = contact_model.theta_to_kb(self._form, self.rls.theta)
+        duration = t_end - self._t0
+        reason = forced_reason
+        if reason:
+            pass
+        elif self._gap_at_touchdown:
+            reason = 'input gap at touchdown (lost samples): displacement reference unknown'
+        elif self._gap_s > c.max_gap_share * max(duration, 1e-12):
+            reason = f'input gaps: {self._gap_s:.3f} s of {duration:.3f} s of contact lost'
+        elif duration < c.min_contact_s:
+            reason = f'contact too short ({duration:.4f} s < {c.min_contact_s} s)'
+        elif self._n_points < c.min_samples:
+            reason = (f'contact too short ({self._n_points} identification samples < '
+                      f'{c.min_samples})')
+        elif not (math.isfinite(k) and k > 0.0):
+            reason = f'non-physical stiffness estimate ({k} N/m)'
+        status = STATUS_REJECTED if reason else STATUS_FINAL
+        est = self._estimate(status, reason, t_end)
+        if status == STATUS_FINAL:
+            self._last_theta = list(self.rls.theta)
+        self.results.append(est)
+        return est
+
+    # -- public ------------------------------------------------------------------------------
+    @property
+    def in_contact(self) -> bool:
+        """Return whether a contact is being identified."""
+        return self._active
+
+    def push(self, t: float, force_n: float, d_m: float,
+             delta_dot_m_per_s: float = math.nan) -> int:
+        """Process one control-loop sample; return the detector's ``EV_*`` code.
+
+        Args:
+            t: message time, s (strictly increasing).
+            force_n: raw foot normal force, N (positive pressing into the ground).
+            d_m: displacement-model output d (or delta itself), m, positive into the ground.
+            delta_dot_m_per_s: displacement rate if measured, m/s; NaN to estimate it.
+        """
+        if not (math.isfinite(d_m) and (math.isnan(delta_dot_m_per_s)
+                                        or math.isfinite(delta_dot_m_per_s))):
+            self.counts['non_finite'] += 1
+            return -1
+        det = self.detector
+        ev = det.step(t, force_n)
+        if ev < 0:
+            self.counts['non_finite' if ev == -1 else 'stamp_not_increasing'] += 1
+            return ev
+        # Nominal sample period: a slow average of the periods that are not gaps.
+        dt = t - self._t_prev
+        self._t_prev = t
+        if dt > 0.0:
+            nominal = self._dt_nominal
+            if math.isnan(nominal):
+                self._dt_nominal = dt
+            elif dt < 2.0 * nominal:
+                self._dt_nominal = nominal + 0.01 * (dt - nominal)
+            elif dt > self.config.max_gap_factor * nominal:
+                self.counts['input_gap'] += 1
+        sample = (t, force_n, d_m, delta_dot_m_per_s)
+        self._buffer.append(sample)
+        if ev == EV_TOUCHDOWN:
+            back = min(det.touchdown_back, len(self._buffer) - 1)
+            self._pending = []
+            self._start_contact(list(self._buffer)[-1 - back:])
+        elif ev == EV_LIFTOFF:
+            self._pending = []
+            if self._active:
+                self._finish_contact(det.liftoff_t)
+        elif self._active:
+            if det.liftoff_pending:
+                self._pending.append(sample)
+            else:
+                if self._pending:
+                    for s in self._pending:
+                        self._feed(s)
+                    self._pending = []
+                self._feed(sample)
+        return ev
+
+    def push_arrays(self, t: FloatArray, force_n: FloatArray, d_m: FloatArray,
+                    delta_dot_m_per_s: FloatArray | None = None) -> list[Estimate]:
+        """Process whole arrays (shape (N,)); return the estimates finished meanwhile."""
+        n0 = len(self.results)
+        push = self.push
+        if delta_dot_m_per_s is None:
+            for ti, fi, di in zip(np.asarray(t, dtype=float).tolist(),
+                                  np.asarray(force_n, dtype=float).tolist(),
+                                  np.asarray(d_m, dtype=float).tolist(), strict=True):
+                push(ti, fi, di)
+        else:
+            for ti, fi, di, vi in zip(np.asarray(t, dtype=float).tolist(),
+                                      np.asarray(force_n, dtype=float).tolist(),
+                                      np.asarray(d_m, dtype=float).tolist(),
+                                      np.asarray(delta_dot_m_per_s, dtype=float).tolist(),
+                                      strict=True):
+                push(ti, fi, di, vi)
+        return self.results[n0:]
+
+    def finish(self, reason: str = 'data ended before lift-off') -> Estimate | None:
+        """End of data: reject a contact still open (no lift-off seen); return it or None."""
+        if not self._active:
+            return None
+        return self._finish_contact(self._t_last, reason)
+
+
+__all__ = ['STATUS_FINAL', 'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'Estimate',
+           'IdentificationConfig', 'LegIdentifier', 'StepTrace', 'TrailingRun', 'convergence']
