@@ -1,4 +1,4 @@
-"""Read and write rosbag2 bags (MCAP and sqlite3) with rosbags; pure Python, no rclpy.
+"""Read and write rosbag2 bags (MCAP, sqlite3) with rosbags, mcap, pyyaml; no rclpy.
 
 - ``make_typestore()``: the ROS 2 Jazzy types plus the project's ``legged_terrain_msgs`` types,
   registered from their ``.msg`` text (found in the source tree's ``msg_defs/msg`` and in the
@@ -11,10 +11,14 @@
   ``rclpy.serialization.deserialize_message``; ``decode=True`` adds the rosbags object.
 - ``BagWriter``: writes a rosbag2 bag (MCAP by default, sqlite3 on request, metadata version 9)
   with the message definitions of every type inside, so that the real ``ros2 bag`` tools and any
-  MCAP reader can open and decode it. MCAP bags are written here, byte for byte the files of
-  rosbags' ``Writer`` at a tenth of its cost (a processed bag's few hundred derived messages:
-  under 1 ms instead of 10-15 ms, most of which went to ruamel.yaml); sqlite3 bags by rosbags.
-- ``dump_yaml``: ruamel.yaml's safe block-style text of metadata-like documents, without it;
+  MCAP reader can open and decode it. MCAP storage files are written with the ``mcap`` package's
+  ``Writer`` (chunked, indexed, the records and channel metadata rosbag2 writes and reads) and
+  metadata.yaml with pyyaml, holding what rosbags' ``Writer`` puts there for the same calls;
+  sqlite3 bags are written by rosbags' ``Writer``. A processed bag's 40-370 derived messages
+  take 1.6-2.6 ms instead of rosbags' 10-16 ms (ruamel.yaml, definitions generated per topic);
+  what is left is mcap's Writer (about 3.5 us a message) and pyyaml (0.3-0.8 ms at close).
+- ``dump_yaml``: bag metadata as YAML through pyyaml's safe dumper (libyaml's C emitter when
+  available), read as the same data by pyyaml and by ruamel.yaml (YAML 1.2, rosbags' reader);
   ``message_definition``: a type's definition text and RIHS01 hash, cached on its content.
 
 rosbags' own ``Reader.messages`` matches a storage's connections to metadata.yaml's on the
@@ -406,30 +410,8 @@ def inspect(path: str | os.PathLike[str]) -> BagInfo:
 # --------------------------------------------------------------------------- writing
 
 MCAP_CHUNK_BYTES = 2**20
-"""An MCAP chunk is closed once its records exceed this many bytes (rosbags' threshold)."""
-_MCAP_MAGIC = b'\x89MCAP0\r\n'
-_RECORD = struct.Struct('<BQ')  # opcode, record length
-_MESSAGE = struct.Struct('<BQHIQQ')  # Message record: header, channel, sequence, log, publish
-_UNSET_START = 2**63 - 1  # rosbags' start of a bag or chunk without messages
-_YAML_WIDTH = 80  # ruamel's best_width: a plain scalar that passes it goes to its own line
-_PLAIN = re.compile(r'[A-Za-z0-9_/][A-Za-z0-9_/.\-]*\Z')
-
-
-@functools.cache
-def _mcap_library() -> str:
-    """Return the MCAP header's library field, the one rosbags' writer puts there."""
-    from importlib.metadata import version
-
-    return f'rosbags-{version("rosbags")}'
-
-
-def _string(text: str) -> bytes:
-    data = text.encode()
-    return len(data).to_bytes(4, 'little') + data
-
-
-def _record(opcode: int, body: bytes) -> bytes:
-    return _RECORD.pack(opcode, len(body)) + body
+"""An MCAP chunk is closed once its records exceed this many bytes (as rosbags and ros2 bag)."""
+_IDL_PREFIX = '=' * 80 + '\nIDL: '
 
 
 # -- message definitions, cached on the definitions they are made of
@@ -484,312 +466,105 @@ def message_definition(typestore: Any, msgtype: str) -> tuple[str, str]:
     return result
 
 
-# -- metadata YAML, as rosbags writes it (ruamel.yaml's safe dumper, block style)
-
-
-class _NotPlainError(Exception):
-    """A value the small YAML emitter does not write; ruamel.yaml writes the document."""
-
-
-_PLAIN_STRINGS: dict[str, str] = {}
+# -- metadata YAML (pyyaml's safe dumper, libyaml's C emitter when the wheel has it)
 
 
 @functools.cache
-def _yaml_resolver() -> Any:
-    from ruamel.yaml.resolver import VersionedResolver
+def _yaml_dumper() -> Any:
+    """Return pyyaml's safe dumper (C emitter if built with libyaml) for bag metadata.
 
-    return VersionedResolver()  # YAML 1.2, what the safe dumper resolves plain scalars with
-
-
-def _yaml_string(text: str) -> str:
-    """Return ``text`` as ruamel's safe dumper writes it, or raise ``_NotPlainError``."""
-    written = _PLAIN_STRINGS.get(text)
-    if written is not None:
-        return written
-    if text == '':
-        return "''"
-    if not _PLAIN.match(text):
-        raise _NotPlainError(text)
-    from ruamel.yaml.nodes import ScalarNode
-
-    resolved = _yaml_resolver().resolve(ScalarNode, text, (True, False))
-    # A name that would read back as another type (123, 1e3, 2024-01-01, null) is quoted.
-    written = text if resolved == 'tag:yaml.org,2002:str' else f"'{text}'"
-    if len(_PLAIN_STRINGS) < 65536:
-        _PLAIN_STRINGS[text] = written
-    return written
-
-
-def _yaml_scalar(value: Any) -> tuple[str, bool]:
-    """Return a scalar as written and whether it is plain (plain ones wrap at the width)."""
-    if value is None:
-        return 'null', True
-    if value is True:
-        return 'true', True
-    if value is False:
-        return 'false', True
-    if type(value) is int:
-        return str(value), True
-    if type(value) is str:
-        written = _yaml_string(value)
-        return written, written[0] != "'"
-    raise _NotPlainError(repr(value))
-
-
-def _yaml_mapping(mapping: dict[str, Any], column: int, lines: list[str],
-                  first: str | None = None) -> None:
-    """Append the lines of a block mapping whose keys start at ``column``.
-
-    ``first`` is the start of the first line (a sequence item's '- ') instead of the indent.
+    Imported on first use (pyyaml takes about 10 ms to import). It writes no alias, so that an
+    offered QoS used by several topics is written out at each place as in every rosbag2
+    metadata file, and it remembers which tag each plain scalar resolves to (the same few
+    values, 'keep_last', '0', 'false', ..., fill a metadata file; resolving them again is most
+    of what the C emitter spends).
     """
-    indent = ' ' * column
-    for index, key in enumerate(sorted(mapping)):
-        if type(key) is not str or _yaml_string(key) != key:
-            raise _NotPlainError(repr(key))
-        head = f'{first if index == 0 and first is not None else indent}{key}:'
-        value = mapping[key]
-        if isinstance(value, dict):
-            if not value:
-                raise _NotPlainError('empty mapping')
-            lines.append(head)
-            _yaml_mapping(value, column + 2, lines)
-        elif isinstance(value, list):
-            if value:
-                lines.append(head)
-                _yaml_sequence(value, column, lines)
-            else:
-                lines.append(f'{head} []')
-        else:
-            text, plain = _yaml_scalar(value)
-            if plain and column + len(key) + 2 + len(text) > _YAML_WIDTH:
-                lines.append(f'{head} ')  # ruamel leaves the space after the colon
-                lines.append(f'{indent}  {text}')
-            else:
-                lines.append(f'{head} {text}')
+    try:
+        from yaml import CSafeDumper as SafeDumper
+    except ImportError:  # a pyyaml built without libyaml
+        from yaml import SafeDumper  # type: ignore[assignment]
+    from yaml.nodes import ScalarNode
 
+    tags: dict[tuple[str, tuple[bool, bool]], str] = {}
 
-def _yaml_sequence(sequence: list[Any], column: int, lines: list[str]) -> None:
-    """Append the lines of a block sequence whose dashes stand at ``column``."""
-    dash = ' ' * column + '- '
-    for item in sequence:
-        if isinstance(item, dict) and item:
-            _yaml_mapping(item, column + 2, lines, first=dash)
-        elif isinstance(item, (dict, list)):
-            raise _NotPlainError('nested collection')
-        else:
-            text, _ = _yaml_scalar(item)
-            if column + 2 + len(text) > _YAML_WIDTH:
-                raise _NotPlainError(text)
-            lines.append(dash + text)
+    class MetadataDumper(SafeDumper):  # type: ignore[misc, valid-type]
+        """pyyaml's safe dumper, with no alias and remembered scalar tags."""
+
+        def ignore_aliases(self, data: Any) -> bool:
+            """Never write an alias."""
+            return True
+
+        def resolve(self, kind: Any, value: Any, implicit: Any) -> str:
+            """Return the tag pyyaml resolves ``value`` to, remembered for scalars."""
+            if kind is not ScalarNode:
+                return str(super().resolve(kind, value, implicit))
+            key = (value, implicit)
+            tag = tags.get(key)
+            if tag is None:
+                tag = str(super().resolve(kind, value, implicit))
+                if len(tags) < 4096:
+                    tags[key] = tag
+            return tag
+
+    # pyyaml resolves plain scalars as YAML 1.1; rosbags reads metadata.yaml with ruamel.yaml
+    # as YAML 1.2, and yaml-cpp (ros2 bag) also knows 1.2's numbers: a string that any of them
+    # reads as a number (1e3, 1.0e3, +.5, 09, 0o17; ruamel also takes underscores between the
+    # digits) is quoted, not written plain.
+    digits = list('-+0123456789')
+    MetadataDumper.add_implicit_resolver(
+        'tag:yaml.org,2002:int',
+        re.compile(r'[-+]?[0-9_]+\Z|0o[0-7_]+\Z|0x[0-9a-fA-F_]+\Z'), digits)
+    MetadataDumper.add_implicit_resolver(
+        'tag:yaml.org,2002:float',
+        re.compile(r'[-+]?(\.[0-9_]+|[0-9_]+(\.[0-9_]*)?)([eE][-+]?[0-9_]+)?\Z'),
+        [*digits, '.'])
+    return MetadataDumper
 
 
 def dump_yaml(document: Any) -> str:
-    """Return ``document`` as rosbags writes its YAML: ruamel.yaml, safe, block style.
+    """Return ``document`` as block-style YAML (pyyaml's safe dumper, keys sorted).
 
-    Mappings, lists, strings, ints, bools and None, the text ruamel.yaml's safe dumper gives
-    (``YAML(typ='safe')``, ``default_flow_style = False``): keys sorted, sequences not indented
-    under their key, strings plain unless they would read back as another type, a plain scalar
-    past column 80 moved to its own line. What the small emitter here does not cover (a string
-    with spaces, quotes or non-ASCII characters, a float) is dumped by ruamel.yaml itself, at
-    about 50 times the cost.
+    What bag metadata is written with: metadata.yaml, the MCAP 'rosbag2' record and each
+    channel's offered QoS. The text differs from rosbags' (ruamel.yaml) in layout only, e.g. a
+    long scalar stays on its key's line; YAML readers get the same data from both.
     """
-    lines: list[str] = []
-    try:
-        if isinstance(document, dict) and document:
-            _yaml_mapping(document, 0, lines)
-        elif isinstance(document, list):
-            if not document:
-                return '[]\n'
-            _yaml_sequence(document, 0, lines)
-        else:
-            raise _NotPlainError(repr(document))
-    except _NotPlainError:
-        from io import StringIO
+    import yaml
 
-        from ruamel.yaml import YAML
-
-        yaml = YAML(typ='safe')
-        yaml.default_flow_style = False
-        stream = StringIO()
-        yaml.dump(document, stream)
-        return stream.getvalue()
-    lines.append('')
-    return '\n'.join(lines)
+    return yaml.dump(document, Dumper=_yaml_dumper(), default_flow_style=False,
+                     allow_unicode=True)
 
 
-# -- MCAP storage
+def _metadata_yaml(information: dict[str, Any]) -> tuple[str, str]:
+    """Return the rosbag2_bagfile_information as YAML, and metadata.yaml's text.
 
-
-class _McapStorage:
-    """One rosbag2 MCAP storage file, written record for record as rosbags' writer does.
-
-    The same layout (rosbags 0.11.9's ``Writer`` with its ``McapWriter``): header; chunks of at
-    most about ``MCAP_CHUNK_BYTES`` holding the schemas and channels added while they were open
-    and the messages, each followed by its message indexes; the rosbag2 metadata record; the
-    summary (schemas, channels, chunk indexes, metadata index, statistics, summary offsets) and
-    the footer. No CRCs (zero, meaning not computed), as rosbags writes it.
+    The two texts of ``dump_yaml(information)`` and ``dump_yaml({'rosbag2_bagfile_information':
+    information})``, from one representation of the document.
     """
+    from io import StringIO
 
-    def __init__(self, path: Path, compress: bool) -> None:
-        self.path = path
-        self._file = path.open('xb')
-        header = _MCAP_MAGIC + _record(0x01, _string('ros2') + _string(_mcap_library()))
-        self._file.write(header)
-        self._position = len(header)
-        self._compress = compress
-        self.schemas: dict[str, int] = {}
-        self._schema_records: list[bytes] = []
-        self._channel_records: list[bytes] = []
-        self._chunk_indexes: list[bytes] = []
-        self.counts: list[int] = [0]  # by channel id (ids start at 1)
-        self.start_ns = _UNSET_START
-        self.end_ns = 0
-        self._new_chunk()
+    import yaml
+    from yaml.nodes import MappingNode, ScalarNode
 
-    def _new_chunk(self) -> None:
-        self._chunk = bytearray()
-        self._index: dict[int, list[int]] = {}  # channel id -> [stamp, offset, stamp, ...]
-        self._chunk_start = _UNSET_START
-        self._chunk_end = 0
+    dumper = _yaml_dumper()
+    node = dumper(StringIO(), default_flow_style=False).represent_data(information)
+    wrapped = MappingNode('tag:yaml.org,2002:map', [
+        (ScalarNode('tag:yaml.org,2002:str', 'rosbag2_bagfile_information'), node)])
+    return (yaml.serialize(node, Dumper=dumper, allow_unicode=True),
+            yaml.serialize(wrapped, Dumper=dumper, allow_unicode=True))
 
-    def add_schema(self, msgtype: str, msgdef: str) -> None:
-        """Add the schema of ``msgtype`` (its message definition)."""
-        encoding = 'ros2idl' if msgdef.startswith('=' * 80 + '\nIDL: ') else 'ros2msg'
-        schema_id = len(self.schemas) + 1
-        self.schemas[msgtype] = schema_id
-        record = _record(0x03, schema_id.to_bytes(2, 'little') + _string(msgtype)
-                         + _string(encoding) + _string(msgdef))
-        self._schema_records.append(record)
-        self._chunk += record
 
-    def add_channel(self, topic: str, msgtype: str, serialization_format: str,
-                    qos_text: str) -> int:
-        """Add a channel of ``topic`` (its schema added before); return its id."""
-        channel_id = len(self.counts)
-        self.counts.append(0)
-        metadata = _string('offered_qos_profiles') + _string(qos_text)
-        record = _record(0x04, channel_id.to_bytes(2, 'little')
-                         + self.schemas[msgtype].to_bytes(2, 'little') + _string(topic)
-                         + _string(serialization_format)
-                         + len(metadata).to_bytes(4, 'little') + metadata)
-        self._channel_records.append(record)
-        self._chunk += record
-        return channel_id
+_QOS_TEXTS: dict[tuple[Qos, ...], str] = {}
 
-    def write(self, channel_id: int, timestamp_ns: int, data: bytes) -> None:
-        """Write one message into the open chunk; close the chunk when it is full."""
-        try:
-            head = _MESSAGE.pack(0x05, 22 + len(data), channel_id, 0, timestamp_ns,
-                                 timestamp_ns)
-        except struct.error as error:
-            raise BagError(f'cannot write a message at {timestamp_ns} ns: a bag timestamp is '
-                           'an unsigned 64-bit count of ns') from error
-        chunk = self._chunk
-        offset = len(chunk)
-        chunk += head
-        chunk += data
-        index = self._index.get(channel_id)
-        if index is None:
-            index = self._index[channel_id] = []
-        index.append(timestamp_ns)
-        index.append(offset)
-        if timestamp_ns < self._chunk_start:
-            self._chunk_start = timestamp_ns
-        if timestamp_ns > self._chunk_end:
-            self._chunk_end = timestamp_ns
-        self.counts[channel_id] += 1
-        if len(chunk) > MCAP_CHUNK_BYTES:
-            self._close_chunk()
 
-    def _emit(self, data: bytes) -> None:
-        self._file.write(data)
-        self._position += len(data)
-
-    def _close_chunk(self) -> None:
-        chunk = bytes(self._chunk)
-        start, end = self._chunk_start, self._chunk_end
-        self.start_ns = min(self.start_ns, start)
-        self.end_ns = max(self.end_ns, end)
-        if self._compress:
-            from rosbags.rosbag2.storage_mcap import zstd  # the compressor rosbags uses
-
-            compressed, compression = zstd.compress(chunk), 'zstd'
-        else:
-            compressed, compression = chunk, ''
-        chunk_start = self._position
-        self._emit(_record(0x06, struct.pack('<QQQI', start, end, len(chunk), 0)
-                           + _string(compression) + len(compressed).to_bytes(8, 'little')
-                           + compressed))
-        chunk_end = self._position
-        offsets = []
-        for channel_id, entries in self._index.items():
-            offsets.append(struct.pack('<HQ', channel_id, self._position))
-            self._emit(_record(0x07, struct.pack(f'<HI{len(entries)}Q', channel_id,
-                                                 len(entries) * 8, *entries)))
-        self._chunk_indexes.append(_record(
-            0x08, struct.pack('<QQQQI', start, end, chunk_start, chunk_end - chunk_start,
-                              len(offsets) * 10)
-            + b''.join(offsets) + (self._position - chunk_end).to_bytes(8, 'little')
-            + _string(compression) + struct.pack('<QQ', len(compressed), len(chunk))))
-        self._new_chunk()
-
-    def finish_chunks(self) -> None:
-        """Close the open chunk, when it holds a record (then the statistics are final)."""
-        if self._chunk:
-            self._close_chunk()
-
-    def close(self, serialized_metadata: str) -> None:
-        """Write the last chunk, the metadata record, the summary and the footer; close."""
-        self.finish_chunks()
-        out: list[bytes] = []
-        position = self._position
-
-        def put(record: bytes) -> int:
-            nonlocal position
-            out.append(record)
-            position += len(record)
-            return position
-
-        metadata_start = position
-        entry = _string('serialized_metadata') + _string(serialized_metadata)
-        metadata_end = put(_record(0x0C, _string('rosbag2') + len(entry).to_bytes(4, 'little')
-                                   + entry))
-        schema_start = put(_record(0x0F, bytes(4)))
-        for record in self._schema_records:
-            put(record)
-        channel_start = position
-        for record in self._channel_records:
-            put(record)
-        chunk_start = position
-        for record in self._chunk_indexes:
-            put(record)
-        metadata_index_start = position
-        statistics_start = put(_record(0x0D, struct.pack(
-            '<QQ', metadata_start, metadata_end - metadata_start) + _string('rosbag2')))
-        channels = len(self.counts) - 1
-        stats = struct.pack('<QHIIIIQQI', sum(self.counts), len(self.schemas), channels, 0, 1,
-                            len(self._chunk_indexes), self.start_ns, self.end_ns, channels * 10)
-        stats += b''.join(struct.pack('<HQ', channel_id, self.counts[channel_id])
-                          for channel_id in range(1, channels + 1))
-        summary_offset_start = put(_record(0x0B, stats))
-        for opcode, group_start, group_end in (
-                (0x03, schema_start, channel_start), (0x04, channel_start, chunk_start),
-                (0x08, chunk_start, metadata_index_start)):
-            if group_start != group_end:
-                put(_record(0x0E, struct.pack('<BQQ', opcode, group_start,
-                                              group_end - group_start)))
-        put(_record(0x0E, struct.pack('<BQQ', 0x0D, metadata_index_start,
-                                      statistics_start - metadata_index_start)))
-        put(_record(0x0E, struct.pack('<BQQ', 0x0B, statistics_start,
-                                      summary_offset_start - statistics_start)))
-        put(_record(0x02, struct.pack('<QQI', schema_start, summary_offset_start, 0)))
-        out.append(_MCAP_MAGIC)
-        self._file.write(b''.join(out))
-        self._file.close()
-
-    def abort(self) -> None:
-        """Close the file as it is (no summary: readers refuse it as truncated)."""
-        self._file.close()
+def _qos_text(qos: Sequence[Qos]) -> str:
+    """Return the offered QoS as rosbag2 (metadata version 9) writes it in an MCAP channel."""
+    key = tuple(qos)
+    text = _QOS_TEXTS.get(key)
+    if text is None:
+        text = dump_yaml(dump_qos_v9(list(qos))).strip()
+        if len(_QOS_TEXTS) < 1024:
+            _QOS_TEXTS[key] = text
+    return text
 
 
 @dataclass
@@ -802,6 +577,7 @@ class _Connection:
     qos: list[Qos]
     digest: str
     serialization_format: str = 'cdr'
+    count: int = 0
 
 
 class BagWriter:
@@ -812,18 +588,19 @@ class BagWriter:
     and written with ``write`` (CDR bytes and a timestamp in ns). ``close`` writes
     metadata.yaml; a bag without it is not finished.
 
-    An MCAP bag is written by this module (``_McapStorage``, ``dump_yaml``): byte for byte the
-    storage file and the metadata.yaml that rosbags' ``Writer`` (0.11.9, version 9) writes for
-    the same calls, so every reader of those (rosbags, ros2 bag, the mcap package,
-    ``legged_terrain.bulkbag``) reads them as before; ``test_bagio_writer`` compares the bytes
-    with rosbags' on random bags (types, QoS, topics added between messages, any stamps), bags
-    of several chunks, compressed, empty, and with names that YAML quotes or wraps. It costs a
-    fifteenth to a twenty-fifth of rosbags': a message is one record appended to the open chunk
-    (under 1 us; rosbags 3 us), a topic a cached definition (``message_definition``; rosbags
-    generates it, about 100 us, and dumps its QoS with ruamel.yaml), and ``close`` writes the
-    summary and both YAML texts without ruamel.yaml (rosbags: 7-11 ms of ruamel.yaml for a
-    processed bag's output). Nothing is fsynced, as with rosbags. A sqlite3 bag is written by
-    rosbags' ``Writer``, with the cached definitions.
+    An MCAP bag is written with the ``mcap`` package's ``Writer`` as rosbag2 lays it out: profile
+    'ros2'; one schema per type (its message definition, 'ros2msg' or 'ros2idl'); one channel per
+    topic with its offered QoS and type hash in the channel metadata ('offered_qos_profiles',
+    'topic_type_hash'); chunks of about ``MCAP_CHUNK_BYTES`` written to the file as they fill
+    (zstd-compressed with ``compress``), so a long recording is never held in memory; at close
+    the 'rosbag2' metadata record (serialized_metadata: the bag's rosbag2_bagfile_information),
+    the summary (schemas, channels, statistics, chunk indexes, metadata index) and the footer.
+    metadata.yaml holds what rosbags' ``Writer`` (version 9) puts there for the same calls;
+    both YAML texts come from pyyaml (``dump_yaml``) and the definitions from the cache of
+    ``message_definition``. ``test_bagio_writer`` checks that rosbags' reader, the mcap
+    package's ROS 2 decoder and YAML readers get from these bags what they get from rosbags'.
+    A sqlite3 bag is written by rosbags' ``Writer``, with the cached definitions. Nothing is
+    fsynced.
 
     Misuse raises ``BagError``: adding a topic before ``open``, adding a topic twice with the
     same type and QoS, writing to a closed bag, and in MCAP writing a stamp outside
@@ -849,12 +626,20 @@ class BagWriter:
                 from rosbags.rosbag2 import CompressionFormat, CompressionMode
 
                 self._writer.set_compression(CompressionMode.MESSAGE, CompressionFormat.ZSTD)
-        # zstd MCAP chunks are readable by ros2 bag, rosbags and mcap (with zstandard).
-        self._mcap: _McapStorage | None = None
-        self._mcap_connections: list[_Connection] = []
+        # zstd MCAP chunks are readable by ros2 bag, rosbags and mcap.
+        self._mcap: Any = None
+        self._stream: Any = None
+        self._schemas: dict[str, int] = {}
+        self._mcap_connections: dict[int, _Connection] = {}
+        self._start_ns = 2**63 - 1  # rosbags' start of a bag without messages
+        self._end_ns = 0
         self._connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self._open = False
+
+    @property
+    def _mcap_path(self) -> Path:
+        return self.path / f'{self.path.name}.mcap'
 
     def open(self) -> None:
         """Create the bag directory and its storage file."""
@@ -862,9 +647,19 @@ class BagWriter:
             if self._writer is not None:
                 self._writer.open()
             else:
+                from mcap.writer import CompressionType
+                from mcap.writer import Writer as McapWriter
+
                 self.path.mkdir(mode=0o755, parents=True)
-                self._mcap = _McapStorage(self.path / f'{self.path.name}.mcap', self.compress)
+                self._stream = self._mcap_path.open('xb')
+                self._mcap = McapWriter(
+                    self._stream, chunk_size=MCAP_CHUNK_BYTES,
+                    compression=CompressionType.ZSTD if self.compress else CompressionType.NONE)
+                self._mcap.start(profile='ros2')
         except Exception as error:  # noqa: BLE001
+            if self._stream is not None:
+                self._stream.close()
+                self._stream = None
             raise BagError(f'cannot create bag {self.path}: {error}') from error
         self._open = True
 
@@ -897,25 +692,37 @@ class BagWriter:
                                f'{error}') from error
             self.counts[topic] = 0
             return
-        storage = self._mcap
-        assert storage is not None
-        for other in self._mcap_connections:
+        for other in self._mcap_connections.values():
             if other.topic == topic and other.msgtype == msgtype and other.qos == qos:
                 raise BagError(f'cannot add {topic} ({msgtype}) twice with the same QoS')
-        if msgtype not in storage.schemas:
-            storage.add_schema(msgtype, msgdef)
-        channel_id = storage.add_channel(topic, msgtype, 'cdr', dump_yaml(dump_qos_v9(qos))
-                                         .strip())
-        self._mcap_connections.append(_Connection(channel_id, topic, msgtype, qos, digest))
+        writer = self._mcap
+        schema_id = self._schemas.get(msgtype)
+        if schema_id is None:
+            encoding = 'ros2idl' if msgdef.startswith(_IDL_PREFIX) else 'ros2msg'
+            schema_id = self._schemas[msgtype] = writer.register_schema(
+                msgtype, encoding, msgdef.encode())
+        # The channel metadata rosbag2 writes and reads back (rosbags reads the QoS).
+        channel_id = writer.register_channel(topic, 'cdr', schema_id, {
+            'offered_qos_profiles': _qos_text(qos), 'topic_type_hash': digest})
+        self._mcap_connections[channel_id] = _Connection(channel_id, topic, msgtype, qos, digest)
         self._connections[topic] = channel_id
         self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         """Write the CDR bytes of one message of ``topic`` at ``timestamp_ns``."""
         connection = self._connections[topic]
-        storage = self._mcap
-        if storage is not None:
-            storage.write(connection, int(timestamp_ns), data)
+        writer = self._mcap
+        if writer is not None:
+            stamp = int(timestamp_ns)
+            if not 0 <= stamp < 2**64:
+                raise BagError(f'cannot write a message at {stamp} ns: a bag timestamp is an '
+                               'unsigned 64-bit count of ns')
+            writer.add_message(connection, stamp, data, stamp)
+            self._mcap_connections[connection].count += 1
+            if stamp < self._start_ns:
+                self._start_ns = stamp
+            if stamp > self._end_ns:
+                self._end_ns = stamp
         elif self._writer is not None and self._open:
             self._writer.write(connection, int(timestamp_ns), data)
         else:
@@ -930,26 +737,26 @@ class BagWriter:
         if self._writer is not None:
             self._writer.close()
             return
-        storage, self._mcap = self._mcap, None
-        assert storage is not None
+        writer, stream, self._mcap, self._stream = self._mcap, self._stream, None, None
         try:
-            storage.finish_chunks()
-            information = self._information(storage)
-            storage.close(dump_yaml(information).strip())
-        except BaseException:
-            storage.abort()
-            raise
+            serialized, text = _metadata_yaml(self._information())
+            writer.flush()  # the last chunk first: the metadata record follows the data
+            writer.add_metadata('rosbag2', {'serialized_metadata': serialized})
+            writer.finish()
+        finally:
+            stream.close()  # after an error without summary: readers refuse it as truncated
         metadata = self.path / 'metadata.yaml'
         temporary = metadata.with_suffix('.yaml.tmp')
-        temporary.write_text(dump_yaml({'rosbag2_bagfile_information': information}), 'utf8')
+        temporary.write_text(text, 'utf8')
         temporary.replace(metadata)
 
-    def _information(self, storage: _McapStorage) -> dict[str, Any]:
+    def _information(self) -> dict[str, Any]:
         """Return metadata.yaml's rosbag2_bagfile_information, as rosbags' writer fills it."""
-        start = storage.start_ns
-        duration = max(0, storage.end_ns - start)
-        count = sum(storage.counts)
-        name = storage.path.name
+        start = self._start_ns
+        duration = max(0, self._end_ns - start)
+        connections = list(self._mcap_connections.values())
+        count = sum(c.count for c in connections)
+        name = self._mcap_path.name
         return {
             'version': BAG_VERSION,
             'storage_identifier': 'mcap',
@@ -962,8 +769,8 @@ class BagWriter:
                                     'serialization_format': c.serialization_format,
                                     'offered_qos_profiles': dump_qos_v9(c.qos),
                                     'type_description_hash': c.digest},
-                 'message_count': storage.counts[c.id]}
-                for c in self._mcap_connections],
+                 'message_count': c.count}
+                for c in connections],
             'compression_format': '',
             'compression_mode': '',
             'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
