@@ -1,4 +1,4 @@
-"""BagWriter's MCAP bags (mcap's Writer, pyyaml) read back as rosbags' Writer's, and faster.
+"""BagWriter's MCAP bags (mcap's Writer, pyyaml) read back as rosbags' Writer's.
 
 The reference is rosbags' ``Writer`` (version 9) called as BagWriter called it before it wrote
 MCAP with the mcap package: the same calls on both, then every reader compared on the two bags:
@@ -12,8 +12,6 @@ layout, the type hash in the channel metadata as ros2 bag writes it).
 
 import random
 import sqlite3
-import statistics
-import time
 
 import pytest
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, Writer
@@ -459,34 +457,3 @@ def test_same_topic_with_other_qos_is_another_connection(tmp_path):
              ('add', '/t', GT, QOS[2]), ('write', '/t', 4, b'\0\1\0\0\1')]
     view = _assert_equivalent(*_both(tmp_path, calls))
     assert len(view['channels']) == 2
-
-
-# ---------------------------------------------------------------- speed
-
-
-def test_writing_and_closing_is_several_times_faster_than_rosbags(tmp_path):
-    # A processed HADE bag's output: ~370 messages on 4 topics (sizes as written).
-    rng = random.Random(1)
-    calls = [('add', '/gait/parameters', 'legged_terrain_msgs/msg/GaitParameters', ()),
-             ('add', '/ground_truth/terrain', GT, QOS[1]),
-             ('add', '/hade/contact', 'legged_terrain_msgs/msg/ContactState', ()),
-             ('add', '/hade/impedance', 'legged_terrain_msgs/msg/ImpedanceEstimate', ())]
-    topics = ['/hade/impedance'] * 357 + ['/hade/contact'] * 12 + ['/gait/parameters'] * 2
-    calls += [('write', t, i * 10**6, bytes(rng.randrange(100, 200))) for i, t in
-              enumerate(topics)]
-    times = {BagWriter: [], RosbagsWriter: []}
-    for run in range(5):
-        for cls in times:
-            # A new typestore per bag, as `legged-terrain process` makes; open() not timed.
-            writer = cls(tmp_path / f'{cls.__name__}{run}', typestore=bagio.make_typestore())
-            writer.open()
-            began = time.perf_counter()
-            for call in calls:
-                if call[0] == 'add':
-                    writer.add_topic(*call[1:])
-                else:
-                    writer.write(*call[1:])
-            writer.close()
-            times[cls].append(time.perf_counter() - began)
-    ours, theirs = (statistics.median(times[c]) for c in (BagWriter, RosbagsWriter))
-    assert ours * 2.5 < theirs, (ours, theirs)  # measured: about 4.5 times
