@@ -323,10 +323,13 @@ class BulkMcap:
         buffer = buffers[0] if len(buffers) == 1 else b''.join(buffers)
         channel, log_time, order_chunk, start, length = (np.concatenate(column)
                                                         for column in zip(*parts, strict=True))
-        # rosbags' order: log time, then chunk offset, then position in the chunk.
-        order = np.lexsort((start, order_chunk, log_time))
-        channel, log_time, start, length = (channel[order], log_time[order], start[order],
-                                            length[order])
+        # rosbags' order: log time, then chunk offset, then position in the chunk. The records
+        # come by chunk and position; already in that order (a recorder's), they stay.
+        if len(log_time) > 1 and not ((np.diff(log_time) >= 0).all()
+                                      and (np.diff(order_chunk) >= 0).all()):
+            order = np.lexsort((start, order_chunk, log_time))
+            channel, log_time, start, length = (channel[order], log_time[order], start[order],
+                                                length[order])
         sources = {}
         for cid in np.unique(channel).tolist():
             need = self.needs[cid]
@@ -383,23 +386,21 @@ class BulkMcap:
             return None
         if not offsets:
             return None if data else _empty_records()
+        raw = np.frombuffer(data, dtype=np.uint8)
+        sizes = []
+        for entries, ids in zip(offsets, channels, strict=True):
+            size = _checked_sizes(raw, entries, int(ids[0]) if len(ids) else 0)
+            if size is None:
+                return None
+            sizes.append(size)
         entries = np.concatenate(offsets)
         channel = np.concatenate(channels)
         offset = entries[:, 1].astype(np.int64)
         log_time = entries[:, 0].astype(np.int64)
+        size = np.concatenate(sizes)
         order = np.argsort(offset, kind='stable')
-        offset, channel, log_time = offset[order], channel[order], log_time[order]
-        raw = np.frombuffer(data, dtype=np.uint8)
-        if len(offset) and (offset[0] < 0 or offset[-1] + _MESSAGE_PREFIX > len(raw)):
-            return None
-        head = raw[offset[:, None] + np.arange(_MESSAGE_PREFIX)]
-        if not (head[:, 0] == _OP_MESSAGE).all():
-            return None
-        size = head[:, 1:9].copy().view('<u8').ravel().astype(np.int64)
-        if not ((head[:, 9:11].copy().view('<u2').ravel() == channel).all()
-                and (head[:, 15:23].copy().view('<u8').ravel().astype(np.int64)
-                     == log_time).all() and (size >= 22).all()):
-            return None
+        offset, channel, log_time, size = (offset[order], channel[order], log_time[order],
+                                           size[order])
         end = offset + 9 + size
         # The records must tile the chunk: between messages only records of other kinds.
         gaps = [(0, int(offset[0]))] if len(offset) else [(0, len(data))]
@@ -411,6 +412,35 @@ class BulkMcap:
                 return None
         start = offset + _MESSAGE_PREFIX
         return channel, log_time, start, size - 22
+
+
+def _checked_sizes(raw: np.ndarray, entries: np.ndarray, channel_id: int) -> np.ndarray | None:
+    """Return the record sizes of one channel's index entries, None if the records disagree.
+
+    Each entry (log time, offset) must point at a message record of that channel and log
+    time, whole inside the chunk. A channel's records at a fixed stride are read through a
+    view; others are gathered.
+    """
+    offset = entries[:, 1].astype(np.int64)
+    count = len(offset)
+    if not count:
+        return np.zeros(0, dtype=np.int64)
+    if offset.min() < 0 or offset.max() + _MESSAGE_PREFIX > len(raw):
+        return None
+    steps = np.diff(offset)
+    if count > 1 and (steps == steps[0]).all() and steps[0] >= _MESSAGE_PREFIX:
+        head = np.lib.stride_tricks.as_strided(raw[int(offset[0]):],
+                                               shape=(count, _MESSAGE_PREFIX),
+                                               strides=(int(steps[0]), 1), writeable=False)
+    else:
+        head = raw[offset[:, None] + np.arange(_MESSAGE_PREFIX)]
+    size = head[:, 1:9].view('<u8')[:, 0].astype(np.int64)
+    if not ((head[:, 0] == _OP_MESSAGE).all()
+            and (head[:, 9:11].view('<u2')[:, 0] == channel_id).all()
+            and (head[:, 15:23].view('<u8')[:, 0] == entries[:, 0]).all()
+            and (size >= 22).all()):
+        return None
+    return size
 
 
 def _empty_records():
