@@ -23,12 +23,12 @@ Usage (after `source env.sh`):
 ``--per-node`` adds the time spent in each node's callbacks, message by message (one more
 timed run per bag, ``batches=False``).
 
-Then the bound that the Python cores set, whatever the reading, the bus and the writing: the
-per-sample cores of each bag (HADE: the contact detector and the identifier, with its own
-contact detector, resampling and RLS; FROG-I: the four contact detectors and the step window
-extractor) called directly on the bag's samples, decoded and joined beforehand, in a loop with
-nothing else; the bag's duration over that time is the most any faster reading, bus or writing
-could give.
+Then the time of the compiled cores alone, whatever the reading, the bus and the writing: the
+batch methods the batched path calls (HADE: the contact detector's ``step_many`` and the
+identifier's ``push_many``, with its own contact detector, resampling and RLS; FROG-I: the four
+contact detectors' ``step_many``, the join ``add_many`` and the step window extractor's
+``add_samples``), each called once on the whole bag's samples, decoded beforehand; the bag's
+duration over that time is the most any faster reading, bus or writing could give.
 """
 
 import argparse
@@ -101,10 +101,13 @@ def _ns(header) -> int:
 
 
 def _hade_cores(nodes, messages) -> float:
-    """Time the HADE cores alone over the bag's joined samples; return seconds."""
+    """Time the HADE batch cores alone over the bag's joined samples; return seconds."""
+    import numpy as np
+
     from hade_impedance.contact import ContactDetector
     from hade_impedance.identification import LegIdentifier
     from legged_terrain.conversions.sensors import select_joints
+    from legged_terrain.stamps import seconds_batch
 
     contact = next(n for n in nodes if n.get_name().endswith('contact_detector'))
     estimator = next(n for n in nodes if n.get_name().endswith('impedance_estimator'))
@@ -117,45 +120,55 @@ def _hade_cores(nodes, messages) -> float:
                 select_joints(list(msg.name), list(msg.position), model.joints))
         elif topic == f'/{leg}/foot_wrench':
             force[_ns(msg.header)] = float(msg.wrench.force.z)
-    rows = [(ns / 1e9, force[ns], displacement[ns]) for ns in sorted(force) if ns in displacement]
+    stamps = np.array([ns for ns in sorted(force) if ns in displacement], dtype=np.int64)
+    f = np.array([force[ns] for ns in stamps.tolist()])
+    d = np.array([displacement[ns] for ns in stamps.tolist()])
     detector = ContactDetector(contact.detectors[leg].config)
     identifier = LegIdentifier(estimator.identifiers[leg].config, leg=leg)
     began = time.perf_counter()
-    for t, f, d in rows:
-        detector.step(t, f)
-        identifier.push(t, f, d)
-        identifier.provisional.clear()
+    t = seconds_batch(stamps)
+    detector.step_many(t, f)
+    identifier.push_many(t, f, d)
     return time.perf_counter() - began
 
 
 def _frog_cores(nodes, messages) -> float:
-    """Time the FROG-I cores alone over the bag's joined samples; return seconds."""
+    """Time the FROG-I batch cores alone over the bag's samples; return seconds."""
+    import numpy as np
+
     from frog_terrain.features import StepWindowExtractor
     from frog_terrain.join import SampleJoiner
     from hade_impedance.contact import ContactDetector
+    from legged_terrain.stamps import seconds_batch
 
     contact = next(n for n in nodes if n.get_name().endswith('contact_detector'))
     extractor_node = next(n for n in nodes if n.get_name().endswith('feature_extractor'))
     config = extractor_node.config
-    joiner = SampleJoiner(config.legs, config.joint_names)
-    joined = []
-    for topic, _, msg in messages:
-        ns = _ns(msg.header)
-        if topic == '/joint_states':
-            joined += joiner.add_joint_state(ns, list(msg.name), list(msg.position),
-                                             list(msg.effort))
-        elif topic == '/joint_commands':
-            joined += joiner.add_joint_command(ns, list(msg.name), list(msg.position))
-        else:
-            joined += joiner.add_force(topic.split('/')[1], ns, float(msg.wrench.force.z))
+    columns: dict[str, list] = {}
+    for index, (topic, _, msg) in enumerate(messages):
+        columns.setdefault(topic, []).append((index, msg))
+
+    def arrays(topic, field=None):
+        rows = columns[topic]
+        index = np.array([i for i, _ in rows], dtype=np.int64)
+        stamps = np.array([_ns(m.header) for _, m in rows], dtype=np.int64)
+        if field is None:
+            return index, stamps, np.array([m.wrench.force.z for _, m in rows])
+        return index, stamps, tuple(rows[0][1].name), *(
+            np.array([list(getattr(m, f)) for _, m in rows]) for f in field)
+
+    states = arrays('/joint_states', ('position', 'effort'))
+    commands = arrays('/joint_commands', ('position',))
+    forces = {leg: arrays(f'/{leg}/foot_wrench') for leg in config.legs}
     detectors = [ContactDetector(contact.detectors[leg].config) for leg in config.legs]
+    joiner = SampleJoiner(config.legs, config.joint_names)
     extractor = StepWindowExtractor(config)
     began = time.perf_counter()
-    for s in joined:
-        t = s.stamp_ns / 1e9
-        for detector, f in zip(detectors, s.force_n.tolist(), strict=True):
-            detector.step(t, f)
-        extractor.add_sample(s.stamp_ns, s.force_n, s.position_rad, s.command_rad, s.current_a)
+    for detector, leg in zip(detectors, config.legs, strict=True):
+        detector.step_many(seconds_batch(forces[leg][1]), forces[leg][2])
+    joined = joiner.add_many(states, commands, forces)
+    extractor.add_samples(joined.stamp_ns, joined.force_n, joined.position_rad,
+                          joined.command_rad, joined.current_a)
     return time.perf_counter() - began
 
 
@@ -168,9 +181,9 @@ def _cores_bound(bags: list[Path], repeat: int) -> None:
     from legged_terrain.inprocess import InProcessBus
 
     print()
-    print('the per-sample cores alone, called directly on the decoded, joined samples '
+    print("the compiled cores alone, their batch methods on the whole bag's decoded samples "
           f'(median of {repeat}):')
-    print(f'{"bag":<11}{"samples":>8}{"bag s":>7}{"cores ms":>10}{"us/sample":>11}'
+    print(f'{"bag":<11}{"samples":>8}{"bag s":>7}{"cores ms":>10}{"ns/sample":>11}'
           f'{"x real time at most":>21}')
     total_bag = total_cores = 0.0
     for bag in bags:
@@ -190,9 +203,9 @@ def _cores_bound(bags: list[Path], repeat: int) -> None:
         samples //= 1 if robot == 'hade' else 4
         total_bag += span
         total_cores += seconds
-        print(f'{bag.name:<11}{samples:>8}{span:7.2f}{1e3 * seconds:10.1f}'
-              f'{1e6 * seconds / samples:11.2f}{span / seconds:21.1f}')
-    print(f'all bags: the cores alone take {1e3 * total_cores:.0f} ms for {total_bag:.1f} s of '
+        print(f'{bag.name:<11}{samples:>8}{span:7.2f}{1e3 * seconds:10.2f}'
+              f'{1e9 * seconds / samples:11.0f}{span / seconds:21.1f}')
+    print(f'all bags: the cores alone take {1e3 * total_cores:.1f} ms for {total_bag:.1f} s of '
           f'data: {total_bag / total_cores:.0f} x real time at most with these cores, whatever '
           'the reading, the bus and the writing')
 

@@ -161,6 +161,12 @@ STEP='check the environment'
 if ! ( source "$ROOT/env.sh" >/dev/null && python -c 'import rclpy, legged_terrain_msgs.msg, legged_terrain.cli' ); then
     fail "the built environment does not import rclpy, legged_terrain_msgs and legged_terrain"
 fi
+STEP='compile the cores'
+# numba compiles the cores' kernels into its cache (__pycache__ beside each module) once, so
+# that no node waits for a compilation on its first message; quick when the cache is current.
+# shellcheck disable=SC1091
+( source "$ROOT/env.sh" >/dev/null && python "$ROOT/scripts/compile_cores.py" ) \
+    || fail "compiling the numba kernels of the cores failed"
 touch "$VENV/.ready"
 STEP='done'
 say "ready: source env.sh to use it"
