@@ -106,6 +106,7 @@ def throughput(stream) -> None:
 def _callback_cost(node) -> float:
     """Return the cost of the estimator's own callbacks per joined sample, us (no DDS)."""
     from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
     from hade_impedance.identification import LegIdentifier as _Ident
@@ -123,7 +124,8 @@ def _callback_cost(node) -> float:
         w = WrenchStamped()
         w.header.stamp = stamp
         w.wrench.force.z = float(out.force[i])
-        msgs.append((js, w))
+        # The node subscribes raw: its callbacks take CDR bytes, as DDS hands them.
+        msgs.append((serialize_message(js), serialize_message(w)))
     saved = node.identifiers['hade'], node.joins['hade'], node._last_js_ns
     t0 = time.perf_counter()
     for js, w in msgs:
@@ -135,6 +137,7 @@ def _callback_cost(node) -> float:
     node.joins['hade'] = type(saved[1])(saved[1].window_ns)
     node._last_js_ns = -1
     node.samples['hade'] = 0
+    node.clock.now_ns = None   # the real run's stamps start again: no restart to report
     return 1e6 * dt / len(msgs)
 
 
