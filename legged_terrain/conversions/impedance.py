@@ -1,13 +1,18 @@
 """ImpedanceEstimate messages <-> the identification core (hade_impedance.identification)."""
 
+from __future__ import annotations
+
 import math
 import struct
+from typing import TYPE_CHECKING
 
 from legged_terrain_msgs.msg import ImpedanceEstimate
 
-from hade_impedance.identification import Estimate
 from legged_terrain.conversions import cdr
 from legged_terrain.conversions.time import NS_PER_S, s_to_ns, s_to_stamp
+
+if TYPE_CHECKING:   # the nodes that only read estimates (the gait adapter) need no numba
+    from hade_impedance.identification import Estimate
 
 
 def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
