@@ -466,6 +466,8 @@ def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_mes
             top = int(max(stamps))
             previous_max = top if previous_max is None else max(previous_max, top)
         read_s += batch.decode_s
+        if bar is not None:
+            bar.update(stats['in'])
         batch = following
     return feeder.span_s(), read_s + feeder.read_s
 

@@ -68,3 +68,24 @@ def test_diagnostics_stamped_by_wall_clock_stay_within_the_bags_message_time(tmp
         duration = reader.info().duration_s
     assert duration <= stats['bag_s'] + 1.0      # not the decades since 1970
     assert all(min(times) <= t <= max(times) for t in diagnostics)
+
+
+def test_progress_moves_with_every_batch(tmp_path, monkeypatch):
+    """Batched processing reports its progress after each chunk group, not only at the end."""
+    from legged_terrain import cli_process
+
+    seen = []
+
+    class Recorder:
+        def __init__(self, total, stream=None):
+            self.total = total
+
+        def update(self, done, force=False):
+            seen.append((done, force))
+
+    monkeypatch.setattr(cli_process, '_Progress', Recorder)
+    stats = cli_process.process(str(BAG), str(tmp_path / 'out'))
+    assert stats['batch_reason'] == '' and stats['batched_messages'] > 0
+    partial = sorted({done for done, force in seen if not force and done < stats['in']})
+    assert len(partial) >= 2        # the sample bag has four chunk groups
+    assert seen[-1] == (stats['in'], True)
