@@ -301,6 +301,19 @@ def test_a_graph_that_cannot_take_batches_gives_the_same_output(tmp_path):
                 overrides=overrides)
 
 
+def test_a_source_topic_taken_message_by_message_turns_batches_off(tmp_path):
+    """The gait adapter on the joint_states clock takes a source topic one message at a time."""
+    overrides = {'gait_adapter': {'joint_states_clock': True}}
+    bag = ROOT / 'bags' / 'hade_box'
+    default = process(str(bag), str(tmp_path / 'default'), progress=False, overrides=overrides)
+    assert 'message by message' in default['batch_reason']
+    assert default['batched_messages'] == 0
+    reference = process(str(bag), str(tmp_path / 'one'), progress=False, batches=False,
+                        overrides=overrides)
+    assert reference['out'] == default['out']
+    assert _output(tmp_path / 'one') == _output(tmp_path / 'default')
+
+
 def _corrupt(tmp_path: Path, name: str, offsets) -> Path:
     source = ROOT / 'bags' / 'hade_box'
     bag = tmp_path / name
