@@ -39,9 +39,11 @@ import struct
 import sys
 import time
 from typing import Any
+from zlib import crc32
 
 import numpy as np
 from rosbags.rosbag2 import storage_mcap
+import zstandard
 
 Time = namedtuple('Time', ['sec', 'nanosec'])
 Header = namedtuple('Header', ['stamp', 'frame_id'])
@@ -54,6 +56,7 @@ LIGHT_TYPES = {'geometry_msgs/msg/WrenchStamped': WrenchStamped,
                'sensor_msgs/msg/JointState': JointState}
 """The types decoded column-wise, and their light message classes."""
 
+_ZSTD = zstandard.ZstdDecompressor()
 _OP_MESSAGE = 0x05
 _MESSAGE_PREFIX = 1 + 8 + 22  # opcode, record length, channel, sequence, log and publish time
 _CDR_LITTLE = b'\x00\x01\x00\x00'
@@ -349,8 +352,17 @@ class BulkMcap:
         (crc,) = struct.unpack('<I', storage_mcap.read_exact(stream, 4))
         stream.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
         compressed = storage_mcap.read_exact(stream, chunk.compressed_size)
-        return storage_mcap.decompress(compressed, chunk.compression, chunk.uncompressed_size,
-                                       crc)
+        size = chunk.uncompressed_size
+        if chunk.compression == 'zstd':
+            # zstandard (mcap's) sized to the chunk: in this loop about half the time of the
+            # decompressor rosbags uses. Whatever it cannot do, rosbags does, with its errors.
+            try:
+                raw = _ZSTD.decompress(compressed, max_output_size=size)
+            except zstandard.ZstdError:
+                raw = None
+            if raw is not None and len(raw) == size and not (crc and crc32(raw) != crc):
+                return raw
+        return storage_mcap.decompress(compressed, chunk.compression, size, crc)
 
     def _records(self, stream: Any, chunk: Any, data: bytes):
         """Return (channel, log time, data start, data length) of every message of ``chunk``."""

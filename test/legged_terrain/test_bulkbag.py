@@ -401,3 +401,27 @@ def test_a_recorders_chunks_are_read_one_at_a_time():
         needs = {t: bulkbag.TopicNeed(v.msgtype, True, True) for t, v in reader.topics.items()}
         bulk = bulkbag.BulkMcap(reader, needs)
         assert len(list(bulk.batches())) == len(bulk.storage.chunks) > 1
+
+
+def test_a_chunk_whose_checksum_fails_is_the_same_error_in_both_paths(tmp_path):
+    """zstd chunks with a CRC (as BagWriter writes them): one flipped CRC bit is refused."""
+    source = ROOT / 'bags' / 'hade_box'
+    bag = tmp_path / 'crc'
+    with bagio.BagReader(source) as reader, bagio.BagWriter(bag, compress=True) as writer:
+        for topic, info in reader.topics.items():
+            writer.add_topic(topic, info.msgtype, info.qos)
+        for item in reader.messages():
+            writer.write(item.topic, item.timestamp_ns, item.data)
+    intact = _outcome(bag, tmp_path / 'intact', None)
+    assert intact[0] == 'done'
+    with bagio.BagReader(bag) as reader:
+        chunk = reader._storages[0].chunks[0]
+        path = reader._storages[0].path
+    data = bytearray(path.read_bytes())
+    crc_at = chunk.chunk_start_offset + 9 + 24   # the chunk's uncompressed CRC
+    assert data[crc_at:crc_at + 4] != bytes(4)
+    data[crc_at] ^= 0x01
+    path.write_bytes(bytes(data))
+    outcomes = [_outcome(bag, tmp_path / f'out_{mode}', mode) for mode in (False, None)]
+    assert outcomes[0][0] == 'error' and 'checksum' in outcomes[0][1].lower()
+    assert outcomes[0] == outcomes[1]
