@@ -4,7 +4,8 @@
 (a Python loop over the records of each chunk) and in rclpy's ``deserialize_message``
 (building the ROS message objects). :class:`BulkMcap` does both a chunk at a time:
 
-- **Reading.** Each chunk is decompressed (with rosbags' own checks: size, CRC) and its message
+- **Reading.** Each chunk is decompressed (zstd with zstandard, anything else and any failure
+  by rosbags; rosbags' checks of size and CRC either way) and its message
   records are located from the chunk's message indexes with numpy instead of a record walk. The
   indexes are checked against the records they point to (opcode, channel, log time, lengths),
   and the records must tile the chunk: every byte of it is an indexed message record or one of
@@ -21,6 +22,9 @@
   names and value types of the rclpy messages (int stamps, str, list of str, float, and
   ``array.array('d')`` for float64 sequences). Any other topic, or a group whose layout is not
   fixed, is left to the caller's general decoder, message by message (``None`` in the batch).
+- **Columns.** :meth:`Batch.columns` gives a topic of such a fixed layout as arrays instead
+  (:class:`Columns`: positions in the batch's order, stamps, float64 views of the chunk's
+  bytes), for the nodes that take a whole batch at once (``cli_process._run_batched``).
 
 The node callbacks that receive these messages are the ones used live; they only read
 attributes of their input (a light message cannot be changed: a callback that tried would fail
