@@ -39,26 +39,25 @@ kernels is in ``work[:n]``. The attributes of the pure-Python version (``theta``
 ``sum_sq_residual``, ``effective_n``, ``updates``, ``counts``) are properties over these slots.
 
 Each kernel repeats the floating-point operations of the Python it replaced in the same order
-(Python's ``sum`` adds left to right from 0.0). The covariance form's matrix products were
-numpy's, that is BLAS (OpenBLAS's kernels fuse multiply-adds, in an order that depends on the
-processor); its kernel calls the same BLAS routines numpy calls, with the same arguments
-(``cblas_ddot`` for ``x @ y``, ``cblas_dgemv`` for ``P @ x``, LAPACK's ``dpotrf`` for the
-Cholesky test), bound from the library numpy has loaded, and numpy's pairwise summation for
-``np.trace``. ``test/hade_impedance/test_rls_kernel.py`` checks every kernel against the
+(Python's ``sum`` adds left to right from 0.0). The covariance form's products are plain loops
+in one fixed order, the same in the kernel and in the reference (numpy's ``@`` goes to a BLAS
+whose result depends on the library and the processor, so it fixes no order): ``x @ y`` is a
+left-to-right sum of ``x[i] * y[i]`` from 0.0, ``P @ x`` one such dot per row, ``trace(P)``
+the diagonal summed left to right from 0.0, and the positive-definiteness test the standard
+column-by-column Cholesky algorithm (:func:`_is_positive_definite`); no fused multiply-adds
+(no fastmath). A test checks that these agree with numpy's ``@`` and ``np.linalg.cholesky``
+within a relative 1e-9 on a well-conditioned stream.
+``test/hade_impedance/test_rls_kernel.py`` checks every kernel against the
 pure-Python reference (``test/hade_impedance/reference_rls.py``), bit for bit, on random,
 ill-conditioned and non-finite streams, for several n and configurations, per sample and in
 batches cut anywhere.
 """
 
 from collections import Counter
-import ctypes
 from dataclasses import dataclass
-import glob
 import math
-import os
 
-import llvmlite.binding as llvm
-from numba import cfunc, njit, types
+from numba import njit
 import numpy as np
 import numpy.typing as npt
 
@@ -105,155 +104,40 @@ def work_size(n: int) -> int:
 _KERNEL = {'cache': True, '_nrt': False}
 
 
-# -- numpy's BLAS, for the covariance form ----------------------------------------------------
-# numpy computes ``P @ x``, ``x @ y`` and ``np.linalg.cholesky`` with the BLAS and LAPACK it
-# was built with; the kernel calls the very same routines (found in the process, where numpy
-# has loaded them) through symbols registered with LLVM under fixed names, so that the cached
-# machine code links in any process.
-_BLAS_NAMES = (
-    ('scipy_cblas_ddot64_', 'scipy_cblas_dgemv64_', 'scipy_dpotrf_64_'),   # numpy's wheels
-    ('cblas_ddot64_', 'cblas_dgemv64_', 'dpotrf_64_'),
-    ('cblas_ddot', 'cblas_dgemv', 'dpotrf_'),
-)
-_BLAS_ALIASES = ('hade_rls_ddot', 'hade_rls_dgemv', 'hade_rls_dpotrf')
+# -- the covariance form's products, in one fixed order --------------------------------------
+@njit(**_KERNEL)
+def _dot(a, i0, b, j0, n):
+    """Return ``x @ y`` of ``x = a[i0:i0 + n]``, ``y = b[j0:j0 + n]``: left to right from 0.0."""
+    acc = 0.0
+    for k in range(n):
+        acc += a[i0 + k] * b[j0 + k]
+    return acc
 
 
-def _loaded_libraries() -> list[str]:
-    """Return the shared libraries mapped in this process, BLAS-like names first."""
-    paths: list[str] = []
-    try:
-        with open('/proc/self/maps', encoding='utf-8') as maps:
-            for line in maps:
-                path = line.split(maxsplit=5)[-1].strip()
-                if '.so' in os.path.basename(path) and path not in paths:
-                    paths.append(path)
-    except OSError:
-        pass
-    libs = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), 'numpy.libs')
-    paths += [p for p in sorted(glob.glob(os.path.join(libs, '*'))) if p not in paths]
-    return sorted(paths, key=lambda p: 'blas' not in os.path.basename(p).lower())
+@njit(**_KERNEL)
+def _is_positive_definite(a, start, n):
+    """Return whether the symmetric ``a[start:start + n * n]`` (row-major) has a Cholesky factor.
 
-
-def _find_blas() -> tuple[str, list[int]] | None:
-    """Return the library and addresses of numpy's ddot, dgemv and dpotrf, or None."""
-    paths = _loaded_libraries()
-    for names in _BLAS_NAMES:
-        for path in paths:
-            try:
-                lib = ctypes.CDLL(path)
-                functions = [getattr(lib, name) for name in names]
-            except (OSError, AttributeError):
-                continue
-            return path, [ctypes.cast(f, ctypes.c_void_p).value for f in functions]
-    return None
-
-
-def _fallback_blas() -> list[int]:
-    """Return plain-loop stand-ins (no BLAS found: results may then differ from numpy's)."""
-    i64, f64, ptr = types.int64, types.float64, types.CPointer(types.float64)
-
-    @cfunc(f64(i64, ptr, i64, ptr, i64))
-    def ddot(n, x, incx, y, incy):  # pragma: no cover - only without a BLAS
-        acc = 0.0
-        for i in range(n):
-            acc += y[i * incy] * x[i * incx]
-        return acc
-
-    @cfunc(types.void(i64, i64, i64, i64, f64, ptr, i64, ptr, i64, f64, ptr, i64))
-    def dgemv(order, trans, m, n, alpha, a, lda, x, incx, beta, y, incy):  # pragma: no cover
-        for j in range(n):      # column-major A^T x: y_j = sum_i a[i + j lda] x_i
-            acc = 0.0
-            for i in range(m):
-                acc += a[i + j * lda] * x[i * incx]
-            y[j * incy] = alpha * acc
-    iptr = types.CPointer(types.int64)
-
-    @cfunc(types.void(iptr, iptr, ptr, iptr, iptr))
-    def dpotrf(uplo, n_ptr, a, lda_ptr, info):  # pragma: no cover - only without a BLAS
-        n = n_ptr[0]
-        lda = lda_ptr[0]
-        info[0] = 0
-        for j in range(n):
-            ajj = a[j + j * lda]
+    The standard column-by-column algorithm (LAPACK's unblocked dpotf2, lower): column j of L is
+    ``L[j, j] = sqrt(a[j, j] - L[j, 0]^2 - ... - L[j, j-1]^2)`` and ``L[i, j] = (a[i, j] -
+    L[i, 0] L[j, 0] - ... - L[i, j-1] L[j, j-1]) / L[j, j]`` for i > j, the subtractions in
+    that order; it fails at the first ``a[j, j] - ...`` that is not > 0 (NaN included). Works in
+    place on the lower triangle.
+    """
+    for j in range(n):
+        ajj = a[start + j * n + j]
+        for k in range(j):
+            ajj -= a[start + j * n + k] * a[start + j * n + k]
+        if not ajj > 0.0:
+            return False
+        ajj = math.sqrt(ajj)
+        a[start + j * n + j] = ajj
+        for i in range(j + 1, n):
+            s = a[start + i * n + j]
             for k in range(j):
-                ajj -= a[j + k * lda] * a[j + k * lda]
-            if ajj <= 0.0:
-                info[0] = j + 1
-                return
-            ajj = math.sqrt(ajj)
-            a[j + j * lda] = ajj
-            for i in range(j + 1, n):
-                s = a[i + j * lda]
-                for k in range(j):
-                    s -= a[i + k * lda] * a[j + k * lda]
-                a[i + j * lda] = s / ajj
-    return [ddot.address, dgemv.address, dpotrf.address]
-
-
-_FOUND = _find_blas()
-#: The library whose BLAS the covariance form calls (None: plain-loop stand-ins).
-BLAS_LIBRARY = _FOUND[0] if _FOUND else None
-for _alias, _address in zip(_BLAS_ALIASES, _FOUND[1] if _FOUND else _fallback_blas(),
-                            strict=True):
-    llvm.add_symbol(_alias, _address)
-
-# Pointers pass as integers; integer arguments as 64-bit (an LP64 BLAS reads their low half).
-_ddot = types.ExternalFunction(
-    'hade_rls_ddot', types.float64(types.int64, types.intp, types.int64, types.intp,
-                                   types.int64))
-_dgemv = types.ExternalFunction(
-    'hade_rls_dgemv', types.void(types.int64, types.int64, types.int64, types.int64,
-                                 types.float64, types.intp, types.int64, types.intp,
-                                 types.int64, types.float64, types.intp, types.int64))
-_dpotrf = types.ExternalFunction(
-    'hade_rls_dpotrf', types.void(types.intp, types.intp, types.intp, types.intp, types.intp))
-_COL_MAJOR, _TRANS, _LOWER = 102, 112, 76   # CblasColMajor, CblasTrans, ord('L')
-
-
-@njit(**_KERNEL)
-def _np_dot(n, x_ptr, y_ptr):
-    """Return numpy's ``x @ y`` of two contiguous float64 vectors of length n."""
-    return 0.0 + _ddot(n, x_ptr, 1, y_ptr, 1)   # numpy adds the BLAS result to 0.0
-
-
-@njit(**_KERNEL)
-def _pairwise_sum(a, start, n, stride):
-    """Return numpy's pairwise sum of ``a[start + i * stride]``, i < n (its add.reduce)."""
-    if n < 8:
-        res = -0.0
-        for i in range(n):
-            res += a[start + i * stride]
-        return res
-    if n <= 128:
-        r0 = a[start]
-        r1 = a[start + stride]
-        r2 = a[start + 2 * stride]
-        r3 = a[start + 3 * stride]
-        r4 = a[start + 4 * stride]
-        r5 = a[start + 5 * stride]
-        r6 = a[start + 6 * stride]
-        r7 = a[start + 7 * stride]
-        i = 8
-        while i < n - n % 8:
-            k = start + i * stride
-            r0 += a[k]
-            r1 += a[k + stride]
-            r2 += a[k + 2 * stride]
-            r3 += a[k + 3 * stride]
-            r4 += a[k + 4 * stride]
-            r5 += a[k + 5 * stride]
-            r6 += a[k + 6 * stride]
-            r7 += a[k + 7 * stride]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[start + i * stride]
-            i += 1
-        return res
-    n2 = n // 2
-    n2 -= n2 % 8
-    return (_pairwise_sum(a, start, n2, stride)
-            + _pairwise_sum(a, start + n2 * stride, n - n2, stride))
+                s -= a[start + i * n + k] * a[start + j * n + k]
+            a[start + i * n + j] = s / ajj
+    return True
 
 
 # -- kernels ----------------------------------------------------------------------------------
@@ -473,15 +357,20 @@ def udn_update(cfg, st, ist, work, n, y):
 
 @njit(**_KERNEL)
 def cov_trace(st, n):
-    """Return ``np.trace(P)`` (numpy's pairwise sum of the diagonal, from 0.0)."""
-    return 0.0 + _pairwise_sum(st, S_THETA + 2 * n, n, n + 1)
+    """Return the trace of P: its diagonal summed left to right from 0.0."""
+    m = S_THETA + 2 * n
+    acc = 0.0
+    for j in range(n):
+        acc += st[m + j * n + j]
+    return acc
 
 
 @njit(**_KERNEL)
 def cov_update(cfg, st, ist, work, iw, n, y):
     """Update the covariance form (eqs. 2-4) with the regressor in work[:n]; return a code.
 
-    ``iw`` is an int64 scratch array of 4 (the arguments of LAPACK's dpotrf).
+    The products in the fixed order of the module docstring. ``iw`` (an int64 array) is not
+    used; it stays in the signature shared with the compiled callers.
     """
     for j in range(n):
         if not math.isfinite(work[j]):
@@ -497,20 +386,19 @@ def cov_update(cfg, st, ist, work, iw, n, y):
             _reset_keeping_theta(KIND_COVARIANCE, cfg, st, ist, work, n)
             return R_PD_RESET
     px = n          # work: phi [0, n), P phi [n, 2n), new theta [2n, 3n),
-    nt = 2 * n      # (P - ...) / lambda [3n, 3n + n^2), new P, its Cholesky copy
+    nt = 2 * n      # (P - ...) / lambda [3n, 3n + n^2), new P, its Cholesky factor
     pn = 3 * n
     q = pn + n * n
     ch = q + n * n
-    wp = work.ctypes.data
-    sp = st.ctypes.data
-    _dgemv(_COL_MAJOR, _TRANS, n, n, 1.0, sp + 8 * m, n, wp, 1, 0.0, wp + 8 * px, 1)
-    s = _np_dot(n, wp, wp + 8 * px)
+    for i in range(n):
+        work[px + i] = _dot(st, m + i * n, work, 0, n)    # P @ x, one dot per row
+    s = _dot(work, 0, work, px, n)
     if s <= cfg[C_MIN_EXC]:
         _count(ist, R_UNEXCITED)
         return R_UNEXCITED
     lam = cfg[C_LAM] if cov_trace(st, n) < cfg[C_TRACE_LIMIT] else 1.0
     denom = lam + s
-    e = y - _np_dot(n, wp, sp + 8 * S_THETA)
+    e = y - _dot(work, 0, st, S_THETA, n)
     for i in range(n):
         work[nt + i] = st[S_THETA + i] + work[px + i] / denom * e   # eqs. (2)-(3)
     for i in range(n):
@@ -520,18 +408,13 @@ def cov_update(cfg, st, ist, work, iw, n, y):
     for i in range(n):
         for j in range(n):
             work[q + i * n + j] = 0.5 * (work[pn + i * n + j] + work[pn + j * n + i])
-            work[ch + j * n + i] = work[q + i * n + j]   # numpy's column-major copy
-    iw[0] = _LOWER
-    iw[1] = n
-    iw[2] = n
-    iw[3] = 0
-    ip = iw.ctypes.data
-    _dpotrf(ip, ip + 8, wp + 8 * ch, ip + 16, ip + 24)
+            work[ch + i * n + j] = work[q + i * n + j]
+    pd = _is_positive_definite(work, ch, n)
     theta_ok = True
     for i in range(n):
         if not math.isfinite(work[nt + i]):
             theta_ok = False
-    if iw[3] != 0 or not theta_ok:
+    if not (pd and theta_ok):
         _count(ist, R_PD_RESET)
         if theta_ok:
             _reset_to(KIND_COVARIANCE, cfg, st, ist, n, work, nt)
@@ -544,7 +427,7 @@ def cov_update(cfg, st, ist, work, iw, n, y):
         st[S_THETA + i] = work[nt + i]
     ist[I_UPDATES] += 1
     _count(ist, R_UPDATED)
-    _track_residual(cfg, st, y - _np_dot(n, wp, sp + 8 * S_THETA))
+    _track_residual(cfg, st, y - _dot(work, 0, st, S_THETA, n))
     return R_UPDATED
 
 
@@ -647,7 +530,7 @@ class _RlsBase:
         self._st = np.zeros(state_size(n), dtype=np.float64)
         self._ist = np.zeros(I_SIZE, dtype=np.int64)
         self._work = np.zeros(work_size(n), dtype=np.float64)
-        self._iw = np.zeros(4, dtype=np.int64)
+        self._iw = np.zeros(4, dtype=np.int64)   # unused by the kernels (kept in signatures)
         self._views()
 
     def _views(self) -> None:
@@ -870,7 +753,7 @@ def batch_least_squares(phi: FloatArray, y: FloatArray,
     return theta
 
 
-__all__ = ['BLAS_LIBRARY', 'KIND_COVARIANCE', 'KIND_UD', 'NON_FINITE', 'OUTCOMES', 'PD_RESET',
+__all__ = ['KIND_COVARIANCE', 'KIND_UD', 'NON_FINITE', 'OUTCOMES', 'PD_RESET',
            'R_NON_FINITE', 'R_PD_RESET', 'R_UNEXCITED', 'R_UPDATED', 'UNEXCITED', 'UPDATED',
            'CovarianceRls', 'RlsConfig', 'UdRls', 'batch_least_squares', 'cov_trace',
            'cov_update', 'rls_reset', 'rls_update2', 'state_size', 'ud2_update', 'ud_trace',

@@ -2,7 +2,10 @@
 
 The readable reference implementation the compiled kernels of ``hade_impedance.rls`` are
 checked against, bit for bit (test_rls_kernel.py); kept in the tests only. It is the module as
-it was before the numba port, unchanged but for this docstring. Its original docstring follows.
+it was before the numba port, unchanged but for this docstring and for the products of
+:class:`CovarianceRls`, which are written out as plain loops in one fixed order (the order the
+kernel uses): numpy's BLAS result depends on the processor and the library, so a fixed order is
+what both implement. Its original docstring follows.
 
 Recursive least squares with a forgetting factor (HADE paper, eqs. 2-4).
 
@@ -307,8 +310,46 @@ class UdRls(_RlsBase):
         return UPDATED
 
 
+def _dot(x: list[float], y: list[float]) -> float:
+    """Return ``x @ y``: the products summed left to right from 0.0."""
+    acc = 0.0
+    for xi, yi in zip(x, y, strict=True):
+        acc += xi * yi
+    return acc
+
+
+def _is_positive_definite(a: list[list[float]]) -> bool:
+    """Return whether the symmetric ``a`` has a Cholesky factor ``L`` (``a = L L^T``).
+
+    The standard column-by-column algorithm (LAPACK's unblocked dpotf2, lower triangle), the
+    subtractions in the order of k; it fails at the first pivot that is not > 0 (NaN included).
+    """
+    n = len(a)
+    low = [row[:] for row in a]
+    for j in range(n):
+        ajj = low[j][j]
+        for k in range(j):
+            ajj -= low[j][k] * low[j][k]
+        if not ajj > 0.0:
+            return False
+        ajj = math.sqrt(ajj)
+        low[j][j] = ajj
+        for i in range(j + 1, n):
+            s = low[i][j]
+            for k in range(j):
+                s -= low[i][k] * low[j][k]
+            low[i][j] = s / ajj
+    return True
+
+
 class CovarianceRls(_RlsBase):
-    """RLS with forgetting in the plain covariance form of eqs. (2)-(4), for comparison."""
+    """RLS with forgetting in the plain covariance form of eqs. (2)-(4), for comparison.
+
+    The products are plain Python loops in one fixed order: ``x @ y`` summed left to right from
+    0.0, ``P @ x`` one such dot per row, the trace the diagonal summed left to right from 0.0,
+    and the column-by-column Cholesky test. numpy's BLAS result depends on the processor and the
+    library, so a fixed order is what both this reference and the compiled kernel implement.
+    """
 
     def __init__(self, config: RlsConfig | None = None) -> None:
         super().__init__(config or RlsConfig())
@@ -327,8 +368,11 @@ class CovarianceRls(_RlsBase):
         return self._p.copy()
 
     def trace(self) -> float:
-        """Return the trace of P."""
-        return float(np.trace(self._p))
+        """Return the trace of P (the diagonal summed left to right from 0.0)."""
+        acc = 0.0
+        for i, row in enumerate(self._p.tolist()):
+            acc += row[i]
+        return acc
 
     def update(self, phi: list[float], y: float) -> str:
         """Update with one sample (eqs. 2-4); return the outcome."""
@@ -338,36 +382,35 @@ class CovarianceRls(_RlsBase):
         if not (np.all(np.isfinite(x)) and math.isfinite(y)):
             self.counts[NON_FINITE] += 1
             return NON_FINITE
-        p = self._p
-        if not np.all(np.diag(p) > 0.0):
+        if not np.all(np.diag(self._p) > 0.0):
             self.counts[PD_RESET] += 1
             self.reset(theta=list(self.theta))
             return PD_RESET
-        px = p @ x
-        s = float(x @ px)
+        n = self.n
+        xs = x.tolist()
+        p = self._p.tolist()
+        px = [_dot(row, xs) for row in p]                  # P @ x
+        s = _dot(xs, px)
         if s <= self._min_exc:
             self.counts[UNEXCITED] += 1
             return UNEXCITED
         lam = self._lam if self.trace() < self._trace_limit else 1.0
         denom = lam + s
-        gain = px / denom                                   # eq. (3)
-        theta = np.array(self.theta) + gain * (y - float(x @ self.theta))   # eq. (2)
-        p_new = (p - np.outer(px, px) / denom) / lam        # eq. (4)
-        p_new = 0.5 * (p_new + p_new.T)
-        try:
-            np.linalg.cholesky(p_new)
-            ok = bool(np.all(np.isfinite(theta)))
-        except np.linalg.LinAlgError:
-            ok = False
-        if not ok:
+        e = y - _dot(xs, self.theta)
+        theta = [t + g / denom * e for t, g in zip(self.theta, px, strict=True)]  # eqs. (2)-(3)
+        p_new = [[(p[i][j] - px[i] * px[j] / denom) / lam for j in range(n)]
+                 for i in range(n)]                         # eq. (4)
+        p_new = [[0.5 * (p_new[i][j] + p_new[j][i]) for j in range(n)] for i in range(n)]
+        theta_ok = all(math.isfinite(t) for t in theta)
+        if not (_is_positive_definite(p_new) and theta_ok):
             self.counts[PD_RESET] += 1
-            self.reset(theta=theta.tolist() if np.all(np.isfinite(theta)) else None)
+            self.reset(theta=theta if theta_ok else None)
             return PD_RESET
-        self._p = p_new
-        self.theta = theta.tolist()
+        self._p = np.array(p_new, dtype=np.float64)
+        self.theta = theta
         self.updates += 1
         self.counts[UPDATED] += 1
-        self._track_residual(y - float(x @ theta))
+        self._track_residual(y - _dot(xs, theta))
         return UPDATED
 
 

@@ -179,7 +179,7 @@ def test_batch_and_per_sample_mixed(kind):
         assert snapshot(new, kind) == snapshot(old, kind)
 
 
-def test_trace_of_the_covariance_form_is_numpys_pairwise_sum():
+def test_trace_of_the_covariance_form_is_the_diagonal_summed_left_to_right():
     rng = np.random.default_rng(0)
     for n in (1, 2, 3, 7, 8, 9, 16, 17, 40):
         r = rls.CovarianceRls(rls.RlsConfig(n_params=n))
@@ -187,7 +187,38 @@ def test_trace_of_the_covariance_form_is_numpys_pairwise_sum():
             p = rng.normal(size=(n, n)) * 10.0 ** rng.integers(-20, 20, size=(n, n))
             p[rng.random((n, n)) < 0.1] = -0.0
             r._p = p
-            assert bits(r.trace()) == bits(float(np.trace(p)))
+            acc = 0.0
+            for i in range(n):
+                acc += float(p[i, i])
+            assert bits(r.trace()) == bits(acc)
+            if n < 8:                    # numpy's pairwise sum is sequential below 8 terms
+                assert bits(r.trace()) == bits(float(np.trace(p)))
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 5])
+def test_covariance_form_agrees_with_numpy_on_a_well_conditioned_stream(n):
+    """A sanity check of the loops: the same update with numpy's @ and np.linalg.cholesky."""
+    rng = np.random.default_rng(42 + n)
+    lam = 0.99
+    r = rls.CovarianceRls(rls.RlsConfig(n_params=n, forgetting_factor=lam,
+                                        max_covariance_trace=1e12))
+    p = np.eye(n)
+    theta = np.zeros(n)
+    true = rng.normal(size=n)
+    for _ in range(500):
+        x = rng.normal(size=n)
+        y = float(x @ true + 0.01 * rng.normal())
+        assert r.update(x.tolist(), y) == rls.UPDATED
+        px = p @ x
+        denom = lam + x @ px
+        theta = theta + px / denom * (y - x @ theta)
+        p = (p - np.outer(px, px) / denom) / lam
+        p = 0.5 * (p + p.T)
+        np.linalg.cholesky(p)
+        for got, want in ((r.theta_array(), theta), (r.covariance(), p),
+                          (np.array([r.trace()]), np.array([np.trace(p)]))):
+            assert np.max(np.abs(got - want)) <= 1e-9 * np.max(np.abs(want))
+        assert np.all(np.isfinite(r.theta_array()))
 
 
 def test_api_types_and_errors_unchanged():
