@@ -43,26 +43,20 @@ estimate to have stayed in the band for ``convergence_hold_s``.
 
 from collections import Counter, deque
 from dataclasses import dataclass, field
-import importlib.util
 import math
 from pathlib import Path
-import sys
 
 import numpy as np
 import numpy.typing as npt
+from support.references import load_reference
 
 from hade_impedance import contact_model
 from hade_impedance.errors import ConfigError
 
 
 def _sibling(name: str):
-    """Import the reference module ``name`` beside this file (the tests are no package)."""
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f'{name}.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    """Return the reference module ``name`` beside this file."""
+    return load_reference(Path(__file__).with_name(f'{name}.py'))
 
 
 _contact = _sibling('reference_contact')

@@ -9,14 +9,13 @@ be raised by the kernel on the same sample, leaving the same state.
 
 import copy
 from dataclasses import replace
-import importlib.util
 import math
 from pathlib import Path
 import pickle
-import sys
 
 import numpy as np
 import pytest
+from support.references import load_reference
 
 from hade_impedance import contact
 from hade_impedance.contact import (
@@ -31,13 +30,9 @@ from hade_impedance.contact import (
 )
 
 
-def _sibling(name):
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f'{name}.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+def _sibling(name: str):
+    """Return the reference module ``name`` beside this file."""
+    return load_reference(Path(__file__).with_name(f'{name}.py'))
 
 
 ref = _sibling('reference_contact')

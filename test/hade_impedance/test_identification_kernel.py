@@ -18,27 +18,22 @@ rejection reasons, debounce, long steady windows that grow the detector's window
 
 import copy
 from dataclasses import fields, replace
-import importlib.util
 import math
 from pathlib import Path
 import pickle
-import sys
 
 import numpy as np
 import pytest
+from support.references import load_reference
 
 from hade_impedance import identification as idn
 from hade_impedance.contact import ContactConfig
 from hade_impedance.identification import IdentificationConfig, LegIdentifier
 
 
-def _sibling(name):
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f'{name}.py'))
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+def _sibling(name: str):
+    """Return the reference module ``name`` beside this file."""
+    return load_reference(Path(__file__).with_name(f'{name}.py'))
 
 
 ref = _sibling('reference_identification')
