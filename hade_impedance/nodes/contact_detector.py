@@ -8,6 +8,7 @@ import numpy as np
 from rclpy.node import Node
 
 from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector, ContactEvent
+from hade_impedance.nodes._batch import drop_refused
 from hade_impedance.nodes._params import (
     declare_clock_jump,
     declare_contact,
@@ -123,13 +124,7 @@ class ContactDetectorNode(Node):
                     self.drops.drop('non_finite', non_finite)
                 det = self.detectors[leg]
                 batch = det.step_many(seconds_batch(col.stamp_ns), force)
-                refused = batch.codes < 0
-                if refused.any():
-                    bad = int((batch.codes == -1).sum())
-                    if bad:
-                        self.drops.drop('non_finite', bad)
-                    if int(refused.sum()) - bad:
-                        self.drops.drop('stamp_backwards', int(refused.sum()) - bad)
+                drop_refused(self.drops, batch.codes)
                 publisher = self._pubs[leg]
                 for k, index in enumerate(batch.index.tolist()):
                     event = ContactEvent(leg=leg, phase=int(batch.phase[k]),

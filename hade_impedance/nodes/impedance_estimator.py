@@ -14,6 +14,7 @@ from hade_impedance.displacement import HADE_GAINS, DisplacementModel
 from hade_impedance.errors import ConfigError
 from hade_impedance.identification import IdentificationConfig, LegIdentifier
 from hade_impedance.join import StampJoin
+from hade_impedance.nodes._batch import drop_refused
 from hade_impedance.nodes._params import (
     declare,
     declare_clock_jump,
@@ -258,13 +259,7 @@ class ImpedanceEstimatorNode(Node):
                 batch = ident.push_many(seconds_batch(wrench.stamp_ns), force, d)
                 self.joins[leg].commit_batch(wrench.stamp_ns)
                 self.samples[leg] += len(force)
-                refused = batch.codes < 0
-                if refused.any():
-                    bad = int((batch.codes == -1).sum())
-                    if bad:
-                        self.drops.drop('non_finite', bad)
-                    if int(refused.sum()) - bad:
-                        self.drops.drop('stamp_backwards', int(refused.sum()) - bad)
+                drop_refused(self.drops, batch.codes)
                 publisher = self._pubs[leg]
                 for seq, (index, est, is_result) in enumerate(batch.emissions):
                     if is_result:
