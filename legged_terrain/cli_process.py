@@ -585,10 +585,16 @@ def _run(args: argparse.Namespace) -> int:
     for node, notes in stats['open_at_end'].items():
         for note in notes:
             print(f'  the bag ended mid-step ({node}): {note}')
+    if stats['path'] == 'bulk' and not stats['batch_reason']:
+        how = f'bulk path in batches, {stats["batched_messages"]} of {stats["in"]} messages'
+    elif stats['path'] == 'bulk':
+        how = f'bulk path one message at a time: {stats["batch_reason"]}'
+    else:
+        how = f'general path ({stats.get("path_reason", "")})'
     print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.3f} s: '
           f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
           f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s; '
-          f'{stats["path"]} path); {stats["total_s"]:.2f} s in all with start-up')
+          f'{how}); {stats["total_s"]:.2f} s in all with start-up')
     return 0
 
 

@@ -20,6 +20,7 @@ def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
     assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir), '--quiet']) == 0
     printed = capsys.readouterr().out
     assert 'robot hade' in printed and 'x real time' in printed
+    assert 'bulk path in batches' in printed   # how it was read, and how much in batches
     with bagio.BagReader(out) as reader:
         topics = reader.topics
     assert {'/hade/contact', '/hade/impedance', '/gait/parameters',
