@@ -113,26 +113,16 @@ EstimateFields = tuple[int, str, str, int, int, str, float, float, float, float,
 damping_n_s_per_m, stiffness_std_n_per_m, damping_std_n_s_per_m, normalized_error, converged,
 convergence_time_s, sample_count, touchdown_stamp ns, contact_duration_s, model_form)."""
 
-_HEAD = {o: struct.Struct(o + 'iII') for o in '<>'}
-"""stamp.sec, stamp.nanosec and the frame_id length (what ``cdr.header`` reads)."""
 _STEP_STATUS_REASON = {o: struct.Struct(o + 'IB3xI') for o in '<>'}
 """step_index, status and the reason's length: status is followed by the 4-aligned length."""
-_ESTIMATE_TAIL = {o: struct.Struct(o + '5dB7xdIiI4xdI') for o in '<>'}
-"""From the 8-aligned stiffness to the model_form length: the same layout whatever the strings
+_ESTIMATE_TAIL = {o: struct.Struct(o + '5dB7xdIiI4xd') for o in '<>'}
+"""From the 8-aligned stiffness to contact_duration_s: the same layout whatever the strings
 before it (the five doubles, converged, convergence_time_s, sample_count, touchdown_stamp,
 contact_duration_s)."""
 _TAIL_SIZE = _ESTIMATE_TAIL['<'].size
 _PREFIX_SEEN: list[tuple[str, bytes, str, str, int]] = []
 """The frame_id and leg last read: (byte order, their bytes from the frame_id length on,
 frame_id, leg, offset of step_index). A stream's are the same in every message."""
-
-
-def _text(data: bytes, start: int, length: int) -> str:
-    """Return the CDR string of ``length`` bytes (with its NUL) at ``start``."""
-    end = start + length
-    if length == 0 or end > len(data) or data[end - 1] != 0:
-        raise ValueError('truncated CDR string')
-    return data[start:end - 1].decode('utf-8') if length > 1 else ''
 
 
 def estimate_from_cdr(data: bytes) -> EstimateFields:
@@ -142,8 +132,7 @@ def estimate_from_cdr(data: bytes) -> EstimateFields:
     ns), without building the message object: the gait adapter's raw subscription to the
     200 Hz estimates of a contact (about 1 us, a tenth of rclpy's). The frame_id and leg are
     the same in every message of a stream: when their bytes are those last read (one
-    comparison), they are not decoded again. Offsets are relative to the payload, after the
-    4-byte encapsulation header (``cdr.align``, written out here).
+    comparison), they are not decoded again. The fields are read with ``cdr``'s readers.
 
     Raises:
         ValueError: bytes that are not a well-formed ImpedanceEstimate (truncated, a string
@@ -151,37 +140,27 @@ def estimate_from_cdr(data: bytes) -> EstimateFields:
             writer gives).
     """
     try:
-        if len(data) < 16 or data[0] != 0:
-            raise ValueError('not a CDR message with a header')
-        order = '<' if data[1] & 1 else '>'
-        sec, nanosec, length = _HEAD[order].unpack_from(data, 4)
+        order, stamp_ns, header_end = cdr.header(data)
         seen = _PREFIX_SEEN[0] if _PREFIX_SEEN else None
         if seen is not None and seen[0] == order and data.startswith(seen[1], 12):
             frame_id, leg, offset = seen[2], seen[3], seen[4]
         else:
-            frame_id = _text(data, 16, length)
-            leg_at = (16 + length + 3) & -4
-            (length,) = struct.unpack_from(order + 'I', data, leg_at)
-            leg = _text(data, leg_at + 4, length)
-            prefix_end = leg_at + 4 + length
-            offset = (prefix_end + 3) & -4
+            frame_id, _ = cdr.string(data, order, 12)
+            leg, prefix_end = cdr.string(data, order, header_end)
+            offset = cdr.align(prefix_end, 4)
             _PREFIX_SEEN[:] = [(order, data[12:prefix_end], frame_id, leg, offset)]
-        step_index, status, length = _STEP_STATUS_REASON[order].unpack_from(data, offset)
-        offset += 12
-        if length == 1 and len(data) > offset and data[offset] == 0:
-            reason = ''
-        else:
-            reason = _text(data, offset, length)
-        offset = ((offset + length + 3) & -8) + 4  # 8-aligned
+        step_index, status, _ = _STEP_STATUS_REASON[order].unpack_from(data, offset)
+        reason, offset = cdr.string(data, order, offset + 8)
+        offset = cdr.align(offset, 8)
         (stiffness, damping, stiffness_std, damping_std, error, converged, convergence_s,
-         sample_count, touchdown_sec, touchdown_nanosec, duration_s,
-         length) = _ESTIMATE_TAIL[order].unpack_from(data, offset)
-        model_form = _text(data, offset + _TAIL_SIZE, length)
+         sample_count, touchdown_sec, touchdown_nanosec,
+         duration_s) = _ESTIMATE_TAIL[order].unpack_from(data, offset)
+        model_form, _ = cdr.string(data, order, offset + _TAIL_SIZE)
     except (struct.error, UnicodeDecodeError) as error:
         raise ValueError(f'not a well-formed ImpedanceEstimate: {error}') from None
     if converged > 1:
         raise ValueError(f'not a well-formed ImpedanceEstimate: bool byte {converged}')
-    return (sec * NS_PER_S + nanosec, frame_id, leg, step_index, status, reason, stiffness,
+    return (stamp_ns, frame_id, leg, step_index, status, reason, stiffness,
             damping, stiffness_std, damping_std, error, converged == 1, convergence_s,
             sample_count, touchdown_sec * NS_PER_S + touchdown_nanosec, duration_s, model_form)
 
