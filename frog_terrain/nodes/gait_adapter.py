@@ -33,9 +33,12 @@ from frog_terrain.gait import (
     default_class_softness,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.gait import _terrain_observation_from_cdr, gait_to_cdr
-from legged_terrain.conversions.impedance import estimate_from_cdr
-from legged_terrain.conversions.time import NS_PER_S, stamp_to_s
+from legged_terrain.conversions.gait import (
+    _impedance_arguments_from_cdr,
+    _terrain_observation_from_cdr,
+    gait_to_cdr,
+)
+from legged_terrain.conversions.time import stamp_to_s
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
@@ -303,8 +306,7 @@ class GaitAdapter(Node):
     def _on_impedance(self, leg: str, data: bytes) -> None:
         # The 200 Hz path: most estimates only move message time on (see GaitAdaptation).
         try:
-            (_, _, carried, _, status, reason, stiffness, _, stiffness_std, _, _, converged, _, _,
-             touchdown_ns, _, _) = fields = estimate_from_cdr(data)
+            carried, *arguments = _impedance_arguments_from_cdr(data)
         except ValueError:
             self._drops.drop(f'{leg}/impedance: malformed_message')
             return
@@ -316,10 +318,7 @@ class GaitAdapter(Node):
                 return
             core = self._core
             try:
-                core.take_impedance(leg, fields[0] / NS_PER_S, status, stiffness, stiffness_std,
-                                    converged,
-                                    math.nan if touchdown_ns == 0 else touchdown_ns / NS_PER_S,
-                                    reason)
+                core.take_impedance(leg, *arguments)
             except (FrogTerrainError, ValueError) as error:
                 self._drops.drop(f'{leg}/impedance: unreadable')
                 self.get_logger().warn(f'{leg}/impedance: {error}', throttle_duration_sec=5.0)

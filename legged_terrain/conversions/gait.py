@@ -24,6 +24,7 @@ from frog_terrain.gait import (
     TerrainObservation,
 )
 from legged_terrain.conversions import cdr
+from legged_terrain.conversions.impedance import estimate_from_cdr
 from legged_terrain.conversions.terrain import terrain_from_cdr
 from legged_terrain.conversions.time import NS_PER_S, s_to_ns, s_to_stamp, stamp_to_ns, stamp_to_s
 
@@ -81,6 +82,26 @@ def _impedance_observation(message: ImpedanceEstimate) -> ImpedanceObservation:
         step_index=int(message.step_index),
         reason=str(message.reason),
     )
+
+
+ImpedanceArguments = tuple[str, float, int, float, float, bool, float, str]
+"""(leg carried, stamp s, status, stiffness, stiffness std, converged, touchdown stamp s or NaN,
+reason): the fields of ``_impedance_observation`` that ``GaitAdaptation.take_impedance`` takes."""
+
+
+def _impedance_arguments_from_cdr(data: bytes) -> ImpedanceArguments:
+    """Return what the gait adapter reads from a serialized ``ImpedanceEstimate``.
+
+    The same values as ``_impedance_observation`` of the message (the zero touchdown stamp as
+    NaN), as a tuple for the 200 Hz path.
+
+    Raises:
+        ValueError: bytes that are not a well-formed ImpedanceEstimate.
+    """
+    (stamp_ns, _, leg, _, status, reason, stiffness, _, stiffness_std, _, _, converged, _, _,
+     touchdown_ns, _, _) = estimate_from_cdr(data)
+    return (leg, stamp_ns / NS_PER_S, status, stiffness, stiffness_std, converged,
+            math.nan if touchdown_ns == 0 else touchdown_ns / NS_PER_S, reason)
 
 
 def gait_to_msg(output: GaitOutput, frame_id: str = '') -> GaitParameters:

@@ -20,6 +20,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from legged_terrain import bagio
 from legged_terrain.conversions.gait import (
+    _impedance_arguments_from_cdr,
     _impedance_observation,
     _terrain_observation,
     _terrain_observation_from_cdr,
@@ -143,14 +144,13 @@ def test_estimate_reader_gives_what_the_gait_adapter_read_from_the_message():
     for touchdown in (0, 1, 12_345_678_901):
         m = _estimate(rng, 'rf_foot', 'rf', 'short', 'force')
         m.touchdown_stamp.sec, m.touchdown_stamp.nanosec = divmod(touchdown, NS_PER_S)
-        fields = estimate_from_cdr(serialize_message(m))
         obs = _impedance_observation(m)
-        touchdown_s = math.nan if fields[14] == 0 else fields[14] / NS_PER_S
-        _same_values((fields[0] / NS_PER_S, fields[2], fields[4], fields[6], fields[8],
-                      fields[11], touchdown_s, fields[5]),
-                     (obs.stamp_s, obs.leg, obs.status, obs.stiffness_n_per_m,
+        _same_values(_impedance_arguments_from_cdr(serialize_message(m)),
+                     (obs.leg, obs.stamp_s, obs.status, obs.stiffness_n_per_m,
                       obs.stiffness_std_n_per_m, obs.converged, obs.touchdown_stamp_s,
                       obs.reason))
+    with pytest.raises(ValueError):
+        _impedance_arguments_from_cdr(b'\x00\x01\x00\x00' + bytes(8))
 
 
 def _refused(reader, data: bytes) -> None:
