@@ -240,11 +240,8 @@ class ImpedanceEstimatorNode(Node):
                                                  joints.position, joints.stamp_ns)
             if trigger is None:
                 return None
-            # d as DisplacementModel.evaluate adds it up: offset + ((0 + g0 q0) + g1 q1) ...
-            total = np.zeros(len(force))
-            for gain, q in zip(model.gains, selected, strict=True):
-                total = total + gain * q
-            legs.append((leg, wrench, force, model.offset_m + total, trigger))
+            legs.append((leg, wrench, force, model.evaluate_array(np.column_stack(selected)),
+                         trigger))
         order = np.argsort(np.concatenate([joints.position] + [w.position for _, w, *_ in legs]),
                            kind='stable')
         stamps = np.concatenate([joints.stamp_ns] + [w.stamp_ns for _, w, *_ in legs])

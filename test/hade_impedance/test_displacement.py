@@ -29,3 +29,13 @@ def test_custom_robot_and_errors():
         m.evaluate([1.0, 2.0])
     with pytest.raises(KeyError):
         m.evaluate_named({'x': 1.0})
+
+
+def test_evaluate_array_is_evaluate_of_each_row_bit_for_bit():
+    rng = np.random.default_rng(5)
+    model = DisplacementModel(joints=('a', 'b', 'c'), gains=(-1.0, 0.5, 0.1234567), offset_m=0.3)
+    rows = rng.normal(0.0, 1.0, (500, 3)) * 10.0 ** rng.integers(-6, 3, (500, 1))
+    rows[0] = (-0.0, 0.0, -0.0)
+    got = model.evaluate_array(rows)
+    expected = np.array([model.evaluate(row.tolist()) for row in rows])
+    assert (got.view(np.int64) == expected.view(np.int64)).all()
