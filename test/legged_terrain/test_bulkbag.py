@@ -425,3 +425,28 @@ def test_a_chunk_whose_checksum_fails_is_the_same_error_in_both_paths(tmp_path):
     outcomes = [_outcome(bag, tmp_path / f'out_{mode}', mode) for mode in (False, None)]
     assert outcomes[0][0] == 'error' and 'checksum' in outcomes[0][1].lower()
     assert outcomes[0] == outcomes[1]
+
+
+@pytest.mark.parametrize('name', ['hade_rigid', 'frog_ps3'])
+def test_a_source_restarted_within_the_bag_gives_the_same_output_in_batches(tmp_path, name):
+    """The bag's data twice, the second time with its header stamps starting again (a looped
+    replay recorded): the nodes see a restart; a batch holding it goes message by message."""
+    source = ROOT / 'bags' / name
+    bag = tmp_path / 'restarted'
+    with bagio.BagReader(source) as reader, bagio.BagWriter(bag) as writer:
+        for topic, info in reader.topics.items():
+            writer.add_topic(topic, info.msgtype, info.qos)
+        items = list(reader.messages())
+        shift = items[-1].timestamp_ns - items[0].timestamp_ns + 1_000_000_000
+        for copy in (0, 1):
+            for item in items:
+                if copy and item.topic == '/ground_truth/terrain':
+                    continue
+                # Bag time goes on; the header stamps inside the messages start again.
+                writer.write(item.topic, item.timestamp_ns + copy * shift, item.data)
+    general, batched = _both(bag, tmp_path)
+    assert batched['batched_messages'] > 0
+    # The second run is processed as the first: twice the contacts of the bag alone.
+    once = process(str(source), str(tmp_path / 'once'), progress=False)['out']
+    contacts = [topic for topic in once if topic.endswith('/contact')]
+    assert contacts and all(general['out'][t] == 2 * once[t] for t in contacts)
