@@ -1,15 +1,17 @@
-"""Read an MCAP bag in bulk, for offline processing; pure Python and numpy, no rclpy.
+"""Read an MCAP bag in bulk, for offline processing; Python, numpy and numba, no rclpy.
 
 ``legged-terrain process`` spends most of its time, message by message, in rosbags' reader
 (a Python loop over the records of each chunk) and in rclpy's ``deserialize_message``
 (building the ROS message objects). :class:`BulkMcap` does both a chunk at a time:
 
 - **Reading.** Each chunk is decompressed (zstd with zstandard, anything else and any failure
-  by rosbags; rosbags' checks of size and CRC either way) and its message
-  records are located from the chunk's message indexes with numpy instead of a record walk. The
-  indexes are checked against the records they point to (opcode, channel, log time, lengths),
-  and the records must tile the chunk: every byte of it is an indexed message record or one of
-  the other records a chunk may hold. A chunk that does not pass is walked record by record
+  by rosbags; rosbags' checks of size and CRC either way), in a thread of its own one group of
+  chunks ahead of the caller (file reads, zstd and crc32 release the interpreter lock, so on
+  two cores reading overlaps processing), and its message records are located from the
+  chunk's message indexes instead of a record walk. The indexes are checked against the
+  records they point to (opcode, channel, log time, lengths; a numba kernel), and the records
+  must tile the chunk: every byte of it is an indexed message record or one of the other
+  records a chunk may hold. A chunk that does not pass is walked record by record
   instead. The messages come out in exactly the order of ``bagio.BagReader.messages`` (rosbags:
   by log time, then chunk offset, then position in the chunk), with rosbags' filters (a chunk
   whose index counts none of the topics is skipped; a record outside its chunk's time range is
@@ -37,14 +39,17 @@ from __future__ import annotations
 from array import array
 from collections import namedtuple
 from collections.abc import Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import repeat
+import os
 import struct
 import sys
 import time
 from typing import Any
 from zlib import crc32
 
+from numba import njit
 import numpy as np
 from rosbags.rosbag2 import storage_mcap
 import zstandard
@@ -60,7 +65,6 @@ LIGHT_TYPES = {'geometry_msgs/msg/WrenchStamped': WrenchStamped,
                'sensor_msgs/msg/JointState': JointState}
 """The types decoded column-wise, and their light message classes."""
 
-_ZSTD = zstandard.ZstdDecompressor()
 _OP_MESSAGE = 0x05
 _MESSAGE_PREFIX = 1 + 8 + 22  # opcode, record length, channel, sequence, log and publish time
 _CDR_LITTLE = b'\x00\x01\x00\x00'
@@ -287,39 +291,58 @@ class BulkMcap:
         except Exception as error:  # noqa: BLE001 - as BagReader.messages: one BagError
             raise BagError(self.reader._explain(error)) from error
 
-    def _batches(self) -> Iterator[Batch]:
+    def _groups(self) -> list[list[Any]]:
+        """Return the wanted chunks in groups that overlap in time, in reading order."""
         wanted = set(self.channels)
         chunks = [c for c in self.storage.chunks
                   if any(c.channel_count.get(cid, 0) for cid in wanted)]
         chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
-        with open(self.storage.path, 'rb') as stream:
-            group: list[Any] = []
-            group_end = group_offset = 0
-            for chunk in chunks:
-                # A chunk that starts after the group ends, or at its last stamp but further in
-                # the file (rosbags orders equal stamps by chunk offset: the group's first),
-                # starts a new group; so a recorder's chunks, which share the stamp of the tick
-                # they split, are read one at a time however long the bag.
-                if group and (chunk.message_start_time > group_end
+        groups: list[list[Any]] = []
+        group_end = group_offset = 0
+        for chunk in chunks:
+            # A chunk that starts after the group ends, or at its last stamp but further in the
+            # file (rosbags orders equal stamps by chunk offset: the group's first), starts a
+            # new group; so a recorder's chunks, which share the stamp of the tick they split,
+            # are read one at a time however long the bag.
+            if not groups or (chunk.message_start_time > group_end
                               or (chunk.message_start_time == group_end
                                   and chunk.chunk_start_offset > group_offset)):
-                    yield self._batch(stream, group)
-                    group = []
-                if group:
-                    group_end = max(group_end, chunk.message_end_time)
-                    group_offset = max(group_offset, chunk.chunk_start_offset)
-                else:
-                    group_end, group_offset = chunk.message_end_time, chunk.chunk_start_offset
-                group.append(chunk)
-            if group:
-                yield self._batch(stream, group)
+                groups.append([])
+                group_end, group_offset = chunk.message_end_time, chunk.chunk_start_offset
+            else:
+                group_end = max(group_end, chunk.message_end_time)
+                group_offset = max(group_offset, chunk.chunk_start_offset)
+            groups[-1].append(chunk)
+        return groups
 
-    def _batch(self, stream: Any, chunks: list[Any]) -> Batch:
+    def _batches(self) -> Iterator[Batch]:
+        groups = self._groups()
+        if not groups:
+            return
+        # The next group's chunks are read, checked and decompressed in a thread while the
+        # caller works on this one: file reads, zstd and crc32 release the interpreter lock,
+        # so on a machine with two cores reading and processing overlap. At most one group
+        # is read ahead.
+        with open(self.storage.path, 'rb') as stream, ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix='bulkbag-reader') as pool:
+            decompressor = zstandard.ZstdDecompressor()  # not shared: used by the thread only
+            descriptor = stream.fileno()
+
+            def fetch(group: list[Any]) -> list[tuple[bytes, bytes]]:
+                return [_chunk_data(descriptor, chunk, decompressor) for chunk in group]
+
+            pending = pool.submit(fetch, groups[0])
+            for number, group in enumerate(groups):
+                fetched = pending.result()
+                if number + 1 < len(groups):
+                    pending = pool.submit(fetch, groups[number + 1])
+                yield self._batch(group, fetched)
+
+    def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]]) -> Batch:
         buffers, parts = [], []
         base = 0
-        for chunk in chunks:
-            data = self._chunk_data(stream, chunk)
-            channel, log_time, start, length = self._records(stream, chunk, data)
+        for chunk, (data, index) in zip(chunks, fetched, strict=True):
+            channel, log_time, start, length = self._records(index, data)
             keep = np.isin(channel, list(self.channels))
             keep &= (log_time >= chunk.message_start_time) & (log_time <= chunk.message_end_time)
             order_chunk = np.full(int(keep.sum()), chunk.chunk_start_offset, dtype=np.int64)
@@ -349,29 +372,13 @@ class BulkMcap:
             sources[cid] = source
         return Batch(channel, log_time, self.channels, sources)
 
-    @staticmethod
-    def _chunk_data(stream: Any, chunk: Any) -> bytes:
-        """Return the uncompressed records of ``chunk`` (rosbags' checks: size and CRC)."""
-        stream.seek(chunk.chunk_start_offset + 9 + 24)
-        (crc,) = struct.unpack('<I', storage_mcap.read_exact(stream, 4))
-        stream.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
-        compressed = storage_mcap.read_exact(stream, chunk.compressed_size)
-        size = chunk.uncompressed_size
-        if chunk.compression == 'zstd':
-            # zstandard (mcap's) sized to the chunk: in this loop about half the time of the
-            # decompressor rosbags uses. Whatever it cannot do, rosbags does, with its errors.
-            try:
-                raw = _ZSTD.decompress(compressed, max_output_size=size)
-            except zstandard.ZstdError:
-                raw = None
-            if raw is not None and len(raw) == size and not (crc and crc32(raw) != crc):
-                return raw
-        return storage_mcap.decompress(compressed, chunk.compression, size, crc)
+    def _records(self, index: bytes, data: bytes):
+        """Return (channel, log time, data start, data length) of every message of a chunk.
 
-    def _records(self, stream: Any, chunk: Any, data: bytes):
-        """Return (channel, log time, data start, data length) of every message of ``chunk``."""
+        ``data`` is the chunk's uncompressed records, ``index`` its message index records.
+        """
         try:
-            records = self._indexed_records(stream, chunk, data)
+            records = self._indexed_records(index, data)
         except (ValueError, struct.error, IndexError):
             records = None
         if records is None:
@@ -380,10 +387,8 @@ class BulkMcap:
         return records
 
     @staticmethod
-    def _indexed_records(stream: Any, chunk: Any, data: bytes):
+    def _indexed_records(index: bytes, data: bytes):
         """Locate the message records from the chunk's message indexes; None if they disagree."""
-        stream.seek(chunk.chunk_start_offset + chunk.chunk_length)
-        index = storage_mcap.read_exact(stream, chunk.message_index_length)
         channels, offsets = [], []
         position = 0
         while position < len(index):
@@ -430,33 +435,120 @@ class BulkMcap:
         return channel, log_time, start, size - 22
 
 
+def _read_at(descriptor: int, offset: int, size: int) -> bytes:
+    """Return ``size`` bytes of the file at ``offset`` (rosbags' error when it ends before)."""
+    data = os.pread(descriptor, size, offset)
+    if len(data) != size:
+        raise storage_mcap.ReaderError(f'Truncated record at offset {offset}: expected {size} '
+                                       f'bytes, got {len(data)}.')
+    return data
+
+
+def _chunk_data(descriptor: int, chunk: Any, decompressor: Any) -> tuple[bytes, bytes]:
+    """Return the uncompressed records of ``chunk`` and its message index records.
+
+    The records are checked as rosbags checks them (size and CRC). Reads at offsets
+    (``os.pread``): safe in a thread of its own.
+    """
+    (crc,) = struct.unpack('<I', _read_at(descriptor, chunk.chunk_start_offset + 9 + 24, 4))
+    compressed = _read_at(descriptor, chunk.chunk_start_offset + 9 + 40 + len(chunk.compression),
+                          chunk.compressed_size)
+    index = _read_at(descriptor, chunk.chunk_start_offset + chunk.chunk_length,
+                     chunk.message_index_length)
+    size = chunk.uncompressed_size
+    if chunk.compression == 'zstd':
+        # zstandard (mcap's) sized to the chunk: in this loop about half the time of the
+        # decompressor rosbags uses. Whatever it cannot do, rosbags does, with its errors.
+        try:
+            raw = decompressor.decompress(compressed, max_output_size=size)
+        except zstandard.ZstdError:
+            raw = None
+        if raw is not None and len(raw) == size and not (crc and crc32(raw) != crc):
+            return raw, index
+    return storage_mcap.decompress(compressed, chunk.compression, size, crc), index
+
+
+@njit(cache=True, nogil=True)
+def _u64(raw: np.ndarray, at: int) -> int:
+    """The little-endian 8 bytes at ``at``, as an int64 bit pattern."""
+    value = 0
+    for k in range(8):
+        value |= np.int64(raw[at + k]) << np.int64(8 * k)
+    return value
+
+
+@njit(cache=True, nogil=True)
+def _record_sizes(raw: np.ndarray, log_time: np.ndarray, offset: np.ndarray, channel_id: int,
+                  sizes: np.ndarray) -> bool:
+    """Fill ``sizes`` with the record sizes at ``offset``; False if a record disagrees.
+
+    Each record must be a message record of ``channel_id`` at ``log_time`` (int64 bit
+    patterns), its prefix inside the chunk, its size at least the message's fixed fields.
+    """
+    total = raw.shape[0]
+    for i in range(offset.shape[0]):
+        at = offset[i]
+        if at < 0 or at > total - _MESSAGE_PREFIX or raw[at] != _OP_MESSAGE:
+            return False
+        size = _u64(raw, at + 1)
+        if size < 22 or (np.int64(raw[at + 9]) | np.int64(raw[at + 10]) << 8) != channel_id:
+            return False
+        if _u64(raw, at + 15) != log_time[i]:
+            return False
+        sizes[i] = size
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _same_bytes(raw: np.ndarray, starts: np.ndarray, runs: np.ndarray) -> bool:
+    """Return True when every row (at ``starts``) has the first row's bytes in ``runs``.
+
+    ``runs`` holds [low, high) byte ranges of a row, (n, 2). No early exit inside a run, so
+    that the compiler can vectorise the comparison.
+    """
+    first = starts[0]
+    for r in range(runs.shape[0]):
+        low, high = runs[r, 0], runs[r, 1]
+        expected = raw[first + low:first + high]
+        differ = np.uint8(0)
+        for i in range(1, starts.shape[0]):
+            # Slices indexed from 0: no wraparound check, so the loop vectorises.
+            row = raw[starts[i] + low:starts[i] + high]
+            for j in range(high - low):
+                differ |= row[j] ^ expected[j]
+        if differ:
+            return False
+    return True
+
+
+def warm_up() -> None:
+    """Compile the reading kernels, or load them from numba's cache.
+
+    Called with the argument types reading passes them, on a two-record chunk
+    (``scripts/compile_cores.py``).
+    """
+    record = bytes([_OP_MESSAGE]) + struct.pack('<QHIQQ', 22 + 8, 1, 0, 7, 7) + bytes(8)
+    data = record * 2
+    index = struct.pack('<QQQQ', 7, 0, 7, len(record))
+    raw = np.frombuffer(data, dtype=np.uint8)
+    entries = np.frombuffer(index, dtype='<u8').reshape(-1, 2)
+    starts = np.array([_MESSAGE_PREFIX, len(record) + _MESSAGE_PREFIX], dtype=np.int64)
+    if (_checked_sizes(raw, entries, 1) is None
+            or not _same_bytes(raw, starts, np.array([[0, 8]], dtype=np.int64))):
+        raise RuntimeError('the reading kernels disagree with a well-formed chunk')
+
+
 def _checked_sizes(raw: np.ndarray, entries: np.ndarray, channel_id: int) -> np.ndarray | None:
     """Return the record sizes of one channel's index entries, None if the records disagree.
 
     Each entry (log time, offset) must point at a message record of that channel and log
-    time, whole inside the chunk. A channel's records at a fixed stride are read through a
-    view; others are gathered.
+    time, its fixed fields inside the chunk (checked by ``_record_sizes``).
     """
-    offset = entries[:, 1].astype(np.int64)
-    count = len(offset)
-    if not count:
-        return np.zeros(0, dtype=np.int64)
-    if offset.min() < 0 or offset.max() + _MESSAGE_PREFIX > len(raw):
+    sizes = np.empty(len(entries), dtype=np.int64)
+    signed = entries.view(np.int64)
+    if not _record_sizes(raw, signed[:, 0], signed[:, 1], channel_id, sizes):
         return None
-    steps = np.diff(offset)
-    if count > 1 and (steps == steps[0]).all() and steps[0] >= _MESSAGE_PREFIX:
-        head = np.lib.stride_tricks.as_strided(raw[int(offset[0]):],
-                                               shape=(count, _MESSAGE_PREFIX),
-                                               strides=(int(steps[0]), 1), writeable=False)
-    else:
-        head = raw[offset[:, None] + np.arange(_MESSAGE_PREFIX)]
-    size = head[:, 1:9].view('<u8')[:, 0].astype(np.int64)
-    if not ((head[:, 0] == _OP_MESSAGE).all()
-            and (head[:, 9:11].view('<u2')[:, 0] == channel_id).all()
-            and (head[:, 15:23].view('<u8')[:, 0] == entries[:, 0]).all()
-            and (size >= 22).all()):
-        return None
-    return size
+    return sizes
 
 
 def _empty_records():
@@ -557,6 +649,8 @@ def _fixed_rows(msgtype: str, buffer: bytes, starts: np.ndarray, lengths: np.nda
     if end != length:
         return None
     raw = np.frombuffer(buffer, dtype=np.uint8)
+    if starts.min() < 0 or int(starts.max()) + length > len(raw):
+        return None  # never from a checked chunk; the kernel below does not check bounds
     steps = np.diff(starts)
     if len(steps) and (steps == steps[0]).all() and steps[0] >= length:
         # Records at a fixed stride (one topic of a regular tick): a view, no copy.
@@ -566,11 +660,13 @@ def _fixed_rows(msgtype: str, buffer: bytes, starts: np.ndarray, lengths: np.nda
         rows = raw[starts[:, None] + np.arange(length)]
     # The bytes that must be the same in every message: all but the stamp and the values.
     variable = sorted([(4, 12)] + [(offset, offset + 8 * count) for offset, count in regions])
-    low = 0
+    runs, low = [], 0
     for start, end in variable + [(length, length)]:
-        if start > low and not (rows[:, low:start] == rows[0, low:start]).all():
-            return None
+        if start > low:
+            runs.append((low, start))
         low = max(low, end)
+    if not _same_bytes(raw, starts, np.array(runs, dtype=np.int64).reshape(-1, 2)):
+        return None
     return constants, rows, regions
 
 

@@ -168,6 +168,10 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                 reason = 'not asked'
             elif bulk and reason:
                 raise bagio.BagError(f'cannot read {bag} in bulk: {reason}')
+            if not reason:
+                # The reading kernels from numba's cache now, as the nodes' cores were when
+                # built: about 10 ms that would otherwise fall in the first chunk's reading.
+                bulkbag.warm_up()
             started = time.perf_counter()
             stats['setup_s'] = started - called
             copy = _Copier(writer, topics, stats)

@@ -450,3 +450,101 @@ def test_a_source_restarted_within_the_bag_gives_the_same_output_in_batches(tmp_
     once = process(str(source), str(tmp_path / 'once'), progress=False)['out']
     contacts = [topic for topic in once if topic.endswith('/contact')]
     assert contacts and all(general['out'][t] == 2 * once[t] for t in contacts)
+
+
+def _copy_bag(tmp_path: Path, name: str, change) -> Path:
+    """Copy hade_box to ``tmp_path/name`` with ``change(bytearray, first chunk)`` applied."""
+    source = ROOT / 'bags' / 'hade_box'
+    bag = tmp_path / name
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_bytes((source / 'metadata.yaml').read_bytes())
+    data = bytearray((source / 'hade_box.mcap').read_bytes())
+    with bagio.BagReader(source) as reader:
+        change(data, reader._storages[0].chunks[0])
+    (bag / 'hade_box.mcap').write_bytes(bytes(data))
+    return bag
+
+
+def _first_index_entry(data: bytearray, chunk) -> int:
+    """Return the file offset of the first entry (log time, offset) of the chunk's first
+    message index record."""
+    at = chunk.chunk_start_offset + chunk.chunk_length
+    assert data[at] == 0x07  # a message index record
+    return at + 9 + 2 + 4    # opcode and length, channel id, entries' byte length
+
+
+@pytest.mark.parametrize('field', ['log_time', 'offset', 'channel'])
+def test_a_message_index_that_disagrees_with_its_records_is_walked(tmp_path, field):
+    """An index entry with a wrong log time, a wrong offset, or a record of another channel:
+    the chunk is walked record by record, and the messages are those rosbags reads."""
+    import struct
+
+    def change(data, chunk):
+        entry = _first_index_entry(data, chunk)
+        if field == 'log_time':
+            data[entry] ^= 0x01
+        elif field == 'offset':
+            (offset,) = struct.unpack_from('<Q', data, entry + 8)
+            struct.pack_into('<Q', data, entry + 8, offset + 1)
+        else:
+            channel_at = chunk.chunk_start_offset + chunk.chunk_length + 9
+            (channel,) = struct.unpack_from('<H', data, channel_at)
+            struct.pack_into('<H', data, channel_at, channel + 100)
+
+    bag = _copy_bag(tmp_path, field, change)
+    expected, got, _, bulk = _messages_in_bulk(bag)
+    assert got == expected and got
+    assert bulk.walked_chunks == 1
+
+
+def test_a_byte_that_differs_in_a_constant_field_is_not_a_fixed_layout(tmp_path):
+    """Joint names of the same length but one letter apart in one message: the topic's batch
+    is not decoded column-wise (the layout is not fixed) and reads as rosbags reads it."""
+    def change(topic, index, message):
+        if topic == '/joint_states' and index == 700:
+            message.name = [message.name[0][:-1] + '#'] + list(message.name[1:])
+        return message
+
+    bag = tmp_path / 'renamed'
+    _rewrite(ROOT / 'bags' / 'hade_box', bag, change)
+    expected, got, light, bulk = _messages_in_bulk(bag)
+    assert got == expected
+    with bagio.BagReader(bag) as reader:
+        needs = {t: bulkbag.TopicNeed(v.msgtype, objects=False, data=True)
+                 for t, v in reader.topics.items()}
+        batches = list(bulkbag.BulkMcap(reader, needs).batches())
+    assert batches[0].columns('/joint_states') is None
+    assert all(b.columns('/joint_states') is not None for b in batches[1:])
+    assert all(b.columns('/hade/foot_wrench') is not None for b in batches)
+    # The first batch's joint states, and only they, were left to the general decoder.
+    first = sum(1 for topic, *_ in batches[0] if topic == '/joint_states')
+    assert bulk.general['/joint_states'] == first > 700
+
+
+def test_a_read_past_the_end_of_the_file_is_rosbags_error(tmp_path):
+    import os
+
+    from rosbags.rosbag2 import storage_mcap
+
+    path = tmp_path / 'short'
+    path.write_bytes(bytes(range(10)))
+    descriptor = os.open(path, os.O_RDONLY)
+    try:
+        assert bulkbag._read_at(descriptor, 2, 8) == bytes(range(2, 10))
+        with pytest.raises(storage_mcap.ReaderError, match='expected 8 bytes, got 5'):
+            bulkbag._read_at(descriptor, 5, 8)
+    finally:
+        os.close(descriptor)
+
+
+def test_stopping_before_the_end_stops_the_reading_thread():
+    import threading
+
+    with bagio.BagReader(ROOT / 'bags' / 'frog_ps2') as reader:
+        needs = {t: bulkbag.TopicNeed(v.msgtype, True, True) for t, v in reader.topics.items()}
+        batches = bulkbag.BulkMcap(reader, needs).batches()
+        first = next(batches)
+        assert len(first) > 0
+        assert any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+        batches.close()
+    assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
