@@ -7,7 +7,7 @@ from legged_terrain_msgs.msg import ContactState
 import numpy as np
 from rclpy.node import Node
 
-from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector, ContactEvent
+from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
 from hade_impedance.nodes._batch import drop_refused
 from hade_impedance.nodes._params import (
     declare_clock_jump,
@@ -15,7 +15,7 @@ from hade_impedance.nodes._params import (
     declare_legs,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.contact import contact_event_to_cdr
+from legged_terrain.conversions.contact import contact_event_to_cdr, contact_to_cdr
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
@@ -126,15 +126,13 @@ class ContactDetectorNode(Node):
                 batch = det.step_many(seconds_batch(col.stamp_ns), force)
                 drop_refused(self.drops, batch.codes)
                 publisher = self._pubs[leg]
-                for k, index in enumerate(batch.index.tolist()):
-                    event = ContactEvent(leg=leg, phase=int(batch.phase[k]),
-                                         step_index=int(batch.step_index[k]),
-                                         t=float(batch.t[k]),
-                                         touchdown_t=float(batch.touchdown_t[k]),
-                                         force_n=float(batch.force_n[k]),
-                                         threshold_n=float(batch.threshold_n[k]))
-                    out.append((int(col.position[index]), publisher,
-                                contact_event_to_cdr(event)))
+                # The fields of the events det.event(leg) would have given, as columns.
+                for position, *fields in zip(
+                        col.position[batch.index].tolist(), batch.phase.tolist(),
+                        batch.step_index.tolist(), batch.t.tolist(),
+                        batch.touchdown_t.tolist(), batch.force_n.tolist(),
+                        batch.threshold_n.tolist(), strict=True):
+                    out.append((position, publisher, contact_to_cdr(leg, *fields)))
                 self._last_ns[leg] = int(col.stamp_ns[-1])
             self.clock.now_ns = now
             out.sort(key=lambda item: item[0])

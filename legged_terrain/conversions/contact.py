@@ -7,11 +7,7 @@ from legged_terrain_msgs.msg import ContactState
 
 from hade_impedance.contact import ContactEvent
 from legged_terrain.conversions import cdr
-from legged_terrain.conversions.time import s_to_ns, s_to_stamp
-
-_PHASE = struct.Struct('<B')
-_STEP = struct.Struct('<I')
-_TWO_DOUBLES = struct.Struct('<dd')
+from legged_terrain.conversions.time import NS_PER_S, s_to_ns, s_to_stamp
 
 
 def contact_event_to_msg(event: ContactEvent) -> ContactState:
@@ -29,27 +25,71 @@ def contact_event_to_msg(event: ContactEvent) -> ContactState:
     return msg
 
 
-def contact_event_to_cdr(event: ContactEvent) -> bytes:
-    """Return the CDR bytes of ``contact_event_to_msg(event)`` (little endian).
+_LAYOUTS: dict[str, tuple[struct.Struct, bytes, bytes]] = {}
+_MAX_LAYOUTS = 64
 
-    rclpy decodes them into that message. The contact detectors publish these bytes: building
-    the message object and serializing it cost more than the detection itself.
+
+def _layout(leg: str) -> tuple[struct.Struct, bytes, bytes]:
+    """Return the struct of a ContactState's CDR bytes for ``leg``, and its two strings."""
+    layout = _LAYOUTS.get(leg)
+    if layout is not None:
+        return layout
+    frame_b, leg_b = f'{leg}_foot'.encode(), leg.encode()
+    fmt, length = ['<4siI'], 12          # encapsulation header, header.stamp
+
+    def field(code: str, size: int, align_to: int) -> None:
+        nonlocal length
+        padded = cdr.align(length, align_to)
+        if padded > length:
+            fmt.append(f'{padded - length}x')
+        fmt.append(code)
+        length = padded + size
+
+    for text in (frame_b, leg_b):        # header.frame_id, leg
+        field('I', 4, 4)
+        field(f'{len(text) + 1}s', len(text) + 1, 1)   # 's' pads the NUL
+    field('B', 1, 1)                     # phase
+    field('I', 4, 4)                     # step_index
+    field('iI', 8, 4)                    # touchdown_stamp
+    field('dd', 16, 8)                   # force_n, threshold_n
+    if len(_LAYOUTS) >= _MAX_LAYOUTS:    # one per leg: never many
+        _LAYOUTS.clear()
+    layout = _LAYOUTS[leg] = (struct.Struct(''.join(fmt)), frame_b, leg_b)
+    return layout
+
+
+def contact_to_cdr(leg: str, phase: int, step_index: int, t: float, touchdown_t: float,
+                   force_n: float, threshold_n: float) -> bytes:
+    """Return the CDR bytes of the ContactState of these ContactEvent fields (little endian).
+
+    What :func:`contact_event_to_cdr` returns for a ContactEvent with these fields; for the
+    batches of the offline processor, which have the fields and no event object.
 
     Raises:
         ValueError: a phase time that is NaN (as ``contact_event_to_msg``).
         struct.error: a phase or step index outside its unsigned type.
     """
-    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
-    cdr.put_stamped_header(out, s_to_ns(max(event.t, 0.0)), f'{event.leg}_foot')
-    cdr.put_string(out, event.leg)
-    out += _PHASE.pack(int(event.phase))
-    cdr.pad(out, 4)
-    out += _STEP.pack(int(event.step_index))
-    touchdown = event.touchdown_t
-    cdr.put_time(out, s_to_ns(max(touchdown, 0.0)) if math.isfinite(touchdown) else 0)
-    cdr.pad(out, 8)
-    out += _TWO_DOUBLES.pack(float(event.force_n), float(event.threshold_n))
-    return bytes(out)
+    layout, frame_b, leg_b = _layout(leg)
+    touchdown_ns = s_to_ns(max(touchdown_t, 0.0)) if math.isfinite(touchdown_t) else 0
+    return layout.pack(cdr.LITTLE_ENDIAN_HEADER, *divmod(s_to_ns(max(t, 0.0)), NS_PER_S),
+                       len(frame_b) + 1, frame_b, len(leg_b) + 1, leg_b, int(phase),
+                       int(step_index), *divmod(touchdown_ns, NS_PER_S), float(force_n),
+                       float(threshold_n))
 
 
-__all__ = ['contact_event_to_cdr', 'contact_event_to_msg']
+def contact_event_to_cdr(event: ContactEvent) -> bytes:
+    """Return the CDR bytes of ``contact_event_to_msg(event)`` (little endian).
+
+    rclpy decodes them into that message (they differ from its own serialization only in the
+    uninitialised padding). The contact detectors publish these bytes: building the message
+    object and serializing it cost more than the detection itself.
+
+    Raises:
+        ValueError: a phase time that is NaN (as ``contact_event_to_msg``).
+        struct.error: a phase or step index outside its unsigned type.
+    """
+    return contact_to_cdr(event.leg, event.phase, event.step_index, event.t, event.touchdown_t,
+                          event.force_n, event.threshold_n)
+
+
+__all__ = ['contact_event_to_cdr', 'contact_event_to_msg', 'contact_to_cdr']

@@ -139,3 +139,6 @@ def test_contact_cdr_writer_is_what_rclpy_reads(leg):
         contact_event_to_cdr(ContactEvent(leg, 1, 1, math.nan, 0.0, 1.0, 2.0))
     with pytest.raises(ValueError):
         contact_event_to_msg(ContactEvent(leg, 1, 1, math.nan, 0.0, 1.0, 2.0))
+    for phase, step in ((256, 1), (-1, 1), (1, 2**32), (1, -1)):  # outside uint8, uint32
+        with pytest.raises(struct.error):
+            contact_event_to_cdr(ContactEvent(leg, phase, step, 1.0, 0.5, 1.0, 2.0))
