@@ -938,6 +938,30 @@ def _compile() -> None:
 _compiled = False
 
 
+class ProvisionalFields(NamedTuple):
+    """Provisional estimates of one leg as columns: each the Estimate attribute of that name.
+
+    float64 arrays (p,) but ``converged`` (bool); ``step`` and ``n_samples`` are the floats
+    that ``int()`` makes the Estimate's integers of. ``leg`` and ``model_form`` are those of
+    every estimate of the leg; every provisional estimate has status STATUS_IDENTIFYING and
+    reason ''.
+    """
+
+    leg: str
+    model_form: str
+    step: npt.NDArray[np.float64]
+    t_start: npt.NDArray[np.float64]
+    t_end: npt.NDArray[np.float64]
+    stiffness: npt.NDArray[np.float64]
+    damping: npt.NDArray[np.float64]
+    stiffness_std: npt.NDArray[np.float64]
+    damping_std: npt.NDArray[np.float64]
+    normalized_error: npt.NDArray[np.float64]
+    converged: npt.NDArray[np.bool_]
+    convergence_time: npt.NDArray[np.float64]
+    n_samples: npt.NDArray[np.float64]
+
+
 class IdentBatch(NamedTuple):
     """What :meth:`LegIdentifier.push_many` returns.
 
@@ -945,11 +969,27 @@ class IdentBatch(NamedTuple):
         codes: int64 array (n,), what ``push`` returns for each sample.
         emissions: ``(sample_index, estimate, is_result)`` in the order in which ``push`` would
             have appended the estimates to ``provisional`` (``is_result`` False) and to
-            ``results`` (True): per sample, the provisional ones, then the result.
+            ``results`` (True): per sample, the provisional ones, then the result. With
+            ``push_many(..., provisional_rows=True)`` a provisional estimate is None here, its
+            fields in ``provisional`` instead.
+        provisional: with ``provisional_rows=True``, the fields of the provisional estimates,
+            in order (:class:`ProvisionalFields`); else None.
     """
 
     codes: npt.NDArray[np.int64]
-    emissions: list[tuple[int, Estimate, bool]]
+    emissions: list[tuple[int, Estimate | None, bool]]
+    provisional: ProvisionalFields | None = None
+
+
+def _provisional_fields(leg: str, form: str, rows: npt.NDArray[np.float64]) -> ProvisionalFields:
+    """Return the fields of kernel records (provisional estimates), as ``_estimate`` reads them."""
+    return ProvisionalFields(
+        leg=leg, model_form=form, step=rows[:, R_STEP], t_start=rows[:, R_T_START],
+        t_end=rows[:, R_T_END],
+        stiffness=rows[:, R_K], damping=rows[:, R_B], stiffness_std=rows[:, R_K_STD],
+        damping_std=rows[:, R_B_STD], normalized_error=rows[:, R_ERROR],
+        converged=rows[:, R_CONVERGED] != 0.0, convergence_time=rows[:, R_T_CONV],
+        n_samples=rows[:, R_N_POINTS])
 
 
 _new_object = object.__new__
@@ -1116,14 +1156,25 @@ class LegIdentifier:
             theta=(row[R_TH1], row[R_TH2]), mean_square_error=row[R_MSE], trace=trace)
         return est
 
-    def _drain(self, emissions: list[tuple[int, Estimate, bool]] | None) -> None:
-        """Turn the kernel's records into Estimates: into the lists, or into ``emissions``."""
+    def _drain(self, emissions: list[tuple[int, Estimate | None, bool]] | None,
+               provisional: list[npt.NDArray[np.float64]] | None = None) -> None:
+        """Turn the kernel's records into Estimates: into the lists, or into ``emissions``.
+
+        With ``provisional``, the records of provisional estimates are appended there instead
+        (one array of rows per call), their emissions None.
+        """
         n = self._iv[I_N_RECORDS]
-        rows = self._rec[:n].tolist()
+        records = self._rec[:n]
+        rows = records.tolist()
         self._ist[I_N_RECORDS] = 0
+        if provisional is not None:
+            provisional.append(records[records[:, R_IS_RESULT] == 0.0].copy())
         for row in rows:
-            est = self._estimate(row)
             is_result = row[R_IS_RESULT] != 0.0
+            if provisional is not None and not is_result:
+                emissions.append((int(row[R_SAMPLE]), None, False))
+                continue
+            est = self._estimate(row)
             if emissions is not None:
                 emissions.append((int(row[R_SAMPLE]), est, is_result))
             elif is_result:
@@ -1166,14 +1217,17 @@ class LegIdentifier:
         return ev
 
     def push_many(self, t: FloatArray, force_n: FloatArray, d_m: FloatArray,
-                  delta_dot_m_per_s: FloatArray | None = None) -> IdentBatch:
+                  delta_dot_m_per_s: FloatArray | None = None,
+                  provisional_rows: bool = False) -> IdentBatch:
         """Process samples (arrays of shape (n,)) as ``push`` on each in order, in one loop.
 
         The estimates are returned in the batch's ``emissions`` (``provisional`` and
         ``results`` are left as they were); ``delta_dot_m_per_s`` defaults to NaN (estimated).
-        Every other state is left as ``push`` on each sample would leave it. Where ``push``
-        would raise on a sample, this raises too, the samples before it pushed and their
-        estimates in ``provisional`` and ``results``.
+        With ``provisional_rows`` the provisional estimates come as columns instead of objects
+        (the batch's ``provisional``; what a caller that only serializes them needs, for a
+        fraction of the cost). Every other state is left as ``push`` on each sample would leave
+        it. Where ``push`` would raise on a sample, this raises too, the samples before it
+        pushed and their estimates in ``provisional`` and ``results``.
         """
         t = np.ascontiguousarray(t, dtype=np.float64)
         force_n = np.ascontiguousarray(force_n, dtype=np.float64)
@@ -1187,24 +1241,32 @@ class LegIdentifier:
                                    f'{t.shape}, {force_n.shape}, {d_m.shape} and {v.shape}')
         n = t.shape[0]
         codes = np.empty(n, dtype=np.int64)
-        emissions: list[tuple[int, Estimate, bool]] = []
+        emissions: list[tuple[int, Estimate | None, bool]] = []
+        rows: list[npt.NDArray[np.float64]] | None = [] if provisional_rows else None
         start = 0
         try:
             while True:
                 nxt = push_many_kernel(*self._kargs, t, force_n, d_m, v, start, codes)
                 if self._iv[I_N_RECORDS]:
-                    self._drain(emissions)
+                    self._drain(emissions, rows)
                 if nxt < 0:                # sample -nxt - 1 not pushed: grow, then push it
                     start = -nxt - 1
                     self._grow(int(codes[start]))
                 elif nxt < n:
                     start = nxt
                 else:
-                    return IdentBatch(codes, emissions)
+                    if rows is None:
+                        return IdentBatch(codes, emissions)
+                    return IdentBatch(codes, emissions, _provisional_fields(
+                        self.leg, self._form,
+                        np.concatenate(rows) if rows else np.empty((0, N_RECORD))))
         except Exception:
             # A sample raised (as push raises, e.g. an overflowing force in the detector): the
             # samples before it were pushed; their estimates go where push would put them.
+            pending = iter(np.concatenate(rows).tolist() if rows else ())
             for _, est, is_result in emissions:
+                if est is None:
+                    est = self._estimate(next(pending))
                 (self.results if is_result else self.provisional).append(est)
             if self._iv[I_N_RECORDS]:
                 self._drain(None)
@@ -1232,5 +1294,6 @@ class LegIdentifier:
 
 
 __all__ = ['STATUS_FINAL', 'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'Estimate',
-           'IdentBatch', 'IdentificationConfig', 'LegIdentifier', 'StepTrace', 'TrailingRun',
-           'convergence', 'finish_kernel', 'push_kernel', 'push_many_kernel']
+           'IdentBatch', 'IdentificationConfig', 'LegIdentifier', 'ProvisionalFields',
+           'StepTrace', 'TrailingRun', 'convergence', 'finish_kernel', 'push_kernel',
+           'push_many_kernel']

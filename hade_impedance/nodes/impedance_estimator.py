@@ -23,7 +23,10 @@ from hade_impedance.nodes._params import (
 )
 from legged_terrain import qos
 from legged_terrain.conversions.cdr import joint_state_from_cdr
-from legged_terrain.conversions.impedance import estimate_to_cdr
+from legged_terrain.conversions.impedance import (
+    estimate_to_cdr,
+    provisional_estimates_to_cdr,
+)
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw, select_joints
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
@@ -253,17 +256,24 @@ class ImpedanceEstimatorNode(Node):
             out = []
             for rank, (leg, wrench, force, d, trigger) in enumerate(legs):
                 ident = self.identifiers[leg]
-                batch = ident.push_many(seconds_batch(wrench.stamp_ns), force, d)
+                batch = ident.push_many(seconds_batch(wrench.stamp_ns), force, d,
+                                        provisional_rows=True)
                 self.joins[leg].commit_batch(wrench.stamp_ns)
                 self.samples[leg] += len(force)
                 drop_refused(self.drops, batch.codes)
                 publisher = self._pubs[leg]
+                # The provisional estimates' bytes, written column-wise (None in emissions).
+                provisional = iter(provisional_estimates_to_cdr(batch.provisional)
+                                   if self.publish_provisional else ())
                 for seq, (index, est, is_result) in enumerate(batch.emissions):
                     if is_result:
                         self._log_result(leg, est)
+                        data = estimate_to_cdr(est)
                     elif not self.publish_provisional:
                         continue
-                    out.append((int(trigger[index]), rank, seq, publisher, estimate_to_cdr(est)))
+                    else:
+                        data = next(provisional)
+                    out.append((int(trigger[index]), rank, seq, publisher, data))
             if len(joints.stamp_ns):
                 self._last_js_ns = int(joints.stamp_ns[-1])
             self.clock.now_ns = now

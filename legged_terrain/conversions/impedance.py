@@ -7,12 +7,13 @@ import struct
 from typing import TYPE_CHECKING
 
 from legged_terrain_msgs.msg import ImpedanceEstimate
+import numpy as np
 
 from legged_terrain.conversions import cdr
 from legged_terrain.conversions.time import NS_PER_S, s_to_ns, s_to_stamp
 
 if TYPE_CHECKING:   # the nodes that only read estimates (the gait adapter) need no numba
-    from hade_impedance.identification import Estimate
+    from hade_impedance.identification import Estimate, ProvisionalFields
 
 
 def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
@@ -43,35 +44,47 @@ _LAYOUTS: dict[tuple[str, str, str], struct.Struct] = {}
 _MAX_LAYOUTS = 64
 
 
-def _layout(frame_id: bytes, leg: bytes, reason: bytes, form: bytes) -> struct.Struct:
-    """Return the struct of an ImpedanceEstimate's CDR bytes for these strings (UTF-8)."""
-    fmt, length = ['<4s'], 4
+def _layout_offsets(frame_id: bytes, leg: bytes, reason: bytes,
+                    form: bytes) -> tuple[struct.Struct, dict[str, int]]:
+    """Return the struct of an ImpedanceEstimate's CDR bytes for these strings (UTF-8).
 
-    def field(code: str, size: int, align_to: int) -> None:
+    With it the byte offsets of the fields that are not strings, by name.
+    """
+    fmt, length = ['<4s'], 4
+    offsets: dict[str, int] = {}
+
+    def field(code: str, size: int, align_to: int, name: str = '') -> None:
         nonlocal length
         padded = cdr.align(length, align_to)
         if padded > length:
             fmt.append(f'{padded - length}x')
         fmt.append(code)
+        if name:
+            offsets[name] = padded
         length = padded + size
 
     def string(text: bytes) -> None:
         field('I', 4, 4)
         field(f'{len(text) + 1}s', len(text) + 1, 1)   # 's' pads the NUL
 
-    field('iI', 8, 4)            # header.stamp
+    field('iI', 8, 4, 'stamp')                 # header.stamp
     string(frame_id)
     string(leg)
-    field('IB', 5, 4)            # step_index, status
+    field('IB', 5, 4, 'step_status')           # step_index, status
     string(reason)
-    field('5d', 40, 8)           # stiffness, damping, their stds, normalized error
-    field('B', 1, 1)             # converged
-    field('d', 8, 8)             # convergence_time_s
-    field('I', 4, 4)             # sample_count
-    field('iI', 8, 4)            # touchdown_stamp
-    field('d', 8, 8)             # contact_duration_s
+    field('5d', 40, 8, 'doubles')   # stiffness, damping, their stds, normalized error
+    field('B', 1, 1, 'converged')
+    field('d', 8, 8, 'convergence_time')       # convergence_time_s
+    field('I', 4, 4, 'sample_count')
+    field('iI', 8, 4, 'touchdown')             # touchdown_stamp
+    field('d', 8, 8, 'duration')               # contact_duration_s
     string(form)
-    return struct.Struct(''.join(fmt))
+    return struct.Struct(''.join(fmt)), offsets
+
+
+def _layout(frame_id: bytes, leg: bytes, reason: bytes, form: bytes) -> struct.Struct:
+    """Return the struct of an ImpedanceEstimate's CDR bytes for these strings (UTF-8)."""
+    return _layout_offsets(frame_id, leg, reason, form)[0]
 
 
 def estimate_to_cdr(estimate: Estimate) -> bytes:
@@ -104,6 +117,93 @@ def estimate_to_cdr(estimate: Estimate) -> bytes:
         1 if estimate.converged else 0, float(estimate.convergence_time),
         int(estimate.n_samples), *divmod(s_to_ns(max(estimate.t_start, 0.0)), NS_PER_S),
         float(estimate.t_end - estimate.t_start), len(form_b) + 1, form_b)
+
+
+_ROWS_LAYOUTS: dict[tuple[str, str], tuple[bytes, dict[str, int]]] = {}
+_SEC_LIMIT_NS = float(2**31 * NS_PER_S)
+"""The first stamp whose seconds an int32 cannot hold, ns."""
+
+
+class _Provisional:
+    """One provisional estimate's fields, what ``estimate_to_cdr`` reads of an Estimate."""
+
+    def __init__(self, fields: ProvisionalFields, i: int) -> None:
+        self.leg, self.model_form, self.status, self.reason = (
+            fields.leg, fields.model_form, 0, '')
+        self.step, self.n_samples = int(fields.step[i]), int(fields.n_samples[i])
+        self.t_start, self.t_end = float(fields.t_start[i]), float(fields.t_end[i])
+        self.stiffness, self.damping = float(fields.stiffness[i]), float(fields.damping[i])
+        self.stiffness_std = float(fields.stiffness_std[i])
+        self.damping_std = float(fields.damping_std[i])
+        self.normalized_error = float(fields.normalized_error[i])
+        self.converged = bool(fields.converged[i])
+        self.convergence_time = float(fields.convergence_time[i])
+
+
+def provisional_estimates_to_cdr(fields: ProvisionalFields) -> list[bytes]:
+    """Return the CDR bytes of each provisional estimate of ``fields``, in order.
+
+    The bytes ``estimate_to_cdr`` writes for each (status STATUS_IDENTIFYING, reason ''),
+    written column-wise with numpy: the offline processor's batches, where a contact's 200 Hz
+    provisional estimates are most of the estimator's output. Values ``estimate_to_cdr`` could
+    not write the same way (a time not finite, a stamp or count outside its CDR type) go
+    through it one by one, so that it raises what it raises.
+
+    Raises:
+        ValueError, struct.error: as ``estimate_to_cdr`` on the first estimate it refuses.
+    """
+    count = len(fields.t_end)
+    if not count:
+        return []
+    t_end, t_start = fields.t_end, fields.t_start
+    step, samples = fields.step, fields.n_samples
+    end_ns = np.rint(np.maximum(t_end, 0.0) * NS_PER_S)   # round(): half to even
+    start_ns = np.rint(np.maximum(t_start, 0.0) * NS_PER_S)
+    with np.errstate(invalid='ignore'):
+        plain = bool(np.isfinite(end_ns).all() and np.isfinite(start_ns).all()
+                     and (end_ns < _SEC_LIMIT_NS).all() and (start_ns < _SEC_LIMIT_NS).all()
+                     and (step > -1.0).all() and (step < 2.0**32).all()
+                     and (samples > -1.0).all() and (samples < 2.0**32).all())
+    if not plain:
+        return [estimate_to_cdr(_Provisional(fields, i)) for i in range(count)]
+    key = (fields.leg, fields.model_form)
+    known = _ROWS_LAYOUTS.get(key)
+    if known is None:
+        if len(_ROWS_LAYOUTS) >= _MAX_LAYOUTS:
+            _ROWS_LAYOUTS.clear()
+        frame_b, leg_b, form_b = (f'{fields.leg}_foot'.encode(), fields.leg.encode(),
+                                  fields.model_form.encode())
+        layout, offsets = _layout_offsets(frame_b, leg_b, b'', form_b)
+        # Every byte but the variable fields, which are written over below.
+        template = layout.pack(cdr.LITTLE_ENDIAN_HEADER, 0, 0, len(frame_b) + 1, frame_b,
+                               len(leg_b) + 1, leg_b, 0, 0, 1, b'', *([0.0] * 5), 0, 0.0, 0,
+                               0, 0, 0.0, len(form_b) + 1, form_b)
+        known = _ROWS_LAYOUTS[key] = (template, offsets)
+    template, offsets = known
+    size = len(template)
+    rows = np.frombuffer(template * count, dtype=np.uint8).reshape(count, size).copy()
+
+    def column(name: str, dtype: str, width: int, at: int = 0) -> np.ndarray:
+        offset = offsets[name] + at
+        return rows[:, offset:offset + width].view(dtype)
+
+    end_ns, start_ns = end_ns.astype(np.int64), start_ns.astype(np.int64)
+    column('stamp', '<i4', 4)[:, 0] = end_ns // NS_PER_S
+    column('stamp', '<u4', 4, 4)[:, 0] = end_ns % NS_PER_S
+    column('step_status', '<u4', 4)[:, 0] = step.astype(np.int64)   # int() truncates too
+    doubles = column('doubles', '<f8', 40)
+    doubles[:, 0], doubles[:, 1] = fields.stiffness, fields.damping
+    doubles[:, 2], doubles[:, 3] = fields.stiffness_std, fields.damping_std
+    error = fields.normalized_error
+    doubles[:, 4] = np.where(np.isfinite(error), error, math.nan)
+    column('converged', 'u1', 1)[:, 0] = fields.converged
+    column('convergence_time', '<f8', 8)[:, 0] = fields.convergence_time
+    column('sample_count', '<u4', 4)[:, 0] = samples.astype(np.int64)
+    column('touchdown', '<i4', 4)[:, 0] = start_ns // NS_PER_S
+    column('touchdown', '<u4', 4, 4)[:, 0] = start_ns % NS_PER_S
+    column('duration', '<f8', 8)[:, 0] = t_end - t_start
+    data = rows.tobytes()
+    return [data[k:k + size] for k in range(0, count * size, size)]
 
 
 EstimateFields = tuple[int, str, str, int, int, str, float, float, float, float, float, bool,
@@ -165,4 +265,5 @@ def estimate_from_cdr(data: bytes) -> EstimateFields:
             sample_count, touchdown_sec * NS_PER_S + touchdown_nanosec, duration_s, model_form)
 
 
-__all__ = ['EstimateFields', 'estimate_from_cdr', 'estimate_to_cdr', 'estimate_to_msg']
+__all__ = ['EstimateFields', 'estimate_from_cdr', 'estimate_to_cdr', 'estimate_to_msg',
+           'provisional_estimates_to_cdr']

@@ -559,6 +559,56 @@ def test_exceptions_where_python_raises():
     # The estimates of the samples pushed went where push puts them.
     assert ([_estimate(e) for e in batch.provisional]
             == [_estimate(e) for e in new.provisional])
+    rows = LegIdentifier(config)   # also when the provisional ones come as columns
+    with pytest.raises(failed[1]):
+        rows.push_many(t, f, d, provisional_rows=True)
+    assert [_estimate(e) for e in rows.provisional] == [_estimate(e) for e in new.provisional]
+    assert [_estimate(e) for e in rows.results] == [_estimate(e) for e in new.results]
+
+
+def _from_fields(fields, i):
+    """The provisional Estimate that row i of ProvisionalFields stands for."""
+    return idn.Estimate(
+        leg=fields.leg, step=int(fields.step[i]), status=idn.STATUS_IDENTIFYING, reason='',
+        t_start=float(fields.t_start[i]), t_end=float(fields.t_end[i]),
+        stiffness=float(fields.stiffness[i]), damping=float(fields.damping[i]),
+        stiffness_std=float(fields.stiffness_std[i]), damping_std=float(fields.damping_std[i]),
+        normalized_error=float(fields.normalized_error[i]),
+        converged=bool(fields.converged[i]), convergence_time=float(fields.convergence_time[i]),
+        n_samples=int(fields.n_samples[i]), model_form=fields.model_form,
+        theta=(math.nan, math.nan))
+
+
+_MESSAGE_FIELDS = ('leg', 'step', 'status', 'reason', 't_start', 't_end', 'stiffness',
+                   'damping', 'stiffness_std', 'damping_std', 'normalized_error', 'converged',
+                   'convergence_time', 'n_samples', 'model_form')
+"""What an ImpedanceEstimate carries of an Estimate (not theta, mean square error, trace)."""
+
+
+@pytest.mark.parametrize('name', ['project', 'force_covariance', 'warm_start'])
+def test_provisional_rows_are_the_provisional_estimates(name):
+    """push_many(provisional_rows=True): the same codes and results, and columns holding every
+    field a message carries of the provisional Estimates, in the same places."""
+    t, f, d = _hops(seed=21, hops=4)
+    config = IdentificationConfig(**{**CONFIGS[name], 'emit_provisional': True})
+    plain, rows = LegIdentifier(config, leg='hade'), LegIdentifier(config, leg='hade')
+    for lo, hi in ((0, 1700), (1700, 1701), (1701, len(t))):   # cut inside a contact too
+        a = plain.push_many(t[lo:hi], f[lo:hi], d[lo:hi])
+        b = rows.push_many(t[lo:hi], f[lo:hi], d[lo:hi], provisional_rows=True)
+        assert a.provisional is None and a.codes.tolist() == b.codes.tolist()
+        assert len(a.emissions) == len(b.emissions)
+        k = 0
+        for (i, e, result), (j, g, result_b) in zip(a.emissions, b.emissions, strict=True):
+            assert (i, result) == (j, result_b)
+            if result:
+                assert _estimate(g) == _estimate(e)
+                continue
+            assert g is None and e.status == idn.STATUS_IDENTIFYING and e.reason == ''
+            got = _from_fields(b.provisional, k)
+            assert [_value(getattr(got, n)) for n in _MESSAGE_FIELDS] == [
+                _value(getattr(e, n)) for n in _MESSAGE_FIELDS]
+            k += 1
+        assert k == len(b.provisional.t_end) and (k > 0 or hi - lo == 1)
 
 
 def test_push_arrays_and_api():
