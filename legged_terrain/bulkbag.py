@@ -37,7 +37,7 @@ give the same output bags on every sample bag.
 from __future__ import annotations
 
 from array import array
-from collections import namedtuple
+from collections import deque, namedtuple
 from collections.abc import Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -100,6 +100,8 @@ class Batch:
         self.sources = sources
         self.decode_s = 0.0
         """Time spent making the messages of the slices, s."""
+        self.last = False
+        """True for the last batch of ``BulkMcap.batches``."""
 
     def __len__(self) -> int:
         return len(self.channel)
@@ -278,6 +280,9 @@ class BulkMcap:
         self.general: dict[str, int] = {}
         """Messages left to the general decoder although their objects are needed, by topic."""
 
+    READ_AHEAD_BYTES = 32 * 1024 * 1024
+    """The most uncompressed chunk bytes read ahead of the caller (besides one group)."""
+
     # -- reading
 
     def batches(self) -> Iterator[Batch]:
@@ -319,10 +324,12 @@ class BulkMcap:
         groups = self._groups()
         if not groups:
             return
-        # The next group's chunks are read, checked and decompressed in a thread while the
+        # The next groups' chunks are read, checked and decompressed in a thread while the
         # caller works on this one: file reads, zstd and crc32 release the interpreter lock,
-        # so on a machine with two cores reading and processing overlap. At most one group
-        # is read ahead.
+        # so on a machine with two cores reading and processing overlap. The thread reads up
+        # to READ_AHEAD_BYTES ahead (at least one group), so that it keeps ahead even when it
+        # waits for the interpreter lock between its calls.
+        sizes = [sum(chunk.uncompressed_size for chunk in group) for group in groups]
         with open(self.storage.path, 'rb') as stream, ThreadPoolExecutor(
                 max_workers=1, thread_name_prefix='bulkbag-reader') as pool:
             decompressor = zstandard.ZstdDecompressor()  # not shared: used by the thread only
@@ -331,12 +338,19 @@ class BulkMcap:
             def fetch(group: list[Any]) -> list[tuple[bytes, bytes]]:
                 return [_chunk_data(descriptor, chunk, decompressor) for chunk in group]
 
-            pending = pool.submit(fetch, groups[0])
+            pending: deque[Any] = deque()
+            submitted = ahead = 0
             for number, group in enumerate(groups):
-                fetched = pending.result()
-                if number + 1 < len(groups):
-                    pending = pool.submit(fetch, groups[number + 1])
-                yield self._batch(group, fetched)
+                while submitted < len(groups) and (
+                        submitted <= number or ahead + sizes[submitted] <= self.READ_AHEAD_BYTES):
+                    pending.append(pool.submit(fetch, groups[submitted]))
+                    ahead += sizes[submitted]
+                    submitted += 1
+                fetched = pending.popleft().result()
+                ahead -= sizes[number]
+                batch = self._batch(group, fetched)
+                batch.last = number + 1 == len(groups)
+                yield batch
 
     def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]]) -> Batch:
         buffers, parts = [], []

@@ -446,18 +446,17 @@ def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_mes
     clock = time.perf_counter
     previous_max = None
     batches = bulk.batches()
-    began = clock()
-    batch = next(batches, None)
-    read_s += clock() - began
-    while batch is not None:
+    while True:
         began = clock()
-        following = next(batches, None)
+        batch = next(batches, None)
         read_s += clock() - began
+        if batch is None:
+            break
         present = [t for t in source_topics if t in batch.topics.values()]
         columns = {t: batch.columns(t) for t in present}
         read_s += batch.decode_s
         batch.decode_s = 0.0
-        part = _middle(batch, columns, previous_max, following is None, np)
+        part = _middle(batch, columns, previous_max, batch.last, np)
         if part is None:
             feeder.feed(batch)
         else:
@@ -474,7 +473,6 @@ def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_mes
         read_s += batch.decode_s
         if bar is not None:
             bar.update(stats['in'])
-        batch = following
     return feeder.span_s(), read_s + feeder.read_s
 
 

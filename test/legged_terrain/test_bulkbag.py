@@ -400,7 +400,17 @@ def test_a_recorders_chunks_are_read_one_at_a_time():
     with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
         needs = {t: bulkbag.TopicNeed(v.msgtype, True, True) for t, v in reader.topics.items()}
         bulk = bulkbag.BulkMcap(reader, needs)
-        assert len(list(bulk.batches())) == len(bulk.storage.chunks) > 1
+        batches = list(bulk.batches())
+        assert len(batches) == len(bulk.storage.chunks) > 1
+        assert [b.last for b in batches] == [False] * (len(batches) - 1) + [True]
+
+
+@pytest.mark.parametrize('ahead', [0, 1_500_000])
+def test_reading_ahead_by_less_gives_the_same_messages(monkeypatch, ahead):
+    """Read ahead by one group only (0) or by a little more than one chunk: the same."""
+    monkeypatch.setattr(bulkbag.BulkMcap, 'READ_AHEAD_BYTES', ahead)
+    expected, got, _, _ = _messages_in_bulk(ROOT / 'bags' / 'frog_ps4')
+    assert got == expected and got
 
 
 def test_a_chunk_whose_checksum_fails_is_the_same_error_in_both_paths(tmp_path):
