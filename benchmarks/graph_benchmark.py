@@ -21,7 +21,10 @@ Usage (after `source env.sh`):
     python benchmarks/graph_benchmark.py [--bags DIR] [--repeat N] [--per-node]
 
 ``--per-node`` adds the time spent in each node's callbacks, message by message (one more
-timed run per bag, ``batches=False``).
+timed run per bag, ``batches=False``). ``--longer N`` (default 10; 0 for none) then processes
+each robot's first sample bag N times over, as one recording, in batches: the sample bags are
+short (4.5 and 6.5 s), and what each bag costs whatever its length (the first chunk read before
+any work, closing the output bag) weighs less in a longer one.
 
 Then the time of the compiled cores alone, whatever the reading, the bus and the writing: the
 batch methods the batched path calls (HADE: the contact detector's ``step_many`` and the
@@ -33,7 +36,9 @@ duration over that time is the most any faster reading, bus or writing could giv
 
 import argparse
 from pathlib import Path
+import shutil
 import statistics
+import struct
 import sys
 import tempfile
 import time
@@ -210,12 +215,69 @@ def _cores_bound(bags: list[Path], repeat: int) -> None:
           'the reading, the bus and the writing')
 
 
+def _repeated(source: Path, target: Path, times: int) -> None:
+    """Write ``source``'s messages ``times`` times into a new bag, each time later by its span.
+
+    Log times and the header stamps of the stamped topics move on, so that the nodes see one
+    long recording, not restarts; the ground truth is written once.
+    """
+    from legged_terrain import bagio
+
+    with bagio.BagReader(source) as reader, bagio.BagWriter(target) as writer:
+        topics = reader.topics
+        for topic, info in topics.items():
+            writer.add_topic(topic, info.msgtype, info.qos)
+        items = list(reader.messages())
+        span = items[-1].timestamp_ns - items[0].timestamp_ns + 500_000  # one 2 kHz tick on
+        for k in range(times):
+            for item in items:
+                if item.topic == '/ground_truth/terrain':
+                    if k == 0:
+                        writer.write(item.topic, item.timestamp_ns, item.data)
+                    continue
+                data = bytearray(item.data)
+                stamp = bagio.header_stamp_ns(item.data) + k * span
+                struct.pack_into('<iI', data, 4, *divmod(stamp, 1_000_000_000))
+                writer.write(item.topic, item.timestamp_ns + k * span, bytes(data))
+
+
+def _longer(bags: list[Path], times: int, repeat: int) -> None:
+    """Print the speed on each robot's first bag repeated ``times`` times, in batches."""
+    from legged_terrain import bagio
+    from legged_terrain.cli_process import detect_robot
+
+    firsts: dict[str, Path] = {}
+    for bag in bags:
+        with bagio.BagReader(bag) as reader:
+            firsts.setdefault(detect_robot(set(reader.topics)), bag)
+    print()
+    print(f'longer bags: the first sample bag of each robot {times} times over (stamps moved '
+          f'on), in batches, median of {repeat}: what every bag costs whatever its length (the '
+          'first chunk read before any work, closing the output bag) weighs less')
+    with tempfile.TemporaryDirectory() as tmp:
+        for robot, bag in firsts.items():
+            long_bag = Path(tmp) / f'{bag.name}_x{times}'
+            _repeated(bag, long_bag, times)
+            done = []
+            for k in range(repeat):
+                out = Path(tmp) / f'{bag.name}_out{k}'
+                done.append(process(str(long_bag), str(out), progress=False))
+                shutil.rmtree(out)
+            wall = _median(done, 'wall_s')
+            first = done[0]
+            print(f'{robot:<6}{long_bag.name:<16}{first["in"]:>8} msgs {first["bag_s"]:7.1f} s '
+                  f'in {1e3 * wall:7.1f} ms: {first["bag_s"] / wall:7.1f} x real time '
+                  f'({first["batched_messages"]} messages in batches)')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--bags', default=str(ROOT / 'bags'))
     parser.add_argument('--repeat', type=int, default=3, help='runs per bag and path (median)')
     parser.add_argument('--per-node', action='store_true',
                         help='then one more timed run per bag: time in each node callback')
+    parser.add_argument('--longer', type=int, default=10, metavar='N',
+                        help="then each robot's first bag N times over (0: not)")
     args = parser.parse_args()
     bags = sorted(p for p in Path(args.bags).iterdir() if (p / 'metadata.yaml').is_file())
     if not bags:
@@ -277,6 +339,8 @@ def main() -> int:
     if args.per_node:
         _per_node(bags)
     _cores_bound(bags, max(1, args.repeat))
+    if args.longer > 1:
+        _longer(bags, args.longer, max(1, args.repeat))
     verdict = 'PASS' if speed >= TARGET else 'FAIL'
     print(f'target >= {TARGET:.0f} x real time (issue 6): {verdict} at {speed:.1f} x '
           f'({speed / TARGET:.2f} of the target)')

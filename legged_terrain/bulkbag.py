@@ -5,13 +5,13 @@
 (building the ROS message objects). :class:`BulkMcap` does both a chunk at a time:
 
 - **Reading.** Each chunk is decompressed (zstd with zstandard, anything else and any failure
-  by rosbags; rosbags' checks of size and CRC either way), in a thread of its own one group of
-  chunks ahead of the caller (file reads, zstd and crc32 release the interpreter lock, so on
-  two cores reading overlaps processing), and its message records are located from the
-  chunk's message indexes instead of a record walk. The indexes are checked against the
-  records they point to (opcode, channel, log time, lengths; a numba kernel), and the records
-  must tile the chunk: every byte of it is an indexed message record or one of the other
-  records a chunk may hold. A chunk that does not pass is walked record by record
+  by rosbags; rosbags' checks of size and CRC either way), in a thread of its own ahead of the
+  caller (up to ``BulkMcap.READ_AHEAD_BYTES``; file reads, zstd and crc32 release the
+  interpreter lock, so on two cores reading overlaps processing), and its message records are
+  located from the chunk's message indexes instead of a record walk. The indexes are checked
+  against the records they point to (opcode, channel, log time, lengths; a numba kernel), and
+  the records must tile the chunk: every byte of it is an indexed message record or one of the
+  other records a chunk may hold. A chunk that does not pass is walked record by record
   instead. The messages come out in exactly the order of ``bagio.BagReader.messages`` (rosbags:
   by log time, then chunk offset, then position in the chunk), with rosbags' filters (a chunk
   whose index counts none of the topics is skipped; a record outside its chunk's time range is
@@ -330,8 +330,8 @@ class BulkMcap:
         # to READ_AHEAD_BYTES ahead (at least one group), so that it keeps ahead even when it
         # waits for the interpreter lock between its calls.
         sizes = [sum(chunk.uncompressed_size for chunk in group) for group in groups]
-        with open(self.storage.path, 'rb') as stream, ThreadPoolExecutor(
-                max_workers=1, thread_name_prefix='bulkbag-reader') as pool:
+        with open(self.storage.path, 'rb') as stream:
+            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='bulkbag-reader')
             decompressor = zstandard.ZstdDecompressor()  # not shared: used by the thread only
             descriptor = stream.fileno()
 
@@ -340,17 +340,24 @@ class BulkMcap:
 
             pending: deque[Any] = deque()
             submitted = ahead = 0
-            for number, group in enumerate(groups):
-                while submitted < len(groups) and (
-                        submitted <= number or ahead + sizes[submitted] <= self.READ_AHEAD_BYTES):
-                    pending.append(pool.submit(fetch, groups[submitted]))
-                    ahead += sizes[submitted]
-                    submitted += 1
-                fetched = pending.popleft().result()
-                ahead -= sizes[number]
-                batch = self._batch(group, fetched)
-                batch.last = number + 1 == len(groups)
-                yield batch
+            try:
+                for number, group in enumerate(groups):
+                    while submitted < len(groups) and (
+                            submitted <= number
+                            or ahead + sizes[submitted] <= self.READ_AHEAD_BYTES):
+                        pending.append(pool.submit(fetch, groups[submitted]))
+                        ahead += sizes[submitted]
+                        submitted += 1
+                    fetched = pending.popleft().result()
+                    ahead -= sizes[number]
+                    batch = self._batch(group, fetched)
+                    batch.last = number + 1 == len(groups)
+                    yield batch
+            finally:
+                # A caller that stops early (or an error) does not wait for the groups read
+                # ahead: those not started are cancelled, the one being read is waited for,
+                # before its file closes.
+                pool.shutdown(wait=True, cancel_futures=True)
 
     def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]]) -> Batch:
         buffers, parts = [], []

@@ -153,6 +153,41 @@ _COUNT = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
 
 
+class StructLayout:
+    """The ``struct`` format of a little-endian CDR message whose strings are known.
+
+    For the writers that pack a whole message in one call: a message type's field sequence is
+    fixed, and only its strings' lengths move the alignment of the fields after them, so one
+    ``struct.Struct`` per set of strings (cached by the writer) packs any message with those
+    strings. Starts after the 4-byte encapsulation header (a ``4s`` field). ``offsets`` maps
+    the names given to ``field`` to their byte offsets.
+    """
+
+    def __init__(self) -> None:
+        self._format = ['<4s']
+        self.size = 4
+        self.offsets: dict[str, int] = {}
+
+    def field(self, code: str, size: int, align_to: int, name: str = '') -> None:
+        """Append ``size`` bytes of struct ``code``, aligned to ``align_to``."""
+        padded = align(self.size, align_to)
+        if padded > self.size:
+            self._format.append(f'{padded - self.size}x')
+        self._format.append(code)
+        if name:
+            self.offsets[name] = padded
+        self.size = padded + size
+
+    def string(self, text: bytes) -> None:
+        """Append a string of these UTF-8 bytes: its length (with the NUL), bytes and NUL."""
+        self.field('I', 4, 4)
+        self.field(f'{len(text) + 1}s', len(text) + 1, 1)   # 's' pads the NUL
+
+    def struct(self) -> struct.Struct:
+        """Return the ``struct.Struct`` of the fields so far."""
+        return struct.Struct(''.join(self._format))
+
+
 # -- Whole sensor messages of the source contract.
 
 
@@ -225,6 +260,6 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
 _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
 
 
-__all__ = ['LITTLE_ENDIAN_HEADER', 'align', 'doubles', 'foot_force_from_cdr', 'header',
-           'joint_state_from_cdr', 'pad', 'put_doubles', 'put_stamped_header', 'put_string',
-           'put_string_sequence', 'put_time', 'string']
+__all__ = ['LITTLE_ENDIAN_HEADER', 'StructLayout', 'align', 'doubles', 'foot_force_from_cdr',
+           'header', 'joint_state_from_cdr', 'pad', 'put_doubles', 'put_stamped_header',
+           'put_string', 'put_string_sequence', 'put_time', 'string']

@@ -35,26 +35,17 @@ def _layout(leg: str) -> tuple[struct.Struct, bytes, bytes]:
     if layout is not None:
         return layout
     frame_b, leg_b = f'{leg}_foot'.encode(), leg.encode()
-    fmt, length = ['<4siI'], 12          # encapsulation header, header.stamp
-
-    def field(code: str, size: int, align_to: int) -> None:
-        nonlocal length
-        padded = cdr.align(length, align_to)
-        if padded > length:
-            fmt.append(f'{padded - length}x')
-        fmt.append(code)
-        length = padded + size
-
-    for text in (frame_b, leg_b):        # header.frame_id, leg
-        field('I', 4, 4)
-        field(f'{len(text) + 1}s', len(text) + 1, 1)   # 's' pads the NUL
-    field('B', 1, 1)                     # phase
-    field('I', 4, 4)                     # step_index
-    field('iI', 8, 4)                    # touchdown_stamp
-    field('dd', 16, 8)                   # force_n, threshold_n
+    fields = cdr.StructLayout()
+    fields.field('iI', 8, 4)             # header.stamp
+    fields.string(frame_b)               # header.frame_id
+    fields.string(leg_b)
+    fields.field('B', 1, 1)              # phase
+    fields.field('I', 4, 4)              # step_index
+    fields.field('iI', 8, 4)             # touchdown_stamp
+    fields.field('dd', 16, 8)            # force_n, threshold_n
     if len(_LAYOUTS) >= _MAX_LAYOUTS:    # one per leg: never many
         _LAYOUTS.clear()
-    layout = _LAYOUTS[leg] = (struct.Struct(''.join(fmt)), frame_b, leg_b)
+    layout = _LAYOUTS[leg] = (fields.struct(), frame_b, leg_b)
     return layout
 
 

@@ -50,36 +50,20 @@ def _layout_offsets(frame_id: bytes, leg: bytes, reason: bytes,
 
     With it the byte offsets of the fields that are not strings, by name.
     """
-    fmt, length = ['<4s'], 4
-    offsets: dict[str, int] = {}
-
-    def field(code: str, size: int, align_to: int, name: str = '') -> None:
-        nonlocal length
-        padded = cdr.align(length, align_to)
-        if padded > length:
-            fmt.append(f'{padded - length}x')
-        fmt.append(code)
-        if name:
-            offsets[name] = padded
-        length = padded + size
-
-    def string(text: bytes) -> None:
-        field('I', 4, 4)
-        field(f'{len(text) + 1}s', len(text) + 1, 1)   # 's' pads the NUL
-
-    field('iI', 8, 4, 'stamp')                 # header.stamp
-    string(frame_id)
-    string(leg)
-    field('IB', 5, 4, 'step_status')           # step_index, status
-    string(reason)
-    field('5d', 40, 8, 'doubles')   # stiffness, damping, their stds, normalized error
-    field('B', 1, 1, 'converged')
-    field('d', 8, 8, 'convergence_time')       # convergence_time_s
-    field('I', 4, 4, 'sample_count')
-    field('iI', 8, 4, 'touchdown')             # touchdown_stamp
-    field('d', 8, 8, 'duration')               # contact_duration_s
-    string(form)
-    return struct.Struct(''.join(fmt)), offsets
+    fields = cdr.StructLayout()
+    fields.field('iI', 8, 4, 'stamp')          # header.stamp
+    fields.string(frame_id)
+    fields.string(leg)
+    fields.field('IB', 5, 4, 'step_status')    # step_index, status
+    fields.string(reason)
+    fields.field('5d', 40, 8, 'doubles')   # stiffness, damping, their stds, normalized error
+    fields.field('B', 1, 1, 'converged')
+    fields.field('d', 8, 8, 'convergence_time')    # convergence_time_s
+    fields.field('I', 4, 4, 'sample_count')
+    fields.field('iI', 8, 4, 'touchdown')      # touchdown_stamp
+    fields.field('d', 8, 8, 'duration')        # contact_duration_s
+    fields.string(form)
+    return fields.struct(), fields.offsets
 
 
 def _layout(frame_id: bytes, leg: bytes, reason: bytes, form: bytes) -> struct.Struct:

@@ -314,16 +314,25 @@ def test_a_source_topic_taken_message_by_message_turns_batches_off(tmp_path):
     assert _output(tmp_path / 'one') == _output(tmp_path / 'default')
 
 
-def _corrupt(tmp_path: Path, name: str, offsets) -> Path:
+def _copy_bag(tmp_path: Path, name: str, change) -> Path:
+    """Copy hade_box to ``tmp_path/name`` with ``change(bytearray, first chunk)`` applied."""
     source = ROOT / 'bags' / 'hade_box'
     bag = tmp_path / name
     bag.mkdir()
     (bag / 'metadata.yaml').write_bytes((source / 'metadata.yaml').read_bytes())
     data = bytearray((source / 'hade_box.mcap').read_bytes())
-    for offset in offsets:
-        data[offset] ^= 0x5A
+    with bagio.BagReader(source) as reader:
+        change(data, reader._storages[0].chunks[0])
     (bag / 'hade_box.mcap').write_bytes(bytes(data))
     return bag
+
+
+def _corrupt(tmp_path: Path, name: str, offsets) -> Path:
+    def change(data, _):
+        for offset in offsets:
+            data[offset] ^= 0x5A
+
+    return _copy_bag(tmp_path, name, change)
 
 
 def _outcome(bag: Path, out: Path, mode) -> tuple:
@@ -460,19 +469,6 @@ def test_a_source_restarted_within_the_bag_gives_the_same_output_in_batches(tmp_
     once = process(str(source), str(tmp_path / 'once'), progress=False)['out']
     contacts = [topic for topic in once if topic.endswith('/contact')]
     assert contacts and all(general['out'][t] == 2 * once[t] for t in contacts)
-
-
-def _copy_bag(tmp_path: Path, name: str, change) -> Path:
-    """Copy hade_box to ``tmp_path/name`` with ``change(bytearray, first chunk)`` applied."""
-    source = ROOT / 'bags' / 'hade_box'
-    bag = tmp_path / name
-    bag.mkdir()
-    (bag / 'metadata.yaml').write_bytes((source / 'metadata.yaml').read_bytes())
-    data = bytearray((source / 'hade_box.mcap').read_bytes())
-    with bagio.BagReader(source) as reader:
-        change(data, reader._storages[0].chunks[0])
-    (bag / 'hade_box.mcap').write_bytes(bytes(data))
-    return bag
 
 
 def _first_index_entry(data: bytearray, chunk) -> int:
