@@ -8,12 +8,11 @@ step counts, the detector), over hand-made and random traces cut into batches at
 points.
 """
 
-import importlib.util
 from pathlib import Path
-import sys
 
 import numpy as np
 import pytest
+from support.references import load_reference
 
 from frog_terrain.features import (
     ExtractorConfig,
@@ -31,13 +30,8 @@ pytestmark = pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarn
 
 
 def _reference(name: str):
-    """Import test/frog_terrain/<name>.py (the reference copy) as a module of its own."""
-    spec = importlib.util.spec_from_file_location(f'frog_{name}',
-                                                  Path(__file__).with_name(f'{name}.py'))
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    """Return test/frog_terrain/<name>.py (the reference copy) as a module."""
+    return load_reference(Path(__file__).with_name(f'{name}.py'))
 
 
 REF = _reference('reference_features')
