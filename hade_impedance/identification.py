@@ -100,6 +100,8 @@ from hade_impedance.rls import (
     CovarianceRls,
     RlsConfig,
     UdRls,
+    count_event,
+    counter_of,
     rls_reset,
     rls_update2,
 )
@@ -378,15 +380,6 @@ _KERNEL = {'cache': True, '_nrt': False}
 
 
 @njit(**_KERNEL)
-def _count(ist, base, code):
-    """Count one event in the counters at ``base`` (4 counts, 4 first ranks, the next rank)."""
-    if ist[base + code] == 0:
-        ist[base + 4 + code] = ist[base + 8]
-        ist[base + 8] += 1
-    ist[base + code] += 1
-
-
-@njit(**_KERNEL)
 def _theta_to_kb(form, t1, t2):
     """Return (k, b) of a parameter vector, as contact_model.theta_to_kb."""
     if form == _FORM_DISPLACEMENT:     # theta = [b/k, 1/k]
@@ -591,7 +584,7 @@ def _point(dfs, dist, rcfg, rst, rist, rwork, riw, fs, ist, pts, rec, index, t, 
         t = 0.5 * (t + pt)
     n = ist[I_N_POINTS]
     if n >= fs[P_MAX_POINTS]:
-        _count(ist, I_N_COUNT, _C_TOO_LONG)
+        count_event(ist, I_N_COUNT, _C_TOO_LONG)
         return
     form = ist[K_FORM]
     if form == _FORM_DISPLACEMENT:
@@ -608,7 +601,7 @@ def _point(dfs, dist, rcfg, rst, rist, rwork, riw, fs, ist, pts, rec, index, t, 
         y = v
     e_prior = y - (p1 * rst[2] + p2 * rst[3])
     outcome = rls_update2(ist[K_KIND], rcfg, rst, rist, rwork, riw, p1, p2, y)
-    _count(ist, I_R_COUNT, outcome)
+    count_event(ist, I_R_COUNT, outcome)
     if outcome != R_UPDATED:
         return
     ist[I_N_POINTS] = n + 1
@@ -782,13 +775,13 @@ def _push(dfs, dist, dwin, rcfg, rst, rist, rwork, riw, fs, ist, smp, pts, rec, 
     if n + margin > pts.shape[0] and pts.shape[0] < ist[K_POINTS_LIMIT]:
         return EV_GROW
     if not (math.isfinite(d) and (math.isnan(v) or math.isfinite(v))):
-        _count(ist, I_N_COUNT, _C_NON_FINITE)
+        count_event(ist, I_N_COUNT, _C_NON_FINITE)
         return EV_NON_FINITE
     ev = contact_step(dfs, dist, dwin, t, f)
     if ev == EV_WINDOW_FULL:
         return ev
     if ev < 0:
-        _count(ist, I_N_COUNT, _C_NON_FINITE if ev == EV_NON_FINITE else _C_NOT_INCREASING)
+        count_event(ist, I_N_COUNT, _C_NON_FINITE if ev == EV_NON_FINITE else _C_NOT_INCREASING)
         return ev
     # Nominal sample period: a slow average of the periods that are not gaps.
     dt = t - fs[F_T_PREV]
@@ -800,7 +793,7 @@ def _push(dfs, dist, dwin, rcfg, rst, rist, rwork, riw, fs, ist, smp, pts, rec, 
         elif dt < 2.0 * nominal:
             fs[F_DT_NOMINAL] = nominal + 0.01 * (dt - nominal)
         elif dt > fs[P_GAP_FACTOR] * nominal:
-            _count(ist, I_N_COUNT, _C_INPUT_GAP)
+            count_event(ist, I_N_COUNT, _C_INPUT_GAP)
     length = ist[I_RING_LEN]
     head = ist[I_RING_HEAD]
     if length < RING:
@@ -995,13 +988,6 @@ def _provisional_fields(leg: str, form: str, rows: npt.NDArray[np.float64]) -> P
 _new_object = object.__new__
 
 
-def _counter(ist: npt.NDArray[np.int64], base: int, names: tuple[str, ...]) -> Counter[str]:
-    """Build a Counter from the counter slots at ``base``, in the order of first counts."""
-    slots = ist[base:base + 9].tolist()
-    seen = sorted((slots[4 + c], c) for c in range(4) if slots[c])
-    return Counter({names[c]: slots[c] for _, c in seen})
-
-
 def _points_limit(max_points: float) -> int:
     """Return the most points a contact can hold (the point arrays never need more rows)."""
     if not math.isfinite(max_points) or max_points > 2.0 ** 62:
@@ -1191,12 +1177,12 @@ class LegIdentifier:
     @property
     def counts(self) -> Counter[str]:
         """Dropped samples by reason (a new Counter, built from the kernel's slots)."""
-        return _counter(self._ist, I_N_COUNT, COUNT_NAMES)
+        return counter_of(self._ist, I_N_COUNT, COUNT_NAMES)
 
     @property
     def rls_counts(self) -> Counter[str]:
         """RLS update outcomes of the identification points (a new Counter)."""
-        return _counter(self._ist, I_R_COUNT, OUTCOMES)
+        return counter_of(self._ist, I_R_COUNT, OUTCOMES)
 
     def push(self, t: float, force_n: float, d_m: float,
              delta_dot_m_per_s: float = math.nan) -> int:

@@ -86,7 +86,7 @@ C_LAM, C_TRACE_LIMIT, C_MIN_EXC, C_VAR0, C_THETA0 = 0, 1, 2, 3, 4
 S_SUM_SQ, S_EFF_N, S_THETA = 0, 1, 2
 # ist slots (int64): updates since the last reset, the count of each outcome, the rank of each
 # outcome's first occurrence (the insertion order of ``counts``), the next rank.
-I_UPDATES, I_COUNT, I_FIRST, I_SEQ, I_SIZE = 0, 1, 5, 9, 10
+I_UPDATES, I_COUNT, I_SIZE = 0, 1, 10   # the counters: a block of count_event
 
 
 def state_size(n: int) -> int:
@@ -142,12 +142,23 @@ def _is_positive_definite(a, start, n):
 
 # -- kernels ----------------------------------------------------------------------------------
 @njit(**_KERNEL)
-def _count(ist, code):
-    """Count one outcome, remembering the order of first occurrences."""
-    if ist[I_COUNT + code] == 0:
-        ist[I_FIRST + code] = ist[I_SEQ]
-        ist[I_SEQ] += 1
-    ist[I_COUNT + code] += 1
+def count_event(ist, base, code):
+    """Count event ``code`` (0-3) in the block of counters at ``ist[base]``.
+
+    A block: 4 counts, the rank of each one's first count, the next rank (9 slots; the order of
+    first occurrences is the insertion order of the Counters, see :func:`counter_of`).
+    """
+    if ist[base + code] == 0:
+        ist[base + 4 + code] = ist[base + 8]
+        ist[base + 8] += 1
+    ist[base + code] += 1
+
+
+def counter_of(ist: npt.NDArray[np.int64], base: int, names: tuple[str, ...]) -> Counter[str]:
+    """Return the block of counters at ``ist[base]`` as a Counter, in the order of first counts."""
+    slots = ist[base:base + 9].tolist()
+    seen = sorted((slots[4 + c], c) for c in range(4) if slots[c])
+    return Counter({names[c]: slots[c] for _, c in seen})
 
 
 @njit(**_KERNEL)
@@ -200,13 +211,13 @@ def ud2_update(cfg, st, ist, p1, p2, y):
     Returns an ``R_*`` code. Slots: theta st[2:4], D st[4:6], U st[6:10] (u = st[7]).
     """
     if not (math.isfinite(p1) and math.isfinite(p2) and math.isfinite(y)):
-        _count(ist, R_NON_FINITE)
+        count_event(ist, I_COUNT, R_NON_FINITE)
         return R_NON_FINITE
     u = st[7]
     d1 = st[4]
     d2 = st[5]
     if not (d1 > 0.0 and d2 > 0.0):
-        _count(ist, R_PD_RESET)
+        count_event(ist, I_COUNT, R_PD_RESET)
         t1 = st[2]
         t2 = st[3]
         rls_reset(KIND_UD, cfg, st, ist, 2)
@@ -218,7 +229,7 @@ def ud2_update(cfg, st, ist, p1, p2, y):
     g1 = d1 * f1
     g2 = d2 * f2                # g = D f
     if f1 * g1 + f2 * g2 <= cfg[C_MIN_EXC]:   # phi^T P phi
-        _count(ist, R_UNEXCITED)
+        count_event(ist, I_COUNT, R_UNEXCITED)
         return R_UNEXCITED
     # Windup guard: forget only while P is not larger than P0.
     lam = cfg[C_LAM] if d1 + d2 * (1.0 + u * u) < cfg[C_TRACE_LIMIT] else 1.0
@@ -235,7 +246,7 @@ def ud2_update(cfg, st, ist, p1, p2, y):
     t1 += k1 * e
     t2 += k2 * e
     if not (d1n > 0.0 and d2n > 0.0 and math.isfinite(d1n + d2n + un + t1 + t2)):
-        _count(ist, R_PD_RESET)
+        count_event(ist, I_COUNT, R_PD_RESET)
         rls_reset(KIND_UD, cfg, st, ist, 2)
         if math.isfinite(t1 + t2):
             st[2] = t1
@@ -247,7 +258,7 @@ def ud2_update(cfg, st, ist, p1, p2, y):
     st[2] = t1
     st[3] = t2
     ist[I_UPDATES] += 1
-    _count(ist, R_UPDATED)
+    count_event(ist, I_COUNT, R_UPDATED)
     _track_residual(cfg, st, y - (p1 * t1 + p2 * t2))
     return R_UPDATED
 
@@ -271,16 +282,16 @@ def udn_update(cfg, st, ist, work, n, y):
     """Bierman's U-D measurement update with forgetting for any n (regressor in work[:n])."""
     for j in range(n):
         if not math.isfinite(work[j]):
-            _count(ist, R_NON_FINITE)
+            count_event(ist, I_COUNT, R_NON_FINITE)
             return R_NON_FINITE
     if not math.isfinite(y):
-        _count(ist, R_NON_FINITE)
+        count_event(ist, I_COUNT, R_NON_FINITE)
         return R_NON_FINITE
     d = S_THETA + n
     m = d + n
     for j in range(n):
         if not st[d + j] > 0.0:
-            _count(ist, R_PD_RESET)
+            count_event(ist, I_COUNT, R_PD_RESET)
             _reset_keeping_theta(KIND_UD, cfg, st, ist, work, n)
             return R_PD_RESET
     f = n        # work: phi [0, n), f [n, 2n), g [2n, 3n), v [3n, 4n), new d [4n, 5n),
@@ -299,7 +310,7 @@ def udn_update(cfg, st, ist, work, n, y):
     for j in range(n):
         acc += work[f + j] * work[g + j]
     if acc <= cfg[C_MIN_EXC]:
-        _count(ist, R_UNEXCITED)
+        count_event(ist, I_COUNT, R_UNEXCITED)
         return R_UNEXCITED
     lam = cfg[C_LAM] if ud_trace(st, n) < cfg[C_TRACE_LIMIT] else 1.0
     for k in range(n * n):
@@ -335,7 +346,7 @@ def udn_update(cfg, st, ist, work, n, y):
         if not math.isfinite(work[nu + k]):
             ok = False
     if not (ok and theta_ok):
-        _count(ist, R_PD_RESET)
+        count_event(ist, I_COUNT, R_PD_RESET)
         if theta_ok:
             _reset_to(KIND_UD, cfg, st, ist, n, work, nt)
         else:
@@ -347,7 +358,7 @@ def udn_update(cfg, st, ist, work, n, y):
         st[d + j] = work[nd + j]
         st[S_THETA + j] = work[nt + j]
     ist[I_UPDATES] += 1
-    _count(ist, R_UPDATED)
+    count_event(ist, I_COUNT, R_UPDATED)
     acc = 0.0
     for j in range(n):
         acc += work[j] * st[S_THETA + j]
@@ -374,15 +385,15 @@ def cov_update(cfg, st, ist, work, iw, n, y):
     """
     for j in range(n):
         if not math.isfinite(work[j]):
-            _count(ist, R_NON_FINITE)
+            count_event(ist, I_COUNT, R_NON_FINITE)
             return R_NON_FINITE
     if not math.isfinite(y):
-        _count(ist, R_NON_FINITE)
+        count_event(ist, I_COUNT, R_NON_FINITE)
         return R_NON_FINITE
     m = S_THETA + 2 * n
     for j in range(n):
         if not st[m + j * n + j] > 0.0:
-            _count(ist, R_PD_RESET)
+            count_event(ist, I_COUNT, R_PD_RESET)
             _reset_keeping_theta(KIND_COVARIANCE, cfg, st, ist, work, n)
             return R_PD_RESET
     px = n          # work: phi [0, n), P phi [n, 2n), new theta [2n, 3n),
@@ -394,7 +405,7 @@ def cov_update(cfg, st, ist, work, iw, n, y):
         work[px + i] = _dot(st, m + i * n, work, 0, n)    # P @ x, one dot per row
     s = _dot(work, 0, work, px, n)
     if s <= cfg[C_MIN_EXC]:
-        _count(ist, R_UNEXCITED)
+        count_event(ist, I_COUNT, R_UNEXCITED)
         return R_UNEXCITED
     lam = cfg[C_LAM] if cov_trace(st, n) < cfg[C_TRACE_LIMIT] else 1.0
     denom = lam + s
@@ -415,7 +426,7 @@ def cov_update(cfg, st, ist, work, iw, n, y):
         if not math.isfinite(work[nt + i]):
             theta_ok = False
     if not (pd and theta_ok):
-        _count(ist, R_PD_RESET)
+        count_event(ist, I_COUNT, R_PD_RESET)
         if theta_ok:
             _reset_to(KIND_COVARIANCE, cfg, st, ist, n, work, nt)
         else:
@@ -426,7 +437,7 @@ def cov_update(cfg, st, ist, work, iw, n, y):
     for i in range(n):
         st[S_THETA + i] = work[nt + i]
     ist[I_UPDATES] += 1
-    _count(ist, R_UPDATED)
+    count_event(ist, I_COUNT, R_UPDATED)
     _track_residual(cfg, st, y - _dot(work, 0, st, S_THETA, n))
     return R_UPDATED
 
@@ -590,9 +601,7 @@ class _RlsBase:
     @property
     def counts(self) -> Counter[str]:
         """Outcomes of ``update`` by name (a new Counter, in the order they first occurred)."""
-        ist = self._ist.tolist()
-        seen = sorted((ist[I_FIRST + c], c) for c in range(len(OUTCOMES)) if ist[I_COUNT + c])
-        return Counter({OUTCOMES[c]: ist[I_COUNT + c] for _, c in seen})
+        return counter_of(self._ist, I_COUNT, OUTCOMES)
 
     # -- methods ----------------------------------------------------------------------------
     def reset(self, theta: list[float] | None = None) -> None:

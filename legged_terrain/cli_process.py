@@ -372,22 +372,35 @@ class _Feeder:
 
 def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
     """Read and decode a chunk group at a time (bulkbag); return (span s, read s)."""
+    feeder, batches = _open_bulk(reader, classes, topics, bus, copy, bar, stats,
+                                 deserialize_message, bulkbag)
+    read_s = 0.0
+    for batch, waited_s in batches:
+        feeder.feed(batch)
+        read_s += waited_s + batch.decode_s
+    return feeder.span_s(), read_s + feeder.read_s
+
+
+def _open_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
+    """Return the feeder of the bus and the bag's batches, each with the s spent waiting for it.
+
+    ``stats['bulk']`` is the ``bulkbag.BulkMcap`` reading them.
+    """
     needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
     bulk = bulkbag.BulkMcap(reader, needs)
     stats['bulk'] = bulk
-    feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
-    read_s = 0.0
+    return _Feeder(bus, copy, bar, stats, decode, deserialize_message), _timed(bulk.batches())
+
+
+def _timed(batches):
+    """Yield (batch, s the caller waited for it) from the iterator ``batches``."""
     clock = time.perf_counter
-    batches = bulk.batches()
     while True:
         began = clock()
         batch = next(batches, None)
-        read_s += clock() - began
         if batch is None:
-            break
-        feeder.feed(batch)
-        read_s += batch.decode_s
-    return feeder.span_s(), read_s + feeder.read_s
+            return
+        yield batch, clock() - began
 
 
 def batch_nodes(nodes) -> tuple[list, dict[str, list[int]], str]:
@@ -437,21 +450,13 @@ def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_mes
     """
     import numpy as np
 
-    needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
-    bulk = bulkbag.BulkMcap(reader, needs)
-    stats['bulk'] = bulk
-    feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
+    feeder, batches = _open_bulk(reader, classes, topics, bus, copy, bar, stats,
+                                 deserialize_message, bulkbag)
     batch_ranks = {id(node): rank for rank, node in enumerate(nodes)}
     read_s = 0.0
-    clock = time.perf_counter
     previous_max = None
-    batches = bulk.batches()
-    while True:
-        began = clock()
-        batch = next(batches, None)
-        read_s += clock() - began
-        if batch is None:
-            break
+    for batch, waited_s in batches:
+        read_s += waited_s
         present = [t for t in source_topics if t in batch.topics.values()]
         columns = {t: batch.columns(t) for t in present}
         read_s += batch.decode_s
