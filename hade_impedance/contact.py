@@ -94,6 +94,7 @@ from numba import njit, types
 import numpy as np
 import numpy.typing as npt
 
+from hade_impedance._slots import slot_property
 from hade_impedance.errors import ConfigError, InputFormatError
 
 # Fig. 2 states.
@@ -704,33 +705,15 @@ class ContactBatch(NamedTuple):
 
 
 def _float_slot(slot: int, doc: str) -> property:
-    def get(self: 'ContactDetector') -> float:
-        return self._fv[slot]
-
-    def put(self: 'ContactDetector', value: float) -> None:
-        self._fs[slot] = value
-
-    return property(get, put, doc=doc)
+    return slot_property('_fv', '_fs', slot, doc)
 
 
 def _int_slot(slot: int, doc: str) -> property:
-    def get(self: 'ContactDetector') -> int:
-        return self._iv[slot]
-
-    def put(self: 'ContactDetector', value: int) -> None:
-        self._ist[slot] = value
-
-    return property(get, put, doc=doc)
+    return slot_property('_iv', '_ist', slot, doc)
 
 
 def _bool_slot(slot: int, doc: str) -> property:
-    def get(self: 'ContactDetector') -> bool:
-        return self._iv[slot] != 0
-
-    def put(self: 'ContactDetector', value: bool) -> None:
-        self._ist[slot] = bool(value)
-
-    return property(get, put, doc=doc)
+    return slot_property('_iv', '_ist', slot, doc, bool)
 
 
 class ContactDetector:

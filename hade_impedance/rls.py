@@ -61,6 +61,7 @@ from numba import njit
 import numpy as np
 import numpy.typing as npt
 
+from hade_impedance._slots import slot_property
 from hade_impedance.errors import ConfigError
 
 FloatArray = npt.NDArray[np.float64]
@@ -571,32 +572,12 @@ class _RlsBase:
     def theta(self, value: list[float]) -> None:
         self._theta[:] = value
 
-    @property
-    def sum_sq_residual(self) -> float:
-        """Exponentially weighted sum of the a-posteriori residuals squared."""
-        return float(self._st[S_SUM_SQ])
-
-    @sum_sq_residual.setter
-    def sum_sq_residual(self, value: float) -> None:
-        self._st[S_SUM_SQ] = value
-
-    @property
-    def effective_n(self) -> float:
-        """Exponentially weighted sample count."""
-        return float(self._st[S_EFF_N])
-
-    @effective_n.setter
-    def effective_n(self, value: float) -> None:
-        self._st[S_EFF_N] = value
-
-    @property
-    def updates(self) -> int:
-        """Updates since the last reset."""
-        return int(self._ist[I_UPDATES])
-
-    @updates.setter
-    def updates(self, value: int) -> None:
-        self._ist[I_UPDATES] = value
+    sum_sq_residual = slot_property(
+        '_st', '_st', S_SUM_SQ, 'Exponentially weighted sum of the a-posteriori residuals '
+        'squared.', float)
+    effective_n = slot_property('_st', '_st', S_EFF_N, 'Exponentially weighted sample count.',
+                                float)
+    updates = slot_property('_ist', '_ist', I_UPDATES, 'Updates since the last reset.', int)
 
     @property
     def counts(self) -> Counter[str]:
