@@ -199,6 +199,21 @@ def _reset_keeping_theta(kind, cfg, st, ist, work, n):
 
 
 @njit(**_KERNEL)
+def _pd_reset(kind, cfg, st, ist, n, work, start, theta_ok):
+    """Count a PD reset and reset P to P0; return R_PD_RESET.
+
+    The estimate is then the new one, ``work[start:start + n]``, when it is finite
+    (``theta_ok``), else the configured initial one.
+    """
+    count_event(ist, I_COUNT, R_PD_RESET)
+    if theta_ok:
+        _reset_to(kind, cfg, st, ist, n, work, start)
+    else:
+        rls_reset(kind, cfg, st, ist, n)
+    return R_PD_RESET
+
+
+@njit(**_KERNEL)
 def _track_residual(cfg, st, post):
     lam = cfg[C_LAM]   # the configured lambda, whatever the windup guard chose
     st[S_SUM_SQ] = lam * st[S_SUM_SQ] + post * post
@@ -347,12 +362,7 @@ def udn_update(cfg, st, ist, work, n, y):
         if not math.isfinite(work[nu + k]):
             ok = False
     if not (ok and theta_ok):
-        count_event(ist, I_COUNT, R_PD_RESET)
-        if theta_ok:
-            _reset_to(KIND_UD, cfg, st, ist, n, work, nt)
-        else:
-            rls_reset(KIND_UD, cfg, st, ist, n)
-        return R_PD_RESET
+        return _pd_reset(KIND_UD, cfg, st, ist, n, work, nt, theta_ok)
     for k in range(n * n):
         st[m + k] = work[nu + k]
     for j in range(n):
@@ -427,12 +437,7 @@ def cov_update(cfg, st, ist, work, iw, n, y):
         if not math.isfinite(work[nt + i]):
             theta_ok = False
     if not (pd and theta_ok):
-        count_event(ist, I_COUNT, R_PD_RESET)
-        if theta_ok:
-            _reset_to(KIND_COVARIANCE, cfg, st, ist, n, work, nt)
-        else:
-            rls_reset(KIND_COVARIANCE, cfg, st, ist, n)
-        return R_PD_RESET
+        return _pd_reset(KIND_COVARIANCE, cfg, st, ist, n, work, nt, theta_ok)
     for k in range(n * n):
         st[m + k] = work[q + k]
     for i in range(n):
