@@ -554,3 +554,25 @@ def test_stopping_before_the_end_stops_the_reading_thread():
         assert any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
         batches.close()
     assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+
+
+def test_fixed_rows_outside_the_buffer_are_no_fixed_layout():
+    """Record positions past the buffer's end (never from a checked chunk) are refused before
+    the compare kernel, which does not check bounds, reads them."""
+    import numpy as np
+
+    with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
+        needs = {t: bulkbag.TopicNeed(v.msgtype, False, True) for t, v in reader.topics.items()}
+        batch = next(bulkbag.BulkMcap(reader, needs).batches())
+    cid = next(c for c, t in batch.topics.items() if t == '/hade/foot_wrench')
+    source = batch.sources[cid]
+    lengths = source.ends - source.starts
+    msgtype = 'geometry_msgs/msg/WrenchStamped'
+    assert bulkbag._fixed_rows(msgtype, source.buffer, source.starts, lengths) is not None
+    past = source.starts.copy()
+    past[-1] = len(source.buffer) - int(lengths[-1]) + 1     # one byte past the end
+    assert bulkbag._fixed_rows(msgtype, source.buffer, past, lengths) is None
+    before = source.starts.copy()
+    before[1] = -1
+    assert bulkbag._fixed_rows(msgtype, source.buffer, before, lengths) is None
+    assert np.array_equal(past[:-1], source.starts[:-1])
