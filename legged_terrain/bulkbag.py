@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from array import array
 from collections import deque, namedtuple
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import repeat
@@ -262,9 +262,12 @@ class BulkMcap:
             connection of that name are not read, as in ``BagReader.messages``).
     """
 
-    def __init__(self, reader: Any, needs: Mapping[str, TopicNeed]) -> None:
+    def __init__(self, reader: Any, needs: Mapping[str, TopicNeed],
+                 ahead: ReadAhead | None = None) -> None:
         reason = unusable_reason(reader)
         if reason:
+            if ahead is not None:
+                ahead.close()
             raise ValueError(f'{reader.path} cannot be read in bulk: {reason}')
         self.reader = reader
         self.storage = storage = reader._storages[0]
@@ -279,6 +282,14 @@ class BulkMcap:
         """Chunks whose indexes could not be used (walked record by record)."""
         self.general: dict[str, int] = {}
         """Messages left to the general decoder although their objects are needed, by topic."""
+        self._ahead: ReadAhead | None = None
+        if ahead is not None:
+            # Reading started before the needs were known (:func:`read_ahead`): kept when it
+            # reads the same groups of chunks, else stopped and started again by batches().
+            if _same_groups(ahead.groups, self._groups()):
+                self._ahead = ahead
+            else:
+                ahead.close()
 
     READ_AHEAD_BYTES = 32 * 1024 * 1024
     """The most uncompressed chunk bytes read ahead of the caller (besides one group)."""
@@ -298,66 +309,35 @@ class BulkMcap:
 
     def _groups(self) -> list[list[Any]]:
         """Return the wanted chunks in groups that overlap in time, in reading order."""
-        wanted = set(self.channels)
-        chunks = [c for c in self.storage.chunks
-                  if any(c.channel_count.get(cid, 0) for cid in wanted)]
-        chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
-        groups: list[list[Any]] = []
-        group_end = group_offset = 0
-        for chunk in chunks:
-            # A chunk that starts after the group ends, or at its last stamp but further in the
-            # file (rosbags orders equal stamps by chunk offset: the group's first), starts a
-            # new group; so a recorder's chunks, which share the stamp of the tick they split,
-            # are read one at a time however long the bag.
-            if not groups or (chunk.message_start_time > group_end
-                              or (chunk.message_start_time == group_end
-                                  and chunk.chunk_start_offset > group_offset)):
-                groups.append([])
-                group_end, group_offset = chunk.message_end_time, chunk.chunk_start_offset
-            else:
-                group_end = max(group_end, chunk.message_end_time)
-                group_offset = max(group_offset, chunk.chunk_start_offset)
-            groups[-1].append(chunk)
-        return groups
+        return _chunk_groups(self.storage, set(self.channels))
+
+    def start(self) -> None:
+        """Start reading ahead in the thread now; :meth:`batches` goes on from there.
+
+        For a caller with other work before its first batch (``legged-terrain process``
+        builds its nodes' kernels): the first chunks are then read meanwhile, on the other
+        core. Without it the thread starts with the first batch asked for. Call :meth:`close`
+        when the batches are not read to their end.
+        """
+        if self._ahead is None:
+            self._ahead = ReadAhead(self.storage.path, self._groups(), self.READ_AHEAD_BYTES)
+
+    def close(self) -> None:
+        """Stop reading ahead: the groups queued are cancelled, the one being read waited for."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None:
+            ahead.close()
 
     def _batches(self) -> Iterator[Batch]:
-        groups = self._groups()
-        if not groups:
-            return
-        # The next groups' chunks are read, checked and decompressed in a thread while the
-        # caller works on this one: file reads, zstd and crc32 release the interpreter lock,
-        # so on a machine with two cores reading and processing overlap. The thread reads up
-        # to READ_AHEAD_BYTES ahead (at least one group), so that it keeps ahead even when it
-        # waits for the interpreter lock between its calls.
-        sizes = [sum(chunk.uncompressed_size for chunk in group) for group in groups]
-        with open(self.storage.path, 'rb') as stream:
-            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='bulkbag-reader')
-            decompressor = zstandard.ZstdDecompressor()  # not shared: used by the thread only
-            descriptor = stream.fileno()
-
-            def fetch(group: list[Any]) -> list[tuple[bytes, bytes]]:
-                return [_chunk_data(descriptor, chunk, decompressor) for chunk in group]
-
-            pending: deque[Any] = deque()
-            submitted = ahead = 0
-            try:
-                for number, group in enumerate(groups):
-                    while submitted < len(groups) and (
-                            submitted <= number
-                            or ahead + sizes[submitted] <= self.READ_AHEAD_BYTES):
-                        pending.append(pool.submit(fetch, groups[submitted]))
-                        ahead += sizes[submitted]
-                        submitted += 1
-                    fetched = pending.popleft().result()
-                    ahead -= sizes[number]
-                    batch = self._batch(group, fetched)
-                    batch.last = number + 1 == len(groups)
-                    yield batch
-            finally:
-                # A caller that stops early (or an error) does not wait for the groups read
-                # ahead: those not started are cancelled, the one being read is waited for,
-                # before its file closes.
-                pool.shutdown(wait=True, cancel_futures=True)
+        self.start()
+        ahead = self._ahead
+        try:
+            for number, group in enumerate(ahead.groups):
+                batch = self._batch(group, ahead.take(number))
+                batch.last = number + 1 == len(ahead.groups)
+                yield batch
+        finally:
+            self.close()
 
     def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]]) -> Batch:
         buffers, parts = [], []
@@ -454,6 +434,100 @@ class BulkMcap:
                 return None
         start = offset + _MESSAGE_PREFIX
         return channel, log_time, start, size - 22
+
+
+def read_ahead(reader: Any, topics: Iterable[str]) -> ReadAhead:
+    """Start reading the chunks that hold ``topics`` now, before the needs are known.
+
+    For ``legged-terrain process``, which knows what its nodes need only once it has built
+    them: the first chunks are read meanwhile, on the other core. Give the result to
+    :class:`BulkMcap` (``ahead``), which keeps it when its own topics are in the same chunk
+    groups (a recorder's bag: every chunk holds every topic) and stops it otherwise; or
+    ``close()`` it. ``reader`` must be readable in bulk (:func:`unusable_reason`).
+    """
+    storage = reader._storages[0]
+    names = set(topics)
+    channels = {c.id for c in storage.connections if c.topic in names}
+    return ReadAhead(storage.path, _chunk_groups(storage, channels), BulkMcap.READ_AHEAD_BYTES)
+
+
+def _same_groups(first: list[list[Any]], second: list[list[Any]]) -> bool:
+    """Return True when two chunk groupings are the same chunks in the same groups."""
+    def offsets(groups):
+        return [[chunk.chunk_start_offset for chunk in group] for group in groups]
+
+    return offsets(first) == offsets(second)
+
+
+def _chunk_groups(storage: Any, channels: set[int]) -> list[list[Any]]:
+    """Return the chunks of ``storage`` holding ``channels``, in groups that overlap in time."""
+    chunks = [c for c in storage.chunks if any(c.channel_count.get(cid, 0) for cid in channels)]
+    chunks.sort(key=lambda c: (c.message_start_time, c.chunk_start_offset))
+    groups: list[list[Any]] = []
+    group_end = group_offset = 0
+    for chunk in chunks:
+        # A chunk that starts after the group ends, or at its last stamp but further in the
+        # file (rosbags orders equal stamps by chunk offset: the group's first), starts a
+        # new group; so a recorder's chunks, which share the stamp of the tick they split,
+        # are read one at a time however long the bag.
+        if not groups or (chunk.message_start_time > group_end
+                          or (chunk.message_start_time == group_end
+                              and chunk.chunk_start_offset > group_offset)):
+            groups.append([])
+            group_end, group_offset = chunk.message_end_time, chunk.chunk_start_offset
+        else:
+            group_end = max(group_end, chunk.message_end_time)
+            group_offset = max(group_offset, chunk.chunk_start_offset)
+        groups[-1].append(chunk)
+    return groups
+
+
+class ReadAhead:
+    """Read, check and decompress groups of chunks in a thread, ahead of the caller.
+
+    File reads, zstd and crc32 release the interpreter lock, so on a machine with two cores
+    reading and processing overlap. The thread reads up to ``limit`` uncompressed bytes ahead
+    (at least one group), so that it keeps ahead even when it waits for the interpreter lock
+    between its calls. The file is read through a handle of its own (``os.pread``).
+    """
+
+    def __init__(self, path: Any, groups: list[list[Any]], limit: int) -> None:
+        self.groups = groups
+        self.limit = limit
+        self.sizes = [sum(chunk.uncompressed_size for chunk in group) for group in groups]
+        self.stream = open(path, 'rb')  # noqa: SIM115 - closed by close()
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='bulkbag-reader')
+        self.decompressor = zstandard.ZstdDecompressor()  # not shared: the thread's only
+        self.pending: deque[Any] = deque()
+        self.submitted = self.ahead = 0
+        self._submit(0)
+
+    def _fetch(self, group: list[Any]) -> list[tuple[bytes, bytes]]:
+        descriptor = self.stream.fileno()
+        return [_chunk_data(descriptor, chunk, self.decompressor) for chunk in group]
+
+    def _submit(self, number: int) -> None:
+        """Queue the groups up to ``number`` and those that fit in ``limit`` after it."""
+        groups, sizes = self.groups, self.sizes
+        while self.submitted < len(groups) and (
+                self.submitted <= number or self.ahead + sizes[self.submitted] <= self.limit):
+            self.pending.append(self.pool.submit(self._fetch, groups[self.submitted]))
+            self.ahead += sizes[self.submitted]
+            self.submitted += 1
+
+    def take(self, number: int) -> list[tuple[bytes, bytes]]:
+        """Return the records of group ``number`` (the groups are taken in order)."""
+        self._submit(number)
+        fetched = self.pending.popleft().result()
+        self.ahead -= self.sizes[number]
+        return fetched
+
+    def close(self) -> None:
+        """Cancel the groups not started, wait for the one being read, close the file."""
+        try:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            self.stream.close()
 
 
 def _read_at(descriptor: int, offset: int, size: int) -> bytes:

@@ -114,8 +114,20 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
     reader = bagio.BagReader(bag)
     reader.open()
+    early = None
     try:
         topics = reader.topics
+        reason = bulkbag.unusable_reason(reader)
+        if bulk is False:
+            reason = 'not asked'
+        elif bulk and reason:
+            raise bagio.BagError(f'cannot read {bag} in bulk: {reason}')
+        if not reason:
+            # The first chunks are read, in the reading thread, while the nodes are built: of
+            # the topics the nodes may take (the bag's messages that can be decoded; BulkMcap
+            # reads again when the chunks of the topics it is asked for differ).
+            early = bulkbag.read_ahead(reader, [t for t, info in topics.items()
+                                                if info.decodable])
         robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)
         context = Context()
@@ -126,6 +138,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                                  'batch_reason': '', 'batched_messages': 0}
         rows: dict[str, list[dict[str, Any]]] = {}
         write_s = 0.0
+        bulk_reader = None
         try:
             writer.open()
 
@@ -163,12 +176,10 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                        if topics[t].decodable}
             total = sum(topics[t].count for t in classes)
             bar = _Progress(total) if progress else None
-            reason = bulkbag.unusable_reason(reader)
-            if bulk is False:
-                reason = 'not asked'
-            elif bulk and reason:
-                raise bagio.BagError(f'cannot read {bag} in bulk: {reason}')
             if not reason:
+                needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
+                bulk_reader = stats['bulk'] = bulkbag.BulkMcap(reader, needs, ahead=early)
+                early = None
                 # The reading kernels from numba's cache now, as the nodes' cores were when
                 # built: about 10 ms that would otherwise fall in the first chunk's reading.
                 bulkbag.warm_up()
@@ -190,12 +201,12 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                         raise ValueError(f'cannot process {bag} in batches: {why}')
                     stats['batch_reason'] = why
                     if why:
-                        span, read_s = _run_bulk(reader, classes, topics, bus, copy, bar,
-                                                 stats, deserialize_message, bulkbag)
+                        span, read_s = _run_bulk(bulk_reader, decode, bus, copy, bar, stats,
+                                                 deserialize_message)
                     else:
-                        span, read_s = _run_batched(reader, classes, topics, bus, copy, bar,
-                                                    stats, deserialize_message, bulkbag,
-                                                    takers, source_topics)
+                        span, read_s = _run_batched(bulk_reader, decode, bus, copy, bar, stats,
+                                                    deserialize_message, takers,
+                                                    source_topics)
             if bar is not None:
                 bar.update(stats['in'], force=True)
             looped = time.perf_counter()
@@ -218,10 +229,14 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             stats['open_at_end'] = {node.get_name(): node.open_work() for node in nodes
                                     if hasattr(node, 'open_work') and node.open_work()}
         finally:
+            if bulk_reader is not None:
+                bulk_reader.close()
             writer.close()
             graph.destroy(nodes)
             rclpy.try_shutdown(context=context)
     finally:
+        if early is not None:  # not handed on: stopped here
+            early.close()
         reader.close()
     if csv_dir is not None:
         directory = Path(csv_dir)
@@ -370,26 +385,18 @@ class _Feeder:
         return (self.last_ns - self.first_ns) / 1e9 if self.first_ns is not None else 0.0
 
 
-def _run_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
-    """Read and decode a chunk group at a time (bulkbag); return (span s, read s)."""
-    feeder, batches = _open_bulk(reader, classes, topics, bus, copy, bar, stats,
-                                 deserialize_message, bulkbag)
+def _run_bulk(bulk, decode, bus, copy, bar, stats, deserialize_message):
+    """Feed the batches of ``bulk`` (a bulkbag.BulkMcap) message by message; (span s, read s).
+
+    ``decode`` maps the topics to the classes their messages are decoded with when bulk
+    leaves them as bytes, or None (raw readers only).
+    """
+    feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
     read_s = 0.0
-    for batch, waited_s in batches:
+    for batch, waited_s in _timed(bulk.batches()):
         feeder.feed(batch)
         read_s += waited_s + batch.decode_s
     return feeder.span_s(), read_s + feeder.read_s
-
-
-def _open_bulk(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag):
-    """Return the feeder of the bus and the bag's batches, each with the s spent waiting for it.
-
-    ``stats['bulk']`` is the ``bulkbag.BulkMcap`` reading them.
-    """
-    needs, decode = _bulk_needs(classes, topics, bus, bulkbag)
-    bulk = bulkbag.BulkMcap(reader, needs)
-    stats['bulk'] = bulk
-    return _Feeder(bus, copy, bar, stats, decode, deserialize_message), _timed(bulk.batches())
 
 
 def _timed(batches):
@@ -430,8 +437,8 @@ def batch_nodes(nodes) -> tuple[list, dict[str, list[int]], str]:
     return [nodes[i] for i in takers], topics, ''
 
 
-def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_message, bulkbag,
-                 nodes, source_topics):
+def _run_batched(bulk, decode, bus, copy, bar, stats, deserialize_message, nodes,
+                 source_topics):
     """Run the sample nodes a chunk group at a time on columns; return (span s, read s).
 
     The nodes that take batches (``offline_plan(columns) -> run or None``, given the columns of
@@ -450,12 +457,11 @@ def _run_batched(reader, classes, topics, bus, copy, bar, stats, deserialize_mes
     """
     import numpy as np
 
-    feeder, batches = _open_bulk(reader, classes, topics, bus, copy, bar, stats,
-                                 deserialize_message, bulkbag)
+    feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
     batch_ranks = {id(node): rank for rank, node in enumerate(nodes)}
     read_s = 0.0
     previous_max = None
-    for batch, waited_s in batches:
+    for batch, waited_s in _timed(bulk.batches()):
         read_s += waited_s
         present = [t for t in source_topics if t in batch.topics.values()]
         columns = {t: batch.columns(t) for t in present}

@@ -299,6 +299,9 @@ def test_a_graph_that_cannot_take_batches_gives_the_same_output(tmp_path):
     with pytest.raises(ValueError, match='in batches'):
         process(str(bag), str(tmp_path / 'forced'), progress=False, batches=True,
                 overrides=overrides)
+    # The reading thread, started during the set-up, stopped with the refusal.
+    import threading
+    assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
 
 
 def test_a_source_topic_taken_message_by_message_turns_batches_off(tmp_path):
@@ -553,6 +556,56 @@ def test_stopping_before_the_end_stops_the_reading_thread():
         assert len(first) > 0
         assert any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
         batches.close()
+    assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+
+
+def test_reading_started_early_gives_the_same_batches_and_close_stops_it():
+    """``start()`` before the first batch (as ``process`` does during its set-up): the thread
+    reads meanwhile, the batches are the same; ``close()`` without reading stops the thread."""
+    import threading
+
+    def reading() -> bool:
+        return any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+
+    with bagio.BagReader(ROOT / 'bags' / 'hade_rocks') as reader:
+        needs = {t: bulkbag.TopicNeed(v.msgtype, False, True) for t, v in reader.topics.items()}
+
+        def contents(bulk) -> list:
+            return [(b.last, list(b)) for b in bulk.batches()]
+
+        expected = contents(bulkbag.BulkMcap(reader, needs))
+        started = bulkbag.BulkMcap(reader, needs)
+        started.start()
+        assert reading()
+        started.start()  # a second call starts nothing more
+        assert contents(started) == expected and len(expected) > 1
+        assert not reading()
+        unread = bulkbag.BulkMcap(reader, needs)
+        unread.start()
+        unread.close()
+        assert not reading()
+        unread.close()  # idempotent
+
+
+def test_reading_ahead_before_the_needs_is_kept_only_for_the_same_chunks():
+    """``read_ahead`` of every topic: a BulkMcap wanting the same chunks goes on with it; one
+    wanting fewer (the ground truth, in the first chunk only) stops it and reads its own."""
+    import threading
+
+    with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
+        every = {t: bulkbag.TopicNeed(v.msgtype, False, True) for t, v in reader.topics.items()}
+        expected = [list(b) for b in bulkbag.BulkMcap(reader, every).batches()]
+        early = bulkbag.read_ahead(reader, list(every))
+        kept = bulkbag.BulkMcap(reader, every, ahead=early)
+        assert kept._ahead is early
+        assert [list(b) for b in kept.batches()] == expected
+        truth = {'/ground_truth/terrain': every['/ground_truth/terrain']}
+        early = bulkbag.read_ahead(reader, list(every))
+        fewer = bulkbag.BulkMcap(reader, truth, ahead=early)
+        assert fewer._ahead is None and early.pool._shutdown
+        got = [item for b in fewer.batches() for item in b]
+        assert got == [item for b in expected for item in b
+                       if item[0] == '/ground_truth/terrain'] and got
     assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
 
 
