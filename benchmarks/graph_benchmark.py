@@ -23,8 +23,8 @@ Usage (after `source env.sh`):
 ``--per-node`` adds the time spent in each node's callbacks, message by message (one more
 timed run per bag, ``batches=False``). ``--longer N`` (default 10; 0 for none) then processes
 each robot's first sample bag N times over, as one recording, in batches: the sample bags are
-short (4.5 and 6.5 s), and what each bag costs whatever its length (the first chunk read before
-any work, closing the output bag) weighs less in a longer one.
+short (4.5 and 6.5 s), and what each bag costs whatever its length (the first batch's records
+located before any node works, closing the output bag) weighs less in a longer one.
 
 Then the time of the compiled cores alone, whatever the reading, the bus and the writing: the
 batch methods the batched path calls (HADE: the contact detector's ``step_many`` and the
@@ -253,7 +253,7 @@ def _longer(bags: list[Path], times: int, repeat: int) -> None:
     print()
     print(f'longer bags: the first sample bag of each robot {times} times over (stamps moved '
           f'on), in batches, median of {repeat}: what every bag costs whatever its length (the '
-          'first chunk read before any work, closing the output bag) weighs less')
+          'first batch located before any node works, closing the output bag) weighs less')
     with tempfile.TemporaryDirectory() as tmp:
         for robot, bag in firsts.items():
             long_bag = Path(tmp) / f'{bag.name}_x{times}'
