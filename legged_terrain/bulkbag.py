@@ -314,10 +314,10 @@ class BulkMcap:
     def start(self) -> None:
         """Start reading ahead in the thread now; :meth:`batches` goes on from there.
 
-        For a caller with other work before its first batch (``legged-terrain process``
-        builds its nodes' kernels): the first chunks are then read meanwhile, on the other
-        core. Without it the thread starts with the first batch asked for. Call :meth:`close`
-        when the batches are not read to their end.
+        For a caller with other work to do before its first batch: the first chunks are then
+        read meanwhile, on the other core (a caller that must read before it knows its needs
+        has :func:`read_ahead`). Without it the thread starts with the first batch asked for.
+        Call :meth:`close` when the batches are not read to their end.
         """
         if self._ahead is None:
             self._ahead = ReadAhead(self.storage.path, self._groups(), self.READ_AHEAD_BYTES)
