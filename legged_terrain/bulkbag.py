@@ -81,7 +81,7 @@ class TopicNeed:
 
 
 class Batch:
-    """Messages of a group of chunks, in reading order: (topic, timestamp, message, data).
+    """Messages of groups of chunks, in reading order: (topic, timestamp, message, data).
 
     ``message`` is the light message, or None when the topic's objects are not needed or were
     not decoded in bulk (decode ``data`` then); ``data`` is the CDR bytes when they are needed
@@ -93,11 +93,13 @@ class Batch:
     SLICE = 512
 
     def __init__(self, channel: np.ndarray, log_time: np.ndarray, topics: Mapping[int, str],
-                 sources: Mapping[int, _Source]) -> None:
+                 sources: Mapping[int, _Source], group_starts: tuple[int, ...] = (0,)) -> None:
         self.channel = channel
         self.log_time = log_time
         self.topics = topics
         self.sources = sources
+        self.group_starts = group_starts
+        """The position at which each group of chunks of the batch starts (the first is 0)."""
         self.decode_s = 0.0
         """Time spent making the messages of the slices, s."""
         self.last = False
@@ -136,11 +138,12 @@ class Batch:
                            self.log_time[first:first + count].tolist(), messages, datas,
                            strict=True)
 
-    def columns(self, topic: str) -> Columns | None:
-        """Return the messages of ``topic`` in this batch as columns, None when not possible.
+    def columns(self, topic: str, low: int = 0, high: int | None = None) -> Columns | None:
+        """Return some messages of ``topic`` in this batch as columns, None when not possible.
 
-        Possible for the types of :data:`LIGHT_TYPES` when every message of the topic in the
-        batch has one fixed layout (see the module docstring); the topic must be in the batch.
+        Those at positions ``low`` to ``high`` (excluded; default: the whole batch). Possible
+        for the types of :data:`LIGHT_TYPES` when every message of the topic there has one
+        fixed layout (see the module docstring); the topic must be in the batch.
         """
         began = time.perf_counter()
         try:
@@ -148,7 +151,12 @@ class Batch:
                         and c in self.sources), None)
             if cid is None:
                 return None
-            return self.sources[cid].columns(np.flatnonzero(self.channel == cid))
+            position = np.flatnonzero(self.channel == cid)
+            if low == 0 and (high is None or high >= len(self.channel)):
+                return self.sources[cid].columns(position)
+            first, last = np.searchsorted(position, (low, len(self.channel) if high is None
+                                                     else high)).tolist()
+            return self.sources[cid].columns(position[first:last], slice(first, last))
         finally:
             self.decode_s += time.perf_counter() - began
 
@@ -209,17 +217,27 @@ class _Source:
         return messages, datas
 
 
-    def columns(self, position: np.ndarray) -> Columns | None:
-        """Return this topic's messages (at ``position`` in the batch) as Columns, or None."""
+    def columns(self, position: np.ndarray, part: slice | None = None) -> Columns | None:
+        """Return this topic's messages (at ``position`` in the batch) as Columns, or None.
+
+        ``part``: only those messages of the topic (its messages in order), for which
+        ``position`` is given; their layout is then checked on its own.
+        """
         if self.msgtype not in LIGHT_TYPES:
             return None
-        if not self._fixed_known:
-            self.fixed = _fixed_rows(self.msgtype, self.buffer, self.starts,
-                                     self.ends - self.starts)
-            self._fixed_known = True
-        if self.fixed is None:
+        if part is not None:
+            starts, ends = self.starts[part], self.ends[part]
+            fixed = _fixed_rows(self.msgtype, self.buffer, starts, ends - starts) \
+                if len(starts) else None
+        else:
+            if not self._fixed_known:
+                self.fixed = _fixed_rows(self.msgtype, self.buffer, self.starts,
+                                         self.ends - self.starts)
+                self._fixed_known = True
+            fixed = self.fixed
+        if fixed is None:
             return None
-        constants, rows, regions = self.fixed
+        constants, rows, regions = fixed
         sec = rows[:, 4:8].view('<i4')[:, 0].astype(np.int64)
         nanosec = rows[:, 8:12].view('<u4')[:, 0].astype(np.int64)
         # Views of the chunk's bytes (read-only, maybe unaligned): no copy of unused fields.
@@ -291,13 +309,25 @@ class BulkMcap:
             else:
                 ahead.close()
 
+    BATCH_BYTES = 8 * 1024 * 1024
+    """The most uncompressed chunk bytes of one batch (besides its first group).
+
+    Consecutive groups of chunks are merged into one batch up to it: the work a caller does per
+    batch has a part that does not depend on its size (``process``'s batch plans: numpy calls
+    and loops over the legs, about 1 ms a batch on a FROG-I bag), which fewer, larger batches
+    spread; the limit keeps the memory of a long bag bounded. 0: one group per batch."""
+
     READ_AHEAD_BYTES = 32 * 1024 * 1024
     """The most uncompressed chunk bytes read ahead of the caller (besides one group)."""
 
     # -- reading
 
     def batches(self) -> Iterator[Batch]:
-        """Yield the messages in groups of chunks that overlap in time, in reading order."""
+        """Yield the messages in batches, in reading order.
+
+        A batch is one or more consecutive groups of chunks (chunks that overlap in time are
+        one group), up to :attr:`BATCH_BYTES`.
+        """
         from legged_terrain.bagio import BagError
 
         try:
@@ -331,36 +361,58 @@ class BulkMcap:
     def _batches(self) -> Iterator[Batch]:
         self.start()
         ahead = self._ahead
+        groups, sizes = ahead.groups, ahead.sizes
         try:
-            for number, group in enumerate(ahead.groups):
-                batch = self._batch(group, ahead.take(number))
-                batch.last = number + 1 == len(ahead.groups)
+            number = 0
+            while number < len(groups):
+                chunks, fetched = list(groups[number]), ahead.take(number)
+                group_of = [0] * len(chunks)
+                size = sizes[number]
+                number += 1
+                while number < len(groups) and size + sizes[number] <= self.BATCH_BYTES:
+                    chunks += groups[number]
+                    fetched += ahead.take(number)
+                    group_of += [group_of[-1] + 1] * len(groups[number])
+                    size += sizes[number]
+                    number += 1
+                batch = self._batch(chunks, fetched, group_of)
+                batch.last = number == len(groups)
                 yield batch
         finally:
             self.close()
 
-    def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]]) -> Batch:
+    def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]],
+               group_of: list[int] | None = None) -> Batch:
+        """Return the batch of ``chunks``.
+
+        ``group_of`` numbers each chunk's group (0, 1, ...: consecutive groups, in order; None:
+        all one group).
+        """
         buffers, parts = [], []
         base = 0
-        for chunk, (data, index) in zip(chunks, fetched, strict=True):
+        group_of = group_of or [0] * len(chunks)
+        for chunk, (data, index), group in zip(chunks, fetched, group_of, strict=True):
             channel, log_time, start, length = self._records(index, data)
             keep = np.isin(channel, list(self.channels))
             keep &= (log_time >= chunk.message_start_time) & (log_time <= chunk.message_end_time)
-            order_chunk = np.full(int(keep.sum()), chunk.chunk_start_offset, dtype=np.int64)
+            kept = int(keep.sum())
+            order_chunk = np.full(kept, chunk.chunk_start_offset, dtype=np.int64)
             parts.append((channel[keep], log_time[keep], order_chunk, start[keep] + base,
-                          length[keep]))
+                          length[keep], np.full(kept, group, dtype=np.int64)))
             buffers.append(data)
             base += len(data)
         buffer = buffers[0] if len(buffers) == 1 else b''.join(buffers)
-        channel, log_time, order_chunk, start, length = (np.concatenate(column)
-                                                        for column in zip(*parts, strict=True))
+        channel, log_time, order_chunk, start, length, group = (
+            np.concatenate(column) for column in zip(*parts, strict=True))
         # rosbags' order: log time, then chunk offset, then position in the chunk. The records
         # come by chunk and position; already in that order (a recorder's), they stay.
         if len(log_time) > 1 and not ((np.diff(log_time) >= 0).all()
                                       and (np.diff(order_chunk) >= 0).all()):
             order = np.lexsort((start, order_chunk, log_time))
-            channel, log_time, start, length = (channel[order], log_time[order], start[order],
-                                                length[order])
+            channel, log_time, start, length, group = (
+                channel[order], log_time[order], start[order], length[order], group[order])
+        # The groups do not overlap in time: each is a run of positions in that order.
+        group_starts = tuple([0] + (np.flatnonzero(np.diff(group)) + 1).tolist())
         sources = {}
         for cid in np.unique(channel).tolist():
             need = self.needs[cid]
@@ -371,7 +423,7 @@ class BulkMcap:
                 topic = self.channels[cid]
                 self.general[topic] = self.general.get(topic, 0) + len(where)
             sources[cid] = source
-        return Batch(channel, log_time, self.channels, sources)
+        return Batch(channel, log_time, self.channels, sources, group_starts)
 
     def _records(self, index: bytes, data: bytes):
         """Return (channel, log time, data start, data length) of every message of a chunk.

@@ -440,7 +440,7 @@ def batch_nodes(nodes) -> tuple[list, dict[str, list[int]], str]:
 
 def _run_batched(bulk, decode, bus, copy, bar, stats, deserialize_message, nodes,
                  source_topics):
-    """Run the sample nodes a chunk group at a time on columns; return (span s, read s).
+    """Run the sample nodes a batch at a time on columns; return (span s, read s).
 
     The nodes that take batches (``offline_plan(columns) -> run or None``, given the columns of
     their topics in a part of a batch) compute what their callbacks would have published for
@@ -451,50 +451,87 @@ def _run_batched(bulk, decode, bus, copy, bar, stats, deserialize_message, nodes
     downstream (classifier, gait adapter), which take messages one by one, see the same
     sequence as live.
 
-    A part goes message by message instead when a topic's layout varies, when a node cannot
-    guarantee the same result for it (its plan returns None: a stamp out of order, a restart,
-    a join with parts missing, a non-finite value...), and for the messages at either end of a
-    batch that belong to a tick split between two batches (a join across the boundary).
+    A batch (several groups of chunks, ``bulkbag.BulkMcap.BATCH_BYTES``) that cannot go at
+    once is tried again a group at a time; a group goes message by message when a topic's
+    layout varies in it or a node cannot guarantee the same result for it (its plan returns
+    None: a stamp out of order, a restart, a join with parts missing, a non-finite value...).
+    So do the messages at either end of a part that belong to a tick split with the part
+    before or after (a join across the boundary).
     """
     import numpy as np
 
     feeder = _Feeder(bus, copy, bar, stats, decode, deserialize_message)
-    batch_ranks = {id(node): rank for rank, node in enumerate(nodes)}
+    run = _PartRunner(feeder, nodes, source_topics, stats, np)
     read_s = 0.0
-    previous_max = None
     for batch, waited_s in _timed(bulk.batches()):
         read_s += waited_s
-        present = [t for t in source_topics if t in batch.topics.values()]
-        columns = {t: batch.columns(t) for t in present}
-        read_s += batch.decode_s
-        batch.decode_s = 0.0
-        part = _middle(batch, columns, previous_max, batch.last, np)
-        if part is None:
-            feeder.feed(batch)
-        else:
-            low, high = part
-            feeder.feed(batch.messages(0, low))
-            if not _feed_batched(batch, columns, low, high, nodes, batch_ranks, feeder,
-                                 stats, np):
-                feeder.feed(batch.messages(low, high))
-            feeder.feed(batch.messages(high, len(batch)))
-        stamps = [c.stamp_ns.max() for c in columns.values() if c is not None and len(c.stamp_ns)]
-        if stamps:
-            top = int(max(stamps))
-            previous_max = top if previous_max is None else max(previous_max, top)
+        run.feed(batch, 0, len(batch), batch.last, batch.group_starts)
         read_s += batch.decode_s
         if bar is not None:
             bar.update(stats['in'])
     return feeder.span_s(), read_s + feeder.read_s
 
 
-def _middle(batch, columns, previous_max, last: bool, np) -> tuple[int, int] | None:
-    """Return the positions [low, high) of ``batch`` that can go in one batch, or None.
+class _PartRunner:
+    """Feed parts of batches to the bus: their middle through the batch plans when it can."""
 
-    Before ``low``: the messages whose stamps are not after the newest of earlier batches (they
-    complete ticks split with the batch before). From ``high``: the messages whose stamps are
-    after the oldest of the topics' newest stamps (ticks split with the batch after; none in
-    the last batch). Each must be a run at that end of the batch, else None.
+    def __init__(self, feeder, nodes, source_topics, stats, np) -> None:
+        self.feeder, self.nodes, self.stats, self.np = feeder, nodes, stats, np
+        self.source_topics = source_topics
+        self.ranks = {id(node): rank for rank, node in enumerate(nodes)}
+        self.previous_max: int | None = None
+        """The newest source stamp fed so far, ns (None before the first)."""
+
+    def feed(self, batch, start: int, end: int, last: bool, groups) -> None:
+        """Feed positions [start, end) of ``batch``; ``last``: nothing follows in the bag.
+
+        ``groups``: the positions at which its groups of chunks start; when the part cannot
+        go in one batch, each group inside it is tried on its own.
+        """
+        np, feeder = self.np, self.feeder
+        topics = set(batch.topics.values())
+        columns = {t: batch.columns(t, start, end) for t in self.source_topics if t in topics}
+        part = _middle(columns, start, end, self.previous_max, last, np)
+        inner = [g for g in groups if start < g < end]
+        if part is None:
+            if inner:
+                self._by_group(batch, start, end, last, inner)
+            else:
+                feeder.feed(batch.messages(start, end))
+        else:
+            low, high = part
+            feeder.feed(batch.messages(start, low))
+            if not _feed_batched(batch, columns, low, high, self.nodes, self.ranks, feeder,
+                                 self.stats, np):
+                inner = [g for g in groups if low < g < high]
+                if inner:
+                    # A tick split at ``high`` was left out above: the groups end there.
+                    self._by_group(batch, low, high, last or high < end, inner)
+                else:
+                    feeder.feed(batch.messages(low, high))
+            feeder.feed(batch.messages(high, end))
+        stamps = [int(c.stamp_ns.max()) for c in columns.values()
+                  if c is not None and len(c.stamp_ns)]
+        if stamps:
+            top = max(stamps)
+            self.previous_max = top if self.previous_max is None else max(self.previous_max,
+                                                                          top)
+
+    def _by_group(self, batch, start: int, end: int, last: bool, inner: list[int]) -> None:
+        bounds = [start] + inner + [end]
+        for low, high in zip(bounds, bounds[1:], strict=False):
+            self.feed(batch, low, high, last and high == end, ())
+
+
+def _middle(columns, start: int, end: int, previous_max, last: bool,
+            np) -> tuple[int, int] | None:
+    """Return the positions [low, high) of [start, end) that can go in one batch, or None.
+
+    ``columns``: the source topics' messages in [start, end). Before ``low``: the messages
+    whose stamps are not after the newest fed before (they complete ticks split with the part
+    before). From ``high``: the messages whose stamps are after the oldest of the topics'
+    newest stamps (ticks split with the part after; none when ``last``). Each must be a run at
+    that end of the part, else None.
     """
     if not columns or any(c is None for c in columns.values()):
         return None
@@ -502,15 +539,14 @@ def _middle(batch, columns, previous_max, last: bool, np) -> tuple[int, int] | N
     stamp = np.concatenate([c.stamp_ns for c in columns.values()])
     order = np.argsort(position, kind='stable')
     position, stamp = position[order], stamp[order]
-    size = len(batch)
-    low = 0
+    low = start
     if previous_max is not None:
         early = stamp <= previous_max
         count = int(early.sum())
         if not early[:count].all():
             return None
-        low = int(position[count]) if count < len(position) else size
-    high = size
+        low = int(position[count]) if count < len(position) else end
+    high = end
     if not last:
         cut = min(int(c.stamp_ns.max()) for c in columns.values() if len(c.stamp_ns))
         late = stamp > cut
@@ -518,7 +554,7 @@ def _middle(batch, columns, previous_max, last: bool, np) -> tuple[int, int] | N
         first = len(late) - count
         if not late[first:].all():
             return None
-        high = int(position[first]) if count else size
+        high = int(position[first]) if count else end
     if high < low:
         return None
     return low, high

@@ -64,19 +64,29 @@ def _output(path: Path) -> dict:
 def _both(bag: Path, tmp_path: Path, **kwargs) -> tuple[dict, dict]:
     """Process ``bag`` by the general path, in bulk message by message, and in batches.
 
-    Return the general and the batched statistics, after checking that the three output bags
-    and their counts are the same.
+    In batches twice: as merged by default (``BulkMcap.BATCH_BYTES``; a sample bag is one
+    batch) and one chunk group per batch (``BATCH_BYTES = 0``), whose boundaries split ticks.
+    Return the general and the default batched statistics, after checking that the four output
+    bags and their counts are the same.
     """
     general = process(str(bag), str(tmp_path / 'general'), progress=False, bulk=False, **kwargs)
     bulk = process(str(bag), str(tmp_path / 'bulk'), progress=False, batches=False, **kwargs)
     batched = process(str(bag), str(tmp_path / 'batched'), progress=False, **kwargs)
+    default_bytes = bulkbag.BulkMcap.BATCH_BYTES
+    bulkbag.BulkMcap.BATCH_BYTES = 0
+    try:
+        grouped = process(str(bag), str(tmp_path / 'grouped'), progress=False, **kwargs)
+    finally:
+        bulkbag.BulkMcap.BATCH_BYTES = default_bytes
     assert general['path'] == 'general' and bulk['path'] == batched['path'] == 'bulk'
     assert bulk['batch_reason'] == 'not asked' and batched['batch_reason'] == ''
+    assert grouped['batch_reason'] == ''
     for key in ('in', 'out', 'copied', 'bag_s', 'drops'):
-        assert general[key] == bulk[key] == batched[key], key
+        assert general[key] == bulk[key] == batched[key] == grouped[key], key
     reference = _output(tmp_path / 'general')
     assert reference == _output(tmp_path / 'bulk')
     assert reference == _output(tmp_path / 'batched')
+    assert reference == _output(tmp_path / 'grouped')
     return general, batched
 
 
@@ -284,6 +294,33 @@ def test_bad_frog_input_gives_the_same_output_in_batches_and_one_by_one(tmp_path
     assert drops['invalid_sample'] > 0 and drops['incomplete_sample'] > 0
 
 
+@pytest.mark.parametrize('bad', ['nan', 'frame_id'])
+def test_a_batch_that_cannot_go_at_once_goes_a_group_at_a_time(tmp_path, monkeypatch, bad):
+    """One bad force message in the third chunk of a bag that is one batch: a NaN (the plans
+    refuse it) or another frame_id (no fixed layout: no columns). That batch is tried again
+    group by group, and every other group still goes in batches, as with one group a batch."""
+    def change(topic, index, message):
+        if topic == '/hade/foot_wrench' and index == 7000:
+            if bad == 'nan':
+                message.wrench.force.z = math.nan
+            else:
+                message.header.frame_id = 'another_frame'
+        return message
+
+    bag = tmp_path / 'one_bad'
+    _rewrite(ROOT / 'bags' / 'hade_box', bag, change)
+    with bagio.BagReader(bag) as reader:
+        assert len(reader._storages[0].chunks) >= 4
+    general, merged = _both(bag, tmp_path)   # the same output bags every way
+    if bad == 'nan':
+        assert merged['drops']['hade_contact_detector']['non_finite'] == 1
+    monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', 0)
+    grouped = process(str(bag), str(tmp_path / 'by_group'), progress=False)
+    assert merged['batched_messages'] == grouped['batched_messages']
+    # The chunk with the NaN went message by message; the other three in batches.
+    assert 0.6 * merged['in'] < merged['batched_messages'] < 0.8 * merged['in']
+
+
 def test_a_graph_that_cannot_take_batches_gives_the_same_output(tmp_path):
     """Touchdowns from the contact topic: the extractor subscribes to a derived topic."""
     overrides = {'feature_extractor': {'touchdown_source': 'contact'}}
@@ -407,14 +444,26 @@ def test_bulk_reading_merges_chunks_that_overlap_in_time(tmp_path):
         assert chunks[1].message_start_time < chunks[0].message_end_time  # they overlap
 
 
-def test_a_recorders_chunks_are_read_one_at_a_time():
-    """Chunks that only share the stamp of the tick they split are separate batches (memory)."""
+def test_a_recorders_chunks_are_separate_groups_merged_into_batches(monkeypatch):
+    """Chunks that only share the stamp of the tick they split are separate groups (memory),
+    merged into batches up to BATCH_BYTES: the same messages however they are merged."""
     with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
         needs = {t: bulkbag.TopicNeed(v.msgtype, True, True) for t, v in reader.topics.items()}
-        bulk = bulkbag.BulkMcap(reader, needs)
-        batches = list(bulk.batches())
-        assert len(batches) == len(bulk.storage.chunks) > 1
-        assert [b.last for b in batches] == [False] * (len(batches) - 1) + [True]
+        chunks = reader._storages[0].chunks
+        size = chunks[0].uncompressed_size + chunks[1].uncompressed_size
+        contents = {}
+        for limit in (0, size, bulkbag.BulkMcap.BATCH_BYTES):
+            monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', limit)
+            batches = list(bulkbag.BulkMcap(reader, needs).batches())
+            assert [b.last for b in batches] == [False] * (len(batches) - 1) + [True]
+            contents[limit] = [len(b) for b in batches], [item[:2] + item[3:] for b in batches
+                                                          for item in b]
+        assert len(contents[0][0]) == len(chunks) > 2  # one batch per chunk
+        # Up to two chunks a batch (the second fits in the limit, a third does not).
+        assert len(contents[size][0]) == (len(chunks) + 1) // 2
+        assert contents[size][0][0] == sum(contents[0][0][:2])
+        assert len(contents[bulkbag.BulkMcap.BATCH_BYTES][0]) == 1  # the whole bag
+        assert contents[0][1] == contents[size][1] == contents[bulkbag.BulkMcap.BATCH_BYTES][1]
 
 
 @pytest.mark.parametrize('ahead', [0, 1_500_000])
@@ -559,10 +608,12 @@ def test_stopping_before_the_end_stops_the_reading_thread():
     assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
 
 
-def test_reading_started_early_gives_the_same_batches_and_close_stops_it():
-    """``start()`` before the first batch (as ``process`` does during its set-up): the thread
-    reads meanwhile, the batches are the same; ``close()`` without reading stops the thread."""
+def test_reading_started_early_gives_the_same_batches_and_close_stops_it(monkeypatch):
+    """``start()`` before the first batch: the thread reads meanwhile, the batches (one per
+    chunk) are the same; ``close()`` without reading stops the thread."""
     import threading
+
+    monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', 0)
 
     def reading() -> bool:
         return any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
