@@ -281,7 +281,7 @@ class BulkMcap:
     """
 
     def __init__(self, reader: Any, needs: Mapping[str, TopicNeed],
-                 ahead: ReadAhead | None = None) -> None:
+                 ahead: ChunkPrefetch | None = None) -> None:
         reason = unusable_reason(reader)
         if reason:
             if ahead is not None:
@@ -300,11 +300,11 @@ class BulkMcap:
         """Chunks whose indexes could not be used (walked record by record)."""
         self.general: dict[str, int] = {}
         """Messages left to the general decoder although their objects are needed, by topic."""
-        self._ahead: ReadAhead | None = None
+        self._ahead: ChunkPrefetch | None = None
         if ahead is not None:
-            # Reading started before the needs were known (:func:`read_ahead`): kept when it
-            # reads the same groups of chunks, else stopped and started again by batches().
-            if _same_groups(ahead.groups, self._groups()):
+            # Reading started before the needs were known (:func:`prefetch`): kept when it
+            # reads the same batches of chunks, else stopped and started again by batches().
+            if _same_units(ahead.units, self._units()):
                 self._ahead = ahead
             else:
                 ahead.close()
@@ -318,7 +318,7 @@ class BulkMcap:
     spread; the limit keeps the memory of a long bag bounded. 0: one group per batch."""
 
     READ_AHEAD_BYTES = 32 * 1024 * 1024
-    """The most uncompressed chunk bytes read ahead of the caller (besides one group)."""
+    """The most uncompressed chunk bytes read ahead of the caller (besides one batch)."""
 
     # -- reading
 
@@ -337,23 +337,24 @@ class BulkMcap:
         except Exception as error:  # noqa: BLE001 - as BagReader.messages: one BagError
             raise BagError(self.reader._explain(error)) from error
 
-    def _groups(self) -> list[list[Any]]:
-        """Return the wanted chunks in groups that overlap in time, in reading order."""
-        return _chunk_groups(self.storage, set(self.channels))
+    def _units(self) -> list[tuple[list[Any], list[int]]]:
+        """Return the wanted chunks as batches: (chunks, each one's group number)."""
+        return _batch_units(_chunk_groups(self.storage, set(self.channels)), self.BATCH_BYTES)
 
     def start(self) -> None:
         """Start reading ahead in the thread now; :meth:`batches` goes on from there.
 
         For a caller with other work to do before its first batch: the first chunks are then
         read meanwhile, on the other core (a caller that must read before it knows its needs
-        has :func:`read_ahead`). Without it the thread starts with the first batch asked for.
+        has :func:`prefetch`). Without it the thread starts with the first batch asked for.
         Call :meth:`close` when the batches are not read to their end.
         """
         if self._ahead is None:
-            self._ahead = ReadAhead(self.storage.path, self._groups(), self.READ_AHEAD_BYTES)
+            self._ahead = ChunkPrefetch(self.storage.path, self._units(),
+                                        self.READ_AHEAD_BYTES)
 
     def close(self) -> None:
-        """Stop reading ahead: the groups queued are cancelled, the one being read waited for."""
+        """Stop reading ahead: the batches queued are cancelled, the one being read waited for."""
         ahead, self._ahead = self._ahead, None
         if ahead is not None:
             ahead.close()
@@ -361,36 +362,25 @@ class BulkMcap:
     def _batches(self) -> Iterator[Batch]:
         self.start()
         ahead = self._ahead
-        groups, sizes = ahead.groups, ahead.sizes
         try:
-            number = 0
-            while number < len(groups):
-                chunks, fetched = list(groups[number]), ahead.take(number)
-                group_of = [0] * len(chunks)
-                size = sizes[number]
-                number += 1
-                while number < len(groups) and size + sizes[number] <= self.BATCH_BYTES:
-                    chunks += groups[number]
-                    fetched += ahead.take(number)
-                    group_of += [group_of[-1] + 1] * len(groups[number])
-                    size += sizes[number]
-                    number += 1
-                batch = self._batch(chunks, fetched, group_of)
-                batch.last = number == len(groups)
+            for number, (chunks, group_of) in enumerate(ahead.units):
+                fetched, buffer = ahead.take(number)
+                batch = self._batch(chunks, fetched, group_of, buffer)
+                batch.last = number + 1 == len(ahead.units)
                 yield batch
         finally:
             self.close()
 
     def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]],
-               group_of: list[int] | None = None) -> Batch:
+               group_of: list[int], buffer: bytes) -> Batch:
         """Return the batch of ``chunks``.
 
-        ``group_of`` numbers each chunk's group (0, 1, ...: consecutive groups, in order; None:
-        all one group).
+        ``fetched``: each chunk's records and message index records; ``buffer``: the records
+        of every chunk, one after the other; ``group_of`` numbers each chunk's group (0, 1,
+        ...: consecutive groups, in order).
         """
-        buffers, parts = [], []
+        parts = []
         base = 0
-        group_of = group_of or [0] * len(chunks)
         for chunk, (data, index), group in zip(chunks, fetched, group_of, strict=True):
             channel, log_time, start, length = self._records(index, data)
             keep = np.isin(channel, list(self.channels))
@@ -399,9 +389,7 @@ class BulkMcap:
             order_chunk = np.full(kept, chunk.chunk_start_offset, dtype=np.int64)
             parts.append((channel[keep], log_time[keep], order_chunk, start[keep] + base,
                           length[keep], np.full(kept, group, dtype=np.int64)))
-            buffers.append(data)
             base += len(data)
-        buffer = buffers[0] if len(buffers) == 1 else b''.join(buffers)
         channel, log_time, order_chunk, start, length, group = (
             np.concatenate(column) for column in zip(*parts, strict=True))
         # rosbags' order: log time, then chunk offset, then position in the chunk. The records
@@ -488,27 +476,52 @@ class BulkMcap:
         return channel, log_time, start, size - 22
 
 
-def read_ahead(reader: Any, topics: Iterable[str]) -> ReadAhead:
+def prefetch(reader: Any, topics: Iterable[str]) -> ChunkPrefetch:
     """Start reading the chunks that hold ``topics`` now, before the needs are known.
 
     For ``legged-terrain process``, which knows what its nodes need only once it has built
     them: the first chunks are read meanwhile, on the other core. Give the result to
     :class:`BulkMcap` (``ahead``), which keeps it when its own topics are in the same chunk
-    groups (a recorder's bag: every chunk holds every topic) and stops it otherwise; or
+    batches (a recorder's bag: every chunk holds every topic) and stops it otherwise; or
     ``close()`` it. ``reader`` must be readable in bulk (:func:`unusable_reason`).
     """
     storage = reader._storages[0]
     names = set(topics)
     channels = {c.id for c in storage.connections if c.topic in names}
-    return ReadAhead(storage.path, _chunk_groups(storage, channels), BulkMcap.READ_AHEAD_BYTES)
+    return ChunkPrefetch(storage.path,
+                         _batch_units(_chunk_groups(storage, channels), BulkMcap.BATCH_BYTES),
+                         BulkMcap.READ_AHEAD_BYTES)
 
 
-def _same_groups(first: list[list[Any]], second: list[list[Any]]) -> bool:
-    """Return True when two chunk groupings are the same chunks in the same groups."""
-    def offsets(groups):
-        return [[chunk.chunk_start_offset for chunk in group] for group in groups]
+def _same_units(first: list[tuple[list[Any], list[int]]],
+                second: list[tuple[list[Any], list[int]]]) -> bool:
+    """Return True when two batchings are the same chunks in the same groups and batches."""
+    def offsets(units):
+        return [([chunk.chunk_start_offset for chunk in chunks], groups)
+                for chunks, groups in units]
 
     return offsets(first) == offsets(second)
+
+
+def _batch_units(groups: list[list[Any]], limit: int) -> list[tuple[list[Any], list[int]]]:
+    """Merge consecutive ``groups`` into batches of up to ``limit`` uncompressed bytes.
+
+    The first group of a batch aside (one group larger than ``limit`` is a batch). Return each
+    batch's chunks, and each chunk's group number in the batch (0, 1, ...).
+    """
+    units: list[tuple[list[Any], list[int]]] = []
+    size = 0
+    for group in groups:
+        group_size = sum(chunk.uncompressed_size for chunk in group)
+        if units and size + group_size <= limit:
+            chunks, numbers = units[-1]
+            numbers += [numbers[-1] + 1] * len(group)
+            chunks += group
+            size += group_size
+        else:
+            units.append((list(group), [0] * len(group)))
+            size = group_size
+    return units
 
 
 def _chunk_groups(storage: Any, channels: set[int]) -> list[list[Any]]:
@@ -534,19 +547,21 @@ def _chunk_groups(storage: Any, channels: set[int]) -> list[list[Any]]:
     return groups
 
 
-class ReadAhead:
-    """Read, check and decompress groups of chunks in a thread, ahead of the caller.
+class ChunkPrefetch:
+    """Read, check and decompress batches of chunks in a thread, ahead of the caller.
 
-    File reads, zstd and crc32 release the interpreter lock, so on a machine with two cores
-    reading and processing overlap. The thread reads up to ``limit`` uncompressed bytes ahead
-    (at least one group), so that it keeps ahead even when it waits for the interpreter lock
-    between its calls. The file is read through a handle of its own (``os.pread``).
+    File reads, zstd, crc32 and the join of a batch's chunks into one buffer release the
+    interpreter lock, so on a machine with two cores reading and processing overlap. The
+    thread reads up to ``limit`` uncompressed bytes ahead (at least one batch), so that it
+    keeps ahead even when it waits for the interpreter lock between its calls. The file is
+    read through a handle of its own (``os.pread``). ``units``: each batch's chunks, and each
+    chunk's group number (:func:`_batch_units`).
     """
 
-    def __init__(self, path: Any, groups: list[list[Any]], limit: int) -> None:
-        self.groups = groups
+    def __init__(self, path: Any, units: list[tuple[list[Any], list[int]]], limit: int) -> None:
+        self.units = units
         self.limit = limit
-        self.sizes = [sum(chunk.uncompressed_size for chunk in group) for group in groups]
+        self.sizes = [sum(chunk.uncompressed_size for chunk in chunks) for chunks, _ in units]
         self.stream = open(path, 'rb')  # noqa: SIM115 - closed by close()
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='bulkbag-reader')
         self.decompressor = zstandard.ZstdDecompressor()  # not shared: the thread's only
@@ -554,28 +569,34 @@ class ReadAhead:
         self.submitted = self.ahead = 0
         self._submit(0)
 
-    def _fetch(self, group: list[Any]) -> list[tuple[bytes, bytes]]:
+    def _fetch(self, chunks: list[Any]) -> tuple[list[tuple[bytes, bytes]], bytes]:
         descriptor = self.stream.fileno()
-        return [_chunk_data(descriptor, chunk, self.decompressor) for chunk in group]
+        fetched = [_chunk_data(descriptor, chunk, self.decompressor) for chunk in chunks]
+        buffer = fetched[0][0] if len(fetched) == 1 else b''.join(data for data, _ in fetched)
+        return fetched, buffer
 
     def _submit(self, number: int) -> None:
-        """Queue the groups up to ``number`` and those that fit in ``limit`` after it."""
-        groups, sizes = self.groups, self.sizes
-        while self.submitted < len(groups) and (
+        """Queue the batches up to ``number`` and those that fit in ``limit`` after it."""
+        units, sizes = self.units, self.sizes
+        while self.submitted < len(units) and (
                 self.submitted <= number or self.ahead + sizes[self.submitted] <= self.limit):
-            self.pending.append(self.pool.submit(self._fetch, groups[self.submitted]))
+            self.pending.append(self.pool.submit(self._fetch, units[self.submitted][0]))
             self.ahead += sizes[self.submitted]
             self.submitted += 1
 
-    def take(self, number: int) -> list[tuple[bytes, bytes]]:
-        """Return the records of group ``number`` (the groups are taken in order)."""
+    def take(self, number: int) -> tuple[list[tuple[bytes, bytes]], bytes]:
+        """Return batch ``number`` (the batches are taken in order).
+
+        Each chunk's records and message index records, and the records of all its chunks,
+        one after the other, in one buffer.
+        """
         self._submit(number)
         fetched = self.pending.popleft().result()
         self.ahead -= self.sizes[number]
         return fetched
 
     def close(self) -> None:
-        """Cancel the groups not started, wait for the one being read, close the file."""
+        """Cancel the batches not started, wait for the one being read, close the file."""
         try:
             self.pool.shutdown(wait=True, cancel_futures=True)
         finally:

@@ -127,7 +127,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             # The first chunks are read, in the reading thread, while the nodes are built: of
             # the topics the nodes may take (the bag's messages that can be decoded; BulkMcap
             # reads again when the chunks of the topics it is asked for differ).
-            early = bulkbag.read_ahead(reader, [t for t, info in topics.items()
+            early = bulkbag.prefetch(reader, [t for t, info in topics.items()
                                                 if info.decodable])
         robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)

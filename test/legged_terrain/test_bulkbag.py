@@ -639,19 +639,19 @@ def test_reading_started_early_gives_the_same_batches_and_close_stops_it(monkeyp
 
 
 def test_reading_ahead_before_the_needs_is_kept_only_for_the_same_chunks():
-    """``read_ahead`` of every topic: a BulkMcap wanting the same chunks goes on with it; one
+    """``prefetch`` of every topic: a BulkMcap wanting the same chunks goes on with it; one
     wanting fewer (the ground truth, in the first chunk only) stops it and reads its own."""
     import threading
 
     with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
         every = {t: bulkbag.TopicNeed(v.msgtype, False, True) for t, v in reader.topics.items()}
         expected = [list(b) for b in bulkbag.BulkMcap(reader, every).batches()]
-        early = bulkbag.read_ahead(reader, list(every))
+        early = bulkbag.prefetch(reader, list(every))
         kept = bulkbag.BulkMcap(reader, every, ahead=early)
         assert kept._ahead is early
         assert [list(b) for b in kept.batches()] == expected
         truth = {'/ground_truth/terrain': every['/ground_truth/terrain']}
-        early = bulkbag.read_ahead(reader, list(every))
+        early = bulkbag.prefetch(reader, list(every))
         fewer = bulkbag.BulkMcap(reader, truth, ahead=early)
         assert fewer._ahead is None and early.pool._shutdown
         got = [item for b in fewer.batches() for item in b]
