@@ -571,7 +571,8 @@ class ChunkPrefetch:
 
     def _fetch(self, chunks: list[Any]) -> tuple[list[tuple[bytes, bytes]], bytes]:
         descriptor = self.stream.fileno()
-        fetched = [_chunk_data(descriptor, chunk, self.decompressor) for chunk in chunks]
+        read = _region_reader(descriptor, chunks)
+        fetched = [_chunk_data(read, chunk, self.decompressor) for chunk in chunks]
         buffer = fetched[0][0] if len(fetched) == 1 else b''.join(data for data, _ in fetched)
         return fetched, buffer
 
@@ -612,17 +613,37 @@ def _read_at(descriptor: int, offset: int, size: int) -> bytes:
     return data
 
 
-def _chunk_data(descriptor: int, chunk: Any, decompressor: Any) -> tuple[bytes, bytes]:
+def _region_reader(descriptor: int, chunks: list[Any]) -> Any:
+    """Return ``read(offset, size) -> bytes-like`` for the records of ``chunks``.
+
+    Chunks that lie one after the other in the file, with their message indexes (a recorder's),
+    are read at once (one ``os.pread``: one wait for the interpreter lock, not three a chunk);
+    otherwise, or when the file ends before, each read is its own (:func:`_read_at`: rosbags'
+    error).
+    """
+    first = min(chunk.chunk_start_offset for chunk in chunks)
+    end = max(chunk.chunk_start_offset + chunk.chunk_length + chunk.message_index_length
+              for chunk in chunks)
+    needed = sum(chunk.chunk_length + chunk.message_index_length for chunk in chunks)
+    if end - first == needed:
+        region = os.pread(descriptor, end - first, first)
+        if len(region) == end - first:
+            view = memoryview(region)
+            return lambda offset, size: view[offset - first:offset - first + size]
+    return lambda offset, size: _read_at(descriptor, offset, size)
+
+
+def _chunk_data(read: Any, chunk: Any, decompressor: Any) -> tuple[bytes, bytes]:
     """Return the uncompressed records of ``chunk`` and its message index records.
 
-    The records are checked as rosbags checks them (size and CRC). Reads at offsets
-    (``os.pread``): safe in a thread of its own.
+    ``read(offset, size)`` gives the file's bytes (:func:`_region_reader`). The records are
+    checked as rosbags checks them (size and CRC).
     """
-    (crc,) = struct.unpack('<I', _read_at(descriptor, chunk.chunk_start_offset + 9 + 24, 4))
-    compressed = _read_at(descriptor, chunk.chunk_start_offset + 9 + 40 + len(chunk.compression),
-                          chunk.compressed_size)
-    index = _read_at(descriptor, chunk.chunk_start_offset + chunk.chunk_length,
-                     chunk.message_index_length)
+    (crc,) = struct.unpack('<I', read(chunk.chunk_start_offset + 9 + 24, 4))
+    compressed = read(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression),
+                      chunk.compressed_size)
+    index = bytes(read(chunk.chunk_start_offset + chunk.chunk_length,
+                       chunk.message_index_length))
     size = chunk.uncompressed_size
     if chunk.compression == 'zstd':
         # zstandard (mcap's) sized to the chunk: in this loop about half the time of the
@@ -633,7 +654,7 @@ def _chunk_data(descriptor: int, chunk: Any, decompressor: Any) -> tuple[bytes, 
             raw = None
         if raw is not None and len(raw) == size and not (crc and crc32(raw) != crc):
             return raw, index
-    return storage_mcap.decompress(compressed, chunk.compression, size, crc), index
+    return storage_mcap.decompress(bytes(compressed), chunk.compression, size, crc), index
 
 
 @njit(cache=True, nogil=True)

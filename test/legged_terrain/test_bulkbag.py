@@ -595,6 +595,48 @@ def test_a_read_past_the_end_of_the_file_is_rosbags_error(tmp_path):
         os.close(descriptor)
 
 
+def test_chunks_read_at_once_or_one_by_one_give_the_same_records(tmp_path):
+    """Adjacent chunks are read in one go, others (and a file that ends early) chunk by chunk:
+    the same records, and rosbags' error for the truncated file."""
+    import os
+
+    from rosbags.rosbag2 import storage_mcap
+    import zstandard
+
+    source = ROOT / 'bags' / 'hade_box' / 'hade_box.mcap'
+    with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
+        chunks = sorted(reader._storages[0].chunks, key=lambda c: c.chunk_start_offset)
+    decompressor = zstandard.ZstdDecompressor()
+    descriptor = os.open(source, os.O_RDONLY)
+    try:
+        def one_by_one(chunk):
+            return bulkbag._chunk_data(lambda o, n: bulkbag._read_at(descriptor, o, n), chunk,
+                                       decompressor)
+
+        expected = [one_by_one(chunk) for chunk in chunks]
+        for part in (chunks[:2], [chunks[0], chunks[2]], chunks):
+            read = bulkbag._region_reader(descriptor, part)
+            got = [bulkbag._chunk_data(read, chunk, decompressor) for chunk in part]
+            assert got == [expected[chunks.index(chunk)] for chunk in part]
+        # One read for the adjacent chunks (views of it), separate reads otherwise.
+        assert isinstance(bulkbag._region_reader(descriptor, chunks[:2])(chunks[0]
+                          .chunk_start_offset, 4), memoryview)
+        assert isinstance(bulkbag._region_reader(descriptor, [chunks[0], chunks[2]])(
+            chunks[0].chunk_start_offset, 4), bytes)
+    finally:
+        os.close(descriptor)
+    short = tmp_path / 'short.mcap'
+    short.write_bytes(source.read_bytes()[:chunks[1].chunk_start_offset + 100])
+    descriptor = os.open(short, os.O_RDONLY)
+    try:
+        read = bulkbag._region_reader(descriptor, chunks[:2])
+        assert bulkbag._chunk_data(read, chunks[0], decompressor) == expected[0]
+        with pytest.raises(storage_mcap.ReaderError, match='Truncated record at offset'):
+            bulkbag._chunk_data(read, chunks[1], decompressor)
+    finally:
+        os.close(descriptor)
+
+
 def test_stopping_before_the_end_stops_the_reading_thread():
     import threading
 
