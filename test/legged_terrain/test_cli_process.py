@@ -72,8 +72,8 @@ def test_diagnostics_stamped_by_wall_clock_stay_within_the_bags_message_time(tmp
 
 
 def test_progress_moves_with_every_batch(tmp_path, monkeypatch):
-    """Batched processing reports its progress after each chunk group, not only at the end."""
-    from legged_terrain import cli_process
+    """Batched processing reports its progress after each batch, not only at the end."""
+    from legged_terrain import bulkbag, cli_process
 
     seen = []
 
@@ -85,6 +85,7 @@ def test_progress_moves_with_every_batch(tmp_path, monkeypatch):
             seen.append((done, force))
 
     monkeypatch.setattr(cli_process, '_Progress', Recorder)
+    monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', 0)  # a batch per chunk group
     stats = cli_process.process(str(BAG), str(tmp_path / 'out'))
     assert stats['batch_reason'] == '' and stats['batched_messages'] > 0
     partial = sorted({done for done, force in seen if not force and done < stats['in']})
