@@ -597,16 +597,18 @@ def _feed_batched(batch, columns, low, high, nodes, batch_ranks, feeder, stats, 
     spanned = np.flatnonzero(~np.isin(channel, copied))
     if len(spanned) and feeder.first_ns is None:
         feeder.first_ns = int(batch.log_time[low + spanned[0]])
-    emit = feeder.bus.emit
+    emit_groups = feeder.bus.emit_groups
     k, count = 0, len(outputs)
     for position in others + [high]:
+        groups = []
         while k < count and outputs[k][0] < position:
             at = outputs[k][0]
             group = []
             while k < count and outputs[k][0] == at:
                 group.append(outputs[k][3:])
                 k += 1
-            emit(group)
+            groups.append(group)
+        emit_groups(groups)
         if position < high:
             feeder.feed(batch.messages(position, position + 1))
     if len(spanned):

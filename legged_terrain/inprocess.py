@@ -14,7 +14,7 @@ on them; their wall-time diagnostics are not needed offline).
 """
 
 from collections import defaultdict, deque
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 import time
 
@@ -78,11 +78,14 @@ class InProcessBus:
         """
         self._subscriptions: dict[str, list] = defaultdict(list)
         self._owners: dict[int, str] = {}
+        self._owner_nodes: dict[int, Node] = {}
         self.timed = timed
         self.callback_times: dict[tuple[str, str], list[float]] = {}
         """With ``timed``: (topic, node name) -> [calls, seconds in the callback and what it
         published on the way (serializing, recording; not the readers of what it published)]."""
         self._routes: dict[str, tuple[tuple[Callable, bool], ...]] = {}
+        self._quiet: dict[str, Callable] = {}
+        self._publishing: dict[int, tuple[str, type, str]] = {}
         self._queue: deque[Published] = deque()
         self._on_publish = on_publish
         self._draining = False
@@ -96,6 +99,7 @@ class InProcessBus:
         for subscription in node.subscriptions:
             self._subscriptions[subscription.topic_name].append(subscription)
             self._owners[id(subscription)] = node.get_name()
+            self._owner_nodes[id(subscription)] = node
         self._route()
         for publisher in node.publishers:
             if publisher.topic_name not in _INFRASTRUCTURE:
@@ -112,6 +116,17 @@ class InProcessBus:
         # (callback, raw) of each topic's subscriptions, in order, looked up once per message.
         self._routes = {topic: tuple((self._timer(topic, s), bool(s.raw)) for s in subscriptions)
                         for topic, subscriptions in self._subscriptions.items()}
+        # The topics whose only reader takes runs of messages quietly (see emit_groups); not
+        # when timed: every message then goes through its callback.
+        self._quiet = {}
+        for topic, subscriptions in self._subscriptions.items():
+            if self.timed or len(subscriptions) != 1 or not subscriptions[0].raw:
+                continue
+            node = self._owner_nodes[id(subscriptions[0])]
+            handler = (node.offline_quiet_runs().get(topic)
+                       if hasattr(node, 'offline_quiet_runs') else None)
+            if handler is not None:
+                self._quiet[topic] = handler
 
     def _timer(self, topic: str, subscription) -> Callable:
         callback = subscription.callback
@@ -161,6 +176,7 @@ class InProcessBus:
         topic = publisher.topic_name
         message_type = publisher.msg_type
         node_name = node.get_fully_qualified_name()
+        self._publishing[id(publisher)] = (topic, message_type, node_name)
 
         def publish(message) -> None:
             # Serialized at once: what subscribers get cannot change if the node reuses the
@@ -241,6 +257,54 @@ class InProcessBus:
             self._draining = False
         if self._queue:
             self._drain()
+
+    def emit_groups(self, groups: Sequence[Sequence[tuple[object, object]]]) -> None:
+        """Do :meth:`emit` of each of ``groups`` in turn, taking quiet runs at once.
+
+        A run of groups of one message each, CDR bytes from one publisher, on a topic whose one
+        reader takes runs (a raw subscription whose node's ``offline_quiet_runs()`` has a
+        handler ``take(datas, start) -> count`` for it: it takes, as its callback would, the
+        leading messages that change nothing but its message time, and publishes nothing for
+        them) is handed to that handler: the messages it takes are recorded (``on_publish``)
+        and counted as delivered, without a callback each; the one it stops at is emitted as
+        usual, and the handler is given the rest. The same effect as emitting each group.
+        """
+        if self._draining or self._queue:
+            raise RuntimeError('emit_groups() is called only when the bus is idle')
+        quiet, publishing = self._quiet, self._publishing
+        i, count = 0, len(groups)
+        while i < count:
+            group = groups[i]
+            if quiet and len(group) == 1:
+                publisher, message = group[0]
+                info = publishing.get(id(publisher))
+                if info is not None and info[0] in quiet and isinstance(message, bytes):
+                    end = i + 1
+                    while (end < count and len(groups[end]) == 1
+                           and groups[end][0][0] is publisher
+                           and isinstance(groups[end][0][1], bytes)):
+                        end += 1
+                    self._emit_quiet(publisher, info, [g[0][1] for g in groups[i:end]])
+                    i = end
+                    continue
+            self.emit(group)
+            i += 1
+
+    def _emit_quiet(self, publisher, info: tuple[str, type, str], datas: list[bytes]) -> None:
+        topic, message_type, node_name = info
+        take = self._quiet[topic]
+        on_publish = self._on_publish
+        done, count = 0, len(datas)
+        while done < count:
+            taken = take(datas, done)
+            if on_publish is not None:
+                for data in datas[done:done + taken]:
+                    on_publish(Published(topic, data, message_type, node_name))
+            self.delivered += taken
+            done += taken
+            if done < count:
+                self.emit([(publisher, datas[done])])
+                done += 1
 
     def _drain(self) -> None:
         """Run the subscribers of every queued message, breadth first; not re-entrant."""

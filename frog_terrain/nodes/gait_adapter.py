@@ -29,6 +29,7 @@ from frog_terrain.gait import (
     GaitMode,
     GaitOutput,
     GaitProfile,
+    ImpedanceStatus,
     TerrainObservation,
     default_class_softness,
 )
@@ -44,6 +45,7 @@ from legged_terrain.node_main import run_node
 
 # Refusals that are bad input (counted as drops); the other kinds are fallbacks on valid input.
 _DROP_KINDS = frozenset({'invalid', 'contradictory', 'out_of_order', 'unknown_leg'})
+_IDENTIFYING = int(ImpedanceStatus.IDENTIFYING)
 
 _PROFILE_FIELDS = (
     # (parameter suffix, GaitProfile field, is an angle in degrees, description)
@@ -219,10 +221,12 @@ class GaitAdapter(Node):
         try:
             self.create_subscription(TerrainEstimate, 'terrain/estimate', self._on_terrain,
                                      qos.LATCHED, raw=True)
+            self._impedance_topics: dict[str, str] = {}
             for leg in self._legs:
-                self.create_subscription(ImpedanceEstimate, f'{leg}/impedance',
-                                         lambda data, leg=leg: self._on_impedance(leg, data),
-                                         qos.EVENTS, raw=True)
+                subscription = self.create_subscription(
+                    ImpedanceEstimate, f'{leg}/impedance',
+                    lambda data, leg=leg: self._on_impedance(leg, data), qos.EVENTS, raw=True)
+                self._impedance_topics[leg] = subscription.topic_name
         except NameValidationException as error:
             raise ValueError(f'gait_adapter: legs {self._legs} give an invalid topic name: '
                              f'{error}') from None
@@ -329,6 +333,33 @@ class GaitAdapter(Node):
                 self._emit(core.output)
         except Exception as error:  # the adapter must keep publishing
             self._internal_error(f'{leg}/impedance', error)
+
+    def offline_quiet_runs(self) -> dict[str, Any]:
+        """Return, by topic, the handler of a run of messages that only move message time on.
+
+        For ``legged_terrain.inprocess.InProcessBus.emit_groups`` (offline processing): each
+        ``<leg>/impedance`` topic maps to ``take(datas, start) -> count``, which takes the
+        estimates ``datas[start:]`` as :meth:`_on_impedance` would, as long as each is
+        well-formed, of that leg, IDENTIFYING, and only moves the core's message time on
+        (nothing published, nothing counted), and returns how many it took. It stops, with
+        nothing changed, at the first that needs the callback.
+        """
+        return {topic: (lambda datas, start, leg=leg: self._quiet_impedance(leg, datas, start))
+                for leg, topic in self._impedance_topics.items()}
+
+    def _quiet_impedance(self, leg: str, datas, start: int) -> int:
+        core = self._core
+        if core.revision != self._emitted_revision:  # an output not emitted yet
+            return 0
+        for k in range(start, len(datas)):
+            try:
+                carried, stamp_s, status, *_ = _impedance_arguments_from_cdr(datas[k])
+            except ValueError:
+                return k - start
+            if ((carried and carried != leg) or status != _IDENTIFYING
+                    or not core.take_identifying_quietly(leg, stamp_s)):
+                return k - start
+        return len(datas) - start
 
     def _take_terrain(self, observation: TerrainObservation) -> None:
         try:

@@ -112,3 +112,108 @@ def test_a_node_may_publish_cdr_bytes(rclpy_context):
     assert seen == ['raw'] and raw == [data]
     assert captured[0].data == data and captured[0].message.data == 'raw'
     node.destroy_node()
+
+
+def test_emit_groups_hands_quiet_runs_to_the_handler_with_the_same_effect(rclpy_context):
+    """Groups of one message each, on a topic whose only reader has a quiet handler: the
+    handler takes the leading quiet ones, the others go through the callback; recorded
+    messages, the reader's state, its outputs and the delivery count as with emit()."""
+    from rclpy.node import Node
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import String
+
+    from legged_terrain.inprocess import InProcessBus
+
+    def text(data: bytes) -> str:
+        return deserialize_message(data, String).data
+
+    class Source(Node):
+        def __init__(self, name):
+            super().__init__(name, context=rclpy_context)
+            self.out = self.create_publisher(String, 'a', 10)
+
+    class Reader(Node):
+        """'q...' only moves its clock on; anything else is echoed on /b."""
+
+        def __init__(self, name):
+            super().__init__(name, context=rclpy_context)
+            self.clock, self.calls, self.handled = '', 0, 0
+            self.out = self.create_publisher(String, 'b', 10)
+            self.create_subscription(String, 'a', self.on_a, 10, raw=True)
+
+        def on_a(self, data):
+            self.calls += 1
+            value = text(data)
+            if value.startswith('q'):
+                self.clock = value
+            else:
+                self.out.publish(String(data=value.upper()))
+
+        def offline_quiet_runs(self):
+            return {'/a': self.take}
+
+        def take(self, datas, start):
+            for k in range(start, len(datas)):
+                value = text(datas[k])
+                if not value.startswith('q'):
+                    return k - start
+                self.clock = value
+                self.handled += 1
+            return len(datas) - start
+
+    words = [['q1'], ['q2'], ['x'], ['q3'], ['q4', 'q5'], ['q6'], ['y'], ['z']]
+    results = []
+    for way in ('emit', 'emit_groups', 'timed'):
+        source, reader = Source(f'source_{way}'), Reader(f'reader_{way}')
+        captured = []
+        bus = InProcessBus([source, reader], on_publish=captured.append, timed=way == 'timed')
+        groups = [[(source.out, serialize_message(String(data=w))) for w in group]
+                  for group in words]
+        if way == 'emit':
+            for group in groups:
+                bus.emit(group)
+        else:
+            bus.emit_groups(groups)
+        results.append(([(p.topic, text(p.data)) for p in captured], reader.clock,
+                         bus.delivered))
+        if way == 'emit_groups':
+            # q1 q2 taken at once, x by the callback, q3 taken, q4 q5 (one group) by the
+            # callback, q6 taken, y and z by the callback.
+            assert (reader.handled, reader.calls) == (4, 5)
+        else:
+            assert reader.handled == 0  # never without the handler, nor when timed
+        source.destroy_node()
+        reader.destroy_node()
+    assert results[0] == results[1] == results[2]
+    recorded, clock, delivered = results[0]
+    assert [t for _, t in recorded] == ['q1', 'q2', 'x', 'X', 'q3', 'q4', 'q5', 'q6', 'y', 'Y',
+                                        'z', 'Z']
+    assert clock == 'q6' and delivered == 9  # every message of /a (/b has no reader)
+
+
+def test_a_topic_with_two_readers_has_no_quiet_runs(rclpy_context):
+    from rclpy.node import Node
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from legged_terrain.inprocess import InProcessBus
+
+    class Reader(Node):
+        def __init__(self, name):
+            super().__init__(name, context=rclpy_context)
+            self.seen = []
+            self.pub = self.create_publisher(String, 'a', 10)
+            self.create_subscription(String, 'a', self.seen.append, 10, raw=True)
+
+        def offline_quiet_runs(self):
+            return {'/a': self.take}
+
+        def take(self, datas, start):
+            raise AssertionError('a run handed over although the topic has two readers')
+
+    first, second = Reader('first'), Reader('second')
+    bus = InProcessBus([first, second])
+    bus.emit_groups([[(first.pub, serialize_message(String(data='q')))]] * 3)
+    assert len(first.seen) == len(second.seen) == 3   # each through its callback
+    first.destroy_node()
+    second.destroy_node()
