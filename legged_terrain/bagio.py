@@ -588,7 +588,9 @@ class BagWriter:
     and written with ``write`` (CDR bytes and a timestamp in ns). ``close`` writes
     metadata.yaml; a bag without it is not finished.
 
-    An MCAP bag is written with the ``mcap`` package's ``Writer`` as rosbag2 lays it out: profile
+    An MCAP bag is written as the ``mcap`` package's ``Writer`` writes it (byte for byte, by
+    ``legged_terrain.mcap_writer.McapWriter``: the same records, a faster message path), as
+    rosbag2 lays it out: profile
     'ros2'; one schema per type (its message definition, 'ros2msg' or 'ros2idl'); one channel per
     topic with its offered QoS and type hash in the channel metadata ('offered_qos_profiles',
     'topic_type_hash'); chunks of about ``MCAP_CHUNK_BYTES`` written to the file as they fill
@@ -647,14 +649,12 @@ class BagWriter:
             if self._writer is not None:
                 self._writer.open()
             else:
-                from mcap.writer import CompressionType
-                from mcap.writer import Writer as McapWriter
+                from legged_terrain.mcap_writer import McapWriter
 
                 self.path.mkdir(mode=0o755, parents=True)
                 self._stream = self._mcap_path.open('xb')
-                self._mcap = McapWriter(
-                    self._stream, chunk_size=MCAP_CHUNK_BYTES,
-                    compression=CompressionType.ZSTD if self.compress else CompressionType.NONE)
+                self._mcap = McapWriter(self._stream, chunk_size=MCAP_CHUNK_BYTES,
+                                        compress=self.compress)
                 self._mcap.start(profile='ros2')
         except Exception as error:  # noqa: BLE001
             if self._stream is not None:
