@@ -11,12 +11,13 @@
   ``rclpy.serialization.deserialize_message``; ``decode=True`` adds the rosbags object.
 - ``BagWriter``: writes a rosbag2 bag (MCAP by default, sqlite3 on request, metadata version 9)
   with the message definitions of every type inside, so that the real ``ros2 bag`` tools and any
-  MCAP reader can open and decode it. MCAP storage files are written with the ``mcap`` package's
-  ``Writer`` (chunked, indexed, the records and channel metadata rosbag2 writes and reads) and
+  MCAP reader can open and decode it. MCAP storage files are written as the ``mcap`` package's
+  ``Writer`` writes them (chunked, indexed, the records and channel metadata rosbag2 writes and
+  reads; byte for byte, by ``legged_terrain.mcap_writer``, whose message path is faster) and
   metadata.yaml with pyyaml, holding what rosbags' ``Writer`` puts there for the same calls;
-  sqlite3 bags are written by rosbags' ``Writer``. A processed bag's 40-370 derived messages
-  take 1.6-2.6 ms instead of rosbags' 10-16 ms (ruamel.yaml, definitions generated per topic);
-  what is left is mcap's Writer (about 3.5 us a message) and pyyaml (0.3-0.8 ms at close).
+  sqlite3 bags are written by rosbags' ``Writer``. A processed bag's 90-370 derived messages
+  take 1.8-2.5 ms instead of rosbags' 10-16 ms (ruamel.yaml, definitions generated per topic),
+  most of it pyyaml (0.6-0.8 ms at close) and the callers' own work per message.
 - ``dump_yaml``: bag metadata as YAML through pyyaml's safe dumper (libyaml's C emitter when
   available), read as the same data by pyyaml and by ruamel.yaml (YAML 1.2, rosbags' reader);
   ``message_definition``: a type's definition text and RIHS01 hash, cached on its content.
