@@ -249,5 +249,51 @@ def estimate_from_cdr(data: bytes) -> EstimateFields:
             sample_count, touchdown_sec * NS_PER_S + touchdown_nanosec, duration_s, model_form)
 
 
-__all__ = ['EstimateFields', 'estimate_from_cdr', 'estimate_to_cdr', 'estimate_to_msg',
-           'provisional_estimates_to_cdr']
+_STAMP = {o: struct.Struct(o + 'iI') for o in '<>'}
+
+
+class SameLayout:
+    """Read the stamp and status of serialized ImpedanceEstimates laid out as one read before.
+
+    Built from ``data``, a well-formed ImpedanceEstimate (:func:`estimate_from_cdr` reads it).
+    ``read(other)`` returns (header stamp ns, status) when ``other`` has the same length and
+    the same bytes as ``data`` everywhere but in the numeric fields (the stamps, step index,
+    status, the doubles, the sample count) and its converged byte is 0 or 1: then
+    :func:`estimate_from_cdr` would read ``other`` without error, with the strings (frame_id,
+    leg, reason, model_form) of ``data`` and these values. Else None, and ``other`` needs
+    :func:`estimate_from_cdr`. For the gait adapter's offline runs of the estimates of a
+    contact (one stream's provisional estimates all have one layout): a few byte comparisons
+    instead of a parse. ``fields`` are those of ``data``.
+    """
+
+    def __init__(self, data: bytes) -> None:
+        self.fields = estimate_from_cdr(data)
+        order, _, header_end = cdr.header(data)
+        _, prefix_end = cdr.string(data, order, header_end)       # the leg
+        step = cdr.align(prefix_end, 4)
+        _, reason_end = cdr.string(data, order, step + 8)
+        doubles = cdr.align(reason_end, 8)
+        converged = doubles + 40
+        form = doubles + _TAIL_SIZE
+        self._order = order
+        self._length = len(data)
+        self._status = step + 4
+        self._converged = converged
+        # Every byte but the numeric fields': the encapsulation, the strings and the padding.
+        self._same = [(at, data[at:end]) for at, end in (
+            (0, 4), (12, step), (step + 5, doubles), (converged + 1, converged + 8),
+            (converged + 28, converged + 32), (form, len(data)))]
+
+    def read(self, other: bytes) -> tuple[int, int] | None:
+        """Return (header stamp ns, status) of ``other``, or None (see the class)."""
+        if len(other) != self._length or other[self._converged] > 1:
+            return None
+        for at, part in self._same:
+            if not other.startswith(part, at):
+                return None
+        sec, nanosec = _STAMP[self._order].unpack_from(other, 4)
+        return sec * NS_PER_S + nanosec, other[self._status]
+
+
+__all__ = ['EstimateFields', 'SameLayout', 'estimate_from_cdr', 'estimate_to_cdr',
+           'estimate_to_msg', 'provisional_estimates_to_cdr']

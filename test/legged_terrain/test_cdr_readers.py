@@ -183,6 +183,57 @@ def test_estimate_reader_refuses_malformed_bytes():
         _refused(estimate_from_cdr, junk)
 
 
+def test_same_layout_reads_stamp_and_status_where_the_reader_would():
+    """SameLayout of one estimate reads any estimate with its strings and length (both byte
+    orders); it refuses any other layout, and never accepts bytes the reader refuses."""
+    from legged_terrain.conversions.impedance import SameLayout
+
+    rng = random.Random(9)
+    for frame_id, leg, reason, form in (('rf_foot', 'rf', '', 'displacement'),
+                                        ('hade_foot', 'hade', 'short', 'force'), ('', '', '', '')):
+        for swap in (False, True):
+            def cdr_of(m, swap=swap):
+                data = serialize_message(m)
+                return _big_endian(data, ImpedanceEstimate) if swap else data
+
+            layout = SameLayout(cdr_of(_estimate(rng, frame_id, leg, reason, form)))
+            assert layout.fields[1:3] == (frame_id, leg)
+            read = 0
+            for _ in range(50):
+                data = cdr_of(_estimate(rng, frame_id, leg, reason, form))
+                fields = estimate_from_cdr(data)
+                got = layout.read(data)
+                assert got is None or got == (fields[0], fields[4])
+                read += got is not None
+            assert read > 40
+            # Another string of the same length, another length: not this layout.
+            other = cdr_of(_estimate(rng, frame_id, leg[::-1] + 'x', reason, form))
+            assert layout.read(other) is None
+            if leg:
+                assert layout.read(cdr_of(_estimate(rng, frame_id, 'z' * len(leg), reason,
+                                                    form))) is None
+            # Any one byte changed: read only where the reader reads the same stamp and status.
+            # (Of its own layout: rclpy leaves what was in memory in the padding, compared too.)
+            data = cdr_of(_estimate(rng, frame_id, leg, reason, form))
+            layout = SameLayout(data)
+            accepted = 0
+            for at in range(len(data)):
+                for value in (0x00, 0x02, 0xFF):
+                    changed = data[:at] + bytes([value]) + data[at + 1:]
+                    got = layout.read(changed)
+                    if got is None:
+                        continue
+                    accepted += 1
+                    fields = estimate_from_cdr(changed)   # never refused
+                    assert got == (fields[0], fields[4])
+                    assert fields[1:3] + (fields[5], fields[16]) == (frame_id, leg, reason, form)
+            assert accepted > 0
+    # The converged byte must be 0 or 1, as for the reader.
+    data = serialize_message(_estimate(rng, 'rf_foot', 'rf', '', 'displacement'))
+    converged = data.index(b'displacement') - 4 - 40
+    assert SameLayout(data).read(data[:converged] + b'\x02' + data[converged + 1:]) is None
+
+
 # --- TerrainEstimate --------------------------------------------------------------------------
 
 
