@@ -38,6 +38,7 @@ import os
 from pathlib import Path
 import re
 import struct
+import textwrap
 from typing import Any
 
 from rosbags.interfaces import (
@@ -548,10 +549,26 @@ def _metadata_yaml(information: dict[str, Any]) -> tuple[str, str]:
 
     dumper = _yaml_dumper()
     node = dumper(StringIO(), default_flow_style=False).represent_data(information)
+    text = yaml.serialize(node, Dumper=dumper, allow_unicode=True)
+    if not text.startswith(('{', '[')) and _unbroken(information):
+        # Block style, and no string the emitter could break over lines (it breaks only at
+        # whitespace): the document under one key is the same lines, two spaces in. Half of
+        # a bag's closing time otherwise.
+        return text, 'rosbag2_bagfile_information:\n' + textwrap.indent(text, '  ')
     wrapped = MappingNode('tag:yaml.org,2002:map', [
         (ScalarNode('tag:yaml.org,2002:str', 'rosbag2_bagfile_information'), node)])
-    return (yaml.serialize(node, Dumper=dumper, allow_unicode=True),
-            yaml.serialize(wrapped, Dumper=dumper, allow_unicode=True))
+    return text, yaml.serialize(wrapped, Dumper=dumper, allow_unicode=True)
+
+
+def _unbroken(value: Any) -> bool:
+    """Return True when no string in ``value`` (keys too, nested) holds whitespace."""
+    if isinstance(value, str):
+        return not any(c.isspace() for c in value)
+    if isinstance(value, dict):
+        return all(_unbroken(k) and _unbroken(v) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return all(_unbroken(v) for v in value)
+    return True
 
 
 _QOS_TEXTS: dict[tuple[Qos, ...], str] = {}

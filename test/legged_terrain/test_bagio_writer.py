@@ -363,13 +363,18 @@ def test_yaml_has_no_aliases_for_shared_values():
 
 
 def test_metadata_texts_are_the_dumps_of_the_information():
+    """Both texts are pyyaml's dumps, whether the second is the first indented (no string with
+    whitespace, the emitter breaks no line) or serialized again (long strings with spaces)."""
     rng = random.Random(4)
-    for _ in range(200):
+    indented = 0
+    for _ in range(400):
         document = _document(rng, depth=1)
         if not isinstance(document, dict):
             document = {'k': document}
         assert bagio._metadata_yaml(document) == (
             bagio.dump_yaml(document), bagio.dump_yaml({'rosbag2_bagfile_information': document}))
+        indented += bagio._unbroken(document) and bool(document)
+    assert indented > 100 and 400 - indented > 20   # both ways, many times
 
 
 def test_channel_qos_text_is_rosbag2s_version_9_list():
