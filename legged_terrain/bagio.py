@@ -747,6 +747,30 @@ class BagWriter:
             raise BagError(f'cannot write to bag {self.path}: it is not open')
         self.counts[topic] += 1
 
+    def write_many(self, topic: str, stamps: Sequence[int], datas: Sequence[bytes]) -> None:
+        """Do :meth:`write` of each (timestamp ns, CDR bytes) of ``topic``, in order.
+
+        Nothing is written when a stamp is out of range (the same ``BagError``).
+        """
+        writer = self._mcap
+        if writer is None or not stamps:
+            for stamp, data in zip(stamps, datas, strict=True):
+                self.write(topic, stamp, data)
+            return
+        connection = self._connections[topic]
+        low, high = min(stamps), max(stamps)
+        if not (0 <= low and high < 2**64):
+            bad = low if low < 0 else high
+            raise BagError(f'cannot write a message at {bad} ns: a bag timestamp is an '
+                           'unsigned 64-bit count of ns')
+        add = writer.add_message
+        for stamp, data in zip(stamps, datas, strict=True):
+            add(connection, stamp, data, stamp)
+        self._mcap_connections[connection].count += len(datas)
+        self._start_ns = min(self._start_ns, low)
+        self._end_ns = max(self._end_ns, high)
+        self.counts[topic] += len(datas)
+
     def close(self) -> None:
         """Finish the bag (index, summary and metadata.yaml); idempotent."""
         if not self._open:

@@ -107,7 +107,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
 
     from legged_terrain import bagio, bulkbag, graph
     from legged_terrain.conversions.generic import flatten, message_class
-    from legged_terrain.inprocess import InProcessBus
+    from legged_terrain.inprocess import InProcessBus, Published
 
     called = time.perf_counter()
     out_path = Path(out)
@@ -165,7 +165,26 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                     rows.setdefault(topic, []).append(flatten(published.message))
                 write_s += time.perf_counter() - began
 
-            bus = InProcessBus(on_publish=on_publish, timed=timed_callbacks)
+            def on_publish_run(topic: str, message_type: type, datas: list[bytes]) -> None:
+                # What on_publish does for each of messages published one after the other.
+                nonlocal write_s, newest_ns
+                began = time.perf_counter()
+                if not writer.has_topic(topic):
+                    writer.add_topic(topic, _msgtype(message_type))
+                if topic in WALL_STAMPED_TOPICS:
+                    stamps = [newest_ns] * len(datas)
+                else:
+                    stamps = [bagio.header_stamp_ns(data) for data in datas]
+                    newest_ns = max(newest_ns, *stamps)
+                writer.write_many(topic, stamps, datas)
+                stats['out'][topic] = stats['out'].get(topic, 0) + len(datas)
+                if csv_dir is not None:
+                    rows.setdefault(topic, []).extend(
+                        flatten(Published(topic, data, message_type).message) for data in datas)
+                write_s += time.perf_counter() - began
+
+            bus = InProcessBus(on_publish=on_publish, timed=timed_callbacks,
+                               on_publish_run=on_publish_run)
             with bus.capturing():
                 nodes = graph.build_processing(robot, context=context, params_file=params_file,
                                                overrides=overrides)

@@ -66,13 +66,17 @@ class InProcessBus:
 
     def __init__(self, nodes: Iterable[Node] = (),
                  on_publish: Callable[[Published], None] | None = None,
-                 timed: bool = False) -> None:
+                 timed: bool = False,
+                 on_publish_run: Callable[[str, type, list[bytes]], None] | None = None) -> None:
         """Attach to ``nodes``: route their subscriptions and capture their publishers.
 
         Args:
             nodes: the nodes of the graph, constructed but not spinning.
             on_publish: called with every message a node publishes (besides delivery to the
                 subscribers on its topic), e.g. to record it.
+            on_publish_run: called instead of ``on_publish`` for each run of messages taken
+                at once (:meth:`emit_groups`) with (topic, message type, their CDR bytes);
+                default: ``on_publish`` for each.
             timed: measure each subscription's callbacks (``callback_times``); for benchmarks,
                 it costs two clock reads per delivery.
         """
@@ -88,6 +92,7 @@ class InProcessBus:
         self._publishing: dict[int, tuple[str, type, str]] = {}
         self._queue: deque[Published] = deque()
         self._on_publish = on_publish
+        self._on_publish_run = on_publish_run
         self._draining = False
         self._captured: set[int] = set()
         self.delivered = 0
@@ -297,7 +302,9 @@ class InProcessBus:
         done, count = 0, len(datas)
         while done < count:
             taken = take(datas, done)
-            if on_publish is not None:
+            if taken and self._on_publish_run is not None:
+                self._on_publish_run(topic, message_type, datas[done:done + taken])
+            elif on_publish is not None:
                 for data in datas[done:done + taken]:
                     on_publish(Published(topic, data, message_type, node_name))
             self.delivered += taken

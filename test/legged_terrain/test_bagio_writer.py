@@ -457,6 +457,41 @@ def test_misuse_is_a_bag_error(tmp_path, storage):
     assert bagio.inspect(tmp_path / 'bag').message_count == 1
 
 
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_write_many_is_write_of_each(tmp_path, storage):
+    """The same bag as one write a message; a stamp out of range writes none of them."""
+    rng = random.Random(3)
+    items = [(rng.randrange(10**9, 2 * 10**9), bytes(rng.getrandbits(8) for _ in range(n)))
+             for n in rng.choices((0, 8, 40, 300), k=300)]
+    bags = []
+    for way in ('write', 'write_many'):
+        writer = BagWriter(tmp_path / way / 'bag', storage=storage)   # the same names
+        writer.open()
+        writer.add_topic('/t', GT, QOS[1])
+        writer.add_topic('/u', GT, QOS[1])
+        writer.write('/u', 5, b'\0\1\0\0')
+        if way == 'write':
+            for stamp, data in items:
+                writer.write('/t', stamp, data)
+        else:
+            writer.write_many('/t', [], [])
+            writer.write_many('/t', [stamp for stamp, _ in items[:100]],
+                              [data for _, data in items[:100]])
+            writer.write_many('/t', [stamp for stamp, _ in items[100:]],
+                              [data for _, data in items[100:]])
+            if storage == 'mcap':
+                for bad in (-1, 2**64):
+                    with pytest.raises(BagError, match='unsigned 64-bit'):
+                        writer.write_many('/t', [7, bad], [b'', b''])
+        assert writer.counts == {'/t': 300, '/u': 1}
+        writer.close()
+        bags.append(tmp_path / way / 'bag')
+    with BagReader(bags[0]) as first, BagReader(bags[1]) as second:
+        assert [(m.topic, m.timestamp_ns, m.data) for m in first.messages()] == \
+            [(m.topic, m.timestamp_ns, m.data) for m in second.messages()]
+    assert _metadata(bags[0]) == _metadata(bags[1])
+
+
 def test_same_topic_with_other_qos_is_another_connection(tmp_path):
     calls = [('add', '/t', GT, QOS[1]), ('write', '/t', 3, b'\0\1\0\0'),
              ('add', '/t', GT, QOS[2]), ('write', '/t', 4, b'\0\1\0\0\1')]

@@ -32,6 +32,16 @@ def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
     finals = [row for row in rows if row['status'] == '1']
     assert len(finals) == 1
     assert float(finals[0]['stiffness_n_per_m']) == pytest.approx(2639.0, rel=0.01)
+    # The same CSV files as message by message (the batches write runs of estimates at once).
+    from legged_terrain.cli_process import process
+
+    process(str(BAG), str(tmp_path / 'general'), csv_dir=str(tmp_path / 'csv_general'),
+            progress=False, bulk=False)
+    files = sorted(path.name for path in csv_dir.iterdir())
+    assert files == sorted(path.name for path in (tmp_path / 'csv_general').iterdir())
+    for name in files:
+        if name != 'diagnostics.csv':   # wall-clock stamps
+            assert (csv_dir / name).read_bytes() == (tmp_path / 'csv_general' / name).read_bytes()
 
 
 def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, capsys):

@@ -163,10 +163,22 @@ def test_emit_groups_hands_quiet_runs_to_the_handler_with_the_same_effect(rclpy_
 
     words = [['q1'], ['q2'], ['x'], ['q3'], ['q4', 'q5'], ['q6'], ['y'], ['z']]
     results = []
-    for way in ('emit', 'emit_groups', 'timed'):
+    runs = []
+    for way in ('emit', 'emit_groups', 'timed', 'runs'):
         source, reader = Source(f'source_{way}'), Reader(f'reader_{way}')
         captured = []
-        bus = InProcessBus([source, reader], on_publish=captured.append, timed=way == 'timed')
+
+        class Recorded:   # what on_publish_run is given, as on_publish's Published
+            def __init__(self, topic, data):
+                self.topic, self.data = topic, data
+
+        def on_run(topic, message_type, datas, captured=captured):
+            assert message_type is String
+            runs.append(len(datas))
+            captured.extend(Recorded(topic, data) for data in datas)
+
+        bus = InProcessBus([source, reader], on_publish=captured.append, timed=way == 'timed',
+                           on_publish_run=on_run if way == 'runs' else None)
         groups = [[(source.out, serialize_message(String(data=w))) for w in group]
                   for group in words]
         if way == 'emit':
@@ -176,7 +188,7 @@ def test_emit_groups_hands_quiet_runs_to_the_handler_with_the_same_effect(rclpy_
             bus.emit_groups(groups)
         results.append(([(p.topic, text(p.data)) for p in captured], reader.clock,
                          bus.delivered))
-        if way == 'emit_groups':
+        if way in ('emit_groups', 'runs'):
             # q1 q2 taken at once, x by the callback, q3 taken, q4 q5 (one group) by the
             # callback, q6 taken, y and z by the callback.
             assert (reader.handled, reader.calls) == (4, 5)
@@ -184,7 +196,8 @@ def test_emit_groups_hands_quiet_runs_to_the_handler_with_the_same_effect(rclpy_
             assert reader.handled == 0  # never without the handler, nor when timed
         source.destroy_node()
         reader.destroy_node()
-    assert results[0] == results[1] == results[2]
+    assert results[0] == results[1] == results[2] == results[3]
+    assert runs == [2, 1, 1]   # q1 q2, q3, q6: one call a run taken
     recorded, clock, delivered = results[0]
     assert [t for _, t in recorded] == ['q1', 'q2', 'x', 'X', 'q3', 'q4', 'q5', 'q6', 'y', 'Y',
                                         'z', 'Z']
