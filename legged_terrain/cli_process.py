@@ -116,6 +116,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     reader = bagio.BagReader(bag)
     reader.open()
     early = None
+    switch_s = sys.getswitchinterval()
     try:
         topics = reader.topics
         reason = bulkbag.unusable_reason(reader)
@@ -128,7 +129,11 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             # the topics the nodes may take (the bag's messages that can be decoded; BulkMcap
             # reads again when the chunks of the topics it is asked for differ).
             early = bulkbag.prefetch(reader, [t for t, info in topics.items()
-                                                if info.decodable])
+                                              if info.decodable])
+            # The reading thread needs the interpreter lock between its reads and
+            # decompressions; while the set-up holds it, it waits for the switch interval
+            # each time (5 ms by default): the bag would not be read by the end of the set-up.
+            sys.setswitchinterval(min(switch_s, SETUP_SWITCH_S))
         robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)
         context = Context()
@@ -203,6 +208,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                 # The reading kernels from numba's cache now, as the nodes' cores were when
                 # built: about 10 ms that would otherwise fall in the first chunk's reading.
                 bulkbag.warm_up()
+            sys.setswitchinterval(switch_s)
             started = time.perf_counter()
             stats['setup_s'] = started - called
             copy = _Copier(writer, topics, stats)
@@ -255,6 +261,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             graph.destroy(nodes)
             rclpy.try_shutdown(context=context)
     finally:
+        sys.setswitchinterval(switch_s)
         if early is not None:  # not handed on: stopped here
             early.close()
         reader.close()
@@ -273,6 +280,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                                   else float('inf'))
     return stats
 
+
+SETUP_SWITCH_S = 0.0005
+"""The interpreter's switch interval while the set-up and the reading thread share it, s."""
 
 FREEZE_HEAP = True
 """Keep the objects made before the loop out of the garbage collector's passes during it."""

@@ -101,3 +101,19 @@ def test_progress_moves_with_every_batch(tmp_path, monkeypatch):
     partial = sorted({done for done, force in seen if not force and done < stats['in']})
     assert len(partial) >= 2        # the sample bag has four chunk groups
     assert seen[-1] == (stats['in'], True)
+
+
+def test_the_switch_interval_is_given_back(tmp_path):
+    """process() shortens the interpreter's switch interval during its set-up only, and gives
+    it back after a run and after an error."""
+    import sys
+
+    from legged_terrain.cli_process import process
+
+    before = sys.getswitchinterval()
+    process(str(BAG), str(tmp_path / 'out'), progress=False)
+    assert sys.getswitchinterval() == before
+    with pytest.raises(ValueError):   # while the nodes are built
+        process(str(BAG), str(tmp_path / 'refused'), progress=False,
+                overrides={'gait_adapter': {'legs': ['bad leg']}})
+    assert sys.getswitchinterval() == before
