@@ -296,6 +296,9 @@ class BulkMcap:
             if need is not None and need.msgtype == connection.msgtype:
                 self.channels[connection.id] = connection.topic
                 self.needs[connection.id] = need
+        # Channel ids are uint16: a table says which are wanted (faster than numpy's isin).
+        self._wanted = np.zeros(2**16, dtype=bool)
+        self._wanted[list(self.channels)] = True
         self.walked_chunks = 0
         """Chunks whose indexes could not be used (walked record by record)."""
         self.general: dict[str, int] = {}
@@ -383,7 +386,7 @@ class BulkMcap:
         base = 0
         for chunk, (data, index), group in zip(chunks, fetched, group_of, strict=True):
             channel, log_time, start, length = self._records(index, data)
-            keep = np.isin(channel, list(self.channels))
+            keep = self._wanted[channel]
             keep &= (log_time >= chunk.message_start_time) & (log_time <= chunk.message_end_time)
             kept = int(keep.sum())
             order_chunk = np.full(kept, chunk.chunk_start_offset, dtype=np.int64)
@@ -402,7 +405,7 @@ class BulkMcap:
         # The groups do not overlap in time: each is a run of positions in that order.
         group_starts = tuple([0] + (np.flatnonzero(np.diff(group)) + 1).tolist())
         sources = {}
-        for cid in np.unique(channel).tolist():
+        for cid in np.flatnonzero(np.bincount(channel)).tolist():   # the channels present
             need = self.needs[cid]
             where = np.flatnonzero(channel == cid)
             source = _Source(need.msgtype, buffer, start[where], length[where], need.objects,
