@@ -4,8 +4,9 @@ Runs the graph's nodes over every sample bag in bags/ on the in-process bus, thr
 interleaved in one run so that the shared machine's load weighs on all alike:
 
 - ``batched``: what ``process`` does by default, chunks read in bulk and decoded column-wise
-  (``legged_terrain.bulkbag``), the sample nodes taking each chunk group's columns at once
-  with their compiled cores, the other nodes message by message;
+  (``legged_terrain.bulkbag``), the sample nodes taking each batch's columns at once with
+  their compiled cores, the other nodes message by message (runs of messages that only move
+  a node's message time on taken at once);
 - ``bulk``: chunks read in bulk, every message through every node's callback
   (``process(batches=False)``);
 - ``general``: message by message with rosbags and rclpy's ``deserialize_message`` (what
@@ -15,7 +16,8 @@ Per bag and path it prints the bag's duration, the processing time (reading and 
 node callbacks with the bus, writing and closing the output bag) and their ratio, the median
 of ``--repeat`` runs, with the breakdown of that time so that the bound is visible; then the
 start-up (opening the bag, building the nodes), which does not grow with the bag, and the
-speed with it. The last line is the issue's target, >= 500 x real time, PASS or FAIL.
+speed with it. The last line is the issue's target, >= 500 x real time, PASS or FAIL for the
+sample bags together, and how many bags reach it one by one (the slowest named).
 Usage (after `source env.sh`):
 
     python benchmarks/graph_benchmark.py [--bags DIR] [--repeat N] [--per-node]
@@ -306,6 +308,7 @@ def main() -> int:
     print(f'{"bag":<11}{"path":>8}{"msgs":>7}{"bag s":>7}{"process":>9}{"read":>7}{"nodes":>7}'
           f'{"write":>7}{"x real time":>13}{"start-up":>10}{"x with it":>11}')
     totals = {path: dict.fromkeys(('bag_s',) + KEYS, 0.0) for path in PATHS}
+    each: dict[str, float] = {}   # each bag's speed in batches
     for bag in bags:
         for path in PATHS:
             done = runs[bag.name, path]
@@ -314,6 +317,8 @@ def main() -> int:
             for key, value in figures.items():
                 totals[path][key] += value
             totals[path]['bag_s'] += bag_s
+            if path == 'batched':
+                each[bag.name] = bag_s / figures['wall_s']
             print(f'{bag.name:<11}{path:>8}{done[0]["in"]:>7}{bag_s:7.2f}'
                   f'{1e3 * figures["wall_s"]:9.1f}{1e3 * figures["read_s"]:7.1f}'
                   f'{1e3 * figures["nodes_s"]:7.1f}{1e3 * figures["write_s"]:7.1f}'
@@ -342,8 +347,12 @@ def main() -> int:
     if args.longer > 1:
         _longer(bags, args.longer, max(1, args.repeat))
     verdict = 'PASS' if speed >= TARGET else 'FAIL'
+    slowest = min(each, key=each.get)
+    reached = sum(value >= TARGET for value in each.values())
     print(f'target >= {TARGET:.0f} x real time (issue 6): {verdict} at {speed:.1f} x '
-          f'({speed / TARGET:.2f} of the target)')
+          f'({speed / TARGET:.2f} of the target) for the sample bags together; bag by bag '
+          f'{reached} of {len(each)} at >= {TARGET:.0f} x, the slowest {slowest} at '
+          f'{each[slowest]:.1f} x')
     return 0
 
 

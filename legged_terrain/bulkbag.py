@@ -2,12 +2,14 @@
 
 ``legged-terrain process`` spends most of its time, message by message, in rosbags' reader
 (a Python loop over the records of each chunk) and in rclpy's ``deserialize_message``
-(building the ROS message objects). :class:`BulkMcap` does both a chunk at a time:
+(building the ROS message objects). :class:`BulkMcap` does both a batch of chunks at a time
+(consecutive groups of chunks, up to ``BulkMcap.BATCH_BYTES``):
 
 - **Reading.** Each chunk is decompressed (zstd with zstandard, anything else and any failure
   by rosbags; rosbags' checks of size and CRC either way), in a thread of its own ahead of the
-  caller (up to ``BulkMcap.READ_AHEAD_BYTES``; file reads, zstd and crc32 release the
-  interpreter lock, so on two cores reading overlaps processing), and its message records are
+  caller (up to ``BulkMcap.READ_AHEAD_BYTES``; file reads, zstd, crc32 and joining a batch's
+  chunks release the interpreter lock, so on two cores reading overlaps processing; it may
+  start before the caller knows what it needs, :func:`prefetch`), and its message records are
   located from the chunk's message indexes instead of a record walk. The indexes are checked
   against the records they point to (opcode, channel, log time, lengths; a numba kernel), and
   the records must tile the chunk: every byte of it is an indexed message record or one of the
@@ -269,7 +271,7 @@ def unusable_reason(reader: Any) -> str:
 
 
 class BulkMcap:
-    """The messages of some topics of one MCAP storage file, a group of chunks at a time.
+    """The messages of some topics of one MCAP storage file, a batch of chunks at a time.
 
     Args:
         reader: an opened ``bagio.BagReader`` whose bag can be read in bulk
