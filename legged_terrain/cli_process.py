@@ -10,16 +10,18 @@ along, and with
 output is the one the live graph gives when the same bag is replayed to it.
 
 Speed. A bag of one indexed MCAP file (what the recorder and ``ros2 bag record`` write) is read
-a chunk group at a time (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
+a batch of chunks at a time (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
 ``deserialize_message`` message by message; other bags take that general path, which gives the
 same output. In bulk, a thread reads the chunks from the moment the bag is open (while the
 nodes are built), and the sample nodes (contact detectors, impedance estimator, feature
-extractor) take each group's WrenchStamped and JointState topics as columns, at once, with
-their compiled cores (:func:`_run_batched`); the other nodes, and the groups a node cannot take
-at once, go message by message. On the sample bags of ``bags/`` (2-core machine) processing
-runs at 340 to 390 x real time, about 10 x the bulk path one message at a time and 35 x the
-general path; reading and decoding is about 30 % of that time, the nodes and the bus 50 %,
-writing 18 %, and starting (opening the bag, building the nodes) adds 0.12 to 0.15 s per bag.
+extractor) take each batch's WrenchStamped and JointState topics as columns, at once, with
+their compiled cores (:func:`_run_batched`); the other nodes, and the chunk groups a node
+cannot take at once, go message by message, but for the runs of messages that only move a
+node's message time on (``InProcessBus.emit_groups``). On the sample bags of ``bags/`` (2-core
+machine) processing runs at 570 to 615 x real time for the bags together (FROG-I bags 620 to
+730 x, HADE bags 440 to 510 x), 16 x the bulk path one message at a time and 60 x the general
+path; reading and decoding is about a third of that time, the nodes and the bus half, writing
+a fifth, and starting (opening the bag, building the nodes) adds 0.12 to 0.16 s per bag.
 ``python benchmarks/graph_benchmark.py`` measures it.
 """
 
