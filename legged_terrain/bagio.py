@@ -15,9 +15,10 @@
   ``Writer`` writes them (chunked, indexed, the records and channel metadata rosbag2 writes and
   reads; byte for byte, by ``legged_terrain.mcap_writer``, whose message path is faster) and
   metadata.yaml with pyyaml, holding what rosbags' ``Writer`` puts there for the same calls;
-  sqlite3 bags are written by rosbags' ``Writer``. A processed bag's 90-370 derived messages
-  take 1.8-2.5 ms instead of rosbags' 10-16 ms (ruamel.yaml, definitions generated per topic),
-  most of it pyyaml (0.6-0.8 ms at close) and the callers' own work per message.
+  sqlite3 bags are written by rosbags' ``Writer``. Writing a processed sample bag's 90-370
+  derived messages and closing it take 1.5-2.0 ms (``graph_benchmark.py``'s write column)
+  instead of rosbags' 10-16 ms (ruamel.yaml, definitions generated per topic); closing is about
+  half of it, pyyaml's metadata most of that.
 - ``dump_yaml``: bag metadata as YAML through pyyaml's safe dumper (libyaml's C emitter when
   available), read as the same data by pyyaml and by ruamel.yaml (YAML 1.2, rosbags' reader);
   ``message_definition``: a type's definition text and RIHS01 hash, cached on its content.
