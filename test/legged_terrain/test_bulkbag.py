@@ -317,7 +317,7 @@ def test_a_batch_that_cannot_go_at_once_goes_a_group_at_a_time(tmp_path, monkeyp
     monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', 0)
     grouped = process(str(bag), str(tmp_path / 'by_group'), progress=False)
     assert merged['batched_messages'] == grouped['batched_messages']
-    # The chunk with the NaN went message by message; the other three in batches.
+    # The chunk with the bad message went message by message; the other three in batches.
     assert 0.6 * merged['in'] < merged['batched_messages'] < 0.8 * merged['in']
 
 
