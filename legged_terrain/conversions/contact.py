@@ -1,5 +1,6 @@
 """ContactState messages <-> the contact core (hade_impedance.contact.ContactEvent)."""
 
+import functools
 import math
 import struct
 
@@ -25,15 +26,9 @@ def contact_event_to_msg(event: ContactEvent) -> ContactState:
     return msg
 
 
-_LAYOUTS: dict[str, tuple[struct.Struct, bytes, bytes]] = {}
-_MAX_LAYOUTS = 64
-
-
+@functools.lru_cache(maxsize=64)   # one per leg: never many
 def _layout(leg: str) -> tuple[struct.Struct, bytes, bytes]:
     """Return the struct of a ContactState's CDR bytes for ``leg``, and its two strings."""
-    layout = _LAYOUTS.get(leg)
-    if layout is not None:
-        return layout
     frame_b, leg_b = f'{leg}_foot'.encode(), leg.encode()
     fields = cdr.StructLayout()
     fields.field('iI', 8, 4)             # header.stamp
@@ -43,10 +38,7 @@ def _layout(leg: str) -> tuple[struct.Struct, bytes, bytes]:
     fields.field('I', 4, 4)              # step_index
     fields.field('iI', 8, 4)             # touchdown_stamp
     fields.field('dd', 16, 8)            # force_n, threshold_n
-    if len(_LAYOUTS) >= _MAX_LAYOUTS:    # one per leg: never many
-        _LAYOUTS.clear()
-    layout = _LAYOUTS[leg] = (fields.struct(), frame_b, leg_b)
-    return layout
+    return fields.struct(), frame_b, leg_b
 
 
 def contact_to_cdr(leg: str, phase: int, step_index: int, t: float, touchdown_t: float,

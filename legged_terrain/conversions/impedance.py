@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from typing import TYPE_CHECKING
@@ -40,15 +41,13 @@ def estimate_to_msg(estimate: Estimate) -> ImpedanceEstimate:
     return msg
 
 
-_LAYOUTS: dict[tuple[str, str, str], struct.Struct] = {}
-_MAX_LAYOUTS = 64
-
-
+@functools.lru_cache(maxsize=64)   # one per leg and outcome: never many
 def _layout_offsets(frame_id: bytes, leg: bytes, reason: bytes,
                     form: bytes) -> tuple[struct.Struct, dict[str, int]]:
     """Return the struct of an ImpedanceEstimate's CDR bytes for these strings (UTF-8).
 
-    With it the byte offsets of the fields that are not strings, by name.
+    With it the byte offsets of the fields that are not strings, by name (not to be changed:
+    the result is cached).
     """
     fields = cdr.StructLayout()
     fields.field('iI', 8, 4, 'stamp')          # header.stamp
@@ -82,15 +81,11 @@ def estimate_to_cdr(estimate: Estimate) -> bytes:
     Raises:
         struct.error: a step index or sample count outside uint32.
     """
-    leg, reason, form = estimate.leg, estimate.reason, estimate.model_form
-    key = (leg, reason, form)
-    layout = _LAYOUTS.get(key)
-    strings = (f'{leg}_foot'.encode(), leg.encode(), reason.encode(), form.encode())
-    if layout is None:
-        if len(_LAYOUTS) >= _MAX_LAYOUTS:   # one per leg and outcome: never many
-            _LAYOUTS.clear()
-        layout = _LAYOUTS[key] = _layout(*strings)
-    frame_b, leg_b, reason_b, form_b = strings
+    leg = estimate.leg
+    frame_b, leg_b, reason_b, form_b = strings = (
+        f'{leg}_foot'.encode(), leg.encode(), estimate.reason.encode(),
+        estimate.model_form.encode())
+    layout = _layout(*strings)
     err = float(estimate.normalized_error)
     return layout.pack(
         cdr.LITTLE_ENDIAN_HEADER, *divmod(s_to_ns(max(estimate.t_end, 0.0)), NS_PER_S),
@@ -103,7 +98,6 @@ def estimate_to_cdr(estimate: Estimate) -> bytes:
         float(estimate.t_end - estimate.t_start), len(form_b) + 1, form_b)
 
 
-_ROWS_LAYOUTS: dict[tuple[str, str], tuple[bytes, dict[str, int]]] = {}
 _SEC_LIMIT_NS = float(2**31 * NS_PER_S)
 """The first stamp whose seconds an int32 cannot hold, ns."""
 
@@ -122,6 +116,20 @@ class _Provisional:
         self.normalized_error = float(fields.normalized_error[i])
         self.converged = bool(fields.converged[i])
         self.convergence_time = float(fields.convergence_time[i])
+
+
+@functools.lru_cache(maxsize=64)   # one per leg: never many
+def _provisional_template(leg: str, model_form: str) -> tuple[bytes, dict[str, int]]:
+    """Return a provisional estimate's CDR bytes with zero numbers, and the field offsets.
+
+    Every byte but the variable fields, which ``provisional_estimates_to_cdr`` writes over.
+    """
+    frame_b, leg_b, form_b = f'{leg}_foot'.encode(), leg.encode(), model_form.encode()
+    layout, offsets = _layout_offsets(frame_b, leg_b, b'', form_b)
+    template = layout.pack(cdr.LITTLE_ENDIAN_HEADER, 0, 0, len(frame_b) + 1, frame_b,
+                           len(leg_b) + 1, leg_b, 0, 0, 1, b'', *([0.0] * 5), 0, 0.0, 0,
+                           0, 0, 0.0, len(form_b) + 1, form_b)
+    return template, offsets
 
 
 def provisional_estimates_to_cdr(fields: ProvisionalFields) -> list[bytes]:
@@ -150,20 +158,7 @@ def provisional_estimates_to_cdr(fields: ProvisionalFields) -> list[bytes]:
                      and (samples > -1.0).all() and (samples < 2.0**32).all())
     if not plain:
         return [estimate_to_cdr(_Provisional(fields, i)) for i in range(count)]
-    key = (fields.leg, fields.model_form)
-    known = _ROWS_LAYOUTS.get(key)
-    if known is None:
-        if len(_ROWS_LAYOUTS) >= _MAX_LAYOUTS:
-            _ROWS_LAYOUTS.clear()
-        frame_b, leg_b, form_b = (f'{fields.leg}_foot'.encode(), fields.leg.encode(),
-                                  fields.model_form.encode())
-        layout, offsets = _layout_offsets(frame_b, leg_b, b'', form_b)
-        # Every byte but the variable fields, which are written over below.
-        template = layout.pack(cdr.LITTLE_ENDIAN_HEADER, 0, 0, len(frame_b) + 1, frame_b,
-                               len(leg_b) + 1, leg_b, 0, 0, 1, b'', *([0.0] * 5), 0, 0.0, 0,
-                               0, 0, 0.0, len(form_b) + 1, form_b)
-        known = _ROWS_LAYOUTS[key] = (template, offsets)
-    template, offsets = known
+    template, offsets = _provisional_template(fields.leg, fields.model_form)
     size = len(template)
     rows = np.frombuffer(template * count, dtype=np.uint8).reshape(count, size).copy()
 
@@ -267,22 +262,18 @@ class SameLayout:
     """
 
     def __init__(self, data: bytes) -> None:
-        self.fields = estimate_from_cdr(data)
-        order, _, header_end = cdr.header(data)
-        _, prefix_end = cdr.string(data, order, header_end)       # the leg
-        step = cdr.align(prefix_end, 4)
-        _, reason_end = cdr.string(data, order, step + 8)
-        doubles = cdr.align(reason_end, 8)
-        converged = doubles + 40
-        form = doubles + _TAIL_SIZE
-        self._order = order
+        self.fields = fields = estimate_from_cdr(data)
+        # Where the writer puts each field for these strings (the same in either byte order).
+        _, at = _layout_offsets(*(fields[i].encode() for i in (1, 2, 5, 16)))
+        self._order = cdr.header(data)[0]
         self._length = len(data)
-        self._status = step + 4
-        self._converged = converged
+        self._status = at['step_status'] + 4
+        self._converged = at['converged']
         # Every byte but the numeric fields': the encapsulation, the strings and the padding.
-        self._same = [(at, data[at:end]) for at, end in (
-            (0, 4), (12, step), (step + 5, doubles), (converged + 1, converged + 8),
-            (converged + 28, converged + 32), (form, len(data)))]
+        self._same = [(start, data[start:end]) for start, end in (
+            (0, 4), (12, at['step_status']), (at['step_status'] + 5, at['doubles']),
+            (at['converged'] + 1, at['convergence_time']),
+            (at['touchdown'] + 8, at['duration']), (at['duration'] + 8, len(data)))]
 
     def read(self, other: bytes) -> tuple[int, int] | None:
         """Return (header stamp ns, status) of ``other``, or None (see the class)."""
