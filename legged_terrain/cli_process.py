@@ -152,35 +152,18 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
 
             newest_ns = 0
 
-            def on_publish(published) -> None:
-                nonlocal write_s, newest_ns
-                began = time.perf_counter()
-                topic = published.topic
-                if not writer.has_topic(topic):
-                    writer.add_topic(topic, _msgtype(published.message_type))
-                if topic in WALL_STAMPED_TOPICS:
-                    # Stamped by the node's clock, wall time offline (reporting only): in the
-                    # bag at the newest message time so far, so that the bag spans its data.
-                    stamp_ns = newest_ns
-                else:
-                    # The header stamp read from the CDR bytes: no copy is decoded for writing.
-                    stamp_ns = bagio.header_stamp_ns(published.data)
-                    newest_ns = max(newest_ns, stamp_ns)
-                writer.write(topic, stamp_ns, published.data)
-                stats['out'][topic] = stats['out'].get(topic, 0) + 1
-                if csv_dir is not None:
-                    rows.setdefault(topic, []).append(flatten(published.message))
-                write_s += time.perf_counter() - began
-
             def on_publish_run(topic: str, message_type: type, datas: list[bytes]) -> None:
-                # What on_publish does for each of messages published one after the other.
+                # Record messages published one after the other on ``topic``.
                 nonlocal write_s, newest_ns
                 began = time.perf_counter()
                 if not writer.has_topic(topic):
                     writer.add_topic(topic, _msgtype(message_type))
                 if topic in WALL_STAMPED_TOPICS:
+                    # Stamped by the node's clock, wall time offline (reporting only): in the
+                    # bag at the newest message time so far, so that the bag spans its data.
                     stamps = [newest_ns] * len(datas)
                 else:
+                    # The header stamps read from the CDR bytes: no copy is decoded to write.
                     stamps = [bagio.header_stamp_ns(data) for data in datas]
                     newest_ns = max(newest_ns, *stamps)
                 writer.write_many(topic, stamps, datas)
@@ -189,6 +172,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                     rows.setdefault(topic, []).extend(
                         flatten(Published(topic, data, message_type).message) for data in datas)
                 write_s += time.perf_counter() - began
+
+            def on_publish(published) -> None:
+                on_publish_run(published.topic, published.message_type, [published.data])
 
             bus = InProcessBus(on_publish=on_publish, timed=timed_callbacks,
                                on_publish_run=on_publish_run)
