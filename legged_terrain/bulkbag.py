@@ -319,7 +319,7 @@ class BulkMcap:
 
     Consecutive groups of chunks are merged into one batch up to it: the work a caller does per
     batch has a part that does not depend on its size (``process``'s batch plans: numpy calls
-    and loops over the legs, about 1 ms a batch on a FROG-I bag), which fewer, larger batches
+    and loops over the legs, about 1.4 ms a batch on a FROG-I bag), which fewer, larger batches
     spread; the limit keeps the memory of a long bag bounded. 0: one group per batch."""
 
     READ_AHEAD_BYTES = 32 * 1024 * 1024
