@@ -31,7 +31,7 @@ and matches on topic and type only.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 import functools
 import heapq
@@ -217,8 +217,15 @@ class BagReader:
 
     # -- opening
 
-    def open(self) -> None:
-        """Open and check the bag; raise ``BagError`` with the reason when it is unusable."""
+    def open(self, storage_opened: Callable[[BagReader], None] | None = None) -> None:
+        """Open and check the bag; raise ``BagError`` with the reason when it is unusable.
+
+        ``storage_opened(self)``, when given, is called as soon as the storage files and
+        their indexes are open, before the topics' definitions are parsed (about 0.1 s for a
+        sample bag): for a caller that starts reading the storage meanwhile
+        (``bulkbag.prefetch``). ``topics`` is not known yet then. Close the reader when
+        ``open`` raises after it was called.
+        """
         path = self.path
         if not path.exists():
             raise BagError(f'{path}: no such file or directory')
@@ -242,6 +249,8 @@ class BagReader:
         storage = reader.storage
         self._storages = list(getattr(storage, 'storages', [storage]))
         self._compressed_messages = reader.compression_mode == 'message'
+        if storage_opened is not None:
+            storage_opened(self)
         self._topics = self._check_topics(reader)
 
     def _explain(self, error: Exception) -> str:

@@ -6,18 +6,18 @@
 (consecutive groups of chunks, up to ``BulkMcap.BATCH_BYTES``):
 
 - **Reading.** Each chunk is decompressed (zstd with zstandard, anything else and any failure
-  by rosbags; rosbags' checks of size and CRC either way), in a thread of its own ahead of the
-  caller (up to ``BulkMcap.READ_AHEAD_BYTES``; file reads, zstd, crc32 and joining a batch's
-  chunks release the interpreter lock, so on two cores reading overlaps processing; it may
-  start before the caller knows what it needs, :func:`prefetch`), and its message records are
-  located from the chunk's message indexes instead of a record walk. The indexes are checked
-  against the records they point to (opcode, channel, log time, lengths; a numba kernel), and
-  the records must tile the chunk: every byte of it is an indexed message record or one of the
-  other records a chunk may hold. A chunk that does not pass is walked record by record
-  instead. The messages come out in exactly the order of ``bagio.BagReader.messages`` (rosbags:
-  by log time, then chunk offset, then position in the chunk), with rosbags' filters (a chunk
-  whose index counts none of the topics is skipped; a record outside its chunk's time range is
-  left out).
+  by rosbags; rosbags' checks of size and CRC either way) and its message records are located
+  from the chunk's message indexes instead of a record walk, in a thread of its own ahead of
+  the caller (up to ``BulkMcap.READ_AHEAD_BYTES``; file reads, zstd, crc32, joining a batch's
+  chunks and the reading kernels release the interpreter lock, so on two cores reading overlaps
+  processing; it may start before the caller knows what it needs, :func:`prefetch`). The
+  indexes are checked against the records they point to (opcode, channel, log time, lengths; a
+  numba kernel), and the records must tile the chunk: every byte of it is an indexed message
+  record or one of the other records a chunk may hold. A chunk that does not pass is walked
+  record by record instead. The messages come out in exactly the order of
+  ``bagio.BagReader.messages`` (rosbags: by log time, then chunk offset, then position in the
+  chunk), with rosbags' filters (a chunk whose index counts none of the topics is skipped; a
+  record outside its chunk's time range is left out).
 - **Decoding.** Topics of the two source types of the contract, ``geometry_msgs/WrenchStamped``
   and ``sensor_msgs/JointState``, are decoded column-wise when every message of the topic in a
   group of chunks has one fixed layout: the same length and the same bytes everywhere but in the
@@ -71,6 +71,7 @@ _OP_MESSAGE = 0x05
 _MESSAGE_PREFIX = 1 + 8 + 22  # opcode, record length, channel, sequence, log and publish time
 _CDR_LITTLE = b'\x00\x01\x00\x00'
 _new = tuple.__new__
+_UNKNOWN = object()  # a layout not looked at yet
 
 
 @dataclass(frozen=True)
@@ -192,14 +193,17 @@ class _Source:
     """The messages of one topic in a batch, made ``take(count)`` at a time, in order."""
 
     def __init__(self, msgtype: str, buffer: bytes, starts: np.ndarray, lengths: np.ndarray,
-                 objects: bool, data: bool) -> None:
+                 objects: bool, data: bool, fixed: Any = _UNKNOWN) -> None:
+        # ``fixed``: what ``_fixed_rows`` gives for these records, when the reading thread
+        # found it (``_Located.fixed``).
         self.msgtype = msgtype
         self.buffer = buffer
         self.starts = starts
         self.ends = starts + lengths
-        self.fixed = (_fixed_rows(msgtype, buffer, starts, lengths)
-                      if objects and msgtype in LIGHT_TYPES else None)
-        self._fixed_known = objects and msgtype in LIGHT_TYPES
+        if fixed is _UNKNOWN and objects and msgtype in LIGHT_TYPES:
+            fixed = _fixed_rows(msgtype, buffer, starts, lengths)
+        self._fixed_known = fixed is not _UNKNOWN
+        self.fixed = None if fixed is _UNKNOWN else fixed
         self.objects = objects and self.fixed is not None
         self.data = data or (objects and self.fixed is None)
         self.cursor = 0
@@ -308,8 +312,10 @@ class BulkMcap:
         self._ahead: ChunkPrefetch | None = None
         if ahead is not None:
             # Reading started before the needs were known (:func:`prefetch`): kept when it
-            # reads the same batches of chunks, else stopped and started again by batches().
-            if _same_units(ahead.units, self._units()):
+            # reads the same batches of chunks and locates the records of these channels
+            # (maybe of more), else stopped and started again by batches().
+            if (_same_units(ahead.units, self._units())
+                    and self.channels.keys() <= ahead.msgtypes.keys()):
                 self._ahead = ahead
             else:
                 ahead.close()
@@ -355,8 +361,9 @@ class BulkMcap:
         Call :meth:`close` when the batches are not read to their end.
         """
         if self._ahead is None:
-            self._ahead = ChunkPrefetch(self.storage.path, self._units(),
-                                        self.READ_AHEAD_BYTES)
+            self._ahead = ChunkPrefetch(
+                self.storage.path, self._units(), self.READ_AHEAD_BYTES,
+                {cid: need.msgtype for cid, need in self.needs.items()})
 
     def close(self) -> None:
         """Stop reading ahead: the batches queued are cancelled, the one being read waited for."""
@@ -367,135 +374,187 @@ class BulkMcap:
     def _batches(self) -> Iterator[Batch]:
         self.start()
         ahead = self._ahead
+        exact = ahead.msgtypes.keys() == self.channels.keys()
         try:
-            for number, (chunks, group_of) in enumerate(ahead.units):
-                fetched, buffer = ahead.take(number)
-                batch = self._batch(chunks, fetched, group_of, buffer)
+            for number in range(len(ahead.units)):
+                batch = self._batch(ahead.take(number), exact)
                 batch.last = number + 1 == len(ahead.units)
                 yield batch
         finally:
             self.close()
 
-    def _batch(self, chunks: list[Any], fetched: list[tuple[bytes, bytes]],
-               group_of: list[int], buffer: bytes) -> Batch:
-        """Return the batch of ``chunks``.
+    def _batch(self, located: _Located, exact: bool) -> Batch:
+        """Return the batch of the records the reading thread located.
 
-        ``fetched``: each chunk's records and message index records; ``buffer``: the records
-        of every chunk, one after the other; ``group_of`` numbers each chunk's group (0, 1,
-        ...: consecutive groups, in order).
+        ``exact``: they are the records of this reader's channels; else of more channels,
+        and those others are left out (the order of the records kept is the same).
         """
-        parts = []
-        base = 0
-        for chunk, (data, index), group in zip(chunks, fetched, group_of, strict=True):
-            channel, log_time, start, length = self._records(index, data)
+        channel, log_time, start, length, group = (
+            located.channel, located.log_time, located.start, located.length, located.group)
+        positions = located.positions
+        if not exact:
             keep = self._wanted[channel]
-            keep &= (log_time >= chunk.message_start_time) & (log_time <= chunk.message_end_time)
-            kept = int(keep.sum())
-            order_chunk = np.full(kept, chunk.chunk_start_offset, dtype=np.int64)
-            parts.append((channel[keep], log_time[keep], order_chunk, start[keep] + base,
-                          length[keep], np.full(kept, group, dtype=np.int64)))
-            base += len(data)
-        channel, log_time, order_chunk, start, length, group = (
-            np.concatenate(column) for column in zip(*parts, strict=True))
-        # rosbags' order: log time, then chunk offset, then position in the chunk. The records
-        # come by chunk and position; already in that order (a recorder's), they stay.
-        if len(log_time) > 1 and not ((np.diff(log_time) >= 0).all()
-                                      and (np.diff(order_chunk) >= 0).all()):
-            order = np.lexsort((start, order_chunk, log_time))
             channel, log_time, start, length, group = (
-                channel[order], log_time[order], start[order], length[order], group[order])
+                column[keep] for column in (channel, log_time, start, length, group))
+            positions = {cid: np.flatnonzero(channel == cid)
+                         for cid in np.flatnonzero(np.bincount(channel)).tolist()}
+        self.walked_chunks += located.walked
         # The groups do not overlap in time: each is a run of positions in that order.
         group_starts = tuple([0] + (np.flatnonzero(np.diff(group)) + 1).tolist())
         sources = {}
-        for cid in np.flatnonzero(np.bincount(channel)).tolist():   # the channels present
+        for cid, where in positions.items():   # the channels present
             need = self.needs[cid]
-            where = np.flatnonzero(channel == cid)
-            source = _Source(need.msgtype, buffer, start[where], length[where], need.objects,
-                             need.data)
+            source = _Source(need.msgtype, located.buffer, start[where], length[where],
+                             need.objects, need.data, located.fixed.get(cid, _UNKNOWN))
             if need.objects and not source.objects:
                 topic = self.channels[cid]
                 self.general[topic] = self.general.get(topic, 0) + len(where)
             sources[cid] = source
         return Batch(channel, log_time, self.channels, sources, group_starts)
 
-    def _records(self, index: bytes, data: bytes):
-        """Return (channel, log time, data start, data length) of every message of a chunk.
 
-        ``data`` is the chunk's uncompressed records, ``index`` its message index records.
-        """
-        try:
-            records = self._indexed_records(index, data)
-        except (ValueError, struct.error, IndexError):
-            records = None
-        if records is None:
-            self.walked_chunks += 1
-            records = _walk_records(data)
-        return records
+@dataclass(frozen=True)
+class _Located:
+    """The records of some channels in one batch of chunks, found by :func:`_locate`.
 
-    @staticmethod
-    def _indexed_records(index: bytes, data: bytes):
-        """Locate the message records from the chunk's message indexes; None if they disagree."""
-        channels, offsets = [], []
-        position = 0
-        while position < len(index):
-            opcode = index[position]
-            (size,) = struct.unpack_from('<Q', index, position + 1)
-            body = position + 9
-            position = body + size
-            if opcode != 0x07:
-                continue
-            channel_id, entries_size = struct.unpack_from('<HI', index, body)
-            entries = np.frombuffer(index, dtype='<u8', count=entries_size // 8,
-                                    offset=body + 6).reshape(-1, 2)
-            offsets.append(entries)
-            channels.append(np.full(len(entries), channel_id, dtype=np.int64))
-        if position != len(index):
+    In rosbags' order: each record's channel id, log time, the start and length of its CDR
+    data in ``buffer`` (the batch's chunks' records one after the other) and its chunk's group
+    number. ``positions``: each channel's positions in that order (the channels present, by
+    id, ascending); ``fixed``: ``_fixed_rows`` of each present channel of a type of
+    :data:`LIGHT_TYPES` (its records in that order); ``walked``: the chunks whose message
+    indexes could not be used.
+    """
+
+    buffer: bytes
+    channel: np.ndarray
+    log_time: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
+    group: np.ndarray
+    positions: dict[int, np.ndarray]
+    fixed: dict[int, Any]
+    walked: int
+
+
+def _locate(chunks: list[Any], fetched: list[tuple[bytes, bytes]], group_of: list[int],
+            buffer: bytes, msgtypes: Mapping[int, str], wanted: np.ndarray) -> _Located:
+    """Locate the records of the channels ``msgtypes`` (id: type) in a batch of chunks.
+
+    ``fetched``: each chunk's records and message index records; ``buffer``: the records of
+    every chunk, one after the other; ``group_of`` numbers each chunk's group (0, 1, ...:
+    consecutive groups, in order); ``wanted``: True at the ids of ``msgtypes`` (2**16 bools).
+    A record outside its chunk's time range is left out, as rosbags does.
+    """
+    parts = []
+    base = walked = 0
+    for chunk, (data, index), group in zip(chunks, fetched, group_of, strict=True):
+        (channel, log_time, start, length), was_walked = _records(index, data)
+        walked += was_walked
+        keep = wanted[channel]
+        keep &= (log_time >= chunk.message_start_time) & (log_time <= chunk.message_end_time)
+        kept = int(keep.sum())
+        order_chunk = np.full(kept, chunk.chunk_start_offset, dtype=np.int64)
+        parts.append((channel[keep], log_time[keep], order_chunk, start[keep] + base,
+                      length[keep], np.full(kept, group, dtype=np.int64)))
+        base += len(data)
+    channel, log_time, order_chunk, start, length, group = (
+        np.concatenate(column) for column in zip(*parts, strict=True))
+    # rosbags' order: log time, then chunk offset, then position in the chunk. The records
+    # come by chunk and position; already in that order (a recorder's), they stay.
+    if len(log_time) > 1 and not ((np.diff(log_time) >= 0).all()
+                                  and (np.diff(order_chunk) >= 0).all()):
+        order = np.lexsort((start, order_chunk, log_time))
+        channel, log_time, start, length, group = (
+            channel[order], log_time[order], start[order], length[order], group[order])
+    positions = {cid: np.flatnonzero(channel == cid)
+                 for cid in np.flatnonzero(np.bincount(channel)).tolist()}
+    fixed = {cid: _fixed_rows(msgtypes[cid], buffer, start[where], length[where])
+             for cid, where in positions.items() if msgtypes[cid] in LIGHT_TYPES}
+    return _Located(buffer, channel, log_time, start, length, group, positions, fixed, walked)
+
+
+def _records(index: bytes, data: bytes):
+    """Return the messages of a chunk, and whether its records had to be walked.
+
+    (channel, log time, data start, data length) of every message record; ``data`` is the
+    chunk's uncompressed records, ``index`` its message index records.
+    """
+    try:
+        records = _indexed_records(index, data)
+    except (ValueError, struct.error, IndexError):
+        records = None
+    if records is None:
+        return _walk_records(data), True
+    return records, False
+
+
+def _indexed_records(index: bytes, data: bytes):
+    """Locate the message records from the chunk's message indexes; None if they disagree."""
+    channels, offsets = [], []
+    position = 0
+    while position < len(index):
+        opcode = index[position]
+        (size,) = struct.unpack_from('<Q', index, position + 1)
+        body = position + 9
+        position = body + size
+        if opcode != 0x07:
+            continue
+        channel_id, entries_size = struct.unpack_from('<HI', index, body)
+        entries = np.frombuffer(index, dtype='<u8', count=entries_size // 8,
+                                offset=body + 6).reshape(-1, 2)
+        offsets.append(entries)
+        channels.append(np.full(len(entries), channel_id, dtype=np.int64))
+    if position != len(index):
+        return None
+    if not offsets:
+        return None if data else _empty_records()
+    raw = np.frombuffer(data, dtype=np.uint8)
+    sizes = []
+    for entries, ids in zip(offsets, channels, strict=True):
+        size = _checked_sizes(raw, entries, int(ids[0]) if len(ids) else 0)
+        if size is None:
             return None
-        if not offsets:
-            return None if data else _empty_records()
-        raw = np.frombuffer(data, dtype=np.uint8)
-        sizes = []
-        for entries, ids in zip(offsets, channels, strict=True):
-            size = _checked_sizes(raw, entries, int(ids[0]) if len(ids) else 0)
-            if size is None:
-                return None
-            sizes.append(size)
-        entries = np.concatenate(offsets)
-        channel = np.concatenate(channels)
-        offset = entries[:, 1].astype(np.int64)
-        log_time = entries[:, 0].astype(np.int64)
-        size = np.concatenate(sizes)
-        order = np.argsort(offset, kind='stable')
-        offset, channel, log_time, size = (offset[order], channel[order], log_time[order],
-                                           size[order])
-        end = offset + 9 + size
-        # The records must tile the chunk: between messages only records of other kinds.
-        gaps = [(0, int(offset[0]))] if len(offset) else [(0, len(data))]
-        following = np.flatnonzero(offset[1:] != end[:-1])
-        gaps += [(int(end[i]), int(offset[i + 1])) for i in following.tolist()]
-        gaps.append((int(end[-1]), len(data)))
-        for low, high in gaps:
-            if high < low or not _only_other_records(data, low, high):
-                return None
-        start = offset + _MESSAGE_PREFIX
-        return channel, log_time, start, size - 22
+        sizes.append(size)
+    entries = np.concatenate(offsets)
+    channel = np.concatenate(channels)
+    offset = entries[:, 1].astype(np.int64)
+    log_time = entries[:, 0].astype(np.int64)
+    size = np.concatenate(sizes)
+    order = np.argsort(offset, kind='stable')
+    offset, channel, log_time, size = (offset[order], channel[order], log_time[order],
+                                       size[order])
+    end = offset + 9 + size
+    # The records must tile the chunk: between messages only records of other kinds.
+    gaps = [(0, int(offset[0]))] if len(offset) else [(0, len(data))]
+    following = np.flatnonzero(offset[1:] != end[:-1])
+    gaps += [(int(end[i]), int(offset[i + 1])) for i in following.tolist()]
+    gaps.append((int(end[-1]), len(data)))
+    for low, high in gaps:
+        if high < low or not _only_other_records(data, low, high):
+            return None
+    start = offset + _MESSAGE_PREFIX
+    return channel, log_time, start, size - 22
 
 
-def prefetch(reader: Any, topics: Iterable[str]) -> ChunkPrefetch:
-    """Start reading the chunks that hold ``topics`` now, before the needs are known.
+def prefetch(reader: Any, topics: Iterable[str] | None = None) -> ChunkPrefetch:
+    """Start reading the chunks that hold ``topics`` (default: every topic) now.
 
-    For ``legged-terrain process``, which knows what its nodes need only once it has built
-    them: the first chunks are read meanwhile, on the other core. Give the result to
-    :class:`BulkMcap` (``ahead``), which keeps it when its own topics are in the same chunk
-    batches (a recorder's bag: every chunk holds every topic) and stops it otherwise; or
-    ``close()`` it. ``reader`` must be readable in bulk (:func:`unusable_reason`).
+    Before the needs are known, for ``legged-terrain process``, which knows what its nodes
+    need only once it has built them: the first chunks are read, and their records located,
+    meanwhile, on the other core. Give the result to :class:`BulkMcap` (``ahead``), which keeps
+    it when its own topics are among ``topics`` and in the same chunk batches (a recorder's
+    bag: every chunk holds every topic) and stops it otherwise; or ``close()`` it. ``reader``
+    must be readable in bulk (:func:`unusable_reason`); its storage open is enough
+    (``BagReader.open(storage_opened=...)``).
     """
     storage = reader._storages[0]
-    names = set(topics)
-    channels = {c.id for c in storage.connections if c.topic in names}
+    names = None if topics is None else set(topics)
+    msgtypes = {c.id: c.msgtype for c in storage.connections
+                if names is None or c.topic in names}
     return ChunkPrefetch(storage.path,
-                         _batch_units(_chunk_groups(storage, channels), BulkMcap.BATCH_BYTES),
-                         BulkMcap.READ_AHEAD_BYTES)
+                         _batch_units(_chunk_groups(storage, set(msgtypes)),
+                                      BulkMcap.BATCH_BYTES),
+                         BulkMcap.READ_AHEAD_BYTES, msgtypes)
 
 
 def _same_units(first: list[tuple[list[Any], list[int]]],
@@ -553,19 +612,26 @@ def _chunk_groups(storage: Any, channels: set[int]) -> list[list[Any]]:
 
 
 class ChunkPrefetch:
-    """Read, check and decompress batches of chunks in a thread, ahead of the caller.
+    """Read, check, decompress and locate the records of batches of chunks in a thread.
 
-    File reads, zstd, crc32 and the join of a batch's chunks into one buffer release the
-    interpreter lock, so on a machine with two cores reading and processing overlap. The
-    thread reads up to ``limit`` uncompressed bytes ahead (at least one batch), so that it
-    keeps ahead even when it waits for the interpreter lock between its calls. The file is
-    read through a handle of its own (``os.pread``). ``units``: each batch's chunks, and each
-    chunk's group number (:func:`_batch_units`).
+    Ahead of the caller. Each batch's records of the channels ``msgtypes`` (id: message type)
+    are located (:func:`_locate`: the message indexes checked, rosbags' order, the fixed
+    layouts of the types of :data:`LIGHT_TYPES` checked), so that the caller only builds the
+    batch. File reads, zstd, crc32, the join of a batch's chunks into one buffer and the
+    reading kernels release the interpreter lock, so on a machine with two cores reading and
+    processing overlap. The thread reads up to ``limit`` uncompressed bytes ahead (at least
+    one batch), so that it keeps ahead even when it waits for the interpreter lock between its
+    calls. The file is read through a handle of its own (``os.pread``). ``units``: each batch's
+    chunks, and each chunk's group number (:func:`_batch_units`).
     """
 
-    def __init__(self, path: Any, units: list[tuple[list[Any], list[int]]], limit: int) -> None:
+    def __init__(self, path: Any, units: list[tuple[list[Any], list[int]]], limit: int,
+                 msgtypes: Mapping[int, str]) -> None:
         self.units = units
         self.limit = limit
+        self.msgtypes = dict(msgtypes)
+        self._wanted = np.zeros(2**16, dtype=bool)
+        self._wanted[list(self.msgtypes)] = True
         self.sizes = [sum(chunk.uncompressed_size for chunk in chunks) for chunks, _ in units]
         self.stream = open(path, 'rb')  # noqa: SIM115 - closed by close()
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='bulkbag-reader')
@@ -574,28 +640,24 @@ class ChunkPrefetch:
         self.submitted = self.ahead = 0
         self._submit(0)
 
-    def _fetch(self, chunks: list[Any]) -> tuple[list[tuple[bytes, bytes]], bytes]:
+    def _fetch(self, chunks: list[Any], group_of: list[int]) -> _Located:
         descriptor = self.stream.fileno()
         read = _region_reader(descriptor, chunks)
         fetched = [_chunk_data(read, chunk, self.decompressor) for chunk in chunks]
         buffer = fetched[0][0] if len(fetched) == 1 else b''.join(data for data, _ in fetched)
-        return fetched, buffer
+        return _locate(chunks, fetched, group_of, buffer, self.msgtypes, self._wanted)
 
     def _submit(self, number: int) -> None:
         """Queue the batches up to ``number`` and those that fit in ``limit`` after it."""
         units, sizes = self.units, self.sizes
         while self.submitted < len(units) and (
                 self.submitted <= number or self.ahead + sizes[self.submitted] <= self.limit):
-            self.pending.append(self.pool.submit(self._fetch, units[self.submitted][0]))
+            self.pending.append(self.pool.submit(self._fetch, *units[self.submitted]))
             self.ahead += sizes[self.submitted]
             self.submitted += 1
 
-    def take(self, number: int) -> tuple[list[tuple[bytes, bytes]], bytes]:
-        """Return batch ``number`` (the batches are taken in order).
-
-        Each chunk's records and message index records, and the records of all its chunks,
-        one after the other, in one buffer.
-        """
+    def take(self, number: int) -> _Located:
+        """Return the records of batch ``number`` (the batches are taken in order)."""
         self._submit(number)
         fetched = self.pending.popleft().result()
         self.ahead -= self.sizes[number]

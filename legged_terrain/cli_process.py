@@ -116,26 +116,30 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     if out_path.exists():
         raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
     reader = bagio.BagReader(bag)
-    reader.open()
     early = None
     switch_s = sys.getswitchinterval()
+
+    def read_early(opened) -> None:
+        # The first chunks are read, and their records located, in the reading thread while
+        # the bag's definitions are parsed and the nodes built: of every topic (BulkMcap
+        # leaves out the topics it is not asked for, and reads again when the chunks of those
+        # it is asked for differ).
+        nonlocal early
+        if bulk is not False and not bulkbag.unusable_reason(opened):
+            early = bulkbag.prefetch(opened)
+            # The reading thread needs the interpreter lock between its reads and its steps;
+            # while the set-up holds it, it waits for the switch interval each time (5 ms by
+            # default): the bag would not be read by the end of the set-up.
+            sys.setswitchinterval(min(switch_s, SETUP_SWITCH_S))
+
     try:
+        reader.open(storage_opened=read_early)
         topics = reader.topics
         reason = bulkbag.unusable_reason(reader)
         if bulk is False:
             reason = 'not asked'
         elif bulk and reason:
             raise bagio.BagError(f'cannot read {bag} in bulk: {reason}')
-        if not reason:
-            # The first chunks are read, in the reading thread, while the nodes are built: of
-            # the topics the nodes may take (the bag's messages that can be decoded; BulkMcap
-            # reads again when the chunks of the topics it is asked for differ).
-            early = bulkbag.prefetch(reader, [t for t, info in topics.items()
-                                              if info.decodable])
-            # The reading thread needs the interpreter lock between its reads and
-            # decompressions; while the set-up holds it, it waits for the switch interval
-            # each time (5 ms by default): the bag would not be read by the end of the set-up.
-            sys.setswitchinterval(min(switch_s, SETUP_SWITCH_S))
         robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)
         context = Context()

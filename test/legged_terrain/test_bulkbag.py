@@ -194,7 +194,7 @@ def test_columns_of_records_at_irregular_strides(tmp_path):
 
 def test_bulk_reading_without_the_chunk_indexes_walks_the_records(monkeypatch):
     bag = SAMPLE_BAGS[-1]
-    monkeypatch.setattr(bulkbag.BulkMcap, '_indexed_records', staticmethod(lambda *a: None))
+    monkeypatch.setattr(bulkbag, '_indexed_records', lambda *a: None)
     expected, got, _, bulk = _messages_in_bulk(bag)
     assert got == expected
     assert bulk.walked_chunks > 0
@@ -699,6 +699,64 @@ def test_reading_ahead_before_the_needs_is_kept_only_for_the_same_chunks():
         got = [item for b in fewer.batches() for item in b]
         assert got == [item for b in expected for item in b
                        if item[0] == '/ground_truth/terrain'] and got
+    assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+
+
+def _batch_contents(bulk) -> list:
+    """Every batch's messages, group starts and columns of its fixed-layout topics."""
+    contents = []
+    for batch in bulk.batches():
+        columns = {}
+        for topic in sorted(set(batch.topics.values())):
+            found = batch.columns(topic)
+            columns[topic] = None if found is None else (
+                found.position.tolist(), found.stamp_ns.tolist(), found.frame_id, found.names,
+                [values.tolist() for values in found.values])
+        contents.append((batch.last, batch.group_starts, list(batch), columns))
+    return contents
+
+
+@pytest.mark.parametrize('batch_bytes', [bulkbag.BulkMcap.BATCH_BYTES, 0])
+def test_reading_started_when_the_storage_opens_leaves_out_the_topics_not_asked_for(
+        monkeypatch, batch_bytes):
+    """``prefetch`` of every topic from ``BagReader.open``'s ``storage_opened``, before the
+    topics are known: a BulkMcap asking for fewer topics in the same chunks goes on with it,
+    and its batches (messages, groups, columns) are those it reads on its own."""
+    monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', batch_bytes)
+    early = []
+    reader = bagio.BagReader(ROOT / 'bags' / 'hade_box')
+
+    def storage_opened(opened):
+        assert opened is reader and not opened._topics   # the definitions not parsed yet
+        early.append(bulkbag.prefetch(opened))
+
+    reader.open(storage_opened=storage_opened)
+    with reader:
+        needs = {t: bulkbag.TopicNeed(v.msgtype, True, False) for t, v in reader.topics.items()
+                 if t in ('/hade/foot_wrench', '/joint_states')}   # not the joint commands
+        expected = _batch_contents(bulkbag.BulkMcap(reader, needs))
+        kept = bulkbag.BulkMcap(reader, needs, ahead=early[0])
+        assert kept._ahead is early[0] and len(early[0].msgtypes) == 4
+        got = _batch_contents(kept)
+    assert got == expected
+    assert all(columns['/joint_states'] and columns['/hade/foot_wrench']
+               for *_, columns in got)
+    assert (len(got) > 1) == (batch_bytes == 0)
+
+
+def test_reading_ahead_of_other_topics_is_stopped():
+    """A BulkMcap asking for a topic that the early reading does not locate, in the same
+    chunks, stops it and reads its own."""
+    import threading
+
+    with bagio.BagReader(ROOT / 'bags' / 'hade_box') as reader:
+        every = {t: bulkbag.TopicNeed(v.msgtype, False, True) for t, v in reader.topics.items()
+                 if t != '/ground_truth/terrain'}
+        expected = [list(b) for b in bulkbag.BulkMcap(reader, every).batches()]
+        early = bulkbag.prefetch(reader, ['/hade/foot_wrench', '/joint_states'])
+        other = bulkbag.BulkMcap(reader, every, ahead=early)
+        assert other._ahead is None and early.pool._shutdown
+        assert [list(b) for b in other.batches()] == expected
     assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
 
 

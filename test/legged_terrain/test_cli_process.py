@@ -117,3 +117,33 @@ def test_the_switch_interval_is_given_back(tmp_path):
         process(str(BAG), str(tmp_path / 'refused'), progress=False,
                 overrides={'gait_adapter': {'legs': ['bad leg']}})
     assert sys.getswitchinterval() == before
+
+
+def test_an_error_while_the_bag_opens_stops_the_early_reading(tmp_path, monkeypatch):
+    """The reading thread starts as soon as the storage is open; an error in the rest of the
+    opening (the topics' definitions) stops it and gives the switch interval back."""
+    import sys
+    import threading
+
+    from legged_terrain import bulkbag
+    from legged_terrain.cli_process import process
+
+    started = []
+    prefetch = bulkbag.prefetch
+
+    def recorded(reader, topics=None):
+        started.append(prefetch(reader, topics))
+        return started[-1]
+
+    def refused(self, reader):
+        assert started and not started[0].pool._shutdown   # reading meanwhile
+        raise bagio.BagError('definitions refused')
+
+    monkeypatch.setattr(bulkbag, 'prefetch', recorded)
+    monkeypatch.setattr(bagio.BagReader, '_check_topics', refused)
+    before = sys.getswitchinterval()
+    with pytest.raises(bagio.BagError, match='definitions refused'):
+        process(str(BAG), str(tmp_path / 'out'), progress=False)
+    assert sys.getswitchinterval() == before
+    assert started[0].pool._shutdown and started[0].stream.closed
+    assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
