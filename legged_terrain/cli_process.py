@@ -5,24 +5,24 @@ the bag's source topics in recorded order on the in-process bus (``legged_terrai
 as fast as the machine allows. Every message they publish is written to OUT_BAG (MCAP by
 default) stamped with its header stamp (``/diagnostics``, whose header carries the node's wall
 clock, at the newest message time written before it), with the bag's ground truth copied
-along, and with
-``--csv DIR`` also as one CSV file per topic. Since the nodes compute on message time, the
-output is the one the live graph gives when the same bag is replayed to it.
+along, and with ``--csv DIR`` also as one CSV file per topic. Since the nodes compute on message
+time, the output is the one the live graph gives when the same bag is replayed to it.
 
 Speed. A bag of one indexed MCAP file (what the recorder and ``ros2 bag record`` write) is read
 a batch of chunks at a time (``legged_terrain.bulkbag``), instead of rosbags' reader and rclpy's
 ``deserialize_message`` message by message; other bags take that general path, which gives the
-same output. In bulk, a thread reads the chunks from the moment the bag is open (while the
-nodes are built), and the sample nodes (contact detectors, impedance estimator, feature
-extractor) take each batch's WrenchStamped and JointState topics as columns, at once, with
-their compiled cores (:func:`_run_batched`); the other nodes, and the chunk groups a node
-cannot take at once, go message by message, but for the runs of messages that only move a
-node's message time on (``InProcessBus.emit_groups``). On the sample bags of ``bags/`` (2-core
-machine) processing runs at 570 to 615 x real time for the bags together (FROG-I bags 620 to
-730 x, HADE bags 440 to 510 x), 16 x the bulk path one message at a time and 60 x the general
-path; reading and decoding is about a third of that time, the nodes and the bus half, writing
-a fifth, and starting (opening the bag, building the nodes) adds 0.12 to 0.16 s per bag.
-``python benchmarks/graph_benchmark.py`` measures it.
+same output. In bulk, a thread reads the chunks and locates their records from the moment the
+storage is open (while the bag's definitions are parsed and the nodes built), and the sample
+nodes (contact detectors, impedance estimator, feature extractor) take each batch's
+WrenchStamped and JointState topics as columns, at once, with their compiled cores
+(:func:`_run_batched`); the other nodes, and the chunk groups a node cannot take at once, go
+message by message, but for the runs of messages that only move a node's message time on
+(``InProcessBus.emit_groups``). On the sample bags of ``bags/`` (2-core machine) processing
+runs at 554 to 724 x real time for the bags together (in a quiet run FROG-I bags at 730 to
+920 x, HADE bags at 560 to 610 x), about 20 x the bulk path one message at a time and 80 x the
+general path; the nodes and the bus are about two thirds of that time, writing a quarter,
+reading and decoding a tenth, and starting (opening the bag, building the nodes) adds 0.12 to
+0.19 s per bag. ``python benchmarks/graph_benchmark.py`` measures it.
 """
 
 import argparse
