@@ -659,9 +659,9 @@ class ChunkPrefetch:
     def take(self, number: int) -> _Located:
         """Return the records of batch ``number`` (the batches are taken in order)."""
         self._submit(number)
-        fetched = self.pending.popleft().result()
+        located = self.pending.popleft().result()
         self.ahead -= self.sizes[number]
-        return fetched
+        return located
 
     def close(self) -> None:
         """Cancel the batches not started, wait for the one being read, close the file."""

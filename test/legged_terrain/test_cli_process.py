@@ -147,3 +147,25 @@ def test_an_error_while_the_bag_opens_stops_the_early_reading(tmp_path, monkeypa
     assert sys.getswitchinterval() == before
     assert started[0].pool._shutdown and started[0].stream.closed
     assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+
+
+@pytest.mark.parametrize('name', ['hade_box', 'frog_ps2'])
+def test_a_sample_bag_is_read_once_from_the_storage_opening(tmp_path, monkeypatch, name):
+    """The reading started when the storage opens (every topic) is the one the batches come
+    from: the nodes' topics are among those, in the same chunks; nothing is read again."""
+    from legged_terrain import bulkbag
+    from legged_terrain.cli_process import process
+
+    made = []
+    init = bulkbag.ChunkPrefetch.__init__
+
+    def counted(self, *args, **kwargs):
+        made.append(self)
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(bulkbag.ChunkPrefetch, '__init__', counted)
+    stats = process(str(ROOT / 'bags' / name), str(tmp_path / 'out'), progress=False)
+    assert stats['batch_reason'] == '' and stats['batched_messages'] > 0
+    assert len(made) == 1
+    with bagio.BagReader(ROOT / 'bags' / name) as reader:
+        assert len(made[0].msgtypes) == len(reader.topics)   # every topic
