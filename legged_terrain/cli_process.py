@@ -18,7 +18,7 @@ WrenchStamped and JointState topics as columns, at once, with their compiled cor
 (:func:`_run_batched`); the other nodes, and the chunk groups a node cannot take at once, go
 message by message, but for the runs of messages that only move a node's message time on
 (``InProcessBus.emit_groups``). On the sample bags of ``bags/`` (2-core machine) processing
-runs at 554 to 724 x real time for the bags together (in a quiet run FROG-I bags at 730 to
+runs at 525 to 724 x real time for the bags together (in a quiet run FROG-I bags at 730 to
 920 x, HADE bags at 560 to 610 x), about 20 x the bulk path one message at a time and 80 x the
 general path; the nodes and the bus are about two thirds of that time, writing a quarter,
 reading and decoding a tenth, and starting (opening the bag, building the nodes) adds 0.12 to
