@@ -738,20 +738,11 @@ class BagWriter:
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         """Write the CDR bytes of one message of ``topic`` at ``timestamp_ns``."""
+        if self._mcap is not None:
+            self.write_many(topic, [int(timestamp_ns)], [data])
+            return
         connection = self._connections[topic]
-        writer = self._mcap
-        if writer is not None:
-            stamp = int(timestamp_ns)
-            if not 0 <= stamp < 2**64:
-                raise BagError(f'cannot write a message at {stamp} ns: a bag timestamp is an '
-                               'unsigned 64-bit count of ns')
-            writer.add_message(connection, stamp, data, stamp)
-            self._mcap_connections[connection].count += 1
-            if stamp < self._start_ns:
-                self._start_ns = stamp
-            if stamp > self._end_ns:
-                self._end_ns = stamp
-        elif self._writer is not None and self._open:
+        if self._writer is not None and self._open:
             self._writer.write(connection, int(timestamp_ns), data)
         else:
             raise BagError(f'cannot write to bag {self.path}: it is not open')
@@ -760,7 +751,8 @@ class BagWriter:
     def write_many(self, topic: str, stamps: Sequence[int], datas: Sequence[bytes]) -> None:
         """Do :meth:`write` of each (timestamp ns, CDR bytes) of ``topic``, in order.
 
-        Nothing is written when a stamp is out of range (the same ``BagError``).
+        Nothing is written when a stamp is out of range (a ``BagError``). An MCAP bag's
+        messages are written here (``write`` is one of them), a sqlite3 bag's by ``write``.
         """
         writer = self._mcap
         if writer is None or not stamps:

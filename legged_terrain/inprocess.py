@@ -81,8 +81,7 @@ class InProcessBus:
                 it costs two clock reads per delivery.
         """
         self._subscriptions: dict[str, list] = defaultdict(list)
-        self._owners: dict[int, str] = {}
-        self._owner_nodes: dict[int, Node] = {}
+        self._owners: dict[int, Node] = {}   # each subscription's node, by id
         self.timed = timed
         self.callback_times: dict[tuple[str, str], list[float]] = {}
         """With ``timed``: (topic, node name) -> [calls, seconds in the callback and what it
@@ -103,8 +102,7 @@ class InProcessBus:
         """Route ``node``'s subscriptions and capture its publishers from now on."""
         for subscription in node.subscriptions:
             self._subscriptions[subscription.topic_name].append(subscription)
-            self._owners[id(subscription)] = node.get_name()
-            self._owner_nodes[id(subscription)] = node
+            self._owners[id(subscription)] = node
         self._route()
         for publisher in node.publishers:
             if publisher.topic_name not in _INFRASTRUCTURE:
@@ -127,7 +125,7 @@ class InProcessBus:
         for topic, subscriptions in self._subscriptions.items():
             if self.timed or len(subscriptions) != 1 or not subscriptions[0].raw:
                 continue
-            node = self._owner_nodes[id(subscriptions[0])]
+            node = self._owners[id(subscriptions[0])]
             handler = (node.offline_quiet_runs().get(topic)
                        if hasattr(node, 'offline_quiet_runs') else None)
             if handler is not None:
@@ -138,7 +136,7 @@ class InProcessBus:
         if not self.timed:
             return callback
         tally = self.callback_times.setdefault(
-            (topic, self._owners.get(id(subscription), '')), [0, 0.0])
+            (topic, self._owners[id(subscription)].get_name()), [0, 0.0])
         clock = time.perf_counter
 
         def timed(message) -> None:
@@ -302,11 +300,12 @@ class InProcessBus:
         done, count = 0, len(datas)
         while done < count:
             taken = take(datas, done)
-            if taken and self._on_publish_run is not None:
-                self._on_publish_run(topic, message_type, datas[done:done + taken])
-            elif on_publish is not None:
-                for data in datas[done:done + taken]:
-                    on_publish(Published(topic, data, message_type, node_name))
+            if taken:
+                if self._on_publish_run is not None:
+                    self._on_publish_run(topic, message_type, datas[done:done + taken])
+                elif on_publish is not None:
+                    for data in datas[done:done + taken]:
+                        on_publish(Published(topic, data, message_type, node_name))
             self.delivered += taken
             done += taken
             if done < count:
