@@ -131,3 +131,33 @@ def test_invalid_config(kwargs):
 def test_batch_rejects_bad_shapes():
     with pytest.raises(ConfigError):
         batch_least_squares(np.zeros((3, 2)), np.zeros(4))
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 5])
+def test_covariance_form_is_eqs_2_to_4_in_numpy(n):
+    """The covariance form's loops equal eqs. (2)-(4) written with numpy, to 1e-9."""
+    rng = np.random.default_rng(42 + n)
+    lam = 0.99
+    rls = CovarianceRls(RlsConfig(n_params=n, forgetting_factor=lam, max_covariance_trace=1e12))
+    p, theta, true = np.eye(n), np.zeros(n), rng.normal(size=n)
+    for _ in range(500):
+        x = rng.normal(size=n)
+        y = float(x @ true + 0.01 * rng.normal())
+        assert rls.update(x.tolist(), y) == UPDATED
+        px = p @ x
+        denom = lam + x @ px
+        theta = theta + px / denom * (y - x @ theta)
+        p = (p - np.outer(px, px) / denom) / lam
+        p = 0.5 * (p + p.T)
+        for got, want in ((rls.theta_array(), theta), (rls.covariance(), p)):
+            assert np.max(np.abs(got - want)) <= 1e-9 * np.max(np.abs(want))
+    assert rls.trace() == pytest.approx(np.trace(p), rel=1e-9)
+
+
+@pytest.mark.parametrize('cls', [UdRls, CovarianceRls])
+def test_regressor_of_the_wrong_length_is_refused(cls):
+    rls = cls(RlsConfig(n_params=3))
+    with pytest.raises(ConfigError):
+        rls.update([1.0, 2.0], 1.0)
+    with pytest.raises(ConfigError):
+        rls.update_many(np.zeros((4, 2)), np.zeros(4))
