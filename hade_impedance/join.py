@@ -3,9 +3,6 @@
 from collections import OrderedDict
 import heapq
 
-import numpy as np
-import numpy.typing as npt
-
 
 class StampJoin:
     """Exact-stamp join of one leg's foot force and displacement, released in stamp order.
@@ -63,52 +60,6 @@ class StampJoin:
             if n:
                 out[name] = n
         return out
-
-    def plan_batch(self, force_position: npt.NDArray[np.int64],
-                   force_ns: npt.NDArray[np.int64], disp_position: npt.NDArray[np.int64],
-                   disp_ns: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
-        """Return where each sample of a batch is released, or None when it cannot be told.
-
-        The batch holds each part with the position of its message in the input order. When
-        nothing waits now, both topics carry the same stamps in the same strictly increasing
-        order, after every stamp seen, and no part would wait longer than ``window_ns``,
-        adding the parts one by one in position order releases sample ``i`` (stamp
-        ``force_ns[i]``) when its second part arrives and drops nothing: the positions of those
-        arrivals are returned. Else None (add the parts one by one). Nothing changes; call
-        :meth:`commit_batch` when the batch is taken.
-        """
-        n = len(force_ns)
-        if self.force or self.disp or self.ready or len(disp_ns) != n:
-            return None
-        if n == 0:
-            return np.zeros(0, dtype=np.int64)
-        if not np.array_equal(force_ns, disp_ns) or force_ns[0] < 0:
-            return None
-        if n > 1 and not (np.diff(force_ns) > 0).all():
-            return None
-        first = int(force_ns[0])
-        if first <= max(self.last_force_ns, self.last_disp_ns, self.released_ns):
-            return None
-        trigger = np.maximum(force_position, disp_position)
-        # The newest stamp when the last part before the trigger was added: no waiting part
-        # may be older than the window then (expire() would drop it).
-        position = np.concatenate([force_position, disp_position])
-        stamps = np.concatenate([force_ns, disp_ns])
-        order = np.argsort(position, kind='stable')
-        position, newest = position[order], np.maximum.accumulate(stamps[order])
-        newest = np.maximum(newest, self.newest_ns)
-        before = np.searchsorted(position, trigger) - 1
-        waited = np.where(before >= 0, newest[np.maximum(before, 0)], self.newest_ns)
-        if (force_ns < waited - self.window_ns).any():
-            return None
-        return trigger
-
-    def commit_batch(self, force_ns: npt.NDArray[np.int64]) -> None:
-        """Take the batch :meth:`plan_batch` accepted: the state adding it would leave."""
-        if len(force_ns):
-            last = int(force_ns[-1])
-            self.last_force_ns = self.last_disp_ns = self.released_ns = last
-            self.newest_ns = max(self.newest_ns, last)
 
     def release(self) -> list[tuple[int, float, float]]:
         """Return the complete samples that can be processed, in stamp order."""

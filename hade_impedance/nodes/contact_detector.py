@@ -4,28 +4,21 @@ import sys
 
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ContactState
-import numpy as np
 from rclpy.node import Node
 
 from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
-from hade_impedance.nodes._batch import drop_refused
 from hade_impedance.nodes._params import (
     declare_clock_jump,
     declare_contact,
     declare_legs,
 )
 from legged_terrain import qos
-from legged_terrain.conversions.contact import contact_event_to_cdr, contact_to_cdr
+from legged_terrain.conversions.contact import contact_event_to_msg
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-from legged_terrain.stamps import (
-    in_order_batch,
-    order_problem,
-    restart_text,
-    seconds_batch,
-)
+from legged_terrain.stamps import order_problem, restart_text
 
 
 class ContactDetectorNode(Node):
@@ -86,59 +79,7 @@ class ContactDetectorNode(Node):
         if ev < 0:
             self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
         elif ev != EV_NONE:
-            self._pubs[leg].publish(contact_event_to_cdr(det.event(leg)))
-
-    def offline_plan(self, columns):
-        """Plan a batch of ``<leg>/foot_wrench`` columns (offline processor); None if it cannot.
-
-        ``columns`` maps topic names to ``legged_terrain.bulkbag.Columns``. The plan, when
-        called, runs the detectors' batch step (``ContactDetector.step_many``) and returns
-        [(position, publisher, message), ...]: what ``_on_wrench`` would have published, in
-        order. None (nothing changed) where the callbacks would do more than detect: a stamp
-        out of order or a restarted source.
-        """
-        work = []
-        for leg, subscription in zip(self.legs, self._subs, strict=True):
-            col = columns.get(subscription.topic_name)
-            if col is None or not len(col.position):
-                continue
-            force = col.values[0][:, 2]
-            finite = np.isfinite(force)
-            if not finite.all():
-                col, force = col.select(finite), force[finite]
-            if not in_order_batch(col.stamp_ns, self._last_ns[leg]):
-                return None
-            work.append((leg, col, force, int((~finite).sum())))
-        if not work:
-            return lambda: []
-        position = np.concatenate([col.position for _, col, _, _ in work])
-        stamps = np.concatenate([col.stamp_ns for _, col, _, _ in work])
-        now = self.clock.observe_batch(stamps[np.argsort(position, kind='stable')])
-        if now is None and len(stamps):
-            return None
-
-        def run():
-            out = []
-            for leg, col, force, non_finite in work:
-                if non_finite:
-                    self.drops.drop('non_finite', non_finite)
-                det = self.detectors[leg]
-                batch = det.step_many(seconds_batch(col.stamp_ns), force)
-                drop_refused(self.drops, batch.codes)
-                publisher = self._pubs[leg]
-                # The fields of the events det.event(leg) would have given, as columns.
-                for position, *fields in zip(
-                        col.position[batch.index].tolist(), batch.phase.tolist(),
-                        batch.step_index.tolist(), batch.t.tolist(),
-                        batch.touchdown_t.tolist(), batch.force_n.tolist(),
-                        batch.threshold_n.tolist(), strict=True):
-                    out.append((position, publisher, contact_to_cdr(leg, *fields)))
-                self._last_ns[leg] = int(col.stamp_ns[-1])
-            self.clock.now_ns = now
-            out.sort(key=lambda item: item[0])
-            return out
-
-        return run
+            self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
 
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}

@@ -5,7 +5,6 @@ import sys
 
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ImpedanceEstimate
-import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -14,7 +13,6 @@ from hade_impedance.displacement import HADE_GAINS, DisplacementModel
 from hade_impedance.errors import ConfigError
 from hade_impedance.identification import IdentificationConfig, LegIdentifier
 from hade_impedance.join import StampJoin
-from hade_impedance.nodes._batch import drop_refused
 from hade_impedance.nodes._params import (
     declare,
     declare_clock_jump,
@@ -23,20 +21,12 @@ from hade_impedance.nodes._params import (
 )
 from legged_terrain import qos
 from legged_terrain.conversions.cdr import joint_state_from_cdr
-from legged_terrain.conversions.impedance import (
-    estimate_to_cdr,
-    provisional_estimates_to_cdr,
-)
+from legged_terrain.conversions.impedance import estimate_to_msg
 from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw, select_joints
 from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
-from legged_terrain.stamps import (
-    in_order_batch,
-    order_problem,
-    restart_text,
-    seconds_batch,
-)
+from legged_terrain.stamps import order_problem, restart_text
 
 
 class ImpedanceEstimatorNode(Node):
@@ -118,8 +108,8 @@ class ImpedanceEstimatorNode(Node):
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
-        # Both 2 kHz streams are taken raw (CDR bytes) and read with the fast CDR readers:
-        # building rclpy message objects cost about 30 us per message, most of this node's CPU.
+        # Both 2 kHz streams are taken raw (CDR bytes) and read with the CDR readers of
+        # legged_terrain.conversions: a message object per sample would cost more than the core.
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
                                                self._sensor_qos, raw=True)]
         self._subs += [self.create_subscription(
@@ -193,14 +183,14 @@ class ImpedanceEstimatorNode(Node):
             if ident.provisional:
                 if self.publish_provisional:
                     for est in ident.provisional:
-                        pub.publish(estimate_to_cdr(est))
+                        pub.publish(estimate_to_msg(est))
                 ident.provisional.clear()
             if ident.results:
                 self._publish_results(leg, ident)
 
     def _publish_results(self, leg: str, ident: LegIdentifier) -> None:
         for est in ident.results:
-            self._pubs[leg].publish(estimate_to_cdr(est))
+            self._pubs[leg].publish(estimate_to_msg(est))
             self._log_result(leg, est)
         ident.results.clear()
 
@@ -209,78 +199,6 @@ class ImpedanceEstimatorNode(Node):
             f'{leg} step {est.step}: {est.as_record()["status"]} k = '
             f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
             + (f' ({est.reason})' if est.reason else ''))
-
-    def offline_plan(self, columns):
-        """Plan a batch of joint_states and foot_wrench columns (offline); None if it cannot.
-
-        ``columns`` maps topic names to ``legged_terrain.bulkbag.Columns``. The plan, when
-        called, joins the batch, runs each leg's identifier on it at once
-        (``LegIdentifier.push_many``) and returns [(position, publisher, CDR bytes), ...]:
-        what the callbacks would have published, in order. None (nothing changed) unless the
-        batch is plain: both topics in order with the same stamps, every displacement joint
-        present and finite, finite forces, no restarted source, nothing waiting in a join.
-        """
-        joints = columns.get(self._subs[0].topic_name)
-        if joints is None:
-            return None
-        if not in_order_batch(joints.stamp_ns, self._last_js_ns):
-            return None
-        names = list(joints.names)
-        position = joints.values[0]
-        if position.shape[1] != len(names):
-            return None
-        legs = []
-        for (leg, model), subscription in zip(self.models.items(), self._subs[1:],
-                                              strict=True):
-            wrench = columns.get(subscription.topic_name)
-            if wrench is None or any(j not in names for j in model.joints):
-                return None
-            force = wrench.values[0][:, 2]
-            selected = [position[:, names.index(j)] for j in model.joints]
-            if not (np.isfinite(force).all() and all(np.isfinite(q).all() for q in selected)):
-                return None
-            trigger = self.joins[leg].plan_batch(wrench.position, wrench.stamp_ns,
-                                                 joints.position, joints.stamp_ns)
-            if trigger is None:
-                return None
-            legs.append((leg, wrench, force, model.evaluate_array(np.column_stack(selected)),
-                         trigger))
-        order = np.argsort(np.concatenate([joints.position] + [w.position for _, w, *_ in legs]),
-                           kind='stable')
-        stamps = np.concatenate([joints.stamp_ns] + [w.stamp_ns for _, w, *_ in legs])
-        now = self.clock.observe_batch(stamps[order])
-        if now is None and len(stamps):
-            return None
-
-        def run():
-            out = []
-            for rank, (leg, wrench, force, d, trigger) in enumerate(legs):
-                ident = self.identifiers[leg]
-                batch = ident.push_many(seconds_batch(wrench.stamp_ns), force, d,
-                                        provisional_rows=True)
-                self.joins[leg].commit_batch(wrench.stamp_ns)
-                self.samples[leg] += len(force)
-                drop_refused(self.drops, batch.codes)
-                publisher = self._pubs[leg]
-                # The provisional estimates' bytes, written column-wise (None in emissions).
-                provisional = iter(provisional_estimates_to_cdr(batch.provisional)
-                                   if self.publish_provisional else ())
-                for seq, (index, est, is_result) in enumerate(batch.emissions):
-                    if is_result:
-                        self._log_result(leg, est)
-                        data = estimate_to_cdr(est)
-                    elif not self.publish_provisional:
-                        continue
-                    else:
-                        data = next(provisional)
-                    out.append((int(trigger[index]), rank, seq, publisher, data))
-            if len(joints.stamp_ns):
-                self._last_js_ns = int(joints.stamp_ns[-1])
-            self.clock.now_ns = now
-            out.sort(key=lambda item: item[:3])
-            return [(position, publisher, data) for position, _, _, publisher, data in out]
-
-        return run
 
     def open_work(self) -> list[str]:
         """Describe the contacts under way (for the end of a bag: never identified)."""
