@@ -76,19 +76,5 @@ class DisplacementModel:
                                                                              self.joints,
                                                                              strict=True))
 
-    def evaluate_array(self, positions: FloatArray) -> FloatArray:
-        """Return d (m) for an array of positions of shape (N, len(joints)).
-
-        Each row's d is :meth:`evaluate`'s, bit for bit (the same products summed left to
-        right), so that a batch of samples gives what they give one by one.
-        """
-        q = np.asarray(positions, dtype=np.float64)
-        if q.ndim != 2 or q.shape[1] != len(self.gains):
-            raise ConfigError(f'positions must be (N, {len(self.gains)}), got {q.shape}')
-        total = np.zeros(len(q))
-        for column, gain in enumerate(self.gains):
-            total = total + gain * q[:, column]
-        return self.offset_m + total
-
 
 __all__ = ['HADE_GAINS', 'HADE_JOINTS', 'DisplacementModel']

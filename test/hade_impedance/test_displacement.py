@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from hade_impedance.displacement import DisplacementModel
@@ -12,7 +11,6 @@ def test_hade_default_is_leg_length_minus_com_height():
     assert m.evaluate([0.55, 0.2, 0.2]) == pytest.approx(0.2 - 0.55)
     assert m.evaluate_named({'hade_rail': 0.5, 'hade_hip': 0.1, 'hade_knee': 0.3,
                              'other': 9.0}) == pytest.approx(0.2 - 0.5)
-    np.testing.assert_allclose(m.evaluate_array(np.array([[0.55, 0.2, 0.2]])), [-0.35])
 
 
 def test_custom_robot_and_errors():
@@ -30,12 +28,3 @@ def test_custom_robot_and_errors():
     with pytest.raises(KeyError):
         m.evaluate_named({'x': 1.0})
 
-
-def test_evaluate_array_is_evaluate_of_each_row_bit_for_bit():
-    rng = np.random.default_rng(5)
-    model = DisplacementModel(joints=('a', 'b', 'c'), gains=(-1.0, 0.5, 0.1234567), offset_m=0.3)
-    rows = rng.normal(0.0, 1.0, (500, 3)) * 10.0 ** rng.integers(-6, 3, (500, 1))
-    rows[0] = (-0.0, 0.0, -0.0)
-    got = model.evaluate_array(rows)
-    expected = np.array([model.evaluate(row.tolist()) for row in rows])
-    assert (got.view(np.int64) == expected.view(np.int64)).all()

@@ -105,3 +105,30 @@ def test_join_drops_unmatched_and_refuses_old_stamps():
     assert join.add('force', 390, 1.0) == 'duplicate'
     assert join.add('force', 100, 1.0) == 'stamp_backwards'
     assert join.add('disp', -5, 0.0) == 'negative_stamp'  # a clock before 1970
+
+
+def test_estimate_read_back_from_its_message_and_bytes():
+    from rclpy.serialization import serialize_message
+
+    from legged_terrain.conversions.impedance import estimate_from_cdr, estimate_from_msg
+
+    est = Estimate(leg='hade', step=2, status=STATUS_FINAL, reason='', t_start=1.5,
+                   t_end=1.75, stiffness=3000.0, damping=20.0, stiffness_std=3.0,
+                   damping_std=0.5, normalized_error=math.inf, converged=True,
+                   convergence_time=0.1, n_samples=50, model_form='force', theta=(0.0, 0.0))
+    fields = estimate_from_msg(estimate_to_msg(est))
+    assert fields[:6] == (1_750_000_000, 'hade_foot', 'hade', 2, STATUS_FINAL, '')
+    assert fields[6:10] == (3000.0, 20.0, 3.0, 0.5) and math.isnan(fields[10])
+    assert fields[11:] == (True, 0.1, 50, 1_500_000_000, 0.25, 'force')
+    data = serialize_message(estimate_to_msg(est))
+    assert estimate_from_cdr(data)[:10] == fields[:10]
+    for junk in (b'', data[:20], b'\x00\x01\x00\x00not an estimate'):
+        with pytest.raises(ValueError):
+            estimate_from_cdr(junk)
+
+
+def test_messages_refuse_what_a_stamp_cannot_hold():
+    with pytest.raises(ValueError):   # a phase time that is NaN
+        contact_event_to_msg(ContactEvent('hade', 1, 1, math.nan, 0.0, 1.0, 2.0))
+    msg = contact_event_to_msg(ContactEvent('hade', 1, 0, -1.0, math.nan, 0.0, 2.0))
+    assert msg.header.stamp.sec == 0 and msg.touchdown_stamp.sec == 0   # clamped, no touchdown
