@@ -39,8 +39,7 @@ from legged_terrain.conversions.gait import (
     _terrain_observation_from_cdr,
     gait_to_cdr,
 )
-from legged_terrain.conversions.impedance import SameLayout
-from legged_terrain.conversions.time import NS_PER_S, stamp_to_s
+from legged_terrain.conversions.time import stamp_to_s
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
@@ -214,7 +213,6 @@ class GaitAdapter(Node):
         self._dropped_reported = 0
         self._last_published: GaitOutput | None = None
         self._emitted_revision = -1  # the core's revision at the last _emit
-        self._quiet_layouts: dict[str, SameLayout] = {}  # offline runs: see offline_quiet_runs
 
         self._publisher = self.create_publisher(GaitParameters, 'gait/parameters', qos.LATCHED)
         self._drops = DropCounter(self, float(self.get_parameter('diagnostics_period_s').value),
@@ -353,25 +351,14 @@ class GaitAdapter(Node):
         core = self._core
         if core.revision != self._emitted_revision:  # an output not emitted yet
             return 0
-        # A stream's provisional estimates share one layout: read as the last one read whole
-        # when they have it (SameLayout), else parsed.
-        layout = self._quiet_layouts.get(leg)
         for k in range(start, len(datas)):
-            data = datas[k]
-            read = layout.read(data) if layout is not None else None
-            if read is not None:
-                carried = layout.fields[2]
-                stamp_s, status = read[0] / NS_PER_S, read[1]
-            else:
-                try:
-                    carried, stamp_s, status, *_ = _impedance_arguments_from_cdr(data)
-                except ValueError:
-                    return k - start
+            try:
+                carried, stamp_s, status, *_ = _impedance_arguments_from_cdr(datas[k])
+            except ValueError:
+                return k - start
             if ((carried and carried != leg) or status != _IDENTIFYING
                     or not core.take_identifying_quietly(leg, stamp_s)):
                 return k - start
-            if read is None:
-                layout = self._quiet_layouts[leg] = SameLayout(data)
         return len(datas) - start
 
     def _take_terrain(self, observation: TerrainObservation) -> None:
