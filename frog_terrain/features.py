@@ -12,24 +12,13 @@ eq. (15): all force features, then all error features, then all current features
 Touchdowns come either from the contact detector's messages or, so that the extractor is
 self-sufficient on FROG-I, from ``TouchdownDetector`` on the foot force (a threshold with a
 minimum air time). Everything runs on integer-nanosecond message stamps: the same samples give the
-same features whatever the arrival timing.
-
-Two ways in, one result. The live node calls ``StepWindowExtractor.add_sample`` once per joined
-sample (Python: about 7 us, mostly numpy's per-call overhead on one row). Offline processing
-calls ``add_samples`` once per batch of joined samples (``join.SampleJoiner.add_many``): the
-rows are checked, converted (errors in degrees, forces in FSR volts) and run through the
-touchdown detector (``TouchdownDetector.update_many``) vectorised, then written into the
-buffer a slice at a time between the rows where a window closes or the buffer compacts, so
-that the buffer, and every window's features (``channel_features`` on the same slice of it),
-are those of ``add_sample`` row by row. ``test/frog_terrain/test_features_kernel.py`` checks
-this bit for bit (results, refused rows, the whole state) against ``add_sample`` and against
-the reference copy of the per-sample code (``test/frog_terrain/reference_features.py``), on
-random and hand-made traces cut into batches at arbitrary points.
+same features whatever the arrival timing. Samples come in one at a time
+(``StepWindowExtractor.add_sample``), live and offline alike.
 """
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -38,7 +27,6 @@ from frog_terrain.errors import FrogTerrainError
 from frog_terrain.fsr import FsrCalibration
 
 FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 NS_PER_S = 1_000_000_000
 FORCE_STATS: tuple[str, ...] = ('mean', 'std', 'min', 'max', 'count_above')  # eq. (16)
@@ -204,71 +192,6 @@ class TouchdownDetector:
                     events.append(i)
         return events
 
-    def update_many(self, stamps_ns: IntArray,
-                    force_n: FloatArray) -> tuple[IntArray, IntArray]:
-        """Feed samples at once; return the touchdowns ``update`` would report, in its order.
-
-        The same thresholds and the same state as ``update`` called for every row in order,
-        vectorised: a foot's state after a sample is set by its last sample below ``off_n``
-        (air) or at or above ``on_n`` (ground), so only the samples where that state changes
-        matter; a landing is a touchdown when the lift before it (or, for the first landing,
-        the stored lift) is at least ``min_air_s`` older.
-
-        Args:
-            stamps_ns: (n,) int64 stamps, ns, whose differences fit in int64.
-            force_n: (n, legs) float64 forces, N (a transposed channel-major array is best).
-
-        Returns:
-            (rows, feet): int64 arrays of the touchdowns, by row then foot index.
-        """
-        n = len(stamps_ns)
-        n_legs = len(self._in_air)
-        if n == 0:
-            empty = np.zeros(0, dtype=np.int64)
-            return empty, empty.copy()
-        cfg = self.config
-        # Per foot, its stored state (1 air, 2 ground) then each sample's (0: neither).
-        code = np.empty((n_legs, n + 1), dtype=np.int8)
-        code[:, 0] = np.where(self._in_air, 1, 2)
-        forces = force_n.T
-        code[:, 1:] = forces < cfg.off_n
-        code[:, 1:] += (forces >= cfg.on_n) * np.int8(2)
-        flat = code.ravel()
-        # The samples that start a run of one state: the stored state, and every change of
-        # code to air or ground (sparse: the code mostly repeats).
-        heads = np.arange(n_legs, dtype=np.int64) * (n + 1)
-        runs = np.flatnonzero(flat[1:] != flat[:-1]) + 1
-        decided = np.concatenate((heads, runs[flat[runs] != 0]))
-        decided.sort()
-        decided = decided[np.concatenate(([True], decided[1:] != decided[:-1]))]
-        state = flat[decided]
-        foot = decided // (n + 1)
-        change = np.flatnonzero(state[1:] != state[:-1]) + 1
-        change = change[foot[change] == foot[change - 1]]  # not across feet
-        kind = state[change]  # 1: lift, 2: landing
-        feet = foot[change]
-        rows = decided[change] % (n + 1) - 1
-        at = stamps_ns[rows]
-        # Changes alternate per foot: a landing's lift is the change before it, same foot.
-        lifted = np.array([0 if t is None else t for t in self._air_since_ns], dtype=np.int64)
-        since = lifted[feet]
-        same = np.zeros(len(change), dtype=bool)
-        same[1:] = feet[1:] == feet[:-1]
-        since[same] = at[np.flatnonzero(same) - 1]
-        touch = np.flatnonzero((kind == 2) & (at - since >= self._min_air_ns))
-        # The last change of each foot sets its state; its last lift, its air time start.
-        last = np.flatnonzero(np.append(feet[1:] != feet[:-1], True)) if len(feet) else feet
-        for i, k in zip(feet[last].tolist(), kind[last].tolist(), strict=True):
-            self._in_air[i] = k == 1
-        lifts = np.flatnonzero(kind == 1)
-        if len(lifts):
-            lift_feet = feet[lifts]
-            last = lifts[np.append(lift_feet[1:] != lift_feet[:-1], True)]
-            for i, t in zip(feet[last].tolist(), at[last].tolist(), strict=True):
-                self._air_since_ns[i] = t
-        order = np.lexsort((feet[touch], rows[touch]))
-        return rows[touch][order].astype(np.int64), feet[touch][order].astype(np.int64)
-
 
 @dataclass(frozen=True)
 class ExtractorConfig:
@@ -352,10 +275,20 @@ class StepResult:
 MAX_GAP_PERIODS = 5
 """Input gap, in nominal sample periods, after which a touchdown seen cannot be dated."""
 
-_INT64_MIN = int(np.iinfo(np.int64).min)
-_INT64_MAX = int(np.iinfo(np.int64).max)
-_STAMP_LIMIT = 2 ** 62  # stamps within +-2**62 ns: every difference fits in int64
-_RAD_TO_DEG = 180.0 / math.pi
+
+class OpenWindow(NamedTuple):
+    """A window opened by a touchdown and not closed yet.
+
+    Attributes:
+        leg: the moving leg.
+        step_index: its contact index.
+        touchdown_ns: message time of the touchdown, ns (the window is
+            ``[touchdown_ns, touchdown_ns + window_s]``).
+    """
+
+    leg: str
+    step_index: int
+    touchdown_ns: int
 
 
 class StepWindowExtractor:
@@ -367,6 +300,10 @@ class StepWindowExtractor:
     A touchdown detected on the first sample after an input gap (more than
     :data:`MAX_GAP_PERIODS` nominal periods without a sample) cannot be dated: it opens no window
     and comes back as a dropped result ('touchdown_in_input_gap').
+
+    The samples are kept in a buffer of ``capacity`` columns: ``_stamps`` (ns) and ``_data``,
+    channel-major (see :func:`channel_features`) with the forces already in FSR volts, so that
+    a closing window is a view of it. When full, the oldest columns no open window needs go.
     """
 
     def __init__(self, config: ExtractorConfig) -> None:
@@ -375,19 +312,15 @@ class StepWindowExtractor:
         self.names = config.names
         self._n_legs = len(config.legs)
         self._n_joints = len(config.joint_names)
-        self._width = self._n_legs + 2 * self._n_joints
         self._window_ns = int(round(config.window_s * NS_PER_S))
         self._expected = config.window_s * config.sample_rate_hz + 1.0
         self._capacity = int(2 * (config.window_s + 1.0) * config.sample_rate_hz) + 64
         self._stamps = np.zeros(self._capacity, dtype=np.int64)
-        # Channel-major (see channel_features), forces stored as FSR volts: a closing window is
-        # a view, with nothing to transpose or convert in the callback that publishes it.
-        self._data = np.zeros((self._width, self._capacity))
-        self._fsr = config.features.fsr
-        self._count = 0
+        self._data = np.zeros((self._n_legs + 2 * self._n_joints, self._capacity))
+        self._count = 0  # columns of the buffer in use
         self._last_ns: int | None = None
-        self._pending: list[tuple[str, int, int]] = []  # (leg, step_index, touchdown_ns)
-        self._seen: set[tuple[str, int]] = set()
+        self._open: list[OpenWindow] = []
+        self._seen: set[tuple[str, int]] = set()  # (leg, step_index) of contact touchdowns
         self._step_counts = dict.fromkeys(config.legs, 0)
         # A touchdown first seen after more than this silence is not dated: no window.
         self._max_gap_ns = int(round(MAX_GAP_PERIODS * NS_PER_S / config.sample_rate_hz))
@@ -395,9 +328,9 @@ class StepWindowExtractor:
                           if config.touchdown_source == 'force' else None)
 
     @property
-    def open_windows(self) -> tuple[tuple[str, int, int], ...]:
-        """Return the windows opened and not yet closed: (leg, step_index, touchdown_ns)."""
-        return tuple(self._pending)
+    def open_windows(self) -> tuple[OpenWindow, ...]:
+        """Return the windows opened and not yet closed."""
+        return tuple(self._open)
 
     @property
     def last_stamp_ns(self) -> int | None:
@@ -416,13 +349,12 @@ class StepWindowExtractor:
         key = (leg, int(step_index))
         if key in self._seen:
             return 'duplicate_touchdown'
-        oldest = int(self._stamps[0]) if self._count else None
-        if self._last_ns is not None and oldest is not None and touchdown_ns < oldest:
+        if self._count and touchdown_ns < int(self._stamps[0]):
             return 'touchdown_too_old'
         self._seen.add(key)
         if len(self._seen) > 4096:
             self._seen = {k for k in self._seen if k[1] > int(step_index) - 64}
-        self._pending.append((leg, int(step_index), int(touchdown_ns)))
+        self._open.append(OpenWindow(leg, int(step_index), int(touchdown_ns)))
         return ''
 
     def add_sample(self, stamp_ns: int, force_n: npt.ArrayLike, position_rad: npt.ArrayLike,
@@ -444,8 +376,8 @@ class StepWindowExtractor:
         if self._last_ns is not None and stamp_ns <= self._last_ns:
             raise FrogTerrainError(
                 f'sample stamp {stamp_ns} ns is not after the previous one {self._last_ns} ns')
-        row = np.empty(self._width)
         nl, nj = self._n_legs, self._n_joints
+        row = np.empty(nl + 2 * nj)
         try:
             row[:nl] = force_n
             # Position error = commanded - measured, in degrees (eq. 17).
@@ -458,42 +390,38 @@ class StepWindowExtractor:
                 f'joints): {error}') from None
         if not np.isfinite(row).all():
             raise FrogTerrainError('sample has non-finite values')
-        previous_ns = self._last_ns
+        after_gap = self._last_ns is not None and stamp_ns - self._last_ns > self._max_gap_ns
         results = self._close_windows(stamp_ns)
         self._append(stamp_ns, row)
-        if self._detector is not None:
-            after_gap = previous_ns is not None and stamp_ns - previous_ns > self._max_gap_ns
-            for i in self._detector.update(stamp_ns, row[:nl]):
-                leg = self.config.legs[i]
-                self._step_counts[leg] += 1
-                if after_gap:
-                    # The foot landed while no sample came: the window would start late.
-                    results.append(StepResult(leg, self._step_counts[leg], stamp_ns, stamp_ns,
-                                              stamp_ns, stamp_ns, 0, None,
-                                              'touchdown_in_input_gap'))
-                    continue
-                self._pending.append((leg, self._step_counts[leg], stamp_ns))
+        if self._detector is None:
+            return results
+        for i in self._detector.update(stamp_ns, row[:nl]):
+            leg = self.config.legs[i]
+            self._step_counts[leg] += 1
+            if after_gap:
+                # The foot landed while no sample came: the window would start late.
+                results.append(StepResult(leg, self._step_counts[leg], stamp_ns, stamp_ns,
+                                          stamp_ns, stamp_ns, 0, None,
+                                          'touchdown_in_input_gap'))
+            else:
+                self._open.append(OpenWindow(leg, self._step_counts[leg], stamp_ns))
         return results
 
     def _append(self, stamp_ns: int, row: FloatArray) -> None:
-        """Append a row, compacting the buffer when it is full."""
+        """Append a sample (forces N, errors deg, currents A), first making room if full."""
         if self._count == self._capacity:
-            self._compact(stamp_ns)
+            self._drop_oldest(stamp_ns)
         nl = self._n_legs
         self._stamps[self._count] = stamp_ns
-        self._data[:nl, self._count] = self._fsr.volts_list(row[:nl].tolist())
+        self._data[:nl, self._count] = self.config.features.fsr.volts(row[:nl])
         self._data[nl:, self._count] = row[nl:]
         self._count += 1
         self._last_ns = stamp_ns
 
-    def _compact(self, stamp_ns: int) -> None:
-        """Drop the oldest rows of the full buffer before the sample of ``stamp_ns`` comes in.
-
-        Kept: the last ``window_s + 1`` s and every open window, but at least a quarter goes.
-        """
+    def _drop_oldest(self, stamp_ns: int) -> None:
+        """Drop the columns older than ``window_s + 1`` s and every open window (>= a quarter)."""
         keep_from = stamp_ns - self._window_ns - NS_PER_S
-        if self._pending:
-            keep_from = min(keep_from, min(p[2] for p in self._pending))
+        keep_from = min([keep_from] + [w.touchdown_ns for w in self._open])
         first = int(np.searchsorted(self._stamps[:self._count], keep_from, side='left'))
         first = max(first, self._count // 4)
         rest = self._count - first
@@ -501,217 +429,36 @@ class StepWindowExtractor:
         self._data[:, :rest] = self._data[:, first:self._count]
         self._count = rest
 
-    def add_samples(self, stamp_ns: npt.ArrayLike, force_n: npt.ArrayLike,
-                    position_rad: npt.ArrayLike, command_rad: npt.ArrayLike,
-                    current_a: npt.ArrayLike) -> tuple[list[tuple[int, StepResult]], IntArray]:
-        """Add samples at once: the same results and state as ``add_sample`` row by row.
-
-        Args:
-            stamp_ns: (n,) int64 stamps, ns.
-            force_n: (n, legs) forces, N.
-            position_rad: (n, joints) measured positions, rad.
-            command_rad: (n, joints) commanded positions, rad.
-            current_a: (n, joints) motor currents, A.
-
-        Returns:
-            ``(results, refused)``: ``(row, StepResult)`` for every result ``add_sample`` would
-            have returned, in order, and the int64 rows it would have refused with
-            :class:`FrogTerrainError` (a stamp not after the previous accepted one, the wrong
-            number of values, a non-finite value).
-
-        Rows with the expected shapes are checked, converted and touchdown-tested vectorised;
-        the buffer is then filled a slice at a time between the rows where a window closes or
-        the buffer compacts, exactly where ``add_sample`` would do it, so that every window's
-        features are computed from the same buffer slice as live. Any other input (other
-        widths, dtypes, stamps beyond +-2**62 ns) is fed to ``add_sample`` row by row.
-        """
-        stamps = np.asarray(stamp_ns)
-        n = len(stamps)
-        if any(len(x) != n for x in (force_n, position_rad, command_rad, current_a)):
-            raise FrogTerrainError('add_samples needs the same number of rows in every input')
-        batch = self._batch_rows(stamps, force_n, position_rad, command_rad, current_a)
-        if batch is None:
-            return self._add_samples_one_by_one(stamp_ns, force_n, position_rad, command_rad,
-                                                current_a)
-        rows, stamps, forces, block, refused = batch
-        k_rows = len(rows)
-        if k_rows == 0:
-            return [], refused
-        previous_ns = self._last_ns
-        results: list[tuple[int, StepResult]] = []
-        if self._detector is not None:
-            td_rows, td_legs = self._detector.update_many(stamps, forces)
-            td_rows, td_legs = td_rows.tolist(), td_legs.tolist()
-        else:
-            td_rows, td_legs = [], []
-        # Touchdowns after an input gap (the first accepted row compares with the last stamp).
-        gap = np.empty(k_rows, dtype=bool)
-        gap[1:] = np.diff(stamps) > self._max_gap_ns
-        gap[0] = previous_ns is not None and int(stamps[0]) - previous_ns > self._max_gap_ns
-        window_ns = self._window_ns
-        legs = self.config.legs
-        # Accepted row at which each open window closes: the first with a stamp past its end.
-        closes = [self._close_row(stamps, td + window_ns) for _, _, td in self._pending]
-        capacity = self._capacity
-        done = 0  # accepted rows already in the buffer
-        event = 0  # next touchdown to take in
-        while True:
-            k = min(min(closes, default=k_rows), done + capacity - self._count, k_rows)
-            # Touchdowns before row k open windows (which may close before k).
-            while event < len(td_rows) and td_rows[event] < k:
-                r = td_rows[event]
-                leg = legs[td_legs[event]]
-                event += 1
-                self._step_counts[leg] += 1
-                t = int(stamps[r])
-                if gap[r]:
-                    results.append((int(rows[r]), StepResult(
-                        leg, self._step_counts[leg], t, t, t, t, 0, None,
-                        'touchdown_in_input_gap')))
-                    continue
-                self._pending.append((leg, self._step_counts[leg], t))
-                closes.append(self._close_row(stamps, t + window_ns))
-                k = min(k, closes[-1])
-            if k >= k_rows:
-                break
-            self._write(stamps, block, done, k)
-            done = k
-            t = int(stamps[k])
-            if k in closes:
-                still, still_closes = [], []
-                for (leg, index, td), close in zip(self._pending, closes, strict=True):
-                    if close == k:
-                        results.append((int(rows[k]), self._window(leg, index, td,
-                                                                   td + window_ns, t)))
-                    else:
-                        still.append((leg, index, td))
-                        still_closes.append(close)
-                self._pending, closes = still, still_closes
-            if self._count == capacity:
-                self._compact(t)
-        self._write(stamps, block, done, k_rows)
-        self._last_ns = int(stamps[-1])
-        return results, refused
-
-    @staticmethod
-    def _close_row(stamps: IntArray, end_ns: int) -> int:
-        """Return the first row of ``stamps`` (increasing) past ``end_ns`` (len if none)."""
-        end_ns = min(max(end_ns, _INT64_MIN), _INT64_MAX)
-        return int(np.searchsorted(stamps, end_ns, side='right'))
-
-    def _write(self, stamps: IntArray, block: FloatArray, a: int, b: int) -> None:
-        """Append accepted rows ``a:b`` (stamps, channel-major values) to the buffer (fits)."""
-        if b <= a:
-            return
-        c = self._count
-        self._stamps[c:c + b - a] = stamps[a:b]
-        self._data[:, c:c + b - a] = block[:, a:b]
-        self._count = c + b - a
-
-    def _batch_rows(self, stamps: np.ndarray, force_n: npt.ArrayLike,
-                    position_rad: npt.ArrayLike, command_rad: npt.ArrayLike,
-                    current_a: npt.ArrayLike) -> tuple | None:
-        """Check and convert a batch; None when it must go row by row.
-
-        Returns:
-            (rows, stamps, forces, block, refused): the accepted rows, their stamps (int64),
-            forces (rows, legs) N, their buffer columns (channel-major, forces in FSR volts)
-            and the refused rows.
-        """
-        nl, nj = self._n_legs, self._n_joints
-        if stamps.ndim != 1 or stamps.dtype.kind not in 'iu':
-            return None
-        n = len(stamps)
-        arrays = []
-        for x, width in ((force_n, nl), (position_rad, nj), (command_rad, nj),
-                         (current_a, nj)):
-            x = np.asarray(x)
-            if x.shape != (n, width) or x.dtype.kind not in 'biuf':
-                return None
-            arrays.append(x)
-        if n and not (-_STAMP_LIMIT < stamps.min() and stamps.max() < _STAMP_LIMIT):
-            return None
-        if self._last_ns is not None and not -_STAMP_LIMIT < self._last_ns < _STAMP_LIMIT:
-            return None
-        stamps = stamps.astype(np.int64, copy=False)
-        force, position, command, current = arrays
-        # Channel-major as in the buffer: forces (N for now), errors (deg), currents.
-        block = np.empty((self._width, n))
-        block[:nl] = force.T
-        error = np.subtract(command, position, dtype=np.float64)
-        # numpy's degrees is x * (180 / pi) (npy_rad2deg): the same product, bit for bit.
-        error *= _RAD_TO_DEG
-        block[nl:nl + nj] = error.T
-        block[nl + nj:] = current.T
-        valid = None if np.isfinite(block).all() else np.isfinite(block).all(axis=0)
-        # A row is taken when valid and after the newest row taken before it, which is the
-        # newest valid row before it (a valid row not taken is older than a taken one).
-        last = _INT64_MIN if self._last_ns is None else self._last_ns
-        if valid is None and n and stamps[0] > last and bool((stamps[1:] > stamps[:-1]).all()):
-            rows = np.arange(n, dtype=np.int64)
-            refused = np.zeros(0, dtype=np.int64)
-        else:
-            newest = np.maximum.accumulate(
-                stamps if valid is None else np.where(valid, stamps, _INT64_MIN))
-            before = np.empty(n, dtype=np.int64)
-            before[:1] = last
-            np.maximum(newest[:-1], last, out=before[1:])
-            taken = stamps > before
-            if valid is not None:
-                taken &= valid
-            rows = np.flatnonzero(taken)
-            refused = np.flatnonzero(~taken)
-            stamps, block = stamps[rows], block[:, rows]
-        forces = block[:nl].copy()
-        self._fsr.volts(forces, out=block[:nl])
-        return rows, stamps, forces.T, block, refused
-
-    def _add_samples_one_by_one(self, stamp_ns, force_n, position_rad, command_rad,
-                                current_a) -> tuple[list[tuple[int, StepResult]], IntArray]:
-        """Feed ``add_sample`` row by row (inputs the vectorised path does not take)."""
-        results: list[tuple[int, StepResult]] = []
-        refused = []
-        for i in range(len(stamp_ns)):
-            try:
-                out = self.add_sample(stamp_ns[i], force_n[i], position_rad[i], command_rad[i],
-                                      current_a[i])
-            except FrogTerrainError:
-                refused.append(i)
-                continue
-            results += [(i, r) for r in out]
-        return results, np.array(refused, dtype=np.int64)
-
     def _close_windows(self, stamp_ns: int) -> list[StepResult]:
-        """Close every pending window whose end precedes ``stamp_ns``."""
-        if not self._pending:
-            return []
+        """Close every open window whose end precedes ``stamp_ns``, in opening order."""
         results = []
-        still = []
-        for leg, index, td in self._pending:
-            end = td + self._window_ns
-            if stamp_ns <= end:
-                still.append((leg, index, td))
-                continue
-            results.append(self._window(leg, index, td, end, stamp_ns))
-        self._pending = still
+        still_open = []
+        for window in self._open:
+            if stamp_ns <= window.touchdown_ns + self._window_ns:
+                still_open.append(window)
+            else:
+                results.append(self._features(window, stamp_ns))
+        self._open = still_open
         return results
 
-    def _window(self, leg: str, index: int, td: int, end: int, closed: int) -> StepResult:
-        """Compute the features of the samples in [td, end]."""
+    def _features(self, window: OpenWindow, closed_ns: int) -> StepResult:
+        """Return the result of the samples in ``[touchdown, touchdown + window_s]``."""
+        leg, index, td = window
         stamps = self._stamps[:self._count]
         lo = int(np.searchsorted(stamps, td, side='left'))
-        hi = int(np.searchsorted(stamps, end, side='right'))
+        hi = int(np.searchsorted(stamps, td + self._window_ns, side='right'))
         n = hi - lo
         if n == 0 or n < self.config.min_sample_fraction * self._expected:
             return StepResult(leg, index, td, int(stamps[lo]) if n else td,
-                              int(stamps[hi - 1]) if n else td, closed, n, None,
+                              int(stamps[hi - 1]) if n else td, closed_ns, n, None,
                               'window_incomplete')
         values = channel_features(self._data[:, lo:hi], self._n_legs, self._n_joints,
                                   self.config.features)
-        return StepResult(leg, index, td, int(stamps[lo]), int(stamps[hi - 1]), closed, n,
+        return StepResult(leg, index, td, int(stamps[lo]), int(stamps[hi - 1]), closed_ns, n,
                           values)
 
 
 __all__ = ['CURRENT_STATS', 'ERROR_STATS', 'ExtractorConfig', 'FORCE_STATS', 'FeatureConfig',
-           'StepResult', 'StepWindowExtractor', 'TOUCHDOWN_SOURCES', 'TouchdownConfig',
-           'TouchdownDetector', 'channel_features', 'feature_names', 'step_features']
+           'OpenWindow', 'StepResult', 'StepWindowExtractor', 'TOUCHDOWN_SOURCES',
+           'TouchdownConfig', 'TouchdownDetector', 'channel_features', 'feature_names',
+           'step_features']

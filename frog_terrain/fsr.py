@@ -37,28 +37,10 @@ class FsrCalibration:
             if not np.isfinite(value) or value <= 0.0:
                 raise FrogTerrainError(f'FSR calibration {name} must be > 0, got {value}')
 
-    def volts(self, force_n: npt.ArrayLike, out: FloatArray | None = None) -> FloatArray:
-        """Return the divider voltage (V) for normal forces (N); negative forces read 0 V.
-
-        With ``out`` (a float64 array of the forces' shape, not the forces themselves) the
-        voltages are written there, with the same operations: ``supply * f / (f + half)``.
-        """
+    def volts(self, force_n: npt.ArrayLike) -> FloatArray:
+        """Return the divider voltage (V) for normal forces (N); negative forces read 0 V."""
         force = np.maximum(np.asarray(force_n, dtype=np.float64), 0.0)
-        if out is None:
-            return self.supply_v * force / (force + self.half_force_n)
-        np.multiply(self.supply_v, force, out=out)
-        force += self.half_force_n
-        return np.divide(out, force, out=out)
-
-    def volts_list(self, force_n: list[float]) -> list[float]:
-        """Return :meth:`volts` of a few forces as Python floats, bit for bit the same.
-
-        The same operations in the same order (a force <= 0 reads 0 V, as ``np.maximum(f, 0)``
-        gives +0.0 for -0.0): for the streaming extractor, which converts one sample's four
-        forces at a time and where numpy's per-call overhead would be most of the work.
-        """
-        supply, half = self.supply_v, self.half_force_n
-        return [supply * f / (f + half) if f > 0.0 else 0.0 for f in force_n]
+        return self.supply_v * force / (force + self.half_force_n)
 
     def newtons(self, volts: npt.ArrayLike) -> FloatArray:
         """Return the force (N) for divider voltages (V), the inverse of ``volts``.

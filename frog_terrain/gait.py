@@ -822,19 +822,6 @@ class GaitAdaptation:
             self.last_refusal = ('invalid', f'{leg}: impedance status {status} not known')
         self._finish()
 
-    def take_identifying_quietly(self, leg: str, stamp_s: float) -> bool:
-        """Take an IDENTIFYING estimate when that only moves message time on; else False.
-
-        What :meth:`take_impedance` does with an IDENTIFYING estimate of ``leg`` at ``stamp_s``
-        when it returns early (no evaluation); False, with nothing changed, when it would do
-        more. For a caller with many estimates of a contact under way (offline processing).
-        """
-        stream = self._streams.get(leg)
-        if stream is None or not self._advance_quietly(stream, stamp_s):
-            return False
-        self.last_refusal = _NO_REFUSAL
-        return True
-
     def _take_ground(self, state: _LegState, obs: ImpedanceObservation) -> None:
         config = self._config
         # Seed 000, eq. (19): the identified k is leg and ground in series.

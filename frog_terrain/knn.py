@@ -109,8 +109,6 @@ class Prediction:
 
 _NON_FINITE = 'feature vector has non-finite values (NaN or inf)'
 _OVERFLOW = 'feature vector is too far from every training row: its distances overflow'
-_MAX_SQUARED_NORM = 1e300
-"""Above this |z|^2 (standardised, scaled) a squared distance to a training row can overflow."""
 
 
 class WeightedKnn:
@@ -164,18 +162,6 @@ class WeightedKnn:
         # Column scale w_g^(1/m): plain Minkowski p = m on scaled columns equals eq. (19).
         self._scale = self.weights ** (1.0 / self.config.m) / self.std
         self._tree = cKDTree((x - self.mean) * self._scale)
-        # For the single-vector path with m = 2 (see _nearest_euclidean): the scaled rows, and
-        # [-2 r, |r|^2] per row r in float32, so that one matrix-vector product ranks every row.
-        if self.config.m == 2.0:
-            self._rows = np.ascontiguousarray(self._tree.data, dtype=np.float64)
-            norms = np.einsum('ij,ij->i', self._rows, self._rows)
-            self._ranker = np.hstack([-2.0 * self._rows, norms[:, None]]).astype(np.float32)
-            self._ranking_bound = 2.0 * float(norms.max()) + 1.0
-            self._query_template = np.ones(x.shape[1] + 1, dtype=np.float32)
-        # For the single-vector path: Python values, so that one classification makes few
-        # numpy calls (each costs tens of microseconds when the caches are cold, once a step).
-        self._labels = self.label_index.tolist()
-        self._rank_weights: dict[int, list[float]] = {}
 
     @property
     def n_samples(self) -> int:
@@ -263,82 +249,8 @@ class WeightedKnn:
     def predict(self, features: npt.ArrayLike, k: int | None = None) -> Prediction:
         """Classify feature vectors (n, d) or (d,) with k neighbours (default: config.k)."""
         k = int(self.config.k if k is None else k)
-        x = np.asarray(features, dtype=np.float64)
-        if x.ndim == 1 or x.shape[0] == 1:
-            return self._predict_one(x, k)
-        _, idx = self.neighbours(x, k)
+        _, idx = self.neighbours(features, k)
         return self.vote(idx, k)
-
-    def _nearest_euclidean(self, z: FloatArray, extra: int) -> tuple[FloatArray, IntArray]:
-        """Return distances and indices of at least the ``extra`` nearest rows to ``z`` (m = 2).
-
-        What the KD-tree answers, for one vector, with less memory traffic: once a step, the
-        tree walk with cold caches was half of the classifier's callback. ``|r|^2 - 2 r.z``
-        ranks every row r (it is the squared distance less ``|z|^2``), computed in float32
-        with one matrix-vector product over half the bytes of the rows. Its error is at most
-        about 101 float32 roundings of ``2 |r||z| + |r|^2 <= 2 max|r|^2 + |z|^2``, i.e. under
-        ``tol`` (a margin of 3 over that bound), so every row within ``2 tol`` of the
-        ``extra``-th is a candidate; the candidates' distances are then computed in float64
-        from the rows. Rows tied with the ``extra``-th are all kept, so the order by (distance,
-        index) is the batch path's, and the answer does not depend on the BLAS.
-
-        Raises:
-            NonFiniteFeaturesError: ``z`` holds NaN or inf, or values so large that distances
-                could overflow (one comparison of |z|^2 tells).
-        """
-        squared = float(z @ z)
-        if not squared < _MAX_SQUARED_NORM:
-            raise NonFiniteFeaturesError(_NON_FINITE if not np.isfinite(z).all() else _OVERFLOW)
-        n = len(self._ranker)
-        if extra >= n:
-            idx = np.arange(n)
-        else:
-            query = self._query_template.copy()
-            query[:-1] = z
-            ranking = self._ranker @ query
-            cut = np.partition(ranking, extra - 1)[extra - 1]
-            tol = 2e-5 * (self._ranking_bound + squared)
-            idx = np.flatnonzero(ranking <= cut + 2.0 * tol)
-        diff = self._rows[idx] - z
-        return np.sqrt(np.einsum('ij,ij->i', diff, diff)), idx
-
-    def _predict_one(self, features: FloatArray, k: int) -> Prediction:
-        """:meth:`predict` of one vector, with the same arithmetic as the batch path.
-
-        The node classifies one step at a time, where numpy's per-call overhead on (1, k)
-        arrays is most of the cost; this gives the identical result (the votes are added in
-        the same order from 0.0, ties broken by the same rules) in a third of the time.
-        """
-        self._check_k(k)
-        x = features.reshape(-1)
-        self._check_width(x.shape[0])
-        z = (x - self.mean) * self._scale
-        extra = min(self.n_samples, 2 * k + 2)
-        if self.config.m == 2.0:
-            dist, idx = self._nearest_euclidean(z, extra)
-        else:
-            if not np.isfinite(z).all():
-                raise NonFiniteFeaturesError(_NON_FINITE)
-            dist, idx = self._tree_query(z[None, :], k)
-            dist, idx = dist[0], idx[0]
-        key = np.round(dist, 12).tolist()
-        idx = idx.tolist()
-        nearest = sorted(range(len(idx)), key=lambda j: (key[j], idx[j]))[:k]
-        labels = self._labels
-        classes = [labels[idx[j]] for j in nearest]
-        weights = self._rank_weights.get(k)
-        if weights is None:
-            weights = self._rank_weights[k] = rank_weights(k).tolist()
-        scores = [0.0] * len(self.classes)
-        first_rank = [k + 1] * len(self.classes)
-        for rank, (cls, weight) in enumerate(zip(classes, weights, strict=True)):
-            scores[cls] += weight
-            first_rank[cls] = min(first_rank[cls], rank)
-        best = max(scores)
-        winner = min(range(len(scores)), key=lambda c: (
-            first_rank[c] if abs(scores[c] - best) <= 1e-12 else k + 2, c))
-        return Prediction((self.classes[winner],), np.array([scores]),
-                          np.array([scores[winner]]), self.classes)
 
 
 __all__ = ['DEFAULT_GROUP_WEIGHTS', 'KnnConfig', 'Prediction', 'WeightedKnn', 'feature_group',

@@ -4,7 +4,6 @@ import struct
 
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ContactState, StepFeatures
-import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -18,11 +17,12 @@ from frog_terrain.features import (
     TouchdownConfig,
 )
 from frog_terrain.fsr import FsrCalibration
-from frog_terrain.join import SampleJoiner
+from frog_terrain.join import JoinedSample, SampleJoiner
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
-from legged_terrain.conversions.cdr import foot_force_from_cdr, joint_state_from_cdr
-from legged_terrain.conversions.features import step_features_to_cdr
+from legged_terrain.conversions.cdr import joint_state_from_cdr
+from legged_terrain.conversions.features import step_features_to_msg
+from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
 from legged_terrain.conversions.time import stamp_to_ns
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
@@ -128,9 +128,8 @@ class FeatureExtractorNode(Node):
         self.published = 0
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(StepFeatures, 'step_features', qos.EVENTS)
-        # The 500 Hz streams are taken raw (CDR bytes) and read with the fast CDR readers of
-        # legged_terrain.conversions.frog_sensors: building rclpy message objects would be most
-        # of this node's CPU at 3000 messages per second.
+        # The 500 Hz streams are taken raw (CDR bytes) and read by legged_terrain.conversions:
+        # building rclpy message objects would be most of this node's CPU at 3000 messages/s.
         self._subs = [
             self.create_subscription(JointState, 'joint_states', self._on_state, self._sensor_qos,
                                      raw=True),
@@ -166,7 +165,7 @@ class FeatureExtractorNode(Node):
         self.received['joint_states'] += 1
         try:
             stamp, names, position, effort = joint_state_from_cdr(data)
-        except (ValueError, struct.error, UnicodeDecodeError):
+        except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             self.drops.drop('malformed_message')
             return
         self._check_restart(stamp, 'joint_states')
@@ -177,7 +176,7 @@ class FeatureExtractorNode(Node):
         self.received['joint_commands'] += 1
         try:
             stamp, names, position, _ = joint_state_from_cdr(data)
-        except (ValueError, struct.error, UnicodeDecodeError):
+        except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             self.drops.drop('malformed_message')
             return
         self._check_restart(stamp, 'joint_commands')
@@ -187,9 +186,9 @@ class FeatureExtractorNode(Node):
         """Join a foot wrench (CDR bytes)."""
         self.received[f'{leg}/foot_wrench'] += 1
         try:
-            stamp, force = foot_force_from_cdr(data)
-        except (ValueError, struct.error):
-            self.drops.drop('malformed_message')
+            stamp, force = foot_force_from_raw(data)
+        except SampleError as error:
+            self.drops.drop(error.reason)
             return
         self._check_restart(stamp, f'{leg}/foot_wrench')
         self._feed(self.joiner.add_force(leg, stamp, force))
@@ -203,7 +202,7 @@ class FeatureExtractorNode(Node):
         if reason and reason != 'duplicate_touchdown':
             self.drops.drop(reason)
 
-    def _feed(self, samples) -> None:
+    def _feed(self, samples: list[JoinedSample]) -> None:
         """Run complete samples through the extractor and publish closed windows."""
         self._sync_joiner_drops()
         for s in samples:
@@ -217,68 +216,8 @@ class FeatureExtractorNode(Node):
                 if r.values is None:
                     self.drops.drop(r.drop_reason)
                     continue
-                # CDR bytes: building the message object was most of this callback's work.
-                self._pub.publish(step_features_to_cdr(r, self.config.names))
+                self._pub.publish(step_features_to_msg(r, self.config.names))
                 self.published += 1
-
-    offline_plan_changes_state = True
-    """The offline processor plans this node's batches last: a plan that succeeds has joined."""
-
-    def offline_plan(self, columns):
-        """Plan a batch of the source topics' columns (offline processor); None if it cannot.
-
-        ``columns`` maps topic names to ``legged_terrain.bulkbag.Columns``. The batch is joined
-        at once (``SampleJoiner.add_many``, which changes the joiner only when it succeeds) and
-        the plan, when called, runs the extractor on the joined samples at once
-        (``StepWindowExtractor.add_samples``) and returns [(position, publisher, CDR bytes),
-        ...]: what the callbacks would have published, in order. None (nothing changed) for a
-        restarted source or a batch the joiner cannot join at once.
-        """
-        subs = self._subs
-        if self.config.touchdown_source != 'force':
-            return None
-        states = columns.get(subs[0].topic_name)
-        commands = columns.get(subs[1].topic_name)
-        wrenches = {leg: columns.get(sub.topic_name)
-                    for leg, sub in zip(self.config.legs, subs[2:], strict=True)}
-        if states is None or commands is None or any(w is None for w in wrenches.values()):
-            return None
-        every = [states, commands, *wrenches.values()]
-        order = np.argsort(np.concatenate([c.position for c in every]), kind='stable')
-        now = self.clock.observe_batch(np.concatenate([c.stamp_ns for c in every])[order])
-        if now is None and len(order):
-            return None
-        joined = self.joiner.add_many(
-            (states.position, states.stamp_ns, states.names, states.values[0],
-             states.values[2]),
-            (commands.position, commands.stamp_ns, commands.names, commands.values[0]),
-            {leg: (w.position, w.stamp_ns, w.values[0][:, 2]) for leg, w in wrenches.items()})
-        if joined is None:
-            return None
-        self.clock.now_ns = now
-        topics = ['joint_states', 'joint_commands']
-        topics += [f'{leg}/foot_wrench' for leg in self.config.legs]
-        for topic, col in zip(topics, every, strict=True):
-            self.received[topic] += len(col.position)
-
-        def run():
-            self._sync_joiner_drops()
-            results, invalid = self.extractor.add_samples(
-                joined.stamp_ns, joined.force_n, joined.position_rad, joined.command_rad,
-                joined.current_a)
-            if len(invalid):
-                self.drops.drop('invalid_sample', len(invalid))
-            out = []
-            for row, result in results:
-                if result.values is None:
-                    self.drops.drop(result.drop_reason)
-                    continue
-                out.append((int(joined.trigger[row]), self._pub,
-                            step_features_to_cdr(result, self.config.names)))
-                self.published += 1
-            return out
-
-        return run
 
     def _sync_joiner_drops(self) -> None:
         """Report the joiner's new drops on /diagnostics."""

@@ -22,7 +22,8 @@ from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
 from frog_terrain.substrates import SUBSTRATE_NAMES, get_substrate
 from legged_terrain import qos
 from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
-from legged_terrain.conversions.time import NS_PER_S, ns_to_stamp
+from legged_terrain.conversions.ground_truth import frog_substrate_to_msg
+from legged_terrain.conversions.time import NS_PER_S
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
@@ -125,18 +126,8 @@ class FrogSimulatorNode(Node):
 
     def _publish_truth(self, stamp_ns: int) -> None:
         """Publish the latched ground truth of the current substrate."""
-        s = get_substrate(self.sim.substrates[0])
-        msg = TerrainGroundTruth()
-        msg.header.stamp = ns_to_stamp(stamp_ns)
-        msg.label = s.name
-        msg.stiffness_n_per_m = float(s.stiffness_n_per_m)
-        msg.damping_n_s_per_m = math.nan  # Hunt-Crossley damping is nonlinear (eq. 4)
-        msg.compliance_m_per_n = s.compliance_m_per_n
-        msg.hunt_crossley_damping = s.hunt_crossley_damping
-        msg.mu_kinetic = s.mu_kinetic
-        msg.mu_viscous = s.mu_viscous
-        msg.mu_static = s.mu_static
-        self._truth.publish(msg)
+        self._truth.publish(frog_substrate_to_msg(get_substrate(self.sim.substrates[0]),
+                                                  stamp_ns))
 
     def _on_timer(self) -> None:
         """Simulate and publish the samples that are due by wall time (at most 0.5 s)."""
@@ -144,8 +135,10 @@ class FrogSimulatorNode(Node):
         n = due - self._published
         limit = int(0.5 * self._rate)
         if n > limit:
+            # Behind schedule: drop the backlog (the schedule moves back by it, so that those
+            # samples are never due again) and count it once.
             self.drops.drop('behind_real_time', n - limit)
-            self._sim0 += n - limit
+            self._sim0 -= n - limit
             n = limit
         if n <= 0:
             return

@@ -29,24 +29,21 @@ from frog_terrain.gait import (
     GaitMode,
     GaitOutput,
     GaitProfile,
-    ImpedanceStatus,
     TerrainObservation,
     default_class_softness,
 )
 from legged_terrain import qos
 from legged_terrain.conversions.gait import (
-    _impedance_arguments_from_cdr,
-    _terrain_observation_from_cdr,
-    gait_to_cdr,
+    gait_to_msg,
+    impedance_observation_from_msg,
+    terrain_observation_from_msg,
 )
-from legged_terrain.conversions.impedance import SameLayout
-from legged_terrain.conversions.time import NS_PER_S, stamp_to_s
+from legged_terrain.conversions.time import stamp_to_s
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import run_node
 
 # Refusals that are bad input (counted as drops); the other kinds are fallbacks on valid input.
 _DROP_KINDS = frozenset({'invalid', 'contradictory', 'out_of_order', 'unknown_leg'})
-_IDENTIFYING = int(ImpedanceStatus.IDENTIFYING)
 
 _PROFILE_FIELDS = (
     # (parameter suffix, GaitProfile field, is an angle in degrees, description)
@@ -182,8 +179,7 @@ class GaitAdapter(Node):
     Subscribes:
         ``terrain/estimate`` (legged_terrain_msgs/TerrainEstimate, latched: qos.LATCHED),
         ``<leg>/impedance`` per leg of ``legs`` (legged_terrain_msgs/ImpedanceEstimate,
-        qos.EVENTS), both raw (read from the CDR bytes; bytes that do not decode are dropped
-        as ``<topic>: malformed_message``), and ``joint_states`` (sensor_msgs/JointState,
+        qos.EVENTS), and ``joint_states`` (sensor_msgs/JointState,
         qos.SENSOR) only when ``joint_states_clock`` is true, for its stamps.
 
     Publishes:
@@ -214,21 +210,17 @@ class GaitAdapter(Node):
         self._dropped_reported = 0
         self._last_published: GaitOutput | None = None
         self._emitted_revision = -1  # the core's revision at the last _emit
-        self._quiet_layouts: dict[str, SameLayout] = {}  # offline runs: see offline_quiet_runs
 
         self._publisher = self.create_publisher(GaitParameters, 'gait/parameters', qos.LATCHED)
         self._drops = DropCounter(self, float(self.get_parameter('diagnostics_period_s').value),
                                   health=self._health)
-        # Raw: building the message objects cost more than the rest of these callbacks.
         try:
             self.create_subscription(TerrainEstimate, 'terrain/estimate', self._on_terrain,
-                                     qos.LATCHED, raw=True)
-            self._impedance_topics: dict[str, str] = {}
+                                     qos.LATCHED)
             for leg in self._legs:
-                subscription = self.create_subscription(
+                self.create_subscription(
                     ImpedanceEstimate, f'{leg}/impedance',
-                    lambda data, leg=leg: self._on_impedance(leg, data), qos.EVENTS, raw=True)
-                self._impedance_topics[leg] = subscription.topic_name
+                    lambda msg, leg=leg: self._on_impedance(leg, msg), qos.EVENTS)
         except NameValidationException as error:
             raise ValueError(f'gait_adapter: legs {self._legs} give an invalid topic name: '
                              f'{error}') from None
@@ -298,33 +290,26 @@ class GaitAdapter(Node):
         self.get_logger().error(f'{topic}: internal error, back to the safe default: {error!r}')
         self._emit(self._core.fail_safe(f'internal error on {topic}: {error!r}'))
 
-    def _on_terrain(self, data: bytes) -> None:
+    def _on_terrain(self, message: TerrainEstimate) -> None:
         try:
-            observation = _terrain_observation_from_cdr(data)
-        except ValueError:
-            self._drops.drop('terrain/estimate: malformed_message')
-            return
-        try:
-            self._take_terrain(observation)
+            self._take_terrain(terrain_observation_from_msg(message))
         except Exception as error:  # the adapter must keep publishing
             self._internal_error('terrain/estimate', error)
 
-    def _on_impedance(self, leg: str, data: bytes) -> None:
+    def _on_impedance(self, leg: str, message: ImpedanceEstimate) -> None:
         # The 200 Hz path: most estimates only move message time on (see GaitAdaptation).
         try:
-            carried, *arguments = _impedance_arguments_from_cdr(data)
-        except ValueError:
-            self._drops.drop(f'{leg}/impedance: malformed_message')
-            return
-        try:
-            if carried and carried != leg:
+            obs = impedance_observation_from_msg(message)
+            if obs.leg and obs.leg != leg:
                 self._drops.drop(f'{leg}/impedance: leg mismatch')
-                self.get_logger().warn(f'{leg}/impedance carries leg {carried!r}',
+                self.get_logger().warn(f'{leg}/impedance carries leg {obs.leg!r}',
                                        throttle_duration_sec=5.0)
                 return
             core = self._core
             try:
-                core.take_impedance(leg, *arguments)
+                core.take_impedance(leg, obs.stamp_s, obs.status, obs.stiffness_n_per_m,
+                                    obs.stiffness_std_n_per_m, obs.converged,
+                                    obs.touchdown_stamp_s, obs.reason)
             except (FrogTerrainError, ValueError) as error:
                 self._drops.drop(f'{leg}/impedance: unreadable')
                 self.get_logger().warn(f'{leg}/impedance: {error}', throttle_duration_sec=5.0)
@@ -335,44 +320,6 @@ class GaitAdapter(Node):
                 self._emit(core.output)
         except Exception as error:  # the adapter must keep publishing
             self._internal_error(f'{leg}/impedance', error)
-
-    def offline_quiet_runs(self) -> dict[str, Any]:
-        """Return, by topic, the handler of a run of messages that only move message time on.
-
-        For ``legged_terrain.inprocess.InProcessBus.emit_groups`` (offline processing): each
-        ``<leg>/impedance`` topic maps to ``take(datas, start) -> count``, which takes the
-        estimates ``datas[start:]`` as :meth:`_on_impedance` would, as long as each is
-        well-formed, of that leg, IDENTIFYING, and only moves the core's message time on
-        (nothing published, nothing counted), and returns how many it took. It stops, with
-        nothing changed, at the first that needs the callback.
-        """
-        return {topic: (lambda datas, start, leg=leg: self._quiet_impedance(leg, datas, start))
-                for leg, topic in self._impedance_topics.items()}
-
-    def _quiet_impedance(self, leg: str, datas, start: int) -> int:
-        core = self._core
-        if core.revision != self._emitted_revision:  # an output not emitted yet
-            return 0
-        # A stream's provisional estimates share one layout: read as the last one read whole
-        # when they have it (SameLayout), else parsed.
-        layout = self._quiet_layouts.get(leg)
-        for k in range(start, len(datas)):
-            data = datas[k]
-            read = layout.read(data) if layout is not None else None
-            if read is not None:
-                carried = layout.fields[2]
-                stamp_s, status = read[0] / NS_PER_S, read[1]
-            else:
-                try:
-                    carried, stamp_s, status, *_ = _impedance_arguments_from_cdr(data)
-                except ValueError:
-                    return k - start
-            if ((carried and carried != leg) or status != _IDENTIFYING
-                    or not core.take_identifying_quietly(leg, stamp_s)):
-                return k - start
-            if read is None:
-                layout = self._quiet_layouts[leg] = SameLayout(data)
-        return len(datas) - start
 
     def _take_terrain(self, observation: TerrainObservation) -> None:
         try:
@@ -411,7 +358,7 @@ class GaitAdapter(Node):
             self._drops.publish()
 
     def _publish(self, output: GaitOutput) -> None:
-        self._publisher.publish(gait_to_cdr(output, self._frame_id))
+        self._publisher.publish(gait_to_msg(output, self._frame_id))
         self._last_published = output
         self._published += 1
 

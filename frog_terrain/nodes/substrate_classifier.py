@@ -13,10 +13,10 @@ from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 from frog_terrain.model import align_features, load_model
 from frog_terrain.nodes._params import declare
 from legged_terrain import qos
-from legged_terrain.conversions.features import StepFeatureVector, step_features_from_cdr
+from legged_terrain.conversions.features import StepFeatureVector, step_features_from_msg
 from legged_terrain.conversions.terrain import (
     TerrainClassification,
-    terrain_to_cdr,
+    terrain_to_msg,
     unknown_classification,
 )
 from legged_terrain.diagnostics import DropCounter
@@ -83,15 +83,13 @@ class SubstrateClassifierNode(Node):
             raise FrogTerrainError(f'k = {k} is invalid for a model of {self.model.n_samples} '
                                    'samples')
         self._impedance: dict[str, tuple[float, float]] = {}
-        self._names_in_model_order: tuple[str, ...] | None = None
         self._last: TerrainClassification | None = None
         self._last_evidence_ns: int | None = None
         self.classified = 0
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(TerrainEstimate, 'terrain/estimate', qos.LATCHED)
-        # Raw: decoding a StepFeatures message object (100 names) cost more than the kNN.
         self._subs = [self.create_subscription(StepFeatures, 'step_features', self._on_features,
-                                               qos.EVENTS, raw=True)]
+                                               qos.EVENTS)]
         for leg in legs:
             self._subs.append(self.create_subscription(
                 ImpedanceEstimate, f'{leg}/impedance',
@@ -120,29 +118,19 @@ class SubstrateClassifierNode(Node):
             return
         self._impedance[leg] = (float(msg.stiffness_n_per_m), float(msg.damping_n_s_per_m))
 
-    def _on_features(self, data: bytes) -> None:
-        """Classify one step (a serialized StepFeatures) and publish the estimate."""
-        try:
-            v = step_features_from_cdr(data)
-        except ValueError:
-            self.drops.drop('malformed_message')
-            return
-        self.classify(v)
+    def _on_features(self, msg: StepFeatures) -> None:
+        """Classify one step and publish the estimate."""
+        self.classify(step_features_from_msg(msg))
 
     def classify(self, v: StepFeatureVector) -> None:
         """Classify one step and publish the estimate ('unknown' when it cannot be)."""
         stiffness, damping = self._impedance_fields()
-        if v.names is self._names_in_model_order and len(v.values) == len(v.names):
-            x = v.values  # the names read last time (step_features_from_cdr keeps them)
-        else:
-            try:
-                x = align_features(self.model.names, v.names, v.values)
-            except FrogTerrainError:
-                self.drops.drop('feature_names_mismatch')
-                self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
-                return
-            if v.names == self.model.names:
-                self._names_in_model_order = v.names
+        try:
+            x = align_features(self.model.names, v.names, v.values)
+        except FrogTerrainError:
+            self.drops.drop('feature_names_mismatch')
+            self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
+            return
         try:
             pred = self.model.predict(x, self.k)
         except NonFiniteFeaturesError:
@@ -169,9 +157,9 @@ class SubstrateClassifierNode(Node):
             step_index, stiffness, damping, self.model_id))
 
     def _publish(self, c: TerrainClassification) -> None:
-        """Publish an estimate (its CDR, written without a message object) and remember it."""
+        """Publish an estimate and remember it."""
         self._last = c
-        self._pub.publish(terrain_to_cdr(c))
+        self._pub.publish(terrain_to_msg(c))
 
     def _on_timer(self) -> None:
         """Mark the estimate STALE once no step arrived for stale_after_s of node time."""

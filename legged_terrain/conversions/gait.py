@@ -1,16 +1,11 @@
 """GaitParameters <-> ``frog_terrain.gait`` core, and the core's view of the gait adapter's inputs.
 
 ``TerrainEstimate`` and ``ImpedanceEstimate`` are read here field by field into the core's
-``TerrainObservation`` and ``ImpedanceObservation`` by private helpers used by the gait adapter
-only: the full message <-> core mapping of those messages belongs to their own conversion
-modules (``conversions/terrain.py``, ``conversions/impedance.py``), whose CDR readers the gait
-adapter's raw subscriptions use (``_terrain_observation_from_cdr``; the impedance fields go to
-``GaitAdaptation.take_impedance`` as ``estimate_from_cdr`` reads them, as
-``_impedance_observation`` would give them).
+``TerrainObservation`` and ``ImpedanceObservation``: only the fields the gait adapter uses (the
+full message <-> core mappings are in ``conversions/terrain.py`` and ``conversions/impedance.py``).
 """
 
 import math
-import struct
 
 from builtin_interfaces.msg import Time
 from legged_terrain_msgs.msg import GaitParameters, ImpedanceEstimate, TerrainEstimate
@@ -23,10 +18,7 @@ from frog_terrain.gait import (
     ImpedanceObservation,
     TerrainObservation,
 )
-from legged_terrain.conversions import cdr
-from legged_terrain.conversions.impedance import estimate_from_cdr
-from legged_terrain.conversions.terrain import terrain_from_cdr
-from legged_terrain.conversions.time import NS_PER_S, s_to_ns, s_to_stamp, stamp_to_ns, stamp_to_s
+from legged_terrain.conversions.time import s_to_stamp, stamp_to_ns, stamp_to_s
 
 
 def _time_or_nan(stamp: Time) -> float:
@@ -34,7 +26,7 @@ def _time_or_nan(stamp: Time) -> float:
     return math.nan if stamp_to_ns(stamp) == 0 else stamp_to_s(stamp)
 
 
-def _terrain_observation(message: TerrainEstimate) -> TerrainObservation:
+def terrain_observation_from_msg(message: TerrainEstimate) -> TerrainObservation:
     """Return what the gait adapter reads from a ``TerrainEstimate``."""
     return TerrainObservation(
         stamp_s=stamp_to_s(message.header.stamp),
@@ -49,27 +41,7 @@ def _terrain_observation(message: TerrainEstimate) -> TerrainObservation:
     )
 
 
-def _terrain_observation_from_cdr(data: bytes) -> TerrainObservation:
-    """Return ``_terrain_observation`` of a serialized ``TerrainEstimate``.
-
-    Raises:
-        ValueError: bytes that are not a well-formed TerrainEstimate.
-    """
-    c = terrain_from_cdr(data)
-    return TerrainObservation(
-        stamp_s=c.stamp_ns / NS_PER_S,
-        label=c.label,
-        status=c.status,
-        confidence=c.confidence,
-        class_names=c.class_names,
-        class_scores=c.class_scores,
-        stiffness_n_per_m=c.stiffness_n_per_m,
-        leg=c.leg,
-        step_index=c.step_index,
-    )
-
-
-def _impedance_observation(message: ImpedanceEstimate) -> ImpedanceObservation:
+def impedance_observation_from_msg(message: ImpedanceEstimate) -> ImpedanceObservation:
     """Return what the gait adapter reads from an ``ImpedanceEstimate``."""
     return ImpedanceObservation(
         stamp_s=stamp_to_s(message.header.stamp),
@@ -82,26 +54,6 @@ def _impedance_observation(message: ImpedanceEstimate) -> ImpedanceObservation:
         step_index=int(message.step_index),
         reason=str(message.reason),
     )
-
-
-ImpedanceArguments = tuple[str, float, int, float, float, bool, float, str]
-"""(leg carried, stamp s, status, stiffness, stiffness std, converged, touchdown stamp s or NaN,
-reason): the fields of ``_impedance_observation`` that ``GaitAdaptation.take_impedance`` takes."""
-
-
-def _impedance_arguments_from_cdr(data: bytes) -> ImpedanceArguments:
-    """Return what the gait adapter reads from a serialized ``ImpedanceEstimate``.
-
-    The same values as ``_impedance_observation`` of the message (the zero touchdown stamp as
-    NaN), as a tuple for the 200 Hz path.
-
-    Raises:
-        ValueError: bytes that are not a well-formed ImpedanceEstimate.
-    """
-    (stamp_ns, _, leg, _, status, reason, stiffness, _, stiffness_std, _, _, converged, _, _,
-     touchdown_ns, _, _) = estimate_from_cdr(data)
-    return (leg, stamp_ns / NS_PER_S, status, stiffness, stiffness_std, converged,
-            math.nan if touchdown_ns == 0 else touchdown_ns / NS_PER_S, reason)
 
 
 def gait_to_msg(output: GaitOutput, frame_id: str = '') -> GaitParameters:
@@ -128,36 +80,6 @@ def gait_to_msg(output: GaitOutput, frame_id: str = '') -> GaitParameters:
     message.leg_stiffness_n_per_m = [float(v) for v in output.leg_stiffness_n_per_m]
     message.ground_stiffness_n_per_m = [float(v) for v in output.ground_stiffness_n_per_m]
     return message
-
-
-_LEGS_WRITTEN: dict[tuple[str, ...], bytes] = {}
-"""The CDR of each legs sequence written (one per robot)."""
-_EIGHT_DOUBLES = struct.Struct('<8d')
-
-
-def gait_to_cdr(output: GaitOutput, frame_id: str = '') -> bytes:
-    """Return the CDR bytes of ``gait_to_msg(output, frame_id)`` (little endian).
-
-    rclpy decodes them into that message (they differ from its own serialization only in the
-    uninitialised padding). The gait adapter publishes these bytes: building the message
-    object and serializing it was most of the callback that ends the graph's last hop.
-    """
-    out = bytearray(cdr.LITTLE_ENDIAN_HEADER)
-    cdr.put_stamped_header(out, s_to_ns(max(0.0, output.stamp_s)), frame_id)
-    out.append(int(output.mode))
-    cdr.put_string(out, output.reason)
-    cdr.put_string(out, output.substrate)
-    cdr.pad(out, 8)
-    profile = output.profile
-    out += _EIGHT_DOUBLES.pack(
-        float(output.softness_index), float(profile.touchdown_angle_rad),
-        float(profile.hip_initial_angle_rad), float(profile.knee_initial_angle_rad),
-        float(profile.lift_rate_m_per_s), float(profile.drop_rate_m_per_s),
-        float(profile.lift_height_m), float(output.target_total_stiffness_n_per_m))
-    cdr.put_string_sequence(out, tuple(output.legs), _LEGS_WRITTEN)
-    cdr.put_doubles(out, output.leg_stiffness_n_per_m)
-    cdr.put_doubles(out, output.ground_stiffness_n_per_m)
-    return bytes(out)
 
 
 def gait_from_msg(message: GaitParameters) -> GaitOutput:
@@ -197,4 +119,5 @@ def gait_from_msg(message: GaitParameters) -> GaitOutput:
     )
 
 
-__all__ = ['gait_from_msg', 'gait_to_cdr', 'gait_to_msg']
+__all__ = ['gait_from_msg', 'gait_to_msg', 'impedance_observation_from_msg',
+           'terrain_observation_from_msg']

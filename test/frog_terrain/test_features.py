@@ -18,15 +18,6 @@ from frog_terrain.fsr import FsrCalibration
 NS = 1_000_000_000
 
 
-def test_fsr_volts_of_a_list_are_the_array_volts_bit_for_bit():
-    fsr = FsrCalibration(supply_v=4.7, half_force_n=97.3)
-    forces = [0.0, -0.0, -5.0, 1e-300, 3.3, 120.0, 179.99, 1e6, 1e300]
-    forces += np.random.default_rng(1).normal(80.0, 90.0, 200).tolist()
-    got = np.array(fsr.volts_list(forces))
-    expected = fsr.volts(np.array(forces))
-    assert got.tobytes() == expected.tobytes()  # signs of zero included
-
-
 def test_fsr_calibration_round_trip_and_3v():
     fsr = FsrCalibration()
     assert float(fsr.volts(120.0)) == pytest.approx(2.5)

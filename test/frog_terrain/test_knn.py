@@ -131,63 +131,6 @@ def test_constant_column_gets_unit_std():
     assert model.std[1] == 1.0
 
 
-def test_one_vector_gives_exactly_what_the_batch_gives():
-    # The node classifies one step at a time through a faster single-vector path: it must give
-    # the batch path's labels, scores and confidences bit for bit, ties included.
-    rng = np.random.default_rng(3)
-    x = rng.normal(size=(60, 4))
-    labels = [('a', 'b', 'c')[i % 3] for i in range(60)]
-    model = WeightedKnn(['force_a', 'force_b', 'error_c', 'current_d'], x, labels)
-    queries = np.vstack([x[:20],                                   # distance 0: ties among equals
-                         x[:20] + rng.normal(scale=0.3, size=(20, 4)),
-                         np.zeros((1, 4))])
-    x4 = np.array([[0.0], [1.0], [3.0], [4.0]])
-    tie = WeightedKnn(['force_x'], x4, ['a', 'b', 'a', 'b'], KnnConfig(k=4), mean=[0.0],
-                      std=[1.0])
-    alone = WeightedKnn(['force_x'], [[1.0]], ['a'], KnnConfig(k=1), mean=[0.0], std=[1.0])
-    # Rows repeated many times: ties at the edge of the candidates the single path re-ranks.
-    repeated = np.repeat(rng.normal(size=(6, 3)), 7, axis=0)
-    crowd = WeightedKnn(['force_a', 'error_b', 'current_c'], repeated,
-                        [('a', 'b')[i % 2] for i in range(len(repeated))])
-    # Minkowski m = 3: the single path asks the tree.
-    cubic = WeightedKnn(['force_a', 'force_b', 'error_c', 'current_d'], x, labels,
-                        KnnConfig(m=3.0))
-    for m, qs, ks in ((model, queries, (1, 2, 3, 5, 10)), (tie, np.array([[1.2], [2.0]]), (4,)),
-                      (alone, np.array([[0.5]]), (1,)),  # one sample: the tree gives scalars
-                      (crowd, np.vstack([repeated[::7], repeated[::7] + 0.05]), (1, 3, 9)),
-                      (cubic, queries, (1, 3))):
-        for k in ks:
-            batch = m.vote(m.neighbours(qs, k)[1], k)
-            for i, q in enumerate(qs):
-                one = m.predict(q, k)
-                assert one.labels == (batch.labels[i],)
-                assert one.scores[0].tolist() == batch.scores[i].tolist()
-                assert one.confidence[0] == batch.confidence[i]
-
-
-def test_one_vector_of_the_shipped_model_gives_what_the_batch_gives():
-    # The shipped model (748 rows, 100 features, m = 2), queried near its own rows, where the
-    # nearest are close together: the single path's ranking must pick the tree's neighbours.
-    from frog_terrain.model import load_model
-    from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL
-
-    model, _ = load_model(DEFAULT_MODEL)
-    rng = np.random.default_rng(11)
-    rows = model.features[rng.choice(model.n_samples, 40, replace=False)]
-    queries = np.vstack([rows, rows + rng.normal(scale=0.05, size=rows.shape) * model.std])
-    for k in (1, 3, 7):
-        dist, idx = model.neighbours(queries, k)
-        batch = model.vote(idx, k)
-        for i, q in enumerate(queries):
-            one = model.predict(q, k)
-            assert one.labels == (batch.labels[i],)
-            assert one.scores[0].tolist() == batch.scores[i].tolist()
-            ranked, candidates = model._nearest_euclidean(model.transform(q)[0], 2 * k + 2)
-            order = np.lexsort((candidates, np.round(ranked, 12)))[:k]
-            assert candidates[order].tolist() == idx[i].tolist()
-            np.testing.assert_allclose(ranked[order], dist[i], rtol=1e-12, atol=1e-12)
-
-
 def test_rows_tied_beyond_the_trees_first_answer_are_ordered_by_index():
     # Twenty copies of each row: the tree's first answer (2k + 2 rows) leaves out copies with
     # low indices; the documented order (distance, then index) must still hold.
@@ -209,7 +152,7 @@ def test_features_whose_distances_overflow_are_refused_like_non_finite_ones(m):
     for row in ([1e200, 0.0], [1e160, -1e160], [np.nan, 0.0], [0.0, -np.inf]):
         # numpy warns of the overflow it meets on the way to the refusal: expected here.
         with pytest.raises(NonFiniteFeaturesError), np.errstate(over='ignore'):
-            model.predict(row)  # the single-vector path
+            model.predict(row)  # one vector
         with pytest.raises(NonFiniteFeaturesError), np.errstate(over='ignore'):
-            model.predict([row, [0.0, 0.0]])  # the batch path
+            model.predict([row, [0.0, 0.0]])  # several
     assert model.predict([1e10, 0.0]).labels[0] in ('p', 'q')  # far, but distances are finite

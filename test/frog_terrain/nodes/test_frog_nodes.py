@@ -185,8 +185,6 @@ def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_
     bad.values = [float(v) for v in values[:-1]]
     harness.features_pub.publish(bad)
     assert harness.spin_until(lambda: classifier.drops.counts.get('feature_names_mismatch'))
-    harness.features_pub.publish(b'\x00\x01\x00\x00not a StepFeatures')  # taken raw
-    assert harness.spin_until(lambda: classifier.drops.counts.get('malformed_message'))
     nan = StepFeatures()
     nan.leg = 'lf'
     nan.step_index = 5
@@ -207,7 +205,7 @@ def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_
     harness.features_pub.publish(ok)
     assert harness.spin_until(lambda: any(e.step_index == 6 for e in harness.estimates))
     assert harness.estimates[-1].label == 'PS2'
-    # The model's names again (kept from the NaN message's), with one value too few.
+    # The model's names, with one value too few.
     short = StepFeatures()
     short.leg, short.step_index = 'lh', 7
     short.names = list(names)
@@ -342,7 +340,7 @@ def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harnes
     msg.touchdown_stamp = ns_to_stamp(10**9 + 100 * DT_NS)
     msg.header.stamp = msg.touchdown_stamp
     contact.publish(msg)
-    assert harness.spin_until(lambda: len(extractor.extractor._pending) == 1)
+    assert harness.spin_until(lambda: len(extractor.extractor.open_windows) == 1)
     harness.publish_trace(extractor)
     assert harness.spin_until(lambda: len(harness.features) >= 1)
     got = harness.features[0]
@@ -352,3 +350,23 @@ def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harnes
     # Force-detected touchdowns are off in this mode: rf's touchdown opened no window.
     assert harness.spin_until(lambda: False, timeout=0.3) is False
     assert [f.leg for f in harness.features] == ['lf']
+
+
+def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context):
+    # 2 s of samples are due at once (the timer was held up): at most 0.5 s is published, the
+    # rest is dropped and counted once, and the schedule does not keep the dropped samples due.
+    sim = FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('publish_clock', Parameter.Type.BOOL, False)])
+    try:
+        sim._timer.cancel()
+        rate = sim._rate
+        sim._wall0 -= 2.0  # the node now thinks it started 2 s ago
+        sim._on_timer()
+        assert sim.published_ticks == int(0.5 * rate)
+        dropped = sim.drops.counts['behind_real_time']
+        assert int(1.4 * rate) <= dropped <= int(1.6 * rate)
+        sim._on_timer()  # on schedule again: only the few samples due since
+        assert sim.drops.counts['behind_real_time'] == dropped
+        assert sim.published_ticks < int(0.5 * rate) + int(0.2 * rate)
+    finally:
+        sim.destroy_node()

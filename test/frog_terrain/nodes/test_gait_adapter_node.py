@@ -255,17 +255,9 @@ def test_nan_impedance_and_source_restart(harness):
     assert again.substrate == 'PS2'
 
 
-def test_malformed_bytes_are_dropped_and_provisional_estimates_move_time_on(harness):
-    # Both estimate topics are taken raw: bytes that are not the message are counted as
-    # drops, and the adapter goes on with the next good message.
+def test_provisional_estimates_move_time_on(harness):
     adapter = harness.start(hysteresis_count=1, max_softness_step=1.0, terrain_stale_after_s=2.0)
     harness.wait_connected()
-    harness.impedance['rf'].publish(b'\x00\x01\x00\x00not an ImpedanceEstimate')
-    harness.terrain.publish(b'\x00\x01\x00\x00not a TerrainEstimate')
-    status = harness.wait_diagnostic(
-        lambda s: values(s).get('dropped.rf/impedance: malformed_message') == '1'
-        and values(s).get('dropped.terrain/estimate: malformed_message') == '1')
-    assert level(status) == WARN
     harness.send(harness.terrain, terrain_msg(30.0, 'PS1'),
                  lambda g: g.mode == GaitParameters.MODE_ADAPTED)
     # Provisional estimates change no set-point, but their stamps are message time: the
@@ -344,69 +336,4 @@ def test_run_time_parameters_are_validated_and_applied(rclpy_context):
         assert result.successful
         assert list(adapter._core.output.leg_stiffness_n_per_m) == [2000.0]
     finally:
-        adapter.destroy_node()
-
-
-def test_quiet_runs_of_estimates_have_the_callbacks_effect(rclpy_context):
-    """Offline, runs of impedance estimates go to offline_quiet_runs()' handler: what it takes
-    and what the callback then takes give the same outputs, state and counts as the callback
-    for every message; it takes the provisional estimates that only move time on and stops at
-    a FINAL estimate, malformed bytes, another leg's, and the one that makes terrain stale."""
-    from rclpy.serialization import serialize_message
-
-    from legged_terrain.conversions.gait import gait_to_cdr
-
-    overrides = [Parameter('legs', value=['rf']), Parameter('hysteresis_count', value=1),
-                 Parameter('max_softness_step', value=1.0),
-                 Parameter('terrain_stale_after_s', value=2.0)]
-    identifying = ImpedanceEstimate.STATUS_IDENTIFYING
-    datas = [serialize_message(impedance_msg(30.0, k=1800.0))]
-    datas += [serialize_message(impedance_msg(30.0 + 0.1 * i, status=identifying))
-              for i in range(1, 8)]
-    datas += [b'\x00\x01\x00\x00not an ImpedanceEstimate',
-              serialize_message(impedance_msg(30.9, leg='lf', status=identifying)),
-              serialize_message(impedance_msg(31.0, k=2500.0))]
-    datas += [serialize_message(impedance_msg(31.0 + 0.1 * i, status=identifying))
-              for i in range(1, 16)]   # the terrain estimate (at 30 s) turns stale at 32.1 s
-    adapters = []
-    taken = 0
-    for way in ('callbacks', 'runs'):
-        adapter = GaitAdapter(node_name=f'gait_adapter_{way}', context=rclpy_context,
-                              parameter_overrides=overrides)
-        adapter._on_terrain(serialize_message(terrain_msg(30.0, 'PS1')))
-        if way == 'callbacks':
-            for data in datas:
-                adapter._on_impedance('rf', data)
-        else:
-            take = adapter.offline_quiet_runs()['/rf/impedance']
-            done = 0
-            while done < len(datas):
-                count = take(datas, done)
-                taken += count
-                done += count
-                if done < len(datas):
-                    adapter._on_impedance('rf', datas[done])
-                    done += 1
-        adapters.append(adapter)
-    callbacks, runs = adapters
-    assert taken == 7 + 14   # all provisional estimates but the one that turns terrain stale
-    core_a, core_b = callbacks._core, runs._core
-    assert gait_to_cdr(core_a.output) == gait_to_cdr(core_b.output)
-    assert core_b.output.mode == GaitMode.SAFE_DEFAULT and core_b.now_s == 32.5
-    assert (core_a.now_s, core_a.revision, core_a.last_refusal) == (
-        core_b.now_s, core_b.revision, core_b.last_refusal)
-    assert callbacks._published == runs._published
-    assert gait_to_cdr(callbacks._last_published) == gait_to_cdr(runs._last_published)
-    assert callbacks._drops.counts == runs._drops.counts
-    assert runs._drops.counts['rf/impedance: malformed_message'] == 1
-    assert runs._drops.counts['rf/impedance: leg mismatch'] == 1
-    # A core output not emitted yet (no path leaves one today): the callback must emit it,
-    # so the handler takes nothing.
-    take = runs.offline_quiet_runs()['/rf/impedance']
-    late = [serialize_message(impedance_msg(32.6, status=identifying))]
-    runs._emitted_revision -= 1
-    assert take(late, 0) == 0
-    runs._emitted_revision += 1
-    assert take(late, 0) == 1
-    for adapter in adapters:
         adapter.destroy_node()
