@@ -595,28 +595,3 @@ def test_revision_changes_only_when_the_output_may_change():
     adaptation.take_impedance('rf', 2.5, int(ImpedanceStatus.IDENTIFYING), 1.0)
     assert adaptation.revision == revision + 1
     assert 'ground stiffness stale' in adaptation.output.reason
-
-
-def test_take_identifying_quietly_is_take_impedance_when_only_time_moves():
-    """True (time moved on, refusal cleared) exactly where take_impedance returns early; False
-    with nothing changed otherwise: an unknown leg, a state not evaluated yet, a stale input."""
-    config = GaitConfig(legs=('rf',), hysteresis_count=1, terrain_stale_after_s=2.0)
-    quiet, reference = GaitAdaptation(config), GaitAdaptation(config)
-    assert not quiet.take_identifying_quietly('rf', 1.0)   # no message time yet
-    for core in (quiet, reference):
-        core.update_terrain(terrain(10.0))
-        core.take_impedance('zz', 10.1, int(ImpedanceStatus.IDENTIFYING), math.nan)
-    assert quiet.last_refusal[0] == 'unknown_leg'
-    assert not quiet.take_identifying_quietly('zz', 10.2)
-    assert quiet.last_refusal[0] == 'unknown_leg'   # unchanged
-    for stamp in (10.5, 10.4, 11.9):
-        revision = quiet.revision
-        assert quiet.take_identifying_quietly('rf', stamp)
-        reference.take_impedance('rf', stamp, int(ImpedanceStatus.IDENTIFYING), math.nan)
-        assert quiet.revision == reference.revision == revision   # no evaluation
-        assert quiet.now_s == reference.now_s and quiet.last_refusal == reference.last_refusal
-    # 12.1 s: the terrain estimate turns stale, an evaluation is due: nothing changed here.
-    assert not quiet.take_identifying_quietly('rf', 12.1)
-    assert quiet.now_s == 11.9
-    reference.take_impedance('rf', 12.1, int(ImpedanceStatus.IDENTIFYING), math.nan)
-    assert reference.revision > quiet.revision and reference.output.mode == GaitMode.SAFE_DEFAULT

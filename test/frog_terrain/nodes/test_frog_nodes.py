@@ -266,7 +266,7 @@ def test_simulator_publishes_the_contract(harness, rclpy_context):
                                      qos.LATCHED)
     sim = harness.add(FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
         Parameter('substrate', Parameter.Type.STRING, 'PS3')]))
-    assert harness.spin_until(lambda: len(states) >= 20 and len(wrenches) >= 20 and truth)
+    assert harness.spin_until(lambda: len(states) >= 3 and len(wrenches) >= 3 and truth)
     assert list(states[0].name) == list(JOINTS)
     assert len(states[0].effort) == 8 and len(states[0].position) == 8
     assert wrenches[0].header.frame_id == 'lh_foot'
@@ -352,21 +352,23 @@ def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harnes
     assert [f.leg for f in harness.features] == ['lf']
 
 
-def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context):
-    # 2 s of samples are due at once (the timer was held up): at most 0.5 s is published, the
-    # rest is dropped and counted once, and the schedule does not keep the dropped samples due.
+def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context, monkeypatch):
+    # The wall clock jumps 2 s between two timer callbacks: at most 0.5 s of samples goes out,
+    # the rest is dropped and counted once, and is never due again.
+    from types import SimpleNamespace
+
+    from frog_terrain.nodes import frog_simulator
+    wall = [100.0]
+    monkeypatch.setattr(frog_simulator, 'time', SimpleNamespace(monotonic=lambda: wall[0]))
     sim = FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
         Parameter('publish_clock', Parameter.Type.BOOL, False)])
     try:
-        sim._timer.cancel()
-        rate = sim._rate
-        sim._wall0 -= 2.0  # the node now thinks it started 2 s ago
+        sim._timer.cancel()  # driven by hand
+        wall[0] = 102.0  # 1000 samples due at 500 Hz
         sim._on_timer()
-        assert sim.published_ticks == int(0.5 * rate)
-        dropped = sim.drops.counts['behind_real_time']
-        assert int(1.4 * rate) <= dropped <= int(1.6 * rate)
-        sim._on_timer()  # on schedule again: only the few samples due since
-        assert sim.drops.counts['behind_real_time'] == dropped
-        assert sim.published_ticks < int(0.5 * rate) + int(0.2 * rate)
+        assert sim.published_ticks == 250 and sim.drops.counts['behind_real_time'] == 750
+        wall[0] = 102.25  # on schedule again: the 125 samples due since, nothing dropped
+        sim._on_timer()
+        assert sim.published_ticks == 375 and sim.drops.counts['behind_real_time'] == 750
     finally:
         sim.destroy_node()

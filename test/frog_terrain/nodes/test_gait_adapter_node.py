@@ -11,7 +11,6 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from frog_terrain.gait import GaitMode
 from frog_terrain.nodes.gait_adapter import GaitAdapter
 from legged_terrain import qos
 from legged_terrain.conversions.time import s_to_stamp
