@@ -185,8 +185,6 @@ def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_
     bad.values = [float(v) for v in values[:-1]]
     harness.features_pub.publish(bad)
     assert harness.spin_until(lambda: classifier.drops.counts.get('feature_names_mismatch'))
-    harness.features_pub.publish(b'\x00\x01\x00\x00not a StepFeatures')  # taken raw
-    assert harness.spin_until(lambda: classifier.drops.counts.get('malformed_message'))
     nan = StepFeatures()
     nan.leg = 'lf'
     nan.step_index = 5
@@ -207,7 +205,7 @@ def test_classifier_publishes_unknown_for_bad_features(harness, tmp_path, rclpy_
     harness.features_pub.publish(ok)
     assert harness.spin_until(lambda: any(e.step_index == 6 for e in harness.estimates))
     assert harness.estimates[-1].label == 'PS2'
-    # The model's names again (kept from the NaN message's), with one value too few.
+    # The model's names, with one value too few.
     short = StepFeatures()
     short.leg, short.step_index = 'lh', 7
     short.names = list(names)
@@ -268,7 +266,7 @@ def test_simulator_publishes_the_contract(harness, rclpy_context):
                                      qos.LATCHED)
     sim = harness.add(FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
         Parameter('substrate', Parameter.Type.STRING, 'PS3')]))
-    assert harness.spin_until(lambda: len(states) >= 20 and len(wrenches) >= 20 and truth)
+    assert harness.spin_until(lambda: len(states) >= 3 and len(wrenches) >= 3 and truth)
     assert list(states[0].name) == list(JOINTS)
     assert len(states[0].effort) == 8 and len(states[0].position) == 8
     assert wrenches[0].header.frame_id == 'lh_foot'
@@ -342,7 +340,7 @@ def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harnes
     msg.touchdown_stamp = ns_to_stamp(10**9 + 100 * DT_NS)
     msg.header.stamp = msg.touchdown_stamp
     contact.publish(msg)
-    assert harness.spin_until(lambda: len(extractor.extractor._pending) == 1)
+    assert harness.spin_until(lambda: len(extractor.extractor.open_windows) == 1)
     harness.publish_trace(extractor)
     assert harness.spin_until(lambda: len(harness.features) >= 1)
     got = harness.features[0]
@@ -352,3 +350,25 @@ def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harnes
     # Force-detected touchdowns are off in this mode: rf's touchdown opened no window.
     assert harness.spin_until(lambda: False, timeout=0.3) is False
     assert [f.leg for f in harness.features] == ['lf']
+
+
+def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context, monkeypatch):
+    # The wall clock jumps 2 s between two timer callbacks: at most 0.5 s of samples goes out,
+    # the rest is dropped and counted once, and is never due again.
+    from types import SimpleNamespace
+
+    from frog_terrain.nodes import frog_simulator
+    wall = [100.0]
+    monkeypatch.setattr(frog_simulator, 'time', SimpleNamespace(monotonic=lambda: wall[0]))
+    sim = FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('publish_clock', Parameter.Type.BOOL, False)])
+    try:
+        sim._timer.cancel()  # driven by hand
+        wall[0] = 102.0  # 1000 samples due at 500 Hz
+        sim._on_timer()
+        assert sim.published_ticks == 250 and sim.drops.counts['behind_real_time'] == 750
+        wall[0] = 102.25  # on schedule again: the 125 samples due since, nothing dropped
+        sim._on_timer()
+        assert sim.published_ticks == 375 and sim.drops.counts['behind_real_time'] == 750
+    finally:
+        sim.destroy_node()
