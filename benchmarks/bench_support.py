@@ -177,7 +177,7 @@ def offline_reference(robot: str, stream: Stream, params_file: str | None = None
     from rclpy.serialization import deserialize_message
 
     from legged_terrain import bagio, graph
-    from legged_terrain.inprocess import InProcessBus
+    from legged_terrain.offline.bus import InProcessBus
 
     context = Context()
     rclpy.init(context=context, args=[])

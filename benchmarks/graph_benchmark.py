@@ -45,7 +45,7 @@ import sys
 import tempfile
 import time
 
-from legged_terrain.cli_process import process
+from legged_terrain.offline import process
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = 500.0
@@ -185,7 +185,7 @@ def _cores_bound(bags: list[Path], repeat: int) -> None:
     from rclpy.context import Context
 
     from legged_terrain import graph
-    from legged_terrain.inprocess import InProcessBus
+    from legged_terrain.offline.bus import InProcessBus
 
     print()
     print("the compiled cores alone, their batch methods on the whole bag's decoded samples "
@@ -246,7 +246,7 @@ def _repeated(source: Path, target: Path, times: int) -> None:
 def _longer(bags: list[Path], times: int, repeat: int) -> None:
     """Print the speed on each robot's first bag repeated ``times`` times, in batches."""
     from legged_terrain import bagio
-    from legged_terrain.cli_process import detect_robot
+    from legged_terrain.offline import detect_robot
 
     firsts: dict[str, Path] = {}
     for bag in bags:

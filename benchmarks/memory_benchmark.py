@@ -189,7 +189,7 @@ def child(args) -> int:
     from rclpy.serialization import deserialize_message, serialize_message
 
     from legged_terrain import graph
-    from legged_terrain.inprocess import InProcessBus
+    from legged_terrain.offline.bus import InProcessBus
 
     with open(args.child, 'rb') as handle:
         spec = pickle.load(handle)

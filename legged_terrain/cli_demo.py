@@ -2,7 +2,7 @@
 
 The graph's real nodes (``legged_terrain.graph``: contact detector, impedance estimator, feature
 extractor, substrate classifier, gait adapter) run in this process on an in-process bus
-(``legged_terrain.inprocess``), fed by the simulator nodes, as fast as the machine allows and
+(``legged_terrain.offline.bus``), fed by the simulator nodes, as fast as the machine allows and
 deterministically: every computation is on message time, so the results are those the graph
 gives live over DDS at real time (``terrain_graph``, the launch file).
 
@@ -62,7 +62,7 @@ def _stamp_s(stamp: Any) -> float:
 def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
     from hade_impedance.simulator import LegConfig
     from legged_terrain import graph
-    from legged_terrain.inprocess import InProcessBus
+    from legged_terrain.offline.bus import InProcessBus
 
     state = {'ground': None, 'gait': None}
     duration_s = args.hade_experiments * LegConfig().protocol_duration_s
@@ -117,7 +117,7 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
 
 def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
     from legged_terrain import graph
-    from legged_terrain.inprocess import InProcessBus
+    from legged_terrain.offline.bus import InProcessBus
 
     switches: list[tuple[float, str]] = []  # (message time s, substrate from then on)
     window_s = 2.2

@@ -48,7 +48,7 @@ class Graph:
         import rclpy
         from rclpy.context import Context
 
-        from legged_terrain.inprocess import InProcessBus
+        from legged_terrain.offline.bus import InProcessBus
 
         self.context = Context()
         rclpy.init(context=self.context, args=['--ros-args', '--log-level', 'error'])
@@ -139,7 +139,7 @@ def _contact_window(g: Graph, topics: dict, messages: list) -> tuple[int, int]:
 
 
 def test_a_bag_that_ends_mid_step(graphs, tmp_path):
-    from legged_terrain.cli_process import process
+    from legged_terrain.offline import process
 
     topics, messages = _source_messages(BAGS / 'hade_rigid')
     touchdown, liftoff = _contact_window(graphs('hade'), topics, messages)

@@ -15,7 +15,7 @@ import pytest
 from support.processes import stop_processes
 
 from legged_terrain import bagio, graph
-from legged_terrain.cli_process import process
+from legged_terrain.offline import process
 
 pytestmark = pytest.mark.ros
 

@@ -1,0 +1,274 @@
+"""Run the robot's graph over a recorded bag, in one process, into a new bag.
+
+The graph's real processing nodes (``legged_terrain.graph``) are built here and fed the bag's
+source topics in bag-time order through the in-process bus (``legged_terrain.offline.bus``),
+as fast as the machine allows. Every message they publish is written to the output bag, stamped
+with its header stamp (``/diagnostics``, whose header carries the node's wall clock, at the
+newest message time written before it), the bag's ground truth is copied along, and optionally
+each derived topic is written as a CSV file. Since the nodes compute on message time, the
+output is the one the live graph gives when the same bag is replayed to it.
+"""
+
+import csv
+from pathlib import Path
+import sys
+import time
+from typing import Any, TextIO
+
+COPIED_TOPICS = ('/ground_truth/terrain',)
+"""Input topics copied into the output as they are."""
+
+WALL_STAMPED_TOPICS = ('/diagnostics',)
+"""Derived topics whose header stamp is the node's clock, not message time."""
+
+METHODS = ('auto', 'chunks', 'rosbags')
+"""How the bag is read (``legged_terrain.bagio.BagReader.messages``); the same output."""
+
+
+def detect_robot(topics: set[str]) -> str:
+    """Return the robot whose source topics (every ``<leg>/foot_wrench``) are in ``topics``.
+
+    Raises:
+        ValueError: no robot, or more than one, has its complete set of topics.
+    """
+    from legged_terrain import graph
+
+    found = [robot for robot, spec in graph.ROBOTS.items()
+             if all(f'/{leg}/foot_wrench' in topics for leg in spec.legs)]
+    if len(found) != 1:
+        raise ValueError('cannot tell which robot recorded the bag (found '
+                         f'{found or "no"} complete set of <leg>/foot_wrench topics); '
+                         'give --robot')
+    return found[0]
+
+
+class Progress:
+    """A progress bar on a stream (stderr), redrawn at most five times a second."""
+
+    def __init__(self, total: int, stream: TextIO = sys.stderr) -> None:
+        self.total = max(total, 1)
+        self.stream = stream
+        self.last = 0.0
+
+    def update(self, done: int, force: bool = False) -> None:
+        """Show ``done`` of the total messages; ``force``: draw now and end the line."""
+        now = time.monotonic()
+        if not force and now - self.last < 0.2:
+            return
+        self.last = now
+        fraction = min(done / self.total, 1.0)
+        bar = '#' * int(fraction * 30)
+        self.stream.write(f'\r[{bar:<30}] {100 * fraction:5.1f} % {done}/{self.total} messages')
+        if force:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
+def _msgtype(cls: type) -> str:
+    """Return the ROS type name of an rclpy message class, e.g. legged_terrain_msgs/msg/Contact."""
+    return f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}'
+
+
+class _Recorder:
+    """Write the derived messages to the output bag (and keep their CSV rows); time it."""
+
+    def __init__(self, writer: Any, csv_rows: dict[str, list[dict[str, Any]]] | None) -> None:
+        self.writer = writer
+        self.csv_rows = csv_rows
+        self.counts: dict[str, int] = {}
+        self.newest_ns = 0
+        self.seconds = 0.0
+
+    def __call__(self, published: Any) -> None:
+        from legged_terrain.bagio import header_stamp_ns
+
+        began = time.perf_counter()
+        topic, data = published.topic, published.data
+        if not self.writer.has_topic(topic):
+            self.writer.add_topic(topic, _msgtype(published.message_type))
+        if topic in WALL_STAMPED_TOPICS:
+            # Stamped by the node's wall clock (reporting only): at the newest message time so
+            # far in the bag, so that the bag spans its data and not the decades since 1970.
+            stamp_ns = self.newest_ns
+        else:
+            stamp_ns = header_stamp_ns(data)
+            self.newest_ns = max(self.newest_ns, stamp_ns)
+        self.writer.write(topic, stamp_ns, data)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        if self.csv_rows is not None:
+            from legged_terrain.conversions.generic import flatten
+
+            self.csv_rows.setdefault(topic, []).append(flatten(published.message))
+        self.seconds += time.perf_counter() - began
+
+
+def _drops(nodes: list, bus: Any) -> dict[str, dict[str, int]]:
+    """Return, by node name, the counts of input each node dropped, by reason.
+
+    Its DropCounter's counts, and ``undecodable`` for the messages of a typed subscription
+    whose bytes the bus could not deserialize.
+    """
+    from legged_terrain.diagnostics import DropCounter
+
+    out: dict[str, dict[str, int]] = {}
+    for node in nodes:
+        for value in vars(node).values():
+            if isinstance(value, DropCounter) and value.counts:
+                out.setdefault(node.get_name(), {}).update(value.counts)
+    for (name, _), count in bus.undecodable.items():
+        counts = out.setdefault(name, {})
+        counts['undecodable'] = counts.get('undecodable', 0) + count
+    return {name: dict(sorted(counts.items())) for name, counts in out.items()}
+
+
+def _write_csv(directory: Path, rows: dict[str, list[dict[str, Any]]]) -> None:
+    """Write one CSV file per topic (``/a/b`` -> ``a__b.csv``), columns in first-seen order."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for topic, topic_rows in rows.items():
+        columns = list(dict.fromkeys(key for row in topic_rows for key in row))
+        path = directory / (topic.strip('/').replace('/', '__') + '.csv')
+        with path.open('w', newline='', encoding='utf-8') as stream:
+            writer = csv.DictWriter(stream, fieldnames=columns)
+            writer.writeheader()
+            writer.writerows(topic_rows)
+
+
+def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
+            storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
+            overrides: dict[str, dict[str, Any]] | None = None,
+            method: str = 'auto') -> dict[str, Any]:
+    """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
+
+    Args:
+        bag: the input bag (directory, .mcap or .db3 file).
+        out: the output bag directory; must not exist.
+        robot: 'hade' or 'frog'; default: told from the bag's topics (:func:`detect_robot`).
+        params_file: ROS parameters file (default ``config/graph.yaml``).
+        storage: the output's storage, 'mcap' or 'sqlite3'.
+        csv_dir: also write one CSV file per derived topic into this directory.
+        progress: draw a progress bar on stderr.
+        overrides: parameter values by node executable, over the parameters file.
+        method: how the bag is read (:data:`METHODS`), the same output either way.
+
+    Returns:
+        ``robot``; ``in`` (messages read), ``out`` (derived messages by topic), ``copied``;
+        ``drops`` (node name -> reason -> count); ``open_at_end`` (node name -> what the bag
+        ended in the middle of); ``skipped_topics`` (topic -> why it cannot be decoded);
+        ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag,
+        building the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus),
+        ``write_s`` (writing the output and closing it), ``wall_s`` (those three),
+        ``total_s`` (the whole call); ``real_time_factor`` = bag_s / wall_s and
+        ``end_to_end_factor`` = bag_s / total_s.
+
+    Raises:
+        legged_terrain.bagio.BagError: the input cannot be read or the output written.
+        ValueError: unknown robot or method, missing parameters file, invalid parameters.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    from legged_terrain import bagio, graph
+    from legged_terrain.conversions.generic import message_class
+    from legged_terrain.offline.bus import InProcessBus
+
+    called = time.perf_counter()
+    if method not in METHODS:
+        raise ValueError(f'unknown method {method!r}: expected one of {", ".join(METHODS)}')
+    out_path = Path(out)
+    if out_path.exists():
+        raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
+    rows: dict[str, list[dict[str, Any]]] | None = {} if csv_dir is not None else None
+    with bagio.BagReader(bag) as reader:
+        topics = reader.topics
+        robot = robot or detect_robot(set(topics))
+        graph.robot_graph(robot)
+        context = Context()
+        rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
+        nodes: list = []
+        writer = bagio.BagWriter(out_path, storage=storage)
+        try:
+            writer.open()
+            recorder = _Recorder(writer, rows)
+            bus = InProcessBus(on_publish=recorder)
+            with bus.capturing():
+                nodes = graph.build_processing(robot, context=context, params_file=params_file,
+                                               overrides=overrides)
+            for node in nodes:
+                bus.attach(node)
+            wanted = bus.subscribed_topics()
+            fed = {name: message_class(topic.msgtype) for name, topic in topics.items()
+                   if name in wanted and topic.decodable}
+            copied = [name for name in COPIED_TOPICS if name in topics]
+            bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
+            stats = _feed(reader, fed, copied, bus, writer, bar, method, called)
+            closing = time.perf_counter()
+            writer.close()
+            closed = time.perf_counter()
+            stats['write_s'] = recorder.seconds + (closed - closing)
+            stats['nodes_s'] = stats.pop('loop_s') - stats['read_s'] - recorder.seconds
+            stats['wall_s'] = closed - called - stats['setup_s']
+            stats.update(robot=robot, out=recorder.counts, drops=_drops(nodes, bus),
+                         skipped_topics={name: topic.reason for name, topic in topics.items()
+                                         if not topic.decodable},
+                         # What the data ended in the middle of (a contact, a step window).
+                         open_at_end={node.get_name(): node.open_work() for node in nodes
+                                      if hasattr(node, 'open_work') and node.open_work()})
+        finally:
+            writer.close()
+            graph.destroy(nodes)
+            rclpy.try_shutdown(context=context)
+    if rows is not None:
+        _write_csv(Path(csv_dir), rows)
+    stats['total_s'] = time.perf_counter() - called
+    stats['real_time_factor'] = _ratio(stats['bag_s'], stats['wall_s'])
+    stats['end_to_end_factor'] = _ratio(stats['bag_s'], stats['total_s'])
+    return stats
+
+
+def _ratio(bag_s: float, seconds: float) -> float:
+    return bag_s / seconds if seconds > 0 else float('inf')
+
+
+def _feed(reader: Any, fed: dict[str, type], copied: list[str], bus: Any, writer: Any,
+          bar: Progress | None, method: str, called: float) -> dict[str, Any]:
+    """Feed the bag's messages of ``fed`` (topic -> class) to the bus, copy ``copied``.
+
+    Return the statistics of the loop: ``in``, ``copied``, ``bag_s`` (first to last fed
+    message, s), ``setup_s``, ``read_s`` and ``loop_s`` (the whole loop, s).
+    """
+    clock = time.perf_counter
+    started = clock()
+    # The bag reader's method (before its `method` keyword exists, 'auto' asks for nothing).
+    items = reader.messages(topics=[*fed, *copied],
+                            **({'method': method} if method != 'auto' else {}))
+    count = copies = 0
+    first_ns = last_ns = None
+    read_s = 0.0
+    while True:
+        began = clock()
+        item = next(items, None)
+        read_s += clock() - began
+        if item is None:
+            break
+        count += 1
+        if item.topic in fed:
+            first_ns = item.timestamp_ns if first_ns is None else first_ns
+            last_ns = item.timestamp_ns
+            bus.inject(item.topic, data=item.data, message_type=fed[item.topic])
+        else:
+            if not writer.has_topic(item.topic):
+                topic = reader.topics[item.topic]
+                writer.add_topic(item.topic, topic.msgtype, topic.qos)
+            writer.write(item.topic, item.timestamp_ns, item.data)
+            copies += 1
+        if bar is not None and not count % 1024:
+            bar.update(count)
+    if bar is not None:
+        bar.update(count, force=True)
+    bag_s = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
+    return {'in': count, 'copied': copies, 'bag_s': bag_s, 'setup_s': started - called,
+            'read_s': read_s, 'loop_s': clock() - started}
+
+
+__all__ = ['COPIED_TOPICS', 'METHODS', 'WALL_STAMPED_TOPICS', 'Progress', 'detect_robot',
+           'process']
