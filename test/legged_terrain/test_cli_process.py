@@ -1,26 +1,43 @@
-"""`legged-terrain process`: derived topics of a sample bag into a new bag and CSV; bad input."""
+"""`legged-terrain process`: a sample bag into derived topics, ground truth and CSV; the two bag
+readers give the same output bag; bad input is counted, never a traceback."""
 
 import csv
+import importlib
+import inspect
+import math
 from pathlib import Path
 
 import pytest
 
 from legged_terrain import bagio
 from legged_terrain.cli import main
+from legged_terrain.offline import process
 
 pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[2]
-BAG = ROOT / 'bags' / 'hade_box'
+BAGS = ROOT / 'bags'
+BAG = BAGS / 'hade_box'
+SAMPLE_BAGS = sorted(path.name for path in BAGS.iterdir() if (path / 'metadata.yaml').is_file())
+
+# The bag rewrite gives BagReader.messages a `method` keyword ('chunks': MCAP chunk reader,
+# 'rosbags': rosbags' reader). Until it lands, the equivalence test compares two default runs.
+HAS_METHODS = 'method' in inspect.signature(bagio.BagReader.messages).parameters
+METHODS = ('rosbags', 'chunks') if HAS_METHODS else ('auto', 'auto')
 
 
-@pytest.mark.skipif(not BAG.is_dir(), reason='sample bag bags/hade_box is missing')
+def _messages(path: Path) -> list[tuple[str, int, bytes]]:
+    """Return the bag's messages but /diagnostics (wall-clock content), in bag order."""
+    with bagio.BagReader(path) as reader:
+        return [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()
+                if m.topic != '/diagnostics']
+
+
 def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
     out, csv_dir = tmp_path / 'out', tmp_path / 'csv'
     assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir), '--quiet']) == 0
     printed = capsys.readouterr().out
-    assert 'robot hade' in printed and 'x real time' in printed
-    assert 'bulk path in batches' in printed   # how it was read, and how much in batches
+    assert 'robot hade: 18001 messages in' in printed and 'x real time' in printed
     with bagio.BagReader(out) as reader:
         topics = reader.topics
     assert {'/hade/contact', '/hade/impedance', '/gait/parameters',
@@ -32,16 +49,6 @@ def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
     finals = [row for row in rows if row['status'] == '1']
     assert len(finals) == 1
     assert float(finals[0]['stiffness_n_per_m']) == pytest.approx(2639.0, rel=0.01)
-    # The same CSV files as message by message (the batches write runs of estimates at once).
-    from legged_terrain.cli_process import process
-
-    process(str(BAG), str(tmp_path / 'general'), csv_dir=str(tmp_path / 'csv_general'),
-            progress=False, bulk=False)
-    files = sorted(path.name for path in csv_dir.iterdir())
-    assert files == sorted(path.name for path in (tmp_path / 'csv_general').iterdir())
-    for name in files:
-        if name != 'diagnostics.csv':   # wall-clock stamps
-            assert (csv_dir / name).read_bytes() == (tmp_path / 'csv_general' / name).read_bytes()
 
 
 def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, capsys):
@@ -52,6 +59,11 @@ def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, 
     assert main(['process', str(tmp_path / 'missing'), '--out', str(tmp_path / 'o'),
                  '--quiet']) == 1
     assert 'error' in capsys.readouterr().err
+    with pytest.raises(bagio.BagError):
+        process(str(tmp_path / 'missing'), str(tmp_path / 'o'), progress=False)
+    with pytest.raises(ValueError, match='unknown method'):
+        process(str(BAG), str(tmp_path / 'o'), method='fastest')
+    assert not (tmp_path / 'o').exists()
 
 
 def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
@@ -68,10 +80,7 @@ def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsy
 
 def test_diagnostics_stamped_by_wall_clock_stay_within_the_bags_message_time(tmp_path):
     """The FROG-I gait adapter reports on /diagnostics at once; its header is wall time."""
-    from legged_terrain.cli_process import process
-
-    bag = ROOT / 'bags' / 'frog_ps2'
-    stats = process(str(bag), str(tmp_path / 'out'), progress=False)
+    stats = process(str(BAGS / 'frog_ps2'), str(tmp_path / 'out'), progress=False)
     assert stats['out'].get('/diagnostics', 0) > 0
     with bagio.BagReader(tmp_path / 'out') as reader:
         times = [m.timestamp_ns for m in reader.messages()]
@@ -81,91 +90,90 @@ def test_diagnostics_stamped_by_wall_clock_stay_within_the_bags_message_time(tmp
     assert all(min(times) <= t <= max(times) for t in diagnostics)
 
 
-def test_progress_moves_with_every_batch(tmp_path, monkeypatch):
-    """Batched processing reports its progress after each batch, not only at the end."""
-    from legged_terrain import bulkbag, cli_process
-
+def test_progress_moves_during_the_run_and_ends_at_the_count(tmp_path, monkeypatch):
+    # The module, not the function that legged_terrain.offline exports under its name.
+    module = importlib.import_module('legged_terrain.offline.process')
     seen = []
 
     class Recorder:
         def __init__(self, total, stream=None):
-            self.total = total
+            seen.append(total)
 
         def update(self, done, force=False):
             seen.append((done, force))
 
-    monkeypatch.setattr(cli_process, '_Progress', Recorder)
-    monkeypatch.setattr(bulkbag.BulkMcap, 'BATCH_BYTES', 0)  # a batch per chunk group
-    stats = cli_process.process(str(BAG), str(tmp_path / 'out'))
-    assert stats['batch_reason'] == '' and stats['batched_messages'] > 0
-    partial = sorted({done for done, force in seen if not force and done < stats['in']})
-    assert len(partial) >= 2        # the sample bag has four chunk groups
+    monkeypatch.setattr(module, 'Progress', Recorder)
+    stats = process(str(BAG), str(tmp_path / 'out'))
+    assert seen[0] == stats['in'] == 18001   # 3 x 6000 samples and one ground truth
+    assert len(seen) > 10 and seen[1] == (1024, False)
     assert seen[-1] == (stats['in'], True)
 
 
-def test_the_switch_interval_is_given_back(tmp_path):
-    """process() shortens the interpreter's switch interval during its set-up only, and gives
-    it back after a run and after an error."""
-    import sys
+def _bad_bag(path: Path, kind: str) -> Path:
+    """Write hade_rigid with one defect: a NaN force, a truncated wrench, two wrenches swapped
+    (stamps out of order) or no /joint_states."""
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
 
-    from legged_terrain.cli_process import process
-
-    before = sys.getswitchinterval()
-    process(str(BAG), str(tmp_path / 'out'), progress=False)
-    assert sys.getswitchinterval() == before
-    with pytest.raises(ValueError):   # while the nodes are built
-        process(str(BAG), str(tmp_path / 'refused'), progress=False,
-                overrides={'gait_adapter': {'legs': ['bad leg']}})
-    assert sys.getswitchinterval() == before
-
-
-def test_an_error_while_the_bag_opens_stops_the_early_reading(tmp_path, monkeypatch):
-    """The reading thread starts as soon as the storage is open; an error in the rest of the
-    opening (the topics' definitions) stops it and gives the switch interval back."""
-    import sys
-    import threading
-
-    from legged_terrain import bulkbag
-    from legged_terrain.cli_process import process
-
-    started = []
-    prefetch = bulkbag.prefetch
-
-    def recorded(reader, topics=None):
-        started.append(prefetch(reader, topics))
-        return started[-1]
-
-    def refused(self, reader):
-        assert started and not started[0].pool._shutdown   # reading meanwhile
-        raise bagio.BagError('definitions refused')
-
-    monkeypatch.setattr(bulkbag, 'prefetch', recorded)
-    monkeypatch.setattr(bagio.BagReader, '_check_topics', refused)
-    before = sys.getswitchinterval()
-    with pytest.raises(bagio.BagError, match='definitions refused'):
-        process(str(BAG), str(tmp_path / 'out'), progress=False)
-    assert sys.getswitchinterval() == before
-    assert started[0].pool._shutdown and started[0].stream.closed
-    assert not any(t.name.startswith('bulkbag-reader') for t in threading.enumerate())
+    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
+        topics = reader.topics
+        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    wrenches = [i for i, m in enumerate(messages) if m[0] == '/hade/foot_wrench']
+    i, j = wrenches[len(wrenches) // 2], wrenches[len(wrenches) // 2 + 1]
+    (topic, stamp, data), (_, stamp_j, data_j) = messages[i], messages[j]
+    if kind == 'nan':
+        message = deserialize_message(data, WrenchStamped)
+        message.wrench.force.z = math.nan
+        messages[i] = (topic, stamp, serialize_message(message))
+    elif kind == 'truncated':
+        messages[i] = (topic, stamp, data[:10])
+    elif kind == 'out_of_order':
+        messages[i], messages[j] = (topic, stamp, data_j), (topic, stamp_j, data)
+    elif kind == 'missing_topic':
+        messages = [m for m in messages if m[0] != '/joint_states']
+    with bagio.BagWriter(path) as writer:
+        for name, topic_info in topics.items():
+            writer.add_topic(name, topic_info.msgtype, topic_info.qos)
+        for message in messages:
+            writer.write(*message)
+    return path
 
 
-@pytest.mark.parametrize('name', ['hade_box', 'frog_ps2'])
-def test_a_sample_bag_is_read_once_from_the_storage_opening(tmp_path, monkeypatch, name):
-    """The reading started when the storage opens (every topic) is the one the batches come
-    from: the nodes' topics are among those, in the same chunks; nothing is read again."""
-    from legged_terrain import bulkbag
-    from legged_terrain.cli_process import process
+BAD_DROPS = {
+    'nan': {'hade_contact_detector': {'non_finite': 1},
+            'hade_impedance_estimator': {'non_finite': 1, 'unmatched_joint_states': 1}},
+    'truncated': {'hade_contact_detector': {'malformed_message': 1},
+                  'hade_impedance_estimator': {'malformed_message': 1,
+                                               'unmatched_joint_states': 1}},
+    'out_of_order': {'hade_contact_detector': {'stamp_backwards': 1},
+                     'hade_impedance_estimator': {'stamp_backwards': 1,
+                                                  'unmatched_joint_states': 1}},
+    'missing_topic': {'hade_impedance_estimator': {'unmatched_foot_wrench': 8799}},
+}
 
-    made = []
-    init = bulkbag.ChunkPrefetch.__init__
 
-    def counted(self, *args, **kwargs):
-        made.append(self)
-        init(self, *args, **kwargs)
+@pytest.mark.parametrize('kind', sorted(BAD_DROPS))
+def test_bad_input_is_counted_as_drops_and_both_readers_agree(tmp_path, kind):
+    """Compares METHODS: rosbags' reader vs the MCAP chunk reader once the bag rewrite lands."""
+    bag = _bad_bag(tmp_path / 'in', kind)
+    outputs = []
+    for index, method in enumerate(METHODS):
+        stats = process(str(bag), str(tmp_path / f'out{index}'), progress=False, method=method)
+        assert stats['drops'] == BAD_DROPS[kind]
+        assert stats['out']['/hade/contact'] > 0
+        outputs.append(_messages(tmp_path / f'out{index}'))
+    assert outputs[0] == outputs[1]
 
-    monkeypatch.setattr(bulkbag.ChunkPrefetch, '__init__', counted)
-    stats = process(str(ROOT / 'bags' / name), str(tmp_path / 'out'), progress=False)
-    assert stats['batch_reason'] == '' and stats['batched_messages'] > 0
-    assert len(made) == 1
-    with bagio.BagReader(ROOT / 'bags' / name) as reader:
-        assert len(made[0].msgtypes) == len(reader.topics)   # every topic
+
+@pytest.mark.parametrize('name', SAMPLE_BAGS)
+def test_both_readers_give_the_same_output_bag(tmp_path, name):
+    """Compares METHODS, message by message: rosbags' reader vs the MCAP chunk reader."""
+    outputs, counts = [], []
+    for index, method in enumerate(METHODS):
+        stats = process(str(BAGS / name), str(tmp_path / f'out{index}'), progress=False,
+                        method=method)
+        assert stats['drops'] == {} and stats['copied'] == 1   # the ground truth
+        counts.append((stats['in'], stats['out']))
+        outputs.append(_messages(tmp_path / f'out{index}'))
+    assert counts[0] == counts[1]
+    assert len(outputs[0]) > 10 and outputs[0] == outputs[1]
