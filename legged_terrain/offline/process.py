@@ -9,11 +9,19 @@ each derived topic is written as a CSV file. Since the nodes compute on message 
 output is the one the live graph gives when the same bag is replayed to it.
 """
 
+from __future__ import annotations
+
 import csv
 from pathlib import Path
 import sys
 import time
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from legged_terrain.bagio import BagReader, BagWriter
+    from legged_terrain.offline.bus import InProcessBus, Published
 
 COPIED_TOPICS = ('/ground_truth/terrain',)
 """Input topics copied into the output as they are."""
@@ -72,14 +80,15 @@ def _msgtype(cls: type) -> str:
 class _Recorder:
     """Write the derived messages to the output bag (and keep their CSV rows); time it."""
 
-    def __init__(self, writer: Any, csv_rows: dict[str, list[dict[str, Any]]] | None) -> None:
+    def __init__(self, writer: BagWriter,
+                 csv_rows: dict[str, list[dict[str, Any]]] | None) -> None:
         self.writer = writer
         self.csv_rows = csv_rows
         self.counts: dict[str, int] = {}
         self.newest_ns = 0
         self.seconds = 0.0
 
-    def __call__(self, published: Any) -> None:
+    def __call__(self, published: Published) -> None:
         from legged_terrain.bagio import header_stamp_ns
 
         began = time.perf_counter()
@@ -102,7 +111,7 @@ class _Recorder:
         self.seconds += time.perf_counter() - began
 
 
-def _drops(nodes: list, bus: Any) -> dict[str, dict[str, int]]:
+def _drops(nodes: list[Node], bus: InProcessBus) -> dict[str, dict[str, int]]:
     """Return, by node name, the counts of input each node dropped, by reason.
 
     Its DropCounter's counts, and ``undecodable`` for the messages of a typed subscription
@@ -184,7 +193,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         graph.robot_graph(robot)
         context = Context()
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
-        nodes: list = []
+        nodes: list[Node] = []
         writer = bagio.BagWriter(out_path, storage=storage)
         try:
             writer.open()
@@ -229,8 +238,8 @@ def _ratio(bag_s: float, seconds: float) -> float:
     return bag_s / seconds if seconds > 0 else float('inf')
 
 
-def _feed(reader: Any, fed: dict[str, type], copied: list[str], bus: Any, writer: Any,
-          bar: Progress | None, method: str, called: float) -> dict[str, Any]:
+def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], bus: InProcessBus,
+          writer: BagWriter, bar: Progress | None, method: str, called: float) -> dict[str, Any]:
     """Feed the bag's messages of ``fed`` (topic -> class) to the bus, copy ``copied``.
 
     Return the statistics of the loop: ``in``, ``copied``, ``bag_s`` (first to last fed
