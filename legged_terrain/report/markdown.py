@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from legged_terrain.report.stats import Confusion, ground_statistics, mean_std, ordered_grounds
+from legged_terrain.report.plot_over_time import MAX_TRACES
+from legged_terrain.report.stats import Confusion, ground_statistics, ordered_grounds
 from legged_terrain.report.tables import MODE_SAFE_DEFAULT, NO_GROUND, ReportData
 
 
@@ -19,6 +20,11 @@ def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
     lines = ['| ' + ' | '.join(header) + ' |', '|' + ' --- |' * len(header)]
     lines += ['| ' + ' | '.join(row) + ' |' for row in rows]
     return lines + ['']
+
+
+def _has_theory(data: ReportData) -> bool:
+    return any(math.isfinite(s.theoretical_stiffness_n_per_m)
+               or math.isfinite(s.theoretical_damping_n_s_per_m) for s in data.steps)
 
 
 def _missing(what: str, topics: str, hint: str = '') -> list[str]:
@@ -48,11 +54,18 @@ def _steps_section(data: ReportData, plot: str | None) -> list[str]:
         return lines + _missing('per-step impedance', '`/<leg>/impedance`',
                                 'Run `legged-terrain process` on the bag first.')
     if plot:
-        lines += [f'![k and b per step]({plot})', '',
-                  'Each point is the FINAL estimate of one contact at its touchdown time, '
-                  'coloured by the ground in force (background shading), one marker per leg; '
-                  'dashed lines: theoretical values from the ground truth; grey traces: the '
-                  'estimates during contact.', '']
+        caption = ('Each point is the FINAL estimate of one contact at its touchdown time, '
+                   'one marker per leg')
+        if data.ground_truth:
+            caption += ', coloured by the ground in force (background shading)'
+        if _has_theory(data):
+            caption += '; dashed lines: theoretical values from the ground truth'
+        if 0 < len(data.traces) <= MAX_TRACES:
+            caption += '; grey traces: the estimates during contact'
+        elif data.traces:
+            caption += (f'; the estimates during contact are not drawn ({len(data.traces)} '
+                        f'contacts, more than {MAX_TRACES})')
+        lines += [f'![k and b per step]({plot})', '', caption + '.', '']
     rows = []
     for leg in sorted(set(data.legs) | {s.leg for s in data.steps}):
         rows.append((leg, str(data.contacts.get(leg, 0)) if data.contact_topics else 'n/a',
@@ -85,39 +98,31 @@ def _grounds_section(data: ReportData, plot: str | None) -> list[str]:
         lines += [f'![distributions per ground]({plot})', '',
                   'Top: scaled Gaussian bells of the HADE paper (eq. 20), the Gaussian of each '
                   "ground's mean and standard deviation scaled to its histogram; bottom: the "
-                  'histograms, each ground with its own bins; dotted: theoretical values.', '']
-    stats = ground_statistics(data.steps, ordered_grounds(data))
-    lines += ['### Stiffness k (N/m)', '']
-    lines += _table(
-        ('ground', 'steps', 'mean k (N/m)', 'std k (N/m)', 'theoretical k (N/m)',
-         'error of the mean (%)', 'mean abs error (%)'),
-        [(s.ground, str(s.count), _fmt(s.stiffness_mean), _fmt(s.stiffness_std),
-          _fmt(s.stiffness_theoretical), _fmt(s.stiffness_error_of_mean_pct, 2),
-          _fmt(s.stiffness_mean_abs_error_pct, 2)) for s in stats])
-    lines += ['### Damping b (N s/m)', '']
-    lines += _table(
-        ('ground', 'steps', 'mean b (N s/m)', 'std b (N s/m)', 'theoretical b (N s/m)',
-         'error of the mean (%)', 'mean abs error (%)'),
-        [(s.ground, str(s.count), _fmt(s.damping_mean, 3), _fmt(s.damping_std, 3),
-          _fmt(s.damping_theoretical, 3), _fmt(s.damping_error_of_mean_pct, 2),
-          _fmt(s.damping_mean_abs_error_pct, 2)) for s in stats])
+                  'histograms, each ground with its own bins'
+                  + ('; dotted: theoretical values.' if _has_theory(data) else '.'), '']
+    grounds = ordered_grounds(data)
+    stats = ground_statistics(data.steps, grounds)
+    for title, symbol, unit, name, digits in (('Stiffness', 'k', 'N/m', 'stiffness', 1),
+                                              ('Damping', 'b', 'N s/m', 'damping', 3)):
+        lines += [f'### {title} {symbol} ({unit})', '']
+        lines += _table(
+            ('ground', 'steps', f'mean {symbol} ({unit})', f'std {symbol} ({unit})',
+             f'theoretical {symbol} ({unit})', 'error of the mean (%)', 'mean abs error (%)'),
+            [(g.ground, str(g.count),
+              *(_fmt(getattr(g, f'{name}_{what}'), digits)
+                for what in ('mean', 'std', 'theoretical')),
+              *(_fmt(getattr(g, f'{name}_{what}_pct'), 2)
+                for what in ('error_of_mean', 'mean_abs_error'))) for g in stats])
     lines += ['Error of the mean = (mean - theoretical) / theoretical; mean abs error = mean over '
               'the steps of |k - theoretical| / theoretical (the HADE paper\'s Table 2 "mean '
               'error"). Std is the sample standard deviation (n - 1); n/a where undefined.', '']
     legs = sorted({s.leg for s in data.steps})
     if len(legs) > 1:
-        rows = []
-        for ground in ordered_grounds(data):
-            for leg in legs:
-                chosen = [s for s in data.steps if s.ground == ground and s.leg == leg]
-                if not chosen:
-                    continue
-                k = np.array([s.stiffness_n_per_m for s in chosen])
-                b = np.array([s.damping_n_s_per_m for s in chosen])
-                k_mean, k_std = mean_std(k[np.isfinite(k)])
-                b_mean, b_std = mean_std(b[np.isfinite(b)])
-                rows.append((ground, leg, str(len(chosen)), _fmt(k_mean), _fmt(k_std),
-                             _fmt(b_mean, 3), _fmt(b_std, 3)))
+        per_leg = {leg: [s for s in data.steps if s.leg == leg] for leg in legs}
+        rows = [(g.ground, leg, str(g.count), _fmt(g.stiffness_mean), _fmt(g.stiffness_std),
+                 _fmt(g.damping_mean, 3), _fmt(g.damping_std, 3))
+                for ground in grounds for leg in legs
+                for g in ground_statistics(per_leg[leg], [ground])]
         lines += ['### Per ground and leg', '']
         lines += _table(('ground', 'leg', 'steps', 'mean k (N/m)', 'std k (N/m)',
                          'mean b (N s/m)', 'std b (N s/m)'), rows)
