@@ -20,6 +20,7 @@ import sys
 import time
 
 import numpy as np
+import perfpage
 
 TARGET_ACCURACY = 0.97
 TARGET_LATENCY_S = 0.005
@@ -270,4 +271,5 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    with perfpage.recorded('frog', 'FROG-I classifier (`benchmarks/frog_benchmark.py`)'):
+        sys.exit(main())

@@ -22,6 +22,7 @@ import sys
 import time
 
 import numpy as np
+import perfpage
 
 from hade_impedance.identification import STATUS_FINAL, LegIdentifier
 from hade_impedance.reproduce import hade_config
@@ -212,4 +213,5 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    with perfpage.recorded('hade', 'HADE estimator (`benchmarks/hade_benchmark.py`)'):
+        sys.exit(main())

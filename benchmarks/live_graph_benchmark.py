@@ -61,6 +61,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
+import perfpage  # noqa: E402
 
 from legged_terrain.domain import claim_domain_id  # noqa: E402
 
@@ -726,4 +727,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    with perfpage.recorded('live-graph',
+                           'Live graph over DDS (`benchmarks/live_graph_benchmark.py`)'):
+        sys.exit(main())

@@ -37,6 +37,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
+import perfpage  # noqa: E402
 
 from legged_terrain.domain import claim_domain_id  # noqa: E402
 
@@ -316,4 +317,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    with perfpage.recorded('memory', 'Memory per node (`benchmarks/memory_benchmark.py`)'):
+        sys.exit(main())

@@ -168,7 +168,7 @@ def main() -> None:
             runs[f'{robot} chunks'] = lambda b=bag: chunks_s(b)
             runs[f'{robot} iter_messages'] = lambda b=bag: iter_messages_s(b)
         medians = median_of(args.repeat, runs)
-    for robot, (bag, messages, bag_s) in bags.items():
+    for robot, (_, messages, bag_s) in bags.items():
         process, chunks, iterate = (medians[f'{robot} {what}']
                                     for what in ('process', 'chunks', 'iter_messages'))
         rows.append((robot, messages, bag_s, process, chunks, iterate))
@@ -191,7 +191,7 @@ def main() -> None:
         f'Machine: {perfpage.machine()}. Median of {args.repeat} runs.', '',
         '`process`: whole `legged-terrain process BAG --out OUT` subprocess (interpreter start '
         'included) over a sample bag repeated with shifted stamps; (a) reading and '
-        'decompressing every zstd chunk once; (b) mcap\'s `iter_messages` over the same bag.',
+        "decompressing every zstd chunk once; (b) mcap's `iter_messages` over the same bag.",
         '', *table, '',
         *(f'- {line}' for line in verdicts),
         f'- start-up (`process` on the first {TINY_S:g} s of a HADE bag): {startup:.2f} s', ''])
