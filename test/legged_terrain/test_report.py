@@ -167,9 +167,8 @@ def _section(text: str, title: str) -> str:
     return text[start:end if end >= 0 else len(text)]
 
 
-@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
-def test_report_numbers_and_plots(tmp_path, storage):
-    bag = write_bag(tmp_path / 'out_bag', storage=storage)
+def test_report_numbers_and_plots(tmp_path):
+    bag = write_bag(tmp_path / 'out_bag')
     summary_path = report.write_report(bag, tmp_path / 'report')
     assert summary_path == tmp_path / 'report' / 'summary.md'
     text = summary_path.read_text(encoding='utf-8')
@@ -229,6 +228,17 @@ def test_numbers_from_the_api(tmp_path):
     assert confusion.unlabelled == 1
 
 
+def test_every_storage_reads_alike(tmp_path):
+    bag = write_bag(tmp_path / 'bag')
+    expected = report.read_report_data(bag)
+    bare = next(bag.glob('*.mcap'))  # a bare storage file reads as well
+    for other in (write_bag(tmp_path / 'sqlite', storage='sqlite3'), bare):
+        data = report.read_report_data(other)
+        for name in ('legs', 'ground_truth', 'steps', 'estimates', 'gait', 'contacts', 'rejected',
+                     'identifying_counts', 'features', 'estimate_repeats'):
+            assert repr(getattr(data, name)) == repr(getattr(expected, name)), name  # NaN
+
+
 def test_ground_truth_applies_from_its_stamp():
     timeline = report.GroundTruthTimeline([
         report.GroundSegment(20, 'box', 1.0, 1.0), report.GroundSegment(10, 'rigid', 2.0, 2.0)])
@@ -284,12 +294,7 @@ def test_cli_writes_the_report(tmp_path, capsys):
     args = parser.parse_args(['report', str(bag), '--out', str(tmp_path / 'r')])
     assert args.func(args) == 0
     assert 'summary.md' in capsys.readouterr().out
-    assert (tmp_path / 'r' / 'summary.md').is_file()
-
-    bare = next(bag.glob('*.mcap'))  # a bare storage file reads as well
-    args = parser.parse_args(['report', str(bare), '--out', str(tmp_path / 'bare')])
-    assert args.func(args) == 0
-    text = (tmp_path / 'bare' / 'summary.md').read_text(encoding='utf-8')
+    text = (tmp_path / 'r' / 'summary.md').read_text(encoding='utf-8')
     assert 'Mean recall: 70.8 %' in text
 
 
