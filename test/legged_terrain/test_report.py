@@ -202,6 +202,7 @@ def test_report_numbers_and_plots(tmp_path):
     assert '| rf | 4 | 4 | 1 | 12 | 4 |' in steps  # contacts, FINAL, REJECTED, IDENTIFYING
     assert '| lf | 3 | 3 | 0 | 9 | 3 |' in steps
     assert 'contact too short (1)' in steps
+    assert 'background shading' in steps and 'dashed lines' in steps and 'grey traces' in steps
 
     gait = _section(text, '## Gait parameters')
     assert '3 messages; 1 in SAFE_DEFAULT mode' in gait
@@ -274,6 +275,9 @@ def test_bag_without_ground_truth(tmp_path):
     assert '### Counts' not in confusion and 'recall' not in confusion.lower()
     stiffness = _section(text, '### Stiffness k')
     assert '| no ground truth | 7 | 2900.0 |' in stiffness
+    # The captions name only what the plots draw: no shading, no theoretical lines.
+    assert 'grey traces' in text
+    assert 'background shading' not in text and 'dashed' not in text and 'dotted' not in text
 
 
 def test_bag_with_only_source_topics(tmp_path):
