@@ -2,12 +2,12 @@
 """Check that the pure cores import no ROS: exit 1 and name each offending import.
 
 A module is pure when it lies in ``hade_impedance/`` or ``frog_terrain/`` outside their
-``nodes/`` sub-packages, or is one of the pure modules of ``legged_terrain`` listed in
-``PURE_LEGGED_TERRAIN``. A pure module must not import ``rclpy``, ``rosidl*``, any ``*_msgs`` /
-``*_srvs`` / ``*_interfaces`` package, nor the ROS rooms of this project (``*.nodes``,
-``legged_terrain.conversions``, ``legged_terrain.qos``, ``legged_terrain.diagnostics``,
-``legged_terrain.node_main``). Imports are read from the syntax tree, so an import inside a
-function is caught too.
+``nodes/`` sub-packages, or is listed in ``PURE_LEGGED_TERRAIN`` (a module of ``legged_terrain``,
+or a package of it and all its modules). A pure module must not import ``rclpy``, ``rosidl*``,
+any ``*_msgs`` / ``*_srvs`` / ``*_interfaces`` package, nor the ROS rooms of this project
+(``*.nodes``, ``legged_terrain.conversions``, ``legged_terrain.qos``,
+``legged_terrain.diagnostics``, ``legged_terrain.node_main``). Imports are read from the syntax
+tree, so an import inside a function is caught too.
 
 Usage: ``python scripts/check_purity.py [ROOT]``
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 import sys
 
 PURE_PACKAGES = ('hade_impedance', 'frog_terrain')
-PURE_LEGGED_TERRAIN = ('telemetry.py', 'emulator.py', 'cli.py', 'report.py', 'stamps.py',
+PURE_LEGGED_TERRAIN = ('telemetry.py', 'emulator.py', 'cli.py', 'report', 'stamps.py',
                        'bulkbag.py', 'domain.py')
 ROS_ROOMS = ('legged_terrain.conversions', 'legged_terrain.qos', 'legged_terrain.diagnostics',
              'legged_terrain.node_main', 'legged_terrain.nodes', 'hade_impedance.nodes',
@@ -43,7 +43,9 @@ def pure_modules(root: Path) -> list[Path]:
                 modules.append(path)
     for name in PURE_LEGGED_TERRAIN:
         path = root / 'legged_terrain' / name
-        if path.exists():
+        if path.is_dir():  # a package: every module in it
+            modules += sorted(path.rglob('*.py'))
+        elif path.exists():
             modules.append(path)
     return modules
 
