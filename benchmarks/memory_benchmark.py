@@ -18,9 +18,9 @@ grew (slower). Usage (after ``source env.sh``):
 
     python benchmarks/memory_benchmark.py [--robot hade|frog|both] [--quick] [--jobs 2]
 
-The full run (one hour of message time per node, 7 nodes) takes about 20 minutes on this
-2-core machine with ``--jobs 1`` (the default; 18 min measured); ``--quick`` (6 minutes of
-message time) about 3.
+The full run gives each node one hour of message time, ``--quick`` 6 minutes (a tenth of the
+wall time); ``--jobs`` nodes run at once (default 1). The figures replace the section
+``memory`` of docs/performance.md.
 """
 
 import argparse
