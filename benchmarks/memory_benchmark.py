@@ -18,9 +18,9 @@ grew (slower). Usage (after ``source env.sh``):
 
     python benchmarks/memory_benchmark.py [--robot hade|frog|both] [--quick] [--jobs 2]
 
-The full run (one hour of message time per node, 7 nodes) takes about 20 minutes on this
-2-core machine with ``--jobs 1`` (the default; 18 min measured); ``--quick`` (6 minutes of
-message time) about 3.
+The full run gives each node one hour of message time, ``--quick`` 6 minutes (a tenth of the
+wall time); ``--jobs`` nodes run at once (default 1). The figures replace the section
+``memory`` of docs/performance.md.
 """
 
 import argparse
@@ -37,6 +37,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
+import perfpage  # noqa: E402
 
 from legged_terrain.domain import claim_domain_id  # noqa: E402
 
@@ -316,4 +317,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    with perfpage.recorded('memory', 'Memory per node (`benchmarks/memory_benchmark.py`)'):
+        sys.exit(main())
