@@ -1,47 +1,37 @@
-"""Read and write rosbag2 bags (MCAP, sqlite3) with rosbags, mcap, pyyaml; no rclpy.
+"""Read and write rosbag2 bags (MCAP, sqlite3) through rosbags', mcap's public APIs; no rclpy.
 
 - ``make_typestore()``: the ROS 2 Jazzy types plus the project's ``legged_terrain_msgs`` types,
   registered from their ``.msg`` text (found in the source tree's ``msg_defs/msg`` and in the
   installed share of ``legged_terrain_msgs`` through the ament index).
 - ``BagReader``: opens a bag directory (metadata.yaml + storage files, split bags included) or a
-  bare ``.mcap``/``.db3`` file, checks it and explains in one ``BagError`` what is wrong when it
-  cannot be read. Topics whose type cannot be decoded are listed with the reason and left out of
-  decoding, never a crash. Messages come back as serialized CDR bytes, which an rclpy node can
-  publish as they are (``Publisher.publish(bytes)``) or deserialize with
-  ``rclpy.serialization.deserialize_message``; ``decode=True`` adds the rosbags object.
-- ``BagWriter``: writes a rosbag2 bag (MCAP by default, sqlite3 on request, metadata version 9)
-  with the message definitions of every type inside, so that the real ``ros2 bag`` tools and any
-  MCAP reader can open and decode it. MCAP storage files are written as the ``mcap`` package's
-  ``Writer`` writes them (chunked, indexed, the records and channel metadata rosbag2 writes and
-  reads; byte for byte, by ``legged_terrain.mcap_writer``, whose message path is faster) and
-  metadata.yaml with pyyaml, holding what rosbags' ``Writer`` puts there for the same calls;
-  sqlite3 bags are written by rosbags' ``Writer``. Writing a processed sample bag's 90-370
-  derived messages and closing it take 1.5-2.0 ms (``graph_benchmark.py``'s write column)
-  instead of rosbags' 10-16 ms (ruamel.yaml, definitions generated per topic); closing is about
-  half of it, pyyaml's metadata most of that.
-- ``dump_yaml``: bag metadata as YAML through pyyaml's safe dumper (libyaml's C emitter when
-  available), read as the same data by pyyaml and by ruamel.yaml (YAML 1.2, rosbags' reader);
-  ``message_definition``: a type's definition text and RIHS01 hash, cached on its content.
+  bare ``.mcap``/``.db3`` file with rosbags' ``Reader`` and explains in one ``BagError`` what
+  is wrong when it cannot be read. Topics whose type cannot be decoded are listed with the
+  reason. ``messages`` yields CDR bytes in bag-time order, read per storage file: MCAP by
+  reading the chunks the summary indexes (``method='chunks'``, per the MCAP specification) or
+  with mcap's ``iter_messages``, sqlite3 with rosbags (``method='rosbags'``).
+- ``BagWriter``: writes a rosbag2 bag (MCAP by default through mcap's ``Writer``, sqlite3 by
+  rosbags' ``Writer``; metadata version 9) with the message definitions of every type inside,
+  so that the real ``ros2 bag`` tools and any MCAP reader can open and decode it.
 
-rosbags' own ``Reader.messages`` matches a storage's connections to metadata.yaml's on the
-offered QoS too, which the real rosbag2 tools write differently in the two places (the talker
-bags of ros2/rosbag2 yield no message through it); ``BagReader`` reads each storage file itself
-and matches on topic and type only.
+rosbags' ``Reader.messages`` matches a storage's connections to metadata.yaml's on the offered
+QoS too, which the real rosbag2 tools write differently in the two places (the talker bags of
+ros2/rosbag2 yield no message through it); ``BagReader`` reads each storage file on its own
+and matches on the topic only.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-import functools
 import heapq
 import os
 from pathlib import Path
-import re
 import struct
-import textwrap
-from typing import Any
+from typing import Any, BinaryIO, NamedTuple
+import zlib
 
+from mcap.reader import make_reader
+from mcap.records import ChunkIndex
 from rosbags.interfaces import (
     MessageDefinitionFormat,
     Qos,
@@ -55,6 +45,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg
 from rosbags.typesys import get_typestore as _rosbags_typestore
+import yaml
 
 CUSTOM_PACKAGE = 'legged_terrain_msgs'
 SOURCE_MSG_DIR = Path(__file__).resolve().parents[1] / 'msg_defs' / 'msg'
@@ -62,6 +53,7 @@ LATCHED_TOPICS = frozenset({'terrain/estimate', 'gait/parameters', 'ground_truth
 """Topics replayed as latched even when the bag's metadata does not say so."""
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 BAG_VERSION = 9
+READ_METHODS = ('auto', 'chunks', 'rosbags')
 
 
 class BagError(ValueError):
@@ -89,7 +81,6 @@ def msg_definition_dirs() -> list[Path]:
     return [d for d in dirs if d.is_dir()]
 
 
-@functools.cache
 def custom_type_definitions() -> dict[str, Any]:
     """Return the rosbags field definitions of every ``legged_terrain_msgs`` message."""
     types: dict[str, Any] = {}
@@ -148,8 +139,7 @@ class BagTopic:
     """True when the bag's definition of the type differs from the ROS 2 Jazzy one."""
 
 
-@dataclass(frozen=True)
-class BagMessage:
+class BagMessage(NamedTuple):
     """One message: topic, type, bag timestamp (ns), CDR bytes, and the decoded object."""
 
     topic: str
@@ -190,13 +180,135 @@ def _parse_definition(msgdef: Any, msgtype: str) -> dict[str, Any]:
     return types
 
 
-def _storage_name(storage: object) -> str:
-    name = type(storage).__name__.lower()
-    return 'mcap' if 'mcap' in name else 'sqlite3' if 'sqlite' in name else name
+# -- MCAP chunks, read as the MCAP specification lays them out (https://mcap.dev/spec)
+
+_CHUNK_FIELDS = struct.Struct('<QQQI')
+"""Chunk record (op 0x06) after its opcode and length: message_start_time, message_end_time,
+uncompressed_size, uncompressed_crc; then compression (string) and records (byte array)."""
+_MESSAGE_FIELDS = struct.Struct('<QHIQQ')
+"""Message record (op 0x05) after its opcode: record length, channel_id, sequence, log_time,
+publish_time; the data fills the rest of the record."""
+_LENGTH = struct.Struct('<Q')
+_MESSAGE_OP = 0x05
+_CHUNK_OP = 0x06
+
+
+def read_chunk(stream: BinaryIO, index: ChunkIndex, name: str) -> bytes:
+    """Return the uncompressed records of the chunk that ``index`` points to in ``stream``.
+
+    The chunk's CRC32 of its uncompressed records is checked when it is not 0 (0 = not
+    computed). ``name`` names the file in errors.
+
+    Raises:
+        BagError: a truncated or corrupt chunk, or an unknown compression.
+    """
+    where = f'{name}: the chunk at byte {index.chunk_start_offset}'
+    stream.seek(index.chunk_start_offset)
+    record = stream.read(index.chunk_length)
+    if len(record) != index.chunk_length or record[0] != _CHUNK_OP:
+        raise BagError(f'{where} is truncated or no chunk record (the file is corrupt)')
+    try:
+        _, _, size, crc = _CHUNK_FIELDS.unpack_from(record, 9)
+        offset = 9 + _CHUNK_FIELDS.size
+        (length,) = struct.unpack_from('<I', record, offset)
+        compression = record[offset + 4:offset + 4 + length].decode()
+        offset += 4 + length
+        (length,) = _LENGTH.unpack_from(record, offset)
+        payload = record[offset + 8:offset + 8 + length]
+        if compression == '':
+            data = payload
+        elif compression == 'zstd':
+            import zstandard
+
+            data = zstandard.ZstdDecompressor().decompress(payload, max_output_size=size)
+        elif compression == 'lz4':
+            import lz4.frame
+
+            data = lz4.frame.decompress(payload)
+        else:
+            raise BagError(f'{where} has an unknown compression {compression!r}')
+    except BagError:
+        raise
+    except Exception as error:  # noqa: BLE001 - a corrupt chunk becomes one BagError
+        raise BagError(f'{where} cannot be read ({error}): the file is corrupt') from error
+    if len(data) != size:
+        raise BagError(f'{where} holds {len(data)} bytes instead of {size}: the file is corrupt')
+    if crc and zlib.crc32(data) != crc:
+        raise BagError(f'{where} fails its CRC check: the file is corrupt')
+    return data
+
+
+def chunk_messages(data: bytes, channels: Iterable[int], rank: int,
+                   start_ns: int = 0, stop_ns: int = 2**64) -> list[Item]:
+    """Return the Message records of ``channels`` in a chunk's uncompressed ``data``.
+
+    Each is (log_time ns, order, channel_id, data), sorted; order is ``rank`` << 32 plus the
+    record's place in the chunk, so that equal log times keep the file's record order.
+    Only log times in [``start_ns``, ``stop_ns``) are kept.
+
+    Raises:
+        BagError: a record that runs past the end of the chunk.
+    """
+    wanted = set(channels)
+    found = []
+    offset, end, place = 0, len(data), rank << 32
+    unpack = _MESSAGE_FIELDS.unpack_from
+    while offset < end:
+        if offset + 9 > end:
+            raise BagError('a chunk ends inside a record header: the file is corrupt')
+        if data[offset] == _MESSAGE_OP:
+            length, channel, _, log_time, _ = unpack(data, offset + 1)
+            if channel in wanted and start_ns <= log_time < stop_ns:
+                found.append((log_time, place, channel, data[offset + 31:offset + 9 + length]))
+        else:
+            (length,) = _LENGTH.unpack_from(data, offset + 1)
+        offset += 9 + length
+        place += 1
+    if offset != end:
+        raise BagError('a record runs past the end of its chunk: the file is corrupt')
+    found.sort()
+    return found
+
+
+Item = tuple[int, int, int, bytes]
+"""A message of a chunk: log_time ns, order, channel_id, data."""
+
+
+def _merge_runs(runs: Iterable[tuple[tuple[int, int], Any]]) -> Iterator[Item]:
+    """Yield the items of sorted runs in order, loading each run only when it is needed.
+
+    ``runs`` yields (lower bound of its items' (log_time, order), loader), in the bound's
+    order; a loader returns its sorted items. Chunks may overlap in time; a run is taken whole
+    while nothing loaded or still to load can come before its next item.
+    """
+    heap: list[tuple[Any, int, list[Any]]] = []
+
+    def drain(bound: tuple[int, int] | None) -> Iterator[Item]:
+        while heap and (bound is None or heap[0][0] < bound):
+            _, position, items = heapq.heappop(heap)
+            limit = heap[0][0] if heap else bound
+            if bound is not None and limit is not None and bound < limit:
+                limit = bound
+            end = len(items)
+            while position < end and (limit is None or items[position] < limit):
+                yield items[position]
+                position += 1
+            if position < end:
+                heapq.heappush(heap, (items[position][:2], position, items))
+
+    for bound, load in runs:
+        yield from drain(bound)
+        items = load()
+        if items:
+            heapq.heappush(heap, (items[0][:2], 0, items))
+    yield from drain(None)
+
+
+# --------------------------------------------------------------------------- reading
 
 
 class BagReader:
-    """Read one rosbag2 bag (directory or bare storage file) through rosbags.
+    """Read one rosbag2 bag (directory or bare storage file).
 
     Use as a context manager; ``open`` raises ``BagError`` saying why a bag cannot be read:
     missing path, no metadata.yaml (not a bag, or one still being written), unknown storage or
@@ -208,24 +320,15 @@ class BagReader:
         self.typestore = typestore if typestore is not None else make_typestore()
         self._reader: Reader | None = None
         self._topics: dict[str, BagTopic] = {}
-        self._storages: list[Any] = []
-        self._compressed_messages = False
-        self.decode_errors: dict[str, int] = {}
+        self._files: list[Path] = []
         self._stores: list[Any] = [self.typestore]
-        self._preferred: dict[str, list[Any]] = {}
+        self.decode_errors: dict[str, int] = {}
         """Messages skipped by ``messages(decode=True)`` because they did not decode, by topic."""
 
     # -- opening
 
-    def open(self, storage_opened: Callable[[BagReader], None] | None = None) -> None:
-        """Open and check the bag; raise ``BagError`` with the reason when it is unusable.
-
-        ``storage_opened(self)``, when given, is called as soon as the storage files and
-        their indexes are open, before the topics' definitions are parsed (about 0.1 s for a
-        sample bag): for a caller that starts reading the storage meanwhile
-        (``bulkbag.prefetch``). ``topics`` is not known yet then. Close the reader when
-        ``open`` raises after it was called.
-        """
+    def open(self) -> None:
+        """Open and check the bag; raise ``BagError`` with the reason when it is unusable."""
         path = self.path
         if not path.exists():
             raise BagError(f'{path}: no such file or directory')
@@ -241,17 +344,29 @@ class BagReader:
         try:
             reader = Reader(path)
             reader.open()
-        except BagError:
-            raise
         except Exception as error:  # noqa: BLE001 - every reader failure becomes one BagError
             raise BagError(self._explain(error)) from error
         self._reader = reader
-        storage = reader.storage
-        self._storages = list(getattr(storage, 'storages', [storage]))
-        self._compressed_messages = reader.compression_mode == 'message'
-        if storage_opened is not None:
-            storage_opened(self)
+        if reader.compression_mode == 'file':
+            self.close()
+            raise BagError(f'cannot read bag {path}: its storage files are compressed whole '
+                           "(compression mode 'file'); decompress them first")
+        self._files = self._storage_files()
         self._topics = self._check_topics(reader)
+
+    def _storage_files(self) -> list[Path]:
+        """Return the storage files, in metadata.yaml's order (split bags)."""
+        if self.path.is_file():
+            return [self.path]
+        text = (self.path / 'metadata.yaml').read_text(encoding='utf-8')
+        information = yaml.safe_load(text)['rosbag2_bagfile_information']
+        files = []
+        for relative in information.get('relative_file_paths') or []:
+            candidate = self.path / relative
+            if not candidate.exists():  # before version 4 the paths hold the bag's name
+                candidate = self.path / Path(relative).name
+            files.append(candidate)
+        return files
 
     def _explain(self, error: Exception) -> str:
         text = str(error) or type(error).__name__
@@ -339,7 +454,15 @@ class BagReader:
     def storage(self) -> str:
         """Return the storage identifier, 'mcap' or 'sqlite3'."""
         self._opened()
-        return _storage_name(self._storages[0]) if self._storages else 'unknown'
+        suffixes = {f.suffix for f in self._files}
+        return 'mcap' if suffixes == {'.mcap'} else 'sqlite3' if suffixes == {'.db3'} else (
+            'unknown')
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        """Return the storage files, in their order (several for a split bag)."""
+        self._opened()
+        return tuple(self._files)
 
     def info(self) -> BagInfo:
         """Return the bag's summary."""
@@ -347,9 +470,9 @@ class BagReader:
         count = reader.message_count
         start = reader.start_time if count else 0
         end = max(start, reader.end_time - 1) if count else 0
-        files = tuple(str(getattr(s, 'path', self.path)) for s in self._storages)
-        return BagInfo(path=str(self.path), storage=self.storage, files=files,
-                       message_count=count, start_ns=start, end_ns=end,
+        return BagInfo(path=str(self.path), storage=self.storage,
+                       files=tuple(str(f) for f in self._files), message_count=count,
+                       start_ns=start, end_ns=end,
                        topics=tuple(self._topics[k] for k in sorted(self._topics)))
 
     def deserialize(self, data: bytes, msgtype: str) -> Any:
@@ -358,59 +481,130 @@ class BagReader:
         Uses the bag's own definition of the type, or the Jazzy one when that is the one that
         decodes (some storages carry incomplete definitions).
         """
-        order = self._preferred.get(msgtype, self._stores)
         error: Exception | None = None
-        for store in order:
+        for store in self._stores:
             if msgtype not in store.fielddefs:
                 continue
             try:
-                message = store.deserialize_cdr(data, msgtype)
+                return store.deserialize_cdr(data, msgtype)
             except Exception as failure:  # noqa: BLE001 - try the other definition
                 error = failure
-                continue
-            if store is not order[0]:
-                self._preferred[msgtype] = [store] + [s for s in order if s is not store]
-            return message
         raise BagError(f'cannot decode a {msgtype} message: {error}')
 
+    def can_read_chunks(self) -> bool:
+        """Return True when every storage file is MCAP with a summary indexing its chunks."""
+        self._opened()
+        if self.storage != 'mcap':
+            return False
+        for path in self._files:
+            with path.open('rb') as stream:
+                try:
+                    summary = make_reader(stream).get_summary()
+                except Exception:  # noqa: BLE001 - an unreadable summary: no chunk reading
+                    return False
+                if summary is None or (summary.statistics is not None
+                                       and summary.statistics.message_count
+                                       and not summary.chunk_indexes):
+                    return False
+        return True
+
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
-                 stop_ns: int | None = None, decode: bool = False) -> Iterator[BagMessage]:
+                 stop_ns: int | None = None, decode: bool = False,
+                 method: str = 'auto') -> Iterator[BagMessage]:
         """Yield the messages of ``topics`` (all when None) in bag-timestamp order.
 
+        Equal timestamps keep the order of the storage files and of the records in them.
         ``start_ns``/``stop_ns`` bound the bag timestamps (start inclusive, stop exclusive).
         With ``decode`` only decodable topics are read and ``BagMessage.decoded`` is set.
+        ``method``: 'chunks' reads MCAP chunks through their summary's index (``BagError``
+        when the bag is not MCAP with a summary), 'rosbags' the libraries' message readers
+        (mcap's ``iter_messages``, rosbags' sqlite3 reader), 'auto' chunks when possible.
         """
         self._opened()
-        wanted = set(self._topics) if topics is None else set(topics)
+        if method not in READ_METHODS:
+            raise BagError(f'unknown read method {method!r}: expected one of {READ_METHODS}')
+        if method == 'auto':
+            method = 'chunks' if self.can_read_chunks() else 'rosbags'
+        elif method == 'chunks' and not self.can_read_chunks():
+            raise BagError(f'cannot read {self.path} by chunks: not an MCAP bag whose files '
+                           'have a summary indexing their chunks')
+        wanted = set(self._topics) if topics is None else set(topics) & set(self._topics)
         if decode:
-            wanted = {t for t in wanted if t in self._topics and self._topics[t].decodable}
-        generators = []
-        for storage in self._storages:
-            conns = [c for c in storage.connections
-                     if c.topic in wanted and c.topic in self._topics
-                     and self._topics[c.topic].msgtype == c.msgtype]
-            if conns:
-                generators.append(storage.messages(conns, start_ns, stop_ns))
-        decompress = None
-        if self._compressed_messages:
-            from rosbags.rosbag2.reader import zstd
-            decompress = zstd.decompress
+            wanted = {t for t in wanted if self._topics[t].decodable}
+        if not wanted:
+            return
+        start = 0 if start_ns is None else max(0, start_ns)
+        stop = 2**64 if stop_ns is None else stop_ns
+        read = self._file_chunks if method == 'chunks' else self._file_messages
+        streams = [read(path, wanted, start, stop) for path in self._files]
+        merged = streams[0] if len(streams) == 1 else heapq.merge(
+            *streams, key=lambda m: m.timestamp_ns)
         try:
-            for connection, timestamp, data in heapq.merge(*generators, key=lambda m: m[1]):
-                raw = bytes(decompress(data) if decompress else data)
-                decoded = None
-                if decode:
-                    try:
-                        decoded = self.deserialize(raw, connection.msgtype)
-                    except Exception:  # noqa: BLE001 - one bad message is a counted drop
-                        self.decode_errors[connection.topic] = (
-                            self.decode_errors.get(connection.topic, 0) + 1)
-                        continue
-                yield BagMessage(connection.topic, connection.msgtype, timestamp, raw, decoded)
+            if not decode:
+                yield from merged
+                return
+            for message in merged:
+                try:
+                    decoded = self.deserialize(message.data, message.msgtype)
+                except BagError:  # one bad message is a counted drop
+                    self.decode_errors[message.topic] = (
+                        self.decode_errors.get(message.topic, 0) + 1)
+                    continue
+                yield message._replace(decoded=decoded)
         except BagError:
             raise
         except Exception as error:  # noqa: BLE001 - a storage failing mid-read becomes BagError
             raise BagError(self._explain(error)) from error
+
+    def _file_chunks(self, path: Path, wanted: set[str], start: int,
+                     stop: int) -> Iterator[BagMessage]:
+        """Yield the messages of one MCAP file by its chunks, in (log_time, record) order."""
+        with path.open('rb') as stream:
+            summary = make_reader(stream).get_summary()
+            assert summary is not None  # checked by can_read_chunks
+            names = {cid: (c.topic, self._topics[c.topic].msgtype)
+                     for cid, c in summary.channels.items() if c.topic in wanted}
+            ranked = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+            chunks = sorted(
+                ((index.message_start_time, rank << 32), rank, index)
+                for rank, index in enumerate(ranked)
+                if index.message_start_time < stop and index.message_end_time >= start
+                and (not index.message_index_offsets
+                     or any(cid in names for cid in index.message_index_offsets)))
+
+            def loader(rank: int, index: ChunkIndex) -> Any:
+                return lambda: chunk_messages(read_chunk(stream, index, str(path)), names,
+                                              rank, start, stop)
+
+            runs = ((bound, loader(rank, index)) for bound, rank, index in chunks)
+            for log_time, _, channel, data in _merge_runs(runs):
+                topic, msgtype = names[channel]
+                yield BagMessage(topic, msgtype, log_time, data)
+
+    def _file_messages(self, path: Path, wanted: set[str], start: int,
+                       stop: int) -> Iterator[BagMessage]:
+        """Yield the messages of one storage file through the libraries' message readers."""
+        if path.suffix == '.mcap':
+            with path.open('rb') as stream:
+                for _, channel, message in make_reader(stream).iter_messages(
+                        topics=sorted(wanted), start_time=start,
+                        end_time=stop if stop < 2**63 else None, log_time_order=True):
+                    yield BagMessage(channel.topic, self._topics[channel.topic].msgtype,
+                                     message.log_time, message.data)
+            return
+        decompress = None
+        if self._opened().compression_mode == 'message':
+            import zstandard
+
+            decompress = zstandard.ZstdDecompressor().decompress
+        with Reader(path) as reader:  # the file's own connections: no QoS to match
+            connections = [c for c in reader.connections if c.topic in wanted]
+            if not connections:
+                return
+            for connection, timestamp, data in reader.messages(
+                    connections, start, stop if stop < 2**63 else None):
+                yield BagMessage(connection.topic, self._topics[connection.topic].msgtype,
+                                 timestamp, decompress(data) if decompress else bytes(data))
 
 
 def inspect(path: str | os.PathLike[str]) -> BagInfo:
@@ -426,173 +620,19 @@ MCAP_CHUNK_BYTES = 2**20
 _IDL_PREFIX = '=' * 80 + '\nIDL: '
 
 
-# -- message definitions, cached on the definitions they are made of
-
-_DEFINITIONS: dict[tuple[Any, ...], tuple[str, str]] = {}
-
-
-def _definition_key(typestore: Any, msgtype: str) -> tuple[Any, ...]:
-    """Return a hashable key of ``msgtype``'s field definitions and those of its field types."""
-    from rosbags.interfaces import Nodetype
-
-    nested = (Nodetype.ARRAY, Nodetype.SEQUENCE)
-    defs = typestore.fielddefs
-    seen: dict[str, tuple[Any, Any]] = {}
-    todo = [msgtype]
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        consts, fields = defs[name]
-        seen[name] = (tuple(consts), tuple(fields))
-        for _, desc in fields:
-            if desc[0] in nested:
-                desc = desc[1][0]
-            if desc[0] == Nodetype.NAME:
-                todo.append(desc[1])
-    return (msgtype, tuple(seen.items()))
-
-
 def message_definition(typestore: Any, msgtype: str) -> tuple[str, str]:
     """Return the ROS 2 message definition text and the RIHS01 hash of ``msgtype``.
 
-    What rosbags' writer stores (``typestore.generate_msgdef(msgtype, ros_version=2)[0]`` and
-    ``typestore.hash_rihs01(msgtype)``), cached on the field definitions of the type and of every
-    type it contains: a typestore made anew for each bag, or one where a type was registered
-    again with another definition, gets the right text without generating it again (generating
-    costs about 100 us per type).
+    What rosbags' writer stores for a connection.
     """
-    try:
-        key: tuple[Any, ...] | None = _definition_key(typestore, msgtype)
-        cached = _DEFINITIONS.get(key)  # type: ignore[arg-type]
-    except (KeyError, TypeError, IndexError):  # unknown field type or unhashable: uncached
-        key, cached = None, None
-    if cached is not None:
-        return cached
-    result = (typestore.generate_msgdef(msgtype, ros_version=2)[0],
-              typestore.hash_rihs01(msgtype))
-    if key is not None:
-        if len(_DEFINITIONS) > 4096:
-            _DEFINITIONS.clear()
-        _DEFINITIONS[key] = result
-    return result
-
-
-# -- metadata YAML (pyyaml's safe dumper, libyaml's C emitter when the wheel has it)
-
-
-@functools.cache
-def _yaml_dumper() -> Any:
-    """Return pyyaml's safe dumper (C emitter if built with libyaml) for bag metadata.
-
-    Imported on first use (pyyaml takes about 10 ms to import). It writes no alias, so that an
-    offered QoS used by several topics is written out at each place as in every rosbag2
-    metadata file, and it remembers which tag each plain scalar resolves to (the same few
-    values, 'keep_last', '0', 'false', ..., fill a metadata file; resolving them again is most
-    of what the C emitter spends).
-    """
-    try:
-        from yaml import CSafeDumper as SafeDumper
-    except ImportError:  # a pyyaml built without libyaml
-        from yaml import SafeDumper  # type: ignore[assignment]
-    from yaml.nodes import ScalarNode
-
-    tags: dict[tuple[str, tuple[bool, bool]], str] = {}
-
-    class MetadataDumper(SafeDumper):  # type: ignore[misc, valid-type]
-        """pyyaml's safe dumper, with no alias and remembered scalar tags."""
-
-        def ignore_aliases(self, data: Any) -> bool:
-            """Never write an alias."""
-            return True
-
-        def resolve(self, kind: Any, value: Any, implicit: Any) -> str:
-            """Return the tag pyyaml resolves ``value`` to, remembered for scalars."""
-            if kind is not ScalarNode:
-                return str(super().resolve(kind, value, implicit))
-            key = (value, implicit)
-            tag = tags.get(key)
-            if tag is None:
-                tag = str(super().resolve(kind, value, implicit))
-                if len(tags) < 4096:
-                    tags[key] = tag
-            return tag
-
-    # pyyaml resolves plain scalars as YAML 1.1; rosbags reads metadata.yaml with ruamel.yaml
-    # as YAML 1.2, and yaml-cpp (ros2 bag) also knows 1.2's numbers: a string that any of them
-    # reads as a number (1e3, 1.0e3, +.5, 09, 0o17; ruamel also takes underscores between the
-    # digits) is quoted, not written plain.
-    digits = list('-+0123456789')
-    MetadataDumper.add_implicit_resolver(
-        'tag:yaml.org,2002:int',
-        re.compile(r'[-+]?[0-9_]+\Z|0o[0-7_]+\Z|0x[0-9a-fA-F_]+\Z'), digits)
-    MetadataDumper.add_implicit_resolver(
-        'tag:yaml.org,2002:float',
-        re.compile(r'[-+]?(\.[0-9_]+|[0-9_]+(\.[0-9_]*)?)([eE][-+]?[0-9_]+)?\Z'),
-        [*digits, '.'])
-    return MetadataDumper
+    return (typestore.generate_msgdef(msgtype, ros_version=2)[0],
+            typestore.hash_rihs01(msgtype))
 
 
 def dump_yaml(document: Any) -> str:
-    """Return ``document`` as block-style YAML (pyyaml's safe dumper, keys sorted).
-
-    What bag metadata is written with: metadata.yaml, the MCAP 'rosbag2' record and each
-    channel's offered QoS. The text differs from rosbags' (ruamel.yaml) in layout only, e.g. a
-    long scalar stays on its key's line; YAML readers get the same data from both.
-    """
-    import yaml
-
-    return yaml.dump(document, Dumper=_yaml_dumper(), default_flow_style=False,
-                     allow_unicode=True)
-
-
-def _metadata_yaml(information: dict[str, Any]) -> tuple[str, str]:
-    """Return the rosbag2_bagfile_information as YAML, and metadata.yaml's text.
-
-    The two texts of ``dump_yaml(information)`` and ``dump_yaml({'rosbag2_bagfile_information':
-    information})``, from one representation of the document.
-    """
-    from io import StringIO
-
-    import yaml
-    from yaml.nodes import MappingNode, ScalarNode
-
-    dumper = _yaml_dumper()
-    node = dumper(StringIO(), default_flow_style=False).represent_data(information)
-    text = yaml.serialize(node, Dumper=dumper, allow_unicode=True)
-    if not text.startswith(('{', '[')) and _unbroken(information):
-        # Block style, and no string the emitter could break over lines (it breaks only at
-        # whitespace): the document under one key is the same lines, two spaces in. Half of
-        # a bag's closing time otherwise.
-        return text, 'rosbag2_bagfile_information:\n' + textwrap.indent(text, '  ')
-    wrapped = MappingNode('tag:yaml.org,2002:map', [
-        (ScalarNode('tag:yaml.org,2002:str', 'rosbag2_bagfile_information'), node)])
-    return text, yaml.serialize(wrapped, Dumper=dumper, allow_unicode=True)
-
-
-def _unbroken(value: Any) -> bool:
-    """Return True when no string in ``value`` (keys too, nested) holds whitespace."""
-    if isinstance(value, str):
-        return not any(c.isspace() for c in value)
-    if isinstance(value, dict):
-        return all(_unbroken(k) and _unbroken(v) for k, v in value.items())
-    if isinstance(value, (list, tuple)):
-        return all(_unbroken(v) for v in value)
-    return True
-
-
-_QOS_TEXTS: dict[tuple[Qos, ...], str] = {}
-
-
-def _qos_text(qos: Sequence[Qos]) -> str:
-    """Return the offered QoS as rosbag2 (metadata version 9) writes it in an MCAP channel."""
-    key = tuple(qos)
-    text = _QOS_TEXTS.get(key)
-    if text is None:
-        text = dump_yaml(dump_qos_v9(list(qos))).strip()
-        if len(_QOS_TEXTS) < 1024:
-            _QOS_TEXTS[key] = text
-    return text
+    """Return ``document`` as block-style YAML (pyyaml's safe dumper, keys in their order)."""
+    return yaml.safe_dump(document, default_flow_style=False, sort_keys=False,
+                          allow_unicode=True)
 
 
 @dataclass
@@ -604,37 +644,28 @@ class _Connection:
     msgtype: str
     qos: list[Qos]
     digest: str
-    serialization_format: str = 'cdr'
     count: int = 0
 
 
 class BagWriter:
     """Write a rosbag2 bag with the message definitions of every type inside.
 
-    ``storage`` is 'mcap' (default) or 'sqlite3'; ``compress`` enables zstd. Topics are added
-    with ``add_topic`` (type and offered QoS, stored in metadata.yaml and in the MCAP channel)
-    and written with ``write`` (CDR bytes and a timestamp in ns). ``close`` writes
-    metadata.yaml; a bag without it is not finished.
+    ``storage`` is 'mcap' (default) or 'sqlite3'; ``compress`` enables zstd (MCAP chunks,
+    sqlite3 messages). Topics are added with ``add_topic`` (type and offered QoS, stored in
+    metadata.yaml and in the MCAP channel) and written with ``write`` (CDR bytes and a
+    timestamp in ns). ``close`` writes metadata.yaml; a bag without it is not finished.
 
-    An MCAP bag is written as the ``mcap`` package's ``Writer`` writes it (byte for byte, by
-    ``legged_terrain.mcap_writer.McapWriter``: the same records, a faster message path), as
-    rosbag2 lays it out: profile
-    'ros2'; one schema per type (its message definition, 'ros2msg' or 'ros2idl'); one channel per
-    topic with its offered QoS and type hash in the channel metadata ('offered_qos_profiles',
-    'topic_type_hash'); chunks of about ``MCAP_CHUNK_BYTES`` written to the file as they fill
-    (zstd-compressed with ``compress``), so a long recording is never held in memory; at close
-    the 'rosbag2' metadata record (serialized_metadata: the bag's rosbag2_bagfile_information),
-    the summary (schemas, channels, statistics, chunk indexes, metadata index) and the footer.
-    metadata.yaml holds what rosbags' ``Writer`` (version 9) puts there for the same calls;
-    both YAML texts come from pyyaml (``dump_yaml``) and the definitions from the cache of
-    ``message_definition``. ``test_bagio_writer`` checks that rosbags' reader, the mcap
-    package's ROS 2 decoder and YAML readers get from these bags what they get from rosbags'.
-    A sqlite3 bag is written by rosbags' ``Writer``, with the cached definitions. Nothing is
-    fsynced.
+    An MCAP bag is written by mcap's ``Writer`` as rosbag2 lays it out: profile 'ros2'; one
+    schema per type (its definition, 'ros2msg' or 'ros2idl'); one channel per topic with its
+    offered QoS and type hash in the channel metadata ('offered_qos_profiles',
+    'topic_type_hash'); chunks of about ``MCAP_CHUNK_BYTES`` with their CRC32; at close the
+    'rosbag2' metadata record (serialized_metadata), the summary and the footer. metadata.yaml
+    (version 9) holds what rosbags' ``Writer`` puts there. A sqlite3 bag is written by rosbags'
+    ``Writer``.
 
     Misuse raises ``BagError``: adding a topic before ``open``, adding a topic twice with the
     same type and QoS, writing to a closed bag, and in MCAP writing a stamp outside
-    0 .. 2**64 - 1 (nothing is written); writing to a topic never added raises ``KeyError``.
+    0 .. 2**64 - 1; writing to a topic never added raises ``KeyError``.
     """
 
     def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap',
@@ -652,15 +683,13 @@ class BagWriter:
             self._writer = Writer(self.path, version=BAG_VERSION,
                                   storage_plugin=STORAGES[storage])
             if compress:
-                # zstd per message, readable by ros2 bag and rosbags.
                 from rosbags.rosbag2 import CompressionFormat, CompressionMode
 
                 self._writer.set_compression(CompressionMode.MESSAGE, CompressionFormat.ZSTD)
-        # zstd MCAP chunks are readable by ros2 bag, rosbags and mcap.
         self._mcap: Any = None
         self._stream: Any = None
         self._schemas: dict[str, int] = {}
-        self._mcap_connections: dict[int, _Connection] = {}
+        self._channels: dict[int, _Connection] = {}
         self._start_ns = 2**63 - 1  # rosbags' start of a bag without messages
         self._end_ns = 0
         self._connections: dict[str, Any] = {}
@@ -677,13 +706,15 @@ class BagWriter:
             if self._writer is not None:
                 self._writer.open()
             else:
-                from legged_terrain.mcap_writer import McapWriter
+                from mcap.writer import CompressionType
+                from mcap.writer import Writer as McapWriter
 
                 self.path.mkdir(mode=0o755, parents=True)
                 self._stream = self._mcap_path.open('xb')
+                compression = CompressionType.ZSTD if self.compress else CompressionType.NONE
                 self._mcap = McapWriter(self._stream, chunk_size=MCAP_CHUNK_BYTES,
-                                        compress=self.compress)
-                self._mcap.start(profile='ros2')
+                                        compression=compression)
+                self._mcap.start(profile='ros2', library='legged_terrain')
         except Exception as error:  # noqa: BLE001
             if self._stream is not None:
                 self._stream.close()
@@ -720,58 +751,44 @@ class BagWriter:
                                f'{error}') from error
             self.counts[topic] = 0
             return
-        for other in self._mcap_connections.values():
+        for other in self._channels.values():
             if other.topic == topic and other.msgtype == msgtype and other.qos == qos:
                 raise BagError(f'cannot add {topic} ({msgtype}) twice with the same QoS')
-        writer = self._mcap
         schema_id = self._schemas.get(msgtype)
         if schema_id is None:
             encoding = 'ros2idl' if msgdef.startswith(_IDL_PREFIX) else 'ros2msg'
-            schema_id = self._schemas[msgtype] = writer.register_schema(
+            schema_id = self._schemas[msgtype] = self._mcap.register_schema(
                 msgtype, encoding, msgdef.encode())
         # The channel metadata rosbag2 writes and reads back (rosbags reads the QoS).
-        channel_id = writer.register_channel(topic, 'cdr', schema_id, {
-            'offered_qos_profiles': _qos_text(qos), 'topic_type_hash': digest})
-        self._mcap_connections[channel_id] = _Connection(channel_id, topic, msgtype, qos, digest)
+        channel_id = self._mcap.register_channel(topic, 'cdr', schema_id, {
+            'offered_qos_profiles': dump_yaml(dump_qos_v9(qos)).strip(),
+            'topic_type_hash': digest})
+        self._channels[channel_id] = _Connection(channel_id, topic, msgtype, qos, digest)
         self._connections[topic] = channel_id
         self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
         """Write the CDR bytes of one message of ``topic`` at ``timestamp_ns``."""
-        if self._mcap is not None:
-            self.write_many(topic, [int(timestamp_ns)], [data])
-            return
         connection = self._connections[topic]
-        if self._writer is not None and self._open:
-            self._writer.write(connection, int(timestamp_ns), data)
-        else:
+        stamp = int(timestamp_ns)
+        if not self._open:
             raise BagError(f'cannot write to bag {self.path}: it is not open')
+        if self._writer is not None:
+            self._writer.write(connection, stamp, data)
+        else:
+            if not 0 <= stamp < 2**64:
+                raise BagError(f'cannot write a message at {stamp} ns: a bag timestamp is an '
+                               'unsigned 64-bit count of ns')
+            self._mcap.add_message(connection, stamp, bytes(data), stamp)
+            self._channels[connection].count += 1
+            self._start_ns = min(self._start_ns, stamp)
+            self._end_ns = max(self._end_ns, stamp)
         self.counts[topic] += 1
 
     def write_many(self, topic: str, stamps: Sequence[int], datas: Sequence[bytes]) -> None:
-        """Do :meth:`write` of each (timestamp ns, CDR bytes) of ``topic``, in order.
-
-        Nothing is written when a stamp is out of range (a ``BagError``). An MCAP bag's
-        messages are written here (``write`` is one of them), a sqlite3 bag's by ``write``.
-        """
-        writer = self._mcap
-        if writer is None or not stamps:
-            for stamp, data in zip(stamps, datas, strict=True):
-                self.write(topic, stamp, data)
-            return
-        connection = self._connections[topic]
-        low, high = min(stamps), max(stamps)
-        if not (0 <= low and high < 2**64):
-            bad = low if low < 0 else high
-            raise BagError(f'cannot write a message at {bad} ns: a bag timestamp is an '
-                           'unsigned 64-bit count of ns')
-        add = writer.add_message
+        """Do :meth:`write` of each (timestamp ns, CDR bytes) of ``topic``, in order."""
         for stamp, data in zip(stamps, datas, strict=True):
-            add(connection, stamp, data, stamp)
-        self._mcap_connections[connection].count += len(datas)
-        self._start_ns = min(self._start_ns, low)
-        self._end_ns = max(self._end_ns, high)
-        self.counts[topic] += len(datas)
+            self.write(topic, stamp, data)
 
     def close(self) -> None:
         """Finish the bag (index, summary and metadata.yaml); idempotent."""
@@ -782,23 +799,22 @@ class BagWriter:
             self._writer.close()
             return
         writer, stream, self._mcap, self._stream = self._mcap, self._stream, None, None
+        information = self._information()
         try:
-            serialized, text = _metadata_yaml(self._information())
-            writer.flush()  # the last chunk first: the metadata record follows the data
-            writer.add_metadata('rosbag2', {'serialized_metadata': serialized})
+            writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(information)})
             writer.finish()
         finally:
             stream.close()  # after an error without summary: readers refuse it as truncated
         metadata = self.path / 'metadata.yaml'
         temporary = metadata.with_suffix('.yaml.tmp')
-        temporary.write_text(text, 'utf8')
+        temporary.write_text(dump_yaml({'rosbag2_bagfile_information': information}), 'utf8')
         temporary.replace(metadata)
 
     def _information(self) -> dict[str, Any]:
         """Return metadata.yaml's rosbag2_bagfile_information, as rosbags' writer fills it."""
         start = self._start_ns
         duration = max(0, self._end_ns - start)
-        connections = list(self._mcap_connections.values())
+        connections = list(self._channels.values())
         count = sum(c.count for c in connections)
         name = self._mcap_path.name
         return {
@@ -810,7 +826,7 @@ class BagWriter:
             'message_count': count,
             'topics_with_message_count': [
                 {'topic_metadata': {'name': c.topic, 'type': c.msgtype,
-                                    'serialization_format': c.serialization_format,
+                                    'serialization_format': 'cdr',
                                     'offered_qos_profiles': dump_qos_v9(c.qos),
                                     'type_description_hash': c.digest},
                  'message_count': c.count}
@@ -948,7 +964,8 @@ def starts_with_header(typestore: Any, msgtype: str) -> bool:
 __all__ = [
     'BAG_VERSION', 'CONTRACT_TYPES', 'add_contract_topics', 'write_ground_truth',
     'write_sample', 'BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagTopic', 'BagWriter',
-    'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'STORAGES', 'custom_type_definitions',
-    'dump_yaml', 'header_stamp_ns', 'inspect', 'is_latched', 'make_qos', 'make_typestore',
-    'message_definition', 'msg_definition_dirs', 'starts_with_header',
+    'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'READ_METHODS', 'STORAGES',
+    'chunk_messages', 'custom_type_definitions', 'dump_yaml', 'header_stamp_ns', 'inspect',
+    'is_latched', 'make_qos', 'make_typestore', 'message_definition', 'msg_definition_dirs',
+    'read_chunk', 'starts_with_header',
 ]
