@@ -19,7 +19,6 @@ def main() -> int:
     from hade_impedance.contact import ContactDetector
     from hade_impedance.identification import IdentificationConfig, LegIdentifier
     from hade_impedance.rls import CovarianceRls, RlsConfig, UdRls
-    from legged_terrain import bulkbag
 
     ContactDetector().step(0.0, 0.0)
     for algorithm in ('ud', 'covariance'):
@@ -27,7 +26,6 @@ def main() -> int:
     for n_params in (2, 3):
         for cls in (UdRls, CovarianceRls):
             cls(RlsConfig(n_params=n_params)).update([1.0] * n_params, 1.0)
-    bulkbag.warm_up()
     print(f'[setup] cores compiled or loaded from the numba cache in '
           f'{time.perf_counter() - began:.1f} s')
     return 0

@@ -3,8 +3,9 @@
 rclpy spends much of a fast stream's CPU, and of an event's latency, building Python message
 objects; the nodes that subscribe raw read the few fields they need from the bytes instead, and
 the nodes whose callback latency matters write their output's bytes themselves.
-XCDR1 as rmw_fastrtps writes it: a 4-byte encapsulation header (byte 1 bit 0: little endian),
-then the fields, each aligned to its own size relative to the end of that header.
+Plain CDR (XCDR1) as rmw_fastrtps writes it: a 4-byte encapsulation header, 00 01 00 00
+(little endian) or 00 00 00 00 (big endian), then the fields, each aligned to its own size
+relative to the end of that header. Any other encapsulation (PL_CDR, XCDR2, ...) is refused.
 """
 
 import struct
@@ -23,17 +24,33 @@ def align(offset: int, size: int) -> int:
 
 _HEADER = {'<': struct.Struct('<iII'), '>': struct.Struct('>iII')}
 """stamp.sec, stamp.nanosec and the frame_id length, in one read (called for every message)."""
+ENCAPSULATIONS = {b'\x00\x01\x00\x00': '<', b'\x00\x00\x00\x00': '>'}
+"""The encapsulation headers of plain CDR, little and big endian, and their byte orders."""
+
+
+def byte_order(data: bytes) -> str:
+    """Return the ``struct`` byte order ('<' or '>') of plain CDR ``data``.
+
+    Raises:
+        ValueError: 'unsupported CDR encapsulation ...' for any other encapsulation header
+            (PL_CDR, XCDR2, ...), or fewer than 4 bytes.
+    """
+    order = ENCAPSULATIONS.get(bytes(data[:4]))
+    if order is None:
+        raise ValueError(f'unsupported CDR encapsulation {bytes(data[:4]).hex(" ")}: expected '
+                         'plain CDR, 00 01 00 00 (little endian) or 00 00 00 00 (big endian)')
+    return order
 
 
 def header(data: bytes) -> tuple[str, int, int]:
     """Return (byte order, header stamp ns, offset after the std_msgs/Header) of ``data``.
 
     Raises:
-        ValueError: bytes that do not start with a CDR-encoded Header.
+        ValueError: bytes that are not plain CDR starting with a std_msgs/Header.
     """
-    if len(data) < 16 or data[0] != 0:
-        raise ValueError('not a CDR message with a header')
-    order = '<' if data[1] & 1 else '>'
+    order = byte_order(data)
+    if len(data) < 16:
+        raise ValueError('truncated CDR header')
     sec, nanosec, length = _HEADER[order].unpack_from(data, 4)
     end = 16 + length
     if end > len(data):
@@ -49,6 +66,8 @@ def string(data: bytes, order: str, offset: int) -> tuple[str, int]:
         UnicodeDecodeError: bytes that are not UTF-8.
     """
     offset = align(offset, 4)
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR string')
     (length,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
     if length == 0 or offset + length > len(data) or data[offset + length - 1] != 0:
@@ -63,6 +82,8 @@ def doubles(data: bytes, order: str, offset: int) -> tuple[npt.NDArray[np.float6
         ValueError: a truncated sequence.
     """
     offset = align(offset, 4)
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR sequence')
     (count,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
     if count:
@@ -191,63 +212,38 @@ class StructLayout:
 # -- Whole sensor messages of the source contract.
 
 
-_LAYOUTS: dict[int, tuple] = {}
-"""The last JointState layout read, by message length: a stream's layout rarely changes."""
-_MAX_LAYOUTS = 64
-
-
 def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], npt.NDArray[np.float64],
                                                 npt.NDArray[np.float64]]:
     """Return (stamp ns, names, positions rad, efforts A) of a serialized JointState.
 
-    The layout of a message (where its names end and its arrays start) is kept by message
-    length: a message of the same length whose bytes from the frame_id to the position count,
-    and whose velocity and effort counts, are those of the kept layout has that layout, and its
-    arrays are read at once; any other message is read field by field (and its layout kept).
+    sensor_msgs/JointState: Header, string[] name, float64[] position, velocity, effort.
 
     Raises:
-        ValueError: bytes that are not a well-formed JointState.
+        ValueError: bytes that are not a well-formed plain-CDR JointState.
     """
     order, stamp, offset = header(data)
-    layout = _LAYOUTS.get(len(data))
-    if layout is not None:
-        (known_order, prefix_end, prefix, names, position_at, positions, velocity_count_at,
-         velocities, effort_count_at, effort_at, efforts) = layout
-        if (known_order == order and data[12:prefix_end] == prefix
-                and struct.unpack_from(order + 'I', data, velocity_count_at)[0] == velocities
-                and struct.unpack_from(order + 'I', data, effort_count_at)[0] == efforts):
-            dtype = np.dtype(np.float64).newbyteorder(order)
-            position = np.frombuffer(data, dtype=dtype, count=positions, offset=position_at)
-            effort = np.frombuffer(data, dtype=dtype, count=efforts, offset=effort_at)
-            return stamp, list(names), position.astype(np.float64), effort.astype(np.float64)
     offset = align(offset, 4)
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR sequence')
     (count,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
     names = []
     for _ in range(count):
         name, offset = string(data, order, offset)
         names.append(name)
-    prefix_end = align(offset, 4) + 4  # after the position count
     position, offset = doubles(data, order, offset)
-    velocity_count_at = align(offset, 4)
-    velocity, offset = doubles(data, order, offset)
-    effort_count_at = align(offset, 4)
+    _, offset = doubles(data, order, offset)  # velocity
     effort, offset = doubles(data, order, offset)
-    if len(_LAYOUTS) >= _MAX_LAYOUTS:
-        _LAYOUTS.clear()
-    effort_at = offset - 8 * len(effort)
-    _LAYOUTS[len(data)] = (order, prefix_end, data[12:prefix_end], tuple(names),
-                           prefix_end if not len(position) else align(prefix_end, 8),
-                           len(position), velocity_count_at, len(velocity), effort_count_at,
-                           effort_at, len(effort))
     return stamp, names, position, effort
 
 
 def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
     """Return (stamp ns, force.z N) of a serialized WrenchStamped.
 
+    geometry_msgs/WrenchStamped: Header, then force x y z and torque x y z (float64, 8-aligned).
+
     Raises:
-        ValueError: bytes that are not a well-formed WrenchStamped.
+        ValueError: bytes that are not a well-formed plain-CDR WrenchStamped.
     """
     order, stamp, offset = header(data)
     offset = align(offset, 8)
@@ -260,6 +256,7 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
 _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
 
 
-__all__ = ['LITTLE_ENDIAN_HEADER', 'StructLayout', 'align', 'doubles', 'foot_force_from_cdr',
+__all__ = ['ENCAPSULATIONS', 'LITTLE_ENDIAN_HEADER', 'StructLayout', 'align', 'byte_order',
+           'doubles', 'foot_force_from_cdr',
            'header', 'joint_state_from_cdr', 'pad', 'put_doubles', 'put_stamped_header',
            'put_string', 'put_string_sequence', 'put_time', 'string']

@@ -82,11 +82,14 @@ def foot_force_from_raw(data: bytes) -> tuple[int, float]:
     """Return (stamp ns, normal force N) of a serialized WrenchStamped (a raw subscription).
 
     Raises:
-        SampleError: 'malformed_message' (bytes that are no WrenchStamped) or 'non_finite'.
+        SampleError: 'unsupported_encoding' (not plain CDR), 'malformed_message' (bytes that
+            are no WrenchStamped) or 'non_finite'.
     """
     try:
         stamp_ns, force = foot_force_from_cdr(data)
-    except (ValueError, struct.error):
+    except (ValueError, struct.error) as error:
+        if str(error).startswith('unsupported CDR encapsulation'):
+            raise SampleError('unsupported_encoding', str(error)) from None
         raise SampleError('malformed_message', 'not a well-formed WrenchStamped') from None
     return stamp_ns, finite_force(force)
 
