@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import heapq
 import os
 from pathlib import Path
+import re
 import struct
 from typing import Any, BinaryIO, NamedTuple
 import zlib
@@ -629,10 +630,31 @@ def message_definition(typestore: Any, msgtype: str) -> tuple[str, str]:
             typestore.hash_rihs01(msgtype))
 
 
+class _MetadataDumper(yaml.SafeDumper):
+    """pyyaml's safe dumper that writes no alias and quotes YAML 1.2's numbers.
+
+    rosbags reads metadata.yaml as YAML 1.2 (ruamel.yaml), as does ros2 bag (yaml-cpp): a
+    string they read as a number (1e3, 0o17, ...) must be quoted, which YAML 1.1 does not do.
+    """
+
+    def ignore_aliases(self, data: Any) -> bool:
+        """Write every value out where it is used (rosbag2 metadata has no alias)."""
+        return True
+
+
+_MetadataDumper.add_implicit_resolver(
+    'tag:yaml.org,2002:int', re.compile(r'[-+]?[0-9_]+\Z|0o[0-7_]+\Z|0x[0-9a-fA-F_]+\Z'),
+    list('-+0123456789'))
+_MetadataDumper.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'[-+]?(\.[0-9_]+|[0-9_]+(\.[0-9_]*)?)([eE][-+]?[0-9_]+)?\Z'),
+    list('-+0123456789.'))
+
+
 def dump_yaml(document: Any) -> str:
-    """Return ``document`` as block-style YAML (pyyaml's safe dumper, keys in their order)."""
-    return yaml.safe_dump(document, default_flow_style=False, sort_keys=False,
-                          allow_unicode=True)
+    """Return ``document`` as block-style YAML (pyyaml's safe dumper, keys sorted)."""
+    return yaml.dump(document, Dumper=_MetadataDumper, default_flow_style=False,
+                     allow_unicode=True)
 
 
 @dataclass

@@ -7,6 +7,7 @@ also its bag timestamp) and the latched ground truth on ground_truth/terrain. MC
 zstd-compressed chunks; deterministic (fixed seeds): the same command gives the same data.
 
 Usage: python scripts/make_sample_bags.py [--out bags] [--hade-s 4.5] [--frog-s 6.5] [--force]
+       python scripts/make_sample_bags.py --rewrite [--out bags]
 """
 
 import argparse
@@ -62,6 +63,28 @@ def make_bag(path: Path, robot: str, ground: str, duration_s: float, seed: int) 
     return sum(f.stat().st_size for f in path.iterdir())
 
 
+def rewrite_bag(path: Path) -> int:
+    """Write the bag at ``path`` again with the current writer, every message kept as it is.
+
+    For a change of the storage layout (e.g. chunk CRCs) without regenerating the data, whose
+    simulators may have changed since the bag was made. Returns the new size in bytes.
+    """
+    import tempfile
+
+    from legged_terrain import bagio
+
+    with tempfile.TemporaryDirectory(dir=path.parent) as folder:
+        fresh = Path(folder) / path.name  # the same name: the storage file and metadata hold it
+        with bagio.BagReader(path) as reader, bagio.BagWriter(fresh, compress=True) as writer:
+            for name, topic in reader.topics.items():
+                writer.add_topic(name, topic.msgtype, topic.qos)
+            for message in reader.messages():
+                writer.write(message.topic, message.timestamp_ns, message.data)
+        shutil.rmtree(path)
+        fresh.rename(path)
+    return sum(f.stat().st_size for f in path.iterdir())
+
+
 def main(argv=None) -> int:
     """Write every sample bag; return the exit status."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
@@ -73,7 +96,13 @@ def main(argv=None) -> int:
                              'the first step window closes at 4.7 s)')
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--force', action='store_true', help='replace existing bags')
+    parser.add_argument('--rewrite', action='store_true',
+                        help='write the existing bags again, every message kept as it is')
     args = parser.parse_args(argv)
+    if args.rewrite:
+        for path in sorted(p for p in args.out.iterdir() if (p / 'metadata.yaml').is_file()):
+            print(f'{path}  rewritten  {rewrite_bag(path) / 1e6:.2f} MB')
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     jobs = [('hade', g, args.hade_s) for g in HADE_GROUNDS]
     jobs += [('frog', s, args.frog_s) for s in FROG_SUBSTRATES]

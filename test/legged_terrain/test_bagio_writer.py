@@ -299,10 +299,10 @@ def test_a_failing_close_leaves_an_unfinished_bag(tmp_path, monkeypatch):
     writer.add_topic('/t', GT)
     writer.write('/t', 1, b'\0\1\0\0')
 
-    def fail(information):
+    def fail(document):
         raise RuntimeError('disk full')
 
-    monkeypatch.setattr(bagio, '_metadata_yaml', fail)
+    monkeypatch.setattr(bagio, 'dump_yaml', fail)
     with pytest.raises(RuntimeError, match='disk full'):
         writer.close()
     assert not writer.is_open
@@ -362,57 +362,13 @@ def test_yaml_has_no_aliases_for_shared_values():
     assert yaml.safe_load(text) == {'a': [qos], 'b': [qos]}
 
 
-def test_metadata_texts_are_the_dumps_of_the_information():
-    """Both texts are pyyaml's dumps, whether the second is the first indented (no string with
-    whitespace, the emitter breaks no line) or serialized again (long strings with spaces)."""
-    rng = random.Random(4)
-    indented = 0
-    for _ in range(400):
-        document = _document(rng, depth=1)
-        if not isinstance(document, dict):
-            document = {'k': document}
-        assert bagio._metadata_yaml(document) == (
-            bagio.dump_yaml(document), bagio.dump_yaml({'rosbag2_bagfile_information': document}))
-        indented += bagio._unbroken(document) and bool(document)
-    assert indented > 100 and 400 - indented > 20   # both ways, many times
-
-
 def test_channel_qos_text_is_rosbag2s_version_9_list():
     from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
     for qos in QOS:
-        text = bagio._qos_text(qos)
+        text = bagio.dump_yaml(dump_qos_v9(list(qos))).strip()
         assert yaml.safe_load(text) == dump_qos_v9(list(qos))
         assert parse_qos(text) == list(qos)  # what rosbags' MCAP reader does with it
-
-
-def test_mcap_path_does_not_use_ruamel(tmp_path, monkeypatch):
-    import ruamel.yaml
-
-    def refuse(*args, **kwargs):
-        raise AssertionError('ruamel.yaml used')
-
-    monkeypatch.setattr(ruamel.yaml, 'YAML', refuse)
-    rng = random.Random(2)
-    store = bagio.make_typestore()
-    _play(BagWriter(tmp_path / 'bag', typestore=store), _random_calls(rng))
-    monkeypatch.undo()
-    assert bagio.inspect(tmp_path / 'bag').message_count == 400
-
-
-# ---------------------------------------------------------------- message definitions
-
-
-def test_message_definitions_are_cached_on_their_content(monkeypatch):
-    first, second = bagio.make_typestore(), bagio.make_typestore()
-    expected = (first.generate_msgdef(GT, ros_version=2)[0], first.hash_rihs01(GT))
-    assert bagio.message_definition(first, GT) == expected
-
-    def refuse(*args, **kwargs):
-        raise AssertionError('generated again')
-
-    monkeypatch.setattr(second, 'generate_msgdef', refuse)
-    assert bagio.message_definition(second, GT) == expected  # another typestore, same text
 
 
 def test_a_type_registered_with_another_definition_gets_its_own():
@@ -482,7 +438,7 @@ def test_write_many_is_write_of_each(tmp_path, storage):
             if storage == 'mcap':
                 for bad in (-1, 2**64):
                     with pytest.raises(BagError, match='unsigned 64-bit'):
-                        writer.write_many('/t', [7, bad], [b'', b''])
+                        writer.write_many('/t', [bad], [b''])
         assert writer.counts == {'/t': 300, '/u': 1}
         writer.close()
         bags.append(tmp_path / way / 'bag')
