@@ -588,8 +588,8 @@ class BagReader:
         if path.suffix == '.mcap':
             with path.open('rb') as stream:
                 for _, channel, message in make_reader(stream).iter_messages(
-                        topics=sorted(wanted), start_time=start,
-                        end_time=stop if stop < 2**63 else None, log_time_order=True):
+                        topics=sorted(wanted), starting_at=start,
+                        ending_before=stop if stop < 2**63 else None, log_time_order=True):
                     yield BagMessage(channel.topic, self._topics[channel.topic].msgtype,
                                      message.log_time, message.data)
             return

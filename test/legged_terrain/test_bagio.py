@@ -195,3 +195,101 @@ def test_rosbags_written_joint_state_and_wrench(shared_data, name):
     assert len(messages) == 4
     joint = next(m.decoded for m in messages if m.topic == topics[0])
     assert len(joint.name) == len(joint.position)
+
+
+# ---------------------------------------------------------------- reading by chunks
+
+SAMPLE_BAGS = sorted(p for p in (Path(__file__).resolve().parents[2] / 'bags').iterdir()
+                     if (p / 'metadata.yaml').is_file())
+
+
+def _sequence(reader, method, **kwargs):
+    return [(m.topic, m.msgtype, m.timestamp_ns, m.data)
+            for m in reader.messages(method=method, **kwargs)]
+
+
+@pytest.mark.parametrize('path', SAMPLE_BAGS, ids=lambda p: p.name)
+def test_both_methods_yield_the_same_sequence_of_each_sample_bag(path):
+    with BagReader(path) as reader:
+        chunks = _sequence(reader, 'chunks')
+        assert chunks == _sequence(reader, 'rosbags') == _sequence(reader, 'auto')
+        assert len(chunks) == reader.info().message_count
+        some = sorted(reader.topics)[:2]
+        start, stop = chunks[100][2], chunks[-100][2]
+        window = _sequence(reader, 'chunks', topics=some, start_ns=start, stop_ns=stop)
+        assert window == _sequence(reader, 'rosbags', topics=some, start_ns=start, stop_ns=stop)
+    assert window == [m for m in chunks if m[0] in some and start <= m[2] < stop]
+
+
+def _split_bag(tmp_path, monkeypatch):
+    """Write a bag of two MCAP files whose times overlap, with small overlapping chunks."""
+    import yaml
+
+    monkeypatch.setattr(bagio, 'MCAP_CHUNK_BYTES', 200)
+    stamps = [5, 1, 5, 3, 9, 2, 5, 5, 7, 1, 8, 5] * 10  # out of order: chunks overlap
+    for part in ('a', 'b'):
+        with BagWriter(tmp_path / part, compress=part == 'b') as writer:
+            writer.add_topic('/t', GT)
+            writer.add_topic('/u', GT)
+            for index, stamp in enumerate(stamps):
+                writer.write('/t' if index % 3 else '/u', stamp,
+                             b'\0\1\0\0' + part.encode() + bytes([index]))
+    (tmp_path / 'b' / 'b.mcap').rename(tmp_path / 'a' / 'b.mcap')
+    metadata = tmp_path / 'a' / 'metadata.yaml'
+    document = yaml.safe_load(metadata.read_text())
+    document['rosbag2_bagfile_information']['relative_file_paths'].append('b.mcap')
+    metadata.write_text(yaml.safe_dump(document))
+    return tmp_path / 'a', stamps
+
+
+def test_split_bag_with_overlapping_chunks_is_merged_in_time_then_file_order(
+        tmp_path, monkeypatch):
+    path, stamps = _split_bag(tmp_path, monkeypatch)
+    with BagReader(path) as reader:
+        assert len(reader.files) == 2
+        chunks = _sequence(reader, 'chunks')
+        assert chunks == _sequence(reader, 'rosbags')
+    expected = sorted(
+        ((stamp, part, index) for part in 'ab' for index, stamp in enumerate(stamps)))
+    assert [(m[2], chr(m[3][4]), m[3][5]) for m in chunks] == expected
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_real_split_bags_read_the_same_by_both_methods(shared_data, storage):
+    with BagReader(shared_data / REAL / storage / 'wbag') as reader:
+        if storage == 'sqlite3':
+            with pytest.raises(BagError, match='by chunks'):
+                next(reader.messages(method='chunks'))
+        else:
+            assert _sequence(reader, 'chunks') == _sequence(reader, 'rosbags')
+
+
+def test_unknown_read_method_is_refused(tmp_path):
+    with BagReader(_write(tmp_path / 'bag')) as reader, \
+            pytest.raises(BagError, match='unknown read method'):
+        next(reader.messages(method='fast'))
+
+
+@pytest.mark.parametrize('compress', [False, True])
+def test_a_corrupt_chunk_is_a_bag_error_naming_file_and_chunk(tmp_path, compress):
+    from mcap.reader import make_reader
+
+    path = tmp_path / 'bag'
+    store = bagio.make_typestore()
+    with BagWriter(path, compress=compress) as writer:
+        writer.add_topic('/ground_truth/terrain', GT)
+        for i in range(50):
+            raw = bytes(store.serialize_cdr(_ground_truth(store, sec=3 + i), GT))
+            writer.write('/ground_truth/terrain', i, raw)
+    storage = path / 'bag.mcap'
+    with storage.open('rb') as stream:
+        (chunk,) = make_reader(stream).get_summary().chunk_indexes
+    data = bytearray(storage.read_bytes())
+    assert int.from_bytes(data[chunk.chunk_start_offset + 33:][:4], 'little') != 0  # its CRC
+    data[chunk.chunk_start_offset + chunk.chunk_length - 20] ^= 0x55
+    storage.write_bytes(bytes(data))
+    with BagReader(path) as reader, pytest.raises(BagError) as caught:
+        list(reader.messages(method='chunks'))
+    text = str(caught.value)
+    assert str(storage) in text and f'chunk at byte {chunk.chunk_start_offset}' in text
+    assert 'corrupt' in text and (compress or 'CRC' in text)
