@@ -32,16 +32,12 @@ message delivered; benchmarks/sources_benchmark.py prints it). The memory in fli
 window times the message size per topic (4000 HADE ticks: about 2 MB). In one process (one
 participant) a wait ends at once.
 
-Timed mode (the default) keeps the recorded schedule: the bag is read ahead into memory up to
-``read_ahead_mb`` before the timeline starts (a bag that fits is read once, also when it loops);
-the rest of a larger bag is read by a reader process and taken over in small batches only when
-the next tick has slack (legged_terrain/read_ahead.py), so that parsing never competes with
-the playback thread for the interpreter. Python's garbage collector is held off the due ticks
-(``QuietCollector``: automatic collection off during a pass, young collections run when there
-is slack, a full one at the end of each pass), the thread switch interval is shortened, and
-the last ``busy_wait_s`` before each due time is spun. ``realtime_priority`` runs the playback
-thread SCHED_FIFO where the system allows it (on a loaded machine the scheduler, not the
-replay, is then what remains of the jitter; see benchmarks/sources_benchmark.py).
+Timed mode (the default) keeps the recorded schedule: the bag is read into memory up to
+``read_ahead_mb`` before the timeline starts (a bag that fits is read once, also when it loops;
+the rest of a larger one is read while playing), and the last ``busy_wait_s`` before each due
+time is spun. ``realtime_priority`` runs the playback thread SCHED_FIFO where the system
+allows it. ``rate`` and ``loop`` may be set while playing (``ros2 param set``): a new rate
+applies from the next tick on; every other parameter is read-only.
 
 Topics whose type rclpy cannot load, or whose first message does not deserialize with it, are
 skipped with one warning each. A bag that cannot be read at all is refused: the node raises
@@ -50,10 +46,10 @@ starts idle and says so on /diagnostics.
 
 Parameters:
     bag (str, read-only): bag directory, or a bare .mcap/.db3 file; '' = idle.
-    rate (float 0.01..100, default 1): playback speed factor (timed mode).
+    rate (float 0.01..100, default 1): playback speed factor (timed mode); settable.
     start_offset_s (float >= 0, default 0): skip this much of the bag's start, s (the latest
         message of each latched topic before it is still published first).
-    loop (bool, default false): start again at the end (the clock jumps back).
+    loop (bool, default false): start again at the end (the clock jumps back); settable.
     topics (string[], default all): topics to replay, as named in the bag.
     exclude_topics (string[], default /clock, /rosout, /parameter_events, /diagnostics).
     remap (string[], 'from:=to' pairs): publish a bag topic under another name.
@@ -68,8 +64,8 @@ Parameters:
     ack_timeout_s (float 0.01..60, default 5): longest wait for one tick's acknowledgements.
     busy_wait_s (float 0..0.01, default 0.0003): the last stretch before a message's due time
         is waited for by spinning, for sub-millisecond timing.
-    read_ahead_mb (float >= 0.001, default 256, read-only): memory for messages read ahead;
-        a larger bag is streamed through a reader process within this budget.
+    read_ahead_mb (float >= 0.001, default 256): memory for messages read before playing;
+        a larger bag is read on while playing.
     realtime_priority (int 0..99, default 0, read-only): timed mode, SCHED_FIFO priority of
         the playback thread (needs CAP_SYS_NICE or an rtprio limit; refused = a warning).
     exit_when_done (bool, default false): shut down when the bag has been played.
@@ -77,15 +73,20 @@ Parameters:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-import gc
+from collections.abc import Iterator, Sequence
 import importlib
+import itertools
+import math
 import os
-import sys
 import threading
 import time
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -96,70 +97,17 @@ from legged_terrain.bagio import BagError, BagReader, header_stamp_ns, is_latche
 from legged_terrain.conversions.time import ns_to_stamp
 from legged_terrain.diagnostics import DropCounter
 from legged_terrain.node_main import request_shutdown, run_node
-from legged_terrain.read_ahead import ReadAhead
 
 DEFAULT_ACK_WINDOW = 4000
 """Wait mode: messages per publisher in flight before the replay waits for acknowledgements.
 Fast DDS acknowledges at its 3 s heartbeat, so this sets the speed across processes (about
 1300 ticks/s); 2 s of a 2 kHz stream, a few MB in flight."""
 DEFAULT_EXCLUDE = ['/clock', '/rosout', '/parameter_events', '/diagnostics']
-HOUSEKEEPING_SLACK_S = 0.00025
-"""Timed mode: a tick's housekeeping (one young garbage collection, or one batch from the bag
-reader process) runs only when the tick is due at least this far ahead, s."""
 LATENESS_KEPT = 100_000
 """Ticks whose schedule deviation is kept for the playback summary (50 s at 2 kHz)."""
-SWITCH_INTERVAL_S = 0.0002
-"""Python's thread switch interval while playing in timed mode (default 5 ms): the playback
-thread must get the interpreter back within a fraction of a millisecond when a tick is due."""
+MAX_RATE = 100.0
+"""Fastest playback speed factor ``rate`` accepts."""
 NS_PER_S = 1_000_000_000
-
-
-class QuietCollector:
-    """Keep Python's garbage collector off the due ticks of a timed playback.
-
-    An automatic collection runs whenever enough objects were allocated, wherever that
-    happens, and one of the older generations takes milliseconds. ``pause()`` runs a full
-    collection and turns automatic collection off; ``collect_young()``, called by the playback
-    only when the next tick has slack, collects the youngest generation once it holds as many
-    new objects as the automatic threshold would allow, and every tenth time the middle
-    generation with it (as the automatic schedule does), so garbage does not pile up over a
-    long replay. Only what survives into the oldest generation waits for ``resume()``, at the
-    end of each pass, which collects fully and restores automatic collection.
-    """
-
-    MIDDLE_EVERY = 10
-
-    def __init__(self) -> None:
-        self._was_enabled = False
-        self._paused = False
-        self._young = 0
-        self.collections = 0
-
-    def pause(self) -> None:
-        if self._paused:
-            return
-        self._was_enabled = gc.isenabled()
-        gc.collect()
-        gc.disable()
-        self._paused = True
-
-    def collect_young(self) -> bool:
-        """Collect the young generation if due; return whether it did."""
-        if not self._paused or gc.get_count()[0] < gc.get_threshold()[0]:
-            return False
-        self._young += 1
-        gc.collect(1 if self._young % self.MIDDLE_EVERY == 0 else 0)
-        self.collections += 1
-        return True
-
-    def resume(self) -> None:
-        if not self._paused:
-            return
-        self._paused = False
-        if self._was_enabled:
-            gc.enable()
-        gc.collect()
-
 
 
 def load_message_class(msgtype: str) -> type:
@@ -203,29 +151,32 @@ class BagReplay(Node):
             description="bag directory or .mcap/.db3 file to replay ('' = idle)",
             read_only=True))
         d('rate', 1.0, ParameterDescriptor(
-            description='playback speed factor', floating_point_range=[
-                FloatingPointRange(from_value=0.01, to_value=100.0, step=0.0)]))
+            description=f'playback speed factor (0.01..{MAX_RATE:g}), settable while playing',
+            floating_point_range=[
+                FloatingPointRange(from_value=0.01, to_value=MAX_RATE, step=0.0)]))
         d('start_offset_s', 0.0, ParameterDescriptor(
             description='seconds of the bag start to skip, s', floating_point_range=[
-                FloatingPointRange(from_value=0.0, to_value=1e9, step=0.0)]))
-        d('loop', False, ParameterDescriptor(description='replay again at the end'))
+                FloatingPointRange(from_value=0.0, to_value=1e9, step=0.0)], read_only=True))
+        d('loop', False, ParameterDescriptor(
+            description='replay again at the end, settable while playing'))
         d('topics', [''], ParameterDescriptor(
-            description='topics to replay as named in the bag (empty = all)'))
+            description='topics to replay as named in the bag (empty = all)', read_only=True))
         d('exclude_topics', DEFAULT_EXCLUDE, ParameterDescriptor(
-            description='topics never replayed'))
-        d('remap', [''], ParameterDescriptor(description="'from:=to' topic renames"))
+            description='topics never replayed', read_only=True))
+        d('remap', [''], ParameterDescriptor(description="'from:=to' topic renames",
+                                             read_only=True))
         d('publish_clock', True, ParameterDescriptor(
-            description='publish /clock from the recorded timeline'))
+            description='publish /clock from the recorded timeline', read_only=True))
         d('wait_for_graph', False, ParameterDescriptor(
             description='publish a tick only after every reliable subscriber acknowledged '
-                        'the previous one (exact offline reproduction)'))
+                        'the previous one (exact offline reproduction)', read_only=True))
         d('wait_for_subscribers', 1, ParameterDescriptor(
             description='subscribers each sensor topic needs before playback starts',
-            integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
+            integer_range=[IntegerRange(from_value=0, to_value=100, step=1)], read_only=True))
         d('subscriber_timeout_s', 3.0, ParameterDescriptor(
             description='longest wait for subscribers before starting anyway, s',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0,
-                                                     step=0.0)]))
+                                                     step=0.0)], read_only=True))
         d('sync_topic', '', ParameterDescriptor(
             description='wait mode: a downstream topic with one stamped output per input tick; '
                         'each tick waits for its output (lockstep)', read_only=True))
@@ -236,14 +187,14 @@ class BagReplay(Node):
         d('ack_timeout_s', 5.0, ParameterDescriptor(
             description='wait mode: longest wait for acknowledgements of one tick, s',
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0,
-                                                     step=0.0)]))
+                                                     step=0.0)], read_only=True))
         d('busy_wait_s', 0.0003, ParameterDescriptor(
             description='last stretch before a due time waited by spinning, s',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.01,
-                                                     step=0.0)]))
+                                                     step=0.0)], read_only=True))
         d('read_ahead_mb', 256.0, ParameterDescriptor(
-            description='memory for messages read ahead; a larger bag is streamed by a '
-                        'reader process, MB', floating_point_range=[
+            description='memory for messages read before playing; a larger bag is read on '
+                        'while playing, MB', floating_point_range=[
                 FloatingPointRange(from_value=0.001, to_value=1e6, step=0.0)],
             read_only=True))
         d('realtime_priority', 0, ParameterDescriptor(
@@ -272,8 +223,8 @@ class BagReplay(Node):
         self.exit_when_done = bool(g('exit_when_done').value)
         self.realtime_priority = int(g('realtime_priority').value)
         self.read_ahead_bytes = round(float(g('read_ahead_mb').value) * 1e6)
-        if self.rate <= 0:
-            raise ValueError(f'rate must be > 0, got {self.rate}')
+        self._rebase = False
+        """Set when ``rate`` changed: the schedule restarts from the next tick."""
         # In wait mode with a lockstep topic the timing is the graph's: no schedule at all.
         self.rate_free = self.wait_for_graph and bool(self.sync_topic)
 
@@ -305,9 +256,11 @@ class BagReplay(Node):
         self.drops = DropCounter(self, health=self._health)
         self._reported_drops = 0
         self._thread: threading.Thread | None = None
-        self._source: ReadAhead | None = None
-        self._gc = QuietCollector()
+        self._cached: list[tuple[str, int, bytes]] | None = None
+        self.streamed = False
+        """Whether the last pass read part of the bag while playing (beyond read_ahead_mb)."""
         self.bag_topics: dict = {}
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         if not self.bag:
             self.get_logger().info("no bag given (parameter 'bag'): idle")
             return
@@ -316,6 +269,24 @@ class BagReplay(Node):
         self._thread.start()
 
     # ------------------------------------------------------------------ set-up
+
+    def _on_set_parameters(self, parameters: list) -> SetParametersResult:
+        """Apply ``rate`` and ``loop`` while playing; refuse a rate that is not usable."""
+        for parameter in parameters:
+            if parameter.name == 'rate':
+                rate = parameter.value
+                if not isinstance(rate, float) or not math.isfinite(rate) or not (
+                        0 < rate <= MAX_RATE):
+                    return SetParametersResult(
+                        successful=False,
+                        reason=f'rate must be a finite float in (0, {MAX_RATE:g}], got {rate!r}')
+        for parameter in parameters:
+            if parameter.name == 'rate':
+                self.rate = float(parameter.value)
+                self._rebase = True
+            elif parameter.name == 'loop':
+                self.loop = bool(parameter.value)
+        return SetParametersResult(successful=True)
 
     def _prepare(self) -> None:
         try:
@@ -416,11 +387,8 @@ class BagReplay(Node):
 
     def _play(self) -> None:
         self.state = 'waiting' if self.wait_for_graph else 'playing'
-        previous_switch = sys.getswitchinterval()
-        if not self.wait_for_graph:
-            sys.setswitchinterval(SWITCH_INTERVAL_S)
-            if self.realtime_priority:
-                self._set_realtime(self.realtime_priority)
+        if not self.wait_for_graph and self.realtime_priority:
+            self._set_realtime(self.realtime_priority)
         try:
             # Both modes: samples published before a reader matched are lost to it.
             if not self._wait_for_subscribers():
@@ -442,9 +410,6 @@ class BagReplay(Node):
             self.state = 'error'
             self.get_logger().error(f'playback stopped: {error}')
         finally:
-            sys.setswitchinterval(previous_switch)
-            if self._source is not None:
-                self._source.close()
             self.done.set()
             if self.exit_when_done and self.context.ok():
                 # The executable's spin loop ends and shuts down in its own thread; shutting
@@ -462,13 +427,32 @@ class BagReplay(Node):
             self.get_logger().warn(f'realtime_priority {priority} refused ({error}): the '
                                    'playback thread keeps the normal scheduler')
 
+    def _messages(self) -> Iterator[tuple[str, int, bytes]]:
+        """Yield (topic, bag timestamp ns, CDR bytes) of the replayed topics, in bag order.
+
+        The first ``read_ahead_mb`` are read before the first is yielded; a bag that fits is
+        kept and every later pass (a loop) is played from memory.
+        """
+        if self._cached is not None:
+            yield from self._cached
+            return
+        with BagReader(self.bag) as reader:
+            stream = ((m.topic, m.timestamp_ns, m.data)
+                      for m in reader.messages(topics=list(self._outputs)))
+            head: list[tuple[str, int, bytes]] = []
+            held = 0
+            for item in stream:
+                head.append(item)
+                held += len(item[2]) + 100  # the payload and about what a tuple costs
+                if held > self.read_ahead_bytes:
+                    break
+            else:
+                self._cached = head
+            self.streamed = self._cached is None
+            yield from itertools.chain(head, stream)
+
     def _play_once(self) -> None:
-        source = self._source
-        if source is None:
-            source = self._source = ReadAhead(self.bag, list(self._outputs),
-                                              self.read_ahead_bytes, self._stop.is_set)
         timed = not (self.wait_for_graph and self.rate_free)
-        quiet_gc = timed and not self.wait_for_graph
         # The first message's timestamp, not metadata's starting time: split bags written
         # by older rosbag2 versions carry a wrong one.
         tick_ns: int | None = None
@@ -477,15 +461,13 @@ class BagReplay(Node):
         bag_start: int | None = None
         held: dict = {}
         start_wall = 0.0
-        items = iter(source)
+        items = self._messages()
         try:
             for topic, stamp, data in items:
                 if self._stop.is_set():
                     return
                 if bag_start is None:
                     bag_start = stamp
-                    if quiet_gc:
-                        self._gc.pause()
                 if stamp < bag_start + self.start_offset_ns:
                     # Latched state from before the offset is still the state at the offset.
                     if topic in self._latched:
@@ -513,7 +495,9 @@ class BagReplay(Node):
                         self._finish_tick(tick_pubs, tick_ns)
                     tick_pubs = []
                     tick_ns = stamp
-                    if first_ns is None:
+                    if first_ns is None or self._rebase:
+                        # The schedule starts here (at a new rate from the tick it applies).
+                        self._rebase = False
                         first_ns = stamp
                         start_wall = time.perf_counter()
                     if timed:
@@ -524,11 +508,9 @@ class BagReplay(Node):
                             now = time.perf_counter()
                             if now - start_wall > due_ns / NS_PER_S:
                                 start_wall = now - due_ns / NS_PER_S
-                        self._sleep_until(start_wall + due_ns / NS_PER_S, source)
+                        self._sleep_until(start_wall + due_ns / NS_PER_S)
                         self._record_lateness(
                             round((time.perf_counter() - start_wall) * NS_PER_S - due_ns))
-                    else:
-                        source.refill()
                     if self.publish_clock:
                         self._clock_pub.publish(Clock(clock=ns_to_stamp(max(0, stamp))))
                         if self.wait_for_graph:
@@ -545,8 +527,6 @@ class BagReplay(Node):
                 self._flush_acks()
         finally:
             items.close()
-            if quiet_gc:
-                self._gc.resume()
 
     def _publish_held(self, topic: str, data: bytes) -> None:
         entry = self._outputs.get(topic)
@@ -576,11 +556,7 @@ class BagReplay(Node):
                 self.drops.drop('ack_timeout')
         self._unacked.clear()
 
-    def _sleep_until(self, due: float, source: ReadAhead) -> None:
-        # At most one bounded piece of housekeeping per tick, and only with slack before it.
-        if due - time.perf_counter() > HOUSEKEEPING_SLACK_S:
-            if not self._gc.collect_young():
-                source.refill()
+    def _sleep_until(self, due: float) -> None:
         while True:
             remaining = due - time.perf_counter()
             if remaining <= 0 or self._stop.is_set():

@@ -338,7 +338,7 @@ def test_sync_topic_lockstep_waits_for_each_ticks_output(tmp_path, replay_rig, s
         echo.destroy_node()
 
 
-# ---------------------------------------------------------------- read-ahead
+# ---------------------------------------------------------------- read-ahead, parameters
 
 
 def test_bag_larger_than_the_read_ahead_budget_plays_completely_and_in_order(
@@ -350,8 +350,7 @@ def test_bag_larger_than_the_read_ahead_budget_plays_completely_and_in_order(
 
     samples = list(pattern_samples(HADE_LAYOUT, 0.5))
     bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, samples)
-    # 20 kB of read-ahead for a bag of about 3000 messages: most of it is streamed by the
-    # reader process, in many refills.
+    # 20 kB of read-ahead for a bag of about 3000 messages: most of it is read while playing.
     executor, replay, got = replay_rig(
         bag, _contract_subscriptions(['hade']) + [('replayed', JointState, lossless())],
         wait_for_graph=True, rate=10.0, read_ahead_mb=0.02,
@@ -361,7 +360,7 @@ def test_bag_larger_than_the_read_ahead_budget_plays_completely_and_in_order(
     topics = ('joint_states', 'replayed', 'hade/foot_wrench')
     # Each topic is its own DDS writer: the last sample of one may arrive after another's.
     assert spin_until(executor, lambda: all(len(got[t]) >= len(expected) for t in topics))
-    assert replay._source is not None and replay._source.streamed
+    assert replay.streamed
     for topic in topics:
         stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got[topic]]
         assert stamps == expected, topic
@@ -369,58 +368,32 @@ def test_bag_larger_than_the_read_ahead_budget_plays_completely_and_in_order(
     assert replay.state == 'finished'
 
 
-def test_read_ahead_streams_in_order_within_its_budget_and_reports_read_errors(
-        tmp_path, write_contract_bag):
-    from legged_terrain import bagio
+def test_rate_and_loop_are_set_while_playing_and_the_rest_is_read_only(
+        tmp_path, replay_rig, spin_until, write_contract_bag):
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
     from legged_terrain.emulator import pattern_samples
-    from legged_terrain.read_ahead import ReadAhead, item_size, stream
-    from legged_terrain.telemetry import HADE_LAYOUT
+    from legged_terrain.telemetry import FROG_LAYOUT
 
-    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, pattern_samples(HADE_LAYOUT, 0.2))
-    with bagio.BagReader(bag) as reader:
-        expected = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
-    topics = sorted({item[0] for item in expected})
-    budget = 10 * max(item_size(item) for item in expected)
-    with ReadAhead(bag, topics, budget) as source:
-        got = []
-        items = iter(source)
-        for item in items:
-            got.append(item)
-            source.refill()
-            assert source._stream is None or source._stream.held <= budget + 64 * 2000
-        assert source.streamed and got == expected
-        assert list(source) == expected  # a second pass (a loop) reads it again
-    with ReadAhead(bag, topics, 10**9) as source:  # fits: read once, kept in memory
-        assert list(source) == expected and not source.streamed
-        assert source.cached is not None
-    with pytest.raises(bagio.BagError, match='no such file'):
-        list(stream(tmp_path / 'absent', topics))
-
-
-def test_quiet_collector_collects_young_garbage_only_when_asked_and_restores_gc():
-    import gc
-    import weakref
-
-    from legged_terrain.nodes.bag_replay import QuietCollector
-
-    class Cycle:
-        pass
-
-    collector = QuietCollector()
-    was_enabled = gc.isenabled()
-    collector.pause()
-    try:
-        assert not gc.isenabled()
-        assert not collector.collect_young()  # nothing allocated yet: no collection
-        probes = []
-        for _ in range(gc.get_threshold()[0] + 10):
-            node = Cycle()
-            node.self = node  # garbage only a collection frees
-            probes.append(weakref.ref(node))
-            del node
-        assert any(p() is not None for p in probes)
-        assert collector.collect_young()
-        assert all(p() is None for p in probes)  # memory does not pile up while paused
-    finally:
-        collector.resume()
-    assert gc.isenabled() == was_enabled
+    samples = list(pattern_samples(FROG_LAYOUT, 0.5))  # 0.5 s of bag: 50 s at rate 0.01
+    bag = write_contract_bag(tmp_path / 'bag', FROG_LAYOUT, samples)
+    executor, replay, got = replay_rig(
+        bag, [('joint_states', JointState, lossless())], rate=0.01, loop=True)
+    assert spin_until(executor, lambda: len(got['joint_states']) >= 2)
+    for bad in (0.0, -1.0, float('nan'), float('inf'), 100.5):
+        (result,) = replay.set_parameters([Parameter('rate', value=bad)])
+        assert not result.successful and result.reason, bad
+    assert replay.rate == 0.01
+    for name, value in (('start_offset_s', 1.0), ('topics', ['/x']), ('publish_clock', False),
+                        ('wait_for_graph', True), ('read_ahead_mb', 1.0)):
+        (result,) = replay.set_parameters([Parameter(name, value=value)])
+        assert not result.successful, name
+    result = replay.set_parameters_atomically([Parameter('loop', value=False),
+                                               Parameter('rate', value=100.0)])
+    assert result.successful and replay.rate == 100.0 and not replay.loop
+    # At the new rate the rest of the bag plays in a fraction of a second, and it stops.
+    assert spin_until(executor, replay.done.is_set, guard_s=10)
+    assert replay.loops == 0 and replay.state == 'finished'
+    assert len(got['joint_states']) <= len(samples)
+    assert spin_until(executor, lambda: len(got['joint_states']) == len(samples))
