@@ -190,6 +190,8 @@ _MESSAGE_FIELDS = struct.Struct('<QHIQQ')
 """Message record (op 0x05) after its opcode: record length, channel_id, sequence, log_time,
 publish_time; the data fills the rest of the record."""
 _LENGTH = struct.Struct('<Q')
+Item = tuple[int, int, int, bytes]
+"""A message of a chunk: log_time ns, order, channel_id, data."""
 _MESSAGE_OP = 0x05
 _CHUNK_OP = 0x06
 
@@ -269,10 +271,6 @@ def chunk_messages(data: bytes, channels: Iterable[int], rank: int,
         raise BagError('a record runs past the end of its chunk: the file is corrupt')
     found.sort()
     return found
-
-
-Item = tuple[int, int, int, bytes]
-"""A message of a chunk: log_time ns, order, channel_id, data."""
 
 
 def _merge_runs(runs: Iterable[tuple[tuple[int, int], Any]]) -> Iterator[Item]:

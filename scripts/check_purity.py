@@ -18,7 +18,7 @@ import sys
 
 PURE_PACKAGES = ('hade_impedance', 'frog_terrain')
 PURE_LEGGED_TERRAIN = ('telemetry.py', 'emulator.py', 'cli.py', 'report.py', 'stamps.py',
-                       'bagio.py', 'domain.py')
+                       'domain.py')
 ROS_ROOMS = ('legged_terrain.conversions', 'legged_terrain.qos', 'legged_terrain.diagnostics',
              'legged_terrain.node_main', 'legged_terrain.nodes', 'hade_impedance.nodes',
              'frog_terrain.nodes')

@@ -59,3 +59,19 @@ def test_script_regenerates_identical_data(tmp_path):
             bagio.BagReader(BAGS / 'hade_sand') as old:
         for a, b in zip(new.messages(topics=topics), old.messages(topics=topics), strict=True):
             assert (a.topic, a.timestamp_ns, a.data) == (b.topic, b.timestamp_ns, b.data)
+
+
+@pytest.mark.parametrize('path', sorted(BAGS.glob('*/*.mcap')), ids=lambda p: p.parent.name)
+def test_every_chunk_of_a_sample_bag_carries_its_crc(path):
+    import struct
+
+    from mcap.reader import make_reader
+
+    with path.open('rb') as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+        assert chunks
+        for chunk in chunks:
+            stream.seek(chunk.chunk_start_offset + 9 + 24)  # opcode, length, 3 x uint64
+            (crc,) = struct.unpack('<I', stream.read(4))
+            assert crc != 0
+            assert bagio.read_chunk(stream, chunk, str(path))  # and it matches
