@@ -6,7 +6,6 @@ import math
 from typing import TYPE_CHECKING
 
 from legged_terrain_msgs.msg import ImpedanceEstimate
-from rclpy.serialization import deserialize_message
 
 from legged_terrain.conversions.time import s_to_stamp, stamp_to_ns
 
@@ -59,20 +58,4 @@ def estimate_from_msg(msg: ImpedanceEstimate) -> EstimateFields:
             stamp_to_ns(msg.touchdown_stamp), msg.contact_duration_s, msg.model_form)
 
 
-def estimate_from_cdr(data: bytes) -> EstimateFields:
-    """Return :func:`estimate_from_msg` of serialized ImpedanceEstimate bytes (rclpy decodes).
-
-    Kept for the readers that still subscribe raw (the gait adapter); they are to take the
-    message and call :func:`estimate_from_msg` instead.
-
-    Raises:
-        ValueError: bytes that rclpy cannot decode as an ImpedanceEstimate.
-    """
-    try:
-        msg = deserialize_message(data, ImpedanceEstimate)
-    except Exception as error:   # rclpy raises its own error types (RCLError, ...)
-        raise ValueError(f'not a well-formed ImpedanceEstimate: {error}') from None
-    return estimate_from_msg(msg)
-
-
-__all__ = ['EstimateFields', 'estimate_from_cdr', 'estimate_from_msg', 'estimate_to_msg']
+__all__ = ['EstimateFields', 'estimate_from_msg', 'estimate_to_msg']

@@ -108,9 +108,10 @@ def test_join_drops_unmatched_and_refuses_old_stamps():
 
 
 def test_estimate_read_back_from_its_message_and_bytes():
-    from rclpy.serialization import serialize_message
+    from legged_terrain_msgs.msg import ImpedanceEstimate
+    from rclpy.serialization import deserialize_message, serialize_message
 
-    from legged_terrain.conversions.impedance import estimate_from_cdr, estimate_from_msg
+    from legged_terrain.conversions.impedance import estimate_from_msg
 
     est = Estimate(leg='hade', step=2, status=STATUS_FINAL, reason='', t_start=1.5,
                    t_end=1.75, stiffness=3000.0, damping=20.0, stiffness_std=3.0,
@@ -121,10 +122,7 @@ def test_estimate_read_back_from_its_message_and_bytes():
     assert fields[6:10] == (3000.0, 20.0, 3.0, 0.5) and math.isnan(fields[10])
     assert fields[11:] == (True, 0.1, 50, 1_500_000_000, 0.25, 'force')
     data = serialize_message(estimate_to_msg(est))
-    assert estimate_from_cdr(data)[:10] == fields[:10]
-    for junk in (b'', data[:20], b'\x00\x01\x00\x00not an estimate'):
-        with pytest.raises(ValueError):
-            estimate_from_cdr(junk)
+    assert estimate_from_msg(deserialize_message(data, ImpedanceEstimate))[:10] == fields[:10]
 
 
 def test_messages_refuse_what_a_stamp_cannot_hold():
