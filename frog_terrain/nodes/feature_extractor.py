@@ -153,12 +153,21 @@ class FeatureExtractorNode(Node):
         self.joiner = SampleJoiner(self.config.legs, self.config.joint_names)
         self._reported: dict[str, int] = {}
 
-    def _check_restart(self, stamp_ns: int, topic: str) -> None:
-        """Start afresh when ``stamp_ns`` shows a restarted source (windows open are lost)."""
+    def _accept(self, stamp_ns: int, topic: str) -> bool:
+        """Return whether a sample of ``topic`` stamped ``stamp_ns`` may be joined.
+
+        A stamp before 1970 is dropped (``negative_stamp``: message time starts at 0, and no
+        message can carry it). A stamp that shows a restarted source starts afresh (windows
+        open are lost).
+        """
+        if stamp_ns < 0:
+            self.drops.drop('negative_stamp')
+            return False
         if self.clock.observe(stamp_ns):
             self._sync_joiner_drops()
             self._reset()
             self.drops.event('source_restart', restart_text(self.clock, topic))
+        return True
 
     def _on_state(self, data: bytes) -> None:
         """Join a joint_states message (CDR bytes)."""
@@ -168,7 +177,8 @@ class FeatureExtractorNode(Node):
         except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             self.drops.drop('malformed_message')
             return
-        self._check_restart(stamp, 'joint_states')
+        if not self._accept(stamp, 'joint_states'):
+            return
         self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
 
     def _on_command(self, data: bytes) -> None:
@@ -179,7 +189,8 @@ class FeatureExtractorNode(Node):
         except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             self.drops.drop('malformed_message')
             return
-        self._check_restart(stamp, 'joint_commands')
+        if not self._accept(stamp, 'joint_commands'):
+            return
         self._feed(self.joiner.add_joint_command(stamp, names, position))
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
@@ -190,7 +201,8 @@ class FeatureExtractorNode(Node):
         except SampleError as error:
             self.drops.drop(error.reason)
             return
-        self._check_restart(stamp, f'{leg}/foot_wrench')
+        if not self._accept(stamp, f'{leg}/foot_wrench'):
+            return
         self._feed(self.joiner.add_force(leg, stamp, force))
 
     def _on_contact(self, leg: str, msg: ContactState) -> None:

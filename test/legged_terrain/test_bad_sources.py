@@ -190,8 +190,7 @@ def test_a_source_that_stops_and_comes_back_later(graphs):
 def test_stamps_before_the_epoch_stop_no_node(graphs, robot, bag):
     # A source whose clock runs before 1970 (negative header stamps): every node keeps running.
     # The contact detectors (which need stamps from 0 on) count every sample as negative_stamp;
-    # the FROG-I feature extractor detects touchdowns itself and publishes its windows, stamped
-    # before the epoch as their samples are, and the classifier classifies them.
+    # so does the FROG-I feature extractor: no message can carry a stamp before 1970.
     import struct
 
     g = graphs(robot)
@@ -209,7 +208,8 @@ def test_stamps_before_the_epoch_stop_no_node(graphs, robot, bag):
     assert g.node('contact_detector').drops.counts == {'negative_stamp': wrenches}
     if robot == 'hade':  # both of its inputs
         assert g.node('impedance_estimator').drops.counts == {'negative_stamp': 2 * wrenches}
-    if robot == 'frog':
-        features = [m for topic, m in out if topic == '/step_features']
-        assert features and all(m['header.stamp'] < 0 for m in features)
-        assert any(topic == '/terrain/estimate' for topic, _ in out)
+    if robot == 'frog':  # every sensor message, and no window stamped before the epoch
+        sensors = sum(1 for topic, _, _ in messages
+                      if topic.endswith(('foot_wrench', 'joint_states', 'joint_commands')))
+        assert g.node('feature_extractor').drops.counts == {'negative_stamp': sensors}
+        assert not any(topic == '/step_features' for topic, _ in out)

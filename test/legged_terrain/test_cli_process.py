@@ -3,7 +3,6 @@ readers give the same output bag; bad input is counted, never a traceback."""
 
 import csv
 import importlib
-import inspect
 import math
 from pathlib import Path
 
@@ -20,16 +19,18 @@ BAGS = ROOT / 'bags'
 BAG = BAGS / 'hade_box'
 SAMPLE_BAGS = sorted(path.name for path in BAGS.iterdir() if (path / 'metadata.yaml').is_file())
 
-# The bag rewrite gives BagReader.messages a `method` keyword ('chunks': MCAP chunk reader,
-# 'rosbags': rosbags' reader). Until it lands, the equivalence test compares two default runs.
-HAS_METHODS = 'method' in inspect.signature(bagio.BagReader.messages).parameters
-METHODS = ('rosbags', 'chunks') if HAS_METHODS else ('auto', 'auto')
+METHODS = ('rosbags', 'chunks')
+"""The two bag readers: the public per-message readers, and the MCAP chunk reader."""
 
 
-def _messages(path: Path) -> list[tuple[str, int, bytes]]:
-    """Return the bag's messages but /diagnostics (wall-clock content), in bag order."""
+def _messages(path: Path) -> list[tuple[str, int, str]]:
+    """Return the bag's messages but /diagnostics (wall-clock content), in bag order.
+
+    Each message is compared by its decoded fields (their repr, so that NaN equals NaN), not by
+    its bytes: rclpy's serializer leaves the CDR padding bytes unset.
+    """
     with bagio.BagReader(path) as reader:
-        return [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()
+        return [(m.topic, m.timestamp_ns, repr(m.decoded)) for m in reader.messages(decode=True)
                 if m.topic != '/diagnostics']
 
 
@@ -154,7 +155,7 @@ BAD_DROPS = {
 
 @pytest.mark.parametrize('kind', sorted(BAD_DROPS))
 def test_bad_input_is_counted_as_drops_and_both_readers_agree(tmp_path, kind):
-    """Compares METHODS: rosbags' reader vs the MCAP chunk reader once the bag rewrite lands."""
+    """Compares METHODS: the public per-message readers vs the MCAP chunk reader."""
     bag = _bad_bag(tmp_path / 'in', kind)
     outputs = []
     for index, method in enumerate(METHODS):
