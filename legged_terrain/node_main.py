@@ -1,77 +1,34 @@
-"""The one ``main()`` shape shared by every node executable (as in ros2/demos).
+"""The one ``main()`` shape shared by every node executable, as in ros2/demos (Jazzy).
 
-Signals: rclpy's own SIGINT handler shuts the context down from its signal thread, which can
-race with an executor taking a message at 2 kHz and end the process with a RuntimeError from
-``take`` instead of a clean exit; so can a Python handler that raises, since the exception may
-surface inside rclpy's C++ take. ``init`` therefore initialises rclpy without its signal
-handlers and installs Python ones that only record the request; ``spin`` runs the executor in
-short slices and returns within ``SPIN_SLICE_S`` of SIGINT or SIGTERM, and the caller shuts
-down cleanly.
+``rclpy.init``, build the node (or the nodes of a whole graph), spin one
+``SingleThreadedExecutor``, and on Ctrl-C, SIGTERM or an external shutdown destroy the nodes and
+``rclpy.try_shutdown()``. rclpy's own signal handlers are used.
+
+A node that decides itself to end (the bag replay at the end of its bag) calls
+``end_spin(node)``, from a callback or from any other thread: the executor then shuts the
+context down between two callbacks and ``run_node`` returns 0.
 """
 
 from collections.abc import Callable, Sequence
-import signal
 import sys
-import threading
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
-
-SPIN_SLICE_S = 0.1
-
-_shutdown_requested = threading.Event()
 
 
-def _request_shutdown(signum, frame) -> None:
-    _shutdown_requested.set()
+def end_spin(node: Node) -> None:
+    """End the spin of ``node``'s executor cleanly; callable from any thread.
 
-
-def request_shutdown() -> None:
-    """Ask ``spin`` to return, as SIGINT does (for a node that decides itself to end)."""
-    _shutdown_requested.set()
-
-
-def shutdown_requested() -> bool:
-    """Return whether SIGINT or SIGTERM arrived since ``init``."""
-    return _shutdown_requested.is_set()
-
-
-def init(args: Sequence[str] | None = None) -> None:
-    """Initialise rclpy for a process of ours: SIGINT and SIGTERM request a clean shutdown."""
-    _shutdown_requested.clear()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _request_shutdown)
-    signal.signal(signal.SIGTERM, _request_shutdown)
-
-
-def spin(executor: Executor) -> None:
-    """Spin ``executor`` until the context shuts down or a shutdown signal arrives."""
-    while executor.context.ok() and not _shutdown_requested.is_set():
-        executor.spin_once(timeout_sec=SPIN_SLICE_S)
-
-
-EXECUTOR_ENV = 'LEGGED_TERRAIN_EXECUTOR'
-"""Environment variable choosing the executor of our processes: 'events' (default,
-rclpy.experimental.EventsExecutor: a C++ event queue with about twice the callback throughput of
-the single-threaded executor, which the 2 kHz streams and the 5 ms classification latency need
-on a 2-core computer; experimental in Jazzy) or 'single' (rclpy's SingleThreadedExecutor, the
-fallback should the events executor misbehave)."""
-
-
-def make_executor() -> Executor:
-    """Return the executor chosen by LEGGED_TERRAIN_EXECUTOR (see EXECUTOR_ENV)."""
-    import os
-
-    choice = os.environ.get(EXECUTOR_ENV, 'events').strip().lower() or 'events'
-    if choice == 'single':
-        return SingleThreadedExecutor()
-    if choice == 'events':
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    raise ValueError(f"{EXECUTOR_ENV} must be 'single' or 'events', got {choice!r}")
+    The shutdown of the context runs as a task of the executor (``Executor.create_task`` is
+    thread-safe and wakes the executor), so no callback is running when the context goes down.
+    A node not yet added to an executor shuts its context down at once.
+    """
+    executor = node.executor
+    if executor is None:
+        node.context.try_shutdown()
+    else:
+        executor.create_task(node.context.try_shutdown)
 
 
 def run_node(factory: Callable[[], Node | Sequence[Node]],
@@ -81,39 +38,37 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     ``factory`` returns one node, or several that then share the one executor (a whole graph in
     one process, as ``terrain_graph``). A node whose construction fails on invalid parameters or
     unusable input (``ValueError``, ``OSError`` and the packages' own errors derive from those)
-    is reported on stderr and the process exits with status 1 instead of a traceback.
+    is reported in one line on stderr and the process exits with status 1, not a traceback.
 
     Returns:
-        The process exit status: 0 after a normal shutdown (Ctrl-C, SIGTERM, external
-        shutdown), 1 when the node could not be built.
+        The process exit status: 0 after a normal end (Ctrl-C, SIGTERM, external shutdown,
+        ``end_spin``), 1 when the node could not be built.
     """
-    init(args)
+    rclpy.init(args=args)
     nodes: list[Node] = []
     status = 0
-    try:
-        executor = make_executor()
-    except ValueError as error:
-        print(f'[FATAL] {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
+    executor = SingleThreadedExecutor()
     try:
         built = factory()
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
             executor.add_node(node)
-        spin(executor)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, OSError) as error:
         print(f'[FATAL] {error}', file=sys.stderr)
         status = 1
+    except RuntimeError:
+        # rclpy's errors (RCLError) after Ctrl-C or SIGTERM shut the context down while the
+        # node was still being built are a normal end; any other one is a bug: raise it.
+        if rclpy.ok():
+            raise
     finally:
-        executor.shutdown()
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return status
 
 
-__all__ = ['EXECUTOR_ENV', 'SPIN_SLICE_S', 'init', 'make_executor', 'request_shutdown',
-           'run_node', 'shutdown_requested', 'spin']
+__all__ = ['end_spin', 'run_node']

@@ -6,14 +6,14 @@
 # Without a sourced ROS 2 (the usual case on a development machine):
 #   1. create .venv with the interpreter in $PYTHON (default python3.11: the ROS 2 Jazzy wheels
 #      are built for CPython 3.11 only),
-#   2. install every pinned dependency of requirements.txt, ROS 2 Jazzy wheels included,
+#   2. install requirements.txt, ROS 2 Jazzy wheels included, at the versions of constraints.txt,
 #   3. patch the build paths that the wheels' CMake files hard-code (wart 1 in
 #      ../shared/ROS2_ON_PYPI.md) to this interpreter's,
 #   4. build legged_terrain_msgs (msg_defs/) and legged_terrain with colcon into build/ and
 #      install/.
 # With ROS 2 Jazzy sourced (ROS_DISTRO=jazzy, e.g. `source /opt/ros/jazzy/setup.bash`), the
 # venv sees the system's site packages and only what apt does not package (rosbags, mcap, the
-# test tools) is installed in it, pinned by requirements.txt; colcon, the ROS libraries and
+# test tools) is installed in it, pinned by constraints.txt; colcon, the ROS libraries and
 # numpy/scipy/matplotlib are the installation's own.
 #
 # Each step records a stamp of its inputs; a step whose inputs did not change is skipped.
@@ -75,20 +75,22 @@ VPY="$VENV/bin/python"
 
 STEP='install pinned dependencies'
 REQ="$ROOT/requirements.txt"
-REQ_STAMP="$VENV/.requirements-$MODE-$(hash_of "$REQ")"
+CONSTRAINTS="$ROOT/constraints.txt"
+REQ_STAMP="$VENV/.requirements-$MODE-$(hash_of "$REQ" "$CONSTRAINTS")"
 if [ ! -f "$REQ_STAMP" ]; then
     rm -f "$VENV"/.requirements-* "$VENV/.ready"
     if [ "$MODE" = 'system' ]; then
         # The system's ROS was built against its own numpy, scipy and matplotlib (apt, rosdep):
-        # keep those, and install only what apt lacks, pinned by requirements.txt.
-        CONSTRAINTS="$VENV/constraints-system.txt"
-        grep -v -i -E '^(ros[-_]|colcon[-_]|numpy|scipy|matplotlib|pillow|contourpy|fonttools|kiwisolver|cycler|pyparsing|python_dateutil|packaging)' \
-            "$REQ" > "$CONSTRAINTS"
-        INSTALL=(-c "$CONSTRAINTS" rosbags mcap mcap_ros2_support pyyaml pytest pytest_timeout ruff)
+        # keep those, and install only what apt lacks, at the versions of constraints.txt.
+        SYSTEM_CONSTRAINTS="$VENV/constraints-system.txt"
+        grep -v -i -E '^(ros[-_]|colcon[-_]|numpy|scipy|matplotlib|pillow|contourpy|fonttools|kiwisolver|cycler|pyparsing|python[-_]dateutil|packaging)' \
+            "$CONSTRAINTS" > "$SYSTEM_CONSTRAINTS"
+        INSTALL=(-c "$SYSTEM_CONSTRAINTS" rosbags mcap mcap-ros2-support zstandard pyyaml pytest
+                 pytest-timeout ruff)
     else
-        INSTALL=(-r "$REQ")
+        INSTALL=(-r "$REQ" -c "$CONSTRAINTS")
     fi
-    say "installing pinned dependencies from requirements.txt (about a minute the first time)"
+    say "installing requirements.txt at the versions of constraints.txt (a few minutes the first time)"
     _ROS_WHEELS_BOOTSTRAP_COMPLETE=1 "$VPY" -m pip install --disable-pip-version-check \
         --no-input -q "${INSTALL[@]}" 2> >(grep -v -F 'is ignored: it is neither a file nor a directory' >&2) \
         || fail "pip could not install requirements.txt (is the package registry reachable?)"
@@ -161,12 +163,6 @@ STEP='check the environment'
 if ! ( source "$ROOT/env.sh" >/dev/null && python -c 'import rclpy, legged_terrain_msgs.msg, legged_terrain.cli' ); then
     fail "the built environment does not import rclpy, legged_terrain_msgs and legged_terrain"
 fi
-STEP='compile the cores'
-# numba compiles the cores' kernels into its cache (__pycache__ beside each module) once, so
-# that no node waits for a compilation on its first message; quick when the cache is current.
-# shellcheck disable=SC1091
-( source "$ROOT/env.sh" >/dev/null && python "$ROOT/scripts/compile_cores.py" ) \
-    || fail "compiling the numba kernels of the cores failed"
 touch "$VENV/.ready"
 STEP='done'
 say "ready: source env.sh to use it"

@@ -308,7 +308,7 @@ class FeatureExtractorNode(Node):
 
 def main(args=None):
     """Run the feature_extractor node."""
-    return run_node(lambda: FeatureExtractorNode(), args)
+    return run_node(FeatureExtractorNode, args)
 
 
 __all__ = ['FeatureExtractorNode', 'main']

@@ -189,7 +189,7 @@ class FrogSimulatorNode(Node):
 
 def main(args=None):
     """Run the frog_simulator node."""
-    return run_node(lambda: FrogSimulatorNode(), args)
+    return run_node(FrogSimulatorNode, args)
 
 
 __all__ = ['FrogSimulatorNode', 'main']

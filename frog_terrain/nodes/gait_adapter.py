@@ -445,7 +445,7 @@ class GaitAdapter(Node):
 
 def main(args=None):
     """Run the gait_adapter node until Ctrl-C."""
-    return run_node(lambda: GaitAdapter(), args)
+    return run_node(GaitAdapter, args)
 
 
 if __name__ == '__main__':

@@ -196,7 +196,7 @@ class SubstrateClassifierNode(Node):
 
 def main(args=None):
     """Run the substrate_classifier node."""
-    return run_node(lambda: SubstrateClassifierNode(), args)
+    return run_node(SubstrateClassifierNode, args)
 
 
 __all__ = ['DEFAULT_MODEL', 'SubstrateClassifierNode', 'main']

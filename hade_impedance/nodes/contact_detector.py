@@ -153,7 +153,7 @@ class ContactDetectorNode(Node):
 
 def main(args=None):
     """Run the contact_detector node."""
-    return run_node(lambda: ContactDetectorNode(), args)
+    return run_node(ContactDetectorNode, args)
 
 
 __all__ = ['ContactDetectorNode', 'main']

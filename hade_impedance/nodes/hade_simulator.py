@@ -152,7 +152,7 @@ class HadeSimulatorNode(Node):
 
 def main(args=None):
     """Run the hade_simulator node."""
-    return run_node(lambda: HadeSimulatorNode(), args)
+    return run_node(HadeSimulatorNode, args)
 
 
 __all__ = ['HadeSimulatorNode', 'main']

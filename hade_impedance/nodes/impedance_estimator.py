@@ -303,7 +303,7 @@ class ImpedanceEstimatorNode(Node):
 
 def main(args=None):
     """Run the impedance_estimator node."""
-    return run_node(lambda: ImpedanceEstimatorNode(), args)
+    return run_node(ImpedanceEstimatorNode, args)
 
 
 __all__ = ['ImpedanceEstimatorNode', 'main']

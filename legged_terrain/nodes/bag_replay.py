@@ -95,7 +95,7 @@ from legged_terrain import qos
 from legged_terrain.bagio import BagError, BagReader, header_stamp_ns, is_latched
 from legged_terrain.conversions.time import ns_to_stamp
 from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import request_shutdown, run_node
+from legged_terrain.node_main import end_spin, run_node
 from legged_terrain.read_ahead import ReadAhead
 
 DEFAULT_ACK_WINDOW = 4000
@@ -655,8 +655,12 @@ class BagReplay(Node):
 
 
 def main(args=None) -> int:
-    """Run the bag_replay node."""
-    return run_node(lambda: BagReplay(on_done=request_shutdown), args)
+    """Run the bag_replay node; with ``exit_when_done`` the process ends after the bag."""
+    def build() -> BagReplay:
+        replay = BagReplay(on_done=lambda: end_spin(replay))
+        return replay
+
+    return run_node(build, args)
 
 
 __all__ = ['BagReplay', 'DEFAULT_EXCLUDE', 'load_message_class', 'main', 'parse_remaps']

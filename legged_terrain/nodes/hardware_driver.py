@@ -39,6 +39,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 
@@ -76,6 +77,42 @@ class HardwareDriver(LifecycleNode):
 
     def __init__(self, node_name: str = 'hardware_driver', **kwargs) -> None:
         super().__init__(node_name, **kwargs)
+        try:
+            self._declare_parameters()
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            # Out of range or of the wrong type (port 0 or 70000, link_timeout_s 0 or nan):
+            # one line on stderr and exit status 1, not a traceback.
+            raise ValueError(f'{node_name}: {error}') from None
+        self._read_parameters()
+        self._configure_error = ''
+
+        self._socket: socket.socket | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._pub_states = None
+        self._pub_commands = None
+        self._pub_wrenches: list = []
+        self._tracker = SequenceTracker(self.resync_after)
+        self._offset_ns: int | None = None
+        self._last_frame_wall: float | None = None
+        self._link = 'waiting'
+        self._reset_requested = False
+        self.frames_received = 0
+        self.frames_published = 0
+        self.link_losses = 0
+        self.link_recoveries = 0
+        self._reported_drops = 0
+        self.drops = DropCounter(self, health=self._health)
+        self._monitor = self.create_timer(min(0.05, self.link_timeout_s / 4), self._watch_link)
+        if self.get_parameter('autostart').value:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                # Nothing would ever configure this node: end the process, saying why.
+                raise OSError(f'{node_name}: cannot configure: {self._configure_error}')
+            self.trigger_activate()
+
+    def _declare_parameters(self) -> None:
+        """Declare the parameters with their ranges (rclpy refuses values outside them)."""
         declare = self.declare_parameter
         declare('robot', 'hade', ParameterDescriptor(
             description=f'robot whose telemetry arrives: one of {sorted(LAYOUTS)}',
@@ -99,30 +136,6 @@ class HardwareDriver(LifecycleNode):
             integer_range=_int_range(1, 10000)))
         declare('autostart', True, ParameterDescriptor(
             description='configure and activate at start', read_only=True))
-        self._read_parameters()
-
-        self._socket: socket.socket | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._lock = threading.Lock()
-        self._pub_states = None
-        self._pub_commands = None
-        self._pub_wrenches: list = []
-        self._tracker = SequenceTracker(self.resync_after)
-        self._offset_ns: int | None = None
-        self._last_frame_wall: float | None = None
-        self._link = 'waiting'
-        self._reset_requested = False
-        self.frames_received = 0
-        self.frames_published = 0
-        self.link_losses = 0
-        self.link_recoveries = 0
-        self._reported_drops = 0
-        self.drops = DropCounter(self, health=self._health)
-        self._monitor = self.create_timer(min(0.05, self.link_timeout_s / 4), self._watch_link)
-        if self.get_parameter('autostart').value:
-            if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
-                self.trigger_activate()
 
     # ------------------------------------------------------------------ parameters
 
@@ -156,8 +169,7 @@ class HardwareDriver(LifecycleNode):
         try:
             self._read_parameters()
         except ValueError as error:
-            self.get_logger().error(f'cannot configure: {error}')
-            return TransitionCallbackReturn.FAILURE
+            return self._refuse(str(error))
         family = socket.AF_INET6 if ':' in self.bind_address else socket.AF_INET
         sock = socket.socket(family, socket.SOCK_DGRAM)
         try:
@@ -165,9 +177,7 @@ class HardwareDriver(LifecycleNode):
             sock.bind((self.bind_address, self.port))
         except OSError as error:
             sock.close()
-            self.get_logger().error(
-                f'cannot bind UDP {self.bind_address}:{self.port}: {error}')
-            return TransitionCallbackReturn.FAILURE
+            return self._refuse(f'cannot bind UDP {self.bind_address}:{self.port}: {error}')
         sock.settimeout(0.05)
         self._socket = sock
         self._tracker = SequenceTracker(self.resync_after)
@@ -181,6 +191,12 @@ class HardwareDriver(LifecycleNode):
             f'configured for {self.layout.name} telemetry on udp://{self.bind_address}:'
             f'{self.port} from {self.controller_address}')
         return TransitionCallbackReturn.SUCCESS
+
+    def _refuse(self, reason: str) -> TransitionCallbackReturn:
+        """Log why the configuration is refused, keep it for autostart, return FAILURE."""
+        self._configure_error = reason
+        self.get_logger().error(f'cannot configure: {reason}')
+        return TransitionCallbackReturn.FAILURE
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Start streaming: drop what queued while inactive, start the receiver thread."""
@@ -371,7 +387,7 @@ class HardwareDriver(LifecycleNode):
 
 def main(args=None) -> int:
     """Run the hardware_driver lifecycle node (configured and activated at start by default)."""
-    return run_node(lambda: HardwareDriver(), args)
+    return run_node(HardwareDriver, args)
 
 
 __all__ = ['HardwareDriver', 'STAMP_SOURCES', 'main']
