@@ -8,9 +8,13 @@ Arguments: ``robot`` (hade, frog), ``source`` (simulator, bag, hardware, none), 
 source:=bag), ``params_file`` (default: the installed config/graph.yaml). Which processes start
 is decided by ``legged_terrain.graph.launch_plan``, the same description of the graph that
 ``terrain_graph`` and ``legged-terrain process`` use.
+
+When the source process exits (the bag replayed to its end, a simulator's run over, a hardware
+driver that failed), the whole launch shuts down: the processing nodes are stopped too instead
+of waiting for data that will not come. The bag replay is started with ``exit_when_done``.
 """
 
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -24,10 +28,20 @@ def _processes(context):
     bag = LaunchConfiguration('bag').perform(context)
     params_file = LaunchConfiguration('params_file').perform(context) or str(
         graph.default_params_file())
-    return [Node(package='legged_terrain', executable=process.executable, name=process.name,
-                 parameters=[params_file, process.parameters], output='screen',
-                 emulate_tty=True)
-            for process in graph.launch_plan(robot, source, bag)]
+    source_executable = graph.source_executable(robot, source)
+    nodes = []
+    for process in graph.launch_plan(robot, source, bag):
+        parameters = [params_file, process.parameters]
+        on_exit = None
+        if process.executable == source_executable:
+            # The source's exit ends the launch (issue 19): Shutdown stops every process.
+            on_exit = [Shutdown(reason=f'source {process.name} exited')]
+            if source_executable == 'bag_replay':
+                parameters.append({'exit_when_done': True})
+        nodes.append(Node(package='legged_terrain', executable=process.executable,
+                          name=process.name, parameters=parameters, output='screen',
+                          emulate_tty=True, on_exit=on_exit))
+    return nodes
 
 
 def generate_launch_description():
