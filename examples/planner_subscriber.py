@@ -2,8 +2,12 @@
 
 Run it next to the graph (after ``source env.sh``)::
 
-    python examples/planner_subscriber.py
-    python examples/planner_subscriber.py --ros-args -p max_age_s:=5.0
+    python examples/planner_subscriber.py --ros-args -p use_sim_time:=true  # bag/simulator
+    python examples/planner_subscriber.py --ros-args -p max_age_s:=5.0      # live hardware
+
+With a bag replay or a simulator as the source, ``use_sim_time:=true`` (the standard parameter
+of every node) is needed: those sources stamp with bag or simulation time and publish it on
+``/clock``; on the wall clock every estimate would look stale.
 
 Both topics are latched (RELIABLE + TRANSIENT_LOCAL + KEEP_LAST depth 1, ``legged_terrain.qos.
 LATCHED``): the planner must subscribe with the same durability, and then gets the latest
@@ -76,6 +80,11 @@ class PlannerSubscriber(Node):
         self.create_subscription(TerrainEstimate, 'terrain/estimate', self.on_estimate,
                                  qos.LATCHED)
         self.create_subscription(GaitParameters, 'gait/parameters', self.on_gait, qos.LATCHED)
+        sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.get_logger().info(
+            'clock: /clock (use_sim_time:=true), for a bag or simulator source' if sim_time else
+            'clock: wall clock, for a live source; with a bag or simulator source run with '
+            '--ros-args -p use_sim_time:=true, or every estimate looks stale')
 
     def on_estimate(self, estimate: TerrainEstimate) -> None:
         """Decide on a new terrain estimate and log the decision."""
@@ -102,7 +111,7 @@ class PlannerSubscriber(Node):
 
 def main(args=None):
     """Run the example planner until Ctrl-C."""
-    return run_node(lambda: PlannerSubscriber(), args)
+    return run_node(PlannerSubscriber, args)
 
 
 if __name__ == '__main__':

@@ -17,6 +17,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from frog_terrain.nodes.gait_adapter import GaitAdapter
 from legged_terrain import qos
@@ -150,6 +151,29 @@ def test_example_planner_joins_late_and_gets_both_topics(participants):
     assert node.last_decision.action == 'proceed'
     assert node.last_gait.substrate == 'PS4'
     assert math.degrees(node.last_gait.hip_initial_angle_rad) == pytest.approx(8.0)
+
+
+@pytest.mark.parametrize(('use_sim_time', 'action'), [(True, 'proceed'), (False, 'cautious')])
+def test_example_planner_on_a_replay_needs_use_sim_time(participants, use_sim_time, action):
+    """A replay stamps with bag time (20 s here) and publishes it on /clock: only a planner
+    following /clock finds the fresh estimate fresh; on the wall clock it is decades old."""
+    example = load_example()
+    source = participants()
+    replay = source.node('replay_stand_in')
+    clock = replay.create_publisher(Clock, '/clock', qos.CLOCK)
+    publisher = replay.create_publisher(TerrainEstimate, 'terrain/estimate', qos.LATCHED)
+    planner = participants()
+    node = planner.add(example.PlannerSubscriber(context=planner.context, parameter_overrides=[
+        Parameter('use_sim_time', value=use_sim_time)]))
+
+    def clock_followed() -> bool:
+        clock.publish(Clock(clock=s_to_stamp(20.0)))
+        return not use_sim_time or node.get_clock().now().nanoseconds == 20 * 10**9
+
+    assert spin_until([source, planner], clock_followed)
+    publisher.publish(estimate(20.0, 'PS4', 9))
+    assert spin_until([source, planner], lambda: node.last_decision is not None)
+    assert node.last_decision.action == action
 
 
 @pytest.mark.parametrize(('status', 'label', 'action'), [
