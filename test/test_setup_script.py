@@ -18,6 +18,7 @@ def checkout(tmp_path: Path) -> Path:
     (tmp_path / 'scripts').mkdir()
     shutil.copy2(ROOT / 'scripts' / 'setup.sh', tmp_path / 'scripts' / 'setup.sh')
     shutil.copy2(ROOT / 'requirements.txt', tmp_path / 'requirements.txt')
+    shutil.copy2(ROOT / 'constraints.txt', tmp_path / 'constraints.txt')
     return tmp_path
 
 

@@ -1,6 +1,9 @@
 """hardware_driver over real rclpy/DDS, fed by the controller emulator on loopback."""
 
+from pathlib import Path
 import struct
+import subprocess
+import time
 import zlib
 
 import pytest
@@ -171,6 +174,66 @@ def test_invalid_parameters_raise_value_error(rclpy_context):
         with pytest.raises(ValueError, match=name if name != 'robot' else 'unknown robot'):
             HardwareDriver(context=rclpy_context, parameter_overrides=[
                 Parameter(name, value=value), Parameter('autostart', value=False)])
+
+
+@pytest.mark.parametrize(('name', 'value'), [('port', 0), ('port', 70000),
+                                           ('link_timeout_s', 0.0), ('link_timeout_s', 0),
+                                           ('link_timeout_s', float('nan')),
+                                           ('link_timeout_s', float('inf'))])
+def test_out_of_range_parameters_raise_value_error_naming_them(rclpy_context, name, value):
+    from rclpy.parameter import Parameter
+
+    from legged_terrain.nodes.hardware_driver import HardwareDriver
+
+    with pytest.raises(ValueError, match=name):
+        HardwareDriver(context=rclpy_context, parameter_overrides=[
+            Parameter(name, value=value), Parameter('autostart', value=False)])
+
+
+def test_a_taken_port_refuses_configure_with_the_reason(rig):
+    import socket
+
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    make, port = rig
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(('127.0.0.1', port))
+        _, driver, _ = make()
+        assert driver.trigger_configure() == TransitionCallbackReturn.FAILURE
+        assert driver.address is None
+    assert driver.trigger_configure() == TransitionCallbackReturn.SUCCESS  # freed: it binds
+
+
+def _run_driver(*parameters: str) -> subprocess.CompletedProcess:
+    from ament_index_python.packages import get_package_prefix
+
+    executable = Path(get_package_prefix('legged_terrain')) / 'lib' / 'legged_terrain'
+    return subprocess.run([str(executable / 'hardware_driver'), '--ros-args',
+                           *(arg for p in parameters for arg in ('-p', p))],
+                          capture_output=True, text=True, timeout=30, check=False)
+
+
+@pytest.mark.parametrize('parameter', ['port:=0', 'port:=70000', 'link_timeout_s:=0'])
+def test_the_executable_refuses_bad_parameters_in_one_line(parameter):
+    result = _run_driver(parameter)
+    assert result.returncode == 1
+    assert 'Traceback' not in result.stderr
+    (line,) = [line for line in result.stderr.splitlines() if line.startswith('[FATAL]')]
+    assert parameter.split(':=')[0] in line
+
+
+def test_the_executable_exits_when_it_cannot_bind(free_udp_port):
+    import socket
+
+    port = free_udp_port()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(('127.0.0.1', port))
+        began = time.monotonic()
+        result = _run_driver(f'port:={port}')
+    assert result.returncode == 1
+    assert time.monotonic() - began < 20.0
+    assert f'cannot bind UDP 127.0.0.1:{port}' in result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 def test_frog_layout_publishes_four_feet(rig, spin_until):
