@@ -159,9 +159,9 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
 from legged_terrain import qos
-from legged_terrain.node_main import init, make_executor, spin
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 spec = json.loads(sys.argv[1])
-init([])
+rclpy.init(args=[])
 node = rclpy.create_node('bench_listener')
 deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -188,10 +188,12 @@ def on_diagnostics(message):
                                     'message': status.message,
                                     'values': {kv.key: kv.value for kv in status.values}}
 node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, qos.DIAGNOSTICS)
-executor = make_executor()
+executor = SingleThreadedExecutor()
 executor.add_node(node)
 try:
-    spin(executor)
+    executor.spin()
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
 finally:
     with open(spec['out'], 'w') as out:
         json.dump({'rows': rows, 'diagnostics': diagnostics, 'history': history}, out)
