@@ -1,6 +1,6 @@
 """ament_python package legged_terrain.
 
-Every module ``<package>/nodes/<name>.py`` that defines ``main()`` becomes the executable
+Every module of a node folder (``NODE_FOLDERS``) that defines ``main()`` becomes the executable
 ``<name>``, installed where ``ros2 run legged_terrain <name>`` looks it up
 (``<prefix>/lib/legged_terrain/<name>``).  The command line ``legged-terrain`` is installed there
 too, and into ``<prefix>/bin`` so that a sourced workspace has it on PATH.
@@ -25,18 +25,27 @@ def _version() -> str:
     return match.group(1).strip()
 
 
+NODE_FOLDERS = ('hade_impedance/nodes', 'frog_terrain/nodes', 'legged_terrain/gait/nodes',
+                'legged_terrain/sources')
+"""The folders of node modules: each one there with a top-level ``main(args=None)`` (the node
+main() shape; a ``python -m`` helper such as the telemetry emulator takes ``argv``) is an
+executable."""
+APPLICATION_EXECUTABLES = ['terrain_graph = legged_terrain.cli.terrain_graph:main',
+                           'legged-terrain = legged_terrain.cli.main:main']
+
+
 def _node_entry_points() -> list[str]:
     """List one console script per node module that defines main()."""
     entries = []
-    for pkg in ('hade_impedance', 'frog_terrain', 'legged_terrain'):
-        for path in sorted(glob(os.path.join(HERE, pkg, 'nodes', '*.py'))):
+    for folder in NODE_FOLDERS:
+        for path in sorted(glob(os.path.join(HERE, folder, '*.py'))):
             name = os.path.splitext(os.path.basename(path))[0]
             if name.startswith('_'):
                 continue
             with open(path, encoding='utf-8') as stream:
-                if re.search(r'^def main\(', stream.read(), re.MULTILINE) is None:
+                if re.search(r'^def main\(args=None\)', stream.read(), re.MULTILINE) is None:
                     continue
-            entries.append(f'{name} = {pkg}.nodes.{name}:main')
+            entries.append(f'{name} = {folder.replace("/", ".")}.{name}:main')
     return entries
 
 
@@ -61,6 +70,6 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
-        'console_scripts': ['legged-terrain = legged_terrain.cli:main'] + _node_entry_points(),
+        'console_scripts': APPLICATION_EXECUTABLES + _node_entry_points(),
     },
 )

@@ -83,18 +83,18 @@ def build_stream(robot: str, seconds: float = 0.0, bag: str | None = None,
 
     ``switches`` (FROG-I): (time s, substrate) pairs the simulated robot walks onto.
 
-    The simulator's samples go through ``legged_terrain.bagio.write_sample`` (the contract's
+    The simulator's samples go through ``legged_terrain.bag.bagio.write_sample`` (the contract's
     messages, as the sample bags were recorded) into a temporary bag that is read back; a bag
     contributes its joint_states, joint_commands and <leg>/foot_wrench topics.
     """
-    from legged_terrain import bagio
-    from legged_terrain.telemetry import layout_for
+    from legged_terrain.bag import bagio
+    from legged_terrain.sources.telemetry import layout_for
 
     layout = layout_for(robot)
     legs = list(layout.legs)
     with tempfile.TemporaryDirectory() as folder:
         if bag is None:
-            from legged_terrain.emulator import samples_from_simulator
+            from legged_terrain.sources.emulator import samples_from_simulator
 
             bag = str(Path(folder) / f'{robot}_stream')
             with bagio.BagWriter(bag) as writer:
@@ -176,7 +176,8 @@ def offline_reference(robot: str, stream: Stream, params_file: str | None = None
     from rclpy.context import Context
     from rclpy.serialization import deserialize_message
 
-    from legged_terrain import bagio, graph
+    from legged_terrain import graph
+    from legged_terrain.bag import bagio
     from legged_terrain.offline.bus import InProcessBus
 
     context = Context()

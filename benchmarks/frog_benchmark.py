@@ -31,7 +31,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import StepFeatures, TerrainEstimate
-from legged_terrain import qos
+from legged_terrain.ros import qos
 rclpy.init()
 node = rclpy.create_node('frog_latency_listener')
 rows = []
@@ -139,9 +139,9 @@ def latency(args: argparse.Namespace) -> bool:
     import rclpy
     from sensor_msgs.msg import JointState
 
+    from frog_terrain.nodes.sensor_msgs_frog import foot_wrench_msg, joint_state_msg
     from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
-    from legged_terrain import qos
-    from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
+    from legged_terrain.ros import qos
 
     env = dict(os.environ)
     env.setdefault('ROS_DOMAIN_ID', str(150 + os.getpid() % 70))

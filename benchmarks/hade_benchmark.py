@@ -112,7 +112,7 @@ def _callback_cost(node) -> float:
 
     from hade_impedance.identification import LegIdentifier as _Ident
     from hade_impedance.simulator import HadeLegSimulator
-    from legged_terrain.conversions.time import ns_to_stamp
+    from legged_terrain.ros.time import ns_to_stamp
 
     out = HadeLegSimulator('rigid').run(4000)
     msgs = []

@@ -63,7 +63,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
 import perfpage  # noqa: E402
 
-from legged_terrain.domain import claim_domain_id  # noqa: E402
+from legged_terrain.ros.domain import claim_domain_id  # noqa: E402
 
 LATENCY_RATIO_TARGET = 2.0
 MIN_HOP_SAMPLES = 10
@@ -127,8 +127,8 @@ _RELAY = r"""
 import json, sys, time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
-from legged_terrain import qos
-from legged_terrain.node_main import run_node
+from legged_terrain.ros import qos
+from legged_terrain.ros.node_main import run_node
 source, target, path, every, kind, name = sys.argv[1:7]
 every = int(every)
 received, inside = [], []
@@ -158,7 +158,7 @@ import importlib, json, struct, sys, time
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
-from legged_terrain import qos
+from legged_terrain.ros import qos
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 spec = json.loads(sys.argv[1])
 rclpy.init(args=[])
@@ -281,7 +281,7 @@ class Run:
         """Create the source's publishers (before discovery is awaited)."""
         from rosgraph_msgs.msg import Clock
 
-        from legged_terrain import qos
+        from legged_terrain.ros import qos
 
         self.publishers = [node.create_publisher(cls, topic, qos.SENSOR_PUB) for topic, cls
                            in zip(self.stream.topics, self.stream.classes(), strict=True)]

@@ -39,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_support as support  # noqa: E402
 import perfpage  # noqa: E402
 
-from legged_terrain.domain import claim_domain_id  # noqa: E402
+from legged_terrain.ros.domain import claim_domain_id  # noqa: E402
 
 GROWTH_TARGET_MB = 5.0
 

@@ -37,9 +37,8 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(200 + os.getpid() % 30))
 
 
 def bench_decode(frames: int) -> None:
-    from legged_terrain.conversions.telemetry import sample_to_messages
-    from legged_terrain.emulator import pattern_samples
-    from legged_terrain.telemetry import (
+    from legged_terrain.sources.emulator import pattern_samples
+    from legged_terrain.sources.telemetry import (
         FROG_LAYOUT,
         HADE_LAYOUT,
         SequenceTracker,
@@ -47,6 +46,7 @@ def bench_decode(frames: int) -> None:
         decode_frame,
         encode_frame,
     )
+    from legged_terrain.sources.telemetry_msgs import sample_to_messages
 
     for layout in (HADE_LAYOUT, FROG_LAYOUT):
         samples = list(pattern_samples(layout, 1.0))
@@ -75,7 +75,7 @@ def _spin_until(executor, condition, guard_s):
 
 
 def bench_driver(duration_s: float) -> None:
-    from legged_terrain.telemetry import FROG_LAYOUT, HADE_LAYOUT
+    from legged_terrain.sources.telemetry import FROG_LAYOUT, HADE_LAYOUT
 
     for layout, port in ((HADE_LAYOUT, 15771), (FROG_LAYOUT, 15772)):
         _driver_run(layout, port, duration_s)
@@ -89,7 +89,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 sys.path.insert(0, sys.argv[1])
-from legged_terrain.bagio import header_stamp_ns
+from legged_terrain.bag.bagio import header_stamp_ns
 rclpy.init()
 node = Node('bench_driver_sink')
 stamps = []
@@ -127,8 +127,8 @@ def _driver_run(layout, port: int, duration_s: float) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from legged_terrain.emulator import ControllerEmulator, pattern_samples
-    from legged_terrain.nodes.hardware_driver import HardwareDriver
+    from legged_terrain.sources.emulator import ControllerEmulator, pattern_samples
+    from legged_terrain.sources.hardware_driver import HardwareDriver
 
     sink = subprocess.Popen([sys.executable, '-c', DRIVER_SINK, str(ROOT)],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -219,8 +219,8 @@ def bench_replay_timing(bag: Path, extra_params: tuple[str, ...] = (), label: st
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
 
-    from legged_terrain import qos
-    from legged_terrain.bagio import header_stamp_ns
+    from legged_terrain.bag.bagio import header_stamp_ns
+    from legged_terrain.ros import qos
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -232,7 +232,7 @@ def bench_replay_timing(bag: Path, extra_params: tuple[str, ...] = (), label: st
         lambda data: arrivals.append((clock(), data)), qos.SENSOR, raw=True)
     executor = EventsExecutor(context=context)
     executor.add_node(sink)
-    command = [sys.executable, '-c', 'import sys; from legged_terrain.nodes.bag_replay import '
+    command = [sys.executable, '-c', 'import sys; from legged_terrain.sources.bag_replay import '
                'main; sys.exit(main())', '--ros-args', '-p', f'bag:={bag}',
                '-p', "topics:=['/hade/foot_wrench']", '-p', 'exit_when_done:=true',
                '-p', 'wait_for_graph:=false']
@@ -307,7 +307,8 @@ def wait_mode_run(bag: Path, rate: float | None = 1.0, ack_window: int | None = 
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from legged_terrain import graph, qos
+    from legged_terrain import graph
+    from legged_terrain.ros import qos
 
     keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
                           reliability=ReliabilityPolicy.RELIABLE)
@@ -350,7 +351,7 @@ def wait_mode_run(bag: Path, rate: float | None = 1.0, ack_window: int | None = 
                 '-p', f'rate:={100.0 if rate is None else rate}']
         if ack_window is not None:
             args += ['-p', f'ack_window:={ack_window}']
-        replay = start('legged_terrain.nodes.bag_replay', args)
+        replay = start('legged_terrain.sources.bag_replay', args)
         _spin_until(executor, lambda: replay.poll() is not None, guard_s)
         last, since = len(out), time.monotonic()
         while time.monotonic() - since < 1.0:  # the last estimates arrive
@@ -380,7 +381,7 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
 sys.path.insert(0, sys.argv[2])
-from legged_terrain import qos
+from legged_terrain.ros import qos
 rclpy.init()
 node = Node('ack_probe_sub')
 got = []
@@ -405,7 +406,7 @@ def bench_ack_probe(messages: int = 300, every: int = 1) -> None:
     from rclpy.node import Node
     from std_msgs.msg import String
 
-    from legged_terrain import qos
+    from legged_terrain.ros import qos
 
     listen_s = 25.0
     sub = subprocess.Popen([sys.executable, '-c', ACK_PROBE_SUB, str(listen_s), str(ROOT)],
@@ -447,7 +448,7 @@ def bench_determinism(bag: Path, guard_s: float, ack_window: int | None = None) 
     except ImportError as error:
         print(f'determinism: skipped ({error})')
         return
-    from legged_terrain.bagio import BagReader
+    from legged_terrain.bag.bagio import BagReader
 
     with BagReader(bag) as reader:
         expected_states = reader.topics['/joint_states'].count
@@ -479,9 +480,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     bench_decode(20_000 if args.quick else 100_000)
     bench_driver(2.0 if args.quick else 5.0)
-    from legged_terrain import bagio
-    from legged_terrain.emulator import samples_from_simulator
-    from legged_terrain.telemetry import HADE_LAYOUT
+    from legged_terrain.bag import bagio
+    from legged_terrain.sources.emulator import samples_from_simulator
+    from legged_terrain.sources.telemetry import HADE_LAYOUT
 
     with tempfile.TemporaryDirectory() as folder:
         bag = Path(folder) / 'hade_2khz'

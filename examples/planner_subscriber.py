@@ -9,7 +9,7 @@ With a bag replay or a simulator as the source, ``use_sim_time:=true`` (the stan
 of every node) is needed: those sources stamp with bag or simulation time and publish it on
 ``/clock``; on the wall clock every estimate would look stale.
 
-Both topics are latched (RELIABLE + TRANSIENT_LOCAL + KEEP_LAST depth 1, ``legged_terrain.qos.
+Both topics are latched (RELIABLE + TRANSIENT_LOCAL + KEEP_LAST depth 1, ``legged_terrain.ros.qos.
 LATCHED``): the planner must subscribe with the same durability, and then gets the latest
 estimate at once when it starts, however late it joins. The contract is docs/planner_contract.md.
 
@@ -25,9 +25,9 @@ from legged_terrain_msgs.msg import GaitParameters, TerrainEstimate
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 
-from legged_terrain import qos
-from legged_terrain.conversions.time import stamp_to_ns
-from legged_terrain.node_main import run_node
+from legged_terrain.ros import qos
+from legged_terrain.ros.node_main import run_node
+from legged_terrain.ros.time import stamp_to_ns
 
 
 @dataclass(frozen=True)

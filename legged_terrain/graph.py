@@ -40,8 +40,8 @@ class NodeSpec:
 NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
     NodeSpec('hade_simulator', 'hade_impedance.nodes.hade_simulator', 'HadeSimulatorNode'),
     NodeSpec('frog_simulator', 'frog_terrain.nodes.frog_simulator', 'FrogSimulatorNode'),
-    NodeSpec('bag_replay', 'legged_terrain.nodes.bag_replay', 'BagReplay'),
-    NodeSpec('hardware_driver', 'legged_terrain.nodes.hardware_driver', 'HardwareDriver'),
+    NodeSpec('bag_replay', 'legged_terrain.sources.bag_replay', 'BagReplay'),
+    NodeSpec('hardware_driver', 'legged_terrain.sources.hardware_driver', 'HardwareDriver'),
     NodeSpec('contact_detector', 'hade_impedance.nodes.contact_detector',
              'ContactDetectorNode'),
     NodeSpec('impedance_estimator', 'hade_impedance.nodes.impedance_estimator',
@@ -50,7 +50,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
              'FeatureExtractorNode'),
     NodeSpec('substrate_classifier', 'frog_terrain.nodes.substrate_classifier',
              'SubstrateClassifierNode'),
-    NodeSpec('gait_adapter', 'frog_terrain.nodes.gait_adapter', 'GaitAdapter'),
+    NodeSpec('gait_adapter', 'legged_terrain.gait.nodes.gait_adapter', 'GaitAdapter'),
 )}
 
 

@@ -45,9 +45,9 @@ def _frog_truth(substrate: str) -> dict:
 
 def make_bag(path: Path, robot: str, ground: str, duration_s: float, seed: int) -> int:
     """Write one sample bag; return its size in bytes."""
-    from legged_terrain import bagio
-    from legged_terrain.emulator import samples_from_simulator
-    from legged_terrain.telemetry import layout_for
+    from legged_terrain.bag import bagio
+    from legged_terrain.sources.emulator import samples_from_simulator
+    from legged_terrain.sources.telemetry import layout_for
 
     layout = layout_for(robot)
     truth = _hade_truth(ground) if robot == 'hade' else _frog_truth(ground)
@@ -71,7 +71,7 @@ def rewrite_bag(path: Path) -> int:
     """
     import tempfile
 
-    from legged_terrain import bagio
+    from legged_terrain.bag import bagio
 
     with tempfile.TemporaryDirectory(dir=path.parent) as folder:
         fresh = Path(folder) / path.name  # the same name: the storage file and metadata hold it

@@ -160,7 +160,7 @@ fi
 
 STEP='check the environment'
 # shellcheck disable=SC1091
-if ! ( source "$ROOT/env.sh" >/dev/null && python -c 'import rclpy, legged_terrain_msgs.msg, legged_terrain.cli' ); then
+if ! ( source "$ROOT/env.sh" >/dev/null && python -c 'import rclpy, legged_terrain_msgs.msg, legged_terrain.cli.main' ); then
     fail "the built environment does not import rclpy, legged_terrain_msgs and legged_terrain"
 fi
 touch "$VENV/.ready"

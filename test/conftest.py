@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from legged_terrain.domain import claim_domain_id
+from legged_terrain.ros.domain import claim_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST_DIR = Path(__file__).resolve().parent

@@ -4,6 +4,7 @@
 `<prefix>/lib/legged_terrain/<exe>`; this test does exactly that, with no `ros2` command.
 """
 
+import ast
 from glob import glob
 import importlib.metadata
 import os
@@ -26,14 +27,25 @@ EXTRA_ARGS: dict[str, list[str]] = {}
 PROGRAMS = {'legged-terrain'}
 
 
+def _setup_constant(name: str) -> object:
+    """Return the literal value of a top-level constant of setup.py."""
+    tree = ast.parse((ROOT / 'setup.py').read_text(encoding='utf-8'))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, 'id', '') == name
+                                                for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f'setup.py defines no {name}')
+
+
 def declared_executables() -> set[str]:
-    """Apply setup.py's rule: every <pkg>/nodes/<name>.py with a top-level main()."""
-    names = set(PROGRAMS)
-    for path in glob(str(ROOT / '*' / 'nodes' / '*.py')):
-        name = Path(path).stem
-        if not name.startswith('_') and re.search(r'^def main\(', Path(path).read_text(),
-                                                    re.MULTILINE):
-            names.add(name)
+    """Apply setup.py's documented rule: every node module with a top-level main(args=None)."""
+    names = {entry.split('=')[0].strip() for entry in _setup_constant('APPLICATION_EXECUTABLES')}
+    for folder in _setup_constant('NODE_FOLDERS'):
+        for path in glob(str(ROOT / folder / '*.py')):
+            name = Path(path).stem
+            if not name.startswith('_') and re.search(r'^def main\(args=None\)',
+                                                        Path(path).read_text(), re.MULTILINE):
+                names.add(name)
     return names
 
 

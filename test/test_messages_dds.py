@@ -20,7 +20,7 @@ def test_every_custom_message_crosses_between_processes(rclpy_context):
     from rclpy.executors import SingleThreadedExecutor
     from support.message_samples import MESSAGE_TYPES, all_samples
 
-    from legged_terrain import qos
+    from legged_terrain.ros import qos
 
     env = dict(os.environ, PYTHONPATH=f'{TEST_DIR}{os.pathsep}{os.environ.get("PYTHONPATH", "")}')
     publisher = subprocess.Popen(

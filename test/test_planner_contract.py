@@ -19,9 +19,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from frog_terrain.nodes.gait_adapter import GaitAdapter
-from legged_terrain import qos
-from legged_terrain.conversions.time import s_to_stamp
+from legged_terrain.gait.nodes.gait_adapter import GaitAdapter
+from legged_terrain.ros import qos
+from legged_terrain.ros.time import s_to_stamp
 
 pytestmark = pytest.mark.ros
 

@@ -19,14 +19,14 @@ from frog_terrain.features import (
 from frog_terrain.fsr import FsrCalibration
 from frog_terrain.join import JoinedSample, SampleJoiner
 from frog_terrain.nodes._params import declare
-from legged_terrain import qos
-from legged_terrain.conversions.cdr import joint_state_from_cdr
-from legged_terrain.conversions.features import step_features_to_msg
-from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
-from legged_terrain.conversions.time import stamp_to_ns
-from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import run_node
-from legged_terrain.stamps import MessageClock, restart_text
+from frog_terrain.nodes.features_msgs import step_features_to_msg
+from legged_terrain.ros import qos
+from legged_terrain.ros.cdr import joint_state_from_cdr
+from legged_terrain.ros.diagnostics import DropCounter
+from legged_terrain.ros.node_main import run_node
+from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
+from legged_terrain.ros.stamps import MessageClock, restart_text
+from legged_terrain.ros.time import stamp_to_ns
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:

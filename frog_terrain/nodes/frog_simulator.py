@@ -18,14 +18,14 @@ from sensor_msgs.msg import JointState
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.nodes._params import declare
+from frog_terrain.nodes.sensor_msgs_frog import foot_wrench_msg, joint_state_msg
 from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
 from frog_terrain.substrates import SUBSTRATE_NAMES, get_substrate
-from legged_terrain import qos
-from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
-from legged_terrain.conversions.ground_truth import frog_substrate_to_msg
-from legged_terrain.conversions.time import NS_PER_S
-from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import run_node
+from hade_impedance.nodes.ground_truth_msgs import frog_substrate_to_msg
+from legged_terrain.ros import qos
+from legged_terrain.ros.diagnostics import DropCounter
+from legged_terrain.ros.node_main import run_node
+from legged_terrain.ros.time import NS_PER_S
 
 
 class FrogSimulatorNode(Node):

@@ -12,15 +12,15 @@ import frog_terrain
 from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 from frog_terrain.model import align_features, load_model
 from frog_terrain.nodes._params import declare
-from legged_terrain import qos
-from legged_terrain.conversions.features import StepFeatureVector, step_features_from_msg
-from legged_terrain.conversions.terrain import (
+from frog_terrain.nodes.features_msgs import StepFeatureVector, step_features_from_msg
+from frog_terrain.nodes.terrain_msgs import (
     TerrainClassification,
     terrain_to_msg,
     unknown_classification,
 )
-from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import run_node
+from legged_terrain.ros import qos
+from legged_terrain.ros.diagnostics import DropCounter
+from legged_terrain.ros.node_main import run_node
 
 DEFAULT_MODEL = Path(frog_terrain.__file__).resolve().parent / 'data' / 'frog_default_model.npz'
 """The shipped model (package data), trained on the simulator's five substrates."""

@@ -11,7 +11,7 @@ from rclpy.node import Node
 
 from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import ConfigError
-from legged_terrain.stamps import MessageClock
+from legged_terrain.ros.stamps import MessageClock
 
 # HADE defaults: the leg rests on the ground at start under its weight (simulator: 10 kg).
 HADE_INITIAL_LOAD_N = 10.0 * 9.81

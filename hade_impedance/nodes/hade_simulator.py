@@ -13,12 +13,12 @@ from hade_impedance.errors import ConfigError
 from hade_impedance.nodes._params import (
     declare,
 )
+from hade_impedance.nodes.ground_truth_msgs import hade_ground_to_msg
 from hade_impedance.simulator import GROUNDS, HadeLegSimulator, LegConfig
-from legged_terrain import qos
-from legged_terrain.conversions.ground_truth import hade_ground_to_msg
-from legged_terrain.conversions.time import NS_PER_S, ns_to_stamp
-from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import run_node
+from legged_terrain.ros import qos
+from legged_terrain.ros.diagnostics import DropCounter
+from legged_terrain.ros.node_main import run_node
+from legged_terrain.ros.time import NS_PER_S, ns_to_stamp
 
 _JOINTS = ('rail', 'hip', 'knee', 'ankle')
 

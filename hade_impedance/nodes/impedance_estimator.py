@@ -19,14 +19,14 @@ from hade_impedance.nodes._params import (
     declare_contact,
     declare_legs,
 )
-from legged_terrain import qos
-from legged_terrain.conversions.cdr import joint_state_from_cdr
-from legged_terrain.conversions.impedance import estimate_to_msg
-from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw, select_joints
-from legged_terrain.conversions.time import NS_PER_S
-from legged_terrain.diagnostics import DropCounter
-from legged_terrain.node_main import run_node
-from legged_terrain.stamps import order_problem, restart_text
+from hade_impedance.nodes.impedance_msgs import estimate_to_msg
+from legged_terrain.ros import qos
+from legged_terrain.ros.cdr import joint_state_from_cdr
+from legged_terrain.ros.diagnostics import DropCounter
+from legged_terrain.ros.node_main import run_node
+from legged_terrain.ros.sensors import SampleError, foot_force_from_raw, select_joints
+from legged_terrain.ros.stamps import order_problem, restart_text
+from legged_terrain.ros.time import NS_PER_S
 
 
 class ImpedanceEstimatorNode(Node):

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 if TYPE_CHECKING:
     from rclpy.node import Node
 
-    from legged_terrain.bagio import BagReader, BagWriter
+    from legged_terrain.bag.bagio import BagReader, BagWriter
     from legged_terrain.offline.bus import InProcessBus, Published
 
 COPIED_TOPICS = ('/ground_truth/terrain',)
@@ -30,7 +30,7 @@ WALL_STAMPED_TOPICS = ('/diagnostics',)
 """Derived topics whose header stamp is the node's clock, not message time."""
 
 METHODS = ('auto', 'chunks', 'rosbags')
-"""How the bag is read (``legged_terrain.bagio.BagReader.messages``); the same output."""
+"""How the bag is read (``legged_terrain.bag.bagio.BagReader.messages``); the same output."""
 
 
 def detect_robot(topics: set[str]) -> str:
@@ -89,7 +89,7 @@ class _Recorder:
         self.seconds = 0.0
 
     def __call__(self, published: Published) -> None:
-        from legged_terrain.bagio import header_stamp_ns
+        from legged_terrain.bag.bagio import header_stamp_ns
 
         began = time.perf_counter()
         topic, data = published.topic, published.data
@@ -105,7 +105,7 @@ class _Recorder:
         self.writer.write(topic, stamp_ns, data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if self.csv_rows is not None:
-            from legged_terrain.conversions.generic import flatten
+            from legged_terrain.ros.generic import flatten
 
             self.csv_rows.setdefault(topic, []).append(flatten(published.message))
         self.seconds += time.perf_counter() - began
@@ -117,7 +117,7 @@ def _drops(nodes: list[Node], bus: InProcessBus) -> dict[str, dict[str, int]]:
     Its DropCounter's counts, and ``undecodable`` for the messages of a typed subscription
     whose bytes the bus could not deserialize.
     """
-    from legged_terrain.diagnostics import DropCounter
+    from legged_terrain.ros.diagnostics import DropCounter
 
     out: dict[str, dict[str, int]] = {}
     for node in nodes:
@@ -170,15 +170,16 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         ``end_to_end_factor`` = bag_s / total_s.
 
     Raises:
-        legged_terrain.bagio.BagError: the input cannot be read or the output written.
+        legged_terrain.bag.bagio.BagError: the input cannot be read or the output written.
         ValueError: unknown robot or method, missing parameters file, invalid parameters.
     """
     import rclpy
     from rclpy.context import Context
 
-    from legged_terrain import bagio, graph
-    from legged_terrain.conversions.generic import message_class
+    from legged_terrain import graph
+    from legged_terrain.bag import bagio
     from legged_terrain.offline.bus import InProcessBus
+    from legged_terrain.ros.generic import message_class
 
     called = time.perf_counter()
     if method not in METHODS:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from legged_terrain.bagio import BagError
+from legged_terrain.bag.bagio import BagError
 from legged_terrain.report.markdown import summary_lines
 from legged_terrain.report.plot_confusion import plot_confusion
 from legged_terrain.report.plot_distributions import plot_distributions

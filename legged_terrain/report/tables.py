@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from legged_terrain.bagio import BagError, BagReader
+from legged_terrain.bag.bagio import BagError, BagReader
 
 _MSG = 'legged_terrain_msgs/msg/'
 IMPEDANCE_TYPE = _MSG + 'ImpedanceEstimate'

@@ -8,7 +8,7 @@ import pytest
 from frog_terrain.dataset import read_feature_csv, write_feature_csv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import cross_validate, stratified_folds, train_equals_test
-from legged_terrain.cli import main
+from legged_terrain.cli.main import main
 
 NAMES = ['force_a', 'error_b', 'current_c', 'misc_d']
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from legged_terrain.conversions.cdr import foot_force_from_cdr, joint_state_from_cdr
-from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
+from frog_terrain.nodes.sensor_msgs_frog import foot_wrench_msg, joint_state_msg
+from legged_terrain.ros.cdr import foot_force_from_cdr, joint_state_from_cdr
 
 pytestmark = pytest.mark.ros
 
@@ -87,7 +87,7 @@ def test_step_features_message_round_trip_through_rclpy():
     from rclpy.serialization import deserialize_message
 
     from frog_terrain.features import StepResult
-    from legged_terrain.conversions.features import step_features_from_msg, step_features_to_msg
+    from frog_terrain.nodes.features_msgs import step_features_from_msg, step_features_to_msg
 
     for leg, names in (('', ()), ('rf', ('a',)), ('abcde', tuple(f'f{i}' for i in range(100)))):
         values = np.arange(len(names)) * 1.5 - 3.25

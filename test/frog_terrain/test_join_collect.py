@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from frog_terrain.collect import collect_bags
 from frog_terrain.dataset_sim import simulate_feature_table
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
 from frog_terrain.join import SampleJoiner
 from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
+from legged_terrain.offline.collect import collect_bags
 
 
 def test_joiner_completes_in_any_arrival_order_and_counts_losses():
@@ -58,7 +58,7 @@ class _Sample:
 
 
 def _write_bag(path, substrate, seconds, seed=2):
-    from legged_terrain import bagio
+    from legged_terrain.bag import bagio
     sim = FrogSimulator([substrate], seed=seed)
     s = sim.run(int(seconds * 500))
     with bagio.BagWriter(path) as writer:
@@ -103,7 +103,7 @@ def test_collect_from_bag_equals_the_core(tmp_path):
 
 def test_cli_collect(tmp_path, capsys):
     pytest.importorskip('rosbags')
-    from legged_terrain.cli import main
+    from legged_terrain.cli.main import main
     bag = tmp_path / 'esbr'
     _write_bag(bag, 'ESBR', 7.0)
     out = tmp_path / 'rows.csv'

@@ -2,7 +2,7 @@
 
 import json
 
-from legged_terrain.cli import main
+from legged_terrain.cli.main import main
 
 
 def test_reproduce_frog_quick(tmp_path, capsys):

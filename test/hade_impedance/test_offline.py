@@ -6,8 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from hade_impedance import cli, offline
+from hade_impedance import offline
 from hade_impedance.errors import InputFormatError
+from legged_terrain.cli import identify as cli
 
 
 def _write_csv(path, t, f, d, v=None, extra_rows=()):
@@ -139,7 +140,7 @@ def test_read_from_stream_and_rejected_records_have_no_numbers():
 
 
 def test_main_command_line_has_identify(tmp_path, recording, capsys):
-    main_cli = pytest.importorskip('legged_terrain.cli')
+    main_cli = pytest.importorskip('legged_terrain.cli.main')
     t, f, d, _ = recording(fs=1000.0)
     path = tmp_path / 'c.csv'
     _write_csv(path, t, f, d)

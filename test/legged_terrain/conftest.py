@@ -35,7 +35,7 @@ def spin_until():
 
 def _write_contract_bag(path, layout, samples, storage='mcap', ground_truth=None):
     """Write samples as the source contract's topics (and optional ground truth) to a bag."""
-    from legged_terrain import bagio
+    from legged_terrain.bag import bagio
 
     with bagio.BagWriter(path, storage=storage) as writer:
         bagio.add_contract_topics(writer, layout.legs, ground_truth=ground_truth is not None)

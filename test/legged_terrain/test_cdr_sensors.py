@@ -14,8 +14,8 @@ import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from legged_terrain.conversions.cdr import foot_force_from_cdr, joint_state_from_cdr
-from legged_terrain.conversions.sensors import SampleError, foot_force_from_raw
+from legged_terrain.ros.cdr import foot_force_from_cdr, joint_state_from_cdr
+from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
 
 FRAMES = ['x' * n for n in range(10)]
 NAMES = [[], ['a'], ['rf_hip', 'rf_knee'], ['j', 'joint_12345', 'é', 'abcd']]

@@ -67,7 +67,7 @@ def _wait_for_final_impedance(context, timeout_s: float) -> list:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from legged_terrain import qos
+    from legged_terrain.ros import qos
 
     node = rclpy.create_node('lt_graph_probe', context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -147,7 +147,7 @@ def test_a_node_restarted_while_the_others_run(rclpy_context):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from legged_terrain import qos
+    from legged_terrain.ros import qos
 
     node = rclpy.create_node('lt_restart_probe', context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)

@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legged_terrain import bagio, cli_report, report
+from legged_terrain import report
+from legged_terrain.bag import bagio
+from legged_terrain.cli import report as cli_report
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 MSG = 'legged_terrain_msgs/msg/'

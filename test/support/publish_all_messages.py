@@ -9,7 +9,7 @@ import legged_terrain_msgs.msg as msgs
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from legged_terrain import qos
+from legged_terrain.ros import qos
 from support.message_samples import all_samples
 
 

@@ -18,9 +18,9 @@ from frog_terrain.knn import KnnConfig, WeightedKnn
 from frog_terrain.model import save_model
 from frog_terrain.nodes.feature_extractor import FeatureExtractorNode
 from frog_terrain.nodes.frog_simulator import FrogSimulatorNode
+from frog_terrain.nodes.sensor_msgs_frog import foot_wrench_msg, joint_state_msg
 from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL, SubstrateClassifierNode
-from legged_terrain import qos
-from legged_terrain.conversions.frog_sensors import foot_wrench_msg, joint_state_msg
+from legged_terrain.ros import qos
 
 pytestmark = pytest.mark.ros
 
@@ -327,7 +327,7 @@ def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harnes
                                                                           rclpy_context):
     from legged_terrain_msgs.msg import ContactState
 
-    from legged_terrain.conversions.time import ns_to_stamp
+    from legged_terrain.ros.time import ns_to_stamp
     extractor = harness.add(FeatureExtractorNode(context=rclpy_context, parameter_overrides=[
         Parameter('window_s', Parameter.Type.DOUBLE, WINDOW_S),
         Parameter('touchdown_source', Parameter.Type.STRING, 'contact')]))

@@ -14,11 +14,11 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from hade_impedance.contact import ContactEvent  # noqa: E402
 from hade_impedance.identification import STATUS_FINAL, Estimate  # noqa: E402
 from hade_impedance.join import StampJoin  # noqa: E402
+from hade_impedance.nodes.contact_msgs import contact_event_to_msg  # noqa: E402
+from hade_impedance.nodes.ground_truth_msgs import hade_ground_to_msg  # noqa: E402
+from hade_impedance.nodes.impedance_msgs import estimate_to_msg  # noqa: E402
 from hade_impedance.simulator import GROUNDS, LegConfig  # noqa: E402
-from legged_terrain.conversions.contact import contact_event_to_msg  # noqa: E402
-from legged_terrain.conversions.ground_truth import hade_ground_to_msg  # noqa: E402
-from legged_terrain.conversions.impedance import estimate_to_msg  # noqa: E402
-from legged_terrain.conversions.sensors import (  # noqa: E402
+from legged_terrain.ros.sensors import (  # noqa: E402
     SampleError,
     joint_values,
     wrench_normal_force,
@@ -111,7 +111,7 @@ def test_estimate_read_back_from_its_message_and_bytes():
     from legged_terrain_msgs.msg import ImpedanceEstimate
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from legged_terrain.conversions.impedance import estimate_from_msg
+    from hade_impedance.nodes.impedance_msgs import estimate_from_msg
 
     est = Estimate(leg='hade', step=2, status=STATUS_FINAL, reason='', t_start=1.5,
                    t_end=1.75, stiffness=3000.0, damping=20.0, stiffness_std=3.0,

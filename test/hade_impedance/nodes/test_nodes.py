@@ -26,7 +26,7 @@ from hade_impedance.nodes.contact_detector import ContactDetectorNode  # noqa: E
 from hade_impedance.nodes.hade_simulator import HadeSimulatorNode  # noqa: E402
 from hade_impedance.nodes.impedance_estimator import ImpedanceEstimatorNode  # noqa: E402
 from legged_terrain import qos  # noqa: E402
-from legged_terrain.conversions.time import ns_to_stamp  # noqa: E402
+from legged_terrain.ros.time import ns_to_stamp  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))))

@@ -1,0 +1,1 @@
+"""The legged-terrain command line, one module per command."""

@@ -1,0 +1,114 @@
+"""``legged-terrain bag``: ``info`` (storage, duration, topics, types, counts), play, record.
+
+``info`` needs no ROS (rosbags only). ``play`` and ``record`` are front ends of the
+``bag_replay`` and ``recorder`` nodes, for machines without the ``ros2`` command.
+"""
+
+import argparse
+import sys
+from typing import Any
+
+
+def _format_duration(seconds: float) -> str:
+    return f'{seconds:.3f} s'
+
+
+def _info(args: argparse.Namespace) -> int:
+    from legged_terrain.bag.bagio import BagError, BagReader
+
+    try:
+        with BagReader(args.path) as reader:
+            info = reader.info()
+    except BagError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 1
+    print(f'path:      {info.path}')
+    print(f'storage:   {info.storage}')
+    print(f'files:     {len(info.files)}')
+    for name in info.files:
+        print(f'           {name}')
+    print(f'duration:  {_format_duration(info.duration_s)}')
+    if info.message_count:
+        print(f'start:     {info.start_ns / 1e9:.9f} s')
+        print(f'end:       {info.end_ns / 1e9:.9f} s')
+    print(f'messages:  {info.message_count}')
+    print(f'topics:    {len(info.topics)}')
+    if info.topics:
+        width = max(len(t.name) for t in info.topics)
+        type_width = max(len(t.msgtype) for t in info.topics)
+        for topic in info.topics:
+            notes = []
+            if topic.latched:
+                notes.append('latched')
+            if not topic.decodable:
+                notes.append(f'not decodable: {topic.reason}')
+            elif topic.definition_differs:
+                notes.append('definition differs from ROS 2 Jazzy')
+            note = f'  ({"; ".join(notes)})' if notes else ''
+            print(f'  {topic.name:<{width}}  {topic.msgtype:<{type_width}}  '
+                  f'{topic.count:>8}{note}')
+    return 0
+
+
+def _ros_args(pairs: list[tuple[str, object]]) -> list[str]:
+    args = ['--ros-args']
+    for name, value in pairs:
+        if isinstance(value, bool):
+            value = 'true' if value else 'false'
+        elif isinstance(value, (list, tuple)):
+            value = '[' + ','.join(f"'{v}'" for v in value) + ']'
+        args += ['-p', f'{name}:={value}']
+    return args
+
+
+def _play(args: argparse.Namespace) -> int:
+    from legged_terrain.sources.bag_replay import main
+
+    pairs: list[tuple[str, object]] = [
+        ('bag', args.path), ('rate', float(args.rate)), ('loop', args.loop),
+        ('start_offset_s', float(args.start_offset)), ('wait_for_graph', args.wait_for_graph),
+        ('exit_when_done', not args.loop)]
+    if args.topics:
+        pairs.append(('topics', args.topics))
+    if args.remap:
+        pairs.append(('remap', args.remap))
+    return main(args=['legged-terrain-bag-play'] + _ros_args(pairs))
+
+
+def _record(args: argparse.Namespace) -> int:
+    from legged_terrain.sources.recorder import main
+
+    pairs: list[tuple[str, object]] = [('output', args.output or ''),
+                                       ('storage', args.storage), ('all_topics', args.all)]
+    if args.topics:
+        pairs.append(('topics', args.topics))
+    return main(args=['legged-terrain-bag-record'] + _ros_args(pairs))
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``bag`` subcommand with ``info``, ``play`` and ``record``."""
+    parser = subparsers.add_parser('bag', help='inspect, replay and record rosbag2 bags')
+    commands = parser.add_subparsers(title='bag commands', metavar='BAG_COMMAND')
+    parser.set_defaults(func=lambda _: (parser.print_help(), 2)[1])
+
+    info = commands.add_parser('info', help='storage, duration, topics with types and counts')
+    info.add_argument('path', help='bag directory, or a bare .mcap/.db3 file')
+    info.set_defaults(func=_info)
+
+    play = commands.add_parser('play', help='replay a bag (the bag_replay node)')
+    play.add_argument('path')
+    play.add_argument('--rate', type=float, default=1.0, help='speed factor')
+    play.add_argument('--start-offset', type=float, default=0.0, help='seconds to skip')
+    play.add_argument('--loop', action='store_true')
+    play.add_argument('--wait-for-graph', action='store_true',
+                      help='wait for every reliable subscriber to acknowledge each tick')
+    play.add_argument('--topics', nargs='*', default=[], help='topics to replay (all)')
+    play.add_argument('--remap', nargs='*', default=[], help="'from:=to' renames")
+    play.set_defaults(func=_play)
+
+    record = commands.add_parser('record', help='record the graph (the recorder node)')
+    record.add_argument('-o', '--output', help='bag directory to create')
+    record.add_argument('-s', '--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    record.add_argument('-a', '--all', action='store_true', help='record every topic')
+    record.add_argument('--topics', nargs='*', default=[], help='fnmatch patterns')
+    record.set_defaults(func=_record)

@@ -1,0 +1,322 @@
+"""``legged-terrain demo``: the whole graph on the embedded default, the two simulators.
+
+The graph's real nodes (``legged_terrain.graph``: contact detector, impedance estimator, feature
+extractor, substrate classifier, gait adapter) run in this process on an in-process bus
+(``legged_terrain.offline.bus``), fed by the simulator nodes, as fast as the machine allows and
+deterministically: every computation is on message time, so the results are those the graph
+gives live over DDS at real time (``terrain_graph``, the launch file).
+
+1. The HADE leg (seed 000): the protocol of Sec. 4 on each of the four grounds; per contact the
+   identified k and b, and the leg stiffness set-point that keeps the total leg-ground stiffness
+   at the target.
+2. FROG-I (seed 001): the crawl gait on each of the five substrates; per step the classified
+   substrate and the adapted gait.
+3. A summary against the simulators' ground truth.
+
+With both robots (the default) the FROG-I half runs in a second process at the same time, and
+its lines follow the HADE leg's.
+"""
+
+import argparse
+from collections import defaultdict
+from dataclasses import dataclass, field
+import math
+import sys
+import time
+from typing import Any
+
+GROUNDS = ('rigid', 'box', 'sand', 'rocks')
+SUBSTRATES = ('ESBR', 'PS1', 'PS2', 'PS3', 'PS4')
+
+
+@dataclass
+class _Record:
+    """What the monitor saw of the graph's outputs."""
+
+    impedance: list[tuple[str, Any]] = field(default_factory=list)   # (ground, msg)
+    terrain: list[tuple[str, Any]] = field(default_factory=list)     # (substrate, msg)
+    gait: list[Any] = field(default_factory=list)
+    messages: int = 0
+
+
+def _deg(rad: float) -> float:
+    return math.degrees(rad)
+
+
+def _gait_text(gait: Any) -> str:
+    if gait is None:
+        return 'gait: none yet'
+    mode = 'adapted' if gait.mode == gait.MODE_ADAPTED else 'SAFE DEFAULT'
+    legs = ', '.join(f'{leg} {k:.0f}' for leg, k in zip(gait.legs, gait.leg_stiffness_n_per_m,
+                                                          strict=True))
+    return (f'gait ({mode}, {gait.substrate}): touchdown {_deg(gait.touchdown_angle_rad):.1f} '
+            f'deg, hip {_deg(gait.hip_initial_angle_rad):.1f} deg, knee '
+            f'{_deg(gait.knee_initial_angle_rad):.1f} deg, lift {gait.lift_height_m * 1000:.0f} '
+            f'mm; leg stiffness set-point {legs} N/m')
+
+
+def _stamp_s(stamp: Any) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
+    from hade_impedance.simulator import LegConfig
+    from legged_terrain import graph
+    from legged_terrain.offline.bus import InProcessBus
+
+    state = {'ground': None, 'gait': None}
+    duration_s = args.hade_experiments * LegConfig().protocol_duration_s
+
+    def on_publish(published) -> None:
+        record.messages += 1
+        message = published.message
+        if published.topic.endswith('/impedance') and message.status != 0:
+            record.impedance.append((state['ground'], message))
+            if message.status == message.STATUS_FINAL:
+                conv = (f'converged in {message.convergence_time_s:.3f} s' if message.converged
+                        else 'not converged')
+                print(f'  [hade] {state["ground"]:<6} contact {message.step_index:>2}  '
+                      f'{_stamp_s(message.touchdown_stamp):6.2f} s + '
+                      f'{message.contact_duration_s:.2f} s  k = '
+                      f'{message.stiffness_n_per_m:7.1f} +/- {message.stiffness_std_n_per_m:5.1f}'
+                      f' N/m  b = {message.damping_n_s_per_m:7.2f} N s/m  {conv}', file=out)
+            else:
+                print(f'  [hade] {state["ground"]:<6} contact {message.step_index:>2}  '
+                      f'rejected: {message.reason}', file=out)
+        elif published.topic == '/gait/parameters':
+            record.gait.append(message)
+            state['gait'] = message
+
+    bus = InProcessBus(on_publish=on_publish)
+    with bus.capturing():
+        gait = graph.build_node('hade', 'gait_adapter', context=context)
+    bus.attach(gait)
+    start_s = 1.0
+    for index, ground in enumerate(args.grounds):
+        state['ground'] = ground
+        nodes = graph.build_processing('hade', context=context,
+                                       only=('contact_detector', 'impedance_estimator'))
+        simulator = graph.build_node('hade', 'hade_simulator', context=context, overrides={
+            'ground': ground, 'seed': args.seed + index, 'start_time_s': start_s,
+            'duration_s': duration_s, 'publish_clock': False})
+        for node in nodes + [simulator]:
+            bus.attach(node)
+        print(f'[hade] ground {ground}: {args.hade_experiments} experiment(s) of Sec. 4 '
+              f'({duration_s:.1f} s from {start_s:.1f} s)', file=out)
+        before = len(record.gait)
+        while not simulator.finished:
+            simulator.publish_ticks(200)
+        if len(record.gait) > before:
+            print(f'  [hade] {_gait_text(record.gait[-1])}', file=out)
+        for node in nodes + [simulator]:
+            bus.detach(node)
+        graph.destroy([simulator] + nodes)
+        start_s += duration_s + 0.5
+    gait.destroy_node()
+
+
+def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
+    from legged_terrain import graph
+    from legged_terrain.offline.bus import InProcessBus
+
+    switches: list[tuple[float, str]] = []  # (message time s, substrate from then on)
+    window_s = 2.2
+
+    def truth_of(stamp_s: float) -> str | None:
+        """Return the substrate under the whole window ending at stamp_s, None if it changed."""
+        start = stamp_s - window_s
+        inside = [name for t, name in switches if start < t <= stamp_s]
+        before = [name for t, name in switches if t <= start]
+        if inside or not before:
+            return None
+        return before[-1]
+
+    def on_publish(published) -> None:
+        record.messages += 1
+        if published.topic == '/terrain/estimate':
+            message = published.message
+            if message.status == message.STATUS_UNKNOWN and not message.class_scores:
+                return  # the classifier's initial 'unknown': no step classified yet
+            truth = truth_of(_stamp_s(message.header.stamp))
+            if truth is None:
+                print(f'  [frog] ----  step {message.step_index:>3} ({message.leg})  '
+                      f'estimate {message.label:<7} confidence {message.confidence:.2f}  '
+                      '(window spans a change of substrate: not scored)', file=out)
+                return
+            record.terrain.append((truth, message))
+            mark = 'ok' if message.label == truth else f'MISSED (truth {truth})'
+            print(f'  [frog] {truth:<4}  step {message.step_index:>3} ({message.leg})  '
+                  f'estimate {message.label:<7} confidence {message.confidence:.2f}  {mark}',
+                  file=out)
+        elif published.topic == '/gait/parameters':
+            record.gait.append(published.message)
+            if record.terrain:
+                print(f'         {_gait_text(published.message)}', file=out)
+
+    # As the paper's experiments, and the training data, each substrate is a new walk: a
+    # fresh simulated robot, contact detector and feature extractor; the classifier and the
+    # gait adapter live on across the substrates, and message time runs on.
+    bus = InProcessBus(on_publish=on_publish)
+    with bus.capturing():
+        lasting = graph.build_processing('frog', context=context,
+                                         only=('substrate_classifier', 'gait_adapter'))
+    for node in lasting:
+        bus.attach(node)
+    start_s = 0.0
+    for index, substrate in enumerate(args.substrates):
+        with bus.capturing():
+            walk = graph.build_processing('frog', context=context,
+                                          only=('contact_detector', 'feature_extractor'))
+            simulator = graph.build_node('frog', 'frog_simulator', context=context, overrides={
+                'seed': args.seed + index, 'publish_clock': False, 'substrate': substrate,
+                'start_time_s': start_s})
+        window_s = float(walk[1].get_parameter('window_s').value)
+        for node in walk + [simulator]:
+            bus.attach(node)
+        switches.append((start_s, substrate))
+        rate = simulator.sim.config.sample_rate_hz
+        ticks = int(round(args.frog_duration_s * rate))
+        print(f'[frog] substrate {substrate}: {args.frog_duration_s:.0f} s of crawl gait from '
+              f'{start_s:.1f} s', file=out)
+        done = 0
+        while done < ticks:
+            done += simulator.publish_ticks(min(250, ticks - done))
+        for node in walk + [simulator]:
+            bus.detach(node)
+        graph.destroy(walk + [simulator])
+        start_s += args.frog_duration_s + 1.0
+    graph.destroy(lasting)
+
+
+def _summary(args: argparse.Namespace, record: _Record, out) -> int:
+    from hade_impedance.simulator import GROUNDS as HADE_GROUNDS
+    from hade_impedance.simulator import LegConfig, theoretical_impedance
+
+    def hade_theoretical_stiffness(ground: str) -> float:
+        return theoretical_impedance(LegConfig(), HADE_GROUNDS[ground])[0]
+
+    robots = ' and '.join(name for name, seen in (('HADE leg', record.impedance),
+                                                  ('FROG-I', record.terrain)) if seen)
+    print(f'\nSummary against ground truth ({robots or "no estimate"})', file=out)
+    if record.impedance:
+        print('  HADE leg: combined ground-robot stiffness per ground (FINAL estimates)',
+              file=out)
+        print(f'    {"ground":<7}{"contacts":>9}{"k mean N/m":>12}{"k std":>8}'
+              f'{"theory":>9}{"error":>8}{"b mean N s/m":>14}{"converged in":>14}', file=out)
+        by_ground: dict[str, list] = defaultdict(list)
+        for ground, message in record.impedance:
+            if message.status == message.STATUS_FINAL:
+                by_ground[ground].append(message)
+        for ground in args.grounds:
+            finals = by_ground.get(ground, [])
+            if not finals:
+                print(f'    {ground:<7}{0:>9}  no final estimate', file=out)
+                continue
+            ks = [m.stiffness_n_per_m for m in finals]
+            bs = [m.damping_n_s_per_m for m in finals]
+            mean_k = sum(ks) / len(ks)
+            std_k = math.sqrt(sum((k - mean_k) ** 2 for k in ks) / max(len(ks) - 1, 1))
+            theory = hade_theoretical_stiffness(ground)
+            error = (f'{100 * (mean_k - theory) / theory:+7.2f}%' if math.isfinite(theory)
+                     else '      -')
+            theory_text = f'{theory:9.1f}' if math.isfinite(theory) else '   (none)'
+            conv = [m.convergence_time_s for m in finals if m.converged]
+            conv_text = f'{max(conv):.3f} s max' if conv else 'never'
+            print(f'    {ground:<7}{len(finals):>9}{mean_k:12.1f}{std_k:8.1f}{theory_text}'
+                  f'{error:>8}{sum(bs) / len(bs):14.2f}{conv_text:>14}', file=out)
+    status = 0
+    if record.terrain:
+        print('  FROG-I: substrate classified per step (held-out simulated steps)', file=out)
+        per_class: dict[str, list[bool]] = defaultdict(list)
+        for truth, message in record.terrain:
+            per_class[truth].append(message.label == truth)
+        recalls = []
+        for substrate in args.substrates:
+            hits = per_class.get(substrate, [])
+            recall = sum(hits) / len(hits) if hits else float('nan')
+            recalls.append(recall)
+            print(f'    {substrate:<5} {sum(hits):>3} of {len(hits):>3} steps right  '
+                  f'({100 * recall:5.1f} %)', file=out)
+        finite = [r for r in recalls if math.isfinite(r)]
+        if finite:
+            mean = 100 * sum(finite) / len(finite)
+            print(f'    mean accuracy over the substrates: {mean:.1f} %', file=out)
+    if record.gait:
+        last = record.gait[-1]
+        print(f'  last gait parameters: {_gait_text(last)}', file=out)
+    if not record.impedance and not record.terrain:
+        print('  nothing was estimated', file=out)
+        status = 1
+    return status
+
+
+def _frog_child(args: argparse.Namespace):
+    """Start the FROG-I half of the demo in a process of its own (the second core)."""
+    import subprocess
+
+    command = [sys.executable, '-m', 'legged_terrain.cli.main', 'demo', '--robot', 'frog',
+               '--substrates', *args.substrates, '--frog-duration-s', str(args.frog_duration_s),
+               '--seed', str(args.seed)] + (['--verbose'] if args.verbose else [])
+    return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.hade_experiments < 1 or args.frog_duration_s <= 0:
+        print('legged-terrain demo: error: --hade-experiments must be >= 1 and '
+              '--frog-duration-s > 0', file=sys.stderr)
+        return 2
+    import rclpy
+    from rclpy.context import Context
+
+    out = sys.stdout
+    started = time.monotonic()
+    # Both robots: FROG-I runs in a second process meanwhile, and its lines follow HADE's.
+    child = _frog_child(args) if args.robot == 'both' else None
+    context = Context()
+    rclpy.init(context=context, args=['--ros-args', '--log-level',
+                                      'info' if args.verbose else 'warn'])
+    record = _Record()
+    try:
+        if args.robot in ('hade', 'both'):
+            _run_hade(args, context, record, out)
+        if args.robot == 'frog':
+            _run_frog(args, context, record, out)
+    except ValueError as error:
+        print(f'legged-terrain demo: error: {error}', file=sys.stderr)
+        if child is not None:
+            child.kill()
+        return 1
+    finally:
+        rclpy.try_shutdown(context=context)
+    status = _summary(args, record, out)
+    print(f'\n{record.messages} messages published by the graph in '
+          f'{time.monotonic() - started:.1f} s of wall time', file=out)
+    if child is not None:
+        out.flush()
+        for line in child.stdout:
+            out.write(line)
+            out.flush()
+        child_status = child.wait()
+        status = status or child_status
+    return status
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``demo`` subcommand."""
+    parser = subparsers.add_parser(
+        'demo', help='run the whole graph on the simulators and compare with ground truth',
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--robot', choices=('hade', 'frog', 'both'), default='both')
+    parser.add_argument('--grounds', nargs='+', choices=GROUNDS, default=list(GROUNDS),
+                        help='HADE grounds, in order (default: all four)')
+    parser.add_argument('--substrates', nargs='+', choices=SUBSTRATES, default=list(SUBSTRATES),
+                        help='FROG-I substrates, in order (default: all five)')
+    parser.add_argument('--hade-experiments', type=int, default=1,
+                        help='HADE experiments of Sec. 4 per ground (two contacts each; '
+                             'default 1)')
+    parser.add_argument('--frog-duration-s', type=float, default=12.0,
+                        help='message time per FROG-I substrate, s (default 12; the first '
+                             'windows of each walk are the hardest)')
+    parser.add_argument('--seed', type=int, default=7, help='simulators seed (default 7)')
+    parser.add_argument('--verbose', action='store_true', help="show the nodes' info logs")
+    parser.set_defaults(func=_run)

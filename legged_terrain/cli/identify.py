@@ -1,0 +1,103 @@
+"""``legged-terrain identify``: identify the ground-robot impedance of each contact in a CSV."""
+
+import argparse
+import sys
+from typing import Any
+
+from hade_impedance import contact_model
+from hade_impedance.contact import ContactConfig
+from hade_impedance.errors import HadeImpedanceError
+from hade_impedance.identification import IdentificationConfig
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``identify`` subcommand to the ``legged-terrain`` command line."""
+    p = subparsers.add_parser(
+        'identify', help='identify stiffness and damping per contact from a CSV file',
+        description='Identify the combined ground-robot impedance F = k*delta + b*delta_dot '
+                    'of every contact in a recording (HADE paper method: contact detection, '
+                    'resampling, RLS with forgetting in U-D form). INPUT is a CSV with a header '
+                    'row and at least the columns t (s), force (N, positive pressing into the '
+                    'ground) and delta (m, positive into the ground), optionally delta_dot '
+                    '(m/s). Prints one record per detected contact.')
+    p.add_argument('input', metavar='INPUT.csv', help='the recording')
+    p.add_argument('--rate', type=float, default=200.0, metavar='HZ',
+                   help='identification rate, Hz (default 200)')
+    p.add_argument('--forgetting-factor', type=float, default=0.996, metavar='L',
+                   help='RLS forgetting factor lambda in (0, 1] (default 0.996)')
+    p.add_argument('--format', choices=('csv', 'json'), default='csv',
+                   help='output format (default csv)')
+    p.add_argument('--model-form', choices=contact_model.FORMS,
+                   default=contact_model.DEFAULT_FORM,
+                   help='regression form of eqs. (9)-(11) (default displacement, eqs. 5-7)')
+    p.add_argument('--algorithm', choices=('ud', 'covariance'), default='ud',
+                   help='RLS implementation (default ud: Bierman U-D factorization)')
+    p.add_argument('--resample', choices=('mean', 'decimate'), default='mean',
+                   help='how the input is brought to the identification rate (default mean)')
+    p.add_argument('--threshold', type=float, default=None, metavar='N',
+                   help='lower bound of the touchdown force threshold, N (default: 2 %% of '
+                        'the large forces of the file, at most 2 N)')
+    p.add_argument('--debounce', type=int, default=3, metavar='SAMPLES',
+                   help='samples needed to confirm touchdown or lift-off (default 3)')
+    p.add_argument('--initial-phase', choices=('auto', 'contact', 'swing'), default='auto',
+                   help='leg state at the start of the data (default auto)')
+    p.add_argument('--delta-reference', choices=('data', 'touchdown'), default='data',
+                   help="'data': delta is used as given; 'touchdown': delta is measured from "
+                        'its value at each touchdown (default data)')
+    p.add_argument('--warm-start', action='store_true',
+                   help="start each contact from the previous contact's estimate")
+    p.add_argument('--convergence-band', type=float, default=0.05, metavar='FRACTION',
+                   help='relative band around the final stiffness for convergence (0.05)')
+    p.add_argument('--output', '-o', default='-', metavar='FILE',
+                   help='write the records here instead of standard output')
+    p.set_defaults(func=run_identify)
+
+
+def build_config(args: argparse.Namespace, threshold_n: float = 2.0) -> IdentificationConfig:
+    """Return the identification configuration of the parsed arguments."""
+    threshold = args.threshold if args.threshold is not None else threshold_n
+    contact = ContactConfig(initial_phase=args.initial_phase, min_threshold_n=threshold,
+                            debounce_samples=args.debounce)
+    return IdentificationConfig(
+        rate_hz=args.rate, forgetting_factor=args.forgetting_factor,
+        model_form=args.model_form, algorithm=args.algorithm, resample=args.resample,
+        warm_start=args.warm_start, convergence_band=args.convergence_band,
+        rereference=args.delta_reference == 'touchdown', contact=contact)
+
+
+def run_identify(args: argparse.Namespace) -> int:
+    """Run ``identify``; return 0 on success, 2 on invalid input or parameters."""
+    from hade_impedance import offline
+
+    try:
+        build_config(args)     # invalid parameters are reported before reading the file
+        data = offline.read_contact_csv(args.input)
+        config = build_config(args, offline.auto_threshold_n(data.force))
+        result = offline.identify(data, config)
+        text = offline.format_records(result.estimates, args.format)
+    except HadeImpedanceError as error:
+        print(f'legged-terrain identify: error: {error}', file=sys.stderr)
+        return 2
+    if args.output == '-':
+        sys.stdout.write(text)
+    else:
+        try:
+            with open(args.output, 'w', encoding='utf-8') as stream:
+                stream.write(text)
+        except OSError as error:
+            print(f'legged-terrain identify: error: cannot write {args.output}: '
+                  f'{error.strerror}', file=sys.stderr)
+            return 2
+    n_final = len(result.final)
+    summary = (f'{result.samples} samples, {len(result.estimates)} contacts '
+               f'({n_final} final, {len(result.estimates) - n_final} rejected)')
+    if result.dropped:
+        summary += '; dropped: ' + ', '.join(f'{k}={v}' for k, v in sorted(result.dropped.items()))
+    print(f'legged-terrain identify: {summary}', file=sys.stderr)
+    if not result.estimates:
+        print('legged-terrain identify: no contact detected (the foot never touched down '
+              'after being in the air, or never left the ground)', file=sys.stderr)
+    return 0
+
+
+__all__ = ['build_config', 'register', 'run_identify']

@@ -1,0 +1,74 @@
+"""The ``legged-terrain`` command line.
+
+Subcommands are contributed by the packages: each module listed in ``_SUBCOMMANDS`` exposes
+``register(subparsers)``, which adds its parser and sets ``func`` (taking the parsed arguments and
+returning an exit status). Modules are imported only when present, so that the command line keeps
+working while a part is absent, and a subcommand's heavy imports happen only when it runs.
+"""
+
+import argparse
+from collections.abc import Sequence
+import importlib
+import importlib.metadata
+import sys
+
+from legged_terrain import __version__
+
+# Modules that contribute subcommands, in the order they appear in --help.
+_SUBCOMMANDS = (
+    'legged_terrain.cli.info',
+    'legged_terrain.cli.identify',
+    'legged_terrain.cli.classify',
+    'legged_terrain.cli.bag',
+    'legged_terrain.cli.process',
+    'legged_terrain.cli.report',
+    'legged_terrain.cli.reproduce',
+    'legged_terrain.cli.demo',
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog='legged-terrain',
+        description='Terrain sensing for legged robots: ground impedance identification, '
+                    'substrate classification and gait adaptation (ROS 2 Jazzy).')
+    parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
+    subparsers = parser.add_subparsers(title='commands', metavar='COMMAND')
+    for name in _SUBCOMMANDS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as error:
+            if error.name == name:
+                continue
+            raise
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the process exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, 'func'):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print('interrupted', file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+def package_version(distribution: str) -> str:
+    """Return the installed version of a Python distribution, or 'not installed'."""
+    try:
+        return importlib.metadata.version(distribution)
+    except importlib.metadata.PackageNotFoundError:
+        return 'not installed'
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""``legged-terrain process BAG --out OUT_BAG``: run the graph over a recorded bag, offline.
+
+The graph's real processing nodes are fed the bag's source topics in recorded order, in this
+process, as fast as the machine allows (``legged_terrain.offline``). Every message they publish
+is written to OUT_BAG (MCAP by default) stamped with its header stamp, with the bag's ground
+truth copied along, and with ``--csv DIR`` also as one CSV file per topic. Since the nodes
+compute on message time, the output is the one the live graph gives when the same bag is
+replayed to it.
+"""
+
+import argparse
+import sys
+from typing import Any
+
+
+def _run(args: argparse.Namespace) -> int:
+    from legged_terrain.bag.bagio import BagError
+    from legged_terrain.offline import process
+
+    try:
+        stats = process(args.bag, args.out, robot=args.robot, params_file=args.params_file,
+                        storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
+                        method=args.reader)
+    except (BagError, ValueError, OSError) as error:
+        print(f'legged-terrain process: error: {error}', file=sys.stderr)
+        return 1
+    print(f'robot {stats["robot"]}: {stats["in"]} messages in, '
+          f'{sum(stats["out"].values())} derived messages written to {args.out}')
+    for topic, count in sorted(stats['out'].items()):
+        print(f'  {topic:<28} {count:>7}')
+    for topic, reason in stats['skipped_topics'].items():
+        print(f'  skipped {topic}: {reason}')
+    for node, counts in stats['drops'].items():
+        print(f'  {node} dropped ' + ', '.join(f'{n} {r}' for r, n in counts.items()))
+    for node, notes in stats['open_at_end'].items():
+        for note in notes:
+            print(f'  the bag ended mid-step ({node}): {note}')
+    print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.3f} s: '
+          f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
+          f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s); '
+          f'{stats["total_s"]:.2f} s in all with start-up')
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``process`` subcommand."""
+    parser = subparsers.add_parser(
+        'process', help='run the graph over a recorded bag offline, into a new bag',
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('bag', help='input bag (directory, .mcap or .db3)')
+    parser.add_argument('--out', required=True, help='output bag directory (must not exist)')
+    parser.add_argument('--csv', metavar='DIR', help='also write one CSV per derived topic')
+    parser.add_argument('--robot', choices=('hade', 'frog'),
+                        help='robot of the bag (default: told from its topics)')
+    parser.add_argument('--params-file', help='ROS parameters file (default config/graph.yaml)')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--reader', choices=('auto', 'chunks', 'rosbags'), default='auto',
+                        help="how the bag is read: MCAP chunks, rosbags' reader, or the best "
+                             'for the bag (default); the same output')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    parser.set_defaults(func=_run)

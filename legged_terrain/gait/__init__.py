@@ -1,0 +1,1 @@
+"""Gait adaptation to the ground, used by both robots' graphs (pure core)."""

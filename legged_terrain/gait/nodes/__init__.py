@@ -1,0 +1,1 @@
+"""The gait adapter node and its message conversions."""

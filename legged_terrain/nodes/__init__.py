@@ -1,1 +1,0 @@
-"""ROS nodes of the shared plumbing: hardware_driver, bag_replay, recorder."""

@@ -1,0 +1,144 @@
+"""Strict readers of the 2 kHz sensor inputs (WrenchStamped, JointState) from CDR bytes.
+
+Building an rclpy message object costs more than the work a node does with a 2 kHz sample, so
+the sensor subscriptions are raw and read the few fields they need from the bytes here. Every
+output is published as a message object and serialized by rclpy.
+Plain CDR (XCDR1) as rmw_fastrtps writes it: a 4-byte encapsulation header, 00 01 00 00
+(little endian) or 00 00 00 00 (big endian), then the fields, each aligned to its own size
+relative to the end of that header. Any other encapsulation (PL_CDR, XCDR2, ...) is refused.
+"""
+
+import struct
+
+import numpy as np
+import numpy.typing as npt
+
+from legged_terrain.ros.time import NS_PER_S
+
+
+def align(offset: int, size: int) -> int:
+    """Return ``offset`` aligned to ``size`` relative to the CDR payload (after 4 bytes)."""
+    rel = offset - 4
+    return 4 + ((rel + size - 1) // size) * size
+
+
+_HEADER = {'<': struct.Struct('<iII'), '>': struct.Struct('>iII')}
+"""stamp.sec, stamp.nanosec and the frame_id length, in one read (called for every message)."""
+ENCAPSULATIONS = {b'\x00\x01\x00\x00': '<', b'\x00\x00\x00\x00': '>'}
+"""The encapsulation headers of plain CDR, little and big endian, and their byte orders."""
+
+
+def byte_order(data: bytes) -> str:
+    """Return the ``struct`` byte order ('<' or '>') of plain CDR ``data``.
+
+    Raises:
+        ValueError: 'unsupported CDR encapsulation ...' for any other encapsulation header
+            (PL_CDR, XCDR2, ...), or fewer than 4 bytes.
+    """
+    order = ENCAPSULATIONS.get(bytes(data[:4]))
+    if order is None:
+        raise ValueError(f'unsupported CDR encapsulation {bytes(data[:4]).hex(" ")}: expected '
+                         'plain CDR, 00 01 00 00 (little endian) or 00 00 00 00 (big endian)')
+    return order
+
+
+def header(data: bytes) -> tuple[str, int, int]:
+    """Return (byte order, header stamp ns, offset after the std_msgs/Header) of ``data``.
+
+    Raises:
+        ValueError: bytes that are not plain CDR starting with a std_msgs/Header.
+    """
+    order = byte_order(data)
+    if len(data) < 16:
+        raise ValueError('truncated CDR header')
+    sec, nanosec, length = _HEADER[order].unpack_from(data, 4)
+    end = 16 + length
+    if end > len(data):
+        raise ValueError('truncated CDR header')
+    return order, sec * NS_PER_S + nanosec, end
+
+
+def string(data: bytes, order: str, offset: int) -> tuple[str, int]:
+    """Read a string at ``offset``; return it and the offset after it.
+
+    Raises:
+        ValueError: a truncated string or one without its terminating NUL.
+        UnicodeDecodeError: bytes that are not UTF-8.
+    """
+    offset = align(offset, 4)
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR string')
+    (length,) = struct.unpack_from(order + 'I', data, offset)
+    offset += 4
+    if length == 0 or offset + length > len(data) or data[offset + length - 1] != 0:
+        raise ValueError('truncated CDR string')
+    return data[offset:offset + length - 1].decode('utf-8'), offset + length
+
+
+def doubles(data: bytes, order: str, offset: int) -> tuple[npt.NDArray[np.float64], int]:
+    """Read a float64 sequence at ``offset``; return it (a native copy) and the offset after it.
+
+    Raises:
+        ValueError: a truncated sequence.
+    """
+    offset = align(offset, 4)
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR sequence')
+    (count,) = struct.unpack_from(order + 'I', data, offset)
+    offset += 4
+    if count:
+        offset = align(offset, 8)
+    end = offset + 8 * count
+    if end > len(data):
+        raise ValueError('truncated CDR sequence')
+    values = np.frombuffer(data, dtype=np.dtype(np.float64).newbyteorder(order), count=count,
+                           offset=offset)
+    return values.astype(np.float64), end
+
+
+def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], npt.NDArray[np.float64],
+                                                npt.NDArray[np.float64]]:
+    """Return (stamp ns, names, positions rad, efforts A) of a serialized JointState.
+
+    sensor_msgs/JointState: Header, string[] name, float64[] position, velocity, effort.
+
+    Raises:
+        ValueError: bytes that are not a well-formed plain-CDR JointState.
+    """
+    order, stamp, offset = header(data)
+    offset = align(offset, 4)
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR sequence')
+    (count,) = struct.unpack_from(order + 'I', data, offset)
+    offset += 4
+    names = []
+    for _ in range(count):
+        name, offset = string(data, order, offset)
+        names.append(name)
+    position, offset = doubles(data, order, offset)
+    _, offset = doubles(data, order, offset)  # velocity
+    effort, offset = doubles(data, order, offset)
+    return stamp, names, position, effort
+
+
+def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
+    """Return (stamp ns, force.z N) of a serialized WrenchStamped.
+
+    geometry_msgs/WrenchStamped: Header, then force x y z and torque x y z (float64, 8-aligned).
+
+    Raises:
+        ValueError: bytes that are not a well-formed plain-CDR WrenchStamped.
+    """
+    order, stamp, offset = header(data)
+    offset = align(offset, 8)
+    if offset + 48 > len(data):
+        raise ValueError('truncated CDR wrench')
+    (fz,) = _DOUBLE[order].unpack_from(data, offset + 16)
+    return stamp, fz
+
+
+_DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
+
+
+__all__ = ['ENCAPSULATIONS', 'align', 'byte_order', 'doubles', 'foot_force_from_cdr', 'header',
+           'joint_state_from_cdr', 'string']

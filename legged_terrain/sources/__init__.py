@@ -1,0 +1,1 @@
+"""The interchangeable sources: hardware driver, bag replay, recorder, and the telemetry codec."""

@@ -1,0 +1,295 @@
+"""Tests of the rosbags-based bag reader and writer (pure, no rclpy)."""
+
+from pathlib import Path
+import shutil
+
+import pytest
+
+from legged_terrain.bag import bagio
+from legged_terrain.bag.bagio import BagError, BagReader, BagWriter
+
+REAL = Path('rosbag2-real')
+
+
+def _ground_truth(store, label='sand', sec=3):
+    types = store.types
+    header = types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=5), frame_id='')
+    return types['legged_terrain_msgs/msg/TerrainGroundTruth'](
+        header=header, label=label, stiffness_n_per_m=1181.0, damping_n_s_per_m=float('nan'),
+        compliance_m_per_n=1e-3, hunt_crossley_damping=2.0, mu_kinetic=0.1, mu_viscous=0.2,
+        mu_static=0.3)
+
+
+GT = 'legged_terrain_msgs/msg/TerrainGroundTruth'
+
+
+def _write(path, storage='mcap', count=3):
+    store = bagio.make_typestore()
+    with BagWriter(path, storage=storage) as writer:
+        writer.add_topic('/ground_truth/terrain', GT, [bagio.make_qos(transient_local=True)])
+        for i in range(count):
+            raw = bytes(store.serialize_cdr(_ground_truth(store, sec=3 + i), GT))
+            writer.write('/ground_truth/terrain', bagio.header_stamp_ns(raw), raw)
+    return path
+
+
+def test_custom_types_are_registered_from_the_msg_files():
+    names = set(bagio.custom_type_definitions())
+    assert f'{bagio.CUSTOM_PACKAGE}/msg/TerrainEstimate' in names
+    assert len([n for n in names if n.startswith('legged_terrain_msgs/')]) == 6
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_written_bag_reads_back_with_qos_and_stamps(tmp_path, storage):
+    path = _write(tmp_path / 'bag', storage)
+    with BagReader(path) as reader:
+        info = reader.info()
+        assert info.storage == storage and info.message_count == 3
+        topic = reader.topics['/ground_truth/terrain']
+        assert topic.latched and topic.decodable and not topic.definition_differs
+        messages = list(reader.messages(decode=True))
+    assert [m.timestamp_ns for m in messages] == [3_000_000_005, 4_000_000_005, 5_000_000_005]
+    assert messages[0].decoded.label == 'sand'
+
+
+def test_mcap_bag_is_decoded_by_the_independent_mcap_reader(tmp_path):
+    from mcap_ros2.reader import read_ros2_messages
+
+    path = _write(tmp_path / 'bag')
+    files = sorted(path.glob('*.mcap'))
+    decoded = list(read_ros2_messages(str(files[0])))
+    assert [m.ros_msg.label for m in decoded] == ['sand'] * 3
+    assert decoded[0].schema.name == GT
+
+
+def test_writer_refuses_existing_path_and_unknown_storage(tmp_path):
+    with pytest.raises(BagError, match='exists already'):
+        BagWriter(tmp_path)
+    with pytest.raises(BagError, match='unknown storage'):
+        BagWriter(tmp_path / 'x', storage='rosbag1')
+
+
+def test_missing_path_is_a_clear_error(tmp_path):
+    with pytest.raises(BagError, match='no such file'):
+        bagio.inspect(tmp_path / 'absent')
+
+
+def test_directory_without_metadata_is_refused(tmp_path):
+    path = _write(tmp_path / 'bag')
+    (path / 'metadata.yaml').unlink()
+    with pytest.raises(BagError, match='no metadata.yaml'):
+        bagio.inspect(path)
+
+
+def test_truncated_bag_is_refused(tmp_path):
+    path = _write(tmp_path / 'bag', count=50)
+    storage = next(path.glob('*.mcap'))
+    data = storage.read_bytes()
+    storage.write_bytes(data[:len(data) // 2])
+    with pytest.raises(BagError, match='cannot read bag'):
+        with BagReader(path) as reader:
+            list(reader.messages())
+
+
+def test_bag_being_written_is_refused_while_open(tmp_path):
+    writer = BagWriter(tmp_path / 'bag')
+    writer.open()
+    writer.add_topic('/ground_truth/terrain', GT)
+    try:
+        with pytest.raises(BagError, match='still being written'):
+            bagio.inspect(tmp_path / 'bag')
+    finally:
+        writer.close()
+    assert bagio.inspect(tmp_path / 'bag').message_count == 0
+
+
+def test_not_a_bag_file_is_refused(tmp_path):
+    path = tmp_path / 'notes.txt'
+    path.write_text('hello')
+    with pytest.raises(BagError, match='not a bag'):
+        bagio.inspect(path)
+
+
+def test_unknown_type_without_definition_is_listed_not_decoded(tmp_path):
+    path = _write(tmp_path / 'bag', storage='sqlite3')
+    meta = path / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace(GT, 'acme_msgs/msg/Mystery'))
+    store = bagio.make_typestore()
+    # The sqlite3 storage keeps its own type name; match it so the topic is found.
+    import sqlite3
+    db = next(path.glob('*.db3'))
+    with sqlite3.connect(db) as con:
+        con.execute("update topics set type='acme_msgs/msg/Mystery'")
+        tables = [r[0] for r in con.execute("select name from sqlite_master where type='table'")]
+        if 'message_definitions' in tables:
+            con.execute('delete from message_definitions')
+    del store
+    with BagReader(path) as reader:
+        topic = reader.topics['/ground_truth/terrain']
+        assert not topic.decodable and 'unknown' in topic.reason
+        assert list(reader.messages(decode=True)) == []
+        assert len(list(reader.messages())) == 3
+
+
+# ---------------------------------------------------------------- real rosbag2 bags
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_real_talker_bags_yield_every_message(shared_data, storage):
+    with BagReader(shared_data / REAL / storage / 'talker') as reader:
+        messages = list(reader.messages(decode=True))
+        assert reader.info().storage == storage
+    assert len(messages) == 20
+    strings = [m.decoded.data for m in messages if m.topic == '/topic']
+    assert len(strings) == 10 and strings[0] == 'Hello, world! 0'
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_real_split_bags_are_read_whole(shared_data, storage):
+    with BagReader(shared_data / REAL / storage / 'wbag') as reader:
+        assert len(reader.info().files) == 5
+        stamps = [m.timestamp_ns for m in reader.messages()]
+    assert len(stamps) == 6074 and stamps == sorted(stamps)
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_real_wrong_serialization_format_is_refused(shared_data, storage):
+    with pytest.raises(BagError, match='wrong_format'):
+        bagio.inspect(shared_data / REAL / storage / 'wrong_rmw_test')
+
+
+def test_real_empty_bag_is_read_as_empty(shared_data, tmp_path):
+    source = shared_data / REAL / 'sqlite3' / 'empty_bag'
+    copy = tmp_path / 'empty_bag'
+    shutil.copytree(source, copy)  # sqlite may touch -shm/-wal files: read a copy in tmp_path
+    info = bagio.inspect(copy)
+    assert info.message_count == 0 and info.duration_s == 0.0
+    assert {t.name for t in info.topics} == {'/rosout', '/parameter_events'}
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_real_cdr_test_bags_with_types_unknown_to_jazzy(shared_data, storage):
+    with BagReader(shared_data / REAL / storage / 'cdr_test') as reader:
+        topics = reader.topics
+        assert topics['/test_topic'].msgtype == 'test_msgs/msg/BasicTypes'
+        assert len(list(reader.messages())) == 7
+
+
+def test_real_bare_mcap_without_metadata(shared_data):
+    folder = shared_data / REAL / 'mcap' / 'topics_and_services'
+    with pytest.raises(BagError, match='no metadata.yaml'):
+        bagio.inspect(folder)
+    with BagReader(folder / 'topics_and_services.mcap') as reader:
+        undecodable = [t for t in reader.topics.values() if not t.decodable]
+        assert undecodable and all('cannot be parsed' in t.reason for t in undecodable)
+        decoded = list(reader.messages(decode=True))
+    assert decoded
+
+
+@pytest.mark.parametrize('name', ['test_bag_mcap', 'test_bag_sqlite3'])
+def test_rosbags_written_joint_state_and_wrench(shared_data, name):
+    topics = ['/test/sensor_msgs/joint_state', '/test/geometry_msgs/wrench_stamped']
+    with BagReader(shared_data / 'rosbags-written' / name) as reader:
+        messages = list(reader.messages(topics=topics, decode=True))
+    assert len(messages) == 4
+    joint = next(m.decoded for m in messages if m.topic == topics[0])
+    assert len(joint.name) == len(joint.position)
+
+
+# ---------------------------------------------------------------- reading by chunks
+
+SAMPLE_BAGS = sorted(p for p in (Path(__file__).resolve().parents[2] / 'bags').iterdir()
+                     if (p / 'metadata.yaml').is_file())
+
+
+def _sequence(reader, method, **kwargs):
+    return [(m.topic, m.msgtype, m.timestamp_ns, m.data)
+            for m in reader.messages(method=method, **kwargs)]
+
+
+@pytest.mark.parametrize('path', SAMPLE_BAGS, ids=lambda p: p.name)
+def test_both_methods_yield_the_same_sequence_of_each_sample_bag(path):
+    with BagReader(path) as reader:
+        chunks = _sequence(reader, 'chunks')
+        assert chunks == _sequence(reader, 'rosbags') == _sequence(reader, 'auto')
+        assert len(chunks) == reader.info().message_count
+        some = sorted(reader.topics)[:2]
+        start, stop = chunks[100][2], chunks[-100][2]
+        window = _sequence(reader, 'chunks', topics=some, start_ns=start, stop_ns=stop)
+        assert window == _sequence(reader, 'rosbags', topics=some, start_ns=start, stop_ns=stop)
+    assert window == [m for m in chunks if m[0] in some and start <= m[2] < stop]
+
+
+def _split_bag(tmp_path, monkeypatch):
+    """Write a bag of two MCAP files whose times overlap, with small overlapping chunks."""
+    import yaml
+
+    monkeypatch.setattr(bagio, 'MCAP_CHUNK_BYTES', 200)
+    stamps = [5, 1, 5, 3, 9, 2, 5, 5, 7, 1, 8, 5] * 10  # out of order: chunks overlap
+    for part in ('a', 'b'):
+        with BagWriter(tmp_path / part, compress=part == 'b') as writer:
+            writer.add_topic('/t', GT)
+            writer.add_topic('/u', GT)
+            for index, stamp in enumerate(stamps):
+                writer.write('/t' if index % 3 else '/u', stamp,
+                             b'\0\1\0\0' + part.encode() + bytes([index]))
+    (tmp_path / 'b' / 'b.mcap').rename(tmp_path / 'a' / 'b.mcap')
+    metadata = tmp_path / 'a' / 'metadata.yaml'
+    document = yaml.safe_load(metadata.read_text())
+    document['rosbag2_bagfile_information']['relative_file_paths'].append('b.mcap')
+    metadata.write_text(yaml.safe_dump(document))
+    return tmp_path / 'a', stamps
+
+
+def test_split_bag_with_overlapping_chunks_is_merged_in_time_then_file_order(
+        tmp_path, monkeypatch):
+    path, stamps = _split_bag(tmp_path, monkeypatch)
+    with BagReader(path) as reader:
+        assert len(reader.files) == 2
+        chunks = _sequence(reader, 'chunks')
+        assert chunks == _sequence(reader, 'rosbags')
+    expected = sorted(
+        ((stamp, part, index) for part in 'ab' for index, stamp in enumerate(stamps)))
+    assert [(m[2], chr(m[3][4]), m[3][5]) for m in chunks] == expected
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_real_split_bags_read_the_same_by_both_methods(shared_data, storage):
+    with BagReader(shared_data / REAL / storage / 'wbag') as reader:
+        if storage == 'sqlite3':
+            with pytest.raises(BagError, match='by chunks'):
+                next(reader.messages(method='chunks'))
+        else:
+            assert _sequence(reader, 'chunks') == _sequence(reader, 'rosbags')
+
+
+def test_unknown_read_method_is_refused(tmp_path):
+    with BagReader(_write(tmp_path / 'bag')) as reader, \
+            pytest.raises(BagError, match='unknown read method'):
+        next(reader.messages(method='fast'))
+
+
+@pytest.mark.parametrize('compress', [False, True])
+def test_a_corrupt_chunk_is_a_bag_error_naming_file_and_chunk(tmp_path, compress):
+    from mcap.reader import make_reader
+
+    path = tmp_path / 'bag'
+    store = bagio.make_typestore()
+    with BagWriter(path, compress=compress) as writer:
+        writer.add_topic('/ground_truth/terrain', GT)
+        for i in range(50):
+            raw = bytes(store.serialize_cdr(_ground_truth(store, sec=3 + i), GT))
+            writer.write('/ground_truth/terrain', i, raw)
+    storage = path / 'bag.mcap'
+    with storage.open('rb') as stream:
+        (chunk,) = make_reader(stream).get_summary().chunk_indexes
+    data = bytearray(storage.read_bytes())
+    assert int.from_bytes(data[chunk.chunk_start_offset + 33:][:4], 'little') != 0  # its CRC
+    data[chunk.chunk_start_offset + chunk.chunk_length - 20] ^= 0x55
+    storage.write_bytes(bytes(data))
+    with BagReader(path) as reader, pytest.raises(BagError) as caught:
+        list(reader.messages(method='chunks'))
+    text = str(caught.value)
+    assert str(storage) in text and f'chunk at byte {chunk.chunk_start_offset}' in text
+    assert 'corrupt' in text and (compress or 'CRC' in text)

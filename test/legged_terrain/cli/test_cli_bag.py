@@ -1,0 +1,71 @@
+"""``legged-terrain bag info`` on written and real bags, and its errors."""
+
+import pytest
+
+from legged_terrain.cli.main import main
+
+
+def test_bag_info_lists_storage_duration_topics_types_counts(tmp_path, capsys,
+                                                            write_contract_bag):
+    from legged_terrain.sources.emulator import pattern_samples
+    from legged_terrain.sources.telemetry import FROG_LAYOUT
+
+    samples = list(pattern_samples(FROG_LAYOUT, 0.1))
+    truth = dict(label='PS4', stiffness_n_per_m=6000.0, damping_n_s_per_m=float('nan'))
+    path = write_contract_bag(tmp_path / 'bag', FROG_LAYOUT, samples, ground_truth=truth)
+    assert main(['bag', 'info', str(path)]) == 0
+    out = capsys.readouterr().out
+    assert 'storage:   mcap' in out and 'duration:  0.098 s' in out
+    assert '/rf/foot_wrench' in out and 'geometry_msgs/msg/WrenchStamped' in out
+    assert ' 50' in out and 'latched' in out
+
+
+def test_bag_info_on_a_missing_path_fails(tmp_path, capsys):
+    assert main(['bag', 'info', str(tmp_path / 'absent')]) == 1
+    assert 'no such file' in capsys.readouterr().err
+
+
+def test_bag_info_on_a_file_that_is_not_a_bag_fails(tmp_path, capsys):
+    path = tmp_path / 'x.mcap'
+    path.write_bytes(b'not an mcap file at all')
+    assert main(['bag', 'info', str(path)]) == 1
+    assert 'cannot read bag' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_bag_info_on_real_bags(shared_data, capsys, storage):
+    assert main(['bag', 'info', str(shared_data / 'rosbag2-real' / storage / 'talker')]) == 0
+    out = capsys.readouterr().out
+    assert f'storage:   {storage}' in out and '/topic' in out and 'std_msgs/msg/String' in out
+    assert main(['bag', 'info', str(shared_data / 'rosbag2-real' / storage /
+                                    'wrong_rmw_test')]) == 1
+    assert 'wrong_format' in capsys.readouterr().err
+
+
+@pytest.mark.ros
+def test_bag_play_front_end_plays_a_sample_bag_and_exits(tmp_path):
+    import os
+    from pathlib import Path
+    import subprocess
+    import sys
+
+    bag = Path(__file__).resolve().parents[2] / 'bags' / 'frog_esbr'
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.main', 'bag', 'play', str(bag), '--rate', '20',
+         '--topics', '/joint_states'], cwd=tmp_path, env=dict(os.environ),
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'playback finished: 3250 messages published' in result.stderr + result.stdout
+
+
+@pytest.mark.ros
+def test_bag_play_front_end_refuses_an_unreadable_bag(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.main', 'bag', 'play', str(tmp_path / 'absent')],
+        cwd=tmp_path, env=dict(os.environ), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert 'no such file' in result.stderr

@@ -1,0 +1,26 @@
+"""`legged-terrain demo` runs the graph's nodes on the simulators and scores them."""
+
+import pytest
+
+from legged_terrain.cli.main import main
+
+pytestmark = pytest.mark.ros
+
+
+def test_demo_identifies_the_box_and_classifies_ps4(capsys):
+    assert main(['demo', '--grounds', 'box', '--substrates', 'PS4',
+                 '--frog-duration-s', '8']) == 0
+    out = capsys.readouterr().out
+    box = next(line for line in out.splitlines() if line.strip().startswith('box '))
+    fields = box.split()
+    assert int(fields[1]) == 2                                  # two contacts identified
+    assert float(fields[2]) == pytest.approx(2639.0, rel=0.01)  # k mean against theory
+    assert 'PS4' in out and 'steps right' in out
+    assert 'gait (adapted, PS4)' in out
+
+
+def test_demo_refuses_bad_options(capsys):
+    assert main(['demo', '--hade-experiments', '0']) == 2
+    assert '--hade-experiments' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(['demo', '--grounds', 'ice'])

@@ -1,0 +1,180 @@
+"""`legged-terrain process`: a sample bag into derived topics, ground truth and CSV; the two bag
+readers give the same output bag; bad input is counted, never a traceback."""
+
+import csv
+import importlib
+import math
+from pathlib import Path
+
+import pytest
+
+from legged_terrain.bag import bagio
+from legged_terrain.cli.main import main
+from legged_terrain.offline import process
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[2]
+BAGS = ROOT / 'bags'
+BAG = BAGS / 'hade_box'
+SAMPLE_BAGS = sorted(path.name for path in BAGS.iterdir() if (path / 'metadata.yaml').is_file())
+
+METHODS = ('rosbags', 'chunks')
+"""The two bag readers: the public per-message readers, and the MCAP chunk reader."""
+
+
+def _messages(path: Path) -> list[tuple[str, int, str]]:
+    """Return the bag's messages but /diagnostics (wall-clock content), in bag order.
+
+    Each message is compared by its decoded fields (their repr, so that NaN equals NaN), not by
+    its bytes: rclpy's serializer leaves the CDR padding bytes unset.
+    """
+    with bagio.BagReader(path) as reader:
+        return [(m.topic, m.timestamp_ns, repr(m.decoded)) for m in reader.messages(decode=True)
+                if m.topic != '/diagnostics']
+
+
+def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
+    out, csv_dir = tmp_path / 'out', tmp_path / 'csv'
+    assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir), '--quiet']) == 0
+    printed = capsys.readouterr().out
+    assert 'robot hade: 18001 messages in' in printed and 'x real time' in printed
+    with bagio.BagReader(out) as reader:
+        topics = reader.topics
+    assert {'/hade/contact', '/hade/impedance', '/gait/parameters',
+            '/ground_truth/terrain'} <= set(topics)
+    assert '/joint_states' not in topics  # inputs are not copied
+    with (csv_dir / 'hade__impedance.csv').open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == topics['/hade/impedance'].count
+    finals = [row for row in rows if row['status'] == '1']
+    assert len(finals) == 1
+    assert float(finals[0]['stiffness_n_per_m']) == pytest.approx(2639.0, rel=0.01)
+
+
+def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, capsys):
+    existing = tmp_path / 'exists'
+    existing.mkdir()
+    assert main(['process', str(BAG), '--out', str(existing), '--quiet']) == 1
+    assert 'exists' in capsys.readouterr().err
+    assert main(['process', str(tmp_path / 'missing'), '--out', str(tmp_path / 'o'),
+                 '--quiet']) == 1
+    assert 'error' in capsys.readouterr().err
+    with pytest.raises(bagio.BagError):
+        process(str(tmp_path / 'missing'), str(tmp_path / 'o'), progress=False)
+    with pytest.raises(ValueError, match='unknown method'):
+        process(str(BAG), str(tmp_path / 'o'), method='fastest')
+    assert not (tmp_path / 'o').exists()
+
+
+def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
+    bag = tmp_path / 'other'
+    typestore = bagio.make_typestore()
+    String = typestore.types['std_msgs/msg/String']
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        writer.write('/chatter', 1, typestore.serialize_cdr(String(data='hi'),
+                                                            'std_msgs/msg/String'))
+    assert main(['process', str(bag), '--out', str(tmp_path / 'o'), '--quiet']) == 1
+    assert 'cannot tell which robot' in capsys.readouterr().err
+
+
+def test_diagnostics_stamped_by_wall_clock_stay_within_the_bags_message_time(tmp_path):
+    """The FROG-I gait adapter reports on /diagnostics at once; its header is wall time."""
+    stats = process(str(BAGS / 'frog_ps2'), str(tmp_path / 'out'), progress=False)
+    assert stats['out'].get('/diagnostics', 0) > 0
+    with bagio.BagReader(tmp_path / 'out') as reader:
+        times = [m.timestamp_ns for m in reader.messages()]
+        diagnostics = [m.timestamp_ns for m in reader.messages(topics=['/diagnostics'])]
+        duration = reader.info().duration_s
+    assert duration <= stats['bag_s'] + 1.0      # not the decades since 1970
+    assert all(min(times) <= t <= max(times) for t in diagnostics)
+
+
+def test_progress_moves_during_the_run_and_ends_at_the_count(tmp_path, monkeypatch):
+    # The module, not the function that legged_terrain.offline exports under its name.
+    module = importlib.import_module('legged_terrain.offline.process')
+    seen = []
+
+    class Recorder:
+        def __init__(self, total, stream=None):
+            seen.append(total)
+
+        def update(self, done, force=False):
+            seen.append((done, force))
+
+    monkeypatch.setattr(module, 'Progress', Recorder)
+    stats = process(str(BAG), str(tmp_path / 'out'))
+    assert seen[0] == stats['in'] == 18001   # 3 x 6000 samples and one ground truth
+    assert len(seen) > 10 and seen[1] == (1024, False)
+    assert seen[-1] == (stats['in'], True)
+
+
+def _bad_bag(path: Path, kind: str) -> Path:
+    """Write hade_rigid with one defect: a NaN force, a truncated wrench, two wrenches swapped
+    (stamps out of order) or no /joint_states."""
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
+        topics = reader.topics
+        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    wrenches = [i for i, m in enumerate(messages) if m[0] == '/hade/foot_wrench']
+    i, j = wrenches[len(wrenches) // 2], wrenches[len(wrenches) // 2 + 1]
+    (topic, stamp, data), (_, stamp_j, data_j) = messages[i], messages[j]
+    if kind == 'nan':
+        message = deserialize_message(data, WrenchStamped)
+        message.wrench.force.z = math.nan
+        messages[i] = (topic, stamp, serialize_message(message))
+    elif kind == 'truncated':
+        messages[i] = (topic, stamp, data[:10])
+    elif kind == 'out_of_order':
+        messages[i], messages[j] = (topic, stamp, data_j), (topic, stamp_j, data)
+    elif kind == 'missing_topic':
+        messages = [m for m in messages if m[0] != '/joint_states']
+    with bagio.BagWriter(path) as writer:
+        for name, topic_info in topics.items():
+            writer.add_topic(name, topic_info.msgtype, topic_info.qos)
+        for message in messages:
+            writer.write(*message)
+    return path
+
+
+BAD_DROPS = {
+    'nan': {'hade_contact_detector': {'non_finite': 1},
+            'hade_impedance_estimator': {'non_finite': 1, 'unmatched_joint_states': 1}},
+    'truncated': {'hade_contact_detector': {'malformed_message': 1},
+                  'hade_impedance_estimator': {'malformed_message': 1,
+                                               'unmatched_joint_states': 1}},
+    'out_of_order': {'hade_contact_detector': {'stamp_backwards': 1},
+                     'hade_impedance_estimator': {'stamp_backwards': 1,
+                                                  'unmatched_joint_states': 1}},
+    'missing_topic': {'hade_impedance_estimator': {'unmatched_foot_wrench': 8799}},
+}
+
+
+@pytest.mark.parametrize('kind', sorted(BAD_DROPS))
+def test_bad_input_is_counted_as_drops_and_both_readers_agree(tmp_path, kind):
+    """Compares METHODS: the public per-message readers vs the MCAP chunk reader."""
+    bag = _bad_bag(tmp_path / 'in', kind)
+    outputs = []
+    for index, method in enumerate(METHODS):
+        stats = process(str(bag), str(tmp_path / f'out{index}'), progress=False, method=method)
+        assert stats['drops'] == BAD_DROPS[kind]
+        assert stats['out']['/hade/contact'] > 0
+        outputs.append(_messages(tmp_path / f'out{index}'))
+    assert outputs[0] == outputs[1]
+
+
+@pytest.mark.parametrize('name', SAMPLE_BAGS)
+def test_both_readers_give_the_same_output_bag(tmp_path, name):
+    """Compares METHODS, message by message: rosbags' reader vs the MCAP chunk reader."""
+    outputs, counts = [], []
+    for index, method in enumerate(METHODS):
+        stats = process(str(BAGS / name), str(tmp_path / f'out{index}'), progress=False,
+                        method=method)
+        assert stats['drops'] == {} and stats['copied'] == 1   # the ground truth
+        counts.append((stats['in'], stats['out']))
+        outputs.append(_messages(tmp_path / f'out{index}'))
+    assert counts[0] == counts[1]
+    assert len(outputs[0]) > 10 and outputs[0] == outputs[1]

@@ -1,0 +1,91 @@
+"""The common main(): clean exit on SIGINT/SIGTERM, a node ending itself, failure in one line."""
+
+from pathlib import Path
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+from rclpy.node import Node
+
+from legged_terrain.ros.node_main import end_spin, run_node
+
+pytestmark = pytest.mark.ros
+
+
+def _executable(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix('legged_terrain')) / 'lib' / 'legged_terrain' / name)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_a_node_process_with_status_0(sig):
+    process = subprocess.Popen([_executable('contact_detector')], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        started = ''
+        while 'detecting contacts' not in started and process.poll() is None:
+            started = process.stderr.readline()  # the node's first log line: it is spinning
+        assert process.poll() is None, process.communicate()[1]
+        process.send_signal(sig)
+        _, stderr = process.communicate(timeout=20)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 0, stderr
+    assert 'Traceback' not in stderr
+
+
+class _Ending(Node):
+    """End the spin after ``ticks`` timer callbacks, from the callback or from a thread."""
+
+    def __init__(self, ticks: int, from_thread: bool) -> None:
+        super().__init__('ending')
+        self.ticks = 0
+        self._limit = ticks
+        self._from_thread = from_thread
+        self.create_timer(0.01, self._tick)
+
+    def _tick(self) -> None:
+        self.ticks += 1
+        if self.ticks == self._limit:
+            if self._from_thread:
+                threading.Thread(target=end_spin, args=(self,)).start()
+            else:
+                end_spin(self)
+
+
+@pytest.mark.parametrize('from_thread', [False, True])
+def test_a_node_ends_its_own_spin_with_status_0(from_thread):
+    nodes: list[_Ending] = []
+
+    def build() -> list[_Ending]:
+        nodes.extend([_Ending(5, from_thread), _Ending(10**6, False)])
+        return nodes
+
+    began = time.monotonic()
+    assert run_node(build, []) == 0
+    assert time.monotonic() - began < 10.0
+    assert nodes[0].ticks >= 5
+    assert nodes[1].ticks >= 1  # both nodes spun on the one executor
+
+
+def test_a_node_ending_before_it_spins_ends_at_once():
+    def build() -> Node:
+        node = Node('ends_early')
+        end_spin(node)
+        return node
+
+    assert run_node(build, []) == 0
+
+
+def test_a_node_that_cannot_be_built_exits_1_with_one_line(capsys):
+    def build() -> Node:
+        raise ValueError('port 0 is out of range 1..65535')
+
+    assert run_node(build, []) == 1
+    err = capsys.readouterr().err
+    assert err.strip() == '[FATAL] port 0 is out of range 1..65535'
