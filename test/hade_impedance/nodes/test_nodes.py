@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from hade_impedance.nodes.contact_detector import ContactDetectorNode  # noqa: E402
 from hade_impedance.nodes.hade_simulator import HadeSimulatorNode  # noqa: E402
 from hade_impedance.nodes.impedance_estimator import ImpedanceEstimatorNode  # noqa: E402
-from legged_terrain import qos  # noqa: E402
+from legged_terrain.ros import qos  # noqa: E402
 from legged_terrain.ros.time import ns_to_stamp  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(

@@ -199,7 +199,7 @@ def test_rosbags_written_joint_state_and_wrench(shared_data, name):
 
 # ---------------------------------------------------------------- reading by chunks
 
-SAMPLE_BAGS = sorted(p for p in (Path(__file__).resolve().parents[2] / 'bags').iterdir()
+SAMPLE_BAGS = sorted(p for p in (Path(__file__).resolve().parents[3] / 'bags').iterdir()
                      if (p / 'metadata.yaml').is_file())
 
 

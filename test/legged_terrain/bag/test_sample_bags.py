@@ -8,7 +8,7 @@ import pytest
 from legged_terrain.bag import bagio
 from legged_terrain.sources.telemetry import FROG_LAYOUT, HADE_LAYOUT
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 BAGS = ROOT / 'bags'
 HADE = ['rigid', 'box', 'sand', 'rocks']
 FROG = ['ESBR', 'PS1', 'PS2', 'PS3', 'PS4']

@@ -49,7 +49,7 @@ def test_bag_play_front_end_plays_a_sample_bag_and_exits(tmp_path):
     import subprocess
     import sys
 
-    bag = Path(__file__).resolve().parents[2] / 'bags' / 'frog_esbr'
+    bag = Path(__file__).resolve().parents[3] / 'bags' / 'frog_esbr'
     result = subprocess.run(
         [sys.executable, '-m', 'legged_terrain.cli.main', 'bag', 'play', str(bag), '--rate', '20',
          '--topics', '/joint_states'], cwd=tmp_path, env=dict(os.environ),

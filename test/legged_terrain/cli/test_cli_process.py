@@ -14,7 +14,7 @@ from legged_terrain.offline import process
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 BAGS = ROOT / 'bags'
 BAG = BAGS / 'hade_box'
 SAMPLE_BAGS = sorted(path.name for path in BAGS.iterdir() if (path / 'metadata.yaml').is_file())

@@ -20,7 +20,7 @@ from legged_terrain.offline import process
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 BAG = ROOT / 'bags' / 'hade_box'
 PARAMS = ROOT / 'config' / 'graph.yaml'
 COMPARED = ('/hade/contact', '/hade/impedance')

@@ -16,7 +16,7 @@ from legged_terrain.bag import bagio
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 BAGS = ROOT / 'bags'
 S = 1_000_000_000
 
