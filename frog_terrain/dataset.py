@@ -8,6 +8,7 @@ anything else malformed raises ``FrogTerrainError`` with the line number.
 from collections.abc import Sequence
 import csv
 from dataclasses import dataclass
+import io
 import math
 import os
 from pathlib import Path
@@ -47,11 +48,8 @@ def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
     ``keep_nonfinite`` (their line numbers are reported in ``dropped_lines`` either way).
     """
     path = Path(path)
-    try:
-        stream = open(path, newline='', encoding='utf-8')
-    except OSError as error:
-        raise FrogTerrainError(f'cannot read {str(path)!r}: {error.strerror}') from None
-    with stream:
+    text = _read_text(path)
+    with io.StringIO(text, newline='') as stream:
         reader = csv.reader(stream)
         try:
             header = next(reader)
@@ -78,6 +76,7 @@ def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
         rows: list[list[float]] = []
         labels: list[str] = []
         dropped: list[int] = []
+        line = 1
         try:
             for line, record in enumerate(reader, start=2):
                 if not record or all(not c.strip() for c in record):
@@ -114,11 +113,31 @@ def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
                 rows.append(values)
                 labels.append(label)
         except csv.Error as error:
-            raise FrogTerrainError(f'{path}: malformed CSV: {error}') from None
+            raise FrogTerrainError(f'{path}:{line + 1}: malformed CSV: {error}') from None
     names = tuple(header[i] for i in feature_cols)
     x = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
     return FeatureCsv(names, x, tuple(labels) if label_col >= 0 else None, len(dropped),
                       tuple(dropped))
+
+
+def _read_text(path: Path) -> str:
+    """Return a file's text, decoded as UTF-8 without a leading byte order mark.
+
+    Spreadsheets write a BOM; it is not part of the first column's name. Bytes that are not
+    UTF-8 (a binary file, a Latin-1 export) raise ``FrogTerrainError`` naming the line.
+    """
+    if path.is_dir():
+        raise FrogTerrainError(f'{path} is a directory, expected a CSV file')
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise FrogTerrainError(f'cannot read {str(path)!r}: {error.strerror}') from None
+    try:
+        return data.decode('utf-8-sig')
+    except UnicodeDecodeError as error:
+        line = data.count(b'\n', 0, error.start) + 1
+        raise FrogTerrainError(f'{path}:{line}: not UTF-8 text (byte {data[error.start]:#04x}); '
+                               'expected a UTF-8 CSV file') from None
 
 
 def write_feature_csv(path: str | os.PathLike[str], names: Sequence[str],

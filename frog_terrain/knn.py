@@ -148,20 +148,38 @@ class WeightedKnn:
         index = {c: i for i, c in enumerate(self.classes)}
         self.label_index = np.array([index[str(label)] for label in labels], dtype=np.int64)
         if mean is None or std is None:
-            mean = x.mean(axis=0)
-            std = x.std(axis=0)
+            # Values near the float64 limit (1e308) overflow the sums: refused below by name.
+            with np.errstate(over='ignore', invalid='ignore'):
+                mean = x.mean(axis=0)
+                std = x.std(axis=0)
             std = np.where(std > 1e-12 * np.maximum(np.abs(mean), 1.0), std, 1.0)
+            overflow = ~(np.isfinite(mean) & np.isfinite(std))
+            if overflow.any():
+                raise FrogTerrainError(
+                    'training features too large to standardise (their mean or spread '
+                    'overflows float64) in column(s) '
+                    f'{", ".join(n for n, o in zip(self.names, overflow, strict=True) if o)}; '
+                    'expected |values| below about 1e150')
         self.mean = np.asarray(mean, dtype=np.float64)
         self.std = np.asarray(std, dtype=np.float64)
         if self.mean.shape != (x.shape[1],) or self.std.shape != (x.shape[1],) or (
-                self.std <= 0.0).any() or not np.isfinite(self.std).all():
+                self.std <= 0.0).any() or not np.isfinite(self.std).all() or not np.isfinite(
+                self.mean).all():
             raise FrogTerrainError('standardisation mean/std must be finite, one per feature, '
                                    'std > 0')
         self.weights = group_weight_vector(self.names, self.config.group_weights,
                                            self.config.default_weight)
         # Column scale w_g^(1/m): plain Minkowski p = m on scaled columns equals eq. (19).
         self._scale = self.weights ** (1.0 / self.config.m) / self.std
-        self._tree = cKDTree((x - self.mean) * self._scale)
+        with np.errstate(over='ignore', invalid='ignore'):
+            points = (x - self.mean) * self._scale
+        if not np.isfinite(points).all():
+            raise FrogTerrainError('training features overflow once standardised (values '
+                                   'near 1e308, or a tiny spread given); expected |values| '
+                                   'below about 1e150')
+        self._tree = cKDTree(points)
+        # The largest |coordinate| of a training row: bounds the distances of a query (usable()).
+        self._reach = float(np.abs(points).max(initial=0.0))
 
     @property
     def n_samples(self) -> int:
@@ -172,7 +190,20 @@ class WeightedKnn:
         """Return features standardised and scaled into the KD-tree's space."""
         x = np.atleast_2d(np.asarray(features, dtype=np.float64))
         self._check_width(x.shape[1])
-        return (x - self.mean) * self._scale
+        with np.errstate(over='ignore', invalid='ignore'):
+            return (x - self.mean) * self._scale
+
+    def usable(self, features: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """Return, per row of features (n, d), whether it can be classified.
+
+        A row cannot be when it holds NaN or inf, or when it lies so far from the training
+        set (values near 1e308) that its eq. (19) distances overflow float64.
+        """
+        z = self.transform(features)
+        with np.errstate(over='ignore', invalid='ignore'):
+            # An upper bound of the distance to any training row, to the power m.
+            bound = np.sum((np.abs(z) + self._reach) ** self.config.m, axis=1)
+        return np.isfinite(z).all(axis=1) & np.isfinite(bound)
 
     def _check_width(self, width: int) -> None:
         """Raise FrogTerrainError unless a feature vector of ``width`` values fits the model."""

@@ -63,9 +63,15 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode('utf-8'), dtype=np.uint8)
     path = Path(path)
     tmp = path.with_name(path.name + '.tmp')
-    with open(tmp, 'wb') as stream:
-        np.savez_compressed(stream, header=blob, **arrays)
-    os.replace(tmp, path)
+    if path.is_dir():
+        raise FrogTerrainError(f'model path {str(path)!r} is a directory, expected a file name')
+    try:
+        with open(tmp, 'wb') as stream:
+            np.savez_compressed(stream, header=blob, **arrays)
+        os.replace(tmp, path)
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        raise FrogTerrainError(f'cannot write model {str(path)!r}: {error.strerror}') from None
     return header['content_sha256']
 
 

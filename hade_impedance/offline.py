@@ -65,7 +65,8 @@ def read_contact_csv(source: str | Path | io.TextIOBase) -> ContactData:
     """Read the t, force, delta (and delta_dot) columns of a CSV file or text stream."""
     if isinstance(source, str | Path):
         try:
-            stream: io.TextIOBase = open(source, newline='', encoding='utf-8')  # noqa: SIM115
+            stream: io.TextIOBase = open(  # noqa: SIM115
+                source, newline='', encoding='utf-8-sig')  # a spreadsheet's BOM is no name
         except OSError as error:
             raise InputFormatError(f'cannot read {source}: {error.strerror}') from error
         with stream:
@@ -82,7 +83,8 @@ def _read(stream: io.TextIOBase, name: str) -> ContactData:
                                f'{", ".join(REQUIRED_COLUMNS)}') from None
     except (csv.Error, UnicodeDecodeError) as error:
         raise InputFormatError(f'{name}: not a CSV file ({error})') from error
-    columns = [h.strip().lower() for h in header]
+    # A stream opened without 'utf-8-sig' keeps the byte order mark in the first name.
+    columns = [h.strip().lstrip('\ufeff').strip().lower() for h in header]
     missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if missing:
         raise InputFormatError(

@@ -23,6 +23,7 @@ from frog_terrain.dataset import FeatureCsv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
 from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn
+from legged_terrain.cli.checks import one_line, refuse_overwrite
 
 
 def _weights(pairs: list[str] | None) -> dict[str, float]:
@@ -57,6 +58,7 @@ def _fit(args: argparse.Namespace) -> int:
     """Run ``classify fit``."""
     from frog_terrain.dataset import read_feature_csv
     from frog_terrain.model import save_model
+    refuse_overwrite([('--model', args.model)], [args.features])
     table = read_feature_csv(args.features)
     if table.dropped:
         print(f'dropped {table.dropped} rows with missing or non-finite features (lines '
@@ -81,7 +83,11 @@ def _predict(args: argparse.Namespace) -> int:
     model, _ = load_model(args.model)
     table = read_feature_csv(args.features, require_label=False, keep_nonfinite=True)
     x = align_features(model.names, table.names, table.features)
-    ok = np.isfinite(x).all(axis=1)
+    if args.k is not None and args.k > model.n_samples:
+        raise FrogTerrainError(f'--k {args.k} exceeds the model\'s {model.n_samples} '
+                               'training rows')
+    # Missing, non-finite, or so large (near 1e308) that the distances overflow: 'unknown'.
+    ok = model.usable(x) if len(x) else np.zeros(0, dtype=bool)
     labels = np.full(len(x), 'unknown', dtype=object)
     if ok.any():
         labels[ok] = model.predict(x[ok], args.k).labels
@@ -89,8 +95,8 @@ def _predict(args: argparse.Namespace) -> int:
     for label in labels:
         out.write(f'{label}\n')
     if (~ok).any():
-        print(f'{int((~ok).sum())} rows had missing or non-finite features: labelled unknown',
-              file=sys.stderr)
+        print(f'{int((~ok).sum())} rows had missing, non-finite or out-of-range features: '
+              'labelled unknown', file=sys.stderr)
     return 0
 
 
@@ -155,6 +161,7 @@ def _collect(args: argparse.Namespace) -> int:
     from legged_terrain.offline.collect import collect_bags
     if (args.label is None) == (args.label_topic is None):
         raise FrogTerrainError('give exactly one of --label LABEL or --label-topic TOPIC')
+    refuse_overwrite([('--out', args.out)], args.bags)
     result = collect_bags(args.bags, label=args.label, label_topic=args.label_topic,
                           window_s=args.window_s, touchdown_source=args.touchdown_source,
                           namespace=args.namespace, progress=lambda m: print(m, file=sys.stderr))
@@ -171,12 +178,12 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _guard(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """Turn FrogTerrainError/OSError into a clear message and exit status 1."""
+    """Turn FrogTerrainError, a bag error, CliError or OSError into one line and status 1."""
     def run(args: argparse.Namespace) -> int:
         try:
             return func(args)
-        except (FrogTerrainError, OSError) as error:
-            print(f'error: {error}', file=sys.stderr)
+        except (ValueError, OSError) as error:  # FrogTerrainError, BagError, CliError
+            print(f'error: {one_line(error)}', file=sys.stderr)
             return 1
     return run
 

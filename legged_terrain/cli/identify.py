@@ -8,6 +8,10 @@ from hade_impedance import contact_model
 from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import HadeImpedanceError
 from hade_impedance.identification import IdentificationConfig
+from legged_terrain.cli.checks import CliError, bounded_float, refuse_overwrite
+
+FINITE = bounded_float()
+"""argparse type of the numeric options: any finite number (the ranges are the core's)."""
 
 
 def register(subparsers: Any) -> None:
@@ -21,9 +25,9 @@ def register(subparsers: Any) -> None:
                     'ground) and delta (m, positive into the ground), optionally delta_dot '
                     '(m/s). Prints one record per detected contact.')
     p.add_argument('input', metavar='INPUT.csv', help='the recording')
-    p.add_argument('--rate', type=float, default=200.0, metavar='HZ',
+    p.add_argument('--rate', type=FINITE, default=200.0, metavar='HZ',
                    help='identification rate, Hz (default 200)')
-    p.add_argument('--forgetting-factor', type=float, default=0.996, metavar='L',
+    p.add_argument('--forgetting-factor', type=FINITE, default=0.996, metavar='L',
                    help='RLS forgetting factor lambda in (0, 1] (default 0.996)')
     p.add_argument('--format', choices=('csv', 'json'), default='csv',
                    help='output format (default csv)')
@@ -34,7 +38,7 @@ def register(subparsers: Any) -> None:
                    help='RLS implementation (default ud: Bierman U-D factorization)')
     p.add_argument('--resample', choices=('mean', 'decimate'), default='mean',
                    help='how the input is brought to the identification rate (default mean)')
-    p.add_argument('--threshold', type=float, default=None, metavar='N',
+    p.add_argument('--threshold', type=FINITE, default=None, metavar='N',
                    help='lower bound of the touchdown force threshold, N (default: 2 %% of '
                         'the large forces of the file, at most 2 N)')
     p.add_argument('--debounce', type=int, default=3, metavar='SAMPLES',
@@ -46,7 +50,7 @@ def register(subparsers: Any) -> None:
                         'its value at each touchdown (default data)')
     p.add_argument('--warm-start', action='store_true',
                    help="start each contact from the previous contact's estimate")
-    p.add_argument('--convergence-band', type=float, default=0.05, metavar='FRACTION',
+    p.add_argument('--convergence-band', type=FINITE, default=0.05, metavar='FRACTION',
                    help='relative band around the final stiffness for convergence (0.05)')
     p.add_argument('--output', '-o', default='-', metavar='FILE',
                    help='write the records here instead of standard output')
@@ -69,6 +73,11 @@ def run_identify(args: argparse.Namespace) -> int:
     """Run ``identify``; return 0 on success, 2 on invalid input or parameters."""
     from hade_impedance import offline
 
+    try:
+        refuse_overwrite([('--output', args.output)], [args.input])
+    except CliError as error:
+        print(f'legged-terrain identify: error: {error}', file=sys.stderr)
+        return 2
     try:
         build_config(args)     # invalid parameters are reported before reading the file
         data = offline.read_contact_csv(args.input)

@@ -10,9 +10,11 @@ import argparse
 from collections.abc import Sequence
 import importlib
 import importlib.metadata
+import os
 import sys
 
 from legged_terrain import __version__
+from legged_terrain.cli.checks import one_line
 
 # Modules that contribute subcommands, in the order they appear in --help.
 _SUBCOMMANDS = (
@@ -47,19 +49,48 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the process exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, 'func'):
-        parser.print_help()
-        return 2
+    """Run the command line; return the process exit status.
+
+    0: done; 1: an error of the input or of the request, one line on stderr; 2: invalid
+    arguments (argparse); 130: interrupted (Ctrl-C), at any moment, one line on stderr;
+    70: an unexpected exception, a bug: one line on stderr, the traceback only with
+    ``LEGGED_TERRAIN_TRACEBACK=1``.
+    """
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, 'func'):
+            parser.print_help()
+            return 2
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print('interrupted', file=sys.stderr)
+        print('legged-terrain: interrupted', file=sys.stderr)
         return 130
     except BrokenPipeError:
+        # The reader of stdout went away (`| head`): stop quietly, as the POSIX tools do.
+        _silence_stdout()
         return 0
+    except (ValueError, OSError) as error:
+        # The packages' errors (BagError, FrogTerrainError, HadeImpedanceError, CliError)
+        # derive from ValueError; OSError is a file that cannot be read or written.
+        print(f'legged-terrain: error: {one_line(error)}', file=sys.stderr)
+        return 1
+    except Exception as error:  # noqa: BLE001 - the last resort: a bug, but one line
+        if os.environ.get('LEGGED_TERRAIN_TRACEBACK'):
+            raise
+        print(f'legged-terrain: internal error (a bug, please report it): '
+              f'{type(error).__name__}: {one_line(error)}; set LEGGED_TERRAIN_TRACEBACK=1 '
+              'for the traceback', file=sys.stderr)
+        return 70
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush raises nothing."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def package_version(distribution: str) -> str:
