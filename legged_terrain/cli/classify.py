@@ -84,7 +84,7 @@ def _predict(args: argparse.Namespace) -> int:
     table = read_feature_csv(args.features, require_label=False, keep_nonfinite=True)
     x = align_features(model.names, table.names, table.features)
     if args.k is not None and args.k > model.n_samples:
-        raise FrogTerrainError(f'--k {args.k} exceeds the model\'s {model.n_samples} '
+        raise FrogTerrainError(f"--k {args.k} exceeds the model's {model.n_samples} "
                                'training rows')
     # Missing, non-finite, or so large (near 1e308) that the distances overflow: 'unknown'.
     ok = model.usable(x) if len(x) else np.zeros(0, dtype=bool)
