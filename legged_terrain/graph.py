@@ -20,6 +20,8 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from legged_terrain.ros.node_main import check_params_file
+
 PACKAGE = 'legged_terrain'
 SOURCE_TREE = Path(__file__).resolve().parents[1]
 
@@ -148,6 +150,7 @@ def build_node(robot: str, executable: str, *, context: Context | None = None,
     params = Path(params_file) if params_file is not None else default_params_file()
     if not params.is_file():
         raise ValueError(f'parameters file {params} does not exist')
+    check_params_file(params)  # rcl would raise on a file that is not YAML, or ignore it
     cli_args = ['--ros-args', '-r', f'__node:={name or node_name(robot, executable)}',
                 '--params-file', str(params)]
     parameter_overrides = [Parameter(key, value=value) for key, value in (overrides or {}).items()]

@@ -5,8 +5,14 @@
 """
 
 import argparse
+from pathlib import Path
 import sys
 from typing import Any
+
+from legged_terrain.cli.checks import bounded_float
+
+MAX_RATE = 100.0
+"""Fastest ``--rate``: the bag_replay node's ``rate`` range (0.01..100)."""
 
 
 def _format_duration(seconds: float) -> str:
@@ -21,6 +27,10 @@ def _info(args: argparse.Namespace) -> int:
             info = reader.info()
     except BagError as error:
         print(f'error: {error}', file=sys.stderr)
+        return 1
+    problem = _inconsistency(args.path, info)
+    if problem:
+        print(f'error: {args.path}: the bag metadata is inconsistent: {problem}', file=sys.stderr)
         return 1
     print(f'path:      {info.path}')
     print(f'storage:   {info.storage}')
@@ -50,6 +60,53 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _inconsistency(path: str, info: Any) -> str:
+    """Return what is inconsistent in a bag's counts (and its metadata.yaml), or ''.
+
+    Counts are never negative; the topics' counts add up to the bag's, and so do the files'
+    in metadata.yaml; the end is not before the start.
+    """
+    counts = [(f'topic {t.name}', t.count) for t in info.topics]
+    for what, count in [('message count', info.message_count), *counts]:
+        if not isinstance(count, int) or count < 0:
+            return f'{what} is {count!r}, expected a count >= 0'
+    if info.topics and sum(c for _, c in counts) != info.message_count:
+        return (f"message count {info.message_count} differs from the sum of the topics' "
+                f'{sum(c for _, c in counts)}')
+    if info.message_count and info.end_ns < info.start_ns:
+        return f'the end ({info.end_ns} ns) is before the start ({info.start_ns} ns)'
+    return _metadata_inconsistency(Path(path) / 'metadata.yaml', info.message_count)
+
+
+def _metadata_inconsistency(metadata: Path, message_count: int) -> str:
+    """Return what in a metadata.yaml disagrees with the bag's message count, or ''."""
+    if not metadata.is_file():
+        return ''
+    import yaml
+
+    try:
+        with open(metadata, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+        info = document['rosbag2_bagfile_information']
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError):
+        return ''  # the reader opened the bag, so it read the metadata its own way
+    if not isinstance(info, dict):
+        return ''
+    declared = info.get('message_count')
+    if declared is not None and declared != message_count:
+        return (f'metadata.yaml says message_count {declared!r}, its topics hold '
+                f'{message_count}')
+    files = info.get('files')
+    if isinstance(files, list) and files and all(isinstance(f, dict) for f in files):
+        per_file = [f.get('message_count') for f in files]
+        if any(not isinstance(c, int) or c < 0 for c in per_file):
+            return f'metadata.yaml file message counts {per_file} are not counts >= 0'
+        if sum(per_file) != message_count:
+            return (f"metadata.yaml files' message counts add up to {sum(per_file)}, its "
+                    f'topics hold {message_count}')
+    return ''
+
+
 def _ros_args(pairs: list[tuple[str, object]]) -> list[str]:
     args = ['--ros-args']
     for name, value in pairs:
@@ -62,7 +119,8 @@ def _ros_args(pairs: list[tuple[str, object]]) -> list[str]:
 
 
 def _play(args: argparse.Namespace) -> int:
-    from legged_terrain.sources.bag_replay import main
+    from legged_terrain.ros.node_main import run_node
+    from legged_terrain.sources.bag_replay import BagReplay
 
     pairs: list[tuple[str, object]] = [
         ('bag', args.path), ('rate', float(args.rate)), ('loop', args.loop),
@@ -72,7 +130,16 @@ def _play(args: argparse.Namespace) -> int:
         pairs.append(('topics', args.topics))
     if args.remap:
         pairs.append(('remap', args.remap))
-    return main(args=['legged-terrain-bag-play'] + _ros_args(pairs))
+    played: list[BagReplay] = []
+
+    def build() -> BagReplay:
+        played.append(BagReplay())
+        return played[0]
+
+    status = run_node(build, ['legged-terrain-bag-play'] + _ros_args(pairs))
+    if status == 0 and played and played[0].state == 'error':
+        return 1  # 'playback stopped: <error>' was logged: the bag could not be played
+    return status
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -97,8 +164,10 @@ def register(subparsers: Any) -> None:
 
     play = commands.add_parser('play', help='replay a bag (the bag_replay node)')
     play.add_argument('path')
-    play.add_argument('--rate', type=float, default=1.0, help='speed factor')
-    play.add_argument('--start-offset', type=float, default=0.0, help='seconds to skip')
+    play.add_argument('--rate', type=bounded_float(0.01, MAX_RATE), default=1.0,
+                      help=f'speed factor, 0.01..{MAX_RATE:g} (default 1)')
+    play.add_argument('--start-offset', type=bounded_float(0.0, 1e9), default=0.0,
+                      help='seconds of the bag start to skip, >= 0 (default 0)')
     play.add_argument('--loop', action='store_true')
     play.add_argument('--wait-for-graph', action='store_true',
                       help='wait for every reliable subscriber to acknowledge each tick')

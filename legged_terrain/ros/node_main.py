@@ -10,6 +10,7 @@ context down between two callbacks and ``run_node`` returns 0.
 """
 
 from collections.abc import Callable, Sequence
+import os
 import sys
 
 import rclpy
@@ -31,6 +32,76 @@ def end_spin(node: Node) -> None:
         executor.create_task(node.context.try_shutdown)
 
 
+def params_files(args: Sequence[str]) -> list[str]:
+    """Return the ``--params-file`` paths among the ROS arguments of a command line.
+
+    ROS arguments follow ``--ros-args`` up to ``--`` or the next ``--ros-args``, as rcl reads
+    them.
+    """
+    files: list[str] = []
+    inside = False
+    items = list(args)
+    for index, item in enumerate(items):
+        if item == '--ros-args':
+            inside = True
+        elif item == '--':
+            inside = False
+        elif inside and item == '--params-file' and index + 1 < len(items):
+            files.append(items[index + 1])
+    return files
+
+
+def check_params_file(path: str | os.PathLike[str]) -> None:
+    """Raise ValueError, in one line, unless ``path`` is a ROS 2 parameters YAML file.
+
+    rcl refuses a file that is not YAML with a traceback, and silently ignores a YAML
+    document that is not a parameters mapping (``node_name: {ros__parameters: {...}}``, node
+    names optionally nested under namespaces or ``/**``): both are refused here, and a file
+    that cannot be read, before ``rclpy.init``.
+    """
+    import yaml
+
+    name = os.fspath(path)
+    if os.path.isdir(name):
+        raise ValueError(f'parameters file {name} is a directory, expected a YAML file')
+    try:
+        with open(name, encoding='utf-8') as stream:
+            # The C loader when PyYAML has it: graph.yaml in 1 ms rather than 20.
+            document = yaml.load(stream, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
+    except OSError as error:
+        raise ValueError(f'cannot read parameters file {name}: {error.strerror}') from None
+    except (UnicodeDecodeError, yaml.YAMLError) as error:
+        where = getattr(error, 'problem_mark', None)
+        line = f' (line {where.line + 1})' if where is not None else ''
+        raise ValueError(f'parameters file {name} is not YAML{line}: '
+                         f'{" ".join(str(getattr(error, "problem", None) or error).split())}'
+                         ) from None
+    problem = _params_problem(document, depth=0)
+    if problem:
+        raise ValueError(f'parameters file {name} is not a ROS parameters file: {problem} '
+                         "(expected 'node_name: {ros__parameters: {name: value}}')")
+
+
+def _params_problem(document: object, depth: int) -> str:
+    """Return why a YAML document is not a ROS parameters mapping, or ''."""
+    if not isinstance(document, dict) or not document:
+        what = 'empty' if document is None or document == {} else type(document).__name__
+        return f'the {"document" if depth == 0 else "section"} is {what}, not a mapping'
+    for key, value in document.items():
+        if not isinstance(key, str):
+            return f'key {key!r} is not a node name'
+        if key == 'ros__parameters':
+            if not isinstance(value, dict):
+                return 'ros__parameters is not a mapping'
+        elif depth >= 8:
+            return 'no ros__parameters section'
+        else:
+            problem = _params_problem(value, depth + 1)
+            if problem:
+                return f'{key}: {problem}'
+    return ''
+
+
 def run_node(factory: Callable[[], Node | Sequence[Node]],
              args: Sequence[str] | None = None) -> int:
     """Initialise rclpy, build the node (or nodes) with ``factory``, spin and shut down cleanly.
@@ -38,12 +109,21 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     ``factory`` returns one node, or several that then share the one executor (a whole graph in
     one process, as ``terrain_graph``). A node whose construction fails on invalid parameters or
     unusable input (``ValueError``, ``OSError`` and the packages' own errors derive from those)
-    is reported in one line on stderr and the process exits with status 1, not a traceback.
+    is reported in one line on stderr and the process exits with status 1, not a traceback;
+    so is a ``--params-file`` that is not a ROS parameters YAML file (checked before
+    ``rclpy.init``, which would raise on a file that is not YAML and ignore one that is not
+    parameters).
 
     Returns:
         The process exit status: 0 after a normal end (Ctrl-C, SIGTERM, external shutdown,
         ``end_spin``), 1 when the node could not be built.
     """
+    try:
+        for path in params_files(args if args is not None else sys.argv):
+            check_params_file(path)
+    except ValueError as error:
+        print(f'[FATAL] {error}', file=sys.stderr)
+        return 1
     rclpy.init(args=args)
     nodes: list[Node] = []
     status = 0
@@ -71,4 +151,4 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     return status
 
 
-__all__ = ['end_spin', 'run_node']
+__all__ = ['check_params_file', 'end_spin', 'params_files', 'run_node']
