@@ -260,10 +260,29 @@ def _frog_child(args: argparse.Namespace):
     return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
 
 
+MAX_HADE_EXPERIMENTS = 100
+MAX_FROG_DURATION_S = 3600.0
+MAX_SEED = 2**31 - 1
+
+
+def _check(args: argparse.Namespace) -> str:
+    """Return what is wrong with the numeric options, or ''."""
+    if not 1 <= args.hade_experiments <= MAX_HADE_EXPERIMENTS:
+        return (f'--hade-experiments must be in 1..{MAX_HADE_EXPERIMENTS}, got '
+                f'{args.hade_experiments}')
+    if not (math.isfinite(args.frog_duration_s) and 0 < args.frog_duration_s
+            <= MAX_FROG_DURATION_S):
+        return (f'--frog-duration-s must be in (0, {MAX_FROG_DURATION_S:g}] s, got '
+                f'{args.frog_duration_s}')
+    if not 0 <= args.seed <= MAX_SEED - len(GROUNDS) - len(SUBSTRATES):
+        return f'--seed must be in 0..{MAX_SEED - len(GROUNDS) - len(SUBSTRATES)}, got {args.seed}'
+    return ''
+
+
 def _run(args: argparse.Namespace) -> int:
-    if args.hade_experiments < 1 or args.frog_duration_s <= 0:
-        print('legged-terrain demo: error: --hade-experiments must be >= 1 and '
-              '--frog-duration-s > 0', file=sys.stderr)
+    problem = _check(args)
+    if problem:
+        print(f'legged-terrain demo: error: {problem}', file=sys.stderr)
         return 2
     import rclpy
     from rclpy.context import Context

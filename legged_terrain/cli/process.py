@@ -12,12 +12,15 @@ import argparse
 import sys
 from typing import Any
 
+from legged_terrain.cli.checks import refuse_overwrite
+
 
 def _run(args: argparse.Namespace) -> int:
     from legged_terrain.bag.bagio import BagError
     from legged_terrain.offline import process
 
     try:
+        refuse_overwrite([('--out', args.out), ('--csv', args.csv)], [args.bag])
         stats = process(args.bag, args.out, robot=args.robot, params_file=args.params_file,
                         storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
                         method=args.reader)

@@ -9,6 +9,8 @@ import argparse
 import sys
 from typing import Any
 
+from legged_terrain.cli.checks import CliError, one_line, refuse_overwrite
+
 __all__ = ['register', 'run']
 
 
@@ -18,9 +20,10 @@ def run(args: argparse.Namespace) -> int:
     from legged_terrain.report import write_report
 
     try:
+        refuse_overwrite([('--out', args.out)], [args.bag])
         summary = write_report(args.bag, args.out)
-    except (BagError, OSError) as error:
-        print(f'legged-terrain report: error: {error}', file=sys.stderr)
+    except (BagError, CliError, OSError) as error:
+        print(f'legged-terrain report: error: {one_line(error)}', file=sys.stderr)
         return 1
     print(f'report written: {summary}')
     return 0
