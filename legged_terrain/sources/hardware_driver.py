@@ -12,7 +12,8 @@ Topics (published with qos.SENSOR_PUB, docs/source_contract.md):
     joint_commands (sensor_msgs/JointState): commanded positions.
     <leg>/foot_wrench (geometry_msgs/WrenchStamped): frame <leg>_foot, force in N.
     /diagnostics: drops by reason (short, oversized, bad_magic, wrong_version, bad_checksum,
-        wrong_robot, duplicate, out_of_order, unexpected_sender), link state, frame counts.
+        wrong_robot, duplicate, out_of_order, unexpected_sender, stamp_out_of_range), link
+        state, frame counts, stamp resyncs.
 
 Parameters:
     robot ('hade' | 'frog', read-only): the telemetry layout and joint names.
@@ -26,7 +27,18 @@ Parameters:
         from the controller's clock as is (clocks synchronised, e.g. PTP, or offline tests), or
         the node's clock at receipt.
     resync_after (int 1..10000, default 20): consecutive late frames after which a restarted
-        controller's numbering is followed.
+        controller's numbering is followed; likewise consecutive frames stamped too far ahead
+        (below) after which a controller clock that was stepped is followed ('controller') or
+        aligned anew ('aligned').
+    max_stamp_ahead_s (float 0.001..3600 s, default 1.0): how far a frame's message time may
+        lie ahead of the newest accepted one, beyond the wall time elapsed since that frame.
+
+Stamp window: a frame with a valid CRC is still refused, counted as ``stamp_out_of_range`` and
+never published, when its controller stamp or its message time (after the conversion of
+``stamp_source``) is not a ROS time (before 1970, i.e. negative, or after MAX_STAMP_NS, the
+largest builtin_interfaces/Time: int32 seconds), or when its message time lies more than
+``max_stamp_ahead_s`` plus the wall time elapsed ahead of the newest accepted frame's (a
+controller clock cannot run faster than time). After a silent link the window starts afresh.
     autostart (bool, default true): configure and activate at start.
 """
 
@@ -59,6 +71,51 @@ from legged_terrain.sources.telemetry_msgs import sample_to_messages
 
 STAMP_SOURCES = ('aligned', 'controller', 'receive')
 RECV_BUFFER = 65536
+NS_PER_S = 1_000_000_000
+MAX_STAMP_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1
+"""Largest stamp a builtin_interfaces/Time holds (int32 seconds, year 2038), ns."""
+
+
+class StampWindow:
+    """Refuse message times outside a sane window; follow a clock that was stepped.
+
+    ``check(stamp_ns, now_wall_s)`` returns '' for a stamp to publish, 'stamp_out_of_range'
+    for one to refuse, or 'resync' when ``resync_after`` stamps in a row were refused: the
+    window is then reset, and the caller follows the new clock (or aligns anew) and checks
+    again. Stamps in integer ns, wall time in s (time.monotonic).
+    """
+
+    def __init__(self, max_ahead_s: float, resync_after: int) -> None:
+        self.max_ahead_ns = round(max_ahead_s * NS_PER_S)
+        self.resync_after = resync_after
+        self.newest_ns: int | None = None
+        self.newest_wall_s = 0.0
+        self.resyncs = 0
+        self._refused_in_row = 0
+
+    def reset(self) -> None:
+        """Forget the newest stamp (after a silent link any representable stamp is taken)."""
+        self.newest_ns = None
+        self._refused_in_row = 0
+
+    def check(self, stamp_ns: int, now_wall_s: float) -> str:
+        """Return '', 'stamp_out_of_range' or 'resync' for ``stamp_ns`` (see the class)."""
+        newest = self.newest_ns
+        refused = not 0 <= stamp_ns <= MAX_STAMP_NS
+        if not refused and newest is not None:
+            elapsed_ns = max(0, round((now_wall_s - self.newest_wall_s) * NS_PER_S))
+            refused = stamp_ns - newest > self.max_ahead_ns + elapsed_ns
+        if refused:
+            self._refused_in_row += 1
+            if self._refused_in_row >= self.resync_after:
+                self.resyncs += 1
+                self.reset()
+                return 'resync'
+            return 'stamp_out_of_range'
+        self._refused_in_row = 0
+        if newest is None or stamp_ns > newest:
+            self.newest_ns, self.newest_wall_s = stamp_ns, now_wall_s
+        return ''
 
 
 
@@ -95,6 +152,7 @@ class HardwareDriver(LifecycleNode):
         self._pub_commands = None
         self._pub_wrenches: list = []
         self._tracker = SequenceTracker(self.resync_after)
+        self._window = StampWindow(self.max_stamp_ahead_s, self.resync_after)
         self._offset_ns: int | None = None
         self._last_frame_wall: float | None = None
         self._link = 'waiting'
@@ -135,6 +193,10 @@ class HardwareDriver(LifecycleNode):
         declare('resync_after', 20, ParameterDescriptor(
             description='consecutive late frames after which a new numbering is followed',
             integer_range=_int_range(1, 10000)))
+        declare('max_stamp_ahead_s', 1.0, ParameterDescriptor(
+            description='how far ahead of the newest accepted frame, beyond the wall time '
+                        'elapsed, a frame may be stamped, s',
+            floating_point_range=_float_range(0.001, 3600.0)))
         declare('autostart', True, ParameterDescriptor(
             description='configure and activate at start', read_only=True))
 
@@ -155,6 +217,7 @@ class HardwareDriver(LifecycleNode):
             raise ValueError(f'stamp_source must be one of {STAMP_SOURCES}, got '
                              f'{self.stamp_source!r}')
         self.resync_after = int(get('resync_after').value)
+        self.max_stamp_ahead_s = float(get('max_stamp_ahead_s').value)
 
     @staticmethod
     def _check_ip(name: str, value: str) -> str:
@@ -182,6 +245,7 @@ class HardwareDriver(LifecycleNode):
         sock.settimeout(0.05)
         self._socket = sock
         self._tracker = SequenceTracker(self.resync_after)
+        self._window = StampWindow(self.max_stamp_ahead_s, self.resync_after)
         self._pub_states = self.create_lifecycle_publisher(
             JointState, 'joint_states', qos.SENSOR_PUB)
         self._pub_commands = self.create_lifecycle_publisher(
@@ -207,6 +271,7 @@ class HardwareDriver(LifecycleNode):
         self._last_frame_wall = None
         self._offset_ns = None
         self._tracker.reset()
+        self._window.reset()
         self._stop.clear()
         self._thread = threading.Thread(target=self._receive_loop, name='telemetry',
                                         daemon=True)
@@ -257,6 +322,11 @@ class HardwareDriver(LifecycleNode):
     def address(self) -> tuple[str, int] | None:
         """Return the bound (address, port), or None when not configured."""
         return self._socket.getsockname()[:2] if self._socket is not None else None
+
+    @property
+    def stamp_resyncs(self) -> int:
+        """Return how often the stamp window followed (or aligned to) a new controller clock."""
+        return self._window.resyncs
 
     @property
     def link_state(self) -> str:
@@ -315,11 +385,19 @@ class HardwareDriver(LifecycleNode):
         with self._lock:
             if self._reset_requested:
                 self._tracker.reset()
+                self._window.reset()
                 self._offset_ns = None
                 self._reset_requested = False
-            verdict = self._tracker.accept(frame.sequence)
+            # The stamp first: a refused frame leaves the sequence numbering as it was.
+            stamp_ns = self._message_stamp(frame.sample.stamp_ns, now_wall)
+            verdict = ('stamp_out_of_range' if stamp_ns is None
+                       else self._tracker.accept(frame.sequence))
         if verdict != 'ok':
             self.drops.drop(verdict)
+            if verdict == 'stamp_out_of_range':
+                self.get_logger().warn(
+                    f'refused frame {frame.sequence}: controller stamp {frame.sample.stamp_ns} '
+                    'ns gives a message time outside the sane window', throttle_duration_sec=5.0)
             return verdict
         if self._link == 'silent':
             silent_s = now_wall - (self._last_frame_wall or now_wall)
@@ -328,17 +406,6 @@ class HardwareDriver(LifecycleNode):
         self._link = 'ok'
         self._last_frame_wall = now_wall
         sample = frame.sample
-        if self.stamp_source == 'controller':
-            stamp_ns = sample.stamp_ns
-        elif self.stamp_source == 'receive':
-            stamp_ns = self.get_clock().now().nanoseconds
-        else:
-            if self._offset_ns is None:
-                self._offset_ns = self.get_clock().now().nanoseconds - sample.stamp_ns
-            stamp_ns = sample.stamp_ns + self._offset_ns
-        if stamp_ns < 0:
-            self.drops.drop('negative_stamp')
-            return 'negative_stamp'
         messages = sample_to_messages(sample, self.layout, stamp_ns)
         states, commands, wrenches = self._pub_states, self._pub_commands, self._pub_wrenches
         if states is None:
@@ -350,6 +417,35 @@ class HardwareDriver(LifecycleNode):
             publisher.publish(wrench)
         self.frames_published += 1
         return 'published'
+
+    def _message_stamp(self, controller_ns: int, now_wall: float) -> int | None:
+        """Return the message time of a frame stamped ``controller_ns``, None to refuse it.
+
+        Called under the lock. A controller stamp that is no ROS time is refused whatever the
+        stamp source (2**64 - 1 never aligns anything). After ``resync_after`` refusals in a
+        row (a first frame that set a wrong offset, a stepped controller clock) 'aligned'
+        aligns anew and 'controller' follows the new clock.
+        """
+        if not 0 <= controller_ns <= MAX_STAMP_NS:
+            return None
+        for _ in range(2):
+            if self.stamp_source == 'controller':
+                stamp_ns = controller_ns
+            elif self.stamp_source == 'receive':
+                stamp_ns = self.get_clock().now().nanoseconds
+            else:
+                if self._offset_ns is None:
+                    self._offset_ns = self.get_clock().now().nanoseconds - controller_ns
+                stamp_ns = controller_ns + self._offset_ns
+            verdict = self._window.check(stamp_ns, now_wall)
+            if verdict == '':
+                return stamp_ns
+            if verdict != 'resync':
+                return None
+            self._offset_ns = None  # 'aligned' aligns anew; 'controller' follows the clock
+            self.get_logger().warn(f'{self.resync_after} frames in a row outside the stamp '
+                                   'window: following the controller clock anew')
+        return None
 
     def _watch_link(self) -> None:
         last = self._last_frame_wall
@@ -369,7 +465,8 @@ class HardwareDriver(LifecycleNode):
         values: dict[str, object] = {
             'link': self._link, 'frames_received': self.frames_received,
             'frames_published': self.frames_published, 'frames_lost': self._tracker.lost,
-            'sequence_resyncs': self._tracker.resyncs, 'link_losses': self.link_losses,
+            'sequence_resyncs': self._tracker.resyncs, 'stamp_resyncs': self._window.resyncs,
+            'link_losses': self.link_losses,
             'link_recoveries': self.link_recoveries, 'robot': self.layout.name,
         }
         # Levels as int: DropCounter's own default does int() on the bytes constants of Jazzy.
@@ -391,4 +488,4 @@ def main(args=None) -> int:
     return run_node(HardwareDriver, args)
 
 
-__all__ = ['HardwareDriver', 'STAMP_SOURCES', 'main']
+__all__ = ['HardwareDriver', 'MAX_STAMP_NS', 'STAMP_SOURCES', 'StampWindow', 'main']

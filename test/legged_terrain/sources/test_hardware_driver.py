@@ -1,5 +1,6 @@
 """hardware_driver over real rclpy/DDS, fed by the controller emulator on loopback."""
 
+import dataclasses
 from pathlib import Path
 import struct
 import subprocess
@@ -271,3 +272,91 @@ def test_aligned_stamps_keep_the_controller_spacing(rig, spin_until):
     offsets = {stamp - sample.stamp_ns for stamp, sample in zip(stamps, samples, strict=True)}
     assert len(offsets) == 1
     assert stamps[0] >= before
+
+
+def _stamp_ns(message) -> int:
+    return message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
+
+
+def test_stamp_window_known_answers():
+    from legged_terrain.sources.hardware_driver import MAX_STAMP_NS, StampWindow
+
+    window = StampWindow(max_ahead_s=1.0, resync_after=3)
+    assert window.check(5 * 10**9, now_wall_s=100.0) == ''
+    assert window.check(-1, 100.0) == 'stamp_out_of_range'              # before 1970
+    assert window.check(MAX_STAMP_NS + 1, 100.0) == 'stamp_out_of_range'  # not a ROS time
+    assert window.check(6 * 10**9, 100.0) == ''                          # exactly 1 s ahead
+    assert window.check(7 * 10**9 + 1, 100.0) == 'stamp_out_of_range'    # 1 s + 1 ns ahead
+    # 2 s of wall time later the controller's clock may be 2 s + 1 s further on.
+    assert window.check(9 * 10**9, 102.0) == ''
+    assert window.check(4 * 10**9, 102.0) == ''                          # behind: not its job
+    assert window.newest_ns == 9 * 10**9
+    # A clock stepped forward: refused twice, followed at the third frame in a row.
+    assert [window.check(3600 * 10**9 + i, 102.0) for i in range(3)] == [
+        'stamp_out_of_range', 'stamp_out_of_range', 'resync']
+    assert window.resyncs == 1 and window.newest_ns is None
+    assert window.check(3600 * 10**9 + 2, 102.0) == ''
+    # A refusal in between resets the count: out, in, out is not a resync.
+    assert window.check(2**63, 102.0) == 'stamp_out_of_range'
+    assert window.check(3600 * 10**9 + 3, 102.0) == ''
+    assert window.check(2**63, 102.0) == 'stamp_out_of_range'
+    assert window.resyncs == 1
+
+
+def test_frames_stamped_outside_the_window_are_refused_and_counted(rig, spin_until):
+    from legged_terrain.sources.emulator import ControllerEmulator, pattern_samples
+    from legged_terrain.sources.telemetry import HADE_LAYOUT, RobotId, encode_frame
+
+    make, port = rig
+    executor, driver, sink = make()   # stamp_source 'controller'
+    driver.trigger_configure()
+    driver.trigger_activate()
+    _wait_matched(spin_until, executor, driver)
+    samples = list(pattern_samples(HADE_LAYOUT, 0.01))
+    last = samples[-1].stamp_ns
+    bad_stamps = [2**64 - 1, 2**63, last + 10 * 10**9]
+    frames = [encode_frame(RobotId.HADE, seq, s) for seq, s in enumerate(samples[:10])]
+    for offset, stamp in enumerate(bad_stamps):   # valid CRC, sequence in order
+        frames.append(encode_frame(RobotId.HADE, 10 + offset,
+                                   dataclasses.replace(samples[10], stamp_ns=stamp)))
+    frames += [encode_frame(RobotId.HADE, 13 + i, s) for i, s in enumerate(samples[10:])]
+    with ControllerEmulator(HADE_LAYOUT, port, rate_factor=0) as emulator:
+        for data in frames:
+            emulator.send_raw(data)
+    assert spin_until(executor, lambda: len(sink.states) == len(samples))
+    assert spin_until(executor, lambda: len(sink.wrenches) == len(samples))
+    assert driver.drops.counts == {'stamp_out_of_range': len(bad_stamps)}
+    assert driver.frames_published == len(samples)
+    assert [_stamp_ns(m) for m in sink.states] == [s.stamp_ns for s in samples]
+
+
+def test_aligned_stamps_never_negative_after_a_wrong_first_frame(rig, spin_until):
+    from legged_terrain.sources.emulator import ControllerEmulator, pattern_samples
+    from legged_terrain.sources.telemetry import HADE_LAYOUT, RobotId, encode_frame
+
+    make, port = rig
+    executor, driver, sink = make(stamp_source='aligned', resync_after=5)
+    driver.trigger_configure()
+    driver.trigger_activate()
+    _wait_matched(spin_until, executor, driver)
+    samples = list(pattern_samples(HADE_LAYOUT, 0.01))
+    before = driver.get_clock().now().nanoseconds
+    # 2**64 - 1 aligns nothing; 2e18 ns (a year 2033 controller clock) is a ROS time and, as
+    # the first frame, sets the offset; the real clock that follows would be negative after it
+    # and is refused until resync_after (5) frames in a row align anew.
+    frames = [encode_frame(RobotId.HADE, 0, dataclasses.replace(samples[0], stamp_ns=2**64 - 1)),
+              encode_frame(RobotId.HADE, 1, dataclasses.replace(samples[0], stamp_ns=2 * 10**18))]
+    frames += [encode_frame(RobotId.HADE, 2 + i, s) for i, s in enumerate(samples)]
+    with ControllerEmulator(HADE_LAYOUT, port, rate_factor=0) as emulator:
+        for data in frames:
+            emulator.send_raw(data)
+    published = 1 + len(samples) - 4
+    assert spin_until(executor, lambda: len(sink.states) == published)
+    assert driver.drops.counts == {'stamp_out_of_range': 1 + 4}
+    assert driver.stamp_resyncs == 1
+    stamps = [_stamp_ns(m) for m in sink.states]
+    assert min(stamps) >= before
+    # After the new alignment the controller's spacing is kept.
+    realigned = stamps[1:]
+    assert {b - a for a, b in zip(realigned, realigned[1:], strict=False)} == {
+        samples[1].stamp_ns - samples[0].stamp_ns}
