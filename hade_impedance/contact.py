@@ -68,7 +68,8 @@ EV_NONE = 0
 EV_PHASE = 1          # phase changed, contact unchanged
 EV_TOUCHDOWN = 2
 EV_LIFTOFF = 3
-EV_NON_FINITE = -1    # sample refused: force or time not finite
+EV_NON_FINITE = -1    # sample refused: force or time not finite, or |force| > MAX_ABS_FORCE_N
+MAX_ABS_FORCE_N = 1e9  # no leg's force sensor reads more; squares of more overflow (1e154)
 EV_NOT_INCREASING = -2  # sample refused: time not after the previous sample's
 
 
@@ -207,8 +208,7 @@ class ContactDetector:
         self._i = -1
         self._t_last = -math.inf
         self._t0 = math.nan
-        self._init_sum = 0.0
-        self._init_n = 0
+        self._init_values: list[float] = []
         self._run = 0
         self._run_start_i = 0
         self._run_start_t = 0.0
@@ -253,7 +253,16 @@ class ContactDetector:
 
     def _finish_initialization(self, t: float) -> int:
         c = self.config
-        f_init = self._init_sum / self._init_n
+        # The mean of the window's samples within 10 thresholds of its median: one glitch
+        # (a -500 N sample) must not shift the offset and lose every contact after it.
+        values = sorted(self._init_values)
+        median = values[len(values) // 2]
+        band = 10.0 * c.min_threshold_n
+        inliers = [v for v in self._init_values if abs(v - median) <= band]
+        if len(inliers) < len(values):
+            self.counts['initialization_glitch'] += len(values) - len(inliers)
+        f_init = sum(inliers) / len(inliers)
+        self._init_values = []
         if c.initial_phase == 'contact':
             self.offset_n = f_init - c.initial_load_n
             contact = True
@@ -291,6 +300,9 @@ class ContactDetector:
         if not (math.isfinite(t) and math.isfinite(force_n)):
             self.counts['non_finite'] += 1
             return EV_NON_FINITE
+        if abs(force_n) > MAX_ABS_FORCE_N:
+            self.counts['out_of_range'] += 1
+            return EV_NON_FINITE
         if t <= self._t_last:
             self.counts['not_increasing'] += 1
             return EV_NOT_INCREASING
@@ -304,10 +316,9 @@ class ContactDetector:
             del hist[:2048]
 
         if self.state == INITIALIZATION and self.phase == PHASE_UNKNOWN:
-            if self._init_n == 0:
+            if not self._init_values:
                 self._t0 = t
-            self._init_sum += force_n
-            self._init_n += 1
+            self._init_values.append(force_n)
             if t - self._t0 >= c.init_duration_s:
                 return self._finish_initialization(t)
             return EV_NONE
@@ -486,6 +497,7 @@ class ContactDetector:
 
 
 __all__ = ['COMPUTE_COM', 'EV_LIFTOFF', 'EV_NONE', 'EV_NON_FINITE', 'EV_NOT_INCREASING',
-           'EV_PHASE', 'EV_TOUCHDOWN', 'IDENTIFY', 'IDLE', 'INITIALIZATION', 'PHASE_COLLIDING',
+           'EV_PHASE', 'EV_TOUCHDOWN', 'IDENTIFY', 'IDLE', 'INITIALIZATION', 'MAX_ABS_FORCE_N',
+           'PHASE_COLLIDING',
            'PHASE_NAMES', 'PHASE_RECOVERING', 'PHASE_STANCE', 'PHASE_SWING', 'PHASE_UNKNOWN',
            'ContactConfig', 'ContactDetector', 'ContactEvent']

@@ -23,7 +23,20 @@ sample by sample, runs the :class:`~hade_impedance.contact.ContactDetector` on t
    estimate with a fresh covariance.
 5. **Lift-off**: a FINAL estimate (k, b, their standard deviations from ``sigma^2 P``, the
    normalized error of eq. 18 over the a-priori residuals of the contact, the convergence time)
-   or REJECTED with a reason.
+   or REJECTED with a reason. A contact cut by the end of the data (or a restarted source) is
+   TRUNCATED: the estimate of the part that was seen, with the reason.
+6. **Judgement** (:func:`judge`): a FINAL or TRUNCATED estimate that fails one of the checks
+   (force saturated, displacement not moving, normalized error above ``max_normalized_error``,
+   k <= 0, b < 0, an unknown standard deviation, k outside ``stiffness_range_n_per_m``) becomes
+   UNRELIABLE with every failed check in its reason, never converged. IDENTIFYING estimates
+   carry the same reason and are not converged while a check fails.
+
+Input gaps (lost samples) inside a contact are bridged: no regression row is built across a gap
+(the displacement rate there is unknown) and the estimate's reason says how much input was
+missing; only a gap at the touchdown (the displacement reference is then unknown) or gaps over
+more than ``max_gap_share`` of the contact reject it. A force sample far below zero while the
+foot is in contact (a foot cannot pull on the ground: a sensor glitch) breaks no contact: it is
+dropped and counted (``force_glitch``).
 
 Convergence: the stiffness estimate has converged once it enters a band of
 ``+/- convergence_band`` around its final value and stays in it until lift-off (at least
@@ -33,14 +46,20 @@ estimate to have stayed in the band for ``convergence_hold_s``.
 """
 
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 
 import numpy as np
 import numpy.typing as npt
 
 from hade_impedance import contact_model
-from hade_impedance.contact import EV_LIFTOFF, EV_TOUCHDOWN, ContactConfig, ContactDetector
+from hade_impedance.contact import (
+    EV_LIFTOFF,
+    EV_TOUCHDOWN,
+    MAX_ABS_FORCE_N,
+    ContactConfig,
+    ContactDetector,
+)
 from hade_impedance.errors import ConfigError
 from hade_impedance.rls import UPDATED, CovarianceRls, RlsConfig, UdRls
 
@@ -49,7 +68,13 @@ FloatArray = npt.NDArray[np.float64]
 STATUS_IDENTIFYING = 0
 STATUS_FINAL = 1
 STATUS_REJECTED = 2
-STATUS_NAMES = {0: 'identifying', 1: 'final', 2: 'rejected'}
+STATUS_TRUNCATED = 3    # the data ended (or the source restarted) before lift-off
+STATUS_UNRELIABLE = 4   # an estimate that failed a judgement check (see reason)
+STATUS_NAMES = {0: 'identifying', 1: 'final', 2: 'rejected', 3: 'truncated', 4: 'unreliable'}
+
+# Largest displacement (and rate) taken, m (m/s): beyond it a reading is no displacement of a
+# leg: refused and counted 'out_of_range', as forces beyond MAX_ABS_FORCE_N are.
+MAX_ABS_DISPLACEMENT_M = 1e3
 
 
 @dataclass(frozen=True)
@@ -73,8 +98,17 @@ class IdentificationConfig:
         max_gap_factor: a step between input samples longer than this many nominal sample
             periods is a gap (lost input) (> 1).
         max_gap_share: a contact with a gap at its touchdown, or with more than this share of
-            its duration in gaps, is REJECTED ('input gap'): the touchdown reference or the
-            regression would be wrong, and a wrong estimate must never pass silently, [0, 1].
+            its duration in gaps, is REJECTED ('input gap'): the touchdown reference would be
+            wrong, or the estimate would describe less than the rest of the contact; shorter
+            gaps are bridged and reported in the reason, [0, 1] (0.5).
+        max_normalized_error: largest eq. (18) normalized error of a FINAL estimate (> 0;
+            0.5: the model then explains less than half of the output's energy; the paper's
+            chosen form gives 0.16 on HADE's data, the worst form of its Table 1 0.45).
+        flat_share: a force flat at its maximum while delta moves over more than this share of
+            its contact range is saturated; a displacement flat while the force moves over more
+            than this share of its range does not move, (0, 1] (0.25).
+        stiffness_range_n_per_m: (low, high) plausible identified stiffness, N/m: outside it
+            the units or the scale of the input are wrong (1e-3 to 1e10).
         rereference: measure delta from its value at touchdown (True: d is a displacement-model
             output with an arbitrary zero, as on HADE); False: take the input as delta itself.
         keep_trace: keep per-contact histories (time, theta, k, b, phi, y) in the results.
@@ -97,7 +131,10 @@ class IdentificationConfig:
     max_points: int = 100_000
     rereference: bool = True
     max_gap_factor: float = 4.0
-    max_gap_share: float = 0.1
+    max_gap_share: float = 0.5
+    max_normalized_error: float = 0.5
+    flat_share: float = 0.25
+    stiffness_range_n_per_m: tuple[float, float] = (1e-3, 1e10)
     keep_trace: bool = False
     emit_provisional: bool = False
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -126,6 +163,15 @@ class IdentificationConfig:
             raise ConfigError(f'min_contact_s must be >= 0, got {self.min_contact_s}')
         if not self.max_gap_factor > 1.0 or not 0.0 <= self.max_gap_share <= 1.0:
             raise ConfigError('max_gap_factor must be > 1 and max_gap_share in [0, 1]')
+        if not (math.isfinite(self.max_normalized_error) and self.max_normalized_error > 0.0):
+            raise ConfigError('max_normalized_error must be > 0, got '
+                              f'{self.max_normalized_error}')
+        if not 0.0 < self.flat_share <= 1.0:
+            raise ConfigError(f'flat_share must be in (0, 1], got {self.flat_share}')
+        low, high = self.stiffness_range_n_per_m
+        if not 0.0 < low < high:
+            raise ConfigError('stiffness_range_n_per_m must be (low, high) with 0 < low < high, '
+                              f'got {self.stiffness_range_n_per_m}')
         if self.max_points < 10:
             raise ConfigError(f'max_points must be >= 10, got {self.max_points}')
         RlsConfig(forgetting_factor=lam, initial_variance=self.initial_variance)
@@ -155,7 +201,8 @@ class StepTrace:
 class Estimate:
     """Impedance estimate of one contact (provisional or final). SI units.
 
-    ``status`` is one of STATUS_IDENTIFYING, STATUS_FINAL, STATUS_REJECTED.
+    ``status`` is one of STATUS_IDENTIFYING, STATUS_FINAL, STATUS_REJECTED, STATUS_TRUNCATED,
+    STATUS_UNRELIABLE; ``reason`` says why it is not FINAL, or what a FINAL one bridged.
     ``normalized_error`` is eq. (18) over the a-priori (one-step prediction) residuals of the
     contact, ``mean_square_error`` their mean square (in the output unit of the form, squared).
     """
@@ -195,6 +242,140 @@ class Estimate:
             'convergence_time': self.convergence_time, 'n_samples': self.n_samples,
             'model_form': self.model_form,
         }
+
+
+@dataclass(frozen=True)
+class ContactSignals:
+    """What :func:`judge` needs of a contact's control samples (offset removed; N, m, s).
+
+    Attributes:
+        force_span_n: max - min of the force over the contact.
+        delta_span_m: max - min of delta over the contact.
+        force_max_n: the largest force.
+        at_max: samples at the largest force (within 1e-9 of it, relative).
+        delta_span_at_max_m: max - min of delta over those samples.
+        still_force_span_n: the largest force span during one run of a constant delta.
+        still_delta_m: delta of that run.
+        still_s: duration of that run.
+    """
+
+    force_span_n: float = 0.0
+    delta_span_m: float = 0.0
+    force_max_n: float = -math.inf
+    at_max: int = 0
+    delta_span_at_max_m: float = 0.0
+    still_force_span_n: float = 0.0
+    still_delta_m: float = math.nan
+    still_s: float = 0.0
+
+
+class _SignalTracker:
+    """Build :class:`ContactSignals` sample by sample (O(1) per sample)."""
+
+    def __init__(self) -> None:
+        self.f_min = self.d_min = math.inf
+        self.f_max = self.d_max = -math.inf
+        self.at_max = 0
+        self.d_lo_max = self.d_hi_max = math.nan
+        self.run_d = math.nan
+        self.run_t0 = self.run_t1 = 0.0
+        self.run_f_lo = self.run_f_hi = 0.0
+        self.best = (0.0, math.nan, 0.0)   # force span, delta, duration of the stillest run
+
+    def add(self, t: float, f: float, d: float) -> None:
+        """Add one control sample (s, N, m)."""
+        tol = 1e-9 * abs(self.f_max)
+        if not self.at_max or f > self.f_max + tol:
+            self.f_max = f
+            self.at_max = 1
+            self.d_lo_max = self.d_hi_max = d
+        elif f >= self.f_max - tol:
+            self.at_max += 1
+            self.d_lo_max = min(self.d_lo_max, d)
+            self.d_hi_max = max(self.d_hi_max, d)
+        self.f_min = min(self.f_min, f)
+        self.d_min = min(self.d_min, d)
+        self.d_max = max(self.d_max, d)
+        if d == self.run_d:
+            self.run_f_lo = min(self.run_f_lo, f)
+            self.run_f_hi = max(self.run_f_hi, f)
+            self.run_t1 = t
+        else:
+            self._close_run()
+            self.run_d = d
+            self.run_t0 = self.run_t1 = t
+            self.run_f_lo = self.run_f_hi = f
+
+    def _close_run(self) -> None:
+        span = self.run_f_hi - self.run_f_lo
+        if span > self.best[0]:
+            self.best = (span, self.run_d, self.run_t1 - self.run_t0)
+
+    def signals(self) -> ContactSignals:
+        """Return the signals of the samples so far."""
+        if self.at_max == 0:
+            return ContactSignals()
+        self._close_run()
+        span, d, seconds = self.best
+        return ContactSignals(
+            force_span_n=self.f_max - self.f_min, delta_span_m=self.d_max - self.d_min,
+            force_max_n=self.f_max, at_max=self.at_max,
+            delta_span_at_max_m=self.d_hi_max - self.d_lo_max, still_force_span_n=span,
+            still_delta_m=d, still_s=seconds)
+
+
+def judge(stiffness: float, damping: float, stiffness_std: float, damping_std: float,
+          normalized_error: float, signals: ContactSignals,
+          config: 'IdentificationConfig') -> list[str]:
+    """Return why an estimate must not be trusted (empty: it passes every check).
+
+    The checks (docs/hade_impedance.md, "Judgement"): the force flat at its maximum while delta
+    moves (a saturated sensor: the regression then fits a force that is not the ground's); delta
+    flat while the force moves (a stuck or non-moving displacement); the normalized error of
+    eq. (18) above ``config.max_normalized_error`` (the model does not explain the data); a
+    non-positive k or a negative b (a passive ground stores and dissipates energy); a standard
+    deviation that is not a finite number >= 0; k outside ``config.stiffness_range_n_per_m``.
+
+    Args:
+        stiffness: k, N/m.
+        damping: b, N s/m.
+        stiffness_std: one-sigma of k, N/m.
+        damping_std: one-sigma of b, N s/m.
+        normalized_error: eq. (18), dimensionless.
+        signals: the contact's :class:`ContactSignals`.
+        config: the bounds.
+    """
+    out: list[str] = []
+    share = config.flat_share
+    s = signals
+    if (s.at_max >= 3 and s.delta_span_m > 0.0
+            and s.delta_span_at_max_m > share * s.delta_span_m):
+        out.append(f'force saturated at {s.force_max_n:.6g} N ({s.at_max} samples at the '
+                   f'maximum while delta moved {s.delta_span_at_max_m / s.delta_span_m:.0%} '
+                   'of its range)')
+    if s.force_span_n > 0.0 and s.still_force_span_n > share * s.force_span_n:
+        out.append(f'displacement does not move (delta stuck at {s.still_delta_m:.6g} m for '
+                   f'{s.still_s:.3f} s while the force changed by {s.still_force_span_n:.6g} '
+                   'N)')
+    err = normalized_error
+    if not (err <= config.max_normalized_error):   # NaN fails too
+        out.append(f'normalized error {err:.3g} above {config.max_normalized_error:g}')
+    k, b = stiffness, damping
+    if not (math.isfinite(k) and k > 0.0):
+        out.append(f'non-physical stiffness estimate ({k:.6g} N/m)')
+    else:
+        low, high = config.stiffness_range_n_per_m
+        if not low <= k <= high:
+            out.append(f'stiffness {k:.3g} N/m outside the plausible {low:g} to {high:g} N/m '
+                       '(units or scale of the input?)')
+    if not math.isfinite(b):
+        out.append(f'non-physical damping estimate ({b} N s/m)')
+    elif b < 0.0:
+        out.append(f'negative damping ({b:.6g} N s/m)')
+    if not (math.isfinite(stiffness_std) and stiffness_std >= 0.0
+            and math.isfinite(damping_std) and damping_std >= 0.0):
+        out.append(f'uncertainty unknown (std of k {stiffness_std}, of b {damping_std})')
+    return out
 
 
 def convergence(t: list[float] | FloatArray, k: list[float] | FloatArray, k_ref: float,
@@ -329,6 +510,11 @@ class LegIdentifier:
         self._n_points = 0
         self._t_last = self._t0
         self._gap_s = 0.0
+        self._n_gaps = 0
+        self._signals = _SignalTracker()
+        # Resampled points further apart than this straddle a gap: no difference across it.
+        self._max_point_step = c.max_gap_factor * max(self._period, self._dt_nominal
+                                                      if math.isfinite(self._dt_nominal) else 0.0)
         self._trace: dict[str, list] | None = (
             {key: [] for key in ('t', 'theta', 'k', 'b', 'phi', 'y', 'f', 'd', 'v')}
             if c.keep_trace else None)
@@ -340,9 +526,11 @@ class LegIdentifier:
         t, f, d, v = s
         if t - self._t_last > self.config.max_gap_factor * self._dt_nominal:
             self._gap_s += t - self._t_last
+            self._n_gaps += 1
         self._t_last = t
         f -= self.detector.offset_n
         d -= self._d_ref
+        self._signals.add(t, f, d)
         b = self._bin
         if self._mean:
             if t >= self._bin_end and b[0]:
@@ -374,8 +562,8 @@ class LegIdentifier:
             if prev is None:
                 return
             dt = t - prev[0]
-            if dt <= 0.0:
-                return
+            if dt <= 0.0 or dt > self._max_point_step:
+                return      # a gap (bridged): the displacement rate across it is unknown
             v = (d - prev[2]) / dt             # midpoint difference (module docstring)
             f = 0.5 * (f + prev[1])
             d = 0.5 * (d + prev[2])
@@ -408,7 +596,13 @@ class LegIdentifier:
             tr['d'].append(d)
             tr['v'].append(v)
         if self.config.emit_provisional:
-            self.provisional.append(self._estimate(STATUS_IDENTIFYING, '', self._t_last))
+            est = self._estimate(STATUS_IDENTIFYING, '', self._t_last)
+            failed = judge(est.stiffness, est.damping, est.stiffness_std, est.damping_std,
+                           est.normalized_error, self._signals.signals(), self.config)
+            if failed:
+                est = replace(est, reason='; '.join(failed), converged=False,
+                              convergence_time=math.nan)
+            self.provisional.append(est)
 
     def _convergence(self, k: float) -> tuple[int, float]:
         """Return :func:`convergence` of the contact's k history against ``k``."""
@@ -428,7 +622,8 @@ class LegIdentifier:
         if status == STATUS_IDENTIFYING:
             converged = run >= 1 and (self._t[-1] - self._t[-run]) >= c.convergence_hold_s
         else:
-            converged = run >= c.convergence_min_points and status == STATUS_FINAL
+            converged = (run >= c.convergence_min_points
+                         and status in (STATUS_FINAL, STATUS_TRUNCATED))
         if not converged:
             tconv = math.nan
         if status == STATUS_REJECTED:
@@ -450,7 +645,8 @@ class LegIdentifier:
             theta=theta, trace=trace,
             mean_square_error=self._sum_e2 / self._n_points if self._n_points else math.nan)
 
-    def _finish_contact(self, t_end: float, forced_reason: str = '') -> Estimate:
+    def _finish_contact(self, t_end: float, truncated: str = '') -> Estimate:
+        """End the contact: FINAL, or TRUNCATED (``truncated``: why it was cut), judged."""
         c = self.config
         self._active = False
         # The last (possibly partial) bin of the contact.
@@ -458,26 +654,38 @@ class LegIdentifier:
             n = self._bin[0]
             b = self._bin
             self._point(b[1] / n, b[2] / n, b[3] / n, b[4] / n)
-        k, _ = contact_model.theta_to_kb(self._form, self.rls.theta)
         duration = t_end - self._t0
-        reason = forced_reason
-        if reason:
-            pass
-        elif self._gap_at_touchdown:
+        gap = self._gap_s
+        reason = ''
+        if self._gap_at_touchdown:
             reason = 'input gap at touchdown (lost samples): displacement reference unknown'
-        elif self._gap_s > c.max_gap_share * max(duration, 1e-12):
-            reason = f'input gaps: {self._gap_s:.3f} s of {duration:.3f} s of contact lost'
+        elif gap > c.max_gap_share * max(duration, 1e-12):
+            reason = (f'input gaps: {gap:.3f} s of {duration:.3f} s of contact lost (more than '
+                      f'{c.max_gap_share:.0%})')
         elif duration < c.min_contact_s:
             reason = f'contact too short ({duration:.4f} s < {c.min_contact_s} s)'
         elif self._n_points < c.min_samples:
             reason = (f'contact too short ({self._n_points} identification samples < '
                       f'{c.min_samples})')
-        elif not (math.isfinite(k) and k > 0.0):
-            reason = f'non-physical stiffness estimate ({k} N/m)'
-        status = STATUS_REJECTED if reason else STATUS_FINAL
-        est = self._estimate(status, reason, t_end)
-        if status == STATUS_FINAL:
-            self._last_theta = list(self.rls.theta)
+        if reason:
+            est = self._estimate(STATUS_REJECTED, '; '.join(filter(None, (truncated, reason))),
+                                 t_end)
+        else:
+            status = STATUS_TRUNCATED if truncated else STATUS_FINAL
+            est = self._estimate(status, '', t_end)
+            notes = [truncated] if truncated else []
+            if gap > 0.0:
+                notes.append(f'input gaps bridged: {gap:.3f} s of {duration:.3f} s of contact '
+                             f'missing ({self._n_gaps} gap(s))')
+            failed = judge(est.stiffness, est.damping, est.stiffness_std, est.damping_std,
+                           est.normalized_error, self._signals.signals(), c)
+            if failed:
+                # Never converged, never FINAL: the numbers stay for the user to see.
+                est = replace(est, status=STATUS_UNRELIABLE, converged=False,
+                              convergence_time=math.nan)
+            est = replace(est, reason='; '.join(notes + failed))
+            if est.status == STATUS_FINAL:
+                self._last_theta = list(self.rls.theta)
         self.results.append(est)
         return est
 
@@ -500,6 +708,10 @@ class LegIdentifier:
         if not (math.isfinite(d_m) and (math.isnan(delta_dot_m_per_s)
                                         or math.isfinite(delta_dot_m_per_s))):
             self.counts['non_finite'] += 1
+            return -1
+        if abs(force_n) > MAX_ABS_FORCE_N or abs(d_m) > MAX_ABS_DISPLACEMENT_M or (
+                abs(delta_dot_m_per_s) > MAX_ABS_DISPLACEMENT_M):
+            self.counts['out_of_range'] += 1
             return -1
         det = self.detector
         ev = det.step(t, force_n)
@@ -532,8 +744,14 @@ class LegIdentifier:
                 self._pending.append(sample)
             else:
                 if self._pending:
+                    # The lift-off run broke. A foot cannot pull on the ground: a force this far
+                    # below zero, between samples in contact, is a sensor glitch: dropped, counted.
+                    floor = det.offset_n - det.threshold_n
                     for s in self._pending:
-                        self._feed(s)
+                        if s[1] < floor:
+                            self.counts['force_glitch'] += 1
+                        else:
+                            self._feed(s)
                     self._pending = []
                 self._feed(sample)
         return ev
@@ -558,11 +776,18 @@ class LegIdentifier:
         return self.results[n0:]
 
     def finish(self, reason: str = 'data ended before lift-off') -> Estimate | None:
-        """End of data: reject a contact still open (no lift-off seen); return it or None."""
+        """End of data: end a contact still open (no lift-off seen); return it or None.
+
+        The estimate of what was seen of the contact is TRUNCATED with ``reason`` (or REJECTED,
+        or UNRELIABLE, as at a lift-off, with ``reason`` first in its reason).
+        """
         if not self._active:
             return None
+        self._pending = []
         return self._finish_contact(self._t_last, reason)
 
 
-__all__ = ['STATUS_FINAL', 'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'Estimate',
-           'IdentificationConfig', 'LegIdentifier', 'StepTrace', 'TrailingRun', 'convergence']
+__all__ = ['MAX_ABS_DISPLACEMENT_M', 'MAX_ABS_FORCE_N', 'STATUS_FINAL', 'STATUS_IDENTIFYING',
+           'STATUS_NAMES', 'STATUS_REJECTED', 'STATUS_TRUNCATED', 'STATUS_UNRELIABLE',
+           'ContactSignals', 'Estimate', 'IdentificationConfig', 'LegIdentifier', 'StepTrace',
+           'TrailingRun', 'convergence', 'judge']

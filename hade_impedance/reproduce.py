@@ -29,6 +29,7 @@ from hade_impedance.contact import ContactConfig
 from hade_impedance.contact_model import FORMS
 from hade_impedance.identification import (
     STATUS_FINAL,
+    STATUS_UNRELIABLE,
     IdentificationConfig,
     LegIdentifier,
 )
@@ -113,7 +114,8 @@ def _rig_identify(t: np.ndarray, f: np.ndarray, d: np.ndarray,
     ident = LegIdentifier(config)
     ident.push_arrays(tt, ff, dd)
     ident.finish()
-    finals = [e for e in ident.results if e.status == STATUS_FINAL]
+    # Table 1 measures every form's error, also above the judgement's bound (UNRELIABLE).
+    finals = [e for e in ident.results if e.status in (STATUS_FINAL, STATUS_UNRELIABLE)]
     if not finals:
         return math.nan, math.nan
     longest = max(finals, key=lambda e: e.n_samples)

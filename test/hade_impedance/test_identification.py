@@ -9,6 +9,7 @@ from hade_impedance.identification import (
     STATUS_FINAL,
     STATUS_IDENTIFYING,
     STATUS_REJECTED,
+    STATUS_TRUNCATED,
     IdentificationConfig,
     LegIdentifier,
     TrailingRun,
@@ -123,12 +124,23 @@ def test_short_contact_is_rejected():
     assert math.isnan(e.stiffness) and math.isnan(e.damping)
 
 
-def test_contact_open_at_end_is_rejected(recording):
-    t, f, d, _ = recording(steps=1)
-    cut = int(0.5 / (t[1] - t[0]))      # in the middle of the contact
+def test_contact_cut_by_the_end_of_the_data_is_truncated_with_its_estimate(recording):
+    t, f, d, _ = recording(k=3000.0, b=20.0, steps=1)
+    cut = int(0.5 / (t[1] - t[0]))      # 0.2 s into the 0.4 s contact
     ident = _identify(t[:cut], f[:cut], d[:cut])
-    assert ident.results[-1].status == STATUS_REJECTED
-    assert 'before lift-off' in ident.results[-1].reason
+    e = ident.results[-1]
+    assert e.status == STATUS_TRUNCATED and e.reason == 'data ended before lift-off'
+    assert e.stiffness == pytest.approx(3000.0, rel=0.01)
+    assert e.damping == pytest.approx(20.0, rel=0.1)
+    assert e.converged and e.t_end == pytest.approx(t[cut - 1])
+
+
+def test_contact_cut_too_early_is_rejected_with_both_reasons(recording):
+    t, f, d, _ = recording(steps=1)
+    cut = int(0.305 / (t[1] - t[0]))    # 5 ms into the contact
+    e = _identify(t[:cut], f[:cut], d[:cut]).results[-1]
+    assert e.status == STATUS_REJECTED and math.isnan(e.stiffness)
+    assert e.reason.startswith('data ended before lift-off; contact too short')
 
 
 def test_never_leaves_the_ground():
