@@ -4,8 +4,10 @@ The CSV has a header row and at least the columns ``t`` (s), ``force`` (N, conta
 positive pressing into the ground) and ``delta`` (m, combined robot-ground displacement,
 positive into the ground), optionally ``delta_dot`` (m/s). Extra columns are ignored. Rows that
 cannot be parsed (wrong number of fields, non-numeric text) are skipped and counted; values that
-are NaN or infinite and times that do not increase are dropped by the core and counted; a file
-without the required columns, or without a single usable row, is an error.
+are NaN or infinite and times that do not increase are dropped by the core and counted; a row
+whose ``delta_dot`` is NaN (a missing measurement) is dropped and counted ``nan_delta_dot``,
+never filled in with a rate estimated from delta; a file without the required columns, or
+without a single usable row, is an error.
 """
 
 from collections import Counter
@@ -22,6 +24,7 @@ import numpy.typing as npt
 from hade_impedance.errors import InputFormatError
 from hade_impedance.identification import (
     STATUS_FINAL,
+    STATUS_NAMES,
     Estimate,
     IdentificationConfig,
     LegIdentifier,
@@ -59,6 +62,11 @@ class OfflineResult:
     def final(self) -> tuple[Estimate, ...]:
         """Return the FINAL estimates only."""
         return tuple(e for e in self.estimates if e.status == STATUS_FINAL)
+
+    def status_counts(self) -> dict[str, int]:
+        """Return the number of estimates by status name, in STATUS_NAMES order (0 left out)."""
+        counts = Counter(STATUS_NAMES[e.status] for e in self.estimates)
+        return {name: counts[name] for name in STATUS_NAMES.values() if counts[name]}
 
 
 def read_contact_csv(source: str | Path | io.TextIOBase) -> ContactData:
@@ -130,9 +138,17 @@ def auto_threshold_n(force_n: FloatArray, ceiling_n: float = 2.0,
 def identify(data: ContactData, config: IdentificationConfig, leg: str = 'leg') -> OfflineResult:
     """Run contact detection and identification over a recording."""
     ident = LegIdentifier(config, leg=leg)
-    ident.push_arrays(data.t, data.force, data.delta, data.delta_dot)
+    t, force, delta, delta_dot = data.t, data.force, data.delta, data.delta_dot
+    dropped: Counter[str] = Counter()
+    if delta_dot is not None:
+        # NaN means 'estimate the rate' to the core: a missing measurement must not become one.
+        keep = ~np.isnan(delta_dot)
+        if not keep.all():
+            dropped['nan_delta_dot'] += int((~keep).sum())
+            t, force, delta, delta_dot = t[keep], force[keep], delta[keep], delta_dot[keep]
+    ident.push_arrays(t, force, delta, delta_dot)
     ident.finish()
-    dropped = Counter(ident.counts)
+    dropped.update(ident.counts)
     if data.skipped_rows:
         dropped['unparsable_row'] += data.skipped_rows
     return OfflineResult(estimates=tuple(ident.results), dropped=dict(dropped),

@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 from hade_impedance import contact_model
 from hade_impedance.displacement import HADE_GAINS, DisplacementModel
 from hade_impedance.errors import ConfigError
-from hade_impedance.identification import IdentificationConfig, LegIdentifier
+from hade_impedance.identification import Estimate, IdentificationConfig, LegIdentifier
 from hade_impedance.join import StampJoin
 from hade_impedance.nodes._params import (
     declare,
@@ -35,7 +35,9 @@ class ImpedanceEstimatorNode(Node):
     Subscribes ``joint_states`` (sensor_msgs/JointState) and ``<leg>/foot_wrench``
     (geometry_msgs/WrenchStamped), both with qos.SENSOR. Publishes ``<leg>/impedance``
     (legged_terrain_msgs/ImpedanceEstimate, qos.EVENTS): IDENTIFYING at the identification rate
-    during contact, one FINAL or REJECTED at lift-off; and ``/diagnostics``.
+    during contact, one FINAL, UNRELIABLE (a judgement check failed: the reason says which) or
+    REJECTED at lift-off, TRUNCATED for a contact cut by a restarted source or by the end of
+    the data (:meth:`finish_data`); and ``/diagnostics``.
 
     The foot force and the displacement d (from the leg's displacement model over
     joint_states positions) are joined by exact header stamp (ns) and processed in stamp order,
@@ -50,8 +52,9 @@ class ImpedanceEstimatorNode(Node):
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
     ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5); the contact parameters; and
     ``clock_jump_back_s`` (s, default 1): input stamps this far behind the newest one are a
-    restarted source (a bag replayed again): a contact being identified is ended REJECTED,
-    every leg starts afresh, and /diagnostics says so.
+    restarted source (a bag replayed again): a contact being identified is ended TRUNCATED
+    (its estimate so far, reason 'the source restarted during the contact'), every leg starts
+    afresh, and /diagnostics says so.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -125,7 +128,7 @@ class ImpedanceEstimatorNode(Node):
         self._last_js_ns = -1
 
     def _check_restart(self, ns: int, topic: str) -> None:
-        """Start afresh when ``ns`` shows a restarted source; end open contacts REJECTED."""
+        """Start afresh when ``ns`` shows a restarted source; end open contacts TRUNCATED."""
         if not self.clock.observe(ns):
             return
         for leg, ident in self.identifiers.items():
@@ -194,11 +197,42 @@ class ImpedanceEstimatorNode(Node):
             self._log_result(leg, est)
         ident.results.clear()
 
-    def _log_result(self, leg: str, est) -> None:
+    def _log_result(self, leg: str, est: Estimate) -> None:
         self.get_logger().info(
             f'{leg} step {est.step}: {est.as_record()["status"]} k = '
             f'{est.stiffness:.1f} N/m, b = {est.damping:.2f} N s/m'
             + (f' ({est.reason})' if est.reason else ''))
+
+    def finish_data(self, reason: str = 'data ended before lift-off') -> list[str]:
+        """End of the data (a bag's end, a source gone for good): publish the open contacts.
+
+        Parts still waiting for their other topic are dropped and counted; the complete samples
+        are identified; each contact under way is ended TRUNCATED with ``reason`` (or REJECTED,
+        UNRELIABLE: see LegIdentifier.finish) and published. Return one note per such contact.
+        """
+        notes = []
+        for leg, ident in self.identifiers.items():
+            join = self.joins[leg]
+            for name, parts in (('unmatched_foot_wrench', join.force),
+                                ('unmatched_joint_states', join.disp)):
+                if parts:
+                    self.drops.drop(name, len(parts))
+                    parts.clear()
+            for sample_ns, force, d in join.release():
+                if ident.push(sample_ns / NS_PER_S, force, d) < 0:
+                    self.drops.drop('non_finite')
+                self.samples[leg] += 1
+            if ident.provisional:
+                if self.publish_provisional:
+                    for est in ident.provisional:
+                        self._pubs[leg].publish(estimate_to_msg(est))
+                ident.provisional.clear()
+            est = ident.finish(reason)
+            if est is not None:
+                notes.append(f'{leg}: the contact of step {est.step} was under way: '
+                             f'{est.as_record()["status"]} ({est.reason})')
+            self._publish_results(leg, ident)
+        return notes
 
     def open_work(self) -> list[str]:
         """Describe the contacts under way (for the end of a bag: never identified)."""

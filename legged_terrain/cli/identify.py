@@ -19,7 +19,11 @@ def register(subparsers: Any) -> None:
                     'resampling, RLS with forgetting in U-D form). INPUT is a CSV with a header '
                     'row and at least the columns t (s), force (N, positive pressing into the '
                     'ground) and delta (m, positive into the ground), optionally delta_dot '
-                    '(m/s). Prints one record per detected contact.')
+                    '(m/s). Prints one record per detected contact, with its status: final; '
+                    'truncated (cut by the end of the data: the estimate of the part seen); '
+                    'unreliable (it failed a check: saturated force, stuck displacement, '
+                    'normalized error above 0.5, k <= 0, b < 0, unknown std, implausible k; '
+                    'the reason says which; never converged); rejected (no estimate).')
     p.add_argument('input', metavar='INPUT.csv', help='the recording')
     p.add_argument('--rate', type=float, default=200.0, metavar='HZ',
                    help='identification rate, Hz (default 200)')
@@ -88,9 +92,10 @@ def run_identify(args: argparse.Namespace) -> int:
             print(f'legged-terrain identify: error: cannot write {args.output}: '
                   f'{error.strerror}', file=sys.stderr)
             return 2
-    n_final = len(result.final)
-    summary = (f'{result.samples} samples, {len(result.estimates)} contacts '
-               f'({n_final} final, {len(result.estimates) - n_final} rejected)')
+    by_status = result.status_counts()
+    summary = f'{result.samples} samples, {len(result.estimates)} contacts'
+    if by_status:
+        summary += ' (' + ', '.join(f'{n} {name}' for name, n in by_status.items()) + ')'
     if result.dropped:
         summary += '; dropped: ' + ', '.join(f'{k}={v}' for k, v in sorted(result.dropped.items()))
     print(f'legged-terrain identify: {summary}', file=sys.stderr)

@@ -59,6 +59,8 @@ class ImpedanceStatus(enum.IntEnum):
     IDENTIFYING = 0
     FINAL = 1
     REJECTED = 2
+    TRUNCATED = 3
+    UNRELIABLE = 4
 
 
 class GaitMode(enum.IntEnum):
@@ -806,8 +808,11 @@ class GaitAdaptation:
         self._clean = False
         self._advance(stream, stamp_s)
         state = self._legs[leg]
-        if status == ImpedanceStatus.REJECTED:
-            state.note = f'last contact rejected ({reason or "no reason given"})'
+        if status in (ImpedanceStatus.REJECTED, ImpedanceStatus.TRUNCATED,
+                      ImpedanceStatus.UNRELIABLE):
+            # Only FINAL estimates set the ground: a cut or a failed check never does.
+            state.note = (f'last contact {ImpedanceStatus(status).name.lower()} '
+                          f'({reason or "no reason given"})')
         elif status == ImpedanceStatus.FINAL:
             obs = ImpedanceObservation(stamp_s, leg, status, stiffness_n_per_m,
                                        stiffness_std_n_per_m, converged, touchdown_stamp_s,

@@ -211,6 +211,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             copied = [name for name in COPIED_TOPICS if name in topics]
             bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
             stats = _feed(reader, fed, copied, bus, writer, bar, method, called)
+            # The end of the bag ends the contacts under way: their TRUNCATED estimates.
+            ended = {node.get_name(): node.finish_data() for node in nodes
+                     if hasattr(node, 'finish_data')}
             closing = time.perf_counter()
             writer.close()
             closed = time.perf_counter()
@@ -221,8 +224,10 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
                          skipped_topics={name: topic.reason for name, topic in topics.items()
                                          if not topic.decodable},
                          # What the data ended in the middle of (a contact, a step window).
-                         open_at_end={node.get_name(): node.open_work() for node in nodes
-                                      if hasattr(node, 'open_work') and node.open_work()})
+                         open_at_end={node.get_name(): ended.get(node.get_name(), [])
+                                      + node.open_work() for node in nodes
+                                      if ended.get(node.get_name())
+                                      or (hasattr(node, 'open_work') and node.open_work())})
         finally:
             writer.close()
             graph.destroy(nodes)

@@ -34,6 +34,8 @@ DERIVED_TYPES = (IMPEDANCE_TYPE, CONTACT_TYPE, FEATURES_TYPE, ESTIMATE_TYPE, GAI
 STATUS_IDENTIFYING = 0
 STATUS_FINAL = 1
 STATUS_REJECTED = 2
+STATUS_TRUNCATED = 3
+STATUS_UNRELIABLE = 4
 MODE_SAFE_DEFAULT = 1
 UNKNOWN_LABEL = 'unknown'
 NO_GROUND = 'no ground truth'
@@ -248,6 +250,11 @@ def _read_messages(reader: BagReader, wanted: dict[str, str], data: ReportData) 
                 finals.append((leg, msg, stamp))
             elif msg.status == STATUS_REJECTED:
                 data.rejected.setdefault(leg, []).append(msg.reason or 'no reason given')
+            elif msg.status in (STATUS_TRUNCATED, STATUS_UNRELIABLE):
+                # Not the ground's impedance: listed with the rejected ones, status first.
+                name = 'truncated' if msg.status == STATUS_TRUNCATED else 'unreliable'
+                data.rejected.setdefault(leg, []).append(
+                    f'{name}: {msg.reason or "no reason given"}')
             else:
                 data.identifying_counts[leg] = data.identifying_counts.get(leg, 0) + 1
                 touchdown = _stamp_ns(msg.touchdown_stamp)

@@ -1,7 +1,8 @@
 # Combined ground-robot impedance under one leg, F = k * delta + b * d(delta)/dt (HADE paper,
 # eq. 1), identified by recursive least squares while the foot is in contact. Published on
 # <leg>/impedance at the identification rate during contact (status IDENTIFYING) and once at
-# lift-off (status FINAL or REJECTED). Reliable, depth 10.
+# lift-off (status FINAL, REJECTED or UNRELIABLE), or TRUNCATED when the data ends first.
+# Reliable, depth 10.
 
 # stamp: message time of the last sample used. frame_id: '<leg>_foot'.
 std_msgs/Header header
@@ -15,9 +16,16 @@ uint32 step_index
 uint8 STATUS_IDENTIFYING = 0  # provisional, during contact
 uint8 STATUS_FINAL = 1        # final estimate of the contact, published at lift-off
 uint8 STATUS_REJECTED = 2     # contact ended without a usable estimate (see reason)
+uint8 STATUS_TRUNCATED = 3    # data ended (or the source restarted) before lift-off: the
+                              # estimate of the part seen (see reason)
+uint8 STATUS_UNRELIABLE = 4   # an estimate that failed a check (saturated force, stuck
+                              # displacement, fit error, k <= 0, b < 0, unknown std; see reason):
+                              # never converged, never to be used as the ground's impedance
 uint8 status
 
-# Why an estimate was rejected or is unreliable ('' when fine), e.g. 'contact too short'.
+# Why an estimate was rejected, truncated or is unreliable, e.g. 'contact too short',
+# 'force saturated at 30 N (...)'; on a FINAL one what it bridged ('input gaps bridged: ...');
+# '' when fine.
 string reason
 
 # Stiffness k, N/m, and damping b, N*s/m, of the combined robot-ground system. NaN when unknown.
@@ -33,7 +41,8 @@ float64 damping_std_n_s_per_m
 # the contact so far. Dimensionless, >= 0.
 float64 normalized_error
 
-# True once the estimate entered the convergence band and stayed in it.
+# True once the estimate entered the convergence band and stayed in it; never while a check
+# fails (then reason says which).
 bool converged
 
 # Time from touchdown to convergence, s. NaN while not converged.

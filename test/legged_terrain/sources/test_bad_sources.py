@@ -148,16 +148,20 @@ def test_a_bag_that_ends_mid_step(graphs, tmp_path):
                  [m for m in messages if m[1] < (touchdown + liftoff) // 2])
     stats = process(str(cut), str(tmp_path / 'out'), progress=False)
     assert stats['in'] > 0
-    # The processing says what the bag ended in the middle of.
-    assert stats['open_at_end'] == {
-        'hade_impedance_estimator': ['hade: the contact of step 1 was under way: not identified']}
+    # The processing says what the bag ended in the middle of, and publishes its estimate.
+    assert stats['open_at_end'] == {'hade_impedance_estimator': [
+        'hade: the contact of step 1 was under way: truncated (data ended before lift-off)']}
     with bagio.BagReader(tmp_path / 'out') as reader:
         out = [(m.topic, m.decoded) for m in reader.messages(decode=True)]
     impedance = [m for t, m in out if t == '/hade/impedance']
     contact = [m for t, m in out if t == '/hade/contact']
     gait = [m for t, m in out if t == '/gait/parameters']
-    # The step was under way: its estimates are provisional only, never FINAL from half a step.
-    assert impedance and all(m.status == 0 for m in impedance)
+    # The step was under way: provisional estimates, then one TRUNCATED (never FINAL from half a
+    # step) with the estimate of the half seen, near the rigid ground's 3113 N/m.
+    assert impedance and all(m.status == 0 for m in impedance[:-1])
+    last = impedance[-1]
+    assert last.status == last.STATUS_TRUNCATED and last.reason == 'data ended before lift-off'
+    assert last.stiffness_n_per_m == pytest.approx(3113.0, rel=0.1)
     assert contact[-1].phase in (2, 3)  # COLLIDING or STANCE: the bag ended in contact
     # The gait adapter published its safe default and nothing else: no FINAL estimate came.
     assert gait and all(math.isfinite(m.leg_stiffness_n_per_m[0]) for m in gait)
