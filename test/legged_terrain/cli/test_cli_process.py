@@ -149,7 +149,8 @@ BAD_DROPS = {
     'out_of_order': {'hade_contact_detector': {'stamp_backwards': 1},
                      'hade_impedance_estimator': {'stamp_backwards': 1,
                                                   'unmatched_joint_states': 1}},
-    'missing_topic': {'hade_impedance_estimator': {'unmatched_foot_wrench': 8799}},
+    # Every one of the 9000 wrench samples: those still waiting at the end of the bag too.
+    'missing_topic': {'hade_impedance_estimator': {'unmatched_foot_wrench': 9000}},
 }
 
 
