@@ -266,3 +266,50 @@ def test_invalid_parameter_exits_with_status_1():
     out, err = proc.communicate(timeout=20.0)
     assert proc.returncode == 1
     assert 'forgetting_factor' in err
+
+
+def test_impedance_estimator_publishes_its_judgement_and_truncated_contacts(rclpy_context,
+                                                                           recording):
+    # Contact 1 with the force sensor clipped at 30 N (peak about 95 N); contact 2 cut 0.15 s
+    # in by the end of the data: UNRELIABLE with its reason, then TRUNCATED at finish_data().
+    node = ImpedanceEstimatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('initial_phase', Parameter.Type.STRING, 'swing')])
+    h = _Harness(rclpy_context, node)
+    try:
+        js, fw = h.publishers()
+        h.test.create_subscription(ImpedanceEstimate, 'hade/impedance', h.received.append,
+                                   qos.EVENTS)
+        assert _spin_until(h.executor, lambda: js.get_subscription_count() > 0
+                           and fw.get_subscription_count() > 0
+                           and node.count_subscribers('hade/impedance') > 0)
+        samples = _samples(recording)[:2 * 600 + 800 + 300]
+        samples = [(ns, min(f, 30.0) if i < 1400 else f, d)
+                   for i, (ns, f, d) in enumerate(samples)]
+        for i in range(0, len(samples), 20):
+            for ns, f, d in samples[i:i + 20]:
+                fw.publish(_fw(ns, f))
+                js.publish(_js(ns, d))
+            target = min(i + 20, len(samples))
+            _spin_until(h.executor, lambda target=target: node.samples['hade'] >= target - 1,
+                        timeout=5.0)
+        assert _spin_until(h.executor, lambda: node.samples['hade'] >= len(samples) - 1)
+        notes = node.finish_data()
+        assert notes == ['hade: the contact of step 2 was under way: truncated (data ended '
+                         'before lift-off)']
+        assert node.open_work() == []
+        ended = [ImpedanceEstimate.STATUS_UNRELIABLE, ImpedanceEstimate.STATUS_TRUNCATED]
+        assert _spin_until(h.executor, lambda: [m.status for m in h.received
+                                                if m.status != 0] == ended)
+        unreliable, truncated = [m for m in h.received if m.status != 0]
+        assert unreliable.step_index == 1 and not unreliable.converged
+        assert unreliable.reason.startswith('force saturated at 30')
+        assert math.isnan(unreliable.convergence_time_s)
+        # The provisional estimates of the clipped contact say so too, never converged.
+        clipped = [m for m in h.received if m.status == 0 and m.step_index == 1]
+        assert clipped and not any(m.converged for m in clipped)
+        assert 'force saturated' in clipped[-1].reason
+        assert truncated.step_index == 2 and truncated.reason == 'data ended before lift-off'
+        assert truncated.stiffness_n_per_m == pytest.approx(3000.0, rel=0.01)
+        assert truncated.converged
+    finally:
+        h.close()
