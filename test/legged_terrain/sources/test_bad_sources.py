@@ -115,7 +115,7 @@ def test_a_restarted_source_is_processed_again_as_the_first_time(graphs, robot, 
         assert 'stamp_backwards' not in node.drops.counts
 
 
-def test_a_restart_during_a_contact_ends_it_rejected(graphs):
+def test_a_restart_during_a_contact_ends_it_truncated(graphs):
     g = graphs('hade')
     topics, messages = _source_messages(BAGS / 'hade_rigid')
     touchdown = _contact_window(g, topics, messages)[0]
@@ -124,9 +124,11 @@ def test_a_restart_during_a_contact_ends_it_rejected(graphs):
     g2.feed(topics, cut)
     restart = g2.feed(topics, messages)
     impedance = [m for t, m in restart if t == '/hade/impedance']
-    # The contact open when the source restarted is ended, REJECTED and saying why ...
-    assert impedance[0]['status'] == 2
-    assert 'restarted' in impedance[0]['reason']
+    # The contact open when the source restarted is ended, TRUNCATED and saying why, with the
+    # estimate of the quarter second seen (rigid ground, 3113 N/m) ...
+    assert impedance[0]['status'] == 3
+    assert impedance[0]['reason'] == 'the source restarted during the contact'
+    assert impedance[0]['stiffness_n_per_m'] == pytest.approx(3113.0, rel=0.1)
     # ... and the new run is identified as usual.
     assert [m['status'] for m in impedance].count(1) == 1
 
