@@ -24,7 +24,7 @@ Per robot (HADE leg at 2 kHz, FROG-I's four legs and eight joints at 500 Hz):
 The stamp of a derived message is not that of the sample that caused it (a contact is stamped
 where its phase began, up to tens of ms before the debounce confirms it; an impedance estimate
 and the HADE gait parameters up to 1.5 ms), so the cause of each derived message is found by
-running the same nodes over the same stream offline first (``legged_terrain/inprocess.py``:
+running the same nodes over the same stream offline first (``legged_terrain/offline/bus.py``:
 every computation is on message time, so the outputs are the live graph's): each derived
 message is paired with the source message whose delivery made the node publish it. Latency =
 listener receive time - publish time of that source message.

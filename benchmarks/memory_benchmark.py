@@ -3,7 +3,7 @@
 Each processing node of each robot's graph runs alone in its own child process (so that the
 resident set size is that node's), built as the graph builds it (``graph.build_node``, the
 parameters of config/graph.yaml), and is fed on the in-process bus (``legged_terrain/
-inprocess.py``, no DDS) as fast as it takes it with one hour of message time:
+offline/bus.py``, no DDS) as fast as it takes it with one hour of message time:
 
 - a window of the robot's simulator stream (``--window-s``, default 30 s: several steps of
   every leg), looped with stamps that keep increasing (loop k is shifted by k windows), every
