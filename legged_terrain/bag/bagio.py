@@ -194,6 +194,7 @@ Item = tuple[int, int, int, bytes]
 """A message of a chunk: log_time ns, order, channel_id, data."""
 _MESSAGE_OP = 0x05
 _CHUNK_OP = 0x06
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 def read_chunk(stream: BinaryIO, index: ChunkIndex, name: str) -> bytes:
@@ -336,7 +337,8 @@ class BagReader:
             hint = (f'; to read the storage file alone pass its path ({path / files[0]})'
                     if files else '')
             raise BagError(f'{path} has no metadata.yaml: not a rosbag2 bag, a bag still being '
-                           f'written, or one whose recorder did not close it{hint}')
+                           f'written, or one whose recorder did not close it (recover it with '
+                           f'`legged-terrain bag recover {path}`){hint}')
         if path.is_file() and path.suffix not in ('.mcap', '.db3'):
             raise BagError(f'{path} is not a bag: expected a bag directory or a .mcap or .db3 '
                            f'file, got a {path.suffix or "suffix-less"} file')
@@ -689,9 +691,13 @@ class BagWriter:
     """
 
     def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap',
-                 typestore: Any = None, compress: bool = False) -> None:
+                 typestore: Any = None, compress: bool = False,
+                 chunk_bytes: int = MCAP_CHUNK_BYTES) -> None:
         if storage not in STORAGES:
             raise BagError(f'unknown storage {storage!r}: expected one of {sorted(STORAGES)}')
+        if chunk_bytes < 1:
+            raise BagError(f'chunk_bytes must be at least 1, got {chunk_bytes}')
+        self.chunk_bytes = int(chunk_bytes)
         self.path = Path(path)
         if self.path.exists():
             raise BagError(f'{self.path} exists already: a recorder never overwrites a bag')
@@ -714,6 +720,8 @@ class BagWriter:
         self._end_ns = 0
         self._connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
+        self.unflushed = 0
+        """Messages written since the last :meth:`flush` (lost if the process dies now)."""
         self._open = False
 
     @property
@@ -725,6 +733,9 @@ class BagWriter:
         try:
             if self._writer is not None:
                 self._writer.open()
+                # Until a commit the database file keeps the last committed state, which a
+                # reader of a killed recorder's file then sees whole (no page written early).
+                self._writer.storage.conn.execute('PRAGMA cache_spill=OFF')
             else:
                 from mcap.writer import CompressionType
                 from mcap.writer import Writer as McapWriter
@@ -732,7 +743,7 @@ class BagWriter:
                 self.path.mkdir(mode=0o755, parents=True)
                 self._stream = self._mcap_path.open('xb')
                 compression = CompressionType.ZSTD if self.compress else CompressionType.NONE
-                self._mcap = McapWriter(self._stream, chunk_size=MCAP_CHUNK_BYTES,
+                self._mcap = McapWriter(self._stream, chunk_size=self.chunk_bytes,
                                         compression=compression)
                 self._mcap.start(profile='ros2', library='legged_terrain')
         except Exception as error:  # noqa: BLE001
@@ -751,14 +762,20 @@ class BagWriter:
         """Return True when ``topic`` was added."""
         return topic in self._connections
 
-    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
-        """Add ``topic`` of ``msgtype`` (e.g. 'sensor_msgs/msg/JointState') with offered QoS."""
-        if msgtype not in self.typestore.fielddefs:
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = (),
+                  definition: tuple[str, str] | None = None) -> None:
+        """Add ``topic`` of ``msgtype`` (e.g. 'sensor_msgs/msg/JointState') with offered QoS.
+
+        ``definition`` (message definition text, RIHS01 hash) is stored as given, for a type
+        the typestore does not know (a bag's own definition, copied); by default both come
+        from the typestore.
+        """
+        if definition is None and msgtype not in self.typestore.fielddefs:
             raise BagError(f'cannot record {topic}: type {msgtype} is not known to the '
                            'typestore (no definition to store in the bag)')
         if not self._open:
             raise BagError(f'cannot add {topic}: bag {self.path} is not open')
-        msgdef, digest = message_definition(self.typestore, msgtype)
+        msgdef, digest = definition or message_definition(self.typestore, msgtype)
         qos = list(qos)
         if self._writer is not None:
             from rosbags.rosbag2 import WriterError
@@ -804,6 +821,24 @@ class BagWriter:
             self._start_ns = min(self._start_ns, stamp)
             self._end_ns = max(self._end_ns, stamp)
         self.counts[topic] += 1
+        self.unflushed += 1
+
+    def flush(self) -> None:
+        """Make every message written so far survive the death of this process.
+
+        MCAP: the chunk in progress is finished (records, CRC, message indexes) and the file
+        stream flushed, so a reader of the file without its summary (:func:`recover`) finds
+        it; sqlite3: the transaction is committed. Neither syncs to the disk (a power loss can
+        still lose what the system had not written). Each flush ends an MCAP chunk: flushing
+        much more often than the chunks fill makes the file bigger and compress less.
+        """
+        if not self._open:
+            return
+        if self._writer is not None:
+            self._writer.storage.conn.commit()
+        else:
+            self._mcap.flush()
+        self.unflushed = 0
 
     def write_many(self, topic: str, stamps: Sequence[int], datas: Sequence[bytes]) -> None:
         """Do :meth:`write` of each (timestamp ns, CDR bytes) of ``topic``, in order."""
@@ -815,6 +850,7 @@ class BagWriter:
         if not self._open:
             return
         self._open = False
+        self.unflushed = 0
         if self._writer is not None:
             self._writer.close()
             return
@@ -867,6 +903,206 @@ class BagWriter:
     def __exit__(self, *exc: object) -> None:
         """Close the bag, also on error (what was written is kept)."""
         self.close()
+
+
+# --------------------------------------------------------------------------- recovering
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What :func:`recover` found in a bag's storage file and wrote to the new bag."""
+
+    source: str
+    """The storage file read."""
+    out: str
+    """The bag written (a directory with metadata.yaml)."""
+    storage: str
+    counts: dict[str, int]
+    """Messages recovered, by topic."""
+    chunks: int = 0
+    """MCAP chunks read whole."""
+    bad_chunks: int = 0
+    """MCAP chunks skipped: corrupt (CRC, compression)."""
+    orphans: int = 0
+    """MCAP messages left out: their channel or schema was in no readable record."""
+    tail_bytes: int = 0
+    """Bytes at the end of the file that hold no complete record (cut by the crash)."""
+    complete: bool = False
+    """True when the file was finished (its footer found): nothing was lost."""
+
+    @property
+    def message_count(self) -> int:
+        """Return the number of messages recovered."""
+        return sum(self.counts.values())
+
+
+def storage_file(path: str | os.PathLike[str]) -> Path:
+    """Return the one storage file (.mcap or .db3) of a bag directory, or ``path`` itself.
+
+    Raises:
+        BagError: no such path, not a storage file, or a directory with none or several.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such file or directory')
+    if path.is_file():
+        if path.suffix not in ('.mcap', '.db3'):
+            raise BagError(f'{path} is not a bag storage file: expected a .mcap or .db3 file')
+        return path
+    files = sorted(p for p in path.iterdir() if p.suffix in ('.mcap', '.db3') and p.is_file())
+    if len(files) != 1:
+        found = ', '.join(p.name for p in files) or 'none'
+        raise BagError(f'{path}: expected one .mcap or .db3 storage file, found {found}')
+    return files[0]
+
+
+def recover(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
+            typestore: Any = None) -> Recovery:
+    """Write what a killed recorder left in bag ``path`` into the new, closed bag ``out``.
+
+    ``path`` is a bag directory (its metadata.yaml may be missing) or a bare storage file;
+    ``out`` defaults to ``<path>_recovered`` beside it and must not exist; ``path`` is never
+    changed. MCAP: the file is read record by record from its start, as the MCAP
+    specification lays it out (mcap's ``StreamReader``, no summary needed); every chunk that
+    is complete and passes its CRC gives its schemas, channels and messages; the records cut
+    by the crash at the end are counted as ``tail_bytes`` and left out. sqlite3: a copy of
+    the database with its journal is opened by sqlite, which rolls back the transaction the
+    crash left open, and every committed message is copied. The new bag is written beside
+    ``out`` under a temporary name and renamed when complete.
+
+    Raises:
+        BagError: ``path`` holds no storage file, is not MCAP or sqlite3, ``out`` exists, or
+            nothing of the file can be read (not even its MCAP header).
+    """
+    import shutil
+
+    source = storage_file(path)
+    base = Path(path)
+    if out is None:
+        bag = base if base.is_dir() else base.with_suffix('')
+        out = bag.with_name(f'{bag.name}_recovered')
+    out = Path(out)
+    if out.exists():
+        raise BagError(f'{out} exists already; remove it or choose another output')
+    staging = out.with_name(f'{out.name}.partial-{os.getpid()}')
+    target = staging / out.name  # the storage file takes the final bag's name
+    store = typestore if typestore is not None else make_typestore()
+    try:
+        staging.mkdir(parents=True)
+        if source.suffix == '.mcap':
+            result = _recover_mcap(source, target, store)
+        else:
+            result = _recover_sqlite3(source, target, staging, store)
+        target.replace(out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    shutil.rmtree(staging, ignore_errors=True)
+    return Recovery(source=str(source), out=str(out), **result)
+
+
+def _recover_mcap(source: Path, target: Path, store: Any) -> dict[str, Any]:
+    """Copy the complete records of MCAP file ``source`` into a new MCAP bag ``target``."""
+    from mcap.exceptions import InvalidMagic, McapError
+    from mcap.records import Channel, Chunk, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    from rosbags.rosbag2.metadata import parse_qos
+
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    topics: dict[int, str | None] = {}  # channel id -> topic added, None = cannot be added
+    chunks = bad_chunks = 0
+    lost = [0]
+    complete = False
+    size = source.stat().st_size
+    with source.open('rb') as stream, BagWriter(target, storage='mcap', typestore=store) as w:
+
+        def add(channel: Any) -> str | None:
+            schema = schemas.get(channel.schema_id)
+            if schema is None or channel.message_encoding != 'cdr':
+                return None
+            qos = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
+            w.add_topic(channel.topic, schema.name, qos, definition=(
+                schema.data.decode(), channel.metadata.get('topic_type_hash', '')))
+            return channel.topic
+
+        def take(record: Any) -> None:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                if record.channel_id not in topics and record.channel_id in channels:
+                    topics[record.channel_id] = add(channels[record.channel_id])
+                topic = topics.get(record.channel_id)
+                if topic is None:
+                    lost[0] += 1
+                else:
+                    w.write(topic, record.log_time, record.data)
+
+        good_end = len(_MCAP_MAGIC)  # where the next record starts
+        reader = StreamReader(stream, emit_chunks=True, record_size_limit=size)
+        try:
+            for record in reader.records:
+                # A record the crash cut short is read short: its length field tells.
+                header = os.pread(stream.fileno(), 9, good_end)
+                end = good_end + 9 + _LENGTH.unpack_from(header, 1)[0]
+                if end > size or stream.tell() != end:
+                    break
+                if isinstance(record, Chunk):
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True)
+                    except Exception:  # noqa: BLE001 - a corrupt chunk is skipped, counted
+                        bad_chunks += 1
+                        inner = []
+                    else:
+                        chunks += 1
+                    for item in inner:
+                        take(item)
+                elif isinstance(record, Footer):
+                    complete = True
+                else:
+                    take(record)
+                good_end = end
+        except InvalidMagic as error:
+            raise BagError(f'cannot recover {source}: not an MCAP file ({error})') from None
+        except (McapError, struct.error, ValueError, UnicodeDecodeError, EOFError):
+            pass  # the end of what is readable
+        tail = 0 if complete else max(0, size - good_end)
+    return {'storage': 'mcap', 'counts': {t: n for t, n in w.counts.items() if n},
+            'chunks': chunks, 'bad_chunks': bad_chunks, 'orphans': lost[0], 'tail_bytes': tail,
+            'complete': complete}
+
+
+def _recover_sqlite3(source: Path, target: Path, staging: Path, store: Any) -> dict[str, Any]:
+    """Copy the committed messages of sqlite3 file ``source`` into a new sqlite3 bag."""
+    import shutil
+    import sqlite3
+
+    copy = staging / source.name
+    shutil.copyfile(source, copy)
+    journal = source.with_name(source.name + '-journal')
+    if journal.is_file():
+        shutil.copyfile(journal, copy.with_name(copy.name + '-journal'))
+    try:
+        connection = sqlite3.connect(copy)
+        try:  # the first read rolls back the transaction a crash left in the journal
+            connection.execute('SELECT count(*) FROM messages').fetchone()
+        finally:
+            connection.close()
+    except sqlite3.Error as error:
+        raise BagError(f'cannot recover {source}: not a rosbag2 sqlite3 file ({error})') from None
+    with BagReader(copy, typestore=store) as reader, BagWriter(
+            target, storage='sqlite3', typestore=store) as writer:
+        bag_topics = reader.topics
+        for name, topic in bag_topics.items():
+            if topic.decodable:
+                writer.add_topic(name, topic.msgtype, topic.qos, definition=message_definition(
+                    reader.typestore, topic.msgtype))
+        for message in reader.messages(topics=list(writer.counts)):
+            writer.write(message.topic, message.timestamp_ns, message.data)
+    return {'storage': 'sqlite3', 'counts': {t: n for t, n in writer.counts.items() if n},
+            'complete': False}
 
 
 CONTRACT_TYPES = {
@@ -987,5 +1223,5 @@ __all__ = [
     'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'READ_METHODS', 'STORAGES',
     'chunk_messages', 'custom_type_definitions', 'dump_yaml', 'header_stamp_ns', 'inspect',
     'is_latched', 'make_qos', 'make_typestore', 'message_definition', 'msg_definition_dirs',
-    'read_chunk', 'starts_with_header',
+    'read_chunk', 'recover', 'Recovery', 'starts_with_header', 'storage_file',
 ]
