@@ -1,7 +1,10 @@
-"""``legged-terrain bag``: ``info`` (storage, duration, topics, types, counts), play, record.
+"""``legged-terrain bag``: info (storage, duration, topics, counts), play, record, recover.
 
-``info`` needs no ROS (rosbags only). ``play`` and ``record`` are front ends of the
-``bag_replay`` and ``recorder`` nodes, for machines without the ``ros2`` command.
+``info`` and ``recover`` need no ROS (rosbags and mcap only). ``play`` and ``record`` are front
+ends of the ``bag_replay`` and ``recorder`` nodes, for machines without the ``ros2`` command.
+``recover BAG [-o OUT]`` writes what a killed recorder left in BAG (no metadata.yaml, an MCAP
+file without its summary, an sqlite3 file with an open transaction) into the closed bag OUT
+(default ``BAG_recovered`` beside it); BAG is not changed.
 """
 
 import argparse
@@ -50,6 +53,41 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recover(args: argparse.Namespace) -> int:
+    from legged_terrain.bag.bagio import BagError, BagReader, recover
+
+    if args.output is None:
+        try:
+            with BagReader(args.path):
+                pass
+        except BagError:
+            pass
+        else:
+            print(f'{args.path} is a closed, readable bag: nothing to recover (give -o OUT to '
+                  'copy it anyway)')
+            return 0
+    try:
+        result = recover(args.path, args.output)
+    except (BagError, OSError) as error:
+        print(f'legged-terrain bag recover: error: {error}', file=sys.stderr)
+        return 1
+    print(f'{result.message_count} messages on {len(result.counts)} topics recovered from '
+          f'{result.source} ({result.storage}), written to {result.out}')
+    for topic, count in sorted(result.counts.items()):
+        print(f'  {topic:<28} {count:>8}')
+    if result.storage == 'mcap':
+        if result.complete:
+            print('  the file was complete (closed by its recorder): nothing was lost')
+        else:
+            print(f'  {result.chunks} complete chunks read; {result.tail_bytes} bytes at the end '
+                  'held no complete record (cut by the crash) and were left out')
+        if result.bad_chunks:
+            print(f'  {result.bad_chunks} corrupt chunks skipped (CRC or compression)')
+        if result.orphans:
+            print(f'  {result.orphans} messages left out: their channel or schema is lost')
+    return 0
+
+
 def _ros_args(pairs: list[tuple[str, object]]) -> list[str]:
     args = ['--ros-args']
     for name, value in pairs:
@@ -79,14 +117,15 @@ def _record(args: argparse.Namespace) -> int:
     from legged_terrain.sources.recorder import main
 
     pairs: list[tuple[str, object]] = [('output', args.output or ''),
-                                       ('storage', args.storage), ('all_topics', args.all)]
+                                       ('storage', args.storage), ('all_topics', args.all),
+                                       ('flush_interval_s', float(args.flush_interval))]
     if args.topics:
         pairs.append(('topics', args.topics))
     return main(args=['legged-terrain-bag-record'] + _ros_args(pairs))
 
 
 def register(subparsers: Any) -> None:
-    """Add the ``bag`` subcommand with ``info``, ``play`` and ``record``."""
+    """Add the ``bag`` subcommand with ``info``, ``play``, ``record`` and ``recover``."""
     parser = subparsers.add_parser('bag', help='inspect, replay and record rosbag2 bags')
     commands = parser.add_subparsers(title='bag commands', metavar='BAG_COMMAND')
     parser.set_defaults(func=lambda _: (parser.print_help(), 2)[1])
@@ -111,4 +150,15 @@ def register(subparsers: Any) -> None:
     record.add_argument('-s', '--storage', choices=('mcap', 'sqlite3'), default='mcap')
     record.add_argument('-a', '--all', action='store_true', help='record every topic')
     record.add_argument('--topics', nargs='*', default=[], help='fnmatch patterns')
+    record.add_argument('--flush-interval', type=float, default=0.5, metavar='S',
+                        help='longest time between flushes to the file, s: what a crash can '
+                             'lose (default 0.5)')
     record.set_defaults(func=_record)
+
+    recover = commands.add_parser(
+        'recover', help="a killed recorder's bag into a closed bag (BAG is not changed)")
+    recover.add_argument('path', help='bag directory (metadata.yaml may be missing) or a bare '
+                                      '.mcap/.db3 file')
+    recover.add_argument('-o', '--output',
+                         help='bag directory to write (must not exist; default BAG_recovered)')
+    recover.set_defaults(func=_recover)

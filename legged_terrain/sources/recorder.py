@@ -14,7 +14,13 @@ std_msgs/Header (``stamp_source`` 'header', default: the replay schedule is then
 otherwise the node's clock at receipt (set ``use_sim_time`` when a source publishes /clock).
 
 The bag is closed cleanly (summary, index and metadata.yaml written) on SIGINT, SIGTERM and
-shutdown; nothing given to the recorder is lost.
+shutdown; nothing given to the recorder is lost. Besides, what was received is flushed at least
+every ``flush_interval_s`` and every ``flush_messages`` messages (MCAP: the chunk in progress
+finished and written to the file; sqlite3: the transaction committed), so that a recorder
+killed without warning (SIGKILL, the OOM killer) leaves everything up to its last flush:
+``legged-terrain bag recover BAG`` turns what it left into a closed bag (an sqlite3 file is
+also readable as is, by its path). An output that cannot be created, or a write that fails,
+stops the recorder with an error (exit status 1), never a recorder that runs recording nothing.
 
 Parameters:
     output (str, read-only): bag directory to create at the first recorded topic;
@@ -26,14 +32,20 @@ Parameters:
         /parameter_events.
     stamp_source ('header' | 'receive', read-only, default 'header').
     discovery_period_s (float 0.05..10, default 0.2).
+    flush_interval_s (float 0.01..60, read-only, default 0.5): longest time, s, between two
+        flushes while messages come; what a crash can lose.
+    flush_messages (int 1..1000000, read-only, default 10000): flush after this many messages.
 """
 
 from __future__ import annotations
 
 from datetime import datetime
 import fnmatch
+import os
+from pathlib import Path
+import time
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
@@ -55,6 +67,20 @@ DEFAULT_TOPICS = [
 ]
 NEVER = {'/rosout', '/parameter_events'}
 STAMP_SOURCES = ('header', 'receive')
+
+
+def check_creatable(path: Path) -> None:
+    """Raise ``ValueError`` saying why directory ``path`` could not be created, if it could not.
+
+    Its nearest existing ancestor must be a directory this process may write into.
+    """
+    ancestor = path.absolute().parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f'cannot create bag {path}: {ancestor} is not a directory')
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ValueError(f'cannot create bag {path}: no permission to write in {ancestor}')
 
 
 class Recorder(Node):
@@ -80,6 +106,15 @@ class Recorder(Node):
         d('discovery_period_s', 0.2, ParameterDescriptor(
             description='period of topic discovery, s', floating_point_range=[
                 FloatingPointRange(from_value=0.05, to_value=10.0, step=0.0)]))
+        d('flush_interval_s', 0.5, ParameterDescriptor(
+            description='longest time between two flushes to the file (MCAP chunk written, '
+                        'sqlite3 commit), s: what a crash of the recorder can lose',
+            read_only=True, floating_point_range=[
+                FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)]))
+        d('flush_messages', 10000, ParameterDescriptor(
+            description='flush to the file after this many messages, messages',
+            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=1_000_000,
+                                                        step=1)]))
         g = self.get_parameter
         output = g('output').value or datetime.now().strftime('legged_terrain_%Y%m%d_%H%M%S')
         storage = g('storage').value
@@ -99,6 +134,12 @@ class Recorder(Node):
                                     compress=bool(g('compress').value))
         except BagError as error:
             raise ValueError(str(error)) from None
+        check_creatable(self.writer.path)
+        self.flush_interval_s = float(g('flush_interval_s').value)
+        self.flush_messages = int(g('flush_messages').value)
+        self._flushed_at = time.monotonic()
+        self.failed: str | None = None
+        """Why the recorder cannot record (the bag cannot be created or written), or None."""
         self._closed = False
         self.path = self.writer.path
         self._recorded: dict[str, object] = {}
@@ -107,6 +148,7 @@ class Recorder(Node):
         self.drops = DropCounter(self, health=self._health)
         self._reported_drops = 0
         self._timer = self.create_timer(float(g('discovery_period_s').value), self.discover)
+        self._flush_timer = self.create_timer(self.flush_interval_s, self._flush_idle)
         self.get_logger().info(f'recording to {self.path} ({storage})')
         self.discover()
 
@@ -149,9 +191,14 @@ class Recorder(Node):
         stored_qos = make_qos(reliable=reliable, transient_local=transient,
                               depth=max(1, int(offered.depth)),
                               keep_all=offered.history == HistoryPolicy.KEEP_ALL)
-        try:
-            if not self.writer.is_open:
+        if not self.writer.is_open:
+            try:
                 self.writer.open()
+            except BagError as error:
+                self._fail(str(error))
+                return
+            self._flushed_at = time.monotonic()
+        try:
             self.writer.add_topic(topic, msgtype, [stored_qos])
         except BagError as error:
             self.get_logger().warn(f'not recording {topic}: {error}')
@@ -172,8 +219,34 @@ class Recorder(Node):
             timestamp = header_stamp_ns(data)
         else:
             timestamp = self.get_clock().now().nanoseconds
-        self.writer.write(topic, max(0, timestamp), data)
         self.received += 1
+        try:
+            self.writer.write(topic, max(0, timestamp), data)
+            if (self.writer.unflushed >= self.flush_messages
+                    or time.monotonic() - self._flushed_at >= self.flush_interval_s):
+                self.flush()
+        except (BagError, OSError) as error:
+            self._fail(f'cannot write to bag {self.path}: {error}')
+
+    def flush(self) -> None:
+        """Write what was received to the file so that it survives a crash (see BagWriter)."""
+        self.writer.flush()
+        self._flushed_at = time.monotonic()
+
+    def _flush_idle(self) -> None:
+        # Messages stopped coming: flush what the last of them left pending.
+        if self.writer.is_open and self.writer.unflushed and self.failed is None:
+            try:
+                self.flush()
+            except (BagError, OSError) as error:
+                self._fail(f'cannot write to bag {self.path}: {error}')
+
+    def _fail(self, reason: str) -> None:
+        """Stop recording: log ``reason`` as an error; ``main`` exits with status 1."""
+        if self.failed is None:
+            self.failed = reason
+            self.get_logger().error(f'{reason}; recording stopped')
+        self._closed = True
 
     @property
     def counts(self) -> dict[str, int]:
@@ -184,7 +257,11 @@ class Recorder(Node):
         """Close the bag (idempotent)."""
         self._closed = True
         if self.writer.is_open:
-            self.writer.close()
+            try:
+                self.writer.close()
+            except (BagError, OSError) as error:
+                self._fail(f'cannot close bag {self.path}: {error}')
+                return
             self.get_logger().info(f'bag closed: {self.path} ({self.received} messages)')
 
     def destroy_node(self) -> None:
@@ -195,7 +272,11 @@ class Recorder(Node):
     def _health(self) -> dict[str, object]:
         total = sum(self.drops.counts.values())
         new, self._reported_drops = total - self._reported_drops, total
+        if self.failed is not None:
+            return {'_level': 2, 'bag': str(self.path), 'messages': self.received,
+                    '_message': f'not recording: {self.failed}'}
         return {'_level': 1 if new else 0, 'bag': str(self.path), 'messages': self.received,
+                'flushed': self.received - self.writer.unflushed,
                 'topics': len([s for s in self._recorded.values() if s is not None]),
                 '_message': f'recording: {self.received} messages'}
 
@@ -224,8 +305,10 @@ def main(args=None) -> int:
         node = Recorder()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop and rclpy.ok():
+        while not stop and rclpy.ok() and node.failed is None:
             executor.spin_once(timeout_sec=0.1)
+        if node.failed is not None:
+            raise ValueError(node.failed)
         # Drain: keep taking messages until none came for 0.3 s (at most 3 s).
         deadline = time.monotonic() + 3.0
         last_count, quiet_since = node.received, time.monotonic()
@@ -247,6 +330,9 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    if status == 0 and node is not None and node.failed is not None:
+        print(f'[FATAL] {node.failed}', file=sys.stderr)
+        status = 1
     return status
 
 

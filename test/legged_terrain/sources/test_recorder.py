@@ -215,3 +215,153 @@ def test_replay_then_record_round_trip_is_lossless(rclpy_context, tmp_path, spin
         copy = [(m.topic, m.timestamp_ns, m.data) for m in b.messages(topics=topics)]
         assert b.topics['/ground_truth/terrain'].latched
     assert sorted(copy) == sorted(original)
+
+
+def _start_recorder(tmp_path, bag, *parameters):
+    command = [sys.executable, '-c',
+               'import sys; from legged_terrain.sources.recorder import main; sys.exit(main())',
+               '--ros-args', '-p', f'output:={bag}', '-p', 'discovery_period_s:=0.05']
+    for parameter in parameters:
+        command += ['-p', parameter]
+    return subprocess.Popen(command, cwd=tmp_path, env=dict(os.environ),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _stream_then_kill(rclpy_context, spin_until, process, count, rate_hz=1000.0):
+    """Publish ``count`` JointStates at ``rate_hz`` to the recorder ``process``, then SIGKILL it
+    as soon as its middleware acknowledged them all (its last flush interval is not waited
+    for). Return the recorder's output."""
+    import time
+
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from legged_terrain.ros import qos
+
+    source = Node('source', context=rclpy_context)
+    states = source.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(source)
+    try:
+        assert spin_until(executor, lambda: states.get_subscription_count() == 1, guard_s=20)
+        time.sleep(0.3)  # the recorder's subscription matched: its bag is open
+        started = time.perf_counter()
+        for i, message in enumerate(_states(count)):
+            states.publish(message)
+            pause = started + (i + 1) / rate_hz - time.perf_counter()
+            if pause > 0:
+                time.sleep(pause)
+        assert states.wait_for_all_acked(Duration(seconds=10))
+        process.kill()
+        output, _ = process.communicate(timeout=20)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        source.destroy_node()
+        executor.shutdown()
+    assert process.returncode == -signal.SIGKILL, output
+    return output
+
+
+def test_sigkilled_mcap_recorder_leaves_a_bag_that_bag_recover_opens(rclpy_context, tmp_path,
+                                                                    spin_until, capsys):
+    """3000 messages in 3 s, flushed every 0.1 s: a kill loses at most the last interval."""
+    from legged_terrain.bag.bagio import BagError, BagReader
+    from legged_terrain.cli.main import main as cli
+
+    bag, count = tmp_path / 'bag', 3000
+    process = _start_recorder(tmp_path, bag, 'flush_interval_s:=0.1')
+    output = _stream_then_kill(rclpy_context, spin_until, process, count)
+    assert not (bag / 'metadata.yaml').exists(), output
+    with pytest.raises(BagError, match='bag recover'):
+        BagReader(bag).open()
+    assert cli(['bag', 'recover', str(bag)]) == 0
+    printed = capsys.readouterr().out
+    recovered = tmp_path / 'bag_recovered'
+    assert f'written to {recovered}' in printed
+    with BagReader(recovered) as reader:
+        assert reader.storage == 'mcap'
+        messages = list(reader.messages(decode=True))
+    stamps = [m.timestamp_ns for m in messages]
+    assert len(messages) >= 0.95 * count, printed
+    # What is kept is the beginning of the stream, in order, none invented.
+    assert stamps == [10 * 10**9 + 500_000 * i for i in range(len(messages))]
+
+
+def test_sigkilled_sqlite3_recorder_leaves_committed_messages(rclpy_context, tmp_path,
+                                                              spin_until, capsys):
+    """Committed every 0.1 s: a plain read of the .db3 (and `bag recover`) gives them."""
+    from legged_terrain.bag.bagio import BagReader
+    from legged_terrain.cli.main import main as cli
+
+    bag, count = tmp_path / 'bag', 3000
+    process = _start_recorder(tmp_path, bag, 'storage:=sqlite3', 'flush_interval_s:=0.1')
+    output = _stream_then_kill(rclpy_context, spin_until, process, count)
+    with BagReader(bag / 'bag.db3') as reader:
+        plain = [m.timestamp_ns for m in reader.messages(topics=['/joint_states'])]
+    assert len(plain) >= 0.95 * count, output
+    assert plain == [10 * 10**9 + 500_000 * i for i in range(len(plain))]
+    assert cli(['bag', 'recover', str(bag), '-o', str(tmp_path / 'closed')]) == 0
+    capsys.readouterr()
+    with BagReader(tmp_path / 'closed') as reader:
+        assert reader.storage == 'sqlite3'
+        assert [m.timestamp_ns for m in reader.messages(decode=True)] == plain
+
+
+def test_recorder_with_an_uncreatable_output_exits_with_the_reason(tmp_path):
+    import time
+
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a directory')
+    began = time.monotonic()
+    process = _start_recorder(tmp_path, blocker / 'bag')
+    try:
+        output, _ = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 1, output
+    assert time.monotonic() - began < 30
+    assert f'cannot create bag {blocker / "bag"}: {blocker} is not a directory' in output
+    assert 'Traceback' not in output
+
+
+def test_recorder_that_cannot_open_its_bag_stops_and_reports_an_error(rclpy_context, tmp_path,
+                                                                      spin_until):
+    """The output became uncreatable after start-up (its parent taken by a file): the first
+    topic fails to open the bag, the node says why and is marked failed, never runs on."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from legged_terrain.ros import qos
+    from legged_terrain.sources.recorder import Recorder
+
+    parent = tmp_path / 'later'
+    recorder = Recorder(context=rclpy_context, parameter_overrides=[
+        Parameter('output', value=str(parent / 'bag')),
+        Parameter('discovery_period_s', value=0.05)])
+    parent.write_text('now a file')
+    source = Node('source', context=rclpy_context)
+    source.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+    errors = []
+    source.create_subscription(
+        DiagnosticArray, '/diagnostics', lambda array: errors.extend(
+            s.message for s in array.status if s.level == DiagnosticStatus.ERROR),
+        qos.DIAGNOSTICS)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(source)
+    executor.add_node(recorder)
+    try:
+        assert spin_until(executor, lambda: recorder.failed is not None)
+        assert 'cannot create bag' in recorder.failed
+        assert spin_until(executor, lambda: errors)
+        assert errors[0].startswith('not recording: cannot create bag')
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+        executor.shutdown()
