@@ -6,17 +6,34 @@ is written to OUT_BAG (MCAP by default) stamped with its header stamp, with the 
 truth copied along, and with ``--csv DIR`` also as one CSV file per topic. Since the nodes
 compute on message time, the output is the one the live graph gives when the same bag is
 replayed to it.
+
+OUT_BAG appears only when complete: it is written as OUT_BAG.partial-<pid> beside it and
+renamed at the end, so an error, Ctrl-C (SIGINT) or SIGTERM leaves no OUT_BAG (exit status 1,
+130 or 143); what a killed run left is removed by the next run, which says so.
 """
 
 import argparse
+import signal
 import sys
 from typing import Any
+
+
+class _Terminated(BaseException):  # noqa: N818 - like KeyboardInterrupt, not an error
+    """SIGTERM arrived: unwind (the partial output removed on the way), then exit 143.
+
+    A BaseException, as KeyboardInterrupt, so that no `except Exception` turns it into an error.
+    """
+
+
+def _on_sigterm(number: int, frame: object) -> None:
+    raise _Terminated()
 
 
 def _run(args: argparse.Namespace) -> int:
     from legged_terrain.bag.bagio import BagError
     from legged_terrain.offline import process
 
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         stats = process(args.bag, args.out, robot=args.robot, params_file=args.params_file,
                         storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
@@ -24,6 +41,14 @@ def _run(args: argparse.Namespace) -> int:
     except (BagError, ValueError, OSError) as error:
         print(f'legged-terrain process: error: {error}', file=sys.stderr)
         return 1
+    except (KeyboardInterrupt, _Terminated) as interrupt:
+        name, status = (('SIGTERM', 143) if isinstance(interrupt, _Terminated)
+                        else ('SIGINT', 130))
+        print(f'\nlegged-terrain process: interrupted by {name}: nothing written to {args.out}',
+              file=sys.stderr)
+        return status
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(f'robot {stats["robot"]}: {stats["in"]} messages in, '
           f'{sum(stats["out"].values())} derived messages written to {args.out}')
     for topic, count in sorted(stats['out'].items()):

@@ -7,12 +7,18 @@ with its header stamp (``/diagnostics``, whose header carries the node's wall cl
 newest message time written before it), the bag's ground truth is copied along, and optionally
 each derived topic is written as a CSV file. Since the nodes compute on message time, the
 output is the one the live graph gives when the same bag is replayed to it.
+
+The output is atomic: the bag is written under ``<out>.partial-<pid>/`` beside ``out`` and
+renamed to ``out`` once closed, so a failure or a signal leaves nothing at ``out``; a partial
+directory that a killed run left (its process gone) is removed by the next run, which says so.
 """
 
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
+import shutil
 import sys
 import time
 from typing import TYPE_CHECKING, Any, TextIO
@@ -142,11 +148,102 @@ def _write_csv(directory: Path, rows: dict[str, list[dict[str, Any]]]) -> None:
             writer.writerows(topic_rows)
 
 
+PARTIAL = '.partial-'
+"""What the temporary output's name adds to ``out``'s: ``<out>.partial-<pid>``."""
+
+
+def clear_stale_outputs(out: Path) -> list[str]:
+    """Remove the partial outputs for ``out`` of runs whose process is gone; say what was done.
+
+    Return one line per partial directory found: removed (its run was killed), or left alone
+    (its process still runs: another ``process`` writing the same output).
+    """
+    notes = []
+    for partial in sorted(out.parent.glob(f'{out.name}{PARTIAL}*')):
+        pid = partial.name[len(out.name) + len(PARTIAL):]
+        if not pid.isdigit() or not partial.is_dir():
+            continue
+        if int(pid) != os.getpid() and _process_runs(int(pid)):
+            notes.append(f'{partial} is being written by process {pid}: left alone')
+            continue
+        shutil.rmtree(partial, ignore_errors=True)
+        notes.append(f'removed {partial}, the partial output of an interrupted run')
+    return notes
+
+
+def _process_runs(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def stage_output(out: Path) -> Path:
+    """Create ``<out>.partial-<pid>/`` and return the bag path inside it (named as ``out``)."""
+    staging = out.with_name(f'{out.name}{PARTIAL}{os.getpid()}')
+    staging.mkdir(parents=True)
+    return staging / out.name
+
+
+def commit_output(staged: Path, out: Path) -> None:
+    """Rename the finished bag ``staged`` to ``out`` and remove its temporary directory.
+
+    Raises:
+        legged_terrain.bag.bagio.BagError: ``out`` appeared meanwhile (the bag stays staged).
+    """
+    from legged_terrain.bag.bagio import BagError
+
+    if out.exists():
+        raise BagError(f'{out} appeared while processing; the output is left in {staged}')
+    staged.rename(out)
+    staged.parent.rmdir()
+
+
+def discard_output(staged: Path) -> None:
+    """Remove the temporary directory of the unfinished bag ``staged``."""
+    shutil.rmtree(staged.parent, ignore_errors=True)
+
+
 def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
             method: str = 'auto') -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
+
+    The bag is written under a temporary name and renamed to ``out`` when complete: an error
+    or an interruption (KeyboardInterrupt, SystemExit) leaves nothing at ``out``. Partial
+    outputs of killed runs are removed first, each reported on stderr. The arguments, the
+    statistics and the errors are those of :func:`process_into`.
+    """
+    from legged_terrain.bag.bagio import BagError
+
+    out_path = Path(out)
+    if out_path.exists():
+        raise BagError(f'{out_path} exists; remove it or choose another --out')
+    for note in clear_stale_outputs(out_path):
+        print(f'legged-terrain process: {note}', file=sys.stderr)
+    staged = stage_output(out_path)
+    try:
+        stats = process_into(bag, str(staged), robot=robot, params_file=params_file,
+                             storage=storage, csv_dir=csv_dir, progress=progress,
+                             overrides=overrides, method=method)
+        commit_output(staged, out_path)
+    except BaseException:
+        discard_output(staged)
+        raise
+    return stats
+
+
+def process_into(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
+                 storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
+                 overrides: dict[str, dict[str, Any]] | None = None,
+                 method: str = 'auto') -> dict[str, Any]:
+    """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
+
+    ``out`` is written in place (not atomic: :func:`process` is).
 
     Args:
         bag: the input bag (directory, .mcap or .db3 file).
@@ -280,5 +377,6 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], bus: InPro
             'read_s': read_s, 'loop_s': clock() - started}
 
 
-__all__ = ['COPIED_TOPICS', 'METHODS', 'WALL_STAMPED_TOPICS', 'Progress', 'detect_robot',
-           'process']
+__all__ = ['COPIED_TOPICS', 'METHODS', 'PARTIAL', 'WALL_STAMPED_TOPICS', 'Progress',
+           'clear_stale_outputs', 'commit_output', 'detect_robot', 'discard_output', 'process',
+           'process_into', 'stage_output']

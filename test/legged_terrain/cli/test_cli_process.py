@@ -178,3 +178,110 @@ def test_both_readers_give_the_same_output_bag(tmp_path, name):
         outputs.append(_messages(tmp_path / f'out{index}'))
     assert counts[0] == counts[1]
     assert len(outputs[0]) > 10 and outputs[0] == outputs[1]
+
+
+def _repeated_bag(path: Path, repeats: int) -> Path:
+    """Write hade_rigid ``repeats`` times one after the other (header stamps and bag times
+    shifted by 10 s each time; the ground truth once), a bag that takes seconds to process."""
+    import struct
+
+    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
+        topics = reader.topics
+        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    with bagio.BagWriter(path) as writer:
+        for name, topic in topics.items():
+            writer.add_topic(name, topic.msgtype, topic.qos)
+        for repeat in range(repeats):
+            for topic, stamp, data in messages:
+                if repeat and topic == '/ground_truth/terrain':
+                    continue
+                data = bytearray(data)   # CDR: 4 bytes of encapsulation, then the header stamp
+                sec = struct.unpack_from('<i', data, 4)[0] + 10 * repeat
+                struct.pack_into('<i', data, 4, sec)
+                writer.write(topic, stamp + 10 * repeat * 10**9, bytes(data))
+    return path
+
+
+def _interrupt_midway(tmp_path: Path, bag: Path, out: Path, signal_number: int):
+    """Run `legged-terrain process` in a process, send it ``signal_number`` once its progress
+    bar shows 15 % of the messages fed; return (exit status, stderr)."""
+    import os
+    import re
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    process_ = subprocess.Popen(
+        [sys.executable, '-m', 'legged_terrain.cli.main', 'process', str(bag), '--out', str(out)],
+        cwd=tmp_path, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    err = bytearray()
+    reader = threading.Thread(target=lambda: [err.extend(chunk) for chunk in iter(
+        lambda: process_.stderr.read1(4096), b'')], daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and process_.poll() is None:
+            shown = [float(x) for x in re.findall(rb'(\d+\.\d) %', bytes(err))]
+            if shown and max(shown) >= 15.0:
+                break
+            time.sleep(0.05)
+        assert process_.poll() is None, bytes(err).decode()
+        assert any(p.name.startswith(f'{out.name}.partial-') for p in tmp_path.iterdir())
+        process_.send_signal(signal_number)
+        process_.wait(timeout=30)
+    finally:
+        if process_.poll() is None:
+            process_.kill()
+    reader.join(timeout=5)
+    return process_.returncode, bytes(err).decode()
+
+
+@pytest.mark.parametrize('name,status', [('SIGINT', 130), ('SIGTERM', 143)])
+def test_process_interrupted_midway_leaves_no_output_and_a_rerun_succeeds(tmp_path, capsys,
+                                                                        name, status):
+    import signal
+
+    bag = _repeated_bag(tmp_path / 'long', 8)
+    out = tmp_path / 'out'
+    returncode, err = _interrupt_midway(tmp_path, bag, out, getattr(signal, name))
+    assert returncode == status, err
+    assert f'interrupted by {name}: nothing written to {out}' in err
+    assert 'Traceback' not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['long']   # no bag, no partial
+    assert main(['process', str(BAG), '--out', str(out), '--quiet']) == 0
+    assert 'derived messages written' in capsys.readouterr().out
+    with bagio.BagReader(out) as reader:
+        assert reader.topics['/hade/impedance'].count > 0
+
+
+def test_process_failing_midway_leaves_no_output(tmp_path, monkeypatch, capsys):
+    """A write that fails after part of the results were written: no bag at --out."""
+    written = []
+
+    def failing_write(self, topic, timestamp_ns, data):
+        written.append(topic)
+        if len(written) > 100:
+            raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(bagio.BagWriter, 'write', failing_write)
+    out = tmp_path / 'out'
+    assert main(['process', str(BAG), '--out', str(out), '--quiet']) == 1
+    assert 'No space left on device' in capsys.readouterr().err
+    assert len(written) > 100 and list(tmp_path.iterdir()) == []   # no bag, no partial
+
+
+def test_rerun_after_a_killed_run_removes_its_partial_output_and_says_so(tmp_path, capsys):
+    import subprocess
+
+    dead = subprocess.Popen(['true'])  # a process id that no longer runs
+    dead.wait()
+    out = tmp_path / 'out'
+    partial = tmp_path / f'out.partial-{dead.pid}'
+    (partial / 'out').mkdir(parents=True)
+    (partial / 'out' / 'out.mcap').write_bytes(b'\x89MCAP0\r\n half a bag')
+    assert main(['process', str(BAG), '--out', str(out), '--quiet']) == 0
+    err = capsys.readouterr().err
+    assert f'removed {partial}, the partial output of an interrupted run' in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['out']
+    assert (out / 'metadata.yaml').is_file() and (out / 'out.mcap').is_file()
