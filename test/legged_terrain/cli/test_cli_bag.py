@@ -69,3 +69,34 @@ def test_bag_play_front_end_refuses_an_unreadable_bag(tmp_path):
         cwd=tmp_path, env=dict(os.environ), capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
     assert 'no such file' in result.stderr
+
+
+def test_bag_recover_writes_a_closed_bag_and_refuses_what_it_cannot_read(tmp_path, capsys):
+    """A bag cut by a crash (no metadata.yaml, the MCAP file without its end) is recovered."""
+    from legged_terrain.bag import bagio
+
+    store = bagio.make_typestore()
+    String = store.types['std_msgs/msg/String']
+    with bagio.BagWriter(tmp_path / 'whole', typestore=store, chunk_bytes=512) as writer:
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        for i in range(200):
+            writer.write('/chatter', i, bytes(store.serialize_cdr(String(data=f'hi {i}'),
+                                                                  'std_msgs/msg/String')))
+    assert main(['bag', 'recover', str(tmp_path / 'whole')]) == 0
+    assert 'nothing to recover' in capsys.readouterr().out
+    cut = tmp_path / 'cut'
+    cut.mkdir()
+    data = (tmp_path / 'whole' / 'whole.mcap').read_bytes()
+    (cut / 'cut.mcap').write_bytes(data[:len(data) * 2 // 3])
+    assert main(['bag', 'info', str(cut)]) == 1
+    assert 'legged-terrain bag recover' in capsys.readouterr().err
+    assert main(['bag', 'recover', str(cut), '-o', str(tmp_path / 'fixed')]) == 0
+    out = capsys.readouterr().out
+    assert f'recovered from {cut / "cut.mcap"} (mcap), written to {tmp_path / "fixed"}' in out
+    assert 'held no complete record (cut by the crash)' in out
+    assert main(['bag', 'info', str(tmp_path / 'fixed')]) == 0
+    assert '/chatter' in capsys.readouterr().out
+    assert main(['bag', 'recover', str(tmp_path / 'absent')]) == 1
+    assert 'no such file' in capsys.readouterr().err
+    assert main(['bag', 'recover', str(cut), '-o', str(tmp_path / 'fixed')]) == 1
+    assert 'exists already' in capsys.readouterr().err
