@@ -11,7 +11,10 @@
   with mcap's ``iter_messages``, sqlite3 with rosbags (``method='rosbags'``).
 - ``BagWriter``: writes a rosbag2 bag (MCAP by default through mcap's ``Writer``, sqlite3 by
   rosbags' ``Writer``; metadata version 9) with the message definitions of every type inside,
-  so that the real ``ros2 bag`` tools and any MCAP reader can open and decode it.
+  so that the real ``ros2 bag`` tools and any MCAP reader can open and decode it; ``flush``
+  makes what was written survive the death of the process (MCAP chunk written, sqlite3 commit).
+- ``recover``: what a killed writer left (no metadata.yaml, an MCAP file without its summary,
+  an sqlite3 transaction left open) into a new, closed bag, read record by record.
 
 rosbags' ``Reader.messages`` matches a storage's connections to metadata.yaml's on the offered
 QoS too, which the real rosbag2 tools write differently in the two places (the talker bags of
