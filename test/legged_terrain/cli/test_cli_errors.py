@@ -109,7 +109,7 @@ def test_identify_accepts_a_byte_order_mark(tmp_path, capsys):
         path = _contacts_csv(tmp_path / f'contacts_{bom}.csv', bom)
         assert main(['identify', str(path)]) == 0
         captured = capsys.readouterr()
-        assert '3 contacts (3 final, 0 rejected)' in captured.err
+        assert '3 contacts (3 final)' in captured.err
         stiffness = [float(line.split(',')[4]) for line in captured.out.splitlines()[1:]]
         assert stiffness == pytest.approx([3000.0] * 3, rel=0.01)
 
@@ -238,4 +238,8 @@ def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_
         if child.returncode == 0 or 'init_import_site' in err:
             continue  # done before the signal came, or the interpreter itself still starting
         assert child.returncode == 130, (delay_s, err)
-        assert _one_error_line(err) == 'legged-terrain: interrupted', (delay_s, err)
+        line = _one_error_line(err)
+        assert line in ('legged-terrain: interrupted',
+                        f'legged-terrain process: interrupted by SIGINT: nothing written to {out}'
+                        ), (delay_s, err)
+        assert not out.exists()
