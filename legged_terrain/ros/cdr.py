@@ -10,9 +10,6 @@ relative to the end of that header. Any other encapsulation (PL_CDR, XCDR2, ...)
 
 import struct
 
-import numpy as np
-import numpy.typing as npt
-
 from legged_terrain.ros.time import NS_PER_S
 
 
@@ -65,48 +62,53 @@ def string(data: bytes, order: str, offset: int) -> tuple[str, int]:
         ValueError: a truncated string or one without its terminating NUL.
         UnicodeDecodeError: bytes that are not UTF-8.
     """
-    offset = align(offset, 4)
+    offset += -(offset - 4) % 4  # align to 4 after the encapsulation header
     if offset + 4 > len(data):
         raise ValueError('truncated CDR string')
     (length,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
-    if length == 0 or offset + length > len(data) or data[offset + length - 1] != 0:
+    end = offset + length
+    if length == 0 or end > len(data) or data[end - 1] != 0:
         raise ValueError('truncated CDR string')
-    return data[offset:offset + length - 1].decode('utf-8'), offset + length
+    return data[offset:end - 1].decode('utf-8'), end
 
 
-def doubles(data: bytes, order: str, offset: int) -> tuple[npt.NDArray[np.float64], int]:
-    """Read a float64 sequence at ``offset``; return it (a native copy) and the offset after it.
+def doubles(data: bytes, order: str, offset: int) -> tuple[tuple[float, ...], int]:
+    """Read a float64 sequence at ``offset``; return its values and the offset after it.
+
+    A tuple of floats: the callers take a few values by index, which a tuple serves faster
+    than a numpy array for the 2-12 values of a joint state.
 
     Raises:
         ValueError: a truncated sequence.
     """
-    offset = align(offset, 4)
+    offset += -(offset - 4) % 4
     if offset + 4 > len(data):
         raise ValueError('truncated CDR sequence')
     (count,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
-    if count:
-        offset = align(offset, 8)
+    if not count:
+        return (), offset
+    offset += -(offset - 4) % 8
     end = offset + 8 * count
     if end > len(data):
         raise ValueError('truncated CDR sequence')
-    values = np.frombuffer(data, dtype=np.dtype(np.float64).newbyteorder(order), count=count,
-                           offset=offset)
-    return values.astype(np.float64), end
+    return struct.unpack_from(f'{order}{count}d', data, offset), end
 
 
-def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], npt.NDArray[np.float64],
-                                                npt.NDArray[np.float64]]:
+def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], tuple[float, ...],
+                                                tuple[float, ...]]:
     """Return (stamp ns, names, positions rad, efforts A) of a serialized JointState.
 
     sensor_msgs/JointState: Header, string[] name, float64[] position, velocity, effort.
+    The values are tuples of floats, one per name when the message is consistent (the caller
+    checks the lengths: an empty effort is allowed by the JointState convention).
 
     Raises:
         ValueError: bytes that are not a well-formed plain-CDR JointState.
     """
     order, stamp, offset = header(data)
-    offset = align(offset, 4)
+    offset += -(offset - 4) % 4
     if offset + 4 > len(data):
         raise ValueError('truncated CDR sequence')
     (count,) = struct.unpack_from(order + 'I', data, offset)

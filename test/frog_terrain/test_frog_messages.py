@@ -73,7 +73,6 @@ def test_joint_state_cdr_layouts_kept_by_length_never_mix():
             assert names == list(reference.name)
             np.testing.assert_array_equal(position, np.asarray(reference.position))
             np.testing.assert_array_equal(effort, np.asarray(reference.effort))
-            assert position.flags.writeable and effort.flags.writeable
     js = serialize_message(joint_state_msg(1, ['a', 'b'], [1.0, 2.0], [0.0, 0.0], [3.0, 4.0]))
     joint_state_from_cdr(js)
     with pytest.raises(ValueError):  # a known layout does not hide a truncated message

@@ -105,7 +105,7 @@ def test_joint_state_reads_what_rclpy_wrote_in_both_byte_orders(frame, names, ve
         assert got_names == names
         np.testing.assert_array_equal(position, np.array(msg.position))
         np.testing.assert_array_equal(got_effort, np.array(msg.effort))
-        assert position.dtype == got_effort.dtype == np.float64
+        assert isinstance(position, tuple) and isinstance(got_effort, tuple)
 
 
 def test_truncated_bytes_raise_value_error():
