@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 
@@ -161,6 +160,10 @@ class WeightedKnn:
                                            self.config.default_weight)
         # Column scale w_g^(1/m): plain Minkowski p = m on scaled columns equals eq. (19).
         self._scale = self.weights ** (1.0 / self.config.m) / self.std
+        # Imported here: scipy costs 0.3 s of start-up to every command that imports this
+        # module without fitting (the command line, the HADE graph).
+        from scipy.spatial import cKDTree
+
         self._tree = cKDTree((x - self.mean) * self._scale)
 
     @property

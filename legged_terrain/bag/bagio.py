@@ -35,6 +35,7 @@ from mcap.reader import make_reader
 from mcap.records import ChunkIndex
 from rosbags.interfaces import (
     MessageDefinitionFormat,
+    Nodetype,
     Qos,
     QosDurability,
     QosHistory,
@@ -179,6 +180,25 @@ def _parse_definition(msgdef: Any, msgtype: str) -> dict[str, Any]:
     else:
         types.update(get_types_from_idl(msgdef.data))
     return types
+
+
+def with_dependencies(types: dict[str, Any], known: dict[str, Any]) -> dict[str, Any]:
+    """Return rosbags field definitions ``types`` plus those of ``known`` they refer to.
+
+    Every message type a field of ``types`` names (directly, or as the element of an array or
+    sequence) and that ``types`` does not define is taken from ``known``, transitively.
+    """
+    out = dict(types)
+    todo = list(out)
+    while todo:
+        _, fields = out[todo.pop()]
+        for _, (kind, detail) in fields:
+            while kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                kind, detail = detail[0]
+            if kind == Nodetype.NAME and detail not in out and detail in known:
+                out[detail] = known[detail]
+                todo.append(detail)
+    return out
 
 
 # -- MCAP chunks, read as the MCAP specification lays them out (https://mcap.dev/spec)
@@ -381,13 +401,21 @@ class BagReader:
     def _check_topics(self, reader: Reader) -> dict[str, BagTopic]:
         # Decode with the definitions stored in the bag (what it was written with), falling
         # back to the Jazzy and custom types; a definition that cannot be parsed skips its topic.
+        # Only the bag's types and what they reference are registered: registering every Jazzy
+        # type again costs 0.2 s of start-up.
         base = self.typestore
-        merged = dict(base.fielddefs)
+        merged: dict[str, Any] = {}
         failed: dict[str, str] = {}
+        parsed: set[tuple[str, str]] = set()  # one parse per definition (legs share types)
         for connection in reader.connections:
             msgdef = connection.msgdef
             if msgdef.format == MessageDefinitionFormat.NONE or not msgdef.data:
+                if connection.msgtype in base.fielddefs:
+                    merged.setdefault(connection.msgtype, base.fielddefs[connection.msgtype])
                 continue
+            if (connection.msgtype, msgdef.data) in parsed:
+                continue
+            parsed.add((connection.msgtype, msgdef.data))
             try:
                 merged.update(_parse_definition(msgdef, connection.msgtype))
             except Exception as error:  # noqa: BLE001 - an unparsable definition skips a topic
@@ -395,7 +423,7 @@ class BagReader:
                 failed[connection.msgtype] = (
                     f'its definition in the bag cannot be parsed ({first})')
         store = _rosbags_typestore(Stores.EMPTY)
-        store.register(merged)
+        store.register(with_dependencies(merged, base.fielddefs))
         self.typestore = store
         self._stores = [store, base]
         topics: dict[str, BagTopic] = {}
@@ -987,5 +1015,5 @@ __all__ = [
     'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'READ_METHODS', 'STORAGES',
     'chunk_messages', 'custom_type_definitions', 'dump_yaml', 'header_stamp_ns', 'inspect',
     'is_latched', 'make_qos', 'make_typestore', 'message_definition', 'msg_definition_dirs',
-    'read_chunk', 'starts_with_header',
+    'read_chunk', 'starts_with_header', 'with_dependencies',
 ]

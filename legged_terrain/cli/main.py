@@ -9,7 +9,6 @@ working while a part is absent, and a subcommand's heavy imports happen only whe
 import argparse
 from collections.abc import Sequence
 import importlib
-import importlib.metadata
 import sys
 
 from legged_terrain import __version__
@@ -64,6 +63,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def package_version(distribution: str) -> str:
     """Return the installed version of a Python distribution, or 'not installed'."""
+    import importlib.metadata  # 35 ms of start-up that only this function needs
+
     try:
         return importlib.metadata.version(distribution)
     except importlib.metadata.PackageNotFoundError:

@@ -188,14 +188,16 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     if out_path.exists():
         raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
     rows: dict[str, list[dict[str, Any]]] | None = {} if csv_dir is not None else None
-    with bagio.BagReader(bag) as reader:
+    # One typestore for both bags: building one parses every custom .msg (0.2 s of start-up).
+    typestore = bagio.make_typestore()
+    with bagio.BagReader(bag, typestore=typestore) as reader:
         topics = reader.topics
         robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)
         context = Context()
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
         nodes: list[Node] = []
-        writer = bagio.BagWriter(out_path, storage=storage)
+        writer = bagio.BagWriter(out_path, storage=storage, typestore=typestore)
         try:
             writer.open()
             recorder = _Recorder(writer, rows)
