@@ -21,7 +21,7 @@ from frog_terrain.join import JoinedSample, SampleJoiner
 from frog_terrain.nodes._params import declare
 from frog_terrain.nodes.features_msgs import step_features_to_msg
 from legged_terrain.ros import qos
-from legged_terrain.ros.cdr import joint_state_from_cdr
+from legged_terrain.ros.cdr import JointStateReader
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
@@ -128,6 +128,7 @@ class FeatureExtractorNode(Node):
         self.published = 0
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(StepFeatures, 'step_features', qos.EVENTS)
+        self._joint_states, self._joint_commands = JointStateReader(), JointStateReader()
         # The 500 Hz streams are taken raw (CDR bytes) and read by legged_terrain.conversions:
         # building rclpy message objects would be most of this node's CPU at 3000 messages/s.
         self._subs = [
@@ -143,6 +144,13 @@ class FeatureExtractorNode(Node):
                 self._subs.append(self.create_subscription(
                     ContactState, f'{leg}/contact',
                     lambda msg, leg=leg: self._on_contact(leg, msg), qos.EVENTS))
+        # What each raw subscription does once its bytes are read (the offline processor
+        # reads them once for every node): topic -> handler of the decoded values.
+        self.sample_handlers = {sub.topic_name: handler for sub, handler in zip(
+            (sub for sub in self._subs if sub.raw),
+            [self.handle_state, self.handle_command, *(
+                lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)
+                for leg in self.config.legs)], strict=True)}
         self.get_logger().info(
             f'extracting {len(self.config.names)} features per step over {self.config.window_s}'
             f' s windows (touchdowns from {self.config.touchdown_source})')
@@ -171,36 +179,53 @@ class FeatureExtractorNode(Node):
 
     def _on_state(self, data: bytes) -> None:
         """Join a joint_states message (CDR bytes)."""
-        self.received['joint_states'] += 1
         try:
-            stamp, names, position, effort = joint_state_from_cdr(data)
+            stamp, names, position, effort = self._joint_states.read(data)
         except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
+            self.received['joint_states'] += 1
             self.drops.drop('malformed_message')
             return
+        self.handle_state(stamp, names, position, effort)
+
+    def handle_state(self, stamp: int, names: list[str], position: tuple[float, ...],
+                     effort: tuple[float, ...]) -> None:
+        """Join joint positions (rad) and efforts (motor currents, A) stamped ``stamp`` ns."""
+        self.received['joint_states'] += 1
         if not self._accept(stamp, 'joint_states'):
             return
         self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
 
     def _on_command(self, data: bytes) -> None:
         """Join a joint_commands message (CDR bytes)."""
-        self.received['joint_commands'] += 1
         try:
-            stamp, names, position, _ = joint_state_from_cdr(data)
+            stamp, names, position, effort = self._joint_commands.read(data)
         except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
+            self.received['joint_commands'] += 1
             self.drops.drop('malformed_message')
             return
+        self.handle_command(stamp, names, position, effort)
+
+    def handle_command(self, stamp: int, names: list[str], position: tuple[float, ...],
+                       effort: object = None) -> None:
+        """Join commanded joint positions (rad) stamped ``stamp`` ns."""
+        self.received['joint_commands'] += 1
         if not self._accept(stamp, 'joint_commands'):
             return
         self._feed(self.joiner.add_joint_command(stamp, names, position))
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         """Join a foot wrench (CDR bytes)."""
-        self.received[f'{leg}/foot_wrench'] += 1
         try:
             stamp, force = foot_force_from_raw(data)
         except SampleError as error:
+            self.received[f'{leg}/foot_wrench'] += 1
             self.drops.drop(error.reason)
             return
+        self.handle_wrench(leg, stamp, force)
+
+    def handle_wrench(self, leg: str, stamp: int, force: float) -> None:
+        """Join the normal foot force of ``leg`` (N, finite) stamped ``stamp`` ns."""
+        self.received[f'{leg}/foot_wrench'] += 1
         if not self._accept(stamp, f'{leg}/foot_wrench'):
             return
         self._feed(self.joiner.add_force(leg, stamp, force))

@@ -54,6 +54,11 @@ class ContactDetectorNode(Node):
             WrenchStamped, f'{leg}/foot_wrench',
             lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True)
             for leg in self.legs]
+        # What each raw subscription does once its bytes are read (the offline processor
+        # reads them once for every node): topic -> handler of the decoded (stamp ns, force N).
+        self.sample_handlers = {
+            sub.topic_name: lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)
+            for sub, leg in zip(self._subs, self.legs, strict=True)}
         self.get_logger().info(f'detecting contacts of legs {self.legs}')
 
     def _reset(self) -> None:
@@ -66,6 +71,10 @@ class ContactDetectorNode(Node):
         except SampleError as error:
             self.drops.drop(error.reason)
             return
+        self.handle_wrench(leg, ns, force)
+
+    def handle_wrench(self, leg: str, ns: int, force: float) -> None:
+        """Step the detector of ``leg`` with a foot force (N, finite) stamped ``ns``."""
         if self.clock.observe(ns):
             self._reset()
             self.drops.event('source_restart', restart_text(self.clock, f'{leg}/foot_wrench'))

@@ -21,7 +21,7 @@ from hade_impedance.nodes._params import (
 )
 from hade_impedance.nodes.impedance_msgs import estimate_to_msg
 from legged_terrain.ros import qos
-from legged_terrain.ros.cdr import joint_state_from_cdr
+from legged_terrain.ros.cdr import JointStateReader
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, foot_force_from_raw, select_joints
@@ -110,12 +110,19 @@ class ImpedanceEstimatorNode(Node):
                                                  qos.EVENTS) for leg in self.legs}
         # Both 2 kHz streams are taken raw (CDR bytes) and read with the CDR readers of
         # legged_terrain.conversions: a message object per sample would cost more than the core.
+        self._joint_states = JointStateReader()
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
                                                self._sensor_qos, raw=True)]
         self._subs += [self.create_subscription(
             WrenchStamped, f'{leg}/foot_wrench',
             lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True)
             for leg in self.legs]
+        # What each raw subscription does once its bytes are read (the offline processor
+        # reads them once for every node): topic -> handler of the decoded values.
+        self.sample_handlers = {self._subs[0].topic_name: self.handle_joints}
+        self.sample_handlers.update({
+            sub.topic_name: lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)
+            for sub, leg in zip(self._subs[1:], self.legs, strict=True)})
         self.get_logger().info(
             f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
 
@@ -137,10 +144,15 @@ class ImpedanceEstimatorNode(Node):
     # -- callbacks ---------------------------------------------------------------------------
     def _on_joints(self, data: bytes) -> None:
         try:
-            ns, names, position, _ = joint_state_from_cdr(data)
+            ns, names, position, _ = self._joint_states.read(data)
         except (ValueError, struct.error, UnicodeDecodeError):
             self.drops.drop('malformed_message')
             return
+        self.handle_joints(ns, names, position)
+
+    def handle_joints(self, ns: int, names: list[str], position: tuple[float, ...],
+                      effort: object = None) -> None:
+        """Add the displacement of every leg from joint positions (rad) stamped ``ns``."""
         self._check_restart(ns, 'joint_states')
         problem = order_problem(ns, self._last_js_ns) or (
             'bad_array_length' if len(position) != len(names) else '')
@@ -162,6 +174,10 @@ class ImpedanceEstimatorNode(Node):
         except SampleError as error:
             self.drops.drop(error.reason)
             return
+        self.handle_wrench(leg, ns, force)
+
+    def handle_wrench(self, leg: str, ns: int, force: float) -> None:
+        """Add a foot force of ``leg`` (N, finite) stamped ``ns``."""
         self._check_restart(ns, f'{leg}/foot_wrench')
         self._add(leg, 'force', ns, force)
 

@@ -149,6 +149,26 @@ class InProcessBus:
         self._queue.append(Published(topic, message_type, message, data))
         self._drain()
 
+    def subscribers(self, topic: str) -> list[tuple[Callable, bool, Node]]:
+        """Return (callback, raw, node) of each subscription on ``topic``, in delivery order."""
+        return list(self._routes.get(topic, ()))
+
+    def call(self, handlers: Iterable[Callable[..., None]], *values: object) -> None:
+        """Run ``handler(*values)`` for each of ``handlers`` as the subscribers of one message.
+
+        As ``inject`` runs them: in order, and what they publish is delivered after the last
+        of them. The offline processor's fast path: the handlers take a message's decoded values.
+        """
+        if self._draining:
+            raise RuntimeError('InProcessBus.call from inside a callback')
+        self._draining = True
+        try:
+            for handler in handlers:
+                handler(*values)
+        finally:
+            self._draining = False
+        self._drain()
+
     def _drain(self) -> None:
         """Run the subscribers of every queued publication, breadth first; not re-entrant."""
         if self._draining:

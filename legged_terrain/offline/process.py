@@ -22,6 +22,7 @@ if TYPE_CHECKING:
 
     from legged_terrain.bag.bagio import BagReader, BagWriter
     from legged_terrain.offline.bus import InProcessBus, Published
+    from legged_terrain.offline.samples import SampleRouter
 
 COPIED_TOPICS = ('/ground_truth/terrain',)
 """Input topics copied into the output as they are."""
@@ -145,7 +146,7 @@ def _write_csv(directory: Path, rows: dict[str, list[dict[str, Any]]]) -> None:
 def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
-            method: str = 'auto') -> dict[str, Any]:
+            method: str = 'auto', fast: bool = True) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
 
     Args:
@@ -158,6 +159,9 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
         progress: draw a progress bar on stderr.
         overrides: parameter values by node executable, over the parameters file.
         method: how the bag is read (:data:`METHODS`), the same output either way.
+        fast: read each sensor message once for every node
+            (``legged_terrain.offline.samples``); False: every message through the bus, as
+            DDS delivers it. The same output either way.
 
     Returns:
         ``robot``; ``in`` (messages read), ``out`` (derived messages by topic), ``copied``;
@@ -179,6 +183,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     from legged_terrain import graph
     from legged_terrain.bag import bagio
     from legged_terrain.offline.bus import InProcessBus
+    from legged_terrain.offline.samples import SampleRouter
     from legged_terrain.ros.generic import message_class
 
     called = time.perf_counter()
@@ -210,9 +215,11 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
             wanted = bus.subscribed_topics()
             fed = {name: message_class(topic.msgtype) for name, topic in topics.items()
                    if name in wanted and topic.decodable}
+            router = SampleRouter(bus, {name: topics[name].msgtype for name in fed}
+                                  if fast else {})
             copied = [name for name in COPIED_TOPICS if name in topics]
             bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
-            stats = _feed(reader, fed, copied, bus, writer, bar, method, called)
+            stats = _feed(reader, fed, copied, router, writer, bar, method, called)
             closing = time.perf_counter()
             writer.close()
             closed = time.perf_counter()
@@ -241,9 +248,9 @@ def _ratio(bag_s: float, seconds: float) -> float:
     return bag_s / seconds if seconds > 0 else float('inf')
 
 
-def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], bus: InProcessBus,
+def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: SampleRouter,
           writer: BagWriter, bar: Progress | None, method: str, called: float) -> dict[str, Any]:
-    """Feed the bag's messages of ``fed`` (topic -> class) to the bus, copy ``copied``.
+    """Feed the bag's messages of ``fed`` (topic -> class) to the nodes, copy ``copied``.
 
     Return the statistics of the loop: ``in``, ``copied``, ``bag_s`` (first to last fed
     message, s), ``setup_s``, ``read_s`` and ``loop_s`` (the whole loop, s).
@@ -266,7 +273,7 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], bus: InPro
         if item.topic in fed:
             first_ns = item.timestamp_ns if first_ns is None else first_ns
             last_ns = item.timestamp_ns
-            bus.inject(item.topic, data=item.data, message_type=fed[item.topic])
+            router.deliver(item.topic, item.data, fed[item.topic])
         else:
             if not writer.has_topic(item.topic):
                 topic = reader.topics[item.topic]

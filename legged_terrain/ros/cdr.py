@@ -8,6 +8,7 @@ Plain CDR (XCDR1) as rmw_fastrtps writes it: a 4-byte encapsulation header, 00 0
 relative to the end of that header. Any other encapsulation (PL_CDR, XCDR2, ...) is refused.
 """
 
+import operator
 import struct
 
 from legged_terrain.ros.time import NS_PER_S
@@ -82,18 +83,45 @@ def doubles(data: bytes, order: str, offset: int) -> tuple[tuple[float, ...], in
     Raises:
         ValueError: a truncated sequence.
     """
+    values, _, end = _doubles(data, order, offset)
+    return values, end
+
+
+def _doubles(data: bytes, order: str, offset: int) -> tuple[tuple[float, ...], int, int]:
+    """Return the values of the float64 sequence at ``offset``, where they start and end."""
     offset += -(offset - 4) % 4
     if offset + 4 > len(data):
         raise ValueError('truncated CDR sequence')
     (count,) = struct.unpack_from(order + 'I', data, offset)
     offset += 4
     if not count:
-        return (), offset
+        return (), offset, offset
     offset += -(offset - 4) % 8
     end = offset + 8 * count
     if end > len(data):
         raise ValueError('truncated CDR sequence')
-    return struct.unpack_from(f'{order}{count}d', data, offset), end
+    return struct.unpack_from(f'{order}{count}d', data, offset), offset, end
+
+
+def _joint_state(data: bytes) -> tuple[str, int, list[str], list[tuple[tuple[float, ...], int,
+                                                                          int]]]:
+    """Return byte order, stamp ns, names and (values, start, end) of the three sequences."""
+    order, stamp, offset = header(data)
+    offset += -(offset - 4) % 4
+    if offset + 4 > len(data):
+        raise ValueError('truncated CDR sequence')
+    (count,) = struct.unpack_from(order + 'I', data, offset)
+    offset += 4
+    names = []
+    for _ in range(count):
+        name, offset = string(data, order, offset)
+        names.append(name)
+    sequences = []
+    for _ in range(3):  # position, velocity, effort
+        sequence = _doubles(data, order, offset)
+        offset = sequence[2]
+        sequences.append(sequence)
+    return order, stamp, names, sequences
 
 
 def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], tuple[float, ...],
@@ -107,20 +135,65 @@ def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], tuple[float, ...]
     Raises:
         ValueError: bytes that are not a well-formed plain-CDR JointState.
     """
-    order, stamp, offset = header(data)
-    offset += -(offset - 4) % 4
-    if offset + 4 > len(data):
-        raise ValueError('truncated CDR sequence')
-    (count,) = struct.unpack_from(order + 'I', data, offset)
-    offset += 4
-    names = []
-    for _ in range(count):
-        name, offset = string(data, order, offset)
-        names.append(name)
-    position, offset = doubles(data, order, offset)
-    _, offset = doubles(data, order, offset)  # velocity
-    effort, offset = doubles(data, order, offset)
-    return stamp, names, position, effort
+    _, stamp, names, (position, _, effort) = _joint_state(data)
+    return stamp, names, position[0], effort[0]
+
+
+class JointStateReader:
+    """Read serialized JointStates as :func:`joint_state_from_cdr` does, faster for a stream.
+
+    A stream repeats one layout: the same joint names, frame id and sequence lengths. The
+    reader remembers the layout of the last message it read in full; one ``struct`` call reads
+    a message of the same length as that one's: its stamp, its float64 values, and the bytes
+    between them, which must equal the remembered message's for the values to be taken (then
+    the layout is the same). Any other message is read in full and its layout remembered. The
+    same values either way.
+    """
+
+    def __init__(self) -> None:
+        self._size = -1
+        self._struct = struct.Struct('')
+        self._fixed = operator.itemgetter(0, 0)
+        """Picks the bytes between the values out of what ``_struct`` reads."""
+        self._fixed_bytes: tuple[bytes, ...] = ()
+        self._position = self._effort = slice(0)
+        self._names: list[str] = []
+
+    def read(self, data: bytes) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...]]:
+        """Return (stamp ns, names, positions rad, efforts A) of a serialized JointState.
+
+        Raises:
+            ValueError: bytes that are not a well-formed plain-CDR JointState.
+        """
+        if len(data) == self._size:
+            fields = self._struct.unpack_from(data)
+            if self._fixed(fields) == self._fixed_bytes:
+                return (fields[1] * NS_PER_S + fields[2], list(self._names),
+                        fields[self._position], fields[self._effort])
+        order, stamp, names, sequences = _joint_state(data)
+        self._remember(data, order, names, sequences)
+        return stamp, names, sequences[0][0], sequences[2][0]
+
+    def _remember(self, data: bytes, order: str, names: list[str],
+                  sequences: list[tuple[tuple[float, ...], int, int]]) -> None:
+        """Keep the layout of ``data``: the struct that reads it, where its values lie."""
+        # Fields: encapsulation, sec, nanosec, then (bytes before, values) per sequence, rest.
+        layout, fixed, index, offset = [order, '4siI'], [0], 3, 12
+        spans = []
+        for values, start, end in sequences:
+            layout.append(f'{start - offset}s{len(values)}d')
+            fixed.append(index)
+            spans.append(slice(index + 1, index + 1 + len(values)))
+            index += 1 + len(values)
+            offset = end
+        layout.append(f'{len(data) - offset}s')
+        fixed.append(index)
+        self._struct = struct.Struct(''.join(layout))
+        self._fixed = operator.itemgetter(*fixed)
+        self._fixed_bytes = self._fixed(self._struct.unpack_from(data))
+        self._size = len(data)
+        self._position, self._effort = spans[0], spans[2]
+        self._names = list(names)
 
 
 def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
@@ -142,5 +215,5 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
 _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
 
 
-__all__ = ['ENCAPSULATIONS', 'align', 'byte_order', 'doubles', 'foot_force_from_cdr', 'header',
-           'joint_state_from_cdr', 'string']
+__all__ = ['ENCAPSULATIONS', 'JointStateReader', 'align', 'byte_order', 'doubles',
+           'foot_force_from_cdr', 'header', 'joint_state_from_cdr', 'string']

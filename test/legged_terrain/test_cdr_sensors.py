@@ -14,7 +14,7 @@ import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from legged_terrain.ros.cdr import foot_force_from_cdr, joint_state_from_cdr
+from legged_terrain.ros.cdr import JointStateReader, foot_force_from_cdr, joint_state_from_cdr
 from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
 
 FRAMES = ['x' * n for n in range(10)]
@@ -143,3 +143,33 @@ def test_foot_force_from_raw_names_malformed_and_non_finite():
     with pytest.raises(SampleError) as caught:
         foot_force_from_raw(serialize_message(_wrench('', math.inf)))
     assert caught.value.reason == 'non_finite'
+
+
+def test_joint_state_reader_gives_what_the_full_reader_gives_on_a_changing_stream():
+    """A stream whose layout stays, changes (names, frame id, lengths, byte order) and breaks."""
+    stream = []
+    for frame in ('', 'odd', 'x' * 8):
+        for names in NAMES:
+            for velocity, effort in ((False, True), (True, True), (False, False)):
+                msg = _joint_state(frame, names, velocity, effort)
+                for sec in (1, 2, 3):  # the same layout three times, other stamps and values
+                    msg.header.stamp.sec = sec
+                    msg.position = [sec + 0.25 * i for i in range(len(names))]
+                    stream.append(serialize_message(msg))
+                stream.append(_big_endian(stream[-1], _joint_state_words(stream[-1])))
+    same = serialize_message(_joint_state('ab', ['a', 'bc'], True, True))
+    renamed = serialize_message(_joint_state('ab', ['a', 'bd'], True, True))
+    stream += [same, renamed, same, same[:-8], same[:-1] + b'\x01', b'\x00\x03' + same[2:]]
+    reader = JointStateReader()
+    for data in stream:
+        try:
+            expected = joint_state_from_cdr(data)
+        except ValueError as error:
+            with pytest.raises(ValueError, match=str(error)[:20]):
+                reader.read(data)
+            continue
+        got = reader.read(data)
+        assert got[0] == expected[0] and got[1] == expected[1]
+        assert struct.pack(f'{len(got[2])}d', *got[2]) == struct.pack(
+            f'{len(expected[2])}d', *expected[2])  # NaN equals NaN bit for bit
+        assert got[3] == expected[3] and isinstance(got[2], tuple)

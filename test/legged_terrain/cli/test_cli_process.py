@@ -19,8 +19,10 @@ BAGS = ROOT / 'bags'
 BAG = BAGS / 'hade_box'
 SAMPLE_BAGS = sorted(path.name for path in BAGS.iterdir() if (path / 'metadata.yaml').is_file())
 
-METHODS = ('rosbags', 'chunks')
-"""The two bag readers: the public per-message readers, and the MCAP chunk reader."""
+RUNS = (('rosbags', False), ('chunks', False), ('chunks', True))
+"""(method, fast) of process: the two bag readers (the public per-message readers and the MCAP
+chunk reader), every message through the bus (general path), or the sensor messages read once
+for all nodes (fast path, ``legged_terrain.offline.samples``)."""
 
 
 def _messages(path: Path) -> list[tuple[str, int, str]]:
@@ -154,27 +156,28 @@ BAD_DROPS = {
 
 
 @pytest.mark.parametrize('kind', sorted(BAD_DROPS))
-def test_bad_input_is_counted_as_drops_and_both_readers_agree(tmp_path, kind):
-    """Compares METHODS: the public per-message readers vs the MCAP chunk reader."""
+def test_bad_input_is_counted_as_drops_and_both_readers_and_paths_agree(tmp_path, kind):
+    """Compares RUNS: both bag readers, the general and the fast path."""
     bag = _bad_bag(tmp_path / 'in', kind)
     outputs = []
-    for index, method in enumerate(METHODS):
-        stats = process(str(bag), str(tmp_path / f'out{index}'), progress=False, method=method)
+    for index, (method, fast) in enumerate(RUNS):
+        stats = process(str(bag), str(tmp_path / f'out{index}'), progress=False, method=method,
+                        fast=fast)
         assert stats['drops'] == BAD_DROPS[kind]
         assert stats['out']['/hade/contact'] > 0
         outputs.append(_messages(tmp_path / f'out{index}'))
-    assert outputs[0] == outputs[1]
+    assert outputs[0] == outputs[1] == outputs[2]
 
 
 @pytest.mark.parametrize('name', SAMPLE_BAGS)
-def test_both_readers_give_the_same_output_bag(tmp_path, name):
-    """Compares METHODS, message by message: rosbags' reader vs the MCAP chunk reader."""
+def test_both_readers_and_paths_give_the_same_output_bag(tmp_path, name):
+    """Compares RUNS, message by message: both bag readers, the general and the fast path."""
     outputs, counts = [], []
-    for index, method in enumerate(METHODS):
+    for index, (method, fast) in enumerate(RUNS):
         stats = process(str(BAGS / name), str(tmp_path / f'out{index}'), progress=False,
-                        method=method)
+                        method=method, fast=fast)
         assert stats['drops'] == {} and stats['copied'] == 1   # the ground truth
         counts.append((stats['in'], stats['out']))
         outputs.append(_messages(tmp_path / f'out{index}'))
-    assert counts[0] == counts[1]
-    assert len(outputs[0]) > 10 and outputs[0] == outputs[1]
+    assert counts[0] == counts[1] == counts[2]
+    assert len(outputs[0]) > 10 and outputs[0] == outputs[1] == outputs[2]
