@@ -38,7 +38,8 @@ class StampJoin:
         else:
             self.last_disp_ns = ns
             mine, other = self.disp, self.force
-        self.newest_ns = max(self.newest_ns, ns)
+        if ns > self.newest_ns:
+            self.newest_ns = ns
         if ns in other:
             partner = other.pop(ns)
             f, d = (value, partner) if kind == 'force' else (partner, value)
@@ -51,18 +52,17 @@ class StampJoin:
         """Drop parts too old to be matched; return counts by reason."""
         cutoff = self.newest_ns - self.window_ns
         out = {}
-        for name, parts in (('unmatched_foot_wrench', self.force),
-                            ('unmatched_joint_states', self.disp)):
-            n = 0
-            while parts and next(iter(parts)) < cutoff:
-                parts.popitem(last=False)
-                n += 1
-            if n:
-                out[name] = n
+        # Parts wait in stamp order: only the oldest of each stream needs a look.
+        if self.force and next(iter(self.force)) < cutoff:
+            out['unmatched_foot_wrench'] = _drop_before(self.force, cutoff)
+        if self.disp and next(iter(self.disp)) < cutoff:
+            out['unmatched_joint_states'] = _drop_before(self.disp, cutoff)
         return out
 
     def release(self) -> list[tuple[int, float, float]]:
         """Return the complete samples that can be processed, in stamp order."""
+        if not self.ready:
+            return []
         oldest_partial = min(next(iter(self.force), 1 << 62), next(iter(self.disp), 1 << 62))
         out = []
         while self.ready and self.ready[0][0] < oldest_partial:
@@ -70,6 +70,15 @@ class StampJoin:
             self.released_ns = sample[0]
             out.append(sample)
         return out
+
+
+def _drop_before(parts: OrderedDict[int, float], cutoff: int) -> int:
+    """Drop the parts stamped before ``cutoff`` (ns) from the front; return how many."""
+    n = 0
+    while parts and next(iter(parts)) < cutoff:
+        parts.popitem(last=False)
+        n += 1
+    return n
 
 
 __all__ = ['StampJoin']

@@ -189,9 +189,12 @@ class ImpedanceEstimatorNode(Node):
             return
         for name, count in join.expire().items():
             self.drops.drop(name, count)
+        released = join.release()
+        if not released:
+            return
         ident = self.identifiers[leg]
         pub = self._pubs[leg]
-        for sample_ns, force, d in join.release():
+        for sample_ns, force, d in released:
             ev = ident.push(sample_ns / NS_PER_S, force, d)
             self.samples[leg] += 1
             if ev < 0:

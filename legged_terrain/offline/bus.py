@@ -167,7 +167,8 @@ class InProcessBus:
                 handler(*values)
         finally:
             self._draining = False
-        self._drain()
+        if self._queue:
+            self._drain()
 
     def _drain(self) -> None:
         """Run the subscribers of every queued publication, breadth first; not re-entrant."""

@@ -46,7 +46,9 @@ def header(data: bytes) -> tuple[str, int, int]:
     Raises:
         ValueError: bytes that are not plain CDR starting with a std_msgs/Header.
     """
-    order = byte_order(data)
+    order = ENCAPSULATIONS.get(bytes(data[:4]))
+    if order is None:
+        order = byte_order(data)  # raises the error that names the encapsulation
     if len(data) < 16:
         raise ValueError('truncated CDR header')
     sec, nanosec, length = _HEADER[order].unpack_from(data, 4)
@@ -205,11 +207,10 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
         ValueError: bytes that are not a well-formed plain-CDR WrenchStamped.
     """
     order, stamp, offset = header(data)
-    offset = align(offset, 8)
+    offset += -(offset - 4) % 8  # force.x, aligned to 8 after the encapsulation header
     if offset + 48 > len(data):
         raise ValueError('truncated CDR wrench')
-    (fz,) = _DOUBLE[order].unpack_from(data, offset + 16)
-    return stamp, fz
+    return stamp, _DOUBLE[order].unpack_from(data, offset + 16)[0]
 
 
 _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}

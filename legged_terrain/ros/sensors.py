@@ -91,7 +91,9 @@ def foot_force_from_raw(data: bytes) -> tuple[int, float]:
         if str(error).startswith('unsupported CDR encapsulation'):
             raise SampleError('unsupported_encoding', str(error)) from None
         raise SampleError('malformed_message', 'not a well-formed WrenchStamped') from None
-    return stamp_ns, finite_force(force)
+    if not math.isfinite(force):
+        raise SampleError('non_finite', f'foot force.z is {force}')
+    return stamp_ns, force
 
 
 def finite_force(value: float) -> float:
