@@ -34,9 +34,13 @@ class JoinedSample:
 
 @dataclass
 class _PartialSample:
-    """The parts of one stamp received so far (None: not yet; a force NaN: not yet)."""
+    """The parts of one stamp received so far (None: not yet).
 
-    force_n: FloatArray
+    ``force_n`` is a list (one float per leg, None until received): a numpy array per stamp
+    and leg costs more than the join itself.
+    """
+
+    force_n: list[float | None]
     forces_received: int = 0
     position_rad: FloatArray | None = None
     current_a: FloatArray | None = None
@@ -45,7 +49,7 @@ class _PartialSample:
     @classmethod
     def empty(cls, n_legs: int) -> '_PartialSample':
         """Return a sample with no part yet."""
-        return cls(force_n=np.full(n_legs, np.nan))
+        return cls(force_n=[None] * n_legs)
 
 
 class SampleJoiner:
@@ -64,6 +68,7 @@ class SampleJoiner:
         At most ``max_pending`` incomplete stamps are held; a new one beyond drops the oldest.
         """
         self.legs = tuple(legs)
+        self._leg_index = {leg: i for i, leg in enumerate(self.legs)}
         self.joint_names = tuple(joint_names)
         self.drops: Counter[str] = Counter()
         self._max_pending = max_pending
@@ -106,14 +111,14 @@ class SampleJoiner:
 
     def add_force(self, leg: str, stamp_ns: int, force_n: float) -> list[JoinedSample]:
         """Add a foot's normal force (N) of a foot_wrench message."""
-        if leg not in self.legs:
+        i = self._leg_index.get(leg)
+        if i is None:
             self.drops['unknown_leg'] += 1
             return []
         sample = self._sample(stamp_ns)
         if sample is None:
             return []
-        i = self.legs.index(leg)
-        if np.isnan(sample.force_n[i]):
+        if sample.force_n[i] is None:
             sample.forces_received += 1
         sample.force_n[i] = float(force_n)
         return self._complete(stamp_ns)
@@ -151,8 +156,8 @@ class SampleJoiner:
             self.drops['incomplete_sample'] += 1
         del self._pending[stamp_ns]
         self._last_complete_ns = stamp_ns
-        return [JoinedSample(stamp_ns, sample.force_n, sample.position_rad, sample.command_rad,
-                             sample.current_a)]
+        return [JoinedSample(stamp_ns, np.array(sample.force_n, dtype=np.float64),
+                             sample.position_rad, sample.command_rad, sample.current_a)]
 
 
 __all__ = ['JoinedSample', 'SampleJoiner']
