@@ -26,15 +26,21 @@ _SUBCOMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser with every available subcommand."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """Build the argument parser with every available subcommand.
+
+    When ``argv`` starts with a command's name, only that command's module is imported (each
+    module adds the command of its own name): the others' imports would be start-up for nothing.
+    """
     parser = argparse.ArgumentParser(
         prog='legged-terrain',
         description='Terrain sensing for legged robots: ground impedance identification, '
                     'substrate classification and gait adaptation (ROS 2 Jazzy).')
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     subparsers = parser.add_subparsers(title='commands', metavar='COMMAND')
-    for name in _SUBCOMMANDS:
+    chosen = [name for name in _SUBCOMMANDS
+              if argv and name.rsplit('.', 1)[1] == argv[0]]
+    for name in chosen or _SUBCOMMANDS:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as error:
@@ -47,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the process exit status."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not hasattr(args, 'func'):
         parser.print_help()
