@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 
@@ -177,6 +176,10 @@ class WeightedKnn:
             raise FrogTerrainError('training features overflow once standardised (values '
                                    'near 1e308, or a tiny spread given); expected |values| '
                                    'below about 1e150')
+        # Imported here: scipy costs start-up time to every command that imports this module
+        # without fitting (the command line, the HADE graph).
+        from scipy.spatial import cKDTree
+
         self._tree = cKDTree(points)
         # The largest |coordinate| of a training row: bounds the distances of a query (usable()).
         self._reach = float(np.abs(points).max(initial=0.0))

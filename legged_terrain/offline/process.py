@@ -28,6 +28,7 @@ if TYPE_CHECKING:
 
     from legged_terrain.bag.bagio import BagReader, BagWriter
     from legged_terrain.offline.bus import InProcessBus, Published
+    from legged_terrain.offline.samples import SampleRouter
 
 COPIED_TOPICS = ('/ground_truth/terrain',)
 """Input topics copied into the output as they are."""
@@ -210,7 +211,7 @@ def discard_output(staged: Path) -> None:
 def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
-            method: str = 'auto') -> dict[str, Any]:
+            method: str = 'auto', fast: bool = True) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
 
     The bag is written under a temporary name and renamed to ``out`` when complete: an error
@@ -229,7 +230,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     try:
         stats = process_into(bag, str(staged), robot=robot, params_file=params_file,
                              storage=storage, csv_dir=csv_dir, progress=progress,
-                             overrides=overrides, method=method)
+                             overrides=overrides, method=method, fast=fast)
         commit_output(staged, out_path)
     except BaseException:
         discard_output(staged)
@@ -240,7 +241,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
 def process_into(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
                  storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
                  overrides: dict[str, dict[str, Any]] | None = None,
-                 method: str = 'auto') -> dict[str, Any]:
+                 method: str = 'auto', fast: bool = True) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
 
     ``out`` is written in place (not atomic: :func:`process` is).
@@ -255,6 +256,9 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
         progress: draw a progress bar on stderr.
         overrides: parameter values by node executable, over the parameters file.
         method: how the bag is read (:data:`METHODS`), the same output either way.
+        fast: read each sensor message once for every node
+            (``legged_terrain.offline.samples``); False: every message through the bus, as
+            DDS delivers it. The same output either way.
 
     Returns:
         ``robot``; ``in`` (messages read), ``out`` (derived messages by topic), ``copied``;
@@ -276,6 +280,7 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
     from legged_terrain import graph
     from legged_terrain.bag import bagio
     from legged_terrain.offline.bus import InProcessBus
+    from legged_terrain.offline.samples import SampleRouter
     from legged_terrain.ros.generic import message_class
 
     called = time.perf_counter()
@@ -285,14 +290,16 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
     if out_path.exists():
         raise bagio.BagError(f'{out_path} exists; remove it or choose another --out')
     rows: dict[str, list[dict[str, Any]]] | None = {} if csv_dir is not None else None
-    with bagio.BagReader(bag) as reader:
+    # One typestore for both bags: building one parses every custom .msg (0.2 s of start-up).
+    typestore = bagio.make_typestore()
+    with bagio.BagReader(bag, typestore=typestore) as reader:
         topics = reader.topics
         robot = robot or detect_robot(set(topics))
         graph.robot_graph(robot)
         context = Context()
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
         nodes: list[Node] = []
-        writer = bagio.BagWriter(out_path, storage=storage)
+        writer = bagio.BagWriter(out_path, storage=storage, typestore=typestore)
         try:
             writer.open()
             recorder = _Recorder(writer, rows)
@@ -305,9 +312,11 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
             wanted = bus.subscribed_topics()
             fed = {name: message_class(topic.msgtype) for name, topic in topics.items()
                    if name in wanted and topic.decodable}
+            router = SampleRouter(bus, {name: topics[name].msgtype for name in fed}
+                                  if fast else {})
             copied = [name for name in COPIED_TOPICS if name in topics]
             bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
-            stats = _feed(reader, fed, copied, bus, writer, bar, method, called)
+            stats = _feed(reader, fed, copied, router, writer, bar, method, called)
             # The end of the bag ends the contacts under way: their TRUNCATED estimates.
             ended = {node.get_name(): node.finish_data() for node in nodes
                      if hasattr(node, 'finish_data')}
@@ -341,9 +350,9 @@ def _ratio(bag_s: float, seconds: float) -> float:
     return bag_s / seconds if seconds > 0 else float('inf')
 
 
-def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], bus: InProcessBus,
+def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: SampleRouter,
           writer: BagWriter, bar: Progress | None, method: str, called: float) -> dict[str, Any]:
-    """Feed the bag's messages of ``fed`` (topic -> class) to the bus, copy ``copied``.
+    """Feed the bag's messages of ``fed`` (topic -> class) to the nodes, copy ``copied``.
 
     Return the statistics of the loop: ``in``, ``copied``, ``bag_s`` (first to last fed
     message, s), ``setup_s``, ``read_s`` and ``loop_s`` (the whole loop, s).
@@ -366,7 +375,7 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], bus: InPro
         if item.topic in fed:
             first_ns = item.timestamp_ns if first_ns is None else first_ns
             last_ns = item.timestamp_ns
-            bus.inject(item.topic, data=item.data, message_type=fed[item.topic])
+            router.deliver(item.topic, item.data, fed[item.topic])
         else:
             if not writer.has_topic(item.topic):
                 topic = reader.topics[item.topic]
