@@ -498,7 +498,7 @@ def main(argv=None) -> int:
             bench_replay_timing(bag)
             bench_replay_timing(bag, ('realtime_priority:=10',), ' (realtime_priority 10)')
             bench_replay_timing(bag, ('read_ahead_mb:=0.05',),
-                                ' (streamed by the reader process: read_ahead_mb 0.05)')
+                                ' (streamed while playing: read_ahead_mb 0.05)')
     # What wait mode rests on, across processes: acknowledged = delivered, at what rate.
     bench_ack_probe(600, 100)
     bench_ack_probe(6000, 3000)

@@ -129,7 +129,7 @@ class FeatureExtractorNode(Node):
         self.drops = DropCounter(self, health=self._health)
         self._pub = self.create_publisher(StepFeatures, 'step_features', qos.EVENTS)
         self._joint_states, self._joint_commands = JointStateReader(), JointStateReader()
-        # The 500 Hz streams are taken raw (CDR bytes) and read by legged_terrain.conversions:
+        # The 500 Hz streams are taken raw (CDR bytes) and read by legged_terrain.ros.cdr:
         # building rclpy message objects would be most of this node's CPU at 3000 messages/s.
         self._subs = [
             self.create_subscription(JointState, 'joint_states', self._on_state, self._sensor_qos,

@@ -112,7 +112,7 @@ class ImpedanceEstimatorNode(Node):
         self._pubs = {leg: self.create_publisher(ImpedanceEstimate, f'{leg}/impedance',
                                                  qos.EVENTS) for leg in self.legs}
         # Both 2 kHz streams are taken raw (CDR bytes) and read with the CDR readers of
-        # legged_terrain.conversions: a message object per sample would cost more than the core.
+        # legged_terrain.ros.cdr: a message object per sample would cost more than the core.
         self._joint_states = JointStateReader()
         self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
                                                self._sensor_qos, raw=True)]
