@@ -65,12 +65,20 @@ class RobotGraph:
         legs: the robot's leg names.
         simulator: the executable of its simulator source.
         processing: the processing nodes, upstream first.
+        reads_commands: whether the processing reads ``joint_commands`` (FROG-I's position
+            errors); HADE's does not.
     """
 
     robot: str
     legs: tuple[str, ...]
     simulator: str
     processing: tuple[str, ...]
+    reads_commands: bool = False
+
+    def source_topics(self) -> tuple[str, ...]:
+        """Return the source topics the processing nodes read (absolute names)."""
+        commands = ('/joint_commands',) if self.reads_commands else ()
+        return ('/joint_states', *commands, *(f'/{leg}/foot_wrench' for leg in self.legs))
 
 
 ROBOTS: dict[str, RobotGraph] = {
@@ -78,7 +86,7 @@ ROBOTS: dict[str, RobotGraph] = {
                        ('contact_detector', 'impedance_estimator', 'gait_adapter')),
     'frog': RobotGraph('frog', ('rf', 'lf', 'rh', 'lh'), 'frog_simulator',
                        ('contact_detector', 'feature_extractor', 'substrate_classifier',
-                        'gait_adapter')),
+                        'gait_adapter'), reads_commands=True),
 }
 
 SOURCES = ('simulator', 'bag', 'hardware', 'none')
@@ -211,7 +219,9 @@ def launch_plan(robot: str, source: str, bag: str = '') -> list[PlannedProcess]:
         if executable == 'bag_replay':
             if not bag:
                 raise ValueError('source bag needs a bag path')
-            extra = {'bag': bag}
+            # Wait only for the topics this graph reads (a HADE bag's joint_commands has no
+            # reader here, and would hold the start for subscriber_timeout_s).
+            extra = {'bag': bag, 'wait_topics': list(robot_graph(robot).source_topics())}
         elif executable == 'hardware_driver':
             extra = {'robot': robot}
         plan.append(PlannedProcess(executable, node_name(robot, executable), extra))

@@ -56,8 +56,9 @@ Parameters:
     publish_clock (bool, default true): publish /clock from the recorded timeline.
     wait_for_graph (bool, default false): see above.
     wait_for_subscribers (int 0..100, default 1): subscribers each replayed sensor
-        topic needs before playback starts; subscriber_timeout_s (float 0..600, default 3):
-        start anyway after this long (with a warning naming the topics that lack them).
+        topic (of ``wait_topics``, string[], default all) needs before playback starts;
+        subscriber_timeout_s (float 0..600, default 3): start anyway after this long (with a
+        warning naming the topics that lack them).
     sync_topic (str, default ''): wait mode lockstep topic (see above).
     ack_window (int 1..1000000, default 4000, read-only): wait mode, messages per publisher
         that may be unacknowledged before the replay waits (see above).
@@ -171,6 +172,9 @@ class BagReplay(Node):
         d('wait_for_subscribers', 1, ParameterDescriptor(
             description='subscribers each sensor topic needs before playback starts',
             integer_range=[IntegerRange(from_value=0, to_value=100, step=1)], read_only=True))
+        d('wait_topics', [''], ParameterDescriptor(
+            description='the replayed sensor topics that wait for subscribers (empty = all): '
+                        'the launch file names those its graph reads', read_only=True))
         d('subscriber_timeout_s', 3.0, ParameterDescriptor(
             description='longest wait for subscribers before starting anyway, s',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=600.0,
@@ -217,6 +221,7 @@ class BagReplay(Node):
         self.ack_window = int(g('ack_window').value)
         self.sync_topic = g('sync_topic').value.strip()
         self.subscriber_timeout_s = float(g('subscriber_timeout_s').value)
+        self.wait_topics = {_norm(t) for t in g('wait_topics').value if t.strip()}
         self.busy_wait_s = float(g('busy_wait_s').value)
         self.exit_when_done = bool(g('exit_when_done').value)
         self.realtime_priority = int(g('realtime_priority').value)
@@ -369,7 +374,8 @@ class BagReplay(Node):
         if needed <= 0:
             return True
         sensor = {name: pub for name, (pub, _) in self._outputs.items()
-                  if not is_latched(name, self.bag_topics[name].qos)}
+                  if not is_latched(name, self.bag_topics[name].qos)
+                  and (not self.wait_topics or _norm(name) in self.wait_topics)}
         deadline = time.monotonic() + self.subscriber_timeout_s
         while not self._stop.is_set():
             lacking = sorted(n for n, p in sensor.items() if p.get_subscription_count() < needed)
@@ -627,7 +633,16 @@ class BagReplay(Node):
 
 def main(args=None) -> int:
     """Run the bag_replay node; with ``exit_when_done`` the process ends after the bag."""
-    return run_node(BagReplay, args)
+    built: list[BagReplay] = []
+
+    def build() -> BagReplay:
+        built.append(BagReplay())
+        return built[-1]
+
+    status = run_node(build, args)
+    if status == 0 and built and built[0].state == 'error':
+        return 1   # 'playback stopped: ...' was logged
+    return status
 
 
 __all__ = ['BagReplay', 'DEFAULT_EXCLUDE', 'load_message_class', 'main', 'parse_remaps']

@@ -104,7 +104,7 @@ class Recorder(Node):
         d('stamp_source', 'header', ParameterDescriptor(
             description=f'bag timestamp source, one of {STAMP_SOURCES}', read_only=True))
         d('discovery_period_s', 0.2, ParameterDescriptor(
-            description='period of topic discovery, s', floating_point_range=[
+            description='period of topic discovery, s', read_only=True, floating_point_range=[
                 FloatingPointRange(from_value=0.05, to_value=10.0, step=0.0)]))
         d('flush_interval_s', 0.5, ParameterDescriptor(
             description='longest time between two flushes to the file (MCAP chunk written, '

@@ -38,8 +38,11 @@ def test_launch_plan_names_known_executables_with_parameter_sections(robot, sour
         assert Path(_executable(process.executable)).is_file(), process.executable
         if process.executable not in ('bag_replay', 'hardware_driver'):
             assert process.name in sections, f'config/graph.yaml lacks {process.name}'
-    if source == 'bag':
-        assert plan[0].parameters == {'bag': '/some/bag'}
+    if source == 'bag':   # the replay waits for readers only on the topics this graph reads
+        legs = [f'/{leg}/foot_wrench' for leg in graph.ROBOTS[robot].legs]
+        commands = ['/joint_commands'] if robot == 'frog' else []
+        assert plan[0].parameters == {'bag': '/some/bag',
+                                      'wait_topics': ['/joint_states', *commands, *legs]}
     with pytest.raises(ValueError):
         graph.launch_plan(robot, 'bag', bag='')
 

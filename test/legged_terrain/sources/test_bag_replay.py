@@ -1,6 +1,7 @@
 """bag_replay over real rclpy/DDS: contract bags written in tmp_path and real rosbag2 bags."""
 
 import shutil
+import time
 
 import pytest
 
@@ -397,3 +398,24 @@ def test_rate_and_loop_are_set_while_playing_and_the_rest_is_read_only(
     assert replay.loops == 0 and replay.state == 'finished'
     assert len(got['joint_states']) <= len(samples)
     assert spin_until(executor, lambda: len(got['joint_states']) == len(samples))
+
+
+def test_playback_waits_only_for_the_topics_named_in_wait_topics(tmp_path, replay_rig,
+                                                                   spin_until,
+                                                                   write_contract_bag):
+    # A HADE bag holds joint_commands, which no node of the HADE graph reads: the launch file
+    # names the topics its graph reads, and the replay must not hold its start for the others.
+    from sensor_msgs.msg import JointState
+
+    from legged_terrain.sources.emulator import pattern_samples
+    from legged_terrain.sources.telemetry import HADE_LAYOUT
+
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT,
+                             list(pattern_samples(HADE_LAYOUT, 0.2)))
+    executor, replay, got = replay_rig(
+        bag, [('joint_states', JointState, lossless())], rate=4.0,
+        wait_for_subscribers=1, subscriber_timeout_s=60.0, wait_topics=['/joint_states'])
+    started = time.monotonic()
+    assert spin_until(executor, replay.done.is_set, 30.0)
+    assert time.monotonic() - started < 30.0   # not the 60 s timeout: joint_commands unread
+    assert got['joint_states']
