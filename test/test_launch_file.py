@@ -77,7 +77,9 @@ def test_the_source_exiting_shuts_the_whole_launch_down(launch_module, robot, so
 def test_a_replayed_bag_ends_its_process_and_so_the_launch(launch_module):
     nodes = _processes(launch_module, robot='hade', source='bag', bag='/some/bag')
     assert {'exit_when_done': True} in nodes[0].kwargs['parameters']
-    assert {'bag': '/some/bag'} in nodes[0].kwargs['parameters']
+    # the bag, and the topics of the HADE graph, the only ones whose readers the replay awaits
+    assert {'bag': '/some/bag', 'wait_topics': ['/joint_states', '/hade/foot_wrench']} in (
+        nodes[0].kwargs['parameters'])
 
 
 def test_without_a_source_nothing_ends_the_launch(launch_module):
