@@ -16,6 +16,7 @@ import time
 import numpy as np
 import pytest
 
+from legged_terrain.bag import bagio
 from legged_terrain.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -237,6 +238,12 @@ def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_
         _, err = child.communicate(timeout=60)
         if child.returncode == 0 or 'init_import_site' in err:
             continue  # done before the signal came, or the interpreter itself still starting
+        if child.returncode == -signal.SIGINT and not err:
+            # The signal came as the interpreter exited, after the run had written its output
+            # and rclpy had given the signal back: a complete bag, nothing lost.
+            with bagio.BagReader(out) as reader:
+                assert reader.topics['/hade/impedance'].count > 0
+            continue
         assert child.returncode == 130, (delay_s, err)
         line = _one_error_line(err)
         assert line in ('legged-terrain: interrupted',
