@@ -43,11 +43,15 @@ def samples():
 def _downstream(context):
     from legged_terrain_msgs.msg import ContactState
     from rclpy.node import Node
+    from rclpy.parameter import Parameter
 
     from legged_terrain.ros import qos
 
     detector_module = pytest.importorskip('hade_impedance.nodes.contact_detector')
-    detector = detector_module.ContactDetectorNode(context=context)
+    # Reliable sensor subscriptions: the sources are compared, not best-effort DDS losses (one
+    # sample lost while the detector learns the in-air level changes its offset and threshold).
+    detector = detector_module.ContactDetectorNode(
+        context=context, parameter_overrides=[Parameter('reliable_sensors', value=True)])
     collector = Node('collector', context=context)
     outputs = []
     collector.create_subscription(ContactState, 'hade/contact', outputs.append, qos.EVENTS)
