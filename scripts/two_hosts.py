@@ -59,7 +59,6 @@ def run_robot() -> int:
     """Publish terrain estimates (latched); one at start, one more per 'publish' on stdin."""
     from legged_terrain_msgs.msg import TerrainEstimate
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     from legged_terrain.ros import qos
 
@@ -84,31 +83,21 @@ def run_robot() -> int:
         print(json.dumps({'event': 'published', 'index': index, 't': time.monotonic()}),
               flush=True)
 
-    def commands() -> None:
-        index = 1
-        publish(index)
-        for line in sys.stdin:
-            if line.strip() == 'publish':
-                index += 1
-                publish(index)
-        rclpy.try_shutdown()  # stdin closed: the run is over
+    published = [1]
+    publish(1)
 
-    threading.Thread(target=commands, daemon=True).start()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def on_line(line: str) -> None:
+        if line.strip() == 'publish':
+            published[0] += 1
+            publish(published[0])
+
+    return _spin_until_stdin_closes(node, on_line)
 
 
 def run_planner() -> int:
     """Subscribe terrain/estimate (latched) and print one JSON line per estimate received."""
     from legged_terrain_msgs.msg import TerrainEstimate
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     from legged_terrain.ros import qos
 
@@ -122,12 +111,20 @@ def run_planner() -> int:
     node.create_subscription(TerrainEstimate, 'terrain/estimate', received, qos.LATCHED)
     print(json.dumps({'event': 'started', 't': time.monotonic()}), flush=True)
 
-    def until_stdin_closes() -> None:
-        for _ in sys.stdin:
-            pass
-        rclpy.try_shutdown()
+    return _spin_until_stdin_closes(node, lambda line: None)
 
-    threading.Thread(target=until_stdin_closes, daemon=True).start()
+
+def _spin_until_stdin_closes(node, on_line) -> int:
+    """Spin ``node`` while a thread hands each stdin line to ``on_line``; stdin closed ends it."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    def read_commands() -> None:
+        for line in sys.stdin:
+            on_line(line)
+        rclpy.try_shutdown()  # stdin closed: the run is over
+
+    threading.Thread(target=read_commands, daemon=True).start()
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
