@@ -1,13 +1,17 @@
 """Per-step features of the whole body's interaction dynamics (FROG-I paper, eqs. 15-18).
 
-One window per touchdown of a moving leg, of fixed duration in message time, over its colliding
-and stance phases (paper, Sec. 2.1). Inside it, for every foot the FSR force signal (in volts,
-``fsr.FsrCalibration``) gives eq. (16) ``s_f = (mean, std, min, max, k_f)`` with ``k_f`` the
-number of samples above ``force_threshold_v`` (3 V); for every joint the position error
-``command - measured`` in degrees gives eq. (17) ``s_e = (mean, std, min, max, k_e1, k_e2)`` with
-the counts above ``+error_threshold_deg`` and below ``-error_threshold_deg`` (1 deg); the motor
-current in amperes gives eq. (18) ``s_c = (mean, std, min, max)``. The vector is ordered as
-eq. (15): all force features, then all error features, then all current features.
+One window per touchdown of a moving leg, in message time, over its colliding and stance phases
+(paper, Sec. 2.1): of fixed duration (FROG-I's 2.2 s), from touchdown to lift-off plus a margin
+(``WindowConfig.mode = 'stance'``), or a fraction of the leg's gait period (``'gait'``). Inside
+it, for every foot the force signal gives eq. (16) ``s_f = (mean, std, min, max, k_f)`` with
+``k_f`` the number of samples above the force threshold: FROG-I's FSR voltage (``fsr``) against
+3 V, or, for any other robot, the force in newtons against ``force_threshold_n``; for every
+joint the position error ``command - measured`` in degrees gives eq. (17)
+``s_e = (mean, std, min, max, k_e1, k_e2)`` with the counts above ``+error_threshold_deg`` and
+below ``-error_threshold_deg`` (1 deg); the motor current in amperes gives eq. (18)
+``s_c = (mean, std, min, max)``. The vector is ordered as eq. (15): all force features, then all
+error features, then all current features. Which groups a robot has is its ``FeatureLayout``:
+force always, position errors only with joint commands, currents only with joint efforts.
 
 Touchdowns come either from the contact detector's messages or, so that the extractor is
 self-sufficient on FROG-I, from ``TouchdownDetector`` on the foot force (a threshold with a
@@ -32,23 +36,209 @@ NS_PER_S = 1_000_000_000
 FORCE_STATS: tuple[str, ...] = ('mean', 'std', 'min', 'max', 'count_above')  # eq. (16)
 ERROR_STATS: tuple[str, ...] = ('mean', 'std', 'min', 'max', 'count_above', 'count_below')  # (17)
 CURRENT_STATS: tuple[str, ...] = ('mean', 'std', 'min', 'max')  # eq. (18)
+GROUP_STATS: dict[str, tuple[str, ...]] = {
+    'force': FORCE_STATS, 'error': ERROR_STATS, 'current': CURRENT_STATS}
 TOUCHDOWN_SOURCES: tuple[str, ...] = ('force', 'contact')
+FORCE_UNITS: tuple[str, ...] = ('fsr_volts', 'newtons')
+WINDOW_MODES: tuple[str, ...] = ('fixed', 'stance', 'gait')
+FROG_LEGS: tuple[str, ...] = ('rf', 'lf', 'rh', 'lh')
+FROG_JOINTS: tuple[str, ...] = ('hip', 'knee')
 
 
 def feature_names(legs: Sequence[str], joints: Sequence[str]) -> tuple[str, ...]:
     """Return the names of the eq. (15) vector, legs and joints in the given order.
 
     Names: ``force_<leg>_<stat>``, ``error_<leg>_<joint>_<stat>`` and
-    ``current_<leg>_<joint>_<stat>``.
+    ``current_<leg>_<joint>_<stat>`` (every leg has the same ``joints``; see
+    :class:`FeatureLayout` for any other robot).
     """
     if len(legs) == 0 or len(joints) == 0:
         raise FrogTerrainError('feature_names needs at least one leg and one joint')
-    names = [f'force_{leg}_{stat}' for leg in legs for stat in FORCE_STATS]
-    names += [f'error_{leg}_{joint}_{stat}' for leg in legs for joint in joints
-              for stat in ERROR_STATS]
-    names += [f'current_{leg}_{joint}_{stat}' for leg in legs for joint in joints
-              for stat in CURRENT_STATS]
-    return tuple(names)
+    return FeatureLayout.with_joints(tuple(legs), tuple(joints)).names
+
+
+def _names(value: Sequence[str], what: str) -> tuple[str, ...]:
+    """Return ``value`` as a tuple of distinct, non-empty names, or raise naming ``what``."""
+    names = tuple(str(v) for v in value)
+    if any(not n.strip() or n != n.strip() for n in names):
+        raise FrogTerrainError(f'{what} must be non-empty names without surrounding spaces, got '
+                               f'{list(names)}')
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise FrogTerrainError(f'{what} must be distinct, got {dup} more than once')
+    return names
+
+
+@dataclass(frozen=True)
+class FeatureLayout:
+    """What a robot measures, and so which eq. (15) features each of its steps has.
+
+    Attributes:
+        legs: leg names (topics ``<leg>/foot_wrench``), in feature order; 1 or more.
+        joints: per leg, the ``JointState`` names of its joints (any count, also none); the
+            position error and current features follow this order, leg-major.
+        force_scale: per leg, newtons per unit of the foot force reading (a driver that
+            publishes counts); () = 1 N per unit for every leg.
+        force_units: the unit of the force features: 'fsr_volts' (FROG-I: the force in N
+            through its FSR divider model, ``fsr``, eq. 16 counted above 3 V) or 'newtons'.
+        commands: the robot logs joint commands: position error features (eq. 17).
+        currents: the robot logs joint efforts (motor currents, A): current features (eq. 18).
+        description: name of the robot description the layout comes from ('' = not named).
+    """
+
+    legs: tuple[str, ...] = FROG_LEGS
+    joints: tuple[tuple[str, ...], ...] = tuple(
+        tuple(f'{leg}_{joint}' for joint in FROG_JOINTS) for leg in FROG_LEGS)
+    force_scale: tuple[float, ...] = ()
+    force_units: str = 'fsr_volts'
+    commands: bool = True
+    currents: bool = True
+    description: str = ''
+
+    def __post_init__(self) -> None:
+        """Check the names, the scale and the units."""
+        object.__setattr__(self, 'legs', _names(self.legs, 'legs'))
+        if not self.legs:
+            raise FrogTerrainError('legs must hold at least one leg name')
+        joints = tuple(tuple(str(j) for j in leg) for leg in self.joints)
+        if len(joints) != len(self.legs):
+            raise FrogTerrainError(f'joints must give one list per leg ({len(self.legs)} legs: '
+                                   f'{", ".join(self.legs)}), got {len(joints)}')
+        _names([j for leg in joints for j in leg], 'joint names')
+        object.__setattr__(self, 'joints', joints)
+        scale = tuple(float(x) for x in self.force_scale)
+        if len(scale) == 1:
+            scale = scale * len(self.legs)
+        if scale and len(scale) != len(self.legs):
+            raise FrogTerrainError(f'force_scale must give one value per leg ({len(self.legs)}) '
+                                   f'or one for all, got {len(scale)}')
+        if any(not np.isfinite(x) or x <= 0.0 for x in scale):
+            raise FrogTerrainError(f'force_scale must be > 0 N per unit, got {list(scale)}')
+        object.__setattr__(self, 'force_scale', scale)
+        if self.force_units not in FORCE_UNITS:
+            raise FrogTerrainError(f'force_units must be one of {FORCE_UNITS}, got '
+                                   f'{self.force_units!r}')
+        if self.description != self.description.strip():
+            raise FrogTerrainError(f'description {self.description!r} has surrounding spaces')
+
+    @classmethod
+    def with_joints(cls, legs: Sequence[str], joints: Sequence[str],
+                    **kwargs: object) -> 'FeatureLayout':
+        """Return the layout of legs that share joint names: ``<leg>_<joint>`` (FROG-I's way)."""
+        legs = tuple(legs)
+        return cls(legs=legs, joints=tuple(tuple(f'{leg}_{j}' for j in joints) for leg in legs),
+                   **kwargs)  # type: ignore[arg-type]
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Return every leg's joints, leg-major (the columns of positions, commands, currents)."""
+        return tuple(j for leg in self.joints for j in leg)
+
+    @property
+    def groups(self) -> tuple[str, ...]:
+        """Return the feature groups present, in eq. (15) order."""
+        has_joints = bool(self.joint_names)
+        return (('force',) + (('error',) if self.commands and has_joints else ())
+                + (('current',) if self.currents and has_joints else ()))
+
+    @property
+    def scale(self) -> FloatArray:
+        """Return (legs,) newtons per unit of each foot's force reading."""
+        return np.asarray(self.force_scale or (1.0,) * len(self.legs), dtype=np.float64)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Return the eq. (15) feature names: force, then error, then current."""
+        names = [f'force_{leg}_{stat}' for leg in self.legs for stat in FORCE_STATS]
+        for group in self.groups[1:]:
+            names += [f'{group}_{joint}_{stat}' for joint in self.joint_names
+                      for stat in GROUP_STATS[group]]
+        return tuple(names)
+
+    def to_dict(self) -> dict[str, object]:
+        """Return the layout as JSON-ready values (the model file's record)."""
+        return {'description': self.description, 'legs': list(self.legs),
+                'joints': [list(leg) for leg in self.joints],
+                'force_scale': list(self.scale.tolist()), 'force_units': self.force_units,
+                'commands': self.commands, 'currents': self.currents}
+
+    @classmethod
+    def from_dict(cls, values: dict[str, object]) -> 'FeatureLayout':
+        """Return the layout of :meth:`to_dict`'s values (FrogTerrainError when invalid)."""
+        try:
+            return cls(legs=tuple(values['legs']),  # type: ignore[arg-type]
+                       joints=tuple(tuple(leg) for leg in values['joints']),  # type: ignore
+                       force_scale=tuple(values.get('force_scale', ())),  # type: ignore
+                       force_units=str(values.get('force_units', 'newtons')),
+                       commands=bool(values.get('commands', True)),
+                       currents=bool(values.get('currents', True)),
+                       description=str(values.get('description', '')))
+        except (KeyError, TypeError) as error:
+            raise FrogTerrainError(f'feature layout record is incomplete: {error}') from None
+
+
+FROG_LAYOUT = FeatureLayout()
+"""FROG-I's layout: four legs rf, lf, rh, lh with hip and knee, FSR volts, all three groups."""
+
+
+def layout_from_names(names: Sequence[str]) -> FeatureLayout:
+    """Return the layout that feature names show (legs, joints, groups; units unknown: volts).
+
+    A joint is given to the leg whose name prefixes it (``<leg>_...``); the others go to the
+    first leg. Used for tables and for model files that do not record their layout.
+    """
+    legs: list[str] = []
+    joints: dict[str, list[str]] = {'error': [], 'current': []}
+    for name in names:
+        group, _, rest = name.partition('_')
+        stats = GROUP_STATS.get(group)
+        if stats is None:
+            continue
+        stat = next((s for s in sorted(stats, key=len, reverse=True)
+                     if rest.endswith('_' + s)), None)
+        if stat is None:
+            continue
+        channel = rest[:-len(stat) - 1]
+        target = legs if group == 'force' else joints[group]
+        if channel and channel not in target:
+            target.append(channel)
+    if not legs:
+        raise FrogTerrainError('feature names hold no force_<leg>_<stat> column: not a step '
+                               'feature table')
+    joint_list = joints['error'] or joints['current']
+    per_leg: dict[str, list[str]] = {leg: [] for leg in legs}
+    for joint in joint_list:
+        owner = next((leg for leg in legs if joint.startswith(leg + '_')), legs[0])
+        per_leg[owner].append(joint)
+    return FeatureLayout(legs=tuple(legs), joints=tuple(tuple(per_leg[leg]) for leg in legs),
+                         commands=bool(joints['error']), currents=bool(joints['current']))
+
+
+def layout_differences(model: FeatureLayout, given: FeatureLayout,
+                       names_only: bool = False) -> list[str]:
+    """Return what differs between the layout a model was trained for and a given one.
+
+    With ``names_only`` (a table, whose column names cannot tell units or scales) only the
+    legs, joints and groups are compared. An empty description matches any.
+    """
+    out = []
+    if (not names_only and model.description and given.description
+            and model.description != given.description):
+        out.append(f'description {model.description!r} vs {given.description!r}')
+    if model.legs != given.legs:
+        out.append(f'legs {", ".join(model.legs)} vs {", ".join(given.legs)}')
+    if model.groups != given.groups:
+        out.append(f'feature groups {", ".join(model.groups)} vs {", ".join(given.groups)}')
+    if model.joint_names != given.joint_names and (model.groups[1:] or given.groups[1:]):
+        out.append(f'joints {", ".join(model.joint_names) or "none"} vs '
+                   f'{", ".join(given.joint_names) or "none"}')
+    if not names_only:
+        if model.force_units != given.force_units:
+            out.append(f'force units {model.force_units} vs {given.force_units}')
+        same_legs = len(model.legs) == len(given.legs)
+        if same_legs and not np.allclose(model.scale, given.scale):
+            out.append(f'force scale {model.scale.tolist()} vs {given.scale.tolist()} N/unit')
+    return out
 
 
 @dataclass(frozen=True)
@@ -56,14 +246,18 @@ class FeatureConfig:
     """Thresholds of eqs. (16)-(17) and the FSR calibration.
 
     Attributes:
-        force_threshold_v: FSR voltage above which a sample counts in ``k_f``, V (paper: 3 V).
+        force_threshold_v: FSR voltage above which a sample counts in ``k_f``, V (paper: 3 V;
+            layouts in 'fsr_volts').
         error_threshold_deg: position error threshold for ``k_e1`` / ``k_e2``, deg (paper: 1).
         fsr: newtons -> volts calibration of the foot sensor.
+        force_threshold_n: force above which a sample counts in ``k_f``, N (layouts in
+            'newtons'; default 180 N, the force of FROG-I's 3 V).
     """
 
     force_threshold_v: float = 3.0
     error_threshold_deg: float = 1.0
     fsr: FsrCalibration = field(default_factory=FsrCalibration)
+    force_threshold_n: float = 180.0
 
     def __post_init__(self) -> None:
         """Check the thresholds."""
@@ -75,70 +269,109 @@ class FeatureConfig:
         if not np.isfinite(self.error_threshold_deg) or self.error_threshold_deg <= 0.0:
             raise FrogTerrainError(
                 f'error_threshold_deg must be > 0, got {self.error_threshold_deg}')
+        if not np.isfinite(self.force_threshold_n):
+            raise FrogTerrainError(
+                f'force_threshold_n must be finite, got {self.force_threshold_n}')
+
+    def force_signal(self, force_n: npt.ArrayLike, layout: FeatureLayout) -> FloatArray:
+        """Return the eq. (16) force signal of forces in N: FSR volts or newtons (``layout``)."""
+        if layout.force_units == 'fsr_volts':
+            return self.fsr.volts(force_n)
+        return np.asarray(force_n, dtype=np.float64)
+
+    def force_threshold(self, layout: FeatureLayout) -> float:
+        """Return the eq. (16) count threshold in the layout's force unit (V or N)."""
+        return (self.force_threshold_v if layout.force_units == 'fsr_volts'
+                else self.force_threshold_n)
 
 
-def step_features(force_n: FloatArray, error_deg: FloatArray, current_a: FloatArray,
-                  config: FeatureConfig) -> FloatArray:
+def step_features(force_n: FloatArray, error_deg: FloatArray | None,
+                  current_a: FloatArray | None, config: FeatureConfig,
+                  layout: FeatureLayout | None = None) -> FloatArray:
     """Return the eq. (15) feature vector of one window.
 
     Args:
-        force_n: (n, legs) normal foot forces, N (converted to FSR volts here).
-        error_deg: (n, joints) position errors ``command - measured``, deg, joints leg-major.
-        current_a: (n, joints) motor currents, A.
+        force_n: (n, legs) normal foot forces, N (converted to FSR volts for 'fsr_volts').
+        error_deg: (n, joints) position errors ``command - measured``, deg, joints leg-major;
+            None when the layout has no error group.
+        current_a: (n, joints) motor currents, A; None when the layout has no current group.
         config: thresholds and calibration.
+        layout: which groups, and the force unit (default: FROG-I's, every leg's joints the
+            same count, from the array widths).
 
     Returns:
-        (5 * legs + 10 * joints,) values in the order of ``feature_names``.
+        (5 * legs + 6 * joints [errors] + 4 * joints [currents],) values in ``layout.names``
+        order.
     """
     force_n = np.asarray(force_n, dtype=np.float64)
-    error_deg = np.asarray(error_deg, dtype=np.float64)
-    current_a = np.asarray(current_a, dtype=np.float64)
-    if force_n.ndim != 2 or error_deg.ndim != 2 or current_a.ndim != 2:
+    signals = [np.asarray(a, dtype=np.float64) for a in (error_deg, current_a) if a is not None]
+    if force_n.ndim != 2 or any(a.ndim != 2 for a in signals):
         raise FrogTerrainError('step_features expects 2-D arrays (samples, channels)')
     n = force_n.shape[0]
-    if n == 0 or error_deg.shape[0] != n or current_a.shape[0] != n:
+    if n == 0 or any(a.shape[0] != n for a in signals):
         raise FrogTerrainError(
             f'step_features needs the same number (> 0) of samples in every signal, got '
-            f'{force_n.shape[0]}, {error_deg.shape[0]}, {current_a.shape[0]}')
-    if error_deg.shape[1] != current_a.shape[1]:
+            f'{[force_n.shape[0]] + [a.shape[0] for a in signals]}')
+    if len(signals) == 2 and signals[0].shape[1] != signals[1].shape[1]:
         raise FrogTerrainError('error and current must have the same joints')
-    nl, nj = force_n.shape[1], error_deg.shape[1]
-    block = np.empty((nl + 2 * nj, n))
-    block[:nl] = config.fsr.volts(force_n.T)
-    block[nl:nl + nj] = error_deg.T
-    block[nl + nj:] = current_a.T
-    return channel_features(block, nl, nj, config)
+    nl = force_n.shape[1]
+    nj = signals[0].shape[1] if signals else 0
+    if layout is None:
+        per_leg = nj // nl if nj % nl == 0 else 0
+        layout = FeatureLayout(
+            legs=tuple(f'leg{i}' for i in range(nl)),
+            joints=tuple(tuple(f'leg{i}_j{j}' for j in range(per_leg)) for i in range(nl))
+            if per_leg else ((tuple(f'j{j}' for j in range(nj)),) + ((),) * (nl - 1)),
+            commands=error_deg is not None, currents=current_a is not None)
+    if (len(layout.legs), len(layout.joint_names) if signals else 0) != (nl, nj):
+        raise FrogTerrainError(f'arrays of {nl} legs and {nj} joints do not match the layout '
+                               f'({len(layout.legs)} legs, {len(layout.joint_names)} joints)')
+    block = np.empty((nl + len(signals) * nj, n))
+    block[:nl] = config.force_signal((force_n * layout.scale).T, layout)
+    for i, a in enumerate(signals):
+        block[nl + i * nj:nl + (i + 1) * nj] = a.T
+    return channel_features(block, nl, nj, config, errors=error_deg is not None,
+                            currents=current_a is not None,
+                            force_threshold=config.force_threshold(layout))
 
 
-def channel_features(block: FloatArray, n_legs: int, n_joints: int,
-                     config: FeatureConfig) -> FloatArray:
+def channel_features(block: FloatArray, n_legs: int, n_joints: int, config: FeatureConfig,
+                     errors: bool = True, currents: bool = True,
+                     force_threshold: float | None = None) -> FloatArray:
     """Return the eq. (15) feature vector of one window held channel-major.
 
-    ``block`` is (n_legs + 2 n_joints, samples): FSR volts, then position errors (deg), then
-    currents (A), one channel per row, each row contiguous (a view into a larger buffer is
-    fine). Channel-major, every statistic reduces contiguous rows: a third of the time of
-    column reductions on (samples, channels). :func:`step_features` gives the same values from
-    (samples, channels) arrays in newtons.
+    ``block`` is (n_legs [+ n_joints] [+ n_joints], samples): the force signal (FSR volts or
+    N), then position errors (deg, when ``errors``), then currents (A, when ``currents``), one
+    channel per row, each row contiguous (a view into a larger buffer is fine). Channel-major,
+    every statistic reduces contiguous rows: a third of the time of column reductions on
+    (samples, channels). :func:`step_features` gives the same values from (samples, channels)
+    arrays in newtons. ``force_threshold`` is the eq. (16) count threshold in the force
+    signal's unit (default ``config.force_threshold_v``).
     """
     nl, nj = n_legs, n_joints
+    ne = nj if errors else 0
+    nc = nj if currents else 0
     mean = block.mean(axis=1)
     std = np.sqrt(np.maximum((block * block).mean(axis=1) - mean * mean, 0.0))
     lo = block.min(axis=1)
     hi = block.max(axis=1)
-    thr_e = config.error_threshold_deg
-    err = block[nl:nl + nj]
-    out = np.empty(5 * nl + 10 * nj)
+    thr_f = config.force_threshold_v if force_threshold is None else force_threshold
+    out = np.empty(5 * nl + 6 * ne + 4 * nc)
     f = out[:5 * nl].reshape(nl, 5)
     f[:, 0], f[:, 1], f[:, 2], f[:, 3] = mean[:nl], std[:nl], lo[:nl], hi[:nl]
-    f[:, 4] = (block[:nl] > config.force_threshold_v).sum(axis=1)
-    e = out[5 * nl:5 * nl + 6 * nj].reshape(nj, 6)
-    s = slice(nl, nl + nj)
-    e[:, 0], e[:, 1], e[:, 2], e[:, 3] = mean[s], std[s], lo[s], hi[s]
-    e[:, 4] = (err > thr_e).sum(axis=1)
-    e[:, 5] = (err < -thr_e).sum(axis=1)
-    c = out[5 * nl + 6 * nj:].reshape(nj, 4)
-    s = slice(nl + nj, None)
-    c[:, 0], c[:, 1], c[:, 2], c[:, 3] = mean[s], std[s], lo[s], hi[s]
+    f[:, 4] = (block[:nl] > thr_f).sum(axis=1)  # k_f of eq. (16)
+    if ne:
+        thr_e = config.error_threshold_deg
+        err = block[nl:nl + ne]
+        e = out[5 * nl:5 * nl + 6 * ne].reshape(ne, 6)
+        s = slice(nl, nl + ne)
+        e[:, 0], e[:, 1], e[:, 2], e[:, 3] = mean[s], std[s], lo[s], hi[s]
+        e[:, 4] = (err > thr_e).sum(axis=1)  # k_e1 of eq. (17)
+        e[:, 5] = (err < -thr_e).sum(axis=1)  # k_e2
+    if nc:
+        c = out[5 * nl + 6 * ne:].reshape(nc, 4)
+        s = slice(nl + ne, nl + ne + nc)
+        c[:, 0], c[:, 1], c[:, 2], c[:, 3] = mean[s], std[s], lo[s], hi[s]  # eq. (18)
     return out
 
 
@@ -148,7 +381,8 @@ class TouchdownConfig:
 
     A touchdown is the first sample whose force reaches ``on_n`` after the force stayed below
     ``off_n`` for at least ``min_air_s`` (hysteresis plus a minimum swing time, so that impact
-    bounces do not open new windows).
+    bounces do not open new windows); a lift-off is the first sample below ``off_n`` after a
+    touchdown.
     """
 
     on_n: float = 40.0
@@ -167,7 +401,7 @@ class TouchdownConfig:
 
 
 class TouchdownDetector:
-    """Detect touchdowns of several feet from their forces, sample by sample (message time)."""
+    """Detect touchdowns and lift-offs of several feet from their forces (message time)."""
 
     def __init__(self, n_legs: int, config: TouchdownConfig) -> None:
         """Start every foot as 'in contact', so that the first touchdown needs a real swing."""
@@ -175,16 +409,19 @@ class TouchdownDetector:
         self._in_air = [False] * n_legs
         self._air_since_ns: list[int | None] = [None] * n_legs
         self._min_air_ns = int(round(config.min_air_s * NS_PER_S))
+        self.liftoffs: list[int] = []  # feet that lifted off at the last update
 
     def update(self, stamp_ns: int, force_n: Sequence[float]) -> list[int]:
-        """Feed one sample; return the indices of the feet that touched down at this sample."""
+        """Feed one sample (N); return the feet that touched down (``liftoffs``: lifted off)."""
         cfg = self.config
         events = []
+        self.liftoffs = []
         for i, f in enumerate(force_n):
             if f < cfg.off_n:
                 if not self._in_air[i]:
                     self._in_air[i] = True
                     self._air_since_ns[i] = stamp_ns
+                    self.liftoffs.append(i)
             elif f >= cfg.on_n and self._in_air[i]:
                 self._in_air[i] = False
                 since = self._air_since_ns[i]
@@ -194,35 +431,76 @@ class TouchdownDetector:
 
 
 @dataclass(frozen=True)
+class WindowConfig:
+    """Where a step window ends, relative to its touchdown, the stance or the gait.
+
+    Attributes:
+        mode: 'fixed' (``window_s`` after touchdown: FROG-I's 2.2 s at 0.06 m/s), 'stance'
+            (touchdown to lift-off plus ``margin_s``) or 'gait' (``gait_fraction`` of the
+            leg's last touchdown-to-touchdown period; a leg's first step has none: dropped as
+            'gait_period_unknown').
+        margin_s: time kept after lift-off in 'stance' mode, s.
+        gait_fraction: share of the gait period in 'gait' mode, (0, 1].
+    """
+
+    mode: str = 'fixed'
+    margin_s: float = 0.05
+    gait_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        """Check the mode and its settings."""
+        if self.mode not in WINDOW_MODES:
+            raise FrogTerrainError(f'window mode must be one of {WINDOW_MODES}, got '
+                                   f'{self.mode!r}')
+        if not np.isfinite(self.margin_s) or not 0.0 <= self.margin_s <= 10.0:
+            raise FrogTerrainError(f'window margin_s must be in [0, 10] s, got {self.margin_s}')
+        if not np.isfinite(self.gait_fraction) or not 0.0 < self.gait_fraction <= 1.0:
+            raise FrogTerrainError(
+                f'window gait_fraction must be in (0, 1], got {self.gait_fraction}')
+
+
+@dataclass(frozen=True)
 class ExtractorConfig:
     """Window and input settings of the streaming extractor.
 
     Attributes:
-        legs, joints: names; joint columns are ``<leg>_<joint>``, leg-major.
-        window_s: window duration after touchdown, s (paper: about 2.2 s at 0.06 m/s).
+        legs, joints: FROG-I-style names (joint columns ``<leg>_<joint>``, leg-major), used
+            when no ``layout`` is given; with a layout they are set from it.
+        window_s: window duration after touchdown, s (paper: about 2.2 s at 0.06 m/s); in
+            'stance' and 'gait' modes the longest window accepted (longer: 'window_too_long').
         sample_rate_hz: nominal sample rate, Hz, for the expected sample count.
         min_sample_fraction: a window with fewer than this share of the expected samples is
             dropped (reason 'window_incomplete') rather than published.
         touchdown_source: 'force' (detect here) or 'contact' (``add_touchdown`` calls).
         features: thresholds and FSR calibration.
         touchdown: force-threshold detector settings.
+        layout: legs, joints, force scale and units, groups (default: from legs and joints).
+        window: where windows end (default: ``window_s`` after touchdown).
     """
 
-    legs: tuple[str, ...] = ('rf', 'lf', 'rh', 'lh')
-    joints: tuple[str, ...] = ('hip', 'knee')
+    legs: tuple[str, ...] = FROG_LEGS
+    joints: tuple[str, ...] = FROG_JOINTS
     window_s: float = 2.2
     sample_rate_hz: float = 500.0
     min_sample_fraction: float = 0.9
     touchdown_source: str = 'force'
     features: FeatureConfig = field(default_factory=FeatureConfig)
     touchdown: TouchdownConfig = field(default_factory=TouchdownConfig)
+    layout: FeatureLayout | None = None
+    window: WindowConfig = field(default_factory=WindowConfig)
 
     def __post_init__(self) -> None:
         """Check every setting."""
-        if len(self.legs) == 0 or len(set(self.legs)) != len(self.legs):
-            raise FrogTerrainError(f'legs must be distinct and non-empty, got {self.legs}')
-        if len(self.joints) == 0 or len(set(self.joints)) != len(self.joints):
-            raise FrogTerrainError(f'joints must be distinct and non-empty, got {self.joints}')
+        if self.layout is None:
+            if len(self.legs) == 0 or len(set(self.legs)) != len(self.legs):
+                raise FrogTerrainError(f'legs must be distinct and non-empty, got {self.legs}')
+            if len(self.joints) == 0 or len(set(self.joints)) != len(self.joints):
+                raise FrogTerrainError(
+                    f'joints must be distinct and non-empty, got {self.joints}')
+            object.__setattr__(self, 'layout', FeatureLayout.with_joints(self.legs, self.joints))
+        else:
+            object.__setattr__(self, 'legs', self.layout.legs)
+            object.__setattr__(self, 'joints', ())
         if not np.isfinite(self.window_s) or not 0.0 < self.window_s <= 60.0:
             raise FrogTerrainError(f'window_s must be in (0, 60] s, got {self.window_s}')
         if not np.isfinite(self.sample_rate_hz) or self.sample_rate_hz <= 0.0:
@@ -236,14 +514,20 @@ class ExtractorConfig:
                 f'{self.touchdown_source!r}')
 
     @property
+    def feature_layout(self) -> FeatureLayout:
+        """Return the layout (never None after construction)."""
+        assert self.layout is not None
+        return self.layout
+
+    @property
     def joint_names(self) -> tuple[str, ...]:
-        """Return the joint names ``<leg>_<joint>`` in column order."""
-        return tuple(f'{leg}_{joint}' for leg in self.legs for joint in self.joints)
+        """Return the joint names (``JointState`` names) in column order."""
+        return self.feature_layout.joint_names
 
     @property
     def names(self) -> tuple[str, ...]:
         """Return the feature names of the vector this extractor produces."""
-        return feature_names(self.legs, self.joints)
+        return self.feature_layout.names
 
 
 @dataclass(frozen=True)
@@ -282,8 +566,8 @@ class OpenWindow(NamedTuple):
     Attributes:
         leg: the moving leg.
         step_index: its contact index.
-        touchdown_ns: message time of the touchdown, ns (the window is
-            ``[touchdown_ns, touchdown_ns + window_s]``).
+        touchdown_ns: message time of the touchdown, ns (the window starts there and ends as
+            :class:`WindowConfig` says).
     """
 
     leg: str
@@ -295,33 +579,46 @@ class StepWindowExtractor:
     """Buffer joined samples and emit one feature vector per touchdown window (message time).
 
     Feed complete samples (all signals of one control tick, same stamp) in stamp order with
-    ``add_sample``; with ``touchdown_source='contact'`` also feed ``add_touchdown``. A window is
-    ``[touchdown, touchdown + window_s]`` and closes when the first sample past its end arrives.
+    ``add_sample``; with ``touchdown_source='contact'`` also feed ``add_touchdown`` (and, in
+    'stance' mode, ``add_liftoff``). A window is ``[touchdown, end]`` (see
+    :class:`WindowConfig`) and closes when the first sample past its end arrives.
     A touchdown detected on the first sample after an input gap (more than
     :data:`MAX_GAP_PERIODS` nominal periods without a sample) cannot be dated: it opens no window
     and comes back as a dropped result ('touchdown_in_input_gap').
 
     The samples are kept in a buffer of ``capacity`` columns: ``_stamps`` (ns) and ``_data``,
-    channel-major (see :func:`channel_features`) with the forces already in FSR volts, so that
-    a closing window is a view of it. When full, the oldest columns no open window needs go.
+    channel-major (see :func:`channel_features`) with the forces already in the layout's force
+    unit, so that a closing window is a view of it. When full, the oldest columns no open window
+    needs go.
     """
 
     def __init__(self, config: ExtractorConfig) -> None:
         """Allocate the sample buffer (window plus margin)."""
         self.config = config
+        self.layout = config.feature_layout
         self.names = config.names
         self._n_legs = len(config.legs)
         self._n_joints = len(config.joint_names)
+        groups = self.layout.groups
+        self._errors, self._currents = 'error' in groups, 'current' in groups
+        self._n_err = self._n_joints if self._errors else 0
+        self._n_cur = self._n_joints if self._currents else 0
+        self._scale = self.layout.scale
+        self._force_threshold = config.features.force_threshold(self.layout)
         self._window_ns = int(round(config.window_s * NS_PER_S))
+        self._margin_ns = int(round(config.window.margin_s * NS_PER_S))
         self._expected = config.window_s * config.sample_rate_hz + 1.0
-        self._capacity = int(2 * (config.window_s + 1.0) * config.sample_rate_hz) + 64
+        self._capacity = int(2 * (config.window_s + config.window.margin_s + 1.0)
+                             * config.sample_rate_hz) + 64
         self._stamps = np.zeros(self._capacity, dtype=np.int64)
-        self._data = np.zeros((self._n_legs + 2 * self._n_joints, self._capacity))
+        self._data = np.zeros((self._n_legs + self._n_err + self._n_cur, self._capacity))
         self._count = 0  # columns of the buffer in use
         self._last_ns: int | None = None
-        self._open: list[OpenWindow] = []
+        # Open windows with their end, ns (None until the lift-off in 'stance' mode).
+        self._open: list[tuple[OpenWindow, int | None]] = []
         self._seen: set[tuple[str, int]] = set()  # (leg, step_index) of contact touchdowns
         self._step_counts = dict.fromkeys(config.legs, 0)
+        self._last_touchdown: dict[str, int] = {}  # ns, for 'gait' windows
         # A touchdown first seen after more than this silence is not dated: no window.
         self._max_gap_ns = int(round(MAX_GAP_PERIODS * NS_PER_S / config.sample_rate_hz))
         self._detector = (TouchdownDetector(self._n_legs, config.touchdown)
@@ -330,19 +627,39 @@ class StepWindowExtractor:
     @property
     def open_windows(self) -> tuple[OpenWindow, ...]:
         """Return the windows opened and not yet closed."""
-        return tuple(self._open)
+        return tuple(w for w, _ in self._open)
 
     @property
     def last_stamp_ns(self) -> int | None:
         """Return the stamp of the newest buffered sample, or None."""
         return self._last_ns
 
+    def _open_window(self, leg: str, step_index: int, touchdown_ns: int) -> str:
+        """Open a window at a touchdown; return '' or why none was ('gait_period_unknown')."""
+        end: int | None = touchdown_ns + self._window_ns
+        mode = self.config.window.mode
+        previous = self._last_touchdown.get(leg)
+        self._last_touchdown[leg] = touchdown_ns
+        if mode == 'stance':
+            end = None
+        elif mode == 'gait':
+            if previous is None or previous >= touchdown_ns:
+                return 'gait_period_unknown'
+            # A fraction of this leg's last touchdown-to-touchdown period.
+            end = touchdown_ns + int(round(self.config.window.gait_fraction
+                                           * (touchdown_ns - previous)))
+            if end - touchdown_ns > self._window_ns:
+                return 'window_too_long'
+        self._open.append((OpenWindow(leg, int(step_index), int(touchdown_ns)), end))
+        return ''
+
     def add_touchdown(self, leg: str, step_index: int, touchdown_ns: int) -> str:
         """Open the window of a touchdown reported by the contact detector.
 
         Returns:
             '' when a window was opened, else the reason it was not ('unknown_leg',
-            'duplicate_touchdown', 'touchdown_too_old').
+            'duplicate_touchdown', 'touchdown_too_old', 'gait_period_unknown',
+            'window_too_long').
         """
         if leg not in self.config.legs:
             return 'unknown_leg'
@@ -354,19 +671,26 @@ class StepWindowExtractor:
         self._seen.add(key)
         if len(self._seen) > 4096:
             self._seen = {k for k in self._seen if k[1] > int(step_index) - 64}
-        self._open.append(OpenWindow(leg, int(step_index), int(touchdown_ns)))
-        return ''
+        return self._open_window(leg, int(step_index), int(touchdown_ns))
+
+    def add_liftoff(self, leg: str, liftoff_ns: int) -> None:
+        """End the open 'stance' windows of ``leg`` at a lift-off (ns) plus the margin."""
+        self._open = [(w, int(liftoff_ns) + self._margin_ns)
+                      if w.leg == leg and end is None and liftoff_ns >= w.touchdown_ns
+                      else (w, end) for w, end in self._open]
 
     def add_sample(self, stamp_ns: int, force_n: npt.ArrayLike, position_rad: npt.ArrayLike,
-                   command_rad: npt.ArrayLike, current_a: npt.ArrayLike) -> list[StepResult]:
+                   command_rad: npt.ArrayLike | None,
+                   current_a: npt.ArrayLike | None) -> list[StepResult]:
         """Add one complete sample and return the windows it closed.
 
         Args:
             stamp_ns: message time of the sample, ns; must increase strictly.
-            force_n: (legs,) normal foot forces, N.
+            force_n: (legs,) foot force readings, in the driver's unit (times the layout's
+                force scale: N).
             position_rad: (joints,) measured positions, rad, in ``joint_names`` order.
-            command_rad: (joints,) commanded positions, rad.
-            current_a: (joints,) motor currents, A.
+            command_rad: (joints,) commanded positions, rad (ignored without an error group).
+            current_a: (joints,) motor currents, A (ignored without a current group).
 
         Raises:
             FrogTerrainError: a stamp not after the previous one, wrong lengths or non-finite
@@ -376,18 +700,21 @@ class StepWindowExtractor:
         if self._last_ns is not None and stamp_ns <= self._last_ns:
             raise FrogTerrainError(
                 f'sample stamp {stamp_ns} ns is not after the previous one {self._last_ns} ns')
-        nl, nj = self._n_legs, self._n_joints
-        row = np.empty(nl + 2 * nj)
+        nl, ne, nc = self._n_legs, self._n_err, self._n_cur
+        row = np.empty(nl + ne + nc)
         try:
             row[:nl] = force_n
-            # Position error = commanded - measured, in degrees (eq. 17).
-            row[nl:nl + nj] = np.degrees(np.asarray(command_rad, dtype=np.float64)
-                                         - np.asarray(position_rad, dtype=np.float64))
-            row[nl + nj:] = current_a
-        except ValueError as error:
+            row[:nl] *= self._scale
+            if ne:
+                # Position error = commanded - measured, in degrees (eq. 17).
+                row[nl:nl + ne] = np.degrees(np.asarray(command_rad, dtype=np.float64)
+                                             - np.asarray(position_rad, dtype=np.float64))
+            if nc:
+                row[nl + ne:] = current_a
+        except (ValueError, TypeError) as error:
             raise FrogTerrainError(
-                f'sample has the wrong number of values (expected {nl} forces and {nj} '
-                f'joints): {error}') from None
+                f'sample has the wrong number of values (expected {nl} forces and '
+                f'{self._n_joints} joints): {error}') from None
         if not np.isfinite(row).all():
             raise FrogTerrainError('sample has non-finite values')
         after_gap = self._last_ns is not None and stamp_ns - self._last_ns > self._max_gap_ns
@@ -395,16 +722,23 @@ class StepWindowExtractor:
         self._append(stamp_ns, row)
         if self._detector is None:
             return results
-        for i in self._detector.update(stamp_ns, row[:nl]):
+        touchdowns = self._detector.update(stamp_ns, row[:nl])
+        for i in self._detector.liftoffs:
+            self.add_liftoff(self.config.legs[i], stamp_ns)
+        for i in touchdowns:
             leg = self.config.legs[i]
             self._step_counts[leg] += 1
             if after_gap:
                 # The foot landed while no sample came: the window would start late.
+                self._last_touchdown.pop(leg, None)
                 results.append(StepResult(leg, self._step_counts[leg], stamp_ns, stamp_ns,
                                           stamp_ns, stamp_ns, 0, None,
                                           'touchdown_in_input_gap'))
-            else:
-                self._open.append(OpenWindow(leg, self._step_counts[leg], stamp_ns))
+                continue
+            reason = self._open_window(leg, self._step_counts[leg], stamp_ns)
+            if reason:
+                results.append(StepResult(leg, self._step_counts[leg], stamp_ns, stamp_ns,
+                                          stamp_ns, stamp_ns, 0, None, reason))
         return results
 
     def _append(self, stamp_ns: int, row: FloatArray) -> None:
@@ -413,15 +747,15 @@ class StepWindowExtractor:
             self._drop_oldest(stamp_ns)
         nl = self._n_legs
         self._stamps[self._count] = stamp_ns
-        self._data[:nl, self._count] = self.config.features.fsr.volts(row[:nl])
+        self._data[:nl, self._count] = self.config.features.force_signal(row[:nl], self.layout)
         self._data[nl:, self._count] = row[nl:]
         self._count += 1
         self._last_ns = stamp_ns
 
     def _drop_oldest(self, stamp_ns: int) -> None:
-        """Drop the columns older than ``window_s + 1`` s and every open window (>= a quarter)."""
-        keep_from = stamp_ns - self._window_ns - NS_PER_S
-        keep_from = min([keep_from] + [w.touchdown_ns for w in self._open])
+        """Drop the columns older than the longest window + 1 s and every open window's."""
+        keep_from = stamp_ns - self._window_ns - self._margin_ns - NS_PER_S
+        keep_from = min([keep_from] + [w.touchdown_ns for w, _ in self._open])
         first = int(np.searchsorted(self._stamps[:self._count], keep_from, side='left'))
         first = max(first, self._count // 4)
         rest = self._count - first
@@ -433,32 +767,50 @@ class StepWindowExtractor:
         """Close every open window whose end precedes ``stamp_ns``, in opening order."""
         results = []
         still_open = []
-        for window in self._open:
-            if stamp_ns <= window.touchdown_ns + self._window_ns:
-                still_open.append(window)
+        for window, end in self._open:
+            if end is None:
+                if stamp_ns <= window.touchdown_ns + self._window_ns:
+                    still_open.append((window, end))
+                    continue
+                # 'stance' mode: no lift-off within the longest window.
+                results.append(self._dropped(window, stamp_ns, 'window_too_long'))
+            elif stamp_ns <= end:
+                still_open.append((window, end))
+            elif end - window.touchdown_ns > self._window_ns + self._margin_ns:
+                results.append(self._dropped(window, stamp_ns, 'window_too_long'))
             else:
-                results.append(self._features(window, stamp_ns))
+                results.append(self._features(window, end, stamp_ns))
         self._open = still_open
         return results
 
-    def _features(self, window: OpenWindow, closed_ns: int) -> StepResult:
-        """Return the result of the samples in ``[touchdown, touchdown + window_s]``."""
+    @staticmethod
+    def _dropped(window: OpenWindow, closed_ns: int, reason: str) -> StepResult:
+        """Return the result of a window dropped before its samples were read."""
+        td = window.touchdown_ns
+        return StepResult(window.leg, window.step_index, td, td, td, closed_ns, 0, None, reason)
+
+    def _features(self, window: OpenWindow, end: int, closed_ns: int) -> StepResult:
+        """Return the result of the samples in ``[touchdown, end]`` (ns)."""
         leg, index, td = window
         stamps = self._stamps[:self._count]
         lo = int(np.searchsorted(stamps, td, side='left'))
-        hi = int(np.searchsorted(stamps, td + self._window_ns, side='right'))
+        hi = int(np.searchsorted(stamps, end, side='right'))
         n = hi - lo
-        if n == 0 or n < self.config.min_sample_fraction * self._expected:
+        expected = (end - td) / NS_PER_S * self.config.sample_rate_hz + 1.0
+        if n == 0 or n < self.config.min_sample_fraction * expected:
             return StepResult(leg, index, td, int(stamps[lo]) if n else td,
                               int(stamps[hi - 1]) if n else td, closed_ns, n, None,
                               'window_incomplete')
         values = channel_features(self._data[:, lo:hi], self._n_legs, self._n_joints,
-                                  self.config.features)
+                                  self.config.features, errors=self._errors,
+                                  currents=self._currents,
+                                  force_threshold=self._force_threshold)
         return StepResult(leg, index, td, int(stamps[lo]), int(stamps[hi - 1]), closed_ns, n,
                           values)
 
 
-__all__ = ['CURRENT_STATS', 'ERROR_STATS', 'ExtractorConfig', 'FORCE_STATS', 'FeatureConfig',
-           'OpenWindow', 'StepResult', 'StepWindowExtractor', 'TOUCHDOWN_SOURCES',
-           'TouchdownConfig', 'TouchdownDetector', 'channel_features', 'feature_names',
-           'step_features']
+__all__ = ['CURRENT_STATS', 'ERROR_STATS', 'ExtractorConfig', 'FORCE_STATS', 'FORCE_UNITS',
+           'FROG_LAYOUT', 'FeatureConfig', 'FeatureLayout', 'GROUP_STATS', 'OpenWindow',
+           'StepResult', 'StepWindowExtractor', 'TOUCHDOWN_SOURCES', 'TouchdownConfig',
+           'TouchdownDetector', 'WINDOW_MODES', 'WindowConfig', 'channel_features',
+           'feature_names', 'layout_differences', 'layout_from_names', 'step_features']
