@@ -1,6 +1,7 @@
 """Diagnostics shared by the nodes: counters of dropped input and health, on /diagnostics."""
 
 from collections import Counter
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -13,6 +14,10 @@ def _level_byte(level: object) -> bytes:
     if isinstance(level, (bytes, bytearray)):
         return bytes(level[:1])
     return bytes([int(level)])
+
+
+LOG_THROTTLE_S = 5.0
+"""Wall time between two logged drops, s (every drop is counted on /diagnostics)."""
 
 
 class DropCounter:
@@ -34,12 +39,21 @@ class DropCounter:
         self._unreported_events: list[str] = []
         self._publisher = node.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._timer = node.create_timer(period_s, self.publish)
+        self._logged_s: float | None = None  # monotonic time of the last drop logged
 
     def drop(self, reason: str, count: int = 1) -> None:
-        """Record ``count`` dropped inputs for ``reason`` and log it, throttled."""
+        """Record ``count`` dropped inputs for ``reason`` and log it, at most once in 5 s.
+
+        The throttle is checked here: rclpy's own (``throttle_duration_sec``) first looks up
+        the caller's source file, about 5 ms a call, which made a stream of drops (a topic
+        missing from a bag) the whole cost of an offline run.
+        """
         self._counts[reason] += count
-        self._node.get_logger().warn(
-            f'dropped input: {reason} ({self._counts[reason]} so far)', throttle_duration_sec=5.0)
+        now = time.monotonic()  # reporting only: no estimate depends on it
+        if self._logged_s is not None and now - self._logged_s < LOG_THROTTLE_S:
+            return
+        self._logged_s = now
+        self._node.get_logger().warn(f'dropped input: {reason} ({self._counts[reason]} so far)')
 
     def event(self, name: str, text: str) -> None:
         """Record an event ``name`` (e.g. 'source_restart'), log ``text`` and report it."""
