@@ -20,9 +20,9 @@ same features whatever the arrival timing. Samples come in one at a time
 (``StepWindowExtractor.add_sample``), live and offline alike.
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -809,8 +809,97 @@ class StepWindowExtractor:
                           values)
 
 
-__all__ = ['CURRENT_STATS', 'ERROR_STATS', 'ExtractorConfig', 'FORCE_STATS', 'FORCE_UNITS',
-           'FROG_LAYOUT', 'FeatureConfig', 'FeatureLayout', 'GROUP_STATS', 'OpenWindow',
-           'StepResult', 'StepWindowExtractor', 'TOUCHDOWN_SOURCES', 'TouchdownConfig',
-           'TouchdownDetector', 'WINDOW_MODES', 'WindowConfig', 'channel_features',
-           'feature_names', 'layout_differences', 'layout_from_names', 'step_features']
+LAYOUT_PARAMETERS: dict[str, object] = {
+    'description': '', 'legs': list(FROG_LEGS), 'joints': list(FROG_JOINTS),
+    'joint_names': [], 'joints_per_leg': [], 'force_scale': [1.0],
+    'force_units': 'fsr_volts', 'use_commands': True, 'use_efforts': True}
+"""The layout's node parameters and their defaults (FROG-I's), shared by the feature extractor,
+the substrate classifier and ``classify collect --params-file``."""
+
+EXTRACTOR_PARAMETERS: dict[str, object] = {
+    **LAYOUT_PARAMETERS, 'window_mode': 'fixed', 'window_s': 2.2, 'window_margin_s': 0.05,
+    'window_gait_fraction': 0.5, 'sample_rate_hz': 500.0, 'min_sample_fraction': 0.9,
+    'touchdown_source': 'force', 'touchdown_on_n': 40.0, 'touchdown_off_n': 15.0,
+    'touchdown_min_air_s': 0.25, 'force_threshold_v': 3.0, 'force_threshold_n': 180.0,
+    'error_threshold_deg': 1.0, 'fsr_supply_v': 5.0, 'fsr_half_force_n': 120.0}
+"""Every parameter of the feature extractor's core and its default (FROG-I's)."""
+
+
+def layout_from_parameters(values: Mapping[str, Any]) -> FeatureLayout:
+    """Return the layout of node parameter values (missing ones: :data:`LAYOUT_PARAMETERS`).
+
+    ``joint_names`` (full ``JointState`` names, leg-major) with ``joints_per_leg`` (counts per
+    leg; empty = the same count for every leg) replace ``<leg>_<joint>`` from ``joints``.
+
+    Raises:
+        FrogTerrainError: naming the parameter that is wrong.
+    """
+    v = {**LAYOUT_PARAMETERS, **{k: x for k, x in values.items() if x is not None}}
+    legs = tuple(str(x) for x in v['legs'])
+    names = [str(x) for x in v['joint_names']]
+    counts = [int(x) for x in v['joints_per_leg']]
+    if not legs:
+        raise FrogTerrainError('parameter legs: at least one leg name is needed')
+    if names:
+        if not counts:
+            if len(names) % len(legs):
+                raise FrogTerrainError(
+                    f'parameter joint_names: {len(names)} names do not split evenly over '
+                    f'{len(legs)} legs; give joints_per_leg')
+            counts = [len(names) // len(legs)] * len(legs)
+        if len(counts) != len(legs) or sum(counts) != len(names) or min(counts) < 0:
+            raise FrogTerrainError(
+                f'parameter joints_per_leg: {counts} must give one count >= 0 per leg '
+                f'({len(legs)}) summing to the {len(names)} joint_names')
+        bounds = np.cumsum([0, *counts])
+        joints = tuple(tuple(names[bounds[i]:bounds[i + 1]]) for i in range(len(legs)))
+    else:
+        if counts:
+            raise FrogTerrainError('parameter joints_per_leg needs joint_names')
+        joints = tuple(tuple(f'{leg}_{j}' for j in v['joints']) for leg in legs)
+    try:
+        return FeatureLayout(legs=legs, joints=joints,
+                             force_scale=tuple(float(x) for x in v['force_scale']),
+                             force_units=str(v['force_units']),
+                             commands=bool(v['use_commands']), currents=bool(v['use_efforts']),
+                             description=str(v['description']))
+    except FrogTerrainError as error:
+        raise FrogTerrainError(f'invalid layout parameters: {error}') from None
+
+
+def config_from_parameters(values: Mapping[str, Any]) -> ExtractorConfig:
+    """Return the extractor settings of node parameter values (see :data:`EXTRACTOR_PARAMETERS`).
+
+    Raises:
+        FrogTerrainError: an unknown parameter, or a value out of range (naming it).
+    """
+    unknown = sorted(set(values) - set(EXTRACTOR_PARAMETERS))
+    if unknown:
+        raise FrogTerrainError(f'unknown feature extractor parameter(s) {unknown}; known: '
+                               f'{", ".join(sorted(EXTRACTOR_PARAMETERS))}')
+    p = {**EXTRACTOR_PARAMETERS, **{k: x for k, x in values.items() if x is not None}}
+    layout = layout_from_parameters(p)
+    try:
+        fsr = FsrCalibration(float(p['fsr_supply_v']), float(p['fsr_half_force_n']))
+        return ExtractorConfig(
+            window_s=float(p['window_s']), sample_rate_hz=float(p['sample_rate_hz']),
+            min_sample_fraction=float(p['min_sample_fraction']),
+            touchdown_source=str(p['touchdown_source']),
+            features=FeatureConfig(float(p['force_threshold_v']),
+                                   float(p['error_threshold_deg']), fsr,
+                                   float(p['force_threshold_n'])),
+            touchdown=TouchdownConfig(float(p['touchdown_on_n']), float(p['touchdown_off_n']),
+                                      float(p['touchdown_min_air_s'])),
+            layout=layout,
+            window=WindowConfig(str(p['window_mode']), float(p['window_margin_s']),
+                                float(p['window_gait_fraction'])))
+    except (TypeError, ValueError) as error:  # FrogTerrainError is a ValueError
+        raise FrogTerrainError(f'invalid feature extractor parameters: {error}') from None
+
+
+__all__ = ['CURRENT_STATS', 'ERROR_STATS', 'EXTRACTOR_PARAMETERS', 'ExtractorConfig',
+           'FORCE_STATS', 'FORCE_UNITS', 'FROG_LAYOUT', 'FeatureConfig', 'FeatureLayout',
+           'GROUP_STATS', 'LAYOUT_PARAMETERS', 'OpenWindow', 'StepResult', 'StepWindowExtractor',
+           'TOUCHDOWN_SOURCES', 'TouchdownConfig', 'TouchdownDetector', 'WINDOW_MODES',
+           'WindowConfig', 'channel_features', 'config_from_parameters', 'feature_names',
+           'layout_differences', 'layout_from_names', 'layout_from_parameters', 'step_features']

@@ -2,7 +2,9 @@
 
 A sample is complete when ``joint_states`` (positions, efforts = motor currents),
 ``joint_commands`` (commanded positions) and every leg's ``foot_wrench`` (normal force) of the
-same stamp have arrived. Streams arrive in stamp order per topic, so once a newer stamp is
+same stamp have arrived; a robot without commands (``commands=False``) or whose features need
+no joint (``states=False``) completes without them, and without efforts (``efforts=False``) its
+``joint_states`` may carry none. Streams arrive in stamp order per topic, so once a newer stamp is
 complete, an older incomplete one can no longer complete: it is dropped and counted
 ('incomplete_sample'). The joiner never reads a clock: arrival timing does not matter.
 """
@@ -22,14 +24,15 @@ IntArray = npt.NDArray[np.int64]
 class JoinedSample:
     """All signals of one tick.
 
-    Stamp (ns), forces (legs,) N, positions and commands (joints,) rad, currents (joints,) A.
+    Stamp (ns), forces (legs,) N, positions and commands (joints,) rad, currents (joints,) A;
+    None for a signal the joiner does not wait for.
     """
 
     stamp_ns: int
     force_n: FloatArray
-    position_rad: FloatArray
-    command_rad: FloatArray
-    current_a: FloatArray
+    position_rad: FloatArray | None
+    command_rad: FloatArray | None
+    current_a: FloatArray | None
 
 
 @dataclass
@@ -62,12 +65,16 @@ class SampleJoiner:
     """
 
     def __init__(self, legs: Sequence[str], joint_names: Sequence[str],
-                 max_pending: int = 400) -> None:
+                 max_pending: int = 400, commands: bool = True, efforts: bool = True,
+                 states: bool = True) -> None:
         """Expect forces of ``legs`` and joints ``joint_names`` (columns in that order).
 
         At most ``max_pending`` incomplete stamps are held; a new one beyond drops the oldest.
+        ``commands``: wait for ``joint_commands``; ``efforts``: read the efforts (currents);
+        ``states``: wait for ``joint_states`` (otherwise they are ignored).
         """
         self.legs = tuple(legs)
+        self.commands, self.efforts, self.states = commands, efforts, states
         self._leg_index = {leg: i for i, leg in enumerate(self.legs)}
         self.joint_names = tuple(joint_names)
         self.drops: Counter[str] = Counter()
@@ -79,23 +86,28 @@ class SampleJoiner:
     def add_joint_state(self, stamp_ns: int, names: Sequence[str], position: Sequence[float],
                         effort: Sequence[float]) -> list[JoinedSample]:
         """Add a joint_states message (positions rad, efforts = currents A)."""
+        if not self.states:
+            return []
         cols = self._columns(names)
         if cols is None:
             self.drops['missing_joint'] += 1
             return []
-        if len(position) != len(names) or len(effort) != len(names):
+        if len(position) != len(names) or (self.efforts and len(effort) != len(names)):
             self.drops['joint_state_length'] += 1
             return []
         sample = self._sample(stamp_ns)
         if sample is None:
             return []
         sample.position_rad = np.asarray(position, dtype=np.float64)[cols]
-        sample.current_a = np.asarray(effort, dtype=np.float64)[cols]
+        if self.efforts:
+            sample.current_a = np.asarray(effort, dtype=np.float64)[cols]
         return self._complete(stamp_ns)
 
     def add_joint_command(self, stamp_ns: int, names: Sequence[str],
                           position: Sequence[float]) -> list[JoinedSample]:
         """Add a joint_commands message (commanded positions, rad)."""
+        if not self.commands:
+            return []
         cols = self._columns(names)
         if cols is None:
             self.drops['missing_joint'] += 1
@@ -148,8 +160,9 @@ class SampleJoiner:
     def _complete(self, stamp_ns: int) -> list[JoinedSample]:
         """Emit the sample of ``stamp_ns`` if complete, dropping older incomplete ones."""
         sample = self._pending[stamp_ns]
-        if (sample.forces_received < len(self.legs) or sample.position_rad is None
-                or sample.command_rad is None):
+        if (sample.forces_received < len(self.legs)
+                or (self.states and sample.position_rad is None)
+                or (self.commands and sample.command_rad is None)):
             return []
         for older in [s for s in self._pending if s < stamp_ns]:
             del self._pending[older]

@@ -10,15 +10,12 @@ from sensor_msgs.msg import JointState
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import (
-    TOUCHDOWN_SOURCES,
-    ExtractorConfig,
-    FeatureConfig,
+    EXTRACTOR_PARAMETERS,
     StepWindowExtractor,
-    TouchdownConfig,
+    config_from_parameters,
 )
-from frog_terrain.fsr import FsrCalibration
 from frog_terrain.join import JoinedSample, SampleJoiner
-from frog_terrain.nodes._params import declare
+from frog_terrain.nodes._params import EXTRACTOR_DESCRIPTIONS, declare
 from frog_terrain.nodes.features_msgs import step_features_to_msg
 from legged_terrain.ros import qos
 from legged_terrain.ros.cdr import JointStateReader
@@ -38,7 +35,8 @@ class FeatureExtractorNode(Node):
     """Extract the eq. (15)-(18) features of every step window, on message time.
 
     Subscribes ``joint_states`` (positions rad, efforts = motor currents A) and
-    ``joint_commands`` (commanded positions rad) (sensor_msgs/JointState, qos.SENSOR),
+    ``joint_commands`` (commanded positions rad) (sensor_msgs/JointState, qos.SENSOR; only
+    those the layout's feature groups need),
     ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z N, qos.SENSOR), and with
     ``touchdown_source = 'contact'`` ``<leg>/contact`` (legged_terrain_msgs/ContactState,
     qos.EVENTS; a COLLIDING message opens a window at its touchdown_stamp). Samples are joined
@@ -48,12 +46,19 @@ class FeatureExtractorNode(Node):
     drops by reason (missing_joint, incomplete_sample, window_incomplete,
     touchdown_in_input_gap, invalid_sample, ...).
 
-    Parameters (all read-only): ``legs`` (string[], default rf, lf, rh, lh), ``joints``
-    (string[], default hip, knee), ``window_s`` (s, default 2.2, the paper's window at
-    0.06 m/s), ``sample_rate_hz`` (Hz, 500), ``min_sample_fraction`` (0.9),
-    ``touchdown_source`` ('force' = detect from the foot force here, the default, as in
-    training; or 'contact'), ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15),
-    ``touchdown_min_air_s`` (s, 0.25), ``force_threshold_v`` (V, 3.0, eq. 16),
+    Parameters (all read-only; defaults are FROG-I's; each is documented with its unit in
+    docs/frog_terrain.md): the layout ``description``, ``legs`` (rf, lf, rh, lh), ``joints``
+    (hip, knee: JointState names ``<leg>_<joint>``) or ``joint_names`` with
+    ``joints_per_leg`` (any names and count per leg), ``force_scale`` (N per unit, per leg),
+    ``force_units`` ('fsr_volts' or 'newtons'), ``use_commands`` / ``use_efforts`` (position
+    error and current groups; without them ``joint_commands`` / efforts are not read, and with
+    neither ``joint_states`` is not); the window ``window_mode`` ('fixed', 'stance', 'gait'),
+    ``window_s`` (s, 2.2, the paper's window at 0.06 m/s; the longest window in the other
+    modes), ``window_margin_s`` (s), ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500),
+    ``min_sample_fraction`` (0.9), ``touchdown_source`` ('force' = detect from the foot force
+    here, the default, as in training; or 'contact', whose SWING messages are the lift-offs),
+    ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15), ``touchdown_min_air_s`` (s, 0.25),
+    ``force_threshold_v`` (V, 3.0) or ``force_threshold_n`` (N, 180) of eq. (16),
     ``error_threshold_deg`` (deg, 1.0, eq. 17), ``fsr_supply_v`` (V, 5.0) and
     ``fsr_half_force_n`` (N, 120) of the FSR calibration (``frog_terrain.fsr``), and
     ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one are a restarted source (a
@@ -65,64 +70,23 @@ class FeatureExtractorNode(Node):
         """Declare and check the parameters, then subscribe."""
         super().__init__('feature_extractor', **kwargs)
         self._sensor_qos = qos.sensor_subscription(self)
-        d = ExtractorConfig()
         ro = {'read_only': True}
-        declare(self, 'legs', list(d.legs), ParameterDescriptor(
-            description='leg names (topics <leg>/foot_wrench, joints <leg>_<joint>)', **ro))
-        declare(self, 'joints', list(d.joints), ParameterDescriptor(
-            description='joint names of a leg', **ro))
-        declare(self, 'window_s', d.window_s, ParameterDescriptor(
-            description='window after touchdown, s', floating_point_range=_range(0.01, 60.0),
-            **ro))
-        declare(self, 'sample_rate_hz', d.sample_rate_hz, ParameterDescriptor(
-            description='nominal sample rate, Hz', floating_point_range=_range(1.0, 100000.0),
-            **ro))
-        declare(self, 'min_sample_fraction', d.min_sample_fraction, ParameterDescriptor(
-            description='a window with fewer samples than this share of window_s * rate is '
-                        'dropped', floating_point_range=_range(0.0, 1.0), **ro))
-        declare(self, 'touchdown_source', d.touchdown_source, ParameterDescriptor(
-            description=f'where touchdowns come from: {" or ".join(TOUCHDOWN_SOURCES)}', **ro))
-        declare(self, 'touchdown_on_n', d.touchdown.on_n, ParameterDescriptor(
-            description='touchdown force threshold, N', **ro))
-        declare(self, 'touchdown_off_n', d.touchdown.off_n, ParameterDescriptor(
-            description='foot in the air below this force, N', **ro))
-        declare(self, 'touchdown_min_air_s', d.touchdown.min_air_s, ParameterDescriptor(
-            description='minimum time in the air before a touchdown counts, s', **ro))
-        declare(self, 'force_threshold_v', d.features.force_threshold_v,
-                               ParameterDescriptor(description='FSR voltage threshold of k_f, '
-                                                   'V (eq. 16)', **ro))
-        declare(self, 'error_threshold_deg', d.features.error_threshold_deg,
-                               ParameterDescriptor(description='position error threshold of '
-                                                   'k_e1/k_e2, deg (eq. 17)', **ro))
-        declare(self, 'fsr_supply_v', d.features.fsr.supply_v, ParameterDescriptor(
-            description='FSR divider supply, V', **ro))
-        declare(self, 'fsr_half_force_n', d.features.fsr.half_force_n,
-                               ParameterDescriptor(description='FSR force at half supply, N',
-                                                   **ro))
-        p = {name: self.get_parameter(name).value for name in (
-            'legs', 'joints', 'window_s', 'sample_rate_hz', 'min_sample_fraction',
-            'touchdown_source', 'touchdown_on_n', 'touchdown_off_n', 'touchdown_min_air_s',
-            'force_threshold_v', 'error_threshold_deg', 'fsr_supply_v', 'fsr_half_force_n')}
-        try:
-            fsr = FsrCalibration(float(p['fsr_supply_v']), float(p['fsr_half_force_n']))
-            self.config = ExtractorConfig(
-                legs=tuple(str(x) for x in p['legs']), joints=tuple(str(x) for x in p['joints']),
-                window_s=float(p['window_s']), sample_rate_hz=float(p['sample_rate_hz']),
-                min_sample_fraction=float(p['min_sample_fraction']),
-                touchdown_source=str(p['touchdown_source']),
-                features=FeatureConfig(float(p['force_threshold_v']),
-                                       float(p['error_threshold_deg']), fsr),
-                touchdown=TouchdownConfig(float(p['touchdown_on_n']),
-                                          float(p['touchdown_off_n']),
-                                          float(p['touchdown_min_air_s'])))
-        except (TypeError, ValueError) as error:
-            raise FrogTerrainError(f'feature_extractor: invalid parameters: {error}') from None
+        values = {name: declare(self, name, default, ParameterDescriptor(
+            description=EXTRACTOR_DESCRIPTIONS[name], **ro))
+            for name, default in EXTRACTOR_PARAMETERS.items()}
+        self.config = config_from_parameters(values)
+        self.layout = self.config.feature_layout
+        # Only the streams the layout needs: no joint_commands without position errors, no
+        # joint_states when no joint feature is computed.
+        self._needs_states = bool(set(self.layout.groups) & {'error', 'current'})
+        self._needs_commands = 'error' in self.layout.groups
         declare(self, 'clock_jump_back_s', 1.0, ParameterDescriptor(
             description='stamps this far behind the newest one are a restarted source: the '
                         'state is reset, s', floating_point_range=_range(1e-3, 1e6), **ro))
         self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value))
         self._reset()
-        topics = ['joint_states', 'joint_commands']
+        topics = (['joint_states'] if self._needs_states else []) + (
+            ['joint_commands'] if self._needs_commands else [])
         topics += [f'{leg}/foot_wrench' for leg in self.config.legs]
         self.received: dict[str, int] = dict.fromkeys(topics, 0)
         self.published = 0
@@ -131,34 +95,41 @@ class FeatureExtractorNode(Node):
         self._joint_states, self._joint_commands = JointStateReader(), JointStateReader()
         # The 500 Hz streams are taken raw (CDR bytes) and read by legged_terrain.ros.cdr:
         # building rclpy message objects would be most of this node's CPU at 3000 messages/s.
-        self._subs = [
-            self.create_subscription(JointState, 'joint_states', self._on_state, self._sensor_qos,
-                                     raw=True),
-            self.create_subscription(JointState, 'joint_commands', self._on_command,
-                                     self._sensor_qos, raw=True)]
+        # What each raw subscription does once its bytes are read (the offline processor
+        # reads them once for every node): topic -> handler of the decoded values.
+        self._subs = []
+        self.sample_handlers = {}
+        raw = []
+        if self._needs_states:
+            raw.append(('joint_states', JointState, self._on_state, self.handle_state))
+        if self._needs_commands:
+            raw.append(('joint_commands', JointState, self._on_command, self.handle_command))
         for leg in self.config.legs:
-            self._subs.append(self.create_subscription(
-                WrenchStamped, f'{leg}/foot_wrench',
-                lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True))
-            if self.config.touchdown_source == 'contact':
+            raw.append((f'{leg}/foot_wrench', WrenchStamped,
+                        lambda data, leg=leg: self._on_wrench(leg, data),
+                        lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)))
+        for topic, msg_type, callback, handler in raw:
+            sub = self.create_subscription(msg_type, topic, callback, self._sensor_qos, raw=True)
+            self._subs.append(sub)
+            self.sample_handlers[sub.topic_name] = handler
+        if self.config.touchdown_source == 'contact':
+            for leg in self.config.legs:
                 self._subs.append(self.create_subscription(
                     ContactState, f'{leg}/contact',
                     lambda msg, leg=leg: self._on_contact(leg, msg), qos.EVENTS))
-        # What each raw subscription does once its bytes are read (the offline processor
-        # reads them once for every node): topic -> handler of the decoded values.
-        self.sample_handlers = {sub.topic_name: handler for sub, handler in zip(
-            (sub for sub in self._subs if sub.raw),
-            [self.handle_state, self.handle_command, *(
-                lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)
-                for leg in self.config.legs)], strict=True)}
         self.get_logger().info(
-            f'extracting {len(self.config.names)} features per step over {self.config.window_s}'
-            f' s windows (touchdowns from {self.config.touchdown_source})')
+            f'extracting {len(self.config.names)} features ({", ".join(self.layout.groups)}) '
+            f'per step of {len(self.config.legs)} legs, {self.config.window.mode} windows '
+            f'(longest {self.config.window_s} s; touchdowns from '
+            f'{self.config.touchdown_source})')
 
     def _reset(self) -> None:
         """Start afresh: no open window, no pending sample."""
         self.extractor = StepWindowExtractor(self.config)
-        self.joiner = SampleJoiner(self.config.legs, self.config.joint_names)
+        self.joiner = SampleJoiner(self.config.legs, self.config.joint_names,
+                                   commands=self._needs_commands,
+                                   efforts='current' in self.layout.groups,
+                                   states=self._needs_states)
         self._reported: dict[str, int] = {}
 
     def _accept(self, stamp_ns: int, topic: str) -> bool:
@@ -231,7 +202,10 @@ class FeatureExtractorNode(Node):
         self._feed(self.joiner.add_force(leg, stamp, force))
 
     def _on_contact(self, leg: str, msg: ContactState) -> None:
-        """Open a window at a touchdown reported by the contact detector."""
+        """Open a window at a touchdown reported by the contact detector (end it at lift-off)."""
+        if msg.phase == ContactState.PHASE_SWING:
+            self.extractor.add_liftoff(leg, stamp_to_ns(msg.header.stamp))
+            return
         if msg.phase != ContactState.PHASE_COLLIDING:
             return
         reason = self.extractor.add_touchdown(leg, int(msg.step_index),
