@@ -4,15 +4,24 @@ Layout (``numpy.savez`` with ``allow_pickle=False`` on load):
 
 - ``header``: UTF-8 JSON as uint8 bytes: ``format`` ('legged_terrain.frog_knn'), ``version`` (1),
   ``feature_names``, ``groups`` (group of each feature), ``group_weights``, ``default_weight``,
-  ``m``, ``k``, ``classes``, ``n_samples``, ``content_sha256`` (hash of the arrays below);
+  ``m``, ``k``, ``classes``, ``n_samples``, ``layout`` (the robot description's name and the
+  feature layout the model was trained for, ``FeatureLayout.to_dict``, with ``from_names``
+  true when only the feature names told it), ``content_sha256`` (hash of the arrays below and
+  of the defining header fields, the layout included);
 - ``features`` (n, d) float64 training rows; ``labels`` (n,) int64 class indices;
 - ``mean``, ``std`` (d,) float64 standardisation.
+
+A file without ``layout`` (written before layouts existed, like the shipped
+``frog_default_model.npz``) loads as FROG-I's layout when its features are FROG-I's, else as
+the layout its feature names show. :func:`check_layout` refuses a model trained for another
+layout in one line naming what differs.
 
 Every way a file can be unusable (missing, truncated, not a zip, another format or version,
 inconsistent shapes, hash mismatch, non-finite values) raises ``FrogTerrainError`` saying which.
 """
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 import hashlib
 import json
 import os
@@ -23,6 +32,12 @@ import numpy as np
 import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
+from frog_terrain.features import (
+    FROG_LAYOUT,
+    FeatureLayout,
+    layout_differences,
+    layout_from_names,
+)
 from frog_terrain.knn import KnnConfig, WeightedKnn, feature_group
 
 FORMAT_NAME = 'legged_terrain.frog_knn'
@@ -41,12 +56,44 @@ def _content_hash(arrays: dict[str, npt.NDArray[np.generic]], header: dict) -> s
         digest.update(a.tobytes())
     defining = {k: header[k] for k in ('feature_names', 'group_weights', 'default_weight', 'm',
                                        'k', 'classes')}
+    if 'layout' in header:  # files from before layouts keep their hash
+        defining['layout'] = header['layout']
     digest.update(json.dumps(defining, sort_keys=True).encode())
     return digest.hexdigest()
 
 
-def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
-    """Write ``model`` to ``path`` (written to a temporary file, then renamed); return its id."""
+@dataclass(frozen=True)
+class ModelFile:
+    """A loaded model file.
+
+    Attributes:
+        model: the classifier.
+        model_id: its content hash.
+        layout: the robot description and feature layout it was trained for.
+        layout_from_names: True when the layout is only what the feature names show (legs,
+            joints, groups; force units and scale unknown): compared by names only.
+    """
+
+    model: WeightedKnn
+    model_id: str
+    layout: FeatureLayout
+    layout_from_names: bool
+
+
+def save_model(path: str | os.PathLike[str], model: WeightedKnn,
+               layout: FeatureLayout | None = None) -> str:
+    """Write ``model`` to ``path`` (written to a temporary file, then renamed); return its id.
+
+    ``layout``: the description and feature layout it was trained for (default: what the
+    feature names show, recorded as such); its feature names must be the model's.
+    """
+    if layout is not None and layout.names != model.names:
+        raise FrogTerrainError(
+            f'the layout gives {len(layout.names)} features, the model has '
+            f'{len(model.names)}: the table was not collected with this layout')
+    from_names = layout is None
+    if layout is None:
+        layout = _layout_of_names(model.names)
     arrays = {'features': model.features.astype(np.float64),
               'labels': model.label_index.astype(np.int64),
               'mean': model.mean.astype(np.float64), 'std': model.std.astype(np.float64)}
@@ -58,6 +105,7 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
         'group_weights': {str(k): float(v) for k, v in cfg.group_weights.items()},
         'default_weight': float(cfg.default_weight), 'm': float(cfg.m), 'k': int(cfg.k),
         'classes': list(model.classes), 'n_samples': model.n_samples,
+        'layout': {**layout.to_dict(), 'from_names': from_names},
     }
     header['content_sha256'] = _content_hash(arrays, header)
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode('utf-8'), dtype=np.uint8)
@@ -75,8 +123,25 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
     return header['content_sha256']
 
 
+def _layout_of_names(names: Sequence[str]) -> FeatureLayout:
+    """Return FROG-I's layout for its feature names, else the layout the names show."""
+    if tuple(names) == FROG_LAYOUT.names:
+        return FROG_LAYOUT
+    try:
+        return layout_from_names(names)
+    except FrogTerrainError:
+        # Not step features (e.g. a table of other columns): one leg, no joint.
+        return FeatureLayout(legs=('unknown',), joints=((),), commands=False, currents=False)
+
+
 def load_model(path: str | os.PathLike[str]) -> tuple[WeightedKnn, str]:
     """Load and check a model file; return the classifier and its id (content hash)."""
+    loaded = load_model_file(path)
+    return loaded.model, loaded.model_id
+
+
+def load_model_file(path: str | os.PathLike[str]) -> ModelFile:
+    """Load and check a model file; return the classifier, its id and its layout."""
     path = Path(path)
     if not path.is_file():
         raise FrogTerrainError(f'model file {str(path)!r} does not exist (train one with '
@@ -134,7 +199,34 @@ def load_model(path: str | os.PathLike[str]) -> tuple[WeightedKnn, str]:
     model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std)
     if list(model.classes) != sorted(classes) or len(set(labels.tolist())) != len(classes):
         raise FrogTerrainError(f'{path}: model classes are inconsistent with its labels')
-    return model, expected_hash
+    record = header.get('layout')
+    if record is None:
+        return ModelFile(model, expected_hash, _layout_of_names(names),
+                         tuple(names) != FROG_LAYOUT.names)
+    if not isinstance(record, dict):
+        raise FrogTerrainError(f'{path}: model layout is not a record')
+    try:
+        layout = FeatureLayout.from_dict(record)
+    except FrogTerrainError as error:
+        raise FrogTerrainError(f'{path}: model layout is invalid: {error}') from None
+    return ModelFile(model, expected_hash, layout, bool(record.get('from_names', False)))
+
+
+def check_layout(loaded: ModelFile, layout: FeatureLayout, names_only: bool = False,
+                 what: str = 'this robot') -> None:
+    """Raise FrogTerrainError unless the model was trained for ``layout``.
+
+    ``names_only``: ``layout`` comes from feature names (a table), so units and scales are not
+    compared; neither are they for a model whose layout came from names.
+    """
+    trained = loaded.layout
+    differences = layout_differences(trained, layout,
+                                     names_only=names_only or loaded.layout_from_names)
+    if differences:
+        described = f' {trained.description!r}' if trained.description else ''
+        raise FrogTerrainError(
+            f'model {loaded.model_id[:12]} was trained for another layout{described} than '
+            f'{what}: {"; ".join(differences)} (model vs {what})')
 
 
 def align_features(model_names: Sequence[str], names: Sequence[str],
@@ -162,4 +254,5 @@ def align_features(model_names: Sequence[str], names: Sequence[str],
     return x[:, [index[n] for n in model_names]]
 
 
-__all__ = ['FORMAT_NAME', 'FORMAT_VERSION', 'align_features', 'load_model', 'save_model']
+__all__ = ['FORMAT_NAME', 'FORMAT_VERSION', 'ModelFile', 'align_features', 'check_layout',
+           'load_model', 'load_model_file', 'save_model']

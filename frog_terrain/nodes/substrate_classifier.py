@@ -10,8 +10,8 @@ from rclpy.node import Node
 
 import frog_terrain
 from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
-from frog_terrain.model import align_features, load_model
-from frog_terrain.nodes._params import declare
+from frog_terrain.model import align_features, check_layout, load_model_file
+from frog_terrain.nodes._params import declare, declare_layout
 from frog_terrain.nodes.features_msgs import StepFeatureVector, step_features_from_msg
 from frog_terrain.nodes.terrain_msgs import (
     TerrainClassification,
@@ -42,8 +42,11 @@ class SubstrateClassifierNode(Node):
     Parameters (read-only): ``model_path`` (string; '' = the shipped model
     ``frog_terrain/data/frog_default_model.npz``), ``k`` (int, 0 = the model's k),
     ``min_confidence`` (0..1, default 0.5), ``stale_after_s`` (s, 0 = never, default 10),
-    ``legs`` (string[], impedance topics; default rf, lf, rh, lh). The node refuses to start
-    (ValueError saying why) without a usable model.
+    and the layout parameters of the feature extractor (``description``, ``legs``, ``joints``
+    or ``joint_names`` with ``joints_per_leg``, ``force_scale``, ``force_units``,
+    ``use_commands``, ``use_efforts``; FROG-I's by default; ``legs`` also name the impedance
+    topics). The node refuses to start (ValueError in one line saying why) without a usable
+    model, or with a model trained for another layout (naming what differs).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -62,22 +65,25 @@ class SubstrateClassifierNode(Node):
             description='node time without a step after which the estimate is STALE, s '
                         '(0 = never)', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
-        declare(self, 'legs', ['rf', 'lf', 'rh', 'lh'], ParameterDescriptor(
-            description='legs whose <leg>/impedance gives stiffness and damping', **ro))
+        # The layout of the robot (the same parameters as the feature extractor's): a model
+        # trained for another one is refused. Its legs' <leg>/impedance give k and b.
+        layout = declare_layout(self)
         path = str(self.get_parameter('model_path').value) or str(DEFAULT_MODEL)
         k = int(self.get_parameter('k').value)
         self.min_confidence = float(self.get_parameter('min_confidence').value)
         self.stale_after_s = float(self.get_parameter('stale_after_s').value)
-        legs = [str(x) for x in self.get_parameter('legs').value]
+        legs = list(layout.legs)
         if not 0.0 <= self.min_confidence <= 1.0:
             raise FrogTerrainError(f'min_confidence must be in [0, 1], got {self.min_confidence}')
         if not math.isfinite(self.stale_after_s) or self.stale_after_s < 0.0:
             raise FrogTerrainError(f'stale_after_s must be >= 0, got {self.stale_after_s}')
         try:
-            self.model, self.model_id = load_model(path)
+            loaded = load_model_file(path)
+            check_layout(loaded, layout, what="the node's layout parameters")
         except FrogTerrainError as error:
             raise FrogTerrainError(f'substrate_classifier cannot start without a usable model: '
                                    f'{error}') from None
+        self.model, self.model_id, self.layout = loaded.model, loaded.model_id, loaded.layout
         self.k = k or self.model.config.k
         if k < 0 or self.k > self.model.n_samples:
             raise FrogTerrainError(f'k = {k} is invalid for a model of {self.model.n_samples} '
