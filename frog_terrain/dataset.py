@@ -1,5 +1,8 @@
 """Feature tables as CSV: a header row, a ``label`` column and numeric ``<group>_<name>`` columns.
 
+An optional ``group`` column names where each row comes from (one bag or walk): it is no
+feature, and ``classify evaluate --cv group`` holds out one group at a time.
+
 Groups ``force``, ``error`` and ``current`` get the eq. (19) weights; any other group weight 1.
 Rows with a non-finite or empty feature are dropped and counted (``FeatureCsv.dropped``);
 anything else malformed raises ``FrogTerrainError`` with the line number.
@@ -19,6 +22,7 @@ import numpy.typing as npt
 from frog_terrain.errors import FrogTerrainError
 
 LABEL_COLUMN = 'label'
+GROUP_COLUMN = 'group'
 
 
 @dataclass(frozen=True)
@@ -31,6 +35,7 @@ class FeatureCsv:
         labels: (n,) labels of the kept rows, or None when the file has no label column.
         dropped: number of rows dropped for non-finite or empty features.
         dropped_lines: their line numbers (1-based, the header is line 1).
+        groups: (n,) the ``group`` of the kept rows (bag or walk), or None without the column.
     """
 
     names: tuple[str, ...]
@@ -38,6 +43,7 @@ class FeatureCsv:
     labels: tuple[str, ...] | None
     dropped: int
     dropped_lines: tuple[int, ...]
+    groups: tuple[str, ...] | None = None
 
 
 def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
@@ -68,13 +74,15 @@ def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
                                    f'{", ".join(header[:6])}{"..." if len(header) > 6 else ""})')
         else:
             label_col = -1
-        feature_cols = [i for i, h in enumerate(header) if i != label_col]
+        group_col = header.index(GROUP_COLUMN) if GROUP_COLUMN in header else -1
+        feature_cols = [i for i, h in enumerate(header) if i not in (label_col, group_col)]
         if not feature_cols:
             raise FrogTerrainError(f'{path}: no feature columns besides {LABEL_COLUMN!r}')
         if any(not header[i] for i in feature_cols):
             raise FrogTerrainError(f'{path}: a feature column has an empty name')
         rows: list[list[float]] = []
         labels: list[str] = []
+        groups: list[str] = []
         dropped: list[int] = []
         line = 1
         try:
@@ -106,18 +114,22 @@ def read_feature_csv(path: str | os.PathLike[str], require_label: bool = True,
                         raise FrogTerrainError(f'{path}:{line}: empty label')
                 else:
                     label = ''
+                group = record[group_col].strip() if group_col >= 0 else ''
+                if group_col >= 0 and not group:
+                    raise FrogTerrainError(f'{path}:{line}: empty {GROUP_COLUMN}')
                 if bad:
                     dropped.append(line)
                     if not keep_nonfinite:
                         continue
                 rows.append(values)
                 labels.append(label)
+                groups.append(group)
         except csv.Error as error:
             raise FrogTerrainError(f'{path}:{line + 1}: malformed CSV: {error}') from None
     names = tuple(header[i] for i in feature_cols)
     x = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
     return FeatureCsv(names, x, tuple(labels) if label_col >= 0 else None, len(dropped),
-                      tuple(dropped))
+                      tuple(dropped), tuple(groups) if group_col >= 0 else None)
 
 
 def _read_text(path: Path) -> str:
@@ -141,14 +153,23 @@ def _read_text(path: Path) -> str:
 
 
 def write_feature_csv(path: str | os.PathLike[str], names: Sequence[str],
-                      features: npt.ArrayLike, labels: Sequence[str]) -> None:
-    """Write a feature table with the ``label`` column first (floats with repr precision)."""
+                      features: npt.ArrayLike, labels: Sequence[str],
+                      groups: Sequence[str] | None = None) -> None:
+    """Write a feature table with the ``label`` column first (floats with repr precision).
+
+    ``groups``: one per row (the bag or walk it comes from), written as the ``group`` column
+    after ``label``.
+    """
     x = np.asarray(features, dtype=np.float64).reshape(len(labels), len(names))
+    if groups is not None and len(groups) != len(labels):
+        raise FrogTerrainError(f'{len(groups)} groups for {len(labels)} rows')
+    head = [LABEL_COLUMN] + ([GROUP_COLUMN] if groups is not None else [])
     with open(path, 'w', newline='', encoding='utf-8') as stream:
         writer = csv.writer(stream)
-        writer.writerow([LABEL_COLUMN, *names])
-        for label, row in zip(labels, x, strict=True):
-            writer.writerow([label, *(repr(float(v)) for v in row)])
+        writer.writerow([*head, *names])
+        for i, (label, row) in enumerate(zip(labels, x, strict=True)):
+            first = [label] + ([groups[i]] if groups is not None else [])
+            writer.writerow([*first, *(repr(float(v)) for v in row)])
 
 
-__all__ = ['FeatureCsv', 'LABEL_COLUMN', 'read_feature_csv', 'write_feature_csv']
+__all__ = ['FeatureCsv', 'GROUP_COLUMN', 'LABEL_COLUMN', 'read_feature_csv', 'write_feature_csv']

@@ -1,4 +1,8 @@
-"""Held-out evaluation of the multilevel weighted kNN: stratified cross-validation over k.
+"""Held-out evaluation of the multilevel weighted kNN: cross-validation over k.
+
+Folds are stratified (each class spread over them), or one per group (leave-one-group-out:
+each bag or walk held out in turn, since real data comes as one walk per surface and rows of
+one walk resemble each other more than any other walk's).
 
 "Accuracy" is the paper's average correct rate (Tab. 2): the mean over classes of the per-class
 correct rate (recall), so that the small PS4 class counts as much as the others. The plain share
@@ -155,6 +159,60 @@ def cross_validate(names: Sequence[str], features: npt.ArrayLike, labels: Sequen
     return _summary(classes, ks, confusion, n_folds, len(y))
 
 
+def group_folds(groups: Sequence[str]) -> tuple[IntArray, tuple[str, ...]]:
+    """Return a fold number per row, one fold per group (sorted names), and the group names."""
+    names = tuple(sorted({str(g) for g in groups}))
+    if len(names) < 2:
+        raise FrogTerrainError(f'leave-one-group-out needs at least 2 groups, got '
+                               f'{list(names)}')
+    index = {g: i for i, g in enumerate(names)}
+    return np.array([index[str(g)] for g in groups], dtype=np.int64), names
+
+
+def unseen_classes(labels: Sequence[str], groups: Sequence[str]) -> dict[str, str]:
+    """Return the classes found in a single group, with that group.
+
+    Held out, such a group's rows have no training row of their class: they are all wrong.
+    """
+    owners: dict[str, set[str]] = {}
+    for label, group in zip(labels, groups, strict=True):
+        owners.setdefault(str(label), set()).add(str(group))
+    return {c: next(iter(g)) for c, g in sorted(owners.items()) if len(g) == 1}
+
+
+def cross_validate_groups(names: Sequence[str], features: npt.ArrayLike,
+                          labels: Sequence[str], groups: Sequence[str],
+                          config: KnnConfig | None = None,
+                          ks: Sequence[int] = K_RANGE) -> Evaluation:
+    """Return leave-one-group-out results for every k (``folds`` = the number of groups).
+
+    Each group (bag or walk) is held out in turn and classified by a model fitted on the
+    others (standardisation included). A k larger than a training set raises.
+    """
+    config = config or KnnConfig()
+    x = np.asarray(features, dtype=np.float64)
+    y = np.asarray(labels, dtype=str)
+    if len(groups) != len(y):
+        raise FrogTerrainError(f'{len(groups)} groups for {len(y)} rows')
+    check_classes(y, min_per_class=1)
+    fold, group_names = group_folds(groups)
+    ks = tuple(int(k) for k in ks)
+    classes = tuple(sorted(set(y.tolist())))
+    confusion = np.zeros((len(ks), len(classes), len(classes)), dtype=np.int64)
+    k_max = max(ks)
+    for f, group in enumerate(group_names):
+        train = fold != f
+        test = ~train
+        model = WeightedKnn(names, x[train], y[train].tolist(), config)
+        if k_max > model.n_samples:
+            raise FrogTerrainError(f'k = {k_max} exceeds the {model.n_samples} training rows '
+                                   f'left when group {group!r} is held out')
+        _, idx = model.neighbours(x[test], k_max)
+        for i, k in enumerate(ks):
+            confusion[i] += _tally(classes, y[test].tolist(), model.vote(idx, k).labels)
+    return _summary(classes, ks, confusion, len(group_names), len(y))
+
+
 def train_equals_test(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
                       config: KnnConfig | None = None,
                       ks: Sequence[int] = K_RANGE) -> Evaluation:
@@ -171,5 +229,6 @@ def train_equals_test(names: Sequence[str], features: npt.ArrayLike, labels: Seq
     return _summary(classes, ks, confusion, 0, len(y))
 
 
-__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'score_predictions',
-           'stratified_folds', 'train_equals_test']
+__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'cross_validate_groups',
+           'group_folds', 'score_predictions', 'stratified_folds', 'train_equals_test',
+           'unseen_classes']

@@ -69,14 +69,15 @@ class ModelFile:
     Attributes:
         model: the classifier.
         model_id: its content hash.
-        layout: the robot description and feature layout it was trained for.
+        layout: the robot description and feature layout it was trained for (None for a
+            table of other columns than step features).
         layout_from_names: True when the layout is only what the feature names show (legs,
             joints, groups; force units and scale unknown): compared by names only.
     """
 
     model: WeightedKnn
     model_id: str
-    layout: FeatureLayout
+    layout: FeatureLayout | None
     layout_from_names: bool
 
 
@@ -105,7 +106,7 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn,
         'group_weights': {str(k): float(v) for k, v in cfg.group_weights.items()},
         'default_weight': float(cfg.default_weight), 'm': float(cfg.m), 'k': int(cfg.k),
         'classes': list(model.classes), 'n_samples': model.n_samples,
-        'layout': {**layout.to_dict(), 'from_names': from_names},
+        'layout': None if layout is None else {**layout.to_dict(), 'from_names': from_names},
     }
     header['content_sha256'] = _content_hash(arrays, header)
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode('utf-8'), dtype=np.uint8)
@@ -123,15 +124,17 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn,
     return header['content_sha256']
 
 
-def _layout_of_names(names: Sequence[str]) -> FeatureLayout:
-    """Return FROG-I's layout for its feature names, else the layout the names show."""
+def _layout_of_names(names: Sequence[str]) -> FeatureLayout | None:
+    """Return FROG-I's layout for its feature names, else the layout the names show.
+
+    None when the names are not step features (a table of other columns).
+    """
     if tuple(names) == FROG_LAYOUT.names:
         return FROG_LAYOUT
     try:
         return layout_from_names(names)
     except FrogTerrainError:
-        # Not step features (e.g. a table of other columns): one leg, no joint.
-        return FeatureLayout(legs=('unknown',), joints=((),), commands=False, currents=False)
+        return None
 
 
 def load_model(path: str | os.PathLike[str]) -> tuple[WeightedKnn, str]:
@@ -199,6 +202,8 @@ def load_model_file(path: str | os.PathLike[str]) -> ModelFile:
     model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std)
     if list(model.classes) != sorted(classes) or len(set(labels.tolist())) != len(classes):
         raise FrogTerrainError(f'{path}: model classes are inconsistent with its labels')
+    if 'layout' in header and header['layout'] is None:
+        return ModelFile(model, expected_hash, None, True)
     record = header.get('layout')
     if record is None:
         return ModelFile(model, expected_hash, _layout_of_names(names),
@@ -220,6 +225,8 @@ def check_layout(loaded: ModelFile, layout: FeatureLayout, names_only: bool = Fa
     compared; neither are they for a model whose layout came from names.
     """
     trained = loaded.layout
+    if trained is None:  # not step features: the feature names are checked on use
+        return
     differences = layout_differences(trained, layout,
                                      names_only=names_only or loaded.layout_from_names)
     if differences:

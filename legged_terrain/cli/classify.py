@@ -1,13 +1,20 @@
 """``legged-terrain classify``: train, apply and evaluate the substrate classifier; build tables.
 
-- ``fit FEATURES.csv --model MODEL [--k K]``: train on a labelled table, write the model file;
+- ``fit FEATURES.csv --model MODEL [--k K] [--params-file P]``: train on a labelled table, write
+  the model file (recording the description and feature layout of ``P``'s feature extractor,
+  or what the table's columns show);
 - ``predict FEATURES.csv --model MODEL``: print one label per row ('unknown' for a row with a
   missing or non-finite feature, counted on stderr);
-- ``evaluate FEATURES.csv [--cv FOLDS] [--format text|json]``: stratified cross-validated mean
-  per-class accuracy for k = 2..10 and the confusion matrix at the best k;
-- ``collect BAG... --out FEATURES.csv (--label LABEL | --label-topic TOPIC)``: per-step feature
-  rows from bags (the feature_extractor's core, message time), labelled from a flag or from the
-  ground-truth topic.
+- ``evaluate FEATURES.csv [--cv FOLDS|group] [--format text|json]``: cross-validated mean
+  per-class accuracy for k = 2..10 (stratified folds, or leave-one-group-out over the table's
+  ``group`` column) and the confusion matrix at the best k; with ``--model MODEL`` the saved
+  model's accuracy on the table instead;
+- ``collect BAG... --out FEATURES.csv (--label LABEL | --label-topic TOPIC) [--params-file P]``:
+  per-step feature rows from bags (the feature_extractor's core with ``P``'s parameters, message
+  time), labelled from a flag or from the ground-truth topic, with a ``group`` column (the bag).
+
+``predict`` and ``evaluate --model`` refuse a model trained for another layout than the
+table's (and, with ``--params-file``, than the parameters'), in one line naming what differs.
 """
 
 import argparse
@@ -54,12 +61,63 @@ def _usable(table: FeatureCsv) -> list[str]:
     return labels
 
 
+def _params_layout(args: argparse.Namespace, names: tuple[str, ...]) -> Any:
+    """Return the layout of ``--params-file`` limited to a table's columns, or None.
+
+    ``classify collect`` leaves out of the layout what its bags lack (feet, commands,
+    efforts): the same is left out here, as the table's columns show.
+    """
+    if getattr(args, 'params_file', None) is None:
+        return None
+    from dataclasses import replace
+
+    from frog_terrain.features import config_from_parameters, layout_from_names
+    from legged_terrain.offline.collect import extractor_parameters
+    layout = config_from_parameters(extractor_parameters(args.params_file, args.node)).layout
+    shown = layout_from_names(names)
+    keep = [i for i, leg in enumerate(layout.legs) if leg in shown.legs]
+    if not keep:
+        raise FrogTerrainError(f'the table has none of the legs {", ".join(layout.legs)} of '
+                               f'{args.params_file}')
+    return replace(layout, legs=tuple(layout.legs[i] for i in keep),
+                   joints=tuple(layout.joints[i] for i in keep),
+                   force_scale=tuple(layout.scale[i] for i in keep),
+                   commands=layout.commands and shown.commands,
+                   currents=layout.currents and shown.currents)
+
+
+def _checked_model(args: argparse.Namespace, names: tuple[str, ...]) -> Any:
+    """Load ``--model`` and refuse it unless trained for the table's (and params') layout."""
+    from frog_terrain.features import layout_from_names
+    from frog_terrain.model import check_layout, load_model_file
+    loaded = load_model_file(args.model)
+    try:
+        shown = layout_from_names(names)
+    except FrogTerrainError:
+        shown = None  # not step features: align_features compares the names
+    if shown is not None:
+        check_layout(loaded, shown, names_only=True, what='the table')
+    layout = _params_layout(args, names)
+    if layout is not None:
+        check_layout(loaded, layout, what=str(args.params_file))
+    return loaded.model
+
+
 def _fit(args: argparse.Namespace) -> int:
     """Run ``classify fit``."""
     from frog_terrain.dataset import read_feature_csv
-    from frog_terrain.model import save_model
+    from frog_terrain.model import align_features, save_model
     refuse_overwrite([('--model', args.model)], [args.features])
     table = read_feature_csv(args.features)
+    layout = _params_layout(args, table.names)
+    names, features = table.names, table.features
+    if layout is not None:
+        try:
+            features = align_features(layout.names, names, features)
+        except FrogTerrainError as error:
+            raise FrogTerrainError(f'the table was not collected with the layout of '
+                                   f'{args.params_file}: {error}') from None
+        names = layout.names
     if table.dropped:
         print(f'dropped {table.dropped} rows with missing or non-finite features (lines '
               f'{", ".join(map(str, table.dropped_lines[:10]))}'
@@ -67,9 +125,8 @@ def _fit(args: argparse.Namespace) -> int:
     counts = check_classes(_usable(table))
     if args.k > len(table.labels or ()):
         raise FrogTerrainError(f'--k {args.k} exceeds the {len(table.labels or ())} rows')
-    model = WeightedKnn(table.names, table.features, list(table.labels or ()),
-                        _config(args, args.k))
-    model_id = save_model(args.model, model)
+    model = WeightedKnn(names, features, list(table.labels or ()), _config(args, args.k))
+    model_id = save_model(args.model, model, layout)
     print(f'trained on {model.n_samples} rows, {len(table.names)} features, classes '
           f'{", ".join(f"{c} ({n})" for c, n in counts.items())}; k = {args.k}, m = {args.m}')
     print(f'wrote {args.model} (model id {model_id[:16]})')
@@ -79,9 +136,9 @@ def _fit(args: argparse.Namespace) -> int:
 def _predict(args: argparse.Namespace) -> int:
     """Run ``classify predict``."""
     from frog_terrain.dataset import read_feature_csv
-    from frog_terrain.model import align_features, load_model
-    model, _ = load_model(args.model)
+    from frog_terrain.model import align_features
     table = read_feature_csv(args.features, require_label=False, keep_nonfinite=True)
+    model = _checked_model(args, table.names)
     x = align_features(model.names, table.names, table.features)
     if args.k is not None and args.k > model.n_samples:
         raise FrogTerrainError(f"--k {args.k} exceeds the model's {model.n_samples} "
@@ -108,18 +165,44 @@ def _evaluate(args: argparse.Namespace) -> int:
     if table.dropped:
         print(f'dropped {table.dropped} rows with missing or non-finite features',
               file=sys.stderr)
-    counts = check_classes(labels)
+    if args.model is not None:
+        return _evaluate_model(args, table, labels)
+    by_group = args.cv == 'group'
+    if by_group:
+        from frog_terrain.evaluation import unseen_classes
+        if table.groups is None:
+            raise FrogTerrainError(f'--cv group needs a group column in {args.features} '
+                                   '(classify collect writes one: the bag of each row)')
+        counts = check_classes(labels, min_per_class=1)
+        group_rows = Counter(table.groups)
+        if len(group_rows) < 2:
+            raise FrogTerrainError(f'--cv group needs at least 2 groups, the table has '
+                                   f'{sorted(group_rows)}')
+        smallest_train = len(labels) - max(group_rows.values())
+        folds_text = f'leave-one-group-out over {len(group_rows)} groups'
+        for cls, group in unseen_classes(labels, table.groups).items():
+            print(f'class {cls!r} comes only from group {group!r}: held out, its rows have no '
+                  'training row of their class', file=sys.stderr)
+    else:
+        counts = check_classes(labels)
+        smallest_train = len(labels) - int(np.ceil(len(labels) / args.cv))
+        folds_text = f'stratified {args.cv}-fold cross-validation (seed {args.seed})'
     # k = 2..10; a k larger than the smallest training fold cannot be evaluated: skip it.
-    smallest_train = len(labels) - int(np.ceil(len(labels) / args.cv))
     ks = tuple(k for k in K_RANGE if k <= smallest_train)
     skipped = [k for k in K_RANGE if k not in ks]
     if not ks:
-        raise FrogTerrainError(f'too few rows ({len(labels)}) for k = 2 with {args.cv} folds')
+        raise FrogTerrainError(f'too few rows ({len(labels)}) for k = 2 with '
+                               f'{folds_text}')
     if skipped:
         print(f'k = {", ".join(map(str, skipped))} skipped: the training folds hold only '
               f'{smallest_train} rows', file=sys.stderr)
-    ev = cross_validate(table.names, table.features, labels, _config(args), ks, args.cv,
-                        args.seed)
+    if by_group:
+        from frog_terrain.evaluation import cross_validate_groups
+        ev = cross_validate_groups(table.names, table.features, labels, table.groups or (),
+                                   _config(args), ks)
+    else:
+        ev = cross_validate(table.names, table.features, labels, _config(args), ks, args.cv,
+                            args.seed)
     best = ev.best_index
     matrix = ev.confusion[best]
     if args.format == 'json':
@@ -134,14 +217,14 @@ def _evaluate(args: argparse.Namespace) -> int:
             'confusion_matrix': matrix.tolist(),
             'confusion_matrix_rows': 'true class; columns: predicted class',
             'skipped_k': skipped,
-            'folds': args.cv, 'seed': args.seed, 'n_samples': ev.n_samples,
+            'folds': ev.folds, 'cv': args.cv, 'seed': args.seed, 'n_samples': ev.n_samples,
             'n_features': len(table.names), 'dropped_rows': table.dropped,
             'm': args.m, 'group_weights': _weights(args.weight),
         }
         print(json.dumps(result, indent=2))
         return 0
     print(f'{ev.n_samples} rows, {len(table.names)} features, {len(ev.classes)} classes; '
-          f'stratified {args.cv}-fold cross-validation (seed {args.seed})')
+          f'{folds_text}')
     print('mean per-class accuracy (overall accuracy) by k:')
     for k, a, o in zip(ev.ks, ev.mean_recall, ev.accuracy, strict=True):
         mark = '  <- best' if k == ev.best_k else ''
@@ -155,20 +238,50 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate_model(args: argparse.Namespace, table: FeatureCsv, labels: list[str]) -> int:
+    """Run ``classify evaluate --model``: the saved model's accuracy on a labelled table."""
+    from frog_terrain.evaluation import score_predictions
+    from frog_terrain.model import align_features
+    model = _checked_model(args, table.names)
+    x = align_features(model.names, table.names, table.features)
+    ev = score_predictions(model.classes, labels, model.predict(x).labels, model.config.k)
+    recall = np.diag(ev.recall_matrix(model.config.k))
+    if args.format == 'json':
+        print(json.dumps({'model': str(args.model), 'k': model.config.k,
+                          'accuracy': float(ev.mean_recall[0]),
+                          'overall_accuracy': float(ev.accuracy[0]),
+                          'classes': list(ev.classes),
+                          'recall_by_class': dict(zip(ev.classes, map(float, recall),
+                                                      strict=True)),
+                          'confusion_matrix': ev.confusion[0].tolist(),
+                          'n_samples': ev.n_samples}, indent=2))
+        return 0
+    print(f'model {args.model} (k = {model.config.k}) on {ev.n_samples} rows: '
+          f'{100 * ev.mean_recall[0]:.2f} % mean per-class accuracy '
+          f'({100 * ev.accuracy[0]:.2f} % overall)')
+    for c, r in zip(ev.classes, recall, strict=True):
+        print(f'  {c}: {100 * r:.1f} %')
+    return 0
+
+
 def _collect(args: argparse.Namespace) -> int:
     """Run ``classify collect``."""
     from frog_terrain.dataset import write_feature_csv
     from legged_terrain.offline.collect import collect_bags
     if (args.label is None) == (args.label_topic is None):
         raise FrogTerrainError('give exactly one of --label LABEL or --label-topic TOPIC')
+    from legged_terrain.offline.collect import extractor_parameters
     refuse_overwrite([('--out', args.out)], args.bags)
+    parameters = (extractor_parameters(args.params_file, args.node)
+                  if args.params_file is not None else {})
     result = collect_bags(args.bags, label=args.label, label_topic=args.label_topic,
                           window_s=args.window_s, touchdown_source=args.touchdown_source,
-                          namespace=args.namespace, progress=lambda m: print(m, file=sys.stderr))
+                          namespace=args.namespace, progress=lambda m: print(m, file=sys.stderr),
+                          parameters=parameters)
     if not result.labels:
         raise FrogTerrainError('no labelled step window found in the bags '
                                f'(drops: {dict(result.drops) or "none"})')
-    write_feature_csv(args.out, result.names, result.features, result.labels)
+    write_feature_csv(args.out, result.names, result.features, result.labels, result.groups)
     per_class = Counter(result.labels)
     print(f'wrote {len(result.labels)} rows to {args.out} '
           f'({", ".join(f"{c}: {n}" for c, n in sorted(per_class.items()))})')
@@ -199,8 +312,10 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _folds(text: str) -> int:
-    """Parse a number of folds >= 2."""
+def _folds(text: str) -> int | str:
+    """Parse a number of folds >= 2, or 'group' (leave one group out)."""
+    if text == 'group':
+        return text
     value = _positive_int(text)
     if value < 2:
         raise argparse.ArgumentTypeError(f'cross-validation needs >= 2 folds, got {value}')
@@ -227,6 +342,15 @@ def _common(parser: argparse.ArgumentParser) -> None:
                              'current=0.4, any other group 1); repeatable')
 
 
+def _params(parser: argparse.ArgumentParser, what: str) -> None:
+    """Add ``--params-file`` and ``--node`` (the feature extractor's section)."""
+    parser.add_argument('--params-file', default=None,
+                        help=f'ROS parameters file: {what}')
+    parser.add_argument('--node', default=None,
+                        help='its section to read (default: the one ending with '
+                             'feature_extractor, and /**)')
+
+
 def register(subparsers: Any) -> None:
     """Add ``classify`` with fit, predict, evaluate and collect."""
     parser = subparsers.add_parser(
@@ -237,6 +361,7 @@ def register(subparsers: Any) -> None:
     fit.add_argument('features', help='CSV: a label column and <group>_<name> feature columns')
     fit.add_argument('--model', required=True, help='model file to write (.npz)')
     fit.add_argument('--k', type=_positive_int, default=3, help='neighbours (default 3)')
+    _params(fit, 'the feature layout to record in the model (default: what the columns show)')
     _common(fit)
     fit.set_defaults(func=_guard(_fit))
     predict = sub.add_parser('predict', help='print one label per row of a feature CSV')
@@ -244,10 +369,16 @@ def register(subparsers: Any) -> None:
     predict.add_argument('--model', required=True, help='model file (.npz)')
     predict.add_argument('--k', type=_positive_int, default=None,
                          help="neighbours (default: the model's k)")
+    _params(predict, "refuse a model trained for another layout than this file's")
     predict.set_defaults(func=_guard(_predict))
     evaluate = sub.add_parser('evaluate', help='stratified cross-validated accuracy, k = 2..10')
     evaluate.add_argument('features', help='labelled feature CSV')
-    evaluate.add_argument('--cv', type=_folds, default=5, help='folds (default 5)')
+    evaluate.add_argument('--cv', type=_folds, default=5,
+                          help="folds (default 5), or 'group': leave one group (bag) out")
+    evaluate.add_argument('--model', default=None,
+                          help='score this saved model on the table instead of '
+                               'cross-validating')
+    _params(evaluate, 'with --model: refuse a model trained for another layout')
     evaluate.add_argument('--format', choices=('text', 'json'), default='text')
     evaluate.add_argument('--seed', type=int, default=0, help='fold assignment seed')
     _common(evaluate)
@@ -259,10 +390,12 @@ def register(subparsers: Any) -> None:
     collect.add_argument('--label-topic', default=None,
                          help='TerrainGroundTruth topic giving the label (e.g. '
                               '/ground_truth/terrain)')
-    collect.add_argument('--window-s', type=float, default=2.2,
-                         help='window after touchdown, s (default 2.2)')
-    collect.add_argument('--touchdown-source', choices=('force', 'contact'), default='force',
-                         help='touchdowns from the foot force (default) or <leg>/contact')
+    collect.add_argument('--window-s', type=float, default=None,
+                         help="window after touchdown, s (default: the parameters', 2.2)")
+    collect.add_argument('--touchdown-source', choices=('force', 'contact'), default=None,
+                         help="touchdowns from the foot force or <leg>/contact (default: the "
+                              "parameters', force)")
+    _params(collect, "the feature extractor's parameters (layout, window, thresholds)")
     collect.add_argument('--namespace', default='', help='topic namespace of the bag')
     collect.set_defaults(func=_guard(_collect))
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])

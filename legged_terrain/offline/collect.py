@@ -4,33 +4,59 @@ Reads the source contract's topics (``joint_states``, ``joint_commands``, ``<leg
 optionally ``<leg>/contact``) with ``legged_terrain.bag.bagio`` (rosbags, no rclpy), joins them by
 header stamp (``join.SampleJoiner``) and runs the feature_extractor node's core
 (``features.StepWindowExtractor``) on message time, so a bag gives exactly the rows the node
-publishes. Each row is labelled with ``--label`` or with the label of the ground-truth message
-(``legged_terrain_msgs/TerrainGroundTruth``) in effect at the window's touchdown.
+publishes with the same parameters (``--params-file``: the feature extractor's section of a ROS
+parameters file). Each row is labelled with ``--label`` or with the label of the ground-truth
+message (``legged_terrain_msgs/TerrainGroundTruth``) in effect at the window's touchdown, and
+carries its ``group``: the bag it comes from.
+
+What the bags do not hold is left out of the layout, and said so (``CollectResult.omitted``):
+without ``joint_commands`` no position error features, without efforts in ``joint_states`` no
+current features, without ``joint_states`` neither, and a foot whose ``foot_wrench`` is missing
+is no leg of the table (the layout holds the feet every bag has; at least one).
 """
 
 from collections import Counter
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.features import ExtractorConfig, StepWindowExtractor
+from frog_terrain.features import (
+    EXTRACTOR_PARAMETERS,
+    ExtractorConfig,
+    FeatureLayout,
+    StepWindowExtractor,
+    config_from_parameters,
+)
 from frog_terrain.join import SampleJoiner
+
+EXTRACTOR_NODE = 'feature_extractor'
+"""Parameters file sections that end with this name are the feature extractor's."""
 
 
 @dataclass(frozen=True)
 class CollectResult:
-    """Rows collected from bags: names, (n, d) features, labels, moving legs, drop counts."""
+    """Rows collected from bags.
+
+    Attributes:
+        names: feature names (the layout's); features: (n, d) values; labels, legs and
+        groups (the bag of each row): (n,) each; drops: counts by reason; layout: the layout
+        of the rows; omitted: what the bags lacked, one sentence each.
+    """
 
     names: tuple[str, ...]
     features: npt.NDArray[np.float64]
     labels: tuple[str, ...]
     legs: tuple[str, ...]
     drops: Counter
+    groups: tuple[str, ...] = ()
+    layout: FeatureLayout | None = None
+    omitted: tuple[str, ...] = ()
 
 
 def _stamp_ns(stamp: Any) -> int:
@@ -38,49 +64,175 @@ def _stamp_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def extractor_parameters(path: str | os.PathLike[str],
+                         node: str | None = None) -> dict[str, Any]:
+    """Return the feature extractor's parameters in a ROS parameters file (YAML).
+
+    The sections merged, in this order: ``/**``, then the one named ``node`` (with or
+    without a leading '/'), or else the only section whose name ends with
+    ``feature_extractor``. Only the extractor's parameters are kept (others, such as
+    ``use_sim_time``, are not the core's).
+
+    Raises:
+        FrogTerrainError: unreadable file, not a parameters file, or no or several extractor
+            sections (naming them).
+    """
+    import yaml
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except OSError as error:
+        raise FrogTerrainError(f'cannot read parameters file {str(path)!r}: '
+                               f'{error.strerror}') from None
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
+        raise FrogTerrainError(f'{path}: not a YAML parameters file: '
+                               f'{str(error).splitlines()[0]}') from None
+    if not isinstance(document, dict):
+        raise FrogTerrainError(f'{path}: not a ROS parameters file (expected node names '
+                               'mapping to ros__parameters)')
+
+    def section(name: str) -> dict[str, Any]:
+        body = document.get(name)
+        params = body.get('ros__parameters') if isinstance(body, dict) else None
+        if not isinstance(params, dict):
+            raise FrogTerrainError(f'{path}: section {name!r} has no ros__parameters mapping')
+        return params
+
+    values: dict[str, Any] = dict(section('/**')) if '/**' in document else {}
+    if node is not None:
+        names = [n for n in document if str(n).strip('/') == node.strip('/')]
+        if not names:
+            raise FrogTerrainError(f'{path}: no section for node {node!r} (sections: '
+                                   f'{", ".join(map(str, document))})')
+    else:
+        names = [n for n in document if str(n).strip('/').endswith(EXTRACTOR_NODE)]
+        if len(names) > 1:
+            raise FrogTerrainError(f'{path}: several feature extractor sections '
+                                   f'({", ".join(map(str, names))}); give --node NAME')
+    for name in names:
+        values.update(section(name))
+    return {k: v for k, v in values.items() if k in EXTRACTOR_PARAMETERS}
+
+
+def _adapt(config: ExtractorConfig, paths: Sequence[str | os.PathLike[str]], prefix: str,
+           progress: Callable[[str], None] | None) -> tuple[ExtractorConfig, tuple[str, ...]]:
+    """Return the config limited to what every bag holds, and what was left out."""
+    from legged_terrain.bag.bagio import BagError, BagReader
+    layout = config.feature_layout
+    legs = list(layout.legs)
+    commands, currents, states = layout.commands, layout.currents, True
+    for path in paths:
+        try:
+            with BagReader(path) as reader:
+                present = set(reader.topics)
+                legs = [leg for leg in legs if f'{prefix}/{leg}/foot_wrench' in present]
+                commands = commands and f'{prefix}/joint_commands' in present
+                states = states and f'{prefix}/joint_states' in present
+                if currents and states:
+                    first = next(reader.messages([f'{prefix}/joint_states'], decode=True), None)
+                    currents = first is not None and len(first.decoded.effort) > 0
+        except BagError as error:
+            raise FrogTerrainError(str(error)) from None
+        if not legs:
+            raise FrogTerrainError(
+                f'{path}: bag has none of the feet {", ".join(layout.legs)} (topics '
+                f'<leg>/foot_wrench under {prefix or "/"}): nothing to collect')
+    omitted = []
+    missing_legs = [leg for leg in layout.legs if leg not in legs]
+    if missing_legs:
+        omitted.append(f'feet {", ".join(missing_legs)}: no {prefix}/<leg>/foot_wrench in '
+                       'every bag')
+    if layout.commands and not (commands and states):
+        omitted.append('position error features: no joint_commands (or joint_states) in '
+                       'every bag')
+    if layout.currents and not (currents and states):
+        omitted.append('current features: no joint_states efforts in every bag')
+    keep = [layout.legs.index(leg) for leg in legs]
+    adapted = replace(layout, legs=tuple(legs),
+                      joints=tuple(layout.joints[i] for i in keep),
+                      force_scale=tuple(layout.scale[i] for i in keep),
+                      commands=layout.commands and commands and states,
+                      currents=layout.currents and currents and states)
+    if omitted and progress:
+        for line in omitted:
+            progress(f'left out {line}')
+    return replace(config, layout=adapted), tuple(omitted)
+
+
+def _group_names(paths: Sequence[str | os.PathLike[str]]) -> list[str]:
+    """Return one group name per bag: its name, or its path when two bags share a name."""
+    names = [Path(p).name.removesuffix('.mcap').removesuffix('.db3') or str(p) for p in paths]
+    return [n if names.count(n) == 1 else str(p) for n, p in zip(names, paths, strict=True)]
+
+
 def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = None,
-                 label_topic: str | None = None, window_s: float = 2.2,
-                 touchdown_source: str = 'force', namespace: str = '',
+                 label_topic: str | None = None, window_s: float | None = None,
+                 touchdown_source: str | None = None, namespace: str = '',
                  config: ExtractorConfig | None = None,
-                 progress: Callable[[str], None] | None = None) -> CollectResult:
-    """Return the labelled feature rows of every step window in the bags (each bag separately)."""
+                 progress: Callable[[str], None] | None = None,
+                 parameters: Mapping[str, Any] | None = None) -> CollectResult:
+    """Return the labelled feature rows of every step window in the bags (each bag separately).
+
+    Args:
+        paths: bags (directories or storage files); each is one ``group``.
+        label: the label of every row (exactly one of label and label_topic).
+        label_topic: the ground-truth topic whose label is in effect at each touchdown.
+        window_s: overrides the config's window_s, s (None: keep it).
+        touchdown_source: overrides the config's ('force' or 'contact'; None: keep it).
+        namespace: topic namespace of the bags.
+        config: the extractor's settings (default: from ``parameters``, else FROG-I's).
+        progress: called with one line per step of the work.
+        parameters: feature extractor parameter values (as in a parameters file).
+    """
     from legged_terrain.bag.bagio import BagError, BagReader
     if (label is None) == (label_topic is None):
         raise FrogTerrainError('give exactly one of label or label_topic')
     if label is not None and not label.strip():
         raise FrogTerrainError('label must not be empty')
-    base = config or ExtractorConfig()
-    config = ExtractorConfig(legs=base.legs, joints=base.joints, window_s=window_s,
-                             sample_rate_hz=base.sample_rate_hz,
-                             min_sample_fraction=base.min_sample_fraction,
-                             touchdown_source=touchdown_source, features=base.features,
-                             touchdown=base.touchdown)
+    if config is None:
+        config = config_from_parameters(dict(parameters or {}))
+    overrides = {k: v for k, v in (('window_s', window_s),
+                                    ('touchdown_source', touchdown_source)) if v is not None}
+    if overrides:
+        config = replace(config, **overrides)
     prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    for path in paths:
+        if not Path(path).exists():
+            raise FrogTerrainError(f'{path}: no such bag')
+    config, omitted = _adapt(config, paths, prefix, progress)
+    layout = config.feature_layout
+    source = config.touchdown_source
     gt_topic = None
     if label_topic is not None:
         gt_topic = label_topic if label_topic.startswith('/') else f'{prefix}/{label_topic}'
-    topics = {f'{prefix}/joint_states': ('state', None),
-              f'{prefix}/joint_commands': ('command', None)}
-    for leg in config.legs:
+    needs_states = bool(set(layout.groups) & {'error', 'current'})
+    topics: dict[str, tuple[str, str | None]] = {}
+    if needs_states:
+        topics[f'{prefix}/joint_states'] = ('state', None)
+    if 'error' in layout.groups:
+        topics[f'{prefix}/joint_commands'] = ('command', None)
+    for leg in layout.legs:
         topics[f'{prefix}/{leg}/foot_wrench'] = ('wrench', leg)
-        if touchdown_source == 'contact':
+        if source == 'contact':
             topics[f'{prefix}/{leg}/contact'] = ('contact', leg)
     rows: list[npt.NDArray[np.float64]] = []
     labels: list[str] = []
     legs: list[str] = []
+    groups: list[str] = []
     drops: Counter = Counter()
-    for path in paths:
-        joiner = SampleJoiner(config.legs, config.joint_names)
+    for path, group in zip(paths, _group_names(paths), strict=True):
+        joiner = SampleJoiner(layout.legs, layout.joint_names, commands='error' in layout.groups,
+                              efforts='current' in layout.groups, states=needs_states)
         extractor = StepWindowExtractor(config)
         truth: list[tuple[int, str]] = []
         wanted = set(topics) | ({gt_topic} if gt_topic else set())
         try:
             with BagReader(path) as reader:
                 present = set(reader.topics)
-                missing = [t for t, (kind, _) in topics.items()
-                           if t not in present and kind != 'contact']
-                if missing:
-                    raise FrogTerrainError(f'{path}: bag lacks the topics {missing}')
+                if source == 'contact' and not any(
+                        t in present for t, (kind, _) in topics.items() if kind == 'contact'):
+                    raise FrogTerrainError(f'{path}: touchdown source contact, but the bag has '
+                                           'no <leg>/contact topic')
                 if gt_topic and gt_topic not in present:
                     raise FrogTerrainError(f'{path}: bag has no label topic {gt_topic}')
                 if progress:
@@ -101,7 +253,9 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                     elif kind == 'wrench':
                         samples = joiner.add_force(leg, stamp, float(msg.wrench.force.z))
                     else:
-                        if int(msg.phase) == 2:  # PHASE_COLLIDING: the touchdown
+                        if int(msg.phase) == 1:  # PHASE_SWING: the lift-off
+                            extractor.add_liftoff(leg, stamp)
+                        elif int(msg.phase) == 2:  # PHASE_COLLIDING: the touchdown
                             reason = extractor.add_touchdown(
                                 leg, int(msg.step_index), _stamp_ns(msg.touchdown_stamp))
                             if reason and reason != 'duplicate_touchdown':
@@ -130,11 +284,13 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                             rows.append(r.values)
                             labels.append(row_label)
                             legs.append(r.leg)
+                            groups.append(group)
         except BagError as error:
             raise FrogTerrainError(str(error)) from None
         drops.update(joiner.drops)
     x = np.array(rows, dtype=np.float64).reshape(len(rows), len(config.names))
-    return CollectResult(config.names, x, tuple(labels), tuple(legs), drops)
+    return CollectResult(config.names, x, tuple(labels), tuple(legs), drops, tuple(groups),
+                         layout, omitted)
 
 
-__all__ = ['CollectResult', 'collect_bags']
+__all__ = ['CollectResult', 'EXTRACTOR_NODE', 'collect_bags', 'extractor_parameters']

@@ -109,8 +109,8 @@ def test_cli_collect(tmp_path, capsys):
     out = tmp_path / 'rows.csv'
     assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'ESBR']) == 0
     lines = out.read_text().splitlines()
-    assert lines[0].startswith('label,force_rf_mean')
-    assert len(lines) >= 4 and all(line.startswith('ESBR,') for line in lines[1:])
+    assert lines[0].startswith('label,group,force_rf_mean')  # group: the bag of the row
+    assert len(lines) >= 4 and all(line.startswith('ESBR,esbr,') for line in lines[1:])
     assert main(['classify', 'collect', str(bag), '--out', str(out)]) == 1
 
 
