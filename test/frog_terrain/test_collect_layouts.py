@@ -146,7 +146,7 @@ def test_fit_records_the_layout_and_predict_refuses_another(tmp_path, capsys):
     params = tmp_path / 'quad.yaml'
     params.write_text(PARAMS)
     bags = []
-    for i, label in enumerate(('sand', 'sand', 'rock', 'rock')):
+    for i in range(4):  # two walks on sand, two on rock
         bag = tmp_path / f'walk{i}'
         _write_bag(bag, ('FR', 'FL'), QUAD_JOINTS, seconds=2.0, seed=10 + i)
         bags.append(bag)
