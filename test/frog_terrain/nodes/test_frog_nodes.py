@@ -372,3 +372,63 @@ def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context, monkeyp
         assert sim.published_ticks == 375 and sim.drops.counts['behind_real_time'] == 750
     finally:
         sim.destroy_node()
+
+
+GENERIC = [  # two legs of the harness, their own joint names, counts, no commands, no currents
+    Parameter('description', Parameter.Type.STRING, 'two_legs'),
+    Parameter('legs', Parameter.Type.STRING_ARRAY, ['rf', 'lf']),
+    Parameter('joint_names', Parameter.Type.STRING_ARRAY, list(JOINTS[:3])),
+    Parameter('joints_per_leg', Parameter.Type.INTEGER_ARRAY, [2, 1]),
+    Parameter('force_scale', Parameter.Type.DOUBLE_ARRAY, [2.0, 2.0]),
+    Parameter('force_units', Parameter.Type.STRING, 'newtons'),
+    Parameter('use_commands', Parameter.Type.BOOL, False),
+    Parameter('use_efforts', Parameter.Type.BOOL, False)]
+
+
+def test_extractor_with_a_generic_layout_over_dds_reads_only_what_it_needs(harness,
+                                                                           rclpy_context):
+    from frog_terrain.features import FeatureLayout
+    extractor = harness.add(FeatureExtractorNode(context=rclpy_context, parameter_overrides=[
+        *GENERIC, Parameter('window_s', Parameter.Type.DOUBLE, WINDOW_S)]))
+    # Force features only: no joint stream is subscribed, the force is scaled to newtons.
+    assert set(extractor.received) == {'rf/foot_wrench', 'lf/foot_wrench'}
+    assert extractor.config.names == FeatureLayout(
+        legs=('rf', 'lf'), joints=((JOINTS[0], JOINTS[1]), (JOINTS[2],)),
+        force_units='newtons', commands=False, currents=False).names
+    force, *_ = _trace()
+    for leg in ('rf', 'lf'):
+        harness.wait_matched(harness.wrenches[leg])
+    for i in range(len(force)):
+        for j, leg in enumerate(('rf', 'lf')):
+            harness.wrenches[leg].publish(foot_wrench_msg(10**9 + i * DT_NS, leg, force[i, j]))
+        target = 10**9 + i * DT_NS
+        harness.spin_until(lambda t=target: (extractor.extractor.last_stamp_ns or 0) >= t,
+                           timeout=2.0)
+    assert harness.spin_until(lambda: len(harness.features) >= 1)
+    msg = harness.features[0]
+    assert msg.leg == 'rf' and len(msg.names) == 10
+    # rf stands on 150 (x 2 = 300 N) through the 0.2 s window after its touchdown.
+    values = dict(zip(msg.names, msg.values, strict=True))
+    assert values['force_rf_mean'] == pytest.approx(300.0) and values['force_rf_std'] < 1e-6
+    assert values['force_rf_count_above'] == 101  # 300 N > 180 N in each of its 101 samples
+
+
+def test_classifier_refuses_a_model_of_another_layout(rclpy_context):
+    with pytest.raises(FrogTerrainError, match='another layout') as info:
+        SubstrateClassifierNode(context=rclpy_context, parameter_overrides=GENERIC)
+    text = str(info.value)
+    assert '\n' not in text and 'legs rf, lf, rh, lh vs rf, lf' in text
+    assert 'feature groups force, error, current vs force' in text
+
+
+def test_classifier_executable_refuses_a_model_of_another_layout_in_one_line():
+    import os
+    import subprocess
+    import sys
+    code = 'import sys; from frog_terrain.nodes.substrate_classifier import main; sys.exit(main())'
+    proc = subprocess.run([sys.executable, '-c', code, '--ros-args', '-p', 'legs:=[FR, FL]',
+                           '-p', 'use_commands:=false'], capture_output=True, text=True,
+                          env=dict(os.environ), timeout=TIMEOUT_S * 2)
+    assert proc.returncode == 1
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and 'legs rf, lf, rh, lh vs FR, FL' in lines[0], proc.stderr
