@@ -92,7 +92,9 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn,
         raise FrogTerrainError(
             f'the layout gives {len(layout.names)} features, the model has '
             f'{len(model.names)}: the table was not collected with this layout')
-    from_names = layout is None
+    # Without a layout: FROG-I's for FROG-I's features (as files from before layouts load),
+    # else what the names show, recorded as such.
+    from_names = layout is None and model.names != FROG_LAYOUT.names
     if layout is None:
         layout = _layout_of_names(model.names)
     arrays = {'features': model.features.astype(np.float64),
