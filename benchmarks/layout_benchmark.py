@@ -66,14 +66,15 @@ def real_time_factor(bag: Path, out: Path) -> tuple[float, str]:
     factor = re.search(r'([\d.]+) x real time', text)
     if factor is None:
         raise RuntimeError(f'no x real time in the output of process:\n{text}')
-    drops = [line.strip() for line in text.splitlines() if 'dropped' in line]
+    drops = [line.strip() for line in text.splitlines()
+             if 'dropped' in line and not line.lstrip().startswith('[')]  # the summary only
     return float(factor.group(1)), '; '.join(drops)
 
 
 def main() -> None:
     """Build the bags, time them, print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--times', type=int, default=20, help='repetitions of the sample bag')
+    parser.add_argument('--times', type=int, default=5, help='repetitions of the sample bag')
     parser.add_argument('--repeat', type=int, default=3, help='runs per bag (median)')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
