@@ -186,6 +186,14 @@ def test_fit_records_the_layout_and_predict_refuses_another(tmp_path, capsys):
     assert 'mean per-class accuracy' in capsys.readouterr().out
     assert main(['classify', 'predict', str(table), '--model', str(model)]) == 0
     assert len(capsys.readouterr().out.split()) == len(tables[0]) + len(tables[1]) - 2
+    # Fitting this table for FROG-I's parameters: refused, no model written.
+    frog = tmp_path / 'frog.yaml'
+    frog.write_text('/**:\n  ros__parameters:\n    window_s: 2.2\n')
+    assert main(['classify', 'fit', str(table), '--model', str(tmp_path / 'frog.npz'),
+                 '--params-file', str(frog)]) == 1
+    err = capsys.readouterr().err
+    assert 'the table has none of the legs rf, lf, rh, lh' in err and err.count('\n') == 1
+    assert not (tmp_path / 'frog.npz').exists()
 
 
 def test_params_file_errors_are_one_line(tmp_path, capsys):
