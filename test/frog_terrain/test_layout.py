@@ -177,3 +177,22 @@ def test_shipped_model_loads_as_frog_layout():
     check_layout(loaded, FROG_LAYOUT)
     with pytest.raises(FrogTerrainError, match='feature groups force, error, current vs force'):
         check_layout(loaded, layout_from_names(TWO_LEGS.names), names_only=True)
+
+
+def test_stance_window_from_contact_messages_and_a_stance_too_long():
+    layout = FeatureLayout(legs=('FR', 'FL'), joints=((), ()), force_units='newtons',
+                           commands=False, currents=False)
+    cfg = ExtractorConfig(layout=layout, window_s=0.5, touchdown_source='contact',
+                          window=WindowConfig('stance', 0.0))
+    ex = StepWindowExtractor(cfg)
+    assert ex.add_touchdown('FR', 1, 100 * MS) == ''
+    assert ex.add_touchdown('FL', 1, 120 * MS) == ''
+    results = []
+    for i in range(500):
+        if i == 150:
+            ex.add_liftoff('FR', 300 * MS)  # FL never lifts off within 0.5 s
+        results += ex.add_sample(i * 2 * MS, [float(i), 1.0], [], None, None)
+    assert [(r.leg, r.drop_reason) for r in results] == [('FR', ''), ('FL', 'window_too_long')]
+    fr = results[0]
+    assert (fr.start_ns, fr.end_ns, fr.sample_count) == (100 * MS, 300 * MS, 101)
+    assert fr.values[0] == pytest.approx(100.0)  # mean of samples 50..150
