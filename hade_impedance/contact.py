@@ -43,6 +43,7 @@ STANCE; RECOVERING when the force falls below ``recover_fraction`` of the contac
 to STANCE above ``recover_fraction + 0.2``); SWING after lift-off.
 """
 
+import bisect
 from collections import Counter, deque
 from dataclasses import dataclass
 import math
@@ -103,6 +104,20 @@ class ContactConfig:
         colliding_max_s: longest COLLIDING phase (> 0).
         collide_drop: fraction below the running peak that ends COLLIDING, in (0, 1).
         recover_fraction: fraction of the contact's peak force that starts RECOVERING, (0, 1).
+        mode: ``'fig2'`` (HADE, the paper's Fig. 2: the offset and threshold learned when the
+            leg leaves the ground; the fields above) or ``'adaptive'`` (a sensor with an
+            unknown, drifting in-air reading: see "Adaptive mode" in the module docstring;
+            uses ``initial_phase``, ``threshold_sigma``, ``min_threshold_n``, ``hysteresis``,
+            the phase fields and the ones below).
+        on_fraction: adaptive touchdown threshold as a fraction of the typical contact peak
+            above the in-air level, in (0, 1).
+        off_fraction: adaptive lift-off threshold, same fraction, in (0, on_fraction].
+        touchdown_confirm_s: adaptive: time above the touchdown threshold that confirms a
+            touchdown, s (>= 0).
+        liftoff_confirm_s: adaptive: time below the lift-off threshold that confirms a lift-off
+            (longer than a bounce plus one held sample), s (> 0).
+        air_window_s: adaptive: window in which the in-air force must be steady to be taken as
+            the in-air level, s (> 0; at least four held values are used).
     """
 
     initial_phase: str = 'auto'
@@ -122,12 +137,21 @@ class ContactConfig:
     colliding_max_s: float = 0.15
     collide_drop: float = 0.05
     recover_fraction: float = 0.5
+    mode: str = 'fig2'
+    on_fraction: float = 0.15
+    off_fraction: float = 0.08
+    touchdown_confirm_s: float = 0.004
+    liftoff_confirm_s: float = 0.05
+    air_window_s: float = 0.06
 
     def __post_init__(self) -> None:
         """Validate the ranges."""
         if self.initial_phase not in ('auto', 'contact', 'swing'):
             raise ConfigError("initial_phase must be 'auto', 'contact' or 'swing', got "
                               f'{self.initial_phase!r}')
+        if self.mode not in ('fig2', 'adaptive'):
+            raise ConfigError(f"contact parameter mode must be 'fig2' or 'adaptive', got "
+                              f'{self.mode!r}')
         checks = [
             ('initial_load_n', self.initial_load_n >= 0.0),
             ('initial_offset_n', math.isfinite(self.initial_offset_n)),
@@ -144,12 +168,18 @@ class ContactConfig:
             ('colliding_max_s', self.colliding_max_s > 0.0),
             ('collide_drop', 0.0 < self.collide_drop < 1.0),
             ('recover_fraction', 0.0 < self.recover_fraction < 1.0),
+            ('on_fraction', 0.0 < self.on_fraction < 1.0),
+            ('off_fraction', 0.0 < self.off_fraction <= self.on_fraction),
+            ('touchdown_confirm_s', self.touchdown_confirm_s >= 0.0),
+            ('liftoff_confirm_s', self.liftoff_confirm_s > 0.0),
+            ('air_window_s', self.air_window_s > 0.0),
         ]
         for name, ok in checks:
             if not ok or not math.isfinite(float(getattr(self, name))):
                 raise ConfigError(
                     f'contact parameter {name} out of range: {getattr(self, name)!r}')
-        if self.initial_phase == 'contact' and self.initial_load_n <= self.min_threshold_n:
+        if (self.mode == 'fig2' and self.initial_phase == 'contact'
+                and self.initial_load_n <= self.min_threshold_n):
             raise ConfigError("initial_phase 'contact' needs initial_load_n (the static load on "
                               f'the foot at start) above min_threshold_n={self.min_threshold_n} N,'
                               f' got {self.initial_load_n} N')
@@ -223,6 +253,7 @@ class ContactDetector:
         self._initial_load_n = 0.0
         self._min_force_n = math.inf
         self._rose = False
+        self._init_adaptive()
 
     def event(self, leg: str) -> ContactEvent:
         """Return the current phase as a :class:`ContactEvent` (after a phase change)."""
@@ -315,6 +346,8 @@ class ContactDetector:
         if len(hist) > 4096:
             del hist[:2048]
 
+        if c.mode == 'adaptive':
+            return self._step_adaptive(i, t, force_n)
         if self.state == INITIALIZATION and self.phase == PHASE_UNKNOWN:
             if not self._init_values:
                 self._t0 = t
@@ -367,6 +400,11 @@ class ContactDetector:
             return EV_NONE
         self._run = 0
         self.liftoff_pending = False
+        return self._update_contact_phase(t, x)
+
+    def _update_contact_phase(self, t: float, x: float) -> int:
+        """Follow COLLIDING, STANCE and RECOVERING in contact; return EV_PHASE on a change."""
+        c = self.config
         if x > self.peak_n:
             self.peak_n = x
         phase = self.phase
@@ -494,6 +532,359 @@ class ContactDetector:
             self._win.clear()
             return False
         return self._steady(t, force_n)
+
+    # -- adaptive mode (see the module docstring) ----------------------------------------------
+    def _init_adaptive(self) -> None:
+        self.liftoff_threshold_n = self.config.hysteresis * self.threshold_n
+        self.noise_n = math.nan          # in-air noise (standard deviation), force units
+        self.range_n = math.nan          # typical contact peak above the in-air level
+        self._peaks: deque[float] = deque(maxlen=5)
+        self._cp: deque[tuple[float, float]] = deque()     # changes of the (held) value
+        self._recent: deque[tuple[float, float]] = deque()  # samples of the steady window
+        self._prev_value = math.nan
+        self._dt = math.nan
+        self._start_level = math.nan
+        self._start_max = -math.inf
+        self._stand_min = math.nan       # lowest steady level while standing at start
+
+        self._next_steady_t = -math.inf
+        self._low_level = math.inf       # stuck-contact watch: lowest steady dwell (raw)
+        self._low_seen = False
+        self._swings = 0
+        self._rises: list[float] = []    # stuck-swing watch: peaks of rises below threshold
+        self._rise_max = math.nan
+        self._above_t = -math.inf        # last sample above the touchdown threshold
+        self._rise_t = -math.inf         # first sample above it, bounces included
+
+    def _hold_s(self) -> float:
+        """Return the period of the sensor's value changes, s (the sample period if no hold)."""
+        cp = self._cp
+        dt = self._dt if math.isfinite(self._dt) else 1e-3
+        if len(cp) < 4:
+            return dt
+        times = [ct for ct, _ in list(cp)[-17:]]
+        gaps = sorted(b - a for a, b in zip(times[:-1], times[1:], strict=True))
+        return max(dt, gaps[len(gaps) // 2])
+
+    def _window_noise(self, since: float) -> float:
+        """Return the noise of the held values after ``since`` from their successive steps."""
+        values = [v for ct, v in self._cp if ct >= since]
+        if len(values) < 3:
+            return 0.0
+        # Median absolute step / (sqrt(2) * 0.6745): one edge in the window does not count.
+        steps = sorted(abs(b - a) for a, b in zip(values[:-1], values[1:], strict=True))
+        return steps[len(steps) // 2] / 0.954
+
+    def _set_margins(self) -> None:
+        """Set the touchdown and lift-off thresholds from the noise and the observed range."""
+        c = self.config
+        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        on = max(c.min_threshold_n, c.threshold_sigma * sigma)
+        off = c.hysteresis * on
+        if math.isfinite(self.range_n):
+            on = max(on, c.on_fraction * self.range_n)
+            off = max(off, c.off_fraction * self.range_n)
+        self.threshold_n = on
+        self.liftoff_threshold_n = off
+
+    def _edge_margin(self) -> float:
+        """Return how far above the in-air level a held value is no longer in the air."""
+        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        rng = self.range_n if math.isfinite(self.range_n) else 0.0
+        return min(max(3.0 * sigma, 0.03 * rng), 0.8 * self.threshold_n)
+
+    def _steady_level(self, t: float, span: float) -> float:
+        """Return the mean of the steady window, or NaN when the force is not steady there.
+
+        Steady: the window spans ``span``, its spread is within 8 noise deviations (or 5 % of
+        the range) and the means of its halves agree within the noise of held-value means.
+        Evaluated at most every 10 ms (the window moves little in between).
+        """
+        win = self._recent
+        if t < self._next_steady_t or len(win) < 4 or t - win[0][0] < 0.9 * span:
+            return math.nan
+        self._next_steady_t = t + 0.01
+        values = [v for _, v in win]
+        sigma = self._window_noise(win[0][0])
+        if math.isfinite(self.noise_n) and self.noise_n > 0.0:
+            # The learned noise, allowed to grow (at most twice) when the sensor gets noisier.
+            sigma = max(self.noise_n, min(sigma, 2.0 * self.noise_n))
+        rng = self.range_n if math.isfinite(self.range_n) else 0.0
+        floor = 1e-9 * max(1.0, abs(values[-1]))
+        if max(values) - min(values) > max(8.0 * sigma, 0.05 * rng, floor):
+            return math.nan
+        distinct = 1 + sum(1 for a, b in zip(values[:-1], values[1:], strict=True) if a != b)
+        half = len(values) // 2
+        m1 = sum(values[:half]) / half
+        m2 = sum(values[half:]) / (len(values) - half)
+        if abs(m2 - m1) > max(3.0 * sigma * math.sqrt(4.0 / distinct), 0.03 * rng, floor):
+            return math.nan
+        return sum(values) / len(values)
+
+    def _samples_back(self, when: float) -> int:
+        """Return how many samples back the last sample at or before ``when`` lies."""
+        hist = self._hist_t
+        index = bisect.bisect_right(hist, when) - 1
+        return len(hist) - 1 - max(index, 0)
+
+    def _date_rise(self, rise_t: float) -> float:
+        """Date a touchdown where the held value first rose from the in-air level, s.
+
+        The force left zero between the last in-air value and the first risen one (a bounce
+        right after the impact, shorter than a lift-off, does not count as in the air); the
+        line through the first two risen values, extrapolated to the in-air level, says where.
+        A line that points back more than one hold period (10 ms at least) is a rise faster
+        than the sensor: the middle of the hold period is taken.
+        """
+        level = self.offset_n + self._edge_margin()
+        tolerance = max(self.config.liftoff_confirm_s, 2.5 * self._hold_s())
+        cp = list(self._cp)
+        k = len(cp) - 1
+        while k >= 0 and cp[k][0] > rise_t:
+            k -= 1
+        a = -1
+        for j in range(k, -1, -1):
+            if cp[j][1] > level:
+                a = j
+            elif a < 0 or cp[a][0] - cp[j][0] > tolerance:
+                break
+        if a <= 0:
+            return rise_t
+        a_t, a_v = cp[a]
+        hold = self._hold_s()
+        later = [(bt, bv) for bt, bv in cp[a + 1:] if bt >= a_t + max(0.9 * hold, 0.004)]
+        estimate = a_t - 0.5 * hold
+        if later and later[0][1] > a_v:
+            b_t, b_v = later[0]
+            line = a_t - (a_v - self.offset_n) * (b_t - a_t) / (b_v - a_v)
+            if line >= a_t - 2.0 * max(hold, 0.005):
+                estimate = max(line, a_t - max(hold, 0.01))
+        return min(a_t, estimate)
+
+    def _date_fall(self, run_start_t: float) -> float:
+        """Date a lift-off where the held value reached the in-air level, s (as _date_rise)."""
+        level = self.offset_n + self._edge_margin()
+        cp = list(self._cp)
+        e = 0
+        while e < len(cp) and (cp[e][0] < run_start_t or cp[e][1] > level):
+            e += 1
+        if e >= len(cp) or e == 0:
+            return run_start_t
+        z_t, z_v = cp[e - 1]
+        hold = self._hold_s()
+        earlier = [(pt, pv) for pt, pv in cp[:e - 1] if pt <= z_t - max(0.9 * hold, 0.004)]
+        estimate = 0.5 * (z_t + cp[e][0])
+        if earlier and earlier[-1][1] > z_v:
+            p_t, p_v = earlier[-1]
+            estimate = z_t + (z_v - self.offset_n) * (z_t - p_t) / (p_v - z_v)
+        return max(z_t, min(estimate, cp[e][0]))
+
+    def _step_adaptive(self, i: int, t: float, force_n: float) -> int:
+        c = self.config
+        if i > 0:
+            gap = t - self._hist_t[-2]
+            self._dt = gap if not math.isfinite(self._dt) else 0.99 * self._dt + 0.01 * gap
+        if force_n != self._prev_value:
+            self._cp.append((t, force_n))
+            while len(self._cp) > 8 and t - self._cp[0][0] > 1.0:
+                self._cp.popleft()
+        self._prev_value = force_n
+        hold = self._hold_s()
+        span = max(c.air_window_s, 5.0 * hold)
+        win = self._recent
+        win.append((t, force_n))
+        while t - win[0][0] > span:
+            win.popleft()
+        if self.phase == PHASE_UNKNOWN:
+            return self._adaptive_initialization(t, force_n, hold)
+        if self.state == INITIALIZATION:
+            return self._adaptive_start_contact(t, force_n, span)
+        x = force_n - self.offset_n
+        self.last_force_n = x
+        if self.in_contact:
+            return self._adaptive_contact(i, t, x, span, hold)
+        return self._adaptive_swing(i, t, force_n, x, span, hold)
+
+    def _adaptive_initialization(self, t: float, force_n: float, hold: float) -> int:
+        """Collect the start window; the robot is taken as standing unless told 'swing'."""
+        c = self.config
+        if not self._init_values:
+            self._t0 = t
+        self._init_values.append(force_n)
+        if t - self._t0 < max(c.init_duration_s, 0.2, 10.0 * hold):
+            return EV_NONE
+        values = sorted(self._init_values)
+        self._init_values = []
+        self._start_level = values[len(values) // 2]
+        self._stand_min = self._start_level
+        self._start_max = values[-1]
+        self.noise_n = self._window_noise(self._t0)
+        self._set_margins()
+        if c.initial_phase == 'swing':
+            self.offset_n = self._start_level
+            self.offset_learned = True
+            self.state = COMPUTE_COM
+            self.liftoff_t = t
+            self._set_phase(PHASE_SWING, t, 0.0)
+        else:
+            # Standing: the in-air reading is unknown until the foot is lifted.
+            self.in_contact = True
+            self._initial_contact = True
+            self._set_phase(PHASE_STANCE, t, 0.0)
+        return EV_PHASE
+
+    def _adaptive_start_contact(self, t: float, force_n: float, span: float) -> int:
+        """Standing at start: wait for the force to settle well below, or back at, the start.
+
+        Settled well below every steady level seen so far: the foot was lifted; that level is
+        the in-air one. Back at the start level after a large rise: the foot was in the air at
+        start and the rise was a contact (lost; counted as ``started_in_air``).
+        """
+        c = self.config
+        self._start_max = max(self._start_max, force_n)
+        level = self._steady_level(t, span)
+        if not math.isfinite(level):
+            return EV_NONE
+        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        drop = max(c.min_threshold_n, 5.0 * sigma)
+        rose = self._start_max - self._start_level
+        if level < self._stand_min - drop:
+            # A fall between two steady windows: slow sway while standing never is one.
+            self.range_n = self._start_max - level
+        elif rose > max(2.0 * drop, 20.0 * sigma) and abs(level - self._start_level) < drop:
+            self.counts['started_in_air'] += 1
+            self.range_n = rose
+        else:
+            self._stand_min = min(self._stand_min, level)
+            return EV_NONE
+        self.offset_n = level
+        self.offset_learned = True
+        self._peaks.append(self.range_n)
+        self._set_margins()
+        lift = self._date_fall(self._recent[0][0] - 1.0)
+        return self._adaptive_liftoff(t, lift)
+
+    def _adaptive_liftoff(self, t: float, lift: float) -> int:
+        self.liftoff_t = lift
+        self.liftoff_back = self._samples_back(lift)
+        self.liftoff_pending = False
+        self.in_contact = False
+        self._initial_contact = False
+        self.state = COMPUTE_COM
+        self._run = 0
+        self._rises = []
+        self._rise_max = math.nan
+        self._set_phase(PHASE_SWING, lift, self.last_force_n)
+        return EV_LIFTOFF
+
+    def _adaptive_contact(self, i: int, t: float, x: float, span: float, hold: float) -> int:
+        c = self.config
+        if x < self.liftoff_threshold_n:
+            if self._run == 0:
+                self._run_start_i = i
+                self._run_start_t = t
+            self._run += 1
+            self.liftoff_pending = True
+            # Confirmed in time, longer than a bounce seen through the sample-and-hold.
+            if (t - self._run_start_t >= max(c.liftoff_confirm_s, 2.5 * hold)
+                    and self._run >= 2):
+                self._peaks.append(self.peak_n)
+                self.range_n = sorted(self._peaks)[len(self._peaks) // 2]
+                self._set_margins()
+                return self._adaptive_liftoff(t, self._date_fall(self._run_start_t))
+            return EV_NONE
+        self._run = 0
+        self.liftoff_pending = False
+        self._watch_contact(t, x, span)
+        return self._update_contact_phase(t, x)
+
+    def _watch_contact(self, t: float, x: float, span: float) -> None:
+        """Re-learn the in-air level of a leg that swings but never lifts off (blind leg).
+
+        A steady dwell far below the contact's peak followed by a rise of half the range,
+        twice in one contact, is a gait the detector does not see: the in-air level has moved
+        above the lift-off threshold. The lowest dwell becomes the in-air level.
+        """
+        rng = self.range_n
+        level = self._steady_level(t, span)
+        if math.isfinite(level) and level - self.offset_n < self.peak_n - 0.6 * rng:
+            self._low_seen = True
+            self._low_level = min(self._low_level, level)
+        elif self._low_seen and x > self._low_level - self.offset_n + 0.5 * rng:
+            self._low_seen = False
+            self._swings += 1
+            if self._swings >= 2:
+                self.counts['relearned_blind'] += 1
+                self.offset_n = self._low_level
+                self._low_level = math.inf
+                self._swings = 0
+                self._set_margins()
+
+    def _adaptive_swing(self, i: int, t: float, force_n: float, x: float, span: float,
+                        hold: float) -> int:
+        c = self.config
+        if x > self.threshold_n:
+            if self._run == 0:
+                self._run_start_i = i
+                self._run_start_t = t
+                if t - self._above_t > max(c.liftoff_confirm_s, 2.5 * hold):
+                    self._rise_t = t
+            self._run += 1
+            self._above_t = t
+            # Confirmed in time, and by the next held value (what dates the rise).
+            if (t - self._run_start_t >= max(c.touchdown_confirm_s, hold - 0.5 * self._dt)
+                    and self._run >= 2):
+                # A bounce right after the impact broke the run: the rise dates the touchdown.
+                td = self._date_rise(self._rise_t)
+                self.touchdown_t = td
+                self.touchdown_back = self._samples_back(td)
+                self.in_contact = True
+                self.state = IDENTIFY
+                self.step_index += 1
+                self.peak_n = x
+                self._run = 0
+                self._low_seen = False
+                self._low_level = math.inf
+                self._swings = 0
+                self._set_phase(PHASE_COLLIDING, td, x)
+                return EV_TOUCHDOWN
+            return EV_NONE
+        self._run = 0
+        level = self._steady_level(t, span)
+        if math.isfinite(level):
+            if level != self.offset_n:
+                self.counts['air_level_updates'] += 1
+            self.offset_n = level
+            noise = self._window_noise(self._recent[0][0])
+            if not math.isfinite(self.noise_n) or self.noise_n <= 0.0:
+                self.noise_n = noise
+            else:
+                # Slowly, and bounded: one window's estimate (five held values) is rough.
+                self.noise_n += 0.05 * (min(noise, 1.5 * self.noise_n) - self.noise_n)
+            self._set_margins()
+            x = force_n - level
+        self._watch_swing(x)
+        return EV_NONE
+
+    def _watch_swing(self, x: float) -> None:
+        """Re-learn the range of a leg whose force rises but never past the threshold.
+
+        Three rises above half the touchdown threshold in one swing, none confirmed, are
+        contacts the threshold is too high for: their median peak becomes the range.
+        """
+        if x > 0.5 * self.threshold_n:
+            self._rise_max = x if not math.isfinite(self._rise_max) else max(self._rise_max, x)
+            return
+        if math.isfinite(self._rise_max) and x < self.liftoff_threshold_n:
+            self._rises.append(self._rise_max)
+            self._rise_max = math.nan
+            if len(self._rises) >= 3:
+                self.counts['relearned_blind'] += 1
+                self.range_n = sorted(self._rises)[1]
+                self._peaks.clear()
+                self._peaks.append(self.range_n)
+                self._rises = []
+                self._set_margins()
 
 
 __all__ = ['COMPUTE_COM', 'EV_LIFTOFF', 'EV_NONE', 'EV_NON_FINITE', 'EV_NOT_INCREASING',

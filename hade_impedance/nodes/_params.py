@@ -36,7 +36,23 @@ CONTACT_PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
     'settle_s': (0.02, 'wait after lift-off before learning the force offset, s', (0.0, 10.0)),
     'steady_window_s': (0.05, 'window in which the in-air force must be steady, s',
                         (1e-3, 10.0)),
+    'mode': ('fig2', "'fig2' (HADE, Fig. 2: offset and threshold learned at each lift-off) or "
+                     "'adaptive' (unknown, drifting in-air reading, sample-and-hold sensors, "
+                     'bounces: in-air level and thresholds learned from the force itself; the '
+                     'default for a robot whose in-air reading is not known)', None),
+    'on_fraction': (0.15, 'adaptive: touchdown threshold as a fraction of the typical contact '
+                          'peak above the in-air level', (1e-3, 0.999)),
+    'off_fraction': (0.08, 'adaptive: lift-off threshold, same fraction (<= on_fraction)',
+                     (1e-3, 0.999)),
+    'touchdown_confirm_s': (0.004, 'adaptive: time above the touchdown threshold that '
+                                   'confirms a touchdown (at least one held value), s',
+                            (0.0, 1.0)),
+    'liftoff_confirm_s': (0.05, 'adaptive: time below the lift-off threshold that confirms a '
+                                'lift-off (longer than a bounce), s', (1e-4, 1.0)),
+    'air_window_s': (0.06, 'adaptive: window in which the in-air force must be steady to be '
+                           'the in-air level (at least five held values), s', (1e-3, 10.0)),
 }
+
 
 
 def descriptor(description: str, value_range: tuple[float, float] | None, default: Any,

@@ -28,7 +28,10 @@ class ContactDetectorNode(Node):
     or reliably with ``reliable_sensors``).
     Publishes ``<leg>/contact`` (legged_terrain_msgs/ContactState, qos.EVENTS) at every phase
     change, stamped with the message time of the sample where the phase began, and
-    ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg).
+    ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg; with
+    ``mode: adaptive`` also what was learned: ``<leg>.in_air_level``,
+    ``<leg>.liftoff_threshold_n``, ``<leg>.contact_range_n``, ``<leg>.noise_n`` and the counts
+    ``<leg>.air_level_updates``, ``<leg>.relearned_blind``, ``<leg>.started_in_air``).
 
     Parameters (read-only): ``legs`` (string[], default ['hade']) and the contact parameters of
     :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
@@ -98,7 +101,17 @@ class ContactDetectorNode(Node):
             out[f'{leg}.steps'] = det.step_index
             out[f'{leg}.force_offset_n'] = f'{det.offset_n:.3f}'
             out[f'{leg}.threshold_n'] = f'{det.threshold_n:.3f}'
+            if self._config.mode == 'adaptive':
+                # What the detector learned: the in-air level, the thresholds above it, the
+                # typical contact peak, the in-air noise, and how often it re-learned.
+                out[f'{leg}.in_air_level'] = f'{det.offset_n:.3f}'
+                out[f'{leg}.liftoff_threshold_n'] = f'{det.liftoff_threshold_n:.3f}'
+                out[f'{leg}.contact_range_n'] = f'{det.range_n:.3f}'
+                out[f'{leg}.noise_n'] = f'{det.noise_n:.3f}'
+                for name in ('air_level_updates', 'relearned_blind', 'started_in_air'):
+                    out[f'{leg}.{name}'] = det.counts[name]
         return out
+
 
 
 def main(args=None):
