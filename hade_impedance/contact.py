@@ -563,13 +563,14 @@ class ContactDetector:
         if len(cp) < 4:
             return dt
         times = [ct for ct, _ in list(cp)[-17:]]
+        # The lower quartile: a quiet sensor repeats values, and plateaus have no changes.
         gaps = sorted(b - a for a, b in zip(times[:-1], times[1:], strict=True))
-        return max(dt, gaps[len(gaps) // 2])
+        return max(dt, gaps[len(gaps) // 4])
 
     def _window_noise(self, since: float) -> float:
         """Return the noise of the held values after ``since`` from their successive steps."""
         values = [v for ct, v in self._cp if ct >= since]
-        if len(values) < 3:
+        if len(values) < 5:
             return 0.0
         # Median absolute step / (sqrt(2) * 0.6745): one edge in the window does not count.
         steps = sorted(abs(b - a) for a, b in zip(values[:-1], values[1:], strict=True))
@@ -593,11 +594,13 @@ class ContactDetector:
         rng = self.range_n if math.isfinite(self.range_n) else 0.0
         return min(max(3.0 * sigma, 0.03 * rng), 0.8 * self.threshold_n)
 
-    def _steady_level(self, t: float, span: float) -> float:
+    def _steady_level(self, t: float, span: float, scale: float = math.nan) -> float:
         """Return the mean of the steady window, or NaN when the force is not steady there.
 
         Steady: the window spans ``span``, its spread is within 8 noise deviations (or 5 % of
-        the range) and the means of its halves agree within the noise of held-value means.
+        the range; ``scale`` replaces the range before one is known) and the means of its halves
+        agree within the noise of held-value means. The noise is the learned one (allowed to
+        grow twofold per window): a window's own steps would take a ramp for noise.
         Evaluated at most every 10 ms (the window moves little in between).
         """
         win = self._recent
@@ -605,11 +608,11 @@ class ContactDetector:
             return math.nan
         self._next_steady_t = t + 0.01
         values = [v for _, v in win]
-        sigma = self._window_noise(win[0][0])
-        if math.isfinite(self.noise_n) and self.noise_n > 0.0:
-            # The learned noise, allowed to grow (at most twice) when the sensor gets noisier.
-            sigma = max(self.noise_n, min(sigma, 2.0 * self.noise_n))
-        rng = self.range_n if math.isfinite(self.range_n) else 0.0
+        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        sigma = max(sigma, min(self._window_noise(win[0][0]), 2.0 * sigma))
+        rng = self.range_n if math.isfinite(self.range_n) else scale
+        if not math.isfinite(rng):
+            rng = max(0.0, self._stand_min - sum(values) / len(values))
         floor = 1e-9 * max(1.0, abs(values[-1]))
         if max(values) - min(values) > max(8.0 * sigma, 0.05 * rng, floor):
             return math.nan
@@ -672,11 +675,13 @@ class ContactDetector:
             return run_start_t
         z_t, z_v = cp[e - 1]
         hold = self._hold_s()
-        earlier = [(pt, pv) for pt, pv in cp[:e - 1] if pt <= z_t - max(0.9 * hold, 0.004)]
+        # The value in effect one hold period (4 ms at least) before: a held value is seen
+        # from its change on, and was last sampled one hold period before the next change.
+        p_t = z_t - max(hold, 0.004)
+        earlier = [pv for pt, pv in cp[:e - 1] if pt <= p_t]
         estimate = 0.5 * (z_t + cp[e][0])
-        if earlier and earlier[-1][1] > z_v:
-            p_t, p_v = earlier[-1]
-            estimate = z_t + (z_v - self.offset_n) * (z_t - p_t) / (p_v - z_v)
+        if earlier and earlier[-1] > z_v:
+            estimate = z_t + (z_v - self.offset_n) * (z_t - p_t) / (earlier[-1] - z_v)
         return max(z_t, min(estimate, cp[e][0]))
 
     def _step_adaptive(self, i: int, t: float, force_n: float) -> int:
@@ -745,7 +750,8 @@ class ContactDetector:
         level = self._steady_level(t, span)
         if not math.isfinite(level):
             return EV_NONE
-        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        sigma = self.noise_n
+
         drop = max(c.min_threshold_n, 5.0 * sigma)
         rose = self._start_max - self._start_level
         if level < self._stand_min - drop:
