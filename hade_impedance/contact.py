@@ -46,6 +46,7 @@ to STANCE above ``recover_fraction + 0.2``); SWING after lift-off.
 import bisect
 from collections import Counter, deque
 from dataclasses import dataclass
+import itertools
 import math
 
 from hade_impedance.errors import ConfigError
@@ -543,6 +544,8 @@ class ContactDetector:
         self._recent: deque[tuple[float, float]] = deque()  # samples of the steady window
         self._prev_value = math.nan
         self._dt = math.nan
+        self._hold = 0.0                 # period of the sensor's value changes, s
+
         self._start_level = math.nan
         self._start_max = -math.inf
         self._stand_min = math.nan       # lowest steady level while standing at start
@@ -558,14 +561,18 @@ class ContactDetector:
 
     def _hold_s(self) -> float:
         """Return the period of the sensor's value changes, s (the sample period if no hold)."""
-        cp = self._cp
         dt = self._dt if math.isfinite(self._dt) else 1e-3
+        return max(dt, self._hold)
+
+    def _update_hold(self) -> None:
+        """Estimate the hold period from the last 16 value changes (when one more arrived)."""
+        cp = self._cp
         if len(cp) < 4:
-            return dt
-        times = [ct for ct, _ in list(cp)[-17:]]
+            return
+        times = [ct for ct, _ in itertools.islice(reversed(cp), 17)]
         # The lower quartile: a quiet sensor repeats values, and plateaus have no changes.
-        gaps = sorted(b - a for a, b in zip(times[:-1], times[1:], strict=True))
-        return max(dt, gaps[len(gaps) // 4])
+        gaps = sorted(a - b for a, b in zip(times[:-1], times[1:], strict=True))
+        self._hold = gaps[len(gaps) // 4]
 
     def _window_noise(self, since: float) -> float:
         """Return the noise of the held values after ``since`` from their successive steps."""
@@ -693,6 +700,7 @@ class ContactDetector:
             self._cp.append((t, force_n))
             while len(self._cp) > 8 and t - self._cp[0][0] > 1.0:
                 self._cp.popleft()
+            self._update_hold()
         self._prev_value = force_n
         hold = self._hold_s()
         span = max(c.air_window_s, 5.0 * hold)

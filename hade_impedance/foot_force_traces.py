@@ -235,6 +235,37 @@ def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, Fo
     return out
 
 
+def leg_joint_angles(trace: FootTrace) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return plausible hip, thigh and calf angles (rad) and rates (rad/s) of one trot leg.
+
+    Shapes (n, 3), sampled at ``trace.t_s``: the thigh sweeps back during each stance and
+    forward in the air, the calf folds in the air to lift the foot, the hip (abduction) sways
+    a little; standing posture before the first lift. Kinematics only, for logs that carry
+    joint states as a real robot's do; the contacts are the trace's truth.
+    """
+    t = trace.t_s
+    n = len(t)
+    thigh = np.full(n, 0.8)
+    calf = np.full(n, -1.5)
+    starts = np.concatenate([[trace.stand_end_s], trace.liftoff_s])
+    ends = np.concatenate([trace.touchdown_s, [np.inf]])
+    for lift, land in zip(starts, ends, strict=True):
+        air = (t >= lift) & (t < min(land, t[-1] + 1.0))
+        span = max(min(land, t[-1]) - lift, 1e-3)
+        s = (t[air] - lift) / span
+        begin = 0.8 if lift == trace.stand_end_s else 0.6     # standing, or end of a stance
+        thigh[air] = begin + (1.0 - begin) * (0.5 - 0.5 * np.cos(np.pi * s))
+        calf[air] = -1.5 - 0.4 * np.sin(np.pi * s)
+    for land, lift in zip(trace.touchdown_s, trace.liftoff_s, strict=True):
+        on = (t >= land) & (t < lift)
+        s = (t[on] - land) / (lift - land)
+        thigh[on] = 0.8 + 0.2 - 0.4 * s
+    hip = 0.02 * np.sin(2.0 * np.pi * t / 0.7)
+    positions = np.stack([hip, thigh, calf], axis=1)
+    rates = np.gradient(positions, t, axis=0)
+    return positions, rates
+
+
 @dataclass(frozen=True)
 class ContactScore:
     """Detected contacts against the truth of one trace or several (times in s).
@@ -308,4 +339,5 @@ def score_contacts(true_touchdown_s: NDArray[np.float64], true_liftoff_s: NDArra
 
 
 __all__ = ['QUADRUPED_LEGS', 'SURFACES', 'ContactScore', 'FootTrace', 'SessionConfig',
-           'Surface', 'make_session', 'score_contacts']
+           'Surface', 'leg_joint_angles', 'make_session', 'score_contacts']
+

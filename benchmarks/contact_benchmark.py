@@ -1,0 +1,134 @@
+"""Measure contact detection on synthetic real-sensor sessions; not a test, nothing is asserted.
+
+    python benchmarks/contact_benchmark.py [--seeds N] [--first-seed S] [--duration-s D]
+
+Sessions from ``hade_impedance.foot_force_traces`` (unknown, drifting in-air reading in raw
+counts, a 500 Hz stream held at 50 Hz, taps after standing, bounces, trot stances of
+0.3-0.45 s, three surfaces, four feet or a single foot), at seeds that were not used while
+developing the detector (0-5 were; the tests use 101-104). Each foot runs through its own
+``ContactDetector`` with the defaults of ``mode: adaptive`` (what a robot whose in-air reading
+is unknown uses), then for comparison with HADE's documented setting for such a sensor
+(``mode: fig2``, ``offset_known: false``) and with FROG-I's (``offset_known: true``, 0 in the
+air). Printed per seed and overall: recall, precision (targets >= 0.98), touchdown error against
+the true start of the force (median, 95th percentile, max of |error|, share within 10 ms;
+target 10 ms), touchdowns the 50 Hz sensor showed more than one held value late (an impact
+that bounced between two held values), lift-off error, and the detector's samples/s on one core.
+"""
+
+import argparse
+import math
+import time
+
+import numpy as np
+import perfpage
+
+from hade_impedance.contact import EV_LIFTOFF, EV_TOUCHDOWN, ContactConfig, ContactDetector
+from hade_impedance.foot_force_traces import (
+    QUADRUPED_LEGS,
+    ContactScore,
+    FootTrace,
+    SessionConfig,
+    make_session,
+    score_contacts,
+)
+
+SURFACES = ('stiff', 'soft', 'damped')
+ADAPTIVE = ContactConfig(mode='adaptive')
+BASELINES = {
+    'fig2, offset_known false': ContactConfig(initial_phase='auto'),
+    'fig2, offset_known true (0)': ContactConfig(initial_phase='auto', offset_known=True,
+                                                 min_threshold_n=100.0, settle_s=0.05,
+                                                 steady_window_s=0.1),
+}
+
+
+def run_trace(trace: FootTrace, config: ContactConfig) -> tuple[ContactScore, float]:
+    """Return the score of one foot's detection and the detector's time, s."""
+    det = ContactDetector(config)
+    td: list[float] = []
+    lo: list[float] = []
+    times = trace.t_s.tolist()
+    values = trace.counts.tolist()
+    start = time.perf_counter()
+    for t, v in zip(times, values, strict=True):
+        ev = det.step(t, v)
+        if ev == EV_TOUCHDOWN:
+            td.append(det.touchdown_t)
+            lo.append(math.nan)
+        elif ev == EV_LIFTOFF and td:
+            lo[-1] = det.liftoff_t
+    elapsed = time.perf_counter() - start
+    return score_contacts(trace.touchdown_s, trace.liftoff_s, np.array(td), np.array(lo),
+                          true_seen_s=trace.touchdown_seen_s), elapsed
+
+
+def line(name: str, score: ContactScore, hold_s: float) -> str:
+    """Return one printed line of figures."""
+    e = np.abs(score.touchdown_errors_s) * 1e3
+    late = (score.touchdown_errors_s - score.seen_errors_s) > hold_s + 1e-3
+    lo = np.abs(score.liftoff_errors_s) * 1e3
+    if not len(e):
+        return (f'{name}: {score.true_contacts} true, {score.detected} detected, 0 matched: '
+                f'recall 0.000, precision {score.precision:.3f}')
+    return (f'{name}: {score.true_contacts:4d} true, {score.detected:4d} detected; '
+            f'recall {score.recall:.3f}, precision {score.precision:.3f}; touchdown |error| '
+            f'median {np.median(e):4.1f} ms, p95 {np.percentile(e, 95):4.1f}, max {e.max():5.1f}, '
+            f'{np.mean(e <= 10.0) * 100:5.1f} % within 10 ms '
+            f'(p95 {np.percentile(e[~late], 95) if (~late).any() else math.nan:4.1f} ms without '
+            f'the {late.sum()} the sensor showed late); lift-off |error| median '
+            f'{np.median(lo):4.1f} ms, p95 {np.percentile(lo, 95):4.1f}, max {lo.max():5.1f}')
+
+
+def main() -> int:
+    """Run the sessions and print the figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seeds', type=int, default=10)
+    parser.add_argument('--first-seed', type=int, default=200)
+    parser.add_argument('--duration-s', type=float, default=15.0)
+    args = parser.parse_args()
+    hold_s = 1.0 / SessionConfig().hold_hz
+    print(f'== adaptive mode defaults: {args.seeds} sessions of {args.duration_s:.0f} s, '
+          f'500 Hz held at 50 Hz, counts (10 per N), seeds {args.first_seed}-'
+          f'{args.first_seed + args.seeds - 1}; a match is a detected touchdown within 50 ms')
+    total: ContactScore | None = None
+    baseline: dict[str, ContactScore | None] = dict.fromkeys(BASELINES)
+    samples = 0
+    spent = 0.0
+    for index in range(args.seeds):
+        seed = args.first_seed + index
+        surface = SURFACES[index % 3]
+        legs = ('FR',) if index % 4 == 3 else QUADRUPED_LEGS
+        session = make_session(seed, SessionConfig(surface=surface, legs=legs,
+                                                   duration_s=args.duration_s))
+        score: ContactScore | None = None
+        for trace in session.values():
+            s, elapsed = run_trace(trace, ADAPTIVE)
+            samples += len(trace.t_s)
+            spent += elapsed
+            score = s if score is None else score + s
+            for name, config in BASELINES.items():
+                b, _ = run_trace(trace, config)
+                baseline[name] = b if baseline[name] is None else baseline[name] + b
+        assert score is not None
+        total = score if total is None else total + score
+        kind = 'single foot' if len(legs) == 1 else 'four feet  '
+        print(line(f'seed {seed} {surface:6s} {kind}', score, hold_s))
+    assert total is not None
+    print(line('overall                    ', total, hold_s))
+    errors = np.abs(total.touchdown_errors_s)
+    verdict = {True: 'met', False: 'NOT met'}
+    print(f'targets: recall >= 0.98 {verdict[total.recall >= 0.98]}, precision >= 0.98 '
+          f'{verdict[total.precision >= 0.98]}, touchdown within 10 ms: median '
+          f'{verdict[bool(np.median(errors) <= 0.01)]}, p95 '
+          f'{verdict[bool(np.percentile(errors, 95) <= 0.01)]}')
+    print(f'adaptive detector, one core: {samples / spent:,.0f} samples/s')
+    print('== the same sessions with the fig2 mode (HADE) and the settings documented before')
+    for name, score in baseline.items():
+        assert score is not None
+        print(line(f'{name:27s}', score, hold_s))
+    return 0
+
+
+if __name__ == '__main__':
+    with perfpage.recorded('contact', 'Contact detection (`benchmarks/contact_benchmark.py`)'):
+        raise SystemExit(main())
