@@ -602,7 +602,7 @@ class ContactDetector:
         return min(max(3.0 * sigma, 0.03 * rng), 0.8 * self.threshold_n)
 
     def _steady_level(self, t: float, span: float, scale: float = math.nan) -> float:
-        """Return the mean of the steady window, or NaN when the force is not steady there.
+        """Return the level of the steady window (its older half's mean), or NaN.
 
         Steady: the window spans ``span``, its spread is within 8 noise deviations (or 5 % of
         the range; ``scale`` replaces the range before one is known) and the means of its halves
@@ -629,7 +629,8 @@ class ContactDetector:
         m2 = sum(values[half:]) / (len(values) - half)
         if abs(m2 - m1) > max(3.0 * sigma * math.sqrt(4.0 / distinct), 0.03 * rng, floor):
             return math.nan
-        return sum(values) / len(values)
+        # The older half: the start of a rise in the newest samples does not lift the level.
+        return m1
 
     def _samples_back(self, when: float) -> int:
         """Return how many samples back the last sample at or before ``when`` lies."""
@@ -642,9 +643,10 @@ class ContactDetector:
 
         The force left zero between the last in-air value and the first risen one (a bounce
         right after the impact, shorter than a lift-off, does not count as in the air); the
-        line through the first two risen values, extrapolated to the in-air level, says where.
-        A line that points back more than one hold period (10 ms at least) is a rise faster
-        than the sensor: the middle of the hold period is taken.
+        line through the first two risen values, extrapolated to the in-air level, says where
+        (at most 3/4 of a hold period, 10 ms at least, back). A line that points back more
+        than two hold periods is a rise faster than the sensor: the middle of the hold period
+        is taken.
         """
         level = self.offset_n + self._edge_margin()
         tolerance = max(self.config.liftoff_confirm_s, 2.5 * self._hold_s())
@@ -652,14 +654,31 @@ class ContactDetector:
         k = len(cp) - 1
         while k >= 0 and cp[k][0] > rise_t:
             k -= 1
+        # The rise: the values above the in-air level up to the run.
         a = -1
-        for j in range(k, -1, -1):
-            if cp[j][1] > level:
-                a = j
-            elif a < 0 or cp[a][0] - cp[j][0] > tolerance:
-                break
+        j = k
+        while j >= 0 and cp[j][1] > level:
+            a = j
+            j -= 1
         if a <= 0:
             return rise_t
+        # Earlier rises separated from it by a short stretch in the air are bounces, if they
+        # rose past the lift-off threshold (a noise blip does not).
+        while True:
+            while j >= 0 and cp[j][1] <= level:
+                j -= 1
+            if j < 0 or cp[a][0] - cp[j + 1][0] > tolerance:
+                break
+            top = -math.inf
+            start = j
+            while j >= 0 and cp[j][1] > level:
+                top = max(top, cp[j][1])
+                start = j
+                j -= 1
+            if top - self.offset_n <= self.liftoff_threshold_n or start == 0:
+                break
+            a = start
+
         a_t, a_v = cp[a]
         hold = self._hold_s()
         later = [(bt, bv) for bt, bv in cp[a + 1:] if bt >= a_t + max(0.9 * hold, 0.004)]
@@ -668,7 +687,9 @@ class ContactDetector:
             b_t, b_v = later[0]
             line = a_t - (a_v - self.offset_n) * (b_t - a_t) / (b_v - a_v)
             if line >= a_t - 2.0 * max(hold, 0.005):
-                estimate = max(line, a_t - max(hold, 0.01))
+                # The value before read in-air, so the rise began within the last hold period;
+                # a line pointing further back is a rise that slowed down (an impact): bounded.
+                estimate = max(line, a_t - max(0.75 * hold, 0.01))
         return min(a_t, estimate)
 
     def _date_fall(self, run_start_t: float) -> float:
