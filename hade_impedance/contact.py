@@ -41,6 +41,39 @@ first peak (falls ``collide_drop`` and more than the threshold below its running
 after ``colliding_max_s``);
 STANCE; RECOVERING when the force falls below ``recover_fraction`` of the contact's peak (back
 to STANCE above ``recover_fraction + 0.2``); SWING after lift-off.
+
+Adaptive mode (``mode='adaptive'``): for foot sensors whose in-air reading is unknown, differs
+per foot and drifts (raw counts, a sole sensor whose zero moves), that may hold their value
+(a 500 Hz stream changing at 50 Hz) and see impacts bounce. Nothing in it is in newtons or
+samples: every level is relative to what the force itself shows, every confirmation is a time.
+
+- **start**: the first 0.2 s (at least ``init_duration_s`` and ten held values) give the start
+  level and the noise (median step between held values). With ``initial_phase`` 'auto' or
+  'contact' the robot stands: the leg is in contact (not identified) until the force settles,
+  steady, below every steady level seen while standing by more than
+  ``max(min_threshold_n, 5 noise)`` (slow sway never is a fall between two steady windows):
+  that level is the in-air one, the lift-off is dated where the force reached it, and the
+  highest force seen so far is the first contact range. Settled back at the start level after a
+  large rise instead, the leg was in the air at start (``started_in_air``; that contact lost).
+  'swing' takes the start level as the in-air one.
+- **in-air level**: relearned in the air from every steady window (``air_window_s``, at least
+  five held values; spread within 8 noise deviations or 5 % of the range, halves agreeing),
+  as the mean of its older half; the noise follows slowly (``air_level_updates``).
+- **thresholds**, above the in-air level: touchdown ``max(min_threshold_n,
+  threshold_sigma * noise, on_fraction * range)``, lift-off ``max(hysteresis * that noise part,
+  off_fraction * range)``, where the range is the median peak of the last five contacts.
+- **touchdown**: above the threshold for ``touchdown_confirm_s`` and one held value; dated
+  where the held value first rose from the in-air level (bounces before it included): the line
+  through the first two risen values, extrapolated to the in-air level, within 3/4 of a hold
+  period before the first risen value (the middle of the hold period when the rise was faster
+  than the sensor). **Lift-off**: below the lift-off threshold for ``max(liftoff_confirm_s,
+  2.5 hold periods)`` (a bounce seen through the hold is shorter); dated likewise where the held
+  value reached the in-air level.
+- **blind legs** (``relearned_blind``): in contact, two swings between a steady dwell far below
+  the contact's peak and half the range above it mean the in-air level moved above the lift-off
+  threshold: the lowest dwell becomes the in-air level. In the air, three rises above half the
+  touchdown threshold that never passed it mean the range is too high: their median peak
+  becomes the range.
 """
 
 import bisect
