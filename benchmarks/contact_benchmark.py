@@ -12,7 +12,8 @@ is unknown uses), then for comparison with HADE's documented setting for such a 
 air). Printed per seed and overall: recall, precision (targets >= 0.98), touchdown error against
 the true start of the force (median, 95th percentile, max of |error|, share within 10 ms;
 target 10 ms), touchdowns the 50 Hz sensor showed more than one held value late (an impact
-that bounced between two held values), lift-off error, and the detector's samples/s on one core.
+that bounced between two held values), lift-off error, and the detector's samples/s on one core;
+then the same defaults on 500 Hz and 2 kHz streams without hold and 2 kHz held at 50 Hz.
 """
 
 import argparse
@@ -62,20 +63,22 @@ def run_trace(trace: FootTrace, config: ContactConfig) -> tuple[ContactScore, fl
                           true_seen_s=trace.touchdown_seen_s), elapsed
 
 
-def line(name: str, score: ContactScore, hold_s: float) -> str:
+def line(name: str, score: ContactScore, hold_s: float | None) -> str:
     """Return one printed line of figures."""
     e = np.abs(score.touchdown_errors_s) * 1e3
-    late = (score.touchdown_errors_s - score.seen_errors_s) > hold_s + 1e-3
+    late = (score.touchdown_errors_s - score.seen_errors_s) > (hold_s or 0.0) + 1e-3
     lo = np.abs(score.liftoff_errors_s) * 1e3
+    seen = ''
+    if hold_s is not None:
+        rest = np.percentile(e[~late], 95) if (~late).any() else math.nan
+        seen = f' (p95 {rest:4.1f} ms without the {late.sum()} the sensor showed late)'
     if not len(e):
         return (f'{name}: {score.true_contacts} true, {score.detected} detected, 0 matched: '
                 f'recall 0.000, precision {score.precision:.3f}')
     return (f'{name}: {score.true_contacts:4d} true, {score.detected:4d} detected; '
             f'recall {score.recall:.3f}, precision {score.precision:.3f}; touchdown |error| '
             f'median {np.median(e):4.1f} ms, p95 {np.percentile(e, 95):4.1f}, max {e.max():5.1f}, '
-            f'{np.mean(e <= 10.0) * 100:5.1f} % within 10 ms '
-            f'(p95 {np.percentile(e[~late], 95) if (~late).any() else math.nan:4.1f} ms without '
-            f'the {late.sum()} the sensor showed late); lift-off |error| median '
+            f'{np.mean(e <= 10.0) * 100:5.1f} % within 10 ms{seen}; lift-off |error| median '
             f'{np.median(lo):4.1f} ms, p95 {np.percentile(lo, 95):4.1f}, max {lo.max():5.1f}')
 
 
@@ -122,6 +125,19 @@ def main() -> int:
           f'{verdict[bool(np.median(errors) <= 0.01)]}, p95 '
           f'{verdict[bool(np.percentile(errors, 95) <= 0.01)]}')
     print(f'adaptive detector, one core: {samples / spent:,.0f} samples/s')
+    print('== the same defaults on other streams (the first three sessions)')
+    for rate_hz, hold_hz in ((500.0, 0.0), (2000.0, 0.0), (2000.0, 50.0)):
+        other: ContactScore | None = None
+        for index in range(min(3, args.seeds)):
+            session = make_session(args.first_seed + index, SessionConfig(
+                surface=SURFACES[index % 3], duration_s=args.duration_s, rate_hz=rate_hz,
+                hold_hz=hold_hz))
+            for trace in session.values():
+                s, _ = run_trace(trace, ADAPTIVE)
+                other = s if other is None else other + s
+        assert other is not None
+        held = f'held at {hold_hz:.0f} Hz' if hold_hz else 'no hold'
+        print(line(f'{rate_hz:6.0f} Hz, {held:15s}', other, 1.0 / hold_hz if hold_hz else None))
     print('== the same sessions with the fig2 mode (HADE) and the settings documented before')
     for name, score in baseline.items():
         assert score is not None
