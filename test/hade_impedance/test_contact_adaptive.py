@@ -227,3 +227,17 @@ def test_synthetic_sessions_reach_recall_precision_and_timing(seed, surface, leg
     # Half a held value (10 ms) is what the sensor leaves unknown: most are within it.
     assert np.median(errors) <= 0.008 and np.mean(errors <= 0.01) >= 0.85
     assert np.median(np.abs(total.touchdown_errors_s)) <= 0.01
+
+
+def test_a_log_that_starts_in_the_air():
+    # No standing: the foot hangs at the in-air level, then lands repeatedly. Taken as
+    # standing ('auto'), the first contact is the one that shows the start was in the air
+    # (counted, lost); told 'swing', every contact is found.
+    contacts = [(1.0 + 0.6 * k, 0.35, 500.0) for k in range(6)]
+    t, values = _hand_trace(duration=5.0, stand=0.0, contacts=contacts, noise=2.0)
+    det, td, _ = _detect(t, values)
+    assert det.counts['started_in_air'] == 1
+    assert td == pytest.approx([c[0] for c in contacts[1:]], abs=0.01)
+    det, td, _ = _detect(t, values, ContactConfig(mode='adaptive', initial_phase='swing'))
+    assert td == pytest.approx([c[0] for c in contacts], abs=0.01)
+    assert det.counts['started_in_air'] == 0
