@@ -151,7 +151,11 @@ class ContactConfig:
         liftoff_confirm_s: adaptive: time below the lift-off threshold that confirms a lift-off
             (longer than a bounce plus one held sample), s (> 0).
         air_window_s: adaptive: window in which the in-air force must be steady to be taken as
-            the in-air level, s (> 0; at least four held values are used).
+            the in-air level, s (> 0; at least five held values are used).
+        blind_after_s: adaptive: time without a touchdown after which a leg whose force swings
+            over half the other legs' contact range re-learns (:meth:`relearn_from_peers`),
+            s (> 0).
+
     """
 
     initial_phase: str = 'auto'
@@ -177,6 +181,7 @@ class ContactConfig:
     touchdown_confirm_s: float = 0.004
     liftoff_confirm_s: float = 0.05
     air_window_s: float = 0.06
+    blind_after_s: float = 2.0
 
     def __post_init__(self) -> None:
         """Validate the ranges."""
@@ -207,6 +212,7 @@ class ContactConfig:
             ('touchdown_confirm_s', self.touchdown_confirm_s >= 0.0),
             ('liftoff_confirm_s', self.liftoff_confirm_s > 0.0),
             ('air_window_s', self.air_window_s > 0.0),
+            ('blind_after_s', self.blind_after_s > 0.0),
         ]
         for name, ok in checks:
             if not ok or not math.isfinite(float(getattr(self, name))):
@@ -581,6 +587,11 @@ class ContactDetector:
 
         self._start_level = math.nan
         self._start_max = -math.inf
+        self._init_order: list[float] = []
+        self._last3: deque[float] = deque(maxlen=3)   # the last three samples (glitch filter)
+        self._quiet_lo = math.inf        # peer watch: filtered force range since a touchdown
+        self._quiet_hi = -math.inf
+        self._last_touchdown_event_t = math.nan
         self._stand_min = math.nan       # lowest steady level while standing at start
 
         self._next_steady_t = -math.inf
@@ -758,6 +769,13 @@ class ContactDetector:
         self._prev_value = force_n
         hold = self._hold_s()
         span = max(c.air_window_s, 5.0 * hold)
+        self._last3.append(force_n)
+        if len(self._last3) == 3:
+            filtered = sorted(self._last3)[1]
+            self._quiet_lo = min(self._quiet_lo, filtered)
+            self._quiet_hi = max(self._quiet_hi, filtered)
+        if not math.isfinite(self._last_touchdown_event_t):
+            self._last_touchdown_event_t = t
         win = self._recent
         win.append((t, force_n))
         while t - win[0][0] > span:
@@ -780,11 +798,15 @@ class ContactDetector:
         self._init_values.append(force_n)
         if t - self._t0 < max(c.init_duration_s, 0.2, 10.0 * hold):
             return EV_NONE
+        self._init_order = self._init_values
         values = sorted(self._init_values)
         self._init_values = []
         self._start_level = values[len(values) // 2]
         self._stand_min = self._start_level
-        self._start_max = values[-1]
+        # The largest median of three successive samples: one glitch does not set the range.
+        raw = self._init_order
+        self._start_max = max(sorted(raw[k:k + 3])[1] for k in range(max(1, len(raw) - 2))) \
+            if len(raw) >= 3 else values[-1]
         self.noise_n = self._window_noise(self._t0)
         self._set_margins()
         if c.initial_phase == 'swing':
@@ -808,7 +830,7 @@ class ContactDetector:
         start and the rise was a contact (lost; counted as ``started_in_air``).
         """
         c = self.config
-        self._start_max = max(self._start_max, force_n)
+        self._start_max = max(self._start_max, sorted(self._last3)[1])
         level = self._steady_level(t, span)
         if not math.isfinite(level):
             return EV_NONE
@@ -829,6 +851,10 @@ class ContactDetector:
         self.offset_learned = True
         self._peaks.append(self.range_n)
         self._set_margins()
+        # The peer watch starts here: standing is no swing of the force.
+        self._last_touchdown_event_t = t
+        self._quiet_lo = math.inf
+        self._quiet_hi = -math.inf
         lift = self._date_fall(self._recent[0][0] - 1.0)
         return self._adaptive_liftoff(t, lift)
 
@@ -906,6 +932,9 @@ class ContactDetector:
                 td = self._date_rise(self._rise_t)
                 self.touchdown_t = td
                 self.touchdown_back = self._samples_back(td)
+                self._last_touchdown_event_t = t
+                self._quiet_lo = math.inf
+                self._quiet_hi = -math.inf
                 self.in_contact = True
                 self.state = IDENTIFY
                 self.step_index += 1
@@ -932,6 +961,35 @@ class ContactDetector:
             self._set_margins()
             x = force_n - level
         self._watch_swing(x)
+        return EV_NONE
+
+    def relearn_from_peers(self, t: float, peer_range_n: float) -> int:
+        """Re-learn a blind leg from the other legs' typical contact range (adaptive mode).
+
+        A leg that saw no touchdown for ``blind_after_s`` while its own force (median of three
+        samples) swung over more than half of ``peer_range_n`` (the other legs' range, same
+        units) is blind: its lowest force since is taken as the in-air level and the others'
+        range as its own (counted as ``relearned_blind``). Not while the leg still stands at the
+        start (its in-air level not seen yet), nor in fig2 mode. Returns ``EV_NONE``.
+        """
+        c = self.config
+        if (c.mode != 'adaptive' or self.state == INITIALIZATION
+                or not math.isfinite(peer_range_n) or peer_range_n <= 0.0
+                or not math.isfinite(self._last_touchdown_event_t)
+                or t - self._last_touchdown_event_t < c.blind_after_s
+                or self._quiet_hi - self._quiet_lo <= 0.5 * peer_range_n):
+            return EV_NONE
+        self.counts['relearned_blind'] += 1
+        self.offset_n = self._quiet_lo
+        self.offset_learned = True
+        self.range_n = peer_range_n      # its own swing may hold the glitch that blinded it
+        self._peaks.clear()
+        self._peaks.append(self.range_n)
+        self._rises = []
+        self._set_margins()
+        self._last_touchdown_event_t = t
+        self._quiet_lo = math.inf
+        self._quiet_hi = -math.inf
         return EV_NONE
 
     def _watch_swing(self, x: float) -> None:

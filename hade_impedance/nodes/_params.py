@@ -51,6 +51,10 @@ CONTACT_PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
                                 'lift-off (longer than a bounce), s', (1e-4, 1.0)),
     'air_window_s': (0.06, 'adaptive: window in which the in-air force must be steady to be '
                            'the in-air level (at least five held values), s', (1e-3, 10.0)),
+    'blind_after_s': (2.0, 'adaptive: time without a touchdown after which a leg whose force '
+                           "swings over half the other legs' contact range re-learns, s",
+                      (1e-3, 1e3)),
+
 }
 
 

@@ -1,5 +1,6 @@
 """contact_detector: touchdown and lift-off of each leg from its foot force (HADE Fig. 2)."""
 
+import math
 import sys
 
 from geometry_msgs.msg import WrenchStamped
@@ -67,6 +68,7 @@ class ContactDetectorNode(Node):
     def _reset(self) -> None:
         self.detectors = {leg: ContactDetector(self._config) for leg in self.legs}
         self._last_ns = {leg: -1 for leg in self.legs}
+        self._samples = dict.fromkeys(self.legs, 0)
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
@@ -90,8 +92,18 @@ class ContactDetectorNode(Node):
         ev = det.step(ns / NS_PER_S, force)
         if ev < 0:
             self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
-        elif ev != EV_NONE:
+            return
+        if ev != EV_NONE:
             self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
+        if self._config.mode == 'adaptive' and len(self.legs) > 1:
+            # A blind leg re-learns from the other legs' contact range (a few times a second).
+            self._samples[leg] += 1
+            if self._samples[leg] % 64 == 0:
+                peers = sorted(d.range_n for other, d in self.detectors.items()
+                               if other != leg and math.isfinite(d.range_n))
+                if peers and det.relearn_from_peers(ns / NS_PER_S,
+                                                    peers[len(peers) // 2]) != EV_NONE:
+                    self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
 
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}

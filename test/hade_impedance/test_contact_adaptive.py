@@ -241,3 +241,37 @@ def test_a_log_that_starts_in_the_air():
     det, td, _ = _detect(t, values, ContactConfig(mode='adaptive', initial_phase='swing'))
     assert td == pytest.approx([c[0] for c in contacts], abs=0.01)
     assert det.counts['started_in_air'] == 0
+
+
+def test_a_glitch_while_standing_does_not_set_the_range():
+    contacts = [(1.6 + 0.6 * k, 0.35, 500.0) for k in range(5)]
+    t, values = _hand_trace(contacts=contacts, noise=2.0)
+    values[100] = 1e6                  # one sample, 0.2 s into the standing
+    det, td, _ = _detect(t, values)
+    assert td == pytest.approx([c[0] for c in contacts], abs=0.01)
+    assert det.range_n < 1000.0
+
+
+def test_a_leg_blind_from_the_start_relearns_from_the_other_legs():
+    # A glitch that lasts a held value (20 ms) while standing sets a range 100 times the real
+    # one: no contact passes the threshold, and the leg's own rises stay under half of it. Its
+    # force swings over more than half the other legs' range (500): after blind_after_s
+    # (2 s) without a touchdown it re-learns, and sees the contacts after that.
+    # (The node does this with the median range of its other legs.)
+    contacts = [(1.6 + 0.6 * k, 0.35, 500.0) for k in range(10)]
+    t, values = _hand_trace(duration=8.0, contacts=contacts, noise=2.0)
+    values[(t >= 0.5) & (t < 0.52)] = 50_000.0
+    det = ContactDetector(ADAPTIVE)
+    touchdowns = []
+    for k, (ti, v) in enumerate(zip(t, values, strict=True)):
+        if det.step(float(ti), float(v)) == EV_TOUCHDOWN:
+            touchdowns.append(det.touchdown_t)
+        if k % 64 == 0:
+            det.relearn_from_peers(float(ti), 500.0)
+    assert det.counts['relearned_blind'] == 1
+    assert det.offset_n == pytest.approx(100.0, abs=5.0)
+    # Blind from 0.59 s, when the glitch was taken for a start in the air: re-learned at 2.6 s.
+    assert touchdowns == pytest.approx([c[0] for c in contacts if c[0] > 2.6], abs=0.01)
+    # The fig2 mode ignores the peers.
+    fig2 = ContactDetector(ContactConfig())
+    assert fig2.relearn_from_peers(5.0, 500.0) == 0

@@ -81,3 +81,31 @@ def test_adaptive_node_detects_contacts_and_reports_what_it_learned(rclpy_contex
         executor.shutdown()
         driver.destroy_node()
         node.destroy_node()
+
+
+def test_a_blind_leg_of_the_node_relearns_from_the_other_legs(rclpy_context):
+    session = make_session(11, SessionConfig(duration_s=8.0))
+    legs = list(session)
+    node = ContactDetectorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('legs', Parameter.Type.STRING_ARRAY, legs),
+        Parameter('mode', Parameter.Type.STRING, 'adaptive')])
+    try:
+        fr = session['FR']
+        counts = fr.counts.copy()
+        # A glitch of one held value while standing: 100 times the force range on FR.
+        counts[(fr.t_s >= 0.5) & (fr.t_s < 0.52)] = 1e5
+        for k, t in enumerate(fr.t_s):
+            ns = 1_000_000_000 + int(round(t * 1e9))
+            for leg in legs:
+                node.handle_wrench(leg, ns, float(counts[k] if leg == 'FR'
+                                                  else session[leg].counts[k]))
+        dets = node.detectors
+        assert dets['FR'].counts['relearned_blind'] == 1
+        assert all(dets[leg].counts['relearned_blind'] == 0 for leg in legs if leg != 'FR')
+        # FR sees its last contacts again; the others saw all theirs.
+        late = [td for td in fr.touchdown_s if 5.0 < td < 7.5]
+        assert dets['FR'].step_index >= len(late)
+        for leg in legs[1:]:
+            assert dets[leg].step_index == len(session[leg].touchdown_s)
+    finally:
+        node.destroy_node()
