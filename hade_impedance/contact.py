@@ -73,7 +73,8 @@ samples: every level is relative to what the force itself shows, every confirmat
   the contact's peak and half the range above it mean the in-air level moved above the lift-off
   threshold: the lowest dwell becomes the in-air level. In the air, three rises above half the
   touchdown threshold that never passed it mean the range is too high: their median peak
-  becomes the range.
+  becomes the range. With several legs, :meth:`ContactDetector.relearn_from_peers` compares a
+  leg that saw no touchdown for ``blind_after_s`` with the other legs' range.
 """
 
 import bisect

@@ -36,7 +36,9 @@ class ContactDetectorNode(Node):
 
     Parameters (read-only): ``legs`` (string[], default ['hade']) and the contact parameters of
     :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
-    initial phase, ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only:
+    initial phase, ``mode`` 'fig2' (HADE, default) or 'adaptive' (a sensor whose in-air reading
+    is unknown; a blind leg re-learns from the median range of the other legs, checked every 64
+    samples), ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only:
     stamps that repeat are dropped as ``duplicate``, stamps that go backwards as
     ``stamp_backwards``, non-finite forces as ``non_finite``. Stamps more than
     ``clock_jump_back_s`` behind the newest are a restarted source (a bag replayed again): every
