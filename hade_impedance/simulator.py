@@ -37,6 +37,14 @@ import numpy as np
 import numpy.typing as npt
 
 from hade_impedance.errors import ConfigError
+from hade_impedance.world import (
+    IDEAL,
+    ChainParams,
+    SeriesChain,
+    WorldConfig,
+    ankle_compression,
+    world_named,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -143,6 +151,43 @@ GROUNDS: dict[str, Ground] = {
 }
 
 
+# The realistic world's sand and rocks (Sec. 5, Table 4): Hunt-Crossley with sinkage whose
+# damping, in series with the leg, gives a combined damping of the order the paper measured
+# (528 and 281 N s/m), and a step-to-step variability (log-normal std of k and alpha) that
+# gives spreads of the paper's order (23 % and 31 % of the mean). Rocks shift and settle under
+# the foot: a soft, strongly varying layer of stones; sand is compacted (plastic) step by step.
+REALISTIC_GROUNDS: dict[str, Ground] = {
+    'rigid': GROUNDS['rigid'],
+    'box': GROUNDS['box'],
+    'sand': Ground('sand', 'hunt_crossley', stiffness=9.0e3, damping=20.0, exponent=1.5,
+                   plastic_ratio=0.3, variability=0.45),
+    'rocks': Ground('rocks', 'hunt_crossley', stiffness=1.8e5, damping=100.0, exponent=1.5,
+                    plastic_ratio=0.15, variability=1.0),
+}
+GROUNDS_BY_WORLD = {'ideal': GROUNDS, 'realistic': REALISTIC_GROUNDS}
+
+
+def ground_named(name: str, world: WorldConfig | str = 'ideal') -> Ground:
+    """Return the ground ``name`` of a world ('ideal' or 'realistic'); ConfigError if unknown."""
+    w = world_named(world)
+    table = GROUNDS_BY_WORLD.get(w.name, REALISTIC_GROUNDS if not w.is_ideal else GROUNDS)
+    if name not in table:
+        raise ConfigError(f'unknown ground {name!r}, expected one of {", ".join(table)}')
+    return table[name]
+
+
+# The paper's truth (Table 2): the manufacturer's springs in series; on rigid ground the ankle
+# spring alone (the SEA is 15 times stiffer and the leg extended, Sec. 5), the box's known
+# combined 2,639 N/m; none for sand and rocks.
+PAPER_TRUTH_N_PER_M = {'rigid': ANKLE_STIFFNESS, 'box': 2639.0, 'sand': math.nan,
+                       'rocks': math.nan}
+
+
+def paper_truth(ground: str) -> float:
+    """Return the paper's theoretical stiffness of a ground (N/m; NaN for sand and rocks)."""
+    return PAPER_TRUTH_N_PER_M.get(ground, math.nan)
+
+
 def theoretical_impedance(leg: LegConfig, ground: Ground) -> tuple[float, float]:
     """Return the combined robot-ground (k, b) of springs and dampers in series (N/m, N*s/m).
 
@@ -219,16 +264,18 @@ class HadeLegSimulator:
     """
 
     def __init__(self, ground: Ground | str = 'rigid', leg: LegConfig | None = None,
-                 seed: int = 0, single_experiment: bool = False) -> None:
+                 seed: int = 0, single_experiment: bool = False,
+                 world: WorldConfig | str = IDEAL) -> None:
         self.single_experiment = single_experiment
+        self.world = world_named(world)
         if isinstance(ground, str):
-            if ground not in GROUNDS:
-                raise ConfigError(f'unknown ground {ground!r}, expected one of '
-                                  f'{", ".join(GROUNDS)}')
-            ground = GROUNDS[ground]
+            ground = ground_named(ground, self.world)
         self.ground = ground
         self.leg = leg or LegConfig()
         self.rng = np.random.default_rng(seed)
+        if not self.world.is_ideal:
+            self._init_realistic()
+            return
         self.tick = 0
         lg = self.leg
         self._h = 1.0 / (lg.control_rate_hz * lg.substeps)
@@ -261,6 +308,139 @@ class HadeLegSimulator:
             self._b_g = g.damping * float(np.exp(self.rng.normal(0.0, g.variability)))
         else:
             self._k_g, self._b_g = g.stiffness, g.damping
+
+    # ---- the realistic world (hade_impedance.world) ---------------------------------------
+    def _init_realistic(self) -> None:
+        """Draw this run's springs, build the chain and rest it on the ground under m g."""
+        lg, w, g = self.leg, self.world, self.ground
+        tol = w.spring_tolerance
+
+        def drawn(nominal: float) -> float:
+            return nominal * (1.0 + float(self.rng.uniform(-tol, tol))) if tol > 0 else nominal
+
+        self.ankle_true = drawn(lg.ankle_stiffness)
+        self.sea_true = drawn(lg.sea_stiffness)
+        self.ground_stiffness_true = drawn(g.stiffness) if g.kind == 'kelvin_voigt' else \
+            g.stiffness
+        params = ChainParams(
+            sea_stiffness=self.sea_true,
+            sea_damping=lg.sea_damping + w.transmission_viscous_n_s_per_m,
+            coulomb_n=w.transmission_coulomb_n, ankle_stiffness=self.ankle_true,
+            kappa=w.ankle_stiffening_per_m, foot_weight_n=w.foot_mass_kg * lg.gravity,
+            foot_stiffness=w.foot_stiffness, foot_damping=w.foot_damping)
+        self._substeps = w.substeps
+        self._h = 1.0 / (lg.control_rate_hz * w.substeps)
+        self.chain = SeriesChain(params, self._h)
+        self.tick = 0
+        self._new_realistic_step()
+        weight = lg.mass_kg * lg.gravity
+        ch = self.chain
+        fg = weight + params.foot_weight_n
+        ch.x_sea = weight / params.sea_stiffness
+        if params.foot_stiffness > 0.0:
+            ch.u_foot = fg / params.foot_stiffness
+        if g.kind == 'kelvin_voigt':
+            ch.p = fg / self.ground_stiffness_true
+        elif g.kind == 'hunt_crossley':
+            pe = (fg / ch.ground[1]) ** (1.0 / g.exponent)
+            ch.p = pe / (1.0 - g.plastic_ratio)
+            ch.p_plastic = ch.p - pe
+        u0, _ = ankle_compression(weight, params.ankle_stiffness * ch.ankle_scale, params.kappa)
+        self.force = weight
+        self.z_ground = 0.0
+        self.z = lg.extended_length_m - (ch.x_sea + u0 + ch.u_foot + ch.p)
+        self.v = 0.0
+        self.length = lg.extended_length_m
+        self.length_rate = 0.0
+        self._ankle_zero = self._force_reading(weight) / lg.ankle_stiffness \
+            if lg.incremental_ankle else 0.0
+        self._last_pos = None
+        self._was_contact = True
+
+    def _new_realistic_step(self) -> None:
+        """Draw the step's contact point and ground (a new touchdown)."""
+        w, g, ch = self.world, self.ground, self.chain
+        s = 1.0
+        if w.contact_point_std > 0.0:
+            s = float(np.exp(self.rng.normal(0.0, w.contact_point_std)))
+        self._contact_point = s
+        ch.ankle_scale = 1.0 / (s * s)
+        if g.kind == 'rigid':
+            ch.ground = ('rigid', math.inf, 0.0, 1.0, 0.0)
+        elif g.kind == 'kelvin_voigt':
+            ch.ground = ('kelvin_voigt', self.ground_stiffness_true, g.damping, 1.0, 0.0)
+        else:
+            k, b = g.stiffness, g.damping
+            if g.variability > 0.0:
+                k *= float(np.exp(self.rng.normal(0.0, g.variability)))
+                b *= float(np.exp(self.rng.normal(0.0, g.variability)))
+            ch.ground = ('hunt_crossley', k, b, g.exponent, g.plastic_ratio)
+
+    def _force_reading(self, f: float) -> float:
+        """Return the force computed from the ankle spring (nominal K_s, nominal arm), N."""
+        return f * self._contact_point * self.leg.ankle_stiffness / self.ankle_true
+
+    def _run_realistic(self, n_ticks: int) -> SimulationResult:
+        lg, w, ch = self.leg, self.world, self.chain
+        out_t = np.empty(n_ticks)
+        pos = np.empty((n_ticks, 4))
+        cmd = np.empty((n_ticks, 4))
+        true_f = np.empty(n_ticks)
+        true_d = np.empty(n_ticks)
+        contact = np.zeros(n_ticks, dtype=bool)
+        k_step = np.empty(n_ticks)
+        sea_sum = np.empty(n_ticks)
+        dt_tick = 1.0 / lg.control_rate_hz
+        h = self._h
+        m, grav = lg.mass_kg, lg.gravity
+        zs, ks, bs = lg.stop_height_m, lg.stop_stiffness, lg.stop_damping
+        wn = 2.0 * math.pi * w.motor_bandwidth_hz
+        zeta = w.motor_damping_ratio
+        foot_w = ch.c.foot_weight_n
+        f = self.force
+        delta = 0.0
+        length_cmd = self.length
+        for i in range(n_ticks):
+            t = self.tick * dt_tick
+            for sub in range(self._substeps):
+                length_cmd = self.leg_command(t + sub * h)
+                if wn > 0.0:
+                    # The motors' position loop: a second-order follower of the command.
+                    acc = wn * wn * (length_cmd - self.length) - 2.0 * zeta * wn * self.length_rate
+                    self.length_rate += h * acc
+                    self.length += h * self.length_rate
+                else:
+                    self.length = length_cmd
+                delta = self.length - (self.z - self.z_ground)
+                f = ch.solve(delta)
+                f_stop = 0.0
+                if self.z < zs:
+                    f_stop = ks * (zs - self.z) - bs * self.v
+                    if f_stop < 0.0:
+                        f_stop = 0.0
+                self.v += h * (f + f_stop - m * grav) / m
+                self.z += h * self.v
+            self.force = f
+            in_c = f + foot_w > 1e-9
+            if in_c and not self._was_contact:
+                self._new_realistic_step()
+            self._was_contact = in_c
+            q = self.length - lg.base_length_m
+            q_cmd = length_cmd - lg.base_length_m
+            out_t[i] = t
+            pos[i, 0] = self.z
+            pos[i, 1] = q
+            pos[i, 2] = q
+            pos[i, 3] = self._force_reading(f) / lg.ankle_stiffness - self._ankle_zero
+            cmd[i] = (math.nan, q_cmd, q_cmd, math.nan)
+            true_f[i] = f + foot_w if in_c else 0.0
+            true_d[i] = delta
+            contact[i] = in_c
+            k_step[i] = ch.ground[1] if self.ground.kind == 'hunt_crossley' else math.nan
+            sea_sum[i] = ch.x_sea * lg.sea_stiffness
+            self.tick += 1
+        return self._measure(n_ticks, out_t, pos, cmd, true_f, true_d, contact, k_step,
+                             sea_sum)
 
     def leg_command(self, t: float) -> float:
         """Return the commanded kinematic leg length at protocol time t, m (Sec. 4)."""
@@ -349,6 +529,8 @@ class HadeLegSimulator:
 
     def run(self, n_ticks: int) -> SimulationResult:
         """Simulate ``n_ticks`` control ticks from the current state; return the measurements."""
+        if not self.world.is_ideal:
+            return self._run_realistic(n_ticks)
         lg = self.leg
         out_t = np.empty(n_ticks)
         pos = np.empty((n_ticks, 4))
@@ -396,6 +578,14 @@ class HadeLegSimulator:
             k_step[i] = self._k_g if self.ground.kind == 'hunt_crossley' else math.nan
             sea_sum[i] = self.x_sea * lg.sea_stiffness
             self.tick += 1
+        return self._measure(n_ticks, out_t, pos, cmd, true_f, true_d, contact, k_step,
+                             sea_sum)
+
+    def _measure(self, n_ticks: int, out_t: FloatArray, pos: FloatArray, cmd: FloatArray,
+                 true_f: FloatArray, true_d: FloatArray, contact: npt.NDArray[np.bool_],
+                 k_step: FloatArray, sea_sum: FloatArray) -> SimulationResult:
+        """Add the sensors' noise and quantization to the true tick values."""
+        lg = self.leg
         meas = pos.copy()
         rng = self.rng
         if lg.position_noise_m > 0.0:
@@ -424,9 +614,9 @@ class HadeLegSimulator:
 
 
 def simulate_experiment(ground: Ground | str = 'rigid', leg: LegConfig | None = None,
-                        seed: int = 0) -> SimulationResult:
+                        seed: int = 0, world: WorldConfig | str = IDEAL) -> SimulationResult:
     """Simulate one experiment of Sec. 4 (rest, then ``cycles`` lift/hold/return/hold)."""
-    sim = HadeLegSimulator(ground, leg, seed, single_experiment=True)
+    sim = HadeLegSimulator(ground, leg, seed, single_experiment=True, world=world)
     n = int(round(sim.leg.protocol_duration_s * sim.leg.control_rate_hz))
     return sim.run(n)
 
@@ -539,4 +729,56 @@ def simulate_force_rig(ground: Ground | str = 'box', seed: int = 0, scale: float
 __all__ = ['ANKLE_STIFFNESS', 'GROUNDS', 'JOINTS', 'Ground', 'HadeLegSimulator', 'LegConfig',
            'RigResult', 'force_rig_command', 'simulate_force_rig',
            'SimulationResult', 'leg_for_rate', 'secant_stiffness', 'simulate_experiment',
-           'theoretical_impedance']
+           'theoretical_impedance', 'GROUNDS_BY_WORLD', 'PAPER_TRUTH_N_PER_M',
+           'REALISTIC_GROUNDS', 'SmallSignalResult', 'ground_named', 'paper_truth',
+           'small_signal_impedance']
+
+
+@dataclass(frozen=True)
+class SmallSignalResult:
+    """The world's effective impedance at rest under m g, by :func:`small_signal_impedance`.
+
+    Attributes:
+        stiffness: k of ``F - F0 = k (delta - delta0) + b delta_dot`` fitted by least squares
+            over the last periods, N/m.
+        damping: b, N*s/m.
+    """
+
+    stiffness: float
+    damping: float
+
+
+def small_signal_impedance(ground: Ground | str, world: WorldConfig | str = 'realistic',
+                           leg: LegConfig | None = None, seed: int = 0,
+                           amplitude_m: float = 2e-4, frequency_hz: float = 1.0,
+                           periods: int = 3) -> SmallSignalResult:
+    """Measure the world's combined k and b by a small sinusoidal compression at rest.
+
+    The body is held at its resting height under its weight; the chain's compression is
+    ``delta0 + A sin(2 pi f t)``; the true ankle force is fitted by least squares against the
+    true compression and its rate over the last ``periods - 1`` periods (the first lets the
+    plastic ground and the friction settle). One draw of the run's springs (``seed``) and of
+    one step's contact point and ground. Returns the linear impedance the world presents at
+    the operating point, the reference the estimates of a nonlinear ground are judged by.
+    """
+    sim = HadeLegSimulator(ground, leg, seed=seed, world=world)
+    if sim.world.is_ideal:
+        k, b = theoretical_impedance(sim.leg, sim.ground)
+        if math.isfinite(k):
+            return SmallSignalResult(k, b)
+        raise ConfigError('the small-signal experiment of a nonlinear ground needs a '
+                          'realistic world')
+    ch, h = sim.chain, sim._h
+    delta0 = sim.leg.extended_length_m - sim.z
+    n = int(round(periods / frequency_hz / h))
+    w = 2.0 * math.pi * frequency_hz
+    t = np.arange(1, n + 1) * h
+    delta = delta0 + amplitude_m * np.sin(w * t)
+    force = np.empty(n)
+    for i in range(n):
+        force[i] = ch.solve(float(delta[i])) + ch.c.foot_weight_n
+    keep = t >= 1.0 / frequency_hz
+    rate = amplitude_m * w * np.cos(w * t[keep])
+    a = np.column_stack([delta[keep] - delta0, rate, np.ones(int(keep.sum()))])
+    coef, *_ = np.linalg.lstsq(a, force[keep], rcond=None)
+    return SmallSignalResult(float(coef[0]), float(coef[1]))
