@@ -151,18 +151,19 @@ GROUNDS: dict[str, Ground] = {
 }
 
 
-# The realistic world's sand and rocks (Sec. 5, Table 4): Hunt-Crossley with sinkage whose
-# damping, in series with the leg, gives a combined damping of the order the paper measured
-# (528 and 281 N s/m), and a step-to-step variability (log-normal std of k and alpha) that
-# gives spreads of the paper's order (23 % and 31 % of the mean). Rocks shift and settle under
-# the foot: a soft, strongly varying layer of stones; sand is compacted (plastic) step by step.
+# The realistic world's sand and rocks (Sec. 5, Table 4): Hunt-Crossley with sinkage (a share
+# of the penetration stays), whose own damping at the leg's weight, alpha m g, is the paper's
+# measured 528 and 281 N s/m (alpha = 5.3 and 2.8 s/m), and whose step-to-step variability
+# (log-normal std of k and alpha between steps) gives spreads of the paper's order (23 % and
+# 31 % of the mean): sand is compacted step by step; rocks shift and settle under the foot, so
+# the stiffness of the stones under it varies by a factor of about 3.7 (std 1.3 of its log).
 REALISTIC_GROUNDS: dict[str, Ground] = {
     'rigid': GROUNDS['rigid'],
     'box': GROUNDS['box'],
-    'sand': Ground('sand', 'hunt_crossley', stiffness=9.0e3, damping=20.0, exponent=1.5,
+    'sand': Ground('sand', 'hunt_crossley', stiffness=9.0e3, damping=5.3, exponent=1.5,
                    plastic_ratio=0.3, variability=0.45),
-    'rocks': Ground('rocks', 'hunt_crossley', stiffness=1.8e5, damping=100.0, exponent=1.5,
-                    plastic_ratio=0.15, variability=1.0),
+    'rocks': Ground('rocks', 'hunt_crossley', stiffness=1.2e5, damping=2.8, exponent=1.5,
+                    plastic_ratio=0.15, variability=1.3),
 }
 GROUNDS_BY_WORLD = {'ideal': GROUNDS, 'realistic': REALISTIC_GROUNDS}
 
@@ -659,16 +660,18 @@ def force_rig_command(t: float, scale: float = 1.0) -> float:
 def simulate_force_rig(ground: Ground | str = 'box', seed: int = 0, scale: float = 1.0,
                        rate_hz: float = 2000.0, probe_mass_kg: float = 0.5,
                        actuator_tau_s: float = 0.02, substeps: int = 4,
-                       leg: LegConfig | None = None) -> RigResult:
+                       leg: LegConfig | None = None,
+                       world: WorldConfig | str = IDEAL) -> RigResult:
     """Simulate the force-square-wave experiment of [4] on one ground (Sec. 4.1, Figs. 5-8).
 
     A probe of ``probe_mass_kg`` is pressed onto the ground by a force-controlled actuator
     (first-order lag ``actuator_tau_s``) following :func:`force_rig_command`; the contact force
     and the probe position are measured with the encoder resolutions of the HADE leg (1.2 N,
     50.8e-6 m) after sensor noise. The recording stops where the command drops to zero.
+    ``world`` picks the ground's parameters (the realistic world's sand is more damped).
     """
     if isinstance(ground, str):
-        ground = GROUNDS[ground]
+        ground = ground_named(ground, world)
     lg = leg or LegConfig()
     rng = np.random.default_rng(seed)
     if ground.variability > 0.0:
@@ -750,7 +753,7 @@ class SmallSignalResult:
 
 def small_signal_impedance(ground: Ground | str, world: WorldConfig | str = 'realistic',
                            leg: LegConfig | None = None, seed: int = 0,
-                           amplitude_m: float = 2e-4, frequency_hz: float = 1.0,
+                           amplitude_m: float = 2e-3, frequency_hz: float = 1.0,
                            periods: int = 3) -> SmallSignalResult:
     """Measure the world's combined k and b by a small sinusoidal compression at rest.
 
