@@ -771,7 +771,7 @@ def small_signal_impedance(ground: Ground | str, world: WorldConfig | str = 'rea
             return SmallSignalResult(k, b)
         raise ConfigError('the small-signal experiment of a nonlinear ground needs a '
                           'realistic world')
-    ch, h = sim.chain, sim._h
+    ch, h = sim.chain, 1.0 / (sim.leg.control_rate_hz * sim.world.substeps)
     delta0 = sim.leg.extended_length_m - sim.z
     n = int(round(periods / frequency_hz / h))
     w = 2.0 * math.pi * frequency_hz
