@@ -1,0 +1,60 @@
+"""Measure and print the HADE reproduction's targets on the realistic world; nothing asserted.
+
+    python benchmarks/hade_reproduction_benchmark.py [--experiments N] [--jobs N] [--seed S]
+                                                     [--world realistic|ideal]
+
+Per ground, ``--experiments`` experiments of Sec. 4 (two contacts each) on the simulated world
+(realistic by default: friction, lever arm, tolerances, foot, motor tracking; sand and rocks
+nonlinear, dissipative and plastic), identified at 200 Hz with lambda 0.996. Prints per ground
+the stiffness and damping (mean, std) against the paper's truth, the paper's estimates and the
+world's effective impedance from a separate small-signal experiment of the same runs, the
+convergence with the estimator's 5 % band and a 1 % band, then the issue's targets (k error
+rigid/box <= 3 % / 4.7 %, spread within a factor 2 of the paper's on every ground, b on sand
+and rocks within 30 % of the world's damping, convergence within 1 % in <= 0.15 s on rigid
+ground) as met or missed. About 40 s with 6 experiments per ground on 2 processes.
+"""
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import time
+
+from hade_impedance import reproduce_text as text
+from hade_impedance.reproduce import GROUND_NAMES, ground_stats, run_experiment
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--experiments', type=int, default=6)
+    parser.add_argument('--jobs', type=int, default=2)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--world', default='realistic', choices=('realistic', 'ideal'))
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    jobs = [(g, args.seed + 1000 * i + j, args.world) for i, g in enumerate(GROUND_NAMES)
+            for j in range(args.experiments)]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        runs = list(pool.map(run_experiment, jobs))
+    grounds = {g: ground_stats(g, [r for r in runs if r['ground'] == g]) for g in GROUND_NAMES}
+    print(f'== HADE reproduction on the {args.world} world: {args.experiments} experiments of '
+          f'Sec. 4 per ground (seed {args.seed}), 200 Hz, lambda 0.996 '
+          f'({time.perf_counter() - t0:.1f} s)')
+    for g in GROUND_NAMES:
+        r = grounds[g]
+        pk, pb = text.PAPER_STIFFNESS[g], text.PAPER_DAMPING[g]
+        print(f'{g:6s}: k {r["k_mean"]:8.1f} +/- {r["k_std"]:6.1f} N/m over {r["n"]} contacts '
+              f'(paper {pk[1]} +/- {pk[2]}); truth {text.fmt(r["k_truth"], 0)} N/m, error '
+              f'{text.fmt(r["k_error_pct"], 2)} % (paper {text.fmt(pk[3], 2)} %); world '
+              f'{text.fmt(r["k_world"], 0)} N/m, error {text.fmt(r["k_error_world_pct"], 2)} %')
+        print(f'        b {r["b_mean"]:8.2f} +/- {r["b_std"]:6.2f} N s/m (paper {pb[0]} +/- '
+              f'{pb[1]}; world {text.fmt(r["b_world"], 2)}); convergence 5 % '
+              f'{text.fmt(r["convergence_s"], 3)} s, 1 % {text.fmt(r["convergence_1pct_s"], 3)} s '
+              f'(max {text.fmt(r["convergence_1pct_max_s"], 3)} s)')
+    print('== targets')
+    rows = text.target_lines(grounds)
+    for target, ours, ref, met in rows:
+        print(f'  [{"met   " if met else "MISSED"}] {target}: {ours} ({ref})')
+    print(text.targets_summary(rows))
+
+
+if __name__ == '__main__':
+    main()
