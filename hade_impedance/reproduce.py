@@ -245,7 +245,7 @@ def collect(args: argparse.Namespace, progress: Any = None) -> dict[str, Any]:
     quick = bool(args.quick)
     n_exp = 1 if quick else max(1, args.experiments)
     n_rep = 1 if quick else max(1, args.repetitions)
-    scale = 0.2 if quick else 1.0
+    scale = 0.1 if quick else 1.0
     rates = QUICK_RATES_HZ if quick else RATES_HZ
     lambdas = QUICK_LAMBDAS if quick else LAMBDAS
     world = args.world
@@ -494,7 +494,8 @@ def render(results: dict[str, Any], out: Path, command: str) -> list[str]:
             ax.set_xlabel(unit)
             ax.set_ylabel('contacts')
             ax.set_title(f'Fig. {fig_no}')
-            ax.legend()
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend()
     fig.tight_layout()
     fig.savefig(out / 'fig10_11_distributions.png', dpi=110)
     plt.close(fig)
