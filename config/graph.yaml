@@ -14,6 +14,7 @@ hade_simulator:
   ros__parameters:
     leg: hade
     ground: rigid                 # rigid, box, sand, rocks
+    world: ideal                  # ideal (linear chain) or realistic (docs/hade_impedance.md)
     seed: 0
     real_time_factor: 1.0         # message time per wall time
     start_time_s: 1.0             # message time of the first control tick

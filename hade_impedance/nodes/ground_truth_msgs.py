@@ -9,12 +9,17 @@ from hade_impedance.simulator import Ground, LegConfig, theoretical_impedance
 from legged_terrain.ros.time import ns_to_stamp, s_to_stamp
 
 
-def hade_ground_to_msg(ground: Ground, leg: LegConfig, since_s: float) -> TerrainGroundTruth:
-    """Return the ground truth of a simulated HADE ground (combined k, b; NaN if nonlinear)."""
+def hade_ground_to_msg(ground: Ground, leg: LegConfig, since_s: float,
+                       impedance: tuple[float, float] | None = None) -> TerrainGroundTruth:
+    """Return the ground truth of a simulated HADE ground (combined k, b; NaN if nonlinear).
+
+    ``impedance`` (k N/m, b N*s/m) replaces the ideal chain's theory (a realistic world's
+    small-signal impedance).
+    """
     msg = TerrainGroundTruth()
     msg.header.stamp = s_to_stamp(max(since_s, 0.0))
     msg.label = ground.name
-    k, b = theoretical_impedance(leg, ground)
+    k, b = impedance if impedance is not None else theoretical_impedance(leg, ground)
     msg.stiffness_n_per_m = float(k)
     msg.damping_n_s_per_m = float(b)
     msg.compliance_m_per_n = math.nan

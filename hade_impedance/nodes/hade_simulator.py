@@ -14,7 +14,13 @@ from hade_impedance.nodes._params import (
     declare,
 )
 from hade_impedance.nodes.ground_truth_msgs import hade_ground_to_msg
-from hade_impedance.simulator import GROUNDS, HadeLegSimulator, LegConfig
+from hade_impedance.simulator import (
+    GROUNDS,
+    HadeLegSimulator,
+    LegConfig,
+    small_signal_impedance,
+)
+from hade_impedance.world import WORLDS
 from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
@@ -37,6 +43,8 @@ class HadeSimulatorNode(Node):
     by the estimators; ``/diagnostics``.
 
     Parameters (read-only): ``leg`` ('hade'), ``ground`` ('rigid', 'box', 'sand', 'rocks'),
+    ``world`` ('ideal' default, the linear chain the sample bags use; 'realistic', the world
+    of :mod:`hade_impedance.world`, whose ground truth is its small-signal impedance),
     ``seed``, ``real_time_factor`` (> 0, message time per wall time), ``start_time_s``
     (message time of the first tick), ``start_delay_s`` (wall time before publishing, for
     discovery), ``duration_s`` (message time to simulate, 0 = forever), ``publish_clock``.
@@ -50,6 +58,10 @@ class HadeSimulatorNode(Node):
             raise ConfigError(f'ground must be one of {", ".join(GROUNDS)}, got {ground!r}')
         seed = declare(self, 'seed', 0, 'random seed of noise and ground variability',
                        (0, 2 ** 31 - 1))
+        world = declare(self, 'world', 'ideal', 'simulated world: ideal (the linear chain) or '
+                        'realistic (friction, lever arm, tolerances, foot, motor tracking)')
+        if world not in WORLDS:
+            raise ConfigError(f'world must be one of {", ".join(WORLDS)}, got {world!r}')
         self.rtf = declare(self, 'real_time_factor', 1.0, 'message time per wall time',
                            (1e-3, 100.0))
         start = declare(self, 'start_time_s', 1.0, 'message time of the first tick, s',
@@ -62,7 +74,12 @@ class HadeSimulatorNode(Node):
         if not self.leg.replace('_', '').isalnum():
             raise ConfigError(f'leg must be a name of letters, digits and _, got {self.leg!r}')
         self.leg_config = LegConfig()
-        self.sim = HadeLegSimulator(ground, self.leg_config, seed=seed)
+        self.sim = HadeLegSimulator(ground, self.leg_config, seed=seed, world=world)
+        # Ground truth: the ideal chain's theory, or the realistic run's small-signal impedance.
+        impedance = None
+        if world != 'ideal':
+            small = small_signal_impedance(ground, world, self.leg_config, seed=seed)
+            impedance = (small.stiffness, small.damping)
         self._tick_ns = int(round(NS_PER_S / self.leg_config.control_rate_hz))
         self._start_ns = int(round(start * NS_PER_S))
         self._names = [f'{self.leg}_{j}' for j in _JOINTS]
@@ -77,7 +94,7 @@ class HadeSimulatorNode(Node):
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK)
         truth = self.create_publisher(TerrainGroundTruth, 'ground_truth/terrain', qos.LATCHED)
         truth.publish(hade_ground_to_msg(self.sim.ground, self.leg_config,
-                                         self._start_ns / NS_PER_S))
+                                         self._start_ns / NS_PER_S, impedance))
         self._truth = truth
         self._timer = self.create_timer(0.01, self._on_timer)
         self.get_logger().info(f'simulating leg {self.leg} on {ground} at x{self.rtf}')

@@ -6,7 +6,8 @@ extractor, substrate classifier, gait adapter) run in this process on an in-proc
 deterministically: every computation is on message time, so the results are those the graph
 gives live over DDS at real time (``terrain_graph``, the launch file).
 
-1. The HADE leg (seed 000): the protocol of Sec. 4 on each of the four grounds; per contact the
+1. The HADE leg (seed 000): the protocol of Sec. 4 on each of the four grounds of the realistic
+   world (``--hade-world ideal``: the linear chain); per contact the
    identified k and b, and the leg stiffness set-point that keeps the total leg-ground stiffness
    at the target.
 2. FROG-I (seed 001): the crawl gait on each of the five substrates; per step the classified
@@ -98,11 +99,11 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
                                        only=('contact_detector', 'impedance_estimator'))
         simulator = graph.build_node('hade', 'hade_simulator', context=context, overrides={
             'ground': ground, 'seed': args.seed + index, 'start_time_s': start_s,
-            'duration_s': duration_s, 'publish_clock': False})
+            'duration_s': duration_s, 'publish_clock': False, 'world': args.hade_world})
         for node in nodes + [simulator]:
             bus.attach(node)
-        print(f'[hade] ground {ground}: {args.hade_experiments} experiment(s) of Sec. 4 '
-              f'({duration_s:.1f} s from {start_s:.1f} s)', file=out)
+        print(f'[hade] ground {ground}: {args.hade_experiments} experiment(s) of Sec. 4 on the '
+              f'{args.hade_world} world ({duration_s:.1f} s from {start_s:.1f} s)', file=out)
         before = len(record.gait)
         while not simulator.finished:
             simulator.publish_ticks(200)
@@ -188,26 +189,34 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> N
     graph.destroy(lasting)
 
 
+def _hade_references(args: argparse.Namespace, ground: str, index: int) -> tuple[float, float]:
+    """Return the paper's truth and the simulated world's small-signal stiffness, N/m."""
+    from hade_impedance.simulator import paper_truth, small_signal_impedance
+
+    world = getattr(args, 'hade_world', 'realistic')
+    if world == 'ideal' and ground in ('sand', 'rocks'):
+        return paper_truth(ground), math.nan
+    return paper_truth(ground), small_signal_impedance(ground, world,
+                                                       seed=args.seed + index).stiffness
+
+
 def _summary(args: argparse.Namespace, record: _Record, out) -> int:
-    from hade_impedance.simulator import GROUNDS as HADE_GROUNDS
-    from hade_impedance.simulator import LegConfig, theoretical_impedance
-
-    def hade_theoretical_stiffness(ground: str) -> float:
-        return theoretical_impedance(LegConfig(), HADE_GROUNDS[ground])[0]
-
     robots = ' and '.join(name for name, seen in (('HADE leg', record.impedance),
                                                   ('FROG-I', record.terrain)) if seen)
     print(f'\nSummary against ground truth ({robots or "no estimate"})', file=out)
     if record.impedance:
-        print('  HADE leg: combined ground-robot stiffness per ground (FINAL estimates)',
-              file=out)
+        print('  HADE leg: combined ground-robot stiffness per ground (FINAL estimates, '
+              f'{getattr(args, "hade_world", "realistic")} world); truth as the paper defines '
+              "it (the manufacturer's springs), world: the simulated run's small-signal "
+              'stiffness', file=out)
         print(f'    {"ground":<7}{"contacts":>9}{"k mean N/m":>12}{"k std":>8}'
-              f'{"theory":>9}{"error":>8}{"b mean N s/m":>14}{"converged in":>14}', file=out)
+              f'{"truth":>8}{"error":>9}{"world":>8}{"error":>9}{"b mean N s/m":>14}'
+              f'{"converged in":>14}', file=out)
         by_ground: dict[str, list] = defaultdict(list)
         for ground, message in record.impedance:
             if message.status == message.STATUS_FINAL:
                 by_ground[ground].append(message)
-        for ground in args.grounds:
+        for index, ground in enumerate(args.grounds):
             finals = by_ground.get(ground, [])
             if not finals:
                 print(f'    {ground:<7}{0:>9}  no final estimate', file=out)
@@ -216,14 +225,17 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
             bs = [m.damping_n_s_per_m for m in finals]
             mean_k = sum(ks) / len(ks)
             std_k = math.sqrt(sum((k - mean_k) ** 2 for k in ks) / max(len(ks) - 1, 1))
-            theory = hade_theoretical_stiffness(ground)
-            error = (f'{100 * (mean_k - theory) / theory:+7.2f}%' if math.isfinite(theory)
-                     else '      -')
-            theory_text = f'{theory:9.1f}' if math.isfinite(theory) else '   (none)'
+            cells = []
+            for reference in _hade_references(args, ground, index):
+                if math.isfinite(reference):
+                    error = 100 * (mean_k - reference) / reference
+                    cells.append(f'{reference:8.0f}{error:+8.2f}%')
+                else:
+                    cells.append(f'{"-":>8}{"-":>9}')
             conv = [m.convergence_time_s for m in finals if m.converged]
             conv_text = f'{max(conv):.3f} s max' if conv else 'never'
-            print(f'    {ground:<7}{len(finals):>9}{mean_k:12.1f}{std_k:8.1f}{theory_text}'
-                  f'{error:>8}{sum(bs) / len(bs):14.2f}{conv_text:>14}', file=out)
+            print(f'    {ground:<7}{len(finals):>9}{mean_k:12.1f}{std_k:8.1f}{"".join(cells)}'
+                  f'{sum(bs) / len(bs):14.2f}{conv_text:>14}', file=out)
     status = 0
     if record.terrain:
         print('  FROG-I: substrate classified per step (held-out simulated steps)', file=out)
@@ -333,6 +345,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--hade-experiments', type=int, default=1,
                         help='HADE experiments of Sec. 4 per ground (two contacts each; '
                              'default 1)')
+    parser.add_argument('--hade-world', choices=('realistic', 'ideal'), default='realistic',
+                        help='HADE simulated world: realistic (default; friction, lever arm, '
+                             'tolerances, foot, motor tracking) or ideal (the linear chain)')
     parser.add_argument('--frog-duration-s', type=float, default=12.0,
                         help='message time per FROG-I substrate, s (default 12; the first '
                              'windows of each walk are the hardest)')
