@@ -357,6 +357,26 @@ class HadeLegSimulator:
             if lg.incremental_ankle else 0.0
         self._last_pos = None
         self._was_contact = True
+        self._virtual_compliance = 0.0
+
+    def set_leg_stiffness(self, stiffness_n_per_m: float | None) -> None:
+        """Make the leg a spring of ``stiffness_n_per_m`` (the gait adapter's set-point, N/m).
+
+        The leg's motors become an admittance: the leg length command shortens by
+        ``F (1/k_set - 1/K_s)`` under the foot force F the leg measures, so that the passive
+        ankle spring (nominal K_s) and the commanded compliance together make a leg of
+        ``k_set`` in series with the ground (eq. 19 of the HADE paper: the total leg-ground
+        stiffness is held by the leg). ``None`` restores the passive leg. Realistic world only.
+        """
+        if self.world.is_ideal:
+            raise ConfigError('the leg stiffness set-point needs a realistic world')
+        if stiffness_n_per_m is None:
+            self._virtual_compliance = 0.0
+            return
+        if not (math.isfinite(stiffness_n_per_m) and stiffness_n_per_m > 0.0):
+            raise ConfigError(f'leg stiffness set-point must be finite and > 0 N/m, got '
+                              f'{stiffness_n_per_m}')
+        self._virtual_compliance = 1.0 / stiffness_n_per_m - 1.0 / self.leg.ankle_stiffness
 
     def _new_realistic_step(self) -> None:
         """Draw the step's contact point and ground (a new touchdown)."""
@@ -405,6 +425,8 @@ class HadeLegSimulator:
             t = self.tick * dt_tick
             for sub in range(self._substeps):
                 length_cmd = self.leg_command(t + sub * h)
+                if self._virtual_compliance != 0.0 and f > 0.0:
+                    length_cmd -= self._virtual_compliance * self._force_reading(f)
                 if wn > 0.0:
                     # The motors' position loop: a second-order follower of the command.
                     acc = wn * wn * (length_cmd - self.length) - 2.0 * zeta * wn * self.length_rate
@@ -615,9 +637,16 @@ class HadeLegSimulator:
 
 
 def simulate_experiment(ground: Ground | str = 'rigid', leg: LegConfig | None = None,
-                        seed: int = 0, world: WorldConfig | str = IDEAL) -> SimulationResult:
-    """Simulate one experiment of Sec. 4 (rest, then ``cycles`` lift/hold/return/hold)."""
+                        seed: int = 0, world: WorldConfig | str = IDEAL,
+                        leg_stiffness_n_per_m: float | None = None) -> SimulationResult:
+    """Simulate one experiment of Sec. 4 (rest, then ``cycles`` lift/hold/return/hold).
+
+    ``leg_stiffness_n_per_m``: a leg stiffness set-point (:meth:`HadeLegSimulator.
+    set_leg_stiffness`, realistic world only); None: the passive leg.
+    """
     sim = HadeLegSimulator(ground, leg, seed, single_experiment=True, world=world)
+    if leg_stiffness_n_per_m is not None:
+        sim.set_leg_stiffness(leg_stiffness_n_per_m)
     n = int(round(sim.leg.protocol_duration_s * sim.leg.control_rate_hz))
     return sim.run(n)
 

@@ -14,7 +14,11 @@ def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     box = next(line for line in out.splitlines() if line.strip().startswith('box '))
     fields = box.split()
     assert int(fields[1]) == 2                                  # two contacts identified
-    assert float(fields[2]) == pytest.approx(2639.0, rel=0.01)  # k mean against theory
+    # The realistic world (default): k mean near the paper's truth (tolerances, friction, lever
+    # arm and foot move it by a few %), both references printed.
+    assert 'realistic world' in out
+    assert float(fields[2]) == pytest.approx(2639.0, rel=0.05)
+    assert float(fields[4]) == 2639.0 and 2200.0 < float(fields[6]) < 3300.0
     assert 'PS4' in out and 'steps right' in out
     assert 'gait (adapted, PS4)' in out
 
