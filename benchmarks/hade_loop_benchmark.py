@@ -28,7 +28,7 @@ import numpy as np
 
 from hade_impedance.identification import STATUS_FINAL, LegIdentifier
 from hade_impedance.reproduce import GROUND_NAMES, hade_config
-from hade_impedance.simulator import simulate_experiment
+from hade_impedance.simulator import LegConfig, simulate_experiment
 from legged_terrain.gait.adaptation import (
     GaitConfig,
     ground_stiffness_from_combined,
@@ -37,11 +37,22 @@ from legged_terrain.gait.adaptation import (
 
 
 def identified(job: tuple[str, int, float | None]) -> list[float]:
-    """Return the FINAL stiffness estimates of one realistic experiment (worker)."""
+    """Return the FINAL total stiffness estimates of one realistic experiment (worker).
+
+    The total leg-ground displacement is the kinematic one (``delta_measured``: ankle, SEA,
+    sole and ground) plus the compression the motors add as the commanded compliance,
+    ``F (1/k_set - 1/K_s)`` with F the leg's force reading less its in-air level: the body's
+    displacement against the leg's nominal length, which the set-point is meant to hold.
+    """
     ground, seed, leg_k = job
     sim = simulate_experiment(ground, seed=seed, world='realistic', leg_stiffness_n_per_m=leg_k)
+    delta = sim.delta_measured()
+    if leg_k is not None:
+        air = np.median(sim.force[~sim.in_contact])
+        compliance = 1.0 / leg_k - 1.0 / LegConfig().ankle_stiffness
+        delta = delta + compliance * np.maximum(sim.force - air, 0.0)
     ident = LegIdentifier(hade_config())
-    ident.push_arrays(sim.t, sim.force, sim.delta_measured())
+    ident.push_arrays(sim.t, sim.force, delta)
     ident.finish()
     return [e.stiffness for e in ident.results if e.status == STATUS_FINAL]
 

@@ -133,3 +133,25 @@ def test_small_signal_of_the_realistic_grounds(seed):
     assert math.isnan(paper_truth('sand'))
     with pytest.raises(ConfigError, match='realistic'):
         small_signal_impedance('sand', 'ideal')
+
+
+def test_leg_stiffness_set_point_holds_the_total():
+    """eq. (19): a leg set to k_leg on the box gives a total of 1/(1/k_leg + 1/k_box)."""
+    from hade_impedance.identification import STATUS_FINAL, LegIdentifier
+    from hade_impedance.reproduce import hade_config
+    k_leg = 2000.0
+    sim = simulate_experiment('box', seed=2, world='realistic', leg_stiffness_n_per_m=k_leg)
+    air = np.median(sim.force[~sim.in_contact])
+    compliance = 1 / k_leg - 1 / ANKLE_STIFFNESS
+    delta = sim.delta_measured() + compliance * np.maximum(sim.force - air, 0.0)
+    ident = LegIdentifier(hade_config())
+    ident.push_arrays(sim.t, sim.force, delta)
+    ident.finish()
+    ks = [e.stiffness for e in ident.results if e.status == STATUS_FINAL]
+    k_box = ground_named('box').stiffness
+    assert len(ks) == 2
+    assert np.mean(ks) == pytest.approx(1 / (1 / k_leg + 1 / k_box), rel=0.06)
+    with pytest.raises(ConfigError, match='realistic'):
+        HadeLegSimulator('box').set_leg_stiffness(k_leg)
+    with pytest.raises(ConfigError, match='set-point'):
+        HadeLegSimulator('box', world='realistic').set_leg_stiffness(-1.0)
