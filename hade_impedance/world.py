@@ -63,7 +63,7 @@ class WorldConfig:
     transmission_coulomb_n: float = 4.0
     transmission_viscous_n_s_per_m: float = 150.0
     ankle_stiffening_per_m: float = 1.6
-    contact_point_std: float = 0.04
+    contact_point_std: float = 0.05
     foot_mass_kg: float = 0.25
     foot_stiffness: float = 1.5e5
     foot_damping: float = 60.0

@@ -235,6 +235,31 @@ def test_simulator_publishes_the_source_contract(rclpy_context):
         h.close()
 
 
+def test_simulator_realistic_world_truth_and_bad_world(rclpy_context):
+    from hade_impedance.errors import ConfigError
+    from hade_impedance.simulator import small_signal_impedance
+    node = HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('start_delay_s', Parameter.Type.DOUBLE, 0.2),
+        Parameter('duration_s', Parameter.Type.DOUBLE, 0.05),
+        Parameter('ground', Parameter.Type.STRING, 'sand'),
+        Parameter('world', Parameter.Type.STRING, 'realistic')])
+    h = _Harness(rclpy_context, node)
+    try:
+        truth = []
+        h.test.create_subscription(TerrainGroundTruth, 'ground_truth/terrain', truth.append,
+                                   qos.LATCHED)
+        assert _spin_until(h.executor, lambda: truth, timeout=20.0)
+        # The realistic run's truth is its small-signal impedance (sand: no theory).
+        expected = small_signal_impedance('sand', 'realistic', seed=0)
+        assert truth[0].stiffness_n_per_m == pytest.approx(expected.stiffness)
+        assert truth[0].damping_n_s_per_m == pytest.approx(expected.damping)
+    finally:
+        h.close()
+    with pytest.raises(ConfigError, match='world must be one of'):
+        HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('world', Parameter.Type.STRING, 'mars')])
+
+
 def _node_process(module, *ros_args):
     env = dict(os.environ)
     return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *ros_args],
