@@ -136,11 +136,15 @@ def test_small_signal_of_the_realistic_grounds(seed):
 
 
 def test_leg_stiffness_set_point_holds_the_total():
-    """eq. (19): a leg set to k_leg on the box gives a total of 1/(1/k_leg + 1/k_box)."""
+    """eq. (19): the set-point adds 1/k_leg - 1/K_s to the compliance of the chain."""
+    from dataclasses import replace
+
     from hade_impedance.identification import STATUS_FINAL, LegIdentifier
     from hade_impedance.reproduce import hade_config
     k_leg = 2000.0
-    sim = simulate_experiment('box', seed=2, world='realistic', leg_stiffness_n_per_m=k_leg)
+    world = replace(REALISTIC, name='nominal springs', spring_tolerance=0.0,
+                    contact_point_std=0.0)
+    sim = simulate_experiment('box', seed=2, world=world, leg_stiffness_n_per_m=k_leg)
     air = np.median(sim.force[~sim.in_contact])
     compliance = 1 / k_leg - 1 / ANKLE_STIFFNESS
     delta = sim.delta_measured() + compliance * np.maximum(sim.force - air, 0.0)
@@ -148,9 +152,11 @@ def test_leg_stiffness_set_point_holds_the_total():
     ident.push_arrays(sim.t, sim.force, delta)
     ident.finish()
     ks = [e.stiffness for e in ident.results if e.status == STATUS_FINAL]
-    k_box = ground_named('box').stiffness
+    lg = LegConfig()
+    chain = (1 / lg.ankle_stiffness + 1 / lg.sea_stiffness + 1 / world.foot_stiffness
+             + 1 / ground_named('box').stiffness)
     assert len(ks) == 2
-    assert np.mean(ks) == pytest.approx(1 / (1 / k_leg + 1 / k_box), rel=0.06)
+    assert np.mean(ks) == pytest.approx(1 / (compliance + chain), rel=0.04)
     with pytest.raises(ConfigError, match='realistic'):
         HadeLegSimulator('box').set_leg_stiffness(k_leg)
     with pytest.raises(ConfigError, match='set-point'):
