@@ -49,6 +49,7 @@ def main() -> None:
               f'{pb[1]}; world {text.fmt(r["b_world"], 2)}); convergence 5 % '
               f'{text.fmt(r["convergence_s"], 3)} s, 1 % {text.fmt(r["convergence_1pct_s"], 3)} s '
               f'(max {text.fmt(r["convergence_1pct_max_s"], 3)} s)')
+    print(text.dating_text(grounds))
     print('== targets')
     rows = text.target_lines(grounds)
     for target, ours, ref, met in rows:

@@ -65,6 +65,7 @@ LAMBDAS = (0.89, 0.91, 0.93, 0.95, 0.97, 0.98, 0.99, 0.994, 0.996, 0.998, 1.0)
 QUICK_RATES_HZ = (2000.0, 500.0, 200.0, 50.0)
 QUICK_LAMBDAS = (0.95, 0.99, 0.996, 1.0)
 CONTACT_LAMBDAS = (0.95, 0.98, 0.99, 0.996, 1.0)
+EARLY_S = text.EARLY_S
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -111,11 +112,18 @@ def run_experiment(job: tuple[str, int, str]) -> dict:
     small = small_signal_impedance(ground, world, seed=seed) if world != 'ideal' or \
         ground in ('rigid', 'box') else None
     steps = []
+    # The simulated touchdowns, to measure how early the detector dates each contact.
+    touchdowns = sim.t[1:][np.diff(sim.in_contact.astype(int)) == 1]
     for e in _identify(sim, hade_config()):
         tr = e.trace
         k_hist = 1.0 / tr.theta[:, 1]
         _, conv_1 = convergence(tr.t, k_hist, e.stiffness, 0.01, e.t_start)
+        early = math.nan
+        if len(touchdowns):
+            nearest = touchdowns[int(np.argmin(np.abs(touchdowns - e.t_start)))]
+            early = float(nearest - e.t_start)
         steps.append({'k': e.stiffness, 'b': e.damping, 'conv': e.convergence_time,
+                      'early_s': early,
                       'conv_1pct': conv_1, 't': tr.t - e.t_start, 'theta': tr.theta,
                       'theta_final': e.theta,
                       'batch_weighted': batch_least_squares(tr.phi, tr.y, 0.996)})
@@ -220,6 +228,9 @@ def ground_stats(ground: str, runs: list[dict]) -> dict[str, Any]:
         'convergence_1pct_s': _mean(conv1),
         'convergence_1pct_max_s': float(np.nanmax(conv1))
         if any(math.isfinite(c) for c in conv1) else math.nan,
+        'early_count': sum(1 for s, _, _ in pairs if s.get('early_s', 0.0) > EARLY_S),
+        'early_max_s': max((s['early_s'] for s, _, _ in pairs
+                            if math.isfinite(s.get('early_s', math.nan))), default=math.nan),
         'ks': ks, 'bs': [s['b'] for s, _, _ in pairs]}
 
 
@@ -316,7 +327,7 @@ def _clean(x: Any) -> Any:
 
 JSON_GROUND_KEYS = ('n', 'k_mean', 'k_std', 'b_mean', 'b_std', 'k_truth', 'k_error_pct',
                     'k_world', 'b_world', 'k_error_world_pct', 'convergence_s',
-                    'convergence_1pct_s')
+                    'convergence_1pct_s', 'early_count')
 
 
 def to_json(results: dict[str, Any]) -> dict[str, Any]:
@@ -342,6 +353,7 @@ def findings(results: dict[str, Any]) -> list[str]:
                                     results['contact_lambda'])]
     lines += [text.ground_text(name, g[name]) for name in GROUND_NAMES]
     lines.append(text.separation_text(g['sand'], g['rocks']))
+    lines.append(text.dating_text(g))
     lines += [text.convergence_text(name, g[name],
                                     results['traces'][name]['convergence_1pct_s'])
               for name in ('rigid', 'sand')]

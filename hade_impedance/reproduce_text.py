@@ -24,6 +24,7 @@ TARGET_K_ERROR_PCT = {'rigid': 3.0, 'box': 4.7}
 TARGET_SPREAD_FACTOR = 2.0
 TARGET_B_SHARE = 0.30
 TARGET_CONVERGENCE_S = 0.15
+EARLY_S = 0.01   # a touchdown dated this much before the simulated one has its reference in air
 FORM_LABELS = {'displacement': 'displacement', 'force': 'force', 'velocity': 'velocity'}
 
 
@@ -124,8 +125,7 @@ def lambda_sweep_text(lambdas: Sequence[float], curves: Mapping[str, Sequence[fl
              and at['spread_pct'] <= contacts[best_spread]['spread_pct'] + tol)
     if keeps:
         text += (' lambda = 0.996 is kept for that measured reason: on the contacts it is '
-                 'within 0.1 percentage point of the best error and the best spread, whereas '
-                 'the a-priori error minimum of the square wave would track noise.')
+                 'within 0.1 percentage point of the best error and the best spread.')
     else:
         text += (" lambda = 0.996 stays the default only because it is the paper's choice: "
                  'on these contacts another lambda does measurably better (see above).')
@@ -172,6 +172,25 @@ def separation_text(sand: Mapping[str, float], rocks: Mapping[str, float]) -> st
             f'{"<" if holds else ">="} mean - std of K_rocks = {fmt(rhs, 0)} N/m: sand and '
             f'rocks are {"" if holds else "not "}separated ({"as" if holds else "unlike"} the '
             'paper).')
+
+
+def dating_text(grounds: Mapping[str, Mapping[str, float]]) -> str:
+    """Say how many contacts the detector dates more than EARLY_S before the true touchdown."""
+    total = sum(int(r['n']) for r in grounds.values())
+    early = sum(int(r.get('early_count', 0)) for r in grounds.values())
+    if not total:
+        return 'Touchdown dating: no contact was identified.'
+    per = ', '.join(f'{g} {int(r.get("early_count", 0))} of {int(r["n"])}'
+                    for g, r in grounds.items())
+    worst = max((r.get('early_max_s', math.nan) for r in grounds.values()
+                 if math.isfinite(r.get('early_max_s', math.nan))), default=math.nan)
+    if not early:
+        return (f'Touchdown dating: every one of the {total} contacts is dated within '
+                f'{1000 * EARLY_S:.0f} ms of the simulated touchdown.')
+    return (f'Touchdown dating: {early} of {total} contacts ({per}) are dated more than '
+            f'{1000 * EARLY_S:.0f} ms before the simulated touchdown (at most {fmt(worst, 3)} s): '
+            'their displacement reference is taken with the foot still in the air, which '
+            'shifts every displacement of the contact and lowers its k.')
 
 
 def convergence_text(ground: str, r: Mapping[str, float], mean_trace_1pct: float) -> str:
@@ -223,6 +242,6 @@ def targets_summary(rows: Sequence[tuple[str, str, str, bool]]) -> str:
 
 
 __all__ = ['PAPER_CONVERGENCE_S', 'PAPER_DAMPING', 'PAPER_LAMBDA_MINIMUM', 'PAPER_STIFFNESS',
-           'PAPER_TABLE1', 'convergence_text', 'excess_at', 'fmt', 'ground_text',
+           'PAPER_TABLE1', 'convergence_text', 'dating_text', 'excess_at', 'fmt', 'ground_text',
            'lambda_sweep_text', 'minimum_of', 'rate_sweep_text', 'ranking', 'separation_text',
            'table1_text', 'target_lines', 'targets_summary', 'within_factor']

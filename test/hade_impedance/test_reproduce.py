@@ -12,19 +12,21 @@ from legged_terrain.cli.main import main as cli_main
 def made_up(k_rigid: float, std_rigid: float, table1: dict, lam_box: float, b_sand: float,
             conv_rigid: float) -> dict:
     """Return a results set of :func:`reproduce.collect`'s shape, with made-up numbers."""
-    def ground(k, std, b, truth, conv):
+    def ground(k, std, b, truth, conv, early=0):
         return {'n': 20, 'k_mean': k, 'k_std': std, 'b_mean': b, 'b_std': b / 4,
                 'k_truth': truth, 'k_error_pct': abs(k - truth) / truth * 100
                 if math.isfinite(truth) else math.nan, 'k_world': k * 1.02,
                 'k_world_std': 10.0, 'b_world': 100.0, 'k_error_world_pct': 2.0,
                 'convergence_s': conv / 2, 'convergence_max_s': conv,
                 'convergence_1pct_s': conv, 'convergence_1pct_max_s': conv * 2,
-                'ks': [k - std, k, k + std], 'bs': [b, b, b]}
+                'ks': [k - std, k, k + std], 'bs': [b, b, b],
+                'early_count': early, 'early_max_s': 0.04 if early else 0.0}
     lambdas = [0.95, 0.98, 0.996, 1.0]
     box_curve = [2.0 if lam != lam_box else 1.0 for lam in lambdas]
     return {
         'world': 'realistic', 'seed': 0, 'experiments': 10, 'repetitions': 10, 'quick': False,
-        'grounds': {'rigid': ground(k_rigid, std_rigid, 3.0, 3113.0, conv_rigid),
+        'grounds': {'rigid': ground(k_rigid, std_rigid, 3.0, 3113.0, conv_rigid,
+                                    0 if conv_rigid < 0.2 else 3),
                     'box': ground(2700.0, 60.0, 3.0, 2639.0, 0.1),
                     'sand': ground(1200.0, 250.0, b_sand, math.nan, 0.5),
                     'rocks': ground(2400.0, 700.0, b_sand, math.nan, 0.4)},
@@ -57,6 +59,8 @@ def test_sentences_follow_the_numbers():
     assert '6.01 % from the paper' in rigid_b and 'outside a factor of 2' in rigid_b
     assert 'faster than' in next(s for s in a if s.startswith('rigid: k enters'))
     assert 'slower than' in next(s for s in b if s.startswith('rigid: k enters'))
+    assert any(s.startswith('Touchdown dating: every one of the 80 contacts') for s in a)
+    assert any('3 of 80 contacts (rigid 3 of 20' in s for s in b)
     assert a[-1].startswith('9 of 9 targets are met')
     assert b[-1].startswith('4 of 9') and 'rigid: k error' in b[-1]
 
