@@ -15,7 +15,9 @@ from legged_terrain.cli.checks import one_line
 
 STUDIES = {
     'hade': ('hade_impedance.reproduce',
-             'Arevalo et al. 2015 (HADE leg): Tables 1-4, Figs. 5-8 and 12-13 from the simulator'),
+             'Arevalo et al. 2015 (HADE leg): Tables 1-4, Figs. 5-8 and 10-13 and the targets, '
+             'computed on the realistic simulated world (--world ideal: the linear chain); '
+             '--format json prints the results as one JSON object'),
     'frog': ('frog_terrain.reproduce',
              'FROG-I: Tab. 2 (accuracy by k and variant) and Tab. 3 (confusion matrix), '
              'held out and train = test'),
