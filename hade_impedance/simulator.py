@@ -358,6 +358,7 @@ class HadeLegSimulator:
         self._last_pos = None
         self._was_contact = True
         self._virtual_compliance = 0.0
+        self.leg_stiffness_set_point_n_per_m = math.nan   # NaN: the passive leg
 
     def set_leg_stiffness(self, stiffness_n_per_m: float | None) -> None:
         """Make the leg a spring of ``stiffness_n_per_m`` (the gait adapter's set-point, N/m).
@@ -372,11 +373,13 @@ class HadeLegSimulator:
             raise ConfigError('the leg stiffness set-point needs a realistic world')
         if stiffness_n_per_m is None:
             self._virtual_compliance = 0.0
+            self.leg_stiffness_set_point_n_per_m = math.nan
             return
         if not (math.isfinite(stiffness_n_per_m) and stiffness_n_per_m > 0.0):
             raise ConfigError(f'leg stiffness set-point must be finite and > 0 N/m, got '
                               f'{stiffness_n_per_m}')
         self._virtual_compliance = 1.0 / stiffness_n_per_m - 1.0 / self.leg.ankle_stiffness
+        self.leg_stiffness_set_point_n_per_m = stiffness_n_per_m
 
     def _new_realistic_step(self) -> None:
         """Draw the step's contact point and ground (a new touchdown)."""

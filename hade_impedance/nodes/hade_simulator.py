@@ -1,10 +1,11 @@
 """hade_simulator: a source that publishes what the HADE leg's hardware would (Sec. 4)."""
 
+import math
 import sys
 import time
 
 from geometry_msgs.msg import WrenchStamped
-from legged_terrain_msgs.msg import TerrainGroundTruth
+from legged_terrain_msgs.msg import GaitParameters, TerrainGroundTruth
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -45,6 +46,9 @@ class HadeSimulatorNode(Node):
     Parameters (read-only): ``leg`` ('hade'), ``ground`` ('rigid', 'box', 'sand', 'rocks'),
     ``world`` ('ideal' default, the linear chain the sample bags use; 'realistic', the world
     of :mod:`hade_impedance.world`, whose ground truth is its small-signal impedance),
+    ``apply_leg_stiffness`` (False; with the realistic world, subscribe to ``gait/parameters``
+    (qos.LATCHED) and apply this leg's stiffness set-point from the next tick, the passive leg
+    in SAFE_DEFAULT mode: the loop of eq. 19),
     ``seed``, ``real_time_factor`` (> 0, message time per wall time), ``start_time_s``
     (message time of the first tick), ``start_delay_s`` (wall time before publishing, for
     discovery), ``duration_s`` (message time to simulate, 0 = forever), ``publish_clock``.
@@ -62,6 +66,12 @@ class HadeSimulatorNode(Node):
                         'realistic (friction, lever arm, tolerances, foot, motor tracking)')
         if world not in WORLDS:
             raise ConfigError(f'world must be one of {", ".join(WORLDS)}, got {world!r}')
+        apply_leg_stiffness = declare(
+            self, 'apply_leg_stiffness', False, "apply the gait adapter's leg stiffness "
+            'set-point (gait/parameters) to the simulated leg: the loop of eq. (19); realistic '
+            'world only')
+        if apply_leg_stiffness and world == 'ideal':
+            raise ConfigError('apply_leg_stiffness needs world realistic')
         self.rtf = declare(self, 'real_time_factor', 1.0, 'message time per wall time',
                            (1e-3, 100.0))
         start = declare(self, 'start_time_s', 1.0, 'message time of the first tick, s',
@@ -96,8 +106,23 @@ class HadeSimulatorNode(Node):
         truth.publish(hade_ground_to_msg(self.sim.ground, self.leg_config,
                                          self._start_ns / NS_PER_S, impedance))
         self._truth = truth
+        if apply_leg_stiffness:
+            self.create_subscription(GaitParameters, 'gait/parameters', self._on_gait,
+                                     qos.LATCHED)
         self._timer = self.create_timer(0.01, self._on_timer)
         self.get_logger().info(f'simulating leg {self.leg} on {ground} at x{self.rtf}')
+
+    def _on_gait(self, msg: GaitParameters) -> None:
+        """Apply this leg's stiffness set-point from the next tick (passive leg in safe mode)."""
+        value = math.nan
+        if msg.mode == GaitParameters.MODE_ADAPTED and self.leg in msg.legs:
+            index = list(msg.legs).index(self.leg)
+            if index < len(msg.leg_stiffness_n_per_m):
+                value = float(msg.leg_stiffness_n_per_m[index])
+        if math.isfinite(value) and value > 0.0:
+            self.sim.set_leg_stiffness(value)
+        else:
+            self.sim.set_leg_stiffness(None)
 
     def _on_timer(self) -> None:
         now = time.monotonic()

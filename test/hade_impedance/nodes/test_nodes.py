@@ -260,6 +260,36 @@ def test_simulator_realistic_world_truth_and_bad_world(rclpy_context):
             Parameter('world', Parameter.Type.STRING, 'mars')])
 
 
+def test_simulator_applies_the_gait_set_point(rclpy_context):
+    from legged_terrain_msgs.msg import GaitParameters
+
+    from hade_impedance.errors import ConfigError
+    node = HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('start_delay_s', Parameter.Type.DOUBLE, 0.2),
+        Parameter('duration_s', Parameter.Type.DOUBLE, 0.05),
+        Parameter('world', Parameter.Type.STRING, 'realistic'),
+        Parameter('apply_leg_stiffness', Parameter.Type.BOOL, True)])
+    h = _Harness(rclpy_context, node)
+    try:
+        pub = h.test.create_publisher(GaitParameters, 'gait/parameters', qos.LATCHED)
+        msg = GaitParameters(mode=GaitParameters.MODE_ADAPTED, legs=['other', 'hade'],
+                             leg_stiffness_n_per_m=[900.0, 2000.0])
+        pub.publish(msg)
+        assert _spin_until(h.executor,
+                           lambda: node.sim.leg_stiffness_set_point_n_per_m == 2000.0,
+                           timeout=20.0)
+        pub.publish(GaitParameters(mode=GaitParameters.MODE_SAFE_DEFAULT, legs=['hade'],
+                                   leg_stiffness_n_per_m=[1500.0]))
+        assert _spin_until(h.executor,
+                           lambda: math.isnan(node.sim.leg_stiffness_set_point_n_per_m),
+                           timeout=20.0)
+    finally:
+        h.close()
+    with pytest.raises(ConfigError, match='needs world realistic'):
+        HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter('apply_leg_stiffness', Parameter.Type.BOOL, True)])
+
+
 def _node_process(module, *ros_args):
     env = dict(os.environ)
     return subprocess.Popen([sys.executable, '-m', module, '--ros-args', *ros_args],
