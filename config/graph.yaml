@@ -15,6 +15,7 @@ hade_simulator:
     leg: hade
     ground: rigid                 # rigid, box, sand, rocks
     world: ideal                  # ideal (linear chain) or realistic (docs/hade_impedance.md)
+    apply_leg_stiffness: false    # realistic world: apply gait/parameters' leg set-point (eq. 19)
     seed: 0
     real_time_factor: 1.0         # message time per wall time
     start_time_s: 1.0             # message time of the first control tick
