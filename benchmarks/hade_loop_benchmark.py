@@ -13,10 +13,14 @@ experiments of Sec. 4 on the realistic world:
    set-point that holds the target total (``leg_stiffness_for_target``, clamped to what the leg
    can do), with the adapter's default target and limits;
 3. after: the same experiments (same seeds: same springs and grounds) with the simulator's leg
-   at that set-point (``HadeLegSimulator.set_leg_stiffness``), identified again.
+   at that set-point (``HadeLegSimulator.set_leg_stiffness``), identified again;
+4. ``--iterations`` times: the adapter's rule again from the new totals, with the set-point in
+   force as the leg's stiffness (the adapter's ``use_setpoint_history``): on a nonlinear,
+   plastic ground the ground's stiffness changes with the leg that loads it.
 
-Prints per ground k_c before, the set-point, k_c after, and the spread (std over the four
-grounds' means, % of their mean) before and after (target after: <= 10 %). About a minute.
+Prints per ground the leg and the total, and the spread of the total (std over the four
+grounds' means, % of their mean) before and after each adaptation (target after: <= 10 %).
+About 2 minutes with 2 experiments and 2 adaptations.
 """
 
 import argparse
@@ -65,7 +69,9 @@ def spread_pct(values: list[float]) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--experiments', type=int, default=3)
+    parser.add_argument('--experiments', type=int, default=2)
+    parser.add_argument('--iterations', type=int, default=2,
+                        help='adaptations, each from the totals identified with the last')
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--target', type=float, default=math.nan,
                         help="target total stiffness, N/m (default: the gait adapter's)")
@@ -76,39 +82,47 @@ def main() -> None:
     t0 = time.perf_counter()
     seeds = {g: [1000 * i + j for j in range(args.experiments)]
              for i, g in enumerate(GROUND_NAMES)}
+    n = args.experiments
+
+    def totals(pool, legs: dict) -> dict:
+        runs = list(pool.map(identified, [(g, s, legs[g]) for g in GROUND_NAMES
+                                          for s in seeds[g]]))
+        return {g: [k for r in runs[i * n:(i + 1) * n] for k in r]
+                for i, g in enumerate(GROUND_NAMES)}
+
+    print(f'== eq. (19) loop on the realistic world: {n} experiments of Sec. 4 per ground, '
+          f'target total {target:.0f} N/m, leg limits {config.leg_stiffness_min_n_per_m:.0f}-'
+          f'{config.leg_stiffness_max_n_per_m:.0f} N/m, passive leg taken as '
+          f'{config.identified_leg_stiffness_n_per_m:.0f} N/m, {args.iterations} adaptation(s)')
+    legs: dict = {g: None for g in GROUND_NAMES}
+    spreads = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        before_runs = list(pool.map(identified, [(g, s, None) for g in GROUND_NAMES
-                                                 for s in seeds[g]]))
-        before = {g: [k for i, gg in enumerate(GROUND_NAMES) if gg == g
-                      for r in before_runs[i * args.experiments:(i + 1) * args.experiments]
-                      for k in r] for g in GROUND_NAMES}
-        setpoint = {}
-        for g in GROUND_NAMES:
-            k_c = float(np.mean(before[g]))
-            k_ground = ground_stiffness_from_combined(
-                k_c, config.identified_leg_stiffness_n_per_m)
-            setpoint[g] = leg_stiffness_for_target(
-                target, k_ground, config.leg_stiffness_min_n_per_m,
-                config.leg_stiffness_max_n_per_m)
-        after_runs = list(pool.map(identified, [(g, s, setpoint[g][0]) for g in GROUND_NAMES
-                                                for s in seeds[g]]))
-    after = {g: [k for r in after_runs[i * args.experiments:(i + 1) * args.experiments]
-                 for k in r] for i, g in enumerate(GROUND_NAMES)}
-    print(f'== eq. (19) loop on the realistic world: {args.experiments} experiments of Sec. 4 '
-          f'per ground, target total {target:.0f} N/m, leg limits '
-          f'{config.leg_stiffness_min_n_per_m:.0f}-{config.leg_stiffness_max_n_per_m:.0f} N/m, '
-          f'leg in force {config.identified_leg_stiffness_n_per_m:.0f} N/m '
-          f'({time.perf_counter() - t0:.1f} s)')
-    for g in GROUND_NAMES:
-        k_leg, reachable = setpoint[g]
-        print(f'{g:6s}: total before {np.mean(before[g]):7.1f} N/m ({len(before[g])} contacts); '
-              f'leg set-point {k_leg:7.1f} N/m{"" if reachable else " (clamped/unreachable)"}; '
-              f'total after {np.mean(after[g]):7.1f} N/m ({len(after[g])} contacts), '
-              f'{100 * (np.mean(after[g]) - target) / target:+.1f} % from the target')
-    b = spread_pct([float(np.mean(before[g])) for g in GROUND_NAMES])
-    a = spread_pct([float(np.mean(after[g])) for g in GROUND_NAMES])
-    print(f'spread of the total stiffness across the four grounds: before {b:.1f} %, after '
-          f'{a:.1f} % of the mean (target after <= 10 %: {"met" if a <= 10.0 else "MISSED"})')
+        for it in range(args.iterations + 1):
+            total = totals(pool, legs)
+            means = {g: float(np.mean(total[g])) for g in GROUND_NAMES}
+            spreads.append(spread_pct(list(means.values())))
+            label = 'before (passive leg)' if it == 0 else f'after adaptation {it}'
+            print(f'-- {label}: spread of the total across the grounds {spreads[-1]:.1f} % '
+                  f'of the mean ({time.perf_counter() - t0:.0f} s)')
+            for g in GROUND_NAMES:
+                leg_text = 'passive' if legs[g] is None else f'{legs[g]:7.1f} N/m'
+                print(f'   {g:6s}: leg {leg_text}, total {means[g]:7.1f} N/m '
+                      f'({len(total[g])} contacts, {100 * (means[g] - target) / target:+.1f} % '
+                      'from the target)')
+            if it == args.iterations:
+                break
+            for g in GROUND_NAMES:
+                # The adapter's rule; with the set-point in force as the leg stiffness after
+                # the first adaptation (its use_setpoint_history).
+                in_force = config.identified_leg_stiffness_n_per_m if legs[g] is None \
+                    else legs[g]
+                k_ground = ground_stiffness_from_combined(means[g], in_force)
+                legs[g], _ = leg_stiffness_for_target(
+                    target, k_ground, config.leg_stiffness_min_n_per_m,
+                    config.leg_stiffness_max_n_per_m)
+    print(f'spread of the total stiffness across the four grounds: before {spreads[0]:.1f} %, '
+          f'after {args.iterations} adaptation(s) {spreads[-1]:.1f} % of the mean (target '
+          f'after <= 10 %: {"met" if spreads[-1] <= 10.0 else "MISSED"})')
 
 
 if __name__ == '__main__':
