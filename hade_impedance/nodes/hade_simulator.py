@@ -68,6 +68,7 @@ class HadeSimulatorNode(Node):
         self._names = [f'{self.leg}_{j}' for j in _JOINTS]
         self._ticks = 0
         self._t0_wall: float | None = None
+        self._skipped = 0  # ticks dropped behind schedule: never due again
         self._created = time.monotonic()
         self.drops = DropCounter(self, health=self._health)
         self._js = self.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
@@ -89,14 +90,18 @@ class HadeSimulatorNode(Node):
         if self._t0_wall is None:
             self._t0_wall = now
         target = int((now - self._t0_wall) * self.rtf * self.leg_config.control_rate_hz)
+        target -= self._skipped
         if self.duration > 0.0:
             target = min(target, int(self.duration * self.leg_config.control_rate_hz))
         n = target - self._ticks
         if n <= 0:
             return
-        if n > 400:   # cannot keep up: publish at most 0.2 s of ticks per period
+        if n > 400:
+            # Behind schedule: publish at most 0.2 s of ticks and drop the backlog. The schedule
+            # moves back by the dropped ticks (an integer, so no rounding creeps in), so that
+            # they are never due again and are counted once.
             self.drops.drop('behind_real_time', n - 400)
-            self._t0_wall += (n - 400) / (self.rtf * self.leg_config.control_rate_hz)
+            self._skipped += n - 400
             n = 400
         self.publish_ticks(n)
 

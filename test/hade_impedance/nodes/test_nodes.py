@@ -313,3 +313,33 @@ def test_impedance_estimator_publishes_its_judgement_and_truncated_contacts(rclp
         assert truncated.converged
     finally:
         h.close()
+
+
+def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context, monkeypatch):
+    # The wall clock jumps 2 s between two timer callbacks: at most 0.2 s of ticks goes out, the
+    # rest is dropped and counted once, and is never due again (the schedule stays bounded).
+    from types import SimpleNamespace
+
+    from hade_impedance.nodes import hade_simulator
+    wall = [100.0]
+    monkeypatch.setattr(hade_simulator, 'time', SimpleNamespace(monotonic=lambda: wall[0]))
+    sim = HadeSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('start_delay_s', Parameter.Type.DOUBLE, 0.0),
+        Parameter('publish_clock', Parameter.Type.BOOL, False)])
+    try:
+        sim._timer.cancel()  # driven by hand
+        sim._on_timer()  # starts the schedule at wall 100 s
+        assert sim._ticks == 0
+        wall[0] = 102.0  # 4000 ticks due at 2 kHz
+        sim._on_timer()
+        assert sim._ticks == 400 and sim.drops.counts['behind_real_time'] == 3600
+        wall[0] = 102.125  # on schedule again: the 250 ticks due since, nothing dropped
+        sim._on_timer()
+        assert sim._ticks == 650 and sim.drops.counts['behind_real_time'] == 3600
+        for k in range(1, 4):  # three more stalls of 1 s: each drops its own backlog once
+            wall[0] = 102.125 + k
+            sim._on_timer()
+            assert sim._ticks == 650 + 400 * k
+            assert sim.drops.counts['behind_real_time'] == 3600 + 1600 * k
+    finally:
+        sim.destroy_node()
