@@ -95,6 +95,40 @@ def stratified_folds(labels: Sequence[str], n_folds: int, seed: int = 0) -> IntA
     return fold
 
 
+def grouped_folds(labels: Sequence[str], groups: Sequence[int], n_folds: int,
+                  seed: int = 0) -> IntArray:
+    """Return a fold number per row such that all rows of one group share a fold.
+
+    A group is one simulated robot (or walk): its rows are near twins of each other (same
+    payload, centre of mass, FSR gains), so a fold that held some of them in training and others
+    in test would measure recall of a robot, not of a substrate. Groups are dealt to the folds in
+    a seeded random order, class by class (by their first row's label), so that every class is
+    spread over the folds.
+    """
+    if n_folds < 2:
+        raise FrogTerrainError(f'cross-validation needs at least 2 folds, got {n_folds}')
+    y = np.asarray(labels, dtype=str)
+    g = np.asarray(groups, dtype=np.int64)
+    if g.shape != y.shape:
+        raise FrogTerrainError(f'{len(g)} group ids for {len(y)} rows')
+    check_classes(y)
+    unique = np.unique(g)
+    if len(unique) < n_folds:
+        raise FrogTerrainError(f'{n_folds}-fold grouped cross-validation needs at least '
+                               f'{n_folds} groups (robots), got {len(unique)}')
+    rng = np.random.default_rng(seed)
+    first_label = {int(u): str(y[np.flatnonzero(g == u)[0]]) for u in unique}
+    fold_of: dict[int, int] = {}
+    offset = 0
+    for cls in sorted(set(first_label.values())):
+        members = np.array([u for u in first_label if first_label[u] == cls], dtype=np.int64)
+        rng.shuffle(members)
+        for i, u in enumerate(members):
+            fold_of[int(u)] = (i + offset) % n_folds
+        offset += len(members)
+    return np.array([fold_of[int(u)] for u in g], dtype=np.int64)
+
+
 def _tally(classes: tuple[str, ...], truth: Sequence[str], predicted: Sequence[str]) -> IntArray:
     """Return the confusion counts of predictions (row true, column predicted)."""
     index = {c: i for i, c in enumerate(classes)}
@@ -128,16 +162,20 @@ def score_predictions(classes: Sequence[str], truth: Sequence[str], predicted: S
 
 def cross_validate(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
                    config: KnnConfig | None = None, ks: Sequence[int] = K_RANGE,
-                   n_folds: int = 5, seed: int = 0) -> Evaluation:
+                   n_folds: int = 5, seed: int = 0,
+                   groups: Sequence[int] | None = None) -> Evaluation:
     """Return stratified n-fold cross-validated results for every k.
 
     Standardisation is fitted on each training fold only, so no test row leaks into the model.
+    With ``groups`` (one id per row, e.g. the simulated robot), folds are grouped: every row of
+    a group is tested by a model that saw none of that group (``grouped_folds``).
     """
     config = config or KnnConfig()
     x = np.asarray(features, dtype=np.float64)
     y = np.asarray(labels, dtype=str)
     ks = tuple(int(k) for k in ks)
-    fold = stratified_folds(y, n_folds, seed)
+    fold = (stratified_folds(y, n_folds, seed) if groups is None
+            else grouped_folds(y, groups, n_folds, seed))
     classes = tuple(sorted(set(y.tolist())))
     confusion = np.zeros((len(ks), len(classes), len(classes)), dtype=np.int64)
     k_max = max(ks)
@@ -156,20 +194,61 @@ def cross_validate(names: Sequence[str], features: npt.ArrayLike, labels: Sequen
 
 
 def train_equals_test(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
-                      config: KnnConfig | None = None,
-                      ks: Sequence[int] = K_RANGE) -> Evaluation:
-    """Return the results of training and testing on the same rows, as the paper did."""
+                      config: KnnConfig | None = None, ks: Sequence[int] = K_RANGE,
+                      include_self: bool = True) -> Evaluation:
+    """Return the results of training and testing on the same rows, as the paper did.
+
+    ``include_self`` True: each query votes with its own copy among its k neighbours (at
+    distance 0, the largest rank weight), which makes k = 2 (and k = 1) right by construction.
+    False: the query's own row is left out of its neighbours (leave-one-out over the same
+    rows); its near twins (rows of the same robot) still vote.
+    """
     config = config or KnnConfig()
     y = np.asarray(labels, dtype=str)
     ks = tuple(int(k) for k in ks)
     model = WeightedKnn(names, features, y.tolist(), config)
     classes = model.classes
-    _, idx = model.neighbours(features, max(ks))
+    extra = 0 if include_self else 1
+    if max(ks) + extra > model.n_samples:
+        raise FrogTerrainError(f'k = {max(ks)} needs more than the {model.n_samples} rows')
+    _, idx = model.neighbours(features, max(ks) + extra)
+    if not include_self:
+        # Drop each row's own index (it is first, or tied at distance 0 with a duplicate).
+        own = idx == np.arange(len(y))[:, None]
+        keep = ~own
+        keep[own.sum(axis=1) == 0, -1] = False  # own row not returned: drop the farthest
+        idx = idx[keep].reshape(len(y), max(ks))
     confusion = np.zeros((len(ks), len(classes), len(classes)), dtype=np.int64)
     for i, k in enumerate(ks):
         confusion[i] = _tally(classes, y.tolist(), model.vote(idx, k).labels)
     return _summary(classes, ks, confusion, 0, len(y))
 
 
-__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'score_predictions',
-           'stratified_folds', 'train_equals_test']
+def held_out_votes(names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
+                   groups: Sequence[int], config: KnnConfig | None = None, k: int = 3,
+                   n_folds: int = 5, seed: int = 0) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return, per row, its grouped cross-validated vote share, correctness and nearest distance.
+
+    The inputs of ``knn.fit_calibration``: (n,) share of the predicted class, (n,) 1.0 when the
+    prediction was right, (n,) eq. (19) distance to the nearest training row of the fold model.
+    """
+    config = config or KnnConfig()
+    x = np.asarray(features, dtype=np.float64)
+    y = np.asarray(labels, dtype=str)
+    fold = grouped_folds(y, groups, n_folds, seed)
+    share = np.empty(len(y))
+    correct = np.empty(len(y))
+    nearest = np.empty(len(y))
+    for f in range(n_folds):
+        test = fold == f
+        model = WeightedKnn(names, x[~test], y[~test].tolist(), config)
+        dist, idx = model.neighbours(x[test], k)
+        pred = model.vote(idx, k)
+        share[test] = pred.confidence
+        correct[test] = np.asarray(pred.labels) == y[test]
+        nearest[test] = dist[:, 0]
+    return share, correct, nearest
+
+
+__all__ = ['Evaluation', 'K_RANGE', 'check_classes', 'cross_validate', 'grouped_folds',
+           'held_out_votes', 'score_predictions', 'stratified_folds', 'train_equals_test']

@@ -96,14 +96,89 @@ class Prediction:
     Attributes:
         labels: (n,) predicted class names.
         scores: (n, classes) rank-weighted vote shares, rows sum to 1.
-        confidence: (n,) share won by the predicted class.
+        confidence: (n,) share won by the predicted class; with a ``Calibration``, the accuracy
+            observed on held-out rows at that share instead (a probability of being right).
         classes: class names, the columns of ``scores``.
+        known: (n,) whether the row matches a class well (its nearest training row is within
+            the calibration's ``max_distance``); None without a calibration.
     """
 
     labels: tuple[str, ...]
     scores: FloatArray
     confidence: FloatArray
     classes: tuple[str, ...]
+    known: npt.NDArray[np.bool_] | None = None
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """What held-out rows showed about the vote: its accuracy per share, and the novelty bound.
+
+    Attributes:
+        shares: (b,) increasing vote shares of the predicted class, 0..1.
+        accuracy: (b,) held-out accuracy of predictions at each share (non-decreasing:
+            isotonic, pool-adjacent-violators), 0..1; a share between two is interpolated.
+        max_distance: eq. (19) distance to the nearest training row beyond which a row matches
+            no class well (it is then 'unknown', not a confident wrong label).
+    """
+
+    shares: tuple[float, ...]
+    accuracy: tuple[float, ...]
+    max_distance: float
+
+    def __post_init__(self) -> None:
+        """Check the table."""
+        s = np.asarray(self.shares, dtype=np.float64)
+        a = np.asarray(self.accuracy, dtype=np.float64)
+        if (s.ndim != 1 or len(s) == 0 or s.shape != a.shape or not np.isfinite(s).all()
+                or not np.isfinite(a).all() or (np.diff(s) <= 0).any()
+                or (np.diff(a) < -1e-12).any() or (a < 0).any() or (a > 1).any()):
+            raise FrogTerrainError('calibration needs increasing shares and non-decreasing '
+                                   'accuracies in [0, 1], one per share')
+        if not np.isfinite(self.max_distance) or self.max_distance <= 0.0:
+            raise FrogTerrainError(f'calibration max_distance must be > 0, got '
+                                   f'{self.max_distance}')
+
+    def confidence(self, share: npt.ArrayLike) -> FloatArray:
+        """Return the held-out accuracy at the given vote shares (n,)."""
+        return np.interp(np.asarray(share, dtype=np.float64), self.shares, self.accuracy)
+
+
+def fit_calibration(share: npt.ArrayLike, correct: npt.ArrayLike,
+                    nearest_distance: npt.ArrayLike, novelty_quantile: float = 0.995,
+                    novelty_margin: float = 1.25) -> Calibration:
+    """Fit a Calibration on held-out predictions.
+
+    Args:
+        share: (n,) vote share of the predicted class of each held-out row.
+        correct: (n,) whether its prediction was right.
+        nearest_distance: (n,) eq. (19) distance of each held-out row to its nearest training
+            row (of the model that classified it).
+        novelty_quantile: quantile of those distances that a known row may reach.
+        novelty_margin: factor on that quantile: ``max_distance``.
+    """
+    s = np.asarray(share, dtype=np.float64)
+    c = np.asarray(correct, dtype=np.float64)
+    d = np.asarray(nearest_distance, dtype=np.float64)
+    if s.ndim != 1 or len(s) == 0 or s.shape != c.shape or s.shape != d.shape:
+        raise FrogTerrainError('fit_calibration needs one share, outcome and distance per row')
+    values, inverse = np.unique(np.round(s, 9), return_inverse=True)
+    hits = np.bincount(inverse, weights=c, minlength=len(values))
+    count = np.bincount(inverse, minlength=len(values)).astype(np.float64)
+    # Pool adjacent violators: merge neighbouring blocks until the accuracies rise.
+    blocks: list[list[float]] = []  # [hits, count, number of share values]
+    for h, n in zip(hits, count, strict=True):
+        blocks.append([h, n, 1.0])
+        while len(blocks) > 1 and blocks[-2][0] / blocks[-2][1] > blocks[-1][0] / blocks[-1][1]:
+            h2, n2, m2 = blocks.pop()
+            blocks[-1][0] += h2
+            blocks[-1][1] += n2
+            blocks[-1][2] += m2
+    accuracy = np.concatenate([np.full(int(m), h / n) for h, n, m in blocks])
+    finite = d[np.isfinite(d)]
+    reach = float(np.quantile(finite, novelty_quantile)) if len(finite) else 1.0
+    return Calibration(tuple(float(v) for v in values), tuple(float(a) for a in accuracy),
+                       max(reach * novelty_margin, 1e-9))
 
 
 _NON_FINITE = 'feature vector has non-finite values (NaN or inf)'
@@ -115,7 +190,8 @@ class WeightedKnn:
 
     def __init__(self, names: Sequence[str], features: npt.ArrayLike, labels: Sequence[str],
                  config: KnnConfig | None = None, mean: npt.ArrayLike | None = None,
-                 std: npt.ArrayLike | None = None) -> None:
+                 std: npt.ArrayLike | None = None,
+                 calibration: Calibration | None = None) -> None:
         """Store the training set and build the KD-tree.
 
         Args:
@@ -126,8 +202,11 @@ class WeightedKnn:
             mean: standardisation offsets (default: the mean of ``features``).
             std: standardisation scales (default: the std of ``features``; a column with zero
                 spread gets 1).
+            calibration: held-out accuracy per vote share and the novelty distance (optional):
+                ``predict`` then reports calibrated confidences and which rows are known.
         """
         self.config = config or KnnConfig()
+        self.calibration = calibration
         x = np.asarray(features, dtype=np.float64)
         self.names = tuple(str(n) for n in names)
         if x.ndim != 2 or x.shape[0] == 0:
@@ -283,9 +362,14 @@ class WeightedKnn:
     def predict(self, features: npt.ArrayLike, k: int | None = None) -> Prediction:
         """Classify feature vectors (n, d) or (d,) with k neighbours (default: config.k)."""
         k = int(self.config.k if k is None else k)
-        _, idx = self.neighbours(features, k)
-        return self.vote(idx, k)
+        dist, idx = self.neighbours(features, k)
+        pred = self.vote(idx, k)
+        if self.calibration is None:
+            return pred
+        return Prediction(pred.labels, pred.scores, self.calibration.confidence(pred.confidence),
+                          pred.classes, dist[:, 0] <= self.calibration.max_distance)
 
 
-__all__ = ['DEFAULT_GROUP_WEIGHTS', 'KnnConfig', 'Prediction', 'WeightedKnn', 'feature_group',
-           'group_weight_vector', 'rank_weights', 'weighted_minkowski']
+__all__ = ['Calibration', 'DEFAULT_GROUP_WEIGHTS', 'KnnConfig', 'Prediction', 'WeightedKnn',
+           'feature_group', 'fit_calibration', 'group_weight_vector', 'rank_weights',
+           'weighted_minkowski']

@@ -5,6 +5,8 @@ Layout (``numpy.savez`` with ``allow_pickle=False`` on load):
 - ``header``: UTF-8 JSON as uint8 bytes: ``format`` ('legged_terrain.frog_knn'), ``version`` (1),
   ``feature_names``, ``groups`` (group of each feature), ``group_weights``, ``default_weight``,
   ``m``, ``k``, ``classes``, ``n_samples``, ``content_sha256`` (hash of the arrays below);
+  optionally ``calibration`` (``shares``, ``accuracy``, ``max_distance``: see
+  ``knn.Calibration``; hashed with the rest when present);
 - ``features`` (n, d) float64 training rows; ``labels`` (n,) int64 class indices;
 - ``mean``, ``std`` (d,) float64 standardisation.
 
@@ -23,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
-from frog_terrain.knn import KnnConfig, WeightedKnn, feature_group
+from frog_terrain.knn import Calibration, KnnConfig, WeightedKnn, feature_group
 
 FORMAT_NAME = 'legged_terrain.frog_knn'
 FORMAT_VERSION = 1
@@ -41,6 +43,8 @@ def _content_hash(arrays: dict[str, npt.NDArray[np.generic]], header: dict) -> s
         digest.update(a.tobytes())
     defining = {k: header[k] for k in ('feature_names', 'group_weights', 'default_weight', 'm',
                                        'k', 'classes')}
+    if 'calibration' in header:  # optional: models without one keep their hash
+        defining['calibration'] = header['calibration']
     digest.update(json.dumps(defining, sort_keys=True).encode())
     return digest.hexdigest()
 
@@ -59,6 +63,10 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn) -> str:
         'default_weight': float(cfg.default_weight), 'm': float(cfg.m), 'k': int(cfg.k),
         'classes': list(model.classes), 'n_samples': model.n_samples,
     }
+    if model.calibration is not None:
+        cal = model.calibration
+        header['calibration'] = {'shares': list(cal.shares), 'accuracy': list(cal.accuracy),
+                                 'max_distance': float(cal.max_distance)}
     header['content_sha256'] = _content_hash(arrays, header)
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode('utf-8'), dtype=np.uint8)
     path = Path(path)
@@ -113,7 +121,11 @@ def load_model(path: str | os.PathLike[str]) -> tuple[WeightedKnn, str]:
                                           for k, v in header['group_weights'].items()},
                            default_weight=float(header['default_weight']))
         expected_hash = str(header['content_sha256'])
-    except (KeyError, TypeError, AttributeError, ValueError) as error:
+        raw = header.get('calibration')
+        calibration = None if raw is None else Calibration(
+            tuple(float(v) for v in raw['shares']), tuple(float(v) for v in raw['accuracy']),
+            float(raw['max_distance']))
+    except (KeyError, TypeError, AttributeError, ValueError, FrogTerrainError) as error:
         raise FrogTerrainError(f'{path}: model header is incomplete or invalid: {error}') from None
     x, labels, mean, std = (arrays[k] for k in _ARRAYS)
     d = len(names)
@@ -131,7 +143,8 @@ def load_model(path: str | os.PathLike[str]) -> tuple[WeightedKnn, str]:
         raise FrogTerrainError(f'{path}: model holds non-finite values')
     if config.k > x.shape[0]:
         raise FrogTerrainError(f'{path}: model k = {config.k} exceeds its {x.shape[0]} samples')
-    model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std)
+    model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std,
+                        calibration=calibration)
     if list(model.classes) != sorted(classes) or len(set(labels.tolist())) != len(classes):
         raise FrogTerrainError(f'{path}: model classes are inconsistent with its labels')
     return model, expected_hash

@@ -122,6 +122,71 @@ class FrogConfig:
 
 
 @dataclass(frozen=True)
+class FootTrajectory:
+    """Gait set-points the simulator applies to each leg from its next lift-off (Sec. 4.3, Fig. 7).
+
+    Attributes:
+        hip_initial_rad: hip angle of the stance pose (thigh from the vertical), rad.
+        knee_initial_rad: knee angle of the stance pose (between thigh and shank), rad; with
+            the hip it places the nominal foot position (the paper's 750 -> 766 mm).
+        touchdown_angle_rad: angle from the vertical of the line the foot drops along onto the
+            ground (coming from behind), rad: the smaller, the more vertical the landing.
+        lift_rate_m_per_s: vertical foot speed at lift-off, m/s.
+        drop_rate_m_per_s: vertical foot speed at touchdown, m/s.
+        lift_height_m: vertical lift distance of the foot above its stance level, m.
+
+    The lift and drop take ``(pi / 2) h / rate`` each (a quarter sine, so the foot leaves and
+    meets the ground at the given rate); when both do not fit in the swing they are shortened
+    in proportion (the rates are then higher than asked).
+    """
+
+    hip_initial_rad: float
+    knee_initial_rad: float
+    touchdown_angle_rad: float
+    lift_rate_m_per_s: float
+    drop_rate_m_per_s: float
+    lift_height_m: float
+
+    def __post_init__(self) -> None:
+        """Check that the set-points are finite and physically meaningful."""
+        for name, value in self.__dict__.items():
+            if not np.isfinite(value):
+                raise FrogTerrainError(f'foot trajectory {name} must be finite, got {value}')
+        for name in ('lift_rate_m_per_s', 'drop_rate_m_per_s', 'lift_height_m'):
+            if getattr(self, name) <= 0.0:
+                raise FrogTerrainError(f'foot trajectory {name} must be > 0, got '
+                                       f'{getattr(self, name)}')
+        if not 0.0 <= self.touchdown_angle_rad < np.radians(60.0):
+            raise FrogTerrainError('foot trajectory touchdown_angle_rad must be in [0, 60 deg), '
+                                   f'got {self.touchdown_angle_rad}')
+        if not 0.0 < self.knee_initial_rad < np.pi or abs(self.hip_initial_rad) > np.pi / 2:
+            raise FrogTerrainError('foot trajectory initial angles out of range: knee in '
+                                   '(0, 180 deg), |hip| <= 90 deg')
+        if self.lift_height_m > 0.3:
+            raise FrogTerrainError(f'foot trajectory lift_height_m must be <= 0.3 m, got '
+                                   f'{self.lift_height_m}')
+
+
+@dataclass(frozen=True)
+class GaitCosts:
+    """What a gait cost the simulated robots since the gait started, per robot (B,) each.
+
+    Attributes:
+        slip_m_per_step: horizontal sliding of the feet while in contact, m per touchdown.
+        sinkage_m: mean over contacts of the deepest ground penetration of the contact, m.
+        peak_current_a: largest |motor current| of any joint, A.
+        forward_speed_m_per_s: mean forward speed of the body, m/s.
+        steps: touchdowns counted.
+    """
+
+    slip_m_per_step: FloatArray
+    sinkage_m: FloatArray
+    peak_current_a: FloatArray
+    forward_speed_m_per_s: FloatArray
+    steps: npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
 class SimSamples:
     """Samples of the 500 Hz control loop for a batch of robots.
 
@@ -211,6 +276,25 @@ class FrogSimulator:
                                      cfg.thigh_m, cfg.shank_m)
         self._foot_x0 = float(fx0)
         self._foot_z0 = float(fz0)
+        # Applied foot trajectories (set_gait): None keeps the built-in trajectory exactly.
+        self._gait_active = False
+        self._pending: dict[str, FloatArray] | None = None
+        self._leg_x0 = np.full((b, 4), float(fx0))
+        self._leg_z0 = np.full((b, 4), float(fz0))
+        self._prev_x0 = self._leg_x0.copy()
+        self._prev_z0 = self._leg_z0.copy()
+        self._lift_h = np.full((b, 4), cfg.step_height_m)
+        self._lift_rate = np.full((b, 4), 0.2)
+        self._drop_rate = np.full((b, 4), 0.2)
+        self._tan_td = np.full((b, 4), np.tan(cfg.nominal_knee_rad - cfg.nominal_hip_rad))
+        # Cost accumulators (costs()).
+        self._slip = np.zeros((b, 4))
+        self._sink_now = np.zeros((b, 4))
+        self._sink_sum = np.zeros((b, 4))
+        self._contacts = np.zeros((b, 4), dtype=np.int64)
+        self._peak_current = np.zeros(b)
+        self._cost_t0 = 0.0
+        self._cost_x0 = np.zeros(b)
         # Per contact variability, redrawn at each lift-off.
         self._stride_factor = np.ones((b, 4))
         self._height_factor = np.ones((b, 4))
@@ -249,6 +333,95 @@ class FrogSimulator:
     def time_s(self) -> float:
         """Return the message time of the next sample, s."""
         return self._tick * self.config.dt_s
+
+    def set_gait(self, gait: FootTrajectory | list[FootTrajectory]) -> None:
+        """Apply a foot trajectory (one for all, or one per robot) from each leg's next lift-off.
+
+        The pose change (initial angles) is blended over that swing.
+        """
+        gaits = gait if isinstance(gait, list) else [gait] * self.batch
+        if len(gaits) != self.batch:
+            raise FrogTerrainError(f'expected {self.batch} foot trajectories, got {len(gaits)}')
+        cfg = self.config
+        x0, z0, _ = leg_kinematics(np.array([g.hip_initial_rad for g in gaits]),
+                                   np.array([g.knee_initial_rad for g in gaits]),
+                                   cfg.thigh_m, cfg.shank_m)
+        self._pending = {
+            'x0': x0[:, None], 'z0': z0[:, None],
+            'h': np.array([g.lift_height_m for g in gaits])[:, None],
+            'lr': np.array([g.lift_rate_m_per_s for g in gaits])[:, None],
+            'dr': np.array([g.drop_rate_m_per_s for g in gaits])[:, None],
+            'tan': np.tan(np.array([g.touchdown_angle_rad for g in gaits]))[:, None]}
+        # Legs not yet lifted keep the built-in pose until their lift-off.
+        self._gait_active = True
+
+    def _take_pending(self, mask: npt.NDArray[np.bool_]) -> None:
+        """Give the legs in ``mask`` (they just lifted off) the pending foot trajectory."""
+        pending = self._pending
+        if pending is None:
+            return
+        self._prev_x0 = np.where(mask, self._leg_x0, self._prev_x0)
+        self._prev_z0 = np.where(mask, self._leg_z0, self._prev_z0)
+        self._leg_x0 = np.where(mask, pending['x0'], self._leg_x0)
+        self._leg_z0 = np.where(mask, pending['z0'], self._leg_z0)
+        self._lift_h = np.where(mask, pending['h'], self._lift_h)
+        self._lift_rate = np.where(mask, pending['lr'], self._lift_rate)
+        self._drop_rate = np.where(mask, pending['dr'], self._drop_rate)
+        self._tan_td = np.where(mask, pending['tan'], self._tan_td)
+
+    def reset_costs(self) -> None:
+        """Start counting the gait costs afresh from the next sample (e.g. after a transient)."""
+        self._slip[:] = 0.0
+        self._sink_sum[:] = 0.0
+        self._contacts[:] = 0
+        self._peak_current[:] = 0.0
+        self._cost_t0 = self.time_s
+        self._cost_x0 = self.x.copy()
+
+    def costs(self) -> GaitCosts:
+        """Return the gait costs per robot since the start or the last ``reset_costs``."""
+        steps = self._contacts.sum(axis=1)
+        elapsed = max(self.time_s - self._cost_t0, 1e-9)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            slip = self._slip.sum(axis=1) / np.maximum(steps, 1)
+            sink = self._sink_sum.sum(axis=1) / np.maximum(steps, 1)
+        return GaitCosts(slip, sink, self._peak_current.copy(),
+                         (self.x - self._cost_x0) / elapsed, steps)
+
+    def _applied_targets(self, t: float, swing: npt.NDArray[np.bool_], p: FloatArray,
+                         sigma: float, stride: FloatArray, sway: float
+                         ) -> tuple[FloatArray, FloatArray]:
+        """Return the foot targets x, z (B, 4) of the applied foot trajectories at time t."""
+        cfg = self.config
+        t_sw = cfg.swing_s
+        tau = np.clip(p / sigma, 0.0, 1.0) * t_sw
+        z_end = self._leg_z0
+        z_top = np.maximum(self._prev_z0, z_end) + self._lift_h
+        t_l = 0.5 * np.pi * (z_top - self._prev_z0) / self._lift_rate
+        t_d = 0.5 * np.pi * self._lift_h / self._drop_rate
+        scale = np.minimum(1.0, 0.9 * t_sw / (t_l + t_d))
+        t_l = t_l * scale
+        t_d = t_d * scale
+        lift = self._prev_z0 + (z_top - self._prev_z0) * np.sin(
+            0.5 * np.pi * np.clip(tau / t_l, 0.0, 1.0))
+        drop = z_end + self._lift_h * np.sin(0.5 * np.pi * np.clip((t_sw - tau) / t_d, 0.0, 1.0))
+        z_sw = np.where(tau < t_sw - t_d, lift, drop)
+        # Horizontal: a cycloid from the lift-off point to the top of the drop line, then down
+        # the line at the touchdown angle onto the landing point.
+        x_land = self._leg_x0 + stride / 2.0
+        x_start = self._prev_x0 - stride / 2.0
+        x_top = x_land - self._tan_td * self._lift_h
+        u = np.clip(tau / (t_sw - t_d), 0.0, 1.0)
+        two_pi = 2.0 * np.pi
+        x_move = x_start + (x_top - x_start) * (u - np.sin(two_pi * u) / two_pi)
+        x_drop = x_land - self._tan_td * (drop - z_end)
+        x_sw = np.where(tau < t_sw - t_d, x_move, x_drop)
+        s_st = np.clip((p - sigma) / (1.0 - sigma), 0.0, 1.0)
+        x_st = np.where(p < sigma, self._leg_x0 - stride / 2.0,
+                        self._leg_x0 + stride / 2.0 - stride * s_st)
+        x = np.where(swing, x_sw, x_st) + sway
+        z = np.where(swing, z_sw, self._leg_z0)
+        return x, z
 
     def set_substrates(self, substrates: list[str] | tuple[str, ...]) -> None:
         """Put each robot of the batch on the named Tab. 1 substrate (from the next sample on)."""
@@ -312,12 +485,29 @@ class FrogSimulator:
         x_st = x_st + sway
         # Before the gait starts every foot holds its position of the gait's first sample.
         swing = swing & gait_on
-        x = np.where(swing, x_sw, x_st)
-        z = np.where(swing, z_sw, self._foot_z0)
-        dsw = 1.0 / (sigma * cfg.gait_period_s)
-        dst = 1.0 / ((1.0 - sigma) * cfg.gait_period_s)
-        dx = np.where(swing, stride * (1.0 - np.cos(two_pi * s_sw)) * dsw, -stride * dst) + dsway
-        dz = np.where(swing, height * np.pi * np.sin(two_pi * s_sw) * dsw, 0.0)
+        if self._gait_active:
+            # Applied foot trajectories: velocities by a central difference of the targets.
+            x, z = self._applied_targets(t, swing, p, sigma, stride, sway)
+            eps = 1e-4
+            ts2 = t + eps - self.gait_start_s
+            p2 = np.broadcast_to(np.mod(max(ts2, 0.0) / cfg.gait_period_s - self._phase, 1.0),
+                                 (self.batch, 4))
+            arg2 = 4.0 * np.pi * (ts2 / cfg.gait_period_s - sigma / 2.0)
+            ramp2 = float(np.clip(ts2 / (0.5 * cfg.gait_period_s) + 1.0, 0.0, 1.0))
+            x2, z2 = self._applied_targets(t + eps, swing, p2, sigma, stride,
+                                           cfg.sway_m * ramp2 * np.cos(arg2))
+            # A phase wrap between t and t + eps (start of a swing) would fake a jump.
+            wrap = np.abs(p2 - p) > 0.5
+            dx = np.where(wrap, 0.0, (x2 - x) / eps)
+            dz = np.where(wrap, 0.0, (z2 - z) / eps)
+        else:
+            x = np.where(swing, x_sw, x_st)
+            z = np.where(swing, z_sw, self._foot_z0)
+            dsw = 1.0 / (sigma * cfg.gait_period_s)
+            dst = 1.0 / ((1.0 - sigma) * cfg.gait_period_s)
+            dx = np.where(swing, stride * (1.0 - np.cos(two_pi * s_sw)) * dsw,
+                          -stride * dst) + dsway
+            dz = np.where(swing, height * np.pi * np.sin(two_pi * s_sw) * dsw, 0.0)
         if not gait_on:
             dx = dx * 0.0
             dz = dz * 0.0
@@ -394,6 +584,13 @@ class FrogSimulator:
         self.anchor = np.where(contact & ~sticking,
                                xse + (friction + bt * v) / np.maximum(kt, 1.0), self.anchor)
         self.stuck = contact & sticking
+        # Gait costs: sliding distance in contact; deepest penetration of each contact.
+        self._slip += dt * np.abs(v) * (contact & ~sticking)
+        self._sink_now = np.where(contact, np.maximum(self._sink_now, pen), self._sink_now)
+        ended = self._in_contact_prev & ~contact
+        self._sink_sum += np.where(ended, self._sink_now, 0.0)
+        self._contacts += (contact & ~self._in_contact_prev)
+        self._sink_now = np.where(ended, 0.0, self._sink_now)
         self._in_contact_prev = contact
         # Forces on the shank end (world): toe spring up, friction horizontal.
         fzw = spring
@@ -469,6 +666,8 @@ class FrogSimulator:
             started = swing & ~self._was_swing
             if started.any():
                 self._redraw(started)
+                if self._gait_active:
+                    self._take_pending(started)
             self._was_swing = swing
             # Sample (the measurement precedes this tick's control update).
             out_t[i] = t
@@ -480,6 +679,7 @@ class FrogSimulator:
             for _ in range(cfg.substeps):
                 tau1, tau2, spring, normal = self._substep(dt, q1c, q2c, dq1c, dq2c)
             current = np.stack([tau1, tau2], axis=-1).reshape(b, 8) / cfg.torque_per_amp_n_m
+            self._peak_current = np.maximum(self._peak_current, np.abs(current).max(axis=1))
             out_i[i] = current + rng.normal(0.0, cfg.current_noise_a, current.shape)
             # FSR: the toe spring's force read as a divider voltage with noise and a 10-bit ADC,
             # converted back to newtons as a driver would (the wrench carries newtons).
@@ -504,5 +704,5 @@ class FrogSimulator:
         return times[(times >= start_s) & (times < end_s)]
 
 
-__all__ = ['FrogConfig', 'FrogSimulator', 'GAIT_ORDER', 'JOINTS', 'JOINT_NAMES', 'LEGS',
-           'SimSamples', 'leg_inverse_kinematics', 'leg_kinematics']
+__all__ = ['FootTrajectory', 'FrogConfig', 'FrogSimulator', 'GAIT_ORDER', 'GaitCosts', 'JOINTS',
+           'JOINT_NAMES', 'LEGS', 'SimSamples', 'leg_inverse_kinematics', 'leg_kinematics']

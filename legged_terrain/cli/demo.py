@@ -37,6 +37,9 @@ class _Record:
     terrain: list[tuple[str, Any]] = field(default_factory=list)     # (substrate, msg)
     gait: list[Any] = field(default_factory=list)
     messages: int = 0
+    walks: list[Any] = field(default_factory=list)  # FROG-I walks (live_training.Walk)
+    frog_windows: list[tuple[int, float, str, str]] = field(default_factory=list)
+    # (walk, touchdown s from the walk's start, truth or '' across a change, label published)
 
 
 def _deg(rad: float) -> float:
@@ -116,20 +119,19 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
 
 
 def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
+    from rclpy.parameter import Parameter
+
+    from frog_terrain.live_training import demo_walks
     from legged_terrain import graph
     from legged_terrain.offline.bus import InProcessBus
 
-    switches: list[tuple[float, str]] = []  # (message time s, substrate from then on)
-    window_s = 2.2
-
-    def truth_of(stamp_s: float) -> str | None:
-        """Return the substrate under the whole window ending at stamp_s, None if it changed."""
-        start = stamp_s - window_s
-        inside = [name for t, name in switches if start < t <= stamp_s]
-        before = [name for t, name in switches if t <= start]
-        if inside or not before:
-            return None
-        return before[-1]
+    # Fresh walks as the live graph runs them: each walk is a new simulated robot (and contact
+    # detector and feature extractor) that stands, walks on its first substrate and is switched
+    # mid-walk by the simulator's 'substrate' parameter; over the walks every ordered pair of
+    # substrates is one change. The classifier and the gait adapter live on; message time runs.
+    walks = demo_walks(args.substrates, args.frog_duration_s)
+    record.walks = walks
+    state = {'walk': 0, 'start_s': 0.0, 'window_s': 2.2}
 
     def on_publish(published) -> None:
         record.messages += 1
@@ -137,8 +139,11 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> N
             message = published.message
             if message.status == message.STATUS_UNKNOWN and not message.class_scores:
                 return  # the classifier's initial 'unknown': no step classified yet
-            truth = truth_of(_stamp_s(message.header.stamp))
-            if truth is None:
+            walk = walks[state['walk']]
+            touchdown_s = _stamp_s(message.header.stamp) - state['window_s'] - state['start_s']
+            truth = walk.label_of(touchdown_s, touchdown_s + state['window_s'])
+            record.frog_windows.append((state['walk'], touchdown_s, truth, message.label))
+            if not truth:
                 print(f'  [frog] ----  step {message.step_index:>3} ({message.leg})  '
                       f'estimate {message.label:<7} confidence {message.confidence:.2f}  '
                       '(window spans a change of substrate: not scored)', file=out)
@@ -153,9 +158,6 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> N
             if record.terrain:
                 print(f'         {_gait_text(published.message)}', file=out)
 
-    # As the paper's experiments, and the training data, each substrate is a new walk: a
-    # fresh simulated robot, contact detector and feature extractor; the classifier and the
-    # gait adapter live on across the substrates, and message time runs on.
     bus = InProcessBus(on_publish=on_publish)
     with bus.capturing():
         lasting = graph.build_processing('frog', context=context,
@@ -163,29 +165,43 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> N
     for node in lasting:
         bus.attach(node)
     start_s = 0.0
-    for index, substrate in enumerate(args.substrates):
+    for index, walk in enumerate(walks):
+        first = walk.segments[0][0]
         with bus.capturing():
-            walk = graph.build_processing('frog', context=context,
-                                          only=('contact_detector', 'feature_extractor'))
+            nodes = graph.build_processing('frog', context=context,
+                                           only=('contact_detector', 'feature_extractor'))
             simulator = graph.build_node('frog', 'frog_simulator', context=context, overrides={
-                'seed': args.seed + index, 'publish_clock': False, 'substrate': substrate,
+                'seed': args.seed + index, 'publish_clock': False, 'substrate': first,
                 'start_time_s': start_s})
-        window_s = float(walk[1].get_parameter('window_s').value)
-        for node in walk + [simulator]:
+        state.update(walk=index, start_s=start_s,
+                     window_s=float(nodes[1].get_parameter('window_s').value))
+        for node in nodes + [simulator]:
             bus.attach(node)
-        switches.append((start_s, substrate))
         rate = simulator.sim.config.sample_rate_hz
-        ticks = int(round(args.frog_duration_s * rate))
-        print(f'[frog] substrate {substrate}: {args.frog_duration_s:.0f} s of crawl gait from '
-              f'{start_s:.1f} s', file=out)
+        print(f'[frog] walk {index + 1}: ' + ' -> '.join(
+            f'{name} from {t:.1f} s' for name, t in walk.segments) + f' (of {walk.duration_s:.0f}'
+            f' s, from message time {start_s:.1f} s)', file=out)
+        cuts = [int(round(t * rate)) for _, t in walk.segments[1:]]
         done = 0
-        while done < ticks:
-            done += simulator.publish_ticks(min(250, ticks - done))
-        for node in walk + [simulator]:
+        for segment, cut in enumerate(cuts + [int(round(walk.duration_s * rate))]):
+            while done < cut:
+                done += simulator.publish_ticks(min(250, cut - done))
+            if segment < len(cuts):
+                simulator.set_parameters([Parameter('substrate', Parameter.Type.STRING,
+                                                    walk.segments[segment + 1][0])])
+        for node in nodes + [simulator]:
             bus.detach(node)
-        graph.destroy(walk + [simulator])
-        start_s += args.frog_duration_s + 1.0
+        graph.destroy(nodes + [simulator])
+        start_s += walk.duration_s + 1.0
     graph.destroy(lasting)
+
+
+def frog_scores(record: '_Record') -> dict[str, object]:
+    """Return the FROG-I figures of the demo (``live_training.live_scores``)."""
+    from frog_terrain.live_training import live_scores
+    rows = record.frog_windows
+    return live_scores(record.walks, [r[0] for r in rows], [r[1] for r in rows],
+                       [r[2] for r in rows], [r[3] for r in rows])
 
 
 def _summary(args: argparse.Namespace, record: _Record, out) -> int:
@@ -226,21 +242,28 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
                   f'{error:>8}{sum(bs) / len(bs):14.2f}{conv_text:>14}', file=out)
     status = 0
     if record.terrain:
-        print('  FROG-I: substrate classified per step (held-out simulated steps)', file=out)
+        scores = frog_scores(record)
+        print('  FROG-I: substrate classified per window of fresh walks (first windows and '
+              'changes of substrate mid-walk included)', file=out)
         per_class: dict[str, list[bool]] = defaultdict(list)
         for truth, message in record.terrain:
             per_class[truth].append(message.label == truth)
-        recalls = []
         for substrate in args.substrates:
             hits = per_class.get(substrate, [])
             recall = sum(hits) / len(hits) if hits else float('nan')
-            recalls.append(recall)
             print(f'    {substrate:<5} {sum(hits):>3} of {len(hits):>3} steps right  '
                   f'({100 * recall:5.1f} %)', file=out)
-        finite = [r for r in recalls if math.isfinite(r)]
-        if finite:
-            mean = 100 * sum(finite) / len(finite)
-            print(f'    mean accuracy over the substrates: {mean:.1f} %', file=out)
+        if math.isfinite(scores['mean_accuracy']):
+            print(f'    mean accuracy over the substrates: {100 * scores["mean_accuracy"]:.1f} %',
+                  file=out)
+        ranks = scores['switch_windows']
+        if ranks:
+            seen = [r for r in ranks.values() if r is not None]
+            print(f'    changes of substrate: {len(ranks)}; recognised at window '
+                  + ', '.join(f'{pair} {r if r is not None else "never"}'
+                              for pair, r in ranks.items()), file=out)
+            print(f'    recognised within 2 windows: {sum(1 for r in seen if r <= 2)} of '
+                  f'{len(ranks)}', file=out)
     if record.gait:
         last = record.gait[-1]
         print(f'  last gait parameters: {_gait_text(last)}', file=out)
@@ -276,6 +299,8 @@ def _check(args: argparse.Namespace) -> str:
                 f'{args.frog_duration_s}')
     if not 0 <= args.seed <= MAX_SEED - len(GROUNDS) - len(SUBSTRATES):
         return f'--seed must be in 0..{MAX_SEED - len(GROUNDS) - len(SUBSTRATES)}, got {args.seed}'
+    if args.format == 'json' and args.robot != 'frog':
+        return '--format json is given for --robot frog only'
     return ''
 
 
@@ -284,10 +309,13 @@ def _run(args: argparse.Namespace) -> int:
     if problem:
         print(f'legged-terrain demo: error: {problem}', file=sys.stderr)
         return 2
+    import io
+    import json
+
     import rclpy
     from rclpy.context import Context
 
-    out = sys.stdout
+    out = io.StringIO() if args.format == 'json' else sys.stdout
     started = time.monotonic()
     # Both robots: FROG-I runs in a second process meanwhile, and its lines follow HADE's.
     child = _frog_child(args) if args.robot == 'both' else None
@@ -308,6 +336,9 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         rclpy.try_shutdown(context=context)
     status = _summary(args, record, out)
+    if args.format == 'json':
+        print(json.dumps(frog_scores(record), indent=2))
+        return status
     print(f'\n{record.messages} messages published by the graph in '
           f'{time.monotonic() - started:.1f} s of wall time', file=out)
     if child is not None:
@@ -333,9 +364,13 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--hade-experiments', type=int, default=1,
                         help='HADE experiments of Sec. 4 per ground (two contacts each; '
                              'default 1)')
-    parser.add_argument('--frog-duration-s', type=float, default=12.0,
-                        help='message time per FROG-I substrate, s (default 12; the first '
-                             'windows of each walk are the hardest)')
+    parser.add_argument('--frog-duration-s', type=float, default=4.0,
+                        help='message time on each substrate of a FROG-I walk, s (default 4: '
+                             'two windows after each change; the first segment adds the '
+                             "robot's 2 s of standing)")
+    parser.add_argument('--format', choices=('text', 'json'), default='text',
+                        help='json (with --robot frog): print only {"per_substrate", '
+                             '"mean_accuracy", "switch_windows"}')
     parser.add_argument('--seed', type=int, default=7, help='simulators seed (default 7)')
     parser.add_argument('--verbose', action='store_true', help="show the nodes' info logs")
     parser.set_defaults(func=_run)
