@@ -5,7 +5,7 @@ import time
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
-from legged_terrain_msgs.msg import TerrainGroundTruth
+from legged_terrain_msgs.msg import GaitParameters, TerrainGroundTruth
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.nodes._params import declare
 from frog_terrain.nodes.sensor_msgs_frog import foot_wrench_msg, joint_state_msg
-from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
+from frog_terrain.simulator import JOINT_NAMES, LEGS, FootTrajectory, FrogSimulator
 from frog_terrain.substrates import SUBSTRATE_NAMES, get_substrate
 from hade_impedance.nodes.ground_truth_msgs import frog_substrate_to_msg
 from legged_terrain.ros import qos
@@ -44,7 +44,11 @@ class FrogSimulatorNode(Node):
     time advances this many times faster than wall time), ``publish_clock`` (bool, read-only,
     default true), ``publish_period_s`` (double, read-only, wall period of the publishing timer,
     default 0.01 s), ``start_time_s`` (double, read-only, message time of the first sample,
-    default 0). Message time is the simulation's own time.
+    default 0), ``follow_gait_parameters`` (bool, read-only, default false: with true the node
+    subscribes ``gait/parameters`` (legged_terrain_msgs/GaitParameters, qos.LATCHED) and applies
+    the touchdown angle, initial hip and knee angles, lift and drop rates and lift height to each
+    leg from its next lift-off, closing the gait loop; a message with invalid values is dropped
+    and counted as ``gait_parameters_invalid``). Message time is the simulation's own time.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -67,6 +71,8 @@ class FrogSimulatorNode(Node):
         declare(self, 'publish_period_s', 0.01, ParameterDescriptor(
             description='wall-time period of the publishing timer, s', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.5)]))
+        declare(self, 'follow_gait_parameters', False, ParameterDescriptor(
+            description="apply the gait adapter's gait/parameters to the simulated legs", **ro))
         substrate = self.get_parameter('substrate').value
         seed = int(self.get_parameter('seed').value)
         self._rtf = float(self.get_parameter('real_time_factor').value)
@@ -87,6 +93,10 @@ class FrogSimulatorNode(Node):
                        if self.get_parameter('publish_clock').value else None)
         self._truth = self.create_publisher(TerrainGroundTruth, 'ground_truth/terrain',
                                             qos.LATCHED)
+        self.gaits_applied = 0
+        self._gait_sub = (self.create_subscription(GaitParameters, 'gait/parameters',
+                                                   self._on_gait, qos.LATCHED)
+                          if self.get_parameter('follow_gait_parameters').value else None)
         self._published = 0
         self._start_ns = int(round(float(self.get_parameter('start_time_s').value) * NS_PER_S))
         self._wall0 = time.monotonic()
@@ -119,6 +129,20 @@ class FrogSimulatorNode(Node):
                 self._sim0 = self._published
                 self._rtf = float(p.value)
         return SetParametersResult(successful=True)
+
+    def _on_gait(self, msg: GaitParameters) -> None:
+        """Apply new gait set-points from each leg's next lift-off; drop invalid ones."""
+        try:
+            gait = FootTrajectory(msg.hip_initial_angle_rad, msg.knee_initial_angle_rad,
+                                  msg.touchdown_angle_rad, msg.lift_rate_m_per_s,
+                                  msg.drop_rate_m_per_s, msg.lift_height_m)
+        except FrogTerrainError as error:
+            self.drops.drop('gait_parameters_invalid')
+            self.get_logger().warning(f'gait/parameters dropped: {error}',
+                                      throttle_duration_sec=5.0)
+            return
+        self.sim.set_gait(gait)
+        self.gaits_applied += 1
 
     def _stamp_ns(self, tick: int) -> int:
         """Return the message time of a tick, ns."""
@@ -177,6 +201,7 @@ class FrogSimulatorNode(Node):
     def _health(self) -> dict[str, object]:
         """Return the values reported on /diagnostics."""
         return {'substrate': self.sim.substrates[0], 'samples': self._published,
+                'gaits_applied': self.gaits_applied,
                 'sim_time_s': f'{self._published / self._rate:.3f}'}
 
 

@@ -34,8 +34,11 @@ class SubstrateClassifierNode(Node):
     qos.EVENTS; FINAL estimates only). Publishes ``terrain/estimate``
     (legged_terrain_msgs/TerrainEstimate, qos.LATCHED: a late subscriber gets the latest at
     once): 'unknown' (STATUS_UNKNOWN) at start and for a step that cannot be classified (feature
-    names differ from the model's, non-finite values); otherwise the label with its rank-weighted
-    vote share as confidence (STATUS_OK, or STATUS_LOW_CONFIDENCE under ``min_confidence``);
+    names differ from the model's, non-finite values, or, with a calibrated model, a window
+    that matches no class: farther from every training row than the model's ``max_distance``);
+    otherwise the label with its confidence (a calibrated model: the held-out accuracy at its
+    vote share; else the rank-weighted vote share) (STATUS_OK, or STATUS_LOW_CONFIDENCE under
+    ``min_confidence``);
     STATUS_STALE once no step arrived for ``stale_after_s`` of node time (ROS time: simulated
     time under use_sim_time). ``/diagnostics`` counts drops by reason.
 
@@ -135,6 +138,12 @@ class SubstrateClassifierNode(Node):
             pred = self.model.predict(x, self.k)
         except NonFiniteFeaturesError:
             self.drops.drop('non_finite_features')
+            self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
+            return
+        if pred.known is not None and not bool(pred.known[0]):
+            # Farther from every training row than held-out windows ever were: no class
+            # matches, so 'unknown' rather than a confident wrong label.
+            self.drops.drop('no_class_matches')
             self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
             return
         confidence = float(pred.confidence[0])

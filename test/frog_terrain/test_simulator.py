@@ -79,3 +79,31 @@ def test_invalid_inputs():
         sim.set_substrates(['PS1', 'PS2'])
     with pytest.raises(FrogTerrainError):
         sim.run(-1)
+
+
+def test_applied_gait_sets_the_stance_pose_from_the_next_lift_off():
+    # One robot on ESBR: before set_gait the stance foot level is the built-in pose's (hip 15,
+    # knee 28 deg); a cycle after it every leg stands at the new pose's level (hip 12, knee 22).
+    from frog_terrain.simulator import FootTrajectory, FrogConfig, FrogSimulator, leg_kinematics
+    cfg = FrogConfig()
+
+    def stance_level(samples):
+        q = samples.command_rad[:, 0, :]
+        _, fz, _ = leg_kinematics(q[:, 0::2], q[:, 1::2], cfg.thigh_m, cfg.shank_m)
+        return fz.min(axis=0)  # per leg: the stance level is the lowest commanded foot height
+
+    def level(hip_deg, knee_deg):
+        return float(leg_kinematics(np.radians(hip_deg), np.radians(knee_deg), cfg.thigh_m,
+                                    cfg.shank_m)[1])
+
+    sim = FrogSimulator(['ESBR'], seed=5)
+    before = stance_level(sim.run(int((2.0 + cfg.gait_period_s) * cfg.sample_rate_hz)))
+    assert before == pytest.approx(np.full(4, level(15.0, 28.0)), abs=1e-6)
+    sim.set_gait(FootTrajectory(np.radians(12.0), np.radians(22.0), np.radians(9.0), 0.2, 0.2,
+                                0.06))
+    sim.run(int(1.1 * cfg.gait_period_s * cfg.sample_rate_hz))
+    sim.reset_costs()
+    after = stance_level(sim.run(int(cfg.gait_period_s * cfg.sample_rate_hz)))
+    assert after == pytest.approx(np.full(4, level(12.0, 22.0)), abs=1e-6)
+    costs = sim.costs()
+    assert costs.steps[0] >= 4 and costs.sinkage_m[0] > 0.0 and costs.peak_current_a[0] > 0.0

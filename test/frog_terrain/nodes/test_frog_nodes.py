@@ -372,3 +372,41 @@ def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context, monkeyp
         assert sim.published_ticks == 375 and sim.drops.counts['behind_real_time'] == 750
     finally:
         sim.destroy_node()
+
+
+def test_simulator_follows_gait_parameters_and_drops_invalid_ones(rclpy_context):
+    # The gait adapter's latched set-points reach the simulated legs over DDS; a message with a
+    # zero lift height is dropped and counted, never applied.
+    from legged_terrain_msgs.msg import GaitParameters
+    sim = FrogSimulatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('publish_clock', Parameter.Type.BOOL, False),
+        Parameter('follow_gait_parameters', Parameter.Type.BOOL, True)])
+    driver = rclpy.create_node('gait_driver', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    try:
+        sim._timer.cancel()  # driven by hand
+        executor.add_node(sim)
+        executor.add_node(driver)
+        pub = driver.create_publisher(GaitParameters, 'gait/parameters', qos.LATCHED)
+        msg = GaitParameters()
+        msg.touchdown_angle_rad = math.radians(9.0)
+        msg.hip_initial_angle_rad = math.radians(12.0)
+        msg.knee_initial_angle_rad = math.radians(22.0)
+        msg.lift_rate_m_per_s, msg.drop_rate_m_per_s, msg.lift_height_m = 0.2, 0.2, 0.06
+        pub.publish(msg)
+        end = time.monotonic() + 10.0
+        while sim.gaits_applied < 1 and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert sim.gaits_applied == 1
+        bad = GaitParameters()
+        bad.knee_initial_angle_rad = math.radians(20.0)
+        bad.lift_rate_m_per_s, bad.drop_rate_m_per_s, bad.lift_height_m = 0.2, 0.2, 0.0
+        pub.publish(bad)
+        end = time.monotonic() + 10.0
+        while not sim.drops.counts.get('gait_parameters_invalid') and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        assert sim.drops.counts['gait_parameters_invalid'] == 1 and sim.gaits_applied == 1
+    finally:
+        executor.shutdown()
+        driver.destroy_node()
+        sim.destroy_node()
