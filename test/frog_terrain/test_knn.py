@@ -156,3 +156,30 @@ def test_features_whose_distances_overflow_are_refused_like_non_finite_ones(m):
         with pytest.raises(NonFiniteFeaturesError), np.errstate(over='ignore'):
             model.predict([row, [0.0, 0.0]])  # several
     assert model.predict([1e10, 0.0]).labels[0] in ('p', 'q')  # far, but distances are finite
+
+
+def test_calibration_is_isotonic_held_out_accuracy_per_share():
+    from frog_terrain.knn import fit_calibration
+    # Shares 0.6 (right 1 of 4), 0.8 (right 3 of 4, but 0.7 right 0 of 2: pooled with 0.6),
+    # 1.0 (right 9 of 10).
+    share = [0.6] * 4 + [0.7] * 2 + [0.8] * 4 + [1.0] * 10
+    correct = [1, 0, 0, 0] + [0, 0] + [1, 1, 1, 0] + [1] * 9 + [0]
+    cal = fit_calibration(share, correct, np.linspace(0.0, 1.0, 20))
+    assert cal.shares == (0.6, 0.7, 0.8, 1.0)
+    assert cal.accuracy == pytest.approx((1 / 6, 1 / 6, 0.75, 0.9))
+    assert cal.confidence([0.6, 0.9, 1.0]) == pytest.approx([1 / 6, 0.825, 0.9])
+    assert cal.max_distance == pytest.approx(1.25 * np.quantile(np.linspace(0, 1, 20), 0.995))
+
+
+def test_calibrated_model_says_which_rows_match_no_class():
+    from frog_terrain.knn import Calibration
+    names = ['force_a', 'error_b']
+    x = np.array([[0.0, 0.0], [0.1, 0.0], [1.0, 1.0], [1.1, 1.0]])
+    model = WeightedKnn(names, x, ['A', 'A', 'B', 'B'], KnnConfig(k=2),
+                        calibration=Calibration((0.5, 1.0), (0.5, 0.95), 1.0))
+    pred = model.predict(np.array([[0.05, 0.0], [30.0, -30.0]]))
+    assert pred.labels[0] == 'A' and pred.confidence[0] == pytest.approx(0.95)
+    assert pred.known.tolist() == [True, False]  # the far row matches no class
+    assert WeightedKnn(names, x, ['A', 'A', 'B', 'B'], KnnConfig(k=2)).predict(x).known is None
+    with pytest.raises(FrogTerrainError, match='calibration'):
+        Calibration((1.0, 0.5), (0.5, 0.9), 1.0)

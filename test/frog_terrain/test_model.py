@@ -143,3 +143,18 @@ def test_align_features_by_name():
         align_features(NAMES, NAMES[:3] + ['force_lf_mean'], [[1.0, 2.0, 3.0, 4.0]])
     with pytest.raises(FrogTerrainError, match='values'):
         align_features(NAMES, NAMES, [[1.0, 2.0]])
+
+
+def test_calibration_round_trips_and_is_hashed(tmp_path):
+    from frog_terrain.knn import Calibration
+    x = np.array([[0.0, 1.0], [0.1, 1.2], [3.0, 0.0], [3.1, 0.2]])
+    cal = Calibration((0.4, 1.0), (0.3, 0.97), 2.5)
+    model = WeightedKnn(['force_x', 'current_y'], x, ['A', 'A', 'B', 'B'], KnnConfig(k=2),
+                        calibration=cal)
+    path = tmp_path / 'm.npz'
+    with_cal = save_model(path, model)
+    loaded, model_id = load_model(path)
+    assert loaded.calibration == cal and model_id == with_cal
+    plain = save_model(tmp_path / 'p.npz', WeightedKnn(['force_x', 'current_y'], x,
+                                                       ['A', 'A', 'B', 'B'], KnnConfig(k=2)))
+    assert plain != with_cal and load_model(tmp_path / 'p.npz')[0].calibration is None
