@@ -14,7 +14,9 @@ a row (windows across a change are left out: they belong to no class). Its confi
 calibrated (``knn.fit_calibration``) on cross-validation grouped by walk, and a window farther
 from every training row than held-out windows ever are is 'unknown'.
 
-``python -m frog_terrain.live_training PATH`` writes such a model (about two minutes).
+``python -m frog_terrain.live_training PATH [--report DIR]`` writes such a model (512 walks,
+several minutes) and measures it on held-out walks (new seed): per-substrate accuracy, the
+windows each change of substrate took, and the reliability of the confidence per decile.
 """
 
 import argparse
@@ -133,21 +135,133 @@ def live_scores(walks: Sequence[Walk], walk: npt.ArrayLike, touchdown_s: npt.Arr
     return {'per_substrate': per, 'mean_accuracy': mean, 'switch_windows': switches}
 
 
+def simulate_training(seeds: Sequence[int], walks_per_seed: int) -> WalkWindows:
+    """Simulate ``training_walks(walks_per_seed, seed)`` for every seed; return all windows."""
+    parts = [simulate_walks(training_walks(walks_per_seed, seed), seed=seed, max_batch=128)
+             for seed in seeds]
+    return concatenate_windows(parts)
+
+
+def concatenate_windows(parts: Sequence[WalkWindows]) -> WalkWindows:
+    """Return the windows of several simulations as one (walk ids kept distinct)."""
+    offset = 0
+    walks = []
+    for part in parts:
+        walks.append(part.walk + offset)
+        offset += int(part.walk.max(initial=-1)) + 1
+    return WalkWindows(parts[0].names, np.vstack([p.features for p in parts]),
+                       tuple(y for p in parts for y in p.labels),
+                       tuple(leg for p in parts for leg in p.legs), np.concatenate(walks),
+                       np.concatenate([p.touchdown_s for p in parts]),
+                       np.concatenate([p.since_change for p in parts]))
+
+
+def reliability(confidence: npt.ArrayLike, correct: npt.ArrayLike,
+                bins: int = 10) -> list[tuple[float, float, int, float, float]]:
+    """Return per decile of confidence (lo, hi, windows, mean confidence, observed accuracy).
+
+    Deciles without a window are left out; the last decile includes confidence 1.
+    """
+    c = np.asarray(confidence, dtype=np.float64)
+    r = np.asarray(correct, dtype=np.float64)
+    rows = []
+    for i in range(bins):
+        lo, hi = i / bins, (i + 1) / bins
+        sel = (c >= lo) & ((c < hi) | ((i == bins - 1) & (c <= hi)))
+        if sel.any():
+            rows.append((lo, hi, int(sel.sum()), float(c[sel].mean()), float(r[sel].mean())))
+    return rows
+
+
+def evaluate_live(model: WeightedKnn, walks: Sequence[Walk],
+                  windows: WalkWindows) -> dict[str, object]:
+    """Classify held-out walks as the live classifier does; return scores and reliability."""
+    pred = model.predict(windows.features)
+    known = pred.known if pred.known is not None else np.ones(len(pred.labels), dtype=bool)
+    labels = [p if k else 'unknown' for p, k in zip(pred.labels, known, strict=True)]
+    scores = live_scores(walks, windows.walk, windows.touchdown_s, windows.labels, labels)
+    scored = np.array([y != '' for y in windows.labels])
+    right = np.array([p == y for p, y in zip(labels, windows.labels, strict=True)])
+    scores['reliability'] = reliability(pred.confidence[scored & known],
+                                        right[scored & known])
+    scores['unknown_windows'] = int((~known & scored).sum())
+    scores['scored_windows'] = int(scored.sum())
+    return scores
+
+
+def write_report(out: str, figures: dict[str, object], command: str) -> None:
+    """Write ``live_report.md`` and ``reliability.png`` of held-out walks into ``out``."""
+    from pathlib import Path
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = figures['reliability']
+    worst = max((abs(c - a) for _, _, _, c, a in rows), default=float('nan'))
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(4.5, 4.2))
+    ax.plot([0, 1], [0, 1], ':', color='grey', label='perfect calibration')
+    ax.plot([r[3] for r in rows], [r[4] for r in rows], 'o-', label='held-out walks')
+    for _, _, n, c, a in rows:
+        ax.annotate(str(n), (c, a), textcoords='offset points', xytext=(4, -10), fontsize=7)
+    ax.set_xlabel('reported confidence (mean per decile)')
+    ax.set_ylabel('observed accuracy')
+    ax.set_xlim(0, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.legend(loc='upper left', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(folder / 'reliability.png', dpi=110)
+    plt.close(fig)
+    per = figures['per_substrate']
+    switches = figures['switch_windows']
+    within = sum(1 for r in switches.values() if r is not None and r <= 2)
+    lines = ['# FROG-I shipped model on held-out walks', '', f'Command: `{command}`.', '',
+             f'{figures["scored_windows"]} windows on one substrate each, '
+             f'{figures["unknown_windows"]} of them unknown (no class matches).', '',
+             '| substrate | share right |', '|---|---|']
+    lines += [f'| {name} | {100 * v:.1f} % |' for name, v in per.items()]
+    lines += ['', f'Mean over the substrates: {100 * figures["mean_accuracy"]:.1f} %. Changes of '
+              f'substrate recognised within 2 windows: {within} of {len(switches)}.', '',
+              '## Reliability of the confidence', '',
+              '| confidence decile | windows | mean confidence | observed accuracy | gap |',
+              '|---|---|---|---|---|']
+    lines += [f'| {lo:.1f}-{hi:.1f} | {n} | {c:.3f} | {a:.3f} | {100 * (c - a):+.1f} pt |'
+              for lo, hi, n, c, a in rows]
+    lines += ['', f'Largest gap between confidence and accuracy over the deciles: '
+              f'{100 * worst:.1f} points.', '', '![reliability](reliability.png)', '']
+    (folder / 'live_report.md').write_text('\n'.join(lines), encoding='utf-8')
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Simulate the training walks, train and calibrate, and write the model."""
+    """Simulate the training walks, train and calibrate, write the model, test on new walks."""
+    import json
+
     from frog_terrain.model import save_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('path', help='model file to write (.npz)')
-    parser.add_argument('--walks', type=int, default=160, help='training walks (default 160)')
-    parser.add_argument('--seed', type=int, default=11, help='simulation seed (default 11)')
+    parser.add_argument('--walks-per-seed', type=int, default=256,
+                        help='training walks per seed (default 256)')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[21, 22],
+                        help='simulation seeds of the training walks (default 21 22)')
+    parser.add_argument('--test-seed', type=int, default=101,
+                        help='seed of the held-out test walks (default 101)')
+    parser.add_argument('--report', default=None, metavar='DIR',
+                        help='write live_report.md and reliability.png of the test walks')
     args = parser.parse_args(argv)
     t0 = time.monotonic()
-    windows = simulate_walks(training_walks(args.walks, args.seed), seed=args.seed)
+    windows = simulate_training(args.seeds, args.walks_per_seed)
     model = train_live_model(windows)
     model_id = save_model(args.path, model)
     counts = {n: int(sum(1 for y in windows.labels if y == n)) for n in SUBSTRATE_NAMES}
-    print(f'wrote {args.path} ({model_id[:16]}): {model.n_samples} windows {counts} from '
-          f'{args.walks} walks in {time.monotonic() - t0:.0f} s')
+    print(f'wrote {args.path} ({model_id[:16]}): {model.n_samples} windows {counts} in '
+          f'{time.monotonic() - t0:.0f} s', flush=True)
+    tests = demo_walks() + training_walks(40, args.test_seed)
+    figures = evaluate_live(model, tests, simulate_walks(tests, seed=args.test_seed,
+                                                         max_batch=128))
+    print(json.dumps(figures, indent=2))
+    if args.report:
+        write_report(args.report, figures, 'python -m frog_terrain.live_training '
+                     + ' '.join(argv if argv is not None else sys.argv[1:]))
     return 0
 
 
@@ -155,5 +269,6 @@ if __name__ == '__main__':
     sys.exit(main())
 
 
-__all__ = ['DEMO_SEGMENT_S', 'STANDING_S', 'demo_walks', 'live_scores', 'main',
-           'train_live_model', 'training_walks']
+__all__ = ['DEMO_SEGMENT_S', 'STANDING_S', 'concatenate_windows', 'demo_walks',
+           'evaluate_live', 'live_scores', 'main', 'reliability', 'simulate_training',
+           'train_live_model', 'training_walks', 'write_report']

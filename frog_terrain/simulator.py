@@ -421,7 +421,11 @@ class FrogSimulator:
                         self._leg_x0 + stride / 2.0 - stride * s_st)
         x = np.where(swing, x_sw, x_st) + sway
         z = np.where(swing, z_sw, self._leg_z0)
-        return x, z
+        # A pose that would stretch the leg straight (a straight-legged stance pose with a long
+        # stride) is held at 99 % of the leg's reach: the knee never locks (singular Jacobian).
+        reach = 0.99 * (cfg.thigh_m + cfg.shank_m)
+        shrink = np.minimum(1.0, reach / np.maximum(np.hypot(x, z), 1e-9))
+        return x * shrink, z * shrink
 
     def set_substrates(self, substrates: list[str] | tuple[str, ...]) -> None:
         """Put each robot of the batch on the named Tab. 1 substrate (from the next sample on)."""
