@@ -14,8 +14,8 @@ a row (windows across a change are left out: they belong to no class). Its confi
 calibrated (``knn.fit_calibration``) on cross-validation grouped by walk, and a window farther
 from every training row than held-out windows ever are is 'unknown'.
 
-``python -m frog_terrain.live_training PATH [--report DIR]`` writes such a model (512 walks,
-several minutes) and measures it on held-out walks (new seed): per-substrate accuracy, the
+``python -m frog_terrain.live_training PATH [--report DIR]`` writes such a model (by default
+one seed of 256 walks, several minutes) and measures it on held-out walks (new seed): per-substrate accuracy, the
 windows each change of substrate took, and the reliability of the confidence per decile.
 """
 
@@ -241,8 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('path', help='model file to write (.npz)')
     parser.add_argument('--walks-per-seed', type=int, default=256,
                         help='training walks per seed (default 256)')
-    parser.add_argument('--seeds', type=int, nargs='+', default=[21, 22],
-                        help='simulation seeds of the training walks (default 21 22)')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[21],
+                        help='simulation seeds of the training walks (default 21)')
     parser.add_argument('--test-seed', type=int, default=101,
                         help='seed of the held-out test walks (default 101)')
     parser.add_argument('--report', default=None, metavar='DIR',

@@ -24,3 +24,15 @@ def test_demo_refuses_bad_options(capsys):
     assert '--hade-experiments' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(['demo', '--grounds', 'ice'])
+
+
+def test_demo_frog_json_scores_fresh_walks_and_every_change(capsys):
+    import json
+    assert main(['demo', '--robot', 'frog', '--substrates', 'PS1', 'PS4',
+                 '--frog-duration-s', '3', '--format', 'json']) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert set(figures) == {'per_substrate', 'mean_accuracy', 'switch_windows'}
+    assert set(figures['per_substrate']) == {'PS1', 'PS4'}
+    assert all(0.0 <= v <= 1.0 for v in figures['per_substrate'].values())
+    assert set(figures['switch_windows']) == {'PS1->PS4', 'PS4->PS1'}
+    assert main(['demo', '--robot', 'both', '--format', 'json']) == 2
