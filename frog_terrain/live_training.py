@@ -15,8 +15,9 @@ calibrated (``knn.fit_calibration``) on cross-validation grouped by walk, and a 
 from every training row than held-out windows ever are is 'unknown'.
 
 ``python -m frog_terrain.live_training PATH [--report DIR]`` writes such a model (by default
-one seed of 256 walks, several minutes) and measures it on held-out walks (new seed): per-substrate accuracy, the
-windows each change of substrate took, and the reliability of the confidence per decile.
+one seed of 256 walks, several minutes) and measures it on held-out walks (new seed):
+per-substrate accuracy, the windows each change of substrate took, and the reliability of the
+confidence per decile.
 """
 
 import argparse
