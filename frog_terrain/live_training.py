@@ -114,7 +114,9 @@ def live_scores(walks: Sequence[Walk], walk: npt.ArrayLike, touchdown_s: npt.Arr
     Returns:
         ``per_substrate`` (name -> share right, over the windows on one substrate),
         ``mean_accuracy`` (mean of those), ``switch_windows`` ('A->B' -> 1-based rank, among
-        the windows that start after the change, of the first one classified B; None if none).
+        the windows that start after the change, of the first one classified B; None if none;
+        a pair changed in several walks gets its worst rank, None if any was never seen),
+        ``changes`` (number of changes) and ``changes_within_2`` (those seen within 2 windows).
     """
     w = np.asarray(walk, dtype=np.int64)
     t = np.asarray(touchdown_s, dtype=np.float64)
@@ -126,14 +128,20 @@ def live_scores(walks: Sequence[Walk], walk: npt.ArrayLike, touchdown_s: npt.Arr
         if sel.any():
             per[name] = float(np.mean(p[sel] == name))
     switches: dict[str, int | None] = {}
+    changes = within = 0
     for i, wk in enumerate(walks):
         for (old, _), (new, at) in zip(wk.segments, wk.segments[1:], strict=False):
             after = np.flatnonzero((w == i) & (t >= at - 1e-9))
             after = after[np.argsort(t[after], kind='stable')]
             rank = next((j + 1 for j, r in enumerate(after) if p[r] == new), None)
-            switches[f'{old}->{new}'] = rank
+            key = f'{old}->{new}'
+            worst = switches.get(key, 0)
+            switches[key] = None if rank is None or worst is None else max(rank, worst)
+            changes += 1
+            within += rank is not None and rank <= 2
     mean = float(np.mean(list(per.values()))) if per else float('nan')
-    return {'per_substrate': per, 'mean_accuracy': mean, 'switch_windows': switches}
+    return {'per_substrate': per, 'mean_accuracy': mean, 'switch_windows': switches,
+            'changes': changes, 'changes_within_2': within}
 
 
 def simulate_training(seeds: Sequence[int], walks_per_seed: int) -> WalkWindows:
@@ -190,7 +198,7 @@ def evaluate_live(model: WeightedKnn, walks: Sequence[Walk],
     return scores
 
 
-def write_report(out: str, figures: dict[str, object], command: str) -> None:
+def write_report(out: str, figures: dict[str, object], source: str) -> None:
     """Write ``live_report.md`` and ``reliability.png`` of held-out walks into ``out``."""
     from pathlib import Path
     folder = Path(out)
@@ -215,14 +223,19 @@ def write_report(out: str, figures: dict[str, object], command: str) -> None:
     plt.close(fig)
     per = figures['per_substrate']
     switches = figures['switch_windows']
-    within = sum(1 for r in switches.values() if r is not None and r <= 2)
-    lines = ['# FROG-I shipped model on held-out walks', '', f'Command: `{command}`.', '',
+    pairs_within = sum(1 for r in switches.values() if r is not None and r <= 2)
+    lines = ['# FROG-I shipped model on held-out walks', '', f'Data: {source}.', '',
              f'{figures["scored_windows"]} windows on one substrate each, '
              f'{figures["unknown_windows"]} of them unknown (no class matches).', '',
              '| substrate | share right |', '|---|---|']
     lines += [f'| {name} | {100 * v:.1f} % |' for name, v in per.items()]
     lines += ['', f'Mean over the substrates: {100 * figures["mean_accuracy"]:.1f} %. Changes of '
-              f'substrate recognised within 2 windows: {within} of {len(switches)}.', '',
+              f'substrate recognised within 2 windows: {figures["changes_within_2"]} of '
+              f'{figures["changes"]}; ordered pairs whose every change was: {pairs_within} of '
+              f'{len(switches)}.', '',
+              '| change | windows to recognise it (worst) |', '|---|---|']
+    lines += [f'| {pair} | {"never" if r is None else r} |' for pair, r in switches.items()]
+    lines += ['',
               '## Reliability of the confidence', '',
               '| confidence decile | windows | mean confidence | observed accuracy | gap |',
               '|---|---|---|---|---|']
@@ -261,8 +274,9 @@ def main(argv: list[str] | None = None) -> int:
                                                          max_batch=128))
     print(json.dumps(figures, indent=2))
     if args.report:
-        write_report(args.report, figures, 'python -m frog_terrain.live_training '
-                     + ' '.join(argv if argv is not None else sys.argv[1:]))
+        write_report(args.report, figures, f'demo_walks() and 40 training_walks at seed '
+                     f'{args.test_seed}, model of `python -m frog_terrain.live_training '
+                     + ' '.join(argv if argv is not None else sys.argv[1:]) + '`')
     return 0
 
 

@@ -200,8 +200,9 @@ def frog_scores(record: '_Record') -> dict[str, object]:
     """Return the FROG-I figures of the demo (``live_training.live_scores``)."""
     from frog_terrain.live_training import live_scores
     rows = record.frog_windows
-    return live_scores(record.walks, [r[0] for r in rows], [r[1] for r in rows],
-                       [r[2] for r in rows], [r[3] for r in rows])
+    scores = live_scores(record.walks, [r[0] for r in rows], [r[1] for r in rows],
+                         [r[2] for r in rows], [r[3] for r in rows])
+    return {key: scores[key] for key in ('per_substrate', 'mean_accuracy', 'switch_windows')}
 
 
 def _summary(args: argparse.Namespace, record: _Record, out) -> int:

@@ -44,6 +44,7 @@ def test_live_scores_count_windows_to_a_recognised_change():
     assert got['per_substrate'] == {'ESBR': 0.5, 'PS1': pytest.approx(2 / 3)}
     assert got['mean_accuracy'] == pytest.approx((0.5 + 2 / 3) / 2)
     assert got['switch_windows'] == {'ESBR->PS1': 2}
+    assert (got['changes'], got['changes_within_2']) == (1, 1)
     never = live_scores(walks, [0] * 6, touchdown, labels, ['ESBR'] * 6)
     assert never['switch_windows'] == {'ESBR->PS1': None}
 
