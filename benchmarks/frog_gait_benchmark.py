@@ -18,7 +18,8 @@ and one figure of merit, ``cost = slip / 10 mm + sinkage / 10 mm + peak current 
 |speed - 0.06| / 0.01 m/s`` (a robot whose body falls below 0.5 m costs infinity: it fell).
 Gaits: the candidates along the adapter's line between its firm and soft anchors (softness 0,
 0.25, ..., 1), of which the firm one (softness 0) is the fixed default; the adapted gait of a
-substrate is the adapter's profile at that substrate's class softness (``GaitConfig``). The best
+substrate is the adapter's profile at that substrate's class softness, with the paper's anchors
+(``GaitConfig()``) and with the tuned FROG-I profile (``frog_tuned_config()``). The best
 fixed gait is the one candidate with the lowest cost summed over the substrates. Every figure
 printed is measured here.
 """
@@ -32,7 +33,12 @@ import numpy as np
 
 from frog_terrain.simulator import FootTrajectory, FrogConfig, FrogSimulator
 from frog_terrain.substrates import SUBSTRATE_NAMES
-from legged_terrain.gait.adaptation import GaitConfig, GaitProfile, interpolate_profile
+from legged_terrain.gait.adaptation import (
+    GaitConfig,
+    GaitProfile,
+    frog_tuned_config,
+    interpolate_profile,
+)
 
 FALLEN_BELOW_M = 0.5
 CANDIDATE_SOFTNESS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -61,12 +67,17 @@ def run(args: argparse.Namespace) -> int:
     gaits = {f'fixed s={s:.2f}': interpolate_profile(firm, soft, s) for s in CANDIDATE_SOFTNESS}
     adapted = {name: interpolate_profile(firm, soft, gait_config.class_softness[name])
                for name in SUBSTRATE_NAMES}
-    cells = [(sub, g) for sub in SUBSTRATE_NAMES for g in (*gaits, 'adapted')]
+    tuned_config = frog_tuned_config()
+    tuned = {name: interpolate_profile(tuned_config.firm_profile, tuned_config.soft_profile,
+                                       tuned_config.class_softness[name])
+             for name in SUBSTRATE_NAMES}
+    chosen = {'adapted': adapted, 'tuned': tuned}
+    cells = [(sub, g) for sub in SUBSTRATE_NAMES for g in (*gaits, 'adapted', 'tuned')]
     robots = [(sub, g) for sub, g in cells for _ in range(args.robots)]
     config = FrogConfig()
     t0 = time.monotonic()
     sim = FrogSimulator([sub for sub, _ in robots], seed=args.seed, config=config)
-    sim.set_gait([trajectory(adapted[sub] if g == 'adapted' else gaits[g]) for sub, g in robots])
+    sim.set_gait([trajectory(chosen[g][sub] if g in chosen else gaits[g]) for sub, g in robots])
     rate = config.sample_rate_hz
     sim.run(int(round((sim.gait_start_s + config.gait_period_s) * rate)))
     sim.reset_costs()
@@ -86,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     print(f'FROG-I gait costs: {len(robots)} simulated robots ({args.robots} per cell), '
           f'{args.cycles} gait cycles measured after one settling cycle, in {elapsed:.0f} s')
     print('\ngaits (hip / knee / touchdown deg, lift / drop m/s, lift height mm):')
-    for g, p in (*gaits.items(), *((f'adapted {n}', adapted[n]) for n in SUBSTRATE_NAMES)):
+    for g, p in (*gaits.items(), *((f'adapted {n}', adapted[n]) for n in SUBSTRATE_NAMES),
+                 *((f'tuned {n}', tuned[n]) for n in SUBSTRATE_NAMES)):
         print(f'  {g:<14} {math.degrees(p.hip_initial_angle_rad):5.1f} / '
               f'{math.degrees(p.knee_initial_angle_rad):5.1f} / '
               f'{math.degrees(p.touchdown_angle_rad):5.1f}, {p.lift_rate_m_per_s:.3f} / '
@@ -102,20 +114,24 @@ def run(args: argparse.Namespace) -> int:
     default = f'fixed s={CANDIDATE_SOFTNESS[0]:.2f}'
     print(f'\nside by side (cost per substrate; best fixed gait = {best}, total '
           f'{totals[best]:.2f}):')
-    print(f'{"substrate":<9} {"adapted":>9} {"default":>9} {"best fixed":>11} '
+    print(f'{"substrate":<9} {"adapted":>9} {"tuned":>9} {"default":>9} {"best fixed":>11} '
           f'{"best per substrate":>24}')
-    wins = 0
+    wins = {'adapted': 0, 'tuned': 0}
     for sub in SUBSTRATE_NAMES:
         a = table[(sub, 'adapted')][4]
+        t = table[(sub, 'tuned')][4]
         d = table[(sub, default)][4]
         b = table[(sub, best)][4]
         own = min(gaits, key=lambda g, sub=sub: table[(sub, g)][4])
-        wins += a <= min(d, b)
-        print(f'{sub:<9} {a:9.2f} {d:9.2f} {b:11.2f} {own:>16} {table[(sub, own)][4]:7.2f}')
-    total_adapted = sum(table[(sub, 'adapted')][4] for sub in SUBSTRATE_NAMES)
-    print(f'\ntotal cost: adapted {total_adapted:.2f}, fixed default {totals[default]:.2f}, '
-          f'best fixed {totals[best]:.2f}; the adapted gait is at least as good as both on '
-          f'{wins} of {len(SUBSTRATE_NAMES)} substrates')
+        wins['adapted'] += a <= min(d, b)
+        wins['tuned'] += t <= min(d, b)
+        print(f'{sub:<9} {a:9.2f} {t:9.2f} {d:9.2f} {b:11.2f} {own:>16} '
+              f'{table[(sub, own)][4]:7.2f}')
+    total = {g: sum(table[(sub, g)][4] for sub in SUBSTRATE_NAMES) for g in chosen}
+    print(f'\ntotal cost: adapted (paper anchors) {total["adapted"]:.2f}, adapted (tuned '
+          f'profile) {total["tuned"]:.2f}, fixed default {totals[default]:.2f}, best fixed '
+          f'{totals[best]:.2f}; at least as good as both fixed gaits on: paper anchors '
+          f'{wins["adapted"]}, tuned {wins["tuned"]} of {len(SUBSTRATE_NAMES)} substrates')
     return 0
 
 

@@ -119,6 +119,17 @@ PS4_PROFILE = GaitProfile(
 )
 
 
+# Tuned on the costs the FROG-I simulator measures (benchmarks/frog_gait_benchmark.py --robots 4
+# --cycles 3: slip per step, sinkage, peak current, forward speed; docs/gait_adaptation.md).
+# Along the line between the paper's anchors, the soft end (the PS4 gait) cost least on ESBR,
+# PS1, PS2 and PS4 and within noise of the best on PS3: in the simulator the foot placed more
+# vertically, lifted higher and faster slips less on every substrate, so the tuned FROG-I profile
+# is that gait on every substrate. The paper's anchors stay the default of GaitConfig (its
+# Sec. 4.3 values); ``frog_tuned_config()`` gives the tuned one.
+FROG_TUNED_FIRM_PROFILE = PS4_PROFILE
+FROG_TUNED_SOFT_PROFILE = PS4_PROFILE
+
+
 def interpolate_profile(firm: GaitProfile, soft: GaitProfile, softness: float) -> GaitProfile:
     """Return the profile at ``softness`` in [0, 1], linear between ``firm`` (0) and ``soft`` (1).
 
@@ -374,6 +385,12 @@ class GaitConfig:
                    max(self.leg_stiffness_min_n_per_m, self.target_total_stiffness_n_per_m))
 
 
+def frog_tuned_config(**overrides: object) -> GaitConfig:
+    """Return the gait configuration with the FROG-I profile tuned on the simulator's costs."""
+    return GaitConfig(firm_profile=FROG_TUNED_FIRM_PROFILE, soft_profile=FROG_TUNED_SOFT_PROFILE,
+                      **overrides)
+
+
 @dataclass(frozen=True)
 class TerrainObservation:
     """What the adapter reads from a terrain estimate (TerrainEstimate, terrain/estimate).
@@ -460,8 +477,7 @@ def check_terrain(obs: TerrainObservation, config: GaitConfig) -> tuple[str, str
     classifier says so), ``'low_confidence'`` (its status, or confidence under
     ``min_confidence``), ``'invalid'`` (NaN or out-of-range confidence, scores that do not match
     the names, are NaN or negative or do not sum to 1, a non-positive stiffness, no label),
-    ``'contradictory'`` (a label not among the classes, not the best score, or whose score is
-    not the confidence) and ``'unmapped'`` (no softness known for the label or the scores).
+    ``'contradictory'`` (a label not among the classes, or not the best score) and ``'unmapped'`` (no softness known for the label or the scores).
     """
     kind, why, _ = _check_terrain(obs, config)
     return kind, why
@@ -508,9 +524,8 @@ def _check_terrain(obs: TerrainObservation,
             best = obs.class_names[scores.index(top)]
             return 'contradictory', (f'label {obs.label!r} (score {own:.2f}) contradicts the '
                                      f'scores ({best!r} {top:.2f})'), None
-        if abs(own - obs.confidence) > tol:
-            return 'contradictory', (f'confidence {obs.confidence:.2f} contradicts the score '
-                                     f'{own:.2f} of {obs.label!r}'), None
+        # The confidence need not equal the label's score: a calibrated classifier publishes
+        # the held-out accuracy at that vote share (docs/planner_contract.md).
     if obs.confidence < config.min_confidence:
         return 'low_confidence', (f'terrain confidence {obs.confidence:.2f} < '
                                   f'{config.min_confidence:.2f}'), None
@@ -977,6 +992,9 @@ class GaitAdaptation:
 
 __all__ = [
     'ESBR_PROFILE',
+    'FROG_TUNED_FIRM_PROFILE',
+    'FROG_TUNED_SOFT_PROFILE',
+    'frog_tuned_config',
     'LABEL_UNKNOWN',
     'PS4_PROFILE',
     'GaitAdaptation',

@@ -297,7 +297,6 @@ def test_same_inputs_give_same_outputs():
     (terrain(1.0, 'PS1', scores=[0.0, 0.5, 0.0, 0.0, 0.0], confidence=0.5), 'invalid'),
     (terrain(1.0, 'PS1', stiffness=-3.0), 'invalid'),
     (terrain(1.0, 'PS1', confidence=0.8, scores=[0.8, 0.2, 0.0, 0.0, 0.0]), 'contradictory'),
-    (terrain(1.0, 'PS1', confidence=0.6, scores=[0.0, 1.0, 0.0, 0.0, 0.0]), 'contradictory'),
     (terrain(1.0, 'gravel', names=('gravel', 'ESBR'), scores=[1.0, 0.0]), 'unmapped'),
     (terrain(1.0, 'PS9', names=NAMES + ('PS9',), scores=[0, 0, 0, 0, 0, 1.0]), 'unmapped'),
 ])
@@ -595,3 +594,10 @@ def test_revision_changes_only_when_the_output_may_change():
     adaptation.take_impedance('rf', 2.5, int(ImpedanceStatus.IDENTIFYING), 1.0)
     assert adaptation.revision == revision + 1
     assert 'ground stiffness stale' in adaptation.output.reason
+
+
+def test_a_calibrated_confidence_other_than_the_score_is_used():
+    # A calibrated classifier publishes the held-out accuracy at the vote share: 0.97 with the
+    # label's score 1.0 (or 0.75 with 0.733) is consistent, not contradictory.
+    obs = terrain(1.0, 'PS1', confidence=0.97, scores=[0.0, 1.0, 0.0, 0.0, 0.0])
+    assert check_terrain(obs, GaitConfig()) == ('', '')
