@@ -477,7 +477,8 @@ def check_terrain(obs: TerrainObservation, config: GaitConfig) -> tuple[str, str
     classifier says so), ``'low_confidence'`` (its status, or confidence under
     ``min_confidence``), ``'invalid'`` (NaN or out-of-range confidence, scores that do not match
     the names, are NaN or negative or do not sum to 1, a non-positive stiffness, no label),
-    ``'contradictory'`` (a label not among the classes, or not the best score) and ``'unmapped'`` (no softness known for the label or the scores).
+    ``'contradictory'`` (a label not among the classes, or not the best score) and
+    ``'unmapped'`` (no softness known for the label or the scores).
     """
     kind, why, _ = _check_terrain(obs, config)
     return kind, why
