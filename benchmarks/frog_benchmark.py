@@ -65,17 +65,20 @@ def accuracy(args: argparse.Namespace) -> bool:
     from frog_terrain.dataset import read_feature_csv
     from frog_terrain.dataset_sim import PAPER_COUNTS, simulate_feature_table
     from frog_terrain.evaluation import cross_validate
-    from frog_terrain.reproduce import VARIANTS, variant_columns
+    from frog_terrain.reproduce import VARIANTS, variant_table
 
+    legs = None  # the moving leg of each row: known for simulated tables only
     if args.features:
         t = read_feature_csv(args.features)
         names, x, y = t.names, t.features, list(t.labels)
-        print(f'table {args.features}: {len(y)} rows')
+        print(f'table {args.features}: {len(y)} rows (no moving leg per row: the single-leg '
+              'variant is skipped)')
     else:
         counts = {k: v * 4 for k, v in PAPER_COUNTS.items()}
         t0 = time.monotonic()
         table = simulate_feature_table(counts, seed=args.seed)
         names, x, y = table.names, table.features, list(table.labels)
+        legs = table.legs
         print(f'simulated {len(y)} step windows {counts} in {time.monotonic() - t0:.1f} s '
               f'(seed {args.seed})')
     best = {}
@@ -83,9 +86,10 @@ def accuracy(args: argparse.Namespace) -> bool:
     print('  variant       ' + ''.join(f'  k={k:<4d}' for k in range(2, 11)))
     curves = {}
     for variant in VARIANTS:
-        cols = variant_columns(tuple(names), variant)
-        ev = cross_validate([names[i] for i in cols], x[:, cols], y, n_folds=args.cv,
-                            seed=args.seed)
+        if variant == 'single_leg' and legs is None:
+            continue
+        vnames, vx = variant_table(tuple(names), x, legs or ('rf',) * len(y), variant)
+        ev = cross_validate(vnames, vx, y, n_folds=args.cv, seed=args.seed)
         curves[variant] = ev.mean_recall
         best[variant] = (ev.best_k, float(ev.mean_recall[ev.best_index]),
                          float(ev.mean_recall[1]))
@@ -93,8 +97,8 @@ def accuracy(args: argparse.Namespace) -> bool:
     for variant, (k, a, a3) in best.items():
         print(f'  {variant:12s} best k = {k}: {100 * a:.2f} %   (k = 3: {100 * a3:.2f} %)')
     if not args.features:
-        # The shipped model (trained on the reproduction's table, seed 1) on this table of
-        # independently simulated robots (seed 7): data it has never seen.
+        # The shipped model (trained on crossing walks, frog_terrain.live_training) on this table
+        # of independently simulated robots (seed 7): data it has never seen.
         from frog_terrain.evaluation import score_predictions
         from frog_terrain.model import align_features, load_model
         from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL
@@ -106,8 +110,8 @@ def accuracy(args: argparse.Namespace) -> bool:
               f'{100 * ev.mean_recall[0]:.2f} % mean per-class accuracy; per class '
               + ', '.join(f'{c} {100 * r:.1f} %' for c, r in zip(
                   classes, np.diag(ev.recall_matrix(model.config.k)), strict=True)))
-    ordering = bool(np.all((curves['force'] < curves['single_leg'])
-                           & (curves['single_leg'] < curves['whole_body'])))
+    ordering = 'single_leg' in curves and bool(np.all(
+        (curves['force'] < curves['single_leg']) & (curves['single_leg'] < curves['whole_body'])))
     ok = best['whole_body'][1] >= TARGET_ACCURACY
     print(f'TARGET whole body held out >= {100 * TARGET_ACCURACY:.0f} %: '
           f'{"PASS" if ok else "FAIL"} ({100 * best["whole_body"][1]:.2f} % at k = '
