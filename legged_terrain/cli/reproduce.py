@@ -17,8 +17,9 @@ STUDIES = {
     'hade': ('hade_impedance.reproduce',
              'Arevalo et al. 2015 (HADE leg): Tables 1-4, Figs. 5-8 and 12-13 from the simulator'),
     'frog': ('frog_terrain.reproduce',
-             'FROG-I: Tab. 2 (accuracy by k and variant) and Tab. 3 (confusion matrix), '
-             'held out and train = test'),
+             'FROG-I: Tab. 2 (accuracy by k and variant) and Tab. 3 (confusion matrix) at the '
+             "paper's counts, held out (grouped by robot) and train = test (query excluded, "
+             'and included)'),
 }
 
 
