@@ -15,9 +15,9 @@ calibrated (``knn.fit_calibration``) on cross-validation grouped by walk, and a 
 from every training row than held-out windows ever are is 'unknown'.
 
 ``python -m frog_terrain.live_training PATH [--report DIR]`` writes such a model (by default
-one seed of 256 walks, several minutes) and measures it on held-out walks (new seed):
-per-substrate accuracy, the windows each change of substrate took, and the reliability of the
-confidence per decile.
+two seeds of 256 walks each, about 20 minutes on a loaded machine) and measures it on held-out
+walks (new seed): per-substrate accuracy, the windows each change of substrate took, and the
+reliability of the confidence per decile.
 """
 
 import argparse
@@ -255,8 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('path', help='model file to write (.npz)')
     parser.add_argument('--walks-per-seed', type=int, default=256,
                         help='training walks per seed (default 256)')
-    parser.add_argument('--seeds', type=int, nargs='+', default=[21],
-                        help='simulation seeds of the training walks (default 21)')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[21, 22],
+                        help='simulation seeds of the training walks (default 21 22)')
     parser.add_argument('--test-seed', type=int, default=101,
                         help='seed of the held-out test walks (default 101)')
     parser.add_argument('--report', default=None, metavar='DIR',

@@ -231,8 +231,8 @@ def test_classifier_refuses_to_start_without_a_usable_model(rclpy_context, tmp_p
 
 
 def test_default_model_ships_and_classifier_starts_with_defaults(rclpy_context):
-    # Trained on about 3,800 windows of crossing walks (frog_terrain.live_training): 2 MB.
-    assert DEFAULT_MODEL.is_file() and DEFAULT_MODEL.stat().st_size < 3_000_000
+    # Trained on about 7,700 windows of crossing walks (frog_terrain.live_training): 4.2 MB.
+    assert DEFAULT_MODEL.is_file() and DEFAULT_MODEL.stat().st_size < 5_000_000
     node = SubstrateClassifierNode(context=rclpy_context)
     try:
         assert node.model.classes == ('ESBR', 'PS1', 'PS2', 'PS3', 'PS4')
