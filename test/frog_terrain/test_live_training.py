@@ -56,9 +56,9 @@ def test_reliability_per_decile():
 
 
 def test_simulated_walk_windows_follow_the_change_of_substrate():
-    # One robot: 2 s standing, ESBR, PS4 from 4.6 s; every window is labelled by the substrate
+    # One robot: 2 s standing, ESBR, PS4 from 5 s; every window is labelled by the substrate
     # under all of it, those across the change by '' (not a class).
-    walk = Walk((('ESBR', 0.0), ('PS4', 4.6)), 7.6)
+    walk = Walk((('ESBR', 0.0), ('PS4', 5.0)), 8.0)
     got = simulate_walks([walk], seed=2)
     assert len(got.labels) >= 5 and set(got.walk.tolist()) == {0}
     for label, t in zip(got.labels, got.touchdown_s, strict=True):
