@@ -287,7 +287,9 @@ class FrogSimulator:
         self._lift_rate = np.full((b, 4), 0.2)
         self._drop_rate = np.full((b, 4), 0.2)
         self._tan_td = np.full((b, 4), np.tan(cfg.nominal_knee_rad - cfg.nominal_hip_rad))
-        # Cost accumulators (costs()).
+        # Cost accumulators (costs()): off until set_gait or reset_costs (they cost time).
+        self._track_costs = False
+        self._jac = np.zeros((b, 4, 2, 2))
         self._slip = np.zeros((b, 4))
         self._sink_now = np.zeros((b, 4))
         self._sink_sum = np.zeros((b, 4))
@@ -354,6 +356,7 @@ class FrogSimulator:
             'tan': np.tan(np.array([g.touchdown_angle_rad for g in gaits]))[:, None]}
         # Legs not yet lifted keep the built-in pose until their lift-off.
         self._gait_active = True
+        self._track_costs = True
 
     def _take_pending(self, mask: npt.NDArray[np.bool_]) -> None:
         """Give the legs in ``mask`` (they just lifted off) the pending foot trajectory."""
@@ -371,6 +374,7 @@ class FrogSimulator:
 
     def reset_costs(self) -> None:
         """Start counting the gait costs afresh from the next sample (e.g. after a transient)."""
+        self._track_costs = True
         self._slip[:] = 0.0
         self._sink_sum[:] = 0.0
         self._contacts[:] = 0
@@ -379,7 +383,11 @@ class FrogSimulator:
         self._cost_x0 = self.x.copy()
 
     def costs(self) -> GaitCosts:
-        """Return the gait costs per robot since the start or the last ``reset_costs``."""
+        """Return the gait costs per robot since ``set_gait`` or the last ``reset_costs``.
+
+        Costs are counted only from one of those calls on (zero before): counting them costs
+        simulation time that a plain walk does not need.
+        """
         steps = self._contacts.sum(axis=1)
         elapsed = max(self.time_s - self._cost_t0, 1e-9)
         with np.errstate(invalid='ignore', divide='ignore'):
@@ -540,6 +548,7 @@ class FrogSimulator:
         w = self.dpitch[:, None]
         vx = self.vx[:, None] - rx * s * w + lvx * c - lvz * s - wz * w
         vz = self.vz[:, None] + rx * c * w + ry * self.droll[:, None] + lvx * s + lvz * c + wx * w
+        self._jac = jac  # the legs' Jacobian at this state, reused by _substep
         return hx + wx, hz + wz, vx, vz
 
     def _substep(self, dt: float, q1c: FloatArray, q2c: FloatArray, dq1c: FloatArray,
@@ -588,13 +597,14 @@ class FrogSimulator:
         self.anchor = np.where(contact & ~sticking,
                                xse + (friction + bt * v) / np.maximum(kt, 1.0), self.anchor)
         self.stuck = contact & sticking
-        # Gait costs: sliding distance in contact; deepest penetration of each contact.
-        self._slip += dt * np.abs(v) * (contact & ~sticking)
-        self._sink_now = np.where(contact, np.maximum(self._sink_now, pen), self._sink_now)
-        ended = self._in_contact_prev & ~contact
-        self._sink_sum += np.where(ended, self._sink_now, 0.0)
-        self._contacts += (contact & ~self._in_contact_prev)
-        self._sink_now = np.where(ended, 0.0, self._sink_now)
+        if self._track_costs:
+            # Gait costs: sliding distance in contact; deepest penetration of each contact.
+            self._slip += dt * np.abs(v) * (contact & ~sticking)
+            self._sink_now = np.where(contact, np.maximum(self._sink_now, pen), self._sink_now)
+            ended = self._in_contact_prev & ~contact
+            self._sink_sum += np.where(ended, self._sink_now, 0.0)
+            self._contacts += (contact & ~self._in_contact_prev)
+            self._sink_now = np.where(ended, 0.0, self._sink_now)
         self._in_contact_prev = contact
         # Forces on the shank end (world): toe spring up, friction horizontal.
         fzw = spring
@@ -603,7 +613,7 @@ class FrogSimulator:
         s = np.sin(self.pitch)[:, None]
         fxb = fxw * c + fzw * s
         fzb = -fxw * s + fzw * c
-        _, _, jac = leg_kinematics(self.q1, self.q2, cfg.thigh_m, cfg.shank_m)
+        jac = self._jac  # of the same joint state: _shank_end computed it above
         tau_ext1 = jac[..., 0, 0] * fxb + jac[..., 1, 0] * fzb
         tau_ext2 = jac[..., 0, 1] * fxb + jac[..., 1, 1] * fzb
         tau_lim = cfg.current_limit_a * cfg.torque_per_amp_n_m
@@ -683,7 +693,9 @@ class FrogSimulator:
             for _ in range(cfg.substeps):
                 tau1, tau2, spring, normal = self._substep(dt, q1c, q2c, dq1c, dq2c)
             current = np.stack([tau1, tau2], axis=-1).reshape(b, 8) / cfg.torque_per_amp_n_m
-            self._peak_current = np.maximum(self._peak_current, np.abs(current).max(axis=1))
+            if self._track_costs:
+                self._peak_current = np.maximum(self._peak_current,
+                                                np.abs(current).max(axis=1))
             out_i[i] = current + rng.normal(0.0, cfg.current_noise_a, current.shape)
             # FSR: the toe spring's force read as a divider voltage with noise and a 10-bit ADC,
             # converted back to newtons as a driver would (the wrench carries newtons).
