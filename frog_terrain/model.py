@@ -7,7 +7,9 @@ Layout (``numpy.savez`` with ``allow_pickle=False`` on load):
   ``m``, ``k``, ``classes``, ``n_samples``, ``layout`` (the robot description's name and the
   feature layout the model was trained for, ``FeatureLayout.to_dict``, with ``from_names``
   true when only the feature names told it), ``content_sha256`` (hash of the arrays below and
-  of the defining header fields, the layout included);
+  of the defining header fields, the layout included); optionally ``calibration``
+  (``shares``, ``accuracy``, ``max_distance``: see ``knn.Calibration``; hashed with the rest
+  when present);
 - ``features`` (n, d) float64 training rows; ``labels`` (n,) int64 class indices;
 - ``mean``, ``std`` (d,) float64 standardisation.
 
@@ -38,7 +40,7 @@ from frog_terrain.features import (
     layout_differences,
     layout_from_names,
 )
-from frog_terrain.knn import KnnConfig, WeightedKnn, feature_group
+from frog_terrain.knn import Calibration, KnnConfig, WeightedKnn, feature_group
 
 FORMAT_NAME = 'legged_terrain.frog_knn'
 FORMAT_VERSION = 1
@@ -58,6 +60,8 @@ def _content_hash(arrays: dict[str, npt.NDArray[np.generic]], header: dict) -> s
                                        'k', 'classes')}
     if 'layout' in header:  # files from before layouts keep their hash
         defining['layout'] = header['layout']
+    if 'calibration' in header:  # optional: models without one keep their hash
+        defining['calibration'] = header['calibration']
     digest.update(json.dumps(defining, sort_keys=True).encode())
     return digest.hexdigest()
 
@@ -110,6 +114,10 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn,
         'classes': list(model.classes), 'n_samples': model.n_samples,
         'layout': None if layout is None else {**layout.to_dict(), 'from_names': from_names},
     }
+    if model.calibration is not None:
+        cal = model.calibration
+        header['calibration'] = {'shares': list(cal.shares), 'accuracy': list(cal.accuracy),
+                                 'max_distance': float(cal.max_distance)}
     header['content_sha256'] = _content_hash(arrays, header)
     blob = np.frombuffer(json.dumps(header, sort_keys=True).encode('utf-8'), dtype=np.uint8)
     path = Path(path)
@@ -183,7 +191,11 @@ def load_model_file(path: str | os.PathLike[str]) -> ModelFile:
                                           for k, v in header['group_weights'].items()},
                            default_weight=float(header['default_weight']))
         expected_hash = str(header['content_sha256'])
-    except (KeyError, TypeError, AttributeError, ValueError) as error:
+        raw = header.get('calibration')
+        calibration = None if raw is None else Calibration(
+            tuple(float(v) for v in raw['shares']), tuple(float(v) for v in raw['accuracy']),
+            float(raw['max_distance']))
+    except (KeyError, TypeError, AttributeError, ValueError, FrogTerrainError) as error:
         raise FrogTerrainError(f'{path}: model header is incomplete or invalid: {error}') from None
     x, labels, mean, std = (arrays[k] for k in _ARRAYS)
     d = len(names)
@@ -201,7 +213,8 @@ def load_model_file(path: str | os.PathLike[str]) -> ModelFile:
         raise FrogTerrainError(f'{path}: model holds non-finite values')
     if config.k > x.shape[0]:
         raise FrogTerrainError(f'{path}: model k = {config.k} exceeds its {x.shape[0]} samples')
-    model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std)
+    model = WeightedKnn(names, x, [classes[i] for i in labels], config, mean=mean, std=std,
+                        calibration=calibration)
     if list(model.classes) != sorted(classes) or len(set(labels.tolist())) != len(classes):
         raise FrogTerrainError(f'{path}: model classes are inconsistent with its labels')
     if 'layout' in header and header['layout'] is None:

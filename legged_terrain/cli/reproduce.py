@@ -19,8 +19,9 @@ STUDIES = {
              'computed on the realistic simulated world (--world ideal: the linear chain); '
              '--format json prints the results as one JSON object'),
     'frog': ('frog_terrain.reproduce',
-             'FROG-I: Tab. 2 (accuracy by k and variant) and Tab. 3 (confusion matrix), '
-             'held out and train = test'),
+             'FROG-I: Tab. 2 (accuracy by k and variant) and Tab. 3 (confusion matrix) at the '
+             "paper's counts, held out (grouped by robot) and train = test (query excluded, "
+             'and included)'),
 }
 
 
