@@ -18,6 +18,7 @@ from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
 from legged_terrain.ros.stamps import order_problem, restart_text
+from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import NS_PER_S
 
 
@@ -49,10 +50,12 @@ class ContactDetectorNode(Node):
         self.drops = DropCounter(self, health=self._health)
         self._pubs = {leg: self.create_publisher(ContactState, f'{leg}/contact', qos.EVENTS)
                       for leg in self.legs}
-        # Taken raw (CDR bytes): an rclpy message object costs 20 times the force read here.
-        self._subs = [self.create_subscription(
-            WrenchStamped, f'{leg}/foot_wrench',
-            lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True)
+        # Taken raw (CDR bytes): an rclpy message object costs 20 times the force read here;
+        # and each callback takes the samples queued behind its own (one executor round per
+        # burst: legged_terrain.ros.subscriptions).
+        self._subs = [create_sensor_subscription(
+            self, WrenchStamped, f'{leg}/foot_wrench',
+            lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos)
             for leg in self.legs]
         # What each raw subscription does once its bytes are read (the offline processor
         # reads them once for every node): topic -> handler of the decoded (stamp ns, force N).

@@ -40,6 +40,8 @@ class HadeSimulatorNode(Node):
     ``seed``, ``real_time_factor`` (> 0, message time per wall time), ``start_time_s``
     (message time of the first tick), ``start_delay_s`` (wall time before publishing, for
     discovery), ``duration_s`` (message time to simulate, 0 = forever), ``publish_clock``.
+    A machine too busy for real time makes message time lag the wall clock
+    (``behind_real_time_s`` on /diagnostics); no tick is ever skipped.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -68,6 +70,7 @@ class HadeSimulatorNode(Node):
         self._names = [f'{self.leg}_{j}' for j in _JOINTS]
         self._ticks = 0
         self._t0_wall: float | None = None
+        self._behind_ticks = 0
         self._created = time.monotonic()
         self.drops = DropCounter(self, health=self._health)
         self._js = self.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
@@ -94,11 +97,11 @@ class HadeSimulatorNode(Node):
         n = target - self._ticks
         if n <= 0:
             return
-        if n > 400:   # cannot keep up: publish at most 0.2 s of ticks per period
-            self.drops.drop('behind_real_time', n - 400)
-            self._t0_wall += (n - 400) / (self.rtf * self.leg_config.control_rate_hz)
-            n = 400
-        self.publish_ticks(n)
+        # Behind real time (a busy machine): at most 0.2 s of ticks per period, the rest in the
+        # next periods. Message time never skips ahead: a skipped tick would be input lost to
+        # every node, as a robot's controller never loses one; the lag is on /diagnostics.
+        self._behind_ticks = max(0, n - 400)
+        self.publish_ticks(min(n, 400))
 
     def publish_ticks(self, n: int) -> int:
         """Simulate and publish the next ``n`` control ticks now, whatever the wall clock.
@@ -147,6 +150,7 @@ class HadeSimulatorNode(Node):
     def _health(self) -> dict[str, object]:
         return {'ticks': self._ticks,
                 'message_time_s': f'{self._ticks / 2000.0:.3f}',
+                'behind_real_time_s': f'{self._behind_ticks / 2000.0:.3f}',
                 'ground': self.sim.ground.name}
 
 

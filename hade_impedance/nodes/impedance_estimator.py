@@ -26,6 +26,7 @@ from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, foot_force_from_raw, select_joints
 from legged_terrain.ros.stamps import order_problem, restart_text
+from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import NS_PER_S
 
 
@@ -114,11 +115,14 @@ class ImpedanceEstimatorNode(Node):
         # Both 2 kHz streams are taken raw (CDR bytes) and read with the CDR readers of
         # legged_terrain.ros.cdr: a message object per sample would cost more than the core.
         self._joint_states = JointStateReader()
-        self._subs = [self.create_subscription(JointState, 'joint_states', self._on_joints,
-                                               self._sensor_qos, raw=True)]
-        self._subs += [self.create_subscription(
-            WrenchStamped, f'{leg}/foot_wrench',
-            lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos, raw=True)
+        # Each callback also takes the samples queued behind its own (legged_terrain.ros.
+        # subscriptions): one executor round per burst, not per sample, so that a busy machine
+        # does not make the node fall behind and its queue overflow.
+        self._subs = [create_sensor_subscription(self, JointState, 'joint_states',
+                                                 self._on_joints, self._sensor_qos)]
+        self._subs += [create_sensor_subscription(
+            self, WrenchStamped, f'{leg}/foot_wrench',
+            lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos)
             for leg in self.legs]
         # What each raw subscription does once its bytes are read (the offline processor
         # reads them once for every node): topic -> handler of the decoded values.

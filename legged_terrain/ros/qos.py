@@ -2,8 +2,9 @@
 
 - ``SENSOR``: sensor streams (joint_states, joint_commands, <leg>/foot_wrench) as subscribed by
   the estimators: best effort, keep last. The depth is larger than rclpy's
-  ``qos_profile_sensor_data`` (5) because the streams run at 0.5-2 kHz and a Python callback
-  that is late by a few milliseconds must not lose samples.
+  ``qos_profile_sensor_data`` (5) because the streams run at 0.5-2 kHz and a Python node that
+  the scheduler of a busy machine holds off for a while must not lose samples: 1000 is 0.5 s
+  at 2 kHz (the nodes take a queue's samples in bursts: legged_terrain.ros.subscriptions).
 - ``SENSOR_PUB``: how sources publish those streams: reliable, so that a reliable subscriber
   (the recorder, a replay that waits for the graph) gets every sample; best-effort subscribers
   are compatible with it. ``SENSOR_RELIABLE`` (keep all) is the reliable subscription,
@@ -21,7 +22,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-SENSOR_DEPTH = 200
+SENSOR_DEPTH = 1000
 EVENTS_DEPTH = 50
 
 SENSOR = QoSProfile(
