@@ -2,7 +2,15 @@
 
 ``rclpy.init``, build the node (or the nodes of a whole graph), spin one
 ``SingleThreadedExecutor``, and on Ctrl-C, SIGTERM or an external shutdown destroy the nodes and
-``rclpy.try_shutdown()``. rclpy's own signal handlers are used.
+``rclpy.try_shutdown()``.
+
+Ctrl-C and SIGTERM stop the nodes gracefully: rclpy's own handlers would shut the context down
+at once, and a node could then publish nothing more. Here the signal queues a stop task on the
+executor (it runs between two callbacks, as rclpy's shutdown does): each node's
+``finish_data(reason)``, when it has one, publishes what it has under way (the impedance
+estimator: the open contact, TRUNCATED with the reason), its reliable publishers are given up
+to ``STOP_ACK_TIMEOUT_S`` to have those messages acknowledged, then the context shuts down. A
+second signal stops at once.
 
 A node that decides itself to end (the bag replay at the end of its bag) calls
 ``end_spin(node)``, from a callback or from any other thread: the executor then shuts the
@@ -11,11 +19,19 @@ context down between two callbacks and ``run_node`` returns 0.
 
 from collections.abc import Callable, Sequence
 import os
+import signal
 import sys
+import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+STOP_ACK_TIMEOUT_S = 2.0
+"""Longest wait, at a Ctrl-C or SIGTERM, for the nodes' last messages to be acknowledged, s."""
 
 
 def end_spin(node: Node) -> None:
@@ -124,10 +140,20 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     except ValueError as error:
         print(f'[FATAL] {error}', file=sys.stderr)
         return 1
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     status = 0
     executor = SingleThreadedExecutor()
+    signals: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        if signals:
+            raise KeyboardInterrupt     # a second signal: stop now
+        signals.append(signum)
+        executor.create_task(lambda: stop_nodes(nodes, signal.Signals(signum).name))
+
+    previous = {signum: signal.signal(signum, on_signal)
+                for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
         built = factory()
         nodes = [built] if isinstance(built, Node) else list(built)
@@ -145,10 +171,41 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
         if rclpy.ok():
             raise
     finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
     return status
 
 
-__all__ = ['check_params_file', 'end_spin', 'params_files', 'run_node']
+def stop_nodes(nodes: Sequence[Node], why: str) -> None:
+    """Stop ``nodes`` gracefully (module docstring), then shut their context down.
+
+    Each node's ``finish_data(reason)`` runs, the reason naming ``why`` ('SIGINT'); the
+    reliable publishers then have up to ``STOP_ACK_TIMEOUT_S`` in all for their messages to be
+    acknowledged.
+    """
+    try:
+        for node in nodes:
+            finish = getattr(node, 'finish_data', None)
+            if finish is None:
+                continue
+            for note in finish(f'the node was stopped ({why}) before lift-off'):
+                node.get_logger().info(note)
+        deadline = time.monotonic() + STOP_ACK_TIMEOUT_S
+        for node in nodes:
+            for publisher in node.publishers:
+                if publisher.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+                    continue
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    break
+                publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+    finally:
+        for node in nodes:
+            node.context.try_shutdown()
+
+
+__all__ = ['STOP_ACK_TIMEOUT_S', 'check_params_file', 'end_spin', 'params_files', 'run_node',
+           'stop_nodes']

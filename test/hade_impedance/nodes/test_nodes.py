@@ -313,3 +313,51 @@ def test_impedance_estimator_publishes_its_judgement_and_truncated_contacts(rclp
         assert truncated.converged
     finally:
         h.close()
+
+
+def test_estimator_stopped_by_sigint_publishes_its_open_contact_truncated(rclpy_context,
+                                                                         recording):
+    # A real estimator process, fed over DDS 0.25 s into a contact, then sent Ctrl-C: before
+    # it exits it publishes that contact TRUNCATED with the reason, and the listener gets it.
+    proc = _node_process('hade_impedance.nodes.impedance_estimator', '-p',
+                         'initial_phase:=swing', '-p', 'reliable_sensors:=true')
+    test = rclpy.create_node('sigint_test_driver', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(test)
+    received = []
+    try:
+        js = test.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+        fw = test.create_publisher(WrenchStamped, 'hade/foot_wrench', qos.SENSOR_PUB)
+        test.create_subscription(ImpedanceEstimate, 'hade/impedance', received.append,
+                                 qos.EVENTS)
+        assert _spin_until(executor, lambda: js.get_subscription_count() > 0
+                           and fw.get_subscription_count() > 0
+                           and test.count_publishers('hade/impedance') > 0, timeout=20.0)
+        # 0.3 s in the air, then 0.25 s of the first contact (of 0.4 s).
+        samples = _samples(recording)[:600 + 500]
+        for i in range(0, len(samples), 50):
+            for ns, f, d in samples[i:i + 50]:
+                fw.publish(_fw(ns, f))
+                js.publish(_js(ns, d))
+            executor.spin_once(timeout_sec=0.005)
+        assert _spin_until(executor, lambda: any(
+            m.status == ImpedanceEstimate.STATUS_IDENTIFYING and m.header.stamp.sec == 1
+            and m.header.stamp.nanosec >= 540_000_000 for m in received), timeout=20.0)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)
+        assert _spin_until(executor, lambda: any(m.status != 0 for m in received),
+                           timeout=10.0)
+        out, err = proc.communicate(timeout=15.0)
+        assert proc.returncode == 0, err
+        ended = [m for m in received if m.status != 0]
+        assert [(m.status, m.step_index) for m in ended] == [
+            (ImpedanceEstimate.STATUS_TRUNCATED, 1)]
+        assert ended[0].reason == 'the node was stopped (SIGINT) before lift-off'
+        assert ended[0].stiffness_n_per_m == pytest.approx(3000.0, rel=0.02)
+        assert 'Traceback' not in err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        executor.shutdown()
+        test.destroy_node()
