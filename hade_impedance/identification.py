@@ -36,7 +36,9 @@ Input gaps (lost samples) inside a contact are bridged: no regression row is bui
 missing; only a gap at the touchdown (the displacement reference is then unknown) or gaps over
 more than ``max_gap_share`` of the contact reject it. A force sample far below zero while the
 foot is in contact (a foot cannot pull on the ground: a sensor glitch) breaks no contact: it is
-dropped and counted (``force_glitch``).
+dropped and counted (``force_glitch``); so is a single force sample far above both its
+neighbours while they agree (``force_spike``, see ``spike_factor``): each contact sample is held
+until the next one arrives to tell.
 
 Convergence: the stiffness estimate has converged once it enters a band of
 ``+/- convergence_band`` around its final value and stays in it until lift-off (at least
@@ -109,6 +111,11 @@ class IdentificationConfig:
             than this share of its range does not move, (0, 1] (0.25).
         stiffness_range_n_per_m: (low, high) plausible identified stiffness, N/m: outside it
             the units or the scale of the input are wrong (1e-3 to 1e10).
+        spike_factor: a force sample in contact above the mean of its two neighbours by more
+            than this many times the typical sample-to-sample change (a running mean of
+            ``|F_i - F_(i-1)|``, at least the contact threshold), while the neighbours agree
+            with each other, is a one-sample sensor glitch: dropped, counted ``force_spike``
+            (> 1; 20).
         rereference: measure delta from its value at touchdown (True: d is a displacement-model
             output with an arbitrary zero, as on HADE); False: take the input as delta itself.
         keep_trace: keep per-contact histories (time, theta, k, b, phi, y) in the results.
@@ -135,6 +142,7 @@ class IdentificationConfig:
     max_normalized_error: float = 0.5
     flat_share: float = 0.25
     stiffness_range_n_per_m: tuple[float, float] = (1e-3, 1e10)
+    spike_factor: float = 20.0
     keep_trace: bool = False
     emit_provisional: bool = False
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -166,6 +174,8 @@ class IdentificationConfig:
         if not (math.isfinite(self.max_normalized_error) and self.max_normalized_error > 0.0):
             raise ConfigError('max_normalized_error must be > 0, got '
                               f'{self.max_normalized_error}')
+        if not (math.isfinite(self.spike_factor) and self.spike_factor > 1.0):
+            raise ConfigError(f'spike_factor must be > 1, got {self.spike_factor}')
         if not 0.0 < self.flat_share <= 1.0:
             raise ConfigError(f'flat_share must be in (0, 1], got {self.flat_share}')
         low, high = self.stiffness_range_n_per_m
@@ -489,6 +499,7 @@ class LegIdentifier:
         # samples[0] is the last sample of zero force: the displacement reference; the contact
         # (and its resampling grid) starts at the next sample.
         self._d_ref = samples[0][2] if c.rereference else 0.0
+        f_ref = samples[0][1]
         limit = c.max_gap_factor * self._dt_nominal
         self._gap_at_touchdown = any(b[0] - a[0] > limit
                                      for a, b in zip(samples[:-1], samples[1:], strict=True))
@@ -518,8 +529,28 @@ class LegIdentifier:
         self._trace: dict[str, list] | None = (
             {key: [] for key in ('t', 'theta', 'k', 'b', 'phi', 'y', 'f', 'd', 'v')}
             if c.keep_trace else None)
+        # The spike filter (_accept): the sample held for its successor, the last accepted
+        # force (raw, N) and the running mean of |F_i - F_(i-1)|, N.
+        self._held: tuple[float, float, float, float] | None = None
+        self._f_prev = f_ref
+        self._step_mean = 0.0
         for s in samples:
-            self._feed(s)
+            self._accept(s)
+
+    def _accept(self, s: tuple[float, float, float, float]) -> None:
+        """Hold ``s`` and feed the sample held before it, unless that one is a force spike."""
+        held, self._held = self._held, s
+        if held is None:
+            return
+        f_prev, f, f_next = self._f_prev, held[1], s[1]
+        excess = f - 0.5 * (f_prev + f_next)
+        scale = self.config.spike_factor * max(self._step_mean, self.detector.threshold_n)
+        if excess > scale and abs(f_next - f_prev) < 0.5 * excess:
+            self.counts['force_spike'] += 1
+            return
+        self._step_mean += 0.05 * (abs(f - f_prev) - self._step_mean)
+        self._f_prev = f
+        self._feed(held)
 
     def _feed(self, s: tuple[float, float, float, float]) -> None:
         """Add one control sample (t, raw force, d, delta_dot) of the current contact."""
@@ -649,6 +680,9 @@ class LegIdentifier:
         """End the contact: FINAL, or TRUNCATED (``truncated``: why it was cut), judged."""
         c = self.config
         self._active = False
+        if self._held is not None:   # no successor to judge it by: taken as it is
+            self._feed(self._held)
+            self._held = None
         # The last (possibly partial) bin of the contact.
         if self._mean and self._bin[0]:
             n = self._bin[0]
@@ -751,9 +785,9 @@ class LegIdentifier:
                         if s[1] < floor:
                             self.counts['force_glitch'] += 1
                         else:
-                            self._feed(s)
+                            self._accept(s)
                     self._pending = []
-                self._feed(sample)
+                self._accept(sample)
         return ev
 
     def push_arrays(self, t: FloatArray, force_n: FloatArray, d_m: FloatArray,

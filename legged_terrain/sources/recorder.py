@@ -60,6 +60,7 @@ from legged_terrain.bag.bagio import (
 )
 from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
+from legged_terrain.ros.subscriptions import create_sensor_subscription
 
 DEFAULT_TOPICS = [
     'joint_states', 'joint_commands', '*/foot_wrench', '*/contact', '*/impedance',
@@ -207,8 +208,10 @@ class Recorder(Node):
         latched = transient or is_latched(topic)
         profile = qos.LATCHED if latched else qos.SENSOR_RELIABLE
         self._header[topic] = starts_with_header(self.writer.typestore, msgtype)
-        self._recorded[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic: self._on_message(t, data), profile, raw=True)
+        # Taken in bursts (legged_terrain.ros.subscriptions): a recorder that lags behind a
+        # 2 kHz stream holds what it received in memory, unwritten, until it catches up.
+        self._recorded[topic] = create_sensor_subscription(
+            self, cls, topic, lambda data, t=topic: self._on_message(t, data), profile)
         self.get_logger().info(f'recording {topic} ({msgtype}'
                                + (', latched)' if latched else ')'))
 

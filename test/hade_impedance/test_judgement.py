@@ -79,6 +79,39 @@ def test_a_single_glitch_early_in_a_contact_loses_nothing(clean):
     assert all(e.damping == pytest.approx(B, rel=0.05) for e in ident.results)
 
 
+@pytest.mark.parametrize('where', [320, 450, 690])   # 20 ms in, mid-contact, 10 ms before lift-off
+def test_a_single_positive_spike_in_contact_is_dropped_and_counted(recording, where):
+    for seed in (0, 1, 2):
+        t, f, d, _ = recording(k=K, b=B, fs=1000.0, noise_n=0.2, seed=seed)
+        f = f.copy()
+        f[where] += 500.0
+        ident = _identify(t, f, d)
+        assert ident.counts['force_spike'] == 1
+        assert [e.status for e in ident.results] == [STATUS_FINAL] * 3
+        assert all(e.stiffness == pytest.approx(K, rel=0.01) for e in ident.results)
+        assert all(e.damping == pytest.approx(B, rel=0.05) for e in ident.results)
+
+
+def test_a_single_positive_spike_in_the_air_makes_no_touchdown(clean):
+    t, f, d, _ = clean
+    f = f.copy()
+    f[850] += 500.0           # 150 ms into the air between the first two contacts
+    ident = _identify(t, f, d)
+    assert [e.status for e in ident.results] == [STATUS_FINAL] * 3
+    assert [e.step for e in ident.results] == [1, 2, 3]
+    assert all(e.stiffness == pytest.approx(K, rel=0.01) for e in ident.results)
+
+
+def test_a_real_fast_change_is_no_spike(recording):
+    # A stiff ground whose force doubles from one sample to the next at each contact's peak
+    # region is kept: the neighbours do not agree with each other there.
+    t, f, d, _ = recording(k=50 * K, b=B, fs=1000.0, noise_n=0.2)
+    ident = _identify(t, f, d)
+    assert ident.counts['force_spike'] == 0
+    assert [e.status for e in ident.results] == [STATUS_FINAL] * 3
+    assert all(e.stiffness == pytest.approx(50 * K, rel=0.01) for e in ident.results)
+
+
 def test_a_single_glitch_in_the_initialization_window_loses_nothing(clean):
     t, f, d, _ = clean
     f = f.copy()
