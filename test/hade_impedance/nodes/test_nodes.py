@@ -181,6 +181,39 @@ def test_contact_detector_publishes_phase_changes(rclpy_context):
         h.close()
 
 
+def test_contact_detector_makes_no_touchdown_of_a_positive_spike(rclpy_context):
+    # +500 N for one sample in the air (after the offset was learned) and one in contact:
+    # one touchdown, one lift-off, the contact's phases as without the spikes.
+    node = ContactDetectorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('initial_phase', Parameter.Type.STRING, 'swing'),
+        Parameter('reliable_sensors', Parameter.Type.BOOL, True)])
+    h = _Harness(rclpy_context, node)
+    try:
+        _, fw = h.publishers()
+        h.test.create_subscription(ContactState, 'hade/contact', h.received.append, qos.EVENTS)
+        assert _spin_until(h.executor, lambda: fw.get_subscription_count() > 0
+                           and node.count_subscribers('hade/contact') > 0)
+        forces = [0.0] * 400 + [30.0 * math.sin(math.pi * i / 600) for i in range(600)]
+        forces += [0.0] * 600
+        forces[300] += 500.0
+        forces[700] += 500.0
+        forces[1300] += 500.0
+        for i, f in enumerate(forces):
+            fw.publish(_fw(1_000_000_000 + i * 500_000, f + 0.01 * (i % 3)))
+            if i % 20 == 19:
+                h.executor.spin_once(timeout_sec=0.0)
+        assert _spin_until(h.executor, lambda: node.detectors['hade'].step_index >= 1
+                           and node.detectors['hade'].phase == ContactState.PHASE_SWING
+                           and len(h.received) >= 3)
+        _spin_until(h.executor, lambda: False, timeout=0.5)   # anything more would come now
+        touchdowns = [m for m in h.received if m.phase == ContactState.PHASE_COLLIDING]
+        assert [m.step_index for m in touchdowns] == [1]
+        assert touchdowns[0].header.stamp.nanosec == 200_000_000
+        assert node.detectors['hade'].step_index == 1
+    finally:
+        h.close()
+
+
 @pytest.mark.parametrize('name,ptype,value', [
     ('forgetting_factor', Parameter.Type.DOUBLE, 1.5),
     ('forgetting_factor', Parameter.Type.DOUBLE, 0.0),
