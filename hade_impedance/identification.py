@@ -552,6 +552,12 @@ class LegIdentifier:
         self._f_prev = f
         self._feed(held)
 
+    def _flush_held(self) -> None:
+        """Feed the held sample: no successor will come to judge it by, it is taken as is."""
+        if self._held is not None:
+            self._feed(self._held)
+            self._held = None
+
     def _feed(self, s: tuple[float, float, float, float]) -> None:
         """Add one control sample (t, raw force, d, delta_dot) of the current contact."""
         t, f, d, v = s
@@ -680,9 +686,7 @@ class LegIdentifier:
         """End the contact: FINAL, or TRUNCATED (``truncated``: why it was cut), judged."""
         c = self.config
         self._active = False
-        if self._held is not None:   # no successor to judge it by: taken as it is
-            self._feed(self._held)
-            self._held = None
+        self._flush_held()
         # The last (possibly partial) bin of the contact.
         if self._mean and self._bin[0]:
             n = self._bin[0]
@@ -818,6 +822,7 @@ class LegIdentifier:
         if not self._active:
             return None
         self._pending = []
+        self._flush_held()
         return self._finish_contact(self._t_last, reason)
 
 
