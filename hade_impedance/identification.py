@@ -33,8 +33,9 @@ sample by sample, runs the :class:`~hade_impedance.contact.ContactDetector` on t
 
 Input gaps (lost samples) inside a contact are bridged: no regression row is built across a gap
 (the displacement rate there is unknown) and the estimate's reason says how much input was
-missing; only a gap at the touchdown (the displacement reference is then unknown) or gaps over
-more than ``max_gap_share`` of the contact reject it. A force sample far below zero while the
+missing; a gap at the touchdown up to ``max_touchdown_gap_s`` is bridged too (the displacement
+reference interpolated); only a longer one (the reference is then unknown) or gaps over more
+than ``max_gap_share`` of the contact reject it. A force sample far below zero while the
 foot is in contact (a foot cannot pull on the ground: a sensor glitch) breaks no contact: it is
 dropped and counted (``force_glitch``); so is a single force sample far above both its
 neighbours while they agree (``force_spike``, see ``spike_factor``): each contact sample is held
@@ -111,6 +112,10 @@ class IdentificationConfig:
             than this share of its range does not move, (0, 1] (0.25).
         stiffness_range_n_per_m: (low, high) plausible identified stiffness, N/m: outside it
             the units or the scale of the input are wrong (1e-3 to 1e10).
+        max_touchdown_gap_s: input lost at the touchdown up to this long, s, is bridged: the
+            displacement reference is interpolated to where the force, extrapolated back
+            from the samples after the gap, left its offset, and the reason reports the gap;
+            a longer one rejects the contact (>= 0; 0.01: the foot moves a few mm meanwhile).
         spike_factor: a force sample in contact above the mean of its two neighbours by more
             than this many times the typical sample-to-sample change (a running mean of
             ``|F_i - F_(i-1)|``, at least the contact threshold), while the neighbours agree
@@ -143,6 +148,7 @@ class IdentificationConfig:
     flat_share: float = 0.25
     stiffness_range_n_per_m: tuple[float, float] = (1e-3, 1e10)
     spike_factor: float = 20.0
+    max_touchdown_gap_s: float = 0.01
     keep_trace: bool = False
     emit_provisional: bool = False
     contact: ContactConfig = field(default_factory=ContactConfig)
@@ -174,6 +180,8 @@ class IdentificationConfig:
         if not (math.isfinite(self.max_normalized_error) and self.max_normalized_error > 0.0):
             raise ConfigError('max_normalized_error must be > 0, got '
                               f'{self.max_normalized_error}')
+        if not (math.isfinite(self.max_touchdown_gap_s) and self.max_touchdown_gap_s >= 0.0):
+            raise ConfigError(f'max_touchdown_gap_s must be >= 0, got {self.max_touchdown_gap_s}')
         if not (math.isfinite(self.spike_factor) and self.spike_factor > 1.0):
             raise ConfigError(f'spike_factor must be > 1, got {self.spike_factor}')
         if not 0.0 < self.flat_share <= 1.0:
@@ -501,8 +509,28 @@ class LegIdentifier:
         self._d_ref = samples[0][2] if c.rereference else 0.0
         f_ref = samples[0][1]
         limit = c.max_gap_factor * self._dt_nominal
-        self._gap_at_touchdown = any(b[0] - a[0] > limit
-                                     for a, b in zip(samples[:-1], samples[1:], strict=True))
+        gaps = [i for i, (a, b) in enumerate(zip(samples[:-1], samples[1:], strict=True))
+                if b[0] - a[0] > limit]
+        self._touchdown_gap_s = 0.0
+        self._gap_at_touchdown = bool(gaps) and (
+            len(gaps) > 1 or samples[gaps[0] + 1][0] - samples[gaps[0]][0]
+            > c.max_touchdown_gap_s)
+        if gaps and not self._gap_at_touchdown:
+            # Samples lost at the touchdown (one short gap, bridged): the touchdown is where
+            # the force, extrapolated back from the two samples after the gap, left its offset;
+            # the reference is d interpolated there between the samples around the gap, and the
+            # contact starts after the gap (the samples before it were in the air).
+            j = gaps[0]
+            (ta, _, da, _), (tb, fb, db, _) = samples[j], samples[j + 1]
+            t_touch = ta
+            if len(samples) > j + 2 and samples[j + 2][0] > tb:
+                slope = (samples[j + 2][1] - fb) / (samples[j + 2][0] - tb)
+                if slope > 0.0:
+                    t_touch = min(max(tb - (fb - self.detector.offset_n) / slope, ta), tb)
+            if c.rereference:
+                self._d_ref = da + (db - da) * (t_touch - ta) / (tb - ta)
+            self._touchdown_gap_s = tb - ta
+            samples = samples[j:]
         if len(samples) > 1:
             samples = samples[1:]
         if not c.rereference:
@@ -520,8 +548,8 @@ class LegIdentifier:
         self._sum_y2 = 0.0
         self._n_points = 0
         self._t_last = self._t0
-        self._gap_s = 0.0
-        self._n_gaps = 0
+        self._gap_s = self._touchdown_gap_s
+        self._n_gaps = int(self._touchdown_gap_s > 0.0)
         self._signals = _SignalTracker()
         # Resampled points further apart than this straddle a gap: no difference across it.
         self._max_point_step = c.max_gap_factor * max(self._period, self._dt_nominal
@@ -696,7 +724,8 @@ class LegIdentifier:
         gap = self._gap_s
         reason = ''
         if self._gap_at_touchdown:
-            reason = 'input gap at touchdown (lost samples): displacement reference unknown'
+            reason = ('input gap at touchdown (lost samples, more than '
+                      f'{c.max_touchdown_gap_s:g} s): displacement reference unknown')
         elif gap > c.max_gap_share * max(duration, 1e-12):
             reason = (f'input gaps: {gap:.3f} s of {duration:.3f} s of contact lost (more than '
                       f'{c.max_gap_share:.0%})')

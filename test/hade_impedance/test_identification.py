@@ -177,6 +177,30 @@ def test_gap_at_touchdown_rejects_the_contact(recording):
     assert ident.results[1].status == STATUS_FINAL
 
 
+@pytest.mark.parametrize('lost', [(598, 606), (596, 612), (600, 616)])   # 4 to 8 ms
+def test_a_short_gap_at_touchdown_is_bridged_and_reported(recording, lost):
+    # The foot approaches the ground at 0.2 m/s: the displacement reference must be taken
+    # where the touchdown was, inside the gap, not at the last sample before it.
+    for seed in (0, 1, 2):
+        t, f, d, _ = recording(steps=2, fs=2000.0, noise_n=0.1, seed=seed)
+        d = d.copy()
+        for start in (0, 1400):
+            d[start:start + 600] = -0.2 * (t[start + 600] - t[start:start + 600])
+        config = IdentificationConfig(contact=ContactConfig(initial_phase='swing'))
+        clean = LegIdentifier(config)
+        clean.push_arrays(t, f, d)
+        keep = np.ones(len(t), bool)
+        keep[lost[0]:lost[1]] = False
+        ident = LegIdentifier(config)
+        ident.push_arrays(t[keep], f[keep], d[keep])
+        first = ident.results[0]
+        assert first.status == STATUS_FINAL
+        assert first.reason.startswith('input gaps bridged: 0.00')
+        assert first.stiffness == pytest.approx(clean.results[0].stiffness, rel=0.02)
+        assert first.damping == pytest.approx(clean.results[0].damping, rel=0.03)
+        assert ident.results[1].reason == ''
+
+
 def test_convergence_helper():
     t = np.arange(10) * 0.01
     k = [0, 50, 90, 99, 101, 100, 100, 100, 100, 100]
