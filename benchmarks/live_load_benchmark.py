@@ -65,7 +65,7 @@ def run_graph(seconds: float, ground: str, hogs: int, settle_s: float) -> dict[s
         step = int(message.step_index)
         if message.phase == ContactState.PHASE_COLLIDING:
             touched.append(step)
-        elif message.phase != ContactState.PHASE_STANCE and touched:
+        elif message.phase == ContactState.PHASE_SWING and touched:
             lifted.add(touched[-1])
 
     def on_impedance(message: ImpedanceEstimate) -> None:
@@ -117,7 +117,16 @@ def run_graph(seconds: float, ground: str, hogs: int, settle_s: float) -> dict[s
         wall = time.monotonic() - (first_tick or started)
         for planned, process in zip(plan, processes, strict=True):
             cpu[planned.executable] = cpu_seconds(process.pid) or 0.0
-        spin_for(3.0)   # the last samples through the graph
+        # The last samples through the graph: until the estimator took them all (it may lag
+        # on a busy machine: its queue holds them), then a second for its last messages.
+        def estimator_samples() -> int:
+            values = diagnostics.get('/hade_impedance_estimator', {})
+            return int(values.get('hade.samples', 0))
+
+        catch_up = time.monotonic() + 30.0
+        while estimator_samples() < ticks() - 10 and time.monotonic() < catch_up:
+            executor.spin_once(timeout_sec=0.05)
+        spin_for(1.5)
     finally:
         for process in busy:
             process.kill()

@@ -3,32 +3,38 @@
 
 The robot side (a small node that publishes ``terrain/estimate`` as the substrate classifier
 does: ``legged_terrain.ros.qos.LATCHED``, RELIABLE + TRANSIENT_LOCAL + depth 1) runs in one
-network namespace, the planner (a subscriber with the same QoS) in another; a veth pair joins
-them, with TEST-NET-1 addresses (192.0.2.1/24 robot, 192.0.2.2/24 planner) that exist only on
-that pair. DDS discovery goes over the pair (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, multicast),
-and Fast DDS is held to UDPv4 (FASTDDS_BUILTIN_TRANSPORTS): its shared-memory transport would
-otherwise carry the data between the namespaces past the veth pair, since they share /dev/shm.
+network namespace, the planner (a subscriber with the same QoS) in another; they are joined
+through a switch (a bridge in a third namespace, one veth pair to each host), with TEST-NET-1
+addresses (192.0.2.1/24 robot, 192.0.2.2/24 planner) that exist only there. DDS discovery goes
+over it (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, multicast), and Fast DDS is held to UDPv4
+(FASTDDS_BUILTIN_TRANSPORTS): its shared-memory transport would otherwise carry the data between
+the namespaces past the network, since they share /dev/shm.
 
 What it checks, in this order (each with a time limit):
 
 1. late join: the planner starts after the robot has published estimate 1 and gets it;
-2. link loss: the link is cut (``ip link set ... down``) and the robot publishes estimate 2
-   while it is cut; after ``--outage-s`` (5 s) the link is restored; the planner gets
-   estimate 2, only after the restore (so the data went over the pair).
+2. link loss: the link is cut (the switch taken down) and the robot publishes estimate 2 while
+   it is cut; a second planner, the joiner, starts during the cut; after ``--outage-s`` (5 s)
+   the link is restored; the planner and the joiner get estimate 2, only after the restore (so
+   the data went over the network), and the joiner gets estimate 2 only (the latched state,
+   not a stale one).
+
+The outage is in the network between the hosts, whose interfaces keep their carrier: so a
+network fails between two machines (a switch, a radio link). A cut taken at a host's own
+interface (``ip link set ... down`` on the veth) left a planner started during the cut without
+the interface, and Fast DDS never discovered the robot over it once it came back.
 
 Discovery: subnet multicast (``--discovery multicast``, default), or with ROS_STATIC_PEERS
-(each side's address) besides (``--discovery static``). ``--joiner`` adds a second planner
-that starts while the link is cut and must get estimate 2 (only) after the restore: not part of
-the default check, since it is not reliable here (docs/planner_contract.md, across hosts).
+(each side's address) besides (``--discovery static``). ``--no-joiner`` leaves the joiner out.
 
 Usage (root, ``ip`` from iproute2; after ``source env.sh``)::
 
     python scripts/two_hosts.py [--discovery static|multicast] [--outage-s 5] [--timeout-s 30]
-        [--prefix NAME] [--json]
+        [--prefix NAME] [--no-joiner] [--json]
 
 It prints what happened and the delays, exits 0 when every check passed, 1 when one failed,
 and 3 (one line on stderr) when the namespaces cannot be created (not root, no ``ip``, no
-network namespaces in this container). The namespaces and the veth pair are always removed
+network namespaces in this container). The namespaces and the veth pairs are always removed
 at the end, also on Ctrl-C or SIGTERM. ``robot`` and ``planner`` are its own modes inside the
 namespaces.
 """
@@ -138,24 +144,37 @@ def _spin_until_stdin_closes(node, on_line) -> int:
 # ---------------------------------------------------------------- the two hosts
 
 class Hosts:
-    """Two network namespaces ``<prefix>_robot`` and ``<prefix>_planner`` joined by veth."""
+    """Two network namespaces ``<prefix>_robot`` and ``<prefix>_planner`` joined by a switch.
+
+    The switch is a bridge in a third namespace, ``<prefix>_link``, with a veth pair to each
+    host. Cutting the link takes the bridge down: the hosts' interfaces keep their carrier, as
+    when the network between two machines fails (a switch, a radio link) rather than a cable at
+    a host; a participant that starts during the outage then has its interface to discover on.
+    """
 
     def __init__(self, prefix: str) -> None:
         self.robot_ns, self.planner_ns = f'{prefix}_robot', f'{prefix}_planner'
+        self.link_ns = f'{prefix}_link'
         self.robot_if, self.planner_if = f'{prefix}r', f'{prefix}p'  # <= 15 characters
+        self.bridge = f'{prefix}b'
 
     def create(self) -> None:
-        """Create the namespaces, the veth pair, its addresses and routes; raise OSError."""
-        ip('netns', 'add', self.robot_ns)
-        ip('netns', 'add', self.planner_ns)
-        ip('link', 'add', self.robot_if, 'netns', self.robot_ns, 'type', 'veth',
-           'peer', 'name', self.planner_if, 'netns', self.planner_ns)
+        """Create the namespaces, the switch, its veth pairs, addresses, routes; raise OSError."""
+        for ns in (self.robot_ns, self.planner_ns, self.link_ns):
+            ip('netns', 'add', ns)
+        ip('-n', self.link_ns, 'link', 'add', self.bridge, 'type', 'bridge')
         for ns, interface, address in ((self.robot_ns, self.robot_if, ROBOT_ADDRESS),
                                        (self.planner_ns, self.planner_if, PLANNER_ADDRESS)):
+            port = f'{interface}s'
+            ip('-n', self.link_ns, 'link', 'add', port, 'type', 'veth', 'peer', 'name',
+               interface, 'netns', ns)
+            ip('-n', self.link_ns, 'link', 'set', port, 'master', self.bridge)
+            ip('-n', self.link_ns, 'link', 'set', port, 'up')
             ip('-n', ns, 'link', 'set', 'lo', 'up')
             ip('-n', ns, 'addr', 'add', f'{address}/{PREFIX_LENGTH}', 'dev', interface)
             ip('-n', ns, 'link', 'set', interface, 'up')
             self._multicast_route(ns, interface)
+        ip('-n', self.link_ns, 'link', 'set', self.bridge, 'up')
 
     @staticmethod
     def _multicast_route(ns: str, interface: str) -> None:
@@ -163,20 +182,17 @@ class Hosts:
         ip('-n', ns, 'route', 'replace', MULTICAST_ROUTE, 'dev', interface)
 
     def cut(self) -> None:
-        """Take the robot's end of the link down (the planner's end loses its carrier)."""
-        ip('-n', self.robot_ns, 'link', 'set', self.robot_if, 'down')
+        """Take the switch down: nothing passes between the hosts, whose links stay up."""
+        ip('-n', self.link_ns, 'link', 'set', self.bridge, 'down')
 
     def restore(self) -> None:
-        """Bring the link up again, with the multicast route that went down with it."""
-        ip('-n', self.robot_ns, 'link', 'set', self.robot_if, 'up')
-        self._multicast_route(self.robot_ns, self.robot_if)
-        self._multicast_route(self.planner_ns, self.planner_if)
+        """Bring the switch up again."""
+        ip('-n', self.link_ns, 'link', 'set', self.bridge, 'up')
 
     def remove(self) -> None:
-        """Delete both namespaces (and so the veth pair); quiet about what is already gone."""
-        for ns in (self.robot_ns, self.planner_ns):
+        """Delete the namespaces (and so the veth pairs); quiet about what is already gone."""
+        for ns in (self.robot_ns, self.planner_ns, self.link_ns):
             subprocess.run(['ip', 'netns', 'del', ns], capture_output=True, check=False)
-        subprocess.run(['ip', 'link', 'del', self.robot_if], capture_output=True, check=False)
 
 
 def ip(*args: str) -> None:
@@ -272,7 +288,7 @@ def dds_environment(static_peers: bool) -> dict[str, str]:
 
 
 def check_two_hosts(prefix: str, outage_s: float, timeout_s: float,
-                    static_peers: bool = False, with_joiner: bool = False) -> dict[str, object]:
+                    static_peers: bool = False, with_joiner: bool = True) -> dict[str, object]:
     """Run both checks (module docstring); return the report, ``ok`` True when all passed.
 
     Raises OSError when the namespaces cannot be created (after removing what was made).
@@ -351,8 +367,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('mode', nargs='?', choices=('check', 'robot', 'planner'),
                         default='check')
-    parser.add_argument('--joiner', action='store_true',
-                        help='also a planner that starts while the link is cut')
+    parser.add_argument('--no-joiner', action='store_true',
+                        help='no second planner that starts while the link is cut')
     parser.add_argument('--discovery', choices=('static', 'multicast'), default='multicast',
                         help='static peers and multicast, or multicast alone')
     parser.add_argument('--outage-s', type=float, default=5.0, help='link cut, s')
@@ -379,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     try:
         report = check_two_hosts(args.prefix, args.outage_s, args.timeout_s,
-                                 args.discovery == 'static', args.joiner)
+                                 args.discovery == 'static', not args.no_joiner)
     except OSError as error:
         print(f'two_hosts: cannot create network namespaces: {error}', file=sys.stderr)
         return CANNOT_CREATE

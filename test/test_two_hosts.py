@@ -2,7 +2,8 @@
 
 Runs scripts/two_hosts.py (robot and planner in namespaces of their own, DDS over the pair):
 the planner joins late and gets the estimate; the link is cut for 5 s while the robot
-publishes a new one, which arrives after the restore. Skips, saying why, where network
+publishes a new one, which arrives after the restore, at the planner and at a second planner
+that joined during the cut (only the new one: the latched state). Skips, saying why, where network
 namespaces cannot be created; removes its namespaces whatever happens.
 """
 
@@ -43,7 +44,7 @@ def prefix():
         for ns in _ip('netns', 'list').stdout.split():
             if ns.startswith(f'{name}_'):
                 _ip('netns', 'del', ns)
-        for interface in (f'{name}r', f'{name}p'):
+        for interface in (f'{name}r', f'{name}p', f'{name}rs', f'{name}ps', f'{name}b'):
             _ip('link', 'del', interface)
         left = [ns for ns in _ip('netns', 'list').stdout.split() if ns.startswith(name)]
         assert not left, f'namespaces left behind: {left}'
@@ -65,6 +66,9 @@ def test_latched_estimate_reaches_a_late_planner_and_again_after_a_cut_link(pref
     assert report['cut_s'] >= 5.0
     # Estimate 2 was published while the link was cut and came only over the pair, after it.
     assert 0.0 < report['planner_after_restore_s'] < 15.0
+    # The planner that joined during the cut got the latched estimate 2 (only) after it.
+    assert 0.0 < report['joiner_after_restore_s'] < 15.0
+    assert report['joiner_indexes'] == [2]
     assert 0.0 < report['late_join_s'] < 15.0
     assert not [ns for ns in _ip('netns', 'list').stdout.split() if ns.startswith(prefix)]
 
