@@ -198,3 +198,30 @@ def test_inputs_named_as_outputs_are_untouched(files):
             pass
     assert Path(files['features']).read_bytes() == before['features']
     assert sorted(p.name for p in Path(files['bag']).iterdir()) == bag_files
+
+
+@pytest.mark.parametrize('topic', ['/joint_states', '/hade/foot_wrench'])
+def test_process_of_a_sqlite3_bag_with_a_corrupt_message_counts_it(tmp_path, capfd, topic):
+    """One message cut to 10 bytes in a sqlite3 bag: exit 0, the drop reported, no traceback."""
+    from legged_terrain.bag import bagio
+
+    with bagio.BagReader(ROOT / 'bags' / 'hade_rigid') as reader:
+        topics = reader.topics
+        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    index = [i for i, m in enumerate(messages) if m[0] == topic]
+    i = index[len(index) // 2]
+    messages[i] = (messages[i][0], messages[i][1], messages[i][2][:10])
+    bag = tmp_path / 'corrupt'
+    with bagio.BagWriter(bag, storage='sqlite3') as writer:
+        for name, info in topics.items():
+            writer.add_topic(name, info.msgtype, info.qos)
+        for message in messages:
+            writer.write(*message)
+    capfd.readouterr()
+    status = main(['process', str(bag), '--out', str(tmp_path / 'out'), '--quiet'])
+    out, err = capfd.readouterr()
+    assert 'Traceback' not in out + err
+    assert status == 0, err
+    assert 'malformed' in out + err, out + err
+    with bagio.BagReader(tmp_path / 'out') as reader:
+        assert reader.topics
