@@ -200,9 +200,11 @@ def test_inputs_named_as_outputs_are_untouched(files):
     assert sorted(p.name for p in Path(files['bag']).iterdir()) == bag_files
 
 
-@pytest.mark.parametrize('topic', ['/joint_states', '/hade/foot_wrench'])
+@pytest.mark.parametrize('topic', ['/joint_states', '/hade/foot_wrench',
+                                   '/ground_truth/terrain'])
 def test_process_of_a_sqlite3_bag_with_a_corrupt_message_counts_it(tmp_path, capfd, topic):
-    """One message cut to 10 bytes in a sqlite3 bag: exit 0, the drop reported, no traceback."""
+    """One message cut to 10 bytes in a sqlite3 bag: exit 0, the drop reported, no traceback;
+    a copied topic's corrupt message (the ground truth) is left out, reported too."""
     from legged_terrain.bag import bagio
 
     with bagio.BagReader(ROOT / 'bags' / 'hade_rigid') as reader:

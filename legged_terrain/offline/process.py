@@ -262,13 +262,13 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
 
     Returns:
         ``robot``; ``in`` (messages read), ``out`` (derived messages by topic), ``copied``;
-        ``drops`` (node name -> reason -> count); ``open_at_end`` (node name -> what the bag
-        ended in the middle of); ``skipped_topics`` (topic -> why it cannot be decoded);
-        ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag,
-        building the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus),
-        ``write_s`` (writing the output and closing it), ``wall_s`` (those three),
-        ``total_s`` (the whole call); ``real_time_factor`` = bag_s / wall_s and
-        ``end_to_end_factor`` = bag_s / total_s.
+        ``drops`` (node name -> reason -> count; ``copying <topic>`` for the messages of a copied
+        topic that do not decode, left out of the output); ``open_at_end`` (node name -> what the
+        bag ended in the middle of); ``skipped_topics`` (topic -> why it cannot be decoded);
+        ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag, building
+        the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus), ``write_s``
+        (writing the output and closing it), ``wall_s`` (those three), ``total_s`` (the whole
+        call); ``real_time_factor`` = bag_s / wall_s and ``end_to_end_factor`` = bag_s / total_s.
 
     Raises:
         legged_terrain.bag.bagio.BagError: the input cannot be read or the output written.
@@ -326,7 +326,10 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
             stats['write_s'] = recorder.seconds + (closed - closing)
             stats['nodes_s'] = stats.pop('loop_s') - stats['read_s'] - recorder.seconds
             stats['wall_s'] = closed - called - stats['setup_s']
-            stats.update(robot=robot, out=recorder.counts, drops=_drops(nodes, bus),
+            drops = _drops(nodes, bus)
+            for topic, count in stats.pop('copy_drops').items():
+                drops[f'copying {topic}'] = {'malformed_message': count}
+            stats.update(robot=robot, out=recorder.counts, drops=drops,
                          skipped_topics={name: topic.reason for name, topic in topics.items()
                                          if not topic.decodable},
                          # What the data ended in the middle of (a contact, a step window).
@@ -362,7 +365,12 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: Sa
     # The bag reader's method (before its `method` keyword exists, 'auto' asks for nothing).
     items = reader.messages(topics=[*fed, *copied],
                             **({'method': method} if method != 'auto' else {}))
+    from rclpy.serialization import deserialize_message
+
+    from legged_terrain.ros.generic import message_class
+
     count = copies = 0
+    malformed: dict[str, int] = {}
     first_ns = last_ns = None
     read_s = 0.0
     while True:
@@ -377,8 +385,14 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: Sa
             last_ns = item.timestamp_ns
             router.deliver(item.topic, item.data, fed[item.topic])
         else:
+            topic = reader.topics[item.topic]
+            try:
+                # Copied, not processed: still never garbage copied along unreported.
+                deserialize_message(item.data, message_class(topic.msgtype))
+            except Exception:  # noqa: BLE001 - a corrupt message is a counted drop
+                malformed[item.topic] = malformed.get(item.topic, 0) + 1
+                continue
             if not writer.has_topic(item.topic):
-                topic = reader.topics[item.topic]
                 writer.add_topic(item.topic, topic.msgtype, topic.qos)
             writer.write(item.topic, item.timestamp_ns, item.data)
             copies += 1
@@ -387,7 +401,8 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: Sa
     if bar is not None:
         bar.update(count, force=True)
     bag_s = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
-    return {'in': count, 'copied': copies, 'bag_s': bag_s, 'setup_s': started - called,
+    return {'in': count, 'copied': copies, 'copy_drops': malformed, 'bag_s': bag_s,
+            'setup_s': started - called,
             'read_s': read_s, 'loop_s': clock() - started}
 
 
