@@ -1,14 +1,14 @@
 """Raw sensor subscriptions that take every sample queued behind the one delivered.
 
 At 2 kHz the cost of a sample in a Python node is mostly rclpy's executor, not the node: each
-delivery is one wait on the wait set and one task (about 180 us on a busy 2-core machine,
-against 16 us when the callback takes the queued samples itself; measured by
-``benchmarks/live_load_benchmark.py``). A node that falls behind then never catches up and its
-best-effort queue overflows: samples lost, input gaps. :func:`create_sensor_subscription`
-gives the node one callback per burst instead: the executor delivers one message, and the
-callback takes up to ``batch - 1`` more that already wait in the subscription's queue, through
-the subscription's public handle (``Subscription.handle.take_message``, as rclpy's own
-``wait_for_message`` takes its message), each handed to the same handler in arrival order.
+delivery is one wait on the wait set and one task: on a busy 2-core machine 180 to 195 us of CPU
+per message, against 16 to 31 us when the callback takes the queued messages itself (``python
+benchmarks/sensor_callback_benchmark.py``). A node that falls behind then never catches up and its
+best-effort queue overflows: samples lost, input gaps. :func:`create_sensor_subscription` gives the
+node one callback per burst instead: the executor delivers one message, and the callback takes up
+to ``batch - 1`` more that already wait in the subscription's queue, through the subscription's
+public handle (``Subscription.handle.take_message``, as rclpy's own ``wait_for_message`` takes its
+message), each handed to the same handler in arrival order.
 
 ``batch`` bounds the work of one callback, so that the node's other subscriptions and timers
 still run between bursts, and the skew between two streams taken this way stays below a join
