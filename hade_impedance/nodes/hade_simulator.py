@@ -52,6 +52,10 @@ class HadeSimulatorNode(Node):
     ``seed``, ``real_time_factor`` (> 0, message time per wall time), ``start_time_s``
     (message time of the first tick), ``start_delay_s`` (wall time before publishing, for
     discovery), ``duration_s`` (message time to simulate, 0 = forever), ``publish_clock``.
+    A machine too busy for real time gets at most 0.2 s of ticks per timer period; the rest of
+    the wall-clock schedule is dropped and counted once (``behind_real_time``), so message time
+    lags the wall clock (``behind_real_time_s`` on /diagnostics) but never skips: every
+    simulated tick is published, and the schedule stays bounded.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -194,6 +198,7 @@ class HadeSimulatorNode(Node):
     def _health(self) -> dict[str, object]:
         return {'ticks': self._ticks,
                 'message_time_s': f'{self._ticks / 2000.0:.3f}',
+                'behind_real_time_s': f'{self._skipped / 2000.0:.3f}',
                 'ground': self.sim.ground.name}
 
 

@@ -181,6 +181,39 @@ def test_contact_detector_publishes_phase_changes(rclpy_context):
         h.close()
 
 
+def test_contact_detector_makes_no_touchdown_of_a_positive_spike(rclpy_context):
+    # +500 N for one sample in the air (after the offset was learned) and one in contact:
+    # one touchdown, one lift-off, the contact's phases as without the spikes.
+    node = ContactDetectorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('initial_phase', Parameter.Type.STRING, 'swing'),
+        Parameter('reliable_sensors', Parameter.Type.BOOL, True)])
+    h = _Harness(rclpy_context, node)
+    try:
+        _, fw = h.publishers()
+        h.test.create_subscription(ContactState, 'hade/contact', h.received.append, qos.EVENTS)
+        assert _spin_until(h.executor, lambda: fw.get_subscription_count() > 0
+                           and node.count_subscribers('hade/contact') > 0)
+        forces = [0.0] * 400 + [30.0 * math.sin(math.pi * i / 600) for i in range(600)]
+        forces += [0.0] * 600
+        forces[300] += 500.0
+        forces[700] += 500.0
+        forces[1300] += 500.0
+        for i, f in enumerate(forces):
+            fw.publish(_fw(1_000_000_000 + i * 500_000, f + 0.01 * (i % 3)))
+            if i % 20 == 19:
+                h.executor.spin_once(timeout_sec=0.0)
+        assert _spin_until(h.executor, lambda: node.detectors['hade'].step_index >= 1
+                           and node.detectors['hade'].phase == ContactState.PHASE_SWING
+                           and len(h.received) >= 3)
+        _spin_until(h.executor, lambda: False, timeout=0.5)   # anything more would come now
+        touchdowns = [m for m in h.received if m.phase == ContactState.PHASE_COLLIDING]
+        assert [m.step_index for m in touchdowns] == [1]
+        assert touchdowns[0].header.stamp.nanosec == 200_000_000
+        assert node.detectors['hade'].step_index == 1
+    finally:
+        h.close()
+
+
 @pytest.mark.parametrize('name,ptype,value', [
     ('forgetting_factor', Parameter.Type.DOUBLE, 1.5),
     ('forgetting_factor', Parameter.Type.DOUBLE, 0.0),
@@ -398,3 +431,51 @@ def test_simulator_behind_schedule_drops_its_backlog_once(rclpy_context, monkeyp
             assert sim.drops.counts['behind_real_time'] == 3600 + 1600 * k
     finally:
         sim.destroy_node()
+
+
+def test_estimator_stopped_by_sigint_publishes_its_open_contact_truncated(rclpy_context,
+                                                                         recording):
+    # A real estimator process, fed over DDS 0.25 s into a contact, then sent Ctrl-C: before
+    # it exits it publishes that contact TRUNCATED with the reason, and the listener gets it.
+    proc = _node_process('hade_impedance.nodes.impedance_estimator', '-p',
+                         'initial_phase:=swing', '-p', 'reliable_sensors:=true')
+    test = rclpy.create_node('sigint_test_driver', context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(test)
+    received = []
+    try:
+        js = test.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+        fw = test.create_publisher(WrenchStamped, 'hade/foot_wrench', qos.SENSOR_PUB)
+        test.create_subscription(ImpedanceEstimate, 'hade/impedance', received.append,
+                                 qos.EVENTS)
+        assert _spin_until(executor, lambda: js.get_subscription_count() > 0
+                           and fw.get_subscription_count() > 0
+                           and test.count_publishers('hade/impedance') > 0, timeout=20.0)
+        # 0.3 s in the air, then 0.25 s of the first contact (of 0.4 s).
+        samples = _samples(recording)[:600 + 500]
+        for i in range(0, len(samples), 50):
+            for ns, f, d in samples[i:i + 50]:
+                fw.publish(_fw(ns, f))
+                js.publish(_js(ns, d))
+            executor.spin_once(timeout_sec=0.005)
+        assert _spin_until(executor, lambda: any(
+            m.status == ImpedanceEstimate.STATUS_IDENTIFYING and m.header.stamp.sec == 1
+            and m.header.stamp.nanosec >= 540_000_000 for m in received), timeout=20.0)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)
+        assert _spin_until(executor, lambda: any(m.status != 0 for m in received),
+                           timeout=10.0)
+        out, err = proc.communicate(timeout=15.0)
+        assert proc.returncode == 0, err
+        ended = [m for m in received if m.status != 0]
+        assert [(m.status, m.step_index) for m in ended] == [
+            (ImpedanceEstimate.STATUS_TRUNCATED, 1)]
+        assert ended[0].reason == 'the node was stopped (SIGINT) before lift-off'
+        assert ended[0].stiffness_n_per_m == pytest.approx(3000.0, rel=0.02)
+        assert 'Traceback' not in err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        executor.shutdown()
+        test.destroy_node()
