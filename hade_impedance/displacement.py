@@ -15,6 +15,16 @@ Then ``delta = L - (z_com - z_ground)`` = ankle-spring compression + SEA-spring 
 ground penetration, the combined displacement the paper identifies. A user points this at
 their own robot by naming the joints and gains (e.g. one prismatic leg joint with gain 1, or the
 partial derivatives of their leg-length kinematics at the stance posture).
+
+A leg of 2 or 3 revolute joints in one plane (the sagittal plane of a quadruped's thigh and calf)
+uses :class:`PlanarLegModel` instead: ``d`` is the vertical distance from the first joint to the
+foot computed from the link lengths,
+
+    phi_i = q_1 + ... + q_i                                (link i's angle from straight down)
+    d(q) = offset + sum_i L_i cos(phi_i)                   [m]
+
+so a foot pushed into the ground while the body holds its height extends the leg and gives a
+positive delta, as with the linear map. Body motion is not in ``d`` (no body height is read).
 """
 
 from collections.abc import Mapping, Sequence
@@ -77,4 +87,50 @@ class DisplacementModel:
                                                                              strict=True))
 
 
-__all__ = ['HADE_GAINS', 'HADE_JOINTS', 'DisplacementModel']
+@dataclass(frozen=True)
+class PlanarLegModel:
+    """Planar kinematics from joint angles (rad) to the leg's vertical extension d (m).
+
+    Attributes:
+        joints: joint names, hip first, as in sensor_msgs/JointState.name (2 or 3).
+        link_lengths_m: length of each link, m, in the order of ``joints`` (same count).
+        offset_m: constant added, m.
+    """
+
+    joints: tuple[str, ...]
+    link_lengths_m: tuple[float, ...]
+    offset_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        """Validate."""
+        if len(self.joints) not in (2, 3):
+            raise ConfigError(f'planar leg kinematics: expected 2 or 3 joints, got '
+                              f'{len(self.joints)}')
+        if len(self.link_lengths_m) != len(self.joints):
+            raise ConfigError(f'planar leg kinematics: {len(self.joints)} joints but '
+                              f'{len(self.link_lengths_m)} link lengths')
+        if len(set(self.joints)) != len(self.joints):
+            raise ConfigError(f'planar leg kinematics: duplicate joint names in {self.joints}')
+        if not all(math.isfinite(x) and x > 0.0 for x in self.link_lengths_m):
+            raise ConfigError(f'planar leg kinematics: link lengths must be finite and > 0 m, '
+                              f'got {self.link_lengths_m}')
+        if not math.isfinite(self.offset_m):
+            raise ConfigError('planar leg kinematics: offset must be finite')
+
+    def evaluate(self, positions: Sequence[float] | FloatArray) -> float:
+        """Return d (m) for joint angles (rad) given in the order of ``joints``."""
+        if len(positions) != len(self.link_lengths_m):
+            raise ConfigError(f'expected {len(self.link_lengths_m)} positions, '
+                              f'got {len(positions)}')
+        d, phi = self.offset_m, 0.0
+        for length, q in zip(self.link_lengths_m, positions, strict=True):
+            phi += float(q)  # relative joint angles add up along the chain
+            d += length * math.cos(phi)
+        return d
+
+    def evaluate_named(self, positions: Mapping[str, float]) -> float:
+        """Return d (m) from a name -> angle (rad) mapping; KeyError names a missing joint."""
+        return self.evaluate([positions[j] for j in self.joints])
+
+
+__all__ = ['HADE_GAINS', 'HADE_JOINTS', 'DisplacementModel', 'PlanarLegModel']

@@ -9,7 +9,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from hade_impedance import contact_model
-from hade_impedance.displacement import HADE_GAINS, DisplacementModel
+from hade_impedance.displacement import HADE_GAINS, DisplacementModel, PlanarLegModel
 from hade_impedance.errors import ConfigError
 from hade_impedance.identification import Estimate, IdentificationConfig, LegIdentifier
 from hade_impedance.join import StampJoin
@@ -50,7 +50,10 @@ class ImpedanceEstimatorNode(Node):
     ``warm_start``, ``initial_variance``, ``convergence_band``, ``convergence_hold_s``,
     ``min_samples``, ``min_contact_s``, ``join_window_s``, ``publish_provisional``; per leg
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
-    ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5); the contact parameters; and
+    ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5), or instead of the gains
+    ``<leg>.displacement_link_lengths_m`` (m, hip first; planar kinematics of 2 or 3 joints,
+    ``hade_impedance.displacement.PlanarLegModel``; default [0.0] = the linear map); the
+    contact parameters; and
     ``clock_jump_back_s`` (s, default 1): input stamps this far behind the newest one are a
     restarted source (a bag replayed again): a contact being identified is ended TRUNCATED
     (its estimate so far, reason 'the source restarted during the contact'), every leg starts
@@ -94,15 +97,22 @@ class ImpedanceEstimatorNode(Node):
             resample=resample, warm_start=warm, initial_variance=p0, convergence_band=band,
             convergence_hold_s=hold, min_samples=min_samples, min_contact_s=min_contact,
             emit_provisional=self.publish_provisional, contact=contact)
-        self.models: dict[str, DisplacementModel] = {}
+        self.models: dict[str, DisplacementModel | PlanarLegModel] = {}
         for leg in self.legs:
             default = DisplacementModel.for_leg(leg)
             joints = declare(self, f'{leg}.displacement_joints', list(default.joints),
                              f'joints whose positions give the displacement of leg {leg}')
             gains = declare(self, f'{leg}.displacement_gains', list(HADE_GAINS),
                             f'm of displacement per unit of each joint of leg {leg}')
-            self.models[leg] = DisplacementModel(joints=tuple(joints),
-                                                 gains=tuple(float(g) for g in gains))
+            links = declare(self, f'{leg}.displacement_link_lengths_m', [0.0],
+                            f'link lengths of leg {leg}, m, hip first: planar kinematics of its '
+                            f'2 or 3 displacement_joints instead of the gains ([0.0] = none)')
+            if list(links) != [0.0]:
+                self.models[leg] = PlanarLegModel(joints=tuple(joints),
+                                                  link_lengths_m=tuple(float(x) for x in links))
+            else:
+                self.models[leg] = DisplacementModel(joints=tuple(joints),
+                                                     gains=tuple(float(g) for g in gains))
         self._config = config
         self._window_ns = int(window * NS_PER_S)
         self.clock = declare_clock_jump(self)

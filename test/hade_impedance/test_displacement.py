@@ -1,6 +1,8 @@
+import math
+
 import pytest
 
-from hade_impedance.displacement import DisplacementModel
+from hade_impedance.displacement import DisplacementModel, PlanarLegModel
 from hade_impedance.errors import ConfigError
 
 
@@ -28,3 +30,43 @@ def test_custom_robot_and_errors():
     with pytest.raises(KeyError):
         m.evaluate_named({'x': 1.0})
 
+
+
+# -- planar leg kinematics: known answers --------------------------------------------------------
+
+def test_planar_two_links_straight_and_bent():
+    model = PlanarLegModel(('thigh', 'calf'), (0.2, 0.25))
+    assert model.evaluate([0.0, 0.0]) == pytest.approx(0.45)
+    assert model.evaluate([0.0, math.pi / 2]) == pytest.approx(0.2)  # calf horizontal
+    # thigh 30 deg forward, knee -60 deg: both links 30 deg from vertical
+    assert model.evaluate([math.radians(30), math.radians(-60)]) == pytest.approx(
+        0.45 * math.cos(math.radians(30)))
+    assert model.evaluate_named({'calf': math.pi / 2, 'thigh': 0.0}) == pytest.approx(0.2)
+
+
+def test_planar_three_links_known_answer():
+    model = PlanarLegModel(('hip', 'knee', 'ankle'), (0.3, 0.3, 0.1), offset_m=-0.5)
+    # links at 45, -45 and 0 deg from vertical: 0.3 cos45 + 0.3 cos45 + 0.1 - 0.5
+    q = [math.radians(45), math.radians(-90), math.radians(45)]
+    assert model.evaluate(q) == pytest.approx(0.6 * math.cos(math.radians(45)) + 0.1 - 0.5)
+    # folding the foot link back up shortens the leg by twice its length
+    assert model.evaluate([0.0, 0.0, math.pi]) == pytest.approx(0.6 - 0.1 - 0.5)
+
+
+def test_planar_penetration_is_positive_into_the_ground():
+    model = PlanarLegModel(('thigh', 'calf'), (0.213, 0.213))
+    crouched = model.evaluate([0.8, -1.6])
+    extended = model.evaluate([0.75, -1.5])  # the knee opens as the foot sinks in
+    assert extended - crouched > 0.0
+
+
+@pytest.mark.parametrize(('joints', 'lengths', 'match'), [
+    (('a',), (0.2,), 'expected 2 or 3 joints'),
+    (('a', 'b', 'c', 'd'), (0.1,) * 4, 'expected 2 or 3 joints'),
+    (('a', 'b'), (0.2,), '2 joints but 1 link lengths'),
+    (('a', 'a'), (0.2, 0.2), 'duplicate'),
+    (('a', 'b'), (0.2, -0.1), 'link lengths must be finite and > 0'),
+    (('a', 'b'), (0.2, math.nan), 'link lengths must be finite and > 0')])
+def test_planar_bad_configuration(joints, lengths, match):
+    with pytest.raises(ConfigError, match=match):
+        PlanarLegModel(joints, lengths)
