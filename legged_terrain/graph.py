@@ -5,21 +5,29 @@ Every way of running the graph uses this module, so that they cannot drift apart
 the ``terrain_graph`` executable (all nodes on one executor in one process), and the in-process
 bus of ``legged-terrain demo`` and ``legged-terrain process``.
 
-Node names are ``<robot>_<node>`` (``hade_contact_detector``, ``frog_gait_adapter``, ...), so
-that one parameters file, ``config/graph.yaml``, holds both robots' graphs.
+Which robots exist is told by their description files (:mod:`legged_terrain.description`,
+``robots/*.yaml``): a robot is a shipped name or a path to a description. Node names are
+``<robot>_<node>`` (``frog_gait_adapter``, ``generic_quadruped_contact_detector``, ...), so that
+one parameters file, ``config/graph.yaml``, holds several robots' graphs. A node's parameters
+combine, lowest first: the description's (:func:`legged_terrain.description.node_parameters`),
+the parameters file, then explicit overrides (``-p`` or ``overrides``).
 """
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import importlib
 import os
 from pathlib import Path
+import tempfile
 from typing import Any
 
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+import yaml
 
+from legged_terrain import description as descriptions
+from legged_terrain.description import RobotDescription
 from legged_terrain.ros.node_main import check_params_file
 
 PACKAGE = 'legged_terrain'
@@ -58,15 +66,16 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
 
 @dataclass(frozen=True)
 class RobotGraph:
-    """The nodes that process one robot's data, and its simulator.
+    """The nodes that process one robot's data, and its simulator, from its description.
 
     Attributes:
-        robot: 'hade' or 'frog'.
+        robot: the robot's name (its description's ``name``).
         legs: the robot's leg names.
-        simulator: the executable of its simulator source.
+        simulator: the executable of its simulator source, '' when it has none.
         processing: the processing nodes, upstream first.
         reads_commands: whether the processing reads ``joint_commands`` (FROG-I's position
-            errors); HADE's does not.
+            errors); a robot without commands does not.
+        description: the validated description the graph was made from.
     """
 
     robot: str
@@ -74,30 +83,73 @@ class RobotGraph:
     simulator: str
     processing: tuple[str, ...]
     reads_commands: bool = False
+    description: RobotDescription | None = None
 
     def source_topics(self) -> tuple[str, ...]:
         """Return the source topics the processing nodes read (absolute names)."""
+        if self.description is not None:
+            d = self.description
+            commands = (d.joint_commands,) if self.reads_commands else ()
+            return (d.joint_states, *commands, *(leg.force.topic for leg in d.legs))
         commands = ('/joint_commands',) if self.reads_commands else ()
         return ('/joint_states', *commands, *(f'/{leg}/foot_wrench' for leg in self.legs))
 
+    def parameters(self, executable: str) -> dict[str, Any]:
+        """Return the description's parameters of one node (the lowest layer)."""
+        if self.description is None:
+            return {}
+        return descriptions.node_parameters(self.description).get(executable, {})
 
-ROBOTS: dict[str, RobotGraph] = {
-    'hade': RobotGraph('hade', ('hade',), 'hade_simulator',
-                       ('contact_detector', 'impedance_estimator', 'gait_adapter')),
-    'frog': RobotGraph('frog', ('rf', 'lf', 'rh', 'lh'), 'frog_simulator',
-                       ('contact_detector', 'feature_extractor', 'substrate_classifier',
-                        'gait_adapter'), reads_commands=True),
-}
+    def remappings(self) -> list[tuple[str, str]]:
+        """Return the (node topic, robot topic) remappings of the processing nodes."""
+        return [] if self.description is None else descriptions.remappings(self.description)
+
+
+def graph_of(description: RobotDescription) -> RobotGraph:
+    """Return the graph that runs a description's robot.
+
+    Raises:
+        DescriptionError: a field names a simulator that does not exist, or a sensor this
+            version's nodes cannot read.
+    """
+    if description.simulator and description.simulator not in NODES:
+        raise description.error('simulator', f'unknown executable {description.simulator!r}')
+    problems = descriptions.unsupported(description)
+    if problems:
+        raise description.error(*problems[0].split(': ', 1))
+    processing = descriptions.processing_nodes(description)
+    return RobotGraph(description.name, description.leg_names, description.simulator,
+                      processing, reads_commands=bool(description.joint_commands)
+                      and 'feature_extractor' in processing, description=description)
+
+
+def shipped_robots() -> dict[str, RobotGraph]:
+    """Return the graphs of the shipped descriptions (``robots/*.yaml``), by name."""
+    graphs = {}
+    for name in descriptions.shipped_names():
+        spec = graph_of(descriptions.load_description(name))
+        graphs[spec.robot] = spec
+    return graphs
+
+
+ROBOTS: dict[str, RobotGraph] = shipped_robots()
 
 SOURCES = ('simulator', 'bag', 'hardware', 'none')
 
 
-def robot_graph(robot: str) -> RobotGraph:
-    """Return the graph of ``robot``, or raise ValueError naming the known robots."""
-    try:
-        return ROBOTS[robot]
-    except KeyError:
-        raise ValueError(f'unknown robot {robot!r}: expected one of {sorted(ROBOTS)}') from None
+def robot_graph(robot: 'str | os.PathLike[str] | RobotGraph') -> RobotGraph:
+    """Return the graph of ``robot``: a shipped name, a description file, or a graph.
+
+    Raises:
+        ValueError (DescriptionError): an unknown name, a missing file or a bad field, in one
+            line naming the file and the field.
+    """
+    if isinstance(robot, RobotGraph):
+        return robot
+    text = os.fspath(robot)
+    if not descriptions.is_path(text) and text in ROBOTS:
+        return ROBOTS[text]
+    return graph_of(descriptions.load_description(text))
 
 
 def node_name(robot: str, executable: str) -> str:
@@ -125,26 +177,30 @@ def default_params_file() -> Path:
     return SOURCE_TREE / 'config' / 'graph.yaml'
 
 
-def source_executable(robot: str, source: str) -> str | None:
+def source_executable(robot: 'str | RobotGraph', source: str) -> str | None:
     """Return the executable that feeds ``robot``'s graph for ``source``, None for 'none'."""
     if source not in SOURCES:
         raise ValueError(f'unknown source {source!r}: expected one of {", ".join(SOURCES)}')
-    return {'simulator': robot_graph(robot).simulator, 'bag': 'bag_replay',
+    spec = robot_graph(robot)
+    if source == 'simulator' and not spec.simulator:
+        raise ValueError(f'robot {spec.robot} has no simulator (its description has no '
+                         "'simulator' field): use source bag, hardware or none")
+    return {'simulator': spec.simulator, 'bag': 'bag_replay',
             'hardware': 'hardware_driver', 'none': None}[source]
 
 
-def build_node(robot: str, executable: str, *, context: Context | None = None,
+def build_node(robot: 'str | RobotGraph', executable: str, *, context: Context | None = None,
                params_file: str | os.PathLike[str] | None = None,
                overrides: Mapping[str, Any] | None = None,
                name: str | None = None) -> Node:
     """Construct one node of ``robot``'s graph, named ``<robot>_<executable>``.
 
     Args:
-        robot: 'hade' or 'frog'.
+        robot: a shipped robot's name, a description file, or a :class:`RobotGraph`.
         executable: a key of :data:`NODES`.
         context: the rclpy context (default: the global one).
         params_file: a ROS parameters file (default: :func:`default_params_file`); its
-            section for the node's name applies.
+            section for the node's name applies over the description's parameters.
         overrides: parameter values that take precedence over the file.
         name: the node's name, when not ``<robot>_<executable>``.
 
@@ -152,21 +208,32 @@ def build_node(robot: str, executable: str, *, context: Context | None = None,
         ValueError: for an unknown robot or node, a missing parameters file, or a node whose
             parameters are invalid (the node's own error).
     """
-    robot_graph(robot)
+    spec = robot_graph(robot)
     if executable not in NODES:
         raise ValueError(f'unknown node {executable!r}: expected one of {sorted(NODES)}')
     params = Path(params_file) if params_file is not None else default_params_file()
     if not params.is_file():
         raise ValueError(f'parameters file {params} does not exist')
     check_params_file(params)  # rcl would raise on a file that is not YAML, or ignore it
-    cli_args = ['--ros-args', '-r', f'__node:={name or node_name(robot, executable)}',
-                '--params-file', str(params)]
+    full_name = name or node_name(spec.robot, executable)
+    cli_args = ['--ros-args', '-r', f'__node:={full_name}']
+    if executable in spec.processing:
+        for topic, target in spec.remappings():
+            cli_args += ['-r', f'{topic}:={target}']
     parameter_overrides = [Parameter(key, value=value) for key, value in (overrides or {}).items()]
-    return NODES[executable].load()(context=context, cli_args=cli_args,
-                                    parameter_overrides=parameter_overrides)
+    base = spec.parameters(executable)
+    with tempfile.TemporaryDirectory(prefix='legged_terrain_robot_') as folder:
+        if base:  # the description's parameters, below the parameters file (read first)
+            base_file = Path(folder) / 'description.yaml'
+            base_file.write_text(yaml.safe_dump({full_name: {'ros__parameters': base}}),
+                                 encoding='utf-8')
+            cli_args += ['--params-file', str(base_file)]
+        cli_args += ['--params-file', str(params)]
+        return NODES[executable].load()(context=context, cli_args=cli_args,
+                                        parameter_overrides=parameter_overrides)
 
 
-def build_processing(robot: str, *, context: Context | None = None,
+def build_processing(robot: 'str | RobotGraph', *, context: Context | None = None,
                      params_file: str | os.PathLike[str] | None = None,
                      overrides: Mapping[str, Mapping[str, Any]] | None = None,
                      only: Iterable[str] | None = None) -> list[Node]:
@@ -176,12 +243,13 @@ def build_processing(robot: str, *, context: Context | None = None,
     the nodes built. A node that fails to build destroys the ones built before it.
     """
     wanted = set(only) if only is not None else None
+    spec = robot_graph(robot)
     nodes: list[Node] = []
     try:
-        for executable in robot_graph(robot).processing:
+        for executable in spec.processing:
             if wanted is not None and executable not in wanted:
                 continue
-            nodes.append(build_node(robot, executable, context=context, params_file=params_file,
+            nodes.append(build_node(spec, executable, context=context, params_file=params_file,
                                     overrides=(overrides or {}).get(executable)))
     except BaseException:
         for node in nodes:
@@ -197,23 +265,44 @@ class PlannedProcess:
     executable: str
     name: str
     parameters: dict[str, Any]
+    description_parameters: dict[str, Any] = field(default_factory=dict)
+    remappings: tuple[tuple[str, str], ...] = ()
 
-    def ros_args(self, params_file: str | os.PathLike[str]) -> list[str]:
-        """Return the command-line ROS arguments that start this process like the launch file."""
-        args = ['--ros-args', '-r', f'__node:={self.name}', '--params-file', str(params_file)]
+    def description_file(self, folder: str | os.PathLike[str]) -> Path | None:
+        """Write the description's parameters of this process into ``folder``; None if none."""
+        if not self.description_parameters:
+            return None
+        path = Path(folder) / f'{self.name}.description.yaml'
+        path.write_text(yaml.safe_dump({self.name: {
+            'ros__parameters': self.description_parameters}}), encoding='utf-8')
+        return path
+
+    def ros_args(self, params_file: str | os.PathLike[str],
+                 description_file: str | os.PathLike[str] | None = None) -> list[str]:
+        """Return the command-line ROS arguments that start this process like the launch file.
+
+        ``description_file`` (from :meth:`description_file`) is read before ``params_file``.
+        """
+        args = ['--ros-args', '-r', f'__node:={self.name}']
+        for topic, target in self.remappings:
+            args += ['-r', f'{topic}:={target}']
+        if description_file is not None:
+            args += ['--params-file', str(description_file)]
+        args += ['--params-file', str(params_file)]
         for key, value in self.parameters.items():
             args += ['-p', f'{key}:={value}']
         return args
 
 
-def launch_plan(robot: str, source: str, bag: str = '') -> list[PlannedProcess]:
+def launch_plan(robot: 'str | RobotGraph', source: str, bag: str = '') -> list[PlannedProcess]:
     """Return the processes of ``robot``'s graph fed by ``source``, source first.
 
     The launch file starts exactly these, one process each, with the parameters file and the
     extra parameters given here (the bag to replay, the robot of the hardware driver).
     """
     plan: list[PlannedProcess] = []
-    executable = source_executable(robot, source)
+    spec = robot_graph(robot)
+    executable = source_executable(spec, source)
     if executable is not None:
         extra: dict[str, Any] = {}
         if executable == 'bag_replay':
@@ -221,12 +310,13 @@ def launch_plan(robot: str, source: str, bag: str = '') -> list[PlannedProcess]:
                 raise ValueError('source bag needs a bag path')
             # Wait only for the topics this graph reads (a HADE bag's joint_commands has no
             # reader here, and would hold the start for subscriber_timeout_s).
-            extra = {'bag': bag, 'wait_topics': list(robot_graph(robot).source_topics())}
+            extra = {'bag': bag, 'wait_topics': list(spec.source_topics())}
         elif executable == 'hardware_driver':
-            extra = {'robot': robot}
-        plan.append(PlannedProcess(executable, node_name(robot, executable), extra))
-    for executable in robot_graph(robot).processing:
-        plan.append(PlannedProcess(executable, node_name(robot, executable), {}))
+            extra = {'robot': spec.robot}
+        plan.append(PlannedProcess(executable, node_name(spec.robot, executable), extra))
+    for executable in spec.processing:
+        plan.append(PlannedProcess(executable, node_name(spec.robot, executable), {},
+                                   spec.parameters(executable), tuple(spec.remappings())))
     return plan
 
 
@@ -237,5 +327,5 @@ def destroy(nodes: Sequence[Node]) -> None:
 
 
 __all__ = ['NODES', 'ROBOTS', 'SOURCES', 'NodeSpec', 'PlannedProcess', 'RobotGraph',
-           'build_node', 'build_processing', 'default_params_file', 'destroy', 'launch_plan',
-           'node_name', 'robot_graph', 'source_executable']
+           'build_node', 'build_processing', 'default_params_file', 'destroy', 'graph_of',
+           'launch_plan', 'node_name', 'robot_graph', 'shipped_robots', 'source_executable']

@@ -8,7 +8,8 @@ one layer, and may import only from its own layer and the layers below it:
 - 2, cores: ``hade_impedance``, ``frog_terrain``, ``legged_terrain.gait``, not their ``nodes``
   (numpy, scipy; no ROS, no message, no bag library, and not layer 1);
 - 3, nodes: ``*.nodes``, ``legged_terrain.sources`` (layers 1 and 2);
-- 4, application: ``legged_terrain.cli``, ``.offline``, ``.report``, ``.graph`` (everything).
+- 4, application: ``legged_terrain.cli``, ``.offline``, ``.report``, ``.graph``,
+  ``.description`` (everything).
 
 So a core never imports ROS, a message type or a node; a node never imports the command line;
 nothing below imports anything above. Besides, no module imports a private name (one starting
@@ -42,6 +43,7 @@ ROOMS = {
     'legged_terrain.offline': APPLICATION,
     'legged_terrain.report': APPLICATION,
     'legged_terrain.graph': APPLICATION,
+    'legged_terrain.description': APPLICATION,
     'legged_terrain': FLOOR,  # the package itself: its __init__ (version) only
 }
 ROS_TOPS = ('rclpy', 'launch', 'launch_ros', 'ament_index_python', 'rosbags', 'mcap',

@@ -30,6 +30,10 @@ def _executable(name: str) -> str:
 @pytest.mark.parametrize('source', graph.SOURCES)
 def test_launch_plan_names_known_executables_with_parameter_sections(robot, source):
     sections = yaml.safe_load(PARAMS.read_text())
+    if source == 'simulator' and not graph.ROBOTS[robot].simulator:
+        with pytest.raises(ValueError, match='has no simulator'):
+            graph.launch_plan(robot, source)
+        return
     plan = graph.launch_plan(robot, source, bag='/some/bag')
     executables = [process.executable for process in plan]
     assert executables[-len(graph.ROBOTS[robot].processing):] == list(
@@ -37,10 +41,11 @@ def test_launch_plan_names_known_executables_with_parameter_sections(robot, sour
     for process in plan:
         assert Path(_executable(process.executable)).is_file(), process.executable
         if process.executable not in ('bag_replay', 'hardware_driver'):
-            assert process.name in sections, f'config/graph.yaml lacks {process.name}'
+            # parameters from config/graph.yaml or from the robot's description
+            assert process.name in sections or process.description_parameters, process.name
     if source == 'bag':   # the replay waits for readers only on the topics this graph reads
         legs = [f'/{leg}/foot_wrench' for leg in graph.ROBOTS[robot].legs]
-        commands = ['/joint_commands'] if robot == 'frog' else []
+        commands = ['/joint_commands'] if graph.ROBOTS[robot].reads_commands else []
         assert plan[0].parameters == {'bag': '/some/bag',
                                       'wait_topics': ['/joint_states', *commands, *legs]}
     with pytest.raises(ValueError):

@@ -1,0 +1,72 @@
+# The FROG-I quadruped (seeds/001): four legs rf, lf, rh, lh of a hip and a knee, FSR foot
+# sensors, joint commands and motor currents, 500 Hz. Fields: docs/robot_description.md.
+name: frog
+simulator: frog_simulator
+joint_states: /joint_states
+joint_commands: /joint_commands    # the position errors of eq. (17)
+rates:
+  force_hz: 500.0
+  joint_states_hz: 500.0
+legs:
+  rf:
+    force:
+      topic: /rf/foot_wrench
+      type: geometry_msgs/msg/WrenchStamped
+      axis: z
+      sign: 1
+      scale_n_per_unit: 1.0
+      in_air_known: true           # 0 N in the air (FSRs): no offset to learn
+      in_air_reading: 0.0
+      fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}    # eq. (16) counts volts
+    joints: [rf_hip, rf_knee]
+    penetration: {method: none}      # FROG-I identifies no impedance
+  lf:
+    force:
+      topic: /lf/foot_wrench
+      type: geometry_msgs/msg/WrenchStamped
+      axis: z
+      sign: 1
+      scale_n_per_unit: 1.0
+      in_air_known: true
+      in_air_reading: 0.0
+      fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}
+    joints: [lf_hip, lf_knee]
+    penetration: {method: none}
+  rh:
+    force:
+      topic: /rh/foot_wrench
+      type: geometry_msgs/msg/WrenchStamped
+      axis: z
+      sign: 1
+      scale_n_per_unit: 1.0
+      in_air_known: true
+      in_air_reading: 0.0
+      fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}
+    joints: [rh_hip, rh_knee]
+    penetration: {method: none}
+  lh:
+    force:
+      topic: /lh/foot_wrench
+      type: geometry_msgs/msg/WrenchStamped
+      axis: z
+      sign: 1
+      scale_n_per_unit: 1.0
+      in_air_known: true
+      in_air_reading: 0.0
+      fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}
+    joints: [lh_hip, lh_knee]
+    penetration: {method: none}
+contact:
+  initial_phase: auto              # FROG-I starts standing; the detector learns each foot
+  init_duration_s: 0.05
+  threshold_sigma: 5.0
+  min_threshold_n: 10.0
+  hysteresis: 0.5
+  debounce_samples: 3
+  settle_s: 0.05
+  steady_window_s: 0.1
+classifier:
+  model: default                   # the shipped frog_terrain/data/frog_default_model.npz
+gait:
+  profile: frog_i                  # touchdown angles and foot lift of Sec. 4.3, ESBR..PS4
+  target_total_stiffness_n_per_m: 1500.0
