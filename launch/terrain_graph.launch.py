@@ -9,8 +9,9 @@ Arguments: ``robot`` (a shipped robot's name: see ``robots/``, or the path of a 
 description file, docs/robot_description.md), ``source`` (simulator, bag, hardware, none),
 ``bag`` (with source:=bag), ``params_file`` (default: the installed config/graph.yaml).
 Which processes start is decided by ``legged_terrain.graph.launch_plan``, the same description
-of the graph that ``terrain_graph`` and ``legged-terrain process`` use. Each processing node gets, lowest first,
-the robot description's parameters, the parameters file, then the launch plan's own.
+of the graph that ``terrain_graph`` and ``legged-terrain process`` use. Each processing node
+gets, lowest first, the robot description's parameters, the parameters file, then the launch
+plan's own.
 
 When the source process exits (the bag replayed to its end, a simulator's run over, a hardware
 driver that failed), the whole launch shuts down: the processing nodes are stopped too instead
