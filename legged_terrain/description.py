@@ -643,22 +643,24 @@ def unsupported(description: RobotDescription) -> list[str]:
 
 def not_applied(description: RobotDescription) -> list[str]:
     """Return one line per field that this version's nodes do not apply yet (a warning)."""
-    notes = []
+    notes: dict[str, list[str]] = {}  # note -> the legs it is about
     for leg in description.legs:
-        f, where = leg.force, f'legs.{leg.name}'
+        f = leg.force
         if f.scale_n_per_unit != 1.0:
-            notes.append(f'{where}.force.scale_n_per_unit: {f.scale_n_per_unit} N per unit is '
-                         'not applied by the nodes: forces stay in sensor units')
+            notes.setdefault(f'force.scale_n_per_unit: {f.scale_n_per_unit} N per unit is not '
+                             'applied by the nodes: forces stay in sensor units', []).append(
+                                 leg.name)
         if f.axis not in ('', 'z') or f.sign != 1:
-            notes.append(f'{where}.force: axis {f.axis} sign {f.sign}: the nodes read force.z '
-                         'as published')
+            notes.setdefault(f'force: axis {f.axis} sign {f.sign}: the nodes read force.z as '
+                             'published', []).append(leg.name)
         if leg.penetration.method == 'topic':
-            notes.append(f'{where}.penetration: a foot-position topic is not read yet: no '
-                         'impedance estimator runs')
+            notes.setdefault('penetration: a foot-position topic is not read yet: no impedance '
+                             'estimator runs', []).append(leg.name)
+    lines = [f'legs.{",".join(legs)}.{note}' for note, legs in notes.items()]
     if description.gait.profile == 'none':
-        notes.append("gait.profile: none: gait/parameters still carries the adapter's "
+        lines.append('gait.profile: none: gait/parameters still carries the adapter\'s '
                      'default profile fields; use its leg stiffness set-point')
-    return notes
+    return lines
 
 
 __all__ = ['AXES', 'FORCE_TYPES', 'GAIT_PROFILES', 'MAX_LEGS', 'PENETRATION_METHODS',

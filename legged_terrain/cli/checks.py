@@ -10,9 +10,10 @@ from collections.abc import Callable, Iterable
 import math
 import os
 from pathlib import Path
+from typing import Any
 
-__all__ = ['CliError', 'bounded_float', 'bounded_int', 'one_line', 'refuse_overwrite',
-           'same_path']
+__all__ = ['CliError', 'bounded_float', 'bounded_int', 'load_robot', 'one_line',
+           'refuse_overwrite', 'same_path']
 
 
 class CliError(ValueError):
@@ -96,3 +97,23 @@ def _range(low: float | None, high: float | None, low_open: bool) -> str:
     right = ']' if high is not None else ')'
     return (f'{left}{"-inf" if low is None else f"{low:g}"}, '
             f'{"inf" if high is None else f"{high:g}"}{right}')
+
+
+def load_robot(robot: str, prog: str) -> Any:
+    """Return the graph (``legged_terrain.graph.RobotGraph``) of ``--robot NAME|PATH.yaml``.
+
+    What the description asks that this version's nodes do not apply is printed to stderr,
+    one line each (``prog: warning: ...``).
+
+    Raises:
+        ValueError: (DescriptionError) an unknown robot or a bad description, in one line.
+    """
+    import sys
+
+    from legged_terrain import description, graph
+
+    spec = graph.robot_graph(robot)
+    if spec.description is not None:
+        for note in description.not_applied(spec.description):
+            print(f'{prog}: warning: robot {spec.robot}: {note}', file=sys.stderr)
+    return spec

@@ -17,7 +17,7 @@ import signal
 import sys
 from typing import Any
 
-from legged_terrain.cli.checks import refuse_overwrite
+from legged_terrain.cli.checks import load_robot, refuse_overwrite
 
 
 class _Terminated(BaseException):  # noqa: N818 - like KeyboardInterrupt, not an error
@@ -38,7 +38,8 @@ def _run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         refuse_overwrite([('--out', args.out), ('--csv', args.csv)], [args.bag])
-        stats = process(args.bag, args.out, robot=args.robot, params_file=args.params_file,
+        robot = None if args.robot is None else load_robot(args.robot, 'legged-terrain process')
+        stats = process(args.bag, args.out, robot=robot, params_file=args.params_file,
                         storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
                         method=args.reader)
     except (BagError, ValueError, OSError) as error:
@@ -78,8 +79,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument('bag', help='input bag (directory, .mcap or .db3)')
     parser.add_argument('--out', required=True, help='output bag directory (must not exist)')
     parser.add_argument('--csv', metavar='DIR', help='also write one CSV per derived topic')
-    parser.add_argument('--robot', choices=('hade', 'frog'),
-                        help='robot of the bag (default: told from its topics)')
+    parser.add_argument('--robot', metavar='NAME|PATH.yaml',
+                        help='robot of the bag: a shipped description (robots/) or a robot '
+                             'description file (default: told from its topics)')
     parser.add_argument('--params-file', help='ROS parameters file (default config/graph.yaml)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--reader', choices=('auto', 'chunks', 'rosbags'), default='auto',

@@ -41,19 +41,20 @@ METHODS = ('auto', 'chunks', 'rosbags')
 
 
 def detect_robot(topics: set[str]) -> str:
-    """Return the robot whose source topics (every ``<leg>/foot_wrench``) are in ``topics``.
+    """Return the shipped robot whose description's foot force topics are all in ``topics``.
 
     Raises:
-        ValueError: no robot, or more than one, has its complete set of topics.
+        ValueError: no shipped description, or more than one, has its complete set of topics.
     """
     from legged_terrain import graph
 
     found = [robot for robot, spec in graph.ROBOTS.items()
-             if all(f'/{leg}/foot_wrench' in topics for leg in spec.legs)]
+             if all(topic in topics for topic in spec.source_topics()
+                    if topic.endswith('/foot_wrench'))]
     if len(found) != 1:
-        raise ValueError('cannot tell which robot recorded the bag (found '
-                         f'{found or "no"} complete set of <leg>/foot_wrench topics); '
-                         'give --robot')
+        raise ValueError('cannot tell which robot recorded the bag (the foot force topics of '
+                         f'{found or "no"} shipped description are all there); give --robot '
+                         'NAME or --robot PATH.yaml (docs/robot_description.md)')
     return found[0]
 
 
@@ -208,7 +209,7 @@ def discard_output(staged: Path) -> None:
     shutil.rmtree(staged.parent, ignore_errors=True)
 
 
-def process(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
+def process(bag: str, out: str, robot: Any = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
             method: str = 'auto', fast: bool = True) -> dict[str, Any]:
@@ -238,7 +239,7 @@ def process(bag: str, out: str, robot: str | None = None, params_file: str | Non
     return stats
 
 
-def process_into(bag: str, out: str, robot: str | None = None, params_file: str | None = None,
+def process_into(bag: str, out: str, robot: Any = None, params_file: str | None = None,
                  storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
                  overrides: dict[str, dict[str, Any]] | None = None,
                  method: str = 'auto', fast: bool = True) -> dict[str, Any]:
@@ -249,7 +250,9 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
     Args:
         bag: the input bag (directory, .mcap or .db3 file).
         out: the output bag directory; must not exist.
-        robot: 'hade' or 'frog'; default: told from the bag's topics (:func:`detect_robot`).
+        robot: a shipped robot's name, a description file (``robots/*.yaml``) or a
+            ``graph.RobotGraph``; default:
+            told from the bag's topics (:func:`detect_robot`).
         params_file: ROS parameters file (default ``config/graph.yaml``).
         storage: the output's storage, 'mcap' or 'sqlite3'.
         csv_dir: also write one CSV file per derived topic into this directory.
@@ -294,8 +297,12 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
     typestore = bagio.make_typestore()
     with bagio.BagReader(bag, typestore=typestore) as reader:
         topics = reader.topics
-        robot = robot or detect_robot(set(topics))
-        graph.robot_graph(robot)
+        spec = graph.robot_graph(robot or detect_robot(set(topics)))
+        feet = [t for t in spec.source_topics() if t.endswith('/foot_wrench')]
+        if feet and not any(t in topics for t in feet):
+            # a bag of another robot: every sample would be a dropped one
+            raise ValueError(f'the bag has none of robot {spec.robot}\'s foot force topics '
+                             f'({", ".join(feet)}): is it the right --robot?')
         context = Context()
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
         nodes: list[Node] = []
@@ -305,7 +312,7 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
             recorder = _Recorder(writer, rows)
             bus = InProcessBus(on_publish=recorder)
             with bus.capturing():
-                nodes = graph.build_processing(robot, context=context, params_file=params_file,
+                nodes = graph.build_processing(spec, context=context, params_file=params_file,
                                                overrides=overrides)
             for node in nodes:
                 bus.attach(node)
@@ -326,7 +333,7 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
             stats['write_s'] = recorder.seconds + (closed - closing)
             stats['nodes_s'] = stats.pop('loop_s') - stats['read_s'] - recorder.seconds
             stats['wall_s'] = closed - called - stats['setup_s']
-            stats.update(robot=robot, out=recorder.counts, drops=_drops(nodes, bus),
+            stats.update(robot=spec.robot, out=recorder.counts, drops=_drops(nodes, bus),
                          skipped_topics={name: topic.reason for name, topic in topics.items()
                                          if not topic.decodable},
                          # What the data ended in the middle of (a contact, a step window).
