@@ -656,11 +656,7 @@ def not_applied(description: RobotDescription) -> list[str]:
         if leg.penetration.method == 'topic':
             notes.setdefault('penetration: a foot-position topic is not read yet: no impedance '
                              'estimator runs', []).append(leg.name)
-    lines = [f'legs.{",".join(legs)}.{note}' for note, legs in notes.items()]
-    if description.gait.profile == 'none':
-        lines.append('gait.profile: none: gait/parameters still carries the adapter\'s '
-                     'default profile fields; use its leg stiffness set-point')
-    return lines
+    return [f'legs.{",".join(legs)}.{note}' for note, legs in notes.items()]
 
 
 __all__ = ['AXES', 'FORCE_TYPES', 'GAIT_PROFILES', 'MAX_LEGS', 'PENETRATION_METHODS',

@@ -23,7 +23,7 @@ from frog_terrain.dataset import FeatureCsv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
 from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn
-from legged_terrain.cli.checks import one_line, refuse_overwrite
+from legged_terrain.cli.checks import load_robot, one_line, refuse_overwrite
 
 
 def _weights(pairs: list[str] | None) -> dict[str, float]:
@@ -162,9 +162,12 @@ def _collect(args: argparse.Namespace) -> int:
     if (args.label is None) == (args.label_topic is None):
         raise FrogTerrainError('give exactly one of --label LABEL or --label-topic TOPIC')
     refuse_overwrite([('--out', args.out)], args.bags)
+    config = None if args.robot is None else _extractor_config(
+        load_robot(args.robot, 'legged-terrain classify collect'))
     result = collect_bags(args.bags, label=args.label, label_topic=args.label_topic,
                           window_s=args.window_s, touchdown_source=args.touchdown_source,
-                          namespace=args.namespace, progress=lambda m: print(m, file=sys.stderr))
+                          namespace=args.namespace, config=config,
+                          progress=lambda m: print(m, file=sys.stderr))
     if not result.labels:
         raise FrogTerrainError('no labelled step window found in the bags '
                                f'(drops: {dict(result.drops) or "none"})')
@@ -175,6 +178,17 @@ def _collect(args: argparse.Namespace) -> int:
     if result.drops:
         print(f'dropped: {dict(result.drops)}', file=sys.stderr)
     return 0
+
+
+def _extractor_config(spec: Any) -> Any:
+    """Return the feature extractor's ExtractorConfig for a robot's graph (its description)."""
+    from frog_terrain.features import ExtractorConfig, FeatureConfig, FsrCalibration
+    description = spec.description
+    fsr = description.legs[0].force.fsr
+    features = FeatureConfig() if fsr is None else FeatureConfig(
+        force_threshold_v=fsr.threshold_v, fsr=FsrCalibration(fsr.supply_v, fsr.half_force_n))
+    return ExtractorConfig(legs=description.leg_names, joints=description.feature_joints(),
+                           sample_rate_hz=description.joint_states_hz, features=features)
 
 
 def _guard(func: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
@@ -264,6 +278,9 @@ def register(subparsers: Any) -> None:
     collect.add_argument('--touchdown-source', choices=('force', 'contact'), default='force',
                          help='touchdowns from the foot force (default) or <leg>/contact')
     collect.add_argument('--namespace', default='', help='topic namespace of the bag')
+    collect.add_argument('--robot', metavar='NAME|PATH.yaml', default=None,
+                         help='robot of the bags: its legs, joints and rates (a shipped robot '
+                              "or a robot description file; default FROG-I's)")
     collect.set_defaults(func=_guard(_collect))
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
 

@@ -59,7 +59,8 @@ def _stamp_s(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
+def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out,
+              robot: Any) -> None:
     from hade_impedance.simulator import LegConfig
     from legged_terrain import graph
     from legged_terrain.offline.bus import InProcessBus
@@ -89,14 +90,14 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
 
     bus = InProcessBus(on_publish=on_publish)
     with bus.capturing():
-        gait = graph.build_node('hade', 'gait_adapter', context=context)
+        gait = graph.build_node(robot, 'gait_adapter', context=context)
     bus.attach(gait)
     start_s = 1.0
     for index, ground in enumerate(args.grounds):
         state['ground'] = ground
-        nodes = graph.build_processing('hade', context=context,
+        nodes = graph.build_processing(robot, context=context,
                                        only=('contact_detector', 'impedance_estimator'))
-        simulator = graph.build_node('hade', 'hade_simulator', context=context, overrides={
+        simulator = graph.build_node(robot, 'hade_simulator', context=context, overrides={
             'ground': ground, 'seed': args.seed + index, 'start_time_s': start_s,
             'duration_s': duration_s, 'publish_clock': False})
         for node in nodes + [simulator]:
@@ -115,7 +116,8 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out) -> N
     gait.destroy_node()
 
 
-def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> None:
+def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out,
+              robot: Any) -> None:
     from legged_terrain import graph
     from legged_terrain.offline.bus import InProcessBus
 
@@ -158,16 +160,16 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out) -> N
     # gait adapter live on across the substrates, and message time runs on.
     bus = InProcessBus(on_publish=on_publish)
     with bus.capturing():
-        lasting = graph.build_processing('frog', context=context,
+        lasting = graph.build_processing(robot, context=context,
                                          only=('substrate_classifier', 'gait_adapter'))
     for node in lasting:
         bus.attach(node)
     start_s = 0.0
     for index, substrate in enumerate(args.substrates):
         with bus.capturing():
-            walk = graph.build_processing('frog', context=context,
+            walk = graph.build_processing(robot, context=context,
                                           only=('contact_detector', 'feature_extractor'))
-            simulator = graph.build_node('frog', 'frog_simulator', context=context, overrides={
+            simulator = graph.build_node(robot, 'frog_simulator', context=context, overrides={
                 'seed': args.seed + index, 'publish_clock': False, 'substrate': substrate,
                 'start_time_s': start_s})
         window_s = float(walk[1].get_parameter('window_s').value)
@@ -254,10 +256,30 @@ def _frog_child(args: argparse.Namespace):
     """Start the FROG-I half of the demo in a process of its own (the second core)."""
     import subprocess
 
-    command = [sys.executable, '-m', 'legged_terrain.cli.main', 'demo', '--robot', 'frog',
+    command = [sys.executable, '-m', 'legged_terrain.cli.main', 'demo', '--robot',
+               _shipped_with('frog_simulator').robot,
                '--substrates', *args.substrates, '--frog-duration-s', str(args.frog_duration_s),
                '--seed', str(args.seed)] + (['--verbose'] if args.verbose else [])
     return subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+
+
+def _shipped_with(simulator: str) -> Any:
+    """Return the graph of the shipped robot whose description names ``simulator``."""
+    from legged_terrain import graph
+    return next(spec for spec in graph.ROBOTS.values() if spec.simulator == simulator)
+
+
+DEMOS = {'hade_simulator': _run_hade, 'frog_simulator': _run_frog}
+
+
+def _robot(text: str) -> Any:
+    """Return the graph of ``--robot`` (not 'both'); ValueError if no demo has its simulator."""
+    from legged_terrain.cli.checks import load_robot
+    spec = load_robot(text, 'legged-terrain demo')
+    if spec.simulator not in DEMOS:
+        raise ValueError(f'robot {spec.robot} has no simulator, so no demo: run its graph on '
+                         'a bag (legged-terrain process BAG --robot ...)')
+    return spec
 
 
 MAX_HADE_EXPERIMENTS = 100
@@ -287,19 +309,22 @@ def _run(args: argparse.Namespace) -> int:
     import rclpy
     from rclpy.context import Context
 
+    both = args.robot == 'both'
+    try:
+        spec = _shipped_with('hade_simulator') if both else _robot(args.robot)
+    except ValueError as error:
+        print(f'legged-terrain demo: error: {error}', file=sys.stderr)
+        return 1
     out = sys.stdout
     started = time.monotonic()
     # Both robots: FROG-I runs in a second process meanwhile, and its lines follow HADE's.
-    child = _frog_child(args) if args.robot == 'both' else None
+    child = _frog_child(args) if both else None
     context = Context()
     rclpy.init(context=context, args=['--ros-args', '--log-level',
                                       'info' if args.verbose else 'warn'])
     record = _Record()
     try:
-        if args.robot in ('hade', 'both'):
-            _run_hade(args, context, record, out)
-        if args.robot == 'frog':
-            _run_frog(args, context, record, out)
+        DEMOS[spec.simulator](args, context, record, out, spec)
     except ValueError as error:
         print(f'legged-terrain demo: error: {error}', file=sys.stderr)
         if child is not None:
@@ -325,7 +350,9 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         'demo', help='run the whole graph on the simulators and compare with ground truth',
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--robot', choices=('hade', 'frog', 'both'), default='both')
+    parser.add_argument('--robot', default='both', metavar='both|NAME|PATH.yaml',
+                        help='both simulated robots (default), or one robot with a simulator: '
+                             'a shipped name or a description file naming its simulator')
     parser.add_argument('--grounds', nargs='+', choices=GROUNDS, default=list(GROUNDS),
                         help='HADE grounds, in order (default: all four)')
     parser.add_argument('--substrates', nargs='+', choices=SUBSTRATES, default=list(SUBSTRATES),

@@ -301,7 +301,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
         feet = [t for t in spec.source_topics() if t.endswith('/foot_wrench')]
         if feet and not any(t in topics for t in feet):
             # a bag of another robot: every sample would be a dropped one
-            raise ValueError(f'the bag has none of robot {spec.robot}\'s foot force topics '
+            raise ValueError(f"the bag has none of robot {spec.robot}'s foot force topics "
                              f'({", ".join(feet)}): is it the right --robot?')
         context = Context()
         rclpy.init(context=context, args=['--ros-args', '--log-level', 'warn'])
