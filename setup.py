@@ -59,6 +59,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/robots', glob('robots/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
         ('bin', ['scripts/legged-terrain']),
     ],
