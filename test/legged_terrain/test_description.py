@@ -1,0 +1,204 @@
+"""Robot descriptions (legged_terrain.description): the shipped files load, and each bad field
+of a description is one line that names the file and the field."""
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from legged_terrain import description as d
+
+ROOT = Path(__file__).resolve().parents[2]
+GENERIC = ROOT / 'robots' / 'generic_quadruped.yaml'
+
+
+def _write(tmp_path: Path, data: dict, name: str = 'x.yaml') -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _generic() -> dict:
+    return yaml.safe_load(GENERIC.read_text())
+
+
+def test_the_shipped_descriptions_load_by_name_and_by_path():
+    assert {'hade', 'frog', 'generic_quadruped'} <= set(d.shipped_names())
+    frog = d.load_description('frog')
+    assert frog.leg_names == ('rf', 'lf', 'rh', 'lh')
+    assert frog.joint_commands == '/joint_commands' and frog.has_classifier
+    assert d.processing_nodes(frog) == ('contact_detector', 'feature_extractor',
+                                        'substrate_classifier', 'gait_adapter')
+    hade = d.load_description(ROOT / 'robots' / 'hade.yaml')
+    assert hade.leg_names == ('hade',) and hade.has_impedance and not hade.has_classifier
+    generic = d.load_description(str(GENERIC))
+    assert generic.leg_names == ('FR', 'FL', 'RR', 'RL')
+    assert generic.legs[0].penetration.method == 'planar'
+    assert generic.legs[0].force.scale_n_per_unit == 0.1
+    assert not generic.joint_commands
+    assert d.processing_nodes(generic) == ('contact_detector', 'impedance_estimator',
+                                           'gait_adapter')
+
+
+def test_a_description_maps_onto_the_nodes_parameters():
+    params = d.node_parameters(d.load_description('generic_quadruped'))
+    assert params['contact_detector']['legs'] == ['FR', 'FL', 'RR', 'RL']
+    estimator = params['impedance_estimator']
+    assert estimator['FR.displacement_joints'] == ['FR_thigh_joint', 'FR_calf_joint']
+    assert estimator['FR.displacement_link_lengths_m'] == [0.213, 0.213]
+    frog = d.node_parameters(d.load_description('frog'))
+    assert frog['contact_detector']['offset_known'] is True  # in_air_known: true
+    assert frog['feature_extractor']['joints'] == ['hip', 'knee']
+    assert frog['substrate_classifier']['model_path'] == ''  # 'default': the shipped model
+
+
+def test_a_known_in_air_reading_is_converted_to_newtons(tmp_path):
+    data = _generic()
+    for leg in data['legs'].values():
+        leg['force'].update(in_air_known=True, in_air_reading=80.0)  # counts, 0.1 N each
+    contact = d.node_parameters(d.load_description(_write(tmp_path, data)))['contact_detector']
+    assert contact['offset_known'] is True
+    assert contact['initial_offset_n'] == pytest.approx(8.0)
+
+
+def _set(data: dict, dotted: str, value) -> None:
+    keys = dotted.split('.')
+    for key in keys[:-1]:
+        data = data[key]
+    if value is _DELETE:
+        del data[keys[-1]]
+    else:
+        data[keys[-1]] = value
+
+
+_DELETE = object()
+
+# (field to change, new value, the field the error names, what it says)
+BAD = [
+    ('name', _DELETE, 'name', 'missing'),
+    ('name', 'has space', 'name', 'letters, digits and _'),
+    ('colour', 'red', 'colour', 'unknown field'),
+    ('legs', {}, 'legs', '1 to 6 legs'),
+    ('legs.FR.force.axis', 'q', 'legs.FR.force.axis', "expected one of x, y, z, got 'q'"),
+    ('legs.FR.force.sign', 2, 'legs.FR.force.sign', 'expected 1 or -1'),
+    ('legs.FR.force.type', 'std_msgs/msg/Int8', 'legs.FR.force.type', 'expected one of'),
+    ('legs.FR.force.scale_n_per_unit', 0, 'legs.FR.force.scale_n_per_unit', '> 0'),
+    ('legs.FR.force.scale_n_per_unit', 'ten', 'legs.FR.force.scale_n_per_unit',
+     'expected a number'),
+    ('legs.FR.force.in_air_known', _DELETE, 'legs.FR.force.in_air_known', 'missing'),
+    ('legs.FR.force.in_air_reading', 5.0, 'legs.FR.force.in_air_reading',
+     'contradicts in_air_known: false'),
+    ('legs.FR.force.topic', 'FR/foot_wrench', 'legs.FR.force.topic', 'absolute topic'),
+    ('legs.FR.force.topic', '/XX/foot_wrench', 'legs.FR.force.topic',
+     "names leg 'XX', which is not among the legs (FR, FL, RR, RL)"),
+    ('legs.FR.force.topic', '/FL/foot_wrench', 'legs.FR.force.topic',
+     'is the topic of leg FL'),
+    ('legs.FR.joints', [], 'legs.FR.joints', 'non-empty list'),
+    ('legs.FR.joints', ['FL_hip_joint', 'FR_thigh_joint', 'FR_calf_joint'], 'legs.FL.joints',
+     "'FL_hip_joint' is also a joint of leg FR"),
+    ('legs.FR.penetration.method', 'magic', 'legs.FR.penetration.method', 'expected one of'),
+    ('legs.FR.penetration.link_lengths_m', [0.2], 'legs.FR.penetration.link_lengths_m',
+     '2 joints but 1 link lengths'),
+    ('legs.FR.penetration.link_lengths_m', [0.2, -0.2],
+     'legs.FR.penetration.link_lengths_m[1]', '> 0'),
+    ('legs.FR.penetration.joints', ['FR_thigh_joint', 'FR_knee'],
+     'legs.FR.penetration.joints', "'FR_knee' is not one of the leg's joints"),
+    ('legs.FR.penetration.gains_m_per_unit', [1.0, 1.0], 'legs.FR.penetration.gains_m_per_unit',
+     'contradicts method planar'),
+    ('legs.FR.penetration', {'method': 'none'}, 'legs.FL.penetration.method',
+     'contradicts leg FR'),
+    ('rates.force_hz', _DELETE, 'rates.force_hz', 'missing'),
+    ('rates.joint_states_hz', -500, 'rates.joint_states_hz', '> 0'),
+    ('joint_commands', 'commands', 'joint_commands', 'absolute topic'),
+    ('joint_commands', '/joint_states', 'joint_commands', 'is also joint_states'),
+    ('contact.offset_known', True, 'contact.offset_known', 'set by legs.<leg>.force'),
+    ('contact.threshold_sigma', 'high', 'contact.threshold_sigma', 'expected a float'),
+    ('contact.debounce_samples', 2.5, 'contact.debounce_samples', 'expected a int'),
+    ('contact.loudness', 3, 'contact.loudness', 'unknown field'),
+    ('classifier.model', 'missing_model.npz', 'classifier.model', 'no model file'),
+    ('gait.profile', 'hop', 'gait.profile', 'expected one of frog_i, none'),
+    ('gait', _DELETE, 'gait', 'missing'),
+    ('gait.leg_stiffness_range_n_per_m', [500.0, 100.0], 'gait.leg_stiffness_range_n_per_m',
+     'min < max'),
+]
+
+
+@pytest.mark.parametrize(('where', 'value', 'field', 'message'), BAD,
+                         ids=[f'{b[0]}={b[1]!r}' for b in BAD])
+def test_each_bad_field_is_one_line_naming_it(tmp_path, where, value, field, message):
+    data = copy.deepcopy(_generic())
+    _set(data, where, value)
+    path = _write(tmp_path, data)
+    with pytest.raises(d.DescriptionError) as caught:
+        d.load_description(path)
+    text = str(caught.value)
+    assert '\n' not in text
+    assert text.startswith(f'robot description {path}: {field}: '), text
+    assert message in text, text
+
+
+def test_contradictory_fields_across_legs(tmp_path):
+    data = _generic()
+    data['legs']['FR']['force'].update(in_air_known=True, in_air_reading=0.0)
+    with pytest.raises(d.DescriptionError, match=r'legs\.FL\.force\.in_air_known: False '
+                                                 r'contradicts leg FR \(True\)'):
+        d.load_description(_write(tmp_path, data, 'y.yaml'))
+    scalar = _generic()
+    scalar['legs']['FR']['force']['type'] = 'std_msgs/msg/Float64'
+    with pytest.raises(d.DescriptionError, match=r'legs\.FR\.force\.axis: contradicts type '
+                                                 r'std_msgs/msg/Float64'):
+        d.load_description(_write(tmp_path, scalar, 'z.yaml'))
+
+
+def test_a_classifier_needs_joint_names_it_can_take(tmp_path):
+    data = _generic()
+    data['classifier'] = {'model': 'default'}
+    data['legs']['RL']['joints'] = ['RL_hip_joint', 'RL_thigh_joint', 'RL_knee_joint']
+    data['legs']['RL']['penetration']['joints'] = ['RL_thigh_joint', 'RL_knee_joint']
+    with pytest.raises(d.DescriptionError, match=r'legs\.RL\.joints: the feature extractor '
+                                                 'needs the same joints on every leg'):
+        d.load_description(_write(tmp_path, data))
+
+
+def test_seven_legs_and_unreadable_files_are_refused(tmp_path):
+    data = _generic()
+    leg = data['legs']['FR']
+    data['legs'] = {}
+    for i in range(7):
+        name = f'L{i}'
+        data['legs'][name] = {
+            'force': {**leg['force'], 'topic': f'/{name}/foot_wrench'},
+            'joints': [f'{name}_a', f'{name}_b'],
+            'penetration': {'method': 'none'}}
+    with pytest.raises(d.DescriptionError, match='legs: expected a mapping of 1 to 6 legs, '
+                                                 'got 7'):
+        d.load_description(_write(tmp_path, data))
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('name: [unclosed\n')
+    with pytest.raises(d.DescriptionError, match=r'broken\.yaml: not YAML'):
+        d.load_description(broken)
+    with pytest.raises(d.DescriptionError, match='no such file'):
+        d.load_description(tmp_path / 'absent.yaml')
+    with pytest.raises(d.DescriptionError, match="unknown robot 'spot': expected one of"):
+        d.load_description('spot')
+
+
+def test_one_leg_with_a_scalar_force_loads_and_what_is_not_applied_is_listed(tmp_path):
+    data = {'name': 'hopper', 'joint_states': '/joint_states', 'joint_commands': 'none',
+            'rates': {'force_hz': 1000.0, 'joint_states_hz': 1000.0},
+            'legs': {'leg': {'force': {'topic': '/leg/foot_force', 'type': 'std_msgs/msg/Float32',
+                                       'scale_n_per_unit': 2.0, 'in_air_known': False},
+                             'joints': ['leg_prismatic'],
+                             'penetration': {'method': 'linear', 'joints': ['leg_prismatic'],
+                                             'gains_m_per_unit': [1.0]}}},
+            'gait': {'profile': 'none', 'target_total_stiffness_n_per_m': 2000.0}}
+    hopper = d.load_description(_write(tmp_path, data))
+    assert hopper.leg_names == ('leg',) and hopper.legs[0].force.axis == ''
+    assert d.remappings(hopper) == [('leg/foot_wrench', '/leg/foot_force')]
+    assert d.unsupported(hopper) == [
+        "legs.leg.force.type: std_msgs/msg/Float32 is not read by this version's nodes "
+        '(only geometry_msgs/msg/WrenchStamped)']
+    assert d.not_applied(hopper) == [
+        'legs.leg.force.scale_n_per_unit: 2.0 N per unit is not applied by the nodes: forces '
+        'stay in sensor units']
