@@ -189,8 +189,7 @@ def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = N
                                                             'calf_joint')]
     vector = types['geometry_msgs/msg/Vector3']
     for i in range(int(duration_s * rate_hz)):
-        t = i / rate_hz
-        ns = 1_000_000_000 + i * 2_000_000
+        ns = 1_000_000_000 + round(i * 1e9 / rate_hz)
         stamp = types['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
         positions = []
         for leg in LEGS:
