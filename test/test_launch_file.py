@@ -11,6 +11,7 @@ import sys
 import types
 
 import pytest
+import yaml
 
 from legged_terrain import graph
 
@@ -87,3 +88,32 @@ def test_without_a_source_nothing_ends_the_launch(launch_module):
     assert nodes and all(node.kwargs['on_exit'] is None for node in nodes)
     assert [node.kwargs['name'] for node in nodes] == [
         p.name for p in graph.launch_plan('hade', 'none')]
+
+
+def test_robot_takes_a_description_file_whose_parameters_come_first(launch_module, tmp_path):
+    data = yaml.safe_load((ROOT / 'robots' / 'generic_quadruped.yaml').read_text())
+    data['legs']['FR']['force']['topic'] = '/sensors/FR/force'
+    mine = tmp_path / 'my_quadruped.yaml'
+    mine.write_text(yaml.safe_dump(data, sort_keys=False))
+    nodes = _processes(launch_module, robot=str(mine), source='bag', bag='/some/bag',
+                       params_file='/my/params.yaml')
+    replay, detector, estimator, gait = nodes
+    assert replay.kwargs['executable'] == 'bag_replay'
+    assert {'bag': '/some/bag', 'wait_topics': [
+        '/joint_states', '/sensors/FR/force', '/FL/foot_wrench', '/RR/foot_wrench',
+        '/RL/foot_wrench']} in replay.kwargs['parameters']
+    assert detector.kwargs['name'] == 'generic_quadruped_contact_detector'
+    # description < parameters file < the plan's own
+    first, params_file, own = detector.kwargs['parameters']
+    assert first['legs'] == ['FR', 'FL', 'RR', 'RL'] and params_file == '/my/params.yaml'
+    assert own == {}
+    assert detector.kwargs['remappings'] == [('FR/foot_wrench', '/sensors/FR/force')]
+    assert estimator.kwargs['parameters'][0]['FR.displacement_link_lengths_m'] == [0.213, 0.213]
+    assert gait.kwargs['executable'] == 'gait_adapter'
+
+
+def test_a_bad_robot_argument_is_one_line(launch_module, tmp_path):
+    with pytest.raises(ValueError, match="unknown robot 'spot': expected one of"):
+        _processes(launch_module, robot='spot', source='none')
+    with pytest.raises(ValueError, match='robot generic_quadruped has no simulator'):
+        _processes(launch_module, robot='generic_quadruped', source='simulator')

@@ -268,7 +268,7 @@ def test_a_bag_of_the_generic_quadruped_is_recognised_and_remapped_topics_are_re
     for leg in LEGS:
         data['legs'][leg]['force']['topic'] = f'/sensors/{leg}/force'
     mine = tmp_path / 'mine.yaml'
-    mine.write_text(yaml.safe_dump(data))
+    mine.write_text(yaml.safe_dump(data, sort_keys=False))
     out2 = tmp_path / 'out2'
     assert main(['process', str(renamed), '--robot', str(mine), '--out', str(out2),
                  '--quiet']) == 0
