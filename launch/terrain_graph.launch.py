@@ -55,7 +55,7 @@ def _processes(context):
 def generate_launch_description():
     """Declare the arguments and start the processes of the chosen robot and source."""
     return LaunchDescription([
-        DeclareLaunchArgument('robot', default_value='hade',
+        DeclareLaunchArgument('robot', default_value=graph.DEFAULT_ROBOT,
                               description='robot whose graph runs: a shipped name '
                                           f'({", ".join(sorted(graph.ROBOTS))}) or the path of '
                                           'a robot description .yaml'),

@@ -135,6 +135,8 @@ def shipped_robots() -> dict[str, RobotGraph]:
 ROBOTS: dict[str, RobotGraph] = shipped_robots()
 
 SOURCES = ('simulator', 'bag', 'hardware', 'none')
+DEFAULT_ROBOT = 'hade'
+"""The robot of ``terrain_graph`` and the launch file when none is given (as before)."""
 
 
 def robot_graph(robot: 'str | os.PathLike[str] | RobotGraph') -> RobotGraph:
@@ -326,6 +328,7 @@ def destroy(nodes: Sequence[Node]) -> None:
         node.destroy_node()
 
 
-__all__ = ['NODES', 'ROBOTS', 'SOURCES', 'NodeSpec', 'PlannedProcess', 'RobotGraph',
+__all__ = ['DEFAULT_ROBOT', 'NODES', 'ROBOTS', 'SOURCES', 'NodeSpec', 'PlannedProcess',
+           'RobotGraph',
            'build_node', 'build_processing', 'default_params_file', 'destroy', 'graph_of',
            'launch_plan', 'node_name', 'robot_graph', 'shipped_robots', 'source_executable']

@@ -8,7 +8,7 @@ For small computers, and to try the graph without a launch system::
     ros2 run legged_terrain terrain_graph --robot my_robot.yaml --source bag --bag my_bag
 
 Options (before ``--ros-args``): ``--robot NAME|PATH.yaml`` (a shipped robot of ``robots/`` or a
-robot description file, docs/robot_description.md; default hade), ``--source
+robot description file, docs/robot_description.md; default ``graph.DEFAULT_ROBOT``), ``--source
 {simulator,bag,hardware,none}`` (default simulator), ``--bag PATH`` (with ``--source bag``),
 ``--params-file FILE`` (default: the installed ``config/graph.yaml``). The nodes are those of
 :mod:`legged_terrain.graph`, named ``<robot>_<node>``, and talk over DDS as separate processes
@@ -28,9 +28,9 @@ from legged_terrain.ros import node_main
 
 def _parse(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='terrain_graph', description=__doc__.split('\n')[0])
-    parser.add_argument('--robot', default='hade', metavar='NAME|PATH.yaml',
+    parser.add_argument('--robot', default=graph.DEFAULT_ROBOT, metavar='NAME|PATH.yaml',
                         help=f'a shipped robot ({", ".join(sorted(graph.ROBOTS))}) or a robot '
-                             'description file (default hade)')
+                             f'description file (default {graph.DEFAULT_ROBOT})')
     parser.add_argument('--source', choices=graph.SOURCES, default='simulator')
     parser.add_argument('--bag', help='bag to replay with --source bag')
     parser.add_argument('--params-file', help='ROS parameters file (default: config/graph.yaml)')
