@@ -145,6 +145,8 @@ class RobotDescription:
         simulator: the executable of its simulator, or '' (none).
         joint_states: topic of the measured joints.
         joint_commands: topic of the commanded joints, or '' (none).
+        efforts_are_currents: whether ``joint_states`` efforts are motor currents (the current
+            features of eq. (18) of the FROG-I paper).
         force_hz, joint_states_hz: nominal rates, Hz.
         legs: the legs, in the order of the per-leg arrays.
         contact: the contact detector's defaults (ContactConfig field -> value).
@@ -157,6 +159,7 @@ class RobotDescription:
     simulator: str
     joint_states: str
     joint_commands: str
+    efforts_are_currents: bool
     force_hz: float
     joint_states_hz: float
     legs: tuple[Leg, ...]
@@ -328,7 +331,8 @@ class _Reader:
     # -- sections --------------------------------------------------------------------------
     def description(self, data: Any) -> RobotDescription:
         top = self.mapping(data, '', ('name', 'simulator', 'joint_states', 'joint_commands',
-                                      'rates', 'legs', 'contact', 'classifier', 'gait'),
+                                      'joint_efforts', 'rates', 'legs', 'contact', 'classifier',
+                                      'gait'),
                            ('name', 'joint_states', 'joint_commands', 'rates', 'legs', 'gait'))
         name = top['name']
         if not isinstance(name, str) or not _NAME.match(name):
@@ -340,6 +344,8 @@ class _Reader:
         joint_states = self.topic(top['joint_states'], 'joint_states')
         commands = top['joint_commands']
         joint_commands = '' if commands == 'none' else self.topic(commands, 'joint_commands')
+        efforts = self.choice(top.get('joint_efforts', 'none'), 'joint_efforts',
+                              ('motor_currents', 'none'))
         rates = self.mapping(top['rates'], 'rates', ('force_hz', 'joint_states_hz'),
                              ('force_hz', 'joint_states_hz'))
         legs_data = top['legs']
@@ -354,7 +360,7 @@ class _Reader:
         gait = self.gait(top['gait'])
         description = RobotDescription(
             name=name, path=self.path, simulator=simulator, joint_states=joint_states,
-            joint_commands=joint_commands,
+            joint_commands=joint_commands, efforts_are_currents=efforts == 'motor_currents',
             force_hz=self.number(rates['force_hz'], 'rates.force_hz'),
             joint_states_hz=self.number(rates['joint_states_hz'], 'rates.joint_states_hz'),
             legs=legs, contact=contact, classifier_model=classifier, gait=gait)

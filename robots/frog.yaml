@@ -4,6 +4,7 @@ name: frog
 simulator: frog_simulator
 joint_states: /joint_states
 joint_commands: /joint_commands    # the position errors of eq. (17)
+joint_efforts: motor_currents     # the current features of eq. (18)
 rates:
   force_hz: 500.0
   joint_states_hz: 500.0

@@ -6,6 +6,7 @@
 name: generic_quadruped
 joint_states: /joint_states
 joint_commands: none               # no commands in the logs: no position-error features
+joint_efforts: none                # no motor currents in the logs
 rates:
   force_hz: 500.0
   joint_states_hz: 500.0

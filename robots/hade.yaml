@@ -4,6 +4,7 @@ name: hade
 simulator: hade_simulator          # legged-terrain demo, --source simulator
 joint_states: /joint_states
 joint_commands: none               # the estimator needs no commands
+joint_efforts: motor_currents     # effort = SEA motor current, A
 rates:
   force_hz: 2000.0
   joint_states_hz: 2000.0
