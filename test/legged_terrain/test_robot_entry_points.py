@@ -284,3 +284,13 @@ def test_the_shipped_generic_quadruped_bag_is_processed(tmp_path, capsys):
     assert main(['process', str(bag), '--robot', str(ROBOTS / 'generic_quadruped.yaml'),
                  '--out', str(out), '--quiet']) == 0
     assert all(count > 0 for count in _touchdowns(out).values())
+
+
+def test_demo_takes_a_description_path_that_names_a_simulator(tmp_path):
+    from legged_terrain.cli import demo
+
+    mine = tmp_path / 'my_hade.yaml'
+    shutil.copy(ROBOTS / 'hade.yaml', mine)
+    spec = demo._robot(str(mine))
+    assert spec.simulator == 'hade_simulator' and spec.description.path == mine
+    assert demo.DEMOS[spec.simulator] is demo._run_hade
