@@ -294,3 +294,14 @@ def test_demo_takes_a_description_path_that_names_a_simulator(tmp_path):
     spec = demo._robot(str(mine))
     assert spec.simulator == 'hade_simulator' and spec.description.path == mine
     assert demo.DEMOS[spec.simulator] is demo._run_hade
+
+
+def test_a_planned_process_reads_the_description_before_the_parameters_file(tmp_path):
+    detector = graph.launch_plan('generic_quadruped', 'none')[0]
+    written = detector.description_file(tmp_path)
+    assert detector.ros_args('/p.yaml', written) == [
+        '--ros-args', '-r', '__node:=generic_quadruped_contact_detector',
+        '--params-file', str(written), '--params-file', '/p.yaml']
+    assert yaml.safe_load(written.read_text()) == {
+        'generic_quadruped_contact_detector': {'ros__parameters': {
+            'legs': ['FR', 'FL', 'RR', 'RL'], 'initial_phase': 'auto'}}}
