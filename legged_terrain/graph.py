@@ -187,6 +187,12 @@ def source_executable(robot: 'str | RobotGraph', source: str) -> str | None:
     if source == 'simulator' and not spec.simulator:
         raise ValueError(f'robot {spec.robot} has no simulator (its description has no '
                          "'simulator' field): use source bag, hardware or none")
+    if source == 'hardware':
+        from legged_terrain.sources.telemetry import LAYOUTS
+        if spec.robot not in LAYOUTS:
+            raise ValueError(f'robot {spec.robot} has no telemetry layout for the hardware '
+                             'driver (docs/telemetry_protocol.md): run its own ROS driver and '
+                             'use source none')
     return {'simulator': spec.simulator, 'bag': 'bag_replay',
             'hardware': 'hardware_driver', 'none': None}[source]
 

@@ -13,6 +13,7 @@ from support.processes import stop_processes
 import yaml
 
 from legged_terrain import graph
+from legged_terrain.sources.telemetry import LAYOUTS
 
 pytestmark = pytest.mark.ros
 
@@ -32,6 +33,10 @@ def test_launch_plan_names_known_executables_with_parameter_sections(robot, sour
     sections = yaml.safe_load(PARAMS.read_text())
     if source == 'simulator' and not graph.ROBOTS[robot].simulator:
         with pytest.raises(ValueError, match='has no simulator'):
+            graph.launch_plan(robot, source)
+        return
+    if source == 'hardware' and robot not in LAYOUTS:
+        with pytest.raises(ValueError, match='has no telemetry layout for the hardware driver'):
             graph.launch_plan(robot, source)
         return
     plan = graph.launch_plan(robot, source, bag='/some/bag')
