@@ -605,16 +605,10 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
                 estimator[f'{leg.name}.displacement_link_lengths_m'] = list(p.link_lengths_m)
         params['impedance_estimator'] = estimator
     if description.has_classifier:
-        features: dict[str, Any] = {'legs': legs, 'joints': list(description.feature_joints()),
-                                    'sample_rate_hz': description.joint_states_hz}
-        fsr = description.legs[0].force.fsr
-        if fsr is not None:
-            features.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,
-                            force_threshold_v=fsr.threshold_v)
-        params['feature_extractor'] = features
+        params['feature_extractor'] = feature_parameters(description)
         model = description.classifier_model
-        params['substrate_classifier'] = {'legs': legs,
-                                          'model_path': '' if model == 'default' else model}
+        params['substrate_classifier'] = {
+            **layout_parameters(description), 'model_path': '' if model == 'default' else model}
     gait: dict[str, Any] = {'legs': legs, 'target_total_stiffness_n_per_m':
                             description.gait.target_total_stiffness_n_per_m}
     if description.gait.identified_leg_stiffness_n_per_m is not None:
@@ -624,6 +618,38 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
         low, high = description.gait.leg_stiffness_range_n_per_m
         gait.update(leg_stiffness_min_n_per_m=low, leg_stiffness_max_n_per_m=high)
     params['gait_adapter'] = gait
+    return params
+
+
+def layout_parameters(description: RobotDescription) -> dict[str, Any]:
+    """Return the feature layout's parameters (feature extractor, classifier, collect).
+
+    The legs, their joints, the force scale and unit, and which feature groups the robot's
+    data allows (position errors with commands, currents with motor-current efforts).
+    """
+    scales = [leg.force.scale_n_per_unit for leg in description.legs]
+    fsr = description.legs[0].force.fsr
+    params: dict[str, Any] = {
+        'legs': list(description.leg_names),
+        'force_scale': scales[:1] if len(set(scales)) == 1 else scales,
+        'force_units': 'fsr_volts' if fsr is not None else 'newtons',
+        'use_commands': bool(description.joint_commands),
+        'use_efforts': description.efforts_are_currents, 'description': description.name}
+    try:
+        params['joints'] = list(description.feature_joints())
+    except DescriptionError:  # joints not named <leg>_<joint> alike: their full names
+        params['joint_names'] = [j for leg in description.legs for j in leg.joints]
+        params['joints_per_leg'] = [len(leg.joints) for leg in description.legs]
+    return params
+
+
+def feature_parameters(description: RobotDescription) -> dict[str, Any]:
+    """Return the feature extractor's parameters of a description (its layout and rates)."""
+    params = {**layout_parameters(description), 'sample_rate_hz': description.joint_states_hz}
+    fsr = description.legs[0].force.fsr
+    if fsr is not None:
+        params.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,
+                      force_threshold_v=fsr.threshold_v)
     return params
 
 
@@ -667,6 +693,7 @@ def not_applied(description: RobotDescription) -> list[str]:
 
 __all__ = ['AXES', 'FORCE_TYPES', 'GAIT_PROFILES', 'MAX_LEGS', 'PENETRATION_METHODS',
            'DescriptionError', 'ForceSource', 'FsrCalibration', 'GaitSpec', 'Leg',
-           'Penetration', 'RobotDescription', 'find_description', 'is_path', 'load_description',
+           'Penetration', 'RobotDescription', 'feature_parameters', 'find_description', 'is_path',
+           'layout_parameters', 'load_description',
            'node_parameters', 'not_applied', 'processing_nodes', 'remappings', 'robots_dir',
            'shipped_names', 'unsupported']
