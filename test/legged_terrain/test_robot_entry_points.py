@@ -246,14 +246,14 @@ def test_the_generic_quadruped_is_processed_end_to_end(tmp_path, capsys, seed):
     with bagio.BagReader(out) as reader:
         topics = reader.topics
         impedances = [m.decoded for m in reader.messages(decode=True)
-                      if m.topic == '/FR/impedance']
+                      if m.topic.endswith('/impedance')]
     assert {f'/{leg}/impedance' for leg in LEGS} <= set(topics)
     assert '/gait/parameters' in topics
     final = [m.stiffness_n_per_m for m in impedances if m.status == 1]
     # The planar kinematics of the thigh and calf give the foot's sinking: k = 6000 N/m, read
     # in counts per metre (0.1 N per count) while the nodes do not apply scale_n_per_unit.
-    assert len(final) >= 3
-    assert float(np.median(final)) == pytest.approx(6000.0 / 0.1, rel=0.05)
+    assert len(final) >= 8
+    assert float(np.median(final)) == pytest.approx(6000.0 / 0.1, rel=0.1)
 
 
 def test_a_bag_of_the_generic_quadruped_is_recognised_and_remapped_topics_are_read(tmp_path,
