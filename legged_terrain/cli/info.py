@@ -67,6 +67,8 @@ def collect() -> dict[str, str]:
     info['legged_terrain_ament'], prefix = _ament_package_version('legged_terrain')
     info['legged_terrain_prefix'] = prefix
     info['ros_domain_id'] = os.environ.get('ROS_DOMAIN_ID', '0 (default)')
+    from legged_terrain.description import robots_dir, shipped_names
+    info['robots'] = f'{", ".join(shipped_names())} ({robots_dir()}; --robot NAME|PATH.yaml)'
     return info
 
 
