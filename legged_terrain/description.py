@@ -38,6 +38,7 @@ FORCE_TYPES = (WRENCH, *SCALARS)
 AXES = ('x', 'y', 'z')
 PENETRATION_METHODS = ('linear', 'planar', 'topic', 'none')
 GAIT_PROFILES = ('frog_i', 'none')
+WINDOW_MODES = ('fixed', 'stance', 'gait')
 # Contact parameters that the legs' force fields set (in_air_known, in_air_reading).
 CONTACT_FROM_LEGS = ('offset_known', 'initial_offset_n')
 _NAME = re.compile(r'[A-Za-z][A-Za-z0-9_]*\Z')
@@ -151,6 +152,9 @@ class RobotDescription:
         legs: the legs, in the order of the per-leg arrays.
         contact: the contact detector's defaults (ContactConfig field -> value).
         classifier_model: '' (no classifier), 'default' (the shipped model) or a model path.
+        step_window: where a step's feature window ends: 'fixed' (a fixed time after
+            touchdown, FROG-I's 2.2 s), 'stance' (after lift-off) or 'gait' (a share of the
+            step period).
         gait: the gait adapter's settings.
     """
 
@@ -165,6 +169,7 @@ class RobotDescription:
     legs: tuple[Leg, ...]
     contact: Mapping[str, Any] = field(default_factory=dict)
     classifier_model: str = ''
+    step_window: str = 'fixed'
     gait: GaitSpec = GaitSpec('none', 1500.0)
 
     @property
@@ -356,14 +361,15 @@ class _Reader:
                      for key, value in legs_data.items())
         self.check_across_legs(legs, joint_states, joint_commands)
         contact = self.contact(top.get('contact') or {}, legs)
-        classifier = self.classifier(top.get('classifier') or {'model': 'none'}, legs)
+        classifier, window = self.classifier(top.get('classifier') or {'model': 'none'})
         gait = self.gait(top['gait'])
         description = RobotDescription(
             name=name, path=self.path, simulator=simulator, joint_states=joint_states,
             joint_commands=joint_commands, efforts_are_currents=efforts == 'motor_currents',
             force_hz=self.number(rates['force_hz'], 'rates.force_hz'),
             joint_states_hz=self.number(rates['joint_states_hz'], 'rates.joint_states_hz'),
-            legs=legs, contact=contact, classifier_model=classifier, gait=gait)
+            legs=legs, contact=contact, classifier_model=classifier, step_window=window,
+            gait=gait)
         if description.has_classifier:
             description.feature_joints()  # raises for joint names it cannot take
         return description
@@ -529,23 +535,21 @@ class _Reader:
             raise self.fail('contact', str(error)) from None
         return contact
 
-    def classifier(self, data: Any, legs: tuple[Leg, ...]) -> str:
-        c = self.mapping(data, 'classifier', ('model',), ('model',))
+    def classifier(self, data: Any) -> tuple[str, str]:
+        c = self.mapping(data, 'classifier', ('model', 'window'), ('model',))
+        window = self.choice(c.get('window', 'fixed'), 'classifier.window', WINDOW_MODES)
         model = c['model']
         if not isinstance(model, str) or not model:
             raise self.fail('classifier.model', f"expected 'none', 'default' or a model file, "
                             f'got {model!r}')
         if model == 'none':
-            if any(leg.force.fsr is not None for leg in legs):
-                raise self.fail(f'legs.{legs[0].name}.force.fsr', 'contradicts classifier.model:'
-                                ' none (the calibration is only used by the features)')
-            return ''
+            return '', window
         if model == 'default':
-            return model
+            return model, window
         path = Path(model) if Path(model).is_absolute() else self.path.parent / model
         if not path.is_file():
             raise self.fail('classifier.model', f'no model file {path}')
-        return str(path.resolve())
+        return str(path.resolve()), window
 
     def gait(self, data: Any) -> GaitSpec:
         g = self.mapping(data, 'gait', ('profile', 'target_total_stiffness_n_per_m',
@@ -645,7 +649,8 @@ def layout_parameters(description: RobotDescription) -> dict[str, Any]:
 
 def feature_parameters(description: RobotDescription) -> dict[str, Any]:
     """Return the feature extractor's parameters of a description (its layout and rates)."""
-    params = {**layout_parameters(description), 'sample_rate_hz': description.joint_states_hz}
+    params = {**layout_parameters(description), 'sample_rate_hz': description.joint_states_hz,
+              'window_mode': description.step_window}
     fsr = description.legs[0].force.fsr
     if fsr is not None:
         params.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,
@@ -692,6 +697,7 @@ def not_applied(description: RobotDescription) -> list[str]:
 
 
 __all__ = ['AXES', 'FORCE_TYPES', 'GAIT_PROFILES', 'MAX_LEGS', 'PENETRATION_METHODS',
+           'WINDOW_MODES',
            'DescriptionError', 'ForceSource', 'FsrCalibration', 'GaitSpec', 'Leg',
            'Penetration', 'RobotDescription', 'feature_parameters', 'find_description', 'is_path',
            'layout_parameters', 'load_description',

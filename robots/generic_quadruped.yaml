@@ -67,6 +67,7 @@ contact:                           # the contact detector's defaults for an unkn
   initial_phase: auto
 classifier:
   model: none                      # none shipped: train one (docs/adding_a_robot.md)
+  window: stance                   # a step's features end at its lift-off (trot stances)
 gait:
   profile: none                    # the planner owns the gait: only the leg stiffness set-point
   target_total_stiffness_n_per_m: 1500.0

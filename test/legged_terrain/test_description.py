@@ -117,6 +117,7 @@ BAD = [
     ('contact.debounce_samples', 2.5, 'contact.debounce_samples', 'expected a int'),
     ('contact.loudness', 3, 'contact.loudness', 'unknown field'),
     ('classifier.model', 'missing_model.npz', 'classifier.model', 'no model file'),
+    ('classifier.window', 'forever', 'classifier.window', 'expected one of fixed, stance, gait'),
     ('gait.profile', 'hop', 'gait.profile', 'expected one of frog_i, none'),
     ('gait', _DELETE, 'gait', 'missing'),
     ('gait.leg_stiffness_range_n_per_m', [500.0, 100.0], 'gait.leg_stiffness_range_n_per_m',
