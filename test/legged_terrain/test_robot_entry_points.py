@@ -165,12 +165,14 @@ def _calf_angle(thigh: float, extension_m: float) -> float:
 
 
 def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = None,
-                        duration_s: float = 4.9, rate_hz: float = 500.0) -> dict[str, int]:
+                        duration_s: float = 4.9, rate_hz: float = 500.0, peak_n: float = 120.0,
+                        stiffness_n_per_m: float = 6000.0) -> dict[str, int]:
     """Write a trotting 12-joint quadruped with raw-count foot sensors; return touchdowns per leg.
 
     Stand 1 s, then trot (period 0.8 s, stance 0.4 s; FR+RL swing first). Force in counts
-    (0.1 N each) over an in-air level of its own per foot, noise 3 counts; in stance the foot
-    sinks by F / k (k = 6000 N/m), which the thigh-calf kinematics of the description see.
+    (0.1 N each) over an in-air level of its own per foot, noise 3 counts; a stance is a half
+    sine of ``peak_n``, and the foot sinks by F / k (k = ``stiffness_n_per_m``), which the
+    thigh-calf kinematics of the description see.
     """
     rng = np.random.default_rng(seed)
     topics = topics or {leg: f'/{leg}/foot_wrench' for leg in LEGS}
@@ -203,8 +205,8 @@ def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = N
                 force_n, lift = 0.0, 0.04 * math.sin(math.pi * phase / half)   # swing
             else:
                 touchdowns[leg] += phase == half
-                force_n, lift = 120.0 * math.sin(math.pi * (phase - half) / half), 0.0
-            extension = stand_extension - lift + force_n / 6000.0
+                force_n, lift = peak_n * math.sin(math.pi * (phase - half) / half), 0.0
+            extension = stand_extension - lift + force_n / stiffness_n_per_m
             positions += [0.0, thigh, _calf_angle(thigh, extension)]
             counts = force_n / 0.1 + offsets[leg] + rng.normal(0.0, 3.0)
             header = types['std_msgs/msg/Header'](stamp=stamp, frame_id=f'{leg}_foot')
@@ -308,3 +310,36 @@ def test_a_planned_process_reads_the_description_before_the_parameters_file(tmp_
     assert yaml.safe_load(written.read_text()) == {
         'generic_quadruped_contact_detector': {'ros__parameters': {
             'legs': ['FR', 'FL', 'RR', 'RL'], 'initial_phase': 'auto'}}}
+
+
+def test_a_classifier_trained_for_the_generic_quadruped_runs_in_its_graph(tmp_path, capsys):
+    # Two surfaces, two walks each: collect through the description, evaluate leaving one walk
+    # out, fit, name the model in a copy of the description, and classify a third walk.
+    surfaces = {'soft': (70.0, 2000.0), 'hard': (140.0, 9000.0)}
+    tables = []
+    for label, (peak, k) in surfaces.items():
+        bags = []
+        for seed in (1, 2):
+            bags.append(tmp_path / f'{label}_{seed}')
+            write_quadruped_bag(bags[-1], seed, peak_n=peak, stiffness_n_per_m=k)
+        tables.append(tmp_path / f'{label}.csv')
+        assert main(['classify', 'collect', *map(str, bags), '--robot', 'generic_quadruped',
+                     '--label', label, '--out', str(tables[-1])]) == 0
+    rows = tmp_path / 'rows.csv'
+    lines = [line for table in tables for line in table.read_text().splitlines()]
+    rows.write_text('\n'.join([lines[0], *(x for x in lines[1:] if x != lines[0])]) + '\n')
+    assert main(['classify', 'evaluate', str(rows), '--cv', 'group']) == 0
+    model = tmp_path / 'quadruped_model.npz'
+    assert main(['classify', 'fit', str(rows), '--model', str(model)]) == 0
+    data = yaml.safe_load((ROBOTS / 'generic_quadruped.yaml').read_text())
+    data['classifier']['model'] = model.name  # relative to the description's folder
+    mine = tmp_path / 'my_quadruped.yaml'
+    mine.write_text(yaml.safe_dump(data, sort_keys=False))
+    walk, out = tmp_path / 'walk', tmp_path / 'out'
+    write_quadruped_bag(walk, 9, peak_n=140.0, stiffness_n_per_m=9000.0)
+    capsys.readouterr()
+    assert main(['process', str(walk), '--robot', str(mine), '--out', str(out), '--quiet']) == 0
+    with bagio.BagReader(out) as reader:
+        estimates = [m.decoded for m in reader.messages(decode=True)
+                     if m.topic == '/terrain/estimate']
+    assert estimates and estimates[-1].label == 'hard'
