@@ -1,5 +1,6 @@
 """contact_detector: touchdown and lift-off of each leg from its foot force (HADE Fig. 2)."""
 
+import math
 import sys
 
 from geometry_msgs.msg import WrenchStamped
@@ -28,11 +29,16 @@ class ContactDetectorNode(Node):
     or reliably with ``reliable_sensors``).
     Publishes ``<leg>/contact`` (legged_terrain_msgs/ContactState, qos.EVENTS) at every phase
     change, stamped with the message time of the sample where the phase began, and
-    ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg).
+    ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg; with
+    ``mode: adaptive`` also what was learned: ``<leg>.in_air_level``,
+    ``<leg>.liftoff_threshold_n``, ``<leg>.contact_range_n``, ``<leg>.noise_n`` and the counts
+    ``<leg>.air_level_updates``, ``<leg>.relearned_blind``, ``<leg>.started_in_air``).
 
     Parameters (read-only): ``legs`` (string[], default ['hade']) and the contact parameters of
     :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
-    initial phase, ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only:
+    initial phase, ``mode`` 'fig2' (HADE, default) or 'adaptive' (a sensor whose in-air reading
+    is unknown; a blind leg re-learns from the median range of the other legs, checked every 64
+    samples), ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only:
     stamps that repeat are dropped as ``duplicate``, stamps that go backwards as
     ``stamp_backwards``, non-finite forces as ``non_finite``. Stamps more than
     ``clock_jump_back_s`` behind the newest are a restarted source (a bag replayed again): every
@@ -64,6 +70,7 @@ class ContactDetectorNode(Node):
     def _reset(self) -> None:
         self.detectors = {leg: ContactDetector(self._config) for leg in self.legs}
         self._last_ns = {leg: -1 for leg in self.legs}
+        self._samples = dict.fromkeys(self.legs, 0)
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
@@ -87,8 +94,18 @@ class ContactDetectorNode(Node):
         ev = det.step(ns / NS_PER_S, force)
         if ev < 0:
             self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
-        elif ev != EV_NONE:
+            return
+        if ev != EV_NONE:
             self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
+        if self._config.mode == 'adaptive' and len(self.legs) > 1:
+            # A blind leg re-learns from the other legs' contact range (a few times a second).
+            self._samples[leg] += 1
+            if self._samples[leg] % 64 == 0:
+                peers = sorted(d.range_n for other, d in self.detectors.items()
+                               if other != leg and math.isfinite(d.range_n))
+                if peers and det.relearn_from_peers(ns / NS_PER_S,
+                                                    peers[len(peers) // 2]) != EV_NONE:
+                    self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
 
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}
@@ -98,7 +115,17 @@ class ContactDetectorNode(Node):
             out[f'{leg}.steps'] = det.step_index
             out[f'{leg}.force_offset_n'] = f'{det.offset_n:.3f}'
             out[f'{leg}.threshold_n'] = f'{det.threshold_n:.3f}'
+            if self._config.mode == 'adaptive':
+                # What the detector learned: the in-air level, the thresholds above it, the
+                # typical contact peak, the in-air noise, and how often it re-learned.
+                out[f'{leg}.in_air_level'] = f'{det.offset_n:.3f}'
+                out[f'{leg}.liftoff_threshold_n'] = f'{det.liftoff_threshold_n:.3f}'
+                out[f'{leg}.contact_range_n'] = f'{det.range_n:.3f}'
+                out[f'{leg}.noise_n'] = f'{det.noise_n:.3f}'
+                for name in ('air_level_updates', 'relearned_blind', 'started_in_air'):
+                    out[f'{leg}.{name}'] = det.counts[name]
         return out
+
 
 
 def main(args=None):
