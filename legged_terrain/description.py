@@ -370,8 +370,6 @@ class _Reader:
             joint_states_hz=self.number(rates['joint_states_hz'], 'rates.joint_states_hz'),
             legs=legs, contact=contact, classifier_model=classifier, step_window=window,
             gait=gait)
-        if description.has_classifier:
-            description.feature_joints()  # raises for joint names it cannot take
         return description
 
     def leg(self, name: str, data: Any, all_legs: tuple[str, ...]) -> Leg:

@@ -65,6 +65,7 @@ legs:
       link_lengths_m: [0.213, 0.213]
 contact:                           # the contact detector's defaults for an unknown in-air level
   initial_phase: auto
+  mode: adaptive                   # in-air level and thresholds learned from the force itself
 classifier:
   model: none                      # none shipped: train one (docs/adding_a_robot.md)
   window: stance                   # a step's features end at its lift-off (trot stances)

@@ -152,14 +152,18 @@ def test_contradictory_fields_across_legs(tmp_path):
         d.load_description(_write(tmp_path, scalar, 'z.yaml'))
 
 
-def test_a_classifier_needs_joint_names_it_can_take(tmp_path):
+def test_legs_with_joints_named_otherwise_give_the_features_their_full_names(tmp_path):
     data = _generic()
     data['classifier'] = {'model': 'default'}
     data['legs']['RL']['joints'] = ['RL_hip_joint', 'RL_thigh_joint', 'RL_knee_joint']
     data['legs']['RL']['penetration']['joints'] = ['RL_thigh_joint', 'RL_knee_joint']
-    with pytest.raises(d.DescriptionError, match=r'legs\.RL\.joints: the feature extractor '
-                                                 'needs the same joints on every leg'):
-        d.load_description(_write(tmp_path, data))
+    layout = d.layout_parameters(d.load_description(_write(tmp_path, data)))
+    assert 'joints' not in layout and layout['joints_per_leg'] == [3, 3, 3, 3]
+    assert layout['joint_names'][-3:] == ['RL_hip_joint', 'RL_thigh_joint', 'RL_knee_joint']
+    assert layout['force_scale'] == [0.1] and layout['force_units'] == 'newtons'
+    assert (layout['use_commands'], layout['use_efforts']) == (False, False)
+    frog = d.layout_parameters(d.load_description('frog'))
+    assert frog['joints'] == ['hip', 'knee'] and frog['force_units'] == 'fsr_volts'
 
 
 def test_seven_legs_and_unreadable_files_are_refused(tmp_path):

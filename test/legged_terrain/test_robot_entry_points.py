@@ -48,7 +48,11 @@ def test_the_papers_descriptions_give_exactly_todays_node_parameters(rclpy_conte
         ours = graph.build_node(spec, executable, context=rclpy_context, params_file=unrelated)
         theirs = graph.build_node(before, executable, context=rclpy_context)
         try:
-            assert _parameters(ours) == _parameters(theirs), executable
+            mine, before_values = _parameters(ours), _parameters(theirs)
+            # the feature layout's 'description' names the robot now ('' = unnamed before)
+            if 'description' in before_values:
+                assert (mine.pop('description'), before_values.pop('description')) == (robot, '')
+            assert mine == before_values, executable
         finally:
             ours.destroy_node()
             theirs.destroy_node()
@@ -288,7 +292,10 @@ def test_the_shipped_generic_quadruped_bag_is_processed(tmp_path, capsys):
     out = tmp_path / 'out'
     assert main(['process', str(bag), '--robot', str(ROBOTS / 'generic_quadruped.yaml'),
                  '--out', str(out), '--quiet']) == 0
-    assert all(count > 0 for count in _touchdowns(out).values())
+    truth = dict.fromkeys(LEGS, 0)
+    for line in (bag / 'contacts_truth.csv').read_text().splitlines()[1:]:
+        truth[line.split(',')[0]] += 1
+    assert _touchdowns(out) == truth  # with the description's defaults (adaptive detection)
 
 
 def test_demo_takes_a_description_path_that_names_a_simulator(tmp_path):
@@ -309,7 +316,7 @@ def test_a_planned_process_reads_the_description_before_the_parameters_file(tmp_
         '--params-file', str(written), '--params-file', '/p.yaml']
     assert yaml.safe_load(written.read_text()) == {
         'generic_quadruped_contact_detector': {'ros__parameters': {
-            'legs': ['FR', 'FL', 'RR', 'RL'], 'initial_phase': 'auto'}}}
+            'legs': ['FR', 'FL', 'RR', 'RL'], 'initial_phase': 'auto', 'mode': 'adaptive'}}}
 
 
 def test_a_classifier_trained_for_the_generic_quadruped_runs_in_its_graph(tmp_path, capsys):
