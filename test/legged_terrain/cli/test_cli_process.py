@@ -177,7 +177,8 @@ def test_both_readers_and_paths_give_the_same_output_bag(tmp_path, name):
     for index, (method, fast) in enumerate(RUNS):
         stats = process(str(BAGS / name), str(tmp_path / f'out{index}'), progress=False,
                         method=method, fast=fast)
-        assert stats['drops'] == {} and stats['copied'] == 1   # the ground truth
+        # the ground truth, in the simulators' bags (not in the generic quadruped's)
+        assert stats['drops'] == {} and stats['copied'] == int(name != 'generic_quadruped')
         counts.append((stats['in'], stats['out']))
         outputs.append(_messages(tmp_path / f'out{index}'))
     assert counts[0] == counts[1] == counts[2]
