@@ -682,9 +682,9 @@ def not_applied(description: RobotDescription) -> list[str]:
     for leg in description.legs:
         f = leg.force
         if f.scale_n_per_unit != 1.0:
-            notes.setdefault(f'force.scale_n_per_unit: {f.scale_n_per_unit} N per unit is not '
-                             'applied by the nodes: forces stay in sensor units', []).append(
-                                 leg.name)
+            notes.setdefault(f'force.scale_n_per_unit: {f.scale_n_per_unit} N per unit is '
+                             'applied by the features only: contact forces and impedances stay '
+                             'in sensor units', []).append(leg.name)
         if f.axis not in ('', 'z') or f.sign != 1:
             notes.setdefault(f'force: axis {f.axis} sign {f.sign}: the nodes read force.z as '
                              'published', []).append(leg.name)

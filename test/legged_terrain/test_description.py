@@ -205,5 +205,5 @@ def test_one_leg_with_a_scalar_force_loads_and_what_is_not_applied_is_listed(tmp
         "legs.leg.force.type: std_msgs/msg/Float32 is not read by this version's nodes "
         '(only geometry_msgs/msg/WrenchStamped)']
     assert d.not_applied(hopper) == [
-        'legs.leg.force.scale_n_per_unit: 2.0 N per unit is not applied by the nodes: forces '
-        'stay in sensor units']
+        'legs.leg.force.scale_n_per_unit: 2.0 N per unit is applied by the features only: '
+        'contact forces and impedances stay in sensor units']

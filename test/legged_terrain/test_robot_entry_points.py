@@ -247,7 +247,7 @@ def test_the_generic_quadruped_is_processed_end_to_end(tmp_path, capsys, seed):
                  '--quiet']) == 0  # detected from its topics too: see the next test
     printed = capsys.readouterr()
     assert 'robot generic_quadruped:' in printed.out
-    assert 'scale_n_per_unit: 0.1 N per unit is not applied' in printed.err
+    assert 'scale_n_per_unit: 0.1 N per unit is applied by the features only' in printed.err
     assert _touchdowns(out) == truth
     with bagio.BagReader(out) as reader:
         topics = reader.topics
