@@ -324,9 +324,9 @@ def test_a_classifier_trained_for_the_generic_quadruped_runs_in_its_graph(tmp_pa
     # out, fit, name the model in a copy of the description, and classify a third walk.
     surfaces = {'soft': (70.0, 2000.0), 'hard': (140.0, 9000.0)}
     tables = []
-    for label, (peak, k) in surfaces.items():
+    for (label, (peak, k)), seeds in zip(surfaces.items(), ((1, 2), (3, 4)), strict=True):
         bags = []
-        for seed in (1, 2):
+        for seed in seeds:  # each walk its own in-air levels and noise
             bags.append(tmp_path / f'{label}_{seed}')
             write_quadruped_bag(bags[-1], seed, peak_n=peak, stiffness_n_per_m=k)
         tables.append(tmp_path / f'{label}.csv')
