@@ -30,7 +30,7 @@ from frog_terrain.dataset import FeatureCsv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
 from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn
-from legged_terrain.cli.checks import one_line, refuse_overwrite
+from legged_terrain.cli.checks import load_robot, one_line, refuse_overwrite
 
 
 def _weights(pairs: list[str] | None) -> dict[str, float]:
@@ -272,8 +272,15 @@ def _collect(args: argparse.Namespace) -> int:
         raise FrogTerrainError('give exactly one of --label LABEL or --label-topic TOPIC')
     from legged_terrain.offline.collect import extractor_parameters
     refuse_overwrite([('--out', args.out)], args.bags)
-    parameters = (extractor_parameters(args.params_file, args.node)
-                  if args.params_file is not None else {})
+    parameters: dict[str, Any] = {}
+    node = args.node
+    if args.robot is not None:  # the description's, under the parameters file's section
+        from legged_terrain.description import feature_parameters
+        spec = load_robot(args.robot, 'legged-terrain classify collect')
+        parameters = feature_parameters(spec.description)
+        node = node or f'{spec.robot}_feature_extractor'
+    if args.params_file is not None:
+        parameters.update(extractor_parameters(args.params_file, node))
     result = collect_bags(args.bags, label=args.label, label_topic=args.label_topic,
                           window_s=args.window_s, touchdown_source=args.touchdown_source,
                           namespace=args.namespace, progress=lambda m: print(m, file=sys.stderr),
@@ -397,6 +404,10 @@ def register(subparsers: Any) -> None:
                               "parameters', force)")
     _params(collect, "the feature extractor's parameters (layout, window, thresholds)")
     collect.add_argument('--namespace', default='', help='topic namespace of the bag')
+    collect.add_argument('--robot', metavar='NAME|PATH.yaml', default=None,
+                         help='robot of the bags: the feature layout, rate and window of its '
+                              'description (a shipped robot or a description file), under '
+                              "--params-file's section <robot>_feature_extractor")
     collect.set_defaults(func=_guard(_collect))
     parser.set_defaults(func=lambda args: (parser.print_help(), 2)[1])
 
