@@ -1,11 +1,15 @@
 """Diagnostics shared by the nodes: counters of dropped input and health, on /diagnostics."""
 
 from collections import Counter
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from legged_terrain.ros import qos
+
+LOG_THROTTLE_S = 5.0
+"""Wall-clock seconds between two log lines of the same drop reason (the counts stay exact)."""
 
 
 def _level_byte(level: object) -> bytes:
@@ -32,14 +36,22 @@ class DropCounter:
         self._health = health
         self._events: Counter[str] = Counter()
         self._unreported_events: list[str] = []
+        self._next_log_s: dict[str, float] = {}
         self._publisher = node.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._timer = node.create_timer(period_s, self.publish)
 
     def drop(self, reason: str, count: int = 1) -> None:
-        """Record ``count`` dropped inputs for ``reason`` and log it, throttled."""
+        """Record ``count`` dropped inputs for ``reason`` and log it, at most every 5 s per reason.
+
+        Throttled here, before the logger: rclpy's own ``throttle_duration_sec`` still looks up
+        the caller's file on every call (milliseconds each), too slow for a drop per 2 kHz sample.
+        """
         self._counts[reason] += count
-        self._node.get_logger().warn(
-            f'dropped input: {reason} ({self._counts[reason]} so far)', throttle_duration_sec=5.0)
+        now_s = time.monotonic()
+        if now_s >= self._next_log_s.get(reason, 0.0):
+            self._next_log_s[reason] = now_s + LOG_THROTTLE_S
+            self._node.get_logger().warn(
+                f'dropped input: {reason} ({self._counts[reason]} so far)')
 
     def event(self, name: str, text: str) -> None:
         """Record an event ``name`` (e.g. 'source_restart'), log ``text`` and report it."""
