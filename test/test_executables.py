@@ -66,8 +66,65 @@ def test_build_is_current_with_setup_py():
     assert installed_entry_points() == declared_executables()
 
 
+def _namespace(executable: str) -> str:
+    """Return the namespace one executable's nodes run in (each its own: no cross-talk)."""
+    return f'/lt_exe_{executable}'
+
+
+@pytest.fixture(scope='module')
+def started_nodes():
+    """Start every node executable at once, each in a namespace of its own; stop them together.
+
+    Waits until each one's nodes are on the ROS graph (seen by a probe node over DDS), holds
+    them a second more, then interrupts them all. Yields, per executable, (still running once
+    up, exit status, stderr, seconds until its node was seen or None).
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    executables = sorted(declared_executables() - PROGRAMS)
+    processes = {}
+    for executable in executables:
+        processes[executable] = subprocess.Popen(
+            [str(resolve(executable)), '--ros-args', '-r',
+             f'__ns:={_namespace(executable)}', *EXTRA_ARGS.get(executable, [])],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    started = time.monotonic()
+    context = Context()
+    rclpy.init(context=context)
+    seen: dict[str, float] = {}
+    try:
+        probe = rclpy.create_node('lt_executables_probe', context=context)
+        deadline = started + 90.0   # all of them import rclpy at once on a loaded machine
+        while len(seen) < len(executables) and time.monotonic() < deadline:
+            namespaces = {ns for _, ns in probe.get_node_names_and_namespaces()}
+            for executable in executables:
+                if executable not in seen and _namespace(executable) in namespaces:
+                    seen[executable] = time.monotonic() - started
+            if any(processes[e].poll() is not None for e in executables if e not in seen):
+                break   # one exited before it was up: no need to wait for the others
+            time.sleep(0.1)
+        time.sleep(1.0)   # up and spinning: a node that fails on its first timers fails here
+        running = {e: processes[e].poll() is None for e in executables}
+        probe.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        for process in processes.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        results = {}
+        for executable, process in processes.items():
+            try:
+                _, stderr = process.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                _, stderr = process.communicate()
+            results[executable] = (process.returncode, stderr)
+    yield {e: (running[e], *results[e], seen.get(e)) for e in executables}
+
+
 @pytest.mark.parametrize('executable', sorted(declared_executables()))
-def test_executable_resolves_starts_and_exits_cleanly(executable):
+def test_executable_resolves_starts_and_exits_cleanly(executable, request):
     path = resolve(executable)
     assert path.is_file(), f'{path} missing: ros2 run would not find {executable}'
     assert os.access(path, os.X_OK), f'{path} is not executable'
@@ -77,19 +134,9 @@ def test_executable_resolves_starts_and_exits_cleanly(executable):
         assert result.returncode == 0, result.stderr
         assert 'usage' in result.stdout
         return
-    process = subprocess.Popen([str(path), '--ros-args', *EXTRA_ARGS.get(executable, [])],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 4.0
-        while time.monotonic() < deadline and process.poll() is None:
-            time.sleep(0.1)
-        assert process.poll() is None, (
-            f'{executable} exited early with {process.returncode}: {process.communicate()[1]}')
-        process.send_signal(signal.SIGINT)
-        _, stderr = process.communicate(timeout=30)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-    assert process.returncode == 0, f'{executable} exited with {process.returncode}: {stderr}'
+    running, returncode, stderr, seen_s = request.getfixturevalue('started_nodes')[executable]
+    assert seen_s is not None, (
+        f'{executable} never showed a node on the graph (exit status {returncode}): {stderr}')
+    assert running, f'{executable} exited early with {returncode}: {stderr}'
+    assert returncode == 0, f'{executable} exited with {returncode}: {stderr}'
     assert 'Traceback' not in stderr, stderr

@@ -17,12 +17,15 @@ def main() -> int:
     rclpy.init()
     node = rclpy.create_node('lt_test_publisher')
     publishers = []
-    for name, message in all_samples().items():
-        publisher = node.create_publisher(getattr(msgs, name), f'lt_test/{name}', qos.LATCHED)
-        publisher.publish(message)
-        publishers.append(publisher)
-    print('published', flush=True)
     try:
+        # Inside the try: the test may interrupt as soon as the last sample arrived, while
+        # publish() still returns.
+        for name, message in all_samples().items():
+            publisher = node.create_publisher(getattr(msgs, name), f'lt_test/{name}',
+                                              qos.LATCHED)
+            publisher.publish(message)
+            publishers.append(publisher)
+        print('published', flush=True)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
