@@ -74,10 +74,16 @@ def _write_bag(path, substrate, seconds, seed=2):
     return s
 
 
-def test_collect_from_bag_equals_the_core(tmp_path):
+@pytest.fixture(scope='module')
+def ps3_bag(tmp_path_factory):
+    """Return (path, simulation) of a bag of 7 s of FROG-I on PS3, written once per module."""
     pytest.importorskip('rosbags')
-    bag = tmp_path / 'ps3'
-    s = _write_bag(bag, 'PS3', 7.0)
+    bag = tmp_path_factory.mktemp('collect') / 'ps3'
+    return bag, _write_bag(bag, 'PS3', 7.0)
+
+
+def test_collect_from_bag_equals_the_core(tmp_path, ps3_bag):
+    bag, s = ps3_bag
     result = collect_bags([bag], label_topic='/ground_truth/terrain')
     assert len(result.labels) >= 3
     assert set(result.labels) == {'PS3'}
@@ -101,12 +107,11 @@ def test_collect_from_bag_equals_the_core(tmp_path):
         collect_bags([tmp_path / 'missing'], label='x')
 
 
-def test_cli_collect(tmp_path, capsys):
-    pytest.importorskip('rosbags')
+def test_cli_collect(tmp_path, capsys, ps3_bag):
     from legged_terrain.cli.main import main
-    bag = tmp_path / 'esbr'
-    _write_bag(bag, 'ESBR', 7.0)
+    bag, _ = ps3_bag
     out = tmp_path / 'rows.csv'
+    # The label given overrides the bag's ground truth (PS3).
     assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'ESBR']) == 0
     lines = out.read_text().splitlines()
     assert lines[0].startswith('label,force_rf_mean')

@@ -93,25 +93,6 @@ def _stop(processes) -> list[tuple[str, int, str]]:
             in zip(processes, results, strict=True)]
 
 
-def test_one_process_per_node_as_launched_identifies_the_box(rclpy_context):
-    processes = []
-    try:
-        for process in graph.launch_plan('hade', 'simulator'):
-            args = process.ros_args(PARAMS)
-            if process.executable == 'hade_simulator':
-                args += ['-p', 'ground:=box', '-p', 'start_delay_s:=3.0']
-            processes.append((process.name, subprocess.Popen(
-                [_executable(process.executable), *args], stdout=subprocess.DEVNULL,
-                stderr=subprocess.PIPE, text=True, env=dict(os.environ))))
-        finals = _wait_for_final_impedance(rclpy_context, 60.0)
-    finally:
-        results = _stop(processes)
-    assert finals, 'no FINAL impedance estimate from the launched graph'
-    assert finals[0].stiffness_n_per_m == pytest.approx(2639.0, rel=0.03)
-    for name, code, stderr in results:
-        assert code == 0, f'{name} exited with {code}: {stderr}'
-
-
 def test_terrain_graph_runs_every_node_in_one_process(rclpy_context, tmp_path):
     # One Python process cannot carry the 2 kHz stream through every node in real time on a
     # loaded 2-core machine (lost samples are rejected, never estimated): run message time at
@@ -141,11 +122,13 @@ def test_terrain_graph_refuses_bad_options():
     assert '--source bag needs --bag' in result.stderr
 
 
-def test_a_node_restarted_while_the_others_run(rclpy_context):
-    # One process per node as launched; the impedance estimator is stopped after its first
-    # FINAL estimate and started again while the simulator, the contact detector and the gait
-    # adapter keep running. The new process identifies the next contacts as the first did,
-    # whatever phase of the step it started in; the others never notice.
+def test_one_process_per_node_as_launched_identifies_the_box_and_a_node_restarts(
+        rclpy_context):
+    # One process per node as launched: its first FINAL estimate is the box's. Then the
+    # impedance estimator is stopped and started again while the simulator, the contact
+    # detector and the gait adapter keep running. The new process identifies the next
+    # contacts as the first did, whatever phase of the step it started in; the others never
+    # notice. (One launch for both claims: a launch costs a simulated step of 10 s.)
     from legged_terrain_msgs.msg import GaitParameters, ImpedanceEstimate
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -179,7 +162,8 @@ def test_a_node_restarted_while_the_others_run(rclpy_context):
     processes = {name: start(p) for name, p in plan.items()}
     stopped = []
     try:
-        assert spin_until(lambda: finals, 60.0), 'no FINAL estimate before the restart'
+        assert spin_until(lambda: finals, 60.0), 'no FINAL impedance estimate from the graph'
+        assert finals[0].stiffness_n_per_m == pytest.approx(2639.0, rel=0.03)
         name = 'hade_impedance_estimator'
         stopped = _stop([processes[name]])
         count = len(finals)

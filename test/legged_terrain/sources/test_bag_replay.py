@@ -273,7 +273,7 @@ def test_rosbags_written_joint_state_and_wrench_replay(shared_data, replay_rig, 
         shared_data / 'rosbags-written' / name,
         [(topics[0], JointState, lossless()),
          (topics[1], WrenchStamped, lossless())],
-        topics=topics, wait_for_graph=True)
+        topics=topics, wait_for_graph=True, rate=20.0)   # the bag spans 19 s: types, not timing
     assert spin_until(executor, replay.done.is_set)
     assert spin_until(executor, lambda: len(got[topics[0]]) == 2 and len(got[topics[1]]) == 2)
     assert len(got[topics[0]][0].name) == len(got[topics[0]][0].position)
