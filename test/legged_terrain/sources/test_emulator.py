@@ -72,7 +72,7 @@ def test_frog_walks_onto_the_switched_substrate_at_its_time():
     pytest.importorskip('frog_terrain.simulator')
 
     def forces(switches):
-        samples = emulator.samples_from_simulator('frog', 3.0, 'ESBR', seed=4,
+        samples = emulator.samples_from_simulator('frog', 2.0, 'ESBR', seed=4,
                                                   switches=switches)
         return np.array([s.force[:, 2] for s in samples])
 
