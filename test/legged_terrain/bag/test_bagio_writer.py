@@ -182,7 +182,7 @@ def _random_calls(rng, topics=8, messages=400, size=(0, 300), top=2**64):
             added.append(topic)
         stamp = rng.choice([0, 1, 2**40, 1_797_210_707_867_902_493, 2**63 - 2,
                             rng.randrange(0, 10**10), rng.randrange(0, top)])
-        data = bytes(rng.randrange(256) for _ in range(rng.randrange(*size)))
+        data = rng.randbytes(rng.randrange(*size))
         calls.append(('write', rng.choice(added), stamp, data))
     return calls
 
@@ -196,16 +196,17 @@ def test_random_bags_read_back_as_rosbags_bags(tmp_path, seed):
 
 @pytest.mark.parametrize('compress', [False, True])
 def test_bags_of_several_chunks_read_back_as_rosbags_bags(tmp_path, compress):
-    # > 1 MiB: chunks close, topics are added while later chunks are open.
+    # > 1 MiB: chunks close, topics are added while later chunks are open. Fewer, larger
+    # messages than the random bags: each late topic costs every reader YAML to parse.
     rng = random.Random(7)
-    calls = _random_calls(rng, topics=3, messages=2500, size=(200, 1500))
+    calls = _random_calls(rng, topics=3, messages=1400, size=(500, 2000))
     ours, theirs = _both(tmp_path, calls, compress=compress)
     view = _assert_equivalent(ours, theirs)
     assert bagio.inspect(ours).message_count == sum(c[0] == 'write' for c in calls)
     chunks = _mcap_view(ours)['chunks']
     assert len(chunks) > 1
     assert {c[0] for c in chunks} == {'zstd' if compress else ''}
-    assert len(view['messages']) == 2500
+    assert len(view['messages']) == 1400
 
 
 def test_empty_bags_read_back_as_rosbags_bags(tmp_path):
@@ -348,10 +349,11 @@ def _document(rng, depth=0):
 
 def test_yaml_reads_back_as_the_document_with_ruamel_and_pyyaml():
     rng = random.Random(11)
+    loader = YAML(typ='safe')
     for _ in range(3000):
         document = _document(rng)
         text = bagio.dump_yaml(document)
-        assert _ruamel_load(text) == document, text
+        assert loader.load(text) == document, text
         assert yaml.safe_load(text) == document, text
 
 
