@@ -242,22 +242,40 @@ def _node_process(module, *ros_args):
                             cwd=ROOT, env=env)
 
 
-@pytest.mark.parametrize('module', ['hade_impedance.nodes.contact_detector',
-                                    'hade_impedance.nodes.impedance_estimator',
-                                    'hade_impedance.nodes.hade_simulator'])
-def test_node_starts_with_defaults_and_exits_cleanly_on_sigint(module):
-    proc = _node_process(module)
+NODE_MODULES = ('hade_impedance.nodes.contact_detector',
+                'hade_impedance.nodes.impedance_estimator', 'hade_impedance.nodes.hade_simulator')
+
+
+@pytest.fixture(scope='module')
+def interrupted_nodes():
+    """Run each node module with its defaults (all at once), 3 s, then SIGINT them.
+
+    Returns, per module, (running after 3 s, exit status, stderr).
+    """
+    procs = {module: _node_process(module) for module in NODE_MODULES}
+    results = {}
     try:
-        deadline = time.monotonic() + 15.0
         time.sleep(3.0)
-        assert proc.poll() is None, proc.communicate()[1]
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
-        assert proc.returncode == 0, err
+        running = {module: proc.poll() is None for module, proc in procs.items()}
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for module, proc in procs.items():
+            _, err = proc.communicate(timeout=15.0)
+            results[module] = (running[module], proc.returncode, err)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+    return results
+
+
+@pytest.mark.parametrize('module', NODE_MODULES)
+def test_node_starts_with_defaults_and_exits_cleanly_on_sigint(module, interrupted_nodes):
+    running, returncode, err = interrupted_nodes[module]
+    assert running, err
+    assert returncode == 0, err
 
 
 def test_invalid_parameter_exits_with_status_1():
