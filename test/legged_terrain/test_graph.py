@@ -153,7 +153,10 @@ def test_one_process_per_node_as_launched_identifies_the_box_and_a_node_restarts
     def start(process):
         args = process.ros_args(PARAMS)
         if process.executable == 'hade_simulator':
-            args += ['-p', 'ground:=box', '-p', 'start_delay_s:=3.0']
+            # Message time at half wall time: at 2 kHz the simulator alone falls behind real
+            # time on a loaded 2-core machine (its skipped ticks are gaps, every step rejected).
+            args += ['-p', 'ground:=box', '-p', 'start_delay_s:=3.0',
+                     '-p', 'real_time_factor:=0.5']
         return process.name, subprocess.Popen(
             [_executable(process.executable), *args], stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE, text=True, env=dict(os.environ))
