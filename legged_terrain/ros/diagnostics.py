@@ -8,16 +8,15 @@ from rclpy.node import Node
 
 from legged_terrain.ros import qos
 
+LOG_THROTTLE_S = 5.0
+"""Wall-clock seconds between two log lines of the same drop reason (the counts stay exact)."""
+
 
 def _level_byte(level: object) -> bytes:
     """Return a diagnostic level (int, or the 1-byte constants of DiagnosticStatus) as a byte."""
     if isinstance(level, (bytes, bytearray)):
         return bytes(level[:1])
     return bytes([int(level)])
-
-
-LOG_THROTTLE_S = 5.0
-"""Wall time between two logged drops, s (every drop is counted on /diagnostics)."""
 
 
 class DropCounter:
@@ -37,23 +36,22 @@ class DropCounter:
         self._health = health
         self._events: Counter[str] = Counter()
         self._unreported_events: list[str] = []
+        self._next_log_s: dict[str, float] = {}
         self._publisher = node.create_publisher(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._timer = node.create_timer(period_s, self.publish)
-        self._logged_s: float | None = None  # monotonic time of the last drop logged
 
     def drop(self, reason: str, count: int = 1) -> None:
-        """Record ``count`` dropped inputs for ``reason`` and log it, at most once in 5 s.
+        """Record ``count`` dropped inputs for ``reason`` and log it, at most every 5 s per reason.
 
-        The throttle is checked here: rclpy's own (``throttle_duration_sec``) first looks up
-        the caller's source file, about 5 ms a call, which made a stream of drops (a topic
-        missing from a bag) the whole cost of an offline run.
+        Throttled here, before the logger: rclpy's own ``throttle_duration_sec`` still looks up
+        the caller's file on every call (milliseconds each), too slow for a drop per 2 kHz sample.
         """
         self._counts[reason] += count
-        now = time.monotonic()  # reporting only: no estimate depends on it
-        if self._logged_s is not None and now - self._logged_s < LOG_THROTTLE_S:
-            return
-        self._logged_s = now
-        self._node.get_logger().warn(f'dropped input: {reason} ({self._counts[reason]} so far)')
+        now_s = time.monotonic()
+        if now_s >= self._next_log_s.get(reason, 0.0):
+            self._next_log_s[reason] = now_s + LOG_THROTTLE_S
+            self._node.get_logger().warn(
+                f'dropped input: {reason} ({self._counts[reason]} so far)')
 
     def event(self, name: str, text: str) -> None:
         """Record an event ``name`` (e.g. 'source_restart'), log ``text`` and report it."""
