@@ -115,7 +115,7 @@ def test_cli_collect(tmp_path, capsys, ps3_bag):
     assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'ESBR']) == 0
     lines = out.read_text().splitlines()
     assert lines[0].startswith('label,group,force_rf_mean')  # group: the bag of the row
-    assert len(lines) >= 4 and all(line.startswith('ESBR,esbr,') for line in lines[1:])
+    assert len(lines) >= 4 and all(line.startswith(f'ESBR,{bag.name},') for line in lines[1:])
     assert main(['classify', 'collect', str(bag), '--out', str(out)]) == 1
 
 
