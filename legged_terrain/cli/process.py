@@ -82,8 +82,10 @@ def register(subparsers: Any) -> None:
                         help='robot of the bag (default: told from its topics)')
     parser.add_argument('--params-file', help='ROS parameters file (default config/graph.yaml)')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
-    parser.add_argument('--reader', choices=('auto', 'chunks', 'rosbags'), default='auto',
-                        help="how the bag is read: MCAP chunks, rosbags' reader, or the best "
-                             'for the bag (default); the same output')
+    parser.add_argument('--reader', choices=('auto', 'columns', 'chunks', 'rosbags'),
+                        default='auto',
+                        help="how the bag is read: MCAP chunks into columns, MCAP chunks "
+                             "message by message, rosbags' reader, or the best for the bag "
+                             '(default); the same output')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
     parser.set_defaults(func=_run)

@@ -36,8 +36,10 @@ COPIED_TOPICS = ('/ground_truth/terrain',)
 WALL_STAMPED_TOPICS = ('/diagnostics',)
 """Derived topics whose header stamp is the node's clock, not message time."""
 
-METHODS = ('auto', 'chunks', 'rosbags')
-"""How the bag is read (``legged_terrain.bag.bagio.BagReader.messages``); the same output."""
+METHODS = ('auto', 'columns', 'chunks', 'rosbags')
+"""How the bag is read; the same output. 'columns': the MCAP chunks into numpy columns
+(``legged_terrain.offline.columns``); 'chunks', 'rosbags': message by message
+(``legged_terrain.bag.bagio.BagReader.messages``); 'auto': columns when the bag allows it."""
 
 
 def detect_robot(topics: set[str]) -> str:
@@ -316,7 +318,15 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
                                   if fast else {})
             copied = [name for name in COPIED_TOPICS if name in topics]
             bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
-            stats = _feed(reader, fed, copied, router, writer, bar, method, called)
+            stats = None
+            if method in ('auto', 'columns'):
+                stats = _feed_columns(reader, fed, copied, router, writer, bar, called)
+                if stats is None and method == 'columns':
+                    raise bagio.BagError(f'cannot read {bag} into columns: not an MCAP bag '
+                                         'whose chunks its summary and message indexes locate')
+            if stats is None:
+                stats = _feed(reader, fed, copied, router, writer, bar,
+                              'auto' if method == 'columns' else method, called)
             # The end of the bag ends the contacts under way: their TRUNCATED estimates.
             ended = {node.get_name(): node.finish_data() for node in nodes
                      if hasattr(node, 'finish_data')}
@@ -348,6 +358,101 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
 
 def _ratio(bag_s: float, seconds: float) -> float:
     return bag_s / seconds if seconds > 0 else float('inf')
+
+
+def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
+                  router: SampleRouter, writer: BagWriter, bar: Progress | None,
+                  called: float) -> dict[str, Any] | None:
+    """Feed the bag as ``_feed`` does, read into columns (``legged_terrain.offline.columns``).
+
+    The topics with a fast route (``router.routes``) are read into columns and their decoded
+    rows handed to the nodes' handlers; every other message keeps its bytes and goes the
+    per-message way (``router.deliver``, the output writer for ``copied``), all in the bag's
+    order (log time, then file and record order). Return the statistics of ``_feed``, or None
+    when the bag cannot be read into columns (nothing was fed).
+    """
+    import numpy as np
+
+    from legged_terrain.offline.columns import read_columns
+
+    clock = time.perf_counter
+    started = clock()
+    columns = read_columns(reader, {**{t: t in router.routes for t in fed},
+                                    **dict.fromkeys(copied, False)})
+    if columns is None:
+        return None
+    if not columns:
+        return {'in': 0, 'copied': 0, 'bag_s': 0.0, 'setup_s': started - called,
+                'read_s': clock() - started, 'loop_s': clock() - started}
+    # The bag's order over all topics: log time, then file, chunk and record order.
+    log_ns = np.concatenate([c.log_ns for c in columns])
+    order = np.lexsort((np.concatenate([c.place for c in columns]), log_ns))
+    topic_of = np.concatenate([np.full(len(c), i) for i, c in enumerate(columns)])[order]
+    row_of = np.concatenate([np.arange(len(c)) for c in columns])[order]
+    feeders = [_feeder(c, fed, copied, router, writer, reader) for c in columns]
+    is_fed = np.array([c.topic in fed for c in columns])[topic_of]
+    fed_ns = log_ns[order][is_fed]
+    read_s = clock() - started
+    count = 0
+    block = 1024
+    topics, rows = topic_of.tolist(), row_of.tolist()
+    for begin in range(0, len(topics), block):
+        for topic, row in zip(topics[begin:begin + block], rows[begin:begin + block],
+                              strict=True):
+            feeders[topic](row)
+        count = min(begin + block, len(topics))
+        if bar is not None:
+            bar.update(count)
+    if bar is not None:
+        bar.update(count, force=True)
+    copies = sum(len(c) for c in columns if c.topic not in fed)
+    bag_s = float(fed_ns[-1] - fed_ns[0]) / 1e9 if len(fed_ns) else 0.0
+    return {'in': count, 'copied': copies, 'bag_s': bag_s, 'setup_s': started - called,
+            'read_s': read_s, 'loop_s': clock() - started}
+
+
+def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: SampleRouter,
+            writer: BagWriter, reader: BagReader) -> Any:
+    """Return the function that hands row ``r`` of ``columns`` (TopicColumns) on."""
+    from legged_terrain.offline.columns import JOINT_STATE
+
+    topic, raw = columns.topic, columns.raw
+    if topic not in fed:
+        def copy(r: int) -> None:
+            if not writer.has_topic(topic):
+                info = reader.topics[topic]
+                writer.add_topic(topic, info.msgtype, info.qos)
+            writer.write(topic, int(columns.log_ns[r]), raw[r])
+        return copy
+    message_type = fed[topic]
+    deliver = router.deliver
+    route = router.routes.get(topic)
+    layout = columns.layout
+    if route is None or layout is None:
+        return lambda r: deliver(topic, raw[r], message_type)
+    handlers, call = route[1], router.bus.call
+    decoded = columns.decoded.tolist()
+    stamps = columns.stamp_ns.tolist()
+    if columns.msgtype == JOINT_STATE:
+        names = list(layout.names)
+        split = layout.positions
+        values = [(tuple(v[:split]), tuple(v[split:])) for v in columns.values.tolist()]
+
+        def joints(r: int) -> None:
+            if decoded[r]:
+                position, effort = values[r]
+                call(handlers, stamps[r], list(names), position, effort)
+            else:
+                deliver(topic, raw[r], message_type)
+        return joints
+    forces = columns.values[:, 0].tolist()
+
+    def wrench(r: int) -> None:
+        if decoded[r]:
+            call(handlers, stamps[r], forces[r])
+        else:
+            deliver(topic, raw[r], message_type)
+    return wrench
 
 
 def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: SampleRouter,

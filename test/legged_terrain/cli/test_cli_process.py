@@ -19,10 +19,10 @@ BAGS = ROOT / 'bags'
 BAG = BAGS / 'hade_box'
 SAMPLE_BAGS = sorted(path.name for path in BAGS.iterdir() if (path / 'metadata.yaml').is_file())
 
-RUNS = (('rosbags', False), ('chunks', False), ('chunks', True))
-"""(method, fast) of process: the two bag readers (the public per-message readers and the MCAP
-chunk reader), every message through the bus (general path), or the sensor messages read once
-for all nodes (fast path, ``legged_terrain.offline.samples``)."""
+RUNS = (('rosbags', False), ('chunks', False), ('chunks', True), ('columns', True))
+"""(method, fast) of process: the bag readers (the public per-message readers, the MCAP chunk
+reader, the chunks read into columns), every message through the bus (general path), or the
+sensor messages read once for all nodes (fast path, ``legged_terrain.offline.samples``)."""
 
 
 def _messages(path: Path) -> list[tuple[str, int, str]]:
@@ -167,7 +167,7 @@ def test_bad_input_is_counted_as_drops_and_both_readers_and_paths_agree(tmp_path
         assert stats['drops'] == BAD_DROPS[kind]
         assert stats['out']['/hade/contact'] > 0
         outputs.append(_messages(tmp_path / f'out{index}'))
-    assert outputs[0] == outputs[1] == outputs[2]
+    assert all(output == outputs[0] for output in outputs)
 
 
 @pytest.mark.parametrize('name', SAMPLE_BAGS)
@@ -180,8 +180,8 @@ def test_both_readers_and_paths_give_the_same_output_bag(tmp_path, name):
         assert stats['drops'] == {} and stats['copied'] == 1   # the ground truth
         counts.append((stats['in'], stats['out']))
         outputs.append(_messages(tmp_path / f'out{index}'))
-    assert counts[0] == counts[1] == counts[2]
-    assert len(outputs[0]) > 10 and outputs[0] == outputs[1] == outputs[2]
+    assert all(count == counts[0] for count in counts)
+    assert len(outputs[0]) > 10 and all(output == outputs[0] for output in outputs)
 
 
 def _repeated_bag(path: Path, repeats: int) -> Path:
