@@ -19,8 +19,9 @@ bag whose chunks are indexed by its summary (mcap's public ``get_summary()``):
 Every other message (another layout, another encapsulation, a truncated one, a non-finite foot
 force) keeps its CDR bytes and takes the per-message path, whose readers count it as a drop as
 they do today. So the values handed on are those of the per-message readers, bit for bit.
-Bags this cannot read (sqlite3, no summary, chunks without message indexes, inconsistent
-indexes) are left to the per-message readers: :func:`read_columns` returns None.
+Bags this cannot read (sqlite3, no summary or no statistics in it, chunks without message
+indexes, indexes that disagree with the records or with the statistics' message counts) are
+left to the per-message readers: :func:`read_columns` returns None.
 """
 
 from __future__ import annotations
@@ -294,15 +295,15 @@ def read_columns(reader: BagReader, topics: dict[str, bool]) -> list[TopicColumn
                 summary = make_reader(stream).get_summary()
             except Exception:  # noqa: BLE001 - no readable summary: the per-message readers
                 return None
-            if summary is None:
-                return None
+            if summary is None or summary.statistics is None:
+                return None   # without the statistics no message count checks the indexes
             channels = {cid: builders[c.topic] for cid, c in summary.channels.items()
                         if c.topic in builders}
             found = dict.fromkeys(channels, 0)
             for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                 wanted = [cid for cid in channels if cid in index.message_index_offsets]
-                if not index.message_index_offsets and index.message_end_time >= 0:
-                    return None   # messages without an index: cannot be located
+                if not index.message_index_offsets:
+                    return None   # a chunk without message indexes: its messages unlocated
                 if not wanted:
                     chunk_rank += 1
                     continue
@@ -324,8 +325,8 @@ def read_columns(reader: BagReader, topics: dict[str, bool]) -> list[TopicColumn
                     channels[cid].add(chunk, log_ns, start, size, place)
                     found[cid] += len(start)
                 chunk_rank += 1
-            counts = summary.statistics.channel_message_counts if summary.statistics else {}
-            if any(counts.get(cid, n) != n for cid, n in found.items()):
+            counts = summary.statistics.channel_message_counts
+            if any(counts.get(cid, 0) != n for cid, n in found.items()):
                 return None   # the indexes miss messages the statistics count
     return [builder.build() for builder in builders.values() if builder.count]
 

@@ -436,12 +436,13 @@ def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: Sampl
     if columns.msgtype == JOINT_STATE:
         names = list(layout.names)
         split = layout.positions
-        values = [(tuple(v[:split]), tuple(v[split:])) for v in columns.values.tolist()]
+        # Lists, one per message as the reader's tuples: the handlers take sequences.
+        positions = columns.values[:, :split].tolist()
+        efforts = columns.values[:, split:].tolist()
 
         def joints(r: int) -> None:
             if decoded[r]:
-                position, effort = values[r]
-                call(handlers, stamps[r], list(names), position, effort)
+                call(handlers, stamps[r], list(names), positions[r], efforts[r])
             else:
                 deliver(topic, raw[r], message_type)
         return joints
