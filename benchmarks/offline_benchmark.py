@@ -13,15 +13,20 @@ recorder and ``ros2 bag record`` write). Then, interleaved, ``--repeat`` times (
 
 It prints ``process`` / (a) (target <= 6) and ``process`` / (b) (target <= 0.15), and the
 start-up: ``legged-terrain process`` on a tiny bag (the first 0.2 s of the sample bag), which
-is the cost of a run whatever the bag's length. The figures replace the section ``offline`` of
-docs/performance.md. Usage (after ``source env.sh``):
+is the cost of a run whatever the bag's length (target <= 0.5 s). Where the time of
+``process`` goes is what the command reports of itself (medians): start-up (interpreter,
+imports, typestore, opening the bag, building the nodes), reading (the bag into columns:
+``legged_terrain.offline.columns``), the nodes (their callbacks and the in-process bus, the
+outputs built and serialized by rclpy) and writing the output bag. The figures replace the
+section ``offline`` of docs/performance.md. Usage (after ``source env.sh``):
 
-    python benchmarks/offline_benchmark.py [--quick] [--times N] [--repeat N]
+    python benchmarks/offline_benchmark.py [--quick] [--times N] [--repeat N] [--bags DIR]
 """
 
 import argparse
 from collections.abc import Callable
 from pathlib import Path
+import re
 import shutil
 import statistics
 import struct
@@ -42,7 +47,13 @@ SAMPLES = {'HADE': ROOT / 'bags/hade_rigid/hade_rigid.mcap',
            'FROG-I': ROOT / 'bags/frog_esbr/frog_esbr.mcap'}
 TARGET_CHUNKS = 6.0
 TARGET_ITER = 0.15
+TARGET_STARTUP = 0.5
 TINY_S = 0.2
+BREAKDOWN = re.compile(r'in (?P<wall>[\d.]+) s: .*\(reading (?P<read>[\d.]+) s, nodes '
+                       r'(?P<nodes>[\d.]+) s, writing (?P<write>[\d.]+) s\); '
+                       r'(?P<total>[\d.]+) s in all')
+"""The last line of ``legged-terrain process``: where its time went."""
+PARTS = ('start-up', 'read', 'nodes', 'write')
 STAMP = struct.Struct('<iI')
 """builtin_interfaces/Time (sec, nanosec) right after the 4-byte CDR encapsulation header."""
 
@@ -60,10 +71,12 @@ def shift_stamp(cdr: bytes, shift_ns: int) -> bytes:
     return cdr[:4] + STAMP.pack(*divmod(stamp, 1_000_000_000)) + cdr[12:]
 
 
-def repeated_bag(source: Path, out: Path, times: int, seconds: float = 0.0) -> tuple[int, float]:
+def repeated_bag(source: Path, out: Path, times: int, seconds: float = 0.0,
+                 reuse: bool = False) -> tuple[int, float]:
     """Write ``source`` ``times`` times over into ``out`` (zstd chunks); return messages, bag s.
 
-    With ``seconds`` > 0 only the first ``seconds`` of ``source`` are taken.
+    With ``seconds`` > 0 only the first ``seconds`` of ``source`` are taken; with ``reuse`` an
+    existing ``out`` (written so before) is kept.
     """
     with source.open('rb') as f:
         reader = make_reader(f)
@@ -75,6 +88,8 @@ def repeated_bag(source: Path, out: Path, times: int, seconds: float = 0.0) -> t
         messages = [m for m in messages if m[1] - start < seconds * 1e9]
     period = (messages[-1][1] - start) // max(len(messages) - 1, 1)
     span = messages[-1][1] - start + period
+    if reuse and out.exists():
+        return len(messages) * times, times * span / 1e9
     with out.open('wb') as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile='ros2', library='offline_benchmark')
@@ -95,16 +110,28 @@ def repeated_bag(source: Path, out: Path, times: int, seconds: float = 0.0) -> t
     return len(messages) * times, times * span / 1e9
 
 
-def process_s(bag: Path, out: Path) -> float:
-    """Return the wall time (s) of ``legged-terrain process bag --out out`` as a subprocess."""
+def process_s(bag: Path, out: Path, parts: dict[str, list[float]] | None = None) -> float:
+    """Return the wall time (s) of ``legged-terrain process bag --out out`` as a subprocess.
+
+    With ``parts``, append to ``parts[name]`` the time (s) of each of :data:`PARTS` as the
+    command reports it (start-up: the wall time but reading, nodes and writing).
+    """
     shutil.rmtree(out, ignore_errors=True)
     started = time.perf_counter()
-    result = subprocess.run(['legged-terrain', 'process', str(bag), '--out', str(out)],
+    result = subprocess.run(['legged-terrain', 'process', str(bag), '--out', str(out), '--quiet'],
                             capture_output=True, text=True, check=False)
     wall = time.perf_counter() - started
     if result.returncode != 0:
         raise SystemExit(f'legged-terrain process {bag} failed:\n{result.stderr}')
     shutil.rmtree(out, ignore_errors=True)
+    if parts is not None:
+        found = BREAKDOWN.search(result.stdout)
+        if found is None:
+            raise SystemExit(f'no time breakdown in the output of process:\n{result.stdout}')
+        read, nodes, write = (float(found[name]) for name in ('read', 'nodes', 'write'))
+        for name, value in zip(PARTS, (wall - read - nodes - write, read, nodes, write),
+                               strict=True):
+            parts.setdefault(name, []).append(value)
     return wall
 
 
@@ -149,22 +176,29 @@ def main() -> None:
     parser.add_argument('--times', type=int, help='repetitions of the sample bag')
     parser.add_argument('--repeat', type=int, default=3, help='runs of each, median taken')
     parser.add_argument('--no-page', action='store_true', help='do not update the page')
+    parser.add_argument('--bags', type=Path,
+                        help='write the long bags here and reuse those found (default: a '
+                             'temporary folder)')
     args = parser.parse_args()
     times = args.times or (10 if args.quick else 100)
     rows = []
+    parts: dict[str, dict[str, list[float]]] = {robot: {} for robot in SAMPLES}
     with tempfile.TemporaryDirectory(prefix='offline_benchmark_') as tmp:
         folder = Path(tmp)
+        kept = args.bags or folder
+        kept.mkdir(parents=True, exist_ok=True)
         bags = {}
         for robot, source in SAMPLES.items():
+            bag = kept / f'{robot}_x{times}.mcap'
             print(f'writing {robot}: {source.name} x {times} ...', flush=True)
-            bag = folder / f'{robot}_x{times}.mcap'
-            bags[robot] = (bag, *repeated_bag(source, bag, times))
+            bags[robot] = (bag, *repeated_bag(source, bag, times, reuse=args.bags is not None))
         tiny = folder / 'tiny.mcap'
         repeated_bag(SAMPLES['HADE'], tiny, 1, TINY_S)
         runs: dict[str, Callable[[], float]] = {
             'start-up': lambda: process_s(tiny, folder / 'out_tiny')}
         for robot, (bag, _, _) in bags.items():
-            runs[f'{robot} process'] = lambda b=bag, r=robot: process_s(b, folder / f'out_{r}')
+            runs[f'{robot} process'] = lambda b=bag, r=robot: process_s(
+                b, folder / f'out_{r}', parts[r])
             runs[f'{robot} chunks'] = lambda b=bag: chunks_s(b)
             runs[f'{robot} iter_messages'] = lambda b=bag: iter_messages_s(b)
         medians = median_of(args.repeat, runs)
@@ -186,6 +220,11 @@ def main() -> None:
                         f'({"PASS" if to_chunks <= TARGET_CHUNKS else "FAIL"} <= '
                         f'{TARGET_CHUNKS:g}), process / (b) {to_iter:.3f} '
                         f'({"PASS" if to_iter <= TARGET_ITER else "FAIL"} <= {TARGET_ITER:g})')
+    split = ['| bag | ' + ' | '.join(f'{name} (s)' for name in PARTS) + ' |',
+             '|' + ' --- |' * (len(PARTS) + 1)]
+    for robot, robot_parts in parts.items():
+        split.append(f'| {robot} x {times} | ' + ' | '.join(
+            f'{statistics.median(robot_parts[name]):.2f}' for name in PARTS) + ' |')
     body = '\n'.join([
         '## Offline processing (`benchmarks/offline_benchmark.py`)', '',
         f'Machine: {perfpage.machine()}. Median of {args.repeat} runs.', '',
@@ -194,7 +233,12 @@ def main() -> None:
         "decompressing every zstd chunk once; (b) mcap's `iter_messages` over the same bag.",
         '', *table, '',
         *(f'- {line}' for line in verdicts),
-        f'- start-up (`process` on the first {TINY_S:g} s of a HADE bag): {startup:.2f} s', ''])
+        f'- start-up (`process` on the first {TINY_S:g} s of a HADE bag): {startup:.2f} s '
+        f'({"PASS" if startup <= TARGET_STARTUP else "FAIL"} <= {TARGET_STARTUP:g})', '',
+        'Where the time of `process` goes, as the command reports it (medians): start-up '
+        '(interpreter, imports, typestore, opening the bag, building the nodes), reading the bag '
+        'into columns, the nodes (callbacks, in-process bus, outputs built and serialized by '
+        'rclpy), writing the output bag.', '', *split, ''])
     print(body)
     if not args.no_page:
         perfpage.update_section('offline', body)

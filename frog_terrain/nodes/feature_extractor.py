@@ -193,7 +193,7 @@ class FeatureExtractorNode(Node):
         self.received['joint_states'] += 1
         if not self._accept(stamp, 'joint_states'):
             return
-        self._feed(self.joiner.add_joint_state(stamp, names, position, effort))
+        self.extract(self.joiner.add_joint_state(stamp, names, position, effort))
 
     def _on_command(self, data: bytes) -> None:
         """Join a joint_commands message (CDR bytes)."""
@@ -211,7 +211,7 @@ class FeatureExtractorNode(Node):
         self.received['joint_commands'] += 1
         if not self._accept(stamp, 'joint_commands'):
             return
-        self._feed(self.joiner.add_joint_command(stamp, names, position))
+        self.extract(self.joiner.add_joint_command(stamp, names, position))
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         """Join a foot wrench (CDR bytes)."""
@@ -228,7 +228,7 @@ class FeatureExtractorNode(Node):
         self.received[f'{leg}/foot_wrench'] += 1
         if not self._accept(stamp, f'{leg}/foot_wrench'):
             return
-        self._feed(self.joiner.add_force(leg, stamp, force))
+        self.extract(self.joiner.add_force(leg, stamp, force))
 
     def _on_contact(self, leg: str, msg: ContactState) -> None:
         """Open a window at a touchdown reported by the contact detector."""
@@ -239,8 +239,11 @@ class FeatureExtractorNode(Node):
         if reason and reason != 'duplicate_touchdown':
             self.drops.drop(reason)
 
-    def _feed(self, samples: list[JoinedSample]) -> None:
-        """Run complete samples through the extractor and publish closed windows."""
+    def extract(self, samples: list[JoinedSample]) -> None:
+        """Run complete samples through the extractor and publish closed windows.
+
+        What the joiner emits (the offline processor's batch emits the same samples).
+        """
         self._sync_joiner_drops()
         for s in samples:
             try:

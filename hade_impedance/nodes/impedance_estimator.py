@@ -193,11 +193,18 @@ class ImpedanceEstimatorNode(Node):
         for name, count in join.expire().items():
             self.drops.drop(name, count)
         released = join.release()
-        if not released:
-            return
+        if released:
+            self.identify(leg, released)
+
+    def identify(self, leg: str, samples: list[tuple[int, float, float]]) -> None:
+        """Identify joined samples of ``leg`` (stamp ns, force N, d m), in stamp order.
+
+        What the join releases (the offline processor's batch releases the same samples);
+        the estimates they finish are published.
+        """
         ident = self.identifiers[leg]
         pub = self._pubs[leg]
-        for sample_ns, force, d in released:
+        for sample_ns, force, d in samples:
             ev = ident.push(sample_ns / NS_PER_S, force, d)
             self.samples[leg] += 1
             if ev < 0:

@@ -389,7 +389,14 @@ def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
     order = np.lexsort((np.concatenate([c.place for c in columns]), log_ns))
     topic_of = np.concatenate([np.full(len(c), i) for i, c in enumerate(columns)])[order]
     row_of = np.concatenate([np.arange(len(c)) for c in columns])[order]
-    feeders = [_feeder(c, fed, copied, router, writer, reader) for c in columns]
+    # Where each row is delivered; the nodes whose work is planned over the whole columns.
+    position = np.empty(len(order), dtype=np.int64)
+    position[order] = np.arange(len(order))
+    bounds = np.cumsum([0] + [len(c) for c in columns])
+    delivery = {c.topic: position[a:b] for c, a, b in zip(columns, bounds[:-1], bounds[1:],
+                                                         strict=True)}
+    plans = _plans(router, {c.topic: c for c in columns}, delivery)
+    feeders = [_feeder(c, fed, copied, router, writer, reader, plans) for c in columns]
     is_fed = np.array([c.topic in fed for c in columns])[topic_of]
     fed_ns = log_ns[order][is_fed]
     read_s = clock() - started
@@ -405,15 +412,36 @@ def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
             bar.update(count)
     if bar is not None:
         bar.update(count, force=True)
+    for plan in plans:
+        plan.finish()
     copies = sum(len(c) for c in columns if c.topic not in fed)
     bag_s = float(fed_ns[-1] - fed_ns[0]) / 1e9 if len(fed_ns) else 0.0
     return {'in': count, 'copied': copies, 'bag_s': bag_s, 'setup_s': started - called,
             'read_s': read_s, 'loop_s': clock() - started}
 
 
+def _plans(router: SampleRouter, columns: dict[str, Any],
+           delivery: dict[str, Any]) -> list[Any]:
+    """Return the batch plans (``legged_terrain.offline.hade``) of the nodes they apply to."""
+    from legged_terrain.offline.frog import plan_extractor
+    from legged_terrain.offline.hade import plan_estimator
+
+    nodes = {id(node): node for topic in router.routes
+             for _, _, node in router.bus.subscribers(topic)}
+    plans = []
+    for node in nodes.values():
+        plan = plan_estimator(node, columns, delivery) or plan_extractor(node, columns, delivery)
+        if plan is not None and all(topic in router.routes for topic in plan.handlers):
+            plans.append(plan)
+    return plans
+
+
 def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: SampleRouter,
-            writer: BagWriter, reader: BagReader) -> Any:
-    """Return the function that hands row ``r`` of ``columns`` (TopicColumns) on."""
+            writer: BagWriter, reader: BagReader, plans: list[Any]) -> Any:
+    """Return the function that hands row ``r`` of ``columns`` (TopicColumns) on.
+
+    A node with a batch plan among ``plans`` gets the plan's handler instead of its own.
+    """
     from legged_terrain.offline.columns import JOINT_STATE
 
     topic, raw = columns.topic, columns.raw
@@ -430,7 +458,12 @@ def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: Sampl
     layout = columns.layout
     if route is None or layout is None:
         return lambda r: deliver(topic, raw[r], message_type)
-    handlers, call = route[1], router.bus.call
+    handlers, call = list(route[1]), router.bus.call
+    subscribers = router.bus.subscribers(topic)
+    for plan in plans:
+        if topic in plan.handlers:
+            at = [node for _, _, node in subscribers].index(plan.node)
+            handlers[at] = plan.handlers[topic]
     decoded = columns.decoded.tolist()
     stamps = columns.stamp_ns.tolist()
     if columns.msgtype == JOINT_STATE:

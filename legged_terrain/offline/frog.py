@@ -1,0 +1,139 @@
+"""The FROG-I feature extractor's sample join, planned over whole columns (offline batch).
+
+Per message the feature extractor node checks its clock and joins ``joint_states``,
+``joint_commands`` and every leg's foot force by exact stamp (``frog_terrain.join.SampleJoiner``),
+which emits a stamp's sample once its last part arrives, to the extractor
+(``FeatureExtractorNode.extract``). For clean streams the outcome is known from the columns:
+
+- every message of its input topics read into columns; per topic, stamps >= 0 and strictly
+  increasing in delivery order; no restarted source (``MessageClock.observe_batch``);
+- both joint streams name every joint of the sample and carry one value per name;
+- all topics carry the same stamps, and the stamps complete in stamp order with few pending at
+  any time (so the joiner drops nothing: no late message, no incomplete sample);
+
+then the sample of a stamp is emitted at the delivery of its last part, with the values the
+joiner would gather. :class:`ExtractorPlan` hands it to ``extract`` at that delivery. Anything
+else returns no plan and the node takes its messages one by one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from legged_terrain.offline.hade import delivered_stamps
+
+if TYPE_CHECKING:
+    from frog_terrain.nodes.feature_extractor import FeatureExtractorNode
+    from legged_terrain.offline.columns import TopicColumns
+
+Int64Array = npt.NDArray[np.int64]
+MAX_PENDING = 64
+"""The most stamps pending at once in a planned join (the joiner holds up to 400)."""
+
+
+class ExtractorPlan:
+    """Hand the extractor its joined samples at the deliveries that complete them.
+
+    Attributes:
+        handlers: topic -> the handler that replaces the node's own on that topic (it takes
+            the same values and ignores them: the plan knows them).
+    """
+
+    def __init__(self, node: FeatureExtractorNode, topics: dict[str, str],
+                 emitted: dict[str, list[list[Any]]], clock_ns: int) -> None:
+        from frog_terrain.join import JoinedSample
+
+        self.node = node
+        self._sample = JoinedSample
+        self._emitted = emitted
+        self._next = dict.fromkeys(topics.values(), 0)
+        self._clock_ns = clock_ns
+        self._topics = topics
+        self.handlers: dict[str, Callable[..., None]] = {
+            topic: (lambda *values, topic=topic: self._deliver(topic))
+            for topic in topics.values()}
+
+    def _deliver(self, topic: str) -> None:
+        k = self._next[topic]
+        self._next[topic] = k + 1
+        samples = self._emitted[topic][k]
+        if samples:  # (with none the node's extract only reports the joiner's drops: none)
+            self.node.extract([self._sample(*sample) for sample in samples])
+
+    def finish(self) -> None:
+        """Leave the node's clock and counts as the messages one by one would have."""
+        self.node.clock.now_ns = self._clock_ns
+        for name, topic in self._topics.items():
+            self.node.received[name] += self._next[topic]
+
+
+def plan_extractor(node: Any, columns: dict[str, TopicColumns],
+                   delivery: dict[str, Int64Array]) -> ExtractorPlan | None:
+    """Return the plan of ``node``'s join over ``columns``, or None when it does not apply.
+
+    Args:
+        node: a node; a plan is made only for a FeatureExtractorNode.
+        columns: topic -> its columns (every row in file order).
+        delivery: topic -> the delivery position of each row (the bag's order over all topics).
+    """
+    from frog_terrain.nodes.feature_extractor import FeatureExtractorNode
+
+    if not isinstance(node, FeatureExtractorNode):
+        return None
+    legs, joint_names = node.joiner.legs, node.joiner.joint_names
+    names = {'joint_states': 'joint_states', 'joint_commands': 'joint_commands'}
+    names.update({f'{leg}/foot_wrench': f'{leg}/foot_wrench' for leg in legs})
+    topics = {name: node.resolve_topic_name(name) for name in names}
+    if set(topics) != set(node.received) or any(
+            t not in columns or not columns[t].decoded.all() for t in topics.values()):
+        return None
+    delivered = delivered_stamps(node.clock, columns, delivery, list(topics.values()))
+    if delivered is None:
+        return None
+    order, stamps, clock_ns = delivered
+    reference = stamps[topics['joint_states']]
+    if any(not np.array_equal(s, reference) for s in stamps.values()):
+        return None
+    values = {}
+    for name in ('joint_states', 'joint_commands'):
+        layout = columns[topics[name]].layout
+        if (layout is None or not set(joint_names) <= set(layout.names)
+                or layout.positions != len(layout.names)
+                or (name == 'joint_states' and len(layout.offsets) != 2 * layout.positions)):
+            return None
+        rows = columns[topics[name]].values[order[topics[name]]]
+        picked = [layout.names.index(j) for j in joint_names]
+        values[name] = rows[:, picked]
+        if name == 'joint_states':
+            values['current'] = rows[:, [layout.positions + i for i in picked]]
+    force = np.stack([columns[topics[f'{leg}/foot_wrench']].values[
+        order[topics[f'{leg}/foot_wrench']], 0] for leg in legs], axis=1) if legs else None
+    # Completed at the delivery of its last part; in stamp order, few pending at once.
+    at = np.stack([delivery[t][order[t]] for t in topics.values()], axis=1)
+    complete, first = at.max(axis=1), at.min(axis=1)
+    if len(complete) > 1 and (np.diff(complete) <= 0).any():
+        return None
+    pending = (np.searchsorted(np.sort(first), first, side='left')
+               - np.searchsorted(complete, first, side='left'))
+    if len(pending) and pending.max() >= MAX_PENDING:
+        return None
+    if force is None:
+        return None
+    samples = [[int(ns), f, p, c, a] for ns, f, p, c, a in zip(
+        reference.tolist(), force, values['joint_states'], values['joint_commands'],
+        values['current'], strict=True)]
+    emitted: dict[str, list[list[Any]]] = {t: [[] for _ in range(len(reference))]
+                                           for t in topics.values()}
+    topic_list = list(topics.values())
+    last = at.argmax(axis=1)
+    for i, column in enumerate(last.tolist()):
+        # The topic whose message completes the stamp, at that message's place in its topic.
+        emitted[topic_list[column]][i].append(samples[i])
+    return ExtractorPlan(node, topics, emitted, clock_ns)
+
+
+__all__ = ['MAX_PENDING', 'ExtractorPlan', 'plan_extractor']
