@@ -63,26 +63,22 @@ class EstimatorPlan:
                  joints_topic: str, wrench_topics: dict[str, str], last: dict[str, int],
                  clock_ns: int) -> None:
         self.node = node
-        self._schedules = {s.leg: s for s in schedules}
-        self._delivery = dict.fromkeys(self._schedules, 0)
-        self._sample = dict.fromkeys(self._schedules, 0)
         self._last = last
         self._clock_ns = clock_ns
-        legs = list(self._schedules)
-        self.handlers: dict[str, Callable[..., None]] = {
-            joints_topic: lambda *values: [self._deliver(leg) for leg in legs]}
-        self.handlers.update({topic: (lambda *values, leg=leg: self._deliver(leg))
-                              for leg, topic in wrench_topics.items()})
+        identify = node.identify
+        legs = [s.leg for s in schedules]
+        # Per leg, the samples each delivery releases (None: none), handed on in turn.
+        batches = {s.leg: iter(_batches(s)) for s in schedules}
 
-    def _deliver(self, leg: str) -> None:
-        schedule = self._schedules[leg]
-        k = self._delivery[leg]
-        self._delivery[leg] = k + 1
-        count = schedule.released[k]
-        if count:
-            first = self._sample[leg]
-            self._sample[leg] = first + count
-            self.node.identify(leg, list(schedule.samples[first:first + count]))
+        def deliver(leg: str) -> None:
+            batch = next(batches[leg])
+            if batch is not None:
+                identify(leg, batch)
+
+        self.handlers: dict[str, Callable[..., None]] = {
+            joints_topic: lambda *values: [deliver(leg) for leg in legs]}
+        self.handlers.update({topic: (lambda *values, leg=leg: deliver(leg))
+                              for leg, topic in wrench_topics.items()})
 
     def finish(self) -> None:
         """Leave the node's clock and joins as the messages one by one would have."""
@@ -92,6 +88,16 @@ class EstimatorPlan:
             join.last_disp_ns = self._last['joints']
             join.newest_ns = max(join.last_force_ns, join.last_disp_ns)
             join.released_ns = join.newest_ns
+
+
+def _batches(schedule: LegSchedule) -> list[list[tuple[int, float, float]] | None]:
+    """Return the samples released at each delivery of ``schedule`` (None: none)."""
+    out: list[list[tuple[int, float, float]] | None] = []
+    first = 0
+    for count in schedule.released:
+        out.append(list(schedule.samples[first:first + count]) if count else None)
+        first += count
+    return out
 
 
 def plan_estimator(node: Any, columns: dict[str, TopicColumns],
@@ -136,7 +142,7 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
             total = total + gain * taken[:, i]
         d = model.offset_m + total
         force = columns[topic].values[order[topic], 0]
-        released = _releases(delivery[topic][order[topic]], delivery[joints_topic][
+        released = join_releases(delivery[topic][order[topic]], delivery[joints_topic][
             order[joints_topic]], stamps[topic], node.joins[leg].window_ns)
         if released is None:
             return None
@@ -168,7 +174,7 @@ def delivered_stamps(clock: Any, columns: dict[str, TopicColumns], delivery: dic
     return None if clock_ns is None else (order, stamps, clock_ns)
 
 
-def _releases(force_at: Int64Array, joints_at: Int64Array, stamps: Int64Array,
+def join_releases(force_at: Int64Array, joints_at: Int64Array, stamps: Int64Array,
               window_ns: int) -> Int64Array | None:
     """Return how many samples the join releases at each delivery of its two topics.
 
@@ -194,4 +200,4 @@ def _releases(force_at: Int64Array, joints_at: Int64Array, stamps: Int64Array,
     return np.bincount(release, minlength=2 * n)
 
 
-__all__ = ['EstimatorPlan', 'LegSchedule', 'delivered_stamps', 'plan_estimator']
+__all__ = ['EstimatorPlan', 'LegSchedule', 'delivered_stamps', 'join_releases', 'plan_estimator']

@@ -8,6 +8,13 @@ newest message time written before it), the bag's ground truth is copied along, 
 each derived topic is written as a CSV file. Since the nodes compute on message time, the
 output is the one the live graph gives when the same bag is replayed to it.
 
+The fastest way there (``method='auto'`` on an MCAP bag): the bag's sensor streams are read
+into numpy columns (``legged_terrain.offline.columns``) and handed to the nodes' handlers of
+decoded values; for clean streams the estimator's and the feature extractor's joins are
+planned over the whole columns (``legged_terrain.offline.hade``, ``legged_terrain.offline.frog``)
+and the nodes' own ``identify``/``extract`` get the joined samples at the deliveries where the
+joins would release them. The per-message ways (``'chunks'``, ``'rosbags'``) give the same output.
+
 The output is atomic: the bag is written under ``<out>.partial-<pid>/`` beside ``out`` and
 renamed to ``out`` once closed, so a failure or a signal leaves nothing at ``out``; a partial
 directory that a killed run left (its process gone) is removed by the next run, which says so.
@@ -270,7 +277,8 @@ def process_into(bag: str, out: str, robot: str | None = None, params_file: str 
         building the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus),
         ``write_s`` (writing the output and closing it), ``wall_s`` (those three),
         ``total_s`` (the whole call); ``real_time_factor`` = bag_s / wall_s and
-        ``end_to_end_factor`` = bag_s / total_s.
+        ``end_to_end_factor`` = bag_s / total_s; ``batched``: the nodes whose joins were
+        planned over whole columns (``legged_terrain.offline.hade``, ``.frog``).
 
     Raises:
         legged_terrain.bag.bagio.BagError: the input cannot be read or the output written.
@@ -383,7 +391,7 @@ def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
         return None
     if not columns:
         return {'in': 0, 'copied': 0, 'bag_s': 0.0, 'setup_s': started - called,
-                'read_s': clock() - started, 'loop_s': clock() - started}
+                'read_s': clock() - started, 'loop_s': clock() - started, 'batched': []}
     # The bag's order over all topics: log time, then file, chunk and record order.
     log_ns = np.concatenate([c.log_ns for c in columns])
     order = np.lexsort((np.concatenate([c.place for c in columns]), log_ns))
@@ -414,10 +422,11 @@ def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
         bar.update(count, force=True)
     for plan in plans:
         plan.finish()
+    batched = sorted(plan.node.get_name() for plan in plans)
     copies = sum(len(c) for c in columns if c.topic not in fed)
     bag_s = float(fed_ns[-1] - fed_ns[0]) / 1e9 if len(fed_ns) else 0.0
     return {'in': count, 'copied': copies, 'bag_s': bag_s, 'setup_s': started - called,
-            'read_s': read_s, 'loop_s': clock() - started}
+            'read_s': read_s, 'loop_s': clock() - started, 'batched': batched}
 
 
 def _plans(router: SampleRouter, columns: dict[str, Any],
@@ -527,7 +536,7 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: Sa
         bar.update(count, force=True)
     bag_s = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
     return {'in': count, 'copied': copies, 'bag_s': bag_s, 'setup_s': started - called,
-            'read_s': read_s, 'loop_s': clock() - started}
+            'read_s': read_s, 'loop_s': clock() - started, 'batched': []}
 
 
 __all__ = ['COPIED_TOPICS', 'METHODS', 'PARTIAL', 'WALL_STAMPED_TOPICS', 'Progress',
