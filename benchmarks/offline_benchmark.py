@@ -25,6 +25,7 @@ section ``offline`` of docs/performance.md. Usage (after ``source env.sh``):
 
 import argparse
 from collections.abc import Callable
+import os
 from pathlib import Path
 import re
 import shutil
@@ -201,7 +202,9 @@ def main() -> None:
                 b, folder / f'out_{r}', parts[r])
             runs[f'{robot} chunks'] = lambda b=bag: chunks_s(b)
             runs[f'{robot} iter_messages'] = lambda b=bag: iter_messages_s(b)
+        load_before = os.getloadavg()[0]
         medians = median_of(args.repeat, runs)
+        load_after = os.getloadavg()[0]
     for robot, (_, messages, bag_s) in bags.items():
         process, chunks, iterate = (medians[f'{robot} {what}']
                                     for what in ('process', 'chunks', 'iter_messages'))
@@ -227,7 +230,9 @@ def main() -> None:
             f'{statistics.median(robot_parts[name]):.2f}' for name in PARTS) + ' |')
     body = '\n'.join([
         '## Offline processing (`benchmarks/offline_benchmark.py`)', '',
-        f'Machine: {perfpage.machine()}. Median of {args.repeat} runs.', '',
+        f'Machine: {perfpage.machine()}. Median of {args.repeat} runs. Load average (1 min) '
+        f'{load_before:.1f} before, {load_after:.1f} after, on {os.cpu_count()} cores (other '
+        'work shares the machine: every ratio compares runs of the same moments).', '',
         '`process`: whole `legged-terrain process BAG --out OUT` subprocess (interpreter start '
         'included) over a sample bag repeated with shifted stamps; (a) reading and '
         "decompressing every zstd chunk once; (b) mcap's `iter_messages` over the same bag.",
