@@ -44,25 +44,31 @@ class ExtractorPlan:
     """
 
     def __init__(self, node: FeatureExtractorNode, topics: dict[str, str],
-                 emitted: dict[str, list[list[Any]]], clock_ns: int) -> None:
+                 completes: dict[str, list[int]], sample: tuple[Any, ...], clock_ns: int) -> None:
+        """Plan ``completes``: per topic, per delivery, the sample it completes (-1: none).
+
+        ``sample``: stamps (ns, list), forces (stamps, legs), positions, commands, currents
+        (stamps, joints), the joined values in stamp order.
+        """
         from frog_terrain.join import JoinedSample
 
         self.node = node
-        self._sample = JoinedSample
-        self._emitted = emitted
         self._next = dict.fromkeys(topics.values(), 0)
         self._clock_ns = clock_ns
         self._topics = topics
-        self.handlers: dict[str, Callable[..., None]] = {
-            topic: (lambda *values, topic=topic: self._deliver(topic))
-            for topic in topics.values()}
+        extract = node.extract
+        stamps, force, position, command, current = sample
 
-    def _deliver(self, topic: str) -> None:
-        k = self._next[topic]
-        self._next[topic] = k + 1
-        samples = self._emitted[topic][k]
-        if samples:  # (with none the node's extract only reports the joiner's drops: none)
-            self.node.extract([self._sample(*sample) for sample in samples])
+        def deliver(topic: str) -> None:
+            k = self._next[topic]
+            self._next[topic] = k + 1
+            i = completes[topic][k]
+            if i >= 0:  # (with none the node's extract only reports the joiner's drops: none)
+                extract([JoinedSample(stamps[i], force[i], position[i], command[i],
+                                      current[i])])
+
+        self.handlers: dict[str, Callable[..., None]] = {
+            topic: (lambda *values, topic=topic: deliver(topic)) for topic in topics.values()}
 
     def finish(self) -> None:
         """Leave the node's clock and counts as the messages one by one would have."""
@@ -123,17 +129,18 @@ def plan_extractor(node: Any, columns: dict[str, TopicColumns],
         return None
     if force is None:
         return None
-    samples = [[int(ns), f, p, c, a] for ns, f, p, c, a in zip(
-        reference.tolist(), force, values['joint_states'], values['joint_commands'],
-        values['current'], strict=True)]
-    emitted: dict[str, list[list[Any]]] = {t: [[] for _ in range(len(reference))]
-                                           for t in topics.values()}
     topic_list = list(topics.values())
+    completes = {t: np.full(len(reference), -1, dtype=np.int64) for t in topic_list}
+    # The topic whose message completes each stamp, at that message's place in its topic
+    # (the k-th delivery of every topic carries the k-th stamp).
     last = at.argmax(axis=1)
-    for i, column in enumerate(last.tolist()):
-        # The topic whose message completes the stamp, at that message's place in its topic.
-        emitted[topic_list[column]][i].append(samples[i])
-    return ExtractorPlan(node, topics, emitted, clock_ns)
+    for column, topic in enumerate(topic_list):
+        done = np.flatnonzero(last == column)
+        completes[topic][done] = done
+    sample = (reference.tolist(), force, values['joint_states'], values['joint_commands'],
+              values['current'])
+    return ExtractorPlan(node, topics, {t: c.tolist() for t, c in completes.items()}, sample,
+                         clock_ns)
 
 
 __all__ = ['MAX_PENDING', 'ExtractorPlan', 'plan_extractor']

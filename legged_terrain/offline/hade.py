@@ -41,14 +41,16 @@ class LegSchedule:
 
     Attributes:
         leg: the leg's name.
-        released: samples released at each delivery of the leg's two topics, in delivery order,
-            shape (deliveries,).
-        samples: the joined samples (stamp ns, force N, d m), in stamp order.
+        released: samples released at each delivery of the leg's two topics, in delivery order.
+        stamps_ns: the joined samples' stamps (ns), in stamp order; ``force_n`` their foot
+            forces (N) and ``d_m`` their displacements (m), the same length.
     """
 
     leg: str
-    released: tuple[int, ...]
-    samples: tuple[tuple[int, float, float], ...]
+    released: list[int]
+    stamps_ns: list[int]
+    force_n: list[float]
+    d_m: list[float]
 
 
 class EstimatorPlan:
@@ -67,13 +69,19 @@ class EstimatorPlan:
         self._clock_ns = clock_ns
         identify = node.identify
         legs = [s.leg for s in schedules]
-        # Per leg, the samples each delivery releases (None: none), handed on in turn.
-        batches = {s.leg: iter(_batches(s)) for s in schedules}
+        # Per leg, how many samples each delivery releases, handed on in turn. The samples are
+        # made when released: millions of tuples made at once would keep the collector busy.
+        counts = {s.leg: iter(s.released) for s in schedules}
+        taken = dict.fromkeys(legs, 0)
+        columns = {s.leg: (s.stamps_ns, s.force_n, s.d_m) for s in schedules}
 
         def deliver(leg: str) -> None:
-            batch = next(batches[leg])
-            if batch is not None:
-                identify(leg, batch)
+            count = next(counts[leg])
+            if count:
+                first = taken[leg]
+                taken[leg] = first + count
+                stamps, force, d = columns[leg]
+                identify(leg, [(stamps[i], force[i], d[i]) for i in range(first, first + count)])
 
         self.handlers: dict[str, Callable[..., None]] = {
             joints_topic: lambda *values: [deliver(leg) for leg in legs]}
@@ -88,16 +96,6 @@ class EstimatorPlan:
             join.last_disp_ns = self._last['joints']
             join.newest_ns = max(join.last_force_ns, join.last_disp_ns)
             join.released_ns = join.newest_ns
-
-
-def _batches(schedule: LegSchedule) -> list[list[tuple[int, float, float]] | None]:
-    """Return the samples released at each delivery of ``schedule`` (None: none)."""
-    out: list[list[tuple[int, float, float]] | None] = []
-    first = 0
-    for count in schedule.released:
-        out.append(list(schedule.samples[first:first + count]) if count else None)
-        first += count
-    return out
 
 
 def plan_estimator(node: Any, columns: dict[str, TopicColumns],
@@ -146,8 +144,8 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
             order[joints_topic]], stamps[topic], node.joins[leg].window_ns)
         if released is None:
             return None
-        samples = tuple(zip(stamps[topic].tolist(), force.tolist(), d.tolist(), strict=True))
-        schedules.append(LegSchedule(leg, tuple(released.tolist()), samples))
+        schedules.append(LegSchedule(leg, released.tolist(), stamps[topic].tolist(),
+                                     force.tolist(), d.tolist()))
     last = {'joints': int(stamps[joints_topic][-1]) if len(stamps[joints_topic]) else -1}
     last.update({f'force:{leg}': int(stamps[t][-1]) if len(stamps[t]) else -1
                  for leg, t in wrench_topics.items()})

@@ -478,13 +478,15 @@ def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: Sampl
     if columns.msgtype == JOINT_STATE:
         names = list(layout.names)
         split = layout.positions
-        # Lists, one per message as the reader's tuples: the handlers take sequences.
-        positions = columns.values[:, :split].tolist()
-        efforts = columns.values[:, split:].tolist()
+        # One flat list: a list per message, made at once, would keep the collector busy.
+        width = columns.values.shape[1]
+        flat = columns.values.ravel().tolist()
 
         def joints(r: int) -> None:
             if decoded[r]:
-                call(handlers, stamps[r], list(names), positions[r], efforts[r])
+                at = r * width
+                call(handlers, stamps[r], list(names), flat[at:at + split],
+                     flat[at + split:at + width])
             else:
                 deliver(topic, raw[r], message_type)
         return joints
