@@ -4,8 +4,8 @@
 arrival orders of the two streams (late partners included: then the join drops parts and the
 plan must refuse). The plans are used on the clean sample bags (``stats['batched']``) and not on
 a bag whose streams are not clean, and either way the output is the general path's (the
-three-way equivalence of test/legged_terrain/cli/test_cli_process.py covers every sample bag and
-bad input).
+equivalence runs of test/legged_terrain/cli/test_cli_process.py cover every sample bag and bad
+input).
 """
 
 from pathlib import Path
@@ -78,13 +78,10 @@ def _run(tmp_path: Path, bag: Path, name: str, method: str, fast: bool) -> tuple
 @pytest.mark.ros
 @pytest.mark.parametrize('name, node', [('hade_rigid', 'hade_impedance_estimator'),
                                         ('frog_esbr', 'frog_feature_extractor')])
-def test_the_plans_are_used_on_clean_bags_and_give_the_general_paths_output(tmp_path, name,
-                                                                           node):
-    planned, planned_out = _run(tmp_path, BAGS / name, 'columns', 'columns', True)
-    general, general_out = _run(tmp_path, BAGS / name, 'general', 'rosbags', False)
-    assert planned['batched'] == [node] and general['batched'] == []
-    assert planned['drops'] == general['drops'] and planned['out'] == general['out']
-    assert len(planned_out) > 10 and planned_out == general_out
+def test_the_plans_are_used_on_clean_bags(tmp_path, name, node):
+    """Their output equals the general path's: test_cli_process.py compares every sample bag."""
+    stats = process(str(BAGS / name), str(tmp_path / 'out'), progress=False, method='columns')
+    assert stats['batched'] == [node] and stats['drops'] == {}
 
 
 @pytest.mark.ros
