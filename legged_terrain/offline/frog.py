@@ -19,6 +19,7 @@ else returns no plan and the node takes its messages one by one.
 from __future__ import annotations
 
 from collections.abc import Callable
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -86,9 +87,9 @@ def plan_extractor(node: Any, columns: dict[str, TopicColumns],
         columns: topic -> its columns (every row in file order).
         delivery: topic -> the delivery position of each row (the bag's order over all topics).
     """
-    from frog_terrain.nodes.feature_extractor import FeatureExtractorNode
-
-    if not isinstance(node, FeatureExtractorNode):
+    # A node of that class exists only if its module was imported: no import for other graphs.
+    module = sys.modules.get('frog_terrain.nodes.feature_extractor')
+    if module is None or not isinstance(node, module.FeatureExtractorNode):
         return None
     legs, joint_names = node.joiner.legs, node.joiner.joint_names
     names = {'joint_states': 'joint_states', 'joint_commands': 'joint_commands'}

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -107,9 +108,9 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
         columns: topic -> its columns (every row in file order).
         delivery: topic -> the delivery position of each row (the bag's order over all topics).
     """
-    from hade_impedance.nodes.impedance_estimator import ImpedanceEstimatorNode
-
-    if not isinstance(node, ImpedanceEstimatorNode):
+    # A node of that class exists only if its module was imported: no import for other graphs.
+    module = sys.modules.get('hade_impedance.nodes.impedance_estimator')
+    if module is None or not isinstance(node, module.ImpedanceEstimatorNode):
         return None
     joints_topic = node.resolve_topic_name('joint_states')
     wrench_topics = {leg: node.resolve_topic_name(f'{leg}/foot_wrench') for leg in node.legs}
