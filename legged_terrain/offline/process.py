@@ -8,6 +8,13 @@ newest message time written before it), the bag's ground truth is copied along, 
 each derived topic is written as a CSV file. Since the nodes compute on message time, the
 output is the one the live graph gives when the same bag is replayed to it.
 
+The fastest way there (``method='auto'`` on an MCAP bag): the bag's sensor streams are read
+into numpy columns (``legged_terrain.offline.columns``) and handed to the nodes' handlers of
+decoded values; for clean streams the estimator's and the feature extractor's joins are
+planned over the whole columns (``legged_terrain.offline.hade``, ``legged_terrain.offline.frog``)
+and the nodes' own ``identify``/``extract`` get the joined samples at the deliveries where the
+joins would release them. The per-message ways (``'chunks'``, ``'rosbags'``) give the same output.
+
 The output is atomic: the bag is written under ``<out>.partial-<pid>/`` beside ``out`` and
 renamed to ``out`` once closed, so a failure or a signal leaves nothing at ``out``; a partial
 directory that a killed run left (its process gone) is removed by the next run, which says so.
@@ -36,8 +43,10 @@ COPIED_TOPICS = ('/ground_truth/terrain',)
 WALL_STAMPED_TOPICS = ('/diagnostics',)
 """Derived topics whose header stamp is the node's clock, not message time."""
 
-METHODS = ('auto', 'chunks', 'rosbags')
-"""How the bag is read (``legged_terrain.bag.bagio.BagReader.messages``); the same output."""
+METHODS = ('auto', 'columns', 'chunks', 'rosbags')
+"""How the bag is read; the same output. 'columns': the MCAP chunks into numpy columns
+(``legged_terrain.offline.columns``); 'chunks', 'rosbags': message by message
+(``legged_terrain.bag.bagio.BagReader.messages``); 'auto': columns when the bag allows it."""
 
 
 def detect_robot(topics: set[str]) -> str:
@@ -271,7 +280,9 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
         ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag, building
         the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus), ``write_s``
         (writing the output and closing it), ``wall_s`` (those three), ``total_s`` (the whole
-        call); ``real_time_factor`` = bag_s / wall_s and ``end_to_end_factor`` = bag_s / total_s.
+        call); ``real_time_factor`` = bag_s / wall_s and ``end_to_end_factor`` = bag_s / total_s;
+        ``batched``: the nodes whose joins were planned over whole columns
+        (``legged_terrain.offline.hade``, ``.frog``).
 
     Raises:
         legged_terrain.bag.bagio.BagError: the input cannot be read or the output written.
@@ -323,7 +334,15 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
                                   if fast else {})
             copied = [name for name in COPIED_TOPICS if name in topics]
             bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
-            stats = _feed(reader, fed, copied, router, writer, bar, method, called)
+            stats = None
+            if method in ('auto', 'columns'):
+                stats = _feed_columns(reader, fed, copied, router, writer, bar, called)
+                if stats is None and method == 'columns':
+                    raise bagio.BagError(f'cannot read {bag} into columns: not an MCAP bag '
+                                         'whose chunks its summary and message indexes locate')
+            if stats is None:
+                stats = _feed(reader, fed, copied, router, writer, bar,
+                              'auto' if method == 'columns' else method, called)
             # The end of the bag ends the contacts under way: their TRUNCATED estimates.
             ended = {node.get_name(): node.finish_data() for node in nodes
                      if hasattr(node, 'finish_data')}
@@ -358,6 +377,157 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
 
 def _ratio(bag_s: float, seconds: float) -> float:
     return bag_s / seconds if seconds > 0 else float('inf')
+
+
+def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
+                  router: SampleRouter, writer: BagWriter, bar: Progress | None,
+                  called: float) -> dict[str, Any] | None:
+    """Feed the bag as ``_feed`` does, read into columns (``legged_terrain.offline.columns``).
+
+    The topics with a fast route (``router.routes``) are read into columns and their decoded
+    rows handed to the nodes' handlers; every other message keeps its bytes and goes the
+    per-message way (``router.deliver``, the output writer for ``copied``), all in the bag's
+    order (log time, then file and record order). Return the statistics of ``_feed``, or None
+    when the bag cannot be read into columns (nothing was fed).
+    """
+    import numpy as np
+
+    from legged_terrain.offline.columns import read_columns
+
+    clock = time.perf_counter
+    started = clock()
+    columns = read_columns(reader, {**{t: t in router.routes for t in fed},
+                                    **dict.fromkeys(copied, False)})
+    if columns is None:
+        return None
+    if not columns:
+        return {'in': 0, 'copied': 0, 'copy_drops': {}, 'bag_s': 0.0,
+                'setup_s': started - called, 'read_s': clock() - started,
+                'loop_s': clock() - started, 'batched': []}
+    # The bag's order over all topics: log time, then file, chunk and record order.
+    log_ns = np.concatenate([c.log_ns for c in columns])
+    order = np.lexsort((np.concatenate([c.place for c in columns]), log_ns))
+    topic_of = np.concatenate([np.full(len(c), i) for i, c in enumerate(columns)])[order]
+    row_of = np.concatenate([np.arange(len(c)) for c in columns])[order]
+    # Where each row is delivered; the nodes whose work is planned over the whole columns.
+    position = np.empty(len(order), dtype=np.int64)
+    position[order] = np.arange(len(order))
+    bounds = np.cumsum([0] + [len(c) for c in columns])
+    delivery = {c.topic: position[a:b] for c, a, b in zip(columns, bounds[:-1], bounds[1:],
+                                                         strict=True)}
+    plans = _plans(router, {c.topic: c for c in columns}, delivery)
+    malformed: dict[str, int] = {}  # copied topic -> messages that do not decode
+    feeders = [_feeder(c, fed, copied, router, writer, reader, plans, malformed)
+               for c in columns]
+    is_fed = np.array([c.topic in fed for c in columns])[topic_of]
+    fed_ns = log_ns[order][is_fed]
+    read_s = clock() - started
+    count = 0
+    block = 1024
+    topics, rows = topic_of.tolist(), row_of.tolist()
+    for begin in range(0, len(topics), block):
+        for topic, row in zip(topics[begin:begin + block], rows[begin:begin + block],
+                              strict=True):
+            feeders[topic](row)
+        count = min(begin + block, len(topics))
+        if bar is not None:
+            bar.update(count)
+    if bar is not None:
+        bar.update(count, force=True)
+    for plan in plans:
+        plan.finish()
+    batched = sorted(plan.node.get_name() for plan in plans)
+    copies = sum(len(c) for c in columns if c.topic not in fed) - sum(malformed.values())
+    bag_s = float(fed_ns[-1] - fed_ns[0]) / 1e9 if len(fed_ns) else 0.0
+    return {'in': count, 'copied': copies, 'copy_drops': malformed, 'bag_s': bag_s,
+            'setup_s': started - called, 'read_s': read_s, 'loop_s': clock() - started,
+            'batched': batched}
+
+
+def _plans(router: SampleRouter, columns: dict[str, Any],
+           delivery: dict[str, Any]) -> list[Any]:
+    """Return the batch plans (``legged_terrain.offline.hade``) of the nodes they apply to."""
+    from legged_terrain.offline.frog import plan_extractor
+    from legged_terrain.offline.hade import plan_estimator
+
+    nodes = {id(node): node for topic in router.routes
+             for _, _, node in router.bus.subscribers(topic)}
+    plans = []
+    for node in nodes.values():
+        plan = plan_estimator(node, columns, delivery) or plan_extractor(node, columns, delivery)
+        if plan is not None and all(topic in router.routes for topic in plan.handlers):
+            plans.append(plan)
+    return plans
+
+
+def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: SampleRouter,
+            writer: BagWriter, reader: BagReader, plans: list[Any],
+            malformed: dict[str, int]) -> Any:
+    """Return the function that hands row ``r`` of ``columns`` (TopicColumns) on.
+
+    A node with a batch plan among ``plans`` gets the plan's handler instead of its own. A
+    copied message that does not decode is left out and counted in ``malformed``, as ``_feed``
+    does.
+    """
+    from legged_terrain.offline.columns import JOINT_STATE
+
+    topic, raw = columns.topic, columns.raw
+    if topic not in fed:
+        from rclpy.serialization import deserialize_message
+
+        from legged_terrain.ros.generic import message_class
+
+        info = reader.topics[topic]
+        copied_class = message_class(info.msgtype)
+
+        def copy(r: int) -> None:
+            try:
+                # Copied, not processed: still never garbage copied along unreported.
+                deserialize_message(raw[r], copied_class)
+            except Exception:  # noqa: BLE001 - a corrupt message is a counted drop
+                malformed[topic] = malformed.get(topic, 0) + 1
+                return
+            if not writer.has_topic(topic):
+                writer.add_topic(topic, info.msgtype, info.qos)
+            writer.write(topic, int(columns.log_ns[r]), raw[r])
+        return copy
+    message_type = fed[topic]
+    deliver = router.deliver
+    route = router.routes.get(topic)
+    layout = columns.layout
+    if route is None or layout is None:
+        return lambda r: deliver(topic, raw[r], message_type)
+    handlers, call = list(route[1]), router.bus.call
+    subscribers = router.bus.subscribers(topic)
+    for plan in plans:
+        if topic in plan.handlers:
+            at = [node for _, _, node in subscribers].index(plan.node)
+            handlers[at] = plan.handlers[topic]
+    decoded = columns.decoded.tolist()
+    stamps = columns.stamp_ns.tolist()
+    if columns.msgtype == JOINT_STATE:
+        names = list(layout.names)
+        split = layout.positions
+        # One flat list: a list per message, made at once, would keep the collector busy.
+        width = columns.values.shape[1]
+        flat = columns.values.ravel().tolist()
+
+        def joints(r: int) -> None:
+            if decoded[r]:
+                at = r * width
+                call(handlers, stamps[r], list(names), flat[at:at + split],
+                     flat[at + split:at + width])
+            else:
+                deliver(topic, raw[r], message_type)
+        return joints
+    forces = columns.values[:, 0].tolist()
+
+    def wrench(r: int) -> None:
+        if decoded[r]:
+            call(handlers, stamps[r], forces[r])
+        else:
+            deliver(topic, raw[r], message_type)
+    return wrench
 
 
 def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: SampleRouter,
@@ -410,7 +580,7 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: Sa
     bag_s = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0
     return {'in': count, 'copied': copies, 'copy_drops': malformed, 'bag_s': bag_s,
             'setup_s': started - called,
-            'read_s': read_s, 'loop_s': clock() - started}
+            'read_s': read_s, 'loop_s': clock() - started, 'batched': []}
 
 
 __all__ = ['COPIED_TOPICS', 'METHODS', 'PARTIAL', 'WALL_STAMPED_TOPICS', 'Progress',
