@@ -135,11 +135,14 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
         if not np.isfinite(taken).all() or not np.array_equal(stamps[topic],
                                                               stamps[joints_topic]):
             return None
-        # d as evaluate adds it: offset + (0 + g0 q0 + g1 q1 + ...), left to right.
-        total = np.zeros(len(taken))
-        for i, gain in enumerate(model.gains):
-            total = total + gain * taken[:, i]
-        d = model.offset_m + total
+        if hasattr(model, 'gains'):  # a linear map (DisplacementModel)
+            # d as evaluate adds it: offset + (0 + g0 q0 + g1 q1 + ...), left to right.
+            total = np.zeros(len(taken))
+            for i, gain in enumerate(model.gains):
+                total = total + gain * taken[:, i]
+            d = model.offset_m + total
+        else:  # leg kinematics (PlanarLegModel): the model's own evaluate, row by row
+            d = np.array([model.evaluate(row.tolist()) for row in taken])
         force = columns[topic].values[order[topic], 0]
         released = join_releases(delivery[topic][order[topic]], delivery[joints_topic][
             order[joints_topic]], stamps[topic], node.joins[leg].window_ns)
