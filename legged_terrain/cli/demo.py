@@ -140,7 +140,7 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out,
         record.messages += 1
         if published.topic == '/terrain/estimate':
             message = published.message
-            if message.status == message.STATUS_UNKNOWN and not message.class_scores:
+            if message.status == message.STATUS_UNKNOWN and not message.leg:
                 return  # the classifier's initial 'unknown': no step classified yet
             walk = walks[state['walk']]
             touchdown_s = _stamp_s(message.header.stamp) - state['window_s'] - state['start_s']

@@ -20,6 +20,10 @@ def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     assert float(fields[2]) == pytest.approx(2639.0, rel=0.05)
     assert float(fields[4]) == 2639.0 and 2200.0 < float(fields[6]) < 3300.0
     assert 'PS4' in out and 'steps right' in out
+    # Every scored estimate is a classified step of a leg: the classifier's initial 'unknown',
+    # published before any step, is not scored as a miss.
+    scored = [line for line in out.splitlines() if line.startswith('  [frog] PS4')]
+    assert scored and not any(' () ' in line for line in scored)
     assert 'gait (adapted, PS4)' in out
 
 
