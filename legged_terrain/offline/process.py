@@ -478,12 +478,12 @@ def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: Sampl
         from legged_terrain.ros.generic import message_class
 
         info = reader.topics[topic]
-        copied_class = message_class(info.msgtype)
 
         def copy(r: int) -> None:
             try:
-                # Copied, not processed: still never garbage copied along unreported.
-                deserialize_message(raw[r], copied_class)
+                # Copied, not processed: still never garbage copied along unreported (a type
+                # not installed here counts too, as in _feed).
+                deserialize_message(raw[r], message_class(info.msgtype))
             except Exception:  # noqa: BLE001 - a corrupt message is a counted drop
                 malformed[topic] = malformed.get(topic, 0) + 1
                 return
