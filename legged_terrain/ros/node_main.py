@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 import os
 import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -150,7 +151,10 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
         if signals:
             raise KeyboardInterrupt     # a second signal: stop now
         signals.append(signum)
-        executor.create_task(lambda: stop_nodes(nodes, signal.Signals(signum).name))
+        # Queued from another thread: this handler runs in the main thread, which may hold the
+        # executor's (non-reentrant) task lock at that moment; create_task here could deadlock.
+        threading.Thread(target=executor.create_task, daemon=True, args=(
+            lambda: stop_nodes(nodes, signal.Signals(signum).name),)).start()
 
     previous = {signum: signal.signal(signum, on_signal)
                 for signum in (signal.SIGINT, signal.SIGTERM)}
