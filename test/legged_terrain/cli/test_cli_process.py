@@ -247,7 +247,7 @@ def test_process_interrupted_midway_leaves_no_output_and_a_rerun_succeeds(tmp_pa
                                                                         name, status):
     import signal
 
-    bag = _repeated_bag(tmp_path / 'long', 8)
+    bag = _repeated_bag(tmp_path / 'long', 24)  # long enough that the signal lands midway
     out = tmp_path / 'out'
     returncode, err = _interrupt_midway(tmp_path, bag, out, getattr(signal, name))
     assert returncode == status, err
