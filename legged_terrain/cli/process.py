@@ -27,34 +27,84 @@ class _Terminated(BaseException):  # noqa: N818 - like KeyboardInterrupt, not an
     """
 
 
-def _on_sigterm(number: int, frame: object) -> None:
-    raise _Terminated()
+class _StopSignals:
+    """SIGINT and SIGTERM, while a run is under way: recorded, then raised at its next checkpoint.
+
+    The handler does not raise itself: Python runs it wherever the main thread is, which may be
+    inside a message's deserialisation, where the exception becomes a counted bad message and
+    the signal is lost. The run calls :meth:`check` between blocks of messages (a few
+    milliseconds apart); a second signal raises at once, for a run stuck between checkpoints.
+    Both are installed whatever was there before (a shell starts a background job with SIGINT
+    ignored): a ROS tool stops on SIGINT whoever sends it, as rclpy's nodes do.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> '_StopSignals':
+        for number in (signal.SIGINT, signal.SIGTERM):
+            self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _handle(self, number: int, frame: object) -> None:
+        again = self.received is not None
+        self.received = number
+        if again:
+            self.check()
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt (SIGINT) or _Terminated (SIGTERM) if one arrived."""
+        if self.received == signal.SIGTERM:
+            raise _Terminated()
+        if self.received == signal.SIGINT:
+            raise KeyboardInterrupt()
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.received).name if self.received is not None else ''
+
+
+_STATUS = {'SIGINT': 130, 'SIGTERM': 143}
+"""The exit status after a signal: 128 + its number, as a shell reports it."""
 
 
 def _run(args: argparse.Namespace) -> int:
     from legged_terrain.bag.bagio import BagError
     from legged_terrain.offline import process
 
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        refuse_overwrite([('--out', args.out), ('--csv', args.csv)], [args.bag])
-        robot = None if args.robot is None else load_robot(args.robot, 'legged-terrain process')
-        stats = process(args.bag, args.out, robot=robot, params_file=args.params_file,
-                        storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
-                        method=args.reader)
-    except (BagError, ValueError, OSError) as error:
-        print(f'legged-terrain process: error: {error}', file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, _Terminated) as interrupt:
-        name, status = (('SIGTERM', 143) if isinstance(interrupt, _Terminated)
-                        else ('SIGINT', 130))
-        print(f'\nlegged-terrain process: interrupted by {name}: nothing written to {args.out}',
-              file=sys.stderr)
-        return status
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with _StopSignals() as signals:
+        try:
+            refuse_overwrite([('--out', args.out), ('--csv', args.csv)], [args.bag])
+            robot = (None if args.robot is None
+                     else load_robot(args.robot, 'legged-terrain process'))
+            signals.check()
+            stats = process(args.bag, args.out, robot=robot, params_file=args.params_file,
+                            storage=args.storage, csv_dir=args.csv, progress=not args.quiet,
+                            method=args.reader, checkpoint=signals.check)
+        except (BagError, ValueError, OSError) as error:
+            print(f'legged-terrain process: error: {error}', file=sys.stderr)
+            return 1
+        except (KeyboardInterrupt, _Terminated) as interrupt:
+            name = 'SIGTERM' if isinstance(interrupt, _Terminated) else 'SIGINT'
+            print(f'\nlegged-terrain process: interrupted by {name}: nothing written to '
+                  f'{args.out}', file=sys.stderr)
+            return _STATUS[name]
+        _report(stats, args.out)
+        if signals.received is not None:   # after the output was renamed into place
+            print(f'legged-terrain process: {signals.name} arrived after {args.out} was '
+                  'complete: it is kept', file=sys.stderr)
+            return _STATUS.get(signals.name, 1)
+    return 0
+
+
+def _report(stats: dict[str, Any], out: str) -> None:
     print(f'robot {stats["robot"]}: {stats["in"]} messages in, '
-          f'{sum(stats["out"].values())} derived messages written to {args.out}')
+          f'{sum(stats["out"].values())} derived messages written to {out}')
     for topic, count in sorted(stats['out'].items()):
         print(f'  {topic:<28} {count:>7}')
     for topic, reason in stats['skipped_topics'].items():
@@ -68,7 +118,6 @@ def _run(args: argparse.Namespace) -> int:
           f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
           f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s); '
           f'{stats["total_s"]:.2f} s in all with start-up')
-    return 0
 
 
 def register(subparsers: Any) -> None:

@@ -31,6 +31,8 @@ import time
 from typing import TYPE_CHECKING, Any, TextIO
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from rclpy.node import Node
 
     from legged_terrain.bag.bagio import BagReader, BagWriter
@@ -221,11 +223,13 @@ def discard_output(staged: Path) -> None:
 def process(bag: str, out: str, robot: Any = None, params_file: str | None = None,
             storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
             overrides: dict[str, dict[str, Any]] | None = None,
-            method: str = 'auto', fast: bool = True) -> dict[str, Any]:
+            method: str = 'auto', fast: bool = True,
+            checkpoint: Callable[[], None] | None = None) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
 
     The bag is written under a temporary name and renamed to ``out`` when complete: an error
-    or an interruption (KeyboardInterrupt, SystemExit) leaves nothing at ``out``. Partial
+    or an interruption (KeyboardInterrupt, SystemExit, or what ``checkpoint`` raises, which is
+    also called once more just before the rename) leaves nothing at ``out``. Partial
     outputs of killed runs are removed first, each reported on stderr. The arguments, the
     statistics and the errors are those of :func:`process_into`.
     """
@@ -240,7 +244,10 @@ def process(bag: str, out: str, robot: Any = None, params_file: str | None = Non
     try:
         stats = process_into(bag, str(staged), robot=robot, params_file=params_file,
                              storage=storage, csv_dir=csv_dir, progress=progress,
-                             overrides=overrides, method=method, fast=fast)
+                             overrides=overrides, method=method, fast=fast,
+                             checkpoint=checkpoint)
+        if checkpoint is not None:
+            checkpoint()
         commit_output(staged, out_path)
     except BaseException:
         discard_output(staged)
@@ -251,7 +258,8 @@ def process(bag: str, out: str, robot: Any = None, params_file: str | None = Non
 def process_into(bag: str, out: str, robot: Any = None, params_file: str | None = None,
                  storage: str = 'mcap', csv_dir: str | None = None, progress: bool = True,
                  overrides: dict[str, dict[str, Any]] | None = None,
-                 method: str = 'auto', fast: bool = True) -> dict[str, Any]:
+                 method: str = 'auto', fast: bool = True,
+                 checkpoint: Callable[[], None] | None = None) -> dict[str, Any]:
     """Process ``bag`` through the robot's graph into the new bag ``out``; return statistics.
 
     ``out`` is written in place (not atomic: :func:`process` is).
@@ -271,6 +279,10 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
         fast: read each sensor message once for every node
             (``legged_terrain.offline.samples``); False: every message through the bus, as
             DDS delivers it. The same output either way.
+        checkpoint: called between blocks of messages (and between the phases); what it
+            raises stops the run there. A signal handler that only records the signal and a
+            checkpoint that raises for it stop a run cleanly: an exception raised by the handler
+            itself may land inside a message's deserialisation and be counted as a drop.
 
     Returns:
         ``robot``; ``in`` (messages read), ``out`` (derived messages by topic), ``copied``;
@@ -336,13 +348,14 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             bar = Progress(sum(topics[t].count for t in [*fed, *copied])) if progress else None
             stats = None
             if method in ('auto', 'columns'):
-                stats = _feed_columns(reader, fed, copied, router, writer, bar, called)
+                stats = _feed_columns(reader, fed, copied, router, writer, bar, called,
+                                      checkpoint)
                 if stats is None and method == 'columns':
                     raise bagio.BagError(f'cannot read {bag} into columns: not an MCAP bag '
                                          'whose chunks its summary and message indexes locate')
             if stats is None:
                 stats = _feed(reader, fed, copied, router, writer, bar,
-                              'auto' if method == 'columns' else method, called)
+                              'auto' if method == 'columns' else method, called, checkpoint)
             # The end of the bag ends the contacts under way: their TRUNCATED estimates.
             ended = {node.get_name(): node.finish_data() for node in nodes
                      if hasattr(node, 'finish_data')}
@@ -381,7 +394,8 @@ def _ratio(bag_s: float, seconds: float) -> float:
 
 def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
                   router: SampleRouter, writer: BagWriter, bar: Progress | None,
-                  called: float) -> dict[str, Any] | None:
+                  called: float, checkpoint: Callable[[], None] | None = None
+                  ) -> dict[str, Any] | None:
     """Feed the bag as ``_feed`` does, read into columns (``legged_terrain.offline.columns``).
 
     The topics with a fast route (``router.routes``) are read into columns and their decoded
@@ -432,10 +446,14 @@ def _feed_columns(reader: BagReader, fed: dict[str, type], copied: list[str],
         count = min(begin + block, len(topics))
         if bar is not None:
             bar.update(count)
+        if checkpoint is not None:
+            checkpoint()
     if bar is not None:
         bar.update(count, force=True)
     for plan in plans:
         plan.finish()
+    if checkpoint is not None:
+        checkpoint()
     batched = sorted(plan.node.get_name() for plan in plans)
     copies = sum(len(c) for c in columns if c.topic not in fed) - sum(malformed.values())
     bag_s = float(fed_ns[-1] - fed_ns[0]) / 1e9 if len(fed_ns) else 0.0
@@ -531,7 +549,8 @@ def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: Sampl
 
 
 def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: SampleRouter,
-          writer: BagWriter, bar: Progress | None, method: str, called: float) -> dict[str, Any]:
+          writer: BagWriter, bar: Progress | None, method: str, called: float,
+          checkpoint: Callable[[], None] | None = None) -> dict[str, Any]:
     """Feed the bag's messages of ``fed`` (topic -> class) to the nodes, copy ``copied``.
 
     Return the statistics of the loop: ``in``, ``copied``, ``bag_s`` (first to last fed
@@ -573,8 +592,11 @@ def _feed(reader: BagReader, fed: dict[str, type], copied: list[str], router: Sa
                 writer.add_topic(item.topic, topic.msgtype, topic.qos)
             writer.write(item.topic, item.timestamp_ns, item.data)
             copies += 1
-        if bar is not None and not count % 1024:
-            bar.update(count)
+        if not count % 1024:
+            if bar is not None:
+                bar.update(count)
+            if checkpoint is not None:
+                checkpoint()
     if bar is not None:
         bar.update(count, force=True)
     bag_s = (last_ns - first_ns) / 1e9 if first_ns is not None else 0.0

@@ -209,7 +209,10 @@ def _repeated_bag(path: Path, repeats: int) -> Path:
 
 def _interrupt_midway(tmp_path: Path, bag: Path, out: Path, signal_number: int):
     """Run `legged-terrain process` in a process, send it ``signal_number`` once its progress
-    bar shows 15 % of the messages fed; return (exit status, stderr)."""
+    bar shows 15 % of the messages fed; return (exit status, stderr).
+
+    The process starts with SIGINT ignored, as a shell starts a background job (and as CI runs
+    the suite): the command must still stop on SIGINT."""
     import os
     import re
     import subprocess
@@ -217,8 +220,10 @@ def _interrupt_midway(tmp_path: Path, bag: Path, out: Path, signal_number: int):
     import threading
     import time
 
+    as_background_job = ('import runpy, signal; signal.signal(signal.SIGINT, signal.SIG_IGN); '
+                         "runpy.run_module('legged_terrain.cli.main', run_name='__main__')")
     process_ = subprocess.Popen(
-        [sys.executable, '-m', 'legged_terrain.cli.main', 'process', str(bag), '--out', str(out)],
+        [sys.executable, '-c', as_background_job, 'process', str(bag), '--out', str(out)],
         cwd=tmp_path, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     err = bytearray()
     reader = threading.Thread(target=lambda: [err.extend(chunk) for chunk in iter(
@@ -247,7 +252,7 @@ def test_process_interrupted_midway_leaves_no_output_and_a_rerun_succeeds(tmp_pa
                                                                         name, status):
     import signal
 
-    bag = _repeated_bag(tmp_path / 'long', 24)  # long enough that the signal lands midway
+    bag = _repeated_bag(tmp_path / 'long', 8)  # long enough that the signal lands midway
     out = tmp_path / 'out'
     returncode, err = _interrupt_midway(tmp_path, bag, out, getattr(signal, name))
     assert returncode == status, err
@@ -274,6 +279,40 @@ def test_process_failing_midway_leaves_no_output(tmp_path, monkeypatch, capsys):
     assert main(['process', str(BAG), '--out', str(out), '--quiet']) == 1
     assert 'No space left on device' in capsys.readouterr().err
     assert len(written) > 100 and list(tmp_path.iterdir()) == []   # no bag, no partial
+
+
+@pytest.mark.parametrize('reader', ['columns', 'rosbags'])
+def test_a_checkpoint_that_raises_stops_the_run_midway_and_leaves_no_output(tmp_path, reader):
+    """The hook a signal handler uses: called between blocks of messages, what it raises ends
+    the run there (not at the end of the bag), and nothing is left at --out."""
+    calls = []
+
+    def checkpoint() -> None:
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt()
+
+    out = tmp_path / 'out'
+    with pytest.raises(KeyboardInterrupt):
+        process(str(BAG), str(out), progress=False, method=reader, checkpoint=checkpoint)
+    assert len(calls) == 3
+    assert list(tmp_path.iterdir()) == []   # no bag, no partial
+
+
+def test_a_signal_is_raised_at_the_next_checkpoint_and_a_second_one_at_once():
+    import signal
+
+    from legged_terrain.cli.process import _StopSignals, _Terminated
+
+    with _StopSignals() as signals:
+        signals.check()                          # nothing arrived: no effect
+        signal.raise_signal(signal.SIGTERM)      # recorded, not raised in the handler
+        assert signals.received == signal.SIGTERM and signals.name == 'SIGTERM'
+        with pytest.raises(_Terminated):
+            signals.check()
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)   # a second signal: at once
+    assert signal.getsignal(signal.SIGTERM) is not signals._handle   # the old handlers back
 
 
 def test_rerun_after_a_killed_run_removes_its_partial_output_and_says_so(tmp_path, capsys):
