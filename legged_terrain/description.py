@@ -33,8 +33,10 @@ PACKAGE = 'legged_terrain'
 SOURCE_TREE = Path(__file__).resolve().parents[1]
 MAX_LEGS = 6
 WRENCH = 'geometry_msgs/msg/WrenchStamped'
+# Scalar types without a header: refused (no message time); a driver that publishes one number
+# per foot publishes it as one force component of a WrenchStamped.
 SCALARS = ('std_msgs/msg/Float64', 'std_msgs/msg/Float32')
-FORCE_TYPES = (WRENCH, *SCALARS)
+FORCE_TYPES = (WRENCH,)
 AXES = ('x', 'y', 'z')
 PENETRATION_METHODS = ('linear', 'planar', 'topic', 'none')
 GAIT_PROFILES = ('frog_i', 'none')
@@ -70,10 +72,11 @@ class ForceSource:
 
     Attributes:
         topic: absolute topic name.
-        msg_type: ``geometry_msgs/msg/WrenchStamped`` or a scalar ``std_msgs/msg/Float64|32``.
-        axis: the wrench's force axis ('x', 'y', 'z'); '' for a scalar.
+        msg_type: ``geometry_msgs/msg/WrenchStamped`` (a scalar driver fills one component).
+        axis: the wrench's force axis ('x', 'y', 'z') that the nodes read.
         sign: +1 or -1, so that a foot pressing on the ground reads positive.
-        scale_n_per_unit: N per unit of the published value.
+        scale_n_per_unit: N per unit of the published value (normal force =
+            sign * scale_n_per_unit * force.<axis>, ``legged_terrain.ros.sensors.ForceReading``).
         in_air_known: whether the in-air reading is known (else the detector learns it).
         in_air_reading: the in-air reading in the published unit (when known), else 0.
         fsr: the FSR voltage calibration of the features, or None (features in newtons).
@@ -395,16 +398,14 @@ class _Reader:
                                 f'leg {leg}')
             raise self.fail(f'{where}.topic', f'{topic} names leg {other!r}, which is not '
                             f'among the legs ({", ".join(all_legs)})')
+        if force['type'] in SCALARS:
+            raise self.fail(f'{where}.type', f"{force['type']} has no header, so no message "
+                            f'time to run on: publish the number as one force component of a '
+                            f'{WRENCH} (type {WRENCH}, axis: that component)')
         msg_type = self.choice(force['type'], f'{where}.type', FORCE_TYPES)
-        if msg_type == WRENCH:
-            if 'axis' not in force:
-                raise self.fail(f'{where}.axis', f'missing (required with {WRENCH})')
-            axis = self.choice(force['axis'], f'{where}.axis', AXES)
-        else:
-            if 'axis' in force:
-                raise self.fail(f'{where}.axis', f'contradicts type {msg_type}: a scalar has '
-                                'no axis')
-            axis = ''
+        if 'axis' not in force:
+            raise self.fail(f'{where}.axis', f'missing (required with {WRENCH})')
+        axis = self.choice(force['axis'], f'{where}.axis', AXES)
         sign = force.get('sign', 1)
         if sign not in (1, -1) or isinstance(sign, bool):
             raise self.fail(f'{where}.sign', f'expected 1 or -1, got {sign!r}')
@@ -442,7 +443,9 @@ class _Reader:
             if key not in needed and key in p:
                 raise self.fail(f'{where}.{key}', f'contradicts method {method}')
         if method == 'topic':
-            return Penetration(method, topic=self.topic(p['topic'], f'{where}.topic'))
+            raise self.fail(f'{where}.method', "topic (a foot-position topic) is not read by "
+                            "this version's impedance estimator: use linear or planar (from "
+                            'the joints), or none (contacts and classification, no impedance)')
         if method == 'none':
             return Penetration(method)
         used = self.names(p['joints'], f'{where}.joints')
@@ -488,8 +491,7 @@ class _Reader:
                 raise self.fail(f'legs.{leg.name}.force.in_air_known', f'{leg.force.in_air_known}'
                                 f' contradicts leg {first.name} ({first.force.in_air_known}): '
                                 'the contact detector takes one setting for all legs')
-            if (leg.force.in_air_reading * leg.force.scale_n_per_unit
-                    != first.force.in_air_reading * first.force.scale_n_per_unit):
+            if _in_air_n(leg.force) != _in_air_n(first.force):
                 raise self.fail(f'legs.{leg.name}.force.in_air_reading', 'differs from leg '
                                 f'{first.name}: the contact detector takes one in-air level '
                                 'for all legs (or set in_air_known: false)')
@@ -525,8 +527,7 @@ class _Reader:
                                 f'{value!r}')
         first = legs[0].force
         if first.in_air_known:
-            contact.update(offset_known=True,
-                           initial_offset_n=first.in_air_reading * first.scale_n_per_unit)
+            contact.update(offset_known=True, initial_offset_n=_in_air_n(first))
         try:
             ContactConfig(**contact)
         except (ValueError, TypeError) as error:
@@ -571,6 +572,11 @@ class _Reader:
                         identified, bounds)
 
 
+def _in_air_n(force: ForceSource) -> float:
+    """Return the in-air reading in newtons, as the nodes read it (sign * scale * reading)."""
+    return force.sign * force.scale_n_per_unit * force.in_air_reading
+
+
 def _join(where: str, key: str) -> str:
     return f'{where}.{key}' if where else key
 
@@ -595,9 +601,10 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
     """
     legs = list(description.leg_names)
     contact = dict(description.contact)
-    params: dict[str, dict[str, Any]] = {'contact_detector': {'legs': legs, **contact}}
+    force = force_parameters(description)
+    params: dict[str, dict[str, Any]] = {'contact_detector': {'legs': legs, **force, **contact}}
     if description.has_impedance:
-        estimator: dict[str, Any] = {'legs': legs, **contact}
+        estimator: dict[str, Any] = {'legs': legs, **force, **contact}
         for leg in description.legs:
             p = leg.penetration
             estimator[f'{leg.name}.displacement_joints'] = list(p.joints)
@@ -620,6 +627,30 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
         low, high = description.gait.leg_stiffness_range_n_per_m
         gait.update(leg_stiffness_min_n_per_m=low, leg_stiffness_max_n_per_m=high)
     params['gait_adapter'] = gait
+    return params
+
+
+def _one_or_per_leg(values: list[Any]) -> list[Any]:
+    return values[:1] if len(set(values)) == 1 else values
+
+
+def force_parameters(description: RobotDescription) -> dict[str, Any]:
+    """Return how the nodes read each foot's normal force: force_axis, force_sign, force_scale.
+
+    ``legged_terrain.ros.sensors.ForceReading`` of each leg, one value for all legs or one per
+    leg; only those that differ from the nodes' defaults (z, 1, 1.0), so that a description of
+    newtons on force.z gives exactly the parameters a params file gave before.
+    """
+    axes = [leg.force.axis for leg in description.legs]
+    signs = [leg.force.sign for leg in description.legs]
+    scales = [leg.force.scale_n_per_unit for leg in description.legs]
+    params: dict[str, Any] = {}
+    if axes != ['z'] * len(axes):
+        params['force_axis'] = _one_or_per_leg(axes)
+    if signs != [1] * len(signs):
+        params['force_sign'] = _one_or_per_leg(signs)
+    if scales != [1.0] * len(scales):
+        params['force_scale'] = _one_or_per_leg(scales)
     return params
 
 
@@ -649,6 +680,9 @@ def feature_parameters(description: RobotDescription) -> dict[str, Any]:
     """Return the feature extractor's parameters of a description (its layout and rates)."""
     params = {**layout_parameters(description), 'sample_rate_hz': description.joint_states_hz,
               'window_mode': description.step_window}
+    # The axis and sign; the layout's force_scale is applied by the features' core.
+    params.update({k: v for k, v in force_parameters(description).items()
+                   if k != 'force_scale'})
     fsr = description.legs[0].force.fsr
     if fsr is not None:
         params.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,
@@ -677,21 +711,13 @@ def unsupported(description: RobotDescription) -> list[str]:
 
 
 def not_applied(description: RobotDescription) -> list[str]:
-    """Return one line per field that this version's nodes do not apply yet (a warning)."""
-    notes: dict[str, list[str]] = {}  # note -> the legs it is about
-    for leg in description.legs:
-        f = leg.force
-        if f.scale_n_per_unit != 1.0:
-            notes.setdefault(f'force.scale_n_per_unit: {f.scale_n_per_unit} N per unit is '
-                             'applied by the features only: contact forces and impedances stay '
-                             'in sensor units', []).append(leg.name)
-        if f.axis not in ('', 'z') or f.sign != 1:
-            notes.setdefault(f'force: axis {f.axis} sign {f.sign}: the nodes read force.z as '
-                             'published', []).append(leg.name)
-        if leg.penetration.method == 'topic':
-            notes.setdefault('penetration: a foot-position topic is not read yet: no impedance '
-                             'estimator runs', []).append(leg.name)
-    return [f'legs.{",".join(legs)}.{note}' for note, legs in notes.items()]
+    """Return one line per field that this version's nodes do not apply yet (a warning).
+
+    None today: every field the loader accepts is applied (a field that cannot be, such as a
+    scalar force type or a foot-position topic, is refused when the description is read).
+    """
+    del description
+    return []
 
 
 __all__ = ['AXES', 'FORCE_TYPES', 'GAIT_PROFILES', 'MAX_LEGS', 'PENETRATION_METHODS',

@@ -21,7 +21,7 @@ from legged_terrain.ros import qos
 from legged_terrain.ros.cdr import JointStateReader
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
-from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
+from legged_terrain.ros.sensors import SampleError, declare_force_readings, foot_force_from_raw
 from legged_terrain.ros.stamps import MessageClock, restart_text
 from legged_terrain.ros.time import stamp_to_ns
 
@@ -37,7 +37,8 @@ class FeatureExtractorNode(Node):
     Subscribes ``joint_states`` (positions rad, efforts = motor currents A) and
     ``joint_commands`` (commanded positions rad) (sensor_msgs/JointState, qos.SENSOR; only
     those the layout's feature groups need),
-    ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z N, qos.SENSOR), and with
+    ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, qos.SENSOR: ``force_sign *
+    force.<force_axis>`` in the sensor's unit, times ``force_scale``), and with
     ``touchdown_source = 'contact'`` ``<leg>/contact`` (legged_terrain_msgs/ContactState,
     qos.EVENTS; a COLLIDING message opens a window at its touchdown_stamp). Samples are joined
     by exact header stamp; a window ``[touchdown, touchdown + window_s]`` closes when the first
@@ -47,23 +48,23 @@ class FeatureExtractorNode(Node):
     touchdown_in_input_gap, invalid_sample, ...).
 
     Parameters (all read-only; defaults are FROG-I's; each is documented with its unit in
-    docs/frog_terrain.md): the layout ``description``, ``legs`` (rf, lf, rh, lh), ``joints``
-    (hip, knee: JointState names ``<leg>_<joint>``) or ``joint_names`` with
-    ``joints_per_leg`` (any names and count per leg), ``force_scale`` (N per unit, per leg),
-    ``force_units`` ('fsr_volts' or 'newtons'), ``use_commands`` / ``use_efforts`` (position
-    error and current groups; without them ``joint_commands`` / efforts are not read, and with
-    neither ``joint_states`` is not); the window ``window_mode`` ('fixed', 'stance', 'gait'),
-    ``window_s`` (s, 2.2, the paper's window at 0.06 m/s; the longest window in the other
-    modes), ``window_margin_s`` (s), ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500),
-    ``min_sample_fraction`` (0.9), ``touchdown_source`` ('force' = detect from the foot force
-    here, the default, as in training; or 'contact', whose SWING messages are the lift-offs),
-    ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15), ``touchdown_min_air_s`` (s, 0.25),
-    ``force_threshold_v`` (V, 3.0) or ``force_threshold_n`` (N, 180) of eq. (16),
-    ``error_threshold_deg`` (deg, 1.0, eq. 17), ``fsr_supply_v`` (V, 5.0) and
-    ``fsr_half_force_n`` (N, 120) of the FSR calibration (``frog_terrain.fsr``), and
-    ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one are a restarted source (a
-    bag replayed again): the open windows are abandoned, the node starts afresh and says so on
-    /diagnostics.
+    docs/frog_terrain.md): the layout ``description``, ``legs`` (rf, lf, rh, lh), ``joints`` (hip,
+    knee: JointState names ``<leg>_<joint>``) or ``joint_names`` with ``joints_per_leg`` (any names
+    and count per leg), ``force_scale`` (N per unit, per leg), ``force_axis`` (x|y|z, default z),
+    ``force_sign`` (+-1, default 1) (one for all legs or one per leg), ``force_units`` ('fsr_volts'
+    or 'newtons'), ``use_commands`` / ``use_efforts`` (position error and current groups; without
+    them ``joint_commands`` / efforts are not read, and with neither ``joint_states`` is not); the
+    window ``window_mode`` ('fixed', 'stance', 'gait'), ``window_s`` (s, 2.2, the paper's window at
+    0.06 m/s; the longest window in the other modes), ``window_margin_s`` (s),
+    ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500), ``min_sample_fraction`` (0.9),
+    ``touchdown_source`` ('force' = detect from the foot force here, the default, as in training;
+    or 'contact', whose SWING messages are the lift-offs), ``touchdown_on_n`` / ``touchdown_off_n``
+    (N, 40 / 15), ``touchdown_min_air_s`` (s, 0.25), ``force_threshold_v`` (V, 3.0) or
+    ``force_threshold_n`` (N, 180) of eq. (16), ``error_threshold_deg`` (deg, 1.0, eq. 17),
+    ``fsr_supply_v`` (V, 5.0) and ``fsr_half_force_n`` (N, 120) of the FSR calibration
+    (``frog_terrain.fsr``), and ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one
+    are a restarted source (a bag replayed again): the open windows are abandoned, the node starts
+    afresh and says so on /diagnostics.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -76,6 +77,8 @@ class FeatureExtractorNode(Node):
             for name, default in EXTRACTOR_PARAMETERS.items()}
         self.config = config_from_parameters(values)
         self.layout = self.config.feature_layout
+        # The force's axis and sign (force_scale is the layout's, applied by the core).
+        self.force_readings = declare_force_readings(self, self.config.legs, scale=False)
         # Only the streams the layout needs: no joint_commands without position errors, no
         # joint_states when no joint feature is computed.
         self._needs_states = bool(set(self.layout.groups) & {'error', 'current'})
@@ -107,7 +110,8 @@ class FeatureExtractorNode(Node):
         for leg in self.config.legs:
             raw.append((f'{leg}/foot_wrench', WrenchStamped,
                         lambda data, leg=leg: self._on_wrench(leg, data),
-                        lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)))
+                        lambda ns, fx, fy, fz, leg=leg, r=self.force_readings[leg]:
+                        self.handle_wrench(leg, ns, r.normal_n(fx, fy, fz))))
         for topic, msg_type, callback, handler in raw:
             sub = self.create_subscription(msg_type, topic, callback, self._sensor_qos, raw=True)
             self._subs.append(sub)
@@ -187,7 +191,7 @@ class FeatureExtractorNode(Node):
     def _on_wrench(self, leg: str, data: bytes) -> None:
         """Join a foot wrench (CDR bytes)."""
         try:
-            stamp, force = foot_force_from_raw(data)
+            stamp, force = foot_force_from_raw(data, self.force_readings[leg])
         except SampleError as error:
             self.received[f'{leg}/foot_wrench'] += 1
             self.drops.drop(error.reason)

@@ -17,7 +17,7 @@ from hade_impedance.nodes.contact_msgs import contact_event_to_msg
 from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
-from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
+from legged_terrain.ros.sensors import SampleError, declare_force_readings, foot_force_from_raw
 from legged_terrain.ros.stamps import order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import NS_PER_S
@@ -26,8 +26,9 @@ from legged_terrain.ros.time import NS_PER_S
 class ContactDetectorNode(Node):
     """Detect the contact phases of each leg from ``<leg>/foot_wrench``.
 
-    Subscribes ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, force.z in N, qos.SENSOR,
-    or reliably with ``reliable_sensors``).
+    Subscribes ``<leg>/foot_wrench`` (geometry_msgs/WrenchStamped, qos.SENSOR, or reliably with
+    ``reliable_sensors``); the normal force is ``force_sign * force_scale * force.<force_axis>``,
+    N (``legged_terrain.ros.sensors.ForceReading``; default force.z in N).
     Publishes ``<leg>/contact`` (legged_terrain_msgs/ContactState, qos.EVENTS) at every phase
     change, stamped with the message time of the sample where the phase began, and
     ``/diagnostics`` (drops by reason; phase, step count, offset and threshold per leg; with
@@ -35,21 +36,24 @@ class ContactDetectorNode(Node):
     ``<leg>.liftoff_threshold_n``, ``<leg>.contact_range_n``, ``<leg>.noise_n`` and the counts
     ``<leg>.air_level_updates``, ``<leg>.relearned_blind``, ``<leg>.started_in_air``).
 
-    Parameters (read-only): ``legs`` (string[], default ['hade']) and the contact parameters of
+    Parameters (read-only): ``legs`` (string[], default ['hade']), ``force_axis`` (string[], x|y|z,
+    default ['z']), ``force_sign`` (integer[], +-1, default [1]), ``force_scale`` (double[], N per
+    unit, default [1.0]) (each one for all legs or one per leg), the contact parameters of
     :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
-    initial phase, ``mode`` 'fig2' (HADE, default) or 'adaptive' (a sensor whose in-air reading
-    is unknown; a blind leg re-learns from the median range of the other legs, checked every 64
-    samples), ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only:
-    stamps that repeat are dropped as ``duplicate``, stamps that go backwards as
-    ``stamp_backwards``, non-finite forces as ``non_finite``. Stamps more than
-    ``clock_jump_back_s`` behind the newest are a restarted source (a bag replayed again): every
-    leg starts afresh (offset and threshold learned again) and /diagnostics says so.
+    initial phase, ``mode`` 'fig2' (HADE, default) or 'adaptive' (a sensor whose in-air reading is
+    unknown; a blind leg re-learns from the median range of the other legs, checked every 64
+    samples), ...), and ``clock_jump_back_s`` (s, default 1). Runs on header stamps only: stamps
+    that repeat are dropped as ``duplicate``, stamps that go backwards as ``stamp_backwards``,
+    non-finite forces as ``non_finite``. Stamps more than ``clock_jump_back_s`` behind the newest
+    are a restarted source (a bag replayed again): every leg starts afresh (offset and threshold
+    learned again) and /diagnostics says so.
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__('contact_detector', **kwargs)
         self._sensor_qos = qos.sensor_subscription(self)
         self.legs = declare_legs(self)
+        self.force_readings = declare_force_readings(self, self.legs)
         self._config = declare_contact(self)
         self.clock = declare_clock_jump(self)
         self._reset()
@@ -64,9 +68,11 @@ class ContactDetectorNode(Node):
             lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos)
             for leg in self.legs]
         # What each raw subscription does once its bytes are read (the offline processor
-        # reads them once for every node): topic -> handler of the decoded (stamp ns, force N).
+        # reads them once for every node): topic -> handler of the decoded (stamp ns, force x, y,
+        # z in the sensor's unit), converted to the normal force in N by the leg's reading.
         self.sample_handlers = {
-            sub.topic_name: lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)
+            sub.topic_name: lambda ns, fx, fy, fz, leg=leg, r=self.force_readings[leg]:
+            self.handle_wrench(leg, ns, r.normal_n(fx, fy, fz))
             for sub, leg in zip(self._subs, self.legs, strict=True)}
         self.get_logger().info(f'detecting contacts of legs {self.legs}')
 
@@ -77,7 +83,7 @@ class ContactDetectorNode(Node):
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
-            ns, force = foot_force_from_raw(data)
+            ns, force = foot_force_from_raw(data, self.force_readings[leg])
         except SampleError as error:
             self.drops.drop(error.reason)
             return

@@ -24,7 +24,12 @@ from legged_terrain.ros import qos
 from legged_terrain.ros.cdr import JointStateReader
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
-from legged_terrain.ros.sensors import SampleError, foot_force_from_raw, select_joints
+from legged_terrain.ros.sensors import (
+    SampleError,
+    declare_force_readings,
+    foot_force_from_raw,
+    select_joints,
+)
 from legged_terrain.ros.stamps import order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import NS_PER_S
@@ -34,7 +39,8 @@ class ImpedanceEstimatorNode(Node):
     """Identify k and b of each contact of each leg (HADE paper, Sec. 3-4).
 
     Subscribes ``joint_states`` (sensor_msgs/JointState) and ``<leg>/foot_wrench``
-    (geometry_msgs/WrenchStamped), both with qos.SENSOR. Publishes ``<leg>/impedance``
+    (geometry_msgs/WrenchStamped; normal force ``force_sign * force_scale * force.<force_axis>``,
+    N), both with qos.SENSOR. Publishes ``<leg>/impedance``
     (legged_terrain_msgs/ImpedanceEstimate, qos.EVENTS): IDENTIFYING at the identification rate
     during contact, one FINAL, UNRELIABLE (a judgement check failed: the reason says which) or
     REJECTED at lift-off, TRUNCATED for a contact cut by a restarted source or by the end of
@@ -45,7 +51,8 @@ class ImpedanceEstimatorNode(Node):
     and the contact detector core runs here on the same samples (sample-exact gating: the
     estimator does not depend on when ``<leg>/contact`` messages arrive).
 
-    Parameters (read-only): ``legs``; ``identification_rate_hz`` (> 0, 200),
+    Parameters (read-only): ``legs``; ``force_axis``, ``force_sign``, ``force_scale`` (as the
+    contact detector's: one for all legs or one per leg); ``identification_rate_hz`` (> 0, 200),
     ``forgetting_factor`` ((0, 1], 0.996), ``model_form`` ('displacement', 'force',
     'velocity'), ``algorithm`` ('ud', 'covariance'), ``resample`` ('mean', 'decimate'),
     ``warm_start``, ``initial_variance``, ``convergence_band``, ``convergence_hold_s``,
@@ -65,6 +72,7 @@ class ImpedanceEstimatorNode(Node):
         super().__init__('impedance_estimator', **kwargs)
         self._sensor_qos = qos.sensor_subscription(self)
         self.legs = declare_legs(self)
+        self.force_readings = declare_force_readings(self, self.legs)
         contact = declare_contact(self)
         rate = declare(self, 'identification_rate_hz', 200.0,
                        'identification rate, Hz (the paper: 200)', (1e-3, 1e6))
@@ -138,7 +146,8 @@ class ImpedanceEstimatorNode(Node):
         # reads them once for every node): topic -> handler of the decoded values.
         self.sample_handlers = {self._subs[0].topic_name: self.handle_joints}
         self.sample_handlers.update({
-            sub.topic_name: lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)
+            sub.topic_name: lambda ns, fx, fy, fz, leg=leg, r=self.force_readings[leg]:
+            self.handle_wrench(leg, ns, r.normal_n(fx, fy, fz))
             for sub, leg in zip(self._subs[1:], self.legs, strict=True)})
         self.get_logger().info(
             f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
@@ -187,7 +196,7 @@ class ImpedanceEstimatorNode(Node):
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
-            ns, force = foot_force_from_raw(data)
+            ns, force = foot_force_from_raw(data, self.force_readings[leg])
         except SampleError as error:
             self.drops.drop(error.reason)
             return

@@ -34,6 +34,7 @@ from frog_terrain.features import (
     config_from_parameters,
 )
 from frog_terrain.join import SampleJoiner
+from legged_terrain.ros.sensors import FORCE_PARAMETERS, force_readings
 
 EXTRACTOR_NODE = 'feature_extractor'
 """Parameters file sections that end with this name are the feature extractor's."""
@@ -111,7 +112,8 @@ def extractor_parameters(path: str | os.PathLike[str],
                                    f'({", ".join(map(str, names))}); give --node NAME')
     for name in names:
         values.update(section(name))
-    return {k: v for k, v in values.items() if k in EXTRACTOR_PARAMETERS}
+    return {k: v for k, v in values.items() if k in EXTRACTOR_PARAMETERS
+            or k in FORCE_PARAMETERS[:2]}
 
 
 def _adapt(config: ExtractorConfig, paths: Sequence[str | os.PathLike[str]], prefix: str,
@@ -189,8 +191,16 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
         raise FrogTerrainError('give exactly one of label or label_topic')
     if label is not None and not label.strip():
         raise FrogTerrainError('label must not be empty')
+    values = dict(parameters or {})
+    # The force's axis and sign, read as the feature extractor node reads them (its layout's
+    # force_scale is the core's).
+    axis_sign = {k: values.pop(k) for k in FORCE_PARAMETERS[:2] if k in values}
     if config is None:
-        config = config_from_parameters(dict(parameters or {}))
+        config = config_from_parameters(values)
+    try:
+        readings = force_readings(axis_sign, config.feature_layout.legs)
+    except ValueError as error:
+        raise FrogTerrainError(str(error)) from None
     overrides = {k: v for k, v in (('window_s', window_s),
                                     ('touchdown_source', touchdown_source)) if v is not None}
     if overrides:
@@ -251,7 +261,9 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                         samples = joiner.add_joint_command(stamp, list(msg.name),
                                                            list(msg.position))
                     elif kind == 'wrench':
-                        samples = joiner.add_force(leg, stamp, float(msg.wrench.force.z))
+                        f = msg.wrench.force
+                        samples = joiner.add_force(leg, stamp, readings[leg].normal_n(
+                            float(f.x), float(f.y), float(f.z)))
                     else:
                         if int(msg.phase) == 1:  # PHASE_SWING: the lift-off
                             extractor.add_liftoff(leg, stamp)

@@ -92,17 +92,18 @@ class Layout:
 
 
 def wrench_layout(template: bytes) -> Layout:
-    """Return the layout of a WrenchStamped stream from one message of it (force.z read).
+    """Return the layout of a WrenchStamped stream from one message of it (force x, y, z read).
 
     Raises:
         ValueError: ``template`` is not a well-formed plain-CDR WrenchStamped.
     """
     order, _, offset = cdr.header(template)
     cdr.foot_force_from_cdr(template)  # the strict reader's checks
-    force_z = cdr.align(offset, 8) + 16
+    force_x = cdr.align(offset, 8)
     fixed = ((0, 4), (12, 16))  # encapsulation, frame_id length
     return Layout(size=len(template), order=order, fixed=fixed,
-                  fixed_bytes=b''.join(template[a:b] for a, b in fixed), offsets=(force_z,))
+                  fixed_bytes=b''.join(template[a:b] for a, b in fixed),
+                  offsets=(force_x, force_x + 8, force_x + 16))
 
 
 def joint_state_layout(template: bytes) -> Layout:
@@ -207,7 +208,8 @@ class _Builder:
                 taken = np.stack([records[f'value{i}'] for i in range(len(layout.offsets))],
                                  axis=1)
                 if self.msgtype == WRENCH:
-                    ok &= np.isfinite(taken[:, 0])  # a non-finite force is the reader's drop
+                    # a non-finite force is the reader's drop (foot_wrench_from_raw)
+                    ok &= np.isfinite(taken).all(axis=1)
                 decoded[rows_of_size] = ok
                 stamp[rows_of_size] = (records['sec'].astype(np.int64) * NS_PER_S
                                        + records['nanosec'])

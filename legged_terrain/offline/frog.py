@@ -117,8 +117,9 @@ def plan_extractor(node: Any, columns: dict[str, TopicColumns],
         values[name] = rows[:, picked]
         if name == 'joint_states':
             values['current'] = rows[:, [layout.positions + i for i in picked]]
-    force = np.stack([columns[topics[f'{leg}/foot_wrench']].values[
-        order[topics[f'{leg}/foot_wrench']], 0] for leg in legs], axis=1) if legs else None
+    force = np.stack([node.force_readings[leg].normal_n_array(
+        columns[topics[f'{leg}/foot_wrench']].values[order[topics[f'{leg}/foot_wrench']]])
+        for leg in legs], axis=1) if legs else None
     # Completed at the delivery of its last part; in stamp order, few pending at once.
     at = np.stack([delivery[t][order[t]] for t in topics.values()], axis=1)
     complete, first = at.max(axis=1), at.min(axis=1)

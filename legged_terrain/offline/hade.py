@@ -143,7 +143,7 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
             d = model.offset_m + total
         else:  # leg kinematics (PlanarLegModel): the model's own evaluate, row by row
             d = np.array([model.evaluate(row.tolist()) for row in taken])
-        force = columns[topic].values[order[topic], 0]
+        force = node.force_readings[leg].normal_n_array(columns[topic].values[order[topic]])
         released = join_releases(delivery[topic][order[topic]], delivery[joints_topic][
             order[joints_topic]], stamps[topic], node.joins[leg].window_ns)
         if released is None:

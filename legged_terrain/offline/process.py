@@ -538,11 +538,11 @@ def _feeder(columns: Any, fed: dict[str, type], copied: list[str], router: Sampl
             else:
                 deliver(topic, raw[r], message_type)
         return joints
-    forces = columns.values[:, 0].tolist()
+    fx, fy, fz = (columns.values[:, i].tolist() for i in range(3))
 
     def wrench(r: int) -> None:
         if decoded[r]:
-            call(handlers, stamps[r], forces[r])
+            call(handlers, stamps[r], fx[r], fy[r], fz[r])
         else:
             deliver(topic, raw[r], message_type)
     return wrench

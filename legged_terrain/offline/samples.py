@@ -15,13 +15,15 @@ from typing import Any
 
 from legged_terrain.offline.bus import InProcessBus
 from legged_terrain.ros.cdr import JointStateReader
-from legged_terrain.ros.sensors import foot_force_from_raw
+from legged_terrain.ros.sensors import foot_wrench_from_raw
 
 DECODERS: dict[str, Callable[[], Callable[[bytes], tuple[Any, ...]]]] = {
     'sensor_msgs/msg/JointState': lambda: JointStateReader().read,
-    'geometry_msgs/msg/WrenchStamped': lambda: foot_force_from_raw,
+    'geometry_msgs/msg/WrenchStamped': lambda: foot_wrench_from_raw,
 }
-"""A new reader of each sensor type (one per topic); its values are what the handlers take."""
+"""A new reader of each sensor type (one per topic); its values are what the handlers take
+(a wrench: stamp and force x, y, z in the sensor's unit, which each node's handler converts
+with its ``legged_terrain.ros.sensors.ForceReading``)."""
 
 
 class SampleRouter:

@@ -213,8 +213,24 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
     return stamp, _DOUBLE[order].unpack_from(data, offset + 16)[0]
 
 
+def foot_wrench_from_cdr(data: bytes) -> tuple[int, float, float, float]:
+    """Return (stamp ns, force.x, force.y, force.z) of a serialized WrenchStamped, in its unit.
+
+    Raises:
+        ValueError: bytes that are not a well-formed plain-CDR WrenchStamped.
+    """
+    order, stamp, offset = header(data)
+    offset += -(offset - 4) % 8  # force.x, aligned to 8 after the encapsulation header
+    if offset + 48 > len(data):
+        raise ValueError('truncated CDR wrench')
+    fx, fy, fz = _FORCE[order].unpack_from(data, offset)
+    return stamp, fx, fy, fz
+
+
 _DOUBLE = {'<': struct.Struct('<d'), '>': struct.Struct('>d')}
+_FORCE = {'<': struct.Struct('<3d'), '>': struct.Struct('>3d')}
 
 
 __all__ = ['ENCAPSULATIONS', 'JointStateReader', 'align', 'byte_order', 'doubles',
-           'foot_force_from_cdr', 'header', 'joint_state_from_cdr', 'string']
+           'foot_force_from_cdr', 'foot_wrench_from_cdr', 'header', 'joint_state_from_cdr',
+           'string']

@@ -147,8 +147,8 @@ def test_contradictory_fields_across_legs(tmp_path):
         d.load_description(_write(tmp_path, data, 'y.yaml'))
     scalar = _generic()
     scalar['legs']['FR']['force']['type'] = 'std_msgs/msg/Float64'
-    with pytest.raises(d.DescriptionError, match=r'legs\.FR\.force\.axis: contradicts type '
-                                                 r'std_msgs/msg/Float64'):
+    with pytest.raises(d.DescriptionError, match=r'legs\.FR\.force\.type: std_msgs/msg/Float64 '
+                                                 r'has no header, so no message time'):
         d.load_description(_write(tmp_path, scalar, 'z.yaml'))
 
 
@@ -189,21 +189,74 @@ def test_seven_legs_and_unreadable_files_are_refused(tmp_path):
         d.load_description('spot')
 
 
-def test_one_leg_with_a_scalar_force_loads_and_what_is_not_applied_is_listed(tmp_path):
+def test_a_scalar_without_a_header_is_refused_and_one_wrench_component_is_its_stamped_form(
+        tmp_path):
+    leg = {'force': {'topic': '/leg/foot_force', 'type': 'std_msgs/msg/Float32',
+                     'scale_n_per_unit': 2.0, 'in_air_known': False},
+           'joints': ['leg_prismatic'],
+           'penetration': {'method': 'linear', 'joints': ['leg_prismatic'],
+                           'gains_m_per_unit': [1.0]}}
     data = {'name': 'hopper', 'joint_states': '/joint_states', 'joint_commands': 'none',
-            'rates': {'force_hz': 1000.0, 'joint_states_hz': 1000.0},
-            'legs': {'leg': {'force': {'topic': '/leg/foot_force', 'type': 'std_msgs/msg/Float32',
-                                       'scale_n_per_unit': 2.0, 'in_air_known': False},
-                             'joints': ['leg_prismatic'],
-                             'penetration': {'method': 'linear', 'joints': ['leg_prismatic'],
-                                             'gains_m_per_unit': [1.0]}}},
+            'rates': {'force_hz': 1000.0, 'joint_states_hz': 1000.0}, 'legs': {'leg': leg},
             'gait': {'profile': 'none', 'target_total_stiffness_n_per_m': 2000.0}}
+    path = _write(tmp_path, data)
+    with pytest.raises(d.DescriptionError) as caught:
+        d.load_description(path)
+    assert str(caught.value) == (
+        f'robot description {path}: legs.leg.force.type: std_msgs/msg/Float32 has no header, '
+        'so no message time to run on: publish the number as one force component of a '
+        'geometry_msgs/msg/WrenchStamped (type geometry_msgs/msg/WrenchStamped, axis: that '
+        'component)')
+    # the same driver publishing its number as force.y of a WrenchStamped, in -0.5 N units
+    leg['force'].update(type='geometry_msgs/msg/WrenchStamped', axis='y', sign=-1)
     hopper = d.load_description(_write(tmp_path, data))
-    assert hopper.leg_names == ('leg',) and hopper.legs[0].force.axis == ''
     assert d.remappings(hopper) == [('leg/foot_wrench', '/leg/foot_force')]
-    assert d.unsupported(hopper) == [
-        "legs.leg.force.type: std_msgs/msg/Float32 is not read by this version's nodes "
-        '(only geometry_msgs/msg/WrenchStamped)']
-    assert d.not_applied(hopper) == [
-        'legs.leg.force.scale_n_per_unit: 2.0 N per unit is applied by the features only: '
-        'contact forces and impedances stay in sensor units']
+    assert d.unsupported(hopper) == [] and d.not_applied(hopper) == []
+    params = d.node_parameters(hopper)
+    for node in ('contact_detector', 'impedance_estimator'):
+        assert (params[node]['force_axis'], params[node]['force_sign'],
+                params[node]['force_scale']) == (['y'], [-1], [2.0])
+
+
+def test_the_force_reading_of_each_leg_goes_to_every_node_that_reads_forces(tmp_path):
+    # HADE and FROG-I read newtons on force.z: no force parameter (the nodes' defaults).
+    for robot in ('hade', 'frog'):
+        for node, params in d.node_parameters(d.load_description(robot)).items():
+            assert not {'force_axis', 'force_sign'} & set(params)
+            # (force_scale of the features' layout is theirs, recorded in a model)
+            assert node in ('feature_extractor', 'substrate_classifier') or (
+                'force_scale' not in params)
+    data = _generic()
+    data['classifier'] = {'model': 'default'}
+    data['legs']['RL']['force'].update(axis='x', sign=-1)
+    params = d.node_parameters(d.load_description(_write(tmp_path, data)))
+    for node in ('contact_detector', 'impedance_estimator', 'feature_extractor'):
+        assert params[node]['force_axis'] == ['z', 'z', 'z', 'x'], node
+        assert params[node]['force_sign'] == [1, 1, 1, -1], node
+    assert params['contact_detector']['force_scale'] == [0.1]
+    # the features apply their layout's force_scale themselves: not a second time
+    assert 'force_scale' not in params['feature_extractor'] or (
+        params['feature_extractor']['force_scale'] == d.layout_parameters(
+            d.load_description(_write(tmp_path, data)))['force_scale'])
+
+
+def test_a_known_in_air_reading_is_read_with_the_sign(tmp_path):
+    data = _generic()
+    for leg in data['legs'].values():
+        leg['force'].update(in_air_known=True, in_air_reading=-80.0, sign=-1)
+    contact = d.node_parameters(d.load_description(_write(tmp_path, data)))['contact_detector']
+    assert contact['initial_offset_n'] == pytest.approx(8.0)
+
+
+def test_a_foot_position_topic_is_refused_with_what_to_use_instead(tmp_path):
+    data = _generic()
+    for leg in data['legs']:
+        data['legs'][leg]['penetration'] = {'method': 'topic',
+                                            'topic': f'/{leg}/foot_position'}
+    path = _write(tmp_path, data)
+    with pytest.raises(d.DescriptionError) as caught:
+        d.load_description(path)
+    assert str(caught.value) == (
+        f'robot description {path}: legs.FR.penetration.method: topic (a foot-position topic) '
+        "is not read by this version's impedance estimator: use linear or planar (from the "
+        'joints), or none (contacts and classification, no impedance)')

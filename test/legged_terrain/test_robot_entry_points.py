@@ -170,13 +170,16 @@ def _calf_angle(thigh: float, extension_m: float) -> float:
 
 def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = None,
                         duration_s: float = 4.9, rate_hz: float = 500.0, peak_n: float = 120.0,
-                        stiffness_n_per_m: float = 6000.0) -> dict[str, int]:
+                        stiffness_n_per_m: float = 6000.0, axis: str = 'z', sign: int = 1,
+                        n_per_count: float = 0.1) -> dict[str, int]:
     """Write a trotting 12-joint quadruped with raw-count foot sensors; return touchdowns per leg.
 
     Stand 1 s, then trot (period 0.8 s, stance 0.4 s; FR+RL swing first). Force in counts
-    (0.1 N each) over an in-air level of its own per foot, noise 3 counts; a stance is a half
-    sine of ``peak_n``, and the foot sinks by F / k (k = ``stiffness_n_per_m``), which the
-    thigh-calf kinematics of the description see.
+    (``n_per_count`` N each) on wrench force ``axis`` times ``sign``, over an in-air level of
+    its own per foot (3-15 N), noise 0.3 N; the other two force components carry a tangential
+    force and a constant that the nodes must not read. A stance is a half sine of ``peak_n``,
+    and the foot sinks by F / k (k = ``stiffness_n_per_m``), which the thigh-calf kinematics of
+    the description see.
     """
     rng = np.random.default_rng(seed)
     topics = topics or {leg: f'/{leg}/foot_wrench' for leg in LEGS}
@@ -212,12 +215,13 @@ def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = N
                 force_n, lift = peak_n * math.sin(math.pi * (phase - half) / half), 0.0
             extension = stand_extension - lift + force_n / stiffness_n_per_m
             positions += [0.0, thigh, _calf_angle(thigh, extension)]
-            counts = force_n / 0.1 + offsets[leg] + rng.normal(0.0, 3.0)
+            reading_n = force_n + 0.1 * (offsets[leg] + rng.normal(0.0, 3.0))
+            components = {'x': 0.3 * force_n, 'y': -40.0, 'z': 500.0}   # not the normal force
+            components[axis] = sign * reading_n / n_per_count
             header = types['std_msgs/msg/Header'](stamp=stamp, frame_id=f'{leg}_foot')
             wrench = types['geometry_msgs/msg/WrenchStamped'](
                 header=header, wrench=types['geometry_msgs/msg/Wrench'](
-                    force=vector(x=0.0, y=0.0, z=float(counts)), torque=vector(x=0.0, y=0.0,
-                                                                               z=0.0)))
+                    force=vector(**components), torque=vector(x=0.0, y=0.0, z=0.0)))
             writer.write(topics[leg], ns, bytes(store.serialize_cdr(
                 wrench, 'geometry_msgs/msg/WrenchStamped')))
         state = types['sensor_msgs/msg/JointState'](
@@ -247,7 +251,7 @@ def test_the_generic_quadruped_is_processed_end_to_end(tmp_path, capsys, seed):
                  '--quiet']) == 0  # detected from its topics too: see the next test
     printed = capsys.readouterr()
     assert 'robot generic_quadruped:' in printed.out
-    assert 'scale_n_per_unit: 0.1 N per unit is applied by the features only' in printed.err
+    assert 'warning' not in printed.err   # every field of the description is applied
     assert _touchdowns(out) == truth
     with bagio.BagReader(out) as reader:
         topics = reader.topics
@@ -256,10 +260,44 @@ def test_the_generic_quadruped_is_processed_end_to_end(tmp_path, capsys, seed):
     assert {f'/{leg}/impedance' for leg in LEGS} <= set(topics)
     assert '/gait/parameters' in topics
     final = [m.stiffness_n_per_m for m in impedances if m.status == 1]
-    # The planar kinematics of the thigh and calf give the foot's sinking: k = 6000 N/m, read
-    # in counts per metre (0.1 N per count) while the nodes do not apply scale_n_per_unit.
+    # The planar kinematics of the thigh and calf give the foot's sinking, and the counts are
+    # read in newtons (scale_n_per_unit 0.1): k = 6000 N/m.
     assert len(final) >= 8
-    assert float(np.median(final)) == pytest.approx(6000.0 / 0.1, rel=0.1)
+    assert float(np.median(final)) == pytest.approx(6000.0, rel=0.1)
+
+
+def _impedances(out: Path) -> list[tuple[str, int, int, float, float]]:
+    with bagio.BagReader(out) as reader:
+        return [(m.decoded.leg, m.decoded.status, m.decoded.touchdown_stamp.sec * 10**9
+                 + m.decoded.touchdown_stamp.nanosec, m.decoded.stiffness_n_per_m,
+                 m.decoded.damping_n_s_per_m) for m in reader.messages(decode=True)
+                if m.topic.endswith('/impedance')]
+
+
+@pytest.mark.parametrize('seed', [3, 4])
+def test_a_foot_on_minus_x_in_centinewtons_reads_as_the_same_foot_on_z_in_newtons(tmp_path,
+                                                                                    seed):
+    # legs.<leg>.force axis, sign and scale_n_per_unit are applied where the nodes read the
+    # force (legged_terrain.ros.sensors.ForceReading): the same contacts and estimates.
+    outs = {}
+    for name, axis, sign, scale in (('z', 'z', 1, 1.0), ('minus_x', 'x', -1, 0.01)):
+        bag = tmp_path / f'bag_{name}'
+        truth = write_quadruped_bag(bag, seed, duration_s=3.0, axis=axis, sign=sign,
+                                    n_per_count=scale)
+        data = yaml.safe_load((ROBOTS / 'generic_quadruped.yaml').read_text())
+        for leg in LEGS:
+            data['legs'][leg]['force'].update(axis=axis, sign=sign, scale_n_per_unit=scale)
+        robot = tmp_path / f'{name}.yaml'
+        robot.write_text(yaml.safe_dump(data, sort_keys=False))
+        outs[name] = tmp_path / f'out_{name}'
+        assert main(['process', str(bag), '--robot', str(robot), '--out', str(outs[name]),
+                     '--quiet']) == 0
+        assert _touchdowns(outs[name]) == truth
+    z, minus_x = _impedances(outs['z']), _impedances(outs['minus_x'])
+    assert [e[:3] for e in z] == [e[:3] for e in minus_x] and any(e[1] == 1 for e in z)
+    for a, b in zip(z, minus_x, strict=True):
+        assert b[3:] == pytest.approx(a[3:], rel=1e-6)
+    assert float(np.median([e[3] for e in z if e[1] == 1])) == pytest.approx(6000.0, rel=0.1)
 
 
 def test_a_bag_of_the_generic_quadruped_is_recognised_and_remapped_topics_are_read(tmp_path,
@@ -316,7 +354,8 @@ def test_a_planned_process_reads_the_description_before_the_parameters_file(tmp_
         '--params-file', str(written), '--params-file', '/p.yaml']
     assert yaml.safe_load(written.read_text()) == {
         'generic_quadruped_contact_detector': {'ros__parameters': {
-            'legs': ['FR', 'FL', 'RR', 'RL'], 'initial_phase': 'auto', 'mode': 'adaptive'}}}
+            'legs': ['FR', 'FL', 'RR', 'RL'], 'force_scale': [0.1], 'initial_phase': 'auto',
+            'mode': 'adaptive'}}}
 
 
 def test_a_classifier_trained_for_the_generic_quadruped_runs_in_its_graph(tmp_path, capsys):

@@ -154,7 +154,8 @@ def test_decoded_rows_are_the_readers_values_and_the_rest_keep_their_bytes(tmp_p
             if topic.endswith('wrench'):
                 stamp, force = foot_force_from_raw(data)
                 assert got.stamp_ns[r] == stamp
-                assert struct.pack('<d', got.values[r, 0]) == struct.pack('<d', force)
+                # force x, y, z: z is what the per-message reader gives
+                assert struct.pack('<d', got.values[r, 2]) == struct.pack('<d', force)
             else:
                 stamp, names, position, effort = JointStateReader().read(data)
                 assert got.stamp_ns[r] == stamp
