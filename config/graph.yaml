@@ -68,6 +68,7 @@ hade_impedance_estimator:
 hade_gait_adapter:
   ros__parameters:
     legs: [hade]
+    gait_profile: none                       # one leg on a rail: only the stiffness set-point
     target_total_stiffness_n_per_m: 1500.0   # springs in series, HADE eq. (19)
     identified_leg_stiffness_n_per_m: 3113.0 # leg stiffness in force while identified (K_s)
     leg_stiffness_min_n_per_m: 300.0

@@ -620,6 +620,8 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
             **layout_parameters(description), 'model_path': '' if model == 'default' else model}
     gait: dict[str, Any] = {'legs': legs, 'target_total_stiffness_n_per_m':
                             description.gait.target_total_stiffness_n_per_m}
+    if description.gait.profile == 'none':  # the adapter's default drives FROG-I's profile
+        gait['gait_profile'] = 'none'
     if description.gait.identified_leg_stiffness_n_per_m is not None:
         gait['identified_leg_stiffness_n_per_m'] = (
             description.gait.identified_leg_stiffness_n_per_m)

@@ -43,6 +43,9 @@ from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.time import stamp_to_s
 
+GAIT_PROFILES = ('frog_i', 'none')
+"""What the adapter drives: FROG-I's gait profile, or only the leg stiffness set-points."""
+
 # Refusals that are bad input (counted as drops); the other kinds are fallbacks on valid input.
 _DROP_KINDS = frozenset({'invalid', 'contradictory', 'out_of_order', 'unknown_leg'})
 
@@ -191,9 +194,12 @@ class GaitAdapter(Node):
 
     Parameters:
         ``legs`` (read only, default FROG-I ``['rf', 'lf', 'rh', 'lh']``; ``['hade']`` for the
-        HADE leg), ``joint_states_clock`` (read only, default false), ``diagnostics_period_s``
-        (read only), ``frame_id`` (read only), and the tuning parameters of :data:`_TUNING`
-        (validated together, changeable at run time).
+        HADE leg), ``gait_profile`` (read only, 'frog_i' (default) or 'none': the profile fields
+        of gait/parameters are NaN and the ``firm.*``/``soft.*`` anchors unused; the leg
+        stiffness set-points, target, ground stiffnesses, substrate and softness index are
+        published as always), ``joint_states_clock`` (read only, default false),
+        ``diagnostics_period_s`` (read only), ``frame_id`` (read only), and the tuning
+        parameters of :data:`_TUNING` (validated together, changeable at run time).
     """
 
     def __init__(self, node_name: str = 'gait_adapter', **kwargs: Any) -> None:
@@ -206,6 +212,7 @@ class GaitAdapter(Node):
         values = {name: self.get_parameter(name).value for name in _TUNING}
         self._core = GaitAdaptation(config_from_values(self._legs, values))
         self._frame_id = str(self.get_parameter('frame_id').value)
+        self._with_profile = self.get_parameter('gait_profile').value == 'frog_i'
         self._fallbacks: Counter[str] = Counter()
         self._published = 0
         self._dropped_reported = 0
@@ -248,8 +255,17 @@ class GaitAdapter(Node):
             1.0, read_only=True))
         self.declare_parameter('frame_id', '', ParameterDescriptor(
             description="header.frame_id of gait/parameters ('' = whole robot)", read_only=True))
+        self.declare_parameter('gait_profile', 'frog_i', ParameterDescriptor(
+            description="'frog_i': drive the touchdown angles and foot lift of FROG-I (Sec. "
+                        "4.3, ESBR..PS4 anchors); 'none': a robot whose planner owns the gait: "
+                        'only the leg stiffness set-points and the terrain fields, the profile '
+                        'fields NaN', read_only=True))
         for name, (default, description, value_range) in _TUNING.items():
             self.declare_parameter(name, default, _descriptor(description, value_range, default))
+        profile = self.get_parameter('gait_profile').value
+        if profile not in GAIT_PROFILES:
+            raise ValueError(f'gait_adapter: parameter gait_profile: expected one of '
+                             f"{', '.join(GAIT_PROFILES)}, got {profile!r}")
         legs = list(self.get_parameter('legs').value)
         if not legs:
             raise ValueError("gait_adapter: parameter 'legs' is empty; expected leg names, e.g. "
@@ -359,7 +375,7 @@ class GaitAdapter(Node):
             self._drops.publish()
 
     def _publish(self, output: GaitOutput) -> None:
-        self._publisher.publish(gait_to_msg(output, self._frame_id))
+        self._publisher.publish(gait_to_msg(output, self._frame_id, self._with_profile))
         self._last_published = output
         self._published += 1
 
@@ -377,6 +393,7 @@ class GaitAdapter(Node):
             health['_message'] = f'adapted to {output.substrate}'
         health |= {
             'mode': 'safe_default' if safe else 'adapted',
+            'gait_profile': 'frog_i' if self._with_profile else 'none',
             'reason': output.reason,
             'substrate': output.substrate,
             'softness_index': f'{output.softness_index:.3f}',

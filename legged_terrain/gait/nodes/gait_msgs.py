@@ -56,10 +56,14 @@ def impedance_observation_from_msg(message: ImpedanceEstimate) -> ImpedanceObser
     )
 
 
-def gait_to_msg(output: GaitOutput, frame_id: str = '') -> GaitParameters:
+def gait_to_msg(output: GaitOutput, frame_id: str = '',
+                with_profile: bool = True) -> GaitParameters:
     """Return the ``GaitParameters`` message of a core output (stamp from ``output.stamp_s``).
 
-    ``inf`` ground stiffness (effectively rigid) is kept as ``inf``; NaN means unknown.
+    ``inf`` ground stiffness (effectively rigid) is kept as ``inf``; NaN means unknown. Without
+    ``with_profile`` (a robot whose planner owns the gait: ``gait_profile: none``) the gait
+    profile fields (touchdown and initial angles, lift and drop rates, lift height) are NaN:
+    not driven; the leg stiffness set-points and the terrain fields are filled as always.
     """
     message = GaitParameters()
     message.header.stamp = s_to_stamp(max(0.0, output.stamp_s))
@@ -69,12 +73,10 @@ def gait_to_msg(output: GaitOutput, frame_id: str = '') -> GaitParameters:
     message.substrate = output.substrate
     message.softness_index = float(output.softness_index)
     profile = output.profile
-    message.touchdown_angle_rad = float(profile.touchdown_angle_rad)
-    message.hip_initial_angle_rad = float(profile.hip_initial_angle_rad)
-    message.knee_initial_angle_rad = float(profile.knee_initial_angle_rad)
-    message.lift_rate_m_per_s = float(profile.lift_rate_m_per_s)
-    message.drop_rate_m_per_s = float(profile.drop_rate_m_per_s)
-    message.lift_height_m = float(profile.lift_height_m)
+    fields = ('touchdown_angle_rad', 'hip_initial_angle_rad', 'knee_initial_angle_rad',
+              'lift_rate_m_per_s', 'drop_rate_m_per_s', 'lift_height_m')
+    for name in fields:
+        setattr(message, name, float(getattr(profile, name)) if with_profile else math.nan)
     message.target_total_stiffness_n_per_m = float(output.target_total_stiffness_n_per_m)
     message.legs = list(output.legs)
     message.leg_stiffness_n_per_m = [float(v) for v in output.leg_stiffness_n_per_m]

@@ -336,3 +336,43 @@ def test_run_time_parameters_are_validated_and_applied(rclpy_context):
         assert list(adapter._core.output.leg_stiffness_n_per_m) == [2000.0]
     finally:
         adapter.destroy_node()
+
+
+PROFILE_FIELDS = ('touchdown_angle_rad', 'hip_initial_angle_rad', 'knee_initial_angle_rad',
+                  'lift_rate_m_per_s', 'drop_rate_m_per_s', 'lift_height_m')
+
+
+def test_with_gait_profile_none_only_the_stiffness_and_terrain_fields_are_published(harness):
+    # A robot whose planner owns the gait (a description's gait.profile: none).
+    harness.start(gait_profile='none', hysteresis_count=1, max_softness_step=1.0,
+                  max_stiffness_step_ratio=100.0)
+    harness.wait_connected()
+    assert harness.spin_until(lambda: harness.gait)
+    first = harness.gait[-1]
+    assert all(math.isnan(getattr(first, f)) for f in PROFILE_FIELDS)
+    assert first.leg_stiffness_n_per_m[0] == 1500.0  # the safe default: the target (rigid)
+    assert first.target_total_stiffness_n_per_m == 1500.0
+    # The leg set-point follows the identified ground: k_c = 2000 N/m with the leg at K_s.
+    ground = 1.0 / (1.0 / 2000.0 - 1.0 / 3113.0)
+    leg = harness.send(harness.impedance['rf'], impedance_msg(11.5, k=2000.0),
+                       lambda g: not math.isnan(g.ground_stiffness_n_per_m[0]))
+    assert leg.ground_stiffness_n_per_m[0] == pytest.approx(ground)
+    assert leg.leg_stiffness_n_per_m[0] == pytest.approx(1.0 / (1.0 / 1500.0 - 1.0 / ground))
+    # A terrain estimate still gives the substrate and softness; the profile stays undriven.
+    adapted = harness.send(harness.terrain, terrain_msg(12.0, 'PS2'),
+                           lambda g: g.mode == GaitParameters.MODE_ADAPTED)
+    assert adapted.substrate == 'PS2' and 0.0 < adapted.softness_index < 1.0
+    assert all(math.isnan(getattr(adapted, f)) for f in PROFILE_FIELDS)
+    status = harness.wait_diagnostic(lambda s: values(s).get('mode') == 'adapted')
+    assert values(status)['gait_profile'] == 'none'
+
+
+def test_the_default_profile_is_frog_i_and_an_unknown_one_is_refused(harness, rclpy_context):
+    harness.start()
+    harness.wait_connected()
+    assert harness.spin_until(lambda: harness.gait)
+    assert all(math.isfinite(getattr(harness.gait[-1], f)) for f in PROFILE_FIELDS)
+    with pytest.raises(ValueError, match=r"^gait_adapter: parameter gait_profile: expected one "
+                                         r"of frog_i, none, got 'trot'$"):
+        GaitAdapter(context=rclpy_context,
+                    parameter_overrides=[Parameter('gait_profile', value='trot')])
