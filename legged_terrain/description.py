@@ -182,8 +182,8 @@ class RobotDescription:
 
     @property
     def has_impedance(self) -> bool:
-        """Return whether the impedance estimator can run (penetration from the joints)."""
-        return all(leg.penetration.method in ('linear', 'planar') for leg in self.legs)
+        """Return whether the impedance estimator runs (penetration from joints or a topic)."""
+        return all(leg.penetration.method in ('linear', 'planar', 'topic') for leg in self.legs)
 
     @property
     def has_classifier(self) -> bool:
@@ -443,9 +443,7 @@ class _Reader:
             if key not in needed and key in p:
                 raise self.fail(f'{where}.{key}', f'contradicts method {method}')
         if method == 'topic':
-            raise self.fail(f'{where}.method', "topic (a foot-position topic) is not read by "
-                            "this version's impedance estimator: use linear or planar (from "
-                            'the joints), or none (contacts and classification, no impedance)')
+            return Penetration(method, topic=self.topic(p['topic'], f'{where}.topic'))
         if method == 'none':
             return Penetration(method)
         used = self.names(p['joints'], f'{where}.joints')
@@ -607,6 +605,9 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
         estimator: dict[str, Any] = {'legs': legs, **force, **contact}
         for leg in description.legs:
             p = leg.penetration
+            if p.method == 'topic':
+                estimator['penetration_source'] = 'topic'
+                continue
             estimator[f'{leg.name}.displacement_joints'] = list(p.joints)
             if p.method == 'linear':
                 estimator[f'{leg.name}.displacement_gains'] = list(p.gains_m_per_unit)
@@ -702,6 +703,9 @@ def remappings(description: RobotDescription) -> list[tuple[str, str]]:
     for leg in description.legs:
         if leg.force.topic != f'/{leg.name}/foot_wrench':
             pairs.append((f'{leg.name}/foot_wrench', leg.force.topic))
+        topic = leg.penetration.topic
+        if topic and topic != f'/{leg.name}/foot_position':
+            pairs.append((f'{leg.name}/foot_position', topic))
     return pairs
 
 
@@ -715,8 +719,8 @@ def unsupported(description: RobotDescription) -> list[str]:
 def not_applied(description: RobotDescription) -> list[str]:
     """Return one line per field that this version's nodes do not apply yet (a warning).
 
-    None today: every field the loader accepts is applied (a field that cannot be, such as a
-    scalar force type or a foot-position topic, is refused when the description is read).
+    None today: every field the loader accepts is applied (a field that cannot be, a scalar
+    force type without a header, is refused when the description is read).
     """
     del description
     return []

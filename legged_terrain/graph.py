@@ -90,7 +90,8 @@ class RobotGraph:
         if self.description is not None:
             d = self.description
             commands = (d.joint_commands,) if self.reads_commands else ()
-            return (d.joint_states, *commands, *(leg.force.topic for leg in d.legs))
+            positions = tuple(leg.penetration.topic for leg in d.legs if leg.penetration.topic)
+            return (d.joint_states, *commands, *(leg.force.topic for leg in d.legs), *positions)
         commands = ('/joint_commands',) if self.reads_commands else ()
         return ('/joint_states', *commands, *(f'/{leg}/foot_wrench' for leg in self.legs))
 

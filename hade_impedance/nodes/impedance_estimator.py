@@ -1,9 +1,10 @@
 """impedance_estimator: per-contact RLS identification of the ground-robot impedance."""
 
+import math
 import struct
 import sys
 
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from legged_terrain_msgs.msg import ImpedanceEstimate
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -32,7 +33,7 @@ from legged_terrain.ros.sensors import (
 )
 from legged_terrain.ros.stamps import order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
-from legged_terrain.ros.time import NS_PER_S
+from legged_terrain.ros.time import NS_PER_S, stamp_to_ns
 
 
 class ImpedanceEstimatorNode(Node):
@@ -60,7 +61,9 @@ class ImpedanceEstimatorNode(Node):
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
     ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5), or instead of the gains
     ``<leg>.displacement_link_lengths_m`` (m, hip first; planar kinematics of 2 or 3 joints,
-    ``hade_impedance.displacement.PlanarLegModel``; default [0.0] = the linear map); the
+    ``hade_impedance.displacement.PlanarLegModel``; default [0.0] = the linear map); or
+    ``penetration_source`` 'topic' (default 'joints'): no joint_states, but ``<leg>/foot_position``
+    (geometry_msgs/PointStamped, m, qos.SENSOR), d = -force_sign * position.<force_axis>; the
     contact parameters; and
     ``clock_jump_back_s`` (s, default 1): input stamps this far behind the newest one are a
     restarted source (a bag replayed again): a contact being identified is ended TRUNCATED
@@ -106,8 +109,15 @@ class ImpedanceEstimatorNode(Node):
             resample=resample, warm_start=warm, initial_variance=p0, convergence_band=band,
             convergence_hold_s=hold, min_samples=min_samples, min_contact_s=min_contact,
             emit_provisional=self.publish_provisional, contact=contact)
+        self.penetration_source = declare(
+            self, 'penetration_source', 'joints', "where the penetration comes from: 'joints' "
+            "(a displacement model of joint_states) or 'topic' (<leg>/foot_position, "
+            'geometry_msgs/PointStamped: d = -force_sign * position.<force_axis>, m)')
+        if self.penetration_source not in ('joints', 'topic'):
+            raise ConfigError(f"penetration_source must be 'joints' or 'topic', got "
+                              f'{self.penetration_source!r}')
         self.models: dict[str, DisplacementModel | PlanarLegModel] = {}
-        for leg in self.legs:
+        for leg in (self.legs if self.penetration_source == 'joints' else ()):
             default = DisplacementModel.for_leg(leg)
             joints = declare(self, f'{leg}.displacement_joints', list(default.joints),
                              f'joints whose positions give the displacement of leg {leg}')
@@ -136,19 +146,26 @@ class ImpedanceEstimatorNode(Node):
         # Each callback also takes the samples queued behind its own (legged_terrain.ros.
         # subscriptions): one executor round per burst, not per sample, so that a busy machine
         # does not make the node fall behind and its queue overflow.
-        self._subs = [create_sensor_subscription(self, JointState, 'joint_states',
-                                                 self._on_joints, self._sensor_qos)]
-        self._subs += [create_sensor_subscription(
+        wrenches = [create_sensor_subscription(
             self, WrenchStamped, f'{leg}/foot_wrench',
             lambda data, leg=leg: self._on_wrench(leg, data), self._sensor_qos)
             for leg in self.legs]
         # What each raw subscription does once its bytes are read (the offline processor
         # reads them once for every node): topic -> handler of the decoded values.
-        self.sample_handlers = {self._subs[0].topic_name: self.handle_joints}
-        self.sample_handlers.update({
+        self.sample_handlers = {
             sub.topic_name: lambda ns, fx, fy, fz, leg=leg, r=self.force_readings[leg]:
             self.handle_wrench(leg, ns, r.normal_n(fx, fy, fz))
-            for sub, leg in zip(self._subs[1:], self.legs, strict=True)})
+            for sub, leg in zip(wrenches, self.legs, strict=True)}
+        if self.penetration_source == 'joints':
+            joints = create_sensor_subscription(self, JointState, 'joint_states',
+                                                self._on_joints, self._sensor_qos)
+            self.sample_handlers[joints.topic_name] = self.handle_joints
+            self._subs = [joints, *wrenches]
+        else:  # the foot positions (messages: no fast path, one per leg and sample)
+            self._subs = [*wrenches, *(self.create_subscription(
+                PointStamped, f'{leg}/foot_position',
+                lambda msg, leg=leg: self.handle_position(leg, msg), self._sensor_qos)
+                for leg in self.legs)]
         self.get_logger().info(
             f'identifying legs {self.legs} at {rate} Hz, lambda {lam}, form {form}')
 
@@ -193,6 +210,22 @@ class ImpedanceEstimatorNode(Node):
                 self.drops.drop(error.reason)
                 continue
             self._add(leg, 'disp', ns, d)
+
+    def handle_position(self, leg: str, msg: PointStamped) -> None:
+        """Add the penetration d (m) of ``leg`` from its foot position (m, header stamp).
+
+        d = -force_sign * position.<force_axis>: the ground pushes the foot along +force_sign *
+        axis, so the foot sinks along the opposite direction; the core takes d - d(touchdown).
+        """
+        ns = stamp_to_ns(msg.header.stamp)
+        self._check_restart(ns, f'{leg}/foot_position')
+        reading = self.force_readings[leg]
+        p = msg.point
+        d = -reading.sign * (float(p.x), float(p.y), float(p.z))[reading.index]
+        if not math.isfinite(d):
+            self.drops.drop('non_finite')
+            return
+        self._add(leg, 'disp', ns, d)
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:

@@ -110,7 +110,8 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
     """
     # A node of that class exists only if its module was imported: no import for other graphs.
     module = sys.modules.get('hade_impedance.nodes.impedance_estimator')
-    if module is None or not isinstance(node, module.ImpedanceEstimatorNode):
+    if (module is None or not isinstance(node, module.ImpedanceEstimatorNode)
+            or node.penetration_source != 'joints'):  # foot positions: message by message
         return None
     joints_topic = node.resolve_topic_name('joint_states')
     wrench_topics = {leg: node.resolve_topic_name(f'{leg}/foot_wrench') for leg in node.legs}

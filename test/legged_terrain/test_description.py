@@ -247,16 +247,3 @@ def test_a_known_in_air_reading_is_read_with_the_sign(tmp_path):
     contact = d.node_parameters(d.load_description(_write(tmp_path, data)))['contact_detector']
     assert contact['initial_offset_n'] == pytest.approx(8.0)
 
-
-def test_a_foot_position_topic_is_refused_with_what_to_use_instead(tmp_path):
-    data = _generic()
-    for leg in data['legs']:
-        data['legs'][leg]['penetration'] = {'method': 'topic',
-                                            'topic': f'/{leg}/foot_position'}
-    path = _write(tmp_path, data)
-    with pytest.raises(d.DescriptionError) as caught:
-        d.load_description(path)
-    assert str(caught.value) == (
-        f'robot description {path}: legs.FR.penetration.method: topic (a foot-position topic) '
-        "is not read by this version's impedance estimator: use linear or planar (from the "
-        'joints), or none (contacts and classification, no impedance)')
