@@ -346,6 +346,31 @@ def test_demo_takes_a_description_path_that_names_a_simulator(tmp_path):
     assert demo.DEMOS[spec.simulator] is demo._run_hade
 
 
+def test_the_features_of_a_foot_on_minus_x_in_centinewtons_are_those_of_the_foot_on_z(tmp_path):
+    # classify collect reads the force as the feature extractor node does (axis and sign), and
+    # the layout's force_scale makes newtons of it: the same rows.
+    tables = {}
+    for name, axis, sign, scale in (('z', 'z', 1, 0.1), ('minus_x', 'x', -1, 0.01)):
+        bag = tmp_path / name / 'walk'
+        write_quadruped_bag(bag, 6, axis=axis, sign=sign, n_per_count=scale)
+        data = yaml.safe_load((ROBOTS / 'generic_quadruped.yaml').read_text())
+        for leg in LEGS:
+            data['legs'][leg]['force'].update(axis=axis, sign=sign, scale_n_per_unit=scale)
+        robot = tmp_path / f'{name}.yaml'
+        robot.write_text(yaml.safe_dump(data, sort_keys=False))
+        tables[name] = tmp_path / f'{name}.csv'
+        assert main(['classify', 'collect', str(bag), '--robot', str(robot), '--label', 'x',
+                     '--out', str(tables[name])]) == 0
+    z, minus_x = (np.genfromtxt(tables[n], delimiter=',', names=True, dtype=None,
+                                encoding='utf-8') for n in ('z', 'minus_x'))
+    assert len(z) >= 8 and z.dtype.names == minus_x.dtype.names
+    for column in z.dtype.names:
+        if z.dtype[column].kind == 'f':
+            np.testing.assert_allclose(minus_x[column], z[column], rtol=1e-9, atol=1e-9)
+        else:
+            assert (minus_x[column] == z[column]).all(), column
+
+
 def test_a_planned_process_reads_the_description_before_the_parameters_file(tmp_path):
     detector = graph.launch_plan('generic_quadruped', 'none')[0]
     written = detector.description_file(tmp_path)
