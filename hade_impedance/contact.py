@@ -283,7 +283,9 @@ class ContactDetector:
         self._run = 0
         self._run_start_i = 0
         self._run_start_t = 0.0
-        self._last_zero_i = -1
+        # Swing samples of the last lookback_s (time s, index, raw force N): the touchdown is
+        # dated on them.
+        self._air: deque[tuple[float, int, float]] = deque()
         self._hist_t: list[float] = []   # recent times for dating the touchdown
         self._wn = 0
         self._wmean = 0.0
@@ -315,7 +317,9 @@ class ContactDetector:
         self._wmean = 0.0
         self._wm2 = 0.0
         self._run = 0
-        self._last_zero_i = self._i
+        # The lift-off's samples are no in-air ones: a touchdown before the force is back at
+        # zero is dated by its own rise, not onto this contact's tail.
+        self._air.clear()
         self._win.clear()
         self._initial_contact = False
 
@@ -416,7 +420,7 @@ class ContactDetector:
             self.in_contact = False
             self._initial_contact = False
             self._run = 0
-            self._last_zero_i = i
+            self._air.clear()
             self._set_phase(PHASE_SWING, start_t, 0.0)
             return EV_LIFTOFF
         level = c.hysteresis * self.threshold_n
@@ -435,7 +439,6 @@ class ContactDetector:
                 self.liftoff_pending = False
                 self._enter_swing(t)
                 self._set_phase(PHASE_SWING, self._run_start_t, x)
-                self._last_zero_i = i
                 self._run = 0
                 return EV_LIFTOFF
             return EV_NONE
@@ -473,14 +476,8 @@ class ContactDetector:
                 self._run_start_i = i
             self._run += 1
             if self._run >= self._deb:
-                start = self._run_start_i
-                ref = self._last_zero_i
                 hist = self._hist_t
-                back_limit = int(c.lookback_s / max((t - hist[-2]) if len(hist) > 1 else 1e-3,
-                                                    1e-9)) + 1
-                if ref < 0 or start - ref > back_limit or ref >= start:
-                    ref = start - 1
-                self.touchdown_back = i - ref
+                self.touchdown_back = i - self._rise_start(self._run_start_i)
                 back_index = len(hist) - 1 - self.touchdown_back
                 self.touchdown_t = hist[back_index] if back_index >= 0 else t
                 self.in_contact = True
@@ -492,8 +489,10 @@ class ContactDetector:
                 return EV_TOUCHDOWN
             return EV_NONE
         self._run = 0
-        if x <= 0.0:
-            self._last_zero_i = i
+        air = self._air
+        air.append((t, i, force_n))
+        while t - air[0][0] > c.lookback_s:
+            air.popleft()
         if self._learned_threshold_n > 0.0 and not c.offset_known:
             if x < -max(self._below_air_n, self._learned_threshold_n):
                 # Well below the in-air reading: the offset was learned with the foot on the
@@ -518,6 +517,27 @@ class ContactDetector:
         elif t - self.liftoff_t >= c.settle_s and self._steady(t, force_n):
             self._learn_offset()
         return EV_NONE
+
+    def _rise_start(self, run_start_i: int) -> int:
+        """Return the index of the last in-air sample before the touchdown's run (fig2 mode).
+
+        The last swing sample of the last ``lookback_s`` at or below the in-air level: the
+        offset, or the lower quartile of the older half of those samples when it is higher
+        (the offset is a mean: quantized in-air samples read a hair above it, and a spring that
+        settled higher after a lift-off reads above it until the offset is learned again). The
+        quartile, not the median: a reading that dithers between two quantization levels in
+        the air keeps the lower one as the in-air level (its last sample is the last one
+        certainly in the air). Without one, the sample before the run.
+        """
+        air = [(j, v - self.offset_n) for _, j, v in self._air if j < run_start_i]
+        if not air:
+            return run_start_i - 1
+        older = sorted(x for _, x in air[:max(1, len(air) // 2)])
+        level = max(0.0, older[len(older) // 4])
+        for j, x in reversed(air):
+            if x <= level:
+                return j
+        return run_start_i - 1
 
     def _steady(self, t: float, force_n: float, win: deque | None = None) -> bool:
         """Add a raw sample to a window (default: the offset's); return whether it is steady."""

@@ -213,3 +213,46 @@ def test_a_normal_start_needs_no_recovery(box_experiment):
     events = [det.step(float(t), float(f)) for t, f in zip(r.t, r.force, strict=True)]
     assert events.count(EV_TOUCHDOWN) == 2
     assert 'started_in_air' not in det.counts and 'offset_relearned' not in det.counts
+
+
+def _dated_touchdowns(det, forces):
+    dated = []
+    for i, f in enumerate(forces):
+        if det.step(i * DT, f) == EV_TOUCHDOWN:
+            dated.append(round(det.touchdown_t / DT))
+    return dated
+
+
+def test_fig2_touchdown_not_dated_onto_an_old_noise_tick():
+    # Quantized in-air force (steps of 0.7 N) reading 0 but for one -0.7 N tick 20 ms (40
+    # samples) before the rise: the learned offset (the mean) is a hair below 0, so the in-air
+    # samples read a hair above it. The rise starts after sample 999 (0.7 N at 1000).
+    forces = [0.0] * 1000 + [0.7 * k for k in range(1, 100)]
+    forces[960] = -0.7
+    det = ContactDetector(ContactConfig(initial_phase='swing'))
+    assert _dated_touchdowns(det, forces) == [999]
+
+
+def test_fig2_touchdown_not_dated_before_a_biased_in_air_level():
+    # The in-air force alternates between two quantization levels, mostly the upper one, so
+    # the in-air samples sit above the offset: the rise (after sample 1000) is the touchdown,
+    # not the last sample of the lower level 30 ms before.
+    forces = [0.19 if k % 7 else -0.5 for k in range(1000)]
+    forces[940:1001] = [0.19] * 61
+    forces += [0.19 + 0.7 * k for k in range(1, 100)]
+    det = ContactDetector(ContactConfig(initial_phase='swing'))
+    assert _dated_touchdowns(det, forces) == [1000]
+
+
+def test_fig2_touchdown_not_dated_onto_the_previous_contacts_tail():
+    # Lift-off, then the force stays above the old offset by 0.6 N (the spring settled a bit
+    # higher); a new contact 20 ms after the lift-off is dated where its own rise starts.
+    air = [0.0] * 400
+    contact = list(80.0 * np.sin(np.pi * np.arange(1, 400) / 400))
+    tail = [0.6] * 40
+    forces = air + contact + tail + [0.6 + 0.7 * k for k in range(1, 100)]
+    det = ContactDetector(ContactConfig(initial_phase='swing'))
+    dated = _dated_touchdowns(det, forces)
+    assert dated[0] == 399
+    # Dated within one sample of the rise (the last 0.6 N sample is index 838).
+    assert abs(dated[1] - 838) <= 1
