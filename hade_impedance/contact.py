@@ -706,56 +706,73 @@ class ContactDetector:
     def _date_rise(self, rise_t: float) -> float:
         """Date a touchdown where the held value first rose from the in-air level, s.
 
-        The force left zero between the last in-air value and the first risen one (a bounce
-        right after the impact, shorter than a lift-off, does not count as in the air); the
-        line through the first two risen values, extrapolated to the in-air level, says where
-        (at most 3/4 of a hold period, 10 ms at least, back). A line that points back more
-        than two hold periods is a rise faster than the sensor: the middle of the hold period
-        is taken.
+        The rise: the held values above the in-air level (by the edge margin) before the first
+        one above the threshold, each lower than the next by more than the noise (a value that
+        is not is a plateau: the local in-air level, drifted above the learned one). A rise
+        separated from it by a short stretch in the air, that rose twice the margin, is the
+        impact before a bounce: the touchdown is its rise. The force left the in-air level
+        between the last in-air value and the first risen one: within one hold period (the
+        window). The line through the first two risen values, back to the in-air level, says
+        where in it; a line that points before the window is a rise that slowed down between
+        them (the impact's peak came first), and then nothing says where: the window's middle.
         """
-        level = self.offset_n + self._edge_margin()
+        margin = self._edge_margin()
+        level = self.offset_n + margin
+        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        step = max(2.0 * sigma, 0.5 * margin)
         tolerance = max(self.config.liftoff_confirm_s, 2.5 * self._hold_s())
         cp = list(self._cp)
         k = len(cp) - 1
         while k >= 0 and cp[k][0] > rise_t:
             k -= 1
-        # The rise: the values above the in-air level up to the run.
         a = -1
         j = k
+        plateau = False
         while j >= 0 and cp[j][1] > level:
+            if a >= 0 and cp[a][1] - cp[j][1] <= step:
+                plateau = True
+                break
             a = j
             j -= 1
-        if a <= 0:
+        if plateau and a + 1 < len(cp):
+            # The value at a is on the plateau too: the rise starts after it.
+            base = cp[a][1]
+            a += 1
+        elif a <= 0:
             return rise_t
-        # Earlier rises separated from it by a short stretch in the air are bounces, if they
-        # rose past the lift-off threshold (a noise blip does not).
-        while True:
-            while j >= 0 and cp[j][1] <= level:
-                j -= 1
-            if j < 0 or cp[a][0] - cp[j + 1][0] > tolerance:
-                break
-            top = -math.inf
-            start = j
-            while j >= 0 and cp[j][1] > level:
-                top = max(top, cp[j][1])
-                start = j
-                j -= 1
-            if top - self.offset_n <= self.liftoff_threshold_n or start == 0:
-                break
-            a = start
+        else:
+            base = self.offset_n
+            # Earlier rises separated from it by a short stretch in the air are bounces, if
+            # they rose twice the margin (a noise blip does not).
+            while True:
+                while j >= 0 and cp[j][1] <= level:
+                    j -= 1
+                if j < 0 or cp[a][0] - cp[j + 1][0] > tolerance:
+                    break
+                top = -math.inf
+                first = j
+                while j >= 0 and cp[j][1] > level:
+                    top = max(top, cp[j][1])
+                    first = j
+                    j -= 1
+                if top - self.offset_n <= 2.0 * margin or first == 0:
+                    break
+                a = first
 
         a_t, a_v = cp[a]
         hold = self._hold_s()
+        # The last in-air value was sampled at its change, or re-sampled one hold period
+        # before the risen one.
+        window = min(a_t - cp[a - 1][0], hold)
+        estimate = a_t - 0.5 * window
         later = [(bt, bv) for bt, bv in cp[a + 1:] if bt >= a_t + max(0.9 * hold, 0.004)]
-        estimate = a_t - 0.5 * hold
-        if later and later[0][1] > a_v:
+        rise_a = a_v - base
+        if later and rise_a > 0.0 and later[0][1] > a_v:
             b_t, b_v = later[0]
-            line = a_t - (a_v - self.offset_n) * (b_t - a_t) / (b_v - a_v)
-            if line >= a_t - 2.0 * max(hold, 0.005):
-                # The value before read in-air, so the rise began within the last hold period;
-                # a line pointing further back is a rise that slowed down (an impact): bounded.
-                estimate = max(line, a_t - max(0.75 * hold, 0.01))
-        return min(a_t, estimate)
+            since = rise_a * (b_t - a_t) / (b_v - a_v)
+            if since <= window:
+                estimate = a_t - since
+        return estimate
 
     def _date_fall(self, run_start_t: float) -> float:
         """Date a lift-off where the held value reached the in-air level, s (as _date_rise)."""

@@ -13,6 +13,7 @@ Pure numpy; a seed gives one session, different seeds give different sessions.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -107,6 +108,9 @@ class FootTrace:
         touchdown_seen_s: where the sensor's held value first shows each contact (its true
             force above 3 % of the contact's peak), s, shape (m,): after ``touchdown_s`` by up
             to one hold period, or more when the sensor missed an impact that bounced.
+        touchdown_visible_s: the start of the rise that the sensor's first showing value is on,
+            s, shape (m,): ``touchdown_s``, or the landing after a bounce when every held value
+            sampled the impact's force before it (or none); what a held signal can be dated to.
         liftoff_s: the matching lift-offs (force back at zero), s, shape (m,).
         is_tap: whether each contact is a short tap after standing, shape (m,).
         stand_end_s: lift-off that ends the initial standing (it has no touchdown), s.
@@ -119,20 +123,26 @@ class FootTrace:
     in_air_counts: NDArray[np.float64]
     touchdown_s: NDArray[np.float64]
     touchdown_seen_s: NDArray[np.float64]
+    touchdown_visible_s: NDArray[np.float64]
     liftoff_s: NDArray[np.float64]
     is_tap: NDArray[np.bool_]
     stand_end_s: float
 
 
 def _contact_force(tau: NDArray[np.float64], duration: float, peak: float, surface: Surface,
-                   rng: np.random.Generator) -> NDArray[np.float64]:
-    """Return the force (N) of one contact at times ``tau`` (s) after its touchdown."""
+                   rng: np.random.Generator) -> tuple[NDArray[np.float64], float]:
+    """Return the force (N) of one contact at times ``tau`` (s) after its touchdown.
+
+    Also returns when the foot landed again after a bounce, s after the touchdown (NaN when
+    it did not bounce).
+    """
     rise = min(rng.uniform(*surface.rise_s), duration / 4)
     fall = min(rng.uniform(*surface.fall_s), duration / 3)
     impact = peak * rng.uniform(*surface.impact_ratio)
     body = peak * (0.8 + 0.2 * np.sin(np.pi * np.clip(tau / duration, 0.0, 1.0)))
     up = np.clip(tau / rise, 0.0, 1.0) ** surface.rise_power
     f = up * impact
+    landed_again = math.nan
     # After the impact peak the force relaxes to the stance profile.
     after = tau > rise
     f[after] = body[after] + (impact - body[after]) * np.exp(-(tau[after] - rise) / 0.015)
@@ -140,6 +150,7 @@ def _contact_force(tau: NDArray[np.float64], duration: float, peak: float, surfa
         # The foot leaves the ground for a moment after the impact, then lands again.
         b0 = rise + 0.003
         b1 = b0 + rng.uniform(*surface.bounce_s)
+        landed_again = b1
         gone = (tau >= b0) & (tau < b1)
         f[gone] = 0.0
         back = (tau >= b1) & (tau < b1 + rise)
@@ -147,7 +158,7 @@ def _contact_force(tau: NDArray[np.float64], duration: float, peak: float, surfa
     down = np.clip((duration - tau) / fall, 0.0, 1.0)
     f *= np.sin(0.5 * np.pi * down)
     f[(tau < 0.0) | (tau >= duration)] = 0.0
-    return f
+    return f, landed_again
 
 
 def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, FootTrace]:
@@ -179,6 +190,7 @@ def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, Fo
         ramp = np.clip((lift - t) / fall, 0.0, 1.0)
         force += stand * np.sin(0.5 * np.pi * ramp)
         touchdowns: list[float] = []
+        landings: list[float] = []       # landing after a bounce (NaN: none)
         liftoffs: list[float] = []
         taps: list[bool] = []
         cursor = lift
@@ -187,7 +199,9 @@ def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, Fo
             air = rng.uniform(0.12, 0.2)
             d = rng.uniform(0.08, 0.1)
             td = cursor + air
-            force += _contact_force(t - td, d, peak * rng.uniform(0.35, 0.7), surface, rng)
+            f, again = _contact_force(t - td, d, peak * rng.uniform(0.35, 0.7), surface, rng)
+            force += f
+            landings.append(td + again)
             touchdowns.append(td)
             liftoffs.append(td + d)
             taps.append(True)
@@ -201,7 +215,9 @@ def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, Fo
             td = cursor + air
             if td + d > c.duration_s - 0.3:
                 break
-            force += _contact_force(t - td, d, peak * rng.uniform(0.9, 1.1), surface, rng)
+            f, again = _contact_force(t - td, d, peak * rng.uniform(0.9, 1.1), surface, rng)
+            force += f
+            landings.append(td + again)
             touchdowns.append(td)
             liftoffs.append(td + d)
             taps.append(False)
@@ -221,15 +237,24 @@ def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, Fo
             phase = int(rng.integers(0, hold))
             held = np.maximum((np.arange(n) - phase) // hold * hold + phase, 0)
             value = value[held]
-        seen_force = force[held] if c.hold_hz > 0.0 else force
+        else:
+            held = np.arange(n)
+        seen_force = force[held]
         seen = []
-        for td, lo in zip(touchdowns, liftoffs, strict=True):
-            inside = (t >= td) & (t <= lo)
+        visible = []
+        for td, lo, again in zip(touchdowns, liftoffs, landings, strict=True):
+            inside = np.flatnonzero((t >= td) & (t <= lo))
             level = 0.03 * seen_force[inside].max()
-            seen.append(float(t[inside][np.argmax(seen_force[inside] > level)]))
+            first = inside[np.argmax(seen_force[inside] > level)]
+            seen.append(float(t[first]))
+            # The held value shown there was sampled at t[held[first]]: after a bounce's
+            # landing, the rise it shows is that landing's (the impact fell between two
+            # held values).
+            visible.append(float(again) if again <= t[held[first]] else td)
         out[leg] = FootTrace(leg=leg, t_s=t, counts=np.round(value), force_n=force,
                              in_air_counts=in_air, touchdown_s=np.array(touchdowns),
                              touchdown_seen_s=np.array(seen),
+                             touchdown_visible_s=np.array(visible),
                              liftoff_s=np.array(liftoffs), is_tap=np.array(taps, dtype=bool),
                              stand_end_s=float(lift))
     return out
