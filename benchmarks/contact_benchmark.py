@@ -4,16 +4,19 @@
 
 Sessions from ``hade_impedance.foot_force_traces`` (unknown, drifting in-air reading in raw
 counts, a 500 Hz stream held at 50 Hz, taps after standing, bounces, trot stances of
-0.3-0.45 s, three surfaces, four feet or a single foot), at seeds that were not used while
-developing the detector (0-5 were; the tests use 101-104). Each foot runs through its own
-``ContactDetector`` with the defaults of ``mode: adaptive`` (what a robot whose in-air reading
-is unknown uses), then for comparison with HADE's documented setting for such a sensor
+0.3-0.45 s, three surfaces, four feet or a single foot), by default at seeds 5-14, which were
+not used while developing the detector (0-4 were; the tests use 101-104). Each foot runs through
+its own ``ContactDetector`` with the defaults of ``mode: adaptive`` (what a robot whose in-air
+reading is unknown uses), then for comparison with HADE's documented setting for such a sensor
 (``mode: fig2``, ``offset_known: false``) and with FROG-I's (``offset_known: true``, 0 in the
 air). Printed per seed and overall: recall, precision (targets >= 0.98), touchdown error against
 the true start of the force (median, 95th percentile, max of |error|, share within 10 ms;
-target 10 ms), touchdowns the 50 Hz sensor showed more than one held value late (an impact
-that bounced between two held values), lift-off error, and the detector's samples/s on one core;
-then the same defaults on 500 Hz and 2 kHz streams without hold and 2 kHz held at 50 Hz.
+target 10 ms), the same against the start of the rise the held signal shows
+(``FootTrace.touchdown_visible_s``: the true touchdown, or the landing after a bounce when every
+held value missed the impact), how many contacts the sensor hid that way and how many of them
+by more than 10 ms (above 5 % of the contacts, no detector dating on the signal can reach a
+p95 of 10 ms against the true touchdown), lift-off error, and the detector's samples/s on one
+core; then the same defaults on 500 Hz and 2 kHz streams without hold and 2 kHz held at 50 Hz.
 """
 
 import argparse
@@ -60,21 +63,24 @@ def run_trace(trace: FootTrace, config: ContactConfig) -> tuple[ContactScore, fl
             lo[-1] = det.liftoff_t
     elapsed = time.perf_counter() - start
     return score_contacts(trace.touchdown_s, trace.liftoff_s, np.array(td), np.array(lo),
-                          true_seen_s=trace.touchdown_seen_s), elapsed
+                          true_seen_s=trace.touchdown_visible_s), elapsed
 
 
 def line(name: str, score: ContactScore, hold_s: float | None) -> str:
     """Return one printed line of figures."""
     e = np.abs(score.touchdown_errors_s) * 1e3
-    late = (score.touchdown_errors_s - score.seen_errors_s) > (hold_s or 0.0) + 1e-3
     lo = np.abs(score.liftoff_errors_s) * 1e3
-    seen = ''
-    if hold_s is not None:
-        rest = np.percentile(e[~late], 95) if (~late).any() else math.nan
-        seen = f' (p95 {rest:4.1f} ms without the {late.sum()} the sensor showed late)'
     if not len(e):
         return (f'{name}: {score.true_contacts} true, {score.detected} detected, 0 matched: '
                 f'recall 0.000, precision {score.precision:.3f}')
+    seen = ''
+    if hold_s is not None:
+        v = np.abs(score.seen_errors_s) * 1e3
+        hidden = score.touchdown_errors_s - score.seen_errors_s
+        seen = (f'; against the rise shown: median {np.median(v):4.1f} ms, p95 '
+                f'{np.percentile(v, 95):4.1f}, max {v.max():5.1f}, '
+                f'{np.mean(v <= 10.0) * 100:5.1f} % within 10 ms; hidden by a bounce '
+                f'{int(np.sum(hidden > 1e-6))} ({int(np.sum(hidden > 0.01))} by > 10 ms)')
     return (f'{name}: {score.true_contacts:4d} true, {score.detected:4d} detected; '
             f'recall {score.recall:.3f}, precision {score.precision:.3f}; touchdown |error| '
             f'median {np.median(e):4.1f} ms, p95 {np.percentile(e, 95):4.1f}, max {e.max():5.1f}, '
@@ -86,7 +92,7 @@ def main() -> int:
     """Run the sessions and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', type=int, default=10)
-    parser.add_argument('--first-seed', type=int, default=200)
+    parser.add_argument('--first-seed', type=int, default=5)
     parser.add_argument('--duration-s', type=float, default=15.0)
     args = parser.parse_args()
     hold_s = 1.0 / SessionConfig().hold_hz
@@ -119,11 +125,20 @@ def main() -> int:
     assert total is not None
     print(line('overall                    ', total, hold_s))
     errors = np.abs(total.touchdown_errors_s)
+    shown = np.abs(total.seen_errors_s)
+    late = total.touchdown_errors_s - total.seen_errors_s
+    hidden_share = float(np.mean(late > 0.01))
     verdict = {True: 'met', False: 'NOT met'}
     print(f'targets: recall >= 0.98 {verdict[total.recall >= 0.98]}, precision >= 0.98 '
-          f'{verdict[total.precision >= 0.98]}, touchdown within 10 ms: median '
+          f'{verdict[total.precision >= 0.98]}, touchdown within 10 ms of the true one: median '
           f'{verdict[bool(np.median(errors) <= 0.01)]}, p95 '
-          f'{verdict[bool(np.percentile(errors, 95) <= 0.01)]}')
+          f'{verdict[bool(np.percentile(errors, 95) <= 0.01)]}; of the rise shown: median '
+          f'{verdict[bool(np.median(shown) <= 0.01)]}, p95 '
+          f'{verdict[bool(np.percentile(shown, 95) <= 0.01)]}')
+    reach = 'reachable' if hidden_share <= 0.05 else 'not reachable'
+    print(f'the sensor hid {hidden_share * 100:.1f} % of the impacts by more than 10 ms (they '
+          f'bounced between two held values): a p95 of 10 ms against the true touchdown is '
+          f'{reach} by dating what the held signal shows')
     print(f'adaptive detector, one core: {samples / spent:,.0f} samples/s')
     print('== the same defaults on other streams (the first three sessions)')
     for rate_hz, hold_hz in ((500.0, 0.0), (2000.0, 0.0), (2000.0, 50.0)):

@@ -721,6 +721,9 @@ class ContactDetector:
         sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
         step = max(2.0 * sigma, 0.5 * margin)
         tolerance = max(self.config.liftoff_confirm_s, 2.5 * self._hold_s())
+        hold = self._hold_s()
+        # A held sensor: its value changes every few samples (else every sample is a value).
+        held = hold > 2.5 * (self._dt if math.isfinite(self._dt) else hold)
         cp = list(self._cp)
         k = len(cp) - 1
         while k >= 0 and cp[k][0] > rise_t:
@@ -729,7 +732,7 @@ class ContactDetector:
         j = k
         plateau = False
         while j >= 0 and cp[j][1] > level:
-            if a >= 0 and cp[a][1] - cp[j][1] <= step:
+            if held and a >= 0 and cp[a][1] - cp[j][1] <= step:
                 plateau = True
                 break
             a = j
@@ -743,7 +746,9 @@ class ContactDetector:
         else:
             base = self.offset_n
             # Earlier rises separated from it by a short stretch in the air are bounces, if
-            # they rose twice the margin (a noise blip does not).
+            # they rose twice the margin for a held value, past the lift-off threshold for a
+            # sample (a noise blip does not; one held value is all that a held impact shows).
+            precursor = 2.0 * margin if held else self.liftoff_threshold_n
             while True:
                 while j >= 0 and cp[j][1] <= level:
                     j -= 1
@@ -755,24 +760,29 @@ class ContactDetector:
                     top = max(top, cp[j][1])
                     first = j
                     j -= 1
-                if top - self.offset_n <= 2.0 * margin or first == 0:
+                if top - self.offset_n <= precursor or first == 0:
                     break
                 a = first
 
         a_t, a_v = cp[a]
-        hold = self._hold_s()
-        # The last in-air value was sampled at its change, or re-sampled one hold period
-        # before the risen one.
-        window = min(a_t - cp[a - 1][0], hold)
-        estimate = a_t - 0.5 * window
+        if held:
+            # The last in-air value was sampled at its change, or re-sampled one hold period
+            # before the risen one: the window.
+            reach = far = min(a_t - cp[a - 1][0], hold)
+            estimate = a_t - 0.5 * reach
+        else:
+            # Every sample is a value: the rise's first ones hide in the noise, up to 10 ms.
+            reach = max(0.75 * hold, 0.01)
+            far = 2.0 * max(hold, 0.005)
+            estimate = a_t - 0.5 * hold
         later = [(bt, bv) for bt, bv in cp[a + 1:] if bt >= a_t + max(0.9 * hold, 0.004)]
         rise_a = a_v - base
         if later and rise_a > 0.0 and later[0][1] > a_v:
             b_t, b_v = later[0]
             since = rise_a * (b_t - a_t) / (b_v - a_v)
-            if since <= window:
-                estimate = a_t - since
-        return estimate
+            if since <= far:
+                estimate = a_t - min(since, reach)
+        return min(a_t, estimate)
 
     def _date_fall(self, run_start_t: float) -> float:
         """Date a lift-off where the held value reached the in-air level, s (as _date_rise)."""
