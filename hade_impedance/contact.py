@@ -777,13 +777,14 @@ class ContactDetector:
             estimate = a_t - 0.5 * hold
         later = [(bt, bv) for bt, bv in cp[a + 1:] if bt >= a_t + max(0.9 * hold, 0.004)]
         rise_a = a_v - base
-        # A line only through a rise clearly above the noise of the two values.
-        if later and rise_a > 0.0 and later[0][1] - a_v > 3.0 * math.sqrt(2.0) * sigma:
+        # Held: a line only through a rise clearly above the noise of the two values, and
+        # allowed three standard deviations of its foot (from that noise) beyond the window.
+        noise = sigma if held else 0.0
+        if later and rise_a > 0.0 and later[0][1] - a_v > 3.0 * math.sqrt(2.0) * noise:
             b_t, b_v = later[0]
             since = rise_a * (b_t - a_t) / (b_v - a_v)
-            # Three standard deviations of ``since`` from the noise of both values.
             ratio = since / (b_t - a_t)
-            slack = 3.0 * sigma * (b_t - a_t) / (b_v - a_v) * math.hypot(1.0 + ratio, ratio)
+            slack = 3.0 * noise * (b_t - a_t) / (b_v - a_v) * math.hypot(1.0 + ratio, ratio)
             if since <= far + slack:
                 estimate = a_t - min(since, reach)
         return min(a_t, estimate)
