@@ -31,10 +31,11 @@ start is lost.
 
 Touchdown: ``force - offset > threshold_on`` for ``debounce_samples`` consecutive samples.
 Lift-off: ``force - offset < hysteresis * threshold_on`` for ``debounce_samples`` samples
-(hysteresis and debounce against chatter). The touchdown is dated back to the last sample
-where ``force - offset <= 0`` before the crossing (at most ``lookback_s`` back), so that the
-displacement reference of the contact is taken where the force was still zero; the lift-off
-to the first sample of the confirming run.
+(hysteresis and debounce against chatter). The touchdown is dated back to the last in-air
+sample before the crossing (at most ``lookback_s`` back; see :meth:`ContactDetector._rise_start`:
+at or below the offset, or the swing's lower quartile when its samples sit above the offset),
+so that the displacement reference of the contact is taken where the force was still zero; the
+lift-off to the first sample of the confirming run.
 
 Contact phases (as in ContactState.msg): COLLIDING from touchdown until the force passes its
 first peak (falls ``collide_drop`` and more than the threshold below its running maximum, or
@@ -63,12 +64,12 @@ samples: every level is relative to what the force itself shows, every confirmat
   threshold_sigma * noise, on_fraction * range)``, lift-off ``max(hysteresis * that noise part,
   off_fraction * range)``, where the range is the median peak of the last five contacts.
 - **touchdown**: above the threshold for ``touchdown_confirm_s`` and one held value; dated
-  where the held value first rose from the in-air level (bounces before it included): the line
-  through the first two risen values, extrapolated to the in-air level, within 3/4 of a hold
-  period before the first risen value (the middle of the hold period when the rise was faster
-  than the sensor). **Lift-off**: below the lift-off threshold for ``max(liftoff_confirm_s,
-  2.5 hold periods)`` (a bounce seen through the hold is shorter); dated likewise where the held
-  value reached the in-air level.
+  where the force left the in-air level (:meth:`ContactDetector._date_rise`): within the hold
+  period before the first risen held value, where the line through the first two risen values
+  meets the in-air level, or the middle of that window when the line says nothing (a rise
+  faster than the sensor, or one that slowed down between them). **Lift-off**: below the
+  lift-off threshold for ``max(liftoff_confirm_s, 2.5 hold periods)`` (a bounce seen through
+  the hold is shorter); dated likewise where the held value reached the in-air level.
 - **blind legs** (``relearned_blind``): in contact, two swings between a steady dwell far below
   the contact's peak and half the range above it mean the in-air level moved above the lift-off
   threshold: the lowest dwell becomes the in-air level. In the air, three rises above half the
