@@ -785,7 +785,9 @@ class ContactDetector:
             b_t, b_v = later[0]
             since = rise_a * (b_t - a_t) / (b_v - a_v)
             ratio = since / (b_t - a_t)
-            slack = 3.0 * noise * (b_t - a_t) / (b_v - a_v) * math.hypot(1.0 + ratio, ratio)
+            # (Linearized: valid for a small excess; a quarter of the window at most.)
+            slack = min(3.0 * noise * (b_t - a_t) / (b_v - a_v) * math.hypot(1.0 + ratio, ratio),
+                        0.25 * far)
             if since <= far + slack:
                 estimate = a_t - min(since, reach)
         return min(a_t, estimate)
