@@ -31,10 +31,11 @@ start is lost.
 
 Touchdown: ``force - offset > threshold_on`` for ``debounce_samples`` consecutive samples.
 Lift-off: ``force - offset < hysteresis * threshold_on`` for ``debounce_samples`` samples
-(hysteresis and debounce against chatter). The touchdown is dated back to the last sample
-where ``force - offset <= 0`` before the crossing (at most ``lookback_s`` back), so that the
-displacement reference of the contact is taken where the force was still zero; the lift-off
-to the first sample of the confirming run.
+(hysteresis and debounce against chatter). The touchdown is dated back to the last in-air
+sample before the crossing (at most ``lookback_s`` back; see :meth:`ContactDetector._rise_start`:
+at or below the offset, or the swing's lower quartile when its samples sit above the offset),
+so that the displacement reference of the contact is taken where the force was still zero; the
+lift-off to the first sample of the confirming run.
 
 Contact phases (as in ContactState.msg): COLLIDING from touchdown until the force passes its
 first peak (falls ``collide_drop`` and more than the threshold below its running maximum, or
@@ -63,12 +64,12 @@ samples: every level is relative to what the force itself shows, every confirmat
   threshold_sigma * noise, on_fraction * range)``, lift-off ``max(hysteresis * that noise part,
   off_fraction * range)``, where the range is the median peak of the last five contacts.
 - **touchdown**: above the threshold for ``touchdown_confirm_s`` and one held value; dated
-  where the held value first rose from the in-air level (bounces before it included): the line
-  through the first two risen values, extrapolated to the in-air level, within 3/4 of a hold
-  period before the first risen value (the middle of the hold period when the rise was faster
-  than the sensor). **Lift-off**: below the lift-off threshold for ``max(liftoff_confirm_s,
-  2.5 hold periods)`` (a bounce seen through the hold is shorter); dated likewise where the held
-  value reached the in-air level.
+  where the force left the in-air level (:meth:`ContactDetector._date_rise`): within the hold
+  period before the first risen held value, where the line through the first two risen values
+  meets the in-air level, or the middle of that window when the line says nothing (a rise
+  faster than the sensor, or one that slowed down between them). **Lift-off**: below the
+  lift-off threshold for ``max(liftoff_confirm_s, 2.5 hold periods)`` (a bounce seen through
+  the hold is shorter); dated likewise where the held value reached the in-air level.
 - **blind legs** (``relearned_blind``): in contact, two swings between a steady dwell far below
   the contact's peak and half the range above it mean the in-air level moved above the lift-off
   threshold: the lowest dwell becomes the in-air level. In the air, three rises above half the
@@ -283,7 +284,9 @@ class ContactDetector:
         self._run = 0
         self._run_start_i = 0
         self._run_start_t = 0.0
-        self._last_zero_i = -1
+        # Swing samples of the last lookback_s (time s, index, raw force N): the touchdown is
+        # dated on them.
+        self._air: deque[tuple[float, int, float]] = deque()
         self._hist_t: list[float] = []   # recent times for dating the touchdown
         self._wn = 0
         self._wmean = 0.0
@@ -315,7 +318,9 @@ class ContactDetector:
         self._wmean = 0.0
         self._wm2 = 0.0
         self._run = 0
-        self._last_zero_i = self._i
+        # The lift-off's samples are no in-air ones: a touchdown before the force is back at
+        # zero is dated by its own rise, not onto this contact's tail.
+        self._air.clear()
         self._win.clear()
         self._initial_contact = False
 
@@ -416,7 +421,7 @@ class ContactDetector:
             self.in_contact = False
             self._initial_contact = False
             self._run = 0
-            self._last_zero_i = i
+            self._air.clear()
             self._set_phase(PHASE_SWING, start_t, 0.0)
             return EV_LIFTOFF
         level = c.hysteresis * self.threshold_n
@@ -435,7 +440,6 @@ class ContactDetector:
                 self.liftoff_pending = False
                 self._enter_swing(t)
                 self._set_phase(PHASE_SWING, self._run_start_t, x)
-                self._last_zero_i = i
                 self._run = 0
                 return EV_LIFTOFF
             return EV_NONE
@@ -473,14 +477,8 @@ class ContactDetector:
                 self._run_start_i = i
             self._run += 1
             if self._run >= self._deb:
-                start = self._run_start_i
-                ref = self._last_zero_i
                 hist = self._hist_t
-                back_limit = int(c.lookback_s / max((t - hist[-2]) if len(hist) > 1 else 1e-3,
-                                                    1e-9)) + 1
-                if ref < 0 or start - ref > back_limit or ref >= start:
-                    ref = start - 1
-                self.touchdown_back = i - ref
+                self.touchdown_back = i - self._rise_start(self._run_start_i)
                 back_index = len(hist) - 1 - self.touchdown_back
                 self.touchdown_t = hist[back_index] if back_index >= 0 else t
                 self.in_contact = True
@@ -492,8 +490,10 @@ class ContactDetector:
                 return EV_TOUCHDOWN
             return EV_NONE
         self._run = 0
-        if x <= 0.0:
-            self._last_zero_i = i
+        air = self._air
+        air.append((t, i, force_n))
+        while t - air[0][0] > c.lookback_s:
+            air.popleft()
         if self._learned_threshold_n > 0.0 and not c.offset_known:
             if x < -max(self._below_air_n, self._learned_threshold_n):
                 # Well below the in-air reading: the offset was learned with the foot on the
@@ -518,6 +518,27 @@ class ContactDetector:
         elif t - self.liftoff_t >= c.settle_s and self._steady(t, force_n):
             self._learn_offset()
         return EV_NONE
+
+    def _rise_start(self, run_start_i: int) -> int:
+        """Return the index of the last in-air sample before the touchdown's run (fig2 mode).
+
+        The last swing sample of the last ``lookback_s`` at or below the in-air level: the
+        offset, or the lower quartile of the older half of those samples when it is higher
+        (the offset is a mean: quantized in-air samples read a hair above it, and a spring that
+        settled higher after a lift-off reads above it until the offset is learned again). The
+        quartile, not the median: a reading that dithers between two quantization levels in
+        the air keeps the lower one as the in-air level (its last sample is the last one
+        certainly in the air). Without one, the sample before the run.
+        """
+        air = [(j, v - self.offset_n) for _, j, v in self._air if j < run_start_i]
+        if not air:
+            return run_start_i - 1
+        older = sorted(x for _, x in air[:max(1, len(air) // 2)])
+        level = max(0.0, older[len(older) // 4])
+        for j, x in reversed(air):
+            if x <= level:
+                return j
+        return run_start_i - 1
 
     def _steady(self, t: float, force_n: float, win: deque | None = None) -> bool:
         """Add a raw sample to a window (default: the offset's); return whether it is steady."""
@@ -686,55 +707,89 @@ class ContactDetector:
     def _date_rise(self, rise_t: float) -> float:
         """Date a touchdown where the held value first rose from the in-air level, s.
 
-        The force left zero between the last in-air value and the first risen one (a bounce
-        right after the impact, shorter than a lift-off, does not count as in the air); the
-        line through the first two risen values, extrapolated to the in-air level, says where
-        (at most 3/4 of a hold period, 10 ms at least, back). A line that points back more
-        than two hold periods is a rise faster than the sensor: the middle of the hold period
-        is taken.
+        The rise: the held values above the in-air level (by the edge margin) before the first
+        one above the threshold, each lower than the next by more than the noise (a value that
+        is not is a plateau: the local in-air level, drifted above the learned one). A rise
+        separated from it by a short stretch in the air, that rose twice the margin, is the
+        impact before a bounce: the touchdown is its rise. The force left the in-air level
+        between the last in-air value and the first risen one: within one hold period (the
+        window). The line through the first two risen values, back to the in-air level, says
+        where in it; a line that points before the window is a rise that slowed down between
+        them (the impact's peak came first), and then nothing says where: the window's middle.
         """
-        level = self.offset_n + self._edge_margin()
+        margin = self._edge_margin()
+        level = self.offset_n + margin
+        sigma = self.noise_n if math.isfinite(self.noise_n) else 0.0
+        step = max(2.0 * sigma, 0.5 * margin)
         tolerance = max(self.config.liftoff_confirm_s, 2.5 * self._hold_s())
+        hold = self._hold_s()
+        # A held sensor: its value changes every few samples (else every sample is a value).
+        held = hold > 2.5 * (self._dt if math.isfinite(self._dt) else hold)
         cp = list(self._cp)
         k = len(cp) - 1
         while k >= 0 and cp[k][0] > rise_t:
             k -= 1
-        # The rise: the values above the in-air level up to the run.
         a = -1
         j = k
+        plateau = False
         while j >= 0 and cp[j][1] > level:
+            if held and a >= 0 and cp[a][1] - cp[j][1] <= step:
+                plateau = True
+                break
             a = j
             j -= 1
-        if a <= 0:
+        if plateau and a + 1 < len(cp):
+            # The value at a is on the plateau too: the rise starts after it.
+            base = cp[a][1]
+            a += 1
+        elif a <= 0:
             return rise_t
-        # Earlier rises separated from it by a short stretch in the air are bounces, if they
-        # rose past the lift-off threshold (a noise blip does not).
-        while True:
-            while j >= 0 and cp[j][1] <= level:
-                j -= 1
-            if j < 0 or cp[a][0] - cp[j + 1][0] > tolerance:
-                break
-            top = -math.inf
-            start = j
-            while j >= 0 and cp[j][1] > level:
-                top = max(top, cp[j][1])
-                start = j
-                j -= 1
-            if top - self.offset_n <= self.liftoff_threshold_n or start == 0:
-                break
-            a = start
+        else:
+            base = self.offset_n
+            # Earlier rises separated from it by a short stretch in the air are bounces, if
+            # they rose twice the margin for a held value, past the lift-off threshold for a
+            # sample (a noise blip does not; one held value is all that a held impact shows).
+            precursor = 2.0 * margin if held else self.liftoff_threshold_n
+            while True:
+                while j >= 0 and cp[j][1] <= level:
+                    j -= 1
+                if j < 0 or cp[a][0] - cp[j + 1][0] > tolerance:
+                    break
+                top = -math.inf
+                first = j
+                while j >= 0 and cp[j][1] > level:
+                    top = max(top, cp[j][1])
+                    first = j
+                    j -= 1
+                if top - self.offset_n <= precursor or first == 0:
+                    break
+                a = first
 
         a_t, a_v = cp[a]
-        hold = self._hold_s()
+        if held:
+            # The last in-air value was sampled at its change, or re-sampled one hold period
+            # before the risen one: the window.
+            reach = far = min(a_t - cp[a - 1][0], hold)
+            estimate = a_t - 0.5 * reach
+        else:
+            # Every sample is a value: the rise's first ones hide in the noise, up to 10 ms.
+            reach = max(0.75 * hold, 0.01)
+            far = 2.0 * max(hold, 0.005)
+            estimate = a_t - 0.5 * hold
         later = [(bt, bv) for bt, bv in cp[a + 1:] if bt >= a_t + max(0.9 * hold, 0.004)]
-        estimate = a_t - 0.5 * hold
-        if later and later[0][1] > a_v:
+        rise_a = a_v - base
+        # Held: a line only through a rise clearly above the noise of the two values, and
+        # allowed three standard deviations of its foot (from that noise) beyond the window.
+        noise = sigma if held else 0.0
+        if later and rise_a > 0.0 and later[0][1] - a_v > 3.0 * math.sqrt(2.0) * noise:
             b_t, b_v = later[0]
-            line = a_t - (a_v - self.offset_n) * (b_t - a_t) / (b_v - a_v)
-            if line >= a_t - 2.0 * max(hold, 0.005):
-                # The value before read in-air, so the rise began within the last hold period;
-                # a line pointing further back is a rise that slowed down (an impact): bounded.
-                estimate = max(line, a_t - max(0.75 * hold, 0.01))
+            since = rise_a * (b_t - a_t) / (b_v - a_v)
+            ratio = since / (b_t - a_t)
+            # (Linearized: valid for a small excess; a quarter of the window at most.)
+            slack = min(3.0 * noise * (b_t - a_t) / (b_v - a_v) * math.hypot(1.0 + ratio, ratio),
+                        0.25 * far)
+            if since <= far + slack:
+                estimate = a_t - min(since, reach)
         return min(a_t, estimate)
 
     def _date_fall(self, run_start_t: float) -> float:
