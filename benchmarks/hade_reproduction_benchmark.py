@@ -2,6 +2,7 @@
 
     python benchmarks/hade_reproduction_benchmark.py [--experiments N] [--jobs N] [--seed S]
                                                      [--world realistic|ideal]
+                                                     [--estimator paper|offset]
 
 Per ground, ``--experiments`` experiments of Sec. 4 (two contacts each) on the simulated world
 (realistic by default: friction, lever arm, tolerances, foot, motor tracking; sand and rocks
@@ -19,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 import time
 
 from hade_impedance import reproduce_text as text
-from hade_impedance.reproduce import GROUND_NAMES, ground_stats, run_experiment
+from hade_impedance.reproduce import ESTIMATORS, GROUND_NAMES, ground_stats, run_experiment
 
 
 def main() -> None:
@@ -28,22 +29,28 @@ def main() -> None:
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--world', default='realistic', choices=('realistic', 'ideal'))
+    parser.add_argument('--estimator', default='paper', choices=tuple(ESTIMATORS),
+                        help="paper: eq. (10)'s two parameters; offset: with a constant "
+                             'regressor')
     args = parser.parse_args()
     t0 = time.perf_counter()
-    jobs = [(g, args.seed + 1000 * i + j, args.world) for i, g in enumerate(GROUND_NAMES)
-            for j in range(args.experiments)]
+    jobs = [(g, args.seed + 1000 * i + j, args.world, args.estimator)
+            for i, g in enumerate(GROUND_NAMES) for j in range(args.experiments)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         runs = list(pool.map(run_experiment, jobs))
     grounds = {g: ground_stats(g, [r for r in runs if r['ground'] == g]) for g in GROUND_NAMES}
     print(f'== HADE reproduction on the {args.world} world: {args.experiments} experiments of '
-          f'Sec. 4 per ground (seed {args.seed}), 200 Hz, lambda 0.996 '
+          f'Sec. 4 per ground (seed {args.seed}), estimator {args.estimator}, 200 Hz, '
+          'lambda 0.996 '
           f'({time.perf_counter() - t0:.1f} s)')
     for g in GROUND_NAMES:
         r = grounds[g]
         pk, pb = text.PAPER_STIFFNESS[g], text.PAPER_DAMPING[g]
         print(f'{g:6s}: k {r["k_mean"]:8.1f} +/- {r["k_std"]:6.1f} N/m over {r["n"]} contacts '
               f'(paper {pk[1]} +/- {pk[2]}); truth {text.fmt(r["k_truth"], 0)} N/m, error '
-              f'{text.fmt(r["k_error_pct"], 2)} % (paper {text.fmt(pk[3], 2)} %); world '
+              f'{text.fmt(r["k_error_pct"], 2)} % (paper {text.fmt(pk[3], 2)} %); series '
+              f'{text.fmt(r["k_series"], 0)} N/m, error {text.fmt(r["k_error_series_pct"], 2)} %;'
+              f' world '
               f'{text.fmt(r["k_world"], 0)} N/m, error {text.fmt(r["k_error_world_pct"], 2)} %')
         print(f'        b {r["b_mean"]:8.2f} +/- {r["b_std"]:6.2f} N s/m (paper {pb[0]} +/- '
               f'{pb[1]}; world {text.fmt(r["b_world"], 2)}); convergence 5 % '

@@ -91,6 +91,14 @@ class IdentificationConfig:
         algorithm: 'ud' (Bierman, the paper's) or 'covariance'.
         resample: 'mean' or 'decimate'.
         warm_start: keep the previous contact's estimate at touchdown (reset P only).
+        offset_regressor: add a constant regressor to the form (``phi = [phi_1, phi_2, 1]``,
+            theta's third element an offset in the output's unit): the line ``F = k delta +
+            b delta_dot`` is then fitted without being forced through the touchdown point, so
+            an error of the displacement reference (a touchdown dated a few ms early), the
+            foot's weight and the friction the leg carries at touchdown, and the intercept of
+            a stiffening spring go into the offset instead of k. False (default): the paper's
+            two-parameter forms of eqs. (9)-(11), as it writes them. See docs/hade_impedance.md
+            for the figures before and after on the realistic world.
         initial_variance: diagonal of P0 (> 0).
         convergence_band: relative half-width of the convergence band, in (0, 1).
         convergence_hold_s: time in band for provisional convergence during contact, s (>= 0).
@@ -134,6 +142,7 @@ class IdentificationConfig:
     algorithm: str = 'ud'
     resample: str = 'mean'
     warm_start: bool = False
+    offset_regressor: bool = False
     initial_variance: float = 1e6
     convergence_band: float = 0.05
     convergence_hold_s: float = 0.05
@@ -194,9 +203,14 @@ class IdentificationConfig:
             raise ConfigError(f'max_points must be >= 10, got {self.max_points}')
         RlsConfig(forgetting_factor=lam, initial_variance=self.initial_variance)
 
+    @property
+    def n_params(self) -> int:
+        """Return the number of RLS parameters: 2 (the paper's forms), 3 with the offset."""
+        return 3 if self.offset_regressor else 2
+
     def rls_config(self, theta0: tuple[float, ...] = ()) -> RlsConfig:
         """Return the RLS configuration."""
-        return RlsConfig(n_params=2, forgetting_factor=self.forgetting_factor,
+        return RlsConfig(n_params=self.n_params, forgetting_factor=self.forgetting_factor,
                          initial_variance=self.initial_variance, initial_theta=theta0)
 
 
@@ -483,6 +497,7 @@ class LegIdentifier:
         self._period = 1.0 / c.rate_hz
         self._form = c.model_form
         self._mean = c.resample == 'mean'
+        self._offset = c.offset_regressor
         rls_type = UdRls if c.algorithm == 'ud' else CovarianceRls
         self.rls = rls_type(c.rls_config())
         self.results: list[Estimate] = []
@@ -638,8 +653,12 @@ class LegIdentifier:
             return
         p1, p2, y = contact_model.regression_row(self._form, f, d, v)
         theta = self.rls.theta
-        e_prior = y - (p1 * theta[0] + p2 * theta[1])
-        outcome = self.rls.update([p1, p2], y)
+        if self._offset:
+            e_prior = y - (p1 * theta[0] + p2 * theta[1] + theta[2])
+            outcome = self.rls.update([p1, p2, 1.0], y)
+        else:
+            e_prior = y - (p1 * theta[0] + p2 * theta[1])
+            outcome = self.rls.update([p1, p2], y)
         self.rls_counts[outcome] += 1
         if outcome != UPDATED:
             return
@@ -652,7 +671,7 @@ class LegIdentifier:
         tr = self._trace
         if tr is not None:
             tr['t'].append(t)
-            tr['theta'].append(tuple(self.rls.theta))
+            tr['theta'].append(tuple(self.rls.theta[:2]))
             tr['k'].append(k)
             tr['b'].append(b)
             tr['phi'].append((p1, p2))
@@ -681,7 +700,8 @@ class LegIdentifier:
         c = self.config
         theta = (float(self.rls.theta[0]), float(self.rls.theta[1]))
         k, b = contact_model.theta_to_kb(self._form, theta)
-        k_std, b_std = contact_model.kb_std(self._form, theta, self.rls.parameter_covariance())
+        k_std, b_std = contact_model.kb_std(self._form, theta,
+                                            self.rls.parameter_covariance()[:2, :2])
         err = self._sum_e2 / self._sum_y2 if self._sum_y2 > 0.0 else math.nan
         run, tconv = self._convergence(k)
         if status == STATUS_IDENTIFYING:

@@ -56,6 +56,7 @@ from hade_impedance.simulator import (
     simulate_experiment,
     simulate_force_rig,
     small_signal_impedance,
+    theoretical_impedance,
 )
 from hade_impedance.world import WORLDS
 
@@ -84,6 +85,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--world', choices=tuple(WORLDS), default='realistic',
                         help='simulated world: realistic (default; friction, lever arm, '
                              'tolerances, ...) or ideal (the linear chain)')
+    parser.add_argument('--estimator', choices=tuple(ESTIMATORS), default='paper',
+                        help="estimator of the contacts of Sec. 4: paper (default; eq. 10's "
+                             'two parameters) or offset (with a constant regressor)')
     parser.add_argument('--format', choices=('markdown', 'json'), default='markdown',
                         help='markdown: write the report into --out (default); json: print '
                              'the results as one JSON object')
@@ -105,17 +109,31 @@ def _identify(sim: Any, config: IdentificationConfig) -> list:
     return [e for e in ident.results if e.status == STATUS_FINAL and e.trace is not None]
 
 
-def run_experiment(job: tuple[str, int, str]) -> dict:
-    """Simulate one experiment, identify its contacts, measure its world (worker)."""
-    ground, seed, world = job
+#: The estimators the reproduction can run on the contacts of Sec. 4 (``--estimator``):
+#: 'paper', the two-parameter displacement form of eq. (10) as the paper writes it; 'offset',
+#: the same form with a constant regressor (IdentificationConfig.offset_regressor).
+ESTIMATORS: dict[str, dict[str, object]] = {'paper': {}, 'offset': {'offset_regressor': True}}
+
+
+def run_experiment(job: tuple) -> dict:
+    """Simulate one experiment, identify its contacts, measure its world (worker).
+
+    ``job`` is ``(ground, seed, world)`` or ``(ground, seed, world, estimator)``, the estimator
+    one of :data:`ESTIMATORS` ('paper' by default).
+    """
+    ground, seed, world = job[:3]
+    changes = ESTIMATORS[job[3] if len(job) > 3 else 'paper']
     sim = simulate_experiment(ground, seed=seed, world=world)
     small = small_signal_impedance(ground, world, seed=seed) if world != 'ideal' or \
         ground in ('rigid', 'box') else None
     steps = []
     # The simulated touchdowns, to measure how early the detector dates each contact.
     touchdowns = sim.t[1:][np.diff(sim.in_contact.astype(int)) == 1]
-    for e in _identify(sim, hade_config()):
+    for e in _identify(sim, hade_config(**changes)):
         tr = e.trace
+        phi = tr.phi
+        if changes.get('offset_regressor'):
+            phi = np.column_stack([phi, np.ones(len(phi))])
         k_hist = 1.0 / tr.theta[:, 1]
         _, conv_1 = convergence(tr.t, k_hist, e.stiffness, 0.01, e.t_start)
         early = math.nan
@@ -126,12 +144,13 @@ def run_experiment(job: tuple[str, int, str]) -> dict:
                       'early_s': early,
                       'conv_1pct': conv_1, 't': tr.t - e.t_start, 'theta': tr.theta,
                       'theta_final': e.theta,
-                      'batch_weighted': batch_least_squares(tr.phi, tr.y, 0.996)})
+                      'batch_weighted': batch_least_squares(phi, tr.y, 0.996)})
     by_lambda = {}
     if ground in ('rigid', 'box'):
         for lam in CONTACT_LAMBDAS:
             by_lambda[str(lam)] = [e.stiffness for e in
-                                   _identify(sim, hade_config(forgetting_factor=lam))]
+                                   _identify(sim, hade_config(forgetting_factor=lam,
+                                                              **changes))]
     return {'ground': ground, 'seed': seed, 'steps': steps, 'by_lambda': by_lambda,
             'k_world': small.stiffness if small else math.nan,
             'b_world': small.damping if small else math.nan}
@@ -205,12 +224,26 @@ def _std(xs: Any) -> float:
     return float(np.std(xs, ddof=1)) if len(xs) > 1 else math.nan
 
 
+def series_truth(ground: str) -> float:
+    """Return the series combination of the known (nominal) springs of a ground, N/m.
+
+    Eq. (19) over the chain the default displacement model measures (SEA springs, ankle spring
+    and, on the box, its spring): 2,918.4 N/m on rigid ground (the paper's 3,113 N/m neglects
+    the SEAs), 2,639 N/m on the box; NaN for sand and rocks.
+    """
+    if not math.isfinite(paper_truth(ground)):
+        return math.nan
+    return theoretical_impedance(LegConfig(), ground_named(ground, 'ideal'))[0]
+
+
 def ground_stats(ground: str, runs: list[dict]) -> dict[str, Any]:
     """Return one ground's statistics over its runs (each with steps and its world's k, b)."""
     pairs = [(s, r['k_world'], r['b_world']) for r in runs for s in r['steps']]
     ks = [s['k'] for s, _, _ in pairs]
     truth = paper_truth(ground)
     err = [abs(k - truth) / truth * 100.0 for k in ks] if math.isfinite(truth) else []
+    series = series_truth(ground)
+    err_s = [abs(k - series) / series * 100.0 for k in ks] if math.isfinite(series) else []
     err_w = [abs(s['k'] - kw) / kw * 100.0 for s, kw, _ in pairs if math.isfinite(kw)]
     conv1 = [s['conv_1pct'] for s, _, _ in pairs]
     return {
@@ -218,6 +251,7 @@ def ground_stats(ground: str, runs: list[dict]) -> dict[str, Any]:
         'b_mean': _mean([s['b'] for s, _, _ in pairs]),
         'b_std': _std([s['b'] for s, _, _ in pairs]),
         'k_truth': truth, 'k_error_pct': _mean(err) if err else math.nan,
+        'k_series': series, 'k_error_series_pct': _mean(err_s) if err_s else math.nan,
         'k_world': _mean([r['k_world'] for r in runs]),
         'k_world_std': _std([r['k_world'] for r in runs]),
         'b_world': _mean([r['b_world'] for r in runs]),
@@ -262,8 +296,9 @@ def collect(args: argparse.Namespace, progress: Any = None) -> dict[str, Any]:
     world = args.world
     jobs = max(1, args.jobs)
     say = progress or (lambda msg: None)
-    exp_jobs = [(g, args.seed + 1000 * i + j, world) for i, g in enumerate(GROUND_NAMES)
-                for j in range(n_exp)]
+    estimator = getattr(args, 'estimator', 'paper')
+    exp_jobs = [(g, args.seed + 1000 * i + j, world, estimator)
+                for i, g in enumerate(GROUND_NAMES) for j in range(n_exp)]
     rig_jobs = [(g, args.seed + 5000 + 100 * i + j, scale, rates, lambdas, world)
                 for i, g in enumerate(('box', 'sand')) for j in range(n_rep)]
     say(f'{len(exp_jobs)} HADE experiments ({world} world) and {len(rig_jobs)} square-wave '
@@ -303,7 +338,8 @@ def collect(args: argparse.Namespace, progress: Any = None) -> dict[str, Any]:
     rel_w = [abs(1.0 / s['theta_final'][1] - 1.0 / s['batch_weighted'][1])
              / abs(1.0 / s['batch_weighted'][1]) for s in all_steps]
     return {
-        'world': world, 'seed': args.seed, 'experiments': n_exp, 'repetitions': n_rep,
+        'world': world, 'estimator': estimator, 'seed': args.seed, 'experiments': n_exp,
+        'repetitions': n_rep,
         'quick': quick, 'grounds': grounds, 'table1': table1, 'sweeps': sweeps,
         'lambda_minimum': {g: text.minimum_of(lambdas, sweeps['lambda'][g])
                            for g in ('box', 'sand')},
@@ -326,7 +362,8 @@ def _clean(x: Any) -> Any:
 
 
 JSON_GROUND_KEYS = ('n', 'k_mean', 'k_std', 'b_mean', 'b_std', 'k_truth', 'k_error_pct',
-                    'k_world', 'b_world', 'k_error_world_pct', 'convergence_s',
+                    'k_series', 'k_error_series_pct', 'k_world', 'b_world', 'k_error_world_pct',
+                    'convergence_s',
                     'convergence_1pct_s', 'early_count')
 
 
@@ -334,8 +371,8 @@ def to_json(results: dict[str, Any]) -> dict[str, Any]:
     """Return the JSON object of ``legged-terrain reproduce hade --format json``."""
     rows = text.target_lines(results['grounds'])
     return _clean({
-        'world': results['world'], 'seed': results['seed'],
-        'experiments': results['experiments'],
+        'world': results['world'], 'estimator': results.get('estimator', 'paper'),
+        'seed': results['seed'], 'experiments': results['experiments'],
         'grounds': {g: {k: r[k] for k in JSON_GROUND_KEYS}
                     for g, r in results['grounds'].items()},
         'table1': results['table1'], 'lambda_minimum': results['lambda_minimum'],
@@ -398,7 +435,8 @@ def render(results: dict[str, Any], out: Path, command: str) -> list[str]:
     lines = ['# Reproduction of Arevalo et al. 2015 (HADE leg) from the simulator', '',
              f'Command: `{command}` ({results["experiments"]} experiment(s) per ground, two '
              f'contacts each; {results["repetitions"]} square-wave repetition(s); seed '
-             f'{results["seed"]}; **{world} world**). Everything below is computed by '
+             f'{results["seed"]}; **{world} world**; estimator '
+             f'`{results.get("estimator", "paper")}`). Everything below is computed by '
              "`hade_impedance.reproduce` from `hade_impedance.simulator`; the paper's "
              'numbers are quoted next to ours, and every sentence stating a result is '
              'generated from the numbers.', '', '## Findings', '']
@@ -410,18 +448,24 @@ def render(results: dict[str, Any], out: Path, command: str) -> list[str]:
               for t, o, p, m in text.target_lines(g)]
     lines += ['', '## Table 2: stiffness of the box and the rigid ground', '',
               "Truth as the paper defines it: the manufacturer's springs (3,113 N/m, the ankle "
-              'spring, on rigid ground; 2,639 N/m for the box). World: the effective stiffness '
+              'spring, on rigid ground; 2,639 N/m for the box). Series: the series '
+              'combination of the known springs the displacement spans (eq. 19: SEA springs, '
+              'ankle spring and the box; the paper neglects the SEAs on rigid ground). '
+              'World: the effective stiffness '
               'of the same simulated runs, measured by a separate small-signal experiment '
               '(2 mm at 1 Hz around the resting load, least squares on the true force and '
               'compression).', '',
-              '| ground | truth (N/m) | world (N/m) | mean (N/m) | std (N/m) | error vs truth '
-              '(%) | error vs world (%) | contacts | paper: truth / mean / std / error |',
-              '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+              '| ground | truth (N/m) | series (N/m) | world (N/m) | mean (N/m) | std (N/m) | '
+              'error vs truth (%) | error vs series (%) | error vs world (%) | contacts | '
+              'paper: truth / mean / std / error |',
+              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for name in ('box', 'rigid'):
         r, pt = g[name], text.PAPER_STIFFNESS[name]
-        lines.append(f'| {name} | {_fmt(r["k_truth"], 0)} | {_fmt(r["k_world"], 0)} +/- '
+        lines.append(f'| {name} | {_fmt(r["k_truth"], 0)} | {_fmt(r["k_series"], 1)} | '
+                     f'{_fmt(r["k_world"], 0)} +/- '
                      f'{_fmt(r["k_world_std"], 0)} | {_fmt(r["k_mean"])} | {_fmt(r["k_std"], 2)}'
-                     f' | {_fmt(r["k_error_pct"], 2)} | {_fmt(r["k_error_world_pct"], 2)} | '
+                     f' | {_fmt(r["k_error_pct"], 2)} | {_fmt(r["k_error_series_pct"], 2)} | '
+                     f'{_fmt(r["k_error_world_pct"], 2)} | '
                      f'{r["n"]} | {_fmt(pt[0], 0)} / {_fmt(pt[1])} / {_fmt(pt[2], 2)} / '
                      f'{pt[3]} % |')
     lines += ['', '## Table 3: damping of the box and the rigid ground', '',

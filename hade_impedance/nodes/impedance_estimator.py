@@ -77,6 +77,8 @@ class ImpedanceEstimatorNode(Node):
         resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'")
         warm = declare(self, 'warm_start', False, "start each contact from the previous "
                        "contact's estimate instead of a reset")
+        offset = declare(self, 'offset_regressor', False, 'add a constant regressor (an '
+                         "offset) to the form; false: the paper's two-parameter forms")
         p0 = declare(self, 'initial_variance', 1e6, 'diagonal of the initial RLS covariance',
                      (1e-12, 1e15))
         band = declare(self, 'convergence_band', 0.05, 'relative half-width of the '
@@ -95,9 +97,9 @@ class ImpedanceEstimatorNode(Node):
             raise ConfigError(f'forgetting_factor must be in (0, 1], got {lam}')
         config = IdentificationConfig(
             rate_hz=rate, forgetting_factor=lam, model_form=form, algorithm=algorithm,
-            resample=resample, warm_start=warm, initial_variance=p0, convergence_band=band,
-            convergence_hold_s=hold, min_samples=min_samples, min_contact_s=min_contact,
-            emit_provisional=self.publish_provisional, contact=contact)
+            resample=resample, warm_start=warm, offset_regressor=offset, initial_variance=p0,
+            convergence_band=band, convergence_hold_s=hold, min_samples=min_samples,
+            min_contact_s=min_contact, emit_provisional=self.publish_provisional, contact=contact)
         self.models: dict[str, DisplacementModel | PlanarLegModel] = {}
         for leg in self.legs:
             default = DisplacementModel.for_leg(leg)
