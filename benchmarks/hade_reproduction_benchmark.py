@@ -3,6 +3,7 @@
     python benchmarks/hade_reproduction_benchmark.py [--experiments N] [--jobs N] [--seed S]
                                                      [--world realistic|ideal]
                                                      [--estimator paper|offset]
+                                                     [--off EFFECT,...] [--grounds G,...]
 
 Per ground, ``--experiments`` experiments of Sec. 4 (two contacts each) on the simulated world
 (realistic by default: friction, lever arm, tolerances, foot, motor tracking; sand and rocks
@@ -17,10 +18,22 @@ ground) as met or missed. About 40 s with 6 experiments per ground on 2 processe
 
 import argparse
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 import time
 
 from hade_impedance import reproduce_text as text
 from hade_impedance.reproduce import ESTIMATORS, GROUND_NAMES, ground_stats, run_experiment
+from hade_impedance.world import REALISTIC
+
+#: The realistic world's effects by name (--off), each the WorldConfig fields it zeroes.
+EFFECTS = {
+    'tolerance': ('spring_tolerance',),
+    'friction': ('transmission_coulomb_n', 'transmission_viscous_n_s_per_m'),
+    'lever': ('ankle_stiffening_per_m',),
+    'contact_point': ('contact_point_std',),
+    'foot': ('foot_mass_kg', 'foot_stiffness', 'foot_damping'),
+    'motor': ('motor_bandwidth_hz', 'motor_damping_ratio'),
+}
 
 
 def main() -> None:
@@ -32,18 +45,34 @@ def main() -> None:
     parser.add_argument('--estimator', default='paper', choices=tuple(ESTIMATORS),
                         help="paper: eq. (10)'s two parameters; offset: with a constant "
                              'regressor')
+    parser.add_argument('--off', default='', metavar='EFFECT,...',
+                        help='switch realistic-world effects off, to find what an error comes '
+                             f'from: {",".join(EFFECTS)}')
+    parser.add_argument('--grounds', default=','.join(GROUND_NAMES), metavar='GROUND,...')
     args = parser.parse_args()
+    world = args.world
+    off = [e for e in args.off.split(',') if e]
+    if off:
+        unknown = [e for e in off if e not in EFFECTS]
+        if unknown or args.world != 'realistic':
+            parser.error(f'--off takes {",".join(EFFECTS)} on the realistic world')
+        zeros = {f: 0.0 for e in off for f in EFFECTS[e]}
+        world = replace(REALISTIC, name='realistic without ' + '+'.join(off), **zeros)
+    names = [g for g in args.grounds.split(',') if g]
+    if not names or any(g not in GROUND_NAMES for g in names):
+        parser.error(f'--grounds takes {",".join(GROUND_NAMES)}')
     t0 = time.perf_counter()
-    jobs = [(g, args.seed + 1000 * i + j, args.world, args.estimator)
-            for i, g in enumerate(GROUND_NAMES) for j in range(args.experiments)]
+    jobs = [(g, args.seed + 1000 * i + j, world, args.estimator)
+            for i, g in enumerate(GROUND_NAMES) if g in names for j in range(args.experiments)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         runs = list(pool.map(run_experiment, jobs))
-    grounds = {g: ground_stats(g, [r for r in runs if r['ground'] == g]) for g in GROUND_NAMES}
-    print(f'== HADE reproduction on the {args.world} world: {args.experiments} experiments of '
+    grounds = {g: ground_stats(g, [r for r in runs if r['ground'] == g]) for g in names}
+    print(f'== HADE reproduction on the {getattr(world, "name", world)} world: '
+          f'{args.experiments} experiments of '
           f'Sec. 4 per ground (seed {args.seed}), estimator {args.estimator}, 200 Hz, '
           'lambda 0.996 '
           f'({time.perf_counter() - t0:.1f} s)')
-    for g in GROUND_NAMES:
+    for g in names:
         r = grounds[g]
         pk, pb = text.PAPER_STIFFNESS[g], text.PAPER_DAMPING[g]
         print(f'{g:6s}: k {r["k_mean"]:8.1f} +/- {r["k_std"]:6.1f} N/m over {r["n"]} contacts '
@@ -56,6 +85,8 @@ def main() -> None:
               f'{pb[1]}; world {text.fmt(r["b_world"], 2)}); convergence 5 % '
               f'{text.fmt(r["convergence_s"], 3)} s, 1 % {text.fmt(r["convergence_1pct_s"], 3)} s '
               f'(max {text.fmt(r["convergence_1pct_max_s"], 3)} s)')
+    if len(names) < len(GROUND_NAMES):
+        return
     print(text.dating_text(grounds))
     print('== targets')
     rows = text.target_lines(grounds)

@@ -48,7 +48,8 @@ class ImpedanceEstimatorNode(Node):
     Parameters (read-only): ``legs``; ``identification_rate_hz`` (> 0, 200),
     ``forgetting_factor`` ((0, 1], 0.996), ``model_form`` ('displacement', 'force',
     'velocity'), ``algorithm`` ('ud', 'covariance'), ``resample`` ('mean', 'decimate'),
-    ``warm_start``, ``initial_variance``, ``convergence_band``, ``convergence_hold_s``,
+    ``warm_start``, ``offset_regressor`` (false: the paper's forms), ``initial_variance``,
+    ``convergence_band``, ``convergence_hold_s``,
     ``min_samples``, ``min_contact_s``, ``join_window_s``, ``publish_provisional``; per leg
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
     ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5), or instead of the gains
