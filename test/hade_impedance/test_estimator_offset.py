@@ -73,3 +73,21 @@ def test_offset_regressor_with_the_covariance_form_and_the_force_form():
     for changes in ({'algorithm': 'covariance'}, {'model_form': 'force'}):
         (est,) = identify(t, f, d, offset_regressor=True, **changes)
         assert est.stiffness == pytest.approx(K, rel=0.005)
+
+
+def test_node_parameter_switches_the_offset_on(rclpy_context):
+    pytest.importorskip('legged_terrain_msgs')
+    from rclpy.parameter import Parameter
+
+    from hade_impedance.nodes.impedance_estimator import ImpedanceEstimatorNode
+
+    default = ImpedanceEstimatorNode(context=rclpy_context)
+    node = ImpedanceEstimatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter('offset_regressor', Parameter.Type.BOOL, True)])
+    try:
+        assert not default.get_parameter('offset_regressor').value
+        assert not default._config.offset_regressor
+        assert node._config.offset_regressor and node._config.n_params == 3
+    finally:
+        default.destroy_node()
+        node.destroy_node()
