@@ -19,8 +19,9 @@ states a result is generated from the numbers by :mod:`hade_impedance.reproduce_
   convergence with the estimator's 5 % band and a 1 % band;
 - the issue's targets on the realistic world.
 
-JSON keys: ``world``, ``grounds`` (per ground ``k_mean``, ``k_std``, ``b_mean``, ``b_std``,
-``k_truth``, ``k_world``, ``b_world``, ``convergence_s`` (5 % band), ``convergence_1pct_s``,
+JSON keys: ``world``, ``estimator``, ``grounds`` (per ground ``k_mean``, ``k_std``, ``b_mean``,
+``b_std``, ``k_truth``, ``k_series`` (the known springs in series), ``k_world``, ``b_world``,
+``convergence_s`` (5 % band), ``convergence_1pct_s``,
 ``n``), ``table1`` (per form: ``box``, ``sand``, ``mean``), ``lambda_minimum`` and
 ``rate_minimum`` (per ground of the square wave, lambda and Hz), ``targets``. Unknown numbers
 are ``null``.
