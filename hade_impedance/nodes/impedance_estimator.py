@@ -56,7 +56,8 @@ class ImpedanceEstimatorNode(Node):
     contact detector's: one for all legs or one per leg); ``identification_rate_hz`` (> 0, 200),
     ``forgetting_factor`` ((0, 1], 0.996), ``model_form`` ('displacement', 'force',
     'velocity'), ``algorithm`` ('ud', 'covariance'), ``resample`` ('mean', 'decimate'),
-    ``warm_start``, ``initial_variance``, ``convergence_band``, ``convergence_hold_s``,
+    ``warm_start``, ``offset_regressor`` (false: the paper's forms), ``initial_variance``,
+    ``convergence_band``, ``convergence_hold_s``,
     ``min_samples``, ``min_contact_s``, ``join_window_s``, ``publish_provisional``; per leg
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
     ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5), or instead of the gains
@@ -88,6 +89,8 @@ class ImpedanceEstimatorNode(Node):
         resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'")
         warm = declare(self, 'warm_start', False, "start each contact from the previous "
                        "contact's estimate instead of a reset")
+        offset = declare(self, 'offset_regressor', False, 'add a constant regressor (an '
+                         "offset) to the form; false: the paper's two-parameter forms")
         p0 = declare(self, 'initial_variance', 1e6, 'diagonal of the initial RLS covariance',
                      (1e-12, 1e15))
         band = declare(self, 'convergence_band', 0.05, 'relative half-width of the '
@@ -106,9 +109,9 @@ class ImpedanceEstimatorNode(Node):
             raise ConfigError(f'forgetting_factor must be in (0, 1], got {lam}')
         config = IdentificationConfig(
             rate_hz=rate, forgetting_factor=lam, model_form=form, algorithm=algorithm,
-            resample=resample, warm_start=warm, initial_variance=p0, convergence_band=band,
-            convergence_hold_s=hold, min_samples=min_samples, min_contact_s=min_contact,
-            emit_provisional=self.publish_provisional, contact=contact)
+            resample=resample, warm_start=warm, offset_regressor=offset, initial_variance=p0,
+            convergence_band=band, convergence_hold_s=hold, min_samples=min_samples,
+            min_contact_s=min_contact, emit_provisional=self.publish_provisional, contact=contact)
         self.penetration_source = declare(
             self, 'penetration_source', 'joints', "where the penetration comes from: 'joints' "
             "(a displacement model of joint_states) or 'topic' (<leg>/foot_position, "
