@@ -99,11 +99,16 @@ def accuracy(args: argparse.Namespace) -> bool:
     if not args.features:
         # The shipped model (trained on crossing walks, frog_terrain.live_training) on this table
         # of independently simulated robots (seed 7): data it has never seen.
+        from frog_terrain.classifier_frame import to_moving_frame
         from frog_terrain.evaluation import score_predictions
-        from frog_terrain.model import align_features, load_model
+        from frog_terrain.model import align_features, load_model_file
         from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL
-        model, _ = load_model(DEFAULT_MODEL)
-        pred = model.predict(align_features(model.names, names, x)).labels
+        loaded = load_model_file(DEFAULT_MODEL)
+        model = loaded.model
+        xs = align_features(model.names, names, x)
+        if loaded.leg_frame:  # the shipped model classifies in the moving leg's frame
+            xs = to_moving_frame(model.names, xs, legs, loaded.leg_frame)
+        pred = model.predict(xs).labels
         classes = model.classes
         ev = score_predictions(classes, y, pred, model.config.k)
         print(f'shipped model (k = {model.config.k}) on this independent table: '

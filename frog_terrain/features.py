@@ -400,6 +400,12 @@ class TouchdownConfig:
             raise FrogTerrainError(f'min_air_s must be >= 0, got {self.min_air_s}')
 
 
+MAX_SWING_S = 5.0
+"""Longest swing whose readings give a foot's in-air level ('in_air'), s (older ones go)."""
+FORCE_BASELINES = ('none', 'in_air')
+"""What the force features are relative to: the reading itself, or the foot's in-air level."""
+
+
 class TouchdownDetector:
     """Detect touchdowns and lift-offs of several feet from their forces (message time)."""
 
@@ -410,6 +416,11 @@ class TouchdownDetector:
         self._air_since_ns: list[int | None] = [None] * n_legs
         self._min_air_ns = int(round(config.min_air_s * NS_PER_S))
         self.liftoffs: list[int] = []  # feet that lifted off at the last update
+
+    @property
+    def in_air(self) -> tuple[bool, ...]:
+        """Return per foot whether it is in the air (below ``off_n`` since its lift-off)."""
+        return tuple(self._in_air)
 
     def update(self, stamp_ns: int, force_n: Sequence[float]) -> list[int]:
         """Feed one sample (N); return the feet that touched down (``liftoffs``: lifted off)."""
@@ -476,6 +487,9 @@ class ExtractorConfig:
         touchdown: force-threshold detector settings.
         layout: legs, joints, force scale and units, groups (default: from legs and joints).
         window: where windows end (default: ``window_s`` after touchdown).
+        force_baseline: 'none' (forces as read: FROG-I's FSRs read 0 N in the air) or
+            'in_air' (each foot's force relative to its in-air level, the mean of its reading
+            over its last swing: a sensor with an offset that differs per foot and session).
     """
 
     legs: tuple[str, ...] = FROG_LEGS
@@ -488,6 +502,7 @@ class ExtractorConfig:
     touchdown: TouchdownConfig = field(default_factory=TouchdownConfig)
     layout: FeatureLayout | None = None
     window: WindowConfig = field(default_factory=WindowConfig)
+    force_baseline: str = 'none'
 
     def __post_init__(self) -> None:
         """Check every setting."""
@@ -508,6 +523,9 @@ class ExtractorConfig:
         if not 0.0 <= self.min_sample_fraction <= 1.0:
             raise FrogTerrainError(
                 f'min_sample_fraction must be in [0, 1], got {self.min_sample_fraction}')
+        if self.force_baseline not in FORCE_BASELINES:
+            raise FrogTerrainError(f'force_baseline must be one of {FORCE_BASELINES}, got '
+                                   f'{self.force_baseline!r}')
         if self.touchdown_source not in TOUCHDOWN_SOURCES:
             raise FrogTerrainError(
                 f'touchdown_source must be one of {TOUCHDOWN_SOURCES}, got '
@@ -623,6 +641,13 @@ class StepWindowExtractor:
         self._max_gap_ns = int(round(MAX_GAP_PERIODS * NS_PER_S / config.sample_rate_hz))
         self._detector = (TouchdownDetector(self._n_legs, config.touchdown)
                           if config.touchdown_source == 'force' else None)
+        # In-air baseline ('in_air'): per foot the median reading (N) of its last swing (NaN
+        # before the first), and the (stamp ns, reading N) of the swing under way.
+        self._baseline = config.force_baseline == 'in_air'
+        self._air_level = np.full(self._n_legs, np.nan)
+        self._air: list[list[tuple[int, float]]] = [[] for _ in range(self._n_legs)]
+        self._swinging = np.zeros(self._n_legs, dtype=bool)
+        self._max_air = int(MAX_SWING_S * config.sample_rate_hz) + 1
 
     @property
     def open_windows(self) -> tuple[OpenWindow, ...]:
@@ -636,6 +661,10 @@ class StepWindowExtractor:
 
     def _open_window(self, leg: str, step_index: int, touchdown_ns: int) -> str:
         """Open a window at a touchdown; return '' or why none was ('gait_period_unknown')."""
+        if self._baseline:
+            self._end_swing(self.config.legs.index(leg), touchdown_ns)
+            if np.isnan(self._air_level).any():
+                return 'in_air_level_unknown'
         end: int | None = touchdown_ns + self._window_ns
         mode = self.config.window.mode
         previous = self._last_touchdown.get(leg)
@@ -675,6 +704,10 @@ class StepWindowExtractor:
 
     def add_liftoff(self, leg: str, liftoff_ns: int) -> None:
         """End the open 'stance' windows of ``leg`` at a lift-off (ns) plus the margin."""
+        if self._baseline and leg in self.config.legs:
+            i = self.config.legs.index(leg)
+            self._swinging[i] = True
+            self._air[i] = []
         self._open = [(w, int(liftoff_ns) + self._margin_ns)
                       if w.leg == leg and end is None and liftoff_ns >= w.touchdown_ns
                       else (w, end) for w, end in self._open]
@@ -725,6 +758,13 @@ class StepWindowExtractor:
         touchdowns = self._detector.update(stamp_ns, row[:nl])
         for i in self._detector.liftoffs:
             self.add_liftoff(self.config.legs[i], stamp_ns)
+        if self._baseline:
+            # A foot back on the ground without a touchdown (too short a swing) ends its swing.
+            landed = self._swinging & ~np.array(self._detector.in_air)
+            for i in np.flatnonzero(landed):
+                if i not in touchdowns:
+                    self._swinging[i] = False
+                    self._air[i] = []
         for i in touchdowns:
             leg = self.config.legs[i]
             self._step_counts[leg] += 1
@@ -741,13 +781,33 @@ class StepWindowExtractor:
                                           stamp_ns, stamp_ns, 0, None, reason))
         return results
 
+    def _end_swing(self, i: int, touchdown_ns: int) -> None:
+        """End foot ``i``'s swing at its touchdown (ns): its in-air level is the median.
+
+        Only readings before the touchdown count (one reported late adds no contact sample).
+        """
+        readings = [f for t, f in self._air[i] if t < touchdown_ns]
+        if self._swinging[i] and readings:
+            self._air_level[i] = float(np.median(readings))
+        self._swinging[i] = False
+        self._air[i] = []
+
     def _append(self, stamp_ns: int, row: FloatArray) -> None:
         """Append a sample (forces N, errors deg, currents A), first making room if full."""
         if self._count == self._capacity:
             self._drop_oldest(stamp_ns)
         nl = self._n_legs
         self._stamps[self._count] = stamp_ns
-        self._data[:nl, self._count] = self.config.features.force_signal(row[:nl], self.layout)
+        force = row[:nl]
+        if self._baseline:
+            for i in np.flatnonzero(self._swinging):
+                air = self._air[i]
+                air.append((stamp_ns, float(force[i])))
+                if len(air) > self._max_air:
+                    del air[:len(air) - self._max_air]
+            # Relative to the in-air level (0 before the first swing: no window uses it).
+            force = force - np.nan_to_num(self._air_level)
+        self._data[:nl, self._count] = self.config.features.force_signal(force, self.layout)
         self._data[nl:, self._count] = row[nl:]
         self._count += 1
         self._last_ns = stamp_ns
@@ -819,7 +879,8 @@ the substrate classifier and ``classify collect --params-file``."""
 EXTRACTOR_PARAMETERS: dict[str, object] = {
     **LAYOUT_PARAMETERS, 'window_mode': 'fixed', 'window_s': 2.2, 'window_margin_s': 0.05,
     'window_gait_fraction': 0.5, 'sample_rate_hz': 500.0, 'min_sample_fraction': 0.9,
-    'touchdown_source': 'force', 'touchdown_on_n': 40.0, 'touchdown_off_n': 15.0,
+    'touchdown_source': 'force', 'force_baseline': 'none',
+    'touchdown_on_n': 40.0, 'touchdown_off_n': 15.0,
     'touchdown_min_air_s': 0.25, 'force_threshold_v': 3.0, 'force_threshold_n': 180.0,
     'error_threshold_deg': 1.0, 'fsr_supply_v': 5.0, 'fsr_half_force_n': 120.0}
 """Every parameter of the feature extractor's core and its default (FROG-I's)."""
@@ -885,6 +946,7 @@ def config_from_parameters(values: Mapping[str, Any]) -> ExtractorConfig:
             window_s=float(p['window_s']), sample_rate_hz=float(p['sample_rate_hz']),
             min_sample_fraction=float(p['min_sample_fraction']),
             touchdown_source=str(p['touchdown_source']),
+            force_baseline=str(p['force_baseline']),
             features=FeatureConfig(float(p['force_threshold_v']),
                                    float(p['error_threshold_deg']), fsr,
                                    float(p['force_threshold_n'])),
@@ -898,7 +960,8 @@ def config_from_parameters(values: Mapping[str, Any]) -> ExtractorConfig:
 
 
 __all__ = ['CURRENT_STATS', 'ERROR_STATS', 'EXTRACTOR_PARAMETERS', 'ExtractorConfig',
-           'FORCE_STATS', 'FORCE_UNITS', 'FROG_LAYOUT', 'FeatureConfig', 'FeatureLayout',
+           'FORCE_BASELINES', 'FORCE_STATS',
+           'FORCE_UNITS', 'FROG_LAYOUT', 'FeatureConfig', 'FeatureLayout',
            'GROUP_STATS', 'LAYOUT_PARAMETERS', 'OpenWindow', 'StepResult', 'StepWindowExtractor',
            'TOUCHDOWN_SOURCES', 'TouchdownConfig', 'TouchdownDetector', 'WINDOW_MODES',
            'WindowConfig', 'channel_features', 'config_from_parameters', 'feature_names',

@@ -28,6 +28,7 @@ import time
 import numpy as np
 import numpy.typing as npt
 
+from frog_terrain.classifier_frame import CRAWL_ORDER, to_moving_frame
 from frog_terrain.dataset_sim import Walk, WalkWindows, simulate_walks
 from frog_terrain.evaluation import held_out_votes
 from frog_terrain.knn import KnnConfig, WeightedKnn, fit_calibration
@@ -35,6 +36,8 @@ from frog_terrain.substrates import SUBSTRATE_NAMES
 
 DEMO_SEGMENT_S = 4.0
 """Message time on each substrate of a demo walk after the first, s (two windows fit in it)."""
+LEG_FRAME = CRAWL_ORDER
+"""Gait order of the moving leg's frame the shipped model classifies in (rf, lh, lf, rh)."""
 STANDING_S = 2.0
 """Standing time of a fresh simulated robot before it walks, s (the node's default)."""
 
@@ -86,10 +89,14 @@ def demo_walks(substrates: Sequence[str] = SUBSTRATE_NAMES,
 
 def train_live_model(windows: WalkWindows, config: KnnConfig | None = None, n_folds: int = 5,
                      seed: int = 0) -> WeightedKnn:
-    """Return the calibrated whole-body model trained on the windows of one substrate each."""
+    """Return the calibrated whole-body model trained on the windows of one substrate each.
+
+    The windows are taken in their moving leg's frame (``classifier_frame``, gait order
+    :data:`LEG_FRAME`): the model is saved with it, and the classifier applies it.
+    """
     config = config or KnnConfig()
     keep = np.array([label != '' for label in windows.labels])
-    x = windows.features[keep]
+    x = to_moving_frame(windows.names, windows.features, windows.legs, LEG_FRAME)[keep]
     y = [label for label, k in zip(windows.labels, keep, strict=True) if k]
     groups = windows.walk[keep]
     share, correct, nearest = held_out_votes(windows.names, x, y, groups, config, config.k,
@@ -185,7 +192,8 @@ def reliability(confidence: npt.ArrayLike, correct: npt.ArrayLike,
 def evaluate_live(model: WeightedKnn, walks: Sequence[Walk],
                   windows: WalkWindows) -> dict[str, object]:
     """Classify held-out walks as the live classifier does; return scores and reliability."""
-    pred = model.predict(windows.features)
+    pred = model.predict(to_moving_frame(windows.names, windows.features, windows.legs,
+                                         LEG_FRAME))
     known = pred.known if pred.known is not None else np.ones(len(pred.labels), dtype=bool)
     labels = [p if k else 'unknown' for p, k in zip(pred.labels, known, strict=True)]
     scores = live_scores(walks, windows.walk, windows.touchdown_s, windows.labels, labels)
@@ -250,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
     """Simulate the training walks, train and calibrate, write the model, test on new walks."""
     import json
 
+    from frog_terrain.features import FROG_LAYOUT
     from frog_terrain.model import save_model
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('path', help='model file to write (.npz)')
@@ -265,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     windows = simulate_training(args.seeds, args.walks_per_seed)
     model = train_live_model(windows)
-    model_id = save_model(args.path, model)
+    model_id = save_model(args.path, model, FROG_LAYOUT, leg_frame=LEG_FRAME)
     counts = {n: int(sum(1 for y in windows.labels if y == n)) for n in SUBSTRATE_NAMES}
     print(f'wrote {args.path} ({model_id[:16]}): {model.n_samples} windows {counts} in '
           f'{time.monotonic() - t0:.0f} s', flush=True)
@@ -284,6 +293,6 @@ if __name__ == '__main__':
     sys.exit(main())
 
 
-__all__ = ['DEMO_SEGMENT_S', 'STANDING_S', 'concatenate_windows', 'demo_walks',
+__all__ = ['DEMO_SEGMENT_S', 'LEG_FRAME', 'STANDING_S', 'concatenate_windows', 'demo_walks',
            'evaluate_live', 'live_scores', 'main', 'reliability', 'simulate_training',
            'train_live_model', 'training_walks', 'write_report']

@@ -62,6 +62,8 @@ def _content_hash(arrays: dict[str, npt.NDArray[np.generic]], header: dict) -> s
         defining['layout'] = header['layout']
     if 'calibration' in header:  # optional: models without one keep their hash
         defining['calibration'] = header['calibration']
+    if 'leg_frame' in header:  # optional: fixed-frame models keep their hash
+        defining['leg_frame'] = header['leg_frame']
     digest.update(json.dumps(defining, sort_keys=True).encode())
     return digest.hexdigest()
 
@@ -77,16 +79,19 @@ class ModelFile:
             table of other columns than step features).
         layout_from_names: True when the layout is only what the feature names show (legs,
             joints, groups; force units and scale unknown): compared by names only.
+        leg_frame: the gait order of the legs when the model classifies vectors in the moving
+            leg's frame (``frog_terrain.classifier_frame``), () for the fixed frame.
     """
 
     model: WeightedKnn
     model_id: str
     layout: FeatureLayout | None
     layout_from_names: bool
+    leg_frame: tuple[str, ...] = ()
 
 
 def save_model(path: str | os.PathLike[str], model: WeightedKnn,
-               layout: FeatureLayout | None = None) -> str:
+               layout: FeatureLayout | None = None, leg_frame: Sequence[str] = ()) -> str:
     """Write ``model`` to ``path`` (written to a temporary file, then renamed); return its id.
 
     ``layout``: the description and feature layout it was trained for (default: what the
@@ -114,6 +119,8 @@ def save_model(path: str | os.PathLike[str], model: WeightedKnn,
         'classes': list(model.classes), 'n_samples': model.n_samples,
         'layout': None if layout is None else {**layout.to_dict(), 'from_names': from_names},
     }
+    if leg_frame:
+        header['leg_frame'] = [str(leg) for leg in leg_frame]
     if model.calibration is not None:
         cal = model.calibration
         header['calibration'] = {'shares': list(cal.shares), 'accuracy': list(cal.accuracy),
@@ -217,19 +224,32 @@ def load_model_file(path: str | os.PathLike[str]) -> ModelFile:
                         calibration=calibration)
     if list(model.classes) != sorted(classes) or len(set(labels.tolist())) != len(classes):
         raise FrogTerrainError(f'{path}: model classes are inconsistent with its labels')
+    frame = header.get('leg_frame', [])
+    if not isinstance(frame, list) or not all(isinstance(leg, str) for leg in frame):
+        raise FrogTerrainError(f'{path}: model leg_frame is not a list of leg names')
+    frame = tuple(frame)
+    if frame:
+        from frog_terrain.classifier_frame import frame_permutation
+        try:
+            for leg in frame:
+                frame_permutation(names, frame, leg)
+        except FrogTerrainError as error:
+            raise FrogTerrainError(f'{path}: model leg_frame does not fit its features: '
+                                   f'{error}') from None
     if 'layout' in header and header['layout'] is None:
-        return ModelFile(model, expected_hash, None, True)
+        return ModelFile(model, expected_hash, None, True, frame)
     record = header.get('layout')
     if record is None:
         return ModelFile(model, expected_hash, _layout_of_names(names),
-                         tuple(names) != FROG_LAYOUT.names)
+                         tuple(names) != FROG_LAYOUT.names, frame)
     if not isinstance(record, dict):
         raise FrogTerrainError(f'{path}: model layout is not a record')
     try:
         layout = FeatureLayout.from_dict(record)
     except FrogTerrainError as error:
         raise FrogTerrainError(f'{path}: model layout is invalid: {error}') from None
-    return ModelFile(model, expected_hash, layout, bool(record.get('from_names', False)))
+    return ModelFile(model, expected_hash, layout, bool(record.get('from_names', False)),
+                     frame)
 
 
 def check_layout(loaded: ModelFile, layout: FeatureLayout, names_only: bool = False,

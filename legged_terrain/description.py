@@ -649,6 +649,9 @@ def feature_parameters(description: RobotDescription) -> dict[str, Any]:
     """Return the feature extractor's parameters of a description (its layout and rates)."""
     params = {**layout_parameters(description), 'sample_rate_hz': description.joint_states_hz,
               'window_mode': description.step_window}
+    if not description.legs[0].force.in_air_known:
+        # An in-air reading that differs per foot and drifts: force features relative to it.
+        params['force_baseline'] = 'in_air'
     fsr = description.legs[0].force.fsr
     if fsr is not None:
         params.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,

@@ -51,6 +51,8 @@ EXTRACTOR_DESCRIPTIONS: dict[str, str] = {
     'min_sample_fraction': 'a window with fewer samples than this share of its duration * '
                            'rate is dropped',
     'touchdown_source': f'where touchdowns come from: {" or ".join(TOUCHDOWN_SOURCES)}',
+    'force_baseline': "force features relative to: none (the reading) or in_air (each foot's "
+                      'median reading over its last swing)',
     'touchdown_on_n': 'touchdown force threshold (after force_scale), N',
     'touchdown_off_n': 'foot in the air below this force (after force_scale), N',
     'touchdown_min_air_s': 'minimum time in the air before a touchdown counts, s',

@@ -9,6 +9,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 
 import frog_terrain
+from frog_terrain.classifier_frame import frame_permutation
 from frog_terrain.errors import FrogTerrainError, NonFiniteFeaturesError
 from frog_terrain.model import align_features, check_layout, load_model_file
 from frog_terrain.nodes._params import declare, declare_layout
@@ -87,6 +88,9 @@ class SubstrateClassifierNode(Node):
             raise FrogTerrainError(f'substrate_classifier cannot start without a usable model: '
                                    f'{error}') from None
         self.model, self.model_id, self.layout = loaded.model, loaded.model_id, loaded.layout
+        self.leg_frame = loaded.leg_frame
+        self._frames = {leg: frame_permutation(self.model.names, self.leg_frame, leg)
+                        for leg in self.leg_frame}
         self.k = k or self.model.config.k
         if k < 0 or self.k > self.model.n_samples:
             raise FrogTerrainError(f'k = {k} is invalid for a model of {self.model.n_samples} '
@@ -140,6 +144,13 @@ class SubstrateClassifierNode(Node):
             self.drops.drop('feature_names_mismatch')
             self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
             return
+        if self.leg_frame:
+            if v.leg not in self.leg_frame:
+                self.drops.drop('unknown_moving_leg')
+                self._publish_unknown(v.stamp_ns, v.leg, v.step_index)
+                return
+            # The model classifies in the moving leg's frame (frog_terrain.classifier_frame).
+            x = x[..., self._frames[v.leg]]
         try:
             pred = self.model.predict(x, self.k)
         except NonFiniteFeaturesError:

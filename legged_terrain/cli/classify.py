@@ -100,6 +100,11 @@ def _checked_model(args: argparse.Namespace, names: tuple[str, ...]) -> Any:
     layout = _params_layout(args, names)
     if layout is not None:
         check_layout(loaded, layout, what=str(args.params_file))
+    if loaded.leg_frame:
+        raise FrogTerrainError(f"{args.model}: the model classifies in the moving leg's frame "
+                               f'({", ".join(loaded.leg_frame)}; frog_terrain.live_training), '
+                               'which a table does not give: use it with the '
+                               'substrate_classifier node')
     return loaded.model
 
 

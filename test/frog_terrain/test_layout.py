@@ -173,7 +173,8 @@ def test_model_records_its_layout_and_refuses_another(tmp_path):
 def test_shipped_model_loads_as_frog_layout():
     from frog_terrain.nodes.substrate_classifier import DEFAULT_MODEL
     loaded = load_model_file(DEFAULT_MODEL)
-    assert loaded.layout == FROG_LAYOUT and not loaded.layout_from_names
+    # Recorded (force scale written out per leg) or, for older files, told from the names.
+    assert loaded.layout.to_dict() == FROG_LAYOUT.to_dict() and not loaded.layout_from_names
     check_layout(loaded, FROG_LAYOUT)
     with pytest.raises(FrogTerrainError, match='feature groups force, error, current vs force'):
         check_layout(loaded, layout_from_names(TWO_LEGS.names), names_only=True)
