@@ -12,7 +12,11 @@ So the shipped model is trained on walks as the ``frog_simulator`` node runs the
 one change of substrate at a random time; every window whose whole span lies on one substrate is
 a row (windows across a change are left out: they belong to no class). Its confidence is
 calibrated (``knn.fit_calibration``) on cross-validation grouped by walk, and a window farther
-from every training row than held-out windows ever are is 'unknown'.
+from every training row than held-out windows ever are is 'unknown'. Every window is taken in its
+moving leg's frame (``classifier_frame``): the demo's windows all lie within 4 s of a change,
+where PS1 reached from PS2 or PS3 looks like them for seconds; pooling the four legs' windows
+into one pattern per substrate gives four times the windows of such transitions (measured in
+docs/frog_terrain.md).
 
 ``python -m frog_terrain.live_training PATH [--report DIR]`` writes such a model (by default
 two seeds of 256 walks each, about 20 minutes on a loaded machine) and measures it on held-out
