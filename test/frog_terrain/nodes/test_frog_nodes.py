@@ -472,3 +472,32 @@ def test_simulator_follows_gait_parameters_and_drops_invalid_ones(rclpy_context)
         executor.shutdown()
         driver.destroy_node()
         sim.destroy_node()
+
+
+def test_classifier_reorders_steps_into_the_moving_legs_frame(harness, tmp_path, rclpy_context):
+    from frog_terrain.classifier_frame import CRAWL_ORDER, to_moving_frame
+    names, values = _expected_features({})
+    # PS2 sits on the lf window's values as the moving frame puts them, ESBR on them as read.
+    framed = to_moving_frame(names, values, ['lf'])
+    rng = np.random.default_rng(4)
+    near = framed + rng.normal(0.0, 0.001, (6, len(values)))
+    raw = values + rng.normal(0.0, 0.001, (6, len(values)))
+    path = tmp_path / 'framed.npz'
+    save_model(path, WeightedKnn(names, np.vstack([near, raw]), ['PS2'] * 6 + ['ESBR'] * 6,
+                                 KnnConfig(k=3)), leg_frame=CRAWL_ORDER)
+    classifier = harness.add(SubstrateClassifierNode(
+        context=rclpy_context,
+        parameter_overrides=[Parameter('model_path', Parameter.Type.STRING, str(path))]))
+    assert classifier.leg_frame == CRAWL_ORDER
+    harness.wait_matched(harness.features_pub)
+    for step, leg in ((3, 'lf'), (4, 'xx')):
+        msg = StepFeatures()
+        msg.leg, msg.step_index = leg, step
+        msg.names = list(names)
+        msg.values = [float(v) for v in values]
+        harness.features_pub.publish(msg)
+        assert harness.spin_until(lambda s=step: any(e.step_index == s for e in harness.estimates))
+    by_step = {e.step_index: e for e in harness.estimates}
+    assert by_step[3].label == 'PS2'  # reordered by its leg, lf
+    assert by_step[4].label == 'unknown'  # a leg outside the frame: nothing to reorder by
+    assert classifier.drops.counts['unknown_moving_leg'] == 1
