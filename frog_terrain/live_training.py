@@ -193,11 +193,15 @@ def reliability(confidence: npt.ArrayLike, correct: npt.ArrayLike,
     return rows
 
 
-def evaluate_live(model: WeightedKnn, walks: Sequence[Walk],
-                  windows: WalkWindows) -> dict[str, object]:
-    """Classify held-out walks as the live classifier does; return scores and reliability."""
-    pred = model.predict(to_moving_frame(windows.names, windows.features, windows.legs,
-                                         LEG_FRAME))
+def evaluate_live(model: WeightedKnn, walks: Sequence[Walk], windows: WalkWindows,
+                  leg_frame: Sequence[str] = LEG_FRAME) -> dict[str, object]:
+    """Classify held-out walks as the live classifier does; return scores and reliability.
+
+    ``leg_frame``: the model's (``ModelFile.leg_frame``; () for a fixed-frame model).
+    """
+    x = (to_moving_frame(windows.names, windows.features, windows.legs, leg_frame)
+         if leg_frame else windows.features)
+    pred = model.predict(x)
     known = pred.known if pred.known is not None else np.ones(len(pred.labels), dtype=bool)
     labels = [p if k else 'unknown' for p, k in zip(pred.labels, known, strict=True)]
     scores = live_scores(walks, windows.walk, windows.touchdown_s, windows.labels, labels)
@@ -274,7 +278,19 @@ def main(argv: list[str] | None = None) -> int:
                         help='seed of the held-out test walks (default 101)')
     parser.add_argument('--report', default=None, metavar='DIR',
                         help='write live_report.md and reliability.png of the test walks')
+    parser.add_argument('--evaluate', action='store_true',
+                        help="only score the model at PATH on the demo's walks simulated at "
+                             "--test-seed (the graph's figures in a fraction of its time)")
     args = parser.parse_args(argv)
+    if args.evaluate:
+        from frog_terrain.model import load_model_file
+        loaded = load_model_file(args.path)
+        walks = demo_walks()
+        figures = evaluate_live(loaded.model, walks,
+                                simulate_walks(walks, seed=args.test_seed), loaded.leg_frame)
+        keys = ('per_substrate', 'mean_accuracy', 'switch_windows', 'changes_within_2')
+        print(json.dumps({key: figures[key] for key in keys}, indent=2))
+        return 0
     t0 = time.monotonic()
     windows = simulate_training(args.seeds, args.walks_per_seed)
     model = train_live_model(windows)
