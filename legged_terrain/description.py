@@ -686,6 +686,9 @@ def feature_parameters(description: RobotDescription) -> dict[str, Any]:
     # The axis and sign; the layout's force_scale is applied by the features' core.
     params.update({k: v for k, v in force_parameters(description).items()
                    if k != 'force_scale'})
+    if not description.legs[0].force.in_air_known:
+        # An in-air reading that differs per foot and drifts: force features relative to it.
+        params['force_baseline'] = 'in_air'
     fsr = description.legs[0].force.fsr
     if fsr is not None:
         params.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,
