@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
-from frog_terrain.simulator import LEGS, FrogConfig, FrogSimulator
+from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogConfig, FrogSimulator
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -54,7 +54,7 @@ def simulate_feature_table(counts: Mapping[str, int], seed: int = 0, cycles_per_
         raise FrogTerrainError(f'cycles_per_robot must be >= 1, got {cycles_per_robot}')
     extractor = extractor or ExtractorConfig()
     config = config or FrogConfig()
-    if tuple(extractor.legs) != LEGS or tuple(extractor.joints) != ('hip', 'knee'):
+    if tuple(extractor.legs) != LEGS or extractor.joint_names != JOINT_NAMES:
         raise FrogTerrainError('the simulated robot has legs rf, lf, rh, lh and joints hip, knee')
     per_robot = 4 * cycles_per_robot
     for name, count in counts.items():
@@ -174,7 +174,7 @@ def simulate_walks(walks: Sequence[Walk], seed: int = 0,
     """
     extractor = extractor or ExtractorConfig()
     config = config or FrogConfig()
-    if tuple(extractor.legs) != LEGS or tuple(extractor.joints) != ('hip', 'knee'):
+    if tuple(extractor.legs) != LEGS or extractor.joint_names != JOINT_NAMES:
         raise FrogTerrainError('the simulated robot has legs rf, lf, rh, lh and joints hip, knee')
     for w in walks:
         if not w.segments or w.segments[0][1] != 0.0 or w.duration_s <= 0.0:

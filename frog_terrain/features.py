@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.fsr import FsrCalibration
+from frog_terrain.impedance_features import IMPEDANCE_STATS, ImpedanceTracker, impedance_names
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -84,6 +85,9 @@ class FeatureLayout:
         commands: the robot logs joint commands: position error features (eq. 17).
         currents: the robot logs joint efforts (motor currents, A): current features (eq. 18).
         description: name of the robot description the layout comes from ('' = not named).
+        impedance: the fused group ``impedance`` (HADE's k and b per leg and step, from the
+            leg kinematics and the foot force: :mod:`frog_terrain.impedance_features`); needs
+            a hip and a knee per leg. Off in the shipped model.
     """
 
     legs: tuple[str, ...] = FROG_LEGS
@@ -94,6 +98,7 @@ class FeatureLayout:
     commands: bool = True
     currents: bool = True
     description: str = ''
+    impedance: bool = False
 
     def __post_init__(self) -> None:
         """Check the names, the scale and the units."""
@@ -120,6 +125,9 @@ class FeatureLayout:
                                    f'{self.force_units!r}')
         if self.description != self.description.strip():
             raise FrogTerrainError(f'description {self.description!r} has surrounding spaces')
+        if self.impedance and any(len(leg) != 2 for leg in joints):
+            raise FrogTerrainError('impedance features need two joints (hip, knee) per leg, got '
+                                   f'{[len(leg) for leg in joints]}')
 
     @classmethod
     def with_joints(cls, legs: Sequence[str], joints: Sequence[str],
@@ -139,7 +147,8 @@ class FeatureLayout:
         """Return the feature groups present, in eq. (15) order."""
         has_joints = bool(self.joint_names)
         return (('force',) + (('error',) if self.commands and has_joints else ())
-                + (('current',) if self.currents and has_joints else ()))
+                + (('current',) if self.currents and has_joints else ())
+                + (('impedance',) if self.impedance else ()))
 
     @property
     def scale(self) -> FloatArray:
@@ -151,8 +160,11 @@ class FeatureLayout:
         """Return the eq. (15) feature names: force, then error, then current."""
         names = [f'force_{leg}_{stat}' for leg in self.legs for stat in FORCE_STATS]
         for group in self.groups[1:]:
-            names += [f'{group}_{joint}_{stat}' for joint in self.joint_names
-                      for stat in GROUP_STATS[group]]
+            if group in GROUP_STATS:
+                names += [f'{group}_{joint}_{stat}' for joint in self.joint_names
+                          for stat in GROUP_STATS[group]]
+        if self.impedance:
+            names += impedance_names(self.legs)
         return tuple(names)
 
     def to_dict(self) -> dict[str, object]:
@@ -160,7 +172,8 @@ class FeatureLayout:
         return {'description': self.description, 'legs': list(self.legs),
                 'joints': [list(leg) for leg in self.joints],
                 'force_scale': list(self.scale.tolist()), 'force_units': self.force_units,
-                'commands': self.commands, 'currents': self.currents}
+                'commands': self.commands, 'currents': self.currents,
+                **({'impedance': True} if self.impedance else {})}
 
     @classmethod
     def from_dict(cls, values: dict[str, object]) -> 'FeatureLayout':
@@ -172,7 +185,8 @@ class FeatureLayout:
                        force_units=str(values.get('force_units', 'newtons')),
                        commands=bool(values.get('commands', True)),
                        currents=bool(values.get('currents', True)),
-                       description=str(values.get('description', '')))
+                       description=str(values.get('description', '')),
+                       impedance=bool(values.get('impedance', False)))
         except (KeyError, TypeError) as error:
             raise FrogTerrainError(f'feature layout record is incomplete: {error}') from None
 
@@ -189,8 +203,12 @@ def layout_from_names(names: Sequence[str]) -> FeatureLayout:
     """
     legs: list[str] = []
     joints: dict[str, list[str]] = {'error': [], 'current': []}
+    impedance = False
     for name in names:
         group, _, rest = name.partition('_')
+        if group == 'impedance' and rest.rpartition('_')[2] in IMPEDANCE_STATS:
+            impedance = True
+            continue
         stats = GROUP_STATS.get(group)
         if stats is None:
             continue
@@ -211,7 +229,8 @@ def layout_from_names(names: Sequence[str]) -> FeatureLayout:
         owner = next((leg for leg in legs if joint.startswith(leg + '_')), legs[0])
         per_leg[owner].append(joint)
     return FeatureLayout(legs=tuple(legs), joints=tuple(tuple(per_leg[leg]) for leg in legs),
-                         commands=bool(joints['error']), currents=bool(joints['current']))
+                         commands=bool(joints['error']), currents=bool(joints['current']),
+                         impedance=impedance)
 
 
 def layout_differences(model: FeatureLayout, given: FeatureLayout,
@@ -623,6 +642,8 @@ class StepWindowExtractor:
         self._max_gap_ns = int(round(MAX_GAP_PERIODS * NS_PER_S / config.sample_rate_hz))
         self._detector = (TouchdownDetector(self._n_legs, config.touchdown)
                           if config.touchdown_source == 'force' else None)
+        # The fused group: each leg's k and b over the window (impedance_features).
+        self._impedance = ImpedanceTracker(self._n_legs) if self.layout.impedance else None
 
     @property
     def open_windows(self) -> tuple[OpenWindow, ...]:
@@ -718,6 +739,9 @@ class StepWindowExtractor:
         if not np.isfinite(row).all():
             raise FrogTerrainError('sample has non-finite values')
         after_gap = self._last_ns is not None and stamp_ns - self._last_ns > self._max_gap_ns
+        if self._impedance is not None:
+            q = np.asarray(position_rad, dtype=np.float64)
+            self._impedance.add_sample(stamp_ns, row[:nl], q[0::2], q[1::2])
         results = self._close_windows(stamp_ns)
         self._append(stamp_ns, row)
         if self._detector is None:
@@ -805,6 +829,9 @@ class StepWindowExtractor:
                                   self.config.features, errors=self._errors,
                                   currents=self._currents,
                                   force_threshold=self._force_threshold)
+        if self._impedance is not None:
+            values = np.concatenate([values, self._impedance.window_features(
+                int(stamps[lo]), int(stamps[hi - 1]))])
         return StepResult(leg, index, td, int(stamps[lo]), int(stamps[hi - 1]), closed_ns, n,
                           values)
 
@@ -812,7 +839,8 @@ class StepWindowExtractor:
 LAYOUT_PARAMETERS: dict[str, object] = {
     'description': '', 'legs': list(FROG_LEGS), 'joints': list(FROG_JOINTS),
     'joint_names': [], 'joints_per_leg': [], 'force_scale': [1.0],
-    'force_units': 'fsr_volts', 'use_commands': True, 'use_efforts': True}
+    'force_units': 'fsr_volts', 'use_commands': True, 'use_efforts': True,
+    'use_impedance': False}
 """The layout's node parameters and their defaults (FROG-I's), shared by the feature extractor,
 the substrate classifier and ``classify collect --params-file``."""
 
@@ -862,7 +890,8 @@ def layout_from_parameters(values: Mapping[str, Any]) -> FeatureLayout:
                              force_scale=tuple(float(x) for x in v['force_scale']),
                              force_units=str(v['force_units']),
                              commands=bool(v['use_commands']), currents=bool(v['use_efforts']),
-                             description=str(v['description']))
+                             description=str(v['description']),
+                             impedance=bool(v['use_impedance']))
     except FrogTerrainError as error:
         raise FrogTerrainError(f'invalid layout parameters: {error}') from None
 
