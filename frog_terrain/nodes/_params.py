@@ -36,6 +36,8 @@ LAYOUT_DESCRIPTIONS: dict[str, str] = {
                    'voltage)',
     'use_commands': 'the robot publishes joint_commands: position error features (eq. 17)',
     'use_efforts': 'joint_states efforts are motor currents: current features (eq. 18)',
+    'use_impedance': 'impedance features: k (N/m) and b (N s/m) per leg and step from the hip '
+                     'and knee angles and the foot force (frog_terrain.impedance_features)',
 }
 """What each layout parameter means (units), for the parameter descriptors."""
 

@@ -50,9 +50,10 @@ class FeatureExtractorNode(Node):
     docs/frog_terrain.md): the layout ``description``, ``legs`` (rf, lf, rh, lh), ``joints``
     (hip, knee: JointState names ``<leg>_<joint>``) or ``joint_names`` with
     ``joints_per_leg`` (any names and count per leg), ``force_scale`` (N per unit, per leg),
-    ``force_units`` ('fsr_volts' or 'newtons'), ``use_commands`` / ``use_efforts`` (position
+    ``force_units`` ('fsr_volts' or 'newtons'), ``use_impedance`` (k and b per leg and step,
+    ``frog_terrain.impedance_features``), ``use_commands`` / ``use_efforts`` (position
     error and current groups; without them ``joint_commands`` / efforts are not read, and with
-    neither ``joint_states`` is not); the window ``window_mode`` ('fixed', 'stance', 'gait'),
+    neither nor ``use_impedance`` ``joint_states`` is not); the window ``window_mode`` ('fixed', 'stance', 'gait'),
     ``window_s`` (s, 2.2, the paper's window at 0.06 m/s; the longest window in the other
     modes), ``window_margin_s`` (s), ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500),
     ``min_sample_fraction`` (0.9), ``touchdown_source`` ('force' = detect from the foot force
@@ -78,7 +79,7 @@ class FeatureExtractorNode(Node):
         self.layout = self.config.feature_layout
         # Only the streams the layout needs: no joint_commands without position errors, no
         # joint_states when no joint feature is computed.
-        self._needs_states = bool(set(self.layout.groups) & {'error', 'current'})
+        self._needs_states = bool(set(self.layout.groups) & {'error', 'current', 'impedance'})
         self._needs_commands = 'error' in self.layout.groups
         declare(self, 'clock_jump_back_s', 1.0, ParameterDescriptor(
             description='stamps this far behind the newest one are a restarted source: the '
