@@ -53,11 +53,12 @@ class FeatureExtractorNode(Node):
     ``force_units`` ('fsr_volts' or 'newtons'), ``use_impedance`` (k and b per leg and step,
     ``frog_terrain.impedance_features``), ``use_commands`` / ``use_efforts`` (position
     error and current groups; without them ``joint_commands`` / efforts are not read, and with
-    neither nor ``use_impedance`` ``joint_states`` is not); the window ``window_mode`` ('fixed', 'stance', 'gait'),
-    ``window_s`` (s, 2.2, the paper's window at 0.06 m/s; the longest window in the other
-    modes), ``window_margin_s`` (s), ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500),
-    ``min_sample_fraction`` (0.9), ``touchdown_source`` ('force' = detect from the foot force
-    here, the default, as in training; or 'contact', whose SWING messages are the lift-offs),
+    neither nor ``use_impedance`` ``joint_states`` is not); the window ``window_mode``
+    ('fixed', 'stance', 'gait'), ``window_s`` (s, 2.2, the paper's window at 0.06 m/s; the
+    longest window in the other modes), ``window_margin_s`` (s), ``window_gait_fraction``;
+    ``sample_rate_hz`` (Hz, 500), ``min_sample_fraction`` (0.9), ``touchdown_source``
+    ('force' = detect from the foot force here, the default, as in training; or 'contact',
+    whose SWING messages are the lift-offs),
     ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15), ``touchdown_min_air_s`` (s, 0.25),
     ``force_threshold_v`` (V, 3.0) or ``force_threshold_n`` (N, 180) of eq. (16),
     ``error_threshold_deg`` (deg, 1.0, eq. 17), ``fsr_supply_v`` (V, 5.0) and
