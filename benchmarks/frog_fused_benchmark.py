@@ -46,8 +46,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='eq. (19) weight of the impedance group (error, current: 0.4)')
     parser.add_argument('--format', choices=('text', 'json'), default='text')
     args = parser.parse_args(argv)
-    if args.per_class < 4 or not args.weight > 0.0:
-        print('error: --per-class must be >= 4 and --weight > 0', file=sys.stderr)
+    if args.per_class < 4 or not args.weight > 0.0 or args.cv < 2:
+        print('error: --per-class must be >= 4, --weight > 0 and --cv >= 2', file=sys.stderr)
         return 1
     counts = {name: args.per_class for name in SUBSTRATE_NAMES}
     counts['PS4'] = max(int(round(args.per_class * 23 / 41)), 2)
@@ -58,6 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     robots = {n: len({r for r, y in zip(table.robots, table.labels, strict=True) if y == n})
               for n in SUBSTRATE_NAMES}
     folds = min(args.cv, min(robots.values()))
+    if folds < 2:
+        print(f'error: --per-class {args.per_class} gives fewer than 2 simulated robots on a '
+              'substrate: too few for cross-validation grouped by robot', file=sys.stderr)
+        return 1
     config = KnnConfig(group_weights={**DEFAULT_GROUP_WEIGHTS, 'impedance': args.weight})
     groups = [feature_group(n) for n in table.names]
     results = {}
