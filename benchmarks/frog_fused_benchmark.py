@@ -42,8 +42,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='windows per substrate (PS4 gets 23/41 of it, as in the paper)')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--cv', type=int, default=5, help='folds, grouped by simulated robot')
-    parser.add_argument('--weight', type=float, default=0.4,
-                        help='eq. (19) weight of the impedance group (error, current: 0.4)')
+    parser.add_argument('--weight', type=float, default=1.0,
+                        help='eq. (19) weight of the impedance group (default 1, what KnnConfig '
+                             'gives a group it does not list; error, current: 0.4)')
     parser.add_argument('--format', choices=('text', 'json'), default='text')
     args = parser.parse_args(argv)
     if args.per_class < 4 or not args.weight > 0.0 or args.cv < 2:
