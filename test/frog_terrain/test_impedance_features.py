@@ -88,9 +88,9 @@ def test_tracker_identifies_the_leg_that_presses_and_zero_for_the_one_in_the_air
     for i, stamp in enumerate(stamps):
         tracker.add_sample(int(stamp), [f[i], 0.0], [hip[i], 0.2], [knee[i], 0.5])
     k, b, k_air, b_air = tracker.window_features(int(stamps[n_air]), int(stamps[-1]))
-    # The first contact sample (force below on_n) is already in the reference: small bias.
-    assert k == pytest.approx(K_TRUE, rel=0.03)
-    assert b == pytest.approx(B_TRUE, rel=0.15)
+    # The reference is the last zero-force sample, so delta starts at 0 as in the hand-made trace.
+    assert k == pytest.approx(K_TRUE, rel=0.01)
+    assert b == pytest.approx(B_TRUE, rel=0.05)
     assert (k_air, b_air) == (0.0, 0.0)
 
 
@@ -100,7 +100,7 @@ def test_extractor_appends_the_impedance_group_to_each_window() -> None:
     t, force, delta = _contact(1200, 3)
     n_air = 300
     d = np.concatenate([np.full(n_air, 0.70), 0.70 + delta])
-    f = np.concatenate([np.zeros(n_air), force + 100.0 * 0])
+    f = np.concatenate([np.zeros(n_air), force])
     hip, knee = _angles(d)
     results = []
     for i in range(len(d)):
