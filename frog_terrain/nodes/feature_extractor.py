@@ -48,23 +48,26 @@ class FeatureExtractorNode(Node):
     touchdown_in_input_gap, invalid_sample, ...).
 
     Parameters (all read-only; defaults are FROG-I's; each is documented with its unit in
-    docs/frog_terrain.md): the layout ``description``, ``legs`` (rf, lf, rh, lh), ``joints`` (hip,
-    knee: JointState names ``<leg>_<joint>``) or ``joint_names`` with ``joints_per_leg`` (any names
-    and count per leg), ``force_scale`` (N per unit, per leg), ``force_axis`` (x|y|z, default z),
-    ``force_sign`` (+-1, default 1) (one for all legs or one per leg), ``force_units`` ('fsr_volts'
-    or 'newtons'), ``use_commands`` / ``use_efforts`` (position error and current groups; without
-    them ``joint_commands`` / efforts are not read, and with neither ``joint_states`` is not); the
-    window ``window_mode`` ('fixed', 'stance', 'gait'), ``window_s`` (s, 2.2, the paper's window at
-    0.06 m/s; the longest window in the other modes), ``window_margin_s`` (s),
-    ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500), ``min_sample_fraction`` (0.9),
-    ``touchdown_source`` ('force' = detect from the foot force here, the default, as in training;
-    or 'contact', whose SWING messages are the lift-offs), ``touchdown_on_n`` / ``touchdown_off_n``
-    (N, 40 / 15), ``touchdown_min_air_s`` (s, 0.25), ``force_threshold_v`` (V, 3.0) or
-    ``force_threshold_n`` (N, 180) of eq. (16), ``error_threshold_deg`` (deg, 1.0, eq. 17),
-    ``fsr_supply_v`` (V, 5.0) and ``fsr_half_force_n`` (N, 120) of the FSR calibration
-    (``frog_terrain.fsr``), and ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one
-    are a restarted source (a bag replayed again): the open windows are abandoned, the node starts
-    afresh and says so on /diagnostics.
+    docs/frog_terrain.md): the layout ``description``, ``legs`` (rf, lf, rh, lh), ``joints``
+    (hip, knee: JointState names ``<leg>_<joint>``) or ``joint_names`` with
+    ``joints_per_leg`` (any names and count per leg), ``force_scale`` (N per unit, per leg),
+    ``force_axis`` (x|y|z, default z), ``force_sign`` (+-1, default 1) (one for all legs or
+    one per leg), ``force_units`` ('fsr_volts' or 'newtons'), ``force_baseline``,
+    ``use_impedance`` (k and b per leg and step, ``frog_terrain.impedance_features``),
+    ``use_commands`` / ``use_efforts`` (position error and current groups; without them
+    ``joint_commands`` / efforts are not read, and with neither nor ``use_impedance``
+    ``joint_states`` is not); the window ``window_mode`` ('fixed', 'stance', 'gait'),
+    ``window_s`` (s, 2.2, the paper's window at 0.06 m/s; the longest window in the other
+    modes), ``window_margin_s`` (s), ``window_gait_fraction``; ``sample_rate_hz`` (Hz, 500),
+    ``min_sample_fraction`` (0.9), ``touchdown_source`` ('force' = detect from the foot force
+    here, the default, as in training; or 'contact', whose SWING messages are the lift-offs),
+    ``touchdown_on_n`` / ``touchdown_off_n`` (N, 40 / 15), ``touchdown_min_air_s`` (s, 0.25),
+    ``force_threshold_v`` (V, 3.0) or ``force_threshold_n`` (N, 180) of eq. (16),
+    ``error_threshold_deg`` (deg, 1.0, eq. 17), ``fsr_supply_v`` (V, 5.0) and
+    ``fsr_half_force_n`` (N, 120) of the FSR calibration (``frog_terrain.fsr``), and
+    ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one are a restarted source (a
+    bag replayed again): the open windows are abandoned, the node starts afresh and says so on
+    /diagnostics.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -81,7 +84,7 @@ class FeatureExtractorNode(Node):
         self.force_readings = declare_force_readings(self, self.config.legs, scale=False)
         # Only the streams the layout needs: no joint_commands without position errors, no
         # joint_states when no joint feature is computed.
-        self._needs_states = bool(set(self.layout.groups) & {'error', 'current'})
+        self._needs_states = bool(set(self.layout.groups) & {'error', 'current', 'impedance'})
         self._needs_commands = 'error' in self.layout.groups
         declare(self, 'clock_jump_back_s', 1.0, ParameterDescriptor(
             description='stamps this far behind the newest one are a restarted source: the '
