@@ -7,10 +7,14 @@ too, and into ``<prefix>/bin`` so that a sourced workspace has it on PATH.
 """
 
 from glob import glob
+import importlib.util
 import os
 import re
+import sys
 
 from setuptools import find_packages, setup
+from setuptools.command.develop import develop
+from setuptools.command.install_scripts import install_scripts
 
 PACKAGE = 'legged_terrain'
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -49,6 +53,48 @@ def _node_entry_points() -> list[str]:
     return entries
 
 
+def _launcher_scripts(entry_points: list[str]) -> list[tuple[str, str]]:
+    """Return (name, text) of the executable of each console script: a launcher script.
+
+    setuptools' own wrapper imports importlib.metadata (a tenth of a second on a loaded
+    machine) before anything of ours runs, so a Ctrl-C then prints a traceback; this one imports
+    only ``legged_terrain.cli.launcher`` (see there) and the target under its handlers.
+    """
+    spec = importlib.util.spec_from_file_location(
+        'legged_terrain_launcher', os.path.join(HERE, 'legged_terrain', 'cli', 'launcher.py'))
+    launcher = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launcher)
+    block = launcher.env_blocks_signals()
+    scripts = []
+    for entry in entry_points:
+        name, target = (part.strip() for part in entry.split('='))
+        scripts.append((name, launcher.script(sys.executable, name, target, block)))
+    return scripts
+
+
+class Develop(develop):
+    """``setup.py develop`` (colcon --symlink-install) writing the launcher scripts."""
+
+    def install_wrapper_scripts(self, dist):
+        if self.exclude_scripts:
+            return
+        for name, text in _launcher_scripts(CONSOLE_SCRIPTS):
+            self.write_script(name, text)
+
+
+class InstallScripts(install_scripts):
+    """``setup.py install`` (colcon without --symlink-install) writing the launcher scripts."""
+
+    def run(self):
+        super().run()
+        if self.no_ep:
+            return
+        for name, text in _launcher_scripts(CONSOLE_SCRIPTS):
+            self.write_script(name, text)
+
+
+CONSOLE_SCRIPTS = APPLICATION_EXECUTABLES + _node_entry_points()
+
 setup(
     name=PACKAGE,
     version=_version(),
@@ -71,6 +117,7 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
-        'console_scripts': APPLICATION_EXECUTABLES + _node_entry_points(),
+        'console_scripts': CONSOLE_SCRIPTS,
     },
+    cmdclass={'develop': Develop, 'install_scripts': InstallScripts},
 )
