@@ -140,3 +140,86 @@ def test_executable_resolves_starts_and_exits_cleanly(executable, request):
     assert running, f'{executable} exited early with {returncode}: {stderr}'
     assert returncode == 0, f'{executable} exited with {returncode}: {stderr}'
     assert 'Traceback' not in stderr, stderr
+
+
+def _start_all(executables: list[str], sigint: object) -> dict[str, subprocess.Popen]:
+    """Start every executable at once, SIGINT set to ``sigint`` (SIG_DFL or SIG_IGN) in each."""
+    processes = {}
+    for executable in executables:
+        args = ['--version'] if executable in PROGRAMS else [
+            '--ros-args', '-r', f'__ns:=/lt_sig_{executable}']
+        processes[executable] = subprocess.Popen(
+            [str(resolve(executable)), *args], stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE, text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, sigint))
+    return processes
+
+
+def _finish(process: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]:
+    try:
+        _, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        _, stderr = process.communicate()
+        return -9, stderr
+    return process.returncode, stderr
+
+
+@pytest.mark.parametrize('number, delay_s', [(signal.SIGINT, 0.05), (signal.SIGINT, 0.12),
+                                             (signal.SIGINT, 0.2), (signal.SIGTERM, 0.1)])
+def test_signal_during_start_up_is_one_line(number, delay_s):
+    """A Ctrl-C or SIGTERM while an executable imports: one line, status 130/143, no traceback.
+
+    The children start with SIGINT at its default (SIG_DFL, as from a terminal), all at once:
+    on 2 cores 50-200 ms is inside the interpreter's start-up or the imports of rclpy and numpy,
+    before a node is up. 0 is accepted too (``legged-terrain --version`` may be done); and so
+    is death by the signal itself with nothing on stderr (status -number): a child still in
+    fork/exec of ``/usr/bin/env``, before it blocks the signals, which nothing of a program
+    can catch (13 children start at once on 2 cores here).
+    """
+    executables = sorted(declared_executables())
+    processes = _start_all(executables, signal.SIG_DFL)
+    time.sleep(delay_s)
+    for process in processes.values():
+        process.send_signal(number)
+    expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[number]
+    for executable, process in processes.items():
+        status, stderr = _finish(process)
+        assert 'Traceback' not in stderr, f'{executable}: {stderr}'
+        if status == -number and not stderr:
+            continue
+        assert status in {0, expected}, f'{executable} exited with {status}: {stderr}'
+        if status == expected:
+            lines = stderr.strip().splitlines()
+            assert lines and lines[-1] == (f'{executable}: interrupted by '
+                                           f'{signal.Signals(number).name}'), stderr
+
+
+def test_sigint_ignored_at_start_is_no_traceback():
+    """Started as a background job (SIGINT ignored, as CI runs the suite): no traceback.
+
+    A SIGINT that comes while it is still ignored (before the launcher's handler) is lost, as
+    the shell meant, and the node runs on; one that comes later stops it. Either way the
+    process ends by SIGTERM or SIGINT with status 0, 130 or 143 and no traceback.
+    """
+    executables = ['impedance_estimator', 'terrain_graph']
+    processes = _start_all(executables, signal.SIG_IGN)
+    time.sleep(0.1)
+    for process in processes.values():
+        process.send_signal(signal.SIGINT)
+    time.sleep(1.0)
+    for process in processes.values():
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+    for executable, process in processes.items():
+        status, stderr = _finish(process)
+        assert 'Traceback' not in stderr, f'{executable}: {stderr}'
+        assert status in {0, 130, 143}, f'{executable} exited with {status}: {stderr}'
+
+
+def test_installed_scripts_start_through_the_launcher():
+    """Each executable is a launcher script: signals blocked until the launcher's handlers."""
+    for executable in sorted(declared_executables()):
+        text = resolve(executable).read_text(encoding='utf-8')
+        assert 'from legged_terrain.cli.launcher import launch' in text, executable
+        assert 'import importlib.metadata' not in text and 'load_entry_point' not in text
