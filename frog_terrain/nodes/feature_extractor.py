@@ -23,6 +23,7 @@ from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, foot_force_from_raw
 from legged_terrain.ros.stamps import MessageClock, restart_text
+from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import stamp_to_ns
 
 
@@ -108,8 +109,11 @@ class FeatureExtractorNode(Node):
             raw.append((f'{leg}/foot_wrench', WrenchStamped,
                         lambda data, leg=leg: self._on_wrench(leg, data),
                         lambda ns, force, leg=leg: self.handle_wrench(leg, ns, force)))
+        # Each callback also takes the samples queued behind its own (legged_terrain.ros.
+        # subscriptions): one executor round per burst, not per sample, so that a busy machine
+        # does not make the node fall behind and its queue overflow.
         for topic, msg_type, callback, handler in raw:
-            sub = self.create_subscription(msg_type, topic, callback, self._sensor_qos, raw=True)
+            sub = create_sensor_subscription(self, msg_type, topic, callback, self._sensor_qos)
             self._subs.append(sub)
             self.sample_handlers[sub.topic_name] = handler
         if self.config.touchdown_source == 'contact':
