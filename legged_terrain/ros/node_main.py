@@ -26,6 +26,7 @@ import time
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
@@ -33,6 +34,23 @@ from rclpy.signals import SignalHandlerOptions
 
 STOP_ACK_TIMEOUT_S = 2.0
 """Longest wait, at a Ctrl-C or SIGTERM, for the nodes' last messages to be acknowledged, s."""
+
+START_ERRORS = (ValueError, OSError, ArithmeticError, ParameterException)
+"""What building a node raises on bad parameters or unusable input: reported in one line.
+
+rclpy's own (``ParameterException``: ``-p rate:=nan`` outside a declared range, ``-p
+loop:=abc`` for a bool) and an ``OverflowError`` of a value too large to convert derive from
+none of ValueError and OSError."""
+
+
+def start_error_text(error: BaseException) -> str:
+    """Return the one line ``[FATAL] ...`` reported for a :data:`START_ERRORS` error."""
+    text = ' '.join(str(error).split()) or type(error).__name__
+    if isinstance(error, ParameterException):
+        text = f'invalid parameter: {text}'
+    elif isinstance(error, ArithmeticError):
+        text = f'invalid parameter value ({type(error).__name__}): {text}'
+    return f'[FATAL] {text}'
 
 
 def end_spin(node: Node) -> None:
@@ -125,11 +143,11 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
 
     ``factory`` returns one node, or several that then share the one executor (a whole graph in
     one process, as ``terrain_graph``). A node whose construction fails on invalid parameters or
-    unusable input (``ValueError``, ``OSError`` and the packages' own errors derive from those)
-    is reported in one line on stderr and the process exits with status 1, not a traceback;
-    so is a ``--params-file`` that is not a ROS parameters YAML file (checked before
-    ``rclpy.init``, which would raise on a file that is not YAML and ignore one that is not
-    parameters).
+    unusable input (:data:`START_ERRORS`: the packages' own errors derive from ValueError or
+    OSError; rclpy's parameter errors) is reported in one line on stderr and the process exits
+    with status 1, not a traceback; so is a ``--params-file`` that is not a ROS parameters YAML
+    file (checked before ``rclpy.init``, which would raise on a file that is not YAML and ignore
+    one that is not parameters).
 
     Returns:
         The process exit status: 0 after a normal end (Ctrl-C, SIGTERM, external shutdown,
@@ -166,8 +184,8 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, OSError) as error:
-        print(f'[FATAL] {error}', file=sys.stderr)
+    except START_ERRORS as error:
+        print(start_error_text(error), file=sys.stderr)
         status = 1
     except RuntimeError:
         # rclpy's errors (RCLError) after Ctrl-C or SIGTERM shut the context down while the
@@ -211,5 +229,5 @@ def stop_nodes(nodes: Sequence[Node], why: str) -> None:
             node.context.try_shutdown()
 
 
-__all__ = ['STOP_ACK_TIMEOUT_S', 'check_params_file', 'end_spin', 'params_files', 'run_node',
-           'stop_nodes']
+__all__ = ['START_ERRORS', 'STOP_ACK_TIMEOUT_S', 'check_params_file', 'end_spin', 'params_files',
+           'run_node', 'start_error_text', 'stop_nodes']

@@ -298,6 +298,8 @@ def main(args=None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from legged_terrain.ros.node_main import START_ERRORS, start_error_text
+
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
     previous = {sig: signal.signal(sig, lambda number, frame: stop.append(number))
@@ -323,8 +325,8 @@ def main(args=None) -> int:
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, OSError) as error:
-        print(f'[FATAL] {error}', file=sys.stderr)
+    except START_ERRORS as error:
+        print(start_error_text(error), file=sys.stderr)
         status = 1
     finally:
         if node is not None:
