@@ -121,7 +121,7 @@ STEP='build with colcon'
 # Inputs of the build: the interfaces, the package manifest and everything setup.py installs
 # as files or entry points. Python sources are symlinked (--symlink-install): edits to them
 # need no rebuild.
-BUILD_INPUTS="$( (cd "$ROOT" && ls -d -- */__init__.py */nodes/__init__.py 2>/dev/null; find msg_defs package.xml setup.py setup.cfg resource config launch scripts/legged-terrain \
+BUILD_INPUTS="$( (cd "$ROOT" && ls -d -- */__init__.py */nodes/__init__.py 2>/dev/null; find msg_defs package.xml setup.py setup.cfg resource config launch scripts/legged-terrain legged_terrain/cli/launcher.py \
                    -type f 2>/dev/null | sort; \
                  grep -l '^def main(' hade_impedance/nodes/*.py frog_terrain/nodes/*.py legged_terrain/nodes/*.py 2>/dev/null | sort || true) )"
 BUILD_HASH="$( (cd "$ROOT" && echo "$BUILD_INPUTS" && echo "$BUILD_INPUTS" | grep -v '/nodes/' | xargs cat) | sha256sum | cut -c1-16)"

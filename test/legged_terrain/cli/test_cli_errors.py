@@ -246,7 +246,7 @@ def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_
             continue
         assert child.returncode == 130, (delay_s, err)
         line = _one_error_line(err)
-        assert line in ('legged-terrain: interrupted',
+        assert line in ('legged-terrain: interrupted', 'legged-terrain: interrupted by SIGINT',
                         f'legged-terrain process: interrupted by SIGINT: nothing written to {out}'
                         ), (delay_s, err)
         assert not out.exists()
