@@ -23,15 +23,10 @@ STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 class Terminated(BaseException):
-    """SIGTERM arrived while the launcher's handler was in place.
+    """SIGTERM arrived while the launcher's handler was in place (SIGINT is KeyboardInterrupt).
 
     Not an Exception, so that a main's ``except Exception`` does not swallow it.
     """
-
-
-def _raise_terminated(_number: int, _frame: object) -> None:
-    """Turn SIGTERM into :class:`Terminated` in the main thread."""
-    raise Terminated()
 
 
 def launch(name: str, target: str) -> int:
@@ -40,10 +35,18 @@ def launch(name: str, target: str) -> int:
     ``name`` is the executable's name, used in the one-line message after a signal. A
     KeyboardInterrupt or :class:`Terminated` that reaches here, from the import or from a
     main that lets it through, gives 'name: interrupted by SIGINT' on stderr and 130 (143 for
-    SIGTERM).
+    SIGTERM). So does any other exception after the launcher's handler took a signal: raised
+    inside an extension module's import, the interrupt can come out as that module's
+    ImportError (numpy: 'PyCapsule_Import could not import module "datetime"').
     """
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    received: list[int] = []
+
+    def on_signal(number: int, _frame: object) -> None:
+        received.append(number)
+        raise Terminated() if number == signal.SIGTERM else KeyboardInterrupt()
+
+    for number in STATUS:
+        signal.signal(number, on_signal)
     try:
         # Started blocked (script()): one that arrived while the interpreter started is
         # pending, and is delivered here, to the handlers above.
@@ -53,7 +56,11 @@ def launch(name: str, target: str) -> int:
         status = main()
     except (KeyboardInterrupt, Terminated) as interrupt:
         number = signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
-        return interrupted(name, number)
+        return interrupted(name, received[-1] if received else number)
+    except Exception:
+        if received:
+            return interrupted(name, received[-1])
+        raise
     return 0 if status is None else status
 
 

@@ -20,6 +20,19 @@ def main():
     return 0
 """
 
+SWALLOWING_MODULE = """
+import time
+
+try:
+    time.sleep(20.0)
+except BaseException:   # as an extension's import does: the interrupt becomes an ImportError
+    raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+
+
+def main():
+    return 0
+"""
+
 QUICK_MODULE = """
 import sys
 
@@ -37,6 +50,7 @@ def interrupted():
 def _write(tmp_path: Path, name: str, target: str, block: bool) -> Path:
     (tmp_path / 'slow_target.py').write_text(SLOW_MODULE, encoding='utf-8')
     (tmp_path / 'quick_target.py').write_text(QUICK_MODULE, encoding='utf-8')
+    (tmp_path / 'swallowing_target.py').write_text(SWALLOWING_MODULE, encoding='utf-8')
     path = tmp_path / name
     path.write_text(launcher.script(sys.executable, name, target, block), encoding='utf-8')
     path.chmod(0o755)
@@ -65,6 +79,28 @@ def test_signal_during_a_slow_import_is_one_line(tmp_path, block, number, status
     _, stderr = process.communicate(timeout=15)
     assert process.returncode == status, stderr
     assert stderr == f'slow_exe: interrupted by {signal.Signals(number).name}\n'
+
+
+@pytest.mark.parametrize('number, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_an_import_turned_into_another_error_is_one_line(tmp_path, number, status):
+    path = _write(tmp_path, 'swallow_exe', 'swallowing_target:main', block=True)
+    process = subprocess.Popen([str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=_env(tmp_path),
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(0.5)
+    process.send_signal(number)
+    _, stderr = process.communicate(timeout=15)
+    assert (process.returncode, stderr) == (
+        status, f'swallow_exe: interrupted by {signal.Signals(number).name}\n')
+
+
+def test_an_error_without_a_signal_is_not_hidden(tmp_path):
+    (tmp_path / 'broken_target.py').write_text('raise ImportError("no such thing")\n',
+                                               encoding='utf-8')
+    path = _write(tmp_path, 'broken_exe', 'broken_target:main', block=True)
+    result = subprocess.run([str(path)], capture_output=True, text=True, env=_env(tmp_path),
+                            timeout=30, check=False)
+    assert result.returncode == 1 and 'ImportError: no such thing' in result.stderr
 
 
 def test_main_runs_with_its_arguments_and_status(tmp_path):
