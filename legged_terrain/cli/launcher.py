@@ -5,8 +5,9 @@ script written by setup.py (:func:`script`) that imports only this module, light
 (``sys``, ``signal``, ``importlib``: no rclpy, numpy or message package), and calls
 :func:`launch`. The real main module is imported afterwards, under the launcher's handlers: a
 Ctrl-C (SIGINT) or a SIGTERM while it imports (rclpy and numpy take a second on a loaded
-machine) or before the main has put its own handlers in place ends the process with one line
-on stderr and the shell's status for the signal, 130 or 143, instead of a Python traceback.
+machine: the signal is recorded, and acted on when the import is done) or before the main has
+put its own handlers in place ends the process with one line on stderr and the shell's status
+for the signal, 130 or 143, instead of a Python traceback.
 
 Once running, a main's own handlers (``run_node``'s graceful stop, ``process``'s checkpoints,
 the recorder's) take over, and give the launcher's back when they return. SIGINT is installed
@@ -32,36 +33,53 @@ class Terminated(BaseException):
 def launch(name: str, target: str) -> int:
     """Import ``target`` ('package.module:function') and return what calling it returns.
 
-    ``name`` is the executable's name, used in the one-line message after a signal. A
-    KeyboardInterrupt or :class:`Terminated` that reaches here, from the import or from a
-    main that lets it through, gives 'name: interrupted by SIGINT' on stderr and 130 (143 for
-    SIGTERM). So does any other exception after the launcher's handler took a signal: raised
-    inside an extension module's import, the interrupt can come out as that module's
-    ImportError (numpy: 'PyCapsule_Import could not import module "datetime"').
+    ``name`` is the executable's name, used in the one-line message after a signal.
+
+    While the target imports, a SIGINT or SIGTERM is only recorded: raised there, an interrupt
+    can land in a weakref callback of the import machinery ('Exception ignored in', and lost)
+    or in an extension module's import, which turns it into its own ImportError (numpy:
+    'PyCapsule_Import could not import module "datetime"'). Once the import is done, a
+    recorded signal gives 'name: interrupted by SIGINT' on stderr and 130 (143 for SIGTERM),
+    and the main is not called. A second signal during the import ends the process at once,
+    by that signal (no traceback: the default action). While the main runs, SIGINT is Python's
+    KeyboardInterrupt and SIGTERM raises :class:`Terminated` until the main puts handlers of
+    its own; one that reaches here gives the same line and status.
     """
     received: list[int] = []
 
-    def on_signal(number: int, _frame: object) -> None:
+    def record(number: int, _frame: object) -> None:
+        if received:                       # a second one: stop now, by the signal itself
+            signal.signal(number, signal.SIG_DFL)
+            signal.raise_signal(number)
         received.append(number)
-        raise Terminated() if number == signal.SIGTERM else KeyboardInterrupt()
 
     for number in STATUS:
-        signal.signal(number, on_signal)
+        signal.signal(number, record)
+    # Started blocked (script()): one that arrived while the interpreter started is pending,
+    # and is delivered now, to the handler above.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, set(STATUS))
+    module_name, _, function = target.partition(':')
     try:
-        # Started blocked (script()): one that arrived while the interpreter started is
-        # pending, and is delivered here, to the handlers above.
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, set(STATUS))
-        module_name, _, function = target.partition(':')
         main = getattr(importlib.import_module(module_name), function)
-        status = main()
-    except (KeyboardInterrupt, Terminated) as interrupt:
-        number = signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
-        return interrupted(name, received[-1] if received else number)
     except Exception:
         if received:
-            return interrupted(name, received[-1])
+            return interrupted(name, received[0])
         raise
+    if received:
+        return interrupted(name, received[0])
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        status = main()
+    except (KeyboardInterrupt, Terminated) as interrupt:
+        return interrupted(name, signal.SIGTERM if isinstance(interrupt, Terminated)
+                           else signal.SIGINT)
     return 0 if status is None else status
+
+
+def _raise_terminated(_number: int, _frame: object) -> None:
+    """Turn SIGTERM into :class:`Terminated` in the main thread."""
+    raise Terminated()
 
 
 def interrupted(name: str, number: int) -> int:

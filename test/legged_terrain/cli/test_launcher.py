@@ -13,20 +13,18 @@ from legged_terrain.cli import launcher
 SLOW_MODULE = """
 import time
 
-time.sleep(20.0)    # a heavy import (rclpy, numpy) on a loaded machine
+time.sleep(2.0)    # a heavy import (rclpy, numpy) on a loaded machine
 
 
 def main():
+    print('main ran')
     return 0
 """
 
-SWALLOWING_MODULE = """
+VERY_SLOW_MODULE = """
 import time
 
-try:
-    time.sleep(20.0)
-except BaseException:   # as an extension's import does: the interrupt becomes an ImportError
-    raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+time.sleep(30.0)
 
 
 def main():
@@ -44,13 +42,19 @@ def main():
 
 def interrupted():
     raise KeyboardInterrupt
+
+
+def sleeper():
+    import time
+
+    time.sleep(30.0)
 """
 
 
 def _write(tmp_path: Path, name: str, target: str, block: bool) -> Path:
     (tmp_path / 'slow_target.py').write_text(SLOW_MODULE, encoding='utf-8')
     (tmp_path / 'quick_target.py').write_text(QUICK_MODULE, encoding='utf-8')
-    (tmp_path / 'swallowing_target.py').write_text(SWALLOWING_MODULE, encoding='utf-8')
+    (tmp_path / 'very_slow_target.py').write_text(VERY_SLOW_MODULE, encoding='utf-8')
     path = tmp_path / name
     path.write_text(launcher.script(sys.executable, name, target, block), encoding='utf-8')
     path.chmod(0o755)
@@ -67,7 +71,8 @@ def _env(tmp_path: Path) -> dict[str, str]:
 @pytest.mark.parametrize('block', [True, False])
 @pytest.mark.parametrize('number, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_during_a_slow_import_is_one_line(tmp_path, block, number, status):
-    """SIGINT (at its default in the child) or SIGTERM during the target's import."""
+    """SIGINT (at its default in the child) or SIGTERM during the target's import: recorded,
+    then one line once the import is done, and the main is not run."""
     if block and not launcher.env_blocks_signals():
         pytest.skip('/usr/bin/env has no --block-signal here')
     path = _write(tmp_path, 'slow_exe', 'slow_target:main', block)
@@ -76,22 +81,36 @@ def test_signal_during_a_slow_import_is_one_line(tmp_path, block, number, status
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(0.5)
     process.send_signal(number)
-    _, stderr = process.communicate(timeout=15)
+    stdout, stderr = process.communicate(timeout=15)
     assert process.returncode == status, stderr
     assert stderr == f'slow_exe: interrupted by {signal.Signals(number).name}\n'
+    assert stdout == ''
 
 
-@pytest.mark.parametrize('number, status', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_signal_an_import_turned_into_another_error_is_one_line(tmp_path, number, status):
-    path = _write(tmp_path, 'swallow_exe', 'swallowing_target:main', block=True)
-    process = subprocess.Popen([str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env=_env(tmp_path),
-                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+def _start(path: Path, tmp_path: Path) -> subprocess.Popen:
+    return subprocess.Popen([str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=_env(tmp_path),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def test_a_second_signal_during_the_import_stops_at_once(tmp_path):
+    process = _start(_write(tmp_path, 'very_slow_exe', 'very_slow_target:main', True), tmp_path)
     time.sleep(0.5)
-    process.send_signal(number)
+    process.send_signal(signal.SIGINT)
+    time.sleep(0.3)
+    started = time.monotonic()
+    process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=15)
-    assert (process.returncode, stderr) == (
-        status, f'swallow_exe: interrupted by {signal.Signals(number).name}\n')
+    assert time.monotonic() - started < 10.0      # not the 30 s of the import
+    assert process.returncode == -signal.SIGINT and 'Traceback' not in stderr, stderr
+
+
+def test_sigterm_while_the_main_runs_without_handlers_is_one_line(tmp_path):
+    process = _start(_write(tmp_path, 'sleeper_exe', 'quick_target:sleeper', True), tmp_path)
+    time.sleep(1.0)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=15)
+    assert (process.returncode, stderr) == (143, 'sleeper_exe: interrupted by SIGTERM\n')
 
 
 def test_an_error_without_a_signal_is_not_hidden(tmp_path):
