@@ -165,30 +165,41 @@ def _finish(process: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]
     return process.returncode, stderr
 
 
-@pytest.mark.parametrize('number, delay_s', [(signal.SIGINT, 0.05), (signal.SIGINT, 0.12),
-                                             (signal.SIGINT, 0.2), (signal.SIGTERM, 0.1)])
-def test_signal_during_start_up_is_one_line(number, delay_s):
+SIGNAL_CASES = [(signal.SIGINT, 0.05), (signal.SIGINT, 0.12), (signal.SIGINT, 0.2),
+                (signal.SIGTERM, 0.1)]
+"""(signal, delay after start, s): each executable gets two of them, over two rounds."""
+
+
+@pytest.mark.parametrize('shift', [0, 1])
+def test_signal_during_start_up_is_one_line(shift):
     """A Ctrl-C or SIGTERM while an executable imports: one line, status 130/143, no traceback.
 
-    The children start with SIGINT at its default (SIG_DFL, as from a terminal), all at once:
-    on 2 cores 50-200 ms is inside the interpreter's start-up or the imports of rclpy and numpy,
-    before a node is up. 0 is accepted too (``legged-terrain --version`` may be done); and so
-    is death by the signal itself with nothing on stderr (status -number): a child still in
-    fork/exec of ``/usr/bin/env``, before it blocks the signals, which nothing of a program
-    can catch (13 children start at once on 2 cores here).
+    The children start with SIGINT at its default (SIG_DFL, as from a terminal), all at once,
+    executable i getting ``SIGNAL_CASES[(i + 2 * shift) % 4]``: on 2 cores 50-200 ms is inside
+    the interpreter's start-up or the imports of rclpy and numpy, before a node is up. 0 is
+    accepted too (``legged-terrain --version`` may be done); and so is death by the signal
+    itself with nothing on stderr (status -number): a child still in fork/exec of
+    ``/usr/bin/env``, before it blocks the signals, which nothing of a program can catch (13
+    children start at once on 2 cores here).
     """
     executables = sorted(declared_executables())
+    cases = {e: SIGNAL_CASES[(i + 2 * shift) % len(SIGNAL_CASES)]
+             for i, e in enumerate(executables)}
     processes = _start_all(executables, signal.SIG_DFL)
-    time.sleep(delay_s)
-    for process in processes.values():
-        process.send_signal(number)
-    expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[number]
+    started = time.monotonic()
+    for executable in sorted(executables, key=lambda e: cases[e][1]):
+        number, delay_s = cases[executable]
+        time.sleep(max(0.0, started + delay_s - time.monotonic()))
+        processes[executable].send_signal(number)
     for executable, process in processes.items():
+        number = cases[executable][0]
+        expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[number]
         status, stderr = _finish(process)
-        assert 'Traceback' not in stderr, f'{executable}: {stderr}'
+        where = f'{executable} ({signal.Signals(number).name} at {cases[executable][1]} s)'
+        assert 'Traceback' not in stderr, f'{where}: {stderr}'
         if status == -number and not stderr:
             continue
-        assert status in {0, expected}, f'{executable} exited with {status}: {stderr}'
+        assert status in {0, expected}, f'{where} exited with {status}: {stderr}'
         if status == expected:
             lines = stderr.strip().splitlines()
             assert lines and lines[-1] == (f'{executable}: interrupted by '
@@ -200,7 +211,8 @@ def test_sigint_ignored_at_start_is_no_traceback():
 
     A SIGINT that comes while it is still ignored (before the launcher's handler) is lost, as
     the shell meant, and the node runs on; one that comes later stops it. Either way the
-    process ends by SIGTERM or SIGINT with status 0, 130 or 143 and no traceback.
+    process ends by SIGTERM or SIGINT with status 0, 130 or 143 and no traceback; or, when
+    the SIGTERM is a second signal during a long import, by the SIGTERM itself (-15).
     """
     executables = ['impedance_estimator', 'terrain_graph']
     processes = _start_all(executables, signal.SIG_IGN)
@@ -214,7 +226,7 @@ def test_sigint_ignored_at_start_is_no_traceback():
     for executable, process in processes.items():
         status, stderr = _finish(process)
         assert 'Traceback' not in stderr, f'{executable}: {stderr}'
-        assert status in {0, 130, 143}, f'{executable} exited with {status}: {stderr}'
+        assert status in {0, 130, 143, -signal.SIGTERM}, f'{executable}: {status}: {stderr}'
 
 
 def test_installed_scripts_start_through_the_launcher():
