@@ -3,8 +3,8 @@
 Parameters: each declared parameter of each node executable's class gets, through the same
 ``--ros-args -p name:=value`` parsing as its command line (``Node(cli_args=...)``), a value of
 the wrong type or an extreme (NaN, inf, negative, huge), chosen per parameter at random with
-a seed of its own per node; at most 20 parameters per node (5 for the slow to build), about
-150 cases, to bound the time. A node must either take the value or refuse it with an error
+a seed of its own per node; at most 20 parameters per node (5 for the slow to build), 140
+cases, to bound the time. A node must either take the value or refuse it with an error
 that ``run_node`` reports in one line (``START_ERRORS``); rclpy's own refusals name the
 parameter. A few of them run as real executables too: status 1, one ``[FATAL]`` line.
 
