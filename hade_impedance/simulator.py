@@ -404,6 +404,23 @@ class HadeLegSimulator:
         """Return the force computed from the ankle spring (nominal K_s, nominal arm), N."""
         return f * self._contact_point * self.leg.ankle_stiffness / self.ankle_true
 
+    def _step_body(self, f: float, h: float) -> None:
+        """Advance the body (height z, m; velocity v, m/s) by one substep of h s.
+
+        The leg pushes with f (N) and the end stop below stop_height_m pushes back as a
+        one-sided spring-damper; semi-implicit Euler.
+        """
+        lg = self.leg
+        m = lg.mass_kg
+        zs = lg.stop_height_m
+        f_stop = 0.0
+        if self.z < zs:
+            f_stop = lg.stop_stiffness * (zs - self.z) - lg.stop_damping * self.v
+            if f_stop < 0.0:
+                f_stop = 0.0
+        self.v += h * (f + f_stop - m * lg.gravity) / m
+        self.z += h * self.v
+
     def _run_realistic(self, n_ticks: int) -> SimulationResult:
         lg, w, ch = self.leg, self.world, self.chain
         out_t = np.empty(n_ticks)
@@ -416,8 +433,6 @@ class HadeLegSimulator:
         sea_sum = np.empty(n_ticks)
         dt_tick = 1.0 / lg.control_rate_hz
         h = self._h
-        m, grav = lg.mass_kg, lg.gravity
-        zs, ks, bs = lg.stop_height_m, lg.stop_stiffness, lg.stop_damping
         wn = 2.0 * math.pi * w.motor_bandwidth_hz
         zeta = w.motor_damping_ratio
         foot_w = ch.c.foot_weight_n
@@ -439,13 +454,7 @@ class HadeLegSimulator:
                     self.length = length_cmd
                 delta = self.length - (self.z - self.z_ground)
                 f = ch.solve(delta)
-                f_stop = 0.0
-                if self.z < zs:
-                    f_stop = ks * (zs - self.z) - bs * self.v
-                    if f_stop < 0.0:
-                        f_stop = 0.0
-                self.v += h * (f + f_stop - m * grav) / m
-                self.z += h * self.v
+                self._step_body(f, h)
             self.force = f
             in_c = f + foot_w > 1e-9
             if in_c and not self._was_contact:
@@ -567,8 +576,6 @@ class HadeLegSimulator:
         k_step = np.empty(n_ticks)
         dt_tick = 1.0 / lg.control_rate_hz
         h = self._h
-        m, grav = lg.mass_kg, lg.gravity
-        zs, ks, bs = lg.stop_height_m, lg.stop_stiffness, lg.stop_damping
         sea_sum = np.empty(n_ticks)
         for i in range(n_ticks):
             t = self.tick * dt_tick
@@ -577,13 +584,7 @@ class HadeLegSimulator:
                 length = self.leg_command(ts)
                 delta = length - (self.z - self.z_ground)
                 f = self._chain_force(delta)
-                f_stop = 0.0
-                if self.z < zs:
-                    f_stop = ks * (zs - self.z) - bs * self.v
-                    if f_stop < 0.0:
-                        f_stop = 0.0
-                self.v += h * (f + f_stop - m * grav) / m
-                self.z += h * self.v
+                self._step_body(f, h)
             self.force = f
             in_c = f > 0.0
             if in_c and not self._was_contact:

@@ -125,6 +125,14 @@ def ankle_compression(force_n: float, stiffness: float, kappa: float) -> tuple[f
     return (root - 1.0) / kappa, 1.0 / (stiffness * root)
 
 
+def narrow_bracket(x: float, r: float, lo: float, hi: float) -> tuple[float, float]:
+    """Return the bracket [lo, hi] of the root of an increasing residual, narrowed at x.
+
+    ``r`` is the residual at ``x`` (same units as the residual): positive puts the root below x.
+    """
+    return (lo, x) if r > 0.0 else (x, hi)
+
+
 @dataclass(frozen=True)
 class ChainParams:
     """The springs and dampers of one run's chain (SI units), tolerances applied."""
@@ -228,10 +236,7 @@ class SeriesChain:
             cl, dl = self.leg(f)
             pg, dp = self._ground_of_force(f + c.foot_weight_n)
             r = cl + pg - delta
-            if r > 0.0:
-                hi = f
-            else:
-                lo = f
+            lo, hi = narrow_bracket(f, r, lo, hi)
             if abs(r) < 1e-11 or hi - lo < 1e-9:
                 break
             d = dl + dp
@@ -252,10 +257,7 @@ class SeriesChain:
             fg, dfg = self._hc_force(p)
             cl, dl = self.leg(fg - c.foot_weight_n)
             r = cl + p - delta
-            if r > 0.0:
-                hi = p
-            else:
-                lo = p
+            lo, hi = narrow_bracket(p, r, lo, hi)
             if abs(r) < 1e-11 or hi - lo < 1e-12:
                 break
             d = 1.0 + dl * dfg

@@ -19,13 +19,12 @@ else returns no plan and the node takes its messages one by one.
 from __future__ import annotations
 
 from collections.abc import Callable
-import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from legged_terrain.offline.hade import delivered_stamps
+from legged_terrain.offline.hade import delivered_stamps, is_loaded_instance
 
 if TYPE_CHECKING:
     from frog_terrain.nodes.feature_extractor import FeatureExtractorNode
@@ -87,16 +86,14 @@ def plan_extractor(node: Any, columns: dict[str, TopicColumns],
         columns: topic -> its columns (every row in file order).
         delivery: topic -> the delivery position of each row (the bag's order over all topics).
     """
-    # A node of that class exists only if its module was imported: no import for other graphs.
-    module = sys.modules.get('frog_terrain.nodes.feature_extractor')
-    if module is None or not isinstance(node, module.FeatureExtractorNode):
+    if not is_loaded_instance(node, 'frog_terrain.nodes.feature_extractor',
+                              'FeatureExtractorNode'):
         return None
     legs, joint_names = node.joiner.legs, node.joiner.joint_names
     names = {'joint_states': 'joint_states', 'joint_commands': 'joint_commands'}
     names.update({f'{leg}/foot_wrench': f'{leg}/foot_wrench' for leg in legs})
     topics = {name: node.resolve_topic_name(name) for name in names}
-    if set(topics) != set(node.received) or any(
-            t not in columns or not columns[t].decoded.all() for t in topics.values()):
+    if set(topics) != set(node.received):
         return None
     delivered = delivered_stamps(node.clock, columns, delivery, list(topics.values()))
     if delivered is None:

@@ -108,15 +108,12 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
         columns: topic -> its columns (every row in file order).
         delivery: topic -> the delivery position of each row (the bag's order over all topics).
     """
-    # A node of that class exists only if its module was imported: no import for other graphs.
-    module = sys.modules.get('hade_impedance.nodes.impedance_estimator')
-    if module is None or not isinstance(node, module.ImpedanceEstimatorNode):
+    if not is_loaded_instance(node, 'hade_impedance.nodes.impedance_estimator',
+                              'ImpedanceEstimatorNode'):
         return None
     joints_topic = node.resolve_topic_name('joint_states')
     wrench_topics = {leg: node.resolve_topic_name(f'{leg}/foot_wrench') for leg in node.legs}
     topics = [joints_topic, *wrench_topics.values()]
-    if any(t not in columns or not columns[t].decoded.all() for t in topics):
-        return None
     delivered = delivered_stamps(node.clock, columns, delivery, topics)
     if delivered is None:
         return None
@@ -156,14 +153,26 @@ def plan_estimator(node: Any, columns: dict[str, TopicColumns],
     return EstimatorPlan(node, schedules, joints_topic, wrench_topics, last, clock_ns)
 
 
+def is_loaded_instance(node: Any, module_name: str, class_name: str) -> bool:
+    """Return whether ``node`` is a ``class_name`` of ``module_name``, without importing it.
+
+    A node of that class exists only if its module was imported: other graphs import nothing.
+    """
+    module = sys.modules.get(module_name)
+    return module is not None and isinstance(node, getattr(module, class_name))
+
+
 def delivered_stamps(clock: Any, columns: dict[str, TopicColumns], delivery: dict[str, Int64Array],
                      topics: list[str]) -> tuple[dict[str, Int64Array], dict[str, Int64Array],
                                                  int] | None:
     """Return each topic's rows and stamps in delivery order, and the clock after them all.
 
-    None unless every stamp is >= 0 and follows its topic's previous one, and the node's fresh
-    ``clock`` (a MessageClock) sees no restarted source in them.
+    None unless every topic is in ``columns`` with every row decoded, every stamp is >= 0 and
+    follows its topic's previous one, and the node's fresh ``clock`` (a MessageClock) sees no
+    restarted source in them.
     """
+    if any(t not in columns or not columns[t].decoded.all() for t in topics):
+        return None
     order = {t: np.argsort(delivery[t], kind='stable') for t in topics}
     stamps = {t: columns[t].stamp_ns[order[t]] for t in topics}
     if any(len(s) and (s[0] < 0 or (np.diff(s) <= 0).any()) for s in stamps.values()):
@@ -202,4 +211,5 @@ def join_releases(force_at: Int64Array, joints_at: Int64Array, stamps: Int64Arra
     return np.bincount(release, minlength=2 * n)
 
 
-__all__ = ['EstimatorPlan', 'LegSchedule', 'delivered_stamps', 'join_releases', 'plan_estimator']
+__all__ = ['EstimatorPlan', 'LegSchedule', 'delivered_stamps', 'is_loaded_instance',
+           'join_releases', 'plan_estimator']

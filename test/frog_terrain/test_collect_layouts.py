@@ -1,6 +1,5 @@
 """classify collect/fit/predict for robots that are not FROG-I: no commands, one foot, counts."""
 
-from dataclasses import dataclass
 import json
 
 import numpy as np
@@ -10,6 +9,7 @@ from frog_terrain.dataset import read_feature_csv
 from frog_terrain.features import StepWindowExtractor, config_from_parameters
 from legged_terrain.cli.main import main
 from legged_terrain.offline.collect import collect_bags, extractor_parameters
+from legged_terrain.sources.telemetry import TelemetrySample
 
 pytest.importorskip('rosbags')
 
@@ -28,17 +28,6 @@ PARAMS = """/**:
     window_mode: stance
     window_s: 1.0
 """
-
-
-@dataclass
-class _Sample:
-    stamp_ns: int
-    position: np.ndarray
-    velocity: np.ndarray
-    current: np.ndarray
-    command: np.ndarray
-    force: np.ndarray
-    command_valid: bool
 
 
 def _trace(legs, joints, seconds, seed, load_counts=200.0):
@@ -76,9 +65,10 @@ def _write_bag(path, legs, joints, seconds=4.0, seed=0, commands=False, label=No
         for i in range(len(stamps)):
             wrench = np.zeros((len(legs), 3))
             wrench[:, 2] = force[i]
-            bagio.write_sample(writer, _Sample(int(stamps[i]), position[i], np.zeros(len(joints)),
-                                               effort[i], command[i], wrench, commands),
-                               joints, legs)
+            bagio.write_sample(writer, TelemetrySample(
+                stamp_ns=int(stamps[i]), position=position[i], velocity=np.zeros(len(joints)),
+                command=command[i], current=effort[i], force=wrench, command_valid=commands),
+                joints, legs)
     return stamps, force, position, effort, command
 
 

@@ -1,6 +1,5 @@
 """Joining the contract's topics by stamp, and collecting labelled rows from a bag."""
 
-from dataclasses import dataclass
 import math
 
 import numpy as np
@@ -12,6 +11,7 @@ from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
 from frog_terrain.join import SampleJoiner
 from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
 from legged_terrain.offline.collect import collect_bags
+from legged_terrain.sources.telemetry import TelemetrySample
 
 
 def test_joiner_completes_in_any_arrival_order_and_counts_losses():
@@ -46,17 +46,6 @@ def test_joiner_completes_in_any_arrival_order_and_counts_losses():
     assert j.drops['late_message'] == 1
 
 
-@dataclass
-class _Sample:
-    stamp_ns: int
-    position: np.ndarray
-    velocity: np.ndarray
-    current: np.ndarray
-    command: np.ndarray
-    force: np.ndarray
-    command_valid: bool = True
-
-
 def _write_bag(path, substrate, seconds, seed=2):
     from legged_terrain.bag import bagio
     sim = FrogSimulator([substrate], seed=seed)
@@ -67,9 +56,10 @@ def _write_bag(path, substrate, seconds, seed=2):
         for i in range(len(s.time_s)):
             force = np.zeros((4, 3))
             force[:, 2] = s.force_n[i, 0]
-            bagio.write_sample(writer, _Sample(
-                NS_PER_S + int(round(s.time_s[i] * NS_PER_S)), s.position_rad[i, 0],
-                s.velocity_rad_s[i, 0], s.current_a[i, 0], s.command_rad[i, 0], force),
+            bagio.write_sample(writer, TelemetrySample(
+                stamp_ns=NS_PER_S + int(round(s.time_s[i] * NS_PER_S)),
+                position=s.position_rad[i, 0], velocity=s.velocity_rad_s[i, 0],
+                command=s.command_rad[i, 0], current=s.current_a[i, 0], force=force),
                 JOINT_NAMES, LEGS)
     return s
 

@@ -55,6 +55,22 @@ class _Harness:
         fw = self.test.create_publisher(WrenchStamped, 'hade/foot_wrench', qos.SENSOR_PUB)
         return js, fw
 
+    def contact_wrench(self):
+        """Return the foot-wrench publisher once the detector and hade/contact are matched."""
+        _, fw = self.publishers()
+        self.test.create_subscription(ContactState, 'hade/contact', self.received.append,
+                                      qos.EVENTS)
+        assert _spin_until(self.executor, lambda: fw.get_subscription_count() > 0
+                           and self.node.count_subscribers('hade/contact') > 0)
+        return fw
+
+    def publish_forces(self, fw, forces):
+        """Publish ``forces`` (N) at 2 kHz from 1 s, spinning every 20 messages."""
+        for i, f in enumerate(forces):
+            fw.publish(_fw(1_000_000_000 + i * 500_000, f))
+            if i % 20 == 19:
+                self.executor.spin_once(timeout_sec=0.0)
+
     def close(self):
         self.executor.shutdown()
         self.test.destroy_node()
@@ -158,16 +174,10 @@ def test_contact_detector_publishes_phase_changes(rclpy_context):
         Parameter('initial_phase', Parameter.Type.STRING, 'swing')])
     h = _Harness(rclpy_context, node)
     try:
-        _, fw = h.publishers()
-        h.test.create_subscription(ContactState, 'hade/contact', h.received.append, qos.EVENTS)
-        assert _spin_until(h.executor, lambda: fw.get_subscription_count() > 0
-                           and node.count_subscribers('hade/contact') > 0)
+        fw = h.contact_wrench()
         forces = [0.0] * 400 + [30.0 * math.sin(math.pi * i / 600) for i in range(600)]
         forces += [0.0] * 300
-        for i, f in enumerate(forces):
-            fw.publish(_fw(1_000_000_000 + i * 500_000, f))
-            if i % 20 == 19:
-                h.executor.spin_once(timeout_sec=0.0)
+        h.publish_forces(fw, forces)
         assert _spin_until(h.executor, lambda: any(
             m.phase == ContactState.PHASE_SWING and m.step_index == 1 for m in h.received))
         phases = [m.phase for m in h.received]
@@ -189,19 +199,13 @@ def test_contact_detector_makes_no_touchdown_of_a_positive_spike(rclpy_context):
         Parameter('reliable_sensors', Parameter.Type.BOOL, True)])
     h = _Harness(rclpy_context, node)
     try:
-        _, fw = h.publishers()
-        h.test.create_subscription(ContactState, 'hade/contact', h.received.append, qos.EVENTS)
-        assert _spin_until(h.executor, lambda: fw.get_subscription_count() > 0
-                           and node.count_subscribers('hade/contact') > 0)
+        fw = h.contact_wrench()
         forces = [0.0] * 400 + [30.0 * math.sin(math.pi * i / 600) for i in range(600)]
         forces += [0.0] * 600
         forces[300] += 500.0
         forces[700] += 500.0
         forces[1300] += 500.0
-        for i, f in enumerate(forces):
-            fw.publish(_fw(1_000_000_000 + i * 500_000, f + 0.01 * (i % 3)))
-            if i % 20 == 19:
-                h.executor.spin_once(timeout_sec=0.0)
+        h.publish_forces(fw, [f + 0.01 * (i % 3) for i, f in enumerate(forces)])
         assert _spin_until(h.executor, lambda: node.detectors['hade'].step_index >= 1
                            and node.detectors['hade'].phase == ContactState.PHASE_SWING
                            and len(h.received) >= 3)

@@ -329,3 +329,39 @@ def test_rerun_after_a_killed_run_removes_its_partial_output_and_says_so(tmp_pat
     assert f'removed {partial}, the partial output of an interrupted run' in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ['out']
     assert (out / 'metadata.yaml').is_file() and (out / 'out.mcap').is_file()
+
+
+def test_a_copied_topic_of_a_type_not_installed_is_counted_per_message_by_both_readers(
+        tmp_path, capsys):
+    """The ground truth under a type no package here defines: each message a counted drop of
+    the copy, the same through the columns and the per-message reader (commit c40be5d)."""
+    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
+        topics = reader.topics
+        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()][:3000]
+    truth = [m for m in messages if m[0] == '/ground_truth/terrain']
+    assert len(truth) == 1
+    bag = tmp_path / 'in'
+    with bagio.BagWriter(bag) as writer:
+        for name, topic_info in topics.items():
+            if name == '/ground_truth/terrain':
+                writer.add_topic(name, 'absent_msgs/msg/Truth', topic_info.qos,
+                                 definition=('float64 stiffness\n', 'RIHS01_' + '0' * 64))
+            else:
+                writer.add_topic(name, topic_info.msgtype, topic_info.qos)
+        for message in messages:
+            writer.write(*message)
+        writer.write('/ground_truth/terrain', messages[-1][1], truth[0][2])
+    results = []
+    for reader_name in ('columns', 'rosbags'):
+        out = tmp_path / f'out_{reader_name}'
+        assert main(['process', str(bag), '--out', str(out), '--reader', reader_name,
+                     '--quiet']) == 0
+        printed = capsys.readouterr()
+        assert 'Traceback' not in printed.err
+        with bagio.BagReader(out) as reader:
+            assert '/ground_truth/terrain' not in reader.topics
+        # The counts, not the timings of the last line; the output path named by the reader.
+        counts = printed.out.replace(str(out), 'OUT').splitlines()[:-1]
+        assert '  copying /ground_truth/terrain dropped 2 malformed_message' in counts
+        results.append((counts, _messages(out)))
+    assert results[0] == results[1]
