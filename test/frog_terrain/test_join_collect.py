@@ -1,6 +1,6 @@
 """Joining the contract's topics by stamp, and collecting labelled rows from a bag."""
 
-import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,9 +9,8 @@ from frog_terrain.dataset_sim import simulate_feature_table
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import NS_PER_S, ExtractorConfig, StepWindowExtractor
 from frog_terrain.join import SampleJoiner
-from frog_terrain.simulator import JOINT_NAMES, LEGS, FrogSimulator
+from frog_terrain.simulator import JOINT_NAMES, LEGS
 from legged_terrain.offline.collect import collect_bags
-from legged_terrain.sources.telemetry import TelemetrySample
 
 
 def test_joiner_completes_in_any_arrival_order_and_counts_losses():
@@ -46,60 +45,63 @@ def test_joiner_completes_in_any_arrival_order_and_counts_losses():
     assert j.drops['late_message'] == 1
 
 
-def _write_bag(path, substrate, seconds, seed=2):
+ROOT = Path(__file__).resolve().parents[2]
+PS3_BAG = ROOT / 'bags' / 'frog_ps3'
+"""The sample bag of 6.5 s of FROG-I on PS3 with its ground truth (scripts/make_sample_bags.py)."""
+
+
+def _bag_samples(bag):
+    """Return the bag's samples as the extractor core takes them, in stamp order.
+
+    Each: (stamp ns, foot forces (legs,) N, positions, commands, currents (joints,)), legs in
+    ``LEGS`` and joints in ``JOINT_NAMES`` order, read field by field from the bag's messages.
+    """
     from legged_terrain.bag import bagio
-    sim = FrogSimulator([substrate], seed=seed)
-    s = sim.run(int(seconds * 500))
-    with bagio.BagWriter(path) as writer:
-        bagio.add_contract_topics(writer, LEGS, ground_truth=True)
-        bagio.write_ground_truth(writer, NS_PER_S, substrate, math.nan, math.nan)
-        for i in range(len(s.time_s)):
-            force = np.zeros((4, 3))
-            force[:, 2] = s.force_n[i, 0]
-            bagio.write_sample(writer, TelemetrySample(
-                stamp_ns=NS_PER_S + int(round(s.time_s[i] * NS_PER_S)),
-                position=s.position_rad[i, 0], velocity=s.velocity_rad_s[i, 0],
-                command=s.command_rad[i, 0], current=s.current_a[i, 0], force=force),
-                JOINT_NAMES, LEGS)
-    return s
+
+    parts = {}
+    with bagio.BagReader(bag) as reader:
+        for m in reader.messages(decode=True):
+            msg = m.decoded
+            if m.topic == '/ground_truth/terrain':
+                continue
+            stamp = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
+            sample = parts.setdefault(stamp, {})
+            if m.topic.endswith('/foot_wrench'):
+                sample[m.topic.split('/')[1]] = msg.wrench.force.z
+            else:
+                by_name = dict(zip(msg.name, range(len(msg.name)), strict=True))
+                picked = [by_name[j] for j in JOINT_NAMES]
+                sample[m.topic] = np.asarray(msg.position)[picked]
+                if m.topic == '/joint_states':
+                    sample['current'] = np.asarray(msg.effort)[picked]
+    return [(stamp, np.array([p[leg] for leg in LEGS]), p['/joint_states'],
+             p['/joint_commands'], p['current']) for stamp, p in sorted(parts.items())]
 
 
-@pytest.fixture(scope='module')
-def ps3_bag(tmp_path_factory):
-    """Return (path, simulation) of a bag of 7 s of FROG-I on PS3, written once per module."""
-    pytest.importorskip('rosbags')
-    bag = tmp_path_factory.mktemp('collect') / 'ps3'
-    return bag, _write_bag(bag, 'PS3', 7.0)
-
-
-def test_collect_from_bag_equals_the_core(tmp_path, ps3_bag):
-    bag, s = ps3_bag
-    result = collect_bags([bag], label_topic='/ground_truth/terrain')
+def test_collect_from_bag_equals_the_core(tmp_path):
+    result = collect_bags([PS3_BAG], label_topic='/ground_truth/terrain')
     assert len(result.labels) >= 3
     assert set(result.labels) == {'PS3'}
     # Same rows as the extractor core fed directly with the samples.
     ex = StepWindowExtractor(ExtractorConfig())
     direct = []
-    for i in range(len(s.time_s)):
-        direct += [r for r in ex.add_sample(NS_PER_S + int(round(s.time_s[i] * NS_PER_S)),
-                                            s.force_n[i, 0], s.position_rad[i, 0],
-                                            s.command_rad[i, 0], s.current_a[i, 0])
-                   if r.values is not None]
+    for sample in _bag_samples(PS3_BAG):
+        direct += [r for r in ex.add_sample(*sample) if r.values is not None]
     assert len(direct) == len(result.labels)
     np.testing.assert_allclose(result.features, np.array([r.values for r in direct]))
-    flagged = collect_bags([bag], label='mine')
+    flagged = collect_bags([PS3_BAG], label='mine')
     assert set(flagged.labels) == {'mine'}
     with pytest.raises(FrogTerrainError):
-        collect_bags([bag])
+        collect_bags([PS3_BAG])
     with pytest.raises(FrogTerrainError, match='no label topic'):
-        collect_bags([bag], label_topic='/nope')
+        collect_bags([PS3_BAG], label_topic='/nope')
     with pytest.raises(FrogTerrainError):
         collect_bags([tmp_path / 'missing'], label='x')
 
 
-def test_cli_collect(tmp_path, capsys, ps3_bag):
+def test_cli_collect(tmp_path, capsys):
     from legged_terrain.cli.main import main
-    bag, _ = ps3_bag
+    bag = PS3_BAG
     out = tmp_path / 'rows.csv'
     # The label given overrides the bag's ground truth (PS3).
     assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'ESBR']) == 0

@@ -292,37 +292,60 @@ def test_simulator_publishes_the_contract(harness, rclpy_context):
             Parameter('real_time_factor', Parameter.Type.DOUBLE, 0.0)])
 
 
-@pytest.mark.parametrize('module', ['frog_simulator', 'feature_extractor',
-                                    'substrate_classifier'])
-def test_executable_starts_with_config_file_and_exits_cleanly_on_sigint(module):
+FROG_EXECUTABLES = ('frog_simulator', 'feature_extractor', 'substrate_classifier')
+
+
+@pytest.fixture(scope='module')
+def configured_runs():
+    """Start each FROG-I node module with config/graph.yaml (all at once), SIGINT each after
+    its first [INFO] line.
+
+    Returns, per module, (its output up to that line, its exit status after SIGINT).
+    """
     import os
+    from pathlib import Path
     import signal
     import subprocess
     import sys
-    code = (f'import sys; from frog_terrain.nodes.{module} import main; sys.exit(main())')
-    from pathlib import Path
     params = Path(__file__).resolve().parents[3] / 'config' / 'graph.yaml'
-    name = module if module.startswith('frog_') else f'frog_{module}'
-    proc = subprocess.Popen([sys.executable, '-c', code, '--ros-args', '-r', f'__node:={name}',
-                             '--params-file', str(params)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
-    lines = []
+    procs = {}
+    for module in FROG_EXECUTABLES:
+        code = f'import sys; from frog_terrain.nodes.{module} import main; sys.exit(main())'
+        name = module if module.startswith('frog_') else f'frog_{module}'
+        procs[module] = subprocess.Popen(
+            [sys.executable, '-c', code, '--ros-args', '-r', f'__node:={name}',
+             '--params-file', str(params)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, env=dict(os.environ))
+    results = {}
     try:
-        end = time.monotonic() + TIMEOUT_S
-        while time.monotonic() < end:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            if '[INFO]' in line:
-                break
-        assert any('[INFO]' in line for line in lines), ''.join(lines)
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=TIMEOUT_S) == 0
+        for module, proc in procs.items():
+            lines = []
+            end = time.monotonic() + TIMEOUT_S
+            while time.monotonic() < end:
+                line = proc.stdout.readline()
+                if not line:
+                    break
+                lines.append(line)
+                if '[INFO]' in line:
+                    break
+            proc.send_signal(signal.SIGINT)
+            results[module] = [''.join(lines)]
+        for module, proc in procs.items():
+            results[module].append(proc.wait(timeout=TIMEOUT_S))
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return results
+
+
+@pytest.mark.parametrize('module', FROG_EXECUTABLES)
+def test_executable_starts_with_config_file_and_exits_cleanly_on_sigint(module,
+                                                                        configured_runs):
+    output, returncode = configured_runs[module]
+    assert '[INFO]' in output, output
+    assert returncode == 0
 
 
 def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harness,
