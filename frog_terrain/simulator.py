@@ -708,16 +708,6 @@ class FrogSimulator:
             self._tick += 1
         return SimSamples(out_t, out_q, out_c, out_v, out_i, out_f, out_g)
 
-    def touchdown_times(self, leg: str, start_s: float, end_s: float) -> FloatArray:
-        """Return the commanded touchdown times (end of swing) of ``leg`` in [start_s, end_s)."""
-        if leg not in LEGS:
-            raise FrogTerrainError(f'unknown leg {leg!r}; expected one of {LEGS}')
-        cfg = self.config
-        phase = float(self._phase[LEGS.index(leg)])
-        first = self.gait_start_s + (phase * cfg.gait_period_s + cfg.swing_s)
-        n = np.arange(0, int((end_s - self.gait_start_s) / cfg.gait_period_s) + 2)
-        times = first + n * cfg.gait_period_s
-        return times[(times >= start_s) & (times < end_s)]
 
 
 __all__ = ['FootTrajectory', 'FrogConfig', 'FrogSimulator', 'GAIT_ORDER', 'GaitCosts', 'JOINTS',

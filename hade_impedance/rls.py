@@ -122,10 +122,6 @@ class _RlsBase:
         """Reset P to P0 and the estimate to ``theta`` (default: the configured initial one)."""
         raise NotImplementedError
 
-    def reset_covariance(self) -> None:
-        """Reset P to P0, keeping the estimate (warm start)."""
-        self.reset(theta=list(self.theta))
-
     def residual_variance(self) -> float:
         """Return the estimated output-noise variance (NaN with too few samples)."""
         dof = self.effective_n - self.n

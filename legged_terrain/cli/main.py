@@ -99,15 +99,5 @@ def _silence_stdout() -> None:
         pass
 
 
-def package_version(distribution: str) -> str:
-    """Return the installed version of a Python distribution, or 'not installed'."""
-    import importlib.metadata  # start-up that only this function needs
-
-    try:
-        return importlib.metadata.version(distribution)
-    except importlib.metadata.PackageNotFoundError:
-        return 'not installed'
-
-
 if __name__ == '__main__':
     sys.exit(main())
