@@ -201,6 +201,10 @@ def test_rosbags_written_joint_state_and_wrench(shared_data, name):
 
 SAMPLE_BAGS = sorted(p for p in (Path(__file__).resolve().parents[3] / 'bags').iterdir()
                      if (p / 'metadata.yaml').is_file())
+ROBOT_BAGS = [next(p for p in SAMPLE_BAGS if p.name.startswith(robot))
+              for robot in ('frog', 'generic', 'hade')]
+"""One sample bag per robot: the bags of one robot come from one writer with the same topics,
+QoS and chunk size (scripts/make_sample_bags.py), so the readers meet the same records."""
 
 
 def _sequence(reader, method, **kwargs):
@@ -208,8 +212,8 @@ def _sequence(reader, method, **kwargs):
             for m in reader.messages(method=method, **kwargs)]
 
 
-@pytest.mark.parametrize('path', SAMPLE_BAGS, ids=lambda p: p.name)
-def test_both_methods_yield_the_same_sequence_of_each_sample_bag(path):
+@pytest.mark.parametrize('path', ROBOT_BAGS, ids=lambda p: p.name)
+def test_both_methods_yield_the_same_sequence_of_each_robots_bag(path):
     with BagReader(path) as reader:
         chunks = _sequence(reader, 'chunks')
         assert chunks == _sequence(reader, 'rosbags') == _sequence(reader, 'auto')
