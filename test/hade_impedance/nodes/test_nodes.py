@@ -340,21 +340,30 @@ NODE_MODULES = ('hade_impedance.nodes.contact_detector',
 
 @pytest.fixture(scope='module')
 def interrupted_nodes():
-    """Run each node module with its defaults (all at once), 3 s, then SIGINT them.
+    """Run each node module with its defaults (all at once), SIGINT each once it has logged
+    its start ([INFO] on stderr, at most 15 s).
 
-    Returns, per module, (running after 3 s, exit status, stderr).
+    Returns, per module, (running when it had logged, exit status, stderr).
     """
     procs = {module: _node_process(module) for module in NODE_MODULES}
     results = {}
     try:
-        time.sleep(3.0)
-        running = {module: proc.poll() is None for module, proc in procs.items()}
-        for proc in procs.values():
+        started, running = {}, {}
+        for module, proc in procs.items():
+            lines = []
+            end = time.monotonic() + 15.0
+            while time.monotonic() < end and not any('[INFO]' in line for line in lines):
+                line = proc.stderr.readline()
+                if not line:
+                    break
+                lines.append(line)
+            started[module] = ''.join(lines)
+            running[module] = '[INFO]' in started[module] and proc.poll() is None
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
         for module, proc in procs.items():
             _, err = proc.communicate(timeout=15.0)
-            results[module] = (running[module], proc.returncode, err)
+            results[module] = (running[module], proc.returncode, started[module] + err)
     finally:
         for proc in procs.values():
             if proc.poll() is None:
