@@ -2,25 +2,15 @@
 
 from collections.abc import Callable
 import socket
-import time
 
 import pytest
+from support.spin import spin_until as spin
 
 
 def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(('127.0.0.1', 0))
         return sock.getsockname()[1]
-
-
-def _spin_until(executor, condition: Callable[[], bool], guard_s: float = 15.0) -> bool:
-    """Spin ``executor`` until ``condition()``; the guard only prevents a hang (not timing)."""
-    end = time.monotonic() + guard_s
-    while not condition():
-        if time.monotonic() > end:
-            return False
-        executor.spin_once(timeout_sec=0.005)
-    return True
 
 
 @pytest.fixture()
@@ -30,7 +20,7 @@ def free_udp_port() -> Callable[[], int]:
 
 @pytest.fixture()
 def spin_until():
-    return _spin_until
+    return spin
 
 
 def _write_contract_bag(path, layout, samples, storage='mcap', ground_truth=None):

@@ -21,6 +21,7 @@ from legged_terrain_msgs.msg import (  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from support.spin import spin_until  # noqa: E402
 
 from hade_impedance.nodes.contact_detector import ContactDetectorNode  # noqa: E402
 from hade_impedance.nodes.hade_simulator import HadeSimulatorNode  # noqa: E402
@@ -30,15 +31,6 @@ from legged_terrain.ros.time import ns_to_stamp  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))))
-
-
-def _spin_until(executor, predicate, timeout=15.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return predicate()
 
 
 class _Harness:
@@ -55,13 +47,24 @@ class _Harness:
         fw = self.test.create_publisher(WrenchStamped, 'hade/foot_wrench', qos.SENSOR_PUB)
         return js, fw
 
+    def estimator_inputs(self):
+        """Return the (joint-state, foot-wrench) publishers once the estimator and
+        hade/impedance are matched."""
+        js, fw = self.publishers()
+        self.test.create_subscription(ImpedanceEstimate, 'hade/impedance', self.received.append,
+                                      qos.EVENTS)
+        assert spin_until(self.executor, lambda: js.get_subscription_count() > 0
+                          and fw.get_subscription_count() > 0
+                          and self.node.count_subscribers('hade/impedance') > 0)
+        return js, fw
+
     def contact_wrench(self):
         """Return the foot-wrench publisher once the detector and hade/contact are matched."""
         _, fw = self.publishers()
         self.test.create_subscription(ContactState, 'hade/contact', self.received.append,
                                       qos.EVENTS)
-        assert _spin_until(self.executor, lambda: fw.get_subscription_count() > 0
-                           and self.node.count_subscribers('hade/contact') > 0)
+        assert spin_until(self.executor, lambda: fw.get_subscription_count() > 0
+                          and self.node.count_subscribers('hade/contact') > 0)
         return fw
 
     def publish_forces(self, fw, forces):
@@ -103,12 +106,7 @@ def test_impedance_estimator_identifies_spring_damper(rclpy_context, recording):
         Parameter('initial_phase', Parameter.Type.STRING, 'swing')])
     h = _Harness(rclpy_context, node)
     try:
-        js, fw = h.publishers()
-        h.test.create_subscription(ImpedanceEstimate, 'hade/impedance', h.received.append,
-                                   qos.EVENTS)
-        assert _spin_until(h.executor, lambda: js.get_subscription_count() > 0
-                           and fw.get_subscription_count() > 0
-                           and node.count_subscribers('hade/impedance') > 0)
+        js, fw = h.estimator_inputs()
         samples = _samples(recording)
         for i in range(0, len(samples), 20):
             for j, (ns, f, d) in enumerate(samples[i:i + 20]):
@@ -120,9 +118,9 @@ def test_impedance_estimator_identifies_spring_damper(rclpy_context, recording):
                     fw.publish(_fw(ns, f))
                     js.publish(_js(ns, d))
             target = min(i + 20, len(samples))
-            _spin_until(h.executor, lambda target=target: node.samples['hade'] >= target - 1,
-                        timeout=5.0)
-        assert _spin_until(h.executor, lambda: sum(m.status == ImpedanceEstimate.STATUS_FINAL
+            spin_until(h.executor, lambda target=target: node.samples['hade'] >= target - 1,
+                       guard_s=5.0)
+        assert spin_until(h.executor, lambda: sum(m.status == ImpedanceEstimate.STATUS_FINAL
                                                    for m in h.received) >= 2)
         finals = [m for m in h.received if m.status == ImpedanceEstimate.STATUS_FINAL]
         assert [m.step_index for m in finals] == [1, 2]
@@ -144,8 +142,8 @@ def test_impedance_estimator_counts_bad_input(rclpy_context):
     h = _Harness(rclpy_context, node)
     try:
         js, fw = h.publishers()
-        assert _spin_until(h.executor, lambda: js.get_subscription_count() > 0
-                           and fw.get_subscription_count() > 0)
+        assert spin_until(h.executor, lambda: js.get_subscription_count() > 0
+                          and fw.get_subscription_count() > 0)
         base = 2_000_000_000
         fw.publish(_fw(base, math.nan))                          # non-finite force
         bad = _js(base + 1, 0.0)
@@ -162,7 +160,7 @@ def test_impedance_estimator_counts_bad_input(rclpy_context):
         fw.publish(b'\x00\x01\x00\x00\x01')
         expected = {'non_finite': 2, 'bad_array_length': 1, 'missing_joint': 1,
                     'duplicate': 1, 'stamp_backwards': 1, 'malformed_message': 2}
-        assert _spin_until(h.executor, lambda: all(
+        assert spin_until(h.executor, lambda: all(
             node.drops.counts.get(k, 0) >= v for k, v in expected.items())), node.drops.counts
         node.drops.publish()    # the /diagnostics report must not fail
     finally:
@@ -178,7 +176,7 @@ def test_contact_detector_publishes_phase_changes(rclpy_context):
         forces = [0.0] * 400 + [30.0 * math.sin(math.pi * i / 600) for i in range(600)]
         forces += [0.0] * 300
         h.publish_forces(fw, forces)
-        assert _spin_until(h.executor, lambda: any(
+        assert spin_until(h.executor, lambda: any(
             m.phase == ContactState.PHASE_SWING and m.step_index == 1 for m in h.received))
         phases = [m.phase for m in h.received]
         assert ContactState.PHASE_COLLIDING in phases
@@ -206,10 +204,10 @@ def test_contact_detector_makes_no_touchdown_of_a_positive_spike(rclpy_context):
         forces[700] += 500.0
         forces[1300] += 500.0
         h.publish_forces(fw, [f + 0.01 * (i % 3) for i, f in enumerate(forces)])
-        assert _spin_until(h.executor, lambda: node.detectors['hade'].step_index >= 1
-                           and node.detectors['hade'].phase == ContactState.PHASE_SWING
-                           and len(h.received) >= 3)
-        _spin_until(h.executor, lambda: False, timeout=0.5)   # anything more would come now
+        assert spin_until(h.executor, lambda: node.detectors['hade'].step_index >= 1
+                          and node.detectors['hade'].phase == ContactState.PHASE_SWING
+                          and len(h.received) >= 3)
+        spin_until(h.executor, lambda: False, guard_s=0.5)   # anything more would come now
         touchdowns = [m for m in h.received if m.phase == ContactState.PHASE_COLLIDING]
         assert [m.step_index for m in touchdowns] == [1]
         assert touchdowns[0].header.stamp.nanosec == 200_000_000
@@ -259,8 +257,8 @@ def test_simulator_publishes_the_source_contract(rclpy_context):
                                    qos.SENSOR)
         h.test.create_subscription(TerrainGroundTruth, 'ground_truth/terrain', truth.append,
                                    qos.LATCHED)
-        assert _spin_until(h.executor, lambda: len(joints) >= 200 and len(wrenches) >= 200
-                           and truth, timeout=20.0)
+        assert spin_until(h.executor, lambda: len(joints) >= 200 and len(wrenches) >= 200
+                          and truth, guard_s=20.0)
         assert joints[0].name == ['hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle']
         stamps_j = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in joints}
         stamps_w = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in wrenches}
@@ -285,7 +283,7 @@ def test_simulator_realistic_world_truth_and_bad_world(rclpy_context):
         truth = []
         h.test.create_subscription(TerrainGroundTruth, 'ground_truth/terrain', truth.append,
                                    qos.LATCHED)
-        assert _spin_until(h.executor, lambda: truth, timeout=20.0)
+        assert spin_until(h.executor, lambda: truth, guard_s=20.0)
         # The realistic run's truth is its small-signal impedance (sand: no theory).
         expected = small_signal_impedance('sand', 'realistic', seed=0)
         assert truth[0].stiffness_n_per_m == pytest.approx(expected.stiffness)
@@ -312,14 +310,14 @@ def test_simulator_applies_the_gait_set_point(rclpy_context):
         msg = GaitParameters(mode=GaitParameters.MODE_ADAPTED, legs=['other', 'hade'],
                              leg_stiffness_n_per_m=[900.0, 2000.0])
         pub.publish(msg)
-        assert _spin_until(h.executor,
-                           lambda: node.sim.leg_stiffness_set_point_n_per_m == 2000.0,
-                           timeout=20.0)
+        assert spin_until(h.executor,
+                          lambda: node.sim.leg_stiffness_set_point_n_per_m == 2000.0,
+                          guard_s=20.0)
         pub.publish(GaitParameters(mode=GaitParameters.MODE_SAFE_DEFAULT, legs=['hade'],
                                    leg_stiffness_n_per_m=[1500.0]))
-        assert _spin_until(h.executor,
-                           lambda: math.isnan(node.sim.leg_stiffness_set_point_n_per_m),
-                           timeout=20.0)
+        assert spin_until(h.executor,
+                          lambda: math.isnan(node.sim.leg_stiffness_set_point_n_per_m),
+                          guard_s=20.0)
     finally:
         h.close()
     with pytest.raises(ConfigError, match='needs world realistic'):
@@ -395,12 +393,7 @@ def test_impedance_estimator_publishes_its_judgement_and_truncated_contacts(rclp
         Parameter('initial_phase', Parameter.Type.STRING, 'swing')])
     h = _Harness(rclpy_context, node)
     try:
-        js, fw = h.publishers()
-        h.test.create_subscription(ImpedanceEstimate, 'hade/impedance', h.received.append,
-                                   qos.EVENTS)
-        assert _spin_until(h.executor, lambda: js.get_subscription_count() > 0
-                           and fw.get_subscription_count() > 0
-                           and node.count_subscribers('hade/impedance') > 0)
+        js, fw = h.estimator_inputs()
         samples = _samples(recording)[:2 * 600 + 800 + 300]
         samples = [(ns, min(f, 30.0) if i < 1400 else f, d)
                    for i, (ns, f, d) in enumerate(samples)]
@@ -409,15 +402,15 @@ def test_impedance_estimator_publishes_its_judgement_and_truncated_contacts(rclp
                 fw.publish(_fw(ns, f))
                 js.publish(_js(ns, d))
             target = min(i + 20, len(samples))
-            _spin_until(h.executor, lambda target=target: node.samples['hade'] >= target - 1,
-                        timeout=5.0)
-        assert _spin_until(h.executor, lambda: node.samples['hade'] >= len(samples) - 1)
+            spin_until(h.executor, lambda target=target: node.samples['hade'] >= target - 1,
+                       guard_s=5.0)
+        assert spin_until(h.executor, lambda: node.samples['hade'] >= len(samples) - 1)
         notes = node.finish_data()
         assert notes == ['hade: the contact of step 2 was under way: truncated (data ended '
                          'before lift-off)']
         assert node.open_work() == []
         ended = [ImpedanceEstimate.STATUS_UNRELIABLE, ImpedanceEstimate.STATUS_TRUNCATED]
-        assert _spin_until(h.executor, lambda: [m.status for m in h.received
+        assert spin_until(h.executor, lambda: [m.status for m in h.received
                                                 if m.status != 0] == ended)
         unreliable, truncated = [m for m in h.received if m.status != 0]
         assert unreliable.step_index == 1 and not unreliable.converged
@@ -479,9 +472,9 @@ def test_estimator_stopped_by_sigint_publishes_its_open_contact_truncated(rclpy_
         fw = test.create_publisher(WrenchStamped, 'hade/foot_wrench', qos.SENSOR_PUB)
         test.create_subscription(ImpedanceEstimate, 'hade/impedance', received.append,
                                  qos.EVENTS)
-        assert _spin_until(executor, lambda: js.get_subscription_count() > 0
-                           and fw.get_subscription_count() > 0
-                           and test.count_publishers('hade/impedance') > 0, timeout=20.0)
+        assert spin_until(executor, lambda: js.get_subscription_count() > 0
+                          and fw.get_subscription_count() > 0
+                          and test.count_publishers('hade/impedance') > 0, guard_s=20.0)
         # 0.3 s in the air, then 0.25 s of the first contact (of 0.4 s).
         samples = _samples(recording)[:600 + 500]
         for i in range(0, len(samples), 50):
@@ -489,13 +482,13 @@ def test_estimator_stopped_by_sigint_publishes_its_open_contact_truncated(rclpy_
                 fw.publish(_fw(ns, f))
                 js.publish(_js(ns, d))
             executor.spin_once(timeout_sec=0.005)
-        assert _spin_until(executor, lambda: any(
+        assert spin_until(executor, lambda: any(
             m.status == ImpedanceEstimate.STATUS_IDENTIFYING and m.header.stamp.sec == 1
-            and m.header.stamp.nanosec >= 540_000_000 for m in received), timeout=20.0)
+            and m.header.stamp.nanosec >= 540_000_000 for m in received), guard_s=20.0)
         assert proc.poll() is None
         proc.send_signal(signal.SIGINT)
-        assert _spin_until(executor, lambda: any(m.status != 0 for m in received),
-                           timeout=10.0)
+        assert spin_until(executor, lambda: any(m.status != 0 for m in received),
+                          guard_s=10.0)
         out, err = proc.communicate(timeout=15.0)
         assert proc.returncode == 0, err
         ended = [m for m in received if m.status != 0]

@@ -9,7 +9,7 @@ pytestmark = pytest.mark.ros
 
 def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     assert main(['demo', '--grounds', 'box', '--substrates', 'PS4',
-                 '--frog-duration-s', '8']) == 0
+                 '--frog-duration-s', '4']) == 0
     out = capsys.readouterr().out
     box = next(line for line in out.splitlines() if line.strip().startswith('box '))
     fields = box.split()
