@@ -226,15 +226,19 @@ def test_ctrl_c_in_any_command_exits_130_with_one_line(monkeypatch, capsys):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_path):
+    # The six runs at once, each interrupted at its own delay after their common start.
     script = ROOT / 'scripts' / 'legged-terrain'
-    for index, delay_s in enumerate((0.1, 0.3, 0.6, 1.0, 1.5, 2.5)):
-        out = tmp_path / f'out{index}'
-        child = subprocess.Popen(
-            [sys.executable, str(script), 'process', str(BAGS / 'hade_box'), '--out', str(out),
-             '--quiet'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-            env=dict(os.environ))
-        time.sleep(delay_s)
+    delays_s = (0.1, 0.3, 0.6, 1.0, 1.5, 2.5)
+    children = [subprocess.Popen(
+        [sys.executable, str(script), 'process', str(BAGS / 'hade_box'), '--out',
+         str(tmp_path / f'out{index}'), '--quiet'], stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env=dict(os.environ)) for index in range(6)]
+    started = time.monotonic()
+    for child, delay_s in zip(children, delays_s, strict=True):
+        time.sleep(max(0.0, started + delay_s - time.monotonic()))
         child.send_signal(signal.SIGINT)
+    for index, (child, delay_s) in enumerate(zip(children, delays_s, strict=True)):
+        out = tmp_path / f'out{index}'
         _, err = child.communicate(timeout=60)
         if child.returncode == 0 or 'init_import_site' in err:
             continue  # done before the signal came, or the interpreter itself still starting
