@@ -22,3 +22,48 @@ def stop_processes(processes: list[subprocess.Popen],
             out, err = process.communicate()
         results.append((process.returncode, out, err))
     return results
+
+
+def read_until(process: subprocess.Popen, stream, marker: str, timeout_s: float) -> str:
+    """Return the lines ``process`` writes to ``stream`` up to the first with ``marker``.
+
+    Stops early at the end of the stream or after ``timeout_s`` s (a line is awaited whole).
+    """
+    import time
+
+    lines = []
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end and not any(marker in line for line in lines):
+        line = stream.readline()
+        if not line:
+            break
+        lines.append(line)
+    return ''.join(lines)
+
+
+def interrupt_once_started(processes: dict[str, subprocess.Popen], stream: str,
+                           timeout_s: float = 15.0) -> dict[str, tuple[bool, int, str]]:
+    """SIGINT each node process once it has logged its start ([INFO] on ``stream``).
+
+    ``stream``: 'stdout' or 'stderr', a text pipe. Returns, per name, (running when it had
+    logged, exit status, everything it wrote to ``stream``). Kills any that hang.
+    """
+    results = {}
+    try:
+        started = {}
+        for name, process in processes.items():
+            text = read_until(process, getattr(process, stream), '[INFO]', timeout_s)
+            started[name] = ('[INFO]' in text and process.poll() is None, text)
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        for name, process in processes.items():
+            out, err = process.communicate(timeout=timeout_s)
+            running, text = started[name]
+            results[name] = (running, process.returncode,
+                             text + ((out if stream == 'stdout' else err) or ''))
+    finally:
+        for process in processes.values():
+            if process.poll() is None:
+                process.kill()
+                process.communicate()
+    return results

@@ -11,6 +11,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from support.processes import interrupt_once_started
 
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import ExtractorConfig, StepWindowExtractor
@@ -300,11 +301,10 @@ def configured_runs():
     """Start each FROG-I node module with config/graph.yaml (all at once), SIGINT each after
     its first [INFO] line.
 
-    Returns, per module, (its output up to that line, its exit status after SIGINT).
+    Returns, per module, (running then, its exit status after SIGINT, its output).
     """
     import os
     from pathlib import Path
-    import signal
     import subprocess
     import sys
     params = Path(__file__).resolve().parents[3] / 'config' / 'graph.yaml'
@@ -316,36 +316,15 @@ def configured_runs():
             [sys.executable, '-c', code, '--ros-args', '-r', f'__node:={name}',
              '--params-file', str(params)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             text=True, env=dict(os.environ))
-    results = {}
-    try:
-        for module, proc in procs.items():
-            lines = []
-            end = time.monotonic() + TIMEOUT_S
-            while time.monotonic() < end:
-                line = proc.stdout.readline()
-                if not line:
-                    break
-                lines.append(line)
-                if '[INFO]' in line:
-                    break
-            proc.send_signal(signal.SIGINT)
-            results[module] = [''.join(lines)]
-        for module, proc in procs.items():
-            results[module].append(proc.wait(timeout=TIMEOUT_S))
-    finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-    return results
+    return interrupt_once_started(procs, 'stdout')
 
 
 @pytest.mark.parametrize('module', FROG_EXECUTABLES)
 def test_executable_starts_with_config_file_and_exits_cleanly_on_sigint(module,
                                                                         configured_runs):
-    output, returncode = configured_runs[module]
-    assert '[INFO]' in output, output
-    assert returncode == 0
+    running, returncode, output = configured_runs[module]
+    assert running and '[INFO]' in output, output
+    assert returncode == 0, output
 
 
 def test_extractor_with_contact_messages_opens_windows_at_touchdown_stamp(harness,

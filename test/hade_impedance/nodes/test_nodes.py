@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -21,6 +20,7 @@ from legged_terrain_msgs.msg import (  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from support.processes import interrupt_once_started  # noqa: E402
 from support.spin import spin_until  # noqa: E402
 
 from hade_impedance.nodes.contact_detector import ContactDetectorNode  # noqa: E402
@@ -343,31 +343,8 @@ def interrupted_nodes():
 
     Returns, per module, (running when it had logged, exit status, stderr).
     """
-    procs = {module: _node_process(module) for module in NODE_MODULES}
-    results = {}
-    try:
-        started, running = {}, {}
-        for module, proc in procs.items():
-            lines = []
-            end = time.monotonic() + 15.0
-            while time.monotonic() < end and not any('[INFO]' in line for line in lines):
-                line = proc.stderr.readline()
-                if not line:
-                    break
-                lines.append(line)
-            started[module] = ''.join(lines)
-            running[module] = '[INFO]' in started[module] and proc.poll() is None
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for module, proc in procs.items():
-            _, err = proc.communicate(timeout=15.0)
-            results[module] = (running[module], proc.returncode, started[module] + err)
-    finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate()
-    return results
+    return interrupt_once_started({module: _node_process(module) for module in NODE_MODULES},
+                                  'stderr')
 
 
 @pytest.mark.parametrize('module', NODE_MODULES)
