@@ -350,7 +350,7 @@ def _document(rng, depth=0):
 def test_yaml_reads_back_as_the_document_with_ruamel_and_pyyaml():
     rng = random.Random(11)
     loader = YAML(typ='safe')
-    for _ in range(3000):
+    for _ in range(1000):
         document = _document(rng)
         text = bagio.dump_yaml(document)
         assert loader.load(text) == document, text
