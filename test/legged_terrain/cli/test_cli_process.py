@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import pytest
+from support.bags import read_records, write_records
 
 from legged_terrain.bag import bagio
 from legged_terrain.cli.main import main
@@ -118,9 +119,7 @@ def _bad_bag(path: Path, kind: str) -> Path:
     from geometry_msgs.msg import WrenchStamped
     from rclpy.serialization import deserialize_message, serialize_message
 
-    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
-        topics = reader.topics
-        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    topics, messages = read_records(BAGS / 'hade_rigid')
     wrenches = [i for i, m in enumerate(messages) if m[0] == '/hade/foot_wrench']
     i, j = wrenches[len(wrenches) // 2], wrenches[len(wrenches) // 2 + 1]
     (topic, stamp, data), (_, stamp_j, data_j) = messages[i], messages[j]
@@ -134,11 +133,7 @@ def _bad_bag(path: Path, kind: str) -> Path:
         messages[i], messages[j] = (topic, stamp, data_j), (topic, stamp_j, data)
     elif kind == 'missing_topic':
         messages = [m for m in messages if m[0] != '/joint_states']
-    with bagio.BagWriter(path) as writer:
-        for name, topic_info in topics.items():
-            writer.add_topic(name, topic_info.msgtype, topic_info.qos)
-        for message in messages:
-            writer.write(*message)
+    write_records(path, topics, messages)
     return path
 
 
@@ -190,9 +185,7 @@ def _repeated_bag(path: Path, repeats: int) -> Path:
     shifted by 10 s each time; the ground truth once), a bag that takes seconds to process."""
     import struct
 
-    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
-        topics = reader.topics
-        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    topics, messages = read_records(BAGS / 'hade_rigid')
     with bagio.BagWriter(path) as writer:
         for name, topic in topics.items():
             writer.add_topic(name, topic.msgtype, topic.qos)
@@ -335,22 +328,14 @@ def test_a_copied_topic_of_a_type_not_installed_is_counted_per_message_by_both_r
         tmp_path, capsys):
     """The ground truth under a type no package here defines: each message a counted drop of
     the copy, the same through the columns and the per-message reader (commit c40be5d)."""
-    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
-        topics = reader.topics
-        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()][:3000]
+    topics, messages = read_records(BAGS / 'hade_rigid')
+    messages = messages[:3000]
     truth = [m for m in messages if m[0] == '/ground_truth/terrain']
     assert len(truth) == 1
     bag = tmp_path / 'in'
-    with bagio.BagWriter(bag) as writer:
-        for name, topic_info in topics.items():
-            if name == '/ground_truth/terrain':
-                writer.add_topic(name, 'absent_msgs/msg/Truth', topic_info.qos,
-                                 definition=('float64 stiffness\n', 'RIHS01_' + '0' * 64))
-            else:
-                writer.add_topic(name, topic_info.msgtype, topic_info.qos)
-        for message in messages:
-            writer.write(*message)
-        writer.write('/ground_truth/terrain', messages[-1][1], truth[0][2])
+    absent = ('absent_msgs/msg/Truth', ('float64 stiffness\n', 'RIHS01_' + '0' * 64))
+    late_truth = ('/ground_truth/terrain', messages[-1][1], truth[0][2])
+    write_records(bag, topics, [*messages, late_truth], {'/ground_truth/terrain': absent})
     results = []
     for reader_name in ('columns', 'rosbags'):
         out = tmp_path / f'out_{reader_name}'

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
+from support.bags import read_records, write_records
 
 from legged_terrain.bag import bagio
 from legged_terrain.offline.columns import read_columns
@@ -195,9 +196,7 @@ def test_bags_the_columns_cannot_read_are_left_to_the_per_message_readers(tmp_pa
 
 def _defective_sample_bag(path: Path) -> Path:
     """Write hade_rigid with one wrench in big endian, one in XCDR2, one of another layout."""
-    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
-        topics = reader.topics
-        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    topics, messages = read_records(BAGS / 'hade_rigid')
     wrenches = [i for i, m in enumerate(messages) if m[0] == '/hade/foot_wrench']
     for kind, i in zip(('big_endian', 'xcdr2', 'layout'), wrenches[1000::1500], strict=False):
         topic, stamp, data = messages[i]
@@ -209,11 +208,7 @@ def _defective_sample_bag(path: Path) -> Path:
             ns, force = foot_force_from_raw(data)
             data = _wrench(ns, force, frame='another_frame_id')
         messages[i] = (topic, stamp, data)
-    with bagio.BagWriter(path) as writer:
-        for name, topic_info in topics.items():
-            writer.add_topic(name, topic_info.msgtype, topic_info.qos)
-        for message in messages:
-            writer.write(*message)
+    write_records(path, topics, messages)
     return path
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support.bags import read_records, write_records
 
 from hade_impedance.join import StampJoin
 from legged_terrain.bag import bagio
@@ -86,20 +87,14 @@ def test_the_plans_are_used_on_clean_bags(tmp_path, name, node):
 
 @pytest.mark.ros
 def test_a_joint_state_stream_with_a_late_message_is_not_planned(tmp_path):
-    with bagio.BagReader(BAGS / 'hade_rigid') as reader:
-        topics = reader.topics
-        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    topics, messages = read_records(BAGS / 'hade_rigid')
     states = [i for i, m in enumerate(messages) if m[0] == '/joint_states']
     # One joint state recorded 0.3 s late (its stamp kept): past the join window of 0.1 s.
     i = states[len(states) // 2]
     topic, stamp, data = messages.pop(i)
     messages.insert(i + 1800, (topic, stamp + 300_000_000, data))
     bag = tmp_path / 'late'
-    with bagio.BagWriter(bag) as writer:
-        for topic_name, info in topics.items():
-            writer.add_topic(topic_name, info.msgtype, info.qos)
-        for message in messages:
-            writer.write(*message)
+    write_records(bag, topics, messages)
     planned, planned_out = _run(tmp_path, bag, 'columns', 'columns', True)
     general, general_out = _run(tmp_path, bag, 'general', 'rosbags', False)
     assert planned['batched'] == []
