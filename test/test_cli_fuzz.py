@@ -14,6 +14,7 @@ import shutil
 
 import numpy as np
 import pytest
+from support.bags import read_records, write_records
 
 from legged_terrain.cli.main import build_parser, main
 
@@ -207,18 +208,12 @@ def test_process_of_a_sqlite3_bag_with_a_corrupt_message_counts_it(tmp_path, cap
     a copied topic's corrupt message (the ground truth) is left out, reported too."""
     from legged_terrain.bag import bagio
 
-    with bagio.BagReader(ROOT / 'bags' / 'hade_rigid') as reader:
-        topics = reader.topics
-        messages = [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
+    topics, messages = read_records(ROOT / 'bags' / 'hade_rigid')
     index = [i for i, m in enumerate(messages) if m[0] == topic]
     i = index[len(index) // 2]
     messages[i] = (messages[i][0], messages[i][1], messages[i][2][:10])
     bag = tmp_path / 'corrupt'
-    with bagio.BagWriter(bag, storage='sqlite3') as writer:
-        for name, info in topics.items():
-            writer.add_topic(name, info.msgtype, info.qos)
-        for message in messages:
-            writer.write(*message)
+    write_records(bag, topics, messages, storage='sqlite3')
     capfd.readouterr()
     status = main(['process', str(bag), '--out', str(tmp_path / 'out'), '--quiet'])
     out, err = capfd.readouterr()

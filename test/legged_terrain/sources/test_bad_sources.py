@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 
 import pytest
+from support.bags import read_records, write_records
 
 from legged_terrain import graph
 from legged_terrain.bag import bagio
@@ -19,20 +20,6 @@ pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[3]
 BAGS = ROOT / 'bags'
 S = 1_000_000_000
-
-
-def _source_messages(bag: Path) -> tuple[dict, list]:
-    with bagio.BagReader(bag) as reader:
-        return reader.topics, [(m.topic, m.timestamp_ns, m.data) for m in reader.messages()]
-
-
-def _write(path: Path, topics: dict, messages: list) -> Path:
-    with bagio.BagWriter(path) as writer:
-        for name, topic in topics.items():
-            writer.add_topic(name, topic.msgtype, topic.qos)
-        for topic, stamp, data in messages:
-            writer.write(topic, stamp, data)
-    return path
 
 
 def _fields(message) -> dict:
@@ -100,7 +87,7 @@ def test_a_restarted_source_is_processed_again_as_the_first_time(graphs, robot, 
     # the stamps jump back to the start. Every node starts afresh and the second run gives what
     # the first gave (before, every sample of the second run was dropped as stamp_backwards).
     g = graphs(robot)
-    topics, messages = _source_messages(BAGS / bag)
+    topics, messages = read_records(BAGS / bag)
     first = g.feed(topics, messages)
     second = g.feed(topics, messages)
     derived = {'hade': {'/hade/contact', '/hade/impedance'},
@@ -117,7 +104,7 @@ def test_a_restarted_source_is_processed_again_as_the_first_time(graphs, robot, 
 
 def test_a_restart_during_a_contact_ends_it_truncated(graphs):
     g = graphs('hade')
-    topics, messages = _source_messages(BAGS / 'hade_rigid')
+    topics, messages = read_records(BAGS / 'hade_rigid')
     touchdown = _contact_window(g, topics, messages)[0]
     g2 = graphs('hade')
     cut = [m for m in messages if m[1] < touchdown + S // 4]
@@ -144,9 +131,9 @@ def _contact_window(g: Graph, topics: dict, messages: list) -> tuple[int, int]:
 def test_a_bag_that_ends_mid_step(graphs, tmp_path):
     from legged_terrain.offline import process
 
-    topics, messages = _source_messages(BAGS / 'hade_rigid')
+    topics, messages = read_records(BAGS / 'hade_rigid')
     touchdown, liftoff = _contact_window(graphs('hade'), topics, messages)
-    cut = _write(tmp_path / 'cut', topics,
+    cut = write_records(tmp_path / 'cut', topics,
                  [m for m in messages if m[1] < (touchdown + liftoff) // 2])
     stats = process(str(cut), str(tmp_path / 'out'), progress=False)
     assert stats['in'] > 0
@@ -176,7 +163,7 @@ def test_a_source_that_stops_and_comes_back_later(graphs):
     # landed during the silence cannot be dated: no window for it, counted too. The windows
     # after it are classified as before.
     g = graphs('frog')
-    topics, messages = _source_messages(BAGS / 'frog_ps3')
+    topics, messages = read_records(BAGS / 'frog_ps3')
     full = [m for t, m in g.feed(topics, messages) if t == '/step_features']
     g2 = graphs('frog')
     out = g2.feed(topics, [m for m in messages if not 2.6 * S <= m[1] < 2.95 * S])
@@ -201,7 +188,7 @@ def test_stamps_before_the_epoch_stop_no_node(graphs, robot, bag):
     import struct
 
     g = graphs(robot)
-    topics, messages = _source_messages(BAGS / bag)
+    topics, messages = read_records(BAGS / bag)
     shift = messages[-1][1] + S
     moved = []
     for topic, stamp, data in messages:
