@@ -2,6 +2,7 @@
 
 import signal
 import subprocess
+import time
 
 
 def stop_processes(processes: list[subprocess.Popen],
@@ -24,23 +25,6 @@ def stop_processes(processes: list[subprocess.Popen],
     return results
 
 
-def read_until(process: subprocess.Popen, stream, marker: str, timeout_s: float) -> str:
-    """Return the lines ``process`` writes to ``stream`` up to the first with ``marker``.
-
-    Stops early at the end of the stream or after ``timeout_s`` s (a line is awaited whole).
-    """
-    import time
-
-    lines = []
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end and not any(marker in line for line in lines):
-        line = stream.readline()
-        if not line:
-            break
-        lines.append(line)
-    return ''.join(lines)
-
-
 def interrupt_once_started(processes: dict[str, subprocess.Popen], stream: str,
                            timeout_s: float = 15.0) -> dict[str, tuple[bool, int, str]]:
     """SIGINT each node process once it has logged its start ([INFO] on ``stream``).
@@ -52,7 +36,12 @@ def interrupt_once_started(processes: dict[str, subprocess.Popen], stream: str,
     try:
         started = {}
         for name, process in processes.items():
-            text = read_until(process, getattr(process, stream), '[INFO]', timeout_s)
+            text, end = '', time.monotonic() + timeout_s
+            while time.monotonic() < end and '[INFO]' not in text:
+                line = getattr(process, stream).readline()  # (a line is awaited whole)
+                if not line:
+                    break
+                text += line
             started[name] = ('[INFO]' in text and process.poll() is None, text)
             if process.poll() is None:
                 process.send_signal(signal.SIGINT)
