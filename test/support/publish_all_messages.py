@@ -25,8 +25,11 @@ def main() -> int:
                                               qos.LATCHED)
             publisher.publish(message)
             publishers.append(publisher)
+        # The executor made before the test hears of it (it may interrupt at once): made on a
+        # context already shut down by the SIGINT, it would raise RCLError.
+        executor = rclpy.get_global_executor()
         print('published', flush=True)
-        rclpy.spin(node)
+        rclpy.spin(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
