@@ -53,6 +53,8 @@ def _gait_text(gait: Any) -> str:
     mode = 'adapted' if gait.mode == gait.MODE_ADAPTED else 'SAFE DEFAULT'
     legs = ', '.join(f'{leg} {k:.0f}' for leg, k in zip(gait.legs, gait.leg_stiffness_n_per_m,
                                                           strict=True))
+    if math.isnan(gait.touchdown_angle_rad):  # no gait profile (gait.profile: none)
+        return f'gait ({mode}, {gait.substrate}): leg stiffness set-point {legs} N/m'
     return (f'gait ({mode}, {gait.substrate}): touchdown {_deg(gait.touchdown_angle_rad):.1f} '
             f'deg, hip {_deg(gait.hip_initial_angle_rad):.1f} deg, knee '
             f'{_deg(gait.knee_initial_angle_rad):.1f} deg, lift {gait.lift_height_m * 1000:.0f} '

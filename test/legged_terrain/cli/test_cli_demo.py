@@ -15,9 +15,10 @@ def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     fields = box.split()
     assert int(fields[1]) == 2                                  # two contacts identified
     # The realistic world (default): k mean near the paper's truth (tolerances, friction, lever
-    # arm and foot move it by a few %), both references printed.
+    # arm and foot move it by a few %; the paper's own box estimate, 2801.5 N/m, is 6.2 % above
+    # it), both references printed.
     assert 'realistic world' in out
-    assert float(fields[2]) == pytest.approx(2639.0, rel=0.05)
+    assert float(fields[2]) == pytest.approx(2639.0, rel=0.10)
     assert float(fields[4]) == 2639.0 and 2200.0 < float(fields[6]) < 3300.0
     assert 'PS4' in out and 'steps right' in out
     # Every scored estimate is a classified step of a leg: the classifier's initial 'unknown',
@@ -25,6 +26,8 @@ def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     scored = [line for line in out.splitlines() if line.startswith('  [frog] PS4')]
     assert scored and not any(' () ' in line for line in scored)
     assert 'gait (adapted, PS4)' in out
+    # HADE's description drives no gait profile: only its leg stiffness set-point is printed.
+    assert 'nan' not in out and '[hade] gait (' in out
 
 
 def test_demo_refuses_bad_options(capsys):

@@ -220,7 +220,28 @@ def test_ctrl_c_in_any_command_exits_130_with_one_line(monkeypatch, capsys):
 
     monkeypatch.setattr(info, 'collect', lambda: interrupted(None))
     assert main(['info']) == 130
-    assert _one_error_line(capsys.readouterr().err) == 'legged-terrain: interrupted'
+    assert _one_error_line(capsys.readouterr().err) == 'legged-terrain: interrupted by SIGINT'
+
+
+@pytest.mark.parametrize('name,status', [('SIGINT', 130), ('SIGTERM', 143)])
+def test_a_signal_turned_into_another_error_is_still_the_signal(monkeypatch, capsys, name,
+                                                                  status):
+    """A signal landing inside an extension module's import becomes that module's error
+    (numpy: an ImportError): the command still says it was interrupted, with the signal's
+    status, not 'internal error'."""
+    import signal
+
+    import legged_terrain.cli.info as info
+
+    def import_interrupted():
+        try:
+            signal.raise_signal(getattr(signal, name))
+        except BaseException:  # noqa: BLE001 - what a C extension's import does with it
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+
+    monkeypatch.setattr(info, 'collect', import_interrupted)
+    assert main(['info']) == status
+    assert _one_error_line(capsys.readouterr().err) == f'legged-terrain: interrupted by {name}'
 
 
 @pytest.mark.ros
@@ -250,7 +271,7 @@ def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_
             continue
         assert child.returncode == 130, (delay_s, err)
         line = _one_error_line(err)
-        assert line in ('legged-terrain: interrupted', 'legged-terrain: interrupted by SIGINT',
+        assert line in ('legged-terrain: interrupted by SIGINT',
                         f'legged-terrain process: interrupted by SIGINT: nothing written to {out}'
                         ), (delay_s, err)
         assert not out.exists()
