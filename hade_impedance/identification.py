@@ -489,7 +489,7 @@ class LegIdentifier:
     caller drains these lists). ``counts`` holds the dropped samples by reason.
     """
 
-    def __init__(self, config: IdentificationConfig | None = None, leg: str = 'hade') -> None:
+    def __init__(self, config: IdentificationConfig | None = None, leg: str = 'leg') -> None:
         self.config = config or IdentificationConfig()
         self.leg = leg
         c = self.config

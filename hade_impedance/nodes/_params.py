@@ -104,10 +104,15 @@ def declare_clock_jump(node: Node) -> MessageClock:
     return MessageClock(jump)
 
 
+# The nodes' other defaults (contact settings, <leg>_rail/_hip/_knee displacement) are the HADE
+# leg's, so the default leg is too; the graph passes every robot's legs from its description.
+DEFAULT_LEGS = ('hade',)
+
+
 def declare_legs(node: Node) -> list[str]:
-    """Declare ``legs`` (read-only string array, default ['hade']) and validate it."""
-    legs = list(declare(node, 'legs', ['hade'], 'names of the legs handled by this node; '
-                        'topics are <leg>/foot_wrench etc.'))
+    """Declare ``legs`` (read-only string array, default DEFAULT_LEGS) and validate it."""
+    legs = list(declare(node, 'legs', list(DEFAULT_LEGS), 'names of the legs handled by this '
+                        'node; topics are <leg>/foot_wrench etc.'))
     if not legs or any(not leg or not leg.replace('_', '').isalnum() for leg in legs):
         raise ConfigError(f'legs must be a non-empty list of names (letters, digits, _), '
                           f'got {legs}')
@@ -116,5 +121,5 @@ def declare_legs(node: Node) -> list[str]:
     return legs
 
 
-__all__ = ['CONTACT_PARAMETERS', 'declare', 'declare_clock_jump', 'declare_contact',
-           'declare_legs', 'descriptor']
+__all__ = ['CONTACT_PARAMETERS', 'DEFAULT_LEGS', 'declare', 'declare_clock_jump',
+           'declare_contact', 'declare_legs', 'descriptor']

@@ -36,8 +36,9 @@ class ContactDetectorNode(Node):
     ``<leg>.liftoff_threshold_n``, ``<leg>.contact_range_n``, ``<leg>.noise_n`` and the counts
     ``<leg>.air_level_updates``, ``<leg>.relearned_blind``, ``<leg>.started_in_air``).
 
-    Parameters (read-only): ``legs`` (string[], default ['hade']), ``force_axis`` (string[], x|y|z,
-    default ['z']), ``force_sign`` (integer[], +-1, default [1]), ``force_scale`` (double[], N per
+    Parameters (read-only): ``legs`` (string[], default ``_params.DEFAULT_LEGS``, the HADE leg;
+    the graph passes the description's legs), ``force_axis`` (string[], x|y|z, default ['z']),
+    ``force_sign`` (integer[], +-1, default [1]), ``force_scale`` (double[], N per
     unit, default [1.0]) (each one for all legs or one per leg), the contact parameters of
     :data:`hade_impedance.nodes._params.CONTACT_PARAMETERS` (threshold, hysteresis, debounce,
     initial phase, ``mode`` 'fig2' (HADE, default) or 'adaptive' (a sensor whose in-air reading is

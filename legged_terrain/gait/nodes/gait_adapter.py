@@ -193,11 +193,12 @@ class GaitAdapter(Node):
         in safe default, drop counts by reason, fallback counts by kind.
 
     Parameters:
-        ``legs`` (read only, default FROG-I ``['rf', 'lf', 'rh', 'lh']``; ``['hade']`` for the
-        HADE leg), ``gait_profile`` (read only, 'frog_i' (default) or 'none': the profile fields
-        of gait/parameters are NaN and the ``firm.*``/``soft.*`` anchors unused; the leg
-        stiffness set-points, target, ground stiffnesses, substrate and softness index are
-        published as always), ``joint_states_clock`` (read only, default false),
+        ``legs`` (read only, default FROG-I's four legs, as its ``frog_i`` profile; the graph
+        passes the legs of the robot description), ``gait_profile`` (read only, 'frog_i'
+        (default) or 'none': the profile fields of gait/parameters are NaN and the
+        ``firm.*``/``soft.*`` anchors unused; the leg stiffness set-points, target,
+        ground stiffnesses, substrate and softness index are published as always),
+        ``joint_states_clock`` (read only, default false),
         ``diagnostics_period_s`` (read only), ``frame_id`` (read only), and the tuning
         parameters of :data:`_TUNING` (validated together, changeable at run time).
     """
@@ -269,7 +270,7 @@ class GaitAdapter(Node):
         legs = list(self.get_parameter('legs').value)
         if not legs:
             raise ValueError("gait_adapter: parameter 'legs' is empty; expected leg names, e.g. "
-                             "['rf', 'lf', 'rh', 'lh'] or ['hade']")
+                             "the legs of the robot description")
 
     # --- parameters --------------------------------------------------------------------------
 
