@@ -136,6 +136,7 @@ def shipped_robots() -> dict[str, RobotGraph]:
 ROBOTS: dict[str, RobotGraph] = shipped_robots()
 
 SOURCES = ('simulator', 'bag', 'hardware', 'none')
+# A default must name one shipped description: the one the nodes' own defaults describe.
 DEFAULT_ROBOT = 'hade'
 """The robot of ``terrain_graph`` and the launch file when none is given (as before)."""
 

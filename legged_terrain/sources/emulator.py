@@ -26,6 +26,10 @@ import time
 import numpy as np
 
 from legged_terrain.sources.telemetry import (
+    FROG_LAYOUT,
+    HADE_LAYOUT,
+    LAYOUTS,
+    RobotId,
     RobotLayout,
     TelemetrySample,
     encode_frame,
@@ -229,7 +233,7 @@ def _sample_from_tick(stamp_ns: int, tick: dict[str, object],
     return TelemetrySample(stamp_ns, position, velocity, command, current, force)
 
 
-SIM_START_NS = {'hade': NS_PER_S, 'frog': 0}
+SIM_START_NS = {HADE_LAYOUT.name: NS_PER_S, FROG_LAYOUT.name: 0}
 """Message time of each simulator's first tick, ns, as its source node starts."""
 
 
@@ -240,8 +244,9 @@ def samples_from_simulator(robot: str, duration_s: float, ground: str | None = N
                            ) -> Iterator[TelemetrySample]:
     """Yield ``duration_s`` of samples from the robot's simulator core, one per control tick.
 
-    ``robot`` 'hade' runs ``hade_impedance.simulator.HadeLegSimulator`` on ``ground`` (rigid,
-    box, sand, rocks; default rigid); 'frog' runs ``frog_terrain.simulator.FrogSimulator`` on
+    ``robot`` (a key of ``telemetry.LAYOUTS``): the HADE layout runs
+    ``hade_impedance.simulator.HadeLegSimulator`` on ``ground`` (rigid, box, sand, rocks;
+    default rigid); the FROG-I layout runs ``frog_terrain.simulator.FrogSimulator`` on
     one substrate (ESBR, PS1..PS4; default ESBR), and with ``switches``, (time s, substrate)
     pairs in increasing time, walks onto each substrate at its time (a robot crossing ground).
     Stamps are ``start_ns`` (default ``SIM_START_NS[robot]``, as the simulator node) + tick
@@ -256,14 +261,14 @@ def samples_from_simulator(robot: str, duration_s: float, ground: str | None = N
         start_ns = SIM_START_NS[robot]
     period_ns = round(NS_PER_S / layout.rate_hz)
     total = int(round(duration_s * layout.rate_hz))
-    if switches and robot != 'frog':
+    if switches and layout.robot != RobotId.FROG:
         raise ValueError('ground switches are for the FROG-I simulator only')
     switch_ticks = [(int(round(t * layout.rate_hz)), name) for t, name in switches]
     if any(b[0] <= a[0] for a, b in itertools.pairwise(switch_ticks)) or any(
             t < 0 for t, _ in switch_ticks):
         raise ValueError(f'switch times must be >= 0 and increasing, got {list(switches)}')
     try:
-        if robot == 'hade':
+        if layout.robot == RobotId.HADE:
             from hade_impedance.simulator import HadeLegSimulator
 
             hade = HadeLegSimulator(ground or 'rigid', seed=seed)
@@ -283,7 +288,7 @@ def samples_from_simulator(robot: str, duration_s: float, ground: str | None = N
             frog.set_substrates([switch_ticks.pop(0)[1]])
         if switch_ticks:
             n = min(n, switch_ticks[0][0] - tick)
-        if robot == 'hade':
+        if layout.robot == RobotId.HADE:
             out = hade.run(n)
             for i in range(n):
                 force = np.zeros((1, 3))
@@ -308,7 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Stream frames to a hardware_driver on loopback; return the exit status."""
     parser = argparse.ArgumentParser(prog='python -m legged_terrain.sources.emulator',
                                      description=__doc__.split('\n', 1)[0])
-    parser.add_argument('--robot', choices=('hade', 'frog'), default='hade')
+    parser.add_argument('--robot', choices=sorted(LAYOUTS), default=HADE_LAYOUT.name)
     parser.add_argument('--port', type=int, default=15600, help='driver port on 127.0.0.1')
     parser.add_argument('--duration', type=float, default=10.0, help='seconds of telemetry')
     parser.add_argument('--rate-factor', type=float, default=1.0,

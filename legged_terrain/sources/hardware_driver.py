@@ -16,7 +16,8 @@ Topics (published with qos.SENSOR_PUB, docs/source_contract.md):
         state, frame counts, stamp resyncs.
 
 Parameters:
-    robot ('hade' | 'frog', read-only): the telemetry layout and joint names.
+    robot (a key of telemetry.LAYOUTS, read-only, default the HADE layout's): the telemetry
+        layout and joint names.
     bind_address (str, read-only, default 127.0.0.1), port (int 1..65535, default 15600).
     controller_address (str, default 127.0.0.1): the only sender accepted; controller_port
         (int 0..65535, default 0 = any port).
@@ -60,6 +61,7 @@ from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.sources.telemetry import (
+    HADE_LAYOUT,
     LAYOUTS,
     SequenceTracker,
     TelemetryError,
@@ -173,7 +175,7 @@ class HardwareDriver(LifecycleNode):
     def _declare_parameters(self) -> None:
         """Declare the parameters with their ranges (rclpy refuses values outside them)."""
         declare = self.declare_parameter
-        declare('robot', 'hade', ParameterDescriptor(
+        declare('robot', HADE_LAYOUT.name, ParameterDescriptor(
             description=f'robot whose telemetry arrives: one of {sorted(LAYOUTS)}',
             read_only=True))
         declare('bind_address', '127.0.0.1', ParameterDescriptor(

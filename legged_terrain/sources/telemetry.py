@@ -103,18 +103,21 @@ class RobotLayout:
         return frame_size(self.joint_count, self.foot_count)
 
 
+# The controllers' wire formats: the robot id, joint order and rate are fixed by their firmware
+# (docs/telemetry_protocol.md); each layout's name is the name of its robot description file.
 HADE_LAYOUT = RobotLayout(RobotId.HADE, 'hade', ('hade',),
                           ('hade_rail', 'hade_hip', 'hade_knee', 'hade_ankle'), 2000.0,
                           ('hade_hip', 'hade_knee'))
 FROG_LAYOUT = RobotLayout(
-    RobotId.FROG, 'frog', ('rf', 'lf', 'rh', 'lh'),
+    RobotId.FROG, 'frog', ('rf', 'lf', 'rh', 'lh'),  # wire-format tag, as above
     tuple(f'{leg}_{joint}' for leg in ('rf', 'lf', 'rh', 'lh') for joint in ('hip', 'knee')),
     500.0)
-LAYOUTS = {'hade': HADE_LAYOUT, 'frog': FROG_LAYOUT}
+LAYOUTS = {layout.name: layout for layout in (HADE_LAYOUT, FROG_LAYOUT)}
+"""The telemetry layouts by robot (description) name."""
 
 
 def layout_for(name: str) -> RobotLayout:
-    """Return the layout of robot ``name`` ('hade' or 'frog'); ValueError otherwise."""
+    """Return the layout of robot ``name`` (a key of :data:`LAYOUTS`); ValueError otherwise."""
     try:
         return LAYOUTS[name]
     except KeyError:
