@@ -24,7 +24,7 @@ from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, declare_force_readings, foot_force_from_raw
 from legged_terrain.ros.stamps import MessageClock, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
-from legged_terrain.ros.time import stamp_to_ns
+from legged_terrain.ros.time import StampError, stamp_to_ns
 
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
@@ -163,6 +163,10 @@ class FeatureExtractorNode(Node):
         """Join a joint_states message (CDR bytes)."""
         try:
             stamp, names, position, effort = self._joint_states.read(data)
+        except StampError as error:
+            self.received['joint_states'] += 1
+            self.drops.drop(error.reason)
+            return
         except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             self.received['joint_states'] += 1
             self.drops.drop('malformed_message')
@@ -181,6 +185,10 @@ class FeatureExtractorNode(Node):
         """Join a joint_commands message (CDR bytes)."""
         try:
             stamp, names, position, effort = self._joint_commands.read(data)
+        except StampError as error:
+            self.received['joint_commands'] += 1
+            self.drops.drop(error.reason)
+            return
         except (ValueError, struct.error):  # UnicodeDecodeError is a ValueError
             self.received['joint_commands'] += 1
             self.drops.drop('malformed_message')
@@ -214,13 +222,18 @@ class FeatureExtractorNode(Node):
 
     def _on_contact(self, leg: str, msg: ContactState) -> None:
         """Open a window at a touchdown reported by the contact detector (end it at lift-off)."""
+        try:
+            stamp = stamp_to_ns(msg.header.stamp, 'header.stamp')
+            touchdown = stamp_to_ns(msg.touchdown_stamp, 'touchdown_stamp')
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
         if msg.phase == ContactState.PHASE_SWING:
-            self.extractor.add_liftoff(leg, stamp_to_ns(msg.header.stamp))
+            self.extractor.add_liftoff(leg, stamp)
             return
         if msg.phase != ContactState.PHASE_COLLIDING:
             return
-        reason = self.extractor.add_touchdown(leg, int(msg.step_index),
-                                              stamp_to_ns(msg.touchdown_stamp))
+        reason = self.extractor.add_touchdown(leg, int(msg.step_index), touchdown)
         if reason and reason != 'duplicate_touchdown':
             self.drops.drop(reason)
 

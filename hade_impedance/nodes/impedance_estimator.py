@@ -33,7 +33,7 @@ from legged_terrain.ros.sensors import (
 )
 from legged_terrain.ros.stamps import order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
-from legged_terrain.ros.time import NS_PER_S, stamp_to_ns
+from legged_terrain.ros.time import NS_PER_S, StampError, stamp_to_ns
 
 
 class ImpedanceEstimatorNode(Node):
@@ -191,6 +191,9 @@ class ImpedanceEstimatorNode(Node):
     def _on_joints(self, data: bytes) -> None:
         try:
             ns, names, position, _ = self._joint_states.read(data)
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
         except (ValueError, struct.error, UnicodeDecodeError):
             self.drops.drop('malformed_message')
             return
@@ -220,7 +223,11 @@ class ImpedanceEstimatorNode(Node):
         d = -force_sign * position.<force_axis>: the ground pushes the foot along +force_sign *
         axis, so the foot sinks along the opposite direction; the core takes d - d(touchdown).
         """
-        ns = stamp_to_ns(msg.header.stamp)
+        try:
+            ns = stamp_to_ns(msg.header.stamp, 'header.stamp')
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
         self._check_restart(ns, f'{leg}/foot_position')
         reading = self.force_readings[leg]
         p = msg.point

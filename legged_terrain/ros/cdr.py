@@ -11,7 +11,7 @@ relative to the end of that header. Any other encapsulation (PL_CDR, XCDR2, ...)
 import operator
 import struct
 
-from legged_terrain.ros.time import NS_PER_S
+from legged_terrain.ros.time import checked_ns
 
 
 def align(offset: int, size: int) -> int:
@@ -44,6 +44,8 @@ def header(data: bytes) -> tuple[str, int, int]:
     """Return (byte order, header stamp ns, offset after the std_msgs/Header) of ``data``.
 
     Raises:
+        StampError: a stamp with ``nanosec`` >= 10^9 or a negative ``sec`` (drop reason
+            'invalid_stamp').
         ValueError: bytes that are not plain CDR starting with a std_msgs/Header.
     """
     order = ENCAPSULATIONS.get(bytes(data[:4]))
@@ -55,7 +57,7 @@ def header(data: bytes) -> tuple[str, int, int]:
     end = 16 + length
     if end > len(data):
         raise ValueError('truncated CDR header')
-    return order, sec * NS_PER_S + nanosec, end
+    return order, checked_ns(sec, nanosec, 'header.stamp'), end
 
 
 def string(data: bytes, order: str, offset: int) -> tuple[str, int]:
@@ -170,7 +172,7 @@ class JointStateReader:
         if len(data) == self._size:
             fields = self._struct.unpack_from(data)
             if self._fixed(fields) == self._fixed_bytes:
-                return (fields[1] * NS_PER_S + fields[2], list(self._names),
+                return (checked_ns(fields[1], fields[2], 'header.stamp'), list(self._names),
                         fields[self._position], fields[self._effort])
         order, stamp, names, sequences = _joint_state(data)
         self._remember(data, order, names, sequences)

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from legged_terrain.ros.cdr import foot_force_from_cdr, foot_wrench_from_cdr
+from legged_terrain.ros.time import StampError
 
 FORCE_AXES = ('x', 'y', 'z')
 
@@ -153,11 +154,13 @@ def foot_wrench_from_raw(data: bytes) -> tuple[int, float, float, float]:
     The offline fast path's reader: the nodes' handlers convert with their ForceReading.
 
     Raises:
-        SampleError: 'unsupported_encoding', 'malformed_message' or 'non_finite' (any of the
-            three components: the node's raw callback then reads the message itself).
+        SampleError: 'unsupported_encoding', 'malformed_message', 'invalid_stamp' or
+            'non_finite' (any of the three components: the node's raw callback then reads the message itself).
     """
     try:
         stamp_ns, fx, fy, fz = foot_wrench_from_cdr(data)
+    except StampError as error:
+        raise SampleError(error.reason, str(error)) from None
     except (ValueError, struct.error) as error:
         if str(error).startswith('unsupported CDR encapsulation'):
             raise SampleError('unsupported_encoding', str(error)) from None
@@ -172,7 +175,8 @@ def foot_force_from_raw(data: bytes, reading: ForceReading = IDENTITY) -> tuple[
 
     Raises:
         SampleError: 'unsupported_encoding' (not plain CDR), 'malformed_message' (bytes that
-            are no WrenchStamped) or 'non_finite'.
+            are no WrenchStamped), 'invalid_stamp' (see legged_terrain.ros.time.checked_ns) or
+            'non_finite'.
     """
     try:
         if reading.is_identity:
@@ -180,6 +184,8 @@ def foot_force_from_raw(data: bytes, reading: ForceReading = IDENTITY) -> tuple[
         else:
             stamp_ns, fx, fy, fz = foot_wrench_from_cdr(data)
             force = reading.normal_n(fx, fy, fz)
+    except StampError as error:
+        raise SampleError(error.reason, str(error)) from None
     except (ValueError, struct.error) as error:
         if str(error).startswith('unsupported CDR encapsulation'):
             raise SampleError('unsupported_encoding', str(error)) from None

@@ -3,11 +3,37 @@
 from builtin_interfaces.msg import Time
 
 NS_PER_S = 1_000_000_000
+INVALID_STAMP = 'invalid_stamp'
+"""The drop-counter reason of a message whose header stamp is refused."""
 
 
-def stamp_to_ns(stamp: Time) -> int:
-    """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+class StampError(ValueError):
+    """A stamp outside the sane window; ``reason`` is the drop-counter key 'invalid_stamp'."""
+
+    reason = INVALID_STAMP
+
+
+def checked_ns(sec: int, nanosec: int, field: str = 'stamp') -> int:
+    """Return a stamp's (sec s, nanosec ns) fields as integer nanoseconds, refusing bad ones.
+
+    Raises:
+        StampError: one line naming ``field``: ``nanosec`` outside [0, 10^9) (it would be
+            added quietly into the seconds) or ``sec`` < 0 (before the epoch).
+    """
+    if not 0 <= nanosec < NS_PER_S:
+        raise StampError(f'{field}.nanosec: expected 0 <= nanosec < 1000000000, got {nanosec}')
+    if sec < 0:
+        raise StampError(f'{field}.sec: expected >= 0, got {sec}')
+    return sec * NS_PER_S + nanosec
+
+
+def stamp_to_ns(stamp: Time, field: str = 'stamp') -> int:
+    """Return a ``builtin_interfaces/Time`` as integer nanoseconds.
+
+    Raises:
+        StampError: a ``nanosec`` >= 10^9 or a negative ``sec`` (see :func:`checked_ns`).
+    """
+    return checked_ns(int(stamp.sec), int(stamp.nanosec), field)
 
 
 def stamp_to_s(stamp: Time) -> float:
@@ -33,4 +59,5 @@ def s_to_stamp(seconds: float) -> Time:
     return ns_to_stamp(s_to_ns(seconds))
 
 
-__all__ = ['NS_PER_S', 'ns_to_stamp', 's_to_ns', 's_to_stamp', 'stamp_to_ns', 'stamp_to_s']
+__all__ = ['INVALID_STAMP', 'NS_PER_S', 'StampError', 'checked_ns', 'ns_to_stamp', 's_to_ns',
+           's_to_stamp', 'stamp_to_ns', 'stamp_to_s']
