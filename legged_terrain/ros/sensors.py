@@ -155,7 +155,8 @@ def foot_wrench_from_raw(data: bytes) -> tuple[int, float, float, float]:
 
     Raises:
         SampleError: 'unsupported_encoding', 'malformed_message', 'invalid_stamp' or
-            'non_finite' (any of the three components: the node's raw callback then reads the message itself).
+            'non_finite' (any of the three components: the node's raw callback then reads the
+            message itself).
     """
     try:
         stamp_ns, fx, fy, fz = foot_wrench_from_cdr(data)
