@@ -209,7 +209,7 @@ class _Builder:
                                  axis=1)
                 # a stamp outside the sane window is the readers' drop 'invalid_stamp'
                 # (legged_terrain.ros.time.checked_ns): left to them, as a node counts it
-                ok &= (records['nanosec'] < NS_PER_S) & (records['sec'] >= 0)
+                ok &= records['nanosec'] < NS_PER_S
                 if self.msgtype == WRENCH:
                     # a non-finite force is the reader's drop (foot_wrench_from_raw)
                     ok &= np.isfinite(taken).all(axis=1)

@@ -44,8 +44,7 @@ def header(data: bytes) -> tuple[str, int, int]:
     """Return (byte order, header stamp ns, offset after the std_msgs/Header) of ``data``.
 
     Raises:
-        StampError: a stamp with ``nanosec`` >= 10^9 or a negative ``sec`` (drop reason
-            'invalid_stamp').
+        StampError: a stamp with ``nanosec`` >= 10^9 (drop reason 'invalid_stamp').
         ValueError: bytes that are not plain CDR starting with a std_msgs/Header.
     """
     order = ENCAPSULATIONS.get(bytes(data[:4]))

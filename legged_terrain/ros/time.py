@@ -16,14 +16,15 @@ class StampError(ValueError):
 def checked_ns(sec: int, nanosec: int, field: str = 'stamp') -> int:
     """Return a stamp's (sec s, nanosec ns) fields as integer nanoseconds, refusing bad ones.
 
+    A negative ``sec`` is converted (a negative stamp is the nodes' own drop,
+    'negative_stamp', counted where the stamp order is checked).
+
     Raises:
-        StampError: one line naming ``field``: ``nanosec`` outside [0, 10^9) (it would be
-            added quietly into the seconds) or ``sec`` < 0 (before the epoch).
+        StampError: one line naming ``field``: ``nanosec`` outside [0, 10^9), which would
+            otherwise be added quietly into the seconds.
     """
     if not 0 <= nanosec < NS_PER_S:
         raise StampError(f'{field}.nanosec: expected 0 <= nanosec < 1000000000, got {nanosec}')
-    if sec < 0:
-        raise StampError(f'{field}.sec: expected >= 0, got {sec}')
     return sec * NS_PER_S + nanosec
 
 
@@ -31,7 +32,7 @@ def stamp_to_ns(stamp: Time, field: str = 'stamp') -> int:
     """Return a ``builtin_interfaces/Time`` as integer nanoseconds.
 
     Raises:
-        StampError: a ``nanosec`` >= 10^9 or a negative ``sec`` (see :func:`checked_ns`).
+        StampError: a ``nanosec`` >= 10^9 (see :func:`checked_ns`).
     """
     return checked_ns(int(stamp.sec), int(stamp.nanosec), field)
 
