@@ -41,7 +41,7 @@ from legged_terrain.gait.nodes.gait_msgs import (
 from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
-from legged_terrain.ros.time import stamp_to_s
+from legged_terrain.ros.time import StampError, stamp_to_s
 
 GAIT_PROFILES = ('frog_i', 'none')
 """What the adapter drives: FROG-I's gait profile, or only the leg stiffness set-points."""
@@ -351,6 +351,9 @@ class GaitAdapter(Node):
     def _on_joint_states(self, message: JointState) -> None:
         try:
             self._core.take_time(stamp_to_s(message.header.stamp), 'joint_states')
+        except StampError:
+            self._drops.drop('joint_states: invalid_stamp')
+            return
         except FrogTerrainError:
             self._drops.drop('joint_states: bad stamp')
             return
