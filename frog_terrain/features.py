@@ -22,6 +22,7 @@ same features whatever the arrival timing. Samples come in one at a time
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -415,8 +416,9 @@ class TouchdownConfig:
             raise FrogTerrainError(
                 f'touchdown thresholds need 0 <= off_n < on_n, got off_n={self.off_n}, '
                 f'on_n={self.on_n}')
-        if not np.isfinite(self.min_air_s) or self.min_air_s < 0.0:
-            raise FrogTerrainError(f'min_air_s must be >= 0, got {self.min_air_s}')
+        if not np.isfinite(self.min_air_s) or not 0.0 <= self.min_air_s <= MAX_SWING_S:
+            raise FrogTerrainError(f'min_air_s must be in [0, {MAX_SWING_S:g}] s, got '
+                                   f'{self.min_air_s}')
 
 
 MAX_SWING_S = 5.0
@@ -537,8 +539,10 @@ class ExtractorConfig:
             object.__setattr__(self, 'joints', ())
         if not np.isfinite(self.window_s) or not 0.0 < self.window_s <= 60.0:
             raise FrogTerrainError(f'window_s must be in (0, 60] s, got {self.window_s}')
-        if not np.isfinite(self.sample_rate_hz) or self.sample_rate_hz <= 0.0:
-            raise FrogTerrainError(f'sample_rate_hz must be > 0, got {self.sample_rate_hz}')
+        if not np.isfinite(self.sample_rate_hz) or not (
+                0.0 < self.sample_rate_hz <= MAX_SAMPLE_RATE_HZ):
+            raise FrogTerrainError(f'sample_rate_hz must be in (0, {MAX_SAMPLE_RATE_HZ:g}] Hz, '
+                                   f'got {self.sample_rate_hz}')
         if not 0.0 <= self.min_sample_fraction <= 1.0:
             raise FrogTerrainError(
                 f'min_sample_fraction must be in [0, 1], got {self.min_sample_fraction}')
@@ -957,6 +961,52 @@ def layout_from_parameters(values: Mapping[str, Any]) -> FeatureLayout:
         raise FrogTerrainError(f'invalid layout parameters: {error}') from None
 
 
+MAX_SAMPLE_RATE_HZ = 10_000.0
+"""Highest nominal sample rate, Hz (5 times the 2 kHz sensors; the window buffers grow with
+it)."""
+
+
+def _in(low: float, high: float, closed_low: bool = True) -> tuple[Any, str]:
+    """Return a check of a finite number in [low, high] (or (low, high]) and its text."""
+    def check(x: Any) -> bool:
+        return (isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                and (low <= x if closed_low else low < x) and x <= high)
+    return check, f'a finite number in {"[" if closed_low else "("}{low:g}, {high:g}]'
+
+
+PARAMETER_CHECKS: dict[str, tuple[Any, str]] = {
+    'window_mode': (lambda x: x in WINDOW_MODES, f'one of {", ".join(WINDOW_MODES)}'),
+    'window_s': _in(0.0, 60.0, False),
+    'window_margin_s': _in(0.0, 10.0),
+    'window_gait_fraction': _in(0.0, 1.0, False),
+    'sample_rate_hz': _in(0.0, MAX_SAMPLE_RATE_HZ, False),
+    'min_sample_fraction': _in(0.0, 1.0),
+    'touchdown_source': (lambda x: x in TOUCHDOWN_SOURCES,
+                         f'one of {", ".join(TOUCHDOWN_SOURCES)}'),
+    'force_baseline': (lambda x: x in FORCE_BASELINES, f'one of {", ".join(FORCE_BASELINES)}'),
+    'touchdown_on_n': _in(0.0, 1e9, False),
+    'touchdown_off_n': _in(0.0, 1e9),
+    'touchdown_min_air_s': _in(0.0, MAX_SWING_S),
+    'force_threshold_v': _in(0.0, 1e6, False),
+    'force_threshold_n': _in(-1e9, 1e9),
+    'error_threshold_deg': _in(0.0, 360.0, False),
+    'fsr_supply_v': _in(0.0, 1e6, False),
+    'fsr_half_force_n': _in(0.0, 1e9, False),
+}
+"""Per extractor parameter (not the layout's): a check of one value and the accepted values."""
+
+
+def check_parameter(name: str, value: Any) -> None:
+    """Refuse a feature extractor parameter value that its check refuses.
+
+    Raises:
+        FrogTerrainError: one line, 'parameter <name>: expected <accepted values>, got <value>'.
+    """
+    check, accepted = PARAMETER_CHECKS[name]
+    if not check(value):
+        raise FrogTerrainError(f'parameter {name}: expected {accepted}, got {value!r}')
+
+
 def config_from_parameters(values: Mapping[str, Any]) -> ExtractorConfig:
     """Return the extractor settings of node parameter values (see :data:`EXTRACTOR_PARAMETERS`).
 
@@ -969,6 +1019,14 @@ def config_from_parameters(values: Mapping[str, Any]) -> ExtractorConfig:
                                f'{", ".join(sorted(EXTRACTOR_PARAMETERS))}')
     p = {**EXTRACTOR_PARAMETERS, **{k: x for k, x in values.items() if x is not None}}
     layout = layout_from_parameters(p)
+    for name in PARAMETER_CHECKS:
+        check_parameter(name, p[name])
+    if not p['touchdown_off_n'] < p['touchdown_on_n']:
+        raise FrogTerrainError(f'parameter touchdown_off_n: expected below touchdown_on_n '
+                               f'({p["touchdown_on_n"]!r}), got {p["touchdown_off_n"]!r}')
+    if not p['force_threshold_v'] < p['fsr_supply_v']:
+        raise FrogTerrainError(f'parameter force_threshold_v: expected below fsr_supply_v '
+                               f'({p["fsr_supply_v"]!r} V), got {p["force_threshold_v"]!r}')
     try:
         fsr = FsrCalibration(float(p['fsr_supply_v']), float(p['fsr_half_force_n']))
         return ExtractorConfig(
@@ -989,7 +1047,8 @@ def config_from_parameters(values: Mapping[str, Any]) -> ExtractorConfig:
 
 
 __all__ = ['CURRENT_STATS', 'ERROR_STATS', 'EXTRACTOR_PARAMETERS', 'ExtractorConfig',
-           'FORCE_BASELINES', 'FORCE_STATS',
+           'FORCE_BASELINES', 'FORCE_STATS', 'MAX_SAMPLE_RATE_HZ', 'PARAMETER_CHECKS',
+           'check_parameter',
            'FORCE_UNITS', 'FROG_LAYOUT', 'FeatureConfig', 'FeatureLayout',
            'GROUP_STATS', 'LAYOUT_PARAMETERS', 'OpenWindow', 'StepResult', 'StepWindowExtractor',
            'TOUCHDOWN_SOURCES', 'TouchdownConfig', 'TouchdownDetector', 'WINDOW_MODES',

@@ -5,8 +5,9 @@ Parameters: each declared parameter of each node executable's class gets, throug
 the wrong type or an extreme (NaN, inf, negative, huge), chosen per parameter at random with
 a seed of its own per node; at most 20 parameters per node (5 for the slow to build), 140
 cases, to bound the time. A node must either take the value or refuse it with an error
-that ``run_node`` reports in one line (``START_ERRORS``); rclpy's own refusals name the
-parameter. A few of them run as real executables too: status 1, one ``[FATAL]`` line.
+that ``run_node`` reports in one line (``START_ERRORS``) naming the parameter (rclpy's own
+refusals and the nodes' alike). A few of them run as real executables too: status 1, one
+``[FATAL]`` line.
 
 Stamps: the raw sensor nodes get, over DDS, stamps that are negative, the most negative, the
 latest a message can carry (2^31 - 1 s), duplicated, out of order, and a nanosec field past
@@ -108,8 +109,7 @@ def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_conte
             text = start_error_text(error)
             if '\n' in text or len(text) > 400:
                 problems.append(f'{name}:={value}: not one line: {text!r}')
-            from rclpy.exceptions import ParameterException
-            if isinstance(error, ParameterException) and name not in text:
+            if name not in text:
                 problems.append(f'{name}:={value}: does not name the parameter: {text}')
         except Exception as error:  # noqa: BLE001 - any other is a traceback under run_node
             problems.append(f'{name}:={value}: {type(error).__name__}: {error}')
