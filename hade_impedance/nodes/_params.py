@@ -77,13 +77,22 @@ def descriptor(description: str, value_range: tuple[float, float] | None, defaul
 
 
 def declare(node: Node, name: str, default: Any, description: str,
-            value_range: tuple[float, float] | None = None, read_only: bool = True) -> Any:
-    """Declare a parameter and return its value; out-of-range values raise ConfigError."""
+            value_range: tuple[float, float] | None = None, read_only: bool = True,
+            choices: tuple[str, ...] = ()) -> Any:
+    """Declare a parameter and return its value.
+
+    Raises:
+        ConfigError: one line naming the parameter: a value rclpy refuses (type, range), or
+            one not in ``choices`` when they are given (the accepted values listed).
+    """
     try:
         param = node.declare_parameter(name, default,
                                        descriptor(description, value_range, default, read_only))
     except Exception as error:  # rclpy raises several exception types for invalid values
         raise ConfigError(f'parameter {name}: {error}') from error
+    if choices and param.value not in choices:
+        raise ConfigError(f'parameter {name}: expected one of {", ".join(choices)}, got '
+                          f'{param.value!r}')
     return param.value
 
 

@@ -84,9 +84,11 @@ class ImpedanceEstimatorNode(Node):
                       (0.0, 1.0))
         form = declare(self, 'model_form', contact_model.DEFAULT_FORM,
                        "regression form: 'displacement' (eqs. 5-7), 'force' (eq. 9), "
-                       "'velocity' (eq. 11)")
-        algorithm = declare(self, 'algorithm', 'ud', "RLS form: 'ud' (Bierman) or 'covariance'")
-        resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'")
+                       "'velocity' (eq. 11)", choices=contact_model.FORMS)
+        algorithm = declare(self, 'algorithm', 'ud', "RLS form: 'ud' (Bierman) or 'covariance'",
+                            choices=('ud', 'covariance'))
+        resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'",
+                           choices=('mean', 'decimate'))
         warm = declare(self, 'warm_start', False, "start each contact from the previous "
                        "contact's estimate instead of a reset")
         offset = declare(self, 'offset_regressor', False, 'add a constant regressor (an '
@@ -115,7 +117,8 @@ class ImpedanceEstimatorNode(Node):
         self.penetration_source = declare(
             self, 'penetration_source', 'joints', "where the penetration comes from: 'joints' "
             "(a displacement model of joint_states) or 'topic' (<leg>/foot_position, "
-            'geometry_msgs/PointStamped: d = -force_sign * position.<force_axis>, m)')
+            'geometry_msgs/PointStamped: d = -force_sign * position.<force_axis>, m)',
+            choices=('joints', 'topic'))
         if self.penetration_source not in ('joints', 'topic'):
             raise ConfigError(f"penetration_source must be 'joints' or 'topic', got "
                               f'{self.penetration_source!r}')
