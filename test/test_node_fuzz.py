@@ -11,8 +11,9 @@ refusals and the nodes' alike). A few of them run as real executables too: statu
 
 Stamps: the raw sensor nodes get, over DDS, stamps that are negative, the most negative, the
 latest a message can carry (2^31 - 1 s), duplicated, out of order, and a nanosec field past
-10^9: nothing raises out of a callback, negative stamps are counted as drops, the jump back
-after the far future is counted as a source restart, and every message is accounted for.
+10^9: nothing raises out of a callback, negative stamps and those past 10^9 ns are counted as
+drops ('negative_stamp', 'invalid_stamp'), the jump back after the far future is counted as a
+source restart, and every message is accounted for.
 """
 
 from pathlib import Path
@@ -146,10 +147,12 @@ def test_bad_parameters_of_the_executables_are_one_fatal_line(tmp_path):
 
 
 NEGATIVE = [(-1, 0), (-2**31, 0)]
+INVALID = 2
+"""The stamps of STAMPS whose nanosec field is 10^9 or more: dropped as 'invalid_stamp'."""
 STAMPS = ([(1, i * 1_000_000) for i in range(20)] + NEGATIVE
           + [(2**31 - 1, 999_999_999),               # the latest stamp a message can carry
              (1, 21_000_000), (1, 21_000_000),        # back from the far future; a duplicate
-             (1, 4_294_967_295),                      # nanosec past 10^9
+             (1, 4_294_967_295), (1, 1_000_000_000),  # nanosec past 10^9: refused
              (1, 10_000_000)]                         # out of order
           + [(1, (22 + i) * 1_000_000) for i in range(5)])
 
@@ -194,6 +197,7 @@ def test_bad_stamps_are_counted_never_raised(executable, rclpy_context):
             executor.spin_once(timeout_sec=0.05)
         counts, events = node.drops.counts, node.drops.events
         assert counts.get('negative_stamp') == len(NEGATIVE) * len(streams), counts
+        assert counts.get('invalid_stamp') == INVALID * len(streams), counts
         assert events.get('source_restart', 0) >= len(streams), events
         received = getattr(node, 'received', None)
         if received is not None:
