@@ -119,9 +119,33 @@ def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_conte
     assert not problems, '\n'.join(problems)
 
 
+NAMED_CASES = [('impedance_estimator', 'model_form', 'abc', 'displacement, force, velocity'),
+               ('impedance_estimator', 'algorithm', 'qr', 'ud, covariance'),
+               ('feature_extractor', 'window_mode', 'abc', 'fixed, stance, gait'),
+               ('feature_extractor', 'fsr_supply_v', 'nan', '(0, 1e+06]'),
+               ('feature_extractor', 'fsr_half_force_n', 'inf', '(0, 1e+09]'),
+               ('feature_extractor', 'touchdown_on_n', 'nan', '(0, 1e+09]'),
+               ('feature_extractor', 'touchdown_off_n', '-inf', '[0, 1e+09]'),
+               ('feature_extractor', 'touchdown_min_air_s', '1e308', '[0, 5]'),
+               ('feature_extractor', 'sample_rate_hz', '1e308', '(0, 10000]'),
+               ('feature_extractor', 'sample_rate_hz', '99999999999999999999', '(0, 10000]')]
+"""Refusals once without the parameter's name (or an OverflowError): name, accepted values."""
+
+
+@pytest.mark.parametrize(('executable', 'name', 'value', 'accepted'), NAMED_CASES)
+def test_the_nodes_own_refusals_name_the_parameter_and_what_it_accepts(
+        executable, name, value, accepted, rclpy_context):
+    node_class = _node_class(NODE_CLASSES[executable])
+    with pytest.raises(START_ERRORS) as caught:
+        node_class(context=rclpy_context, cli_args=['--ros-args', '-p', f'{name}:={value}'])
+    text = start_error_text(caught.value)
+    assert '\n' not in text
+    assert f'parameter {name}: expected ' in text and accepted in text, text
+
+
 EXECUTABLE_CASES = [('bag_replay', 'rate:=nan'), ('recorder', 'compress:=abc'),
                     ('feature_extractor', 'sample_rate_hz:=1e308')]
-"""One of each kind run for real: rclpy's range check, rclpy's type check, an OverflowError."""
+"""One of each kind run for real: rclpy's range check, rclpy's type check, the node's own."""
 
 
 def test_bad_parameters_of_the_executables_are_one_fatal_line(tmp_path):
