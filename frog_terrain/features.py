@@ -981,9 +981,6 @@ PARAMETER_CHECKS: dict[str, tuple[Any, str]] = {
     'window_gait_fraction': _in(0.0, 1.0, False),
     'sample_rate_hz': _in(0.0, MAX_SAMPLE_RATE_HZ, False),
     'min_sample_fraction': _in(0.0, 1.0),
-    'touchdown_source': (lambda x: x in TOUCHDOWN_SOURCES,
-                         f'one of {", ".join(TOUCHDOWN_SOURCES)}'),
-    'force_baseline': (lambda x: x in FORCE_BASELINES, f'one of {", ".join(FORCE_BASELINES)}'),
     'touchdown_on_n': _in(0.0, 1e9, False),
     'touchdown_off_n': _in(0.0, 1e9),
     'touchdown_min_air_s': _in(0.0, MAX_SWING_S),
@@ -993,7 +990,8 @@ PARAMETER_CHECKS: dict[str, tuple[Any, str]] = {
     'fsr_supply_v': _in(0.0, 1e6, False),
     'fsr_half_force_n': _in(0.0, 1e9, False),
 }
-"""Per extractor parameter (not the layout's): a check of one value and the accepted values."""
+"""Per extractor parameter (not the layout's): a check of one value and the accepted values
+(``touchdown_source`` and ``force_baseline``: ExtractorConfig's refusals name them already)."""
 
 
 def check_parameter(name: str, value: Any) -> None:

@@ -193,7 +193,7 @@ def test_params_file_errors_are_one_line(tmp_path, capsys):
     for text, field in [(PARAMS.replace('joints_per_leg: [3, 3]', 'joints_per_leg: [2, 3]'),
                          'joints_per_leg'),
                         (PARAMS.replace('window_mode: stance', 'window_mode: never'),
-                         'window mode'),
+                         'window_mode'),
                         ('just text', 'not a ROS parameters file')]:
         bad.write_text(text)
         out = tmp_path / 'rows.csv'

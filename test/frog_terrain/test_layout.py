@@ -122,7 +122,7 @@ def test_parameters_give_the_layout_and_name_what_is_wrong():
                           ({'legs': ['a', 'b'], 'joint_names': ['x', 'y', 'z']}, 'joint_names'),
                           ({'force_scale': [1.0, 2.0]}, 'force_scale'),
                           ({'force_units': 'counts'}, 'force_units'),
-                          ({'window_mode': 'always'}, 'window mode'),
+                          ({'window_mode': 'always'}, 'window_mode'),
                           ({'legz': ['a']}, 'legz')]:
         with pytest.raises(FrogTerrainError, match=field) as info:
             config_from_parameters(values)
