@@ -35,6 +35,7 @@ from frog_terrain.features import (
 )
 from frog_terrain.join import SampleJoiner
 from legged_terrain.ros.sensors import FORCE_PARAMETERS, force_readings
+from legged_terrain.ros.time import StampError, checked_ns
 
 EXTRACTOR_NODE = 'feature_extractor'
 """Parameters file sections that end with this name are the feature extractor's."""
@@ -61,8 +62,12 @@ class CollectResult:
 
 
 def _stamp_ns(stamp: Any) -> int:
-    """Return a rosbags builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    """Return a rosbags builtin_interfaces/Time as integer nanoseconds.
+
+    Raises:
+        StampError: a ``nanosec`` of 10^9 or more (the nodes' drop 'invalid_stamp').
+    """
+    return checked_ns(int(stamp.sec), int(stamp.nanosec))
 
 
 def extractor_parameters(path: str | os.PathLike[str],
@@ -249,11 +254,16 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                     progress(f'reading {path}')
                 for message in reader.messages(wanted & present, decode=True):
                     msg = message.decoded
-                    if message.topic == gt_topic:
-                        truth.append((_stamp_ns(msg.header.stamp), str(msg.label)))
+                    kind, leg = topics.get(message.topic, ('truth', ''))
+                    try:
+                        stamp = _stamp_ns(msg.header.stamp)
+                        touchdown = _stamp_ns(msg.touchdown_stamp) if kind == 'contact' else 0
+                    except StampError as error:
+                        drops[error.reason] += 1
                         continue
-                    kind, leg = topics[message.topic]
-                    stamp = _stamp_ns(msg.header.stamp)
+                    if message.topic == gt_topic:
+                        truth.append((stamp, str(msg.label)))
+                        continue
                     if kind == 'state':
                         samples = joiner.add_joint_state(stamp, list(msg.name),
                                                          list(msg.position), list(msg.effort))
@@ -268,8 +278,8 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                         if int(msg.phase) == 1:  # PHASE_SWING: the lift-off
                             extractor.add_liftoff(leg, stamp)
                         elif int(msg.phase) == 2:  # PHASE_COLLIDING: the touchdown
-                            reason = extractor.add_touchdown(
-                                leg, int(msg.step_index), _stamp_ns(msg.touchdown_stamp))
+                            reason = extractor.add_touchdown(leg, int(msg.step_index),
+                                                             touchdown)
                             if reason and reason != 'duplicate_touchdown':
                                 drops[reason] += 1
                         continue

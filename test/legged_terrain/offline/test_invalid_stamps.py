@@ -1,6 +1,7 @@
 """``legged-terrain process`` of a bag with header stamps whose nanosec field is 10^9: counted
 as 'invalid_stamp' by the nodes that read them, the same by columns and by the general path,
-and not used: the output equals that of the bag without those messages.
+and not used: the output equals that of the bag without those messages. ``classify collect``
+(the feature rows of a bag) the same.
 """
 
 from pathlib import Path
@@ -57,3 +58,22 @@ def test_process_counts_invalid_stamps_and_does_not_use_them(tmp_path):
     derived = runs['columns'][1]
     assert len(derived) > 10
     assert derived == runs['general'][1] == runs['kept'][1]
+
+
+def test_classify_collect_counts_invalid_stamps_and_does_not_use_them(tmp_path):
+    from legged_terrain.offline.collect import collect_bags
+
+    topics, messages = read_records(BAGS / 'frog_ps1')
+    chosen = [[i for i, m in enumerate(messages) if m[0] == topic][k]
+              for topic, k in (('/rf/foot_wrench', 1000), ('/joint_states', 2000))]
+    spoiled = list(messages)
+    for i in chosen:
+        topic, stamp, data = messages[i]
+        spoiled[i] = (topic, stamp, data[:8] + struct.pack('<I', 2**32 - 1) + data[12:])
+    kept = [m for i, m in enumerate(messages) if i not in chosen]
+    results = [collect_bags([write_records(tmp_path / name, topics, rows)], label='PS1')
+               for name, rows in (('spoiled', spoiled), ('kept', kept))]
+    assert results[0].drops['invalid_stamp'] == 2
+    assert results[0].drops - results[1].drops == {'invalid_stamp': 2}
+    assert len(results[0].labels) == len(results[1].labels) >= 2
+    assert results[0].features.tobytes() == results[1].features.tobytes()
