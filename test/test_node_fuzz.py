@@ -5,13 +5,15 @@ Parameters: each declared parameter of each node executable's class gets, throug
 the wrong type or an extreme (NaN, inf, negative, huge), chosen per parameter at random with
 a seed of its own per node; at most 20 parameters per node (5 for the slow to build), 140
 cases, to bound the time. A node must either take the value or refuse it with an error
-that ``run_node`` reports in one line (``START_ERRORS``); rclpy's own refusals name the
-parameter. A few of them run as real executables too: status 1, one ``[FATAL]`` line.
+that ``run_node`` reports in one line (``START_ERRORS``) naming the parameter (rclpy's own
+refusals and the nodes' alike). A few of them run as real executables too: status 1, one
+``[FATAL]`` line.
 
 Stamps: the raw sensor nodes get, over DDS, stamps that are negative, the most negative, the
 latest a message can carry (2^31 - 1 s), duplicated, out of order, and a nanosec field past
-10^9: nothing raises out of a callback, negative stamps are counted as drops, the jump back
-after the far future is counted as a source restart, and every message is accounted for.
+10^9: nothing raises out of a callback, negative stamps and those past 10^9 ns are counted as
+drops ('negative_stamp', 'invalid_stamp'), the jump back after the far future is counted as a
+source restart, and every message is accounted for.
 """
 
 from pathlib import Path
@@ -108,8 +110,7 @@ def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_conte
             text = start_error_text(error)
             if '\n' in text or len(text) > 400:
                 problems.append(f'{name}:={value}: not one line: {text!r}')
-            from rclpy.exceptions import ParameterException
-            if isinstance(error, ParameterException) and name not in text:
+            if name not in text:
                 problems.append(f'{name}:={value}: does not name the parameter: {text}')
         except Exception as error:  # noqa: BLE001 - any other is a traceback under run_node
             problems.append(f'{name}:={value}: {type(error).__name__}: {error}')
@@ -118,9 +119,33 @@ def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_conte
     assert not problems, '\n'.join(problems)
 
 
+NAMED_CASES = [('impedance_estimator', 'model_form', 'abc', 'displacement, force, velocity'),
+               ('impedance_estimator', 'algorithm', 'qr', 'ud, covariance'),
+               ('feature_extractor', 'window_mode', 'abc', 'fixed, stance, gait'),
+               ('feature_extractor', 'fsr_supply_v', 'nan', '(0, 1e+06]'),
+               ('feature_extractor', 'fsr_half_force_n', 'inf', '(0, 1e+09]'),
+               ('feature_extractor', 'touchdown_on_n', 'nan', '(0, 1e+09]'),
+               ('feature_extractor', 'touchdown_off_n', '-inf', '[0, 1e+09]'),
+               ('feature_extractor', 'touchdown_min_air_s', '1e308', '[0, 5]'),
+               ('feature_extractor', 'sample_rate_hz', '1e308', '(0, 10000]'),
+               ('feature_extractor', 'sample_rate_hz', '99999999999999999999', '(0, 10000]')]
+"""Refusals once without the parameter's name (or an OverflowError): name, accepted values."""
+
+
+@pytest.mark.parametrize(('executable', 'name', 'value', 'accepted'), NAMED_CASES)
+def test_the_nodes_own_refusals_name_the_parameter_and_what_it_accepts(
+        executable, name, value, accepted, rclpy_context):
+    node_class = _node_class(NODE_CLASSES[executable])
+    with pytest.raises(START_ERRORS) as caught:
+        node_class(context=rclpy_context, cli_args=['--ros-args', '-p', f'{name}:={value}'])
+    text = start_error_text(caught.value)
+    assert '\n' not in text
+    assert f'parameter {name}: expected ' in text and accepted in text, text
+
+
 EXECUTABLE_CASES = [('bag_replay', 'rate:=nan'), ('recorder', 'compress:=abc'),
                     ('feature_extractor', 'sample_rate_hz:=1e308')]
-"""One of each kind run for real: rclpy's range check, rclpy's type check, an OverflowError."""
+"""One of each kind run for real: rclpy's range check, rclpy's type check, the node's own."""
 
 
 def test_bad_parameters_of_the_executables_are_one_fatal_line(tmp_path):
@@ -146,10 +171,12 @@ def test_bad_parameters_of_the_executables_are_one_fatal_line(tmp_path):
 
 
 NEGATIVE = [(-1, 0), (-2**31, 0)]
+INVALID = 2
+"""The stamps of STAMPS whose nanosec field is 10^9 or more: dropped as 'invalid_stamp'."""
 STAMPS = ([(1, i * 1_000_000) for i in range(20)] + NEGATIVE
           + [(2**31 - 1, 999_999_999),               # the latest stamp a message can carry
              (1, 21_000_000), (1, 21_000_000),        # back from the far future; a duplicate
-             (1, 4_294_967_295),                      # nanosec past 10^9
+             (1, 4_294_967_295), (1, 1_000_000_000),  # nanosec past 10^9: refused
              (1, 10_000_000)]                         # out of order
           + [(1, (22 + i) * 1_000_000) for i in range(5)])
 
@@ -194,6 +221,7 @@ def test_bad_stamps_are_counted_never_raised(executable, rclpy_context):
             executor.spin_once(timeout_sec=0.05)
         counts, events = node.drops.counts, node.drops.events
         assert counts.get('negative_stamp') == len(NEGATIVE) * len(streams), counts
+        assert counts.get('invalid_stamp') == INVALID * len(streams), counts
         assert events.get('source_restart', 0) >= len(streams), events
         received = getattr(node, 'received', None)
         if received is not None:

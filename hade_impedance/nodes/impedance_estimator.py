@@ -33,7 +33,7 @@ from legged_terrain.ros.sensors import (
 )
 from legged_terrain.ros.stamps import order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
-from legged_terrain.ros.time import NS_PER_S, stamp_to_ns
+from legged_terrain.ros.time import NS_PER_S, StampError, stamp_to_ns
 
 
 class ImpedanceEstimatorNode(Node):
@@ -84,9 +84,11 @@ class ImpedanceEstimatorNode(Node):
                       (0.0, 1.0))
         form = declare(self, 'model_form', contact_model.DEFAULT_FORM,
                        "regression form: 'displacement' (eqs. 5-7), 'force' (eq. 9), "
-                       "'velocity' (eq. 11)")
-        algorithm = declare(self, 'algorithm', 'ud', "RLS form: 'ud' (Bierman) or 'covariance'")
-        resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'")
+                       "'velocity' (eq. 11)", choices=contact_model.FORMS)
+        algorithm = declare(self, 'algorithm', 'ud', "RLS form: 'ud' (Bierman) or 'covariance'",
+                            choices=('ud', 'covariance'))
+        resample = declare(self, 'resample', 'mean', "'mean' (bin average) or 'decimate'",
+                           choices=('mean', 'decimate'))
         warm = declare(self, 'warm_start', False, "start each contact from the previous "
                        "contact's estimate instead of a reset")
         offset = declare(self, 'offset_regressor', False, 'add a constant regressor (an '
@@ -115,7 +117,8 @@ class ImpedanceEstimatorNode(Node):
         self.penetration_source = declare(
             self, 'penetration_source', 'joints', "where the penetration comes from: 'joints' "
             "(a displacement model of joint_states) or 'topic' (<leg>/foot_position, "
-            'geometry_msgs/PointStamped: d = -force_sign * position.<force_axis>, m)')
+            'geometry_msgs/PointStamped: d = -force_sign * position.<force_axis>, m)',
+            choices=('joints', 'topic'))
         if self.penetration_source not in ('joints', 'topic'):
             raise ConfigError(f"penetration_source must be 'joints' or 'topic', got "
                               f'{self.penetration_source!r}')
@@ -191,6 +194,9 @@ class ImpedanceEstimatorNode(Node):
     def _on_joints(self, data: bytes) -> None:
         try:
             ns, names, position, _ = self._joint_states.read(data)
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
         except (ValueError, struct.error, UnicodeDecodeError):
             self.drops.drop('malformed_message')
             return
@@ -220,7 +226,11 @@ class ImpedanceEstimatorNode(Node):
         d = -force_sign * position.<force_axis>: the ground pushes the foot along +force_sign *
         axis, so the foot sinks along the opposite direction; the core takes d - d(touchdown).
         """
-        ns = stamp_to_ns(msg.header.stamp)
+        try:
+            ns = stamp_to_ns(msg.header.stamp, 'header.stamp')
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
         self._check_restart(ns, f'{leg}/foot_position')
         reading = self.force_readings[leg]
         p = msg.point
