@@ -121,6 +121,35 @@ frog_contact_detector:
     settle_s: 0.05
     steady_window_s: 0.1
 
+frog_impedance_estimator:         # the seeds fused: HADE's estimator on FROG-I's legs
+  ros__parameters:
+    legs: [rf, lf, rh, lh]
+    # penetration: the hip-to-shank-end extension of the thigh and shank (0.39 m each); the
+    # knee angle is measured from the thigh backwards, so it enters the chain negated
+    rf.displacement_joints: [rf_hip, rf_knee]
+    rf.displacement_link_lengths_m: [0.39, 0.39]
+    rf.displacement_joint_signs: [1.0, -1.0]
+    lf.displacement_joints: [lf_hip, lf_knee]
+    lf.displacement_link_lengths_m: [0.39, 0.39]
+    lf.displacement_joint_signs: [1.0, -1.0]
+    rh.displacement_joints: [rh_hip, rh_knee]
+    rh.displacement_link_lengths_m: [0.39, 0.39]
+    rh.displacement_joint_signs: [1.0, -1.0]
+    lh.displacement_joints: [lh_hip, lh_knee]
+    lh.displacement_link_lengths_m: [0.39, 0.39]
+    lh.displacement_joint_signs: [1.0, -1.0]
+    # the same contact detection as frog_contact_detector (sample-exact gating)
+    initial_phase: auto
+    offset_known: true
+    initial_offset_n: 0.0
+    init_duration_s: 0.05
+    threshold_sigma: 5.0
+    min_threshold_n: 10.0
+    hysteresis: 0.5
+    debounce_samples: 3
+    settle_s: 0.05
+    steady_window_s: 0.1
+
 frog_gait_adapter:
   ros__parameters:
     legs: [rf, lf, rh, lh]

@@ -35,6 +35,9 @@ from hade_impedance.rls import batch_least_squares
 
 FloatArray = npt.NDArray[np.float64]
 
+FROG_JOINT_SIGNS: tuple[float, ...] = (1.0, -1.0)
+"""FROG-I's hip angle turns as the model's; its knee angle is measured from the thigh backwards."""
+
 IMPEDANCE_STATS: tuple[str, ...] = ('stiffness', 'damping')
 """Per leg: k (N/m) and b (N*s/m) of HADE's eq. (1)."""
 
@@ -82,21 +85,16 @@ class ImpedanceConfig:
             raise FrogTerrainError(f'impedance min_bins must be >= 3, got {self.min_bins}')
 
     def leg_model(self, hip: str = 'hip', knee: str = 'knee') -> PlanarLegModel:
-        """Return the planar kinematics of one leg (angles: hip, then minus the knee angle)."""
-        return PlanarLegModel(joints=(hip, knee), link_lengths_m=(self.thigh_m, self.shank_m))
+        """Return the planar kinematics of one leg (the knee angle enters negated)."""
+        return PlanarLegModel(joints=(hip, knee), link_lengths_m=(self.thigh_m, self.shank_m),
+                              joint_signs=FROG_JOINT_SIGNS)
 
 
 def leg_extension(model: PlanarLegModel, hip_rad: FloatArray,
                   knee_rad: FloatArray) -> FloatArray:
-    """Return d, m: the vertical hip-to-shank-end distance of FROG-I's joint angles (rad).
-
-    The model's relative angles are (hip, -knee): FROG-I's knee angle is measured from the
-    thigh backwards. Vectorised form of ``model.evaluate`` over the samples.
-    """
-    hip = np.asarray(hip_rad, dtype=np.float64)
-    phi2 = hip - np.asarray(knee_rad, dtype=np.float64)
-    length1, length2 = model.link_lengths_m
-    return model.offset_m + length1 * np.cos(hip) + length2 * np.cos(phi2)
+    """Return d, m: the vertical hip-to-shank-end distance of FROG-I's joint angles (rad)."""
+    return model.evaluate_array(np.column_stack([np.asarray(hip_rad, dtype=np.float64),
+                                                 np.asarray(knee_rad, dtype=np.float64)]))
 
 
 class ImpedanceTracker:

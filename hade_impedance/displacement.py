@@ -20,8 +20,12 @@ A leg of 2 or 3 revolute joints in one plane (the sagittal plane of a quadruped'
 uses :class:`PlanarLegModel` instead: ``d`` is the vertical distance from the first joint to the
 foot computed from the link lengths,
 
-    phi_i = q_1 + ... + q_i                                (link i's angle from straight down)
+    phi_i = s_1 q_1 + ... + s_i q_i                        (link i's angle from straight down)
     d(q) = offset + sum_i L_i cos(phi_i)                   [m]
+
+where the sign ``s_j`` of a joint is +1 when its angle turns the same way as the one before it
+(the model's relative angles) and -1 when the robot measures it the other way round (FROG-I's
+knee angle, measured from the thigh backwards),
 
 so a foot pushed into the ground while the body holds its height extends the leg and gives a
 positive delta, as with the linear map. Body motion is not in ``d`` (no body height is read).
@@ -95,11 +99,14 @@ class PlanarLegModel:
         joints: joint names, hip first, as in sensor_msgs/JointState.name (2 or 3).
         link_lengths_m: length of each link, m, in the order of ``joints`` (same count).
         offset_m: constant added, m.
+        joint_signs: +1 or -1 per joint, the direction of its angle in the chain (see the
+            module docstring); empty = all +1.
     """
 
     joints: tuple[str, ...]
     link_lengths_m: tuple[float, ...]
     offset_m: float = 0.0
+    joint_signs: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         """Validate."""
@@ -116,6 +123,17 @@ class PlanarLegModel:
                               f'got {self.link_lengths_m}')
         if not math.isfinite(self.offset_m):
             raise ConfigError('planar leg kinematics: offset must be finite')
+        if self.joint_signs and len(self.joint_signs) != len(self.joints):
+            raise ConfigError(f'planar leg kinematics: {len(self.joints)} joints but '
+                              f'{len(self.joint_signs)} joint signs')
+        if any(s not in (1.0, -1.0) for s in self.joint_signs):
+            raise ConfigError(f'planar leg kinematics: joint signs must be 1 or -1, got '
+                              f'{self.joint_signs}')
+
+    @property
+    def signs(self) -> tuple[float, ...]:
+        """Return the sign of each joint's angle (all +1 when none were given)."""
+        return self.joint_signs or (1.0,) * len(self.joints)
 
     def evaluate(self, positions: Sequence[float] | FloatArray) -> float:
         """Return d (m) for joint angles (rad) given in the order of ``joints``."""
@@ -123,10 +141,19 @@ class PlanarLegModel:
             raise ConfigError(f'expected {len(self.link_lengths_m)} positions, '
                               f'got {len(positions)}')
         d, phi = self.offset_m, 0.0
-        for length, q in zip(self.link_lengths_m, positions, strict=True):
-            phi += float(q)  # relative joint angles add up along the chain
+        for length, sign, q in zip(self.link_lengths_m, self.signs, positions, strict=True):
+            phi += sign * float(q)  # relative joint angles add up along the chain
             d += length * math.cos(phi)
         return d
+
+    def evaluate_array(self, positions: FloatArray) -> FloatArray:
+        """Return d (m) for each row of ``positions`` (samples x joints, rad): vectorised."""
+        q = np.asarray(positions, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != len(self.joints):
+            raise ConfigError(f'expected samples x {len(self.joints)} positions, got shape '
+                              f'{q.shape}')
+        phi = np.cumsum(q * np.asarray(self.signs), axis=1)
+        return self.offset_m + np.cos(phi) @ np.asarray(self.link_lengths_m)
 
     def evaluate_named(self, positions: Mapping[str, float]) -> float:
         """Return d (m) from a name -> angle (rad) mapping; KeyError names a missing joint."""

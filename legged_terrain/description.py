@@ -101,6 +101,8 @@ class Penetration:
         joints: the joints it reads (linear, planar), as in JointState.name.
         gains_m_per_unit: m per unit of each joint (linear).
         link_lengths_m: m, hip first (planar).
+        joint_signs: +1 or -1 per joint, the direction of its angle in the chain (planar;
+            empty = all +1).
         topic: the foot-position topic (topic).
     """
 
@@ -108,6 +110,7 @@ class Penetration:
     joints: tuple[str, ...] = ()
     gains_m_per_unit: tuple[float, ...] = ()
     link_lengths_m: tuple[float, ...] = ()
+    joint_signs: tuple[float, ...] = ()
     topic: str = ''
 
 
@@ -432,7 +435,8 @@ class _Reader:
                            known, reading, fsr)
 
     def penetration(self, data: Any, where: str, joints: tuple[str, ...]) -> Penetration:
-        keys = ('method', 'joints', 'gains_m_per_unit', 'link_lengths_m', 'topic')
+        keys = ('method', 'joints', 'gains_m_per_unit', 'link_lengths_m', 'topic', 'joint_signs')
+        optional = {'planar': ('joint_signs',)}
         p = self.mapping(data, where, keys, ('method',))
         method = self.choice(p['method'], f'{where}.method', PENETRATION_METHODS)
         needed = {'linear': ('joints', 'gains_m_per_unit'), 'planar': ('joints', 'link_lengths_m'),
@@ -440,7 +444,7 @@ class _Reader:
         for key in keys[1:]:
             if key in needed and key not in p:
                 raise self.fail(f'{where}.{key}', f'missing (method {method})')
-            if key not in needed and key in p:
+            if key not in needed and key in p and key not in optional.get(method, ()):
                 raise self.fail(f'{where}.{key}', f'contradicts method {method}')
         if method == 'topic':
             return Penetration(method, topic=self.topic(p['topic'], f'{where}.topic'))
@@ -462,7 +466,14 @@ class _Reader:
             PlanarLegModel(used, lengths)
         except ConfigError as error:
             raise self.fail(f'{where}.link_lengths_m', str(error)) from None
-        return Penetration(method, used, link_lengths_m=lengths)
+        signs: tuple[float, ...] = ()
+        if 'joint_signs' in p:
+            signs = self.numbers(p['joint_signs'], f'{where}.joint_signs', False)
+            try:
+                PlanarLegModel(used, lengths, joint_signs=signs)
+            except ConfigError as error:
+                raise self.fail(f'{where}.joint_signs', str(error)) from None
+        return Penetration(method, used, link_lengths_m=lengths, joint_signs=signs)
 
     def check_across_legs(self, legs: tuple[Leg, ...], joint_states: str,
                           joint_commands: str) -> None:
@@ -613,6 +624,8 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
                 estimator[f'{leg.name}.displacement_gains'] = list(p.gains_m_per_unit)
             else:
                 estimator[f'{leg.name}.displacement_link_lengths_m'] = list(p.link_lengths_m)
+                if p.joint_signs:
+                    estimator[f'{leg.name}.displacement_joint_signs'] = list(p.joint_signs)
         params['impedance_estimator'] = estimator
     if description.has_classifier:
         params['feature_extractor'] = feature_parameters(description)

@@ -1,5 +1,6 @@
 # The FROG-I quadruped (seeds/001): four legs rf, lf, rh, lh of a hip and a knee, FSR foot
-# sensors, joint commands and motor currents, 500 Hz. Fields: docs/robot_description.md.
+# sensors, joint commands and motor currents, 500 Hz; the impedance of each step is identified
+# from the leg kinematics too. Fields: docs/robot_description.md.
 name: frog
 simulator: frog_simulator
 joint_states: /joint_states
@@ -20,7 +21,11 @@ legs:
       in_air_reading: 0.0
       fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}    # eq. (16) counts volts
     joints: [rf_hip, rf_knee]
-    penetration: {method: none}      # FROG-I identifies no impedance
+    # The impedance of each step (the seeds fused, issue 18): the vertical hip-to-shank-end
+    # distance of the thigh and shank (0.39 m each, Sec. 2); FROG-I measures its knee angle
+    # from the thigh backwards, so it enters the chain negated.
+    penetration: {method: planar, joints: [rf_hip, rf_knee], link_lengths_m: [0.39, 0.39],
+                  joint_signs: [1, -1]}
   lf:
     force:
       topic: /lf/foot_wrench
@@ -32,7 +37,8 @@ legs:
       in_air_reading: 0.0
       fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}
     joints: [lf_hip, lf_knee]
-    penetration: {method: none}
+    penetration: {method: planar, joints: [lf_hip, lf_knee], link_lengths_m: [0.39, 0.39],
+                  joint_signs: [1, -1]}
   rh:
     force:
       topic: /rh/foot_wrench
@@ -44,7 +50,8 @@ legs:
       in_air_reading: 0.0
       fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}
     joints: [rh_hip, rh_knee]
-    penetration: {method: none}
+    penetration: {method: planar, joints: [rh_hip, rh_knee], link_lengths_m: [0.39, 0.39],
+                  joint_signs: [1, -1]}
   lh:
     force:
       topic: /lh/foot_wrench
@@ -56,7 +63,8 @@ legs:
       in_air_reading: 0.0
       fsr: {supply_v: 5.0, half_force_n: 120.0, threshold_v: 3.0}
     joints: [lh_hip, lh_knee]
-    penetration: {method: none}
+    penetration: {method: planar, joints: [lh_hip, lh_knee], link_lengths_m: [0.39, 0.39],
+                  joint_signs: [1, -1]}
 contact:
   initial_phase: auto              # FROG-I starts standing; the detector learns each foot
   init_duration_s: 0.05

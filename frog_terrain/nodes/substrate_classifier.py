@@ -22,6 +22,8 @@ from frog_terrain.nodes.terrain_msgs import (
 from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
+from legged_terrain.ros.stamps import MessageClock, restart_text
+from legged_terrain.ros.time import StampError, stamp_to_ns
 
 DEFAULT_MODEL = Path(frog_terrain.__file__).resolve().parent / 'data' / 'frog_default_model.npz'
 """The shipped model (package data), trained on the simulator's five substrates."""
@@ -49,8 +51,11 @@ class SubstrateClassifierNode(Node):
     and the layout parameters of the feature extractor (``description``, ``legs``, ``joints``
     or ``joint_names`` with ``joints_per_leg``, ``force_scale``, ``force_units``,
     ``use_commands``, ``use_efforts``; FROG-I's by default; ``legs`` also name the impedance
-    topics). The node refuses to start (ValueError in one line saying why) without a usable
-    model, or with a model trained for another layout (naming what differs).
+    topics), ``clock_jump_back_s`` (s, 1): a step or an impedance stamped this far behind the
+    newest one is a restarted source, and the legs' impedance of before is forgotten (counted
+    as the event ``source_restart``). The node refuses to start (ValueError in one line saying
+    why) without a usable model, or with a model trained for another layout (naming what
+    differs).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -69,6 +74,11 @@ class SubstrateClassifierNode(Node):
             description='node time without a step after which the estimate is STALE, s '
                         '(0 = never)', **ro,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        declare(self, 'clock_jump_back_s', 1.0, ParameterDescriptor(
+            description='stamps this far behind the newest one are a restarted source: the '
+                        "legs' impedance is forgotten, s", **ro,
+            floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=1e6)]))
+        self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value))
         # The layout of the robot (the same parameters as the feature extractor's): a model
         # trained for another one is refused. Its legs' <leg>/impedance give k and b.
         layout = declare_layout(self)
@@ -122,8 +132,23 @@ class SubstrateClassifierNode(Node):
         return (statistics.median(v[0] for v in values),
                 statistics.median(v[1] for v in values))
 
+    def _observe(self, stamp_ns: int, topic: str) -> None:
+        """Forget the legs' impedance when ``stamp_ns`` shows a restarted source."""
+        if self.clock.observe(stamp_ns):
+            self._impedance.clear()
+            self.drops.event('source_restart', restart_text(self.clock, topic))
+
     def _on_impedance(self, leg: str, msg: ImpedanceEstimate) -> None:
         """Keep the latest FINAL impedance of a leg."""
+        try:
+            stamp_ns = stamp_to_ns(msg.header.stamp)
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
+        if stamp_ns < 0:
+            self.drops.drop('negative_stamp')
+            return
+        self._observe(stamp_ns, f'{leg}/impedance')
         if msg.status != ImpedanceEstimate.STATUS_FINAL:
             return
         if not (math.isfinite(msg.stiffness_n_per_m) and math.isfinite(msg.damping_n_s_per_m)):
@@ -133,10 +158,17 @@ class SubstrateClassifierNode(Node):
 
     def _on_features(self, msg: StepFeatures) -> None:
         """Classify one step and publish the estimate."""
-        self.classify(step_features_from_msg(msg))
+        try:
+            v = step_features_from_msg(msg)
+        except StampError as error:
+            self.drops.drop(error.reason)
+            return
+        self.classify(v)
 
     def classify(self, v: StepFeatureVector) -> None:
         """Classify one step and publish the estimate ('unknown' when it cannot be)."""
+        if v.stamp_ns >= 0:
+            self._observe(v.stamp_ns, 'step_features')
         stiffness, damping = self._impedance_fields()
         try:
             x = align_features(self.model.names, v.names, v.values)

@@ -62,7 +62,8 @@ class ImpedanceEstimatorNode(Node):
     ``<leg>.displacement_joints`` and ``<leg>.displacement_gains`` (default
     ``<leg>_rail, <leg>_hip, <leg>_knee`` with gains -1, 0.5, 0.5), or instead of the gains
     ``<leg>.displacement_link_lengths_m`` (m, hip first; planar kinematics of 2 or 3 joints,
-    ``hade_impedance.displacement.PlanarLegModel``; default [0.0] = the linear map); or
+    ``hade_impedance.displacement.PlanarLegModel``; default [0.0] = the linear map) with
+    ``<leg>.displacement_joint_signs`` (+1 or -1 per joint; default [0.0] = all +1); or
     ``penetration_source`` 'topic' (default 'joints'): no joint_states, but ``<leg>/foot_position``
     (geometry_msgs/PointStamped, m, qos.SENSOR), d = -force_sign * position.<force_axis>; the
     contact parameters; and
@@ -132,9 +133,13 @@ class ImpedanceEstimatorNode(Node):
             links = declare(self, f'{leg}.displacement_link_lengths_m', [0.0],
                             f'link lengths of leg {leg}, m, hip first: planar kinematics of its '
                             f'2 or 3 displacement_joints instead of the gains ([0.0] = none)')
+            signs = declare(self, f'{leg}.displacement_joint_signs', [0.0],
+                            f'with link lengths: +1 or -1 per joint of leg {leg}, the direction '
+                            'of its angle in the chain ([0.0] = all +1)')
             if list(links) != [0.0]:
-                self.models[leg] = PlanarLegModel(joints=tuple(joints),
-                                                  link_lengths_m=tuple(float(x) for x in links))
+                self.models[leg] = PlanarLegModel(
+                    joints=tuple(joints), link_lengths_m=tuple(float(x) for x in links),
+                    joint_signs=() if list(signs) == [0.0] else tuple(float(x) for x in signs))
             else:
                 self.models[leg] = DisplacementModel(joints=tuple(joints),
                                                      gains=tuple(float(g) for g in gains))

@@ -11,7 +11,7 @@ gives live over DDS at real time (``terrain_graph``, the launch file).
    identified k and b, and the leg stiffness set-point that keeps the total leg-ground stiffness
    at the target.
 2. FROG-I (seed 001): the crawl gait on each of the five substrates; per step the classified
-   substrate and the adapted gait.
+   substrate and the adapted gait, per contact the identified impedance.
 3. A summary against the simulators' ground truth.
 
 With both robots (the default) the FROG-I half runs in a second process at the same time, and
@@ -20,8 +20,11 @@ its lines follow the HADE leg's.
 
 import argparse
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+import itertools
 import math
+import statistics
 import sys
 import time
 from typing import Any
@@ -41,6 +44,8 @@ class _Record:
     walks: list[Any] = field(default_factory=list)  # FROG-I walks (live_training.Walk)
     frog_windows: list[tuple[int, float, str, str]] = field(default_factory=list)
     # (walk, touchdown s from the walk's start, truth or '' across a change, label published)
+    frog_impedance: list[tuple[str, Any]] = field(default_factory=list)
+    # (truth or '' across a change, the estimator's last message of a FROG-I contact)
 
 
 def _deg(rad: float) -> float:
@@ -136,7 +141,7 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out,
     # substrates is one change. The classifier and the gait adapter live on; message time runs.
     walks = demo_walks(args.substrates, args.frog_duration_s)
     record.walks = walks
-    state = {'walk': 0, 'start_s': 0.0, 'window_s': 2.2}
+    state: dict[str, Any] = {'walk': 0, 'start_s': 0.0, 'window_s': 2.2, 'gait_text': ''}
 
     def on_publish(published) -> None:
         record.messages += 1
@@ -160,8 +165,16 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out,
                   file=out)
         elif published.topic == '/gait/parameters':
             record.gait.append(published.message)
-            if record.terrain:
-                print(f'         {_gait_text(published.message)}', file=out)
+            text = _gait_text(published.message)
+            if record.terrain and text != state.get('gait_text'):  # each change, once
+                print(f'         {text}', file=out)
+                state['gait_text'] = text
+        elif published.topic.endswith('/impedance') and published.message.status != 0:
+            message = published.message  # a contact's last estimate (not IDENTIFYING)
+            touchdown_s = _stamp_s(message.touchdown_stamp) - state['start_s']
+            truth = walks[state['walk']].label_of(touchdown_s,
+                                                  touchdown_s + message.contact_duration_s)
+            record.frog_impedance.append((truth, message))
 
     bus = InProcessBus(on_publish=on_publish)
     with bus.capturing():
@@ -173,13 +186,14 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out,
     for index, walk in enumerate(walks):
         first = walk.segments[0][0]
         with bus.capturing():
-            nodes = graph.build_processing(robot, context=context,
-                                           only=('contact_detector', 'feature_extractor'))
+            nodes = graph.build_processing(robot, context=context, only=(
+                'contact_detector', 'impedance_estimator', 'feature_extractor'))
             simulator = graph.build_node(robot, 'frog_simulator', context=context, overrides={
                 'seed': args.seed + index, 'publish_clock': False, 'substrate': first,
                 'start_time_s': start_s})
+        extractor = next(n for n in nodes if n.has_parameter('window_s'))
         state.update(walk=index, start_s=start_s,
-                     window_s=float(nodes[1].get_parameter('window_s').value))
+                     window_s=float(extractor.get_parameter('window_s').value))
         for node in nodes + [simulator]:
             bus.attach(node)
         rate = simulator.sim.config.sample_rate_hz
@@ -281,6 +295,8 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
                               for pair, r in ranks.items()), file=out)
             print(f'    recognised within 2 windows: {sum(1 for r in seen if r <= 2)} of '
                   f'{len(ranks)}', file=out)
+    if record.frog_impedance:
+        _frog_impedance_summary(args, record, out)
     if record.gait:
         last = record.gait[-1]
         print(f'  last gait parameters: {_gait_text(last)}', file=out)
@@ -288,6 +304,57 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
         print('  nothing was estimated', file=out)
         status = 1
     return status
+
+
+def _frog_impedance_summary(args: argparse.Namespace, record: _Record, out) -> None:
+    """Print the impedance the graph identified on FROG-I's steps, per substrate."""
+    from frog_terrain.substrates import SUBSTRATES
+
+    print('  FROG-I: impedance identified per contact by the impedance estimator (penetration '
+          "= the leg's hip-to-foot extension from its joint angles; FINAL estimates fill the "
+          "terrain estimate's stiffness fields); toe+ground: the series stiffness of the "
+          "simulator's toe spring and the substrate, for scale (the extension also holds the "
+          "body's motion)", file=out)
+    print(f'    {"substrate":<10}{"contacts":>9}{"final":>7}{"unreliable":>11}{"other":>7}'
+          f'{"k median N/m":>14}{"b median N s/m":>16}{"toe+ground N/m":>16}', file=out)
+    toe = _frog_toe_stiffness()
+    for substrate in args.substrates:
+        messages = [m for truth, m in record.frog_impedance if truth == substrate]
+        finals = [m for m in messages if m.status == m.STATUS_FINAL]
+        unreliable = sum(1 for m in messages if m.status == m.STATUS_UNRELIABLE)
+        k_text = b_text = '-'
+        if finals:
+            k_text = f'{statistics.median(m.stiffness_n_per_m for m in finals):.0f}'
+            b_text = f'{statistics.median(m.damping_n_s_per_m for m in finals):.0f}'
+        ground = SUBSTRATES[substrate].stiffness_n_per_m
+        series = 1.0 / (1.0 / toe + 1.0 / ground)
+        print(f'    {substrate:<10}{len(messages):>9}{len(finals):>7}{unreliable:>11}'
+              f'{len(messages) - len(finals) - unreliable:>7}{k_text:>14}{b_text:>16}'
+              f'{series:16.0f}', file=out)
+    ranked = frog_stiffness_ranking(record, args.substrates)
+    if ranked is not None:
+        print(f'    the median stiffness {"falls" if ranked else "does not fall"} from the '
+              'firmest substrate to the softest', file=out)
+
+
+def _frog_toe_stiffness() -> float:
+    from frog_terrain.simulator import FrogConfig
+    return FrogConfig().toe_stiffness_n_per_m
+
+
+def frog_stiffness_ranking(record: _Record, substrates: Sequence[str]) -> bool | None:
+    """Return whether the median FINAL stiffness falls from ESBR to PS4 (None: too few)."""
+    from frog_terrain.substrates import SUBSTRATE_NAMES
+
+    medians = []
+    for substrate in sorted(substrates, key=SUBSTRATE_NAMES.index):
+        ks = [m.stiffness_n_per_m for truth, m in record.frog_impedance
+              if truth == substrate and m.status == m.STATUS_FINAL]
+        if ks:
+            medians.append(statistics.median(ks))
+    if len(medians) < 2:
+        return None
+    return all(a > b for a, b in itertools.pairwise(medians))
 
 
 def _frog_child(args: argparse.Namespace):

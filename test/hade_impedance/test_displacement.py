@@ -1,5 +1,6 @@
 import math
 
+import numpy as np
 import pytest
 
 from hade_impedance.displacement import DisplacementModel, PlanarLegModel
@@ -58,6 +59,36 @@ def test_planar_penetration_is_positive_into_the_ground():
     crouched = model.evaluate([0.8, -1.6])
     extended = model.evaluate([0.75, -1.5])  # the knee opens as the foot sinks in
     assert extended - crouched > 0.0
+
+
+def test_planar_joint_signs_turn_a_joint_angle_the_other_way():
+    # FROG-I: the knee angle is measured from the thigh backwards, the shank at q_hip - q_knee
+    model = PlanarLegModel(('hip', 'knee'), (0.39, 0.39), joint_signs=(1.0, -1.0))
+    hip, knee = math.radians(15), math.radians(28)
+    assert model.evaluate([hip, knee]) == pytest.approx(
+        0.39 * math.cos(hip) + 0.39 * math.cos(hip - knee))
+    unsigned = PlanarLegModel(('hip', 'knee'), (0.39, 0.39))
+    assert unsigned.signs == (1.0, 1.0)
+    assert model.evaluate([hip, knee]) == pytest.approx(unsigned.evaluate([hip, -knee]))
+
+
+def test_planar_evaluate_array_is_evaluate_row_by_row():
+    model = PlanarLegModel(('hip', 'knee', 'ankle'), (0.3, 0.3, 0.1), offset_m=-0.5,
+                           joint_signs=(1.0, -1.0, 1.0))
+    q = np.random.default_rng(3).uniform(-1.5, 1.5, size=(50, 3))
+    np.testing.assert_allclose(model.evaluate_array(q), [model.evaluate(row) for row in q],
+                               rtol=0, atol=1e-12)
+    with pytest.raises(ConfigError, match='samples x 3 positions'):
+        model.evaluate_array(q[:, :2])
+
+
+@pytest.mark.parametrize(('signs', 'match'), [
+    ((1.0,), '2 joints but 1 joint signs'),
+    ((1.0, 0.5), 'joint signs must be 1 or -1'),
+    ((1.0, math.nan), 'joint signs must be 1 or -1')])
+def test_planar_bad_joint_signs(signs, match):
+    with pytest.raises(ConfigError, match=match):
+        PlanarLegModel(('a', 'b'), (0.2, 0.2), joint_signs=signs)
 
 
 @pytest.mark.parametrize(('joints', 'lengths', 'match'), [

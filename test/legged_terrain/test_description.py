@@ -28,8 +28,10 @@ def test_the_shipped_descriptions_load_by_name_and_by_path():
     frog = d.load_description('frog')
     assert frog.leg_names == ('rf', 'lf', 'rh', 'lh')
     assert frog.joint_commands == '/joint_commands' and frog.has_classifier
-    assert d.processing_nodes(frog) == ('contact_detector', 'feature_extractor',
-                                        'substrate_classifier', 'gait_adapter')
+    assert d.processing_nodes(frog) == ('contact_detector', 'impedance_estimator',
+                                        'feature_extractor', 'substrate_classifier',
+                                        'gait_adapter')
+    assert frog.legs[0].penetration.joint_signs == (1.0, -1.0)   # FROG-I's knee convention
     hade = d.load_description(ROOT / 'robots' / 'hade.yaml')
     assert hade.leg_names == ('hade',) and hade.has_impedance and not hade.has_classifier
     generic = d.load_description(str(GENERIC))
@@ -47,8 +49,11 @@ def test_a_description_maps_onto_the_nodes_parameters():
     estimator = params['impedance_estimator']
     assert estimator['FR.displacement_joints'] == ['FR_thigh_joint', 'FR_calf_joint']
     assert estimator['FR.displacement_link_lengths_m'] == [0.213, 0.213]
+    assert 'FR.displacement_joint_signs' not in estimator     # none given: all +1
     frog = d.node_parameters(d.load_description('frog'))
     assert frog['contact_detector']['offset_known'] is True  # in_air_known: true
+    assert frog['impedance_estimator']['rf.displacement_joint_signs'] == [1.0, -1.0]
+    assert frog['impedance_estimator']['rf.displacement_link_lengths_m'] == [0.39, 0.39]
     assert frog['feature_extractor']['joints'] == ['hip', 'knee']
     assert frog['substrate_classifier']['model_path'] == ''  # 'default': the shipped model
 
@@ -108,6 +113,12 @@ BAD = [
      'contradicts method planar'),
     ('legs.FR.penetration', {'method': 'none'}, 'legs.FL.penetration.method',
      'contradicts leg FR'),
+    ('legs.FR.penetration.joint_signs', [1, 0.5], 'legs.FR.penetration.joint_signs',
+     'joint signs must be 1 or -1'),
+    ('legs.FR.penetration.joint_signs', [1, -1, 1], 'legs.FR.penetration.joint_signs',
+     '2 joints but 3 joint signs'),
+    ('legs.FR.penetration.joint_signs', 'minus', 'legs.FR.penetration.joint_signs',
+     'list of numbers'),
     ('rates.force_hz', _DELETE, 'rates.force_hz', 'missing'),
     ('rates.joint_states_hz', -500, 'rates.joint_states_hz', '> 0'),
     ('joint_commands', 'commands', 'joint_commands', 'absolute topic'),

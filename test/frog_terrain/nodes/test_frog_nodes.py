@@ -503,3 +503,55 @@ def test_classifier_reorders_steps_into_the_moving_legs_frame(harness, tmp_path,
     assert by_step[3].label == 'PS2'  # reordered by its leg, lf
     assert by_step[4].label == 'unknown'  # a leg outside the frame: nothing to reorder by
     assert classifier.drops.counts['unknown_moving_leg'] == 1
+
+
+def _impedance(stamp_s: float, status: int, k: float, b: float):
+    from builtin_interfaces.msg import Time
+    from legged_terrain_msgs.msg import ImpedanceEstimate
+    msg = ImpedanceEstimate(status=status, stiffness_n_per_m=k, damping_n_s_per_m=b)
+    msg.header.stamp = Time(sec=int(stamp_s), nanosec=round((stamp_s % 1) * 1e9))
+    return msg
+
+
+def test_classifier_fills_stiffness_from_final_impedance_and_forgets_it_on_a_restart(
+        tmp_path, rclpy_context):
+    from builtin_interfaces.msg import Time
+    from legged_terrain_msgs.msg import ImpedanceEstimate as Estimate
+    names, values = _expected_features({})
+    classifier = SubstrateClassifierNode(context=rclpy_context, parameter_overrides=[
+        Parameter('model_path', Parameter.Type.STRING, str(_model(tmp_path, names, values)))])
+
+    def step(stamp_s: float, index: int):
+        """Classify one step; return the estimate the node published for it."""
+        msg = StepFeatures(leg='rf', step_index=index, names=list(names),
+                           values=[float(v) for v in values])
+        msg.header.stamp = Time(sec=int(stamp_s), nanosec=round((stamp_s % 1) * 1e9))
+        classifier._on_features(msg)
+        assert classifier._last.step_index == index
+        return classifier._last
+
+    try:
+        assert math.isnan(step(5.0, 1).stiffness_n_per_m)          # no impedance yet
+        classifier._on_impedance('rf', _impedance(5.1, Estimate.STATUS_FINAL, 9000.0, 200.0))
+        classifier._on_impedance('lf', _impedance(5.2, Estimate.STATUS_FINAL, 7000.0, 100.0))
+        classifier._on_impedance('rh', _impedance(5.3, Estimate.STATUS_FINAL, 2000.0, 50.0))
+        classifier._on_impedance('lh', _impedance(5.4, Estimate.STATUS_UNRELIABLE, -1e5, -9.0))
+        classifier._on_impedance('lh', _impedance(5.4, Estimate.STATUS_FINAL, math.nan, 1.0))
+        estimate = step(6.0, 2)
+        # The median of the legs' latest FINAL estimates; UNRELIABLE and NaN ones not used.
+        assert (estimate.stiffness_n_per_m, estimate.damping_n_s_per_m) == (7000.0, 100.0)
+        assert classifier.drops.counts == {'impedance_non_finite': 1}
+        bad = _impedance(6.1, Estimate.STATUS_FINAL, 1.0, 1.0)
+        bad.header.stamp.nanosec = 2_000_000_000                   # nanosec past 10^9
+        classifier._on_impedance('rf', bad)
+        late = StepFeatures(leg='rf', step_index=3, names=list(names),
+                            values=[float(v) for v in values])
+        late.header.stamp = Time(sec=6, nanosec=3_000_000_000)
+        classifier._on_features(late)
+        assert classifier.drops.counts['invalid_stamp'] == 2
+        assert step(6.5, 4).stiffness_n_per_m == 7000.0            # the bad ones changed nothing
+        # The source restarts (a bag replayed again): the impedance of before is forgotten.
+        assert math.isnan(step(1.0, 1).stiffness_n_per_m)
+        assert classifier.drops.events == {'source_restart': 1}
+    finally:
+        classifier.destroy_node()

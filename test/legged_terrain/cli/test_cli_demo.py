@@ -26,6 +26,14 @@ def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     scored = [line for line in out.splitlines() if line.startswith('  [frog] PS4')]
     assert scored and not any(' () ' in line for line in scored)
     assert 'gait (adapted, PS4)' in out
+    # FROG-I's contacts get the impedance estimator: PS4's row of the impedance table has FINAL
+    # estimates, a stiffness median below the series toe spring and ground (5454 N/m).
+    assert 'FROG-I: impedance identified per contact' in out
+    row = next(line.split() for line in out.splitlines()
+               if line.strip().startswith('PS4 ') and 'steps right' not in line)
+    contacts, finals = int(row[1]), int(row[2])
+    assert contacts >= finals >= 1
+    assert 0.0 < float(row[5]) < float(row[7]) == 5454.0
     # HADE's description drives no gait profile: only its leg stiffness set-point is printed.
     assert 'nan' not in out and '[hade] gait (' in out
 

@@ -77,12 +77,13 @@ def _run(tmp_path: Path, bag: Path, name: str, method: str, fast: bool) -> tuple
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name, node', [('hade_rigid', 'hade_impedance_estimator'),
-                                        ('frog_esbr', 'frog_feature_extractor')])
-def test_the_plans_are_used_on_clean_bags(tmp_path, name, node):
+@pytest.mark.parametrize('name, nodes', [
+    ('hade_rigid', ['hade_impedance_estimator']),
+    ('frog_esbr', ['frog_feature_extractor', 'frog_impedance_estimator'])])
+def test_the_plans_are_used_on_clean_bags(tmp_path, name, nodes):
     """Their output equals the general path's: test_cli_process.py compares every sample bag."""
     stats = process(str(BAGS / name), str(tmp_path / 'out'), progress=False, method='columns')
-    assert stats['batched'] == [node] and stats['drops'] == {}
+    assert sorted(stats['batched']) == nodes and stats['drops'] == {}
 
 
 @pytest.mark.ros

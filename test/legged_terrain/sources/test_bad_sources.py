@@ -81,7 +81,8 @@ def graphs():
 
 @pytest.mark.parametrize('robot, bag, restarted', [
     ('hade', 'hade_rigid', ('contact_detector', 'impedance_estimator')),
-    ('frog', 'frog_ps3', ('contact_detector', 'feature_extractor'))])
+    ('frog', 'frog_ps3', ('contact_detector', 'impedance_estimator', 'feature_extractor',
+                          'substrate_classifier'))])
 def test_a_restarted_source_is_processed_again_as_the_first_time(graphs, robot, bag, restarted):
     # The same bag twice in a row, as bag_replay with loop:=true or a restarted simulator gives:
     # the stamps jump back to the start. Every node starts afresh and the second run gives what
