@@ -35,6 +35,10 @@ from rclpy.signals import SignalHandlerOptions
 STOP_ACK_TIMEOUT_S = 2.0
 """Longest wait, at a Ctrl-C or SIGTERM, for the nodes' last messages to be acknowledged, s."""
 
+SIGNAL_POLL_S = 0.2
+"""Longest wait of the executor between two returns to the interpreter, s: how late, at most, a
+Ctrl-C or SIGTERM is seen by a node that nothing wakes (its handler runs only then)."""
+
 START_ERRORS = (ValueError, OSError, ArithmeticError, ParameterException)
 """What building a node raises on bad parameters or unusable input: reported in one line.
 
@@ -181,7 +185,11 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
+        # Not executor.spin(): it waits inside rcl_wait for as long as nothing arrives, and a
+        # Python signal handler runs only when the main thread is back in the interpreter, so
+        # a node without timers, or whose inputs stopped, would never see its Ctrl-C.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except START_ERRORS as error:

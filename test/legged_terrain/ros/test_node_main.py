@@ -89,3 +89,35 @@ def test_a_node_that_cannot_be_built_exits_1_with_one_line(capsys):
     assert run_node(build, []) == 1
     err = capsys.readouterr().err
     assert err.strip() == '[FATAL] port 0 is out of range 1..65535'
+
+
+_SILENT_NODE = r"""
+from rclpy.node import Node
+from legged_terrain.ros.node_main import run_node
+class Silent(Node):
+    def __init__(self):
+        super().__init__('lt_silent_node')
+        print('spinning', flush=True)
+raise SystemExit(run_node(Silent, []))
+"""
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_node_that_nothing_wakes_still_ends_on_a_signal(sig):
+    # No timer, no subscription: the executor waits with nothing to wake it (a relay whose
+    # input stopped). The signal must still end it, and with status 0.
+    import sys
+    process = subprocess.Popen([sys.executable, '-c', _SILENT_NODE], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert process.stdout.readline().strip() == 'spinning', process.communicate()[1]
+        time.sleep(0.5)                          # inside the executor's wait by now
+        process.send_signal(sig)
+        _, stderr = process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+            pytest.fail(f'the node did not end on {sig.name}')
+    assert process.returncode == 0, stderr
+    assert 'Traceback' not in stderr
