@@ -75,12 +75,14 @@ from rclpy.node import Node
 takes, nodes, spent, before, inside, published = {}, [], {}, {}, {}, [False, 0.0, 0.0]
 perf = time.perf_counter
 original = Node.create_subscription
+sensor = [False]   # inside create_sensor_subscription: its handler counts every sample taken
 def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
     if all(n is not self for n in nodes):
         nodes.append(self)
     cell = [None]
-    def counted(message, callback=callback, cell=cell):
-        takes[cell[0]] += 1
+    count = 0 if sensor[0] else 1
+    def counted(message, callback=callback, cell=cell, count=count):
+        takes[cell[0]] += count
         published[0] = False
         start = perf()
         result = callback(message)
@@ -109,6 +111,23 @@ def create_publisher(self, *args, **kwargs):
     return publisher
 Node.create_subscription = create_subscription
 Node.create_publisher = create_publisher
+# A sensor subscription's callback also takes the samples queued behind its own: count those
+# in its handler, not per callback (the node modules import the function after this).
+from legged_terrain.ros import subscriptions
+original_sensor = subscriptions.create_sensor_subscription
+def create_sensor_subscription(node, msg_type, topic, handler, *args, **kwargs):
+    cell = [None]
+    def counted_handler(data, handler=handler, cell=cell):
+        takes[cell[0]] += 1
+        return handler(data)
+    sensor[0] = True
+    try:
+        subscription = original_sensor(node, msg_type, topic, counted_handler, *args, **kwargs)
+    finally:
+        sensor[0] = False
+    cell[0] = subscription.topic_name
+    return subscription
+subscriptions.create_sensor_subscription = create_sensor_subscription
 module = importlib.import_module(sys.argv[1])
 sys.argv = [sys.argv[2]] + sys.argv[3:]
 status = module.main()

@@ -138,6 +138,7 @@ frog_impedance_estimator:         # the seeds fused: HADE's estimator on FROG-I'
     lh.displacement_joints: [lh_hip, lh_knee]
     lh.displacement_link_lengths_m: [0.39, 0.39]
     lh.displacement_joint_signs: [1.0, -1.0]
+    publish_provisional: false    # only FINAL estimates are read (classifier, gait adapter)
     # the same contact detection as frog_contact_detector (sample-exact gating)
     initial_phase: auto
     offset_known: true

@@ -162,6 +162,8 @@ class RobotDescription:
             touchdown, FROG-I's 2.2 s), 'stance' (after lift-off) or 'gait' (a share of the
             step period).
         gait: the gait adapter's settings.
+        publish_provisional: whether the impedance estimator publishes IDENTIFYING estimates
+            during each contact (false where nothing reads them: only FINAL ones are used).
     """
 
     name: str
@@ -177,6 +179,7 @@ class RobotDescription:
     classifier_model: str = ''
     step_window: str = 'fixed'
     gait: GaitSpec = GaitSpec('none', 1500.0)
+    publish_provisional: bool = True
 
     @property
     def leg_names(self) -> tuple[str, ...]:
@@ -343,7 +346,7 @@ class _Reader:
     def description(self, data: Any) -> RobotDescription:
         top = self.mapping(data, '', ('name', 'simulator', 'joint_states', 'joint_commands',
                                       'joint_efforts', 'rates', 'legs', 'contact', 'classifier',
-                                      'gait'),
+                                      'gait', 'impedance'),
                            ('name', 'joint_states', 'joint_commands', 'rates', 'legs', 'gait'))
         name = top['name']
         if not isinstance(name, str) or not _NAME.match(name):
@@ -369,13 +372,20 @@ class _Reader:
         contact = self.contact(top.get('contact') or {}, legs)
         classifier, window = self.classifier(top.get('classifier') or {'model': 'none'})
         gait = self.gait(top['gait'])
+        impedance = self.mapping(top.get('impedance') or {}, 'impedance',
+                                 ('publish_provisional',))
+        if impedance and legs[0].penetration.method == 'none':
+            raise self.fail('impedance', 'contradicts legs.<leg>.penetration.method none (no '
+                            'impedance estimator runs)')
+        provisional = self.flag(impedance.get('publish_provisional', True),
+                                'impedance.publish_provisional')
         description = RobotDescription(
             name=name, path=self.path, simulator=simulator, joint_states=joint_states,
             joint_commands=joint_commands, efforts_are_currents=efforts == 'motor_currents',
             force_hz=self.number(rates['force_hz'], 'rates.force_hz'),
             joint_states_hz=self.number(rates['joint_states_hz'], 'rates.joint_states_hz'),
             legs=legs, contact=contact, classifier_model=classifier, step_window=window,
-            gait=gait)
+            gait=gait, publish_provisional=provisional)
         return description
 
     def leg(self, name: str, data: Any, all_legs: tuple[str, ...]) -> Leg:
@@ -626,6 +636,8 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
                 estimator[f'{leg.name}.displacement_link_lengths_m'] = list(p.link_lengths_m)
                 if p.joint_signs:
                     estimator[f'{leg.name}.displacement_joint_signs'] = list(p.joint_signs)
+        if not description.publish_provisional:
+            estimator['publish_provisional'] = False
         params['impedance_estimator'] = estimator
     if description.has_classifier:
         params['feature_extractor'] = feature_parameters(description)

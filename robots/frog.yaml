@@ -74,6 +74,8 @@ contact:
   debounce_samples: 3
   settle_s: 0.05
   steady_window_s: 0.1
+impedance:
+  publish_provisional: false       # only FINAL estimates are read (classifier, gait adapter)
 classifier:
   model: default                   # the shipped frog_terrain/data/frog_default_model.npz
 gait:

@@ -54,6 +54,8 @@ def test_a_description_maps_onto_the_nodes_parameters():
     assert frog['contact_detector']['offset_known'] is True  # in_air_known: true
     assert frog['impedance_estimator']['rf.displacement_joint_signs'] == [1.0, -1.0]
     assert frog['impedance_estimator']['rf.displacement_link_lengths_m'] == [0.39, 0.39]
+    assert frog['impedance_estimator']['publish_provisional'] is False   # FINAL ones only
+    assert 'publish_provisional' not in estimator                         # the default, true
     assert frog['feature_extractor']['joints'] == ['hip', 'knee']
     assert frog['substrate_classifier']['model_path'] == ''  # 'default': the shipped model
 
@@ -119,6 +121,9 @@ BAD = [
      '2 joints but 3 joint signs'),
     ('legs.FR.penetration.joint_signs', 'minus', 'legs.FR.penetration.joint_signs',
      'list of numbers'),
+    ('impedance', {'publish_provisional': 'no'}, 'impedance.publish_provisional',
+     'expected true or false'),
+    ('impedance', {'rate_hz': 200}, 'impedance.rate_hz', 'unknown field'),
     ('rates.force_hz', _DELETE, 'rates.force_hz', 'missing'),
     ('rates.joint_states_hz', -500, 'rates.joint_states_hz', '> 0'),
     ('joint_commands', 'commands', 'joint_commands', 'absolute topic'),
@@ -148,6 +153,17 @@ def test_each_bad_field_is_one_line_naming_it(tmp_path, where, value, field, mes
     assert '\n' not in text
     assert text.startswith(f'robot description {path}: {field}: '), text
     assert message in text, text
+
+
+def test_impedance_settings_without_an_impedance_estimator_are_a_contradiction(tmp_path):
+    data = yaml.safe_load((ROOT / 'robots' / 'frog.yaml').read_text())
+    for leg in data['legs'].values():
+        leg['penetration'] = {'method': 'none'}
+    with pytest.raises(d.DescriptionError, match=r': impedance: contradicts legs\.<leg>\.'
+                                                 r'penetration\.method none'):
+        d.load_description(_write(tmp_path, data))
+    del data['impedance']
+    assert not d.load_description(_write(tmp_path, data, 'y.yaml')).has_impedance
 
 
 def test_contradictory_fields_across_legs(tmp_path):
