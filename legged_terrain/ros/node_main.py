@@ -25,6 +25,7 @@ import threading
 import time
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -36,8 +37,9 @@ STOP_ACK_TIMEOUT_S = 2.0
 """Longest wait, at a Ctrl-C or SIGTERM, for the nodes' last messages to be acknowledged, s."""
 
 SIGNAL_POLL_S = 0.2
-"""Longest wait of the executor between two returns to the interpreter, s: how late, at most, a
-Ctrl-C or SIGTERM is seen by a node that nothing wakes (its handler runs only then)."""
+"""Period of the steady timer that returns the executor to the interpreter, s: how late, at
+most, a Ctrl-C or SIGTERM is seen by a node that nothing else wakes (its handler runs only
+then)."""
 
 START_ERRORS = (ValueError, OSError, ArithmeticError, ParameterException)
 """What building a node raises on bad parameters or unusable input: reported in one line.
@@ -185,11 +187,15 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
         nodes = [built] if isinstance(built, Node) else list(built)
         for node in nodes:
             executor.add_node(node)
-        # Not executor.spin(): it waits inside rcl_wait for as long as nothing arrives, and a
-        # Python signal handler runs only when the main thread is back in the interpreter, so
-        # a node without timers, or whose inputs stopped, would never see its Ctrl-C.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+        # The executor waits inside rcl_wait for as long as nothing arrives, and a Python signal
+        # handler runs only when the main thread is back in the interpreter: a node without
+        # timers, or whose inputs stopped, would never see its Ctrl-C. A steady-clock timer
+        # (ROS time may stand still under use_sim_time) wakes it; a timeout on every wait
+        # would cost a 2 kHz node a fifth more CPU.
+        if nodes:
+            nodes[0].create_timer(SIGNAL_POLL_S, _wake,
+                                  clock=Clock(clock_type=ClockType.STEADY_TIME))
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except START_ERRORS as error:
@@ -207,6 +213,10 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def _wake() -> None:
+    """Do nothing: the timer only returns the executor to the interpreter (run_node)."""
 
 
 def stop_nodes(nodes: Sequence[Node], why: str) -> None:
