@@ -244,6 +244,18 @@ def test_a_signal_turned_into_another_error_is_still_the_signal(monkeypatch, cap
     assert _one_error_line(capsys.readouterr().err) == f'legged-terrain: interrupted by {name}'
 
 
+def _before_line_1(err: str) -> bool:
+    """Return whether a traceback is the interpreter's, before the script's first statement.
+
+    Run as ``python scripts/legged-terrain`` (no launcher shebang to block the signal), a SIGINT
+    between the interpreter's start and the script's first bytecode is raised 'line 0, in
+    <module>': no line of the script had run to handle it.
+    """
+    lines = [line.strip() for line in err.strip().splitlines()]
+    return (len(lines) == 3 and lines[0].startswith('Traceback') and lines[1].endswith(
+        ', line 0, in <module>') and lines[2] == 'KeyboardInterrupt')
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_path):
@@ -261,7 +273,7 @@ def test_ctrl_c_during_process_start_up_and_run_exits_130_without_traceback(tmp_
     for index, (child, delay_s) in enumerate(zip(children, delays_s, strict=True)):
         out = tmp_path / f'out{index}'
         _, err = child.communicate(timeout=60)
-        if child.returncode == 0 or 'init_import_site' in err:
+        if child.returncode == 0 or 'init_import_site' in err or _before_line_1(err):
             continue  # done before the signal came, or the interpreter itself still starting
         if child.returncode == -signal.SIGINT and not err:
             # The signal came as the interpreter exited, after the run had written its output
