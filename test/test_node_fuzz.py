@@ -12,8 +12,8 @@ refusals and the nodes' alike). A few of them run as real executables too: statu
 Stamps: the raw sensor nodes get, over DDS, stamps that are negative, the most negative, the
 latest a message can carry (2^31 - 1 s), duplicated, out of order, and a nanosec field past
 10^9: nothing raises out of a callback, negative stamps and those past 10^9 ns are counted as
-drops ('negative_stamp', 'invalid_stamp'), the jump back after the far future is counted as a
-source restart, and every message is accounted for.
+drops ('negative_stamp', 'invalid_stamp'), the far future is a dropped glitch ('future_stamp')
+and the stream goes on without a reset, and every message is accounted for.
 """
 
 from pathlib import Path
@@ -222,7 +222,10 @@ def test_bad_stamps_are_counted_never_raised(executable, rclpy_context):
         counts, events = node.drops.counts, node.drops.events
         assert counts.get('negative_stamp') == len(NEGATIVE) * len(streams), counts
         assert counts.get('invalid_stamp') == INVALID * len(streams), counts
-        assert events.get('source_restart', 0) >= len(streams), events
+        # The far-future stamp is a glitch: dropped on each stream, and the stream goes on
+        # with nothing reset (the jump back after it is no restart).
+        assert counts.get('future_stamp') == len(streams), counts
+        assert events.get('source_restart', 0) == 0, events
         received = getattr(node, 'received', None)
         if received is not None:
             assert received[f'{leg}/foot_wrench'] == len(STAMPS), received

@@ -22,7 +22,7 @@ from legged_terrain.ros.cdr import JointStateReader
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, declare_force_readings, foot_force_from_raw
-from legged_terrain.ros.stamps import MessageClock, restart_text
+from legged_terrain.ros.stamps import FUTURE_STAMP, RESTART, MessageClock, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import StampError, stamp_to_ns
 
@@ -69,6 +69,10 @@ class FeatureExtractorNode(Node):
     ``clock_jump_back_s`` (s, 1): stamps this far behind the newest one are a restarted source (a
     bag replayed again): the open windows are abandoned, the node starts afresh and says so on
     /diagnostics.
+
+    ``clock_jump_forward_s`` (s, 60): a stamp this far ahead of the newest one is a glitch,
+    dropped as ``future_stamp``, unless a later one within ``clock_jump_back_s`` confirms it
+    (then a restart; ``legged_terrain.ros.stamps.MessageClock``).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -90,7 +94,12 @@ class FeatureExtractorNode(Node):
         declare(self, 'clock_jump_back_s', 1.0, ParameterDescriptor(
             description='stamps this far behind the newest one are a restarted source: the '
                         'state is reset, s', floating_point_range=_range(1e-3, 1e6), **ro))
-        self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value))
+        declare(self, 'clock_jump_forward_s', 60.0, ParameterDescriptor(
+            description='a stamp this far ahead of the newest one is dropped (future_stamp) '
+                        'unless the next one confirms it, s', floating_point_range=_range(
+                            1e-3, 1e9), **ro))
+        self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value),
+                                  float(self.get_parameter('clock_jump_forward_s').value))
         self._reset()
         topics = (['joint_states'] if self._needs_states else []) + (
             ['joint_commands'] if self._needs_commands else [])
@@ -153,7 +162,11 @@ class FeatureExtractorNode(Node):
         if stamp_ns < 0:
             self.drops.drop('negative_stamp')
             return False
-        if self.clock.observe(stamp_ns):
+        verdict = self.clock.observe(stamp_ns)
+        if verdict == FUTURE_STAMP:     # far ahead of the newest and not confirmed: a glitch
+            self.drops.drop(FUTURE_STAMP)
+            return False
+        if verdict == RESTART:
             self._sync_joiner_drops()
             self._reset()
             self.drops.event('source_restart', restart_text(self.clock, topic))

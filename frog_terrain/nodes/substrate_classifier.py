@@ -22,7 +22,7 @@ from frog_terrain.nodes.terrain_msgs import (
 from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
-from legged_terrain.ros.stamps import MessageClock, restart_text
+from legged_terrain.ros.stamps import FUTURE_STAMP, RESTART, MessageClock, restart_text
 from legged_terrain.ros.time import StampError, stamp_to_ns
 
 DEFAULT_MODEL = Path(frog_terrain.__file__).resolve().parent / 'data' / 'frog_default_model.npz'
@@ -56,6 +56,10 @@ class SubstrateClassifierNode(Node):
     as the event ``source_restart``). The node refuses to start (ValueError in one line saying
     why) without a usable model, or with a model trained for another layout (naming what
     differs).
+
+    ``clock_jump_forward_s`` (s, 60): a stamp this far ahead of the newest one is a glitch,
+    dropped as ``future_stamp``, unless a later one within ``clock_jump_back_s`` confirms it
+    (then a restart; ``legged_terrain.ros.stamps.MessageClock``).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -78,7 +82,12 @@ class SubstrateClassifierNode(Node):
             description='stamps this far behind the newest one are a restarted source: the '
                         "legs' impedance is forgotten, s", **ro,
             floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=1e6)]))
-        self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value))
+        declare(self, 'clock_jump_forward_s', 60.0, ParameterDescriptor(
+            description='a stamp this far ahead of the newest one is dropped (future_stamp) '
+                        'unless the next one confirms it, s', **ro,
+            floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=1e9)]))
+        self.clock = MessageClock(float(self.get_parameter('clock_jump_back_s').value),
+                                  float(self.get_parameter('clock_jump_forward_s').value))
         # The layout of the robot (the same parameters as the feature extractor's): a model
         # trained for another one is refused. Its legs' <leg>/impedance give k and b.
         layout = declare_layout(self)
@@ -132,11 +141,19 @@ class SubstrateClassifierNode(Node):
         return (statistics.median(v[0] for v in values),
                 statistics.median(v[1] for v in values))
 
-    def _observe(self, stamp_ns: int, topic: str) -> None:
-        """Forget the legs' impedance when ``stamp_ns`` shows a restarted source."""
-        if self.clock.observe(stamp_ns):
+    def _observe(self, stamp_ns: int, topic: str) -> bool:
+        """Return whether a message stamped ``stamp_ns`` goes on (False: a far-ahead glitch).
+
+        Forget the legs' impedance when ``stamp_ns`` shows a restarted source.
+        """
+        verdict = self.clock.observe(stamp_ns)
+        if verdict == FUTURE_STAMP:
+            self.drops.drop(FUTURE_STAMP)
+            return False
+        if verdict == RESTART:
             self._impedance.clear()
             self.drops.event('source_restart', restart_text(self.clock, topic))
+        return True
 
     def _on_impedance(self, leg: str, msg: ImpedanceEstimate) -> None:
         """Keep the latest FINAL impedance of a leg."""
@@ -148,7 +165,8 @@ class SubstrateClassifierNode(Node):
         if stamp_ns < 0:
             self.drops.drop('negative_stamp')
             return
-        self._observe(stamp_ns, f'{leg}/impedance')
+        if not self._observe(stamp_ns, f'{leg}/impedance'):
+            return
         if msg.status != ImpedanceEstimate.STATUS_FINAL:
             return
         if not (math.isfinite(msg.stiffness_n_per_m) and math.isfinite(msg.damping_n_s_per_m)):
@@ -167,8 +185,8 @@ class SubstrateClassifierNode(Node):
 
     def classify(self, v: StepFeatureVector) -> None:
         """Classify one step and publish the estimate ('unknown' when it cannot be)."""
-        if v.stamp_ns >= 0:
-            self._observe(v.stamp_ns, 'step_features')
+        if v.stamp_ns >= 0 and not self._observe(v.stamp_ns, 'step_features'):
+            return
         stiffness, damping = self._impedance_fields()
         try:
             x = align_features(self.model.names, v.names, v.values)

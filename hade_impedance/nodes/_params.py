@@ -107,10 +107,13 @@ def declare_contact(node: Node) -> ContactConfig:
 
 
 def declare_clock_jump(node: Node) -> MessageClock:
-    """Declare ``clock_jump_back_s`` and return the node's MessageClock."""
+    """Declare ``clock_jump_back_s`` and ``clock_jump_forward_s``; return the MessageClock."""
     jump = declare(node, 'clock_jump_back_s', 1.0, 'stamps this far behind the newest one are '
                    'a restarted source: the state is reset, s', (1e-3, 1e6))
-    return MessageClock(jump)
+    forward = declare(node, 'clock_jump_forward_s', 60.0, 'a stamp this far ahead of the newest '
+                      'one is dropped (future_stamp) unless the next one confirms it, s',
+                      (1e-3, 1e9))
+    return MessageClock(jump, forward)
 
 
 # The nodes' other defaults (contact settings, <leg>_rail/_hip/_knee displacement) are the HADE

@@ -18,7 +18,7 @@ from legged_terrain.ros import qos
 from legged_terrain.ros.diagnostics import DropCounter
 from legged_terrain.ros.node_main import run_node
 from legged_terrain.ros.sensors import SampleError, declare_force_readings, foot_force_from_raw
-from legged_terrain.ros.stamps import order_problem, restart_text
+from legged_terrain.ros.stamps import FUTURE_STAMP, RESTART, order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import NS_PER_S
 
@@ -48,6 +48,10 @@ class ContactDetectorNode(Node):
     non-finite forces as ``non_finite``. Stamps more than ``clock_jump_back_s`` behind the newest
     are a restarted source (a bag replayed again): every leg starts afresh (offset and threshold
     learned again) and /diagnostics says so.
+
+    ``clock_jump_forward_s`` (s, 60): a stamp this far ahead of the newest one is a glitch,
+    dropped as ``future_stamp``, unless a later one within ``clock_jump_back_s`` confirms it
+    (then a restart; ``legged_terrain.ros.stamps.MessageClock``).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -92,7 +96,11 @@ class ContactDetectorNode(Node):
 
     def handle_wrench(self, leg: str, ns: int, force: float) -> None:
         """Step the detector of ``leg`` with a foot force (N, finite) stamped ``ns``."""
-        if self.clock.observe(ns):
+        verdict = self.clock.observe(ns)
+        if verdict == FUTURE_STAMP:     # far ahead of the newest and not confirmed: a glitch
+            self.drops.drop(FUTURE_STAMP)
+            return
+        if verdict == RESTART:
             self._reset()
             self.drops.event('source_restart', restart_text(self.clock, f'{leg}/foot_wrench'))
         problem = order_problem(ns, self._last_ns[leg])

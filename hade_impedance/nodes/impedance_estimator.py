@@ -31,7 +31,7 @@ from legged_terrain.ros.sensors import (
     foot_force_from_raw,
     select_joints,
 )
-from legged_terrain.ros.stamps import order_problem, restart_text
+from legged_terrain.ros.stamps import FUTURE_STAMP, RESTART, order_problem, restart_text
 from legged_terrain.ros.subscriptions import create_sensor_subscription
 from legged_terrain.ros.time import NS_PER_S, StampError, stamp_to_ns
 
@@ -71,6 +71,10 @@ class ImpedanceEstimatorNode(Node):
     restarted source (a bag replayed again): a contact being identified is ended TRUNCATED
     (its estimate so far, reason 'the source restarted during the contact'), every leg starts
     afresh, and /diagnostics says so.
+
+    ``clock_jump_forward_s`` (s, 60): a stamp this far ahead of the newest one is a glitch,
+    dropped as ``future_stamp``, unless a later one within ``clock_jump_back_s`` confirms it
+    (then a restart; ``legged_terrain.ros.stamps.MessageClock``).
     """
 
     def __init__(self, **kwargs) -> None:
@@ -185,15 +189,23 @@ class ImpedanceEstimatorNode(Node):
         self.joins = {leg: StampJoin(self._window_ns) for leg in self.legs}
         self._last_js_ns = -1
 
-    def _check_restart(self, ns: int, topic: str) -> None:
-        """Start afresh when ``ns`` shows a restarted source; end open contacts TRUNCATED."""
-        if not self.clock.observe(ns):
-            return
+    def _check_restart(self, ns: int, topic: str) -> bool:
+        """Return whether a sample stamped ``ns`` goes on (False: a far-ahead glitch, dropped).
+
+        Start afresh when ``ns`` shows a restarted source; end open contacts TRUNCATED.
+        """
+        verdict = self.clock.observe(ns)
+        if verdict == FUTURE_STAMP:
+            self.drops.drop(FUTURE_STAMP)
+            return False
+        if verdict != RESTART:
+            return True
         for leg, ident in self.identifiers.items():
             if ident.finish('the source restarted during the contact') is not None:
                 self._publish_results(leg, ident)
         self._reset()
         self.drops.event('source_restart', restart_text(self.clock, topic))
+        return True
 
     # -- callbacks ---------------------------------------------------------------------------
     def _on_joints(self, data: bytes) -> None:
@@ -210,7 +222,8 @@ class ImpedanceEstimatorNode(Node):
     def handle_joints(self, ns: int, names: list[str], position: tuple[float, ...],
                       effort: object = None) -> None:
         """Add the displacement of every leg from joint positions (rad) stamped ``ns``."""
-        self._check_restart(ns, 'joint_states')
+        if not self._check_restart(ns, 'joint_states'):
+            return
         problem = order_problem(ns, self._last_js_ns) or (
             'bad_array_length' if len(position) != len(names) else '')
         if problem:
@@ -236,7 +249,8 @@ class ImpedanceEstimatorNode(Node):
         except StampError as error:
             self.drops.drop(error.reason)
             return
-        self._check_restart(ns, f'{leg}/foot_position')
+        if not self._check_restart(ns, f'{leg}/foot_position'):
+            return
         reading = self.force_readings[leg]
         p = msg.point
         d = -reading.sign * (float(p.x), float(p.y), float(p.z))[reading.index]
@@ -255,7 +269,8 @@ class ImpedanceEstimatorNode(Node):
 
     def handle_wrench(self, leg: str, ns: int, force: float) -> None:
         """Add a foot force of ``leg`` (N, finite) stamped ``ns``."""
-        self._check_restart(ns, f'{leg}/foot_wrench')
+        if not self._check_restart(ns, f'{leg}/foot_wrench'):
+            return
         self._add(leg, 'force', ns, force)
 
     def _add(self, leg: str, kind: str, ns: int, value: float) -> None:

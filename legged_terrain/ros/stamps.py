@@ -19,48 +19,86 @@ NS_PER_S = 1_000_000_000
 _EXACT_NS = 1 << 53   # below this, an int64 stamp converts to float64 exactly
 
 
+RESTART = 'restart'
+"""What :meth:`MessageClock.observe` returns for a stamp that shows a restarted source."""
+
+FUTURE_STAMP = 'future_stamp'
+"""What it returns for a stamp far ahead of the newest, not (yet) confirmed: the node drops the
+message and counts it under this name."""
+
+
 class MessageClock:
     """The newest input stamp of a node, and detection of a restarted source.
 
+    A stamp more than ``jump_back_s`` behind the newest one is a restart: the source started
+    again. A stamp more than ``jump_forward_s`` ahead of it is held in doubt: a single such
+    stamp is a glitch (a corrupt or unset clock field), dropped, and the stream goes on as
+    before; a later stamp within ``jump_back_s`` after it confirms that the source's clock moved
+    on (a new session of the robot, a recording resumed after a pause), and is a restart. The
+    same stamp again (the other topics of the tick that carried the glitch) confirms nothing.
+
     Attributes:
-        now_ns: the newest stamp observed (ns), None before the first.
+        now_ns: the newest stamp accepted (ns), None before the first.
         restarts: how many restarts were detected.
-        last_jump_ns: how far the stamps jumped back at the last restart, ns.
+        last_jump_ns: how far the stamps jumped at the last restart, ns (positive: back).
+        doubted_ns: the far-ahead stamp held in doubt, None when there is none.
     """
 
-    def __init__(self, jump_back_s: float = 1.0) -> None:
+    def __init__(self, jump_back_s: float = 1.0, jump_forward_s: float = 60.0) -> None:
         if not jump_back_s > 0.0:
             raise ValueError(f'jump_back_s must be > 0, got {jump_back_s}')
+        if not jump_forward_s > 0.0:
+            raise ValueError(f'jump_forward_s must be > 0, got {jump_forward_s}')
         self.jump_back_ns = round(jump_back_s * NS_PER_S)
+        self.jump_forward_ns = round(jump_forward_s * NS_PER_S)
         self.now_ns: int | None = None
         self.restarts = 0
         self.last_jump_ns = 0
+        self.doubted_ns: int | None = None
 
-    def observe(self, stamp_ns: int) -> bool:
-        """Take an input stamp; return True when it shows that the source restarted.
+    def observe(self, stamp_ns: int) -> str:
+        """Take an input stamp; return '' (go on), :data:`RESTART` or :data:`FUTURE_STAMP`.
 
-        A stamp more than ``jump_back_s`` behind the newest one is a restart: the clock then
-        starts again from it. Any other stamp only advances ``now_ns`` (a late one leaves it).
+        RESTART: the stamp is more than ``jump_back_s`` behind the newest one, or a far-ahead
+        stamp at most ``jump_back_s`` after the one held in doubt; the clock starts again
+        from it. FUTURE_STAMP: more than ``jump_forward_s`` ahead of the newest one and not
+        confirmed: the caller drops the message. A negative stamp changes nothing (the node's
+        order check drops it). Any other stamp only advances ``now_ns`` (a late one leaves it).
         """
+        if stamp_ns < 0:
+            return ''
         now = self.now_ns
+        if now is not None and stamp_ns - now > self.jump_forward_ns:
+            doubted, self.doubted_ns = self.doubted_ns, stamp_ns
+            if doubted is None or not doubted < stamp_ns <= doubted + self.jump_back_ns:
+                return FUTURE_STAMP
+            return self._restart(stamp_ns)
+        self.doubted_ns = None
         if now is not None and now - stamp_ns > self.jump_back_ns:
-            self.restarts += 1
-            self.last_jump_ns = now - stamp_ns
-            self.now_ns = stamp_ns
-            return True
+            return self._restart(stamp_ns)
         if now is None or stamp_ns > now:
             self.now_ns = stamp_ns
-        return False
+        return ''
+
+    def _restart(self, stamp_ns: int) -> str:
+        self.restarts += 1
+        self.last_jump_ns = (self.now_ns or 0) - stamp_ns
+        self.now_ns = stamp_ns
+        self.doubted_ns = None
+        return RESTART
 
     def observe_batch(self, stamps_ns: npt.NDArray[np.int64]) -> int | None:
-        """Return ``now_ns`` after observing ``stamps_ns`` in order, or None on a restart.
+        """Return ``now_ns`` after observing ``stamps_ns`` in order, or None on anything else.
 
         Nothing changes: the caller that goes on with the batch sets ``now_ns`` to the value
         returned; None means that :meth:`observe` would detect a restart among them (the
-        caller then takes the stamps one by one).
+        caller then takes the stamps one by one), or a far-ahead stamp, a negative one or one
+        held in doubt.
         """
         if len(stamps_ns) == 0:
             return self.now_ns
+        if self.doubted_ns is not None or (stamps_ns < 0).any():
+            return None
         newest = np.maximum.accumulate(stamps_ns)
         before = np.empty_like(newest)
         before[1:] = newest[:-1]
@@ -69,7 +107,8 @@ class MessageClock:
         else:
             before[0] = self.now_ns
             np.maximum(before, self.now_ns, out=before)
-        if (before - stamps_ns > self.jump_back_ns).any():
+        if ((before - stamps_ns > self.jump_back_ns).any()
+                or (stamps_ns - before > self.jump_forward_ns).any()):
             return None
         top = int(newest[-1])
         return top if self.now_ns is None else max(self.now_ns, top)
@@ -109,8 +148,10 @@ def seconds_batch(stamps_ns: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
 
 def restart_text(clock: MessageClock, topic: str) -> str:
     """Return the diagnostic text of the restart ``clock`` just detected on ``topic``."""
-    return (f'message time jumped back {clock.last_jump_ns / NS_PER_S:.3f} s on {topic} '
+    way = 'back' if clock.last_jump_ns >= 0 else 'forward'
+    return (f'message time jumped {way} {abs(clock.last_jump_ns) / NS_PER_S:.3f} s on {topic} '
             f'(source restarted?): state reset (restart {clock.restarts})')
 
 
-__all__ = ['MessageClock', 'in_order_batch', 'order_problem', 'restart_text', 'seconds_batch']
+__all__ = ['FUTURE_STAMP', 'RESTART', 'MessageClock', 'in_order_batch', 'order_problem',
+           'restart_text', 'seconds_batch']

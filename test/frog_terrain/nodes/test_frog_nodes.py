@@ -549,6 +549,9 @@ def test_classifier_fills_stiffness_from_final_impedance_and_forgets_it_on_a_res
         late.header.stamp = Time(sec=6, nanosec=3_000_000_000)
         classifier._on_features(late)
         assert classifier.drops.counts['invalid_stamp'] == 2
+        glitch = _impedance(1e6, Estimate.STATUS_FINAL, 1.0, 1.0)   # 11 days ahead: a glitch
+        classifier._on_impedance('rf', glitch)
+        assert classifier.drops.counts['future_stamp'] == 1
         assert step(6.5, 4).stiffness_n_per_m == 7000.0            # the bad ones changed nothing
         # The source restarts (a bag replayed again): the impedance of before is forgotten.
         assert math.isnan(step(1.0, 1).stiffness_n_per_m)

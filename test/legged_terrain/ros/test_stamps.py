@@ -2,7 +2,13 @@
 
 import pytest
 
-from legged_terrain.ros.stamps import MessageClock, order_problem, restart_text
+from legged_terrain.ros.stamps import (
+    FUTURE_STAMP,
+    RESTART,
+    MessageClock,
+    order_problem,
+    restart_text,
+)
 
 S = 1_000_000_000
 
@@ -30,6 +36,46 @@ def test_a_jump_back_beyond_the_threshold_is_a_restart_and_time_starts_again():
 def test_invalid_threshold_is_refused(bad):
     with pytest.raises(ValueError, match='jump_back_s'):
         MessageClock(bad)
+    with pytest.raises(ValueError, match='jump_forward_s'):
+        MessageClock(1.0, bad)
+
+
+def test_one_stamp_far_ahead_is_a_glitch_and_the_stream_goes_on():
+    clock = MessageClock(jump_back_s=1.0, jump_forward_s=60.0)
+    assert clock.observe(5 * S) == ''
+    assert clock.observe((2**31 - 1) * S) == FUTURE_STAMP    # the latest stamp there is
+    assert clock.now_ns == 5 * S                               # "now" did not move
+    assert clock.observe(5 * S + 1) == ''                      # the stream goes on
+    assert (clock.restarts, clock.doubted_ns) == (0, None)
+    assert clock.observe(65 * S) == ''                          # 60 s ahead: still the stream
+    assert clock.observe(200 * S) == FUTURE_STAMP
+    assert clock.observe(300 * S) == FUTURE_STAMP               # not near the first: in doubt
+
+
+def test_two_stamps_far_ahead_and_near_each_other_are_a_restart():
+    clock = MessageClock(jump_back_s=1.0, jump_forward_s=60.0)
+    clock.observe(5 * S)
+    assert clock.observe(1000 * S) == FUTURE_STAMP              # dropped by the node
+    assert clock.observe(1000 * S + S // 2) == RESTART          # confirmed: a new session
+    assert (clock.restarts, clock.now_ns) == (1, 1000 * S + S // 2)
+    assert 'jumped forward 995.500 s on /x' in restart_text(clock, '/x')
+    assert clock.observe(1001 * S) == ''
+
+
+def test_the_same_far_stamp_on_every_topic_of_a_tick_confirms_nothing():
+    clock = MessageClock(jump_back_s=1.0, jump_forward_s=60.0)
+    clock.observe(5 * S)
+    far = (2**31 - 1) * S
+    assert [clock.observe(far), clock.observe(far)] == [FUTURE_STAMP, FUTURE_STAMP]
+    assert clock.observe(far - S // 2) == FUTURE_STAMP          # earlier than the doubt
+    assert clock.observe(5 * S + 2) == '' and clock.restarts == 0
+
+
+def test_a_negative_stamp_changes_nothing():
+    clock = MessageClock(jump_back_s=1.0)
+    clock.observe(5 * S)
+    assert clock.observe(-2**31 * S) == ''                     # the node drops it itself
+    assert (clock.now_ns, clock.restarts) == (5 * S, 0)
 
 
 def test_order_problem_names_duplicates_and_older_stamps():
@@ -42,14 +88,17 @@ def test_order_problem_names_duplicates_and_older_stamps():
 
 # -- the batch forms answer what the per-message ones answer -------------------------------
 
-def _random_stamps(rng, n: int, restart: bool) -> list[int]:
-    """Stamps a little out of order at times, jumping back by more than 1 s when asked."""
+def _random_stamps(rng, n: int, restart: bool, glitch: bool = False) -> list[int]:
+    """Stamps a little out of order at times, jumping back by more than 1 s when asked, and
+    with one stamp 100 s ahead (a glitch) when asked."""
     now, out = 3 * S, []
     for i in range(n):
         now += int(rng.integers(1, 3)) * 500_000
         stamp = now - (int(rng.integers(0, 900)) * 1_000_000 if rng.random() < 0.05 else 0)
         if restart and i == n // 2:
             now = stamp = S // 2
+        if glitch and i == n // 3:
+            stamp = now + 100 * S
         out.append(stamp)
     return out
 
@@ -60,15 +109,15 @@ def test_observe_batch_predicts_observe_one_by_one(seed):
 
     rng = np.random.default_rng(seed)
     restart = seed % 2 == 1
-    stamps = _random_stamps(rng, 200, restart)
+    stamps = _random_stamps(rng, 200, restart, glitch=seed % 3 == 0)
     clock = MessageClock(jump_back_s=1.0)
     if seed % 4 >= 2:
         clock.observe(stamps[0] + 200_000_000)   # a clock that has seen newer stamps
     before = (clock.now_ns, clock.restarts)
     predicted = clock.observe_batch(np.asarray(stamps, dtype=np.int64))
     assert (clock.now_ns, clock.restarts) == before   # nothing changed
-    restarted = [clock.observe(s) for s in stamps]
-    if any(restarted):
+    verdicts = [clock.observe(s) for s in stamps]     # '' unless a restart or a glitch
+    if any(verdicts):
         assert predicted is None
     else:
         assert predicted == clock.now_ns

@@ -121,6 +121,36 @@ def test_a_restart_during_a_contact_ends_it_truncated(graphs):
     assert [m['status'] for m in impedance].count(1) == 1
 
 
+def test_a_far_future_stamp_during_a_contact_is_dropped_and_the_contact_goes_on(graphs):
+    # One foot force mid-contact carries the latest stamp a message can hold (a corrupt clock
+    # field): it is dropped as a glitch, nothing is reset, and the contact is identified as
+    # without it (one force sample fewer).
+    import struct
+
+    topics, messages = read_records(BAGS / 'hade_rigid')
+    clean = [m for t, m in graphs('hade').feed(topics, messages)
+             if t == '/hade/impedance' and m['status'] == 1]
+    assert len(clean) == 1
+    touchdown, liftoff = round(clean[0]['touchdown_stamp'] * S), round(clean[0]['header.stamp']
+                                                                       * S)
+    middle = next(i for i, m in enumerate(messages)
+                  if m[0] == '/hade/foot_wrench' and m[1] >= (touchdown + liftoff) // 2)
+    topic, log_ns, data = messages[middle]
+    glitch = bytearray(data)
+    struct.pack_into('<iI', glitch, 4, 2**31 - 1, 999_999_999)   # header.stamp after the CDR
+    messages[middle] = (topic, log_ns, bytes(glitch))             # encapsulation header
+    g = graphs('hade')
+    out = g.feed(topics, messages)
+    ends = [m for t, m in out if t == '/hade/impedance' and m['status'] != 0]
+    assert [m['status'] for m in ends] == [1]                     # one contact, FINAL
+    assert ends[0]['stiffness_n_per_m'] == pytest.approx(clean[0]['stiffness_n_per_m'],
+                                                         rel=1e-3)
+    for name in ('contact_detector', 'impedance_estimator'):
+        node = g.node(name)
+        assert node.drops.counts.get('future_stamp') == 1, node.drops.counts
+        assert 'source_restart' not in node.drops.events
+
+
 def _contact_window(g: Graph, topics: dict, messages: list) -> tuple[int, int]:
     """Return (touchdown, lift-off) stamps of the identified contact of a HADE bag."""
     out = g.feed(topics, messages)
