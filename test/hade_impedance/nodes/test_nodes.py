@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -452,9 +453,16 @@ def test_estimator_stopped_by_sigint_publishes_its_open_contact_truncated(rclpy_
         assert spin_until(executor, lambda: js.get_subscription_count() > 0
                           and fw.get_subscription_count() > 0
                           and test.count_publishers('hade/impedance') > 0, guard_s=20.0)
-        # 0.3 s in the air, then 0.25 s of the first contact (of 0.4 s).
-        samples = _samples(recording)[:600 + 500]
+        # The writers see the node's readers matched before the readers have matched them, and
+        # what is written in between never arrives (volatile): the first contact's start would
+        # then be missed at times (the contact identified from a later touchdown). So 0.5 s of
+        # air first, the first of it given time to arrive, then the recording: 0.3 s in the
+        # air, then 0.25 s of the first contact (of 0.4 s).
+        air = [(500_000_000 + i * 500_000, 0.0, 0.0) for i in range(1000)]
+        samples = air + _samples(recording)[:600 + 500]
         for i in range(0, len(samples), 50):
+            if i == 50:
+                time.sleep(0.5)
             for ns, f, d in samples[i:i + 50]:
                 fw.publish(_fw(ns, f))
                 js.publish(_js(ns, d))
