@@ -199,8 +199,8 @@ class JointStateReader:
         self._names = list(names)
 
 
-def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
-    """Return (stamp ns, force.z N) of a serialized WrenchStamped.
+def _wrench_force(data: bytes) -> tuple[str, int, int]:
+    """Return (byte order, stamp ns, offset of force.x) of a serialized WrenchStamped.
 
     geometry_msgs/WrenchStamped: Header, then force x y z and torque x y z (float64, 8-aligned).
 
@@ -211,6 +211,16 @@ def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
     offset += -(offset - 4) % 8  # force.x, aligned to 8 after the encapsulation header
     if offset + 48 > len(data):
         raise ValueError('truncated CDR wrench')
+    return order, stamp, offset
+
+
+def foot_force_from_cdr(data: bytes) -> tuple[int, float]:
+    """Return (stamp ns, force.z N) of a serialized WrenchStamped.
+
+    Raises:
+        ValueError: bytes that are not a well-formed plain-CDR WrenchStamped.
+    """
+    order, stamp, offset = _wrench_force(data)
     return stamp, _DOUBLE[order].unpack_from(data, offset + 16)[0]
 
 
@@ -220,10 +230,7 @@ def foot_wrench_from_cdr(data: bytes) -> tuple[int, float, float, float]:
     Raises:
         ValueError: bytes that are not a well-formed plain-CDR WrenchStamped.
     """
-    order, stamp, offset = header(data)
-    offset += -(offset - 4) % 8  # force.x, aligned to 8 after the encapsulation header
-    if offset + 48 > len(data):
-        raise ValueError('truncated CDR wrench')
+    order, stamp, offset = _wrench_force(data)
     fx, fy, fz = _FORCE[order].unpack_from(data, offset)
     return stamp, fx, fy, fz
 

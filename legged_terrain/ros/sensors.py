@@ -10,10 +10,11 @@ robot description's ``legs.<leg>.force``). Every node that reads foot forces dec
 through it, live and offline.
 """
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import math
 import struct
+from typing import TypeVar
 
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
@@ -24,6 +25,8 @@ from sensor_msgs.msg import JointState
 
 from legged_terrain.ros.cdr import foot_force_from_cdr, foot_wrench_from_cdr
 from legged_terrain.ros.time import StampError
+
+_T = TypeVar('_T')
 
 FORCE_AXES = ('x', 'y', 'z')
 
@@ -148,6 +151,22 @@ def wrench_normal_force(msg: WrenchStamped, reading: ForceReading = IDENTITY) ->
     return finite_force(reading.normal_n(float(f.x), float(f.y), float(f.z)), reading.axis)
 
 
+def _read_wrench(read: Callable[[bytes], _T], data: bytes) -> _T:
+    """Return ``read(data)`` (a CDR wrench reader), its errors as SampleError drop reasons.
+
+    Raises:
+        SampleError: 'invalid_stamp', 'unsupported_encoding' or 'malformed_message'.
+    """
+    try:
+        return read(data)
+    except StampError as error:
+        raise SampleError(error.reason, str(error)) from None
+    except (ValueError, struct.error) as error:
+        if str(error).startswith('unsupported CDR encapsulation'):
+            raise SampleError('unsupported_encoding', str(error)) from None
+        raise SampleError('malformed_message', 'not a well-formed WrenchStamped') from None
+
+
 def foot_wrench_from_raw(data: bytes) -> tuple[int, float, float, float]:
     """Return (stamp ns, force x, y, z) of a serialized WrenchStamped, in the sensor's unit.
 
@@ -158,14 +177,7 @@ def foot_wrench_from_raw(data: bytes) -> tuple[int, float, float, float]:
             'non_finite' (any of the three components: the node's raw callback then reads the
             message itself).
     """
-    try:
-        stamp_ns, fx, fy, fz = foot_wrench_from_cdr(data)
-    except StampError as error:
-        raise SampleError(error.reason, str(error)) from None
-    except (ValueError, struct.error) as error:
-        if str(error).startswith('unsupported CDR encapsulation'):
-            raise SampleError('unsupported_encoding', str(error)) from None
-        raise SampleError('malformed_message', 'not a well-formed WrenchStamped') from None
+    stamp_ns, fx, fy, fz = _read_wrench(foot_wrench_from_cdr, data)
     if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)):
         raise SampleError('non_finite', f'foot force is ({fx}, {fy}, {fz})')
     return stamp_ns, fx, fy, fz
@@ -179,18 +191,11 @@ def foot_force_from_raw(data: bytes, reading: ForceReading = IDENTITY) -> tuple[
             are no WrenchStamped), 'invalid_stamp' (see legged_terrain.ros.time.checked_ns) or
             'non_finite'.
     """
-    try:
-        if reading.is_identity:
-            stamp_ns, force = foot_force_from_cdr(data)
-        else:
-            stamp_ns, fx, fy, fz = foot_wrench_from_cdr(data)
-            force = reading.normal_n(fx, fy, fz)
-    except StampError as error:
-        raise SampleError(error.reason, str(error)) from None
-    except (ValueError, struct.error) as error:
-        if str(error).startswith('unsupported CDR encapsulation'):
-            raise SampleError('unsupported_encoding', str(error)) from None
-        raise SampleError('malformed_message', 'not a well-formed WrenchStamped') from None
+    if reading.is_identity:
+        stamp_ns, force = _read_wrench(foot_force_from_cdr, data)
+    else:
+        stamp_ns, fx, fy, fz = _read_wrench(foot_wrench_from_cdr, data)
+        force = reading.normal_n(fx, fy, fz)
     return stamp_ns, finite_force(force, reading.axis)
 
 

@@ -274,6 +274,15 @@ def _impedances(out: Path) -> list[tuple[str, int, int, float, float]]:
                 if m.topic.endswith('/impedance')]
 
 
+def _generic_force_reading(path: Path, axis: str, sign: int, scale: float) -> Path:
+    """Write the generic quadruped's description with every foot read on ``sign * axis``."""
+    data = yaml.safe_load((ROBOTS / 'generic_quadruped.yaml').read_text())
+    for leg in LEGS:
+        data['legs'][leg]['force'].update(axis=axis, sign=sign, scale_n_per_unit=scale)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
 @pytest.mark.parametrize('seed', [3, 4])
 def test_a_foot_on_minus_x_in_centinewtons_reads_as_the_same_foot_on_z_in_newtons(tmp_path,
                                                                                     seed):
@@ -284,11 +293,7 @@ def test_a_foot_on_minus_x_in_centinewtons_reads_as_the_same_foot_on_z_in_newton
         bag = tmp_path / f'bag_{name}'
         truth = write_quadruped_bag(bag, seed, duration_s=3.0, axis=axis, sign=sign,
                                     n_per_count=scale)
-        data = yaml.safe_load((ROBOTS / 'generic_quadruped.yaml').read_text())
-        for leg in LEGS:
-            data['legs'][leg]['force'].update(axis=axis, sign=sign, scale_n_per_unit=scale)
-        robot = tmp_path / f'{name}.yaml'
-        robot.write_text(yaml.safe_dump(data, sort_keys=False))
+        robot = _generic_force_reading(tmp_path / f'{name}.yaml', axis, sign, scale)
         outs[name] = tmp_path / f'out_{name}'
         assert main(['process', str(bag), '--robot', str(robot), '--out', str(outs[name]),
                      '--quiet']) == 0
@@ -353,11 +358,7 @@ def test_the_features_of_a_foot_on_minus_x_in_centinewtons_are_those_of_the_foot
     for name, axis, sign, scale in (('z', 'z', 1, 0.1), ('minus_x', 'x', -1, 0.01)):
         bag = tmp_path / name / 'walk'
         write_quadruped_bag(bag, 6, axis=axis, sign=sign, n_per_count=scale)
-        data = yaml.safe_load((ROBOTS / 'generic_quadruped.yaml').read_text())
-        for leg in LEGS:
-            data['legs'][leg]['force'].update(axis=axis, sign=sign, scale_n_per_unit=scale)
-        robot = tmp_path / f'{name}.yaml'
-        robot.write_text(yaml.safe_dump(data, sort_keys=False))
+        robot = _generic_force_reading(tmp_path / f'{name}.yaml', axis, sign, scale)
         tables[name] = tmp_path / f'{name}.csv'
         assert main(['classify', 'collect', str(bag), '--robot', str(robot), '--label', 'x',
                      '--out', str(tables[name])]) == 0

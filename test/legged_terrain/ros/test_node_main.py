@@ -20,21 +20,29 @@ def _executable(name: str) -> str:
     return str(Path(get_package_prefix('legged_terrain')) / 'lib' / 'legged_terrain' / name)
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_ends_a_node_process_with_status_0(sig):
-    process = subprocess.Popen([_executable('contact_detector')], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+def _stderr_after(process: subprocess.Popen, sig: signal.Signals, timeout_s: float) -> str:
+    """Send ``sig`` to a running node process; return its stderr once it ended (killed and
+    failed when it does not end within ``timeout_s``)."""
     try:
-        started = ''
-        while 'detecting contacts' not in started and process.poll() is None:
-            started = process.stderr.readline()  # the node's first log line: it is spinning
-        assert process.poll() is None, process.communicate()[1]
         process.send_signal(sig)
-        _, stderr = process.communicate(timeout=20)
+        _, stderr = process.communicate(timeout=timeout_s)
     finally:
         if process.poll() is None:
             process.kill()
             process.communicate()
+            pytest.fail(f'the node did not end on {sig.name}')
+    return stderr
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_ends_a_node_process_with_status_0(sig):
+    process = subprocess.Popen([_executable('contact_detector')], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    started = ''
+    while 'detecting contacts' not in started and process.poll() is None:
+        started = process.stderr.readline()  # the node's first log line: it is spinning
+    assert process.poll() is None, process.communicate()[1]
+    stderr = _stderr_after(process, sig, timeout_s=20)
     assert process.returncode == 0, stderr
     assert 'Traceback' not in stderr
 
@@ -109,15 +117,8 @@ def test_a_node_that_nothing_wakes_still_ends_on_a_signal(sig):
     import sys
     process = subprocess.Popen([sys.executable, '-c', _SILENT_NODE], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        assert process.stdout.readline().strip() == 'spinning', process.communicate()[1]
-        time.sleep(0.5)                          # inside the executor's wait by now
-        process.send_signal(sig)
-        _, stderr = process.communicate(timeout=10)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-            pytest.fail(f'the node did not end on {sig.name}')
+    assert process.stdout.readline().strip() == 'spinning', process.communicate()[1]
+    time.sleep(0.5)                              # inside the executor's wait by now
+    stderr = _stderr_after(process, sig, timeout_s=10)
     assert process.returncode == 0, stderr
     assert 'Traceback' not in stderr
