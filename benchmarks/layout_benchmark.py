@@ -1,15 +1,22 @@
-"""Offline speed on bags a robot other than FROG-I records: a topic missing, one foot.
+"""Offline speed on bags of other layouts: a topic missing, one foot, the generic quadruped.
 
 Builds, in a temporary folder, a long FROG-I bag (the sample bag ``bags/frog_ps2`` repeated
 ``--times`` times, stamps shifted, as ``offline_benchmark.py`` does) and two bags derived from
-it: without ``/joint_commands``, and with only ``/rf/foot_wrench`` of the four feet. Then runs
-``legged-terrain process BAG --out OUT --robot frog`` on each (FROG-I's graph and parameters:
-the feature extractor waits for what the bag lacks and counts every sample as dropped), and
-prints the x real time each run reports (bag seconds over the processing seconds, start-up
-excluded), the median of ``--repeat`` runs, and each derived bag's ratio to the full one.
+it: without ``/joint_commands``, and with only ``/rf/foot_wrench`` of the four feet; and the
+generic quadruped's sample bag (``bags/generic_quadruped``: four feet in raw counts, 12 joints,
+no commands, no currents) repeated as many times. Then runs
+``legged-terrain process BAG --out OUT --robot ROBOT`` on each (FROG-I's bags with FROG-I's
+graph and parameters: the feature extractor waits for what the bag lacks and counts every
+sample as dropped; the generic bag with ``robots/generic_quadruped.yaml``), and prints the x
+real time each run reports (bag seconds over the processing seconds, start-up excluded), the
+median of ``--repeat`` runs, and each other bag's ratio to the full FROG-I one, with the
+drops each run reported. The windows that span the seam between two repetitions (the robot
+jumps from walking back to standing) match no class: the full bag's ``no_class_matches`` are
+those, 3 per seam. The printed text replaces the section ``layout`` of docs/performance.md.
 
-Target (issue #15, point 5): a bag with a topic missing or one foot runs within 2x of the
-full bag's x real time. Usage (after ``source env.sh``):
+Target (issue #15, point 5, and its "Done when"): a bag with a topic missing, one foot, or of
+the generic quadruped runs within 2x of the full sample bag's x real time. Usage (after
+``source env.sh``):
 
     python benchmarks/layout_benchmark.py [--times N] [--repeat N]
 """
@@ -27,11 +34,15 @@ from mcap.writer import CompressionType, Writer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from offline_benchmark import repeated_bag  # noqa: E402
+import perfpage  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_RATIO = 2.0
 DERIVED = {'without /joint_commands': ('/joint_commands',),
            'one foot (rf)': ('/lf/foot_wrench', '/rh/foot_wrench', '/lh/foot_wrench')}
+GENERIC = 'generic quadruped'
+GENERIC_BAG = ROOT / 'bags' / 'generic_quadruped' / 'generic_quadruped.mcap'
+GENERIC_ROBOT = ROOT / 'robots' / 'generic_quadruped.yaml'
 
 
 def without_topics(source: Path, out: Path, dropped: tuple[str, ...]) -> None:
@@ -57,10 +68,10 @@ def without_topics(source: Path, out: Path, dropped: tuple[str, ...]) -> None:
             writer.finish()
 
 
-def real_time_factor(bag: Path, out: Path) -> tuple[float, str]:
+def real_time_factor(bag: Path, out: Path, robot: str = 'frog') -> tuple[float, str]:
     """Run ``legged-terrain process`` on ``bag``; return its x real time and its drop line."""
     proc = subprocess.run(['legged-terrain', 'process', str(bag), '--out', str(out),
-                           '--robot', 'frog', '--quiet'], capture_output=True, text=True,
+                           '--robot', robot, '--quiet'], capture_output=True, text=True,
                           check=True)
     text = proc.stdout + proc.stderr
     factor = re.search(r'([\d.]+) x real time', text)
@@ -86,16 +97,21 @@ def main() -> None:
         for i, (name, dropped) in enumerate(DERIVED.items()):
             bags[name] = tmp / f'derived{i}.mcap'
             without_topics(full, bags[name], dropped)
+        bags[GENERIC] = tmp / 'generic.mcap'
+        _, generic_seconds = repeated_bag(GENERIC_BAG, bags[GENERIC], args.times)
+        robots = {name: str(GENERIC_ROBOT) if name == GENERIC else 'frog' for name in bags}
         runs: dict[str, list[float]] = {name: [] for name in bags}
         notes: dict[str, str] = {}
         for r in range(args.repeat):  # interleaved, so that a busy moment hits every bag
             for name, bag in bags.items():
                 factor, notes[name] = real_time_factor(bag, tmp / f'out{r}_{len(runs[name])}'
-                                                       f'_{abs(hash(name))}')
+                                                       f'_{abs(hash(name))}', robots[name])
                 runs[name].append(factor)
     median = {name: statistics.median(values) for name, values in runs.items()}
-    print(f'legged-terrain process --robot frog on {seconds:.1f} s of FROG-I bag '
-          f'(frog_ps2 x {args.times}), median of {args.repeat} runs:')
+    print(f'legged-terrain process on {seconds:.1f} s of FROG-I bag (frog_ps2 x {args.times}, '
+          f"--robot frog) and {generic_seconds:.1f} s of the generic quadruped's "
+          f'(generic_quadruped x {args.times}, --robot robots/generic_quadruped.yaml), '
+          f'median of {args.repeat} runs:')
     ok = True
     for name, factor in median.items():
         ratio = median['full sample bag'] / factor
@@ -104,10 +120,13 @@ def main() -> None:
             ok = ok and ratio <= TARGET_RATIO
             line += f'   (full / this = {ratio:.2f})'
         print(line + (f'   [{notes[name]}]' if notes[name] else ''))
-    worst = max(median['full sample bag'] / median[name] for name in DERIVED)
-    print(f'TARGET missing topic and one foot within {TARGET_RATIO:.0f}x of the full bag: '
-          f'{"PASS" if ok else "FAIL"} (worst ratio {worst:.2f})')
+    others = [name for name in median if name != 'full sample bag']
+    worst = max(median['full sample bag'] / median[name] for name in others)
+    print(f'TARGET missing topic, one foot and the generic quadruped within '
+          f'{TARGET_RATIO:.0f}x of the full bag: {"PASS" if ok else "FAIL"} '
+          f'(worst ratio {worst:.2f}; a ratio below 1 is faster than the full bag)')
 
 
 if __name__ == '__main__':
-    main()
+    with perfpage.recorded('layout', 'Bags of other layouts (`benchmarks/layout_benchmark.py`)'):
+        main()

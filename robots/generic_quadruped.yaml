@@ -66,6 +66,9 @@ legs:
 contact:                           # the contact detector's defaults for an unknown in-air level
   initial_phase: auto
   mode: adaptive                   # in-air level and thresholds learned from the force itself
+impedance:
+  publish_provisional: false       # FINAL estimates only (the gait adapter reads no other); true
+                                   # adds about 100 provisional estimates a second per leg
 classifier:
   model: none                      # none shipped: train one (docs/adding_a_robot.md)
   window: stance                   # a step's features end at its lift-off (trot stances)

@@ -50,12 +50,14 @@ def test_a_description_maps_onto_the_nodes_parameters():
     assert estimator['FR.displacement_joints'] == ['FR_thigh_joint', 'FR_calf_joint']
     assert estimator['FR.displacement_link_lengths_m'] == [0.213, 0.213]
     assert 'FR.displacement_joint_signs' not in estimator     # none given: all +1
+    assert estimator['publish_provisional'] is False           # FINAL ones only
     frog = d.node_parameters(d.load_description('frog'))
     assert frog['contact_detector']['offset_known'] is True  # in_air_known: true
     assert frog['impedance_estimator']['rf.displacement_joint_signs'] == [1.0, -1.0]
     assert frog['impedance_estimator']['rf.displacement_link_lengths_m'] == [0.39, 0.39]
     assert frog['impedance_estimator']['publish_provisional'] is False   # FINAL ones only
-    assert 'publish_provisional' not in estimator                         # the default, true
+    hade = d.node_parameters(d.load_description('hade'))['impedance_estimator']
+    assert 'publish_provisional' not in hade                           # the default, true
     assert frog['feature_extractor']['joints'] == ['hip', 'knee']
     assert frog['substrate_classifier']['model_path'] == ''  # 'default': the shipped model
 
