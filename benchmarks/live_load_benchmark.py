@@ -20,7 +20,8 @@ machine too busy for real time slows the simulator: it never skips a tick), each
 share and CPU per control tick, and the drops the nodes counted on /diagnostics.
 
 Run: ``source env.sh && python benchmarks/live_load_benchmark.py [--seconds 25] [--hogs 2]``
-(about 2 x (25 + 15) s). Prints the figures; exits 0 whatever they are (nothing is asserted).
+(about 2 x (25 + 15) s). Prints the figures, and writes them as the section ``live-load`` of
+docs/performance.md; exits 0 whatever they are (nothing is asserted).
 """
 
 import argparse
@@ -32,6 +33,8 @@ import sys
 import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import perfpage  # noqa: E402
+
 from legged_terrain.ros.domain import claim_domain_id  # noqa: E402
 
 HOG = 'while True: pass'
@@ -217,4 +220,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    with perfpage.recorded('live-load',
+                           'HADE graph under load (`benchmarks/live_load_benchmark.py`)'):
+        sys.exit(main())
