@@ -625,6 +625,15 @@ class ContactDetector:
         self._above_t = -math.inf        # last sample above the touchdown threshold
         self._rise_t = -math.inf         # first sample above it, bounces included
 
+    @property
+    def hold_period_s(self) -> float:
+        """Return the learned period of the sensor's value changes (sample-and-hold), s.
+
+        0.0 until the adaptive mode has seen its value change a few times, and always in the
+        fig2 mode (which learns none); about the sample period for a sensor without hold.
+        """
+        return self._hold
+
     def _hold_s(self) -> float:
         """Return the period of the sensor's value changes, s (the sample period if no hold)."""
         dt = self._dt if math.isfinite(self._dt) else 1e-3

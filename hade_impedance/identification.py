@@ -31,6 +31,15 @@ sample by sample, runs the :class:`~hade_impedance.contact.ContactDetector` on t
    UNRELIABLE with every failed check in its reason, never converged. IDENTIFYING estimates
    carry the same reason and are not converged while a check fails.
 
+A force sensor that holds its value (sample-and-hold: a 500 Hz stream whose value changes at
+50 Hz, as the adaptive contact detector learns, ``ContactDetector.hold_period_s`` above 1.5
+sample periods) repeats a measurement taken up to one hold period earlier: paired with the
+displacement of the moment, that force lags it, which biases b by about ``-k * hold / 2`` (a
+spring-damper of 6000 N/m read through a 20 ms hold shows b of about -60 N s/m, and its contacts
+are judged unreliable). Such repeats are no measurement: only the samples where the held value
+changed enter the regression and the judgement, each with the displacement of its own instant
+(the gaps between them are no input gaps).
+
 Input gaps (lost samples) inside a contact are bridged: no regression row is built across a gap
 (the displacement rate there is unknown) and the estimate's reason says how much input was
 missing; a gap at the touchdown up to ``max_touchdown_gap_s`` is bridged too (the displacement
@@ -510,6 +519,8 @@ class LegIdentifier:
         self._last_theta: list[float] | None = None
         self._dt_nominal = math.nan
         self._t_prev = math.nan
+        self._held_force = False
+        self._f_seen = math.nan
 
     # -- contact pipeline --------------------------------------------------------------------
     def _start_contact(self, samples: list[tuple[float, float, float, float]]) -> None:
@@ -566,9 +577,14 @@ class LegIdentifier:
         self._gap_s = self._touchdown_gap_s
         self._n_gaps = int(self._touchdown_gap_s > 0.0)
         self._signals = _SignalTracker()
+        # A sensor that holds its value (module docstring): its repeats are no new measurement.
+        dt = self._dt_nominal if math.isfinite(self._dt_nominal) else 0.0
+        hold = self.detector.hold_period_s
+        self._held_force = dt > 0.0 and hold > 1.5 * dt
+        self._f_seen = f_ref   # the raw force value last seen (a repeat of it is stale)
         # Resampled points further apart than this straddle a gap: no difference across it.
-        self._max_point_step = c.max_gap_factor * max(self._period, self._dt_nominal
-                                                      if math.isfinite(self._dt_nominal) else 0.0)
+        self._max_point_step = c.max_gap_factor * max(self._period, dt,
+                                                      hold if self._held_force else 0.0)
         self._trace: dict[str, list] | None = (
             {key: [] for key in ('t', 'theta', 'k', 'b', 'phi', 'y', 'f', 'd', 'v')}
             if c.keep_trace else None)
@@ -608,6 +624,10 @@ class LegIdentifier:
             self._gap_s += t - self._t_last
             self._n_gaps += 1
         self._t_last = t
+        if self._held_force:
+            if f == self._f_seen:
+                return      # the held value repeated: measured before, not now
+            self._f_seen = f
         f -= self.detector.offset_n
         d -= self._d_ref
         self._signals.add(t, f, d)

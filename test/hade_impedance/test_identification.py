@@ -42,6 +42,29 @@ def test_known_spring_damper(recording, fs, rate, resample):
         assert e.t_end > e.t_start and e.normalized_error < 0.01
 
 
+@pytest.mark.parametrize('phase', [0, 3, 7])
+def test_a_force_sensor_that_holds_its_value_gives_the_true_damping(recording, phase):
+    # A 500 Hz stream whose force value changes at 50 Hz (sample-and-hold), 8 N in the air,
+    # in 0.1 N counts, and the displacement of every sample. Paired with the displacement of
+    # the moment, a held force lags it by 10 ms on average: b would read about
+    # 60 - 6000 * 0.01 = 0 N s/m. Only the samples where the value changed are measurements.
+    t, f, d, _ = recording(k=6000.0, b=60.0, fs=500.0, steps=6, noise_n=0.3, air_s=0.5,
+                           amplitude_m=0.015, seed=phase)
+    held = np.maximum((np.arange(len(t)) - phase) // 10 * 10 + phase, 0)
+    counts = np.round((8.0 + f)[held] * 10.0) / 10.0
+    ident = _identify(t, counts, d, contact=ContactConfig(mode='adaptive'))
+    assert ident.detector.hold_period_s == pytest.approx(0.02, rel=0.01)
+    # The first contact teaches the detector the contact range (started_in_air): 5 of 6.
+    assert [e.status for e in ident.results] == [STATUS_FINAL] * 5
+    for e in ident.results:
+        # k: the touchdown is dated within the hold period, up to 10 ms after the true one at
+        # some phases, where the foot has already sunk by 1 mm of its 15 (the reference of
+        # delta): up to 8 % high. That is the dating's, not the hold's: b takes none of it.
+        assert e.stiffness == pytest.approx(6000.0, rel=0.1)
+        assert e.damping == pytest.approx(60.0, rel=0.1)
+        assert 'gap' not in e.reason   # the repeats left out are no lost input
+
+
 @pytest.mark.parametrize('form', ['displacement', 'force', 'velocity'])
 def test_every_form_identifies(recording, form):
     t, f, d, v = recording(k=5000.0, b=50.0)
