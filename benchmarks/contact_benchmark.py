@@ -1,4 +1,4 @@
-"""Measure contact detection on synthetic real-sensor sessions; not a test, nothing is asserted.
+"""Contact detection and impedance on synthetic real-sensor sessions; nothing is asserted.
 
     python benchmarks/contact_benchmark.py [--seeds N] [--first-seed S] [--duration-s D]
 
@@ -17,6 +17,14 @@ held value missed the impact), how many contacts the sensor hid that way and how
 by more than 10 ms (above 5 % of the contacts, no detector dating on the signal can reach a
 p95 of 10 ms against the true touchdown), lift-off error, and the detector's samples/s on one
 core; then the same defaults on 500 Hz and 2 kHz streams without hold and 2 kHz held at 50 Hz.
+
+Then the impedance of the same sessions: each foot's force and the planar extension of the
+generic quadruped's thigh and calf (``leg_joint_angles``: the body level, the foot sinking into
+its surface's Kelvin-Voigt ground, whose k and b are the truth) through the impedance
+estimator's core (``LegIdentifier``, adaptive detection), in the paper's two-parameter form
+and with an offset regressor, with the force held at 50 Hz and not held. Printed per surface:
+contacts, FINAL estimates, their median k and b against the truth, the IQR of k, and how many
+FINAL estimates are off by more than 25 %.
 """
 
 import argparse
@@ -27,14 +35,18 @@ import numpy as np
 import perfpage
 
 from hade_impedance.contact import EV_LIFTOFF, EV_TOUCHDOWN, ContactConfig, ContactDetector
+from hade_impedance.displacement import PlanarLegModel
 from hade_impedance.foot_force_traces import (
     QUADRUPED_LEGS,
     ContactScore,
     FootTrace,
     SessionConfig,
+    leg_joint_angles,
     make_session,
     score_contacts,
 )
+from hade_impedance.foot_force_traces import SURFACES as GROUNDS
+from hade_impedance.identification import STATUS_FINAL, IdentificationConfig, LegIdentifier
 
 SURFACES = ('stiff', 'soft', 'damped')
 ADAPTIVE = ContactConfig(mode='adaptive')
@@ -64,6 +76,45 @@ def run_trace(trace: FootTrace, config: ContactConfig) -> tuple[ContactScore, fl
     elapsed = time.perf_counter() - start
     return score_contacts(trace.touchdown_s, trace.liftoff_s, np.array(td), np.array(lo),
                           true_seen_s=trace.touchdown_visible_s), elapsed
+
+
+LEG = PlanarLegModel(joints=('thigh', 'calf'), link_lengths_m=(0.213, 0.213))
+"""The generic quadruped's sagittal chain (robots/generic_quadruped.yaml)."""
+
+
+def identify_trace(trace: FootTrace, surface: str,
+                   offset: bool) -> list[tuple[int, float, float]]:
+    """Return (status, k, b) of each contact the impedance estimator finds in one foot's trace.
+
+    The displacement is the leg's planar extension from ``leg_joint_angles`` (the body level,
+    the foot sinking into the surface's ground), the angles rounded to 1e-5 rad as the sample
+    bag stores them; the force is the held raw stream in newtons; adaptive contact detection.
+    """
+    positions, _ = leg_joint_angles(trace, surface)
+    d = LEG.evaluate_array(np.round(positions[:, 1:], 5))
+    ident = LegIdentifier(IdentificationConfig(contact=ADAPTIVE, offset_regressor=offset))
+    ident.push_arrays(trace.t_s, trace.counts / SessionConfig().counts_per_n, d)
+    ident.finish()
+    return [(e.status, e.stiffness, e.damping) for e in ident.results]
+
+
+def impedance_line(name: str, surface: str, rows: list[tuple[int, float, float]]) -> str:
+    """Return one printed line of the impedance identified on one surface's sessions."""
+    ground = GROUNDS[surface]
+    truth_k, truth_b = ground.stiffness_n_per_m, ground.damping_n_s_per_m
+    k = np.array([r[1] for r in rows if r[0] == STATUS_FINAL])
+    b = np.array([r[2] for r in rows if r[0] == STATUS_FINAL])
+    share = 100 * len(k) / max(len(rows), 1)
+    head = f'{name}: {len(rows):4d} contacts, FINAL {len(k):4d} ({share:3.0f} %)'
+    if not len(k):
+        return head
+    off = int(np.sum(np.abs(k / truth_k - 1.0) > 0.25))
+    k_error = 100 * (np.median(k) / truth_k - 1)
+    b_error = 100 * (np.median(b) / truth_b - 1)
+    return (f'{head}; k median {np.median(k):7.0f} N/m ({k_error:+5.1f} %), IQR '
+            f'{np.percentile(k, 25):6.0f}-{np.percentile(k, 75):6.0f}, FINAL off by > 25 %: '
+            f'{off:3d} ({100 * off / len(k):3.0f} %); b median {np.median(b):6.1f} N s/m '
+            f'({b_error:+5.1f} %)')
 
 
 def line(name: str, score: ContactScore, hold_s: float | None) -> str:
@@ -157,6 +208,28 @@ def main() -> int:
     for name, score in baseline.items():
         assert score is not None
         print(line(f'{name:27s}', score, hold_s))
+    print("== impedance of the same sessions: the impedance estimator's defaults (adaptive "
+          'contact detection, 200 Hz, lambda 0.996) on the force and the planar extension of '
+          "the generic quadruped's thigh and calf, the body level and each foot sinking into "
+          "its surface's Kelvin-Voigt ground (foot_force_traces.leg_joint_angles); the paper's "
+          'form and with an offset regressor; the force held at 50 Hz as above, and not held')
+    for hold_hz in (SessionConfig().hold_hz, 0.0):
+        for offset in (False, True):
+            rows: dict[str, list[tuple[int, float, float]]] = {name: [] for name in SURFACES}
+            for index in range(args.seeds):
+                surface = SURFACES[index % 3]
+                legs = ('FR',) if index % 4 == 3 else QUADRUPED_LEGS
+                session = make_session(args.first_seed + index, SessionConfig(
+                    surface=surface, legs=legs, duration_s=args.duration_s, hold_hz=hold_hz))
+                for trace in session.values():
+                    rows[surface] += identify_trace(trace, surface, offset)
+            held = f'held at {hold_hz:.0f} Hz' if hold_hz else 'not held'
+            form = 'offset' if offset else 'paper '
+            for surface in SURFACES:
+                ground = GROUNDS[surface]
+                name = (f'{surface:6s} (k {ground.stiffness_n_per_m:5.0f}, b '
+                        f'{ground.damping_n_s_per_m:3.0f}), {held:13s}, {form}')
+                print(impedance_line(name, surface, rows[surface]))
     return 0
 
 

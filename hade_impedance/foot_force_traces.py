@@ -7,7 +7,9 @@ bounce, trot stances of 0.3-0.45 s with a stance peak that varies per foot and p
 and quantization to whole counts; four feet at trot or a single foot on a rig; three surfaces
 (stiff, soft, damped: different rise times, impact peaks and bounces). Every session starts
 standing (the feet loaded, the in-air reading never seen). Each trace comes with its truth: the
-times where the true force leaves zero (touchdown) and returns to it (lift-off).
+times where the true force leaves zero (touchdown) and returns to it (lift-off). Each surface
+is also a Kelvin-Voigt ground (k, b): :func:`leg_joint_angles` gives a trot leg's joint angles
+with the foot sinking into it under the true force, a known answer for the impedance.
 
 Pure numpy; a seed gives one session, different seeds give different sessions.
 """
@@ -37,6 +39,9 @@ class Surface:
         peak_scale: stance peak relative to a stiff ground's.
         fall_s: range of the unloading time before lift-off.
         rise_power: exponent of the rise (1 rises at once, larger starts flatter).
+        stiffness_n_per_m: k of the ground under the foot (Kelvin-Voigt, F = k x + b dx/dt):
+            the truth of an impedance identified on the session (:func:`leg_joint_angles`).
+        damping_n_s_per_m: b of the ground, N s/m.
     """
 
     rise_s: tuple[float, float]
@@ -46,17 +51,20 @@ class Surface:
     peak_scale: float
     fall_s: tuple[float, float]
     rise_power: float
+    stiffness_n_per_m: float
+    damping_n_s_per_m: float
 
 
 SURFACES: dict[str, Surface] = {
     'stiff': Surface(rise_s=(0.006, 0.014), impact_ratio=(1.2, 1.6), bounce_probability=0.6,
                      bounce_s=(0.004, 0.018), peak_scale=1.0, fall_s=(0.02, 0.04),
-                     rise_power=1.0),
+                     rise_power=1.0, stiffness_n_per_m=20000.0, damping_n_s_per_m=100.0),
     'soft': Surface(rise_s=(0.035, 0.07), impact_ratio=(1.0, 1.05), bounce_probability=0.0,
-                    bounce_s=(0.0, 0.0), peak_scale=0.85, fall_s=(0.04, 0.08), rise_power=1.4),
+                    bounce_s=(0.0, 0.0), peak_scale=0.85, fall_s=(0.04, 0.08), rise_power=1.4,
+                    stiffness_n_per_m=3000.0, damping_n_s_per_m=150.0),
     'damped': Surface(rise_s=(0.015, 0.03), impact_ratio=(1.05, 1.25), bounce_probability=0.25,
                       bounce_s=(0.003, 0.01), peak_scale=0.9, fall_s=(0.03, 0.06),
-                      rise_power=1.2),
+                      rise_power=1.2, stiffness_n_per_m=8000.0, damping_n_s_per_m=600.0),
 }
 
 
@@ -260,31 +268,60 @@ def make_session(seed: int, config: SessionConfig | None = None) -> dict[str, Fo
     return out
 
 
-def leg_joint_angles(trace: FootTrace) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Return plausible hip, thigh and calf angles (rad) and rates (rad/s) of one trot leg.
+def ground_penetration(trace: FootTrace, surface: str = 'stiff') -> NDArray[np.float64]:
+    """Return how deep the foot is in the ground, m (>= 0), shape (n,), at ``trace.t_s``.
 
-    Shapes (n, 3), sampled at ``trace.t_s``: the thigh sweeps back during each stance and
-    forward in the air, the calf folds in the air to lift the foot, the hip (abduction) sways
-    a little; standing posture before the first lift. Kinematics only, for logs that carry
-    joint states as a real robot's do; the contacts are the trace's truth.
+    The ground is the surface's Kelvin-Voigt element, ``F = k x + b dx/dt`` with the trace's
+    true force F: ``x`` follows F through the ground's time constant b / k (implicit Euler,
+    exact for F = k x + b dx/dt between samples up to O(dt)), and relaxes back when the force
+    is gone (a bounce, a lift-off).
+    """
+    ground = SURFACES[surface]
+    k, b = ground.stiffness_n_per_m, ground.damping_n_s_per_m
+    t, force = trace.t_s, trace.force_n
+    x = np.zeros(len(t))
+    for i in range(1, len(t)):
+        dt = t[i] - t[i - 1]
+        x[i] = (b * x[i - 1] + dt * force[i]) / (b + dt * k)
+    return x
+
+
+def leg_joint_angles(trace: FootTrace, surface: str = 'stiff', thigh_m: float = 0.213,
+                     calf_m: float = 0.213) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return hip, thigh and calf angles (rad) and rates (rad/s) of one trot leg on ``surface``.
+
+    Shapes (n, 3), sampled at ``trace.t_s``. The body stays level at a hip height of 0.30 m;
+    in the hip's sagittal plane the foot sweeps 8 cm backwards during each stance and forwards
+    in the air, where it lifts by up to 6 cm; standing at the start, it is under the hip. On
+    the ground the foot is :func:`ground_penetration` below the surface, so the leg's vertical
+    extension ``thigh cos(q_thigh) + calf cos(q_thigh + q_calf)`` (the generic quadruped's
+    ``planar`` penetration) is 0.30 m plus the penetration, and an impedance identified from it
+    and the foot force is the surface's k and b. The hip (abduction) sways a little.
     """
     t = trace.t_s
     n = len(t)
-    thigh = np.full(n, 0.8)
-    calf = np.full(n, -1.5)
+    height, stroke, lift_m = 0.30, 0.08, 0.06
+    x = np.zeros(n)
+    up = np.zeros(n)
     starts = np.concatenate([[trace.stand_end_s], trace.liftoff_s])
     ends = np.concatenate([trace.touchdown_s, [np.inf]])
     for lift, land in zip(starts, ends, strict=True):
-        air = (t >= lift) & (t < min(land, t[-1] + 1.0))
+        air = (t >= lift) & (t < land)
         span = max(min(land, t[-1]) - lift, 1e-3)
-        s = (t[air] - lift) / span
-        begin = 0.8 if lift == trace.stand_end_s else 0.6     # standing, or end of a stance
-        thigh[air] = begin + (1.0 - begin) * (0.5 - 0.5 * np.cos(np.pi * s))
-        calf[air] = -1.5 - 0.4 * np.sin(np.pi * s)
-    for land, lift in zip(trace.touchdown_s, trace.liftoff_s, strict=True):
-        on = (t >= land) & (t < lift)
-        s = (t[on] - land) / (lift - land)
-        thigh[on] = 0.8 + 0.2 - 0.4 * s
+        s = np.clip((t[air] - lift) / span, 0.0, 1.0)
+        begin = 0.0 if lift == trace.stand_end_s else -0.5 * stroke  # standing, or a stance's end
+        x[air] = begin + (0.5 * stroke - begin) * (0.5 - 0.5 * np.cos(np.pi * s))
+        up[air] = lift_m * np.sin(np.pi * s)
+    for land, off in zip(trace.touchdown_s, trace.liftoff_s, strict=True):
+        on = (t >= land) & (t < off)
+        x[on] = 0.5 * stroke - stroke * (t[on] - land) / (off - land)
+    down = height + ground_penetration(trace, surface) - up   # hip to foot, vertical, m
+    # Two-link inverse kinematics, the knee bent backwards (q_calf < 0).
+    reach2 = x * x + down * down
+    cos_calf = (reach2 - thigh_m ** 2 - calf_m ** 2) / (2.0 * thigh_m * calf_m)
+    calf = -np.arccos(np.clip(cos_calf, -1.0, 1.0))
+    thigh = np.arctan2(x, down) - np.arctan2(calf_m * np.sin(calf),
+                                             thigh_m + calf_m * np.cos(calf))
     hip = 0.02 * np.sin(2.0 * np.pi * t / 0.7)
     positions = np.stack([hip, thigh, calf], axis=1)
     rates = np.gradient(positions, t, axis=0)
@@ -364,5 +401,5 @@ def score_contacts(true_touchdown_s: NDArray[np.float64], true_liftoff_s: NDArra
 
 
 __all__ = ['QUADRUPED_LEGS', 'SURFACES', 'ContactScore', 'FootTrace', 'SessionConfig',
-           'Surface', 'leg_joint_angles', 'make_session', 'score_contacts']
+           'Surface', 'ground_penetration', 'leg_joint_angles', 'make_session', 'score_contacts']
 

@@ -82,7 +82,9 @@ def make_generic_bag(path: Path, duration_s: float, seed: int,
     Topics: ``/<leg>/foot_wrench`` (force.z in raw counts, 500 Hz stream of a sensor that
     holds its value for 20 ms, non-zero in-air reading per foot) and ``/joint_states`` (12
     joints ``<leg>_hip_joint``, ``<leg>_thigh_joint``, ``<leg>_calf_joint``: positions and
-    velocities, no efforts); message time from 0 s. The truth CSV lists every contact:
+    velocities, no efforts: ``leg_joint_angles``, the body level and each foot sinking into
+    the ``surface``'s Kelvin-Voigt ground, so that the impedance identified from them is its
+    k and b); message time from 0 s. The truth CSV lists every contact:
     ``leg,touchdown_s,liftoff_s,tap`` (message time, s; ``tap`` 1 for a short tap).
     """
     import numpy as np
@@ -95,7 +97,7 @@ def make_generic_bag(path: Path, duration_s: float, seed: int,
                                                hold_hz=50.0,
                                                counts_per_n=GENERIC_COUNTS_PER_N))
     names = [f'{leg}_{joint}_joint' for leg in GENERIC_LEGS for joint in GENERIC_JOINTS]
-    angles = [leg_joint_angles(session[leg]) for leg in GENERIC_LEGS]
+    angles = [leg_joint_angles(session[leg], surface) for leg in GENERIC_LEGS]
     positions = np.concatenate([p for p, _ in angles], axis=1)
     rates = np.concatenate([r for _, r in angles], axis=1)
     times = session[GENERIC_LEGS[0]].t_s
