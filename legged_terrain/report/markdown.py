@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 import math
+import re
 
 import numpy as np
 
@@ -48,6 +49,26 @@ def _contents_section(data: ReportData) -> list[str]:
     return lines
 
 
+def reason_kinds(reason: str) -> list[str]:
+    """Return the kinds of the checks a reason names, without their numbers.
+
+    'unreliable: negative damping (-2.1 N s/m); normalized error 0.6 above 0.5' gives
+    ['unreliable: negative damping', 'unreliable: normalized error']: the words of each part
+    before its first number or parenthesis, after the status the report put first.
+    """
+    status, _, rest = reason.partition(': ')
+    prefix = f'{status}: ' if status in ('unreliable', 'truncated') else ''
+    parts = (rest if prefix else reason).split('; ')
+    kinds = []
+    for part in parts:
+        words = re.split(r'[\d(]', part, maxsplit=1)[0].strip(' :,=')
+        words = re.sub(r'\s+(at|of|by|for)$', '', words)   # 'force saturated at 34 N'
+        kind = prefix + (words or part)
+        if kind not in kinds:
+            kinds.append(kind)
+    return kinds
+
+
 def _steps_section(data: ReportData, plot: str | None) -> list[str]:
     lines = ['## Stiffness and damping per step', '']
     if not data.impedance_topics:
@@ -73,15 +94,18 @@ def _steps_section(data: ReportData, plot: str | None) -> list[str]:
                      str(len(data.rejected.get(leg, []))),
                      str(data.identifying_counts.get(leg, 0)),
                      str(data.features.get(leg, 0)) if data.has_features_topic else 'n/a'))
-    lines += _table(('leg', 'contacts', 'FINAL', 'REJECTED', 'IDENTIFYING messages',
+    lines += _table(('leg', 'contacts', 'FINAL', 'not FINAL', 'IDENTIFYING messages',
                      'step_features'), rows)
     reasons: dict[str, int] = {}
     for items in data.rejected.values():
         for reason in items:
-            reasons[reason] = reasons.get(reason, 0) + 1
+            for kind in reason_kinds(reason):
+                reasons[kind] = reasons.get(kind, 0) + 1
     if reasons:
-        lines += ['Rejection reasons: ' + '; '.join(
-            f'{reason} ({count})' for reason, count in sorted(reasons.items())) + '.', '']
+        lines += ['Why not FINAL (rejected, unreliable or truncated; a contact may have several '
+                  'reasons, each message of `/<leg>/impedance` has its own with the numbers): '
+                  + '; '.join(f'{kind} ({count})' for kind, count in sorted(reasons.items()))
+                  + '.', '']
     if not data.steps:
         lines += ['_No FINAL impedance estimate in the bag._', '']
     return lines

@@ -201,7 +201,7 @@ def test_report_numbers_and_plots(tmp_path):
     assert '1 republication(s) of an already counted estimate' in confusion
 
     steps = _section(text, '## Stiffness and damping per step')
-    assert '| rf | 4 | 4 | 1 | 12 | 4 |' in steps  # contacts, FINAL, REJECTED, IDENTIFYING
+    assert '| rf | 4 | 4 | 1 | 12 | 4 |' in steps  # contacts, FINAL, not FINAL, IDENTIFYING
     assert '| lf | 3 | 3 | 0 | 9 | 3 |' in steps
     assert 'contact too short (1)' in steps
     assert 'background shading' in steps and 'dashed lines' in steps and 'grey traces' in steps
@@ -327,3 +327,18 @@ def test_empty_bag_is_an_error(tmp_path):
         writer.add_topic('/rf/impedance', MSG + 'ImpedanceEstimate')
     with pytest.raises(bagio.BagError, match='no messages'):
         report.write_report(bag, tmp_path / 'r')
+
+
+@pytest.mark.parametrize('reason, kinds', [
+    ('unreliable: negative damping (-2.1 N s/m); normalized error 0.6 above 0.5',
+     ['unreliable: negative damping', 'unreliable: normalized error']),
+    ('unreliable: force saturated at 34.708 N (10 samples at the maximum while delta moved 43% '
+     'of its range)', ['unreliable: force saturated']),
+    ('contact too short (3 identification samples < 5)', ['contact too short']),
+    ('truncated: data ended before lift-off', ['truncated: data ended before lift-off']),
+    ('input gaps: 0.243 s of 1.783 s of contact lost', ['input gaps']),
+])
+def test_the_reasons_a_contact_is_not_final_are_counted_by_kind(reason, kinds):
+    # One count per check, not per number: 31 negative dampings are one line, not 31.
+    from legged_terrain.report.markdown import reason_kinds
+    assert reason_kinds(reason) == kinds
