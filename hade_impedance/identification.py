@@ -38,7 +38,10 @@ displacement of the moment, that force lags it, which biases b by about ``-k * h
 spring-damper of 6000 N/m read through a 20 ms hold shows b of about -60 N s/m, and its contacts
 are judged unreliable). Such repeats are no measurement: only the samples where the held value
 changed enter the regression and the judgement, each with the displacement of its own instant
-(the gaps between them are no input gaps).
+and, unless given, the displacement rate there from the displacement samples on either side
+(the displacement is not held; a difference between two held values 20 ms apart smears a fast
+ground's motion: on a ground of b / k = 75 ms it put k 14 % high with an offset regressor).
+The gaps between them are no input gaps.
 
 Input gaps (lost samples) inside a contact are bridged: no regression row is built across a gap
 (the displacement rate there is unknown) and the estimate's reason says how much input was
@@ -534,6 +537,7 @@ class LegIdentifier:
         # (and its resampling grid) starts at the next sample.
         self._d_ref = samples[0][2] if c.rereference else 0.0
         f_ref = samples[0][1]
+        given = samples
         limit = c.max_gap_factor * self._dt_nominal
         gaps = [i for i, (a, b) in enumerate(zip(samples[:-1], samples[1:], strict=True))
                 if b[0] - a[0] > limit]
@@ -582,6 +586,10 @@ class LegIdentifier:
         hold = self.detector.hold_period_s
         self._held_force = dt > 0.0 and hold > 1.5 * dt
         self._f_seen = f_ref   # the raw force value last seen (a repeat of it is stale)
+        # (t, raw d) of the sample before the contact's first: the displacement rate's start.
+        first = next(i for i, x in enumerate(given) if x is samples[0])
+        self._before: tuple[float, float] | None = (
+            (given[first - 1][0], given[first - 1][2]) if first else None)
         # Resampled points further apart than this straddle a gap: no difference across it.
         self._max_point_step = c.max_gap_factor * max(self._period, dt,
                                                       hold if self._held_force else 0.0)
@@ -609,7 +617,7 @@ class LegIdentifier:
             return
         self._step_mean += 0.05 * (abs(f - f_prev) - self._step_mean)
         self._f_prev = f
-        self._feed(held)
+        self._feed(held, s)
 
     def _flush_held(self) -> None:
         """Feed the held sample: no successor will come to judge it by, it is taken as is."""
@@ -617,17 +625,29 @@ class LegIdentifier:
             self._feed(self._held)
             self._held = None
 
-    def _feed(self, s: tuple[float, float, float, float]) -> None:
-        """Add one control sample (t, raw force, d, delta_dot) of the current contact."""
+    def _feed(self, s: tuple[float, float, float, float],
+              after: tuple[float, float, float, float] | None = None) -> None:
+        """Add one control sample (t, raw force, d, delta_dot) of the current contact.
+
+        ``after``: the raw sample that follows it, when known (its displacement, with the one
+        before, gives a held force's sample its displacement rate).
+        """
         t, f, d, v = s
         if t - self._t_last > self.config.max_gap_factor * self._dt_nominal:
             self._gap_s += t - self._t_last
             self._n_gaps += 1
         self._t_last = t
+        before, self._before = self._before, (t, d)
         if self._held_force:
             if f == self._f_seen:
                 return      # the held value repeated: measured before, not now
             self._f_seen = f
+            if math.isnan(v) and after is not None and before is not None:
+                # The displacement is not held: its rate at this very sample, from the samples
+                # on either side (a difference between held values 20 ms apart would smear it).
+                span = after[0] - before[0]
+                if 0.0 < span <= 2.0 * self.config.max_gap_factor * self._dt_nominal:
+                    v = (after[2] - before[1]) / span
         f -= self.detector.offset_n
         d -= self._d_ref
         self._signals.add(t, f, d)

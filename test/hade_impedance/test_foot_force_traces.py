@@ -62,3 +62,24 @@ def test_the_estimator_identifies_the_ground_of_a_soft_session_read_through_the_
     assert len(ks) >= 0.9 * stances
     assert float(np.median(ks)) == pytest.approx(ground.stiffness_n_per_m, rel=0.05)
     assert float(np.median(bs)) == pytest.approx(ground.damping_n_s_per_m, rel=0.1)
+
+
+def test_with_an_offset_the_damped_ground_is_identified_through_the_hold():
+    # A damped ground (b / k = 75 ms) read through a 20 ms hold: the displacement rate of each
+    # held force's sample comes from the displacement around it (not held), not from the
+    # difference of two held values 20 ms apart, which smeared it and put k 14 % high with
+    # an offset regressor (a quarter of the FINAL estimates off by more than 25 %).
+    ground = SURFACES['damped']
+    ks = []
+    for seed in (21, 22):
+        for trace in make_session(seed, SessionConfig(surface='damped', duration_s=8.0)).values():
+            positions, _ = leg_joint_angles(trace, 'damped')
+            d = LEG.evaluate_array(np.round(positions[:, 1:], 5))
+            ident = LegIdentifier(IdentificationConfig(contact=ContactConfig(mode='adaptive'),
+                                                       offset_regressor=True))
+            ident.push_arrays(trace.t_s, trace.counts / 10.0, d)
+            ident.finish()
+            ks += [e.stiffness for e in ident.results if e.status == STATUS_FINAL]
+    k = np.array(ks)
+    assert float(np.median(k)) == pytest.approx(ground.stiffness_n_per_m, rel=0.05)
+    assert np.mean(np.abs(k / ground.stiffness_n_per_m - 1.0) > 0.25) < 0.1
