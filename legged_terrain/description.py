@@ -164,6 +164,8 @@ class RobotDescription:
         gait: the gait adapter's settings.
         publish_provisional: whether the impedance estimator publishes IDENTIFYING estimates
             during each contact (false where nothing reads them: only FINAL ones are used).
+        offset_regressor: whether the impedance estimator's form takes a constant regressor
+            besides k and b (the touchdown's displacement reference then need not be exact).
     """
 
     name: str
@@ -180,6 +182,7 @@ class RobotDescription:
     step_window: str = 'fixed'
     gait: GaitSpec = GaitSpec('none', 1500.0)
     publish_provisional: bool = True
+    offset_regressor: bool = False
 
     @property
     def leg_names(self) -> tuple[str, ...]:
@@ -373,19 +376,21 @@ class _Reader:
         classifier, window = self.classifier(top.get('classifier') or {'model': 'none'})
         gait = self.gait(top['gait'])
         impedance = self.mapping(top.get('impedance') or {}, 'impedance',
-                                 ('publish_provisional',))
+                                 ('publish_provisional', 'offset_regressor'))
         if impedance and legs[0].penetration.method == 'none':
             raise self.fail('impedance', 'contradicts legs.<leg>.penetration.method none (no '
                             'impedance estimator runs)')
         provisional = self.flag(impedance.get('publish_provisional', True),
                                 'impedance.publish_provisional')
+        offset = self.flag(impedance.get('offset_regressor', False),
+                           'impedance.offset_regressor')
         description = RobotDescription(
             name=name, path=self.path, simulator=simulator, joint_states=joint_states,
             joint_commands=joint_commands, efforts_are_currents=efforts == 'motor_currents',
             force_hz=self.number(rates['force_hz'], 'rates.force_hz'),
             joint_states_hz=self.number(rates['joint_states_hz'], 'rates.joint_states_hz'),
             legs=legs, contact=contact, classifier_model=classifier, step_window=window,
-            gait=gait, publish_provisional=provisional)
+            gait=gait, publish_provisional=provisional, offset_regressor=offset)
         return description
 
     def leg(self, name: str, data: Any, all_legs: tuple[str, ...]) -> Leg:
@@ -638,6 +643,8 @@ def node_parameters(description: RobotDescription) -> dict[str, dict[str, Any]]:
                     estimator[f'{leg.name}.displacement_joint_signs'] = list(p.joint_signs)
         if not description.publish_provisional:
             estimator['publish_provisional'] = False
+        if description.offset_regressor:
+            estimator['offset_regressor'] = True
         params['impedance_estimator'] = estimator
     if description.has_classifier:
         params['feature_extractor'] = feature_parameters(description)

@@ -69,6 +69,8 @@ contact:                           # the contact detector's defaults for an unkn
 impedance:
   publish_provisional: false       # FINAL estimates only (the gait adapter reads no other); true
                                    # adds about 100 provisional estimates a second per leg
+  offset_regressor: true           # delta = 0 is known only within the 20 ms hold of the
+                                   # sensors while the feet land at speed (robot_description.md)
 classifier:
   model: none                      # none shipped: train one (docs/adding_a_robot.md)
   window: stance                   # a step's features end at its lift-off (trot stances)

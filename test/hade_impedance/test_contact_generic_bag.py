@@ -73,18 +73,21 @@ def test_adaptive_defaults_find_the_truth_in_the_bag():
 
 def test_process_identifies_the_ground_the_bag_was_made_on(tmp_path):
     # The bag's legs sink into the stiff surface of foot_force_traces (k 20,000 N/m, b 100 N s/m)
-    # and its feet are read through a 20 ms hold: the stiff floor's time constant (b/k = 5 ms)
-    # is a quarter of the hold, and the touchdown reference (delta = 0) is known only to within
-    # the hold while the foot lands at 0.75 m/s: the estimates spread (about half of the
-    # contacts UNRELIABLE, docs/performance.md, contact section), their median stays near k.
+    # and its feet are read through a 20 ms hold, which shows the touchdown (delta = 0) only to
+    # within the hold while the foot lands at 0.75 m/s: the description's offset regressor
+    # takes that up (the paper's form left about half of the FINAL estimates > 25 % off).
     from hade_impedance.foot_force_traces import SURFACES
     from legged_terrain.cli.main import main
 
     out = tmp_path / 'out'
     assert main(['process', str(BAG), '--out', str(out), '--quiet']) == 0
     with bagio.BagReader(out) as reader:
-        finals = [m.decoded.stiffness_n_per_m for m in reader.messages(decode=True)
-                  if m.topic.endswith('/impedance') and m.decoded.status == 1]
-    assert len(finals) >= 20
-    truth = SURFACES['stiff'].stiffness_n_per_m
-    assert float(np.median(finals)) == pytest.approx(truth, rel=0.2)
+        estimates = [m.decoded for m in reader.messages(decode=True)
+                     if m.topic.endswith('/impedance')]
+    k = np.array([e.stiffness_n_per_m for e in estimates if e.status == 1])
+    b = np.array([e.damping_n_s_per_m for e in estimates if e.status == 1])
+    ground = SURFACES['stiff']
+    assert len(k) >= 0.8 * len(estimates)
+    assert float(np.median(k)) == pytest.approx(ground.stiffness_n_per_m, rel=0.05)
+    assert float(np.median(b)) == pytest.approx(ground.damping_n_s_per_m, rel=0.2)
+    assert np.mean(np.abs(k / ground.stiffness_n_per_m - 1.0) > 0.25) < 0.1

@@ -51,6 +51,7 @@ def test_a_description_maps_onto_the_nodes_parameters():
     assert estimator['FR.displacement_link_lengths_m'] == [0.213, 0.213]
     assert 'FR.displacement_joint_signs' not in estimator     # none given: all +1
     assert estimator['publish_provisional'] is False           # FINAL ones only
+    assert estimator['offset_regressor'] is True               # its reference is uncertain
     frog = d.node_parameters(d.load_description('frog'))
     assert frog['contact_detector']['offset_known'] is True  # in_air_known: true
     assert frog['impedance_estimator']['rf.displacement_joint_signs'] == [1.0, -1.0]
@@ -58,6 +59,7 @@ def test_a_description_maps_onto_the_nodes_parameters():
     assert frog['impedance_estimator']['publish_provisional'] is False   # FINAL ones only
     hade = d.node_parameters(d.load_description('hade'))['impedance_estimator']
     assert 'publish_provisional' not in hade                           # the default, true
+    assert 'offset_regressor' not in hade                              # the paper's forms
     assert frog['feature_extractor']['joints'] == ['hip', 'knee']
     assert frog['substrate_classifier']['model_path'] == ''  # 'default': the shipped model
 
@@ -124,6 +126,8 @@ BAD = [
     ('legs.FR.penetration.joint_signs', 'minus', 'legs.FR.penetration.joint_signs',
      'list of numbers'),
     ('impedance', {'publish_provisional': 'no'}, 'impedance.publish_provisional',
+     'expected true or false'),
+    ('impedance', {'offset_regressor': 1}, 'impedance.offset_regressor',
      'expected true or false'),
     ('impedance', {'rate_hz': 200}, 'impedance.rate_hz', 'unknown field'),
     ('rates.force_hz', _DELETE, 'rates.force_hz', 'missing'),

@@ -170,7 +170,8 @@ def _calf_angle(thigh: float, extension_m: float) -> float:
 
 def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = None,
                         duration_s: float = 4.9, rate_hz: float = 500.0, peak_n: float = 120.0,
-                        stiffness_n_per_m: float = 6000.0, axis: str = 'z', sign: int = 1,
+                        stiffness_n_per_m: float = 6000.0, damping_n_s_per_m: float = 60.0,
+                        axis: str = 'z', sign: int = 1,
                         n_per_count: float = 0.1) -> dict[str, int]:
     """Write a trotting 12-joint quadruped with raw-count foot sensors; return touchdowns per leg.
 
@@ -178,14 +179,16 @@ def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = N
     (``n_per_count`` N each) on wrench force ``axis`` times ``sign``, over an in-air level of
     its own per foot (3-15 N), noise 0.3 N; the other two force components carry a tangential
     force and a constant that the nodes must not read. A stance is a half sine of ``peak_n``,
-    and the foot sinks by F / k (k = ``stiffness_n_per_m``), which the thigh-calf kinematics of
-    the description see.
+    and the foot sinks into a Kelvin-Voigt ground, F = k x + b dx/dt (``stiffness_n_per_m``,
+    ``damping_n_s_per_m``), which the thigh-calf kinematics of the description see.
     """
     rng = np.random.default_rng(seed)
     topics = topics or {leg: f'/{leg}/foot_wrench' for leg in LEGS}
     offsets = dict(zip(LEGS, rng.uniform(30.0, 150.0, size=4), strict=True))
     thigh, stand_extension = 0.8, THIGH_M * math.cos(0.8) + CALF_M * math.cos(0.8 - 1.6)
     touchdowns = dict.fromkeys(LEGS, 0)
+    sinkage = dict.fromkeys(LEGS, 60.0 / stiffness_n_per_m)    # standing, at rest
+    k, b, dt = stiffness_n_per_m, damping_n_s_per_m, 1.0 / rate_hz
     writer = bagio.BagWriter(path)
     writer.open()
     store = writer.typestore
@@ -213,7 +216,8 @@ def write_quadruped_bag(path: Path, seed: int, topics: dict[str, str] | None = N
             else:
                 touchdowns[leg] += phase == half
                 force_n, lift = peak_n * math.sin(math.pi * (phase - half) / half), 0.0
-            extension = stand_extension - lift + force_n / stiffness_n_per_m
+            sinkage[leg] = (b * sinkage[leg] + dt * force_n) / (b + dt * k)   # implicit Euler
+            extension = stand_extension - lift + sinkage[leg]
             positions += [0.0, thigh, _calf_angle(thigh, extension)]
             reading_n = force_n + 0.1 * (offsets[leg] + rng.normal(0.0, 3.0))
             components = {'x': 0.3 * force_n, 'y': -40.0, 'z': 500.0}   # not the normal force
@@ -260,10 +264,12 @@ def test_the_generic_quadruped_is_processed_end_to_end(tmp_path, capsys, seed):
     assert {f'/{leg}/impedance' for leg in LEGS} <= set(topics)
     assert '/gait/parameters' in topics
     final = [m.stiffness_n_per_m for m in impedances if m.status == 1]
+    damping = [m.damping_n_s_per_m for m in impedances if m.status == 1]
     # The planar kinematics of the thigh and calf give the foot's sinking, and the counts are
-    # read in newtons (scale_n_per_unit 0.1): k = 6000 N/m.
+    # read in newtons (scale_n_per_unit 0.1): k = 6000 N/m, b = 60 N s/m.
     assert len(final) >= 8
     assert float(np.median(final)) == pytest.approx(6000.0, rel=0.1)
+    assert float(np.median(damping)) == pytest.approx(60.0, rel=0.2)
 
 
 def _impedances(out: Path) -> list[tuple[str, int, int, float, float]]:
