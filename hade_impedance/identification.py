@@ -522,8 +522,9 @@ class LegIdentifier:
         self._last_theta: list[float] | None = None
         self._dt_nominal = math.nan
         self._t_prev = math.nan
-        self._held_force = False
+        self._held_force = False       # the force sensor holds its value (per contact)
         self._f_seen = math.nan
+        self._before: tuple[float, float] | None = None   # (t, raw d) of the sample fed last
 
     # -- contact pipeline --------------------------------------------------------------------
     def _start_contact(self, samples: list[tuple[float, float, float, float]]) -> None:
@@ -588,8 +589,7 @@ class LegIdentifier:
         self._f_seen = f_ref   # the raw force value last seen (a repeat of it is stale)
         # (t, raw d) of the sample before the contact's first: the displacement rate's start.
         first = next(i for i, x in enumerate(given) if x is samples[0])
-        self._before: tuple[float, float] | None = (
-            (given[first - 1][0], given[first - 1][2]) if first else None)
+        self._before = (given[first - 1][0], given[first - 1][2]) if first else None
         # Resampled points further apart than this straddle a gap: no difference across it.
         self._max_point_step = c.max_gap_factor * max(self._period, dt,
                                                       hold if self._held_force else 0.0)
