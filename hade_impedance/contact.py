@@ -80,6 +80,7 @@ samples: every level is relative to what the force itself shows, every confirmat
 
 import bisect
 from collections import Counter, deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 import itertools
 import math
@@ -1078,8 +1079,46 @@ class ContactDetector:
                 self._set_margins()
 
 
+class LegContacts:
+    """The contact detectors of several legs, stepped as the contact_detector node steps them.
+
+    In the adaptive mode a leg re-learns from the other legs (``relearn_from_peers``, with the
+    median contact range of the others) every :attr:`PEER_CHECK_SAMPLES` of its own samples, so
+    that no state leaves it blind while they see contacts.
+    """
+
+    PEER_CHECK_SAMPLES = 64
+
+    def __init__(self, legs: Sequence[str], config: ContactConfig) -> None:
+        """Start one detector per leg, in the order given."""
+        self.config = config
+        self.detectors = {leg: ContactDetector(config) for leg in legs}
+        self._samples = dict.fromkeys(legs, 0)
+
+    def step(self, leg: str, t: float, force_n: float) -> tuple[int, list[ContactEvent]]:
+        """Step ``leg``'s detector with one sample (s, N).
+
+        Returns:
+            The detector's ``EV_*`` code (negative: the sample was refused) and the phase
+            changes it led to, in order (a peer re-learning can add one).
+        """
+        det = self.detectors[leg]
+        ev = det.step(t, force_n)
+        if ev < 0:
+            return ev, []
+        events = [det.event(leg)] if ev != EV_NONE else []
+        if self.config.mode == 'adaptive' and len(self.detectors) > 1:
+            self._samples[leg] += 1
+            if self._samples[leg] % self.PEER_CHECK_SAMPLES == 0:
+                peers = sorted(d.range_n for other, d in self.detectors.items()
+                               if other != leg and math.isfinite(d.range_n))
+                if peers and det.relearn_from_peers(t, peers[len(peers) // 2]) != EV_NONE:
+                    events.append(det.event(leg))
+        return ev, events
+
+
 __all__ = ['COMPUTE_COM', 'EV_LIFTOFF', 'EV_NONE', 'EV_NON_FINITE', 'EV_NOT_INCREASING',
            'EV_PHASE', 'EV_TOUCHDOWN', 'IDENTIFY', 'IDLE', 'INITIALIZATION', 'MAX_ABS_FORCE_N',
            'PHASE_COLLIDING',
            'PHASE_NAMES', 'PHASE_RECOVERING', 'PHASE_STANCE', 'PHASE_SWING', 'PHASE_UNKNOWN',
-           'ContactConfig', 'ContactDetector', 'ContactEvent']
+           'ContactConfig', 'ContactDetector', 'ContactEvent', 'LegContacts']

@@ -719,8 +719,11 @@ def feature_parameters(description: RobotDescription) -> dict[str, Any]:
     params.update({k: v for k, v in force_parameters(description).items()
                    if k != 'force_scale'})
     if not description.legs[0].force.in_air_known:
-        # An in-air reading that differs per foot and drifts: force features relative to it.
+        # An in-air reading that differs per foot and drifts: force features relative to it,
+        # and the touchdowns of the contact detector, which learns it (fixed force thresholds
+        # cannot know where a foot's level lies).
         params['force_baseline'] = 'in_air'
+        params['touchdown_source'] = 'contact'
     fsr = description.legs[0].force.fsr
     if fsr is not None:
         params.update(fsr_supply_v=fsr.supply_v, fsr_half_force_n=fsr.half_force_n,

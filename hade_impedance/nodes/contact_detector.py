@@ -1,13 +1,12 @@
 """contact_detector: touchdown and lift-off of each leg from its foot force (HADE Fig. 2)."""
 
-import math
 import sys
 
 from geometry_msgs.msg import WrenchStamped
 from legged_terrain_msgs.msg import ContactState
 from rclpy.node import Node
 
-from hade_impedance.contact import EV_NONE, PHASE_NAMES, ContactDetector
+from hade_impedance.contact import PHASE_NAMES, LegContacts
 from hade_impedance.nodes._params import (
     declare_clock_jump,
     declare_contact,
@@ -82,9 +81,9 @@ class ContactDetectorNode(Node):
         self.get_logger().info(f'detecting contacts of legs {self.legs}')
 
     def _reset(self) -> None:
-        self.detectors = {leg: ContactDetector(self._config) for leg in self.legs}
+        self.contacts = LegContacts(self.legs, self._config)
+        self.detectors = self.contacts.detectors
         self._last_ns = {leg: -1 for leg in self.legs}
-        self._samples = dict.fromkeys(self.legs, 0)
 
     def _on_wrench(self, leg: str, data: bytes) -> None:
         try:
@@ -108,22 +107,12 @@ class ContactDetectorNode(Node):
             self.drops.drop(problem)
             return
         self._last_ns[leg] = ns
-        det = self.detectors[leg]
-        ev = det.step(ns / NS_PER_S, force)
+        ev, events = self.contacts.step(leg, ns / NS_PER_S, force)
         if ev < 0:
             self.drops.drop('non_finite' if ev == -1 else 'stamp_backwards')
             return
-        if ev != EV_NONE:
-            self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
-        if self._config.mode == 'adaptive' and len(self.legs) > 1:
-            # A blind leg re-learns from the other legs' contact range (a few times a second).
-            self._samples[leg] += 1
-            if self._samples[leg] % 64 == 0:
-                peers = sorted(d.range_n for other, d in self.detectors.items()
-                               if other != leg and math.isfinite(d.range_n))
-                if peers and det.relearn_from_peers(ns / NS_PER_S,
-                                                    peers[len(peers) // 2]) != EV_NONE:
-                    self._pubs[leg].publish(contact_event_to_msg(det.event(leg)))
+        for event in events:   # a blind leg may also re-learn from the other legs' range
+            self._pubs[leg].publish(contact_event_to_msg(event))
 
     def _health(self) -> dict[str, object]:
         out: dict[str, object] = {}

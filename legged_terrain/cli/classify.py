@@ -279,17 +279,21 @@ def _collect(args: argparse.Namespace) -> int:
     refuse_overwrite([('--out', args.out)], args.bags)
     parameters: dict[str, Any] = {}
     node = args.node
+    contact = None
     if args.robot is not None:  # the description's, under the parameters file's section
+        from hade_impedance.contact import ContactConfig
         from legged_terrain.description import feature_parameters
         spec = load_robot(args.robot, 'legged-terrain classify collect')
         parameters = feature_parameters(spec.description)
         node = node or f'{spec.robot}_feature_extractor'
+        # A raw bag has no <leg>/contact: its contacts as the description's detector finds them.
+        contact = ContactConfig(**spec.description.contact)
     if args.params_file is not None:
         parameters.update(extractor_parameters(args.params_file, node))
     result = collect_bags(args.bags, label=args.label, label_topic=args.label_topic,
                           window_s=args.window_s, touchdown_source=args.touchdown_source,
                           namespace=args.namespace, progress=lambda m: print(m, file=sys.stderr),
-                          parameters=parameters)
+                          parameters=parameters, contact=contact)
     if not result.labels:
         raise FrogTerrainError('no labelled step window found in the bags '
                                f'(drops: {dict(result.drops) or "none"})')

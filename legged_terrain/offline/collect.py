@@ -28,12 +28,14 @@ import numpy.typing as npt
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.features import (
     EXTRACTOR_PARAMETERS,
+    NS_PER_S,
     ExtractorConfig,
     FeatureLayout,
     StepWindowExtractor,
     config_from_parameters,
 )
 from frog_terrain.join import SampleJoiner
+from hade_impedance.contact import PHASE_COLLIDING, PHASE_SWING, ContactConfig, LegContacts
 from legged_terrain.ros.sensors import FORCE_PARAMETERS, force_readings
 from legged_terrain.ros.time import StampError, checked_ns
 
@@ -172,12 +174,27 @@ def _group_names(paths: Sequence[str | os.PathLike[str]]) -> list[str]:
     return [n if names.count(n) == 1 else str(p) for n, p in zip(names, paths, strict=True)]
 
 
+def _contact_events(detect: LegContacts, extractor: StepWindowExtractor, leg: str,
+                    stamp_ns: int, force_n: float, drops: Counter) -> None:
+    """Step ``leg``'s contact detector; hand its touchdowns and lift-offs to the extractor."""
+    _, events = detect.step(leg, stamp_ns / NS_PER_S, force_n)
+    for event in events:
+        if event.phase == PHASE_SWING:
+            extractor.add_liftoff(leg, int(round(event.t * NS_PER_S)))
+        elif event.phase == PHASE_COLLIDING:
+            reason = extractor.add_touchdown(leg, event.step_index,
+                                             int(round(event.touchdown_t * NS_PER_S)))
+            if reason and reason != 'duplicate_touchdown':
+                drops[reason] += 1
+
+
 def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = None,
                  label_topic: str | None = None, window_s: float | None = None,
                  touchdown_source: str | None = None, namespace: str = '',
                  config: ExtractorConfig | None = None,
                  progress: Callable[[str], None] | None = None,
-                 parameters: Mapping[str, Any] | None = None) -> CollectResult:
+                 parameters: Mapping[str, Any] | None = None,
+                 contact: ContactConfig | None = None) -> CollectResult:
     """Return the labelled feature rows of every step window in the bags (each bag separately).
 
     Args:
@@ -190,6 +207,10 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
         config: the extractor's settings (default: from ``parameters``, else FROG-I's).
         progress: called with one line per step of the work.
         parameters: feature extractor parameter values (as in a parameters file).
+        contact: with the touchdown source 'contact', the contact detector's settings for a
+            bag without ``<leg>/contact`` topics (a raw recording): the touchdowns and lift-offs
+            then come from each foot's force through the same detectors the contact_detector
+            node runs (``LegContacts``). None: such a bag is refused.
     """
     from legged_terrain.bag.bagio import BagError, BagReader
     if (label is None) == (label_topic is None):
@@ -244,10 +265,14 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
         try:
             with BagReader(path) as reader:
                 present = set(reader.topics)
+                detect = None
                 if source == 'contact' and not any(
                         t in present for t, (kind, _) in topics.items() if kind == 'contact'):
-                    raise FrogTerrainError(f'{path}: touchdown source contact, but the bag has '
-                                           'no <leg>/contact topic')
+                    if contact is None:
+                        raise FrogTerrainError(f'{path}: touchdown source contact, but the bag '
+                                               'has no <leg>/contact topic')
+                    detect = LegContacts(layout.legs, contact)   # as the graph would
+
                 if gt_topic and gt_topic not in present:
                     raise FrogTerrainError(f'{path}: bag has no label topic {gt_topic}')
                 if progress:
@@ -272,8 +297,10 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                                                            list(msg.position))
                     elif kind == 'wrench':
                         f = msg.wrench.force
-                        samples = joiner.add_force(leg, stamp, readings[leg].normal_n(
-                            float(f.x), float(f.y), float(f.z)))
+                        force_n = readings[leg].normal_n(float(f.x), float(f.y), float(f.z))
+                        if detect is not None:
+                            _contact_events(detect, extractor, leg, stamp, force_n, drops)
+                        samples = joiner.add_force(leg, stamp, force_n)
                     else:
                         if int(msg.phase) == 1:  # PHASE_SWING: the lift-off
                             extractor.add_liftoff(leg, stamp)

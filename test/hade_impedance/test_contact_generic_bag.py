@@ -91,3 +91,19 @@ def test_process_identifies_the_ground_the_bag_was_made_on(tmp_path):
     assert float(np.median(k)) == pytest.approx(ground.stiffness_n_per_m, rel=0.05)
     assert float(np.median(b)) == pytest.approx(ground.damping_n_s_per_m, rel=0.2)
     assert np.mean(np.abs(k / ground.stiffness_n_per_m - 1.0) > 0.25) < 0.1
+
+
+def test_classify_collect_finds_the_steps_of_the_raw_bag(tmp_path, capsys):
+    # Feet whose in-air reading is unknown and drifts, read through a 20 ms hold: fixed force
+    # thresholds found 3 of its 72 touchdowns ('no labelled step window'); with --robot the
+    # touchdowns come from the description's contact detector, as the live graph's do.
+    from frog_terrain.dataset import read_feature_csv
+    from legged_terrain.cli.main import main
+
+    out = tmp_path / 'rows.csv'
+    assert main(['classify', 'collect', str(BAG), '--robot', 'generic_quadruped', '--label',
+                 'floor', '--out', str(out)]) == 0
+    table = read_feature_csv(out)
+    stances = sum(1 for legs in _truth().values() for _ in legs)
+    assert len(table.labels) >= 0.8 * stances
+    assert set(table.labels) == {'floor'}

@@ -61,6 +61,9 @@ def test_a_description_maps_onto_the_nodes_parameters():
     assert 'publish_provisional' not in hade                           # the default, true
     assert 'offset_regressor' not in hade                              # the paper's forms
     assert frog['feature_extractor']['joints'] == ['hip', 'knee']
+    assert 'touchdown_source' not in frog['feature_extractor']          # its force thresholds
+    generic = d.feature_parameters(d.load_description('generic_quadruped'))
+    assert generic['touchdown_source'] == 'contact'    # an unknown in-air level: the detector's
     assert frog['substrate_classifier']['model_path'] == ''  # 'default': the shipped model
 
 
