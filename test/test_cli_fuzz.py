@@ -111,6 +111,10 @@ def _cases(f: dict[str, str]) -> list[list[str]]:
     cases += [['bag', 'play', f['bag'], '--rate', value] for value in NUMBERS + ('1000',)]
     cases += [['bag', 'play', f['bag'], '--start-offset', value]
               for value in ('nan', 'inf', '-5', '1e308', 'abc')]
+    cases += [['bag', 'play', f['bag'], '--remap', '/joint_states:=bad//name'],
+              ['bag', 'play', f['bag'], '--remap', '/joint_states:=/joint_commands'],
+              ['bag', 'play', f['bag'], '--topics', '/nope'],
+              ['bag', 'play', f['bag'], '--start-offset', '100']]
     cases += [['bag', 'record', '--storage', 'zip'], ['bag', 'record', '--bogus'],
               ['bag', 'bogus']]
     # process

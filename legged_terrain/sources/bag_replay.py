@@ -41,8 +41,10 @@ applies from the next tick on; every other parameter is read-only.
 
 Topics whose type rclpy cannot load, or whose first message does not deserialize with it, are
 skipped with one warning each. A bag that cannot be read at all is refused: the node raises
-ValueError saying why (the executable exits with status 1). Without a ``bag`` parameter the node
-starts idle and says so on /diagnostics.
+ValueError saying why (the executable exits with status 1); so is a replay that would publish
+nothing (none of ``topics`` in the bag, ``start_offset_s`` past its end) or garbage (a
+``remap`` target that is no topic name, or two bag topics on one name). Without a ``bag``
+parameter the node starts idle and says so on /diagnostics.
 
 Parameters:
     bag (str, read-only): bag directory, or a bare .mcap/.db3 file; '' = idle.
@@ -89,6 +91,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -302,10 +305,22 @@ class BagReplay(Node):
         self.bag_topics = topics
         if info.message_count == 0:
             self.get_logger().warn(f'bag {self.bag} contains no messages: nothing to replay')
+        present = {_norm(n) for n in topics}
         if self.selected:
-            missing = sorted(t for t in self.selected if t not in {_norm(n) for n in topics})
+            missing = sorted(self.selected - present)
+            if missing and len(missing) == len(self.selected):
+                raise ValueError(f'none of the topics to replay is in the bag: '
+                                 f'{", ".join(missing)} (the bag has {", ".join(sorted(topics))})')
             if missing:
                 self.get_logger().warn(f'topics not in the bag: {", ".join(missing)}')
+        length_ns = info.end_ns - info.start_ns
+        if info.message_count and self.start_offset_ns > length_ns:
+            raise ValueError(f'start_offset_s {self.start_offset_ns / NS_PER_S:g} is past the end '
+                             f'of the bag, which is {info.duration_s:.3f} s long')
+        unknown = sorted(set(self.remaps) - present)
+        if unknown:
+            self.get_logger().warn(f'remapped topics not in the bag: {", ".join(unknown)}')
+        published_as: dict[str, str] = {}  # resolved output name -> bag topic
         for name, topic in topics.items():
             key = _norm(name)
             if key in self.excluded or (self.selected and key not in self.selected):
@@ -324,7 +339,18 @@ class BagReplay(Node):
             profile = (qos.LATCHED if latched else
                        qos.REPLAY_WAIT_PUB if self.wait_for_graph else qos.SENSOR_PUB)
             target = self.remaps.get(key, name)
-            publisher = self.create_publisher(cls, target, profile)
+            try:
+                publisher = self.create_publisher(cls, target, profile)
+            except InvalidTopicNameException as error:
+                reason = str(error).splitlines()[0].removeprefix('Invalid topic name: ')
+                reason = reason.rstrip(':')
+                raise ValueError(f'remap {key}:={target}: not a topic name ({reason})') from None
+            # Two bag topics on one name would merge their streams into one garbled topic.
+            if publisher.topic_name in published_as:
+                raise ValueError(f'bag topics {published_as[publisher.topic_name]} and {name} '
+                                 f'would both be published on {publisher.topic_name}: remap '
+                                 'one of them elsewhere')
+            published_as[publisher.topic_name] = name
             self._outputs[name] = (publisher, cls)
             # A latched topic keeps one sample: wait for it to be acknowledged at once.
             self._ack_limits[publisher] = 1 if latched else self.ack_window

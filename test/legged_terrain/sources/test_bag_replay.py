@@ -196,6 +196,44 @@ def test_invalid_parameters(rclpy_context, tmp_path):
             Parameter('bag', value=str(tmp_path / 'absent'))])
 
 
+@pytest.mark.parametrize('params, reason', [
+    ({'remap': ['/joint_states:=bad//name']}, 'remap /joint_states:=bad//name: not a topic name'),
+    ({'remap': ['/joint_states:=joint_commands']},
+     'bag topics /joint_states and /joint_commands would both be published on /joint_commands'),
+    ({'topics': ['/nope']}, 'none of the topics to replay is in the bag: /nope'),
+    ({'start_offset_s': 100.0}, 'start_offset_s 100 is past the end of the bag'),
+])
+def test_a_replay_that_would_publish_nothing_or_garbage_is_refused(
+        rclpy_context, tmp_path, write_contract_bag, params, reason):
+    """Issue 19: these played 0 messages with status 0, merged two topics, or raised."""
+    from rclpy.parameter import Parameter
+
+    from legged_terrain.sources.bag_replay import BagReplay
+    from legged_terrain.sources.emulator import pattern_samples
+    from legged_terrain.sources.telemetry import HADE_LAYOUT
+
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, pattern_samples(HADE_LAYOUT, 0.2))
+    with pytest.raises(ValueError, match=reason):
+        BagReplay(context=rclpy_context, parameter_overrides=[
+            Parameter('bag', value=str(bag)),
+            *(Parameter(k, value=v) for k, v in params.items())])
+
+
+def test_a_topic_remapped_away_frees_its_name(tmp_path, replay_rig, spin_until,
+                                              write_contract_bag):
+    from sensor_msgs.msg import JointState
+
+    from legged_terrain.sources.emulator import pattern_samples
+    from legged_terrain.sources.telemetry import HADE_LAYOUT
+
+    bag = write_contract_bag(tmp_path / 'bag', HADE_LAYOUT, pattern_samples(HADE_LAYOUT, 0.05))
+    executor, replay, got = replay_rig(
+        bag, [('joint_commands', JointState, lossless()), ('cmd', JointState, lossless())],
+        remap=['/joint_states:=joint_commands', '/joint_commands:=cmd'], wait_for_graph=True)
+    assert spin_until(executor, replay.done.is_set)
+    assert got['joint_commands'] and got['cmd']
+
+
 # ---------------------------------------------------------------- real bags
 
 
