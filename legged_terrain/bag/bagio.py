@@ -959,7 +959,8 @@ class Recovery:
     tail_bytes: int = 0
     """Bytes at the end of the file that hold no complete record (cut by the crash)."""
     complete: bool = False
-    """True when the file was finished (its footer found): nothing was lost."""
+    """True when the file was finished (its footer found): nothing was cut off at its end
+    (corrupt chunks and orphans may still have been left out)."""
 
     @property
     def message_count(self) -> int:
@@ -1003,7 +1004,7 @@ def recover(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = N
 
     Raises:
         BagError: ``path`` holds no storage file, is not MCAP or sqlite3, ``out`` exists, or
-            nothing of the file can be read (not even its MCAP header).
+            not one message of the file can be read (then nothing is written).
     """
     import shutil
 
@@ -1024,6 +1025,11 @@ def recover(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = N
             result = _recover_mcap(source, target, store)
         else:
             result = _recover_sqlite3(source, target, staging, store)
+        if not any(result['counts'].values()):   # an empty bag would look like a recovery
+            found = (f' ({result["bad_chunks"]} corrupt chunks, {result["orphans"]} messages '
+                     f'without their channel, {result["tail_bytes"]} bytes cut short at the '
+                     'end)' if result['storage'] == 'mcap' else '')
+            raise BagError(f'cannot recover {source}: not one message in it is readable{found}')
         target.replace(out)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)

@@ -133,8 +133,12 @@ def _recover(args: argparse.Namespace) -> int:
     for topic, count in sorted(result.counts.items()):
         print(f'  {topic:<28} {count:>8}')
     if result.storage == 'mcap':
-        if result.complete:
+        lost = result.bad_chunks or result.orphans
+        if result.complete and not lost:
             print('  the file was complete (closed by its recorder): nothing was lost')
+        elif result.complete:
+            print('  the file was complete (closed by its recorder), but corrupt: what the '
+                  'lines below name was lost')
         else:
             print(f'  {result.chunks} complete chunks read; {result.tail_bytes} bytes at the end '
                   'held no complete record (cut by the crash) and were left out')

@@ -100,3 +100,40 @@ def test_bag_recover_writes_a_closed_bag_and_refuses_what_it_cannot_read(tmp_pat
     assert 'no such file' in capsys.readouterr().err
     assert main(['bag', 'recover', str(cut), '-o', str(tmp_path / 'fixed')]) == 1
     assert 'exists already' in capsys.readouterr().err
+
+
+def test_bag_recover_says_what_corrupt_chunks_lost_and_refuses_to_recover_nothing(tmp_path,
+                                                                                  capsys):
+    """Issue 19: a closed bag with corrupt chunks was 'complete: nothing was lost', and a file
+    with no readable message gave an empty bag and status 0."""
+    from mcap.reader import make_reader
+
+    from legged_terrain.bag import bagio
+
+    store = bagio.make_typestore()
+    String = store.types['std_msgs/msg/String']
+    with bagio.BagWriter(tmp_path / 'whole', typestore=store, chunk_bytes=512) as writer:
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        for i in range(200):
+            writer.write('/chatter', i, bytes(store.serialize_cdr(String(data=f'hi {i}'),
+                                                                  'std_msgs/msg/String')))
+    path = tmp_path / 'whole' / 'whole.mcap'
+    with path.open('rb') as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    data = bytearray(path.read_bytes())
+    middle = chunks[len(chunks) // 2]
+    data[middle.chunk_start_offset + middle.chunk_length - 10] ^= 0xFF
+    path.write_bytes(bytes(data))
+    assert main(['bag', 'recover', str(path), '-o', str(tmp_path / 'some')]) == 0
+    out = capsys.readouterr().out
+    assert 'nothing was lost' not in out and '1 corrupt chunks skipped' in out
+    for chunk in chunks:
+        if chunk is middle:
+            continue
+        data[chunk.chunk_start_offset + chunk.chunk_length - 10] ^= 0xFF
+    path.write_bytes(bytes(data))
+    assert main(['bag', 'recover', str(path), '-o', str(tmp_path / 'none')]) == 1
+    err = capsys.readouterr().err
+    assert 'not one message in it is readable' in err and 'corrupt chunks' in err
+    assert not (tmp_path / 'none').exists()
+    assert not [p for p in tmp_path.iterdir() if '.partial-' in p.name]
