@@ -13,11 +13,12 @@ renamed at the end, so an error, Ctrl-C (SIGINT) or SIGTERM leaves no OUT_BAG (e
 """
 
 import argparse
+from pathlib import Path
 import signal
 import sys
 from typing import Any
 
-from legged_terrain.cli.checks import load_robot, refuse_overwrite
+from legged_terrain.cli.checks import CliError, load_robot, refuse_overwrite, same_path
 
 
 class _Terminated(BaseException):  # noqa: N818 - like KeyboardInterrupt, not an error
@@ -80,6 +81,7 @@ def _run(args: argparse.Namespace) -> int:
     with _StopSignals() as signals:
         try:
             refuse_overwrite([('--out', args.out), ('--csv', args.csv)], [args.bag])
+            _check_csv_dir(args.csv, args.out)
             robot = (None if args.robot is None
                      else load_robot(args.robot, 'legged-terrain process'))
             signals.check()
@@ -100,6 +102,21 @@ def _run(args: argparse.Namespace) -> int:
                   'complete: it is kept', file=sys.stderr)
             return _STATUS.get(signals.name, 1)
     return 0
+
+
+def _check_csv_dir(csv_dir: str | None, out: str) -> None:
+    """Refuse a ``--csv`` folder that cannot be written once the run is over.
+
+    The CSV files are written at the end, before the bag is renamed to ``--out``: a folder that
+    is ``--out`` (or inside it) makes that rename fail after the whole run.
+    """
+    if csv_dir is None:
+        return
+    if same_path(csv_dir, out):
+        raise CliError(f'--csv {csv_dir} is the output bag {out} or inside it: choose a folder '
+                       'beside it')
+    if Path(csv_dir).exists() and not Path(csv_dir).is_dir():
+        raise CliError(f'--csv {csv_dir} is a file: expected a folder (created if missing)')
 
 
 def _report(stats: dict[str, Any], out: str) -> None:

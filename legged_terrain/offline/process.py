@@ -240,7 +240,10 @@ def process(bag: str, out: str, robot: Any = None, params_file: str | None = Non
         raise BagError(f'{out_path} exists; remove it or choose another --out')
     for note in clear_stale_outputs(out_path):
         print(f'legged-terrain process: {note}', file=sys.stderr)
-    staged = stage_output(out_path)
+    try:
+        staged = stage_output(out_path)
+    except OSError as error:
+        raise BagError(f'cannot create the output bag {out_path}: {error.strerror}') from None
     try:
         stats = process_into(bag, str(staged), robot=robot, params_file=params_file,
                              storage=storage, csv_dir=csv_dir, progress=progress,
@@ -381,7 +384,11 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             graph.destroy(nodes)
             rclpy.try_shutdown(context=context)
     if rows is not None:
-        _write_csv(Path(csv_dir), rows)
+        try:
+            _write_csv(Path(csv_dir), rows)
+        except OSError as error:
+            raise bagio.BagError(f'cannot write the CSV files into {csv_dir}: '
+                                 f'{error.strerror}') from None
     stats['total_s'] = time.perf_counter() - called
     stats['real_time_factor'] = _ratio(stats['bag_s'], stats['wall_s'])
     stats['end_to_end_factor'] = _ratio(stats['bag_s'], stats['total_s'])

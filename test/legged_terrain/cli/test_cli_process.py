@@ -70,6 +70,25 @@ def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, 
     assert not (tmp_path / 'o').exists()
 
 
+def test_process_refuses_a_csv_folder_it_could_not_write_before_the_run(tmp_path, capsys):
+    """Issue 19: --csv equal to --out ran the whole bag, then failed to rename ('out appeared
+    while processing') and left the CSV folder and the partial bag; --csv naming a file and an
+    uncreatable --out gave a bare '[Errno ...]' line."""
+    out = tmp_path / 'out'
+    for csv_dir in (out, out / 'csv'):
+        assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir),
+                     '--quiet']) == 1
+        assert 'is the output bag' in capsys.readouterr().err
+    (tmp_path / 'file.csv').write_text('x\n', encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(out), '--csv', str(tmp_path / 'file.csv'),
+                 '--quiet']) == 1
+    assert 'is a file: expected a folder' in capsys.readouterr().err
+    (tmp_path / 'plain').write_text('x\n', encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'plain' / 'out'), '--quiet']) == 1
+    assert 'cannot create the output bag' in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['file.csv', 'plain']
+
+
 def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
     bag = tmp_path / 'other'
     typestore = bagio.make_typestore()
