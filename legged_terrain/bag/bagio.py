@@ -393,7 +393,13 @@ class BagReader:
         return files
 
     def _explain(self, error: Exception) -> str:
-        text = str(error) or type(error).__name__
+        # One line: a YAML error's own text spans several, with a caret under the column.
+        text = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
+        if isinstance(error, (MemoryError, OverflowError, TypeError, IndexError)):
+            # What a reader trips over in garbage: a length field of gigabytes, a record cut
+            # short (a cut file, random bytes in its summary).
+            return (f'cannot read bag {self.path}: its storage file is corrupt or truncated '
+                    f'({type(error).__name__} while reading it)')
         if 'Serialization format' in text:
             return (f'cannot read bag {self.path}: {text} Only CDR-serialized bags (ROS 2) '
                     'can be read')

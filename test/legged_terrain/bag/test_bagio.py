@@ -92,6 +92,21 @@ def test_truncated_bag_is_refused(tmp_path):
             list(reader.messages())
 
 
+def test_a_storage_file_cut_after_its_magic_or_bad_metadata_is_one_clear_line(tmp_path):
+    """Issue 19: these said 'TypeError: ord() expected a character...' and spread a YAML
+    error over six lines."""
+    path = _write(tmp_path / 'bag')
+    storage = next(path.glob('*.mcap'))
+    storage.write_bytes(storage.read_bytes()[:8])   # the magic alone
+    with pytest.raises(BagError, match='its storage file is corrupt or truncated'):
+        bagio.inspect(path)
+    path = _write(tmp_path / 'meta')
+    (path / 'metadata.yaml').write_text('rosbag2_bagfile_information: [1,2\n', encoding='utf-8')
+    with pytest.raises(BagError, match='Could not load YAML') as raised:
+        bagio.inspect(path)
+    assert '\n' not in str(raised.value)
+
+
 def test_bag_being_written_is_refused_while_open(tmp_path):
     writer = BagWriter(tmp_path / 'bag')
     writer.open()
