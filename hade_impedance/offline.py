@@ -98,6 +98,11 @@ def _read(stream: io.TextIOBase, name: str) -> ContactData:
         raise InputFormatError(
             f'{name}: missing column(s) {", ".join(missing)}; the header must name at least '
             f'{", ".join(REQUIRED_COLUMNS)} (optionally delta_dot), got {", ".join(columns)}')
+    # Two columns of one name leave the choice to the order: refuse to guess which is meant.
+    doubled = [c for c in (*REQUIRED_COLUMNS, 'delta_dot') if columns.count(c) > 1]
+    if doubled:
+        raise InputFormatError(f'{name}: column(s) {", ".join(doubled)} appear more than once '
+                               'in the header (case and spaces ignored); expected each once')
     idx = [columns.index(c) for c in REQUIRED_COLUMNS]
     i_v = columns.index('delta_dot') if 'delta_dot' in columns else None
     wanted = idx + ([i_v] if i_v is not None else [])

@@ -79,6 +79,15 @@ def test_missing_column_is_a_clear_error(tmp_path, capsys):
     assert 'missing column(s) delta' in err
 
 
+def test_a_column_named_twice_is_refused_not_picked(tmp_path, capsys):
+    """Issue 19: 't,force,delta,Delta' used the first delta without a word."""
+    path = tmp_path / 'twice.csv'
+    path.write_text('t,force,delta, Delta\n0,1,0.001,0.002\n')
+    status, out, err = _run_cli(['identify', str(path)], capsys)
+    assert status == 2 and out == ''
+    assert 'column(s) delta appear more than once in the header' in err
+
+
 @pytest.mark.parametrize('content,message', [
     ('', 'empty file'), ('t,force,delta\n', 'no numeric data rows'),
     ('t,force,delta\na,b,c\n', 'no numeric data rows')])
