@@ -265,6 +265,19 @@ def find_description(robot: str | os.PathLike[str]) -> Path:
     return path
 
 
+class _Loader(yaml.SafeLoader):
+    """Read YAML 1.1 (PyYAML's safe loader) with YAML 1.2's exponent floats.
+
+    '1e-3' and '5E2' are numbers, as in YAML 1.2 and ROS parameters files, not the strings
+    that YAML 1.1 makes of an exponent without a dot.
+    """
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float', re.compile(r'^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
+    list('-+0123456789'))
+
+
 def load_description(robot: str | os.PathLike[str]) -> RobotDescription:
     """Read and validate the description of ``robot`` (a shipped name or a path).
 
@@ -273,7 +286,7 @@ def load_description(robot: str | os.PathLike[str]) -> RobotDescription:
     """
     path = find_description(robot)
     try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+        data = yaml.load(path.read_text(encoding='utf-8'), Loader=_Loader)  # noqa: S506 - safe
     except (OSError, UnicodeDecodeError) as error:
         raise DescriptionError(f'robot description {path}: cannot read: {error}') from None
     except yaml.YAMLError as error:

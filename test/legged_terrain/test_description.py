@@ -79,6 +79,18 @@ def _set(data: dict, dotted: str, value) -> None:
         data[keys[-1]] = value
 
 
+def test_a_number_with_an_exponent_but_no_dot_is_a_number(tmp_path):
+    """Issue 19: 'scale_n_per_unit: 1e-1' (YAML 1.1 reads a string) was 'expected a number,
+    got '1e-1''; ROS parameters files read it as a number."""
+    text = GENERIC.read_text().replace('scale_n_per_unit: 0.1 ', 'scale_n_per_unit: 1e-1 ', 1)
+    text = text.replace('force_hz: 500.0', 'force_hz: 5E2')
+    assert 'scale_n_per_unit: 1e-1' in text and 'force_hz: 5E2' in text
+    path = tmp_path / 'exponents.yaml'
+    path.write_text(text)
+    loaded = d.load_description(path)
+    assert loaded.legs[0].force.scale_n_per_unit == 0.1 and loaded.force_hz == 500.0
+
+
 _DELETE = object()
 
 # (field to change, new value, the field the error names, what it says)
