@@ -313,6 +313,8 @@ def launch_plan(robot: 'str | RobotGraph', source: str, bag: str = '') -> list[P
     plan: list[PlannedProcess] = []
     spec = robot_graph(robot)
     executable = source_executable(spec, source)
+    if bag and executable != 'bag_replay':
+        raise ValueError(f'bag {bag} is replayed only with source bag, not source {source}')
     if executable is not None:
         extra: dict[str, Any] = {}
         if executable == 'bag_replay':

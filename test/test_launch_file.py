@@ -64,8 +64,9 @@ def _processes(module, **arguments: str) -> list[_Recorded]:
 @pytest.mark.parametrize(('robot', 'source'), [('hade', 'simulator'), ('frog', 'simulator'),
                                                ('hade', 'bag'), ('hade', 'hardware')])
 def test_the_source_exiting_shuts_the_whole_launch_down(launch_module, robot, source):
-    nodes = _processes(launch_module, robot=robot, source=source, bag='/some/bag')
-    plan = graph.launch_plan(robot, source, '/some/bag')
+    bag = '/some/bag' if source == 'bag' else ''   # a bag with another source is refused
+    nodes = _processes(launch_module, robot=robot, source=source, bag=bag)
+    plan = graph.launch_plan(robot, source, bag)
     assert [node.kwargs['executable'] for node in nodes] == [p.executable for p in plan]
     source_node, *processing = nodes
     assert source_node.kwargs['executable'] == graph.source_executable(robot, source)

@@ -9,7 +9,8 @@ For small computers, and to try the graph without a launch system::
 
 Options (before ``--ros-args``): ``--robot NAME|PATH.yaml`` (a shipped robot of ``robots/`` or a
 robot description file, docs/robot_description.md; default ``graph.DEFAULT_ROBOT``), ``--source
-{simulator,bag,hardware,none}`` (default simulator), ``--bag PATH`` (with ``--source bag``),
+{simulator,bag,hardware,none}`` (default simulator; bag when ``--bag`` is given), ``--bag PATH``
+(the bag to replay; with another ``--source`` it is refused, not ignored),
 ``--params-file FILE`` (default: the installed ``config/graph.yaml``). The nodes are those of
 :mod:`legged_terrain.graph`, named ``<robot>_<node>``, and talk over DDS as separate processes
 would (intra-process in rclpy is not used, so what this process publishes is seen by others).
@@ -31,12 +32,18 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--robot', default=graph.DEFAULT_ROBOT, metavar='NAME|PATH.yaml',
                         help=f'a shipped robot ({", ".join(sorted(graph.ROBOTS))}) or a robot '
                              f'description file (default {graph.DEFAULT_ROBOT})')
-    parser.add_argument('--source', choices=graph.SOURCES, default='simulator')
-    parser.add_argument('--bag', help='bag to replay with --source bag')
+    parser.add_argument('--source', choices=graph.SOURCES,
+                        help='where the data comes from (default: simulator, or bag with --bag)')
+    parser.add_argument('--bag', help='bag to replay (implies --source bag)')
     parser.add_argument('--params-file', help='ROS parameters file (default: config/graph.yaml)')
     args = parser.parse_args(argv)
+    if args.source is None:
+        args.source = 'bag' if args.bag else 'simulator'
     if args.source == 'bag' and not args.bag:
         parser.error('--source bag needs --bag PATH')
+    if args.bag and args.source != 'bag':
+        # The graph would run on the other source while the user reads its output as the bag's.
+        parser.error(f'--bag is replayed only with --source bag, not --source {args.source}')
     try:
         args.graph = load_robot(args.robot, 'terrain_graph')
         graph.source_executable(args.graph, args.source)

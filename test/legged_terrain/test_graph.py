@@ -39,7 +39,7 @@ def test_launch_plan_names_known_executables_with_parameter_sections(robot, sour
         with pytest.raises(ValueError, match='has no telemetry layout for the hardware driver'):
             graph.launch_plan(robot, source)
         return
-    plan = graph.launch_plan(robot, source, bag='/some/bag')
+    plan = graph.launch_plan(robot, source, bag='/some/bag' if source == 'bag' else '')
     executables = [process.executable for process in plan]
     assert executables[-len(graph.ROBOTS[robot].processing):] == list(
         graph.ROBOTS[robot].processing)
@@ -55,6 +55,9 @@ def test_launch_plan_names_known_executables_with_parameter_sections(robot, sour
                                       'wait_topics': ['/joint_states', *commands, *legs]}
     with pytest.raises(ValueError):
         graph.launch_plan(robot, 'bag', bag='')
+    if source != 'bag':   # issue 19: the bag was ignored, the graph ran on the other source
+        with pytest.raises(ValueError, match=f'only with source bag, not source {source}'):
+            graph.launch_plan(robot, source, bag='/some/bag')
 
 
 def test_unknown_robot_and_source_are_refused():

@@ -212,6 +212,21 @@ def test_process_and_terrain_graph_refuse_a_params_file_that_is_not_yaml(tmp_pat
     assert result.returncode == 1 and 'is not YAML' in _one_error_line(result.stderr)
 
 
+def test_terrain_graph_replays_the_bag_it_is_given_or_refuses_it(tmp_path):
+    """Issue 19: --bag without --source bag was ignored: the graph ran on the simulator, its
+    estimates read as the bag's."""
+    command = [sys.executable, '-m', 'legged_terrain.cli.terrain_graph']
+    result = subprocess.run([*command, '--source', 'simulator', '--bag', str(BAGS / 'hade_box')],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert 'replayed only with --source bag, not --source simulator' in result.stderr
+    result = subprocess.run([*command, '--bag', str(tmp_path / 'absent')],   # implies bag
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert _one_error_line(result.stderr) == (f'[FATAL] bag refused: {tmp_path / "absent"}: '
+                                              'no such file or directory')
+
+
 def test_ctrl_c_in_any_command_exits_130_with_one_line(monkeypatch, capsys):
     import legged_terrain.cli.info as info
 
