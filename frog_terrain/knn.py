@@ -262,6 +262,16 @@ class WeightedKnn:
         self._tree = cKDTree(points)
         # The largest |coordinate| of a training row: bounds the distances of a query (usable()).
         self._reach = float(np.abs(points).max(initial=0.0))
+        # Distances are sums of |difference|^m: a large m overflows them between the training
+        # rows themselves, and every query would be 'too far' (labelled unknown).
+        span = np.float64(2.0 * self._reach)
+        with np.errstate(over='ignore'):
+            overflows = not np.isfinite(span ** self.config.m * len(self.names))
+        if overflows:
+            largest = np.log(np.finfo(np.float64).max / len(self.names)) / np.log(span)
+            raise FrogTerrainError(
+                f'm = {self.config.m:g} overflows the distances between the training rows '
+                f'(float64); expected m below {largest:.0f} for these features')
 
     @property
     def n_samples(self) -> int:

@@ -97,7 +97,9 @@ def _cases(f: dict[str, str]) -> list[list[str]]:
     for option in ('--k', '--m', '--cv', '--seed'):
         cases += [['classify', 'evaluate', f['features'], option, value] for value in NUMBERS
                   if not (option == '--seed' and value in ('-1', '0'))]
-    cases += [['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--k', '1000'],
+    cases += [['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--m', '1000'],
+              ['classify', 'evaluate', f['features'], '--m', '1000'],
+              ['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--k', '1000'],
               ['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--weight', 'x'],
               ['classify', 'fit', f['features'], '--model', f['out'] + '.npz',
                '--weight', 'force=nan'],

@@ -158,6 +158,18 @@ def test_features_whose_distances_overflow_are_refused_like_non_finite_ones(m):
     assert model.predict([1e10, 0.0]).labels[0] in ('p', 'q')  # far, but distances are finite
 
 
+def test_an_exponent_that_overflows_the_training_distances_is_refused_at_fit():
+    """Issue 19: m = 1000 trained a model (status 0) that labelled every row 'unknown'."""
+    rng = np.random.default_rng(2)
+    rows, labels = rng.normal(size=(30, 2)), ['p', 'q'] * 15
+    with pytest.raises(FrogTerrainError, match='m = 1000 overflows the distances between the '
+                                               'training rows'):
+        WeightedKnn(['force_a', 'error_b'], rows, labels, KnnConfig(m=1000.0))
+    model = WeightedKnn(['force_a', 'error_b'], rows, labels, KnnConfig(m=100.0))
+    assert model.usable(rows).all()
+    assert set(model.predict(rows).labels) == {'p', 'q'}
+
+
 def test_calibration_is_isotonic_held_out_accuracy_per_share():
     from frog_terrain.knn import fit_calibration
     # Shares 0.6 (right 1 of 4), 0.8 (right 3 of 4, but 0.7 right 0 of 2: pooled with 0.6),
