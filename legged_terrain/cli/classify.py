@@ -29,17 +29,25 @@ import numpy as np
 from frog_terrain.dataset import FeatureCsv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
-from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn
+from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn, feature_group
 from legged_terrain.cli.checks import load_robot, one_line, refuse_overwrite
 
 
-def _weights(pairs: list[str] | None) -> dict[str, float]:
-    """Parse ``GROUP=WEIGHT`` options over the paper's defaults."""
+def _weights(pairs: list[str] | None, names: tuple[str, ...] | None = None) -> dict[str, float]:
+    """Parse ``GROUP=WEIGHT`` options over the paper's defaults.
+
+    With the table's feature ``names``, a group that none of them is in is refused: a
+    misspelt group would leave its features at their default weight without a word.
+    """
     weights = dict(DEFAULT_GROUP_WEIGHTS)
+    groups = sorted({feature_group(n) for n in names}) if names is not None else None
     for pair in pairs or []:
         group, sep, value = pair.partition('=')
         if not sep or not group:
             raise FrogTerrainError(f'--weight expects GROUP=WEIGHT, got {pair!r}')
+        if groups is not None and group not in groups:
+            raise FrogTerrainError(f'--weight {pair}: no feature of the table is in group '
+                                   f'{group!r} (its groups: {", ".join(groups)})')
         try:
             weights[group] = float(value)
         except ValueError:
@@ -47,9 +55,9 @@ def _weights(pairs: list[str] | None) -> dict[str, float]:
     return weights
 
 
-def _config(args: argparse.Namespace, k: int = 3) -> KnnConfig:
-    """Build the kNN settings from the common options."""
-    return KnnConfig(k=k, m=args.m, group_weights=_weights(args.weight))
+def _config(args: argparse.Namespace, names: tuple[str, ...], k: int = 3) -> KnnConfig:
+    """Build the kNN settings from the common options, for a table of feature ``names``."""
+    return KnnConfig(k=k, m=args.m, group_weights=_weights(args.weight, names))
 
 
 def _usable(table: FeatureCsv) -> list[str]:
@@ -130,7 +138,8 @@ def _fit(args: argparse.Namespace) -> int:
     counts = check_classes(_usable(table))
     if args.k > len(table.labels or ()):
         raise FrogTerrainError(f'--k {args.k} exceeds the {len(table.labels or ())} rows')
-    model = WeightedKnn(names, features, list(table.labels or ()), _config(args, args.k))
+    model = WeightedKnn(names, features, list(table.labels or ()),
+                       _config(args, names, args.k))
     model_id = save_model(args.model, model, layout)
     print(f'trained on {model.n_samples} rows, {len(table.names)} features, classes '
           f'{", ".join(f"{c} ({n})" for c, n in counts.items())}; k = {args.k}, m = {args.m}')
@@ -204,10 +213,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     if by_group:
         from frog_terrain.evaluation import cross_validate_groups
         ev = cross_validate_groups(table.names, table.features, labels, table.groups or (),
-                                   _config(args), ks)
+                                   _config(args, table.names), ks)
     else:
-        ev = cross_validate(table.names, table.features, labels, _config(args), ks, args.cv,
-                            args.seed)
+        ev = cross_validate(table.names, table.features, labels, _config(args, table.names), ks,
+                            args.cv, args.seed)
     best = ev.best_index
     matrix = ev.confusion[best]
     if args.format == 'json':

@@ -150,6 +150,11 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(['classify', 'fit', str(path), '--model', str(model), '--k', '0'])
     assert main(['classify', 'fit', str(path), '--model', str(model), '--weight', 'force']) == 1
+    capsys.readouterr()
+    # Issue 19: a misspelt group was accepted, its features kept their default weight.
+    for action in (['fit', str(path), '--model', str(model)], ['evaluate', str(path)]):
+        assert main(['classify', *action, '--weight', 'forces=2']) == 1
+        assert "no feature of the table is in group 'forces'" in capsys.readouterr().err
 
 
 def test_cli_evaluate_small_table_skips_impossible_k_and_any_column_names(tmp_path, capsys):
