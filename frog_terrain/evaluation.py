@@ -67,7 +67,8 @@ def check_classes(labels: Sequence[str], min_per_class: int = 2) -> dict[str, in
     """Return the count of each class; raise if fewer than 2 classes or a class is too small."""
     values, counts = np.unique(np.asarray(labels, dtype=str), return_counts=True)
     if len(values) < 2:
-        raise FrogTerrainError(f'need at least 2 classes to classify, got {list(values)}')
+        raise FrogTerrainError(f'need at least 2 classes to classify, got '
+                               f'{", ".join(repr(str(v)) for v in values) or "none"}')
     small = [f'{str(v)!r} ({c})' for v, c in zip(values, counts, strict=True)
              if c < min_per_class]
     if small:

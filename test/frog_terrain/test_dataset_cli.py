@@ -137,6 +137,12 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     assert main(['classify', 'evaluate', str(single), '--cv', '2']) == 1
     assert "'b' (1)" in capsys.readouterr().err
     assert main(['classify', 'fit', str(single), '--model', str(tmp_path / 'm.npz')]) == 1
+    capsys.readouterr()
+    one = tmp_path / 'one.csv'
+    one.write_text('label,force_a\na,1\na,2\n')
+    assert main(['classify', 'fit', str(one), '--model', str(tmp_path / 'm.npz')]) == 1
+    # not numpy's repr ([np.str_('a')]): the label as the table spells it
+    assert capsys.readouterr().err.endswith("need at least 2 classes to classify, got 'a'\n")
     assert main(['classify', 'predict', str(path), '--model', str(tmp_path / 'no.npz')]) == 1
     assert 'does not exist' in capsys.readouterr().err
     model = tmp_path / 'm.npz'
