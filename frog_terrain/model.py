@@ -177,8 +177,12 @@ def load_model_file(path: str | os.PathLike[str]) -> ModelFile:
     except FrogTerrainError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
+        # numpy takes a file that is neither .npz nor .npy for a pickle, and its message
+        # advises loading it unsafely: never the advice for a model file.
+        detail = ('neither an .npz nor an .npy file' if 'allow_pickle' in str(error)
+                  else str(error))
         raise FrogTerrainError(f'{path}: not a readable model file (truncated or not a '
-                               f'{FORMAT_NAME} .npz): {error}') from None
+                               f'{FORMAT_NAME} .npz): {detail}') from None
     try:
         header = json.loads(blob.astype(np.uint8).tobytes().decode('utf-8'))
     except (ValueError, UnicodeDecodeError) as error:

@@ -73,8 +73,10 @@ def test_truncated_file(tmp_path):
 def test_not_a_model(tmp_path):
     text = tmp_path / 'text.npz'
     text.write_text('hello')
-    with pytest.raises(FrogTerrainError, match='not a readable model'):
+    with pytest.raises(FrogTerrainError, match='not a readable model') as raised:
         load_model(text)
+    # issue 19: numpy's message advised loading the file unsafely (allow_pickle)
+    assert str(raised.value).endswith('neither an .npz nor an .npy file')
     other = tmp_path / 'other.npz'
     np.savez(other, a=np.zeros(3))
     with pytest.raises(FrogTerrainError, match='missing'):
