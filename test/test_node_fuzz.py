@@ -119,6 +119,32 @@ def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_conte
     assert not problems, '\n'.join(problems)
 
 
+@pytest.mark.parametrize('executable', sorted(NODE_CLASSES))
+def test_an_empty_list_for_any_parameter_is_taken_or_refused_by_name(executable, rclpy_context,
+                                                                      tmp_path, monkeypatch):
+    """Issue 19: '-p legs:=[]' (an empty list has no type: rclpy leaves the parameter unset)
+    gave a TypeError traceback from contact_detector, impedance_estimator, feature_extractor
+    and hade_simulator."""
+    monkeypatch.chdir(tmp_path)
+    node_class = _node_class(NODE_CLASSES[executable])
+    default = node_class(context=rclpy_context)
+    names = sorted(set(default.list_parameters([], 0).names) - {'use_sim_time'})
+    _close(default)
+    problems = []
+    for name in names:
+        try:
+            node = node_class(context=rclpy_context, cli_args=['--ros-args', '-p', f'{name}:=[]'])
+        except START_ERRORS as error:
+            if name not in start_error_text(error):
+                problems.append(f'{name}:=[]: does not name the parameter: '
+                                f'{start_error_text(error)}')
+        except Exception as error:  # noqa: BLE001 - any other is a traceback under run_node
+            problems.append(f'{name}:=[]: {type(error).__name__}: {error}')
+        else:
+            _close(node)
+    assert not problems, '\n'.join(problems)
+
+
 NAMED_CASES = [('impedance_estimator', 'model_form', 'abc', 'displacement, force, velocity'),
                ('impedance_estimator', 'algorithm', 'qr', 'ud, covariance'),
                ('feature_extractor', 'window_mode', 'abc', 'fixed, stance, gait'),

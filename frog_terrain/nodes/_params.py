@@ -77,7 +77,12 @@ def declare(node: Node, name: str, default: Any, descriptor: ParameterDescriptor
         default = EMPTY_LIST_TYPES[name]
     try:
         value = node.declare_parameter(name, default, descriptor).value
-        return [] if value is None and isinstance(default, Parameter.Type) else value
+        if value is None and isinstance(default, Parameter.Type):
+            return []
+        if value is None:   # '-p name:=[]': an empty list has no type, it stays unset
+            raise FrogTerrainError(f'{node.get_name()}: parameter {name!r}: no value (an empty '
+                                   f'list [] has no type); expected a value like {default!r}')
+        return value
     except ParameterException as error:
         raise FrogTerrainError(f'{node.get_name()}: invalid parameter {name!r}: {error} '
                                f'({descriptor.description})') from None

@@ -8,6 +8,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
 )
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import ConfigError
@@ -90,6 +91,10 @@ def declare(node: Node, name: str, default: Any, description: str,
                                        descriptor(description, value_range, default, read_only))
     except Exception as error:  # rclpy raises several exception types for invalid values
         raise ConfigError(f'parameter {name}: {error}') from error
+    if param.type_ == Parameter.Type.NOT_SET:
+        # '-p name:=[]': an empty list has no type, and rclpy leaves the parameter unset.
+        raise ConfigError(f'parameter {name}: no value (an empty list [] has no type); '
+                          f'expected a value like {default!r}')
     if choices and param.value not in choices:
         raise ConfigError(f'parameter {name}: expected one of {", ".join(choices)}, got '
                           f'{param.value!r}')

@@ -268,6 +268,9 @@ def declare_force_readings(node: Node, legs: Sequence[str],
                 name, default, ParameterDescriptor(description=text, read_only=True))
         except Exception as error:  # rclpy raises several exception types for invalid values
             raise ValueError(f'parameter {name}: {error}') from None
+        if param.value is None:   # '-p name:=[]': an empty list has no type, it stays unset
+            raise ValueError(f'parameter {name}: no value (an empty list [] has no type); '
+                             f'expected a list like {default!r}')
         values[name] = list(param.value)
     return force_readings(values, legs)
 
