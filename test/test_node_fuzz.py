@@ -145,6 +145,19 @@ def test_an_empty_list_for_any_parameter_is_taken_or_refused_by_name(executable,
     assert not problems, '\n'.join(problems)
 
 
+@pytest.mark.parametrize(('name', 'value', 'reason'), [
+    ('hade.displacement_gains', '[1.0]', '3 joints but 1 gains'),
+    ('hade.displacement_link_lengths_m', '[1.0, -1.0, 1.0]', 'finite and > 0 m')])
+def test_a_bad_displacement_model_names_its_parameters(name, value, reason, rclpy_context):
+    """Issue 19: 'displacement model: 3 joints but 1 gains' named no parameter."""
+    node_class = _node_class(NODE_CLASSES['impedance_estimator'])
+    with pytest.raises(START_ERRORS) as caught:
+        node_class(context=rclpy_context, cli_args=['--ros-args', '-p', f'{name}:={value}'])
+    text = start_error_text(caught.value)
+    assert text.startswith('[FATAL] parameters hade.displacement_joints, ') and name in text, text
+    assert reason in text and '\n' not in text
+
+
 NAMED_CASES = [('impedance_estimator', 'model_form', 'abc', 'displacement, force, velocity'),
                ('impedance_estimator', 'algorithm', 'qr', 'ud, covariance'),
                ('feature_extractor', 'window_mode', 'abc', 'fixed, stance, gait'),

@@ -140,13 +140,20 @@ class ImpedanceEstimatorNode(Node):
             signs = declare(self, f'{leg}.displacement_joint_signs', [0.0],
                             f'with link lengths: +1 or -1 per joint of leg {leg}, the direction '
                             'of its angle in the chain ([0.0] = all +1)')
-            if list(links) != [0.0]:
-                self.models[leg] = PlanarLegModel(
-                    joints=tuple(joints), link_lengths_m=tuple(float(x) for x in links),
-                    joint_signs=() if list(signs) == [0.0] else tuple(float(x) for x in signs))
-            else:
-                self.models[leg] = DisplacementModel(joints=tuple(joints),
-                                                     gains=tuple(float(g) for g in gains))
+            planar = list(links) != [0.0]
+            used = ', '.join(f'{leg}.displacement_{name}' for name in (
+                ('joints', 'link_lengths_m', 'joint_signs') if planar else ('joints', 'gains')))
+            try:
+                if planar:
+                    self.models[leg] = PlanarLegModel(
+                        joints=tuple(joints), link_lengths_m=tuple(float(x) for x in links),
+                        joint_signs=() if list(signs) == [0.0]
+                        else tuple(float(x) for x in signs))
+                else:
+                    self.models[leg] = DisplacementModel(joints=tuple(joints),
+                                                         gains=tuple(float(g) for g in gains))
+            except ValueError as error:   # the model's own check, in the parameters' names
+                raise ConfigError(f'parameters {used}: {error}') from None
         self._config = config
         self._window_ns = int(window * NS_PER_S)
         self.clock = declare_clock_jump(self)
