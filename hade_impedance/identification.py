@@ -27,7 +27,8 @@ sample by sample, runs the :class:`~hade_impedance.contact.ContactDetector` on t
    TRUNCATED: the estimate of the part that was seen, with the reason.
 6. **Judgement** (:func:`judge`): a FINAL or TRUNCATED estimate that fails one of the checks
    (force saturated, displacement not moving, normalized error above ``max_normalized_error``,
-   k <= 0, b < 0, an unknown standard deviation, k outside ``stiffness_range_n_per_m``) becomes
+   k <= 0, b < 0, an unknown standard deviation, k outside ``stiffness_range_n_per_m``, delta
+   moving over more than ``max_delta_span_m``) becomes
    UNRELIABLE with every failed check in its reason, never converged. IDENTIFYING estimates
    carry the same reason and are not converged while a check fails.
 
@@ -120,6 +121,10 @@ class IdentificationConfig:
             than this share of its range does not move, (0, 1] (0.25).
         stiffness_range_n_per_m: (low, high) plausible identified stiffness, N/m: outside it
             the units or the scale of the input are wrong (1e-3 to 1e10).
+        max_delta_span_m: largest plausible range of delta over one contact, m: a foot's
+            penetration and its leg's compression stay well below it, a displacement in mm
+            (k 1000 times too small, but inside ``stiffness_range_n_per_m``) goes beyond (> 0;
+            0.5).
         max_touchdown_gap_s: input lost at the touchdown up to this long, s, is bridged: the
             displacement reference is interpolated to where the force, extrapolated back
             from the samples after the gap, left its offset, and the reason reports the gap;
@@ -156,6 +161,7 @@ class IdentificationConfig:
     max_normalized_error: float = 0.5
     flat_share: float = 0.25
     stiffness_range_n_per_m: tuple[float, float] = (1e-3, 1e10)
+    max_delta_span_m: float = 0.5
     spike_factor: float = 20.0
     max_touchdown_gap_s: float = 0.01
     keep_trace: bool = False
@@ -199,6 +205,8 @@ class IdentificationConfig:
         if not 0.0 < low < high:
             raise ConfigError('stiffness_range_n_per_m must be (low, high) with 0 < low < high, '
                               f'got {self.stiffness_range_n_per_m}')
+        if not (math.isfinite(self.max_delta_span_m) and self.max_delta_span_m > 0.0):
+            raise ConfigError(f'max_delta_span_m must be > 0, got {self.max_delta_span_m}')
         if self.max_points < 10:
             raise ConfigError(f'max_points must be >= 10, got {self.max_points}')
         RlsConfig(forgetting_factor=lam, initial_variance=self.initial_variance)
@@ -366,7 +374,9 @@ def judge(stiffness: float, damping: float, stiffness_std: float, damping_std: f
     flat while the force moves (a stuck or non-moving displacement); the normalized error of
     eq. (18) above ``config.max_normalized_error`` (the model does not explain the data); a
     non-positive k or a negative b (a passive ground stores and dissipates energy); a standard
-    deviation that is not a finite number >= 0; k outside ``config.stiffness_range_n_per_m``.
+    deviation that is not a finite number >= 0; k outside ``config.stiffness_range_n_per_m``;
+    delta moving over more than ``config.max_delta_span_m`` in the contact (no foot penetrates
+    so far: the displacement is in another unit than m).
 
     Args:
         stiffness: k, N/m.
@@ -389,6 +399,9 @@ def judge(stiffness: float, damping: float, stiffness_std: float, damping_std: f
         out.append(f'displacement does not move (delta stuck at {s.still_delta_m:.6g} m for '
                    f'{s.still_s:.3f} s while the force changed by {s.still_force_span_n:.6g} '
                    'N)')
+    if s.delta_span_m > config.max_delta_span_m:
+        out.append(f'delta moved {s.delta_span_m:.3g} m in the contact, more than a foot '
+                   f'penetrates ({config.max_delta_span_m:g} m): is it in m?')
     err = normalized_error
     if not (err <= config.max_normalized_error):   # NaN fails too
         out.append(f'normalized error {err:.3g} above {config.max_normalized_error:g}')

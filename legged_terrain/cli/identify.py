@@ -26,7 +26,8 @@ def register(subparsers: Any) -> None:
                     '(m/s). Prints one record per detected contact, with its status: final; '
                     'truncated (cut by the end of the data: the estimate of the part seen); '
                     'unreliable (it failed a check: saturated force, stuck displacement, '
-                    'normalized error above 0.5, k <= 0, b < 0, unknown std, implausible k; '
+                    'normalized error above 0.5, k <= 0, b < 0, unknown std, implausible k, delta '
+                    'moving over more than 0.5 m; '
                     'the reason says which; never converged); rejected (no estimate).')
     p.add_argument('input', metavar='INPUT.csv', help='the recording')
     p.add_argument('--rate', type=FINITE, default=200.0, metavar='HZ',

@@ -135,6 +135,18 @@ def test_extreme_scales_are_never_published_as_final(clean):
     assert all('normalized error' in e.reason for e in tiny_force.results)
 
 
+def test_a_displacement_in_mm_is_flagged_not_final(clean):
+    """Issue 19: delta in mm gave k = 3 N/m for 3000, final and converged (inside the
+    plausible stiffness window)."""
+    t, f, d, _ = clean
+    ident = _identify(t, f, d * 1000.0)
+    assert ident.results and all(e.status == STATUS_UNRELIABLE and not e.converged
+                                 for e in ident.results)
+    assert all('more than a foot penetrates (0.5 m): is it in m?' in e.reason
+               for e in ident.results)
+    assert all(e.stiffness == pytest.approx(K / 1000.0, rel=0.01) for e in ident.results)
+
+
 def _signals(**kw):
     return ContactSignals(**{'force_span_n': 100.0, 'delta_span_m': 0.03, 'force_max_n': 100.0,
                              'at_max': 1, **kw})
@@ -149,13 +161,14 @@ def _signals(**kw):
     ({'damping_std': math.nan}, 'uncertainty unknown (std of k 1.0, of b nan)'),
     ({'stiffness_std': -1.0}, 'uncertainty unknown (std of k -1.0, of b 1.0)'),
     ({'stiffness': 7.8e291}, 'stiffness 7.8e+291 N/m outside the plausible 0.001 to 1e+10'),
+    ({'signals': _signals(delta_span_m=30.0)}, 'delta moved 30 m in the contact'),
 ])
 def test_judge_names_each_failed_check(values, expected):
     good = {'stiffness': K, 'damping': B, 'stiffness_std': 1.0, 'damping_std': 1.0,
             'normalized_error': 0.01}
     config = IdentificationConfig()
     assert judge(signals=_signals(), config=config, **good) == []
-    reasons = judge(signals=_signals(), config=config, **{**good, **values})
+    reasons = judge(**{'signals': _signals(), 'config': config, **good, **values})
     assert len(reasons) == 1 and reasons[0].startswith(expected)
 
 
