@@ -17,7 +17,7 @@ __all__ = ['register', 'run']
 def run(args: argparse.Namespace) -> int:
     """Write the report of ``args.bag`` into ``args.out``; return the exit status."""
     from legged_terrain.bag.bagio import BagError
-    from legged_terrain.report import write_report
+    from legged_terrain.report import PLOT_FILES, write_report
 
     try:
         refuse_overwrite([('--out', args.out)], [args.bag])
@@ -26,6 +26,13 @@ def run(args: argparse.Namespace) -> int:
         print(f'legged-terrain report: error: {one_line(error)}', file=sys.stderr)
         return 1
     print(f'report written: {summary}')
+    if not any((summary.parent / name).exists() for name in PLOT_FILES):
+        # A raw recording: the summary only lists what is missing, which 'report written'
+        # alone does not tell.
+        print(f'legged-terrain report: warning: {args.bag} holds none of the derived topics '
+              '(<leg>/impedance, terrain/estimate, gait/parameters): nothing to plot; run '
+              f'"legged-terrain process {args.bag} --out OUT_BAG" and report on OUT_BAG',
+              file=sys.stderr)
     return 0
 
 

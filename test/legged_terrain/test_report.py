@@ -304,6 +304,23 @@ def test_cli_writes_the_report(tmp_path, capsys):
     assert 'Mean recall: 70.8 %' in text
 
 
+def test_cli_says_when_the_bag_has_nothing_to_report(tmp_path, capsys):
+    """Issue 19: a raw recording gave 'report written' alone, the summary only listing what
+    is missing."""
+    bag = write_bag(tmp_path / 'bag', ground_truth=False, derived=False)
+    parser = argparse.ArgumentParser()
+    cli_report.register(parser.add_subparsers())
+    args = parser.parse_args(['report', str(bag), '--out', str(tmp_path / 'r')])
+    assert args.func(args) == 0
+    err = capsys.readouterr().err
+    assert 'warning' in err and 'holds none of the derived topics' in err
+    assert 'legged-terrain process' in err and len(err.strip().splitlines()) == 1
+    args = parser.parse_args(['report', str(write_bag(tmp_path / 'derived')), '--out',
+                              str(tmp_path / 'r2')])
+    assert args.func(args) == 0
+    assert 'warning' not in capsys.readouterr().err
+
+
 def test_unreadable_path_exits_non_zero(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     cli_report.register(parser.add_subparsers())
