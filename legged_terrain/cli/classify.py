@@ -30,7 +30,7 @@ from frog_terrain.dataset import FeatureCsv
 from frog_terrain.errors import FrogTerrainError
 from frog_terrain.evaluation import K_RANGE, check_classes, cross_validate
 from frog_terrain.knn import DEFAULT_GROUP_WEIGHTS, KnnConfig, WeightedKnn, feature_group
-from legged_terrain.cli.checks import load_robot, one_line, refuse_overwrite
+from legged_terrain.cli.checks import load_robot, one_line, refuse_overwrite, same_path
 
 
 def _weights(pairs: list[str] | None, names: tuple[str, ...] | None = None) -> dict[str, float]:
@@ -286,6 +286,11 @@ def _collect(args: argparse.Namespace) -> int:
         raise FrogTerrainError('give exactly one of --label LABEL or --label-topic TOPIC')
     from legged_terrain.offline.collect import extractor_parameters
     refuse_overwrite([('--out', args.out)], args.bags)
+    for i, bag in enumerate(args.bags):   # the same walk twice: each of its steps counted twice
+        twice = [b for b in args.bags[:i] if same_path(bag, b) or same_path(b, bag)]
+        if twice:
+            raise FrogTerrainError(f'bag {bag} is given twice (also as {twice[0]}): its rows '
+                                   'would count twice')
     parameters: dict[str, Any] = {}
     node = args.node
     if args.robot is not None:  # the description's, under the parameters file's section

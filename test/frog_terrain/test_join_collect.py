@@ -109,6 +109,13 @@ def test_cli_collect(tmp_path, capsys):
     assert lines[0].startswith('label,group,force_rf_mean')  # group: the bag of the row
     assert len(lines) >= 4 and all(line.startswith(f'ESBR,{bag.name},') for line in lines[1:])
     assert main(['classify', 'collect', str(bag), '--out', str(out)]) == 1
+    capsys.readouterr()
+    # Issue 19: a bag given twice (as its folder and its storage file) doubled its rows.
+    storage = next(bag.glob('*.mcap'))
+    assert main(['classify', 'collect', str(bag), str(storage), '--out',
+                 str(tmp_path / 'twice.csv'), '--label', 'ESBR']) == 1
+    assert f'bag {storage} is given twice (also as {bag})' in capsys.readouterr().err
+    assert not (tmp_path / 'twice.csv').exists()
 
 
 def test_simulated_table_has_the_asked_counts():
