@@ -40,6 +40,24 @@ from legged_terrain.ros.time import StampError, checked_ns
 EXTRACTOR_NODE = 'feature_extractor'
 """Parameters file sections that end with this name are the feature extractor's."""
 
+TOPIC_TYPES = {'state': 'sensor_msgs/msg/JointState', 'command': 'sensor_msgs/msg/JointState',
+               'wrench': 'geometry_msgs/msg/WrenchStamped',
+               'contact': 'legged_terrain_msgs/msg/ContactState',
+               'truth': 'legged_terrain_msgs/msg/TerrainGroundTruth'}
+"""The type each kind of topic read must have."""
+
+
+def _check_types(path: str | os.PathLike[str], bag_topics: Mapping[str, Any],
+                 kinds: Mapping[str, str]) -> None:
+    """Raise FrogTerrainError when a topic of the bag read as ``kinds[topic]`` has another type.
+
+    A topic of another type does not decode into the fields read (a JointState's ``effort``).
+    """
+    for name, kind in kinds.items():
+        if name in bag_topics and bag_topics[name].msgtype != TOPIC_TYPES[kind]:
+            raise FrogTerrainError(f'{path}: topic {name} is {bag_topics[name].msgtype}, '
+                                   f'expected {TOPIC_TYPES[kind]}')
+
 
 @dataclass(frozen=True)
 class CollectResult:
@@ -132,6 +150,9 @@ def _adapt(config: ExtractorConfig, paths: Sequence[str | os.PathLike[str]], pre
         try:
             with BagReader(path) as reader:
                 present = set(reader.topics)
+                _check_types(path, reader.topics, {
+                    f'{prefix}/joint_states': 'state', f'{prefix}/joint_commands': 'command',
+                    **{f'{prefix}/{leg}/foot_wrench': 'wrench' for leg in legs}})
                 legs = [leg for leg in legs if f'{prefix}/{leg}/foot_wrench' in present]
                 commands = commands and f'{prefix}/joint_commands' in present
                 states = states and f'{prefix}/joint_states' in present
@@ -250,6 +271,9 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                                            'no <leg>/contact topic')
                 if gt_topic and gt_topic not in present:
                     raise FrogTerrainError(f'{path}: bag has no label topic {gt_topic}')
+                _check_types(path, reader.topics, {
+                    **{t: kind for t, (kind, _) in topics.items()},
+                    **({gt_topic: 'truth'} if gt_topic else {})})
                 if progress:
                     progress(f'reading {path}')
                 for message in reader.messages(wanted & present, decode=True):

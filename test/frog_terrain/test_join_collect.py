@@ -118,6 +118,31 @@ def test_cli_collect(tmp_path, capsys):
     assert not (tmp_path / 'twice.csv').exists()
 
 
+def test_cli_collect_refuses_a_topic_of_another_type(tmp_path, capsys):
+    """Issue 19: a /joint_states of type std_msgs/String ended in 'internal error:
+    AttributeError: ... has no attribute 'effort'', and a JointState --label-topic would too."""
+    from legged_terrain.bag import bagio
+    from legged_terrain.cli.main import main
+
+    store = bagio.make_typestore()
+    text = bytes(store.serialize_cdr(store.types['std_msgs/msg/String'](data='x'),
+                                     'std_msgs/msg/String'))
+    bag = tmp_path / 'strings'
+    with bagio.BagWriter(bag, typestore=store) as writer:
+        for topic in ('/joint_states', '/rf/foot_wrench'):
+            writer.add_topic(topic, 'std_msgs/msg/String')
+            writer.write(topic, 10**9, text)
+    out = tmp_path / 'rows.csv'
+    assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'x']) == 1
+    assert capsys.readouterr().err == (
+        f'error: {bag}: topic /joint_states is std_msgs/msg/String, expected '
+        'sensor_msgs/msg/JointState\n')
+    assert main(['classify', 'collect', str(PS3_BAG), '--out', str(out),
+                 '--label-topic', '/joint_states']) == 1
+    assert 'expected legged_terrain_msgs/msg/TerrainGroundTruth' in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_simulated_table_has_the_asked_counts():
     t = simulate_feature_table({'ESBR': 5, 'PS4': 3}, seed=4, cycles_per_robot=1)
     assert t.labels == ('ESBR',) * 5 + ('PS4',) * 3
