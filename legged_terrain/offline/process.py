@@ -345,6 +345,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             wanted = bus.subscribed_topics()
             fed = {name: message_class(topic.msgtype) for name, topic in topics.items()
                    if name in wanted and topic.decodable}
+            _check_fed_types(fed, nodes, topics, spec.robot)
             router = SampleRouter(bus, {name: topics[name].msgtype for name in fed}
                                   if fast else {})
             copied = [name for name in COPIED_TOPICS if name in topics]
@@ -393,6 +394,22 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
     stats['real_time_factor'] = _ratio(stats['bag_s'], stats['wall_s'])
     stats['end_to_end_factor'] = _ratio(stats['bag_s'], stats['total_s'])
     return stats
+
+
+def _check_fed_types(fed: dict[str, type], nodes: list[Node], topics: dict[str, Any],
+                     robot: str) -> None:
+    """Raise ValueError when a bag topic the graph reads has another type than its readers'.
+
+    Every message would be a dropped one ('malformed_message'), and the output empty.
+    """
+    for name, cls in fed.items():
+        readers = {sub.msg_type for node in nodes for sub in node.subscriptions
+                   if sub.topic_name == name}
+        if readers and cls not in readers:
+            reader = next(iter(readers))
+            expected = f'{reader.__module__.split(".")[0]}/msg/{reader.__name__}'
+            raise ValueError(f'topic {name} is {topics[name].msgtype} in the bag, but the graph '
+                             f'of robot {robot} reads it as {expected}: is it the right --robot?')
 
 
 def _ratio(bag_s: float, seconds: float) -> float:

@@ -89,6 +89,26 @@ def test_process_refuses_a_csv_folder_it_could_not_write_before_the_run(tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ['file.csv', 'plain']
 
 
+def test_process_refuses_a_source_topic_of_another_type(tmp_path, capsys):
+    """Issue 19: a /hade/foot_wrench of type std_msgs/String was 100 'malformed_message' drops
+    and an output without one estimate, status 0."""
+    store = bagio.make_typestore()
+    text = bytes(store.serialize_cdr(store.types['std_msgs/msg/String'](data='x'),
+                                     'std_msgs/msg/String'))
+    bag = tmp_path / 'strings'
+    with bagio.BagWriter(bag, typestore=store) as writer:
+        writer.add_topic('/hade/foot_wrench', 'std_msgs/msg/String')
+        for i in range(100):
+            writer.write('/hade/foot_wrench', 10**9 + i * 10**6, text)
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--robot', 'hade',
+                 '--quiet']) == 1
+    assert capsys.readouterr().err == (
+        'legged-terrain process: error: topic /hade/foot_wrench is std_msgs/msg/String in the '
+        'bag, but the graph of robot hade reads it as geometry_msgs/msg/WrenchStamped: is it the '
+        'right --robot?\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['strings']
+
+
 def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
     bag = tmp_path / 'other'
     typestore = bagio.make_typestore()
