@@ -268,6 +268,33 @@ def build_processing(robot: 'str | RobotGraph', *, context: Context | None = Non
     return nodes
 
 
+def check_params_used(nodes: Sequence[Node], params_file: str | os.PathLike[str]) -> None:
+    """Raise ValueError unless every value of ``params_file`` meant for ``nodes`` applies.
+
+    rcl silently skips a section that names no node and a parameter its node does not declare:
+    a misspelt node or parameter name would leave the value the user set unused. Refused, in
+    one line: a file none of whose sections names a node of ``nodes`` (wildcard sections such
+    as ``/**`` and namespaced ones apply to nodes of every graph and are not judged), and a
+    parameter, in a node's own section, that the node does not declare.
+    """
+    document = yaml.safe_load(Path(params_file).read_text(encoding='utf-8')) or {}
+    by_name = {node.get_name(): node for node in nodes}
+    plain = {str(name).lstrip('/'): body for name, body in document.items()
+             if isinstance(body, dict) and 'ros__parameters' in body and '*' not in str(name)
+             and '/' not in str(name).lstrip('/')}
+    if plain and len(plain) == len(document) and not set(plain) & set(by_name):
+        raise ValueError(f'parameters file {params_file}: none of its sections '
+                         f'({", ".join(sorted(plain))}) names a node of this graph '
+                         f'({", ".join(by_name)}): none of its values would be used')
+    for name, body in plain.items():
+        node = by_name.get(name)
+        unknown = sorted(key for key in body['ros__parameters'] or {}
+                         if node is not None and not node.has_parameter(str(key)))
+        if unknown:
+            raise ValueError(f'parameters file {params_file}: node {name} has no parameter '
+                             f'{", ".join(unknown)} (misspelt?): it would be ignored')
+
+
 @dataclass(frozen=True)
 class PlannedProcess:
     """One process of the graph as the launch file starts it."""
@@ -340,5 +367,6 @@ def destroy(nodes: Sequence[Node]) -> None:
 
 __all__ = ['DEFAULT_ROBOT', 'NODES', 'ROBOTS', 'SOURCES', 'NodeSpec', 'PlannedProcess',
            'RobotGraph',
-           'build_node', 'build_processing', 'default_params_file', 'destroy', 'graph_of',
+           'build_node', 'build_processing', 'check_params_used', 'default_params_file', 'destroy',
+           'graph_of',
            'launch_plan', 'node_name', 'robot_graph', 'shipped_robots', 'source_executable']

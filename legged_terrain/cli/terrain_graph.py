@@ -65,6 +65,8 @@ def build(args: argparse.Namespace, context=None) -> list:
                                       params_file=args.params_file, overrides=overrides))
     try:
         nodes += graph.build_processing(spec, context=context, params_file=args.params_file)
+        if args.params_file is not None:   # the user's file: a value it sets must apply
+            graph.check_params_used(nodes, args.params_file)
     except BaseException:
         graph.destroy(nodes)
         raise

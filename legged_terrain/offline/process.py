@@ -340,6 +340,8 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             with bus.capturing():
                 nodes = graph.build_processing(spec, context=context, params_file=params_file,
                                                overrides=overrides)
+            if params_file is not None:   # the user's file: a value it sets must apply
+                graph.check_params_used(nodes, params_file)
             for node in nodes:
                 bus.attach(node)
             wanted = bus.subscribed_topics()

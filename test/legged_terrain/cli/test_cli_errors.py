@@ -212,6 +212,19 @@ def test_process_and_terrain_graph_refuse_a_params_file_that_is_not_yaml(tmp_pat
     assert result.returncode == 1 and 'is not YAML' in _one_error_line(result.stderr)
 
 
+def test_terrain_graph_refuses_a_params_file_value_its_nodes_would_not_take(tmp_path):
+    """Issue 19: rcl skips a parameter its node does not declare without a word."""
+    params = tmp_path / 'params.yaml'
+    params.write_text('hade_contact_detector:\n  ros__parameters:\n    threshold_sigmaa: 9.0\n',
+                      encoding='utf-8')
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.terrain_graph', '--source', 'none',
+         '--params-file', str(params)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert 'node hade_contact_detector has no parameter threshold_sigmaa' in result.stderr
+    assert '[FATAL]' in result.stderr and 'Traceback' not in result.stderr
+
+
 def test_terrain_graph_replays_the_bag_it_is_given_or_refuses_it(tmp_path):
     """Issue 19: --bag without --source bag was ignored: the graph ran on the simulator, its
     estimates read as the bag's."""

@@ -109,6 +109,23 @@ def test_process_refuses_a_source_topic_of_another_type(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['strings']
 
 
+@pytest.mark.parametrize(('section', 'reason'), [
+    ('hade_contact_detecter:\n  ros__parameters:\n    threshold_sigma: 9.0\n',
+     'none of its sections (hade_contact_detecter) names a node of this graph'),
+    ('hade_contact_detector:\n  ros__parameters:\n    threshold_sigmaa: 9.0\n',
+     'node hade_contact_detector has no parameter threshold_sigmaa (misspelt?)')])
+def test_process_refuses_a_params_file_whose_values_would_not_apply(tmp_path, capsys,
+                                                                    section, reason):
+    """Issue 19: a misspelt node or parameter name in --params-file was skipped by rcl without
+    a word: the run used the defaults, status 0."""
+    params = tmp_path / 'params.yaml'
+    params.write_text(section, encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'out'), '--params-file',
+                 str(params), '--quiet']) == 1
+    assert reason in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()
+
+
 def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
     bag = tmp_path / 'other'
     typestore = bagio.make_typestore()
