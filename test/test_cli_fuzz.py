@@ -116,7 +116,9 @@ def _cases(f: dict[str, str]) -> list[list[str]]:
     cases += [['bag', 'play', f['bag'], '--remap', '/joint_states:=bad//name'],
               ['bag', 'play', f['bag'], '--remap', '/joint_states:=/joint_commands'],
               ['bag', 'play', f['bag'], '--topics', '/nope'],
-              ['bag', 'play', f['bag'], '--start-offset', '100']]
+              ['bag', 'play', f['bag'], '--start-offset', '100'],
+              ['bag', 'play', ''], ['bag', 'record', '-o', ''],
+              ['bag', 'play', f['missing'] + ' #1']]
     cases += [['bag', 'record', '--storage', 'zip'], ['bag', 'record', '--bogus'],
               ['bag', 'bogus']]
     # process

@@ -149,15 +149,33 @@ def _recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def _quoted(text: str) -> str:
+    """Return ``text`` as a single-quoted YAML string, as ``-p name:=value`` parses it.
+
+    Unquoted, rcl reads the value as YAML: a path 'my bag #1' loses ' #1' (a comment), '2024'
+    becomes an integer, '' no value at all (an rcl error).
+    """
+    return "'" + text.replace("'", "''") + "'"
+
+
 def _ros_args(pairs: list[tuple[str, object]]) -> list[str]:
     args = ['--ros-args']
     for name, value in pairs:
         if isinstance(value, bool):
             value = 'true' if value else 'false'
         elif isinstance(value, (list, tuple)):
-            value = '[' + ','.join(f"'{v}'" for v in value) + ']'
+            value = '[' + ','.join(_quoted(str(v)) for v in value) + ']'
+        elif isinstance(value, str):
+            value = _quoted(value)
         args += ['-p', f'{name}:={value}']
     return args
+
+
+def _path(text: str) -> str:
+    """Parse a path argument: refuse an empty one (the nodes take '' for 'none given')."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('an empty path; expected a bag path')
+    return text
 
 
 def _play(args: argparse.Namespace) -> int:
@@ -206,7 +224,7 @@ def register(subparsers: Any) -> None:
     info.set_defaults(func=_info)
 
     play = commands.add_parser('play', help='replay a bag (the bag_replay node)')
-    play.add_argument('path')
+    play.add_argument('path', type=_path)
     play.add_argument('--rate', type=bounded_float(0.01, MAX_RATE), default=1.0,
                       help=f'speed factor, 0.01..{MAX_RATE:g} (default 1)')
     play.add_argument('--start-offset', type=bounded_float(0.0, 1e9), default=0.0,
@@ -219,7 +237,7 @@ def register(subparsers: Any) -> None:
     play.set_defaults(func=_play)
 
     record = commands.add_parser('record', help='record the graph (the recorder node)')
-    record.add_argument('-o', '--output', help='bag directory to create')
+    record.add_argument('-o', '--output', type=_path, help='bag directory to create')
     record.add_argument('-s', '--storage', choices=('mcap', 'sqlite3'), default='mcap')
     record.add_argument('-a', '--all', action='store_true', help='record every topic')
     record.add_argument('--topics', nargs='*', default=[], help='fnmatch patterns')

@@ -147,6 +147,26 @@ def test_bag_play_refuses_a_bad_rate_or_offset_before_starting(capsys, option, v
     assert f'argument {option}: must be a finite number in' in err and 'Traceback' not in err
 
 
+@pytest.mark.parametrize('command', [['bag', 'play', ''], ['bag', 'record', '-o', '']])
+def test_bag_play_and_record_refuse_an_empty_path(capsys, command):
+    """Issue 19: '-p bag:=' made rcl fail: 'internal error (a bug, please report it)'."""
+    with pytest.raises(SystemExit) as exit_:
+        main(command)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert 'an empty path; expected a bag path' in err and 'Traceback' not in err
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('name', ['my bag #1', '2024', "it's"])
+def test_bag_play_takes_the_path_as_given(tmp_path, capsys, name):
+    """Issue 19: the path went to rcl as unquoted YAML: 'my bag #1' was played as 'my bag'
+    (the rest a comment) and '2024' was an integer; 'record -o' likewise."""
+    assert main(['bag', 'play', str(tmp_path / name)]) == 1
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert lines == [f'[FATAL] bag refused: {tmp_path / name}: no such file or directory']
+
+
 @pytest.mark.ros
 def test_bag_play_exits_1_after_a_playback_error(tmp_path):
     bag = tmp_path / 'bag'
