@@ -106,6 +106,10 @@ class RobotGraph:
         return [] if self.description is None else descriptions.remappings(self.description)
 
 
+SIMULATED_LEGS = {'hade_simulator': ('hade',), 'frog_simulator': ('rf', 'lf', 'rh', 'lh')}
+"""The legs whose topics each simulator publishes (``<leg>/foot_wrench``, its joints)."""
+
+
 def graph_of(description: RobotDescription) -> RobotGraph:
     """Return the graph that runs a description's robot.
 
@@ -115,6 +119,12 @@ def graph_of(description: RobotDescription) -> RobotGraph:
     """
     if description.simulator and description.simulator not in NODES:
         raise description.error('simulator', f'unknown executable {description.simulator!r}')
+    simulated = SIMULATED_LEGS.get(description.simulator)
+    if simulated is not None and set(simulated) != set(description.leg_names):
+        # The graph would wait on topics the simulator never publishes.
+        raise description.error('simulator', f'{description.simulator} simulates the legs '
+                                f'{", ".join(simulated)}, the description has '
+                                f'{", ".join(description.leg_names)}')
     problems = descriptions.unsupported(description)
     if problems:
         raise description.error(*problems[0].split(': ', 1))

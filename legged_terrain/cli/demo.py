@@ -384,6 +384,14 @@ def _robot(text: str) -> Any:
     if spec.simulator not in DEMOS:
         raise ValueError(f'robot {spec.robot} has no simulator, so no demo: run its graph on '
                          'a bag (legged-terrain process BAG --robot ...)')
+    # What each demo reports on: the HADE leg's impedance, FROG-I's classified substrates.
+    needs = {'hade_simulator': ('impedance_estimator',),
+             'frog_simulator': ('feature_extractor', 'substrate_classifier')}[spec.simulator]
+    missing = [node for node in needs if node not in spec.processing]
+    if missing:
+        raise ValueError(f'robot {spec.robot} has no {", ".join(missing)} in its graph (see its '
+                         f'description: impedance, classifier.model), which the demo of '
+                         f'{spec.simulator} reports on')
     return spec
 
 

@@ -351,6 +351,28 @@ def test_demo_takes_a_description_path_that_names_a_simulator(tmp_path):
     assert demo.DEMOS[spec.simulator] is demo._run_hade
 
 
+@pytest.mark.parametrize(('robot', 'field', 'value', 'reason'), [
+    ('hade', ('simulator',), 'frog_simulator',
+     'simulator: frog_simulator simulates the legs rf, lf, rh, lh, the description has hade'),
+    ('frog', ('classifier', 'model'), 'none',
+     'robot frog has no feature_extractor, substrate_classifier in its graph'),
+    ('hade', ('legs', 'hade', 'penetration'), {'method': 'none'},
+     'robot hade has no impedance_estimator in its graph')])
+def test_demo_refuses_a_description_its_simulator_cannot_demonstrate(tmp_path, capsys, robot,
+                                                                     field, value, reason):
+    """Issue 19: each ended in 'internal error: StopIteration' (or would have)."""
+    data = yaml.safe_load((ROBOTS / f'{robot}.yaml').read_text())
+    section = data
+    for key in field[:-1]:
+        section = section[key]
+    section[field[-1]] = value
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert main(['demo', '--robot', str(mine)]) == 1
+    err = capsys.readouterr().err
+    assert reason in err and len(err.strip().splitlines()) == 1
+
+
 def test_the_features_of_a_foot_on_minus_x_in_centinewtons_are_those_of_the_foot_on_z(tmp_path):
     # classify collect reads the force as the feature extractor node does (axis and sign), and
     # the layout's force_scale makes newtons of it: the same rows.
