@@ -124,6 +124,9 @@ def _report(stats: dict[str, Any], out: str) -> None:
           f'{sum(stats["out"].values())} derived messages written to {out}')
     for topic, count in sorted(stats['out'].items()):
         print(f'  {topic:<28} {count:>7}')
+    if stats['missing_topics']:
+        print(f'  no message in the bag on: {", ".join(stats["missing_topics"])} (inputs of '
+              f'robot {stats["robot"]}: what reads them gave nothing)')
     for topic, reason in stats['skipped_topics'].items():
         print(f'  skipped {topic}: {reason}')
     for node, counts in stats['drops'].items():

@@ -292,6 +292,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
         ``drops`` (node name -> reason -> count; ``copying <topic>`` for the messages of a copied
         topic that do not decode, left out of the output); ``open_at_end`` (node name -> what the
         bag ended in the middle of); ``skipped_topics`` (topic -> why it cannot be decoded);
+        ``missing_topics`` (the robot's input topics without a message in the bag);
         ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag, building
         the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus), ``write_s``
         (writing the output and closing it), ``wall_s`` (those three), ``total_s`` (the whole
@@ -375,6 +376,9 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             for topic, count in stats.pop('copy_drops').items():
                 drops[f'copying {topic}'] = {'malformed_message': count}
             stats.update(robot=spec.robot, out=recorder.counts, drops=drops,
+                         # Inputs of the robot's graph the bag lacks: their readers got nothing.
+                         missing_topics=[t for t in spec.source_topics()
+                                         if t not in topics or not topics[t].count],
                          skipped_topics={name: topic.reason for name, topic in topics.items()
                                          if not topic.decodable},
                          # What the data ended in the middle of (a contact, a step window).

@@ -221,6 +221,17 @@ def test_bad_input_is_counted_as_drops_and_both_readers_and_paths_agree(tmp_path
     assert all(output == outputs[0] for output in outputs)
 
 
+def test_process_names_the_robots_input_topics_the_bag_lacks(tmp_path, capsys):
+    """Issue 19: a bag without /joint_states said only 'dropped 9000 unmatched_foot_wrench'."""
+    bag = _bad_bag(tmp_path / 'in', 'missing_topic')
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--robot', 'hade',
+                 '--quiet']) == 0
+    assert ('  no message in the bag on: /joint_states (inputs of robot hade: what reads them '
+            'gave nothing)\n') in capsys.readouterr().out
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'whole'), '--quiet']) == 0
+    assert 'no message in the bag' not in capsys.readouterr().out
+
+
 @pytest.mark.parametrize('name', SAMPLE_BAGS)
 def test_both_readers_and_paths_give_the_same_output_bag(tmp_path, name):
     """Compares RUNS, message by message: both bag readers, the general and the fast path."""
