@@ -363,6 +363,9 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             if stats is None:
                 stats = _feed(reader, fed, copied, router, writer, bar,
                               'auto' if method == 'columns' else method, called, checkpoint)
+            if not stats['in'] and not stats['copied']:   # an output of defaults only
+                raise bagio.BagError(f'{bag}: no message of the bag is an input of robot '
+                                     f'{spec.robot}, there is nothing to process')
             # The end of the bag ends the contacts under way: their TRUNCATED estimates.
             ended = {node.get_name(): node.finish_data() for node in nodes
                      if hasattr(node, 'finish_data')}
@@ -370,7 +373,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             writer.close()
             closed = time.perf_counter()
             stats['write_s'] = recorder.seconds + (closed - closing)
-            stats['nodes_s'] = stats.pop('loop_s') - stats['read_s'] - recorder.seconds
+            stats['nodes_s'] = max(0.0, stats.pop('loop_s') - stats['read_s'] - recorder.seconds)
             stats['wall_s'] = closed - called - stats['setup_s']
             drops = _drops(nodes, bus)
             for topic, count in stats.pop('copy_drops').items():

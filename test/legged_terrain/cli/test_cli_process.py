@@ -126,6 +126,20 @@ def test_process_refuses_a_params_file_whose_values_would_not_apply(tmp_path, ca
     assert not (tmp_path / 'out').exists()
 
 
+def test_process_refuses_a_bag_without_one_input_message(tmp_path, capsys):
+    """Issue 19: a bag of topics without messages gave a bag of the nodes' safe defaults and
+    status 0 (and 'nodes -0.001 s')."""
+    bag = tmp_path / 'empty'
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic('/hade/foot_wrench', 'geometry_msgs/msg/WrenchStamped')
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--robot', 'hade',
+                 '--quiet']) == 1
+    assert capsys.readouterr().err == (
+        f'legged-terrain process: error: {bag}: no message of the bag is an input of robot '
+        'hade, there is nothing to process\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['empty']
+
+
 def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
     bag = tmp_path / 'other'
     typestore = bagio.make_typestore()
