@@ -199,6 +199,13 @@ def _play(args: argparse.Namespace) -> int:
     status = run_node(build, ['legged-terrain-bag-play'] + _ros_args(pairs))
     if status == 0 and played and played[0].state == 'error':
         return 1  # 'playback stopped: <error>' was logged: the bag could not be played
+    replay = played[0] if played else None
+    if (status == 0 and replay is not None and replay.state == 'finished'
+            and not replay.published and replay.skipped and replay.info.message_count):
+        # The topics were skipped with a warning each, and the node finished: nothing played.
+        print(f'legged-terrain bag play: error: no topic of {args.path} could be replayed '
+              f'(skipped: {", ".join(sorted(replay.skipped))})', file=sys.stderr)
+        return 1
     return status
 
 

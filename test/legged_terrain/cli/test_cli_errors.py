@@ -168,6 +168,20 @@ def test_bag_play_takes_the_path_as_given(tmp_path, capsys, name):
 
 
 @pytest.mark.ros
+def test_bag_play_exits_1_when_no_topic_of_the_bag_could_be_replayed(tmp_path, capsys):
+    """Issue 19: a bag of a type rclpy cannot load played 0 messages with status 0."""
+    bag = tmp_path / 'unknown'
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic('/thing', 'my_msgs/msg/Thing', definition=('int32 a\n', ''))
+        for i in range(3):
+            writer.write('/thing', 10**9 + i * 10**7, b'\x00\x01\x00\x00' + bytes(4))
+    assert main(['bag', 'play', str(bag), '--rate', '100']) == 1
+    lines = [line for line in capsys.readouterr().err.splitlines() if 'error' in line]
+    assert lines == [f'legged-terrain bag play: error: no topic of {bag} could be replayed '
+                     '(skipped: /thing)']
+
+
+@pytest.mark.ros
 def test_bag_play_exits_1_after_a_playback_error(tmp_path):
     bag = tmp_path / 'bag'
     shutil.copytree(BAGS / 'frog_esbr', bag)
