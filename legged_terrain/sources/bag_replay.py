@@ -439,6 +439,11 @@ class BagReplay(Node):
         except BagError as error:
             self.state = 'error'
             self.get_logger().error(f'playback stopped: {error}')
+        except RuntimeError:   # rclpy's RCLError: 'publisher's context is invalid'
+            if self.context.ok():
+                raise
+            # Ctrl-C or SIGTERM shut the context down while this thread was publishing.
+            self.state = 'stopped'
         finally:
             self.done.set()
             if self.exit_when_done and self.context.ok():

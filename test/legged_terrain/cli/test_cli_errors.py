@@ -182,6 +182,27 @@ def test_bag_play_exits_1_when_no_topic_of_the_bag_could_be_replayed(tmp_path, c
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize(('command', 'signum'), [
+    (['legged_terrain.cli.main', 'bag', 'play'], signal.SIGTERM),
+    (['legged_terrain.cli.terrain_graph', '--robot', 'hade', '--bag'], signal.SIGINT)])
+def test_a_signal_during_playback_stops_the_replay_without_a_traceback(command, signum):
+    """Issue 19: the playback thread published into the context the signal had shut down:
+    'Exception in thread bag_replay: ... RCLError: publisher's context is invalid'."""
+    process = subprocess.Popen([sys.executable, '-m', *command, str(BAGS / 'hade_box'),
+                                *(['--rate', '0.5'] if 'play' in command else [])],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(5.0)   # 3 s waiting for subscribers, then playing
+    process.send_signal(signum)
+    try:
+        _, err = process.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise
+    assert 'Traceback' not in err and 'Exception in thread' not in err, err
+    assert process.returncode == 0
+
+
+@pytest.mark.ros
 def test_bag_play_exits_1_after_a_playback_error(tmp_path):
     bag = tmp_path / 'bag'
     shutil.copytree(BAGS / 'frog_esbr', bag)
