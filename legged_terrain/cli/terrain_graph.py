@@ -64,6 +64,11 @@ def build(args: argparse.Namespace, context=None) -> list:
         nodes.append(graph.build_node(spec, source, context=context,
                                       params_file=args.params_file, overrides=overrides))
     try:
+        feet = [t for t in spec.source_topics() if t.endswith('/foot_wrench')]
+        if source == 'bag_replay' and feet and not set(feet) & set(nodes[0].bag_topics):
+            # a bag of another robot: every sample would be a dropped one, as in process
+            raise ValueError(f"the bag has none of robot {spec.robot}'s foot force topics "
+                             f'({", ".join(feet)}): is it the right --robot?')
         nodes += graph.build_processing(spec, context=context, params_file=args.params_file)
         if args.params_file is not None:   # the user's file: a value it sets must apply
             graph.check_params_used(nodes, args.params_file)

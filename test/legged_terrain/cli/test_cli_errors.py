@@ -280,6 +280,18 @@ def test_terrain_graph_refuses_a_params_file_value_its_nodes_would_not_take(tmp_
     assert '[FATAL]' in result.stderr and 'Traceback' not in result.stderr
 
 
+def test_terrain_graph_refuses_a_bag_of_another_robot():
+    """Issue 19: a FROG-I bag replayed into the HADE graph ran with every sample dropped;
+    process refused it already."""
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.terrain_graph', '--robot', 'hade', '--bag',
+         str(BAGS / 'frog_ps2')], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert result.stderr.splitlines()[-1] == (
+        "[FATAL] the bag has none of robot hade's foot force topics (/hade/foot_wrench): is it "
+        'the right --robot?')
+
+
 def test_terrain_graph_replays_the_bag_it_is_given_or_refuses_it(tmp_path):
     """Issue 19: --bag without --source bag was ignored: the graph ran on the simulator, its
     estimates read as the bag's."""
