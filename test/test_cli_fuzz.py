@@ -97,7 +97,9 @@ def _cases(f: dict[str, str]) -> list[list[str]]:
     for option in ('--k', '--m', '--cv', '--seed'):
         cases += [['classify', 'evaluate', f['features'], option, value] for value in NUMBERS
                   if not (option == '--seed' and value in ('-1', '0'))]
-    cases += [['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--k', '1000'],
+    cases += [['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--m', '1000'],
+              ['classify', 'evaluate', f['features'], '--m', '1000'],
+              ['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--k', '1000'],
               ['classify', 'fit', f['features'], '--model', f['out'] + '.npz', '--weight', 'x'],
               ['classify', 'fit', f['features'], '--model', f['out'] + '.npz',
                '--weight', 'force=nan'],
@@ -111,6 +113,12 @@ def _cases(f: dict[str, str]) -> list[list[str]]:
     cases += [['bag', 'play', f['bag'], '--rate', value] for value in NUMBERS + ('1000',)]
     cases += [['bag', 'play', f['bag'], '--start-offset', value]
               for value in ('nan', 'inf', '-5', '1e308', 'abc')]
+    cases += [['bag', 'play', f['bag'], '--remap', '/joint_states:=bad//name'],
+              ['bag', 'play', f['bag'], '--remap', '/joint_states:=/joint_commands'],
+              ['bag', 'play', f['bag'], '--topics', '/nope'],
+              ['bag', 'play', f['bag'], '--start-offset', '100'],
+              ['bag', 'play', ''], ['bag', 'record', '-o', ''],
+              ['bag', 'play', f['missing'] + ' #1']]
     cases += [['bag', 'record', '--storage', 'zip'], ['bag', 'record', '--bogus'],
               ['bag', 'bogus']]
     # process
@@ -119,6 +127,9 @@ def _cases(f: dict[str, str]) -> list[list[str]]:
     cases += [['process', f['bag'], '--out', f['bag']],
               ['process', f['bag'], '--out', f['folder']],
               ['process', f['bag'], '--out', f['out'] + '_p', '--csv', f['bag']],
+              ['process', f['bag'], '--out', f['out'] + '_p', '--csv', f['out'] + '_p'],
+              ['process', f['bag'], '--out', f['out'] + '_p', '--csv', f['features']],
+              ['process', f['bag'], '--out', f['features'] + '/out'],
               ['process', f['bag'], '--out', f['out'] + '_p', '--params-file', f['not_yaml']],
               ['process', f['bag'], '--out', f['out'] + '_p', '--params-file', f['yaml_list']],
               ['process', f['bag'], '--out', f['out'] + '_p', '--params-file', f['missing']],

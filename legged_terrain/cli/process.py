@@ -13,11 +13,12 @@ renamed at the end, so an error, Ctrl-C (SIGINT) or SIGTERM leaves no OUT_BAG (e
 """
 
 import argparse
+from pathlib import Path
 import signal
 import sys
 from typing import Any
 
-from legged_terrain.cli.checks import load_robot, refuse_overwrite
+from legged_terrain.cli.checks import CliError, load_robot, refuse_overwrite, same_path
 
 
 class _Terminated(BaseException):  # noqa: N818 - like KeyboardInterrupt, not an error
@@ -80,6 +81,7 @@ def _run(args: argparse.Namespace) -> int:
     with _StopSignals() as signals:
         try:
             refuse_overwrite([('--out', args.out), ('--csv', args.csv)], [args.bag])
+            _check_csv_dir(args.csv, args.out)
             robot = (None if args.robot is None
                      else load_robot(args.robot, 'legged-terrain process'))
             signals.check()
@@ -102,11 +104,29 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_csv_dir(csv_dir: str | None, out: str) -> None:
+    """Refuse a ``--csv`` folder that cannot be written once the run is over.
+
+    The CSV files are written at the end, before the bag is renamed to ``--out``: a folder that
+    is ``--out`` (or inside it) makes that rename fail after the whole run.
+    """
+    if csv_dir is None:
+        return
+    if same_path(csv_dir, out):
+        raise CliError(f'--csv {csv_dir} is the output bag {out} or inside it: choose a folder '
+                       'beside it')
+    if Path(csv_dir).exists() and not Path(csv_dir).is_dir():
+        raise CliError(f'--csv {csv_dir} is a file: expected a folder (created if missing)')
+
+
 def _report(stats: dict[str, Any], out: str) -> None:
     print(f'robot {stats["robot"]}: {stats["in"]} messages in, '
           f'{sum(stats["out"].values())} derived messages written to {out}')
     for topic, count in sorted(stats['out'].items()):
         print(f'  {topic:<28} {count:>7}')
+    if stats['missing_topics']:
+        print(f'  no message in the bag on: {", ".join(stats["missing_topics"])} (inputs of '
+              f'robot {stats["robot"]}: what reads them gave nothing)')
     for topic, reason in stats['skipped_topics'].items():
         print(f'  skipped {topic}: {reason}')
     for node, counts in stats['drops'].items():

@@ -9,7 +9,8 @@ For small computers, and to try the graph without a launch system::
 
 Options (before ``--ros-args``): ``--robot NAME|PATH.yaml`` (a shipped robot of ``robots/`` or a
 robot description file, docs/robot_description.md; default ``graph.DEFAULT_ROBOT``), ``--source
-{simulator,bag,hardware,none}`` (default simulator), ``--bag PATH`` (with ``--source bag``),
+{simulator,bag,hardware,none}`` (default simulator; bag when ``--bag`` is given), ``--bag PATH``
+(the bag to replay; with another ``--source`` it is refused, not ignored),
 ``--params-file FILE`` (default: the installed ``config/graph.yaml``). The nodes are those of
 :mod:`legged_terrain.graph`, named ``<robot>_<node>``, and talk over DDS as separate processes
 would (intra-process in rclpy is not used, so what this process publishes is seen by others).
@@ -31,12 +32,18 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--robot', default=graph.DEFAULT_ROBOT, metavar='NAME|PATH.yaml',
                         help=f'a shipped robot ({", ".join(sorted(graph.ROBOTS))}) or a robot '
                              f'description file (default {graph.DEFAULT_ROBOT})')
-    parser.add_argument('--source', choices=graph.SOURCES, default='simulator')
-    parser.add_argument('--bag', help='bag to replay with --source bag')
+    parser.add_argument('--source', choices=graph.SOURCES,
+                        help='where the data comes from (default: simulator, or bag with --bag)')
+    parser.add_argument('--bag', help='bag to replay (implies --source bag)')
     parser.add_argument('--params-file', help='ROS parameters file (default: config/graph.yaml)')
     args = parser.parse_args(argv)
+    if args.source is None:
+        args.source = 'bag' if args.bag else 'simulator'
     if args.source == 'bag' and not args.bag:
         parser.error('--source bag needs --bag PATH')
+    if args.bag and args.source != 'bag':
+        # The graph would run on the other source while the user reads its output as the bag's.
+        parser.error(f'--bag is replayed only with --source bag, not --source {args.source}')
     try:
         args.graph = load_robot(args.robot, 'terrain_graph')
         graph.source_executable(args.graph, args.source)
@@ -57,7 +64,14 @@ def build(args: argparse.Namespace, context=None) -> list:
         nodes.append(graph.build_node(spec, source, context=context,
                                       params_file=args.params_file, overrides=overrides))
     try:
+        feet = [t for t in spec.source_topics() if t.endswith('/foot_wrench')]
+        if source == 'bag_replay' and feet and not set(feet) & set(nodes[0].bag_topics):
+            # a bag of another robot: every sample would be a dropped one, as in process
+            raise ValueError(f"the bag has none of robot {spec.robot}'s foot force topics "
+                             f'({", ".join(feet)}): is it the right --robot?')
         nodes += graph.build_processing(spec, context=context, params_file=args.params_file)
+        if args.params_file is not None:   # the user's file: a value it sets must apply
+            graph.check_params_used(nodes, args.params_file)
     except BaseException:
         graph.destroy(nodes)
         raise

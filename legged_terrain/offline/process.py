@@ -240,7 +240,10 @@ def process(bag: str, out: str, robot: Any = None, params_file: str | None = Non
         raise BagError(f'{out_path} exists; remove it or choose another --out')
     for note in clear_stale_outputs(out_path):
         print(f'legged-terrain process: {note}', file=sys.stderr)
-    staged = stage_output(out_path)
+    try:
+        staged = stage_output(out_path)
+    except OSError as error:
+        raise BagError(f'cannot create the output bag {out_path}: {error.strerror}') from None
     try:
         stats = process_into(bag, str(staged), robot=robot, params_file=params_file,
                              storage=storage, csv_dir=csv_dir, progress=progress,
@@ -289,6 +292,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
         ``drops`` (node name -> reason -> count; ``copying <topic>`` for the messages of a copied
         topic that do not decode, left out of the output); ``open_at_end`` (node name -> what the
         bag ended in the middle of); ``skipped_topics`` (topic -> why it cannot be decoded);
+        ``missing_topics`` (the robot's input topics without a message in the bag);
         ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag, building
         the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus), ``write_s``
         (writing the output and closing it), ``wall_s`` (those three), ``total_s`` (the whole
@@ -337,11 +341,14 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             with bus.capturing():
                 nodes = graph.build_processing(spec, context=context, params_file=params_file,
                                                overrides=overrides)
+            if params_file is not None:   # the user's file: a value it sets must apply
+                graph.check_params_used(nodes, params_file)
             for node in nodes:
                 bus.attach(node)
             wanted = bus.subscribed_topics()
             fed = {name: message_class(topic.msgtype) for name, topic in topics.items()
                    if name in wanted and topic.decodable}
+            _check_fed_types(fed, nodes, topics, spec.robot)
             router = SampleRouter(bus, {name: topics[name].msgtype for name in fed}
                                   if fast else {})
             copied = [name for name in COPIED_TOPICS if name in topics]
@@ -356,6 +363,9 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             if stats is None:
                 stats = _feed(reader, fed, copied, router, writer, bar,
                               'auto' if method == 'columns' else method, called, checkpoint)
+            if not stats['in'] and not stats['copied']:   # an output of defaults only
+                raise bagio.BagError(f'{bag}: no message of the bag is an input of robot '
+                                     f'{spec.robot}, there is nothing to process')
             # The end of the bag ends the contacts under way: their TRUNCATED estimates.
             ended = {node.get_name(): node.finish_data() for node in nodes
                      if hasattr(node, 'finish_data')}
@@ -363,12 +373,15 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             writer.close()
             closed = time.perf_counter()
             stats['write_s'] = recorder.seconds + (closed - closing)
-            stats['nodes_s'] = stats.pop('loop_s') - stats['read_s'] - recorder.seconds
+            stats['nodes_s'] = max(0.0, stats.pop('loop_s') - stats['read_s'] - recorder.seconds)
             stats['wall_s'] = closed - called - stats['setup_s']
             drops = _drops(nodes, bus)
             for topic, count in stats.pop('copy_drops').items():
                 drops[f'copying {topic}'] = {'malformed_message': count}
             stats.update(robot=spec.robot, out=recorder.counts, drops=drops,
+                         # Inputs of the robot's graph the bag lacks: their readers got nothing.
+                         missing_topics=[t for t in spec.source_topics()
+                                         if t not in topics or not topics[t].count],
                          skipped_topics={name: topic.reason for name, topic in topics.items()
                                          if not topic.decodable},
                          # What the data ended in the middle of (a contact, a step window).
@@ -381,11 +394,31 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             graph.destroy(nodes)
             rclpy.try_shutdown(context=context)
     if rows is not None:
-        _write_csv(Path(csv_dir), rows)
+        try:
+            _write_csv(Path(csv_dir), rows)
+        except OSError as error:
+            raise bagio.BagError(f'cannot write the CSV files into {csv_dir}: '
+                                 f'{error.strerror}') from None
     stats['total_s'] = time.perf_counter() - called
     stats['real_time_factor'] = _ratio(stats['bag_s'], stats['wall_s'])
     stats['end_to_end_factor'] = _ratio(stats['bag_s'], stats['total_s'])
     return stats
+
+
+def _check_fed_types(fed: dict[str, type], nodes: list[Node], topics: dict[str, Any],
+                     robot: str) -> None:
+    """Raise ValueError when a bag topic the graph reads has another type than its readers'.
+
+    Every message would be a dropped one ('malformed_message'), and the output empty.
+    """
+    for name, cls in fed.items():
+        readers = {sub.msg_type for node in nodes for sub in node.subscriptions
+                   if sub.topic_name == name}
+        if readers and cls not in readers:
+            reader = next(iter(readers))
+            expected = f'{reader.__module__.split(".")[0]}/msg/{reader.__name__}'
+            raise ValueError(f'topic {name} is {topics[name].msgtype} in the bag, but the graph '
+                             f'of robot {robot} reads it as {expected}: is it the right --robot?')
 
 
 def _ratio(bag_s: float, seconds: float) -> float:

@@ -109,6 +109,38 @@ def test_cli_collect(tmp_path, capsys):
     assert lines[0].startswith('label,group,force_rf_mean')  # group: the bag of the row
     assert len(lines) >= 4 and all(line.startswith(f'ESBR,{bag.name},') for line in lines[1:])
     assert main(['classify', 'collect', str(bag), '--out', str(out)]) == 1
+    capsys.readouterr()
+    # Issue 19: a bag given twice (as its folder and its storage file) doubled its rows.
+    storage = next(bag.glob('*.mcap'))
+    assert main(['classify', 'collect', str(bag), str(storage), '--out',
+                 str(tmp_path / 'twice.csv'), '--label', 'ESBR']) == 1
+    assert f'bag {storage} is given twice (also as {bag})' in capsys.readouterr().err
+    assert not (tmp_path / 'twice.csv').exists()
+
+
+def test_cli_collect_refuses_a_topic_of_another_type(tmp_path, capsys):
+    """Issue 19: a /joint_states of type std_msgs/String ended in 'internal error:
+    AttributeError: ... has no attribute 'effort'', and a JointState --label-topic would too."""
+    from legged_terrain.bag import bagio
+    from legged_terrain.cli.main import main
+
+    store = bagio.make_typestore()
+    text = bytes(store.serialize_cdr(store.types['std_msgs/msg/String'](data='x'),
+                                     'std_msgs/msg/String'))
+    bag = tmp_path / 'strings'
+    with bagio.BagWriter(bag, typestore=store) as writer:
+        for topic in ('/joint_states', '/rf/foot_wrench'):
+            writer.add_topic(topic, 'std_msgs/msg/String')
+            writer.write(topic, 10**9, text)
+    out = tmp_path / 'rows.csv'
+    assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'x']) == 1
+    assert capsys.readouterr().err == (
+        f'error: {bag}: topic /joint_states is std_msgs/msg/String, expected '
+        'sensor_msgs/msg/JointState\n')
+    assert main(['classify', 'collect', str(PS3_BAG), '--out', str(out),
+                 '--label-topic', '/joint_states']) == 1
+    assert 'expected legged_terrain_msgs/msg/TerrainGroundTruth' in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_simulated_table_has_the_asked_counts():

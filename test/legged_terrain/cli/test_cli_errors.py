@@ -147,6 +147,61 @@ def test_bag_play_refuses_a_bad_rate_or_offset_before_starting(capsys, option, v
     assert f'argument {option}: must be a finite number in' in err and 'Traceback' not in err
 
 
+@pytest.mark.parametrize('command', [['bag', 'play', ''], ['bag', 'record', '-o', '']])
+def test_bag_play_and_record_refuse_an_empty_path(capsys, command):
+    """Issue 19: '-p bag:=' made rcl fail: 'internal error (a bug, please report it)'."""
+    with pytest.raises(SystemExit) as exit_:
+        main(command)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert 'an empty path; expected a bag path' in err and 'Traceback' not in err
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('name', ['my bag #1', '2024', "it's"])
+def test_bag_play_takes_the_path_as_given(tmp_path, capsys, name):
+    """Issue 19: the path went to rcl as unquoted YAML: 'my bag #1' was played as 'my bag'
+    (the rest a comment) and '2024' was an integer; 'record -o' likewise."""
+    assert main(['bag', 'play', str(tmp_path / name)]) == 1
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert lines == [f'[FATAL] bag refused: {tmp_path / name}: no such file or directory']
+
+
+@pytest.mark.ros
+def test_bag_play_exits_1_when_no_topic_of_the_bag_could_be_replayed(tmp_path, capsys):
+    """Issue 19: a bag of a type rclpy cannot load played 0 messages with status 0."""
+    bag = tmp_path / 'unknown'
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic('/thing', 'my_msgs/msg/Thing', definition=('int32 a\n', ''))
+        for i in range(3):
+            writer.write('/thing', 10**9 + i * 10**7, b'\x00\x01\x00\x00' + bytes(4))
+    assert main(['bag', 'play', str(bag), '--rate', '100']) == 1
+    lines = [line for line in capsys.readouterr().err.splitlines() if 'error' in line]
+    assert lines == [f'legged-terrain bag play: error: no topic of {bag} could be replayed '
+                     '(skipped: /thing)']
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(('command', 'signum'), [
+    (['legged_terrain.cli.main', 'bag', 'play'], signal.SIGTERM),
+    (['legged_terrain.cli.terrain_graph', '--robot', 'hade', '--bag'], signal.SIGINT)])
+def test_a_signal_during_playback_stops_the_replay_without_a_traceback(command, signum):
+    """Issue 19: the playback thread published into the context the signal had shut down:
+    'Exception in thread bag_replay: ... RCLError: publisher's context is invalid'."""
+    process = subprocess.Popen([sys.executable, '-m', *command, str(BAGS / 'hade_box'),
+                                *(['--rate', '0.5'] if 'play' in command else [])],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(5.0)   # 3 s waiting for subscribers, then playing
+    process.send_signal(signum)
+    try:
+        _, err = process.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise
+    assert 'Traceback' not in err and 'Exception in thread' not in err, err
+    assert process.returncode == 0
+
+
 @pytest.mark.ros
 def test_bag_play_exits_1_after_a_playback_error(tmp_path):
     bag = tmp_path / 'bag'
@@ -210,6 +265,46 @@ def test_process_and_terrain_graph_refuse_a_params_file_that_is_not_yaml(tmp_pat
         [sys.executable, '-m', 'legged_terrain.cli.terrain_graph', '--source', 'none',
          '--params-file', str(params)], capture_output=True, text=True, timeout=30)
     assert result.returncode == 1 and 'is not YAML' in _one_error_line(result.stderr)
+
+
+def test_terrain_graph_refuses_a_params_file_value_its_nodes_would_not_take(tmp_path):
+    """Issue 19: rcl skips a parameter its node does not declare without a word."""
+    params = tmp_path / 'params.yaml'
+    params.write_text('hade_contact_detector:\n  ros__parameters:\n    threshold_sigmaa: 9.0\n',
+                      encoding='utf-8')
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.terrain_graph', '--source', 'none',
+         '--params-file', str(params)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert 'node hade_contact_detector has no parameter threshold_sigmaa' in result.stderr
+    assert '[FATAL]' in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_terrain_graph_refuses_a_bag_of_another_robot():
+    """Issue 19: a FROG-I bag replayed into the HADE graph ran with every sample dropped;
+    process refused it already."""
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.terrain_graph', '--robot', 'hade', '--bag',
+         str(BAGS / 'frog_ps2')], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert result.stderr.splitlines()[-1] == (
+        "[FATAL] the bag has none of robot hade's foot force topics (/hade/foot_wrench): is it "
+        'the right --robot?')
+
+
+def test_terrain_graph_replays_the_bag_it_is_given_or_refuses_it(tmp_path):
+    """Issue 19: --bag without --source bag was ignored: the graph ran on the simulator, its
+    estimates read as the bag's."""
+    command = [sys.executable, '-m', 'legged_terrain.cli.terrain_graph']
+    result = subprocess.run([*command, '--source', 'simulator', '--bag', str(BAGS / 'hade_box')],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert 'replayed only with --source bag, not --source simulator' in result.stderr
+    result = subprocess.run([*command, '--bag', str(tmp_path / 'absent')],   # implies bag
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert _one_error_line(result.stderr) == (f'[FATAL] bag refused: {tmp_path / "absent"}: '
+                                              'no such file or directory')
 
 
 def test_ctrl_c_in_any_command_exits_130_with_one_line(monkeypatch, capsys):

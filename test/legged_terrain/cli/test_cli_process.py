@@ -70,6 +70,76 @@ def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, 
     assert not (tmp_path / 'o').exists()
 
 
+def test_process_refuses_a_csv_folder_it_could_not_write_before_the_run(tmp_path, capsys):
+    """Issue 19: --csv equal to --out ran the whole bag, then failed to rename ('out appeared
+    while processing') and left the CSV folder and the partial bag; --csv naming a file and an
+    uncreatable --out gave a bare '[Errno ...]' line."""
+    out = tmp_path / 'out'
+    for csv_dir in (out, out / 'csv'):
+        assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir),
+                     '--quiet']) == 1
+        assert 'is the output bag' in capsys.readouterr().err
+    (tmp_path / 'file.csv').write_text('x\n', encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(out), '--csv', str(tmp_path / 'file.csv'),
+                 '--quiet']) == 1
+    assert 'is a file: expected a folder' in capsys.readouterr().err
+    (tmp_path / 'plain').write_text('x\n', encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'plain' / 'out'), '--quiet']) == 1
+    assert 'cannot create the output bag' in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['file.csv', 'plain']
+
+
+def test_process_refuses_a_source_topic_of_another_type(tmp_path, capsys):
+    """Issue 19: a /hade/foot_wrench of type std_msgs/String was 100 'malformed_message' drops
+    and an output without one estimate, status 0."""
+    store = bagio.make_typestore()
+    text = bytes(store.serialize_cdr(store.types['std_msgs/msg/String'](data='x'),
+                                     'std_msgs/msg/String'))
+    bag = tmp_path / 'strings'
+    with bagio.BagWriter(bag, typestore=store) as writer:
+        writer.add_topic('/hade/foot_wrench', 'std_msgs/msg/String')
+        for i in range(100):
+            writer.write('/hade/foot_wrench', 10**9 + i * 10**6, text)
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--robot', 'hade',
+                 '--quiet']) == 1
+    assert capsys.readouterr().err == (
+        'legged-terrain process: error: topic /hade/foot_wrench is std_msgs/msg/String in the '
+        'bag, but the graph of robot hade reads it as geometry_msgs/msg/WrenchStamped: is it the '
+        'right --robot?\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['strings']
+
+
+@pytest.mark.parametrize(('section', 'reason'), [
+    ('hade_contact_detecter:\n  ros__parameters:\n    threshold_sigma: 9.0\n',
+     'none of its sections (hade_contact_detecter) names a node of this graph'),
+    ('hade_contact_detector:\n  ros__parameters:\n    threshold_sigmaa: 9.0\n',
+     'node hade_contact_detector has no parameter threshold_sigmaa (misspelt?)')])
+def test_process_refuses_a_params_file_whose_values_would_not_apply(tmp_path, capsys,
+                                                                    section, reason):
+    """Issue 19: a misspelt node or parameter name in --params-file was skipped by rcl without
+    a word: the run used the defaults, status 0."""
+    params = tmp_path / 'params.yaml'
+    params.write_text(section, encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'out'), '--params-file',
+                 str(params), '--quiet']) == 1
+    assert reason in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_process_refuses_a_bag_without_one_input_message(tmp_path, capsys):
+    """Issue 19: a bag of topics without messages gave a bag of the nodes' safe defaults and
+    status 0 (and 'nodes -0.001 s')."""
+    bag = tmp_path / 'empty'
+    with bagio.BagWriter(bag) as writer:
+        writer.add_topic('/hade/foot_wrench', 'geometry_msgs/msg/WrenchStamped')
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--robot', 'hade',
+                 '--quiet']) == 1
+    assert capsys.readouterr().err == (
+        f'legged-terrain process: error: {bag}: no message of the bag is an input of robot '
+        'hade, there is nothing to process\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['empty']
+
+
 def test_process_needs_a_robot_when_the_bag_has_no_source_topics(tmp_path, capsys):
     bag = tmp_path / 'other'
     typestore = bagio.make_typestore()
@@ -163,6 +233,17 @@ def test_bad_input_is_counted_as_drops_and_both_readers_and_paths_agree(tmp_path
         assert stats['out']['/hade/contact'] > 0
         outputs.append(_messages(tmp_path / f'out{index}'))
     assert all(output == outputs[0] for output in outputs)
+
+
+def test_process_names_the_robots_input_topics_the_bag_lacks(tmp_path, capsys):
+    """Issue 19: a bag without /joint_states said only 'dropped 9000 unmatched_foot_wrench'."""
+    bag = _bad_bag(tmp_path / 'in', 'missing_topic')
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--robot', 'hade',
+                 '--quiet']) == 0
+    assert ('  no message in the bag on: /joint_states (inputs of robot hade: what reads them '
+            'gave nothing)\n') in capsys.readouterr().out
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'whole'), '--quiet']) == 0
+    assert 'no message in the bag' not in capsys.readouterr().out
 
 
 @pytest.mark.parametrize('name', SAMPLE_BAGS)
