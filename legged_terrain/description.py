@@ -555,6 +555,8 @@ class _Reader:
                 ok = type(value) is type(default)
             elif isinstance(default, int):
                 ok = type(value) is int
+                if ok and not -2**63 <= value < 2**63:   # a ROS integer parameter is 64-bit
+                    raise self.fail(f'contact.{key}', f'{value} does not fit a 64-bit integer')
             else:
                 ok = isinstance(value, (int, float)) and not isinstance(value, bool)
                 value = float(value) if ok else value

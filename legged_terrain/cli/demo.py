@@ -431,6 +431,15 @@ def _run(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f'legged-terrain demo: error: {error}', file=sys.stderr)
         return 1
+    # A robot's own options only: --grounds for the HADE leg, --substrates for FROG-I.
+    for flag, given, simulator in (('--grounds', args.grounds, 'hade_simulator'),
+                                   ('--substrates', args.substrates, 'frog_simulator')):
+        if given is not None and not both and spec.simulator != simulator:
+            print(f'legged-terrain demo: error: {flag} is for a robot with the {simulator} '
+                  f'(robot {spec.robot} runs the {spec.simulator})', file=sys.stderr)
+            return 2
+    args.grounds = list(args.grounds or GROUNDS)
+    args.substrates = list(args.substrates or SUBSTRATES)
     if args.format == 'json' and (both or spec.simulator != 'frog_simulator'):
         print('legged-terrain demo: error: --format json is given for one robot with the FROG-I '
               'simulator only (--robot frog)', file=sys.stderr)
@@ -476,9 +485,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument('--robot', default='both', metavar='both|NAME|PATH.yaml',
                         help='both simulated robots (default), or one robot with a simulator: '
                              'a shipped name or a description file naming its simulator')
-    parser.add_argument('--grounds', nargs='+', choices=GROUNDS, default=list(GROUNDS),
+    parser.add_argument('--grounds', nargs='+', choices=GROUNDS, default=None,
                         help='HADE grounds, in order (default: all four)')
-    parser.add_argument('--substrates', nargs='+', choices=SUBSTRATES, default=list(SUBSTRATES),
+    parser.add_argument('--substrates', nargs='+', choices=SUBSTRATES, default=None,
                         help='FROG-I substrates, in order (default: all five)')
     parser.add_argument('--hade-experiments', type=int, default=1,
                         help='HADE experiments of Sec. 4 per ground (two contacts each; '

@@ -109,10 +109,23 @@ def run_identify(args: argparse.Namespace) -> int:
     if result.dropped:
         summary += '; dropped: ' + ', '.join(f'{k}={v}' for k, v in sorted(result.dropped.items()))
     print(f'legged-terrain identify: {summary}', file=sys.stderr)
+    data_hz = data_rate_hz(data.t)
+    if data_hz < 0.99 * args.rate:
+        print(f"legged-terrain identify: note: --rate {args.rate:g} Hz is above the data's "
+              f'{data_hz:.4g} Hz: every input sample was used, at the data rate', file=sys.stderr)
     if not result.estimates:
         print('legged-terrain identify: no contact detected (the foot never touched down '
               'after being in the air, or never left the ground)', file=sys.stderr)
     return 0
 
 
-__all__ = ['build_config', 'register', 'run_identify']
+def data_rate_hz(t) -> float:
+    """Return the rate of sample times ``t`` (s), from their median step (inf with < 2)."""
+    import numpy as np
+
+    steps = np.diff(np.asarray(t, dtype=float))
+    steps = steps[steps > 0.0]
+    return float(1.0 / np.median(steps)) if len(steps) else float('inf')
+
+
+__all__ = ['build_config', 'data_rate_hz', 'register', 'run_identify']

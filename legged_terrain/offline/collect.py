@@ -41,6 +41,8 @@ from legged_terrain.ros.time import StampError, checked_ns
 
 EXTRACTOR_NODE = 'feature_extractor'
 """Parameters file sections that end with this name are the feature extractor's."""
+NODE_ONLY_PARAMETERS = ('clock_jump_back_s', 'clock_jump_forward_s', 'use_sim_time')
+"""The feature extractor node's parameters that are not its core's (collect ignores them)."""
 
 TOPIC_TYPES = {'state': 'sensor_msgs/msg/JointState', 'command': 'sensor_msgs/msg/JointState',
                'wrench': 'geometry_msgs/msg/WrenchStamped',
@@ -135,8 +137,16 @@ def extractor_parameters(path: str | os.PathLike[str],
         if len(names) > 1:
             raise FrogTerrainError(f'{path}: several feature extractor sections '
                                    f'({", ".join(map(str, names))}); give --node NAME')
+    known = {*EXTRACTOR_PARAMETERS, *FORCE_PARAMETERS[:2], *NODE_ONLY_PARAMETERS}
     for name in names:
-        values.update(section(name))
+        own = section(name)
+        # The node's own section: a name it does not declare would be ignored by ROS unsaid.
+        unknown = sorted(str(k) for k in own if k not in known)
+        if unknown:
+            raise FrogTerrainError(f'{path}: section {name!r}: {", ".join(unknown)} '
+                                   f'{"is" if len(unknown) == 1 else "are"} no parameter of '
+                                   'the feature extractor')
+        values.update(own)
     return {k: v for k, v in values.items() if k in EXTRACTOR_PARAMETERS
             or k in FORCE_PARAMETERS[:2]}
 

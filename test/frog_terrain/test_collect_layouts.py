@@ -194,7 +194,10 @@ def test_params_file_errors_are_one_line(tmp_path, capsys):
                          'joints_per_leg'),
                         (PARAMS.replace('window_mode: stance', 'window_mode: never'),
                          'window_mode'),
-                        ('just text', 'not a ROS parameters file')]:
+                        ('just text', 'not a ROS parameters file'),
+                        # a misspelt name in the node's own section: ROS would ignore it
+                        (PARAMS + 'home_quad_feature_extractor:\n  ros__parameters:\n'
+                         '    window_secs: 2.0\n', 'window_secs is no parameter')]:
         bad.write_text(text)
         out = tmp_path / 'rows.csv'
         assert main(['classify', 'collect', str(bag), '--out', str(out), '--label', 'x',

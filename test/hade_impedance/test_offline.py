@@ -58,6 +58,16 @@ def test_identify_command_on_known_spring_damper(tmp_path, recording, capsys, fm
     assert '4 final' in err
 
 
+def test_a_rate_above_the_datas_says_the_data_rate_was_used(tmp_path, recording, capsys):
+    t, f, d, _ = recording(k=4200.0, b=35.0, fs=100.0, steps=2)
+    path = tmp_path / 'contact.csv'
+    _write_csv(path, t, f, d)
+    status, _, err = _run_cli(['identify', str(path), '--rate', '200'], capsys)
+    assert status == 0 and "above the data's 100 Hz" in err
+    status, _, err = _run_cli(['identify', str(path), '--rate', '50'], capsys)
+    assert status == 0 and 'above' not in err
+
+
 def test_identify_options_and_delta_dot(tmp_path, recording, capsys):
     t, f, d, v = recording(k=2000.0, b=10.0, fs=2000.0)
     path = tmp_path / 'c.csv'

@@ -145,6 +145,7 @@ BAD = [
     ('impedance', {'offset_regressor': 1}, 'impedance.offset_regressor',
      'expected true or false'),
     ('impedance', {'rate_hz': 200}, 'impedance.rate_hz', 'unknown field'),
+    ('contact.debounce_samples', 2**70, 'contact.debounce_samples', '64-bit integer'),
     ('rates.force_hz', _DELETE, 'rates.force_hz', 'missing'),
     ('rates.joint_states_hz', -500, 'rates.joint_states_hz', '> 0'),
     ('joint_commands', 'commands', 'joint_commands', 'absolute topic'),

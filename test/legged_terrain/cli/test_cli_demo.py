@@ -45,6 +45,15 @@ def test_demo_refuses_bad_options(capsys):
         main(['demo', '--grounds', 'ice'])
 
 
+@pytest.mark.parametrize('robot, flag, value', [('hade', '--substrates', 'PS1'),
+                                               ('frog', '--grounds', 'box')])
+def test_demo_refuses_the_other_robots_option(capsys, robot, flag, value):
+    # Before, 'demo --robot hade --substrates PS1' ran the HADE demo and ignored it unsaid.
+    assert main(['demo', '--robot', robot, flag, value]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and err.count('\n') == 1
+
+
 def test_demo_frog_json_scores_fresh_walks_and_every_change(capsys):
     import json
     assert main(['demo', '--robot', 'frog', '--substrates', 'PS1', 'PS4',
