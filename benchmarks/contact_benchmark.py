@@ -37,6 +37,7 @@ import perfpage
 from hade_impedance.contact import EV_LIFTOFF, EV_TOUCHDOWN, ContactConfig, ContactDetector
 from hade_impedance.displacement import PlanarLegModel
 from hade_impedance.foot_force_traces import (
+    LINK_LENGTHS_M,
     QUADRUPED_LEGS,
     ContactScore,
     FootTrace,
@@ -78,7 +79,7 @@ def run_trace(trace: FootTrace, config: ContactConfig) -> tuple[ContactScore, fl
                           true_seen_s=trace.touchdown_visible_s), elapsed
 
 
-LEG = PlanarLegModel(joints=('thigh', 'calf'), link_lengths_m=(0.213, 0.213))
+LEG = PlanarLegModel(joints=('thigh', 'calf'), link_lengths_m=LINK_LENGTHS_M)
 """The generic quadruped's sagittal chain (robots/generic_quadruped.yaml)."""
 
 

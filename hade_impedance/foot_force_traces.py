@@ -23,6 +23,8 @@ from numpy.typing import NDArray
 from hade_impedance.errors import ConfigError
 
 QUADRUPED_LEGS = ('FR', 'FL', 'RR', 'RL')
+LINK_LENGTHS_M = (0.213, 0.213)
+"""Thigh and calf of the sessions' legs (robots/generic_quadruped.yaml's planar chain), m."""
 # Diagonal pairs of the trot: FR with RL, FL with RR.
 _DIAGONAL = {'FR': 0, 'RL': 0, 'FL': 1, 'RR': 1}
 
@@ -286,8 +288,9 @@ def ground_penetration(trace: FootTrace, surface: str = 'stiff') -> NDArray[np.f
     return x
 
 
-def leg_joint_angles(trace: FootTrace, surface: str = 'stiff', thigh_m: float = 0.213,
-                     calf_m: float = 0.213) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def leg_joint_angles(trace: FootTrace, surface: str = 'stiff',
+                     links_m: tuple[float, float] = LINK_LENGTHS_M,
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return hip, thigh and calf angles (rad) and rates (rad/s) of one trot leg on ``surface``.
 
     Shapes (n, 3), sampled at ``trace.t_s``. The body stays level at a hip height of 0.30 m;
@@ -315,6 +318,7 @@ def leg_joint_angles(trace: FootTrace, surface: str = 'stiff', thigh_m: float = 
     for land, off in zip(trace.touchdown_s, trace.liftoff_s, strict=True):
         on = (t >= land) & (t < off)
         x[on] = 0.5 * stroke - stroke * (t[on] - land) / (off - land)
+    thigh_m, calf_m = links_m
     down = height + ground_penetration(trace, surface) - up   # hip to foot, vertical, m
     # Two-link inverse kinematics, the knee bent backwards (q_calf < 0).
     reach2 = x * x + down * down
@@ -400,6 +404,7 @@ def score_contacts(true_touchdown_s: NDArray[np.float64], true_liftoff_s: NDArra
 
 
 
-__all__ = ['QUADRUPED_LEGS', 'SURFACES', 'ContactScore', 'FootTrace', 'SessionConfig',
-           'Surface', 'ground_penetration', 'leg_joint_angles', 'make_session', 'score_contacts']
+__all__ = ['LINK_LENGTHS_M', 'QUADRUPED_LEGS', 'SURFACES', 'ContactScore', 'FootTrace',
+           'SessionConfig', 'Surface', 'ground_penetration', 'leg_joint_angles', 'make_session',
+           'score_contacts']
 

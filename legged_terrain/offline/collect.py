@@ -205,18 +205,27 @@ def _group_names(paths: Sequence[str | os.PathLike[str]]) -> list[str]:
     return [n if names.count(n) == 1 else str(p) for n, p in zip(names, paths, strict=True)]
 
 
+def _hand_contact(extractor: StepWindowExtractor, leg: str, phase: int, step_index: int,
+                  t_ns: int, touchdown_ns: int, drops: Counter) -> None:
+    """Give the extractor one phase change of a leg: a lift-off, or a touchdown (its window)."""
+    if phase == PHASE_SWING:
+        extractor.add_liftoff(leg, t_ns)
+    elif phase == PHASE_COLLIDING:
+        reason = extractor.add_touchdown(leg, step_index, touchdown_ns)
+        if reason and reason != 'duplicate_touchdown':
+            drops[reason] += 1
+
+
 def _contact_events(detect: LegContacts, extractor: StepWindowExtractor, leg: str,
                     stamp_ns: int, force_n: float, drops: Counter) -> None:
     """Step ``leg``'s contact detector; hand its touchdowns and lift-offs to the extractor."""
     _, events = detect.step(leg, stamp_ns / NS_PER_S, force_n)
     for event in events:
-        if event.phase == PHASE_SWING:
-            extractor.add_liftoff(leg, int(round(event.t * NS_PER_S)))
-        elif event.phase == PHASE_COLLIDING:
-            reason = extractor.add_touchdown(leg, event.step_index,
-                                             int(round(event.touchdown_t * NS_PER_S)))
-            if reason and reason != 'duplicate_touchdown':
-                drops[reason] += 1
+        # A lift-off has no touchdown time (NaN); only a touchdown's is read.
+        touchdown_ns = (int(round(event.touchdown_t * NS_PER_S))
+                        if event.phase == PHASE_COLLIDING else 0)
+        _hand_contact(extractor, leg, event.phase, event.step_index,
+                      int(round(event.t * NS_PER_S)), touchdown_ns, drops)
 
 
 def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = None,
@@ -335,14 +344,9 @@ def collect_bags(paths: Sequence[str | os.PathLike[str]], label: str | None = No
                         if detect is not None:
                             _contact_events(detect, extractor, leg, stamp, force_n, drops)
                         samples = joiner.add_force(leg, stamp, force_n)
-                    else:
-                        if int(msg.phase) == 1:  # PHASE_SWING: the lift-off
-                            extractor.add_liftoff(leg, stamp)
-                        elif int(msg.phase) == 2:  # PHASE_COLLIDING: the touchdown
-                            reason = extractor.add_touchdown(leg, int(msg.step_index),
-                                                             touchdown)
-                            if reason and reason != 'duplicate_touchdown':
-                                drops[reason] += 1
+                    else:   # a <leg>/contact message of the bag
+                        _hand_contact(extractor, leg, int(msg.phase), int(msg.step_index),
+                                      stamp, touchdown, drops)
                         continue
                     for s in samples:
                         try:

@@ -6,6 +6,7 @@ import pytest
 from hade_impedance.contact import ContactConfig
 from hade_impedance.displacement import PlanarLegModel
 from hade_impedance.foot_force_traces import (
+    LINK_LENGTHS_M,
     SURFACES,
     SessionConfig,
     ground_penetration,
@@ -15,7 +16,7 @@ from hade_impedance.foot_force_traces import (
 from hade_impedance.identification import STATUS_FINAL, IdentificationConfig, LegIdentifier
 
 # The generic quadruped's sagittal chain (robots/generic_quadruped.yaml): thigh, calf.
-LEG = PlanarLegModel(joints=('thigh', 'calf'), link_lengths_m=(0.213, 0.213))
+LEG = PlanarLegModel(joints=('thigh', 'calf'), link_lengths_m=LINK_LENGTHS_M)
 
 
 @pytest.mark.parametrize('surface', sorted(SURFACES))

@@ -71,17 +71,23 @@ def test_bag_play_front_end_refuses_an_unreadable_bag(tmp_path):
     assert 'no such file' in result.stderr
 
 
-def test_bag_recover_writes_a_closed_bag_and_refuses_what_it_cannot_read(tmp_path, capsys):
-    """A bag cut by a crash (no metadata.yaml, the MCAP file without its end) is recovered."""
+def _chatter_bag(path):
+    """Write a closed bag of 200 std_msgs/String on /chatter in chunks of 512 bytes."""
     from legged_terrain.bag import bagio
 
     store = bagio.make_typestore()
     String = store.types['std_msgs/msg/String']
-    with bagio.BagWriter(tmp_path / 'whole', typestore=store, chunk_bytes=512) as writer:
+    with bagio.BagWriter(path, typestore=store, chunk_bytes=512) as writer:
         writer.add_topic('/chatter', 'std_msgs/msg/String')
         for i in range(200):
             writer.write('/chatter', i, bytes(store.serialize_cdr(String(data=f'hi {i}'),
                                                                   'std_msgs/msg/String')))
+
+
+def test_bag_recover_writes_a_closed_bag_and_refuses_what_it_cannot_read(tmp_path, capsys):
+    """A bag cut by a crash (no metadata.yaml, the MCAP file without its end) is recovered."""
+
+    _chatter_bag(tmp_path / 'whole')
     assert main(['bag', 'recover', str(tmp_path / 'whole')]) == 0
     assert 'nothing to recover' in capsys.readouterr().out
     cut = tmp_path / 'cut'
@@ -108,15 +114,8 @@ def test_bag_recover_says_what_corrupt_chunks_lost_and_refuses_to_recover_nothin
     with no readable message gave an empty bag and status 0."""
     from mcap.reader import make_reader
 
-    from legged_terrain.bag import bagio
 
-    store = bagio.make_typestore()
-    String = store.types['std_msgs/msg/String']
-    with bagio.BagWriter(tmp_path / 'whole', typestore=store, chunk_bytes=512) as writer:
-        writer.add_topic('/chatter', 'std_msgs/msg/String')
-        for i in range(200):
-            writer.write('/chatter', i, bytes(store.serialize_cdr(String(data=f'hi {i}'),
-                                                                  'std_msgs/msg/String')))
+    _chatter_bag(tmp_path / 'whole')
     path = tmp_path / 'whole' / 'whole.mcap'
     with path.open('rb') as stream:
         chunks = make_reader(stream).get_summary().chunk_indexes
