@@ -131,7 +131,11 @@ def test_an_empty_list_for_any_parameter_is_taken_or_refused_by_name(executable,
     names = sorted(set(default.list_parameters([], 0).names) - {'use_sim_time'})
     _close(default)
     problems = []
-    for name in names:
+    for index, name in enumerate(names):
+        # A folder each: the recorder names its bag after the second it starts in, and refuses
+        # to overwrite the one an earlier node of the same second created.
+        (tmp_path / str(index)).mkdir()
+        monkeypatch.chdir(tmp_path / str(index))
         try:
             node = node_class(context=rclpy_context, cli_args=['--ros-args', '-p', f'{name}:=[]'])
         except START_ERRORS as error:
