@@ -89,6 +89,13 @@ def _parameter_cases(node: Node, seed: int) -> list[tuple[str, str]]:
     return cases
 
 
+def _fresh_cwd(monkeypatch, folder) -> None:
+    """Start the next node in a folder of its own: the recorder names its bag after the second
+    it starts in, and refuses to overwrite the one an earlier node of the same second made."""
+    folder.mkdir()
+    monkeypatch.chdir(folder)
+
+
 @pytest.mark.parametrize('executable', sorted(NODE_CLASSES))
 def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_context, tmp_path,
                                                          monkeypatch):
@@ -102,7 +109,8 @@ def test_bad_parameters_are_taken_or_refused_in_one_line(executable, rclpy_conte
         keep = np.random.default_rng(len(executable)).choice(len(cases), most, replace=False)
         cases = [cases[i] for i in sorted(keep)]
     problems = []
-    for name, value in cases:
+    for index, (name, value) in enumerate(cases):
+        _fresh_cwd(monkeypatch, tmp_path / str(index))
         try:
             node = node_class(context=rclpy_context, cli_args=['--ros-args', '-p',
                                                                f'{name}:={value}'])
@@ -132,10 +140,7 @@ def test_an_empty_list_for_any_parameter_is_taken_or_refused_by_name(executable,
     _close(default)
     problems = []
     for index, name in enumerate(names):
-        # A folder each: the recorder names its bag after the second it starts in, and refuses
-        # to overwrite the one an earlier node of the same second created.
-        (tmp_path / str(index)).mkdir()
-        monkeypatch.chdir(tmp_path / str(index))
+        _fresh_cwd(monkeypatch, tmp_path / str(index))
         try:
             node = node_class(context=rclpy_context, cli_args=['--ros-args', '-p', f'{name}:=[]'])
         except START_ERRORS as error:
