@@ -43,7 +43,7 @@ from legged_terrain.gait.adaptation import (
 def identified(job: tuple[str, int, float | None]) -> list[float]:
     """Return the FINAL total stiffness estimates of one realistic experiment (worker).
 
-    The total leg-ground displacement is the kinematic one (``delta_measured``: ankle, SEA,
+    The total leg-ground displacement is the kinematic one (``delta_measured``: ankle,
     sole and ground) plus the compression the motors add as the commanded compliance,
     ``F (1/k_set - 1/K_s)`` with F the leg's force reading less its in-air level: the body's
     displacement against the leg's nominal length, which the set-point is meant to hold.

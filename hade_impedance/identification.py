@@ -376,6 +376,13 @@ class _SignalTracker:
             still_delta_m=d, still_s=seconds)
 
 
+#: How many standard deviations below 0 a damping estimate must be to be judged negative (with
+#: more than ``k T / 2`` below it, :func:`judge`): the estimate of a spring without damping
+#: (rigid ground measured from the joints) is 0 plus noise, and half of such contacts would
+#: otherwise be lost.
+NEGATIVE_DAMPING_SIGMAS = 3.0
+
+
 def judge(stiffness: float, damping: float, stiffness_std: float, damping_std: float,
           normalized_error: float, signals: ContactSignals,
           config: 'IdentificationConfig') -> list[str]:
@@ -385,10 +392,14 @@ def judge(stiffness: float, damping: float, stiffness_std: float, damping_std: f
     moves (a saturated sensor: the regression then fits a force that is not the ground's); delta
     flat while the force moves (a stuck or non-moving displacement); the normalized error of
     eq. (18) above ``config.max_normalized_error`` (the model does not explain the data); a
-    non-positive k or a negative b (a passive ground stores and dissipates energy); a standard
-    deviation that is not a finite number >= 0; k outside ``config.stiffness_range_n_per_m``;
-    delta moving over more than ``config.max_delta_span_m`` in the contact (no foot penetrates
-    so far: the displacement is in another unit than m).
+    non-positive k or a negative b (a passive ground stores and dissipates energy; b counts as
+    negative when it is below 0 both by more than :data:`NEGATIVE_DAMPING_SIGMAS` of its
+    standard deviations and by more than ``k T / 2``, T the identification period: an undamped
+    spring's estimate scatters around 0, and half a sample of skew between the force and the
+    displacement, or a spring that stiffens under load, shows as a damping of that order); a
+    standard deviation that is not a finite number >= 0; k outside
+    ``config.stiffness_range_n_per_m``; delta moving over more than ``config.max_delta_span_m``
+    in the contact (no foot penetrates so far: the displacement is in another unit than m).
 
     Args:
         stiffness: k, N/m.
@@ -427,7 +438,8 @@ def judge(stiffness: float, damping: float, stiffness_std: float, damping_std: f
                        '(units or scale of the input?)')
     if not math.isfinite(b):
         out.append(f'non-physical damping estimate ({b} N s/m)')
-    elif b < 0.0:
+    elif b < 0.0 and not (b >= -NEGATIVE_DAMPING_SIGMAS * damping_std
+                          or (k > 0.0 and b >= -0.5 * k / config.rate_hz)):
         out.append(f'negative damping ({b:.6g} N s/m)')
     if not (math.isfinite(stiffness_std) and stiffness_std >= 0.0
             and math.isfinite(damping_std) and damping_std >= 0.0):
@@ -928,7 +940,7 @@ class LegIdentifier:
         return self._finish_contact(self._t_last, reason)
 
 
-__all__ = ['MAX_ABS_DISPLACEMENT_M', 'MAX_ABS_FORCE_N', 'STATUS_FINAL', 'STATUS_IDENTIFYING',
-           'STATUS_NAMES', 'STATUS_REJECTED', 'STATUS_TRUNCATED', 'STATUS_UNRELIABLE',
-           'ContactSignals', 'Estimate', 'IdentificationConfig', 'LegIdentifier', 'StepTrace',
-           'TrailingRun', 'convergence', 'judge']
+__all__ = ['MAX_ABS_DISPLACEMENT_M', 'MAX_ABS_FORCE_N', 'NEGATIVE_DAMPING_SIGMAS', 'STATUS_FINAL',
+           'STATUS_IDENTIFYING', 'STATUS_NAMES', 'STATUS_REJECTED', 'STATUS_TRUNCATED',
+           'STATUS_UNRELIABLE', 'ContactSignals', 'Estimate', 'IdentificationConfig',
+           'LegIdentifier', 'StepTrace', 'TrailingRun', 'convergence', 'judge']

@@ -20,7 +20,8 @@ states a result is generated from the numbers by :mod:`hade_impedance.reproduce_
 - the issue's targets on the realistic world.
 
 JSON keys: ``world``, ``estimator``, ``grounds`` (per ground ``k_mean``, ``k_std``, ``b_mean``,
-``b_std``, ``k_truth``, ``k_series`` (the known springs in series), ``k_world``, ``b_world``,
+``b_std``, ``k_truth``, ``k_error_pct``, ``k_mean_offset_pct`` (the mean k less the truth, %),
+``k_world``, ``b_world``,
 ``convergence_s`` (5 % band), ``convergence_1pct_s``,
 ``n``), ``table1`` (per form: ``box``, ``sand``, ``mean``), ``lambda_minimum`` and
 ``rate_minimum`` (per ground of the square wave, lambda and Hz), ``targets``. Unknown numbers
@@ -57,7 +58,6 @@ from hade_impedance.simulator import (
     simulate_experiment,
     simulate_force_rig,
     small_signal_impedance,
-    theoretical_impedance,
 )
 from hade_impedance.world import WORLDS
 
@@ -125,8 +125,7 @@ def run_experiment(job: tuple) -> dict:
     ground, seed, world = job[:3]
     changes = ESTIMATORS[job[3] if len(job) > 3 else 'paper']
     sim = simulate_experiment(ground, seed=seed, world=world)
-    small = small_signal_impedance(ground, world, seed=seed) if world != 'ideal' or \
-        ground in ('rigid', 'box') else None
+    measurable = world != 'ideal' or ground in ('rigid', 'box')
     steps = []
     # The simulated touchdowns, to measure how early the detector dates each contact.
     touchdowns = sim.t[1:][np.diff(sim.in_contact.astype(int)) == 1]
@@ -141,7 +140,15 @@ def run_experiment(job: tuple) -> dict:
         if len(touchdowns):
             nearest = touchdowns[int(np.argmin(np.abs(touchdowns - e.t_start)))]
             early = float(nearest - e.t_start)
-        steps.append({'k': e.stiffness, 'b': e.damping, 'conv': e.convergence_time,
+        # The world's impedance under this contact: the step it stood on (its contact point
+        # and, on sand and rocks, its draw of the ground), by the small-signal experiment.
+        small = None
+        if measurable:
+            step = min(sim.steps, key=lambda d: abs(d.t - e.t_start)) if sim.steps else None
+            small = small_signal_impedance(ground, world, seed=seed, step=step)
+        steps.append({'k_world': small.stiffness if small else math.nan,
+                      'b_world': small.damping if small else math.nan,
+                      'k': e.stiffness, 'b': e.damping, 'conv': e.convergence_time,
                       'early_s': early,
                       'conv_1pct': conv_1, 't': tr.t - e.t_start, 'theta': tr.theta,
                       'theta_final': e.theta,
@@ -153,8 +160,8 @@ def run_experiment(job: tuple) -> dict:
                                    _identify(sim, hade_config(forgetting_factor=lam,
                                                               **changes))]
     return {'ground': ground, 'seed': seed, 'steps': steps, 'by_lambda': by_lambda,
-            'k_world': small.stiffness if small else math.nan,
-            'b_world': small.damping if small else math.nan}
+            'k_world': _mean([s['k_world'] for s in steps]),
+            'b_world': _mean([s['b_world'] for s in steps])}
 
 
 def _rig_identify(t: np.ndarray, f: np.ndarray, d: np.ndarray,
@@ -225,26 +232,12 @@ def _std(xs: Any) -> float:
     return float(np.std(xs, ddof=1)) if len(xs) > 1 else math.nan
 
 
-def series_truth(ground: str) -> float:
-    """Return the series combination of the known (nominal) springs of a ground, N/m.
-
-    Eq. (19) over the chain the default displacement model measures (SEA springs, ankle spring
-    and, on the box, its spring): 2,918.4 N/m on rigid ground (the paper's 3,113 N/m neglects
-    the SEAs), 2,639 N/m on the box; NaN for sand and rocks.
-    """
-    if not math.isfinite(paper_truth(ground)):
-        return math.nan
-    return theoretical_impedance(LegConfig(), ground_named(ground, 'ideal'))[0]
-
-
 def ground_stats(ground: str, runs: list[dict]) -> dict[str, Any]:
     """Return one ground's statistics over its runs (each with steps and its world's k, b)."""
-    pairs = [(s, r['k_world'], r['b_world']) for r in runs for s in r['steps']]
+    pairs = [(s, s['k_world'], s['b_world']) for r in runs for s in r['steps']]
     ks = [s['k'] for s, _, _ in pairs]
     truth = paper_truth(ground)
     err = [abs(k - truth) / truth * 100.0 for k in ks] if math.isfinite(truth) else []
-    series = series_truth(ground)
-    err_s = [abs(k - series) / series * 100.0 for k in ks] if math.isfinite(series) else []
     err_w = [abs(s['k'] - kw) / kw * 100.0 for s, kw, _ in pairs if math.isfinite(kw)]
     conv1 = [s['conv_1pct'] for s, _, _ in pairs]
     return {
@@ -252,10 +245,10 @@ def ground_stats(ground: str, runs: list[dict]) -> dict[str, Any]:
         'b_mean': _mean([s['b'] for s, _, _ in pairs]),
         'b_std': _std([s['b'] for s, _, _ in pairs]),
         'k_truth': truth, 'k_error_pct': _mean(err) if err else math.nan,
-        'k_series': series, 'k_error_series_pct': _mean(err_s) if err_s else math.nan,
-        'k_world': _mean([r['k_world'] for r in runs]),
-        'k_world_std': _std([r['k_world'] for r in runs]),
-        'b_world': _mean([r['b_world'] for r in runs]),
+        'k_mean_offset_pct': (_mean(ks) - truth) / truth * 100.0 if err else math.nan,
+        'k_world': _mean([kw for _, kw, _ in pairs]),
+        'k_world_std': _std([kw for _, kw, _ in pairs]),
+        'b_world': _mean([bw for _, _, bw in pairs]),
         'k_error_world_pct': _mean(err_w) if err_w else math.nan,
         'convergence_s': _mean([s['conv'] for s, _, _ in pairs]),
         'convergence_max_s': float(np.nanmax([s['conv'] for s, _, _ in pairs]))
@@ -363,7 +356,7 @@ def _clean(x: Any) -> Any:
 
 
 JSON_GROUND_KEYS = ('n', 'k_mean', 'k_std', 'b_mean', 'b_std', 'k_truth', 'k_error_pct',
-                    'k_series', 'k_error_series_pct', 'k_world', 'b_world', 'k_error_world_pct',
+                    'k_mean_offset_pct', 'k_world', 'b_world', 'k_error_world_pct',
                     'convergence_s',
                     'convergence_1pct_s', 'early_count')
 
@@ -449,26 +442,27 @@ def render(results: dict[str, Any], out: Path, command: str) -> list[str]:
               for t, o, p, m in text.target_lines(g)]
     lines += ['', '## Table 2: stiffness of the box and the rigid ground', '',
               "Truth as the paper defines it: the manufacturer's springs (3,113 N/m, the ankle "
-              'spring, on rigid ground; 2,639 N/m for the box). Series: the series '
-              'combination of the known springs the displacement spans (eq. 19: SEA springs, '
-              'ankle spring and the box; the paper neglects the SEAs on rigid ground). '
+              'spring, on rigid ground; 2,639 N/m for the box), the series combination of the '
+              'known springs the joint-side displacement spans (eq. 19). Error: the mean of '
+              "the contacts' |k - truth| / truth, as the paper's; mean offset: the mean k less "
+              'the truth (a spread around the truth makes an error without an offset). '
               'World: the effective stiffness '
               'of the same simulated runs, measured by a separate small-signal experiment '
               '(2 mm at 1 Hz around the resting load, least squares on the true force and '
               'compression).', '',
-              '| ground | truth (N/m) | series (N/m) | world (N/m) | mean (N/m) | std (N/m) | '
-              'error vs truth (%) | error vs series (%) | error vs world (%) | contacts | '
-              'paper: truth / mean / std / error |',
+              '| ground | truth (N/m) | world (N/m) | mean (N/m) | std (N/m) | '
+              'error vs truth (%) | mean offset (%) | error vs world (%) | contacts | '
+              'paper: truth / mean / std / error / mean offset |',
               '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for name in ('box', 'rigid'):
         r, pt = g[name], text.PAPER_STIFFNESS[name]
-        lines.append(f'| {name} | {_fmt(r["k_truth"], 0)} | {_fmt(r["k_series"], 1)} | '
+        lines.append(f'| {name} | {_fmt(r["k_truth"], 0)} | '
                      f'{_fmt(r["k_world"], 0)} +/- '
                      f'{_fmt(r["k_world_std"], 0)} | {_fmt(r["k_mean"])} | {_fmt(r["k_std"], 2)}'
-                     f' | {_fmt(r["k_error_pct"], 2)} | {_fmt(r["k_error_series_pct"], 2)} | '
+                     f' | {_fmt(r["k_error_pct"], 2)} | {r["k_mean_offset_pct"]:+.2f} | '
                      f'{_fmt(r["k_error_world_pct"], 2)} | '
                      f'{r["n"]} | {_fmt(pt[0], 0)} / {_fmt(pt[1])} / {_fmt(pt[2], 2)} / '
-                     f'{pt[3]} % |')
+                     f'{pt[3]} % / {text.paper_mean_offset_pct(name):+.2f} % |')
     lines += ['', '## Table 3: damping of the box and the rigid ground', '',
               '| ground | world (N s/m) | mean (N s/m) | std | paper: mean / std |',
               '| --- | --- | --- | --- | --- |']
@@ -598,8 +592,15 @@ def _world_section(world: str) -> list[str]:
              'for why each value):', '', '| effect | value |', '| --- | --- |']
     lines += [f'| {name} | {getattr(w, name)} |' for name in w.__dataclass_fields__
               if name != 'name']
+    side = ('motor side: the displacement spans the SEA springs too' if w.is_ideal else
+            'joint side (motor less SEA deflection): the displacement spans ankle, sole and '
+            'ground')
+    lines.append(f'| hip and knee encoders | {side} |')
     for name in GROUND_NAMES:
         gr = ground_named(name, w)
+        if gr.kind == 'kelvin_voigt':
+            lines.append(f'| ground {name} | Kelvin-Voigt k {gr.stiffness:.0f} N/m, b '
+                         f'{gr.damping:g} N s/m |')
         if gr.kind == 'hunt_crossley':
             lines.append(f'| ground {name} | Hunt-Crossley k {gr.stiffness:g} N/m^{gr.exponent:g}'
                          f', alpha {gr.damping:g} s/m, plastic share {gr.plastic_ratio:g}, '

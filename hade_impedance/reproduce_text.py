@@ -152,6 +152,7 @@ def ground_text(ground: str, r: Mapping[str, float]) -> str:
         err = r['k_error_pct']
         parts.append(f'{fmt(err, 2)} % from the paper\'s truth {fmt(r["k_truth"], 0)} N/m '
                      f'({"smaller" if err < pk[3] else "larger"} than the paper\'s {pk[3]} %)')
+        parts.append(error_source_text(ground, r))
     parts.append(f'{fmt(r["k_error_world_pct"], 2)} % from the world\'s small-signal '
                  f'{fmt(r["k_world"], 0)} N/m')
     factor = r['k_std'] / pk[2] if pk[2] > 0 else math.nan
@@ -161,6 +162,23 @@ def ground_text(ground: str, r: Mapping[str, float]) -> str:
     parts.append(f'b = {fmt(r["b_mean"], 2)} +/- {fmt(r["b_std"], 2)} N s/m (paper '
                  f'{pb[0]} +/- {pb[1]}; world {fmt(r["b_world"], 2)})')
     return '; '.join(parts) + '.'
+
+
+def paper_mean_offset_pct(ground: str) -> float:
+    """Return the paper's mean k less its truth, % of the truth (Table 2; NaN without one)."""
+    truth, mean, _, _ = PAPER_STIFFNESS[ground]
+    return (mean - truth) / truth * 100.0
+
+
+def error_source_text(ground: str, r: Mapping[str, float]) -> str:
+    """Say whether a ground's mean error is the offset of the mean k or the contacts' spread."""
+    offset, err = r.get('k_mean_offset_pct', math.nan), r['k_error_pct']
+    if not (math.isfinite(offset) and math.isfinite(err) and err > 0.0):
+        return 'the offset of the mean is unknown'
+    source = ("the contacts' spread more than the offset of their mean"
+              if abs(offset) < 0.5 * err else 'the offset of the mean more than the spread')
+    return (f"the mean k is {offset:+.2f} % from that truth (the paper's "
+            f'{paper_mean_offset_pct(ground):+.2f} %), so the error is {source}')
 
 
 def separation_text(sand: Mapping[str, float], rocks: Mapping[str, float]) -> str:

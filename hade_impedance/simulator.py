@@ -26,8 +26,12 @@ the ground, so the foot force it gives has the offset ``-m g`` that the estimato
 (``move_s``), hold 0.5 s in the air, return to the initial position, hold 0.5 s in contact.
 
 The combined robot-ground displacement the estimator sees is
-``delta = L - (z - z_ground) = ankle + SEA compression + ground penetration``, i.e. the default
-:class:`~hade_impedance.displacement.DisplacementModel`.
+``delta = L - (z - z_ground)``, i.e. the default
+:class:`~hade_impedance.displacement.DisplacementModel`. In the ideal world the hip and knee
+positions are the motors' (``L`` is the commanded kinematic length), so delta is the ankle
+plus the SEA compression plus the ground's penetration; the realistic world reads the joints,
+on the SEAs' output side, as the paper's encoders do (Sec. 3), so there delta is the ankle, the
+sole and the ground, and the SEAs are above the measured chain.
 """
 
 from dataclasses import dataclass, field, replace
@@ -135,9 +139,16 @@ class LegConfig:
         return self.initial_hold_s + self.cycles * cycle + self.move_s + 0.2
 
 
-def _box_ground() -> Ground:
-    # Box stiffness such that 1/2639 = 1/K_s + 1/K_sea + 1/k_box (total theoretical 2,639 N/m).
-    leg = 1.0 / ANKLE_STIFFNESS + 1.0 / (15.0 * ANKLE_STIFFNESS)
+def _box_ground(joint_side: bool = False) -> Ground:
+    """Return the box: the spring that makes the paper's total theoretical 2,639 N/m.
+
+    In series with the chain the displacement measures: the ankle spring alone where the joint
+    encoders read the joint side (the realistic world, as the paper computes it: 17,332 N/m),
+    the SEA springs and the ankle spring where they read the motor side (the ideal world).
+    """
+    leg = 1.0 / ANKLE_STIFFNESS
+    if not joint_side:
+        leg += 1.0 / (15.0 * ANKLE_STIFFNESS)
     return Ground('box', 'kelvin_voigt', stiffness=1.0 / (1.0 / 2639.0 - leg), damping=67.0)
 
 
@@ -159,7 +170,7 @@ GROUNDS: dict[str, Ground] = {
 # the stiffness of the stones under it varies by a factor of about 3.7 (std 1.3 of its log).
 REALISTIC_GROUNDS: dict[str, Ground] = {
     'rigid': GROUNDS['rigid'],
-    'box': GROUNDS['box'],
+    'box': _box_ground(joint_side=True),
     'sand': Ground('sand', 'hunt_crossley', stiffness=9.0e3, damping=5.3, exponent=1.5,
                    plastic_ratio=0.3, variability=0.45),
     'rocks': Ground('rocks', 'hunt_crossley', stiffness=1.2e5, damping=2.8, exponent=1.5,
@@ -219,6 +230,22 @@ def secant_stiffness(leg: LegConfig, ground: Ground, load_n: float | None = None
 
 
 @dataclass(frozen=True)
+class StepDraw:
+    """What the realistic world drew for one step, at its touchdown.
+
+    Attributes:
+        t: message time of the tick the step began on, s.
+        contact_point: the foot-to-ankle arm relative to its nominal length.
+        ground: the chain's ground of the step: (kind, k, damping, exponent, plastic ratio),
+            as :class:`~hade_impedance.world.SeriesChain` takes it.
+    """
+
+    t: float
+    contact_point: float
+    ground: tuple[str, float, float, float, float]
+
+
+@dataclass(frozen=True)
 class SimulationResult:
     """Control-rate output of a simulation (N ticks).
 
@@ -233,6 +260,8 @@ class SimulationResult:
         true_delta: true combined displacement from the contact's start, m.
         in_contact: true contact flag.
         step_stiffness: per tick, the Hunt-Crossley k of the current step (NaN for linear).
+        steps: the realistic world's draws of each step that began in this run (the first
+            run: also the step it starts on), in time order; empty in the ideal world.
     """
 
     t: FloatArray
@@ -245,6 +274,7 @@ class SimulationResult:
     true_delta: FloatArray
     in_contact: npt.NDArray[np.bool_]
     step_stiffness: FloatArray = field(default_factory=lambda: np.zeros(0))
+    steps: tuple['StepDraw', ...] = ()
 
     def delta_measured(self) -> FloatArray:
         """Return d = L(q) - z from the measured positions (default displacement model), m."""
@@ -316,8 +346,10 @@ class HadeLegSimulator:
         lg, w, g = self.leg, self.world, self.ground
         tol = w.spring_tolerance
 
+        # Every draw is made whether its effect is on or not, so that switching one effect
+        # off leaves the draws of the others as they were (a like-for-like comparison).
         def drawn(nominal: float) -> float:
-            return nominal * (1.0 + float(self.rng.uniform(-tol, tol))) if tol > 0 else nominal
+            return nominal * (1.0 + tol * float(self.rng.uniform(-1.0, 1.0)))
 
         self.ankle_true = drawn(lg.ankle_stiffness)
         self.sea_true = drawn(lg.sea_stiffness)
@@ -333,15 +365,26 @@ class HadeLegSimulator:
         self._h = 1.0 / (lg.control_rate_hz * w.substeps)
         self.chain = SeriesChain(params, self._h)
         self.tick = 0
+        self.steps: list[StepDraw] = []    # every step's draws, the first at the start
+        self._steps_reported = 0
         self._new_realistic_step()
+        self._rest()
+        self._last_pos = None
+        self._was_contact = True
+        self._virtual_compliance = 0.0
+        self.leg_stiffness_set_point_n_per_m = math.nan   # NaN: the passive leg
+
+    def _rest(self) -> None:
+        """Rest the leg, extended, on the ground of the current step under m g."""
+        lg, g, ch = self.leg, self.ground, self.chain
+        params = ch.c
         weight = lg.mass_kg * lg.gravity
-        ch = self.chain
         fg = weight + params.foot_weight_n
         ch.x_sea = weight / params.sea_stiffness
         if params.foot_stiffness > 0.0:
             ch.u_foot = fg / params.foot_stiffness
         if g.kind == 'kelvin_voigt':
-            ch.p = fg / self.ground_stiffness_true
+            ch.p = fg / ch.ground[1]
         elif g.kind == 'hunt_crossley':
             pe = (fg / ch.ground[1]) ** (1.0 / g.exponent)
             ch.p = pe / (1.0 - g.plastic_ratio)
@@ -355,10 +398,16 @@ class HadeLegSimulator:
         self.length_rate = 0.0
         self._ankle_zero = self._force_reading(weight) / lg.ankle_stiffness \
             if lg.incremental_ankle else 0.0
-        self._last_pos = None
-        self._was_contact = True
-        self._virtual_compliance = 0.0
-        self.leg_stiffness_set_point_n_per_m = math.nan   # NaN: the passive leg
+
+    def use_step(self, step: 'StepDraw') -> None:
+        """Rest on the ground ``step`` drew (its contact point and ground), realistic world."""
+        if self.world.is_ideal:
+            raise ConfigError('the step draws belong to a realistic world')
+        self._contact_point = step.contact_point
+        self.chain.ankle_scale = 1.0 / (step.contact_point * step.contact_point)
+        self.chain.ground = step.ground
+        self.chain.p = self.chain.p_plastic = 0.0
+        self._rest()
 
     def set_leg_stiffness(self, stiffness_n_per_m: float | None) -> None:
         """Make the leg a spring of ``stiffness_n_per_m`` (the gait adapter's set-point, N/m).
@@ -384,9 +433,7 @@ class HadeLegSimulator:
     def _new_realistic_step(self) -> None:
         """Draw the step's contact point and ground (a new touchdown)."""
         w, g, ch = self.world, self.ground, self.chain
-        s = 1.0
-        if w.contact_point_std > 0.0:
-            s = float(np.exp(self.rng.normal(0.0, w.contact_point_std)))
+        s = float(np.exp(w.contact_point_std * self.rng.normal()))   # drawn even at std 0
         self._contact_point = s
         ch.ankle_scale = 1.0 / (s * s)
         if g.kind == 'rigid':
@@ -399,6 +446,7 @@ class HadeLegSimulator:
                 k *= float(np.exp(self.rng.normal(0.0, g.variability)))
                 b *= float(np.exp(self.rng.normal(0.0, g.variability)))
             ch.ground = ('hunt_crossley', k, b, g.exponent, g.plastic_ratio)
+        self.steps.append(StepDraw(self.tick / self.leg.control_rate_hz, s, ch.ground))
 
     def _force_reading(self, f: float) -> float:
         """Return the force computed from the ankle spring (nominal K_s, nominal arm), N."""
@@ -460,7 +508,10 @@ class HadeLegSimulator:
             if in_c and not self._was_contact:
                 self._new_realistic_step()
             self._was_contact = in_c
-            q = self.length - lg.base_length_m
+            # The joint encoders read the joints, the SEAs' output side (Sec. 3: "incremental
+            # encoders are used to measure the position of each joint"): the motor's position
+            # less the SEA spring's deflection, so the SEAs are above the measured chain.
+            q = self.length - ch.x_sea - lg.base_length_m
             q_cmd = length_cmd - lg.base_length_m
             out_t[i] = t
             pos[i, 0] = self.z
@@ -469,13 +520,16 @@ class HadeLegSimulator:
             pos[i, 3] = self._force_reading(f) / lg.ankle_stiffness - self._ankle_zero
             cmd[i] = (math.nan, q_cmd, q_cmd, math.nan)
             true_f[i] = f + foot_w if in_c else 0.0
-            true_d[i] = delta
+            true_d[i] = delta - ch.x_sea
             contact[i] = in_c
             k_step[i] = ch.ground[1] if self.ground.kind == 'hunt_crossley' else math.nan
             sea_sum[i] = ch.x_sea * lg.sea_stiffness
             self.tick += 1
-        return self._measure(n_ticks, out_t, pos, cmd, true_f, true_d, contact, k_step,
-                             sea_sum)
+        result = self._measure(n_ticks, out_t, pos, cmd, true_f, true_d, contact, k_step,
+                               sea_sum)
+        result = replace(result, steps=tuple(self.steps[self._steps_reported:]))
+        self._steps_reported = len(self.steps)
+        return result
 
     def leg_command(self, t: float) -> float:
         """Return the commanded kinematic leg length at protocol time t, m (Sec. 4)."""
@@ -766,7 +820,7 @@ __all__ = ['ANKLE_STIFFNESS', 'GROUNDS', 'JOINTS', 'Ground', 'HadeLegSimulator',
            'RigResult', 'force_rig_command', 'simulate_force_rig',
            'SimulationResult', 'leg_for_rate', 'secant_stiffness', 'simulate_experiment',
            'theoretical_impedance', 'GROUNDS_BY_WORLD', 'PAPER_TRUTH_N_PER_M',
-           'REALISTIC_GROUNDS', 'SmallSignalResult', 'ground_named', 'paper_truth',
+           'REALISTIC_GROUNDS', 'SmallSignalResult', 'StepDraw', 'ground_named', 'paper_truth',
            'small_signal_impedance']
 
 
@@ -787,17 +841,22 @@ class SmallSignalResult:
 def small_signal_impedance(ground: Ground | str, world: WorldConfig | str = 'realistic',
                            leg: LegConfig | None = None, seed: int = 0,
                            amplitude_m: float = 2e-3, frequency_hz: float = 1.0,
-                           periods: int = 3) -> SmallSignalResult:
+                           periods: int = 3, step: StepDraw | None = None) -> SmallSignalResult:
     """Measure the world's combined k and b by a small sinusoidal compression at rest.
 
     The body is held at its resting height under its weight; the chain's compression is
     ``delta0 + A sin(2 pi f t)``; the true ankle force is fitted by least squares against the
-    true compression and its rate over the last ``periods - 1`` periods (the first lets the
-    plastic ground and the friction settle). One draw of the run's springs (``seed``) and of
-    one step's contact point and ground. Returns the linear impedance the world presents at
-    the operating point, the reference the estimates of a nonlinear ground are judged by.
+    true compression of the chain below the joints (the ankle, the sole and the ground: what
+    the joint-side displacement spans) and its rate over the last ``periods - 1`` periods (the
+    first lets the plastic ground and the friction settle). One draw of the run's springs
+    (``seed``) and of one step's contact point and ground, or the step ``step`` of an
+    experiment of the same seed (:attr:`SimulationResult.steps`), so that a contact's estimate
+    is judged against the ground it stood on. Returns the linear impedance the world presents
+    at the operating point, the reference the estimates of a nonlinear ground are judged by.
     """
     sim = HadeLegSimulator(ground, leg, seed=seed, world=world)
+    if step is not None:
+        sim.use_step(step)
     if sim.world.is_ideal:
         k, b = theoretical_impedance(sim.leg, sim.ground)
         if math.isfinite(k):
@@ -811,10 +870,13 @@ def small_signal_impedance(ground: Ground | str, world: WorldConfig | str = 'rea
     t = np.arange(1, n + 1) * h
     delta = delta0 + amplitude_m * np.sin(w * t)
     force = np.empty(n)
+    measured = np.empty(n)     # the chain below the joints, what the displacement spans
     for i in range(n):
         force[i] = ch.solve(float(delta[i])) + ch.c.foot_weight_n
+        measured[i] = delta[i] - ch.x_sea
     keep = t >= 1.0 / frequency_hz
-    rate = amplitude_m * w * np.cos(w * t[keep])
-    a = np.column_stack([delta[keep] - delta0, rate, np.ones(int(keep.sum()))])
+    rate = np.gradient(measured, h)[keep]
+    a = np.column_stack([measured[keep] - measured[keep][0], rate,
+                         np.ones(int(keep.sum()))])
     coef, *_ = np.linalg.lstsq(a, force[keep], rcond=None)
     return SmallSignalResult(float(coef[0]), float(coef[1]))

@@ -22,7 +22,13 @@ of the foot (Fig. 9). :class:`WorldConfig` adds each of them (0 switches one off
   sole flexes as a Kelvin-Voigt element (``foot_stiffness``, ``foot_damping``) in series;
 - **motor tracking**: the hip and knee motors follow their position command through a
   second-order loop of natural frequency ``motor_bandwidth_hz`` and damping ratio
-  ``motor_damping_ratio``; the encoders read the motor's actual position.
+  ``motor_damping_ratio``.
+
+The joint encoders read the joints, on the SEAs' output side (the paper, Sec. 3: "incremental
+encoders are used to measure the position of each joint"): the motor's actual position less
+the SEA spring's deflection. The displacement they give spans the ankle, the sole and the
+ground, the chain whose known springs make the paper's truth; the SEAs and their friction are
+above it (they move the body and the force, not the force-displacement line).
 
 The chain (body - SEA - ankle - foot - ground) is massless between the body and the foot; its
 compression for a given force is monotone, so :class:`SeriesChain` solves it for the force (or,

@@ -157,7 +157,8 @@ def _signals(**kw):
     ({'normalized_error': math.nan}, 'normalized error nan above 0.5'),
     ({'stiffness': -10.0}, 'non-physical stiffness estimate (-10 N/m)'),
     ({'stiffness': 0.0}, 'non-physical stiffness estimate (0 N/m)'),
-    ({'damping': -3.0}, 'negative damping (-3 N s/m)'),
+    ({'damping': -9.0}, 'negative damping (-9 N s/m)'),
+    ({'damping': -9.0, 'damping_std': 0.0}, 'negative damping (-9 N s/m)'),
     ({'damping_std': math.nan}, 'uncertainty unknown (std of k 1.0, of b nan)'),
     ({'stiffness_std': -1.0}, 'uncertainty unknown (std of k -1.0, of b 1.0)'),
     ({'stiffness': 7.8e291}, 'stiffness 7.8e+291 N/m outside the plausible 0.001 to 1e+10'),
@@ -170,6 +171,34 @@ def test_judge_names_each_failed_check(values, expected):
     assert judge(signals=_signals(), config=config, **good) == []
     reasons = judge(**{'signals': _signals(), 'config': config, **good, **values})
     assert len(reasons) == 1 and reasons[0].startswith(expected)
+
+
+def test_a_damping_within_its_uncertainty_or_resolution_of_zero_is_not_negative():
+    # An undamped spring's b scatters around 0: -8 +/- 3 N s/m is 0, not an active ground.
+    good = {'stiffness': K, 'stiffness_std': 1.0, 'normalized_error': 0.01,
+            'signals': _signals(), 'config': IdentificationConfig()}
+    assert judge(damping=-8.0, damping_std=3.0, **good) == []
+    # Below 3 std but within k T / 2 (7.5 N s/m for 3000 N/m at 200 Hz): half a sample of skew
+    # between force and displacement, or a stiffening spring, is no active ground either.
+    assert judge(damping=-7.4, damping_std=0.1, **good) == []
+    assert judge(damping=-7.6, damping_std=0.1, **good) == ['negative damping (-7.6 N s/m)']
+    fast = IdentificationConfig(rate_hz=1000.0)            # k T / 2 = 1.5 N s/m
+    assert judge(damping=-1.6, damping_std=0.1, **{**good, 'config': fast}) == [
+        'negative damping (-1.6 N s/m)']
+    # No uncertainty: only the resolution counts (and the std is flagged on its own).
+    assert judge(damping=-7.6, damping_std=math.nan, **good) == [
+        'negative damping (-7.6 N s/m)', 'uncertainty unknown (std of k 1.0, of b nan)']
+
+
+def test_an_undamped_spring_is_final_on_every_contact(recording):
+    # b = 0 with one count of noise and the HADE encoders' quantization: the estimates of b
+    # fall on both sides of 0 (3 of these 6 below it), and every contact stays FINAL.
+    t, f, d, _ = recording(k=K, b=0.0, fs=2000.0, steps=6, noise_n=0.69, seed=0)
+    ident = _identify(t, np.round(f / 0.69) * 0.69, np.round(d / 50.8e-6) * 50.8e-6)
+    assert [e.status for e in ident.results] == [STATUS_FINAL] * 6
+    assert sum(e.damping < 0.0 for e in ident.results) >= 2
+    assert all(e.stiffness == pytest.approx(K, rel=0.02) for e in ident.results)
+    assert all(abs(e.damping) <= 3.0 * e.damping_std for e in ident.results)
 
 
 def test_a_quantized_force_plateau_at_the_peak_is_not_saturation(recording):

@@ -15,8 +15,8 @@ def made_up(k_rigid: float, std_rigid: float, table1: dict, lam_box: float, b_sa
     def ground(k, std, b, truth, conv, early=0):
         return {'n': 20, 'k_mean': k, 'k_std': std, 'b_mean': b, 'b_std': b / 4,
                 'k_truth': truth, 'k_error_pct': abs(k - truth) / truth * 100
-                if math.isfinite(truth) else math.nan, 'k_series': truth * 0.94,
-                'k_error_series_pct': 1.5, 'k_world': k * 1.02,
+                if math.isfinite(truth) else math.nan,
+                'k_mean_offset_pct': (k - truth) / truth * 100, 'k_world': k * 1.02,
                 'k_world_std': 10.0, 'b_world': 100.0, 'k_error_world_pct': 2.0,
                 'convergence_s': conv / 2, 'convergence_max_s': conv,
                 'convergence_1pct_s': conv, 'convergence_1pct_max_s': conv * 2,
@@ -136,20 +136,13 @@ def test_cli_prints_one_json_object(capsys):
     assert {'table1', 'lambda_minimum', 'rate_minimum', 'targets'} <= set(data)
 
 
-def test_series_truth_is_the_springs_in_series():
-    # 1 / (1/3113 + 1/(15 * 3113)) on rigid ground; the box is set to its known total.
-    assert reproduce.series_truth('rigid') == pytest.approx(3113.0 * 15.0 / 16.0, rel=1e-9)
-    assert reproduce.series_truth('box') == pytest.approx(2639.0, rel=1e-3)
-    assert math.isnan(reproduce.series_truth('sand'))
-
-
 def test_json_names_the_estimator_and_both_truths():
     results = made_up(3100.0, 150.0, PAPER_ORDER, 0.98, 110.0, 0.1)
     results['estimator'] = 'offset'
     out = reproduce.to_json(results)
     assert out['estimator'] == 'offset'
-    assert out['grounds']['rigid']['k_series'] == pytest.approx(3113.0 * 0.94)
-    assert out['grounds']['rigid']['k_error_series_pct'] == 1.5
+    assert out['grounds']['rigid']['k_mean_offset_pct'] == pytest.approx(-13.0 / 31.13)
+    assert out['grounds']['rigid']['k_world'] == pytest.approx(3100.0 * 1.02)
     parser = argparse.ArgumentParser()
     reproduce.add_arguments(parser)
     assert parser.parse_args([]).estimator == 'paper'

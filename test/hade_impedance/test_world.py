@@ -116,10 +116,49 @@ def test_each_effect_switches_off():
                             foot_damping=0.0, motor_bandwidth_hz=0.0)
     lg = LegConfig()
     ss = small_signal_impedance('box', only_foot)
-    box = ground_named('box')
-    k = 1 / (1 / lg.ankle_stiffness + 1 / lg.sea_stiffness + 1 / 1.0e5 + 1 / box.stiffness)
+    box = ground_named('box', 'realistic')
+    # The joint-side displacement spans the ankle, the sole and the box, not the SEAs.
+    k = 1 / (1 / lg.ankle_stiffness + 1 / 1.0e5 + 1 / box.stiffness)
     assert ss.stiffness == pytest.approx(k, rel=0.01)
     assert ss.damping > 0.0
+
+
+def test_the_joint_encoders_leave_the_seas_above_the_measured_chain():
+    # Sec. 3: the encoders measure the joints, so on rigid ground the displacement spans the
+    # ankle spring alone: the paper's truth, 3,113 N/m, where the ideal world's motor-side
+    # displacement spans the SEAs too (1 / (1/K_s + 1/(15 K_s)) = 2,918 N/m).
+    sea_only = WorldConfig('SEA only', spring_tolerance=0.0, transmission_coulomb_n=0.0,
+                           transmission_viscous_n_s_per_m=0.0, ankle_stiffening_per_m=0.0,
+                           contact_point_std=0.0, foot_mass_kg=0.0, foot_stiffness=0.0,
+                           foot_damping=0.0, motor_bandwidth_hz=0.0)
+    assert small_signal_impedance('rigid', sea_only).stiffness == pytest.approx(
+        ANKLE_STIFFNESS, rel=1e-3)
+    assert small_signal_impedance('box', sea_only).stiffness == pytest.approx(2639.0, rel=1e-3)
+    assert small_signal_impedance('rigid', 'ideal').stiffness == pytest.approx(
+        ANKLE_STIFFNESS * 15 / 16, rel=1e-9)
+    # In an experiment: the joints' positions are the motors' less the SEA deflection, which
+    # the SEA force sensor shows (F / (15 K_s) at the leg's weight: 2.1 mm).
+    r = simulate_experiment('rigid', seed=0, world=sea_only)
+    rest = slice(0, 200)
+    gap = r.command[rest, 1] - r.position[rest, 1]
+    weight = LegConfig().mass_kg * LegConfig().gravity
+    assert np.median(gap) == pytest.approx(weight / LegConfig().sea_stiffness, abs=60e-6)
+
+
+def test_a_contact_is_measured_on_the_ground_it_stood_on():
+    # Every touchdown of sand draws the step's ground; the experiment reports each draw, and
+    # the small-signal experiment of a step measures that ground.
+    r = simulate_experiment('sand', seed=3, world='realistic')
+    touchdowns = r.t[1:][np.diff(r.in_contact.astype(int)) == 1]
+    assert len(r.steps) == 1 + len(touchdowns) == 3
+    assert [s.t for s in r.steps[1:]] == pytest.approx(list(touchdowns), abs=1e-9)
+    first = small_signal_impedance('sand', seed=3)
+    assert small_signal_impedance('sand', seed=3, step=r.steps[0]) == first
+    others = [small_signal_impedance('sand', seed=3, step=s) for s in r.steps[1:]]
+    assert len({s.ground[1] for s in r.steps}) == 3
+    assert all(o.stiffness != first.stiffness for o in others)
+    with pytest.raises(ConfigError, match='realistic'):
+        HadeLegSimulator('sand', world='ideal').use_step(r.steps[0])
 
 
 @pytest.mark.parametrize('seed', [0, 4])
@@ -153,8 +192,8 @@ def test_leg_stiffness_set_point_holds_the_total():
     ident.finish()
     ks = [e.stiffness for e in ident.results if e.status == STATUS_FINAL]
     lg = LegConfig()
-    chain = (1 / lg.ankle_stiffness + 1 / lg.sea_stiffness + 1 / world.foot_stiffness
-             + 1 / ground_named('box').stiffness)
+    chain = (1 / lg.ankle_stiffness + 1 / world.foot_stiffness
+             + 1 / ground_named('box', 'realistic').stiffness)
     assert len(ks) == 2
     assert np.mean(ks) == pytest.approx(1 / (compliance + chain), rel=0.04)
     with pytest.raises(ConfigError, match='realistic'):
