@@ -446,14 +446,14 @@ def render(results: dict[str, Any], out: Path, command: str) -> list[str]:
               'known springs the joint-side displacement spans (eq. 19). Error: the mean of '
               "the contacts' |k - truth| / truth, as the paper's; mean offset: the mean k less "
               'the truth (a spread around the truth makes an error without an offset). '
-              'World: the effective stiffness '
-              'of the same simulated runs, measured by a separate small-signal experiment '
+              'World: the effective stiffness under each contact (the same run, the step '
+              'that contact stood on), measured by a separate small-signal experiment '
               '(2 mm at 1 Hz around the resting load, least squares on the true force and '
-              'compression).', '',
+              'the compression the displacement spans), mean +/- std over the contacts.', '',
               '| ground | truth (N/m) | world (N/m) | mean (N/m) | std (N/m) | '
               'error vs truth (%) | mean offset (%) | error vs world (%) | contacts | '
               'paper: truth / mean / std / error / mean offset |',
-              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
+              '| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for name in ('box', 'rigid'):
         r, pt = g[name], text.PAPER_STIFFNESS[name]
         lines.append(f'| {name} | {_fmt(r["k_truth"], 0)} | '

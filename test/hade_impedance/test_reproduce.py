@@ -114,6 +114,15 @@ def test_report_renders_made_up_results(tmp_path):
                     'realistic world', 'The simulated world'):
         assert heading in report
     assert '3,100.0' in report and 'the ranking matches the paper' in report
+    # Every table's header, separator and rows have the same number of columns.
+    for i, line in enumerate(lines):
+        if line.startswith('| ---'):
+            width = lines[i - 1].count('|')
+            assert line.count('|') == width, lines[i - 1]
+            for row in lines[i + 1:]:
+                if not row.startswith('|'):
+                    break
+                assert row.count('|') == width, row
     for png in ('fig05_06_mse_vs_ts.png', 'fig07_08_mse_vs_lambda.png',
                 'fig10_11_distributions.png', 'fig12_13_traces.png'):
         assert (tmp_path / png).stat().st_size > 1000
