@@ -46,6 +46,8 @@ class _Record:
     # (walk, touchdown s from the walk's start, truth or '' across a change, label published)
     frog_impedance: list[tuple[str, Any]] = field(default_factory=list)
     # (truth or '' across a change, the estimator's last message of a FROG-I contact)
+    hade_steps: dict[str, tuple[float, tuple]] = field(default_factory=dict)
+    # ground -> (message time of the simulator's start, its realistic world's step draws)
 
 
 def _deg(rad: float) -> float:
@@ -118,6 +120,8 @@ def _run_hade(args: argparse.Namespace, context: Any, record: _Record, out,
         before = len(record.gait)
         while not simulator.finished:
             simulator.publish_ticks(200)
+        record.hade_steps[ground] = (start_s, tuple(simulator.sim.steps)
+                                     if hasattr(simulator.sim, 'steps') else ())
         if len(record.gait) > before:
             print(f'  [hade] {_gait_text(record.gait[-1])}', file=out)
         for node in nodes + [simulator]:
@@ -215,15 +219,29 @@ def _run_frog(args: argparse.Namespace, context: Any, record: _Record, out,
     graph.destroy(lasting)
 
 
-def _hade_references(args: argparse.Namespace, ground: str, index: int) -> tuple[float, float]:
-    """Return the paper's truth and the simulated world's small-signal stiffness, N/m."""
+def _hade_references(args: argparse.Namespace, record: _Record, ground: str, index: int,
+                     finals: list) -> tuple[float, float]:
+    """Return the paper's truth and the world's small-signal stiffness under the contacts, N/m.
+
+    In the realistic world the world's stiffness is measured under each FINAL contact, on the
+    step it stood on (``small_signal_impedance(step=)``), and averaged over them; in the ideal
+    world it is the chain's theoretical stiffness (NaN on sand and rocks).
+    """
     from hade_impedance.simulator import paper_truth, small_signal_impedance
 
     world = getattr(args, 'hade_world', 'realistic')
     if world == 'ideal' and ground in ('sand', 'rocks'):
         return paper_truth(ground), math.nan
-    return paper_truth(ground), small_signal_impedance(ground, world,
-                                                       seed=args.seed + index).stiffness
+    seed = args.seed + index
+    start_s, steps = record.hade_steps.get(ground, (0.0, ()))
+    if not steps:
+        return paper_truth(ground), small_signal_impedance(ground, world, seed=seed).stiffness
+    ks = []
+    for message in finals:
+        t = _stamp_s(message.touchdown_stamp) - start_s
+        step = min(steps, key=lambda d: abs(d.t - t))
+        ks.append(small_signal_impedance(ground, world, seed=seed, step=step).stiffness)
+    return paper_truth(ground), sum(ks) / len(ks)
 
 
 def frog_scores(record: '_Record') -> dict[str, object]:
@@ -243,7 +261,7 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
         print('  HADE leg: combined ground-robot stiffness per ground (FINAL estimates, '
               f'{getattr(args, "hade_world", "realistic")} world); truth as the paper defines '
               "it (the manufacturer's springs), world: the simulated run's small-signal "
-              'stiffness', file=out)
+              'stiffness under the same contacts', file=out)
         print(f'    {"ground":<7}{"contacts":>9}{"k mean N/m":>12}{"k std":>8}'
               f'{"truth":>8}{"error":>9}{"world":>8}{"error":>9}{"b mean N s/m":>14}'
               f'{"converged in":>14}', file=out)
@@ -261,7 +279,7 @@ def _summary(args: argparse.Namespace, record: _Record, out) -> int:
             mean_k = sum(ks) / len(ks)
             std_k = math.sqrt(sum((k - mean_k) ** 2 for k in ks) / max(len(ks) - 1, 1))
             cells = []
-            for reference in _hade_references(args, ground, index):
+            for reference in _hade_references(args, record, ground, index, finals):
                 if math.isfinite(reference):
                     error = 100 * (mean_k - reference) / reference
                     cells.append(f'{reference:8.0f}{error:+8.2f}%')

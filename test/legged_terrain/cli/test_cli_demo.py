@@ -14,12 +14,15 @@ def test_demo_identifies_the_box_and_classifies_ps4(capsys):
     box = next(line for line in out.splitlines() if line.strip().startswith('box '))
     fields = box.split()
     assert int(fields[1]) == 2                                  # two contacts identified
-    # The realistic world (default): k mean near the paper's truth (tolerances, friction, lever
-    # arm and foot move it by a few %; the paper's own box estimate, 2801.5 N/m, is 6.2 % above
-    # it), both references printed.
+    # The realistic world (default): k mean near the paper's truth (tolerances, lever arm, the
+    # step's contact point and the foot move it by a few %; the paper's own box estimate, 2801.5
+    # N/m, is 6.2 % above it), both references printed. The world's small-signal stiffness is
+    # measured under the same two contacts on the true force, which the leg's reading (through
+    # the nominal arm) misses by the step's contact point: some %.
     assert 'realistic world' in out
     assert float(fields[2]) == pytest.approx(2639.0, rel=0.10)
-    assert float(fields[4]) == 2639.0 and 2200.0 < float(fields[6]) < 3300.0
+    assert float(fields[4]) == 2639.0
+    assert float(fields[6]) == pytest.approx(float(fields[2]), rel=0.2)
     assert 'PS4' in out and 'steps right' in out
     # Every scored estimate is a classified step of a leg: the classifier's initial 'unknown',
     # published before any step, is not scored as a miss.
