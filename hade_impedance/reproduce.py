@@ -8,8 +8,9 @@ states a result is generated from the numbers by :mod:`hade_impedance.reproduce_
 - Tables 2-4: mean and std of k and b per ground over the contacts of ``--experiments``
   experiments of Sec. 4 per ground (two contacts each), against the paper's truth (the
   manufacturer's springs: 3,113 N/m on rigid ground, 2,639 N/m on the box) and against the
-  world's effective impedance measured by a separate small-signal experiment
-  (:func:`~hade_impedance.simulator.small_signal_impedance`) of the same runs;
+  world's effective impedance under each contact, measured by a separate small-signal
+  experiment (:func:`~hade_impedance.simulator.small_signal_impedance`) of the same run on the
+  step that contact stood on;
 - Table 1: normalized error (eq. 18) of the three forms of eqs. (9)-(11), on the force
   square-wave experiment of [4] (box and sand), 200 Hz, lambda = 0.996;
 - Figs. 5-8: mean square modelling error against the sampling time and against lambda, on the
