@@ -31,6 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import perfpage  # noqa: E402
 
+from frog_terrain.classifier_frame import to_moving_frame  # noqa: E402
 from frog_terrain.dataset_sim import WalkWindows, simulate_walks  # noqa: E402
 from frog_terrain.knn import KnnConfig  # noqa: E402
 from frog_terrain.live_training import (  # noqa: E402
@@ -80,7 +81,6 @@ def score(windows: WalkWindows, k: int, tests: list[WalkWindows]) -> tuple[float
         within += figures['changes_within_2']
         changes += figures['changes']
     probe = tests[0]
-    from frog_terrain.classifier_frame import to_moving_frame
     rows = to_moving_frame(probe.names, probe.features, probe.legs, LEG_FRAME)[:100]
     t0 = time.perf_counter()
     for row in rows:
@@ -115,9 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs < 1 or args.subsets < 0 or any(k < 1 for k in args.ks):
         parser.error('--jobs and --ks must be >= 1, --subsets >= 0')
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        parts = list(pool.map(simulate_training_seed, args.train_seeds[:needed]))
-        tests = list(pool.map(simulate_test_seed, args.test_seeds))
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:   # every simulation at once
+        training = [pool.submit(simulate_training_seed, s) for s in args.train_seeds[:needed]]
+        testing = [pool.submit(simulate_test_seed, s) for s in args.test_seeds]
+        parts = [f.result() for f in training]
+        tests = [f.result() for f in testing]
     print(f"== FROG-I live accuracy on the demo's walks (a change every 4 s, every ordered pair) "
           f'at test seeds {", ".join(map(str, args.test_seeds))}: mean per-substrate accuracy '
           f'over them; training walks of training_walks(256, seed) for seeds '
@@ -143,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    if '--quick' in sys.argv[1:] or len(sys.argv) > 1:
+    if len(sys.argv) > 1:          # only a run of the defaults writes the performance page
         sys.exit(main())
     with perfpage.recorded('frog-live-walks', 'FROG-I live accuracy against the training '
                                               'walks (`benchmarks/frog_live_benchmark.py`)'):
