@@ -60,6 +60,26 @@ SLOW = {'substrate_classifier', 'recorder'}
 """Nodes whose construction takes a tenth of a second or more (a model, a bag)."""
 
 
+@pytest.fixture(autouse=True)
+def _one_participant_per_test(request):
+    """Keep one node of the test's context alive while the test builds and drops its nodes.
+
+    The nodes of a context share one DDS participant, destroyed with the last of them. These
+    tests build some twenty nodes each, and a participant destroyed while a discovery callback
+    is in flight can spin forever in Fast DDS 2.14 (``DomainParticipant::set_listener`` from
+    rmw's ``destroy_participant``; eProsima/Fast-DDS issue 6513): one CI run hung there. With
+    one node kept, each test destroys its participant once, at its end, not twenty times.
+    """
+    if 'rclpy_context' not in request.fixturenames:
+        yield
+        return
+    keeper = Node('node_fuzz_keeper', context=request.getfixturevalue('rclpy_context'))
+    try:
+        yield
+    finally:
+        keeper.destroy_node()
+
+
 def _node_class(spec: str) -> type:
     import importlib
 
