@@ -23,7 +23,6 @@ realistic world switched off in turn, to show where the error comes from.
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
-import math
 from pathlib import Path
 import sys
 import time
@@ -66,11 +65,6 @@ def without(effects: list[str]) -> object:
     return replace(REALISTIC, name='realistic without ' + '+'.join(effects), **zeros)
 
 
-def signed(x: float) -> str:
-    """Return x with its sign and two decimals, 'n/a' for NaN."""
-    return f'{x:+.2f}' if math.isfinite(x) else 'n/a'
-
-
 def print_grounds(grounds: dict[str, dict]) -> None:
     """Print each ground's k and b against the paper's and the world's."""
     for g, r in grounds.items():
@@ -78,8 +72,8 @@ def print_grounds(grounds: dict[str, dict]) -> None:
         print(f'{g:6s}: k {r["k_mean"]:8.1f} +/- {r["k_std"]:6.1f} N/m over {r["n"]} contacts '
               f'(paper {pk[1]} +/- {pk[2]}); truth {text.fmt(r["k_truth"], 0)} N/m, error '
               f'{text.fmt(r["k_error_pct"], 2)} % (paper {text.fmt(pk[3], 2)} %), mean offset '
-              f'{signed(r["k_mean_offset_pct"])} % (paper '
-              f'{signed(text.paper_mean_offset_pct(g))} %); world '
+              f'{text.signed(r["k_mean_offset_pct"])} % (paper '
+              f'{text.signed(text.paper_mean_offset_pct(g))} %); world '
               f'{text.fmt(r["k_world"], 0)} N/m, error {text.fmt(r["k_error_world_pct"], 2)} %')
         print(f'        b {r["b_mean"]:8.2f} +/- {r["b_std"]:6.2f} N s/m (paper {pb[0]} +/- '
               f'{pb[1]}; world {text.fmt(r["b_world"], 2)}); convergence 5 % '
@@ -101,9 +95,10 @@ def effects_table(args: argparse.Namespace) -> None:
         r, b = g['rigid'], g['box']
         print(f'| {"realistic" if effect is None else "without " + effect} | '
               f'{r["k_mean"]:,.1f} +/- {r["k_std"]:.1f} | {r["k_error_pct"]:.2f} / '
-              f'{r["k_mean_offset_pct"]:+.2f} | {text.fmt(r["convergence_1pct_s"], 3)} '
+              f'{text.signed(r["k_mean_offset_pct"])} | {text.fmt(r["convergence_1pct_s"], 3)} '
               f'({text.fmt(r["convergence_1pct_max_s"], 3)}) | {b["k_mean"]:,.1f} +/- '
-              f'{b["k_std"]:.1f} | {b["k_error_pct"]:.2f} / {b["k_mean_offset_pct"]:+.2f} |')
+              f'{b["k_std"]:.1f} | {b["k_error_pct"]:.2f} / '
+              f'{text.signed(b["k_mean_offset_pct"])} |')
 
 
 def main() -> int:

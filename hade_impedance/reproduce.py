@@ -59,6 +59,7 @@ from hade_impedance.simulator import (
     simulate_experiment,
     simulate_force_rig,
     small_signal_impedance,
+    step_at,
 )
 from hade_impedance.world import WORLDS
 
@@ -145,8 +146,8 @@ def run_experiment(job: tuple) -> dict:
         # and, on sand and rocks, its draw of the ground), by the small-signal experiment.
         small = None
         if measurable:
-            step = min(sim.steps, key=lambda d: abs(d.t - e.t_start)) if sim.steps else None
-            small = small_signal_impedance(ground, world, seed=seed, step=step)
+            small = small_signal_impedance(ground, world, seed=seed,
+                                           step=step_at(sim.steps, e.t_start))
         steps.append({'k_world': small.stiffness if small else math.nan,
                       'b_world': small.damping if small else math.nan,
                       'k': e.stiffness, 'b': e.damping, 'conv': e.convergence_time,
@@ -460,10 +461,10 @@ def render(results: dict[str, Any], out: Path, command: str) -> list[str]:
         lines.append(f'| {name} | {_fmt(r["k_truth"], 0)} | '
                      f'{_fmt(r["k_world"], 0)} +/- '
                      f'{_fmt(r["k_world_std"], 0)} | {_fmt(r["k_mean"])} | {_fmt(r["k_std"], 2)}'
-                     f' | {_fmt(r["k_error_pct"], 2)} | {r["k_mean_offset_pct"]:+.2f} | '
+                     f' | {_fmt(r["k_error_pct"], 2)} | {text.signed(r["k_mean_offset_pct"])} | '
                      f'{_fmt(r["k_error_world_pct"], 2)} | '
                      f'{r["n"]} | {_fmt(pt[0], 0)} / {_fmt(pt[1])} / {_fmt(pt[2], 2)} / '
-                     f'{pt[3]} % / {text.paper_mean_offset_pct(name):+.2f} % |')
+                     f'{pt[3]} % / {text.signed(text.paper_mean_offset_pct(name))} % |')
     lines += ['', '## Table 3: damping of the box and the rigid ground', '',
               '| ground | world (N s/m) | mean (N s/m) | std | paper: mean / std |',
               '| --- | --- | --- | --- | --- |']

@@ -28,6 +28,11 @@ EARLY_S = 0.01   # a touchdown dated this much before the simulated one has its 
 FORM_LABELS = {'displacement': 'displacement', 'force': 'force', 'velocity': 'velocity'}
 
 
+def signed(x: float | None) -> str:
+    """Return ``x`` with its sign and two decimals, 'n/a' when unknown."""
+    return f'{x:+.2f}' if x is not None and math.isfinite(x) else 'n/a'
+
+
 def fmt(x: float | None, digits: int = 1) -> str:
     """Return ``x`` with thousands separators and ``digits`` decimals, 'n/a' when unknown."""
     if x is None or not math.isfinite(x):
@@ -177,8 +182,8 @@ def error_source_text(ground: str, r: Mapping[str, float]) -> str:
         return 'the offset of the mean is unknown'
     source = ("the contacts' spread more than the offset of their mean"
               if abs(offset) < 0.5 * err else 'the offset of the mean more than the spread')
-    return (f"the mean k is {offset:+.2f} % from that truth (the paper's "
-            f'{paper_mean_offset_pct(ground):+.2f} %), so the error is {source}')
+    return (f"the mean k is {signed(offset)} % from that truth (the paper's "
+            f'{signed(paper_mean_offset_pct(ground))} %), so the error is {source}')
 
 
 def separation_text(sand: Mapping[str, float], rocks: Mapping[str, float]) -> str:

@@ -34,6 +34,7 @@ on the SEAs' output side, as the paper's encoders do (Sec. 3), so there delta is
 sole and the ground, and the SEAs are above the measured chain.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 import math
 
@@ -821,7 +822,7 @@ __all__ = ['ANKLE_STIFFNESS', 'GROUNDS', 'JOINTS', 'Ground', 'HadeLegSimulator',
            'SimulationResult', 'leg_for_rate', 'secant_stiffness', 'simulate_experiment',
            'theoretical_impedance', 'GROUNDS_BY_WORLD', 'PAPER_TRUTH_N_PER_M',
            'REALISTIC_GROUNDS', 'SmallSignalResult', 'StepDraw', 'ground_named', 'paper_truth',
-           'small_signal_impedance']
+           'small_signal_impedance', 'step_at']
 
 
 @dataclass(frozen=True)
@@ -836,6 +837,11 @@ class SmallSignalResult:
 
     stiffness: float
     damping: float
+
+
+def step_at(steps: Sequence[StepDraw], t_s: float) -> StepDraw | None:
+    """Return the step of ``steps`` that began nearest to ``t_s`` (a contact's touchdown, s)."""
+    return min(steps, key=lambda d: abs(d.t - t_s)) if steps else None
 
 
 def small_signal_impedance(ground: Ground | str, world: WorldConfig | str = 'realistic',

@@ -227,7 +227,7 @@ def _hade_references(args: argparse.Namespace, record: _Record, ground: str, ind
     step it stood on (``small_signal_impedance(step=)``), and averaged over them; in the ideal
     world it is the chain's theoretical stiffness (NaN on sand and rocks).
     """
-    from hade_impedance.simulator import paper_truth, small_signal_impedance
+    from hade_impedance.simulator import paper_truth, small_signal_impedance, step_at
 
     world = getattr(args, 'hade_world', 'realistic')
     if world == 'ideal' and ground in ('sand', 'rocks'):
@@ -239,8 +239,8 @@ def _hade_references(args: argparse.Namespace, record: _Record, ground: str, ind
     ks = []
     for message in finals:
         t = _stamp_s(message.touchdown_stamp) - start_s
-        step = min(steps, key=lambda d: abs(d.t - t))
-        ks.append(small_signal_impedance(ground, world, seed=seed, step=step).stiffness)
+        ks.append(small_signal_impedance(ground, world, seed=seed,
+                                         step=step_at(steps, t)).stiffness)
     return paper_truth(ground), sum(ks) / len(ks)
 
 
