@@ -15,6 +15,13 @@ second signal stops at once.
 A node that decides itself to end (the bag replay at the end of its bag) calls
 ``end_spin(node)``, from a callback or from any other thread: the executor then shuts the
 context down between two callbacks and ``run_node`` returns 0.
+
+The teardown at the end (the nodes destroyed, the context shut down) is bounded by
+``TEARDOWN_TIMEOUT_S``: Fast DDS can busy-wait for ever while it destroys a participant whose
+discovery callback is still running (eProsima/Fast-DDS issue 6513). By then the nodes have
+published all they had (after a signal, with their reliable messages acknowledged); a teardown
+that does not finish in time is abandoned with one line on stderr and the process exits with its
+status at once.
 """
 
 from collections.abc import Callable, Sequence
@@ -40,6 +47,10 @@ SIGNAL_POLL_S = 0.2
 """Period of the steady timer that returns the executor to the interpreter, s: how late, at
 most, a Ctrl-C or SIGTERM is seen by a node that nothing else wakes (its handler runs only
 then)."""
+
+TEARDOWN_TIMEOUT_S = 10.0
+"""Longest wait for the nodes' destruction and the context's shutdown at exit, s (module
+docstring); a clean teardown takes tens of milliseconds."""
 
 START_ERRORS = (ValueError, OSError, ArithmeticError, ParameterException)
 """What building a node raises on bad parameters or unusable input: reported in one line.
@@ -144,7 +155,8 @@ def _params_problem(document: object, depth: int) -> str:
 
 
 def run_node(factory: Callable[[], Node | Sequence[Node]],
-             args: Sequence[str] | None = None) -> int:
+             args: Sequence[str] | None = None, *,
+             teardown_timeout_s: float = TEARDOWN_TIMEOUT_S) -> int:
     """Initialise rclpy, build the node (or nodes) with ``factory``, spin and shut down cleanly.
 
     ``factory`` returns one node, or several that then share the one executor (a whole graph in
@@ -154,6 +166,10 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     with status 1, not a traceback; so is a ``--params-file`` that is not a ROS parameters YAML
     file (checked before ``rclpy.init``, which would raise on a file that is not YAML and ignore
     one that is not parameters).
+
+    The teardown is bounded by ``teardown_timeout_s`` (module docstring): past it, or at a
+    Ctrl-C during it, the process exits at once with its status (``os._exit``), the teardown
+    abandoned.
 
     Returns:
         The process exit status: 0 after a normal end (Ctrl-C, SIGTERM, external shutdown,
@@ -209,10 +225,43 @@ def run_node(factory: Callable[[], Node | Sequence[Node]],
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
+        teardown(nodes, teardown_timeout_s, status)
     return status
+
+
+def teardown(nodes: Sequence[Node], timeout_s: float, status: int) -> None:
+    """Destroy ``nodes`` and shut rclpy down, waiting at most ``timeout_s`` for it.
+
+    The work runs in a helper thread; an error it raises is raised here. When it does not end
+    in time, or a Ctrl-C interrupts the wait, one line goes to stderr and the process exits
+    with ``status`` at once, without running the rest of the teardown or the interpreter's.
+    """
+    done = threading.Event()
+    errors: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            for node in reversed(nodes):
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except BaseException as error:  # noqa: BLE001 - raised again in the caller's thread
+            errors.append(error)
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name='teardown', daemon=True).start()
+    try:
+        finished = done.wait(timeout_s)
+        why = f'did not finish within {timeout_s:g} s'
+    except KeyboardInterrupt:
+        finished, why = False, 'was interrupted'
+    if not finished:
+        print(f'[WARN] the ROS teardown (nodes, DDS participant) {why}; exiting without it',
+              file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(status)
+    if errors:
+        raise errors[0]
 
 
 def _wake() -> None:
@@ -247,5 +296,5 @@ def stop_nodes(nodes: Sequence[Node], why: str) -> None:
             node.context.try_shutdown()
 
 
-__all__ = ['START_ERRORS', 'STOP_ACK_TIMEOUT_S', 'check_params_file', 'end_spin', 'params_files',
-           'run_node', 'start_error_text', 'stop_nodes']
+__all__ = ['START_ERRORS', 'STOP_ACK_TIMEOUT_S', 'TEARDOWN_TIMEOUT_S', 'check_params_file',
+           'end_spin', 'params_files', 'run_node', 'start_error_text', 'stop_nodes', 'teardown']

@@ -122,3 +122,32 @@ def test_a_node_that_nothing_wakes_still_ends_on_a_signal(sig):
     stderr = _stderr_after(process, sig, timeout_s=10)
     assert process.returncode == 0, stderr
     assert 'Traceback' not in stderr
+
+
+_STUCK_TEARDOWN = r"""
+import time
+from rclpy.node import Node
+from legged_terrain.ros.node_main import end_spin, run_node
+class Stuck(Node):
+    # Ends its own spin, then never finishes being destroyed (the Fast DDS busy wait).
+    def __init__(self):
+        super().__init__('lt_stuck_teardown')
+        self.create_timer(0.05, lambda: end_spin(self))
+    def destroy_node(self):
+        print('destroying', flush=True)
+        time.sleep(3600)
+raise SystemExit(run_node(Stuck, [], teardown_timeout_s=1.0))
+"""
+
+
+def test_a_teardown_that_never_ends_is_abandoned_with_the_exit_status():
+    import sys
+    began = time.monotonic()
+    result = subprocess.run([sys.executable, '-c', _STUCK_TEARDOWN], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == 'destroying'
+    assert '[WARN] the ROS teardown (nodes, DDS participant) did not finish within 1 s' in (
+        result.stderr)
+    assert 'Traceback' not in result.stderr
+    assert time.monotonic() - began < 30.0
