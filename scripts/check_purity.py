@@ -116,6 +116,8 @@ def violations(root: Path, path: Path) -> list[str]:
 
 NAMEDTUPLE_API = frozenset({'_replace', '_asdict', '_fields', '_make', '_field_defaults'})
 """collections.namedtuple's public methods, named with a leading underscore by design."""
+PUBLIC_UNDERSCORED = frozenset({('os', '_exit')})
+"""Documented public functions of the standard library whose names start with an underscore."""
 TUNING = {('sys', 'setswitchinterval'), ('gc', 'freeze'), ('gc', 'disable')}
 
 
@@ -130,7 +132,8 @@ def private_access(path: Path) -> list[str]:
         if (owner, node.attr) in TUNING:
             found.append(f'{path}:{node.lineno}: tunes the interpreter ({owner}.{node.attr})')
         elif (node.attr.startswith('_') and not node.attr.startswith('__')
-              and owner not in ('self', 'cls') and node.attr not in NAMEDTUPLE_API):
+              and owner not in ('self', 'cls') and node.attr not in NAMEDTUPLE_API
+              and (owner, node.attr) not in PUBLIC_UNDERSCORED):
             found.append(f'{path}:{node.lineno}: reaches a private member (.{node.attr})')
     return found
 
