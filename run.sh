@@ -35,7 +35,10 @@ case "$command" in
         ruff check .
         echo '[test] purity: no ROS in the pure cores'
         python scripts/check_purity.py
-        echo '[test] pytest'
-        python -m pytest "$@"
+        # Two workers (pytest-xdist), each with a ROS domain of its own (test/conftest.py): most
+        # tests wait on DDS and on processes they start. Tests of one module share a worker, so
+        # a module's fixtures are built once. `bash run.sh test -n 0` runs them in one process.
+        echo '[test] pytest (2 workers)'
+        python -m pytest -n 2 --dist loadscope "$@"
         ;;
 esac

@@ -86,7 +86,7 @@ if [ ! -f "$REQ_STAMP" ]; then
         grep -v -i -E '^(ros[-_]|colcon[-_]|numpy|scipy|matplotlib|pillow|contourpy|fonttools|kiwisolver|cycler|pyparsing|python[-_]dateutil|packaging)' \
             "$CONSTRAINTS" > "$SYSTEM_CONSTRAINTS"
         INSTALL=(-c "$SYSTEM_CONSTRAINTS" rosbags mcap mcap-ros2-support zstandard pyyaml pytest
-                 pytest-timeout ruff)
+                 pytest-timeout pytest-xdist ruff)
     else
         INSTALL=(-r "$REQ" -c "$CONSTRAINTS")
     fi

@@ -1,8 +1,9 @@
 """Test-wide set-up: an isolated ROS 2 domain for this pytest run, and shared fixtures.
 
-Every pytest run takes a ROS_DOMAIN_ID of its own (locked with a file so that parallel runs on
-the machine never share one) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, before any test
-initialises rclpy; processes started by tests inherit both.
+Every pytest process (a run, and each of its pytest-xdist workers) takes a ROS_DOMAIN_ID of its
+own (locked with a file so that parallel runs and workers on the machine never share one) and
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, before any test initialises rclpy; processes started by
+tests inherit both.
 """
 
 import os

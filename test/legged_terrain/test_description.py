@@ -164,7 +164,8 @@ BAD = [
 
 
 @pytest.mark.parametrize(('where', 'value', 'field', 'message'), BAD,
-                         ids=[f'{b[0]}={b[1]!r}' for b in BAD])
+                         ids=[f'{b[0]}=' + ('(deleted)' if b[1] is _DELETE else repr(b[1]))
+                              for b in BAD])
 def test_each_bad_field_is_one_line_naming_it(tmp_path, where, value, field, message):
     data = copy.deepcopy(_generic())
     _set(data, where, value)
