@@ -12,12 +12,14 @@ recorder and ``ros2 bag record`` write). Then, interleaved, ``--repeat`` times (
 - (b) ``iter_messages``: iterating the messages with mcap's per-message reader in this process.
 
 It prints ``process`` / (a) (target <= 6) and ``process`` / (b) (target <= 0.15), and the
-start-up: ``legged-terrain process`` on a tiny bag (the first 0.2 s of the sample bag), which
-is the cost of a run whatever the bag's length (target <= 0.5 s). Where the time of
-``process`` goes is what the command reports of itself (medians): start-up (interpreter,
-imports, typestore, opening the bag, building the nodes), reading (the bag into columns:
+start-up: ``legged-terrain process`` on a tiny bag (the first 0.2 s of the sample bag), from
+the start of its process to the first message it reads, as the command reports it (the
+interpreter, the imports, the typestore, opening the bag, building the nodes): the cost of a
+run whatever the bag's length (target <= 0.5 s). Where the time of ``process`` goes is what the
+command reports of itself (medians): start-up, reading (the bag into columns:
 ``legged_terrain.offline.columns``), the nodes (their callbacks and the in-process bus, the
-outputs built and serialized by rclpy) and writing the output bag. The figures replace the
+outputs built and serialized by rclpy), writing the output bag, and the rest of the wall time
+(the end of the process: rclpy's and the interpreter's teardown). The figures replace the
 section ``offline`` of docs/performance.md. Usage (after ``source env.sh``):
 
     python benchmarks/offline_benchmark.py [--quick] [--times N] [--repeat N] [--bags DIR]
@@ -52,9 +54,9 @@ TARGET_STARTUP = 0.5
 TINY_S = 0.2
 BREAKDOWN = re.compile(r'in (?P<wall>[\d.]+) s: .*\(reading (?P<read>[\d.]+) s, nodes '
                        r'(?P<nodes>[\d.]+) s, writing (?P<write>[\d.]+) s\); '
-                       r'(?P<total>[\d.]+) s in all')
+                       r'start-up (?P<startup>[\d.]+) s')
 """The last line of ``legged-terrain process``: where its time went."""
-PARTS = ('start-up', 'read', 'nodes', 'write')
+PARTS = ('start-up', 'read', 'nodes', 'write', 'exit')
 STAMP = struct.Struct('<iI')
 """builtin_interfaces/Time (sec, nanosec) right after the 4-byte CDR encapsulation header."""
 
@@ -115,7 +117,7 @@ def process_s(bag: Path, out: Path, parts: dict[str, list[float]] | None = None)
     """Return the wall time (s) of ``legged-terrain process bag --out out`` as a subprocess.
 
     With ``parts``, append to ``parts[name]`` the time (s) of each of :data:`PARTS` as the
-    command reports it (start-up: the wall time but reading, nodes and writing).
+    command reports it (exit: the wall time but the four others).
     """
     shutil.rmtree(out, ignore_errors=True)
     started = time.perf_counter()
@@ -129,9 +131,10 @@ def process_s(bag: Path, out: Path, parts: dict[str, list[float]] | None = None)
         found = BREAKDOWN.search(result.stdout)
         if found is None:
             raise SystemExit(f'no time breakdown in the output of process:\n{result.stdout}')
-        read, nodes, write = (float(found[name]) for name in ('read', 'nodes', 'write'))
-        for name, value in zip(PARTS, (wall - read - nodes - write, read, nodes, write),
-                               strict=True):
+        startup, read, nodes, write = (float(found[name])
+                                       for name in ('startup', 'read', 'nodes', 'write'))
+        for name, value in zip(PARTS, (startup, read, nodes, write,
+                                       wall - startup - read - nodes - write), strict=True):
             parts.setdefault(name, []).append(value)
     return wall
 
@@ -195,8 +198,9 @@ def main() -> None:
             bags[robot] = (bag, *repeated_bag(source, bag, times, reuse=args.bags is not None))
         tiny = folder / 'tiny.mcap'
         repeated_bag(SAMPLES['HADE'], tiny, 1, TINY_S)
+        tiny_parts: dict[str, list[float]] = {}
         runs: dict[str, Callable[[], float]] = {
-            'start-up': lambda: process_s(tiny, folder / 'out_tiny')}
+            'tiny': lambda: process_s(tiny, folder / 'out_tiny', tiny_parts)}
         for robot, (bag, _, _) in bags.items():
             runs[f'{robot} process'] = lambda b=bag, r=robot: process_s(
                 b, folder / f'out_{r}', parts[r])
@@ -209,7 +213,7 @@ def main() -> None:
         process, chunks, iterate = (medians[f'{robot} {what}']
                                     for what in ('process', 'chunks', 'iter_messages'))
         rows.append((robot, messages, bag_s, process, chunks, iterate))
-    startup = medians['start-up']
+    startup = statistics.median(tiny_parts['start-up'])
     header = ('bag', 'messages', 'bag (s)', 'process (s)', 'x real time', '(a) chunks (s)',
               'process / (a)', '(b) iter_messages (s)', 'process / (b)')
     table = ['| ' + ' | '.join(header) + ' |', '|' + ' --- |' * len(header)]
@@ -238,12 +242,16 @@ def main() -> None:
         "decompressing every zstd chunk once; (b) mcap's `iter_messages` over the same bag.",
         '', *table, '',
         *(f'- {line}' for line in verdicts),
-        f'- start-up (`process` on the first {TINY_S:g} s of a HADE bag): {startup:.2f} s '
-        f'({"PASS" if startup <= TARGET_STARTUP else "FAIL"} <= {TARGET_STARTUP:g})', '',
+        f'- start-up (`process` on the first {TINY_S:g} s of a HADE bag, from the start of '
+        f'its process to the first message): {startup:.2f} s '
+        f'({"PASS" if startup <= TARGET_STARTUP else "FAIL"} <= {TARGET_STARTUP:g}); the '
+        f'whole run {medians["tiny"]:.2f} s', '',
         'Where the time of `process` goes, as the command reports it (medians): start-up '
-        '(interpreter, imports, typestore, opening the bag, building the nodes), reading the bag '
-        'into columns, the nodes (callbacks, in-process bus, outputs built and serialized by '
-        'rclpy), writing the output bag.', '', *split, ''])
+        '(the process start to the first message: interpreter, imports, typestore, opening the '
+        'bag, building the nodes), reading the bag into columns, the nodes (callbacks, '
+        'in-process bus, outputs built and serialized by rclpy), writing the output bag, and '
+        "the exit (the rest of the wall time: rclpy's and the interpreter's teardown).", '',
+        *split, ''])
     print(body)
     if not args.no_page:
         perfpage.update_section('offline', body)

@@ -136,8 +136,9 @@ def _report(stats: dict[str, Any], out: str) -> None:
             print(f'  the bag ended mid-step ({node}): {note}')
     print(f'{stats["bag_s"]:.2f} s of bag in {stats["wall_s"]:.3f} s: '
           f'{stats["real_time_factor"]:.1f} x real time (reading {stats["read_s"]:.3f} s, '
-          f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s); '
-          f'{stats["total_s"]:.2f} s in all with start-up')
+          f'nodes {stats["nodes_s"]:.3f} s, writing {stats["write_s"]:.3f} s)'
+          + (f'; start-up {stats["startup_s"]:.2f} s (process start to the first message)'
+             if stats['startup_s'] is not None else ''))
 
 
 def register(subparsers: Any) -> None:

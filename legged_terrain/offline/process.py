@@ -51,6 +51,21 @@ METHODS = ('auto', 'columns', 'chunks', 'rosbags')
 (``legged_terrain.bag.bagio.BagReader.messages``); 'auto': columns when the bag allows it."""
 
 
+def process_age_s() -> float | None:
+    """Return the seconds since this process started, or None where that is unknown.
+
+    Linux: the start time of ``/proc/self/stat`` (in clock ticks since boot, 10 ms) against
+    the boot-time clock.
+    """
+    try:
+        stat = Path('/proc/self/stat').read_text(encoding='ascii')
+        # Field 22, starttime; the fields after the command name (in parentheses) start at 3.
+        ticks = int(stat[stat.rindex(')') + 2:].split()[19])
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
 def detect_robot(topics: set[str]) -> str:
     """Return the shipped robot whose description's foot force topics are all in ``topics``.
 
@@ -296,7 +311,10 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
         ``bag_s`` (message time read, s); the times in s: ``setup_s`` (opening the bag, building
         the nodes), ``read_s`` (reading), ``nodes_s`` (node callbacks and the bus), ``write_s``
         (writing the output and closing it), ``wall_s`` (those three), ``total_s`` (the whole
-        call); ``real_time_factor`` = bag_s / wall_s and ``end_to_end_factor`` = bag_s / total_s;
+        call), ``startup_s`` (from the start of the process, the interpreter's and the imports
+        included, to the first message read; None where the system does not tell when the
+        process started); ``real_time_factor`` = bag_s / wall_s and ``end_to_end_factor`` =
+        bag_s / total_s;
         ``batched``: the nodes whose joins were planned over whole columns
         (``legged_terrain.offline.hade``, ``.frog``).
 
@@ -314,6 +332,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
     from legged_terrain.ros.generic import message_class
 
     called = time.perf_counter()
+    age_at_call = process_age_s()
     if method not in METHODS:
         raise ValueError(f'unknown method {method!r}: expected one of {", ".join(METHODS)}')
     out_path = Path(out)
@@ -400,6 +419,7 @@ def process_into(bag: str, out: str, robot: Any = None, params_file: str | None 
             raise bagio.BagError(f'cannot write the CSV files into {csv_dir}: '
                                  f'{error.strerror}') from None
     stats['total_s'] = time.perf_counter() - called
+    stats['startup_s'] = (age_at_call + stats['setup_s']) if age_at_call is not None else None
     stats['real_time_factor'] = _ratio(stats['bag_s'], stats['wall_s'])
     stats['end_to_end_factor'] = _ratio(stats['bag_s'], stats['total_s'])
     return stats

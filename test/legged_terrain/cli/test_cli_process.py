@@ -5,6 +5,10 @@ import csv
 import importlib
 import math
 from pathlib import Path
+import re
+import subprocess
+import sys
+import time
 
 import pytest
 from support.bags import read_records, write_records
@@ -12,6 +16,7 @@ from support.bags import read_records, write_records
 from legged_terrain.bag import bagio
 from legged_terrain.cli.main import main
 from legged_terrain.offline import process
+from legged_terrain.offline.process import process_age_s
 
 pytestmark = pytest.mark.ros
 
@@ -42,6 +47,10 @@ def test_process_writes_derived_topics_ground_truth_and_csv(tmp_path, capsys):
     assert main(['process', str(BAG), '--out', str(out), '--csv', str(csv_dir), '--quiet']) == 0
     printed = capsys.readouterr().out
     assert 'robot hade: 18001 messages in' in printed and 'x real time' in printed
+    # this pytest process started long before: its start-up is the age of the process
+    startup = float(re.search(r'start-up ([\d.]+) s \(process start to the first message\)',
+                              printed)[1])
+    assert 0.0 < startup <= process_age_s()
     with bagio.BagReader(out) as reader:
         topics = reader.topics
     assert {'/hade/contact', '/hade/impedance', '/gait/parameters',
@@ -431,3 +440,14 @@ def test_a_copied_topic_of_a_type_not_installed_is_counted_per_message_by_both_r
         assert '  copying /ground_truth/terrain dropped 2 malformed_message' in counts
         results.append((counts, _messages(out)))
     assert results[0] == results[1]
+
+
+def test_the_age_of_a_process_is_the_time_since_it_started():
+    began = time.monotonic()
+    result = subprocess.run(
+        [sys.executable, '-c', 'import time; time.sleep(0.5); '
+         'from legged_terrain.offline.process import process_age_s; print(process_age_s())'],
+        capture_output=True, text=True, check=True, timeout=60)
+    wall = time.monotonic() - began
+    tick = 0.011  # the start time's resolution is one clock tick (10 ms)
+    assert 0.5 - tick <= float(result.stdout) <= wall + tick
