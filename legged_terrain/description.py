@@ -282,6 +282,17 @@ _Loader.add_implicit_resolver(
     list('-+0123456789'))
 
 
+def read_yaml(text: str) -> Any:
+    """Return the YAML document ``text`` as ROS reads it: YAML 1.1 with 1.2's exponent floats.
+
+    rcl reads ``1.0e6`` in a parameters file as a double, PyYAML's safe loader as a string.
+
+    Raises:
+        yaml.YAMLError: ``text`` is not YAML.
+    """
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a safe loader
+
+
 def load_description(robot: str | os.PathLike[str]) -> RobotDescription:
     """Read and validate the description of ``robot`` (a shipped name or a path).
 
@@ -290,7 +301,7 @@ def load_description(robot: str | os.PathLike[str]) -> RobotDescription:
     """
     path = find_description(robot)
     try:
-        data = yaml.load(path.read_text(encoding='utf-8'), Loader=_Loader)  # noqa: S506 - safe
+        data = read_yaml(path.read_text(encoding='utf-8'))
     except (OSError, UnicodeDecodeError) as error:
         raise DescriptionError(f'robot description {path}: cannot read: {error}') from None
     except yaml.YAMLError as error:
@@ -785,5 +796,6 @@ __all__ = ['AXES', 'FORCE_TYPES', 'GAIT_PROFILES', 'MAX_LEGS', 'PENETRATION_METH
            'DescriptionError', 'ForceSource', 'FsrCalibration', 'GaitSpec', 'Leg',
            'Penetration', 'RobotDescription', 'feature_parameters', 'find_description', 'is_path',
            'layout_parameters', 'load_description',
-           'node_parameters', 'not_applied', 'processing_nodes', 'remappings', 'robots_dir',
+           'node_parameters', 'not_applied', 'processing_nodes', 'read_yaml', 'remappings',
+           'robots_dir',
            'shipped_names', 'unsupported']

@@ -22,6 +22,7 @@ import tempfile
 from typing import Any
 
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 import yaml
@@ -249,8 +250,14 @@ def build_node(robot: 'str | RobotGraph', executable: str, *, context: Context |
                                  encoding='utf-8')
             cli_args += ['--params-file', str(base_file)]
         cli_args += ['--params-file', str(params)]
-        return NODES[executable].load()(context=context, cli_args=cli_args,
-                                        parameter_overrides=parameter_overrides)
+        try:
+            return NODES[executable].load()(context=context, cli_args=cli_args,
+                                            parameter_overrides=parameter_overrides)
+        except ParameterException as error:
+            # rclpy's own (a value of the wrong type for a parameter rclpy declares itself,
+            # such as use_sim_time), which derives from no ValueError
+            raise ValueError(f'node {full_name}: invalid parameter: '
+                             f'{" ".join(str(error).split())}') from None
 
 
 def build_processing(robot: 'str | RobotGraph', *, context: Context | None = None,
@@ -282,12 +289,15 @@ def check_params_used(nodes: Sequence[Node], params_file: str | os.PathLike[str]
     """Raise ValueError unless every value of ``params_file`` meant for ``nodes`` applies.
 
     rcl silently skips a section that names no node and a parameter its node does not declare:
-    a misspelt node or parameter name would leave the value the user set unused. Refused, in
-    one line: a file none of whose sections names a node of ``nodes`` (wildcard sections such
-    as ``/**`` and namespaced ones apply to nodes of every graph and are not judged), and a
-    parameter, in a node's own section, that the node does not declare.
+    a misspelt node or parameter name would leave the value the user set unused. And a node
+    built with two parameters files (the description's, then this one: :func:`build_node`)
+    keeps the first file's value where this one's is of another type (``threshold_sigma:
+    abc``), without a word. Refused, in one line: a file none of whose sections names a node of
+    ``nodes`` (wildcard sections such as ``/**`` and namespaced ones apply to nodes of every
+    graph and are not judged), a parameter, in a node's own section, that the node does not
+    declare, and one whose value the node does not hold.
     """
-    document = yaml.safe_load(Path(params_file).read_text(encoding='utf-8')) or {}
+    document = descriptions.read_yaml(Path(params_file).read_text(encoding='utf-8')) or {}
     by_name = {node.get_name(): node for node in nodes}
     plain = {str(name).lstrip('/'): body for name, body in document.items()
              if isinstance(body, dict) and 'ros__parameters' in body and '*' not in str(name)
@@ -303,6 +313,31 @@ def check_params_used(nodes: Sequence[Node], params_file: str | os.PathLike[str]
         if unknown:
             raise ValueError(f'parameters file {params_file}: node {name} has no parameter '
                              f'{", ".join(unknown)} (misspelt?): it would be ignored')
+        for key, wanted in (body['ros__parameters'] or {}).items():
+            held = node.get_parameter(str(key)).value if node is not None else wanted
+            if not _same_value(held, wanted):
+                raise ValueError(f'parameters file {params_file}: {name}.{key}: {wanted!r} '
+                                 f'does not apply (of the wrong type?); the node has '
+                                 f'{_plain(held)!r}')
+
+
+def _plain(value: Any) -> Any:
+    """Return a parameter value as YAML gives it: an array as a list."""
+    return value if isinstance(value, (str, bytes)) or not hasattr(value, '__len__') else (
+        list(value))
+
+
+def _same_value(held: Any, wanted: Any) -> bool:
+    """Return True when a node's parameter value is the value a parameters file set."""
+    held, wanted = _plain(held), _plain(wanted)
+    if isinstance(held, list) and isinstance(wanted, list):
+        return len(held) == len(wanted) and all(map(_same_value, held, wanted))
+    if isinstance(held, float) and isinstance(wanted, float) and held != held:
+        return wanted != wanted          # NaN set, NaN held
+    if held != wanted:
+        return False
+    # 1 == 1.0 == True in Python: the types must agree too (an integer may be a double's value)
+    return type(held) is type(wanted) or (type(held) is float and type(wanted) is int)
 
 
 @dataclass(frozen=True)

@@ -122,7 +122,17 @@ def test_process_refuses_a_source_topic_of_another_type(tmp_path, capsys):
     ('hade_contact_detecter:\n  ros__parameters:\n    threshold_sigma: 9.0\n',
      'none of its sections (hade_contact_detecter) names a node of this graph'),
     ('hade_contact_detector:\n  ros__parameters:\n    threshold_sigmaa: 9.0\n',
-     'node hade_contact_detector has no parameter threshold_sigmaa (misspelt?)')])
+     'node hade_contact_detector has no parameter threshold_sigmaa (misspelt?)'),
+    # a value of another type than the description's, which rcl keeps without a word
+    ('hade_contact_detector:\n  ros__parameters:\n    threshold_sigma: abc\n',
+     "hade_contact_detector.threshold_sigma: 'abc' does not apply (of the wrong type?); the "
+     'node has 5.0'),
+    ('hade_contact_detector:\n  ros__parameters:\n    debounce_samples: "3"\n',
+     "hade_contact_detector.debounce_samples: '3' does not apply"),
+    # a value of the wrong type for a parameter rclpy declares itself: one line, not a bug
+    ('/**:\n  ros__parameters:\n    use_sim_time: "yes"\n',
+     "node hade_contact_detector: invalid parameter: Trying to set parameter 'use_sim_time' to "
+     "'yes' of type 'STRING', expecting type 'BOOL'")])
 def test_process_refuses_a_params_file_whose_values_would_not_apply(tmp_path, capsys,
                                                                     section, reason):
     """Issue 19: a misspelt node or parameter name in --params-file was skipped by rcl without
@@ -133,6 +143,16 @@ def test_process_refuses_a_params_file_whose_values_would_not_apply(tmp_path, ca
                  str(params), '--quiet']) == 1
     assert reason in capsys.readouterr().err
     assert not (tmp_path / 'out').exists()
+
+
+def test_process_takes_the_values_of_a_params_file_as_rcl_reads_them(tmp_path):
+    # '4e-1' is a double for rcl (YAML 1.2), a string for PyYAML's YAML 1.1 loader; 2 is the
+    # value of an integer parameter
+    params = tmp_path / 'params.yaml'
+    params.write_text('hade_contact_detector:\n  ros__parameters:\n    hysteresis: 4e-1\n'
+                      '    debounce_samples: 2\n    legs: [hade]\n', encoding='utf-8')
+    assert main(['process', str(BAG), '--out', str(tmp_path / 'out'), '--params-file',
+                 str(params), '--quiet']) == 0
 
 
 def test_process_refuses_a_bag_without_one_input_message(tmp_path, capsys):
