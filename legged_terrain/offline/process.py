@@ -183,17 +183,22 @@ PARTIAL = '.partial-'
 def clear_stale_outputs(out: Path) -> list[str]:
     """Remove the partial outputs for ``out`` of runs whose process is gone; say what was done.
 
-    Return one line per partial directory found: removed (its run was killed), or left alone
-    (its process still runs: another ``process`` writing the same output).
+    Return one line per partial directory removed (its run was killed).
+
+    Raises:
+        legged_terrain.bag.bagio.BagError: another run, still going, is writing ``out`` (its
+            partial directory's process is alive): two runs would race for the one name.
     """
+    from legged_terrain.bag.bagio import BagError
+
     notes = []
     for partial in sorted(out.parent.glob(f'{out.name}{PARTIAL}*')):
         pid = partial.name[len(out.name) + len(PARTIAL):]
         if not pid.isdigit() or not partial.is_dir():
             continue
         if int(pid) != os.getpid() and _process_runs(int(pid)):
-            notes.append(f'{partial} is being written by process {pid}: left alone')
-            continue
+            raise BagError(f'another run (process {pid}) is writing {out} ({partial}); wait '
+                           'for it to end or choose another --out')
         shutil.rmtree(partial, ignore_errors=True)
         notes.append(f'removed {partial}, the partial output of an interrupted run')
     return notes
@@ -220,12 +225,20 @@ def commit_output(staged: Path, out: Path) -> None:
     """Rename the finished bag ``staged`` to ``out`` and remove its temporary directory.
 
     Raises:
-        legged_terrain.bag.bagio.BagError: ``out`` appeared meanwhile (the bag stays staged).
+        legged_terrain.bag.bagio.BagError: ``out`` appeared meanwhile; the finished bag is
+            then renamed ``<out>.<pid>`` instead (a name no later run removes), which the
+            message names.
     """
     from legged_terrain.bag.bagio import BagError
 
     if out.exists():
-        raise BagError(f'{out} appeared while processing; the output is left in {staged}')
+        kept = out.with_name(f'{out.name}.{os.getpid()}')
+        if kept.exists():
+            raise BagError(f'{out} and {kept} appeared while processing; the output is left in '
+                           f'{staged}')
+        staged.rename(kept)
+        staged.parent.rmdir()
+        raise BagError(f'{out} appeared while processing; the output of this run is {kept}')
     staged.rename(out)
     staged.parent.rmdir()
 
@@ -245,7 +258,8 @@ def process(bag: str, out: str, robot: Any = None, params_file: str | None = Non
     The bag is written under a temporary name and renamed to ``out`` when complete: an error
     or an interruption (KeyboardInterrupt, SystemExit, or what ``checkpoint`` raises, which is
     also called once more just before the rename) leaves nothing at ``out``. Partial
-    outputs of killed runs are removed first, each reported on stderr. The arguments, the
+    outputs of killed runs are removed first, each reported on stderr; a run still writing the
+    same ``out`` is refused at once (:func:`clear_stale_outputs`). The arguments, the
     statistics and the errors are those of :func:`process_into`.
     """
     from legged_terrain.bag.bagio import BagError
@@ -266,10 +280,10 @@ def process(bag: str, out: str, robot: Any = None, params_file: str | None = Non
                              checkpoint=checkpoint)
         if checkpoint is not None:
             checkpoint()
-        commit_output(staged, out_path)
     except BaseException:
         discard_output(staged)
         raise
+    commit_output(staged, out_path)
     return stats
 
 

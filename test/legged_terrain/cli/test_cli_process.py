@@ -4,6 +4,7 @@ readers give the same output bag; bad input is counted, never a traceback."""
 import csv
 import importlib
 import math
+import os
 from pathlib import Path
 import re
 import subprocess
@@ -432,6 +433,41 @@ def test_rerun_after_a_killed_run_removes_its_partial_output_and_says_so(tmp_pat
     assert f'removed {partial}, the partial output of an interrupted run' in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ['out']
     assert (out / 'metadata.yaml').is_file() and (out / 'out.mcap').is_file()
+
+
+def test_a_run_writing_the_same_output_is_refused_up_front_and_left_alone(tmp_path, capsys):
+    """Issue 19: a second run on the same --out processed the whole bag, then failed saying
+    its output was left in a directory it had removed."""
+    out = tmp_path / 'out'
+    with subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)']) as other:
+        try:
+            partial = tmp_path / f'out.partial-{other.pid}'
+            (partial / 'out').mkdir(parents=True)
+            assert main(['process', str(BAG), '--out', str(out), '--quiet']) == 1
+        finally:
+            other.kill()
+    err = capsys.readouterr().err
+    assert (f'another run (process {other.pid}) is writing {out} ({partial}); wait for it to '
+            'end or choose another --out') in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [partial.name]
+
+
+def test_an_output_that_appears_during_the_run_keeps_this_runs_bag_beside_it(tmp_path,
+                                                                            capsys):
+    out = tmp_path / 'out'
+
+    def checkpoint() -> None:
+        out.mkdir(exist_ok=True)   # someone else's output, made while this run goes on
+
+    with pytest.raises(bagio.BagError) as raised:
+        process(str(BAG), str(out), progress=False, checkpoint=checkpoint)
+    kept = tmp_path / f'out.{os.getpid()}'
+    assert str(raised.value) == (f'{out} appeared while processing; the output of this run is '
+                                 f'{kept}')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['out', kept.name]
+    assert list(out.iterdir()) == []
+    with bagio.BagReader(kept) as reader:
+        assert reader.topics['/hade/contact'].count == 12
 
 
 def test_a_copied_topic_of_a_type_not_installed_is_counted_per_message_by_both_readers(
