@@ -138,6 +138,7 @@ def _fit(args: argparse.Namespace) -> int:
     counts = check_classes(_usable(table))
     if args.k > len(table.labels or ()):
         raise FrogTerrainError(f'--k {args.k} exceeds the {len(table.labels or ())} rows')
+    _check_spread(names, features)
     model = WeightedKnn(names, features, list(table.labels or ()),
                        _config(args, names, args.k))
     model_id = save_model(args.model, model, layout)
@@ -145,6 +146,23 @@ def _fit(args: argparse.Namespace) -> int:
           f'{", ".join(f"{c} ({n})" for c, n in counts.items())}; k = {args.k}, m = {args.m}')
     print(f'wrote {args.model} (model id {model_id[:16]})')
     return 0
+
+
+def _check_spread(names: list[str], features: Any) -> None:
+    """Refuse a table none of whose features varies; name on stderr those that do not.
+
+    A constant feature tells no class from another: with all of them constant every query is
+    at distance 0 from every row, and the model would answer one class for everything.
+    """
+    constant = [name for name, column in zip(names, np.asarray(features).T, strict=True)
+                if not np.ptp(column) > 0.0]
+    if len(constant) == len(names):
+        raise FrogTerrainError(f'every feature of the table ({len(names)}) is constant over its '
+                               'rows: nothing tells the classes apart')
+    if constant:
+        print(f'{len(constant)} of {len(names)} features are constant over the table and do not '
+              f'count: {", ".join(constant[:10])}{"..." if len(constant) > 10 else ""}',
+              file=sys.stderr)
 
 
 def _predict(args: argparse.Namespace) -> int:

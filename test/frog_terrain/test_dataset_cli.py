@@ -113,6 +113,24 @@ def test_cli_fit_predict_evaluate(tmp_path, capsys):
     assert 'confusion matrix' in capsys.readouterr().out
 
 
+def test_cli_fit_refuses_a_table_without_a_varying_feature_and_names_constant_ones(
+        tmp_path, capsys):
+    # Issue 19: a table of constant features trained a model that answered one class for all.
+    x, y = _table()
+    flat = tmp_path / 'flat.csv'
+    write_feature_csv(flat, NAMES, np.full_like(x, 7.0), y)
+    assert main(['classify', 'fit', str(flat), '--model', str(tmp_path / 'flat.npz')]) == 1
+    assert ('every feature of the table (4) is constant over its rows: nothing tells the '
+            'classes apart') in capsys.readouterr().err
+    assert not (tmp_path / 'flat.npz').exists()
+    x[:, 1] = 0.5
+    some = tmp_path / 'some.csv'
+    write_feature_csv(some, NAMES, x, y)
+    assert main(['classify', 'fit', str(some), '--model', str(tmp_path / 'some.npz')]) == 0
+    assert ('1 of 4 features are constant over the table and do not count: error_b'
+            in capsys.readouterr().err)
+
+
 def test_cli_predict_with_reordered_columns_and_nan(tmp_path, capsys):
     path, x, y = _write(tmp_path)
     model = tmp_path / 'm.npz'
