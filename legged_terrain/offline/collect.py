@@ -106,9 +106,11 @@ def extractor_parameters(path: str | os.PathLike[str],
             sections (naming them).
     """
     import yaml
+
+    from legged_terrain.description import read_yaml
     path = Path(path)
     try:
-        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+        document = read_yaml(path.read_text(encoding='utf-8'))  # as rcl reads it: 1e-3 a number
     except OSError as error:
         raise FrogTerrainError(f'cannot read parameters file {str(path)!r}: '
                                f'{error.strerror}') from None

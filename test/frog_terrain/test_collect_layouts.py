@@ -204,3 +204,10 @@ def test_params_file_errors_are_one_line(tmp_path, capsys):
                      '--params-file', str(bad)]) == 1
         err = capsys.readouterr().err
         assert field in err and err.count('\n') == 1 and not out.exists()
+
+
+def test_a_params_file_is_read_as_rcl_reads_it(tmp_path):
+    # '2e0' is a double for rcl (YAML 1.2) and the nodes, a string for PyYAML's YAML 1.1 loader
+    params = tmp_path / 'extractor.yaml'
+    params.write_text('frog_feature_extractor:\n  ros__parameters:\n    window_s: 2e0\n')
+    assert extractor_parameters(params) == {'window_s': 2.0}
