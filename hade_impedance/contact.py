@@ -9,13 +9,22 @@ an offset (the pre-compression by the leg's weight). The detector therefore work
   ``initial_load_n``, so ``offset = f_init - initial_load_n``; ``'swing'``: ``offset = f_init``)
   or decided (``'auto'``: contact if ``f_init - initial_offset_n`` is above the threshold,
   else swing with ``offset = f_init``).
+  The initial force is the mean of the window's samples but its glitches: those further than
+  ``max(10 min_threshold_n, 10 sigma)`` from the window's median, sigma its median absolute
+  deviation over 0.6745 (counted ``initialization_glitch``).
   A contact under way at the start is never identified: it has no touchdown.
 - **idle** (Fig. 2: reset, wait): right after a lift-off, for ``settle_s``, the spring is
   left to settle; then, as soon as the force is steady over ``steady_window_s``, the force
   offset and its noise are learned from the samples in the air ("the threshold was computed
   when the leg left the ground", Sec. 4.1):
   ``threshold_on = max(min_threshold_n, threshold_sigma * std)``, relative to the offset, and
-  refined with every further sample in the air.
+  refined with every further sample in the air. A glitch never sets the offset or the noise:
+  the steady window's samples far from its median (as in the initialization window) are left
+  out of its steadiness, mean and std, and once an offset is learned (from a steady window, or
+  from the initialization window of a leg in the air) a sample further below it than
+  ``max(min_threshold_n, initial_load_n / 4)`` and the threshold of that moment enters no
+  statistics (both counted ``air_glitch``; with ``offset_known`` too). One -300 N sample in the
+  air used to set the threshold near 180 N, above every contact.
 - **compute COM position** (Fig. 2): in the air, offset learned, waiting for touchdown; the
   caller tracks the COM / displacement reference meanwhile.
 - **identify ground impedance** (Fig. 2): in contact.
@@ -258,7 +267,8 @@ class ContactDetector:
         self._deb = c.debounce_samples
         # A steady force this far below the offset shows that the offset is not the in-air one.
         self._below_air_n = max(c.min_threshold_n, 0.25 * c.initial_load_n)
-        # The threshold when the offset was learned from a steady window (0 before).
+        # The threshold when the offset was learned (from a steady window, or from the
+        # initialization window's noise for a leg in the air; 0 before).
         self._learned_threshold_n = 0.0
         self._below: deque[tuple[float, float]] = deque()   # steady run below the offset
         self.state = INITIALIZATION
@@ -329,16 +339,29 @@ class ContactDetector:
         std = math.sqrt(self._wm2 / (self._wn - 1)) if self._wn > 1 else 0.0
         return max(self.config.min_threshold_n, self.config.threshold_sigma * std)
 
+    def _inliers(self, values: list[float]) -> list[float]:
+        """Return ``values`` but its glitches, in order: those far from the window's median.
+
+        Far: more than ``max(10 min_threshold_n, 10 sigma)``, sigma the median absolute
+        deviation from the median over 0.6745 (robust: one glitch sets neither). A -500 N
+        sample must not shift the offset, nor inflate the noise that sets the threshold, and
+        lose every contact after it; every sample of a clean window is kept.
+        """
+        ordered = sorted(values)
+        median = ordered[len(ordered) // 2]
+        deviations = sorted(abs(v - median) for v in ordered)
+        sigma = deviations[len(deviations) // 2] / 0.6745
+        band = max(10.0 * self.config.min_threshold_n, 10.0 * sigma)
+        if ordered[-1] - median <= band and median - ordered[0] <= band:
+            return values
+        return [v for v in values if abs(v - median) <= band]
+
     def _finish_initialization(self, t: float) -> int:
         c = self.config
-        # The mean of the window's samples within 10 thresholds of its median: one glitch
-        # (a -500 N sample) must not shift the offset and lose every contact after it.
-        values = sorted(self._init_values)
-        median = values[len(values) // 2]
-        band = 10.0 * c.min_threshold_n
-        inliers = [v for v in self._init_values if abs(v - median) <= band]
-        if len(inliers) < len(values):
-            self.counts['initialization_glitch'] += len(values) - len(inliers)
+        # The mean of the window's samples but its glitches (see _inliers).
+        inliers = self._inliers(self._init_values)
+        if len(inliers) < len(self._init_values):
+            self.counts['initialization_glitch'] += len(self._init_values) - len(inliers)
         f_init = sum(inliers) / len(inliers)
         self._init_values = []
         if c.initial_phase == 'contact':
@@ -355,6 +378,14 @@ class ContactDetector:
                 # In the air from the start: the initialization window gives the offset.
                 self.offset_n = f_init
                 self.offset_learned = True
+        if not contact and self.offset_learned:
+            # The offset of the window is a learned one: from here on, a sample far below it
+            # (a glitch) stays out of the in-air statistics, as after a lift-off (_step_swing);
+            # far: beyond the threshold the window's noise gives.
+            n = len(inliers)
+            var = sum((v - f_init) ** 2 for v in inliers) / (n - 1) if n > 1 else 0.0
+            self._learned_threshold_n = max(c.min_threshold_n,
+                                            c.threshold_sigma * math.sqrt(var))
         x = f_init - self.offset_n
         if contact:
             self.in_contact = True
@@ -495,18 +526,27 @@ class ContactDetector:
         air.append((t, i, force_n))
         while t - air[0][0] > c.lookback_s:
             air.popleft()
-        if self._learned_threshold_n > 0.0 and not c.offset_known:
+        if self._learned_threshold_n > 0.0:
             if x < -max(self._below_air_n, self._learned_threshold_n):
-                # Well below the in-air reading: the offset was learned with the foot on the
-                # ground (a node started mid-contact took a stance for a lift-off). Learn it
-                # again, here in the air, once the force has been steady there.
+                if c.offset_known:
+                    # The in-air reading is known: a sample far below it is a glitch, kept
+                    # out of the noise that sets the threshold.
+                    self.counts['air_glitch'] += 1
+                    return EV_NONE
+                # Well below the in-air reading: a glitch (never steady there), or the offset
+                # was learned with the foot on the ground (a node started mid-contact took a
+                # stance for a lift-off). Learn it again, here in the air, once the force has
+                # been steady there. Meanwhile, these samples stay out of the statistics.
                 if self._steady(t, force_n, self._below):
                     self.counts['offset_relearned'] += 1
                     self._win = self._below
                     self._below = deque()
                     self._learn_offset()
                 return EV_NONE
-            self._below.clear()
+            if self._below:
+                # Back at the offset: the run below it was a glitch, left out of the statistics.
+                self.counts['air_glitch'] += len(self._below)
+                self._below.clear()
         # Learn the in-air offset and noise once the spring has settled (Sec. 4.1).
         if self.state == COMPUTE_COM:
             self._wn += 1
@@ -548,10 +588,13 @@ class ContactDetector:
         win.append((t, force_n))
         while win and t - win[0][0] > c.steady_window_s:
             win.popleft()
-        n = len(win)
-        if n < 6 or t - win[0][0] < 0.9 * c.steady_window_s:
+        if len(win) < 6 or t - win[0][0] < 0.9 * c.steady_window_s:
             return False
-        values = [v for _, v in win]
+        # A glitch neither makes nor breaks a steady window (see _inliers).
+        values = self._inliers([v for _, v in win])
+        n = len(values)
+        if n < 6:
+            return False
         half = n // 2
         m1 = sum(values[:half]) / half
         m2 = sum(values[half:]) / (n - half)
@@ -562,8 +605,15 @@ class ContactDetector:
         return abs(m2 - m1) < tol
 
     def _learn_offset(self) -> None:
-        """Take the steady window as the foot in the air: its mean is the offset."""
-        values = [v for _, v in self._win]
+        """Take the steady window as the foot in the air: its mean is the offset.
+
+        The mean and the noise of the window's samples but its glitches (see _inliers),
+        counted ``air_glitch``.
+        """
+        window = [v for _, v in self._win]
+        values = self._inliers(window)
+        if len(values) < len(window):
+            self.counts['air_glitch'] += len(window) - len(values)
         n = len(values)
         mean = sum(values) / n
         self._wn = n

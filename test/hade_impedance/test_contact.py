@@ -89,6 +89,44 @@ def test_threshold_learned_from_in_air_noise():
     assert det.step_index == 1
 
 
+@pytest.mark.parametrize('glitch_at', [150, 300, 1050, 1100])
+def test_a_single_glitch_in_the_air_loses_no_contact(glitch_at):
+    # Two contacts (touchdowns at samples 400 and 1800), 0.2 N of noise; one -300 N sample in
+    # the first swing after the initialization window (150, 300) or in the window that learns
+    # the offset again after the first lift-off (1050, 1100). It inflated the in-air noise, and
+    # the threshold (5 sigma) ended near 180 N, above every contact: none was detected again.
+    forces = np.concatenate([_trace(noise=0.2, seed=3), _trace(noise=0.2, seed=4)])
+    clean = ContactDetector(ContactConfig())
+    reference = _run(clean, forces)
+    assert [(ev, i - back) for ev, i, back in reference][::2] == [
+        (EV_TOUCHDOWN, 400), (EV_TOUCHDOWN, 1800)]
+    forces[glitch_at] -= 300.0
+    det = ContactDetector(ContactConfig())
+    assert _run(det, forces) == reference
+    assert det.threshold_n == clean.threshold_n == 2.0
+    assert det.offset_n == pytest.approx(clean.offset_n, abs=0.05)
+    assert det.counts['air_glitch'] == 1
+
+
+@pytest.mark.parametrize('glitch_at', [720, 760])
+def test_a_glitch_in_the_first_offset_window_loses_no_contact(glitch_at):
+    # HADE at power-up: the encoder reads 0 with the leg resting under 98 N; lifted, it reads
+    # -98 N from sample 700, where the first in-air offset is learned. One -300 N sample in
+    # that window made it steady early and set the threshold near 150 N: the contact that
+    # follows (touchdown at 1300, 80 N) was never detected.
+    load = 98.1
+    forces = [0.0] * 300 + list(np.linspace(0, -load, 400)) + [-load] * 600
+    forces += list(-load + 80 * np.sin(np.pi * np.arange(600) / 600)) + [-load] * 400
+    forces = np.array(forces) + 0.05 * np.random.default_rng(1).normal(size=len(forces))
+    forces[glitch_at] -= 300.0
+    det = ContactDetector(ContactConfig(initial_phase='contact', initial_load_n=load))
+    events = [(ev, i - back) for ev, i, back in _run(det, forces)]
+    assert [ev for ev, _ in events] == [EV_LIFTOFF, EV_TOUCHDOWN, EV_LIFTOFF]
+    assert events[1][1] == pytest.approx(1300, abs=3)
+    assert det.offset_n == pytest.approx(-load, abs=0.1) and det.threshold_n == 2.0
+    assert det.counts['air_glitch'] == 1
+
+
 def test_initial_contact_with_incremental_offset():
     # HADE: the encoder is zeroed with the leg resting under 98 N; in the air it reads -98 N.
     load = 98.1

@@ -122,6 +122,33 @@ def test_a_single_glitch_in_the_initialization_window_loses_nothing(clean):
     assert all(e.stiffness == pytest.approx(K, rel=0.01) for e in ident.results)
 
 
+@pytest.mark.parametrize('at', [60, 100, 290, 720])
+def test_a_single_glitch_in_the_air_loses_nothing(clean, at):
+    # After the initialization window (60-290 ms: the first swing; 720: the window after the
+    # first lift-off that learns the offset again) one -300 N sample inflated the in-air noise
+    # and set the threshold near 180 N, above every contact: 0 contacts, exit 0.
+    t, f, d, _ = clean
+    f = f.copy()
+    f[at] -= 300.0
+    ident = _identify(t, f, d)
+    assert ident.detector.counts['air_glitch'] == 1
+    assert [e.status for e in ident.results] == [STATUS_FINAL] * 3
+    assert all(e.stiffness == pytest.approx(K, rel=0.01) for e in ident.results)
+
+
+def test_sparse_negative_glitches_lose_nothing(clean):
+    t, f, d, _ = clean
+    f = f.copy()
+    # 0.5 % of the samples, in the air and in contact: 31 (initialization), 88, 112, 204 ms
+    # (the first swing), 540, 550 ms (the first contact), ...
+    hit = np.random.default_rng(5).random(len(f)) < 0.005
+    assert np.nonzero(hit)[0][:4].tolist() == [31, 88, 112, 204]
+    f[hit] -= 300.0
+    ident = _identify(t, f, d)
+    assert [e.status for e in ident.results] == [STATUS_FINAL] * 3
+    assert all(e.stiffness == pytest.approx(K, rel=0.01) for e in ident.results)
+
+
 def test_extreme_scales_are_never_published_as_final(clean):
     t, f, d, _ = clean
     huge = _identify(t, f * 1e290, d)                  # beyond any force sensor: refused
