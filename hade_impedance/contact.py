@@ -36,7 +36,10 @@ that the leg was in the air at start (``started_in_air``: the start reading is t
 contact it saw is not identified); and a force steady far below a learned offset (more than
 ``max(min_threshold_n, initial_load_n / 4)`` and the threshold of that moment) shows that the
 offset was learned on the ground (``offset_relearned``). At most the first contact after the
-start is lost.
+start is lost, and counted so: with ``started_in_air`` it is the contact the detector saw as
+the leg standing (a leg in the air whose force reads above the threshold at the start, as with
+a force offset, in ``'auto'``), which is never silently lost (``legged-terrain identify`` reports
+it).
 
 Touchdown: ``force - offset > threshold_on`` for ``debounce_samples`` consecutive samples.
 Lift-off: ``force - offset < hysteresis * threshold_on`` for ``debounce_samples`` samples

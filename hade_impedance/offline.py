@@ -12,7 +12,7 @@ without a single usable row, is an error.
 
 from collections import Counter
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import io
 import json
 import math
@@ -50,13 +50,28 @@ class ContactData:
     total_rows: int
 
 
+# Counts of the contact detector that mean contacts seen but not identified: a leg taken as
+# standing at the start that was in the air (its first contact ended before the in-air offset
+# was known), an offset learned with the foot on the ground (contacts before it missed).
+NOT_IDENTIFIED_COUNTS = ('started_in_air', 'offset_relearned')
+# Counts of the contact detector that are samples kept out of the in-air force statistics.
+DETECTOR_DROPPED_COUNTS = ('initialization_glitch', 'air_glitch')
+
+
 @dataclass(frozen=True)
 class OfflineResult:
-    """Estimates of a whole recording and the counts of what was dropped."""
+    """Estimates of a whole recording and the counts of what was dropped.
+
+    ``dropped`` counts samples by reason (the identifier's and the contact detector's
+    ``initialization_glitch`` and ``air_glitch``); ``not_identified`` counts the detector's
+    events that lost contacts (:data:`NOT_IDENTIFIED_COUNTS`, when they happened): no contact
+    is lost without one.
+    """
 
     estimates: tuple[Estimate, ...]
     dropped: dict[str, int]
     samples: int
+    not_identified: dict[str, int] = field(default_factory=dict)
 
     @property
     def final(self) -> tuple[Estimate, ...]:
@@ -156,10 +171,14 @@ def identify(data: ContactData, config: IdentificationConfig, leg: str = 'leg') 
     ident.push_arrays(t, force, delta, delta_dot)
     ident.finish()
     dropped.update(ident.counts)
+    detector = ident.detector.counts
+    dropped.update({k: detector[k] for k in DETECTOR_DROPPED_COUNTS if detector[k]})
     if data.skipped_rows:
         dropped['unparsable_row'] += data.skipped_rows
     return OfflineResult(estimates=tuple(ident.results), dropped=dict(dropped),
-                         samples=len(data.t))
+                         samples=len(data.t),
+                         not_identified={k: detector[k] for k in NOT_IDENTIFIED_COUNTS
+                                         if detector[k]})
 
 
 def _clean(value: object) -> object:
@@ -183,5 +202,6 @@ def format_records(estimates: tuple[Estimate, ...] | list[Estimate], fmt: str) -
     return out.getvalue()
 
 
-__all__ = ['RECORD_FIELDS', 'REQUIRED_COLUMNS', 'ContactData', 'OfflineResult',
+__all__ = ['DETECTOR_DROPPED_COUNTS', 'NOT_IDENTIFIED_COUNTS', 'RECORD_FIELDS',
+           'REQUIRED_COLUMNS', 'ContactData', 'OfflineResult',
            'auto_threshold_n', 'format_records', 'identify', 'read_contact_csv']

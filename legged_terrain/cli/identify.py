@@ -28,7 +28,9 @@ def register(subparsers: Any) -> None:
                     'unreliable (it failed a check: saturated force, stuck displacement, '
                     'normalized error above 0.5, k <= 0, b < 0, unknown std, implausible k, delta '
                     'moving over more than 0.5 m; '
-                    'the reason says which; never converged); rejected (no estimate).')
+                    'the reason says which; never converged); rejected (no estimate). A '
+                    'contact seen but not identified (a leg taken as standing at the start that '
+                    'was in the air) is counted and explained on standard error.')
     p.add_argument('input', metavar='INPUT.csv', help='the recording')
     p.add_argument('--rate', type=FINITE, default=200.0, metavar='HZ',
                    help='identification rate, Hz (default 200)')
@@ -108,7 +110,22 @@ def run_identify(args: argparse.Namespace) -> int:
         summary += ' (' + ', '.join(f'{n} {name}' for name, n in by_status.items()) + ')'
     if result.dropped:
         summary += '; dropped: ' + ', '.join(f'{k}={v}' for k, v in sorted(result.dropped.items()))
+    lost = result.not_identified
+    if lost:
+        summary += '; not identified: ' + ', '.join(f'{k}={v}' for k, v in sorted(lost.items()))
     print(f'legged-terrain identify: {summary}', file=sys.stderr)
+    if lost.get('started_in_air'):
+        print('legged-terrain identify: note: the first contact was not identified '
+              '(started_in_air): the force at the start was above the touchdown threshold, so '
+              'the leg was taken as standing on the ground, but it came back there, steady, '
+              'after a contact: the leg was in the air (a force offset in the air?) and that '
+              'contact ended before its in-air force was known. If the leg was in the air at '
+              'the start, rerun with --initial-phase swing', file=sys.stderr)
+    if lost.get('offset_relearned'):
+        print('legged-terrain identify: note: the in-air force offset was learned again '
+              f"{lost['offset_relearned']} time(s) (offset_relearned: the force stayed, steady, "
+              'far below it: it had been learned with the foot on the ground); contacts before '
+              'may not have been detected', file=sys.stderr)
     data_hz = data_rate_hz(data.t)
     if data_hz < 0.99 * args.rate:
         print(f"legged-terrain identify: note: --rate {args.rate:g} Hz is above the data's "

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from hade_impedance import offline
+from hade_impedance.contact import ContactConfig
 from hade_impedance.errors import InputFormatError
+from hade_impedance.identification import IdentificationConfig
 from legged_terrain.cli import identify as cli
 
 
@@ -141,13 +143,36 @@ def test_foot_never_leaves_the_ground(tmp_path, capsys):
     assert 'no contact detected' in err
 
 
+def test_a_force_offset_in_the_air_loses_no_contact_silently(tmp_path, recording, capsys):
+    # +3 N on every sample: the force at the start is above the 2 N threshold, so the leg is
+    # taken as standing; it comes back, steady, to that force after the first contact: it was
+    # in the air (started_in_air), and that contact (0.3-0.7 s) ended before the in-air offset
+    # was known. It had no record and no reason; now it is counted and explained.
+    t, f, d, _ = recording(k=3000.0, b=20.0, fs=1000.0, noise_n=0.2)
+    path = tmp_path / 'offset.csv'
+    _write_csv(path, t, f + 3.0, d)
+    data = offline.read_contact_csv(path)
+    result = offline.identify(data, IdentificationConfig(contact=ContactConfig(
+        min_threshold_n=offline.auto_threshold_n(data.force))))
+    assert result.not_identified == {'started_in_air': 1}
+    assert [round(e.t_start, 1) for e in result.estimates] == [1.0, 1.7]
+    status, out, err = _run_cli(['identify', str(path)], capsys)
+    assert status == 0 and len(out.strip().splitlines()) == 3
+    assert '2 contacts (2 final); not identified: started_in_air=1' in err
+    assert 'first contact was not identified' in err and '--initial-phase swing' in err
+    # Told that the leg starts in the air, every contact is identified.
+    status, out, err = _run_cli(['identify', str(path), '--initial-phase', 'swing'], capsys)
+    records = [line.split(',') for line in out.strip().splitlines()[1:]]
+    assert status == 0 and [r[1] for r in records] == ['final'] * 3
+    assert all(float(r[4]) == pytest.approx(3000.0, rel=0.01) for r in records)
+    assert 'not identified' not in err
+
+
 def test_read_from_stream_and_rejected_records_have_no_numbers():
     text = 't,force,delta\n' + '\n'.join(
         f'{i * 0.001},{50.0 if 200 <= i < 204 else 0.0},{0.01 if 200 <= i < 204 else 0.0}'
         for i in range(400))
     data = offline.read_contact_csv(io.StringIO(text))
-    from hade_impedance.contact import ContactConfig
-    from hade_impedance.identification import IdentificationConfig
     result = offline.identify(data, IdentificationConfig(contact=ContactConfig(
         initial_phase='auto')))
     assert len(result.estimates) == 1 and result.final == ()
