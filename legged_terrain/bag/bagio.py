@@ -8,7 +8,8 @@
   is wrong when it cannot be read. Topics whose type cannot be decoded are listed with the
   reason. ``messages`` yields CDR bytes in bag-time order, read per storage file: MCAP by
   reading the chunks the summary indexes (``method='chunks'``, per the MCAP specification) or
-  with mcap's ``iter_messages``, sqlite3 with rosbags (``method='rosbags'``).
+  with mcap's ``iter_messages``, sqlite3 with rosbags (``method='rosbags'``); every MCAP chunk's
+  CRC is checked by both methods, a mismatch is the same ``BagError``.
 - ``BagWriter``: writes a rosbag2 bag (MCAP by default through mcap's ``Writer``, sqlite3 by
   rosbags' ``Writer``; metadata version 9) with the message definitions of every type inside,
   so that the real ``ros2 bag`` tools and any MCAP reader can open and decode it; ``flush``
@@ -557,6 +558,8 @@ class BagReader:
         ``method``: 'chunks' reads MCAP chunks through their summary's index (``BagError``
         when the bag is not MCAP with a summary), 'rosbags' the libraries' message readers
         (mcap's ``iter_messages``, rosbags' sqlite3 reader), 'auto' chunks when possible.
+        Every method checks the CRC of each MCAP chunk it reads (one not computed, 0, is not):
+        a mismatch is a ``BagError`` naming the file and the chunk.
         """
         self._opened()
         if method not in READ_METHODS:
@@ -623,12 +626,7 @@ class BagReader:
                        stop: int) -> Iterator[BagMessage]:
         """Yield the messages of one storage file through the libraries' message readers."""
         if path.suffix == '.mcap':
-            with path.open('rb') as stream:
-                for _, channel, message in make_reader(stream).iter_messages(
-                        topics=sorted(wanted), starting_at=start,
-                        ending_before=stop if stop < 2**63 else None, log_time_order=True):
-                    yield BagMessage(channel.topic, self._topics[channel.topic].msgtype,
-                                     message.log_time, message.data)
+            yield from self._mcap_messages(path, wanted, start, stop)
             return
         decompress = None
         if self._opened().compression_mode == 'message':
@@ -643,6 +641,62 @@ class BagReader:
                     connections, start, stop if stop < 2**63 else None):
                 yield BagMessage(connection.topic, self._topics[connection.topic].msgtype,
                                  timestamp, decompress(data) if decompress else bytes(data))
+
+    def _mcap_messages(self, path: Path, wanted: set[str], start: int,
+                       stop: int) -> Iterator[BagMessage]:
+        """Yield the messages of one MCAP file through mcap's reader, every CRC checked.
+
+        mcap's seeking reader checks the CRC of each chunk it reads when asked to; without a
+        summary indexing the chunks it reads the file from its start with a non-seeking
+        reader that it does not ask to: that one is made here, checking the chunks' and the
+        data section's CRCs. A CRC that does not match, or a chunk that does not decompress, is
+        a ``BagError`` worded as ``read_chunk``'s.
+        """
+        from mcap.reader import NonSeekingReader
+        from mcap.stream_reader import CRCValidationError
+
+        try:
+            import zstandard
+
+            undecompressable: tuple[type[Exception], ...] = (zstandard.ZstdError,)
+        except ImportError:
+            undecompressable = ()
+        ending = stop if stop < 2**63 else None
+        with path.open('rb') as stream:
+            reader: Any = make_reader(stream, validate_crcs=True)
+            summary = reader.get_summary()
+            if summary is None or not summary.chunk_indexes:
+                stream.seek(0)
+                reader = NonSeekingReader(stream, validate_crcs=True)
+            try:
+                for _, channel, message in reader.iter_messages(
+                        topics=sorted(wanted), starting_at=start, ending_before=ending,
+                        log_time_order=True):
+                    yield BagMessage(channel.topic, self._topics[channel.topic].msgtype,
+                                     message.log_time, message.data)
+            except CRCValidationError as error:
+                raise BagError(_crc_failure(path, error.record, summary)) from error
+            except undecompressable as error:
+                raise BagError(f'{path}: a chunk cannot be read ({error}): the file is '
+                               'corrupt') from error
+
+
+def _crc_failure(path: Path, record: Any, summary: Any) -> str:
+    """Return the one-line error of an MCAP ``record`` (Chunk, DataEnd) failing its CRC check.
+
+    A chunk is named by its offset, as ``read_chunk`` names it, when ``summary`` indexes one
+    chunk of the same times and size.
+    """
+    from mcap.records import Chunk
+
+    if not isinstance(record, Chunk):
+        return f'{path}: its data section fails its CRC check: the file is corrupt'
+    offsets = [index.chunk_start_offset for index in (summary.chunk_indexes if summary else [])
+               if (index.message_start_time, index.message_end_time, index.uncompressed_size)
+               == (record.message_start_time, record.message_end_time,
+                   record.uncompressed_size)]
+    where = f'the chunk at byte {offsets[0]}' if len(offsets) == 1 else 'a chunk'
+    return f'{path}: {where} fails its CRC check: the file is corrupt'
 
 
 def inspect(path: str | os.PathLike[str]) -> BagInfo:

@@ -4,6 +4,7 @@ from pathlib import Path
 import shutil
 
 import pytest
+from support.bags import flipped_copy
 
 from legged_terrain.bag import bagio
 from legged_terrain.bag.bagio import BagError, BagReader, BagWriter
@@ -214,8 +215,8 @@ def test_rosbags_written_joint_state_and_wrench(shared_data, name):
 
 # ---------------------------------------------------------------- reading by chunks
 
-SAMPLE_BAGS = sorted(p for p in (Path(__file__).resolve().parents[3] / 'bags').iterdir()
-                     if (p / 'metadata.yaml').is_file())
+SAMPLE_DIR = Path(__file__).resolve().parents[3] / 'bags'
+SAMPLE_BAGS = sorted(p for p in SAMPLE_DIR.iterdir() if (p / 'metadata.yaml').is_file())
 ROBOT_BAGS = [next(p for p in SAMPLE_BAGS if p.name.startswith(robot))
               for robot in ('frog', 'generic', 'hade')]
 """One sample bag per robot: the bags of one robot come from one writer with the same topics,
@@ -312,3 +313,50 @@ def test_a_corrupt_chunk_is_a_bag_error_naming_file_and_chunk(tmp_path, compress
     text = str(caught.value)
     assert str(storage) in text and f'chunk at byte {chunk.chunk_start_offset}' in text
     assert 'corrupt' in text and (compress or 'CRC' in text)
+
+
+@pytest.mark.parametrize('method', bagio.READ_METHODS)
+def test_a_bit_flipped_sample_bag_fails_its_crc_check_by_every_read_method(tmp_path, method):
+    """Issue 19: with one bit of a chunk of bags/hade_box flipped, the 'rosbags' method (mcap's
+    reader) read it without a word and gave other estimates; every method now says so."""
+    bag, offset = flipped_copy(SAMPLE_DIR / 'hade_box', tmp_path / 'flipped')
+    with BagReader(bag) as reader, pytest.raises(BagError) as caught:
+        for _ in reader.messages(method=method):
+            pass
+    assert str(caught.value) == (f'{bag / "hade_box.mcap"}: the chunk at byte {offset} fails '
+                                 'its CRC check: the file is corrupt')
+
+
+def _unindexed_mcap(path, count=5):
+    """Write a bare MCAP file of ``count`` ground truths without chunk indexes in its summary."""
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    store = bagio.make_typestore()
+    definition, digest = bagio.message_definition(store, GT)
+    with path.open('wb') as stream:
+        writer = Writer(stream, index_types=IndexType.NONE, compression=CompressionType.NONE)
+        writer.start(profile='ros2', library='test')
+        schema = writer.register_schema(GT, 'ros2msg', definition.encode())
+        channel = writer.register_channel('/ground_truth/terrain', 'cdr', schema,
+                                          {'topic_type_hash': digest})
+        for i in range(count):
+            raw = bytes(store.serialize_cdr(_ground_truth(store, sec=3 + i), GT))
+            writer.add_message(channel, i, raw, i)
+        writer.finish()
+    return path
+
+
+@pytest.mark.parametrize('method', ['auto', 'rosbags'])
+def test_an_mcap_without_chunk_indexes_has_its_crcs_checked_too(tmp_path, method):
+    """mcap's reader reads such a file from its start without checking the CRCs it was asked
+    to check; the reader checks them there too."""
+    path = _unindexed_mcap(tmp_path / 'bare.mcap')
+    with BagReader(path) as reader:
+        assert not reader.can_read_chunks()
+        assert len(list(reader.messages(method=method))) == 5
+    data = bytearray(path.read_bytes())
+    data[data.index(b'sand')] ^= 0x01
+    path.write_bytes(bytes(data))
+    with BagReader(path) as reader, pytest.raises(BagError) as caught:
+        list(reader.messages(method=method))
+    assert str(caught.value) == f'{path}: a chunk fails its CRC check: the file is corrupt'

@@ -11,7 +11,7 @@ import sys
 import time
 
 import pytest
-from support.bags import read_records, write_records
+from support.bags import flipped_copy, read_records, write_records
 
 from legged_terrain.bag import bagio
 from legged_terrain.cli.main import main
@@ -77,6 +77,20 @@ def test_process_refuses_an_existing_output_and_a_path_that_is_no_bag(tmp_path, 
     with pytest.raises(ValueError, match='unknown method'):
         process(str(BAG), str(tmp_path / 'o'), method='fastest')
     assert not (tmp_path / 'o').exists()
+
+
+@pytest.mark.parametrize('reader', ['auto', 'columns', 'chunks', 'rosbags'])
+def test_process_of_a_bit_flipped_bag_fails_its_crc_check_by_every_reader(tmp_path, capsys,
+                                                                          reader):
+    """Issue 19: one bit flipped in a chunk of bags/hade_box; --reader rosbags gave rc 0 and
+    other estimates, the other readers refused the bag: now every reader refuses it alike."""
+    bag, offset = flipped_copy(BAG, tmp_path / 'flipped')
+    out = tmp_path / 'out'
+    assert main(['process', str(bag), '--out', str(out), '--reader', reader, '--quiet']) == 1
+    assert capsys.readouterr().err == (
+        f'legged-terrain process: error: {bag / "hade_box.mcap"}: the chunk at byte {offset} '
+        'fails its CRC check: the file is corrupt\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['flipped']
 
 
 def test_process_refuses_a_csv_folder_it_could_not_write_before_the_run(tmp_path, capsys):
