@@ -14,13 +14,16 @@ std_msgs/Header (``stamp_source`` 'header', default: the replay schedule is then
 otherwise the node's clock at receipt (set ``use_sim_time`` when a source publishes /clock).
 
 The bag is closed cleanly (summary, index and metadata.yaml written) on SIGINT, SIGTERM and
-shutdown; nothing given to the recorder is lost. Besides, what was received is flushed at least
-every ``flush_interval_s`` and every ``flush_messages`` messages (MCAP: the chunk in progress
-finished and written to the file; sqlite3: the transaction committed), so that a recorder
-killed without warning (SIGKILL, the OOM killer) leaves everything up to its last flush:
-``legged-terrain bag recover BAG`` turns what it left into a closed bag (an sqlite3 file is
-also readable as is, by its path). An output that cannot be created, or a write that fails,
-stops the recorder with an error (exit status 1), never a recorder that runs recording nothing.
+shutdown; nothing given to the recorder is lost. At the close one warning line names what got
+nothing: the patterns no published topic matched (when the topics were chosen, or when nothing was
+recorded at all: then also that no bag was written) and the topics no message came on. Besides,
+what was received is flushed at least every ``flush_interval_s`` and every ``flush_messages``
+messages (MCAP: the chunk in progress finished and written to the file; sqlite3: the transaction
+committed), so that a recorder killed without warning (SIGKILL, the OOM killer) leaves everything
+up to its last flush: ``legged-terrain bag recover BAG`` turns what it left into a closed bag (an
+sqlite3 file is also readable as is, by its path). An output that cannot be created, or a write
+that fails, stops the recorder with an error (exit status 1), never a recorder that runs recording
+nothing.
 
 Parameters:
     output (str, read-only): bag directory to create at the first recorded topic;
@@ -129,6 +132,8 @@ class Recorder(Node):
         namespace = self.get_namespace().rstrip('/')
         self.patterns = [p if p.startswith('/') else f'{namespace}/{p}'
                          for p in g('topics').value if p.strip()]
+        self._chosen = list(g('topics').value) != DEFAULT_TOPICS
+        """True when the topics were chosen (not the defaults): each is then expected."""
         try:
             # Opened (the directory created) at the first recorded topic.
             self.writer = BagWriter(output, storage=storage,
@@ -142,6 +147,7 @@ class Recorder(Node):
         self.failed: str | None = None
         """Why the recorder cannot record (the bag cannot be created or written), or None."""
         self._closed = False
+        self._told = False
         self.path = self.writer.path
         self._recorded: dict[str, object] = {}
         self._header: dict[str, bool] = {}
@@ -256,8 +262,36 @@ class Recorder(Node):
         """Return the number of messages written per topic."""
         return dict(self.writer.counts)
 
+    def unrecorded(self) -> str:
+        """Return one line saying what the recording got nothing from, or '' when nothing lacks.
+
+        Nothing recorded at all: the patterns no published topic matched, the topics no
+        message came on, and that no bag was written (or that the bag holds no message).
+        Otherwise the topics subscribed to that no message came on and, when the topics were
+        chosen (not the defaults), the patterns no topic matched.
+        """
+        recorded = [t for t, s in self._recorded.items() if s is not None]
+        counts = self.writer.counts
+        empty = sorted(t for t in recorded if not counts.get(t))
+        unmatched = [] if self.all_topics else [
+            p for p in self.patterns if not any(fnmatch.fnmatchcase(t, p) for t in recorded)]
+        parts = [f'no message came on {", ".join(empty)}'] if empty else []
+        if not self.received:
+            if not recorded:
+                parts.append('no topic was published on the graph' if self.all_topics
+                             else f'no topic matching {", ".join(self.patterns)} was published '
+                                  'on the graph')
+            elif unmatched:
+                parts.append(f'no topic matching {", ".join(unmatched)} was published')
+            where = (f'the bag {self.path} holds no message' if self.path.exists()
+                     else f'no bag was written at {self.path}')
+            return f'nothing recorded: {"; ".join(parts)}; {where}'
+        if unmatched and self._chosen:
+            parts.append(f'no topic matching {", ".join(unmatched)} was published')
+        return f'nothing recorded from some topics: {"; ".join(parts)}' if parts else ''
+
     def close(self) -> None:
-        """Close the bag (idempotent)."""
+        """Close the bag (idempotent); say what the recording got nothing from (one line)."""
         self._closed = True
         if self.writer.is_open:
             try:
@@ -266,6 +300,11 @@ class Recorder(Node):
                 self._fail(f'cannot close bag {self.path}: {error}')
                 return
             self.get_logger().info(f'bag closed: {self.path} ({self.received} messages)')
+        if not self._told and self.failed is None:
+            self._told = True
+            line = self.unrecorded()
+            if line:
+                self.get_logger().warn(line)
 
     def destroy_node(self) -> None:
         """Close the bag cleanly, then destroy the node."""

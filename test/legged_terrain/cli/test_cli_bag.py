@@ -71,6 +71,39 @@ def test_bag_play_front_end_refuses_an_unreadable_bag(tmp_path):
     assert 'no such file' in result.stderr
 
 
+@pytest.mark.ros
+def test_bag_record_of_a_topic_nobody_publishes_says_nothing_was_recorded(tmp_path):
+    """Issue 19: after 'recording to OUT' and SIGINT it exited 0 without a bag or a word."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / 'out'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'legged_terrain.cli.main', 'bag', 'record', '-o', str(out),
+         '--topics', '/nonexistent_topic'], cwd=tmp_path, env=dict(os.environ),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        started = ''
+        while 'recording to' not in started and process.poll() is None:
+            started = process.stderr.readline()
+        assert f'recording to {out} (mcap)' in started
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 0, err
+    assert not out.exists()
+    lines = [line for line in err.splitlines() if 'nothing recorded' in line]
+    assert len(lines) == 1 and lines[0].endswith(
+        f'nothing recorded: no topic matching /nonexistent_topic was published on the graph; '
+        f'no bag was written at {out}'), err
+    assert 'Traceback' not in err
+
+
 def _chatter_bag(path):
     """Write a closed bag of 200 std_msgs/String on /chatter in chunks of 512 bytes."""
     from legged_terrain.bag import bagio

@@ -90,6 +90,44 @@ def test_recorder_in_process_records_inputs_and_latched_topics(rclpy_context, tm
     _check_bag(bag, 50)
 
 
+def test_recorder_names_the_chosen_topics_it_got_nothing_from(rclpy_context, tmp_path,
+                                                               spin_until):
+    """Issue 19: a recording of a topic nobody published ended without a word."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from legged_terrain.ros import qos
+    from legged_terrain.sources.recorder import Recorder
+
+    source = Node('source', context=rclpy_context)
+    states = source.create_publisher(JointState, 'joint_states', qos.SENSOR_PUB)
+    silent = source.create_publisher(JointState, 'silent', qos.SENSOR_PUB)
+    bag = tmp_path / 'bag'
+    recorder = Recorder(context=rclpy_context, parameter_overrides=[
+        Parameter('output', value=str(bag)), Parameter('discovery_period_s', value=0.05),
+        Parameter('topics', value=['joint_states', 'silent', '/absent*'])])
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(source)
+    executor.add_node(recorder)
+    try:
+        assert spin_until(executor, lambda: states.get_subscription_count() == 1
+                          and silent.get_subscription_count() == 1)
+        assert recorder.unrecorded() == (
+            'nothing recorded: no message came on /joint_states, /silent; no topic matching '
+            f'/absent* was published; the bag {bag} holds no message')
+        for message in _states(5):
+            states.publish(message)
+        assert spin_until(executor, lambda: recorder.counts.get('/joint_states') == 5)
+        assert recorder.unrecorded() == ('nothing recorded from some topics: no message came '
+                                         'on /silent; no topic matching /absent* was published')
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+        executor.shutdown()
+
+
 @pytest.mark.parametrize('storage,compress', [('sqlite3', False), ('mcap', True)])
 def test_recorder_other_storage_and_compression(rclpy_context, tmp_path, spin_until, storage,
                                                 compress):
