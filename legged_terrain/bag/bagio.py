@@ -173,6 +173,40 @@ class BagInfo:
         return max(0, self.end_ns - self.start_ns) / 1e9
 
 
+def count_inconsistency(info: BagInfo, metadata: dict[str, Any] | None = None) -> str:
+    """Return what is inconsistent in a bag's counts and times, or '' when nothing is.
+
+    ``info`` is what the reader found (rosbags reads the counts from metadata.yaml when there is
+    one); ``metadata`` is metadata.yaml's rosbag2_bagfile_information, when there is one.
+    Counts are never negative; the topics' counts add up to the bag's, and so do the files'
+    in metadata.yaml; the end is not before the start.
+    """
+    counts = [(f'topic {t.name}', t.count) for t in info.topics]
+    for what, count in [('message count', info.message_count), *counts]:
+        if not isinstance(count, int) or count < 0:
+            return f'{what} is {count!r}, expected a count >= 0'
+    if info.topics and sum(c for _, c in counts) != info.message_count:
+        return (f"message count {info.message_count} differs from the sum of the topics' "
+                f'{sum(c for _, c in counts)}')
+    if info.message_count and info.end_ns < info.start_ns:
+        return f'the end ({info.end_ns} ns) is before the start ({info.start_ns} ns)'
+    if not isinstance(metadata, dict):
+        return ''
+    declared = metadata.get('message_count')
+    if declared is not None and declared != info.message_count:
+        return (f'metadata.yaml says message_count {declared!r}, its topics hold '
+                f'{info.message_count}')
+    files = metadata.get('files')
+    if isinstance(files, list) and files and all(isinstance(f, dict) for f in files):
+        per_file = [f.get('message_count') for f in files]
+        if any(not isinstance(c, int) or c < 0 for c in per_file):
+            return f'metadata.yaml file message counts {per_file} are not counts >= 0'
+        if sum(per_file) != info.message_count:
+            return (f"metadata.yaml files' message counts add up to {sum(per_file)}, its "
+                    f'topics hold {info.message_count}')
+    return ''
+
+
 def _parse_definition(msgdef: Any, msgtype: str) -> dict[str, Any]:
     if msgdef.format == MessageDefinitionFormat.MSG:
         return dict(get_types_from_msg(msgdef.data, msgtype))
@@ -336,7 +370,8 @@ class BagReader:
 
     Use as a context manager; ``open`` raises ``BagError`` saying why a bag cannot be read:
     missing path, no metadata.yaml (not a bag, or one still being written), unknown storage or
-    serialization format, truncated or corrupt storage files.
+    serialization format, truncated or corrupt storage files, counts that do not add up
+    (``count_inconsistency``: every command reading a bag refuses the same bags).
     """
 
     def __init__(self, path: str | os.PathLike[str], typestore: Any = None) -> None:
@@ -376,15 +411,25 @@ class BagReader:
             self.close()
             raise BagError(f'cannot read bag {path}: its storage files are compressed whole '
                            "(compression mode 'file'); decompress them first")
-        self._files = self._storage_files()
+        information = self._metadata()
+        self._files = self._storage_files(information)
         self._topics = self._check_topics(reader)
+        problem = count_inconsistency(self.info(), information)
+        if problem:
+            self.close()
+            raise BagError(f'{path}: the bag metadata is inconsistent: {problem}')
 
-    def _storage_files(self) -> list[Path]:
-        """Return the storage files, in metadata.yaml's order (split bags)."""
+    def _metadata(self) -> dict[str, Any] | None:
+        """Return metadata.yaml's rosbag2_bagfile_information, None for a bare storage file."""
         if self.path.is_file():
-            return [self.path]
+            return None
         text = (self.path / 'metadata.yaml').read_text(encoding='utf-8')
-        information = yaml.safe_load(text)['rosbag2_bagfile_information']
+        return yaml.safe_load(text)['rosbag2_bagfile_information']
+
+    def _storage_files(self, information: dict[str, Any] | None) -> list[Path]:
+        """Return the storage files, in metadata.yaml's order (split bags)."""
+        if information is None:
+            return [self.path]
         files = []
         for relative in information.get('relative_file_paths') or []:
             candidate = self.path / relative
@@ -1318,8 +1363,8 @@ __all__ = [
     'BAG_VERSION', 'CONTRACT_TYPES', 'add_contract_topics', 'write_ground_truth',
     'write_sample', 'BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagTopic', 'BagWriter',
     'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'READ_METHODS', 'STORAGES',
-    'chunk_messages', 'custom_type_definitions', 'dump_yaml', 'header_stamp_ns', 'inspect',
-    'is_latched', 'make_qos', 'make_typestore', 'message_definition', 'msg_definition_dirs',
-    'read_chunk', 'recover', 'Recovery', 'starts_with_header', 'storage_file',
-    'with_dependencies',
+    'chunk_messages', 'count_inconsistency', 'custom_type_definitions',
+    'dump_yaml', 'header_stamp_ns', 'inspect', 'is_latched', 'make_qos', 'make_typestore',
+    'message_definition', 'msg_definition_dirs', 'read_chunk', 'recover', 'Recovery',
+    'starts_with_header', 'storage_file', 'with_dependencies',
 ]

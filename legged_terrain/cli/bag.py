@@ -8,7 +8,6 @@ file without its summary, an sqlite3 file with an open transaction) into the clo
 """
 
 import argparse
-from pathlib import Path
 import sys
 from typing import Any
 
@@ -30,10 +29,6 @@ def _info(args: argparse.Namespace) -> int:
             info = reader.info()
     except BagError as error:
         print(f'error: {error}', file=sys.stderr)
-        return 1
-    problem = _inconsistency(args.path, info)
-    if problem:
-        print(f'error: {args.path}: the bag metadata is inconsistent: {problem}', file=sys.stderr)
         return 1
     print(f'path:      {info.path}')
     print(f'storage:   {info.storage}')
@@ -61,53 +56,6 @@ def _info(args: argparse.Namespace) -> int:
             print(f'  {topic.name:<{width}}  {topic.msgtype:<{type_width}}  '
                   f'{topic.count:>8}{note}')
     return 0
-
-
-def _inconsistency(path: str, info: Any) -> str:
-    """Return what is inconsistent in a bag's counts (and its metadata.yaml), or ''.
-
-    Counts are never negative; the topics' counts add up to the bag's, and so do the files'
-    in metadata.yaml; the end is not before the start.
-    """
-    counts = [(f'topic {t.name}', t.count) for t in info.topics]
-    for what, count in [('message count', info.message_count), *counts]:
-        if not isinstance(count, int) or count < 0:
-            return f'{what} is {count!r}, expected a count >= 0'
-    if info.topics and sum(c for _, c in counts) != info.message_count:
-        return (f"message count {info.message_count} differs from the sum of the topics' "
-                f'{sum(c for _, c in counts)}')
-    if info.message_count and info.end_ns < info.start_ns:
-        return f'the end ({info.end_ns} ns) is before the start ({info.start_ns} ns)'
-    return _metadata_inconsistency(Path(path) / 'metadata.yaml', info.message_count)
-
-
-def _metadata_inconsistency(metadata: Path, message_count: int) -> str:
-    """Return what in a metadata.yaml disagrees with the bag's message count, or ''."""
-    if not metadata.is_file():
-        return ''
-    import yaml
-
-    try:
-        with open(metadata, encoding='utf-8') as stream:
-            document = yaml.safe_load(stream)
-        info = document['rosbag2_bagfile_information']
-    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError):
-        return ''  # the reader opened the bag, so it read the metadata its own way
-    if not isinstance(info, dict):
-        return ''
-    declared = info.get('message_count')
-    if declared is not None and declared != message_count:
-        return (f'metadata.yaml says message_count {declared!r}, its topics hold '
-                f'{message_count}')
-    files = info.get('files')
-    if isinstance(files, list) and files and all(isinstance(f, dict) for f in files):
-        per_file = [f.get('message_count') for f in files]
-        if any(not isinstance(c, int) or c < 0 for c in per_file):
-            return f'metadata.yaml file message counts {per_file} are not counts >= 0'
-        if sum(per_file) != message_count:
-            return (f"metadata.yaml files' message counts add up to {sum(per_file)}, its "
-                    f'topics hold {message_count}')
-    return ''
 
 
 def _recover(args: argparse.Namespace) -> int:

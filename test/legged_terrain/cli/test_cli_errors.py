@@ -233,6 +233,27 @@ def test_bag_info_refuses_negative_counts_as_inconsistent_metadata(tmp_path, cap
     assert 'messages:  27001' in capsys.readouterr().out
 
 
+@pytest.mark.parametrize('command', [
+    ['bag', 'info'], ['process'], pytest.param(['bag', 'play'], marks=pytest.mark.ros)])
+def test_every_command_refuses_a_message_count_that_does_not_add_up(tmp_path, capsys, command):
+    """Issue 19: metadata.yaml's message_count 99999999999999999999 was inconsistent to
+    bag info, while process and bag play went ahead (bag play printed the count); the check
+    is the reader's now."""
+    bag = tmp_path / 'bag'
+    shutil.copytree(BAGS / 'hade_box', bag)
+    metadata = bag / 'metadata.yaml'
+    metadata.write_text(metadata.read_text(encoding='utf-8').replace(
+        'message_count: 27001', 'message_count: 99999999999999999999'), encoding='utf-8')
+    out = ['--out', str(tmp_path / 'out'), '--quiet'] if command == ['process'] else []
+    assert main([*command, str(bag), *out]) == 1
+    line = _one_error_line(capsys.readouterr().err)
+    assert line.endswith(f"{bag}: the bag metadata is inconsistent: message count "
+                         f"99999999999999999999 differs from the sum of the topics' 27001")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bag']
+    with pytest.raises(bagio.BagError, match='the bag metadata is inconsistent'):
+        bagio.inspect(bag)
+
+
 @pytest.mark.parametrize('content, reason', [
     (b'\x00 not: [yaml\n', 'is not YAML'),
     (b'key: [unclosed\n', 'is not YAML (line 2)'),
