@@ -7,7 +7,8 @@ cannot be parsed (wrong number of fields, non-numeric text) are skipped and coun
 are NaN or infinite and times that do not increase are dropped by the core and counted; a row
 whose ``delta_dot`` is NaN (a missing measurement) is dropped and counted ``nan_delta_dot``,
 never filled in with a rate estimated from delta; a file without the required columns, or
-without a single usable row, is an error.
+without a single usable row, is an error (which says whether its rows lack a column the header
+names or hold a non-number, and where the first does).
 """
 
 from collections import Counter
@@ -109,6 +110,8 @@ def _read(stream: io.TextIOBase, name: str) -> ContactData:
     rows: list[list[float]] = []
     skipped = 0
     total = 0
+    short: list[tuple[int, int]] = []       # (line, fields) of the rows missing a column
+    text: list[tuple[int, str, str]] = []   # (line, column, cell) of the rows with a non-number
     try:
         for row in reader:
             if not row or all(not cell.strip() for cell in row):
@@ -118,14 +121,52 @@ def _read(stream: io.TextIOBase, name: str) -> ContactData:
                 rows.append([float(row[i]) for i in wanted])
             except (ValueError, IndexError):
                 skipped += 1
+                if len(row) <= max(wanted):
+                    short.append((reader.line_num, len(row)))
+                else:
+                    column = next(i for i in wanted if not _is_number(row[i]))
+                    text.append((reader.line_num, columns[column], row[column]))
     except (csv.Error, UnicodeDecodeError) as error:
         raise InputFormatError(f'{name}: unreadable CSV after {total} rows ({error})') from error
     if not rows:
-        raise InputFormatError(f'{name}: no numeric data rows ({skipped} unparsable rows)')
+        raise InputFormatError(f'{name}: no numeric data rows'
+                               + (f': {_unparsable(columns, wanted, short, text)}' if skipped
+                                  else ' (only the header)'))
     data = np.array(rows, dtype=np.float64)
     return ContactData(t=data[:, 0], force=data[:, 1], delta=data[:, 2],
                        delta_dot=data[:, 3] if i_v is not None else None,
                        skipped_rows=skipped, total_rows=total)
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def _unparsable(columns: list[str], wanted: list[int], short: list[tuple[int, int]],
+                text: list[tuple[int, str, str]]) -> str:
+    """Return why no row could be read: rows missing columns, and rows holding a non-number.
+
+    ``short`` holds the (line, fields) of the rows with fewer fields than a column needed,
+    ``text`` the (line, column name, cell) of the first non-number of the others.
+    """
+    parts = []
+    if short:
+        line, fields = short[0]
+        absent = ', '.join(columns[i] for i in wanted if i >= fields)
+        rows = '1 row has' if len(short) == 1 else f'{len(short)} rows have'
+        parts.append(f"{rows} fewer fields than the header's {len(columns)} "
+                     f'({", ".join(columns)}): line {line} has {fields}, no value for {absent}')
+    if text:
+        line, column, cell = text[0]
+        shown = cell if len(cell) <= 40 else cell[:37] + '...'
+        rows = '1 row holds' if len(text) == 1 else f'{len(text)} rows hold'
+        parts.append(f'{rows} a value that is not a number: line {line}, column {column}: '
+                     f'{shown!r}')
+    return '; '.join(parts)
 
 
 def auto_threshold_n(force_n: FloatArray, ceiling_n: float = 2.0,

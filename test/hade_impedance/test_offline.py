@@ -99,13 +99,37 @@ def test_a_column_named_twice_is_refused_not_picked(tmp_path, capsys):
 
 
 @pytest.mark.parametrize('content,message', [
-    ('', 'empty file'), ('t,force,delta\n', 'no numeric data rows'),
-    ('t,force,delta\na,b,c\n', 'no numeric data rows')])
+    ('', 'empty file'), ('t,force,delta\n', 'no numeric data rows (only the header)'),
+    ('t,force,delta\na,b,c\n', "no numeric data rows: 1 row holds a value that is not a "
+                                "number: line 2, column t: 'a'")])
 def test_empty_or_garbage_files(tmp_path, capsys, content, message):
     path = tmp_path / 'bad.csv'
     path.write_text(content)
     status, _, err = _run_cli(['identify', str(path)], capsys)
     assert status == 2 and message in err
+
+
+@pytest.mark.parametrize('offset_s', [1.7e9, -100.0])
+def test_rows_short_of_a_column_the_header_names_are_named_not_the_stamps(tmp_path, recording,
+                                                                          capsys, offset_s):
+    """Issue 19: rows of three fields under a header naming delta_dot too were 'no numeric
+    data rows (2400 unparsable rows)', which read as if Unix-epoch or negative stamps were
+    refused; the message names the missing column, and such stamps are identified."""
+    t, f, d, _ = recording(fs=1000.0)
+    t = t + offset_s
+    lines = ''.join(f'{a:.6f},{b:.6f},{c:.8f}\n' for a, b, c in zip(t, f, d, strict=True))
+    short = tmp_path / 'short.csv'
+    short.write_text('t,force,delta,delta_dot\n' + lines, encoding='utf-8')
+    status, out, err = _run_cli(['identify', str(short)], capsys)
+    assert status == 2 and out == ''
+    assert err == (f'legged-terrain identify: error: {short}: no numeric data rows: {len(t)} '
+                   "rows have fewer fields than the header's 4 (t, force, delta, delta_dot): "
+                   'line 2 has 3, no value for delta_dot\n')
+    whole = tmp_path / 'whole.csv'
+    whole.write_text('t,force,delta\n' + lines, encoding='utf-8')
+    status, out, err = _run_cli(['identify', str(whole)], capsys)
+    assert status == 0 and 'contacts (3 final)' in err
+    assert float(out.splitlines()[1].split(',')[2]) > offset_s   # t_start, in the file's time
 
 
 def test_garbage_rows_are_counted(tmp_path, recording, capsys):
