@@ -255,6 +255,48 @@ _CHUNK_OP = 0x06
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
+_FOOTER = struct.Struct('<BQQQI')
+"""Footer record (op 0x02, length 20) before the closing magic: summary_start,
+summary_offset_start, summary_crc."""
+_FOOTER_OP = 0x02
+
+
+def check_summary_crc(path: Path, bag: str | os.PathLike[str] | None = None) -> None:
+    """Check the CRC of the summary section of MCAP file ``path`` (the footer's summary_crc).
+
+    The CRC covers the summary section and the footer up to the CRC itself; 0 means not
+    computed, and a file without a summary or without a footer (truncated: rosbags' reader says
+    so) is not checked. A bad byte there (a chunk index, a channel, the statistics) would
+    otherwise be read as if it were so, or fail as a decoding error that names no file.
+    ``bag`` names the bag to recover in the error (default ``path``).
+
+    Raises:
+        BagError: the summary section fails its CRC check, or the footer points outside the
+            file.
+    """
+    size = path.stat().st_size
+    where = size - len(_MCAP_MAGIC) - _FOOTER.size
+    if where < len(_MCAP_MAGIC):
+        return
+    with path.open('rb') as stream:
+        stream.seek(where)
+        tail = stream.read(_FOOTER.size + len(_MCAP_MAGIC))
+        if tail[_FOOTER.size:] != _MCAP_MAGIC or tail[0] != _FOOTER_OP:
+            return
+        _, length, start, _, crc = _FOOTER.unpack_from(tail)
+        if length != _FOOTER.size - 9 or start == 0 or crc == 0:
+            return
+        hint = f'; `legged-terrain bag recover {bag or path}` reads its messages without it'
+        if not len(_MCAP_MAGIC) <= start <= where:
+            raise BagError(f'{path}: its footer points to a summary section at byte {start}, '
+                           f'outside the file: the file is corrupt{hint}')
+        stream.seek(start)
+        covered = stream.read(where + _FOOTER.size - 4 - start)  # up to the CRC itself
+    if zlib.crc32(covered) != crc:
+        raise BagError(f'{path}: its summary section (the index at its end) fails its CRC '
+                       f'check: the file is corrupt{hint}')
+
+
 def read_chunk(stream: BinaryIO, index: ChunkIndex, name: str) -> bytes:
     """Return the uncompressed records of the chunk that ``index`` points to in ``stream``.
 
@@ -402,6 +444,14 @@ class BagReader:
             raise BagError(f'{path} is not a bag: expected a bag directory or a .mcap or .db3 '
                            f'file, got a {path.suffix or "suffix-less"} file')
         try:
+            information = self._metadata()
+            files: list[Path] | None = self._storage_files(information)
+        except Exception:  # noqa: BLE001 - rosbags' reader says what is wrong with it
+            information, files = None, None
+        for file in files or []:
+            if file.suffix == '.mcap' and file.is_file():
+                check_summary_crc(file, self.path)
+        try:
             reader = Reader(path)
             reader.open()
         except Exception as error:  # noqa: BLE001 - every reader failure becomes one BagError
@@ -411,8 +461,10 @@ class BagReader:
             self.close()
             raise BagError(f'cannot read bag {path}: its storage files are compressed whole '
                            "(compression mode 'file'); decompress them first")
-        information = self._metadata()
-        self._files = self._storage_files(information)
+        if files is None:  # read by rosbags but not by pyyaml: its error, as before
+            information = self._metadata()
+            files = self._storage_files(information)
+        self._files = files
         self._topics = self._check_topics(reader)
         problem = count_inconsistency(self.info(), information)
         if problem:
@@ -441,7 +493,8 @@ class BagReader:
     def _explain(self, error: Exception) -> str:
         # One line: a YAML error's own text spans several, with a caret under the column.
         text = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
-        if isinstance(error, (MemoryError, OverflowError, TypeError, IndexError)):
+        if isinstance(error, (MemoryError, OverflowError, TypeError, IndexError,
+                              UnicodeDecodeError)):
             # What a reader trips over in garbage: a length field of gigabytes, a record cut
             # short (a cut file, random bytes in its summary).
             return (f'cannot read bag {self.path}: its storage file is corrupt or truncated '
@@ -576,16 +629,17 @@ class BagReader:
         raise BagError(f'cannot decode a {msgtype} message: {error}')
 
     def can_read_chunks(self) -> bool:
-        """Return True when every storage file is MCAP with a summary indexing its chunks."""
+        """Return True when every storage file is MCAP with a summary indexing its chunks.
+
+        Raises:
+            BagError: a summary that cannot be read (the file is corrupt).
+        """
         self._opened()
         if self.storage != 'mcap':
             return False
         for path in self._files:
             with path.open('rb') as stream:
-                try:
-                    summary = make_reader(stream).get_summary()
-                except Exception:  # noqa: BLE001 - an unreadable summary: no chunk reading
-                    return False
+                summary = _read_summary(make_reader(stream), path)
                 if summary is None or (summary.statistics is not None
                                        and summary.statistics.message_count
                                        and not summary.chunk_indexes):
@@ -709,7 +763,7 @@ class BagReader:
         ending = stop if stop < 2**63 else None
         with path.open('rb') as stream:
             reader: Any = make_reader(stream, validate_crcs=True)
-            summary = reader.get_summary()
+            summary = _read_summary(reader, path)
             if summary is None or not summary.chunk_indexes:
                 stream.seek(0)
                 reader = NonSeekingReader(stream, validate_crcs=True)
@@ -724,6 +778,20 @@ class BagReader:
             except undecompressable as error:
                 raise BagError(f'{path}: a chunk cannot be read ({error}): the file is '
                                'corrupt') from error
+
+
+def _read_summary(reader: Any, path: Path) -> Any:
+    """Return the summary of mcap's ``reader`` of file ``path`` (None when it has none).
+
+    Raises:
+        BagError: the summary cannot be read: garbage in it that its CRC (0, not computed) did
+            not reveal when the bag was opened (``check_summary_crc``).
+    """
+    try:
+        return reader.get_summary()
+    except Exception as error:  # noqa: BLE001 - every summary failure becomes one BagError
+        raise BagError(f'{path}: its summary section (the index at its end) cannot be read '
+                       f'({type(error).__name__}): the file is corrupt') from error
 
 
 def _crc_failure(path: Path, record: Any, summary: Any) -> str:
@@ -1363,7 +1431,7 @@ __all__ = [
     'BAG_VERSION', 'CONTRACT_TYPES', 'add_contract_topics', 'write_ground_truth',
     'write_sample', 'BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagTopic', 'BagWriter',
     'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'READ_METHODS', 'STORAGES',
-    'chunk_messages', 'count_inconsistency', 'custom_type_definitions',
+    'check_summary_crc', 'chunk_messages', 'count_inconsistency', 'custom_type_definitions',
     'dump_yaml', 'header_stamp_ns', 'inspect', 'is_latched', 'make_qos', 'make_typestore',
     'message_definition', 'msg_definition_dirs', 'read_chunk', 'recover', 'Recovery',
     'starts_with_header', 'storage_file', 'with_dependencies',

@@ -327,6 +327,51 @@ def test_a_bit_flipped_sample_bag_fails_its_crc_check_by_every_read_method(tmp_p
                                  'its CRC check: the file is corrupt')
 
 
+def _summary_flipped(tmp_path, from_end, zero_crc=False):
+    """Return a copy of bags/hade_box with the 4 bytes from ``from_end`` bytes before its end
+    inverted (199: in its summary section, as the audit's m_flipend200), its summary CRC
+    zeroed if asked."""
+    bag = tmp_path / 'flipped'
+    shutil.copytree(SAMPLE_DIR / 'hade_box', bag)
+    storage = bag / 'hade_box.mcap'
+    data = bytearray(storage.read_bytes())
+    for where in range(len(data) - from_end, len(data) - from_end + 4):
+        data[where] ^= 0xFF
+    if zero_crc:
+        data[-12:-8] = bytes(4)  # the footer's summary_crc, before the closing magic
+    storage.write_bytes(bytes(data))
+    return bag, storage
+
+
+@pytest.mark.parametrize('from_end', [199, 20, 28])
+def test_a_corrupt_summary_section_fails_its_crc_check_when_the_bag_opens(tmp_path, from_end):
+    """Issue 19: bytes of the summary inverted (199 bytes before the end: a metadata index's
+    name) failed as "UnicodeDecodeError: 'utf-8' codec can't decode byte" naming no file;
+    20 bytes before the end is the footer's summary_offset_start, which nothing read, 28 its
+    summary_start."""
+    bag, storage = _summary_flipped(tmp_path, from_end)
+    with pytest.raises(BagError) as caught:
+        bagio.inspect(bag)
+    problem = ('its summary section (the index at its end) fails its CRC check'
+               if from_end != 28 else 'its footer points to a summary section at byte ')
+    assert str(caught.value).startswith(f'{storage}: {problem}')
+    assert str(caught.value).endswith(
+        f': the file is corrupt; `legged-terrain bag recover {bag}` reads its messages without '
+        'it')
+    recovered = bagio.recover(bag, tmp_path / 'recovered')
+    assert recovered.message_count == 27001 and recovered.bad_chunks == 0
+
+
+def test_a_corrupt_summary_section_without_its_crc_is_named_by_every_read_method(tmp_path):
+    bag, storage = _summary_flipped(tmp_path, 199, zero_crc=True)
+    for method in bagio.READ_METHODS:
+        with BagReader(bag) as reader, pytest.raises(BagError) as caught:
+            list(reader.messages(method=method))
+        assert str(caught.value) == (
+            f'{storage}: its summary section (the index at its end) cannot be read '
+            '(UnicodeDecodeError): the file is corrupt'), method
+
+
 def _unindexed_mcap(path, count=5):
     """Write a bare MCAP file of ``count`` ground truths without chunk indexes in its summary."""
     from mcap.writer import CompressionType, IndexType, Writer

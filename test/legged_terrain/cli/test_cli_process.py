@@ -93,6 +93,25 @@ def test_process_of_a_bit_flipped_bag_fails_its_crc_check_by_every_reader(tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ['flipped']
 
 
+def test_process_of_a_bag_with_a_corrupt_summary_names_it(tmp_path, capsys):
+    """Issue 19: bytes of the summary section inverted (the audit's m_flipend200) failed with
+    "UnicodeDecodeError: 'utf-8' codec can't decode byte 0x8d", naming neither file nor part."""
+    import shutil
+
+    bag = tmp_path / 'flipped'
+    shutil.copytree(BAG, bag)
+    storage = bag / 'hade_box.mcap'
+    data = bytearray(storage.read_bytes())
+    data[-199:-195] = bytes(b ^ 0xFF for b in data[-199:-195])
+    storage.write_bytes(bytes(data))
+    assert main(['process', str(bag), '--out', str(tmp_path / 'out'), '--quiet']) == 1
+    assert capsys.readouterr().err == (
+        f'legged-terrain process: error: {storage}: its summary section (the index at its end) '
+        f'fails its CRC check: the file is corrupt; `legged-terrain bag recover {bag}` reads its '
+        'messages without it\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['flipped']
+
+
 def test_process_refuses_a_csv_folder_it_could_not_write_before_the_run(tmp_path, capsys):
     """Issue 19: --csv equal to --out ran the whole bag, then failed to rename ('out appeared
     while processing') and left the CSV folder and the partial bag; --csv naming a file and an
