@@ -8,7 +8,8 @@
   is wrong when it cannot be read. Topics whose type cannot be decoded are listed with the
   reason. ``messages`` yields CDR bytes in bag-time order, read per storage file: MCAP by
   reading the chunks the summary indexes (``method='chunks'``, per the MCAP specification) or
-  with mcap's ``iter_messages``, sqlite3 with rosbags (``method='rosbags'``).
+  with mcap's ``iter_messages``, sqlite3 with rosbags (``method='rosbags'``); every MCAP chunk's
+  CRC is checked by both methods, a mismatch is the same ``BagError``.
 - ``BagWriter``: writes a rosbag2 bag (MCAP by default through mcap's ``Writer``, sqlite3 by
   rosbags' ``Writer``; metadata version 9) with the message definitions of every type inside,
   so that the real ``ros2 bag`` tools and any MCAP reader can open and decode it; ``flush``
@@ -172,6 +173,40 @@ class BagInfo:
         return max(0, self.end_ns - self.start_ns) / 1e9
 
 
+def count_inconsistency(info: BagInfo, metadata: dict[str, Any] | None = None) -> str:
+    """Return what is inconsistent in a bag's counts and times, or '' when nothing is.
+
+    ``info`` is what the reader found (rosbags reads the counts from metadata.yaml when there is
+    one); ``metadata`` is metadata.yaml's rosbag2_bagfile_information, when there is one.
+    Counts are never negative; the topics' counts add up to the bag's, and so do the files'
+    in metadata.yaml; the end is not before the start.
+    """
+    counts = [(f'topic {t.name}', t.count) for t in info.topics]
+    for what, count in [('message count', info.message_count), *counts]:
+        if not isinstance(count, int) or count < 0:
+            return f'{what} is {count!r}, expected a count >= 0'
+    if info.topics and sum(c for _, c in counts) != info.message_count:
+        return (f"message count {info.message_count} differs from the sum of the topics' "
+                f'{sum(c for _, c in counts)}')
+    if info.message_count and info.end_ns < info.start_ns:
+        return f'the end ({info.end_ns} ns) is before the start ({info.start_ns} ns)'
+    if not isinstance(metadata, dict):
+        return ''
+    declared = metadata.get('message_count')
+    if declared is not None and declared != info.message_count:
+        return (f'metadata.yaml says message_count {declared!r}, its topics hold '
+                f'{info.message_count}')
+    files = metadata.get('files')
+    if isinstance(files, list) and files and all(isinstance(f, dict) for f in files):
+        per_file = [f.get('message_count') for f in files]
+        if any(not isinstance(c, int) or c < 0 for c in per_file):
+            return f'metadata.yaml file message counts {per_file} are not counts >= 0'
+        if sum(per_file) != info.message_count:
+            return (f"metadata.yaml files' message counts add up to {sum(per_file)}, its "
+                    f'topics hold {info.message_count}')
+    return ''
+
+
 def _parse_definition(msgdef: Any, msgtype: str) -> dict[str, Any]:
     if msgdef.format == MessageDefinitionFormat.MSG:
         return dict(get_types_from_msg(msgdef.data, msgtype))
@@ -218,6 +253,48 @@ Item = tuple[int, int, int, bytes]
 _MESSAGE_OP = 0x05
 _CHUNK_OP = 0x06
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
+_FOOTER = struct.Struct('<BQQQI')
+"""Footer record (op 0x02, length 20) before the closing magic: summary_start,
+summary_offset_start, summary_crc."""
+_FOOTER_OP = 0x02
+
+
+def check_summary_crc(path: Path, bag: str | os.PathLike[str] | None = None) -> None:
+    """Check the CRC of the summary section of MCAP file ``path`` (the footer's summary_crc).
+
+    The CRC covers the summary section and the footer up to the CRC itself; 0 means not
+    computed, and a file without a summary or without a footer (truncated: rosbags' reader says
+    so) is not checked. A bad byte there (a chunk index, a channel, the statistics) would
+    otherwise be read as if it were so, or fail as a decoding error that names no file.
+    ``bag`` names the bag to recover in the error (default ``path``).
+
+    Raises:
+        BagError: the summary section fails its CRC check, or the footer points outside the
+            file.
+    """
+    size = path.stat().st_size
+    where = size - len(_MCAP_MAGIC) - _FOOTER.size
+    if where < len(_MCAP_MAGIC):
+        return
+    with path.open('rb') as stream:
+        stream.seek(where)
+        tail = stream.read(_FOOTER.size + len(_MCAP_MAGIC))
+        if tail[_FOOTER.size:] != _MCAP_MAGIC or tail[0] != _FOOTER_OP:
+            return
+        _, length, start, _, crc = _FOOTER.unpack_from(tail)
+        if length != _FOOTER.size - 9 or start == 0 or crc == 0:
+            return
+        hint = f'; `legged-terrain bag recover {bag or path}` reads its messages without it'
+        if not len(_MCAP_MAGIC) <= start <= where:
+            raise BagError(f'{path}: its footer points to a summary section at byte {start}, '
+                           f'outside the file: the file is corrupt{hint}')
+        stream.seek(start)
+        covered = stream.read(where + _FOOTER.size - 4 - start)  # up to the CRC itself
+    if zlib.crc32(covered) != crc:
+        raise BagError(f'{path}: its summary section (the index at its end) fails its CRC '
+                       f'check: the file is corrupt{hint}')
 
 
 def read_chunk(stream: BinaryIO, index: ChunkIndex, name: str) -> bytes:
@@ -335,7 +412,8 @@ class BagReader:
 
     Use as a context manager; ``open`` raises ``BagError`` saying why a bag cannot be read:
     missing path, no metadata.yaml (not a bag, or one still being written), unknown storage or
-    serialization format, truncated or corrupt storage files.
+    serialization format, truncated or corrupt storage files, counts that do not add up
+    (``count_inconsistency``: every command reading a bag refuses the same bags).
     """
 
     def __init__(self, path: str | os.PathLike[str], typestore: Any = None) -> None:
@@ -366,6 +444,14 @@ class BagReader:
             raise BagError(f'{path} is not a bag: expected a bag directory or a .mcap or .db3 '
                            f'file, got a {path.suffix or "suffix-less"} file')
         try:
+            information = self._metadata()
+            files: list[Path] | None = self._storage_files(information)
+        except Exception:  # noqa: BLE001 - rosbags' reader says what is wrong with it
+            information, files = None, None
+        for file in files or []:
+            if file.suffix == '.mcap' and file.is_file():
+                check_summary_crc(file, self.path)
+        try:
             reader = Reader(path)
             reader.open()
         except Exception as error:  # noqa: BLE001 - every reader failure becomes one BagError
@@ -375,15 +461,27 @@ class BagReader:
             self.close()
             raise BagError(f'cannot read bag {path}: its storage files are compressed whole '
                            "(compression mode 'file'); decompress them first")
-        self._files = self._storage_files()
+        if files is None:  # read by rosbags but not by pyyaml: its error, as before
+            information = self._metadata()
+            files = self._storage_files(information)
+        self._files = files
         self._topics = self._check_topics(reader)
+        problem = count_inconsistency(self.info(), information)
+        if problem:
+            self.close()
+            raise BagError(f'{path}: the bag metadata is inconsistent: {problem}')
 
-    def _storage_files(self) -> list[Path]:
-        """Return the storage files, in metadata.yaml's order (split bags)."""
+    def _metadata(self) -> dict[str, Any] | None:
+        """Return metadata.yaml's rosbag2_bagfile_information, None for a bare storage file."""
         if self.path.is_file():
-            return [self.path]
+            return None
         text = (self.path / 'metadata.yaml').read_text(encoding='utf-8')
-        information = yaml.safe_load(text)['rosbag2_bagfile_information']
+        return yaml.safe_load(text)['rosbag2_bagfile_information']
+
+    def _storage_files(self, information: dict[str, Any] | None) -> list[Path]:
+        """Return the storage files, in metadata.yaml's order (split bags)."""
+        if information is None:
+            return [self.path]
         files = []
         for relative in information.get('relative_file_paths') or []:
             candidate = self.path / relative
@@ -395,7 +493,8 @@ class BagReader:
     def _explain(self, error: Exception) -> str:
         # One line: a YAML error's own text spans several, with a caret under the column.
         text = (str(error).strip().splitlines() or [type(error).__name__])[0].strip()
-        if isinstance(error, (MemoryError, OverflowError, TypeError, IndexError)):
+        if isinstance(error, (MemoryError, OverflowError, TypeError, IndexError,
+                              UnicodeDecodeError)):
             # What a reader trips over in garbage: a length field of gigabytes, a record cut
             # short (a cut file, random bytes in its summary).
             return (f'cannot read bag {self.path}: its storage file is corrupt or truncated '
@@ -530,16 +629,17 @@ class BagReader:
         raise BagError(f'cannot decode a {msgtype} message: {error}')
 
     def can_read_chunks(self) -> bool:
-        """Return True when every storage file is MCAP with a summary indexing its chunks."""
+        """Return True when every storage file is MCAP with a summary indexing its chunks.
+
+        Raises:
+            BagError: a summary that cannot be read (the file is corrupt).
+        """
         self._opened()
         if self.storage != 'mcap':
             return False
         for path in self._files:
             with path.open('rb') as stream:
-                try:
-                    summary = make_reader(stream).get_summary()
-                except Exception:  # noqa: BLE001 - an unreadable summary: no chunk reading
-                    return False
+                summary = _read_summary(make_reader(stream), path)
                 if summary is None or (summary.statistics is not None
                                        and summary.statistics.message_count
                                        and not summary.chunk_indexes):
@@ -557,6 +657,8 @@ class BagReader:
         ``method``: 'chunks' reads MCAP chunks through their summary's index (``BagError``
         when the bag is not MCAP with a summary), 'rosbags' the libraries' message readers
         (mcap's ``iter_messages``, rosbags' sqlite3 reader), 'auto' chunks when possible.
+        Every method checks the CRC of each MCAP chunk it reads (one not computed, 0, is not):
+        a mismatch is a ``BagError`` naming the file and the chunk.
         """
         self._opened()
         if method not in READ_METHODS:
@@ -623,12 +725,7 @@ class BagReader:
                        stop: int) -> Iterator[BagMessage]:
         """Yield the messages of one storage file through the libraries' message readers."""
         if path.suffix == '.mcap':
-            with path.open('rb') as stream:
-                for _, channel, message in make_reader(stream).iter_messages(
-                        topics=sorted(wanted), starting_at=start,
-                        ending_before=stop if stop < 2**63 else None, log_time_order=True):
-                    yield BagMessage(channel.topic, self._topics[channel.topic].msgtype,
-                                     message.log_time, message.data)
+            yield from self._mcap_messages(path, wanted, start, stop)
             return
         decompress = None
         if self._opened().compression_mode == 'message':
@@ -643,6 +740,76 @@ class BagReader:
                     connections, start, stop if stop < 2**63 else None):
                 yield BagMessage(connection.topic, self._topics[connection.topic].msgtype,
                                  timestamp, decompress(data) if decompress else bytes(data))
+
+    def _mcap_messages(self, path: Path, wanted: set[str], start: int,
+                       stop: int) -> Iterator[BagMessage]:
+        """Yield the messages of one MCAP file through mcap's reader, every CRC checked.
+
+        mcap's seeking reader checks the CRC of each chunk it reads when asked to; without a
+        summary indexing the chunks it reads the file from its start with a non-seeking
+        reader that it does not ask to: that one is made here, checking the chunks' and the
+        data section's CRCs. A CRC that does not match, or a chunk that does not decompress, is
+        a ``BagError`` worded as ``read_chunk``'s.
+        """
+        from mcap.reader import NonSeekingReader
+        from mcap.stream_reader import CRCValidationError
+
+        try:
+            import zstandard
+
+            undecompressable: tuple[type[Exception], ...] = (zstandard.ZstdError,)
+        except ImportError:
+            undecompressable = ()
+        ending = stop if stop < 2**63 else None
+        with path.open('rb') as stream:
+            reader: Any = make_reader(stream, validate_crcs=True)
+            summary = _read_summary(reader, path)
+            if summary is None or not summary.chunk_indexes:
+                stream.seek(0)
+                reader = NonSeekingReader(stream, validate_crcs=True)
+            try:
+                for _, channel, message in reader.iter_messages(
+                        topics=sorted(wanted), starting_at=start, ending_before=ending,
+                        log_time_order=True):
+                    yield BagMessage(channel.topic, self._topics[channel.topic].msgtype,
+                                     message.log_time, message.data)
+            except CRCValidationError as error:
+                raise BagError(_crc_failure(path, error.record, summary)) from error
+            except undecompressable as error:
+                raise BagError(f'{path}: a chunk cannot be read ({error}): the file is '
+                               'corrupt') from error
+
+
+def _read_summary(reader: Any, path: Path) -> Any:
+    """Return the summary of mcap's ``reader`` of file ``path`` (None when it has none).
+
+    Raises:
+        BagError: the summary cannot be read: garbage in it that its CRC (0, not computed) did
+            not reveal when the bag was opened (``check_summary_crc``).
+    """
+    try:
+        return reader.get_summary()
+    except Exception as error:  # noqa: BLE001 - every summary failure becomes one BagError
+        raise BagError(f'{path}: its summary section (the index at its end) cannot be read '
+                       f'({type(error).__name__}): the file is corrupt') from error
+
+
+def _crc_failure(path: Path, record: Any, summary: Any) -> str:
+    """Return the one-line error of an MCAP ``record`` (Chunk, DataEnd) failing its CRC check.
+
+    A chunk is named by its offset, as ``read_chunk`` names it, when ``summary`` indexes one
+    chunk of the same times and size.
+    """
+    from mcap.records import Chunk
+
+    if not isinstance(record, Chunk):
+        return f'{path}: its data section fails its CRC check: the file is corrupt'
+    offsets = [index.chunk_start_offset for index in (summary.chunk_indexes if summary else [])
+               if (index.message_start_time, index.message_end_time, index.uncompressed_size)
+               == (record.message_start_time, record.message_end_time,
+                   record.uncompressed_size)]
+    where = f'the chunk at byte {offsets[0]}' if len(offsets) == 1 else 'a chunk'
+    return f'{path}: {where} fails its CRC check: the file is corrupt'
 
 
 def inspect(path: str | os.PathLike[str]) -> BagInfo:
@@ -1264,8 +1431,8 @@ __all__ = [
     'BAG_VERSION', 'CONTRACT_TYPES', 'add_contract_topics', 'write_ground_truth',
     'write_sample', 'BagError', 'BagInfo', 'BagMessage', 'BagReader', 'BagTopic', 'BagWriter',
     'CUSTOM_PACKAGE', 'LATCHED_TOPICS', 'MCAP_CHUNK_BYTES', 'READ_METHODS', 'STORAGES',
-    'chunk_messages', 'custom_type_definitions', 'dump_yaml', 'header_stamp_ns', 'inspect',
-    'is_latched', 'make_qos', 'make_typestore', 'message_definition', 'msg_definition_dirs',
-    'read_chunk', 'recover', 'Recovery', 'starts_with_header', 'storage_file',
-    'with_dependencies',
+    'check_summary_crc', 'chunk_messages', 'count_inconsistency', 'custom_type_definitions',
+    'dump_yaml', 'header_stamp_ns', 'inspect', 'is_latched', 'make_qos', 'make_typestore',
+    'message_definition', 'msg_definition_dirs', 'read_chunk', 'recover', 'Recovery',
+    'starts_with_header', 'storage_file', 'with_dependencies',
 ]
