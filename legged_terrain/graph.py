@@ -316,9 +316,15 @@ def check_params_used(nodes: Sequence[Node], params_file: str | os.PathLike[str]
         for key, wanted in (body['ros__parameters'] or {}).items():
             held = node.get_parameter(str(key)).value if node is not None else wanted
             if not _same_value(held, wanted):
+                held = _plain(held)
+                if _plain(wanted) == []:
+                    why = 'an empty list has no type, rcl drops it'
+                elif isinstance(held, type(_plain(wanted))):
+                    why = 'set again after the file: by the command line?'
+                else:
+                    why = 'of the wrong type?'
                 raise ValueError(f'parameters file {params_file}: {name}.{key}: {wanted!r} '
-                                 f'does not apply (of the wrong type?); the node has '
-                                 f'{_plain(held)!r}')
+                                 f'does not apply ({why}); the node has {held!r}')
 
 
 def _plain(value: Any) -> Any:

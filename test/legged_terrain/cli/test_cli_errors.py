@@ -301,6 +301,21 @@ def test_terrain_graph_refuses_a_params_file_value_its_nodes_would_not_take(tmp_
     assert '[FATAL]' in result.stderr and 'Traceback' not in result.stderr
 
 
+def test_terrain_graph_refuses_a_params_file_value_its_command_line_replaces(tmp_path):
+    # The file's bag is not the one played: --bag is; a file value that does not apply is said.
+    params = tmp_path / 'params.yaml'
+    params.write_text('hade_bag_replay:\n  ros__parameters:\n    bag: /elsewhere\n',
+                      encoding='utf-8')
+    bag = str(Path(__file__).resolve().parents[3] / 'bags' / 'hade_box')
+    result = subprocess.run(
+        [sys.executable, '-m', 'legged_terrain.cli.terrain_graph', '--source', 'bag', '--bag',
+         bag, '--params-file', str(params)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert (f"hade_bag_replay.bag: '/elsewhere' does not apply (set again after the file: by "
+            f"the command line?); the node has {bag!r}") in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
 def test_terrain_graph_refuses_a_bag_of_another_robot():
     """Issue 19: a FROG-I bag replayed into the HADE graph ran with every sample dropped;
     process refused it already."""
