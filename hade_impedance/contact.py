@@ -350,6 +350,8 @@ class ContactDetector:
         sample must not shift the offset, nor inflate the noise that sets the threshold, and
         lose every contact after it; every sample of a clean window is kept.
         """
+        if max(values) - min(values) <= 10.0 * self.config.min_threshold_n:
+            return values       # no sample can be beyond the band: no sorting (every sample)
         ordered = sorted(values)
         median = ordered[len(ordered) // 2]
         deviations = sorted(abs(v - median) for v in ordered)

@@ -308,23 +308,25 @@ def check_params_used(nodes: Sequence[Node], params_file: str | os.PathLike[str]
                          f'({", ".join(by_name)}): none of its values would be used')
     for name, body in plain.items():
         node = by_name.get(name)
+        if node is None:
+            continue
         unknown = sorted(key for key in body['ros__parameters'] or {}
-                         if node is not None and not node.has_parameter(str(key)))
+                         if not node.has_parameter(str(key)))
         if unknown:
             raise ValueError(f'parameters file {params_file}: node {name} has no parameter '
                              f'{", ".join(unknown)} (misspelt?): it would be ignored')
-        for key, wanted in (body['ros__parameters'] or {}).items():
-            held = node.get_parameter(str(key)).value if node is not None else wanted
-            if not _same_value(held, wanted):
-                held = _plain(held)
-                if _plain(wanted) == []:
-                    why = 'an empty list has no type, rcl drops it'
-                elif isinstance(held, type(_plain(wanted))):
-                    why = 'set again after the file: by the command line?'
-                else:
-                    why = 'of the wrong type?'
-                raise ValueError(f'parameters file {params_file}: {name}.{key}: {wanted!r} '
-                                 f'does not apply ({why}); the node has {held!r}')
+        for key, value in (body['ros__parameters'] or {}).items():
+            held, wanted = _plain(node.get_parameter(str(key)).value), _plain(value)
+            if _same_value(held, wanted):
+                continue
+            if wanted == []:
+                why = 'an empty list has no type, rcl drops it'
+            elif isinstance(held, type(wanted)):
+                why = 'set again after the file: by the command line?'
+            else:
+                why = 'of the wrong type?'
+            raise ValueError(f'parameters file {params_file}: {name}.{key}: {wanted!r} '
+                             f'does not apply ({why}); the node has {held!r}')
 
 
 def _plain(value: Any) -> Any:
@@ -334,8 +336,7 @@ def _plain(value: Any) -> Any:
 
 
 def _same_value(held: Any, wanted: Any) -> bool:
-    """Return True when a node's parameter value is the value a parameters file set."""
-    held, wanted = _plain(held), _plain(wanted)
+    """Return True when a node's parameter value (:func:`_plain`) is the one a file set."""
     if isinstance(held, list) and isinstance(wanted, list):
         return len(held) == len(wanted) and all(map(_same_value, held, wanted))
     if isinstance(held, float) and isinstance(wanted, float) and held != held:

@@ -255,44 +255,48 @@ _CHUNK_OP = 0x06
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
-_FOOTER = struct.Struct('<BQQQI')
-"""Footer record (op 0x02, length 20) before the closing magic: summary_start,
-summary_offset_start, summary_crc."""
-_FOOTER_OP = 0x02
+_FOOTER_RECORD_SIZE = 1 + 8 + 20
+"""Footer record (opcode, length, summary_start, summary_offset_start, summary_crc), which ends
+an MCAP file before its closing magic."""
 
 
 def check_summary_crc(path: Path, bag: str | os.PathLike[str] | None = None) -> None:
     """Check the CRC of the summary section of MCAP file ``path`` (the footer's summary_crc).
 
-    The CRC covers the summary section and the footer up to the CRC itself; 0 means not
-    computed, and a file without a summary or without a footer (truncated: rosbags' reader says
-    so) is not checked. A bad byte there (a chunk index, a channel, the statistics) would
-    otherwise be read as if it were so, or fail as a decoding error that names no file.
-    ``bag`` names the bag to recover in the error (default ``path``).
+    The footer is read by mcap's record reader. The CRC covers the summary section and the
+    footer up to the CRC itself; 0 means not computed, and a file without a summary or without a
+    footer (truncated: rosbags' reader says so) is not checked. A bad byte there (a chunk index,
+    a channel, the statistics) would otherwise be read as if it were so, or fail as a decoding
+    error that names no file (mcap's ``get_summary`` does not check this CRC). ``bag`` names
+    the bag to recover in the error (default ``path``).
 
     Raises:
         BagError: the summary section fails its CRC check, or the footer points outside the
             file.
     """
-    size = path.stat().st_size
-    where = size - len(_MCAP_MAGIC) - _FOOTER.size
+    from mcap.records import Footer
+    from mcap.stream_reader import StreamReader
+
+    where = path.stat().st_size - len(_MCAP_MAGIC) - _FOOTER_RECORD_SIZE
     if where < len(_MCAP_MAGIC):
         return
     with path.open('rb') as stream:
         stream.seek(where)
-        tail = stream.read(_FOOTER.size + len(_MCAP_MAGIC))
-        if tail[_FOOTER.size:] != _MCAP_MAGIC or tail[0] != _FOOTER_OP:
+        try:
+            footer = next(StreamReader(stream, skip_magic=True).records)
+        except Exception:  # noqa: BLE001 - no footer there: a truncated file, said elsewhere
             return
-        _, length, start, _, crc = _FOOTER.unpack_from(tail)
-        if length != _FOOTER.size - 9 or start == 0 or crc == 0:
+        if not isinstance(footer, Footer) or footer.summary_start == 0 or (
+                footer.summary_crc == 0):
             return
+        start = footer.summary_start
         hint = f'; `legged-terrain bag recover {bag or path}` reads its messages without it'
         if not len(_MCAP_MAGIC) <= start <= where:
             raise BagError(f'{path}: its footer points to a summary section at byte {start}, '
                            f'outside the file: the file is corrupt{hint}')
         stream.seek(start)
-        covered = stream.read(where + _FOOTER.size - 4 - start)  # up to the CRC itself
-    if zlib.crc32(covered) != crc:
+        covered = stream.read(where + _FOOTER_RECORD_SIZE - 4 - start)  # up to the CRC itself
+    if zlib.crc32(covered) != footer.summary_crc:
         raise BagError(f'{path}: its summary section (the index at its end) fails its CRC '
                        f'check: the file is corrupt{hint}')
 
@@ -753,13 +757,8 @@ class BagReader:
         """
         from mcap.reader import NonSeekingReader
         from mcap.stream_reader import CRCValidationError
+        import zstandard
 
-        try:
-            import zstandard
-
-            undecompressable: tuple[type[Exception], ...] = (zstandard.ZstdError,)
-        except ImportError:
-            undecompressable = ()
         ending = stop if stop < 2**63 else None
         with path.open('rb') as stream:
             reader: Any = make_reader(stream, validate_crcs=True)
@@ -775,7 +774,7 @@ class BagReader:
                                      message.log_time, message.data)
             except CRCValidationError as error:
                 raise BagError(_crc_failure(path, error.record, summary)) from error
-            except undecompressable as error:
+            except zstandard.ZstdError as error:
                 raise BagError(f'{path}: a chunk cannot be read ({error}): the file is '
                                'corrupt') from error
 
