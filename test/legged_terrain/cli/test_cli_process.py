@@ -163,6 +163,9 @@ def test_process_refuses_a_source_topic_of_another_type(tmp_path, capsys):
      'node has 5.0'),
     ('hade_contact_detector:\n  ros__parameters:\n    debounce_samples: "3"\n',
      "hade_contact_detector.debounce_samples: '3' does not apply"),
+    ('hade_contact_detector:\n  ros__parameters:\n    legs: []\n',
+     'hade_contact_detector.legs: [] does not apply (an empty list has no type, rcl drops it); '
+     "the node has ['hade']"),
     # a value of the wrong type for a parameter rclpy declares itself: one line, not a bug
     ('/**:\n  ros__parameters:\n    use_sim_time: "yes"\n',
      "node hade_contact_detector: invalid parameter: Trying to set parameter 'use_sim_time' to "
